@@ -1,0 +1,20 @@
+#version 460
+// Prefix sum, last pass: adds each block's scanned offset to its elements.
+#include "common.glsl"
+layout(local_size_x_id = 0) in;
+layout(constant_id = 2) const uint ITEMS = 4;
+layout(std430, binding = 0) buffer Data { uint data[]; };
+layout(std430, binding = 1) readonly buffer BlockSums { uint block_offsets[]; };
+layout(push_constant) uniform Push { uint n; } pc;
+
+void main() {
+    uint block = linear_group_id();
+    uint off = block_offsets[block];
+    uint base = block * gl_WorkGroupSize.x * ITEMS;
+    for (uint i = 0u; i < ITEMS; ++i) {
+        uint idx = base + i * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+        if (idx < pc.n) {
+            data[idx] += off;
+        }
+    }
+}

@@ -1,0 +1,90 @@
+#version 460
+// Stage 1: the scene's bounding box, reduced over all triangle vertices, then the grid resolution.
+// Each workgroup reduces its triangles through subgroup and shared memory and folds the result into
+// `params` with one set of atomics; the last workgroup to finish derives the resolution, so the
+// stage needs no host round trip.
+#include "common.glsl"
+layout(local_size_x_id = 0) in;
+#include "scene.glsl"
+#include "resolution.glsl"
+layout(std430, binding = 2) coherent buffer Params { GridParams g; };
+layout(push_constant) uniform Push {
+    uint tris;
+    float density;
+    uint max_cells;
+    uint num_groups;
+} pc;
+
+shared vec3 sg_min[MAX_SUBGROUPS];
+shared vec3 sg_max[MAX_SUBGROUPS];
+shared bool is_last;
+
+void main() {
+    uint group = linear_group_id();
+    vec3 lo = vec3(uintBitsToFloat(0x7f800000u));
+    vec3 hi = -lo;
+    uint stride = pc.num_groups * gl_WorkGroupSize.x;
+    for (uint t = group * gl_WorkGroupSize.x + gl_LocalInvocationIndex; t < pc.tris; t += stride) {
+        vec3 a, b, c;
+        load_triangle(t, a, b, c);
+        lo = min(lo, min(a, min(b, c)));
+        hi = max(hi, max(a, max(b, c)));
+    }
+    lo = subgroupMin(lo);
+    hi = subgroupMax(hi);
+    if (subgroupElect()) {
+        sg_min[gl_SubgroupID] = lo;
+        sg_max[gl_SubgroupID] = hi;
+    }
+    barrier();
+    if (gl_LocalInvocationIndex == 0u) {
+        for (uint s = 1u; s < gl_NumSubgroups; ++s) {
+            lo = min(lo, sg_min[s]);
+            hi = max(hi, sg_max[s]);
+        }
+        lo = min(lo, sg_min[0]);
+        hi = max(hi, sg_max[0]);
+        if (lo.x <= hi.x) {
+            for (int a = 0; a < 3; ++a) {
+                atomicMin(g.bmin_bits[a], float_to_ordered(lo[a]));
+                atomicMax(g.bmax_bits[a], float_to_ordered(hi[a]));
+            }
+        }
+        memoryBarrierBuffer();
+        is_last = atomicAdd(g.info.z, 1u) == pc.num_groups - 1u;
+    }
+    barrier();
+    if (!is_last || gl_LocalInvocationIndex != 0u) {
+        return;
+    }
+    memoryBarrierBuffer();
+    vec3 bmin, bmax;
+    for (int a = 0; a < 3; ++a) {
+        bmin[a] = ordered_to_float(atomicOr(g.bmin_bits[a], 0u));
+        bmax[a] = ordered_to_float(atomicOr(g.bmax_bits[a], 0u));
+    }
+    precise vec3 ext = bmax - bmin;
+    bool clamped;
+    uvec3 n = grid_resolution(ext, pc.tris, pc.density, pc.max_cells, clamped);
+    vec3 nf = vec3(n);
+    vec3 cell = vec3(0.0);
+    vec3 inv = vec3(0.0);
+    for (int a = 0; a < 3; ++a) {
+        if (ext[a] > 0.0) {
+            cell[a] = ext[a] / nf[a];
+            inv[a] = nf[a] / ext[a];
+        }
+    }
+    // Insertion pad in cell units: a fixed 1e-4 plus the float spacing of the largest coordinate
+    // measured in cells, so it grows for scenes far from the origin.
+    float mag = max(max(abs(bmin.x), abs(bmin.y)), max(max(abs(bmin.z), abs(bmax.x)), max(abs(bmax.y), abs(bmax.z))));
+    float inv_max = max(inv.x, max(inv.y, inv.z));
+    float pad = 1e-4 + 16.0 * 1.1920929e-7 * mag * inv_max;
+    g.bmin = vec4(bmin, pad);
+    g.bmax = vec4(bmax, 0.0);
+    g.cell = vec4(cell, 0.0);
+    g.inv_cell = vec4(inv, 0.0);
+    g.res = uvec4(n, n.x * n.y * n.z);
+    g.info.x = clamped ? 1u : 0u;
+    g.info.y = pc.tris;
+}

@@ -1,0 +1,22 @@
+#version 460
+// Stage 6: [start, end) of every cell's run in the sorted pairs. The cell buffer is cleared to
+// empty ranges before this runs; only cells with at least one reference are written.
+#include "common.glsl"
+layout(local_size_x_id = 0) in;
+layout(std430, binding = 0) readonly buffer Keys { uint keys[]; };
+layout(std430, binding = 1) buffer Cells { uvec2 cells[]; };
+layout(push_constant) uniform Push { uint n; } pc;
+
+void main() {
+    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    if (i >= pc.n) {
+        return;
+    }
+    uint key = keys[i];
+    if (i == 0u || keys[i - 1u] != key) {
+        cells[key].x = i;
+    }
+    if (i == pc.n - 1u || keys[i + 1u] != key) {
+        cells[key].y = i + 1u;
+    }
+}

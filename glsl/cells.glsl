@@ -1,0 +1,11 @@
+// Triangle-to-cell mapping shared by the count and write stages (host mirror:
+// `grid::params::GridParams::cell_range`). The range is the triangle's bounding box widened by
+// `pad` cells on each side, so that a triangle touching a cell plane, or lying in one, is inserted
+// on both sides and float error between insertion and traversal can never drop a hit.
+void triangle_cell_range(GridParams g, vec3 a, vec3 b, vec3 c, out ivec3 lo, out ivec3 hi) {
+    precise vec3 lo_f = (min(a, min(b, c)) - g.bmin.xyz) * g.inv_cell.xyz - vec3(g.bmin.w);
+    precise vec3 hi_f = (max(a, max(b, c)) - g.bmin.xyz) * g.inv_cell.xyz + vec3(g.bmin.w);
+    ivec3 top = ivec3(g.res.xyz) - 1;
+    lo = clamp(ivec3(floor(lo_f)), ivec3(0), top);
+    hi = clamp(ivec3(floor(hi_f)), ivec3(0), top);
+}

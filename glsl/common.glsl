@@ -1,0 +1,48 @@
+// Shared declarations for every gridray compute shader.
+#extension GL_KHR_shader_subgroup_basic : require
+#extension GL_KHR_shader_subgroup_arithmetic : require
+#extension GL_KHR_shader_subgroup_ballot : require
+#extension GL_KHR_shader_subgroup_vote : require
+
+// Largest workgroup the shared-memory arrays below are sized for (the Vulkan minimum limit is 128,
+// every device gridray targets allows 1024).
+#define MAX_WG 1024
+// Enough slots for one value per subgroup at subgroup size 4 and MAX_WG invocations.
+#define MAX_SUBGROUPS 256
+
+// Grid description written by the bounds stage and read by every later stage. The host mirror is
+// `grid::GridParams` (src/grid/params.rs); keep the two in the same order.
+struct GridParams {
+    vec4 bmin;      // xyz: scene box minimum; w: insertion pad in cell units
+    vec4 bmax;      // xyz: scene box maximum
+    vec4 cell;      // xyz: cell size (0 on a flat axis)
+    vec4 inv_cell;  // xyz: cells per unit length (0 on a flat axis)
+    uvec4 res;      // xyz: cells per axis; w: total cells
+    uvec4 info;     // x: 1 if the cell cap reduced the resolution; y: triangles; z: bounds groups done
+    uvec4 bmin_bits; // order-preserving uint encoding of the box minimum, reduced with atomics
+    uvec4 bmax_bits;
+    uvec4 refs;     // x, y: total references (low, high word); z: largest per-triangle count
+};
+
+// The linear id of a workgroup in a 2D dispatch: 1D kernels spread their groups over x and y
+// so that inputs larger than maxComputeWorkGroupCount[0] groups still fit.
+uint linear_group_id() {
+    return gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
+}
+
+// Position of this invocation in subgroup order. Scans and sorts order their elements by this
+// rather than gl_LocalInvocationIndex because the mapping of invocations to subgroups is not
+// specified; with full subgroups it is a bijection onto [0, workgroup size).
+uint lane_rank() {
+    return gl_SubgroupID * gl_SubgroupSize + gl_SubgroupInvocationID;
+}
+
+// Monotone map from float to uint so that atomicMin/atomicMax on uints order floats.
+uint float_to_ordered(float f) {
+    uint u = floatBitsToUint(f);
+    return (u & 0x80000000u) != 0u ? ~u : (u | 0x80000000u);
+}
+float ordered_to_float(uint u) {
+    return uintBitsToFloat((u & 0x80000000u) != 0u ? (u & 0x7fffffffu) : ~u);
+}
+

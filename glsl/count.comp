@@ -1,0 +1,45 @@
+#version 460
+// Stage 2: for each triangle, the number of cells it overlaps (its padded bounding box in cells).
+// The total is accumulated exactly in 64 bits from 32-bit atomics, so the host can refuse a scene
+// whose reference count would overflow instead of building a corrupt grid.
+#include "common.glsl"
+layout(local_size_x_id = 0) in;
+#include "scene.glsl"
+#include "cells.glsl"
+layout(std430, binding = 2) buffer Params { GridParams g; };
+layout(std430, binding = 3) writeonly buffer Counts { uint counts[]; };
+layout(push_constant) uniform Push { uint tris; } pc;
+
+void add_total(uint v) {
+    uint old = atomicAdd(g.refs.x, v);
+    if (old + v < old) {
+        atomicAdd(g.refs.y, 1u);
+    }
+}
+
+void main() {
+    uint t = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    uint n = 0u;
+    if (t < pc.tris) {
+        GridParams p = g;
+        vec3 a, b, c;
+        load_triangle(t, a, b, c);
+        ivec3 lo, hi;
+        triangle_cell_range(p, a, b, c, lo, hi);
+        uvec3 span = uvec3(hi - lo + 1);
+        n = span.x * span.y * span.z;
+        counts[t] = n;
+    }
+    uint largest = subgroupMax(n);
+    // One atomic per subgroup when the subgroup's sum cannot wrap, else one per invocation.
+    if (largest <= 0xffffffffu / gl_SubgroupSize) {
+        uint sum = subgroupAdd(n);
+        if (subgroupElect()) {
+            add_total(sum);
+            atomicMax(g.refs.z, largest);
+        }
+    } else if (n > 0u) {
+        add_total(n);
+        atomicMax(g.refs.z, n);
+    }
+}

@@ -1,0 +1,15 @@
+// Shared definitions of the radix sort passes (stage 5). Each pass sorts by RADIX_BITS key bits
+// starting at `shift`; a workgroup owns one tile of workgroup-size keys. The digit histogram is
+// stored digit-major (hist[digit * num_blocks + block]) so one exclusive scan over it yields every
+// tile's global output offset per digit, and the sort stays stable.
+#define RADIX_BITS 4u
+#define RADIX (1u << RADIX_BITS)
+layout(push_constant) uniform Push {
+    uint n;
+    uint shift;
+    uint num_blocks;
+} pc;
+
+uint digit_of(uint key) {
+    return (key >> pc.shift) & (RADIX - 1u);
+}

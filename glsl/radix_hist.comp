@@ -1,0 +1,25 @@
+#version 460
+// Radix sort, pass part 1: per-tile digit histogram.
+#include "common.glsl"
+layout(local_size_x_id = 0) in;
+#include "radix.glsl"
+layout(std430, binding = 0) readonly buffer Keys { uint keys[]; };
+layout(std430, binding = 1) writeonly buffer Hist { uint hist[]; };
+
+shared uint counts[RADIX];
+
+void main() {
+    uint block = linear_group_id();
+    if (gl_LocalInvocationIndex < RADIX) {
+        counts[gl_LocalInvocationIndex] = 0u;
+    }
+    barrier();
+    uint i = block * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    if (i < pc.n) {
+        atomicAdd(counts[digit_of(keys[i])], 1u);
+    }
+    barrier();
+    if (gl_LocalInvocationIndex < RADIX) {
+        hist[gl_LocalInvocationIndex * pc.num_blocks + block] = counts[gl_LocalInvocationIndex];
+    }
+}

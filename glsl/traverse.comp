@@ -1,0 +1,154 @@
+#version 460
+// Traversal: slab test against the grid box, then a 3D-DDA walk through the cells, testing every
+// triangle of each cell. A hit is final once the walk has passed its t (t <= the current cell's exit):
+// every triangle with a hit at or before that point lies in a cell already visited, so the closest
+// hit is known. This is the paper's in-cell correction check, stated in ray parameter space, and it
+// keeps hits found beyond the cell instead of testing their triangles again later.
+//
+// PERSISTENT = 0: one invocation per ray over a 2D dispatch (the paper's launch).
+// PERSISTENT = 1: a fixed set of workgroups; each subgroup takes subgroup-size rays at a time with a
+//                 single atomic, so work is balanced between subgroups without a kernel per batch.
+#include "common.glsl"
+layout(local_size_x_id = 0, local_size_y_id = 1) in;
+layout(constant_id = 2) const uint RAY_SOURCE = 0; // 0: pinhole camera, 1: ray buffer
+layout(constant_id = 3) const uint PERSISTENT = 0;
+#include "scene.glsl"
+#include "intersect.glsl"
+layout(std430, binding = 2) readonly buffer Params { GridParams g; };
+layout(std430, binding = 3) readonly buffer Cells { uvec2 cells[]; };
+layout(std430, binding = 4) readonly buffer Refs { uint refs[]; };
+struct Ray { vec4 o_tmin; vec4 d_tmax; };
+layout(std430, binding = 5) readonly buffer Rays { Ray rays[]; };
+struct Hit { float t; uint id; float u; float v; };
+layout(std430, binding = 6) writeonly buffer Hits { Hit hits[]; };
+layout(std430, binding = 7) buffer Work { uint next_ray; };
+
+layout(push_constant) uniform Push {
+    vec4 eye;
+    vec4 corner; // direction through the top-left corner of the image
+    vec4 du;     // direction step per pixel to the right
+    vec4 dv;     // direction step per pixel downwards
+    uint width;
+    uint height;
+    uint ray_count;
+    uint row_pitch; // rays per dispatch row in the 2D launch over a ray buffer
+} pc;
+
+#define INF uintBitsToFloat(0x7f800000u)
+
+Hit trace(vec3 o, vec3 d, float tmin, float tmax) {
+    Hit h = Hit(INF, 0xffffffffu, 0.0, 0.0);
+    if (any(isnan(o)) || any(isinf(o)) || any(isnan(d)) || any(isinf(d)) || isnan(tmin) || isnan(tmax)
+        || all(equal(d, vec3(0.0))) || !(tmin <= tmax)) {
+        return h;
+    }
+    vec3 bmin = g.bmin.xyz;
+    vec3 bmax = g.bmax.xyz;
+    ivec3 res = ivec3(g.res.xyz);
+    // Slab test. A zero component (+0 or -0) is handled explicitly: the ray either lies between
+    // the two planes for all t or misses, and no 0 * inf is ever formed.
+    precise vec3 inv_d = 1.0 / d;
+    float t0 = tmin;
+    float t1 = tmax;
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] == 0.0) {
+            if (o[a] < bmin[a] || o[a] > bmax[a]) return h;
+        } else {
+            precise float ta = (bmin[a] - o[a]) * inv_d[a];
+            precise float tb = (bmax[a] - o[a]) * inv_d[a];
+            t0 = max(t0, min(ta, tb));
+            t1 = min(t1, max(ta, tb));
+        }
+    }
+    if (!(t0 <= t1)) return h;
+
+    precise vec3 p = o + t0 * d;
+    precise vec3 pc_f = (p - bmin) * g.inv_cell.xyz;
+    ivec3 c = clamp(ivec3(floor(pc_f)), ivec3(0), res - 1);
+    // Step sign from the comparison with zero, never from the sign bit: -0.0 does not step.
+    ivec3 step_dir = ivec3(greaterThan(d, vec3(0.0))) - ivec3(lessThan(d, vec3(0.0)));
+    vec3 next_t;
+    for (int a = 0; a < 3; ++a) {
+        if (step_dir[a] == 0) {
+            next_t[a] = INF;
+        } else {
+            // Exit distance recomputed from the integer cell coordinate on every step.
+            precise float plane = bmin[a] + float(c[a] + (step_dir[a] > 0 ? 1 : 0)) * g.cell[a];
+            next_t[a] = (plane - o[a]) * inv_d[a];
+        }
+    }
+    uint max_steps = uint(res.x + res.y + res.z) + 2u;
+    for (uint s = 0u; s < max_steps; ++s) {
+        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t1));
+        uvec2 range = cells[(uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x)];
+        for (uint r = range.x; r < range.y; ++r) {
+            uint tri = refs[r];
+            vec3 v0, v1, v2;
+            load_triangle(tri, v0, v1, v2);
+            float t, u, v;
+            if (intersect_triangle(o, d, v0, v1, v2, t, u, v) && t >= tmin && t <= tmax
+                && (t < h.t || (t == h.t && tri < h.id))) {
+                h = Hit(t, tri, u, v);
+            }
+        }
+        if (h.t <= t_exit || t_exit >= t1) break;
+        int a = next_t.x <= next_t.y ? (next_t.x <= next_t.z ? 0 : 2) : (next_t.y <= next_t.z ? 1 : 2);
+        c[a] += step_dir[a];
+        if (c[a] < 0 || c[a] >= res[a]) break;
+        precise float plane = bmin[a] + float(c[a] + (step_dir[a] > 0 ? 1 : 0)) * g.cell[a];
+        next_t[a] = (plane - o[a]) * inv_d[a];
+    }
+    return h;
+}
+
+// Pixel of a linear ray slot in the persistent launch: slots run through 8x8 tiles in row order of
+// tiles, so the rays a subgroup takes together are neighbours. Returns false outside the image.
+bool slot_pixel(uint slot, out uvec2 px) {
+    uint tiles_x = (pc.width + 7u) / 8u;
+    uint tile = slot / 64u;
+    uint in_tile = slot % 64u;
+    px = uvec2((tile % tiles_x) * 8u + in_tile % 8u, (tile / tiles_x) * 8u + in_tile / 8u);
+    return px.x < pc.width && px.y < pc.height;
+}
+
+void camera_ray(uvec2 px, out vec3 o, out vec3 d) {
+    o = pc.eye.xyz;
+    precise vec3 dir = pc.corner.xyz + (float(px.x) + 0.5) * pc.du.xyz + (float(px.y) + 0.5) * pc.dv.xyz;
+    d = dir;
+}
+
+void trace_slot(uint slot, bool is_pixel_slot, uvec2 px) {
+    if (RAY_SOURCE == 0u) {
+        if (!is_pixel_slot) return;
+        vec3 o, d;
+        camera_ray(px, o, d);
+        hits[px.y * pc.width + px.x] = trace(o, d, 0.0, INF);
+    } else {
+        if (slot >= pc.ray_count) return;
+        Ray r = rays[slot];
+        hits[slot] = trace(r.o_tmin.xyz, r.d_tmax.xyz, r.o_tmin.w, r.d_tmax.w);
+    }
+}
+
+void main() {
+    if (PERSISTENT == 0u) {
+        uvec2 px = gl_GlobalInvocationID.xy;
+        uint slot = px.y * pc.row_pitch + px.x;
+        trace_slot(slot, px.x < pc.width && px.y < pc.height, px);
+        return;
+    }
+    uint total = RAY_SOURCE == 0u ? ((pc.width + 7u) / 8u) * ((pc.height + 7u) / 8u) * 64u : pc.ray_count;
+    // Bounded: each round takes at least one new slot from a counter that only grows.
+    for (;;) {
+        uint base = 0u;
+        if (subgroupElect()) {
+            base = atomicAdd(next_ray, gl_SubgroupSize);
+        }
+        base = subgroupBroadcastFirst(base);
+        if (base >= total) break;
+        uint slot = base + gl_SubgroupInvocationID;
+        uvec2 px = uvec2(0u);
+        bool ok = slot < total && (RAY_SOURCE != 0u || slot_pixel(slot, px));
+        if (ok) trace_slot(slot, true, px);
+    }
+}

@@ -1,0 +1,90 @@
+//! Argument definitions.
+
+use crate::traverse::TraceMode;
+use anyhow::{bail, Result};
+use clap::{Args, Parser, Subcommand};
+
+#[derive(Parser, Debug)]
+#[command(name = "gridray", version, about = "Vulkan ray tracer over a uniform grid built on the GPU")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Build the grid, trace one primary ray per pixel, write a PNG and print GPU timings.
+    Render(RenderArgs),
+    /// Build the grid only and print per-stage timings and grid statistics.
+    Build(RenderArgs),
+    /// List Vulkan devices with the properties and limits gridray uses.
+    Devices(DeviceArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct DeviceArgs {
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// OBJ or OBJ.gz file; `builtin` or nothing for the built-in room.
+    pub scene: Option<String>,
+    /// Output PNG.
+    #[arg(short, long, default_value = "render.png")]
+    pub output: std::path::PathBuf,
+    /// Image size WxH.
+    #[arg(long, default_value = "512x512", value_parser = parse_pair)]
+    pub size: [u32; 2],
+    /// Grid density k of the paper's equation 1 (target cells per triangle).
+    #[arg(long, default_value_t = 5.0)]
+    pub density: f32,
+    /// Cap on the grid's total cell count (the device's binding limit may lower it).
+    #[arg(long, default_value_t = crate::grid::DEFAULT_MAX_CELLS)]
+    pub max_cells: u32,
+    /// Traversal workgroup shape XxY.
+    #[arg(long, default_value = "8x8", value_parser = parse_pair)]
+    pub workgroup: [u32; 2],
+    /// Workgroup size of the build stages.
+    #[arg(long, default_value_t = 256)]
+    pub build_workgroup: u32,
+    /// Traversal variant.
+    #[arg(long, value_enum, default_value_t = TraceMode::Subgroup)]
+    pub mode: TraceMode,
+    /// Workgroups launched by the subgroup (persistent) variant.
+    #[arg(long, default_value_t = 1024)]
+    pub persistent_groups: u32,
+    /// Require this subgroup size for traversal (devices with subgroup size control).
+    #[arg(long)]
+    pub subgroup_size: Option<u32>,
+    /// Camera EYE:TARGET[:UP[:FOV]], each point x,y,z (default: the scene's own, or one framing its box).
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Vulkan device: index or name substring (see `gridray devices`).
+    #[arg(long)]
+    pub device: Option<String>,
+    /// Enable the Khronos validation layer with synchronisation validation; any message fails the run.
+    #[arg(long)]
+    pub validate: bool,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Repeat build and trace this many times after one warm-up run and report medians.
+    #[arg(long, default_value_t = 1)]
+    pub runs: u32,
+    /// Primary rays checked against a float64 brute-force reference (0: skip the check).
+    #[arg(long, default_value_t = 1024)]
+    pub check_rays: u32,
+}
+
+pub fn parse_pair(s: &str) -> Result<[u32; 2]> {
+    let (a, b) = s.split_once(['x', 'X']).ok_or_else(|| anyhow::anyhow!("'{s}' is not of the form AxB"))?;
+    let a: u32 = a.trim().parse().map_err(|_| anyhow::anyhow!("'{s}': '{a}' is not a positive integer"))?;
+    let b: u32 = b.trim().parse().map_err(|_| anyhow::anyhow!("'{s}': '{b}' is not a positive integer"))?;
+    if a == 0 || b == 0 {
+        bail!("'{s}': both numbers must be at least 1");
+    }
+    Ok([a, b])
+}

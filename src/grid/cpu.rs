@@ -1,0 +1,101 @@
+//! The CPU grid build: the same six steps written plainly (bounds, resolution, per-triangle cell
+//! ranges, offsets, pairs, stable sort by cell, cell ranges). It is the reference the GPU grid is
+//! tested against, cell by cell.
+
+use super::params::{params_for_bounds, GridParams};
+use crate::scene::Scene;
+use serde::Serialize;
+
+/// A finished grid: per-cell `[start, end)` into `refs`, the triangle ids sorted by cell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid {
+    pub params: GridParams,
+    pub cells: Vec<[u32; 2]>,
+    pub refs: Vec<u32>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct GridStats {
+    pub empty_cells: u64,
+    pub empty_fraction: f64,
+    pub max_per_cell: u32,
+    pub mean_per_nonempty_cell: f64,
+    pub refs_per_triangle: f64,
+}
+
+impl Grid {
+    pub fn cell(&self, id: usize) -> &[u32] {
+        let [s, e] = self.cells[id];
+        &self.refs[s as usize..e as usize]
+    }
+
+    pub fn stats(&self, triangles: usize) -> GridStats {
+        let mut empty = 0u64;
+        let mut max = 0u32;
+        for &[s, e] in &self.cells {
+            let n = e - s;
+            if n == 0 {
+                empty += 1;
+            }
+            max = max.max(n);
+        }
+        let cells = self.cells.len() as u64;
+        let nonempty = cells - empty;
+        GridStats {
+            empty_cells: empty,
+            empty_fraction: if cells > 0 { empty as f64 / cells as f64 } else { 0.0 },
+            max_per_cell: max,
+            mean_per_nonempty_cell: if nonempty > 0 { self.refs.len() as f64 / nonempty as f64 } else { 0.0 },
+            refs_per_triangle: self.refs.len() as f64 / triangles.max(1) as f64,
+        }
+    }
+
+    /// Bytes of the structure traversal reads: cell ranges, sorted references, parameters.
+    pub fn memory_bytes(&self) -> u64 {
+        (self.cells.len() * 8 + self.refs.len() * 4 + std::mem::size_of::<GridParams>()) as u64
+    }
+}
+
+pub fn build_cpu(scene: &Scene, density: f32, max_cells: u32) -> Grid {
+    let (lo, hi) = scene.bounds();
+    let params = params_for_bounds(lo, hi, scene.triangle_count() as u32, density, max_cells);
+    build_cpu_with(scene, params)
+}
+
+/// Builds with given parameters (for example those the GPU derived, so that a comparison of cell
+/// contents does not depend on how each device rounds a division).
+pub fn build_cpu_with(scene: &Scene, mut params: GridParams) -> Grid {
+    let n = scene.triangle_count();
+    let ranges: Vec<_> = (0..n).map(|t| params.cell_range(&scene.triangle(t))).collect();
+    let counts: Vec<u64> = ranges
+        .iter()
+        .map(|(lo, hi)| {
+            let s = (*hi - *lo + 1).as_uvec3();
+            s.x as u64 * s.y as u64 * s.z as u64
+        })
+        .collect();
+    let total: u64 = counts.iter().sum();
+    let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(total as usize);
+    for (t, (lo, hi)) in ranges.iter().enumerate() {
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    pairs.push((params.cell_id(glam::IVec3::new(x, y, z)), t as u32));
+                }
+            }
+        }
+    }
+    pairs.sort_by_key(|p| p.0); // stable: triangle order is kept within a cell
+    let cells_n = params.cells() as usize;
+    let mut cells = vec![[0u32; 2]; cells_n];
+    for (i, &(c, _)) in pairs.iter().enumerate() {
+        if i == 0 || pairs[i - 1].0 != c {
+            cells[c as usize][0] = i as u32;
+        }
+        if i + 1 == pairs.len() || pairs[i + 1].0 != c {
+            cells[c as usize][1] = i as u32 + 1;
+        }
+    }
+    params.refs = [total as u32, (total >> 32) as u32, counts.iter().copied().max().unwrap_or(0) as u32, 0];
+    Grid { params, cells, refs: pairs.into_iter().map(|p| p.1).collect() }
+}

@@ -1,0 +1,110 @@
+//! GPU key-value LSD radix sort (stage 5): 4-bit digits, one histogram, one scan and one stable
+//! scatter per digit, over only the key bits the cell count needs.
+
+use super::scan::{ScanScratch, Scanner};
+use crate::shaders;
+use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use anyhow::{bail, Result};
+
+pub const RADIX_BITS: u32 = 4;
+const RADIX: u32 = 1 << RADIX_BITS;
+
+/// Key bits needed to sort cell ids below `cells`.
+pub fn sort_bits(cells: u64) -> u32 {
+    if cells <= 1 {
+        0
+    } else {
+        64 - (cells - 1).leading_zeros()
+    }
+}
+
+pub struct Sorter {
+    hist: Kernel,
+    scatter: Kernel,
+    /// Keys per tile (the workgroup size).
+    pub tile: u32,
+}
+
+/// Histogram and scan buffers for one sort size.
+pub struct SortScratch {
+    hist: Buffer,
+    scan: ScanScratch,
+    blocks: u32,
+}
+
+impl SortScratch {
+    pub fn bytes(&self) -> u64 {
+        self.hist.size
+    }
+}
+
+impl Sorter {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Sorter> {
+        let hist = ctx.kernel(&KernelDesc::new("radix_hist", shaders::RADIX_HIST, 2, 12).local(workgroup, 1))?;
+        let scatter =
+            ctx.kernel(&KernelDesc::new("radix_scatter", shaders::RADIX_SCATTER, 5, 12).local(workgroup, 1).full_subgroups())?;
+        Ok(Sorter { hist, scatter, tile: workgroup })
+    }
+
+    pub fn scratch(&self, ctx: &Context, scanner: &Scanner, n: u32) -> Result<SortScratch> {
+        let blocks = n.div_ceil(self.tile).max(1);
+        let entries = blocks as u64 * RADIX as u64;
+        if entries > u32::MAX as u64 {
+            bail!("radix sort of {n} keys needs too many histogram entries");
+        }
+        Ok(SortScratch {
+            hist: ctx.buffer("radix histogram", entries * 4, MemoryKind::Device)?,
+            scan: scanner.scratch(ctx, entries as u32)?,
+            blocks,
+        })
+    }
+
+    /// Records a stable sort of `n` (key, value) pairs by the low `bits` key bits, ping-ponging
+    /// between the given buffer pairs. Returns true when the result ends in `keys`/`vals`, false
+    /// when it ends in `alt_keys`/`alt_vals`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record(
+        &self,
+        rec: &mut Recorder,
+        scanner: &Scanner,
+        scratch: &SortScratch,
+        keys: &Buffer,
+        vals: &Buffer,
+        alt_keys: &Buffer,
+        alt_vals: &Buffer,
+        n: u32,
+        bits: u32,
+    ) -> Result<bool> {
+        let passes = bits.div_ceil(RADIX_BITS);
+        let mut in_primary = true;
+        if n <= 1 {
+            return Ok(true);
+        }
+        for p in 0..passes {
+            let (ki, vi, ko, vo) = if in_primary { (keys, vals, alt_keys, alt_vals) } else { (alt_keys, alt_vals, keys, vals) };
+            let push: Vec<u8> = [n, p * RADIX_BITS, scratch.blocks].iter().flat_map(|v| v.to_le_bytes()).collect();
+            rec.dispatch_linear(&self.hist, &[ki, &scratch.hist], &push, scratch.blocks)?;
+            rec.barrier(&[&scratch.hist]);
+            scanner.record(rec, &scratch.hist, scratch.blocks * RADIX, &scratch.scan)?;
+            rec.dispatch_linear(&self.scatter, &[ki, vi, &scratch.hist, ko, vo], &push, scratch.blocks)?;
+            rec.barrier(&[ko, vo]);
+            in_primary = !in_primary;
+        }
+        Ok(in_primary)
+    }
+
+    /// Sorts pairs on the GPU (for tests and tools).
+    pub fn sort(&self, ctx: &Context, scanner: &Scanner, keys: &[u32], vals: &[u32], bits: u32) -> Result<(Vec<u32>, Vec<u32>)> {
+        let n = keys.len() as u32;
+        let k = ctx.upload("sort keys", bytemuck::cast_slice(keys))?;
+        let v = ctx.upload("sort values", bytemuck::cast_slice(vals))?;
+        let k2 = ctx.buffer("sort keys (alt)", n as u64 * 4, MemoryKind::Device)?;
+        let v2 = ctx.buffer("sort values (alt)", n as u64 * 4, MemoryKind::Device)?;
+        let scratch = self.scratch(ctx, scanner, n)?;
+        let mut rec = ctx.recorder()?;
+        let primary = self.record(&mut rec, scanner, &scratch, &k, &v, &k2, &v2, n, bits)?;
+        rec.submit_and_wait()?;
+        let (rk, rv) = if primary { (&k, &v) } else { (&k2, &v2) };
+        Ok((ctx.read_pod(rk)?, ctx.read_pod(rv)?))
+    }
+}

@@ -1,0 +1,98 @@
+//! Triangle scenes: loaded from OBJ (plain or gzip'd) or generated in code.
+
+mod builtin;
+mod obj;
+
+pub use builtin::{cornell_room, BUILTIN_NAME};
+pub use obj::load_obj;
+
+use anyhow::{bail, Result};
+use glam::Vec3;
+use std::path::Path;
+
+/// Indexed triangles, exactly as the GPU receives them, plus the per-triangle shading data the
+/// renderer needs (a palette and one palette index per triangle, or nothing for uniform grey).
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    pub name: String,
+    /// xyz positions, tightly packed.
+    pub positions: Vec<[f32; 3]>,
+    /// Three vertex indices per triangle; triangle ids are positions in this list.
+    pub indices: Vec<[u32; 3]>,
+    /// Diffuse colours referenced by `material`.
+    pub palette: Vec<[f32; 3]>,
+    /// One palette index per triangle, or empty when the scene has no materials.
+    pub material: Vec<u32>,
+    /// A camera chosen for this scene, if it has one.
+    pub camera: Option<crate::render::Camera>,
+}
+
+impl Scene {
+    pub fn triangle_count(&self) -> usize {
+        self.indices.len()
+    }
+
+    pub fn triangle(&self, t: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.indices[t];
+        [
+            Vec3::from(self.positions[a as usize]),
+            Vec3::from(self.positions[b as usize]),
+            Vec3::from(self.positions[c as usize]),
+        ]
+    }
+
+    /// Bounding box of the vertices that triangles use.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for tri in &self.indices {
+            for &i in tri {
+                let p = Vec3::from(self.positions[i as usize]);
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        (lo, hi)
+    }
+
+    pub fn albedo(&self, t: usize) -> [f32; 3] {
+        match self.material.get(t) {
+            Some(&m) => self.palette.get(m as usize).copied().unwrap_or([0.75; 3]),
+            None => [0.75; 3],
+        }
+    }
+
+    /// Checks the invariants every consumer relies on; `origin` names the source in errors.
+    pub fn validate(&self, origin: &str) -> Result<()> {
+        if self.indices.is_empty() {
+            bail!("{origin}: the scene has no triangles");
+        }
+        if self.indices.len() > (u32::MAX / 4) as usize || self.positions.len() > (u32::MAX / 4) as usize {
+            bail!("{origin}: {} triangles / {} vertices is more than gridray supports", self.indices.len(), self.positions.len());
+        }
+        for (i, p) in self.positions.iter().enumerate() {
+            if p.iter().any(|c| !c.is_finite()) {
+                bail!("{origin}: vertex {} has a non-finite coordinate {:?}", i + 1, p);
+            }
+        }
+        let n = self.positions.len() as u32;
+        for (t, tri) in self.indices.iter().enumerate() {
+            if let Some(bad) = tri.iter().find(|&&i| i >= n) {
+                bail!("{origin}: triangle {t} refers to vertex {} but there are only {n}", bad + 1);
+            }
+        }
+        if !self.material.is_empty() && self.material.len() != self.indices.len() {
+            bail!("{origin}: {} material ids for {} triangles", self.material.len(), self.indices.len());
+        }
+        Ok(())
+    }
+}
+
+/// A scene by name: `builtin` (or nothing) for the generated room, otherwise an OBJ file path.
+pub fn load(spec: Option<&str>) -> Result<Scene> {
+    match spec {
+        None => Ok(cornell_room()),
+        Some(s) if s == BUILTIN_NAME => Ok(cornell_room()),
+        Some(s) => load_obj(Path::new(s)),
+    }
+}

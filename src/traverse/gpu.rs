@@ -1,0 +1,165 @@
+//! Launching the traversal kernel: over a camera (rays generated in the kernel) or a ray buffer,
+//! as the paper's one-invocation-per-ray 2D launch or as persistent subgroups that fetch work with
+//! one atomic per subgroup.
+
+use super::{Hit, Ray};
+use crate::grid::{GpuGrid, GpuScene};
+use crate::render::Camera;
+use crate::shaders;
+use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind};
+use anyhow::{bail, Result};
+use serde::Serialize;
+use std::collections::HashMap;
+use std::time::Instant;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+pub enum TraceMode {
+    /// One invocation per ray, a 2D dispatch over the image (the paper's launch).
+    Plain,
+    /// Persistent workgroups; each subgroup fetches subgroup-size rays with one atomic.
+    Subgroup,
+}
+
+#[derive(Clone, Debug)]
+pub struct TraceOptions {
+    pub workgroup: [u32; 2],
+    pub mode: TraceMode,
+    /// Workgroups launched in subgroup mode.
+    pub persistent_groups: u32,
+    /// Require this subgroup size (needs subgroup size control).
+    pub subgroup_size: Option<u32>,
+}
+
+impl Default for TraceOptions {
+    fn default() -> Self {
+        TraceOptions { workgroup: [8, 8], mode: TraceMode::Subgroup, persistent_groups: 1024, subgroup_size: None }
+    }
+}
+
+pub struct TraceResult {
+    pub hits: Vec<Hit>,
+    /// GPU time of the traversal dispatch.
+    pub gpu_ms: f64,
+    /// Host wall time including upload of rays and readback of hits.
+    pub host_ms: f64,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Push {
+    eye: [f32; 4],
+    corner: [f32; 4],
+    du: [f32; 4],
+    dv: [f32; 4],
+    width: u32,
+    height: u32,
+    ray_count: u32,
+    row_pitch: u32,
+}
+
+type KernelKey = (u32, TraceMode, [u32; 2], Option<u32>);
+
+/// Traversal kernels, created on first use per variant and kept.
+#[derive(Default)]
+pub struct Tracer {
+    kernels: HashMap<KernelKey, Kernel>,
+}
+
+pub enum TraceJob<'a> {
+    Camera { camera: &'a Camera, width: u32, height: u32 },
+    Rays(&'a [Ray]),
+}
+
+impl Tracer {
+    fn kernel(&mut self, ctx: &Context, source: u32, opts: &TraceOptions) -> Result<&Kernel> {
+        let key = (source, opts.mode, opts.workgroup, opts.subgroup_size);
+        if !self.kernels.contains_key(&key) {
+            let mut desc = KernelDesc::new("traverse", shaders::TRAVERSE, 8, std::mem::size_of::<Push>() as u32)
+                .local(opts.workgroup[0], opts.workgroup[1])
+                .spec(2, source)
+                .spec(3, (opts.mode == TraceMode::Subgroup) as u32);
+            desc.subgroup_size = opts.subgroup_size;
+            let k = ctx.kernel(&desc)?;
+            self.kernels.insert(key, k);
+        }
+        Ok(&self.kernels[&key])
+    }
+
+    pub fn trace_camera(&mut self, ctx: &Context, scene: &GpuScene, grid: &GpuGrid, camera: &Camera, width: u32, height: u32, opts: &TraceOptions) -> Result<TraceResult> {
+        self.trace(ctx, scene, grid, TraceJob::Camera { camera, width, height }, opts)
+    }
+
+    pub fn trace_rays(&mut self, ctx: &Context, scene: &GpuScene, grid: &GpuGrid, rays: &[Ray], opts: &TraceOptions) -> Result<TraceResult> {
+        self.trace(ctx, scene, grid, TraceJob::Rays(rays), opts)
+    }
+
+    pub fn trace(&mut self, ctx: &Context, scene: &GpuScene, grid: &GpuGrid, job: TraceJob, opts: &TraceOptions) -> Result<TraceResult> {
+        let start = Instant::now();
+        let [wx, wy] = opts.workgroup;
+        let (source, count, mut push, rays_buf): (u32, u64, Push, Buffer) = match job {
+            TraceJob::Camera { camera, width, height } => {
+                if width == 0 || height == 0 {
+                    bail!("image size {width}x{height} is empty");
+                }
+                let b = camera.basis(width, height);
+                let push = Push {
+                    eye: b.eye.extend(0.0).to_array(),
+                    corner: b.corner.extend(0.0).to_array(),
+                    du: b.du.extend(0.0).to_array(),
+                    dv: b.dv.extend(0.0).to_array(),
+                    width,
+                    height,
+                    ray_count: 0,
+                    row_pitch: width,
+                };
+                (0, width as u64 * height as u64, push, ctx.buffer("no rays", 16, MemoryKind::Device)?)
+            }
+            TraceJob::Rays(rays) => {
+                let push = Push { eye: [0.0; 4], corner: [0.0; 4], du: [0.0; 4], dv: [0.0; 4], width: 0, height: 0, ray_count: rays.len() as u32, row_pitch: 0 };
+                (1, rays.len() as u64, push, ctx.upload("rays", bytemuck::cast_slice(rays))?)
+            }
+        };
+        if count == 0 {
+            return Ok(TraceResult { hits: Vec::new(), gpu_ms: 0.0, host_ms: 0.0 });
+        }
+        if count * 32 > ctx.max_binding_bytes() || count > u32::MAX as u64 {
+            bail!("{count} rays in one launch exceed this device's storage binding limit; split them into batches");
+        }
+        let max = ctx.info.max_workgroup_count;
+        let groups = match (opts.mode, source) {
+            (TraceMode::Subgroup, _) => [opts.persistent_groups.clamp(1, max[0]), 1, 1],
+            (TraceMode::Plain, 0) => [push.width.div_ceil(wx), push.height.div_ceil(wy), 1],
+            (TraceMode::Plain, _) => {
+                // A near-square virtual image over the ray list.
+                let side = (count as f64).sqrt().ceil() as u32;
+                let gx = side.div_ceil(wx).clamp(1, max[0]);
+                push.row_pitch = gx * wx;
+                [gx, (count as u32).div_ceil(push.row_pitch).div_ceil(wy), 1]
+            }
+        };
+        let hits_buf = ctx.buffer("hits", count * 16, MemoryKind::Device)?;
+        let work = ctx.buffer("ray counter", 4, MemoryKind::Device)?;
+        let readback = ctx.buffer("hits readback", count * 16, MemoryKind::Readback)?;
+        let timer = ctx.timer(2)?;
+        let kernel = self.kernel(ctx, source, opts)?;
+        let mut rec = ctx.recorder()?;
+        rec.reset_timer(&timer);
+        rec.fill(&work, 0);
+        rec.barrier(&[&work]);
+        rec.timestamp(&timer, 0);
+        rec.dispatch(
+            kernel,
+            &[&scene.verts, &scene.indices, &grid.params_buf, &grid.cells, &grid.refs, &rays_buf, &hits_buf, &work],
+            bytemuck::bytes_of(&push),
+            groups,
+        )?;
+        rec.barrier(&[&hits_buf]);
+        rec.timestamp(&timer, 1);
+        rec.copy(&hits_buf, &readback, 0, 0, count * 16);
+        rec.host_barrier(&[&readback]);
+        rec.submit_and_wait()?;
+        let gpu_ms = timer.elapsed_ms(&[(0, 1)])?[0];
+        let hits: Vec<Hit> = bytemuck::pod_collect_to_vec(readback.mapped()?);
+        Ok(TraceResult { hits, gpu_ms, host_ms: start.elapsed().as_secs_f64() * 1e3 })
+    }
+}

@@ -1,0 +1,42 @@
+//! Traversal: rays and hits as the GPU stores them, the GPU kernel launches, the CPU mirror of the
+//! kernel, and a brute-force float64 reference.
+
+mod cpu;
+mod gpu;
+mod reference;
+
+pub use cpu::{intersect, trace_cpu, trace_cpu_all};
+pub use gpu::{TraceJob, TraceMode, TraceOptions, TraceResult, Tracer};
+pub use reference::{brute_force_f64, RefHit};
+
+use bytemuck::{Pod, Zeroable};
+
+/// A ray as stored on the GPU and in RAYS files: origin, tmin, direction, tmax.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct Ray {
+    pub origin: [f32; 3],
+    pub tmin: f32,
+    pub dir: [f32; 3],
+    pub tmax: f32,
+}
+
+/// A hit as stored on the GPU and in HITS files: `t` (+inf on a miss), the triangle id
+/// (`MISS` on a miss) and the barycentrics u, v of `p = (1-u-v) v0 + u v1 + v v2`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct Hit {
+    pub t: f32,
+    pub id: u32,
+    pub u: f32,
+    pub v: f32,
+}
+
+pub const MISS: u32 = u32::MAX;
+
+impl Hit {
+    pub const NONE: Hit = Hit { t: f32::INFINITY, id: MISS, u: 0.0, v: 0.0 };
+    pub fn is_hit(&self) -> bool {
+        self.id != MISS
+    }
+}

@@ -1,0 +1,178 @@
+//! One compute pipeline per shader, with its workgroup shape and options as specialization
+//! constants and its storage buffers bound through push descriptors.
+
+use super::context::{Context, Shared};
+use anyhow::{bail, Context as _, Result};
+use ash::vk;
+use std::sync::Arc;
+
+/// What a kernel is built from. Specialization constant ids 0 and 1 are the workgroup's x and y size
+/// (`local_size_x_id = 0, local_size_y_id = 1` in every shader); `spec` adds the shader's own from id 2.
+#[derive(Clone, Debug)]
+pub struct KernelDesc {
+    pub name: &'static str,
+    pub spirv: &'static [u8],
+    pub bindings: u32,
+    pub push_bytes: u32,
+    pub local: [u32; 2],
+    pub spec: Vec<(u32, u32)>,
+    /// Force this subgroup size (needs subgroup size control).
+    pub subgroup_size: Option<u32>,
+    /// The shader's scans rely on full subgroups.
+    pub full_subgroups: bool,
+}
+
+impl KernelDesc {
+    pub fn new(name: &'static str, spirv: &'static [u8], bindings: u32, push_bytes: u32) -> Self {
+        KernelDesc { name, spirv, bindings, push_bytes, local: [256, 1], spec: Vec::new(), subgroup_size: None, full_subgroups: false }
+    }
+    pub fn local(mut self, x: u32, y: u32) -> Self {
+        self.local = [x, y];
+        self
+    }
+    pub fn spec(mut self, id: u32, value: u32) -> Self {
+        self.spec.push((id, value));
+        self
+    }
+    pub fn full_subgroups(mut self) -> Self {
+        self.full_subgroups = true;
+        self
+    }
+}
+
+pub struct Kernel {
+    shared: Arc<Shared>,
+    pub(crate) pipeline: vk::Pipeline,
+    pub(crate) layout: vk::PipelineLayout,
+    set_layout: vk::DescriptorSetLayout,
+    pub bindings: u32,
+    pub push_bytes: u32,
+    pub local: [u32; 2],
+    pub name: &'static str,
+}
+
+impl Drop for Kernel {
+    fn drop(&mut self) {
+        unsafe {
+            let d = &self.shared.device;
+            d.destroy_pipeline(self.pipeline, None);
+            d.destroy_pipeline_layout(self.layout, None);
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}
+
+impl Context {
+    pub fn kernel(&self, desc: &KernelDesc) -> Result<Kernel> {
+        let info = &self.info;
+        let [x, y] = desc.local;
+        if x == 0 || y == 0 || x * y > info.max_workgroup_invocations || x > info.max_workgroup_size[0] || y > info.max_workgroup_size[1] {
+            bail!(
+                "{}: workgroup {x}x{y} is outside this device's limits ({} invocations, {}x{} maximum)",
+                desc.name, info.max_workgroup_invocations, info.max_workgroup_size[0], info.max_workgroup_size[1]
+            );
+        }
+        if x * y > 1024 {
+            bail!("{}: workgroup {x}x{y} exceeds the 1024 invocations gridray's shaders are sized for", desc.name);
+        }
+        if desc.push_bytes > info.max_push_constants {
+            bail!("{}: {} bytes of push constants exceed the device's {}", desc.name, desc.push_bytes, info.max_push_constants);
+        }
+        if let Some(s) = desc.subgroup_size {
+            if !info.subgroup_size_control || s < info.min_subgroup_size || s > info.max_subgroup_size || !s.is_power_of_two() {
+                bail!(
+                    "{}: subgroup size {s} cannot be required on this device (supported {}..{}{})",
+                    desc.name, info.min_subgroup_size, info.max_subgroup_size,
+                    if info.subgroup_size_control { "" } else { ", no subgroup size control" }
+                );
+            }
+        }
+        let dev = &self.shared.device;
+        let words = ash::util::read_spv(&mut std::io::Cursor::new(desc.spirv)).context("reading embedded SPIR-V")?;
+        let module = unsafe { dev.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None) }
+            .with_context(|| format!("creating shader module {}", desc.name))?;
+
+        let bindings: Vec<_> = (0..desc.bindings)
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        let set_layout = unsafe {
+            dev.create_descriptor_set_layout(
+                &vk::DescriptorSetLayoutCreateInfo::default()
+                    .flags(vk::DescriptorSetLayoutCreateFlags::PUSH_DESCRIPTOR_KHR)
+                    .bindings(&bindings),
+                None,
+            )
+        }?;
+        let ranges = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            .offset(0)
+            .size(desc.push_bytes.max(4))];
+        let set_layouts = [set_layout];
+        let layout = unsafe {
+            dev.create_pipeline_layout(
+                &vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts).push_constant_ranges(&ranges),
+                None,
+            )
+        }?;
+
+        let mut values: Vec<(u32, u32)> = vec![(0, x), (1, y)];
+        values.extend(desc.spec.iter().copied());
+        let entries: Vec<_> = values
+            .iter()
+            .enumerate()
+            .map(|(i, (id, _))| vk::SpecializationMapEntry { constant_id: *id, offset: (i * 4) as u32, size: 4 })
+            .collect();
+        let data: Vec<u8> = values.iter().flat_map(|(_, v)| v.to_le_bytes()).collect();
+        let spec = vk::SpecializationInfo::default().map_entries(&entries).data(&data);
+        let mut flags = vk::PipelineShaderStageCreateFlags::empty();
+        let full_ok = desc.full_subgroups && info.subgroup_size_control && x % desc.subgroup_size.unwrap_or(info.max_subgroup_size) == 0;
+        if full_ok {
+            flags |= vk::PipelineShaderStageCreateFlags::REQUIRE_FULL_SUBGROUPS;
+        }
+        let mut required = vk::PipelineShaderStageRequiredSubgroupSizeCreateInfo::default()
+            .required_subgroup_size(desc.subgroup_size.unwrap_or(0));
+        let mut stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module)
+            .name(c"main")
+            .specialization_info(&spec)
+            .flags(flags);
+        if desc.subgroup_size.is_some() {
+            stage = stage.push_next(&mut required);
+        }
+        let created = unsafe {
+            dev.create_compute_pipelines(
+                vk::PipelineCache::null(),
+                &[vk::ComputePipelineCreateInfo::default().stage(stage).layout(layout)],
+                None,
+            )
+        };
+        unsafe { dev.destroy_shader_module(module, None) };
+        let pipeline = match created {
+            Ok(p) => p[0],
+            Err((_, e)) => {
+                unsafe {
+                    dev.destroy_pipeline_layout(layout, None);
+                    dev.destroy_descriptor_set_layout(set_layout, None);
+                }
+                bail!("creating compute pipeline {}: {e}", desc.name);
+            }
+        };
+        Ok(Kernel {
+            shared: self.shared.clone(),
+            pipeline,
+            layout,
+            set_layout,
+            bindings: desc.bindings,
+            push_bytes: desc.push_bytes,
+            local: desc.local,
+            name: desc.name,
+        })
+    }
+}

@@ -1,0 +1,218 @@
+//! Recording and submitting one command buffer: dispatches, explicit buffer barriers, transfers and
+//! timestamps. `submit_and_wait` blocks on a fence.
+
+use super::{Buffer, Context, Kernel, Timer};
+use anyhow::{bail, Context as _, Result};
+use ash::vk;
+
+pub struct Recorder<'a> {
+    ctx: &'a Context,
+    cb: vk::CommandBuffer,
+    submitted: bool,
+}
+
+impl Drop for Recorder<'_> {
+    fn drop(&mut self) {
+        if !self.submitted {
+            unsafe { self.ctx.shared.device.free_command_buffers(self.ctx.shared.cmd_pool, &[self.cb]) };
+        }
+    }
+}
+
+impl Context {
+    pub fn recorder(&self) -> Result<Recorder<'_>> {
+        let dev = &self.shared.device;
+        let cb = unsafe {
+            dev.allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(self.shared.cmd_pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(1),
+            )
+        }
+        .context("allocating a command buffer")?[0];
+        let rec = Recorder { ctx: self, cb, submitted: false };
+        unsafe {
+            dev.begin_command_buffer(
+                cb,
+                &vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+            )
+        }
+        .context("vkBeginCommandBuffer")?;
+        Ok(rec)
+    }
+}
+
+/// Everything a compute or transfer command of gridray can do to a buffer.
+const SRC_STAGES: vk::PipelineStageFlags =
+    vk::PipelineStageFlags::from_raw(vk::PipelineStageFlags::COMPUTE_SHADER.as_raw() | vk::PipelineStageFlags::TRANSFER.as_raw());
+const SRC_ACCESS: vk::AccessFlags =
+    vk::AccessFlags::from_raw(vk::AccessFlags::SHADER_WRITE.as_raw() | vk::AccessFlags::TRANSFER_WRITE.as_raw());
+const DST_ACCESS: vk::AccessFlags = vk::AccessFlags::from_raw(
+    vk::AccessFlags::SHADER_READ.as_raw()
+        | vk::AccessFlags::SHADER_WRITE.as_raw()
+        | vk::AccessFlags::TRANSFER_READ.as_raw()
+        | vk::AccessFlags::TRANSFER_WRITE.as_raw(),
+);
+
+impl Recorder<'_> {
+    fn dev(&self) -> &ash::Device {
+        &self.ctx.shared.device
+    }
+
+    /// Dispatches `groups` workgroups with `buffers` bound in order and `push` as push constants.
+    pub fn dispatch(&mut self, k: &Kernel, buffers: &[&Buffer], push: &[u8], groups: [u32; 3]) -> Result<()> {
+        if buffers.len() != k.bindings as usize {
+            bail!("{}: {} buffers given for {} bindings", k.name, buffers.len(), k.bindings);
+        }
+        if push.len() as u32 > k.push_bytes.max(4) {
+            bail!("{}: {} bytes of push constants for a {}-byte range", k.name, push.len(), k.push_bytes);
+        }
+        let limit = self.ctx.max_binding_bytes();
+        for b in buffers {
+            if b.size > limit {
+                bail!("{}: buffer '{}' of {} bytes exceeds the device's {limit}-byte storage binding limit", k.name, b.name, b.size);
+            }
+        }
+        let max = self.ctx.info.max_workgroup_count;
+        if groups.iter().zip(max.iter()).any(|(g, m)| g > m) {
+            bail!("{}: {:?} workgroups exceed the device's {:?}", k.name, groups, max);
+        }
+        if groups.contains(&0) {
+            return Ok(());
+        }
+        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
+            .iter()
+            .map(|b| [vk::DescriptorBufferInfo::default().buffer(b.raw).offset(0).range(vk::WHOLE_SIZE)])
+            .collect();
+        let writes: Vec<_> = infos
+            .iter()
+            .enumerate()
+            .map(|(i, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_binding(i as u32)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .buffer_info(info)
+            })
+            .collect();
+        unsafe {
+            let dev = self.dev();
+            dev.cmd_bind_pipeline(self.cb, vk::PipelineBindPoint::COMPUTE, k.pipeline);
+            self.ctx.shared.push_descriptor.cmd_push_descriptor_set(
+                self.cb,
+                vk::PipelineBindPoint::COMPUTE,
+                k.layout,
+                0,
+                &writes,
+            );
+            if !push.is_empty() {
+                dev.cmd_push_constants(self.cb, k.layout, vk::ShaderStageFlags::COMPUTE, 0, push);
+            }
+            dev.cmd_dispatch(self.cb, groups[0], groups[1], groups[2]);
+        }
+        Ok(())
+    }
+
+    /// `groups` workgroups of a 1D kernel, spread over x and y when there are more than the
+    /// device allows in x (the shader linearises them with `linear_group_id()`). Returns the
+    /// grid it used; the shader must ignore the surplus groups of the last row.
+    pub fn dispatch_linear(&mut self, k: &Kernel, buffers: &[&Buffer], push: &[u8], groups: u32) -> Result<()> {
+        let grid = self.linear_grid(groups);
+        self.dispatch(k, buffers, push, grid)
+    }
+
+    pub fn linear_grid(&self, groups: u32) -> [u32; 3] {
+        let max_x = self.ctx.info.max_workgroup_count[0].max(1);
+        if groups <= max_x {
+            [groups, 1, 1]
+        } else {
+            [max_x, groups.div_ceil(max_x), 1]
+        }
+    }
+
+    /// Makes earlier compute and transfer writes to `buffers` visible to later compute and transfer
+    /// commands, and orders all earlier commands before all later ones.
+    pub fn barrier(&mut self, buffers: &[&Buffer]) {
+        self.buffer_barrier(buffers, SRC_STAGES, DST_ACCESS);
+    }
+
+    /// Makes device writes to `buffers` visible to the host after the submission's fence.
+    pub fn host_barrier(&mut self, buffers: &[&Buffer]) {
+        self.buffer_barrier(buffers, vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ);
+    }
+
+    fn buffer_barrier(&mut self, buffers: &[&Buffer], dst_stage: vk::PipelineStageFlags, dst_access: vk::AccessFlags) {
+        let barriers: Vec<_> = buffers
+            .iter()
+            .map(|b| {
+                vk::BufferMemoryBarrier::default()
+                    .src_access_mask(SRC_ACCESS)
+                    .dst_access_mask(dst_access)
+                    .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                    .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                    .buffer(b.raw)
+                    .offset(0)
+                    .size(vk::WHOLE_SIZE)
+            })
+            .collect();
+        unsafe {
+            self.dev().cmd_pipeline_barrier(
+                self.cb,
+                SRC_STAGES,
+                if dst_stage == vk::PipelineStageFlags::HOST { dst_stage } else { SRC_STAGES },
+                vk::DependencyFlags::empty(),
+                &[],
+                &barriers,
+                &[],
+            )
+        };
+    }
+
+    /// Fills the whole buffer with a repeated 32-bit value.
+    pub fn fill(&mut self, b: &Buffer, value: u32) {
+        unsafe { self.dev().cmd_fill_buffer(self.cb, b.raw, 0, vk::WHOLE_SIZE, value) };
+    }
+
+    /// Writes a small amount of data (at most 64 KiB) inline.
+    pub fn update(&mut self, b: &Buffer, offset: u64, data: &[u8]) {
+        unsafe { self.dev().cmd_update_buffer(self.cb, b.raw, offset, data) };
+    }
+
+    pub fn copy(&mut self, src: &Buffer, dst: &Buffer, src_offset: u64, dst_offset: u64, size: u64) {
+        if size == 0 {
+            return;
+        }
+        let region = vk::BufferCopy { src_offset, dst_offset, size };
+        unsafe { self.dev().cmd_copy_buffer(self.cb, src.raw, dst.raw, &[region]) };
+    }
+
+    pub fn reset_timer(&mut self, t: &Timer) {
+        unsafe { self.dev().cmd_reset_query_pool(self.cb, t.pool, 0, t.count) };
+    }
+
+    /// A timestamp taken when every earlier command of the queue has completed.
+    pub fn timestamp(&mut self, t: &Timer, index: u32) {
+        unsafe { self.dev().cmd_write_timestamp(self.cb, vk::PipelineStageFlags::BOTTOM_OF_PIPE, t.pool, index) };
+    }
+
+    pub fn submit_and_wait(mut self) -> Result<()> {
+        let dev = self.dev().clone();
+        let shared = &self.ctx.shared;
+        unsafe { dev.end_command_buffer(self.cb) }.context("vkEndCommandBuffer")?;
+        let fence = unsafe { dev.create_fence(&vk::FenceCreateInfo::default(), None) }.context("vkCreateFence")?;
+        let cbs = [self.cb];
+        let submit = vk::SubmitInfo::default().command_buffers(&cbs);
+        let result = unsafe { dev.queue_submit(shared.queue, &[submit], fence) }
+            .context("vkQueueSubmit")
+            .and_then(|_| unsafe { dev.wait_for_fences(&[fence], true, u64::MAX) }.context("waiting for the GPU (device lost?)"));
+        unsafe {
+            dev.destroy_fence(fence, None);
+            if result.is_ok() {
+                dev.free_command_buffers(shared.cmd_pool, &cbs);
+            }
+        }
+        // On failure the command buffer may still be in use; leak it rather than free it in flight.
+        self.submitted = true;
+        result
+    }
+}

@@ -1,0 +1,228 @@
+//! GPU traversal hits equal CPU traversal hits (triangle id, t within a tolerance), over cameras
+//! outside and inside the grid and over ray buffers, for both traversal variants; and both agree
+//! with a float64 brute-force reference.
+
+mod common;
+use common::*;
+use glam::Vec3;
+use gridray::grid::{GpuGrid, GpuScene};
+use gridray::render::Camera;
+use gridray::scene::{cornell_room, Scene};
+use gridray::traverse::{brute_force_f64, trace_cpu, Hit, Ray, TraceMode, TraceOptions};
+use rand::Rng;
+
+const T_REL: f32 = 1e-5;
+
+fn same(a: &Hit, b: &Hit) -> bool {
+    if !a.is_hit() || !b.is_hit() {
+        return a.is_hit() == b.is_hit();
+    }
+    let close = (a.t - b.t).abs() <= T_REL * a.t.abs().max(b.t.abs()).max(1e-20);
+    close && (a.id == b.id || close)
+}
+
+/// Compares GPU hits to the CPU mirror; returns the number of rays that hit.
+fn compare(scene: &Scene, gpu_hits: &[Hit], rays: &[Ray], grid_cpu: &gridray::grid::Grid, what: &str) -> usize {
+    let mut bad = Vec::new();
+    for (i, r) in rays.iter().enumerate() {
+        let c = trace_cpu(scene, grid_cpu, r);
+        if !same(&gpu_hits[i], &c) {
+            bad.push((i, gpu_hits[i], c));
+        }
+        if c.is_hit() {
+            assert_eq!(gpu_hits[i].id == c.id || !same(&gpu_hits[i], &c), true);
+        }
+    }
+    // Identical f32 operations on both sides; allow one disagreement in 10^4 for devices whose
+    // division is not correctly rounded (lavapipe shows none).
+    assert!(bad.len() <= rays.len() / 10_000, "{what}: {} of {} rays differ, first {:?}", bad.len(), rays.len(), &bad[..bad.len().min(5)]);
+    gpu_hits.iter().filter(|h| h.is_hit()).count()
+}
+
+fn cameras(scene: &Scene, n: usize, seed: u64) -> Vec<Camera> {
+    let (lo, hi) = scene.bounds();
+    let c = (lo + hi) * 0.5;
+    let ext = hi - lo;
+    let mut r = rng(seed);
+    (0..n)
+        .map(|i| {
+            let inside = i % 2 == 0;
+            let eye = if inside {
+                lo + ext * Vec3::new(r.gen_range(0.1..0.9), r.gen_range(0.1..0.9), r.gen_range(0.1..0.9))
+            } else {
+                c + Vec3::new(r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0)).normalize() * ext.length() * 1.2
+            };
+            let target = lo + ext * Vec3::new(r.gen(), r.gen(), r.gen());
+            Camera { eye, target, up: Vec3::Y, fov_y_deg: r.gen_range(30.0..80.0) }
+        })
+        .collect()
+}
+
+fn camera_rays(cam: &Camera, w: u32, h: u32) -> Vec<Ray> {
+    let b = cam.basis(w, h);
+    (0..h).flat_map(|y| (0..w).map(move |x| b.ray(x, y))).collect()
+}
+
+fn run_cameras(scene: &Scene, seed: u64) {
+    let mut g = gpu();
+    let (gs, grid): (GpuScene, GpuGrid) = g.build(scene);
+    let cpu_grid = grid.download(&g.ctx).unwrap();
+    let (w, h) = (96, 64);
+    let mut total_hits = 0;
+    for (i, cam) in cameras(scene, 6, seed).iter().enumerate() {
+        let rays = camera_rays(cam, w, h);
+        for (mode, wg) in [(TraceMode::Plain, [8, 8]), (TraceMode::Subgroup, [8, 8]), (TraceMode::Plain, [16, 4]), (TraceMode::Subgroup, [32, 1])] {
+            let opts = TraceOptions { workgroup: wg, mode, persistent_groups: 16, subgroup_size: None };
+            let Gpu { ctx, tracer, .. } = &mut *g;
+            let r = tracer.trace_camera(ctx, &gs, &grid, cam, w, h, &opts).unwrap();
+            assert_eq!(r.hits.len(), rays.len());
+            total_hits += compare(scene, &r.hits, &rays, &cpu_grid, &format!("{} camera {i} {mode:?} {wg:?}", scene.name));
+        }
+    }
+    assert!(total_hits > 0, "{}: no ray hit anything", scene.name);
+    g.assert_clean();
+}
+
+#[test]
+fn cameras_default_scene() {
+    run_cameras(&cornell_room(), 20);
+}
+
+#[test]
+fn cameras_soup() {
+    run_cameras(&soup(2000, 0.1, 21), 22);
+}
+
+#[test]
+fn cameras_flat_scene() {
+    run_cameras(&flat(300, 23), 24);
+}
+
+/// Random rays from a buffer, with tmin/tmax windows, against the CPU mirror and the float64
+/// reference: no false hits, no wrong triangle, t close, and false misses only at edges.
+#[test]
+fn ray_buffer_against_reference() {
+    let scene = soup(400, 0.15, 30);
+    let mut g = gpu();
+    let (gs, grid) = g.build(&scene);
+    let cpu_grid = grid.download(&g.ctx).unwrap();
+    let mut r = rng(31);
+    let mut rays = Vec::new();
+    for i in 0..6000 {
+        // Aim at a random point of a random triangle so that most rays must hit.
+        let t = r.gen_range(0..scene.triangle_count());
+        let [a, b, c] = scene.triangle(t);
+        let (mut u, mut v) = (r.gen::<f32>(), r.gen::<f32>());
+        if u + v > 1.0 {
+            (u, v) = (1.0 - u, 1.0 - v);
+        }
+        let p = a + (b - a) * u + (c - a) * v;
+        let o = Vec3::new(r.gen_range(-0.5..1.5), r.gen_range(-0.5..1.5), r.gen_range(-0.5..1.5));
+        let (tmin, tmax) = match i % 3 {
+            0 => (0.0, f32::INFINITY),
+            1 => (r.gen_range(0.0..0.5), r.gen_range(0.5..2.0)),
+            _ => (0.0, 1.0 + 1e-4), // ends just past the aimed point
+        };
+        rays.push(Ray { origin: o.to_array(), tmin, dir: (p - o).to_array(), tmax });
+    }
+    for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+        let opts = TraceOptions { mode, persistent_groups: 8, ..Default::default() };
+        let Gpu { ctx, tracer, .. } = &mut *g;
+        let res = tracer.trace_rays(ctx, &gs, &grid, &rays, &opts).unwrap();
+        compare(&scene, &res.hits, &rays, &cpu_grid, &format!("ray buffer {mode:?}"));
+        let (mut false_miss, mut must_hit) = (0, 0);
+        for (ray, h) in rays.iter().zip(&res.hits) {
+            match brute_force_f64(&scene, ray) {
+                None => assert!(!h.is_hit(), "false hit {h:?} for {ray:?}"),
+                Some(rf) => {
+                    must_hit += 1;
+                    if !h.is_hit() {
+                        false_miss += 1;
+                        continue;
+                    }
+                    let rel = ((h.t as f64 - rf.t) / rf.t).abs();
+                    // f32 error in t grows as the ray grazes the triangle: scale by 1/cos.
+                    let [a, b, c] = scene.triangle(rf.id as usize);
+                    let n = (b - a).cross(c - a).normalize();
+                    let cos = n.dot(Vec3::from(ray.dir).normalize()).abs().max(1e-6) as f64;
+                    assert!(rel < 1e-5 / cos, "t {} (triangle {}) vs reference {} (triangle {}) for {ray:?}", h.t, h.id, rf.t, rf.id);
+                    if h.id != rf.id {
+                        // Only a tie at the same distance may pick another triangle.
+                        assert!(rel < 1e-5, "triangle {} instead of {} for {ray:?}", h.id, rf.id);
+                    }
+                }
+            }
+        }
+        assert!(must_hit > 4000, "only {must_hit} rays must hit");
+        assert!(false_miss * 1000 <= must_hit, "{false_miss} false misses of {must_hit}");
+    }
+    g.assert_clean();
+}
+
+/// Rays that must be misses and must not hang: NaN, inf, zero direction, empty interval.
+#[test]
+fn invalid_rays_miss() {
+    let scene = cornell_room();
+    let mut g = gpu();
+    let (gs, grid) = g.build(&scene);
+    let o = [0.0, 1.0, 3.0];
+    let d = [0.0, 0.0, -1.0];
+    let nan = f32::NAN;
+    let inf = f32::INFINITY;
+    let rays = vec![
+        Ray { origin: [nan, 1.0, 3.0], tmin: 0.0, dir: d, tmax: inf },
+        Ray { origin: o, tmin: 0.0, dir: [nan, 0.0, -1.0], tmax: inf },
+        Ray { origin: [inf, 1.0, 3.0], tmin: 0.0, dir: d, tmax: inf },
+        Ray { origin: o, tmin: 0.0, dir: [0.0, -inf, 0.0], tmax: inf },
+        Ray { origin: o, tmin: 0.0, dir: [0.0, 0.0, 0.0], tmax: inf },
+        Ray { origin: o, tmin: 0.0, dir: [-0.0, -0.0, -0.0], tmax: inf },
+        Ray { origin: o, tmin: 5.0, dir: d, tmax: 1.0 },
+        Ray { origin: o, tmin: nan, dir: d, tmax: inf },
+        Ray { origin: o, tmin: 0.0, dir: d, tmax: 1.0 }, // stops before the room
+        Ray { origin: [0.0, 1.5, 3.0], tmin: 0.0, dir: d, tmax: inf }, // the one valid ray: the back wall
+    ];
+    let Gpu { ctx, tracer, .. } = &mut *g;
+    let res = tracer.trace_rays(ctx, &gs, &grid, &rays, &TraceOptions::default()).unwrap();
+    for (i, h) in res.hits[..9].iter().enumerate() {
+        assert_eq!(*h, Hit::NONE, "ray {i} must miss");
+    }
+    let last = res.hits[9];
+    assert!(last.is_hit());
+    assert!((last.t - 4.0).abs() < 1e-5, "back wall at distance 4, got {}", last.t);
+    g.assert_clean();
+}
+
+/// Axis-parallel rays with +0.0 and -0.0 components, starting inside the grid and on its faces.
+#[test]
+fn axis_parallel_and_signed_zero() {
+    let scene = cornell_room();
+    let mut g = gpu();
+    let (gs, grid) = g.build(&scene);
+    let cpu_grid = grid.download(&g.ctx).unwrap();
+    let mut rays = Vec::new();
+    for &z in &[0.0f32, -0.0] {
+        for &dir in &[[1.0, z, z], [-1.0, z, z], [z, 1.0, z], [z, -1.0, z], [z, z, -1.0], [z, z, 1.0]] {
+            for &o in &[[0.0, 1.0, 0.0], [-0.9, 0.1, 0.9], [0.5, 1.5, -0.5], [0.0, 0.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 2.0, 0.0]] {
+                rays.push(Ray { origin: o, tmin: 0.0, dir, tmax: f32::INFINITY });
+            }
+        }
+    }
+    let Gpu { ctx, tracer, .. } = &mut *g;
+    let res = tracer.trace_rays(ctx, &gs, &grid, &rays, &TraceOptions::default()).unwrap();
+    compare(&scene, &res.hits, &rays, &cpu_grid, "axis-parallel");
+    // Every ray starting strictly inside the closed part of the room hits a wall, the floor,
+    // the ceiling or an object, except those leaving through the open front (+z).
+    for (r, h) in rays.iter().zip(&res.hits) {
+        if r.dir[2] <= 0.0 && r.origin == [0.0, 1.0, 0.0] {
+            assert!(h.is_hit(), "{r:?} must hit");
+        }
+        if let Some(rf) = brute_force_f64(&scene, r) {
+            if h.is_hit() {
+                assert!(((h.t as f64) - rf.t).abs() <= 1e-5 * rf.t.max(1.0), "{r:?}: t {} vs {}", h.t, rf.t);
+            }
+        } else {
+            assert!(!h.is_hit(), "{r:?}: false hit {h:?}");
+        }
+    }
+    g.assert_clean();
+}
