@@ -32,71 +32,77 @@ layout(push_constant) uniform Push {
     uint height;
     uint ray_count;
     uint row_pitch; // rays per dispatch row in the 2D launch over a ray buffer
+    uint rounds;    // persistent launch: work fetches per subgroup at most
 } pc;
 
 #define INF uintBitsToFloat(0x7f800000u)
 
-Hit trace(vec3 o, vec3 d, float tmin, float tmax) {
-    Hit h = Hit(INF, 0xffffffffu, 0.0, 0.0);
-    if (any(isnan(o)) || any(isinf(o)) || any(isnan(d)) || any(isinf(d)) || isnan(tmin) || isnan(tmax)
-        || all(equal(d, vec3(0.0))) || !(tmin <= tmax)) {
-        return h;
-    }
-    vec3 bmin = g.bmin.xyz;
-    vec3 bmax = g.bmax.xyz;
-    ivec3 res = ivec3(g.res.xyz);
-    // Slab test. A zero component (+0 or -0) is handled explicitly: the ray either lies between
-    // the two planes for all t or misses, and no 0 * inf is ever formed.
-    precise vec3 inv_d = 1.0 / d;
-    float t0 = tmin;
-    float t1 = tmax;
+// Slab test against the grid box. A zero direction component (+0 or -0) is handled explicitly:
+// the ray either lies between that axis' planes for all t or misses, and no 0 * inf is formed.
+bool clip_to_box(vec3 o, vec3 d, vec3 inv_d, inout float t0, inout float t1) {
+    bool inside = true;
     for (int a = 0; a < 3; ++a) {
         if (d[a] == 0.0) {
-            if (o[a] < bmin[a] || o[a] > bmax[a]) return h;
+            inside = inside && o[a] >= g.bmin[a] && o[a] <= g.bmax[a];
         } else {
-            precise float ta = (bmin[a] - o[a]) * inv_d[a];
-            precise float tb = (bmax[a] - o[a]) * inv_d[a];
+            precise float ta = (g.bmin[a] - o[a]) * inv_d[a];
+            precise float tb = (g.bmax[a] - o[a]) * inv_d[a];
             t0 = max(t0, min(ta, tb));
             t1 = min(t1, max(ta, tb));
         }
     }
-    if (!(t0 <= t1)) return h;
+    return inside && t0 <= t1;
+}
 
-    precise vec3 p = o + t0 * d;
-    precise vec3 pc_f = (p - bmin) * g.inv_cell.xyz;
-    ivec3 c = clamp(ivec3(floor(pc_f)), ivec3(0), res - 1);
-    // Step sign from the comparison with zero, never from the sign bit: -0.0 does not step.
-    ivec3 step_dir = ivec3(greaterThan(d, vec3(0.0))) - ivec3(lessThan(d, vec3(0.0)));
-    vec3 next_t;
-    for (int a = 0; a < 3; ++a) {
-        if (step_dir[a] == 0) {
-            next_t[a] = INF;
-        } else {
-            // Exit distance recomputed from the integer cell coordinate on every step.
-            precise float plane = bmin[a] + float(c[a] + (step_dir[a] > 0 ? 1 : 0)) * g.cell[a];
-            next_t[a] = (plane - o[a]) * inv_d[a];
-        }
-    }
-    uint max_steps = uint(res.x + res.y + res.z) + 2u;
-    for (uint s = 0u; s < max_steps; ++s) {
-        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t1));
-        uvec2 range = cells[(uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x)];
-        for (uint r = range.x; r < range.y; ++r) {
-            uint tri = refs[r];
-            vec3 v0, v1, v2;
-            load_triangle(tri, v0, v1, v2);
-            float t, u, v;
-            if (intersect_triangle(o, d, v0, v1, v2, t, u, v) && t >= tmin && t <= tmax
-                && (t < h.t || (t == h.t && tri < h.id))) {
-                h = Hit(t, tri, u, v);
+// Distance along the ray to the exit plane of cell coordinate c on each axis, recomputed from the
+// integer coordinate (never accumulated); +inf on axes the ray does not move along.
+vec3 exit_planes(vec3 o, vec3 inv_d, ivec3 c, ivec3 step_dir) {
+    precise vec3 planes = g.bmin.xyz + vec3(c + ivec3(greaterThan(step_dir, ivec3(0)))) * g.cell.xyz;
+    precise vec3 t = (planes - o) * inv_d;
+    return mix(t, vec3(INF), equal(step_dir, ivec3(0)));
+}
+
+Hit trace(vec3 o, vec3 d, float tmin, float tmax) {
+    Hit h = Hit(INF, 0xffffffffu, 0.0, 0.0);
+    bool valid = !(any(isnan(o)) || any(isinf(o)) || any(isnan(d)) || any(isinf(d)) || isnan(tmin)
+                   || isnan(tmax) || all(equal(d, vec3(0.0))) || !(tmin <= tmax));
+    precise vec3 inv_d = 1.0 / d;
+    float t0 = tmin;
+    float t1 = tmax;
+    if (valid && clip_to_box(o, d, inv_d, t0, t1)) {
+        ivec3 res = ivec3(g.res.xyz);
+        precise vec3 p = o + t0 * d;
+        precise vec3 pc_f = (p - g.bmin.xyz) * g.inv_cell.xyz;
+        ivec3 c = clamp(ivec3(floor(pc_f)), ivec3(0), res - 1);
+        // Step sign from the comparison with zero, never from the sign bit: -0.0 does not step.
+        ivec3 step_dir = ivec3(greaterThan(d, vec3(0.0))) - ivec3(lessThan(d, vec3(0.0)));
+        vec3 next_t = exit_planes(o, inv_d, c, step_dir);
+        // Each step advances one axis by one cell, so a walk can never take more steps than this.
+        uint max_steps = uint(res.x + res.y + res.z) + 2u;
+        bool walking = true;
+        for (uint s = 0u; walking && s < max_steps; ++s) {
+            float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t1));
+            uvec2 range = cells[(uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x)];
+            for (uint r = range.x; r < range.y; ++r) {
+                uint tri = refs[r];
+                vec3 v0, v1, v2;
+                load_triangle(tri, v0, v1, v2);
+                float t, u, v;
+                if (intersect_triangle(o, d, v0, v1, v2, t, u, v) && t >= tmin && t <= tmax
+                    && (t < h.t || (t == h.t && tri < h.id))) {
+                    h = Hit(t, tri, u, v);
+                }
             }
+            // Step along the axis whose cell plane comes first (ties: x, then y, then z).
+            bvec3 pick = next_t.x <= next_t.y
+                ? (next_t.x <= next_t.z ? bvec3(true, false, false) : bvec3(false, false, true))
+                : (next_t.y <= next_t.z ? bvec3(false, true, false) : bvec3(false, false, true));
+            ivec3 nc = c + ivec3(pick) * step_dir;
+            bool leaves = any(lessThan(nc, ivec3(0))) || any(greaterThanEqual(nc, res));
+            walking = !(h.t <= t_exit || t_exit >= t1 || leaves);
+            c = nc;
+            next_t = mix(next_t, exit_planes(o, inv_d, c, step_dir), pick);
         }
-        if (h.t <= t_exit || t_exit >= t1) break;
-        int a = next_t.x <= next_t.y ? (next_t.x <= next_t.z ? 0 : 2) : (next_t.y <= next_t.z ? 1 : 2);
-        c[a] += step_dir[a];
-        if (c[a] < 0 || c[a] >= res[a]) break;
-        precise float plane = bmin[a] + float(c[a] + (step_dir[a] > 0 ? 1 : 0)) * g.cell[a];
-        next_t[a] = (plane - o[a]) * inv_d[a];
     }
     return h;
 }
@@ -138,8 +144,10 @@ void main() {
         return;
     }
     uint total = RAY_SOURCE == 0u ? ((pc.width + 7u) / 8u) * ((pc.height + 7u) / 8u) * 64u : pc.ray_count;
-    // Bounded: each round takes at least one new slot from a counter that only grows.
-    for (;;) {
+    // At most pc.rounds fetches per subgroup; the host launches enough workgroups that all slots are
+    // taken. The bound keeps llvmpipe, which cuts any loop after 65535 iterations per invocation
+    // and runs workgroups one after another, from handing all rays to the first workgroup.
+    for (uint round = 0u; round < pc.rounds; ++round) {
         uint base = 0u;
         if (subgroupElect()) {
             base = atomicAdd(next_ray, gl_SubgroupSize);

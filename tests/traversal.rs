@@ -226,3 +226,24 @@ fn axis_parallel_and_signed_zero() {
     }
     g.assert_clean();
 }
+
+/// Both variants give identical hits on a full-size image, including the persistent launch with
+/// a single workgroup (every ray taken through the subgroup work counter).
+#[test]
+fn variants_agree_on_a_full_image() {
+    let scene = cornell_room();
+    let mut g = gpu();
+    let (gs, grid) = g.build(&scene);
+    let cam = scene.camera.unwrap();
+    let Gpu { ctx, tracer, .. } = &mut *g;
+    let plain = TraceOptions { mode: TraceMode::Plain, ..Default::default() };
+    let reference = tracer.trace_camera(ctx, &gs, &grid, &cam, 512, 512, &plain).unwrap().hits;
+    for groups in [1, 7, 1024] {
+        let opts = TraceOptions { mode: TraceMode::Subgroup, persistent_groups: groups, ..Default::default() };
+        let hits = tracer.trace_camera(ctx, &gs, &grid, &cam, 512, 512, &opts).unwrap().hits;
+        let differ = hits.iter().zip(&reference).filter(|(a, b)| a != b).count();
+        assert_eq!(differ, 0, "subgroup variant with {groups} groups differs on {differ} rays");
+    }
+    assert!(reference.iter().filter(|h| h.is_hit()).count() > 200_000);
+    g.assert_clean();
+}

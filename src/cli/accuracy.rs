@@ -32,13 +32,28 @@ fn t_of(scene: &Scene, tri: u32, r: &Ray) -> Option<f64> {
     brute_force_f64(&one, r).map(|h| h.t)
 }
 
+/// `samples` distinct indices below `n`, scattered over the whole range (an image's rays are in
+/// row order, so a plain stride would sample a few columns only).
+fn spread_sample(n: usize, samples: usize) -> Vec<usize> {
+    let gcd = |mut a: u64, mut b: u64| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let mut mult = 0x9E37_79B1u64 % n as u64;
+    while n > 1 && (mult == 0 || gcd(mult, n as u64) != 1) {
+        mult += 1;
+    }
+    (0..samples.min(n) as u64).map(|k| ((k * mult.max(1)) % n as u64) as usize).collect()
+}
+
 /// Compares `hits[i]` with the reference for `rays[i]`, for `samples` evenly spaced rays.
 pub fn sample_accuracy(scene: &Scene, rays: &[Ray], hits: &[Hit], samples: usize) -> Accuracy {
     if rays.is_empty() || samples == 0 {
         return Accuracy::default();
     }
-    let stride = (rays.len() / samples.min(rays.len())).max(1);
-    let picks: Vec<usize> = (0..rays.len()).step_by(stride).take(samples).collect();
+    let picks = spread_sample(rays.len(), samples);
     let outcomes: Vec<(u8, Option<f64>)> = picks
         .par_iter()
         .map(|&i| {

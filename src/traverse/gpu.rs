@@ -55,6 +55,8 @@ struct Push {
     height: u32,
     ray_count: u32,
     row_pitch: u32,
+    rounds: u32,
+    _pad: [u32; 3],
 }
 
 type KernelKey = (u32, TraceMode, [u32; 2], Option<u32>);
@@ -111,11 +113,13 @@ impl Tracer {
                     height,
                     ray_count: 0,
                     row_pitch: width,
+                    rounds: 0,
+                    _pad: [0; 3],
                 };
                 (0, width as u64 * height as u64, push, ctx.buffer("no rays", 16, MemoryKind::Device)?)
             }
             TraceJob::Rays(rays) => {
-                let push = Push { eye: [0.0; 4], corner: [0.0; 4], du: [0.0; 4], dv: [0.0; 4], width: 0, height: 0, ray_count: rays.len() as u32, row_pitch: 0 };
+                let push = Push { eye: [0.0; 4], corner: [0.0; 4], du: [0.0; 4], dv: [0.0; 4], width: 0, height: 0, ray_count: rays.len() as u32, row_pitch: 0, rounds: 0, _pad: [0; 3] };
                 (1, rays.len() as u64, push, ctx.upload("rays", bytemuck::cast_slice(rays))?)
             }
         };
@@ -127,7 +131,19 @@ impl Tracer {
         }
         let max = ctx.info.max_workgroup_count;
         let groups = match (opts.mode, source) {
-            (TraceMode::Subgroup, _) => [opts.persistent_groups.clamp(1, max[0]), 1, 1],
+            (TraceMode::Subgroup, _) => {
+                // Slots the kernel hands out (camera rays go in whole 8x8 tiles).
+                let slots = if source == 0 { (push.width.div_ceil(8) * push.height.div_ceil(8)) as u64 * 64 } else { count };
+                // A CPU device runs workgroups one after another and cuts loops after 65535
+                // iterations, so there each subgroup takes a few batches only and more groups run.
+                let rounds: u64 = if ctx.info.kind == "CPU" { 16 } else { u32::MAX as u64 };
+                let wg = (wx * wy) as u64;
+                let needed = slots.div_ceil(wg * rounds);
+                let groups = (opts.persistent_groups as u64).max(needed).clamp(1, max[0] as u64);
+                // Every slot must be taken: raise the rounds if the group count hit the limit.
+                push.rounds = rounds.max(slots.div_ceil(groups * wg)).min(u32::MAX as u64) as u32;
+                [groups as u32, 1, 1]
+            }
             (TraceMode::Plain, 0) => [push.width.div_ceil(wx), push.height.div_ceil(wy), 1],
             (TraceMode::Plain, _) => {
                 // A near-square virtual image over the ray list.
