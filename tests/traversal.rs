@@ -8,7 +8,7 @@ use glam::Vec3;
 use gridray::grid::{GpuGrid, GpuScene};
 use gridray::render::Camera;
 use gridray::scene::{cornell_room, Scene};
-use gridray::traverse::{brute_force_f64, trace_cpu, Hit, Ray, TraceMode, TraceOptions};
+use gridray::traverse::{brute_force_f64, trace_cpu, Hit, Query, Ray, TraceMode, TraceOptions};
 use rand::Rng;
 
 const T_REL: f32 = 1e-5;
@@ -25,7 +25,7 @@ fn same(a: &Hit, b: &Hit) -> bool {
 fn compare(scene: &Scene, gpu_hits: &[Hit], rays: &[Ray], grid_cpu: &gridray::grid::Grid, what: &str) -> usize {
     let mut bad = Vec::new();
     for (i, r) in rays.iter().enumerate() {
-        let c = trace_cpu(scene, grid_cpu, r);
+        let c = trace_cpu(scene, grid_cpu, r, Query::default());
         if !same(&gpu_hits[i], &c) {
             bad.push((i, gpu_hits[i], c));
         }
@@ -72,7 +72,7 @@ fn run_cameras(scene: &Scene, seed: u64) {
     for (i, cam) in cameras(scene, 6, seed).iter().enumerate() {
         let rays = camera_rays(cam, w, h);
         for (mode, wg) in [(TraceMode::Plain, [8, 8]), (TraceMode::Subgroup, [8, 8]), (TraceMode::Plain, [16, 4]), (TraceMode::Subgroup, [32, 1])] {
-            let opts = TraceOptions { workgroup: wg, mode, persistent_groups: 16, subgroup_size: None };
+            let opts = TraceOptions { workgroup: wg, mode, persistent_groups: 16, ..Default::default() };
             let Gpu { ctx, tracer, .. } = &mut *g;
             let r = tracer.trace_camera(ctx, &gs, &grid, cam, w, h, &opts).unwrap();
             assert_eq!(r.hits.len(), rays.len());

@@ -1,7 +1,7 @@
 //! Error of traced hits against the float64 brute-force reference, on a sample of rays.
 
 use crate::scene::Scene;
-use crate::traverse::{brute_force_f64, Hit, Ray};
+use crate::traverse::{brute_force_f64, triangle_t_f64, Hit, Ray};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -22,15 +22,6 @@ pub struct Accuracy {
 
 /// Relative tolerance within which two triangles count as tied for the closest hit.
 const TIE_REL: f64 = 1e-5;
-
-fn t_of(scene: &Scene, tri: u32, r: &Ray) -> Option<f64> {
-    let one = Scene {
-        positions: scene.indices[tri as usize].map(|i| scene.positions[i as usize]).to_vec(),
-        indices: vec![[0, 1, 2]],
-        ..Default::default()
-    };
-    brute_force_f64(&one, r).map(|h| h.t)
-}
 
 /// `samples` distinct indices below `n`, scattered over the whole range (an image's rays are in
 /// row order, so a plain stride would sample a few columns only).
@@ -66,7 +57,7 @@ pub fn sample_accuracy(scene: &Scene, rays: &[Ray], hits: &[Hit], samples: usize
                     let scale = DVec3::from(r.dir.map(|x| x as f64)).length().max(1e-300);
                     let err = ((h.t as f64 - rf.t).abs() / rf.t.abs().max(1e-12 / scale)).min(f64::MAX);
                     let tied = h.id == rf.id
-                        || t_of(scene, h.id, r).map(|t| (t - rf.t).abs() <= TIE_REL * rf.t.abs().max(1e-30)).unwrap_or(false);
+                        || triangle_t_f64(scene, h.id, r).map(|t| (t - rf.t).abs() <= TIE_REL * rf.t.abs().max(1e-30)).unwrap_or(false);
                     (if tied { 0 } else { 3 }, Some(err))
                 }
             }

@@ -1,6 +1,6 @@
 //! Argument definitions.
 
-use crate::traverse::TraceMode;
+use crate::traverse::{Intersector, TraceMode};
 use anyhow::{bail, Result};
 use clap::{Args, Parser, Subcommand};
 
@@ -53,6 +53,9 @@ pub struct RenderArgs {
     /// Traversal variant.
     #[arg(long, value_enum, default_value_t = TraceMode::Subgroup)]
     pub mode: TraceMode,
+    /// Ray-triangle test.
+    #[arg(long, value_enum, default_value_t = Intersector::Watertight)]
+    pub intersect: Intersector,
     /// Workgroups launched by the subgroup (persistent) variant.
     #[arg(long, default_value_t = 1024)]
     pub persistent_groups: u32,

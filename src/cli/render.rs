@@ -49,7 +49,14 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
             });
         camera.check()?;
         let [w, h] = a.size;
-        let topts = TraceOptions { workgroup: a.workgroup, mode: a.mode, persistent_groups: a.persistent_groups, subgroup_size: a.subgroup_size };
+        let topts = TraceOptions {
+            workgroup: a.workgroup,
+            mode: a.mode,
+            persistent_groups: a.persistent_groups,
+            subgroup_size: a.subgroup_size,
+            intersector: a.intersect,
+            any_hit: false,
+        };
         let mut tracer = Tracer::default();
         let mut times = Vec::new();
         let mut hits = Vec::new();

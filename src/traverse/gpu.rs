@@ -2,7 +2,7 @@
 //! as the paper's one-invocation-per-ray 2D launch or as persistent subgroups that fetch work with
 //! one atomic per subgroup.
 
-use super::{Hit, Ray};
+use super::{Hit, Intersector, Ray};
 use crate::grid::{GpuGrid, GpuScene};
 use crate::render::Camera;
 use crate::shaders;
@@ -28,11 +28,21 @@ pub struct TraceOptions {
     pub persistent_groups: u32,
     /// Require this subgroup size (needs subgroup size control).
     pub subgroup_size: Option<u32>,
+    pub intersector: Intersector,
+    /// Occlusion queries: any hit in [tmin, tmax].
+    pub any_hit: bool,
 }
 
 impl Default for TraceOptions {
     fn default() -> Self {
-        TraceOptions { workgroup: [8, 8], mode: TraceMode::Subgroup, persistent_groups: 1024, subgroup_size: None }
+        TraceOptions {
+            workgroup: [8, 8],
+            mode: TraceMode::Subgroup,
+            persistent_groups: 1024,
+            subgroup_size: None,
+            intersector: Intersector::Watertight,
+            any_hit: false,
+        }
     }
 }
 
@@ -59,7 +69,7 @@ struct Push {
     _pad: [u32; 3],
 }
 
-type KernelKey = (u32, TraceMode, [u32; 2], Option<u32>);
+type KernelKey = (u32, TraceMode, [u32; 2], Option<u32>, Intersector, bool);
 
 /// Traversal kernels, created on first use per variant and kept.
 #[derive(Default)]
@@ -74,12 +84,16 @@ pub enum TraceJob<'a> {
 
 impl Tracer {
     fn kernel(&mut self, ctx: &Context, source: u32, opts: &TraceOptions) -> Result<&Kernel> {
-        let key = (source, opts.mode, opts.workgroup, opts.subgroup_size);
+        let key = (source, opts.mode, opts.workgroup, opts.subgroup_size, opts.intersector, opts.any_hit);
         if !self.kernels.contains_key(&key) {
-            let mut desc = KernelDesc::new("traverse", shaders::TRAVERSE, 8, std::mem::size_of::<Push>() as u32)
+            // The double-precision fallback of the watertight test where the device has it.
+            let spirv = if ctx.info.shader_float64 { shaders::TRAVERSE_FP64 } else { shaders::TRAVERSE };
+            let mut desc = KernelDesc::new("traverse", spirv, 8, std::mem::size_of::<Push>() as u32)
                 .local(opts.workgroup[0], opts.workgroup[1])
                 .spec(2, source)
-                .spec(3, (opts.mode == TraceMode::Subgroup) as u32);
+                .spec(3, (opts.mode == TraceMode::Subgroup) as u32)
+                .spec(4, opts.intersector.spec_value())
+                .spec(5, opts.any_hit as u32);
             desc.subgroup_size = opts.subgroup_size;
             let k = ctx.kernel(&desc)?;
             self.kernels.insert(key, k);

@@ -1,13 +1,15 @@
 //! Traversal: rays and hits as the GPU stores them, the GPU kernel launches, the CPU mirror of the
-//! kernel, and a brute-force float64 reference.
+//! kernel and its intersectors, and a brute-force float64 reference.
 
 mod cpu;
 mod gpu;
+mod intersect;
 mod reference;
 
-pub use cpu::{intersect, trace_cpu, trace_cpu_all};
+pub use cpu::{trace_cpu, trace_cpu_all, Query};
 pub use gpu::{TraceJob, TraceMode, TraceOptions, TraceResult, Tracer};
-pub use reference::{brute_force_f64, RefHit};
+pub use intersect::{intersect, intersect_mt, intersect_watertight, Intersector, RaySetup};
+pub use reference::{all_hits_f64, brute_force_f64, intersect_f64, triangle_t_f64, RefHit};
 
 use bytemuck::{Pod, Zeroable};
 

@@ -1,44 +1,84 @@
-//! Brute-force closest hit in float64 over every triangle: the ground truth for tests.
+//! Brute-force float64 reference: every triangle tested with the watertight algorithm carried out
+//! in double precision. The ground truth the tests and `accuracy` compare against.
 
 use super::Ray;
 use crate::scene::Scene;
 use glam::DVec3;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RefHit {
     pub t: f64,
     pub id: u32,
 }
 
-/// Closest hit with t in [tmin, tmax] by testing every triangle in f64 (Moeller-Trumbore with
-/// inclusive edges), or None.
-pub fn brute_force_f64(scene: &Scene, r: &Ray) -> Option<RefHit> {
-    let o = DVec3::from(r.origin.map(|x| x as f64));
-    let d = DVec3::from(r.dir.map(|x| x as f64));
-    let mut best: Option<RefHit> = None;
-    for t in 0..scene.triangle_count() {
-        let [a, b, c] = scene.indices[t].map(|i| DVec3::from(scene.positions[i as usize].map(|x| x as f64)));
-        let e1 = b - a;
-        let e2 = c - a;
-        let p = d.cross(e2);
-        let det = e1.dot(p);
-        if det == 0.0 {
-            continue;
-        }
-        let tv = o - a;
-        let u = tv.dot(p) / det;
-        if !(0.0..=1.0).contains(&u) {
-            continue;
-        }
-        let q = tv.cross(e1);
-        let v = d.dot(q) / det;
-        if v < 0.0 || u + v > 1.0 {
-            continue;
-        }
-        let th = e2.dot(q) / det;
-        if th >= r.tmin as f64 && th <= r.tmax as f64 && best.map(|b| th < b.t).unwrap_or(true) {
-            best = Some(RefHit { t: th, id: t as u32 });
-        }
+/// Watertight ray-triangle test in f64; t along the given (unnormalised) direction.
+pub fn intersect_f64(o: DVec3, d: DVec3, v0: DVec3, v1: DVec3, v2: DVec3) -> Option<f64> {
+    let ad = d.abs();
+    let kz = if ad.x >= ad.y {
+        if ad.x >= ad.z { 0 } else { 2 }
+    } else if ad.y >= ad.z {
+        1
+    } else {
+        2
+    };
+    let mut kx = (kz + 1) % 3;
+    let mut ky = (kx + 1) % 3;
+    if d[kz] < 0.0 {
+        std::mem::swap(&mut kx, &mut ky);
     }
-    best
+    let (sx, sy, sz) = (d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]);
+    let (a, b, c) = (v0 - o, v1 - o, v2 - o);
+    let (ax, ay) = (a[kx] - sx * a[kz], a[ky] - sy * a[kz]);
+    let (bx, by) = (b[kx] - sx * b[kz], b[ky] - sy * b[kz]);
+    let (cx, cy) = (c[kx] - sx * c[kz], c[ky] - sy * c[kz]);
+    let u = cx * by - cy * bx;
+    let v = ax * cy - ay * cx;
+    let w = bx * ay - by * ax;
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return None;
+    }
+    let det = u + v + w;
+    if det == 0.0 {
+        return None;
+    }
+    let t = (u * sz * a[kz] + v * sz * b[kz] + w * sz * c[kz]) / det;
+    t.is_finite().then_some(t)
+}
+
+fn ray64(r: &Ray) -> (DVec3, DVec3) {
+    (DVec3::from(r.origin.map(|x| x as f64)), DVec3::from(r.dir.map(|x| x as f64)))
+}
+
+fn tri64(scene: &Scene, t: usize) -> [DVec3; 3] {
+    scene.indices[t].map(|i| DVec3::from(scene.positions[i as usize].map(|x| x as f64)))
+}
+
+/// Every hit with t in [tmin, tmax], sorted by t (then triangle id).
+pub fn all_hits_f64(scene: &Scene, r: &Ray) -> Vec<RefHit> {
+    let (o, d) = ray64(r);
+    if !(o.is_finite() && d.is_finite()) || d == DVec3::ZERO || !(r.tmin <= r.tmax) {
+        return Vec::new();
+    }
+    let mut out: Vec<RefHit> = (0..scene.triangle_count())
+        .filter_map(|t| {
+            let [a, b, c] = tri64(scene, t);
+            intersect_f64(o, d, a, b, c)
+                .filter(|&th| th >= r.tmin as f64 && th <= r.tmax as f64)
+                .map(|th| RefHit { t: th, id: t as u32 })
+        })
+        .collect();
+    out.sort_by(|a, b| a.t.total_cmp(&b.t).then(a.id.cmp(&b.id)));
+    out
+}
+
+/// Closest hit with t in [tmin, tmax], or None.
+pub fn brute_force_f64(scene: &Scene, r: &Ray) -> Option<RefHit> {
+    all_hits_f64(scene, r).into_iter().next()
+}
+
+/// t of one triangle's hit in f64, ignoring the ray's interval.
+pub fn triangle_t_f64(scene: &Scene, tri: u32, r: &Ray) -> Option<f64> {
+    let (o, d) = ray64(r);
+    let [a, b, c] = tri64(scene, tri as usize);
+    intersect_f64(o, d, a, b, c)
 }

@@ -181,6 +181,7 @@ fn describe(instance: &ash::Instance, index: usize, pdev: vk::PhysicalDevice) ->
         let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut sc_features);
         unsafe { instance.get_physical_device_features2(pdev, &mut f2) };
     }
+    let base_features = unsafe { instance.get_physical_device_features(pdev) };
     let families = unsafe { instance.get_physical_device_queue_family_properties(pdev) };
     // Prefer a compute-only family (async compute); any compute family with timestamps will do.
     let mut queue_family = None;
@@ -228,6 +229,7 @@ fn describe(instance: &ash::Instance, index: usize, pdev: vk::PhysicalDevice) ->
         timestamp_period_ns: lim.timestamp_period,
         timestamp_valid_bits: queue_family.map(|q| q.1).unwrap_or(0),
         push_descriptor: has_device_ext(instance, pdev, ash::khr::push_descriptor::NAME),
+        shader_float64: base_features.shader_float64 == vk::TRUE,
         api_raw: base.api_version,
         queue_family: queue_family.map(|q| q.0),
         device_type: base.device_type,
@@ -329,7 +331,11 @@ impl Context {
             unsafe { instance.get_physical_device_features2(pdev, &mut f2) };
             sc = sc.compute_full_subgroups(probe.compute_full_subgroups == vk::TRUE);
         }
-        let mut dinfo = vk::DeviceCreateInfo::default().queue_create_infos(&queues).enabled_extension_names(&exts);
+        let features = vk::PhysicalDeviceFeatures::default().shader_float64(info.shader_float64);
+        let mut dinfo = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queues)
+            .enabled_extension_names(&exts)
+            .enabled_features(&features);
         if use_size_control {
             dinfo = dinfo.push_next(&mut sc);
         }

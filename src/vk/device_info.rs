@@ -26,6 +26,8 @@ pub struct DeviceInfo {
     pub timestamp_period_ns: f32,
     pub timestamp_valid_bits: u32,
     pub push_descriptor: bool,
+    /// Double precision in shaders (the watertight test's exact fallback).
+    pub shader_float64: bool,
     #[serde(skip)]
     pub(crate) api_raw: u32,
     #[serde(skip)]

@@ -1,0 +1,185 @@
+// Traversal kernel body, included by traverse.comp and traverse_fp64.comp (which differ only in
+// HAS_FP64, the double-precision fallback of the watertight test).
+//
+// Traversal: slab test against the grid box, then a 3D-DDA walk through the cells, testing every
+// triangle of each cell. A hit is final once the walk has passed its t (t <= the current cell's exit):
+// every triangle with a hit at or before that point lies in a cell already visited, so the closest
+// hit is known. This is the paper's in-cell correction check, stated in ray parameter space, and it
+// keeps hits found beyond the cell instead of testing their triangles again later.
+//
+// PERSISTENT = 0: one invocation per ray over a 2D dispatch (the paper's launch).
+// PERSISTENT = 1: a fixed set of workgroups; each subgroup takes subgroup-size rays at a time with a
+//                 single atomic, so work is balanced between subgroups without a kernel per batch.
+#include "common.glsl"
+layout(local_size_x_id = 0, local_size_y_id = 1) in;
+layout(constant_id = 2) const uint RAY_SOURCE = 0; // 0: pinhole camera, 1: ray buffer
+layout(constant_id = 3) const uint PERSISTENT = 0;
+layout(constant_id = 4) const uint INTERSECT = 0;  // INTERSECT_WATERTIGHT or INTERSECT_MT
+layout(constant_id = 5) const uint ANY_HIT = 0;    // 1: occlusion query, stop at the first hit
+#include "scene.glsl"
+#include "intersect.glsl"
+layout(std430, binding = 2) readonly buffer Params { GridParams g; };
+layout(std430, binding = 3) readonly buffer Cells { uvec2 cells[]; };
+layout(std430, binding = 4) readonly buffer Refs { uint refs[]; };
+struct Ray { vec4 o_tmin; vec4 d_tmax; };
+layout(std430, binding = 5) readonly buffer Rays { Ray rays[]; };
+struct Hit { float t; uint id; float u; float v; };
+layout(std430, binding = 6) writeonly buffer Hits { Hit hits[]; };
+layout(std430, binding = 7) buffer Work { uint next_ray; };
+
+layout(push_constant) uniform Push {
+    vec4 eye;
+    vec4 corner; // direction through the top-left corner of the image
+    vec4 du;     // direction step per pixel to the right
+    vec4 dv;     // direction step per pixel downwards
+    uint width;
+    uint height;
+    uint ray_count;
+    uint row_pitch; // rays per dispatch row in the 2D launch over a ray buffer
+    uint rounds;    // persistent launch: work fetches per subgroup at most
+} pc;
+
+#define INF uintBitsToFloat(0x7f800000u)
+
+// Slab test against the grid box. A zero direction component (+0 or -0) is handled explicitly:
+// the ray either lies between that axis' planes for all t or misses, and no 0 * inf is formed.
+bool clip_to_box(vec3 o, vec3 d, vec3 inv_d, inout float t0, inout float t1) {
+    bool inside = true;
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] == 0.0) {
+            inside = inside && o[a] >= g.bmin[a] && o[a] <= g.bmax[a];
+        } else {
+            precise float ta = (g.bmin[a] - o[a]) * inv_d[a];
+            precise float tb = (g.bmax[a] - o[a]) * inv_d[a];
+            t0 = max(t0, min(ta, tb));
+            t1 = min(t1, max(ta, tb));
+        }
+    }
+    return inside && t0 <= t1;
+}
+
+// Distance along the ray to the exit plane of cell coordinate c on each axis, recomputed from the
+// integer coordinate (never accumulated); +inf on axes the ray does not move along.
+vec3 exit_planes(vec3 o, vec3 inv_d, ivec3 c, ivec3 step_dir) {
+    precise vec3 planes = g.bmin.xyz + vec3(c + ivec3(greaterThan(step_dir, ivec3(0)))) * g.cell.xyz;
+    precise vec3 t = (planes - o) * inv_d;
+    return mix(t, vec3(INF), equal(step_dir, ivec3(0)));
+}
+
+bool intersect(vec3 o, vec3 d, RaySetup rs, vec3 v0, vec3 v1, vec3 v2, out float t, out float u, out float v) {
+    if (INTERSECT == INTERSECT_MT) return intersect_mt(o, d, v0, v1, v2, t, u, v);
+    return intersect_watertight(o, rs, v0, v1, v2, t, u, v);
+}
+
+// Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax]. The walk and the triangle tests
+// use the ray moved to its entry point into the grid, o' = o + t0 d, and add t0 back: for an origin
+// far outside the scene every later rounding error is then relative to the scene's coordinates, which
+// the insertion pad covers, rather than to the origin's.
+Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
+    Hit h = Hit(INF, 0xffffffffu, 0.0, 0.0);
+    bool valid = !(any(isnan(o_in)) || any(isinf(o_in)) || any(isnan(d)) || any(isinf(d)) || isnan(tmin)
+                   || isnan(tmax) || all(equal(d, vec3(0.0))) || !(tmin <= tmax));
+    precise vec3 inv_d = 1.0 / d;
+    float t0 = tmin;
+    float t1 = tmax;
+    if (valid && clip_to_box(o_in, d, inv_d, t0, t1)) {
+        float shift = max(t0, 0.0);
+        precise vec3 o = o_in + shift * d;
+        float lo = tmin - shift;          // the query interval relative to o
+        float hi = tmax - shift;
+        float t_end = t1 - shift;
+        RaySetup rs = ray_setup(d);
+        ivec3 res = ivec3(g.res.xyz);
+        precise vec3 p = o + (t0 - shift) * d;
+        precise vec3 pc_f = (p - g.bmin.xyz) * g.inv_cell.xyz;
+        ivec3 c = clamp(ivec3(floor(pc_f)), ivec3(0), res - 1);
+        // Step sign from the comparison with zero, never from the sign bit: -0.0 does not step.
+        ivec3 step_dir = ivec3(greaterThan(d, vec3(0.0))) - ivec3(lessThan(d, vec3(0.0)));
+        vec3 next_t = exit_planes(o, inv_d, c, step_dir);
+        // Each step advances one axis by one cell, so a walk can never take more steps than this.
+        uint max_steps = uint(res.x + res.y + res.z) + 2u;
+        bool walking = true;
+        for (uint s = 0u; walking && s < max_steps; ++s) {
+            float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t_end));
+            uvec2 range = cells[(uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x)];
+            for (uint r = range.x; r < range.y; ++r) {
+                uint tri = refs[r];
+                vec3 v0, v1, v2;
+                load_triangle(tri, v0, v1, v2);
+                float t, u, v;
+                if (intersect(o, d, rs, v0, v1, v2, t, u, v) && t >= lo && t <= hi
+                    && (t < h.t || (t == h.t && tri < h.id))) {
+                    h = Hit(t, tri, u, v);
+                }
+            }
+            // Step along the axis whose cell plane comes first (ties: x, then y, then z).
+            bvec3 pick = next_t.x <= next_t.y
+                ? (next_t.x <= next_t.z ? bvec3(true, false, false) : bvec3(false, false, true))
+                : (next_t.y <= next_t.z ? bvec3(false, true, false) : bvec3(false, false, true));
+            ivec3 nc = c + ivec3(pick) * step_dir;
+            bool leaves = any(lessThan(nc, ivec3(0))) || any(greaterThanEqual(nc, res));
+            bool found = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
+            walking = !(found || t_exit >= t_end || leaves);
+            c = nc;
+            next_t = mix(next_t, exit_planes(o, inv_d, c, step_dir), pick);
+        }
+        if (h.id != 0xffffffffu) {
+            h.t += shift;
+        }
+    }
+    return h;
+}
+
+// Pixel of a linear ray slot in the persistent launch: slots run through 8x8 tiles in row order of
+// tiles, so the rays a subgroup takes together are neighbours. Returns false outside the image.
+bool slot_pixel(uint slot, out uvec2 px) {
+    uint tiles_x = (pc.width + 7u) / 8u;
+    uint tile = slot / 64u;
+    uint in_tile = slot % 64u;
+    px = uvec2((tile % tiles_x) * 8u + in_tile % 8u, (tile / tiles_x) * 8u + in_tile / 8u);
+    return px.x < pc.width && px.y < pc.height;
+}
+
+void camera_ray(uvec2 px, out vec3 o, out vec3 d) {
+    o = pc.eye.xyz;
+    precise vec3 dir = pc.corner.xyz + (float(px.x) + 0.5) * pc.du.xyz + (float(px.y) + 0.5) * pc.dv.xyz;
+    d = dir;
+}
+
+void trace_slot(uint slot, bool is_pixel_slot, uvec2 px) {
+    if (RAY_SOURCE == 0u) {
+        if (!is_pixel_slot) return;
+        vec3 o, d;
+        camera_ray(px, o, d);
+        hits[px.y * pc.width + px.x] = trace(o, d, 0.0, INF);
+    } else {
+        if (slot >= pc.ray_count) return;
+        Ray r = rays[slot];
+        hits[slot] = trace(r.o_tmin.xyz, r.d_tmax.xyz, r.o_tmin.w, r.d_tmax.w);
+    }
+}
+
+void main() {
+    if (PERSISTENT == 0u) {
+        uvec2 px = gl_GlobalInvocationID.xy;
+        uint slot = px.y * pc.row_pitch + px.x;
+        trace_slot(slot, px.x < pc.width && px.y < pc.height, px);
+        return;
+    }
+    uint total = RAY_SOURCE == 0u ? ((pc.width + 7u) / 8u) * ((pc.height + 7u) / 8u) * 64u : pc.ray_count;
+    // At most pc.rounds fetches per subgroup; the host launches enough workgroups that all slots are
+    // taken. The bound keeps llvmpipe, which cuts any loop after 65535 iterations per invocation
+    // and runs workgroups one after another, from handing all rays to the first workgroup.
+    for (uint round = 0u; round < pc.rounds; ++round) {
+        uint base = 0u;
+        if (subgroupElect()) {
+            base = atomicAdd(next_ray, gl_SubgroupSize);
+        }
+        base = subgroupBroadcastFirst(base);
+        if (base >= total) break;
+        uint slot = base + gl_SubgroupInvocationID;
+        uvec2 px = uvec2(0u);
+        bool ok = slot < total && (RAY_SOURCE != 0u || slot_pixel(slot, px));
+        if (ok) trace_slot(slot, true, px);
+    }
+}
