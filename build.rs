@@ -24,7 +24,10 @@ fn main() {
         let name = path.file_stem().unwrap().to_str().unwrap().to_string();
         let text = fs::read_to_string(path).unwrap();
         let mut opts = shaderc::CompileOptions::new().unwrap();
-        opts.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_2 as u32);
+        opts.set_target_env(
+            shaderc::TargetEnv::Vulkan,
+            shaderc::EnvVersion::Vulkan1_2 as u32,
+        );
         opts.set_target_spirv(shaderc::SpirvVersion::V1_5);
         opts.set_optimization_level(shaderc::OptimizationLevel::Performance);
         opts.set_generate_debug_info();
@@ -38,10 +41,19 @@ fn main() {
                 .map_err(|e| format!("{}: {e}", p.display()))
         });
         let file = path.display().to_string();
-        match compiler.compile_into_spirv(&text, shaderc::ShaderKind::Compute, &file, "main", Some(&opts)) {
+        match compiler.compile_into_spirv(
+            &text,
+            shaderc::ShaderKind::Compute,
+            &file,
+            "main",
+            Some(&opts),
+        ) {
             Ok(art) => {
                 if art.get_num_warnings() > 0 {
-                    println!("cargo:warning={}", art.get_warning_messages().replace('\n', " | "));
+                    println!(
+                        "cargo:warning={}",
+                        art.get_warning_messages().replace('\n', " | ")
+                    );
                 }
                 let spv = Path::new(&out_dir).join(format!("{name}.spv"));
                 fs::write(&spv, art.as_binary_u8()).unwrap();

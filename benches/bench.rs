@@ -21,7 +21,14 @@ fn main() -> anyhow::Result<()> {
     let mut tracer = Tracer::default();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes");
     let mut specs = vec!["builtin".to_string()];
-    for s in ["bunny/bunny.obj", "sponza/sponza.obj.gz", "sibenik/sibenik.obj.gz", "conference/conference.obj.gz", "dragon/dragon.obj.gz", "teapot/teapot.obj"] {
+    for s in [
+        "bunny/bunny.obj",
+        "sponza/sponza.obj.gz",
+        "sibenik/sibenik.obj.gz",
+        "conference/conference.obj.gz",
+        "dragon/dragon.obj.gz",
+        "teapot/teapot.obj",
+    ] {
         let p = root.join(s);
         if p.exists() {
             specs.push(p.display().to_string());
@@ -30,7 +37,15 @@ fn main() -> anyhow::Result<()> {
         }
     }
     println!("device: {}", ctx.info.name);
-    println!("{:<12} {:>9} {}  {:>9} {:>10} {:>9}", "scene", "tris", STAGE_NAMES.map(|s| format!("{s:>11}")).join(""), "build ms", "trace ms", "Mrays/s");
+    println!(
+        "{:<12} {:>9} {}  {:>9} {:>10} {:>9}",
+        "scene",
+        "tris",
+        STAGE_NAMES.map(|s| format!("{s:>11}")).join(""),
+        "build ms",
+        "trace ms",
+        "Mrays/s"
+    );
     for spec in specs {
         let scene = gridray::scene::load(Some(&spec))?;
         let gs = GpuScene::upload(&ctx, &scene)?;
@@ -54,14 +69,32 @@ fn main() -> anyhow::Result<()> {
         });
         let mut trace = Vec::new();
         for i in 0..=RUNS {
-            let r = tracer.trace_camera(&ctx, &gs, &grid, &cam, 1024, 1024, &TraceOptions::default())?;
+            let r = tracer.trace_camera(
+                &ctx,
+                &gs,
+                &grid,
+                &cam,
+                1024,
+                1024,
+                &TraceOptions::default(),
+            )?;
             if i > 0 {
                 trace.push(r.gpu_ms);
             }
         }
         let t = median(trace);
-        let cols: String = stages.into_iter().map(|s| format!("{:>11.4}", median(s))).collect();
-        println!("{:<12} {:>9} {cols}  {:>9.4} {:>10.4} {:>9.1}", scene.name, scene.triangle_count(), median(totals), t, 1048.576 / t);
+        let cols: String = stages
+            .into_iter()
+            .map(|s| format!("{:>11.4}", median(s)))
+            .collect();
+        println!(
+            "{:<12} {:>9} {cols}  {:>9.4} {:>10.4} {:>9.1}",
+            scene.name,
+            scene.triangle_count(),
+            median(totals),
+            t,
+            1048.576 / t
+        );
     }
     Ok(())
 }

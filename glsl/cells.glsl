@@ -9,3 +9,13 @@ void triangle_cell_range(GridParams g, vec3 a, vec3 b, vec3 c, out ivec3 lo, out
     lo = clamp(ivec3(floor(lo_f)), ivec3(0), top);
     hi = clamp(ivec3(floor(hi_f)), ivec3(0), top);
 }
+
+// A triangle whose edge vectors have an exactly zero cross product in float (repeated vertices,
+// exactly collinear vertices, a point) is never inserted, so it can never be hit: after the
+// watertight test's shear its rounded 2D image need not be degenerate any more.
+bool degenerate_triangle(vec3 a, vec3 b, vec3 c) {
+    precise vec3 e1 = b - a;
+    precise vec3 e2 = c - a;
+    precise vec3 n = cross(e1, e2);
+    return all(equal(n, vec3(0.0)));
+}

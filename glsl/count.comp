@@ -27,7 +27,7 @@ void main() {
         ivec3 lo, hi;
         triangle_cell_range(p, a, b, c, lo, hi);
         uvec3 span = uvec3(hi - lo + 1);
-        n = span.x * span.y * span.z;
+        n = degenerate_triangle(a, b, c) ? 0u : span.x * span.y * span.z;
         counts[t] = n;
     }
     uint largest = subgroupMax(n);

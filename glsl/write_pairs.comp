@@ -19,6 +19,9 @@ void main() {
     GridParams p = g;
     vec3 a, b, c;
     load_triangle(t, a, b, c);
+    if (degenerate_triangle(a, b, c)) {
+        return;
+    }
     ivec3 lo, hi;
     triangle_cell_range(p, a, b, c, lo, hi);
     uint out_i = offsets[t];

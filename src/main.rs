@@ -1,1 +1,3 @@
-fn main() { std::process::exit(gridray::cli::main()); }
+fn main() {
+    std::process::exit(gridray::cli::main());
+}

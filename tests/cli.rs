@@ -6,24 +6,51 @@ use std::process::{Command, Output};
 fn gridray(args: &[&str]) -> Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_gridray"));
     cmd.args(args);
-    if std::env::var("GRIDRAY_VALIDATE").map(|v| v != "0").unwrap_or(true) && matches!(args.first(), Some(&"render") | Some(&"build")) {
+    if std::env::var("GRIDRAY_VALIDATE")
+        .map(|v| v != "0")
+        .unwrap_or(true)
+        && matches!(args.first(), Some(&"render") | Some(&"build"))
+    {
         cmd.arg("--validate");
     }
     cmd.output().expect("running gridray")
 }
 
 fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }
 
 #[test]
 fn render_default_scene_writes_a_real_image() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("out.png");
-    let o = gridray(&["render", "-o", png.to_str().unwrap(), "--size", "80x60", "--check-rays", "256"]);
+    let o = gridray(&[
+        "render",
+        "-o",
+        png.to_str().unwrap(),
+        "--size",
+        "80x60",
+        "--check-rays",
+        "256",
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let out = text(&o);
-    for stage in ["bounds", "count", "scan", "write pairs", "sort", "cell ranges", "build total", "Mrays/s", "references", "0 false misses"] {
+    for stage in [
+        "bounds",
+        "count",
+        "scan",
+        "write pairs",
+        "sort",
+        "cell ranges",
+        "build total",
+        "Mrays/s",
+        "references",
+        "0 false misses",
+    ] {
         assert!(out.contains(stage), "missing '{stage}' in:\n{out}");
     }
     let img = image::open(&png).unwrap().to_rgb8();
@@ -31,19 +58,42 @@ fn render_default_scene_writes_a_real_image() {
     let mut colours: Vec<[u8; 3]> = img.pixels().map(|p| p.0).collect();
     colours.sort_unstable();
     colours.dedup();
-    assert!(colours.len() > 50, "image looks blank: {} distinct colours", colours.len());
+    assert!(
+        colours.len() > 50,
+        "image looks blank: {} distinct colours",
+        colours.len()
+    );
     // The red left wall and green right wall of the built-in room are where they belong.
     let left = img.get_pixel(14, 30).0;
     let right = img.get_pixel(66, 30).0;
-    assert!(left[0] > 2 * left[1].max(left[2]).max(1), "left wall not red: {left:?}");
-    assert!(right[1] > right[0] && right[1] > right[2], "right wall not green: {right:?}");
+    assert!(
+        left[0] > 2 * left[1].max(left[2]).max(1),
+        "left wall not red: {left:?}"
+    );
+    assert!(
+        right[1] > right[0] && right[1] > right[2],
+        "right wall not green: {right:?}"
+    );
 }
 
 #[test]
 fn render_json_has_the_numbers() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("j.png");
-    let o = gridray(&["render", "--json", "-o", png.to_str().unwrap(), "--size", "32x32", "--mode", "plain", "--workgroup", "16x4", "--runs", "2"]);
+    let o = gridray(&[
+        "render",
+        "--json",
+        "-o",
+        png.to_str().unwrap(),
+        "--size",
+        "32x32",
+        "--mode",
+        "plain",
+        "--workgroup",
+        "16x4",
+        "--runs",
+        "2",
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
     assert_eq!(v["triangles"], 2244);
@@ -71,15 +121,32 @@ fn build_reads_obj_with_quads_and_negative_indices() {
 fn assert_fails(file: &Path, needle: &str) {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("never.png");
-    let o = gridray(&["render", file.to_str().unwrap(), "-o", png.to_str().unwrap(), "--size", "16x16"]);
+    let o = gridray(&[
+        "render",
+        file.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+        "--size",
+        "16x16",
+    ]);
     let out = text(&o);
     assert!(!o.status.success(), "should fail: {out}");
     assert_eq!(o.status.code(), Some(1));
-    assert!(out.contains(&file.display().to_string()), "error does not name the file: {out}");
-    assert!(out.to_lowercase().contains(needle), "error does not say '{needle}': {out}");
+    assert!(
+        out.contains(&file.display().to_string()),
+        "error does not name the file: {out}"
+    );
+    assert!(
+        out.to_lowercase().contains(needle),
+        "error does not say '{needle}': {out}"
+    );
     assert!(!out.contains("panicked"), "{out}");
     assert!(!png.exists(), "an image was written");
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "files left behind");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "files left behind"
+    );
 }
 
 #[test]
@@ -99,7 +166,11 @@ fn bad_scene_files_fail_clearly() {
     assert_fails(&p("garbage.obj"), "obj");
     std::fs::write(p("empty.obj"), "").unwrap();
     assert_fails(&p("empty.obj"), "no triangles");
-    std::fs::write(p("broken.obj.gz"), [0x1f, 0x8b, 8, 0, 0, 0, 0, 0, 0, 3, 1, 2, 3]).unwrap();
+    std::fs::write(
+        p("broken.obj.gz"),
+        [0x1f, 0x8b, 8, 0, 0, 0, 0, 0, 0, 3, 1, 2, 3],
+    )
+    .unwrap();
     assert_fails(&p("broken.obj.gz"), "gzip");
 }
 
@@ -108,12 +179,22 @@ fn bad_arguments_fail_clearly() {
     let o = gridray(&["render", "--size", "0x10"]);
     assert!(!o.status.success());
     assert!(text(&o).contains("at least 1"));
-    let o = gridray(&["render", "--camera", "0,0,0:0,0,0", "-o", "/nonexistent/x.png"]);
+    let o = gridray(&[
+        "render",
+        "--camera",
+        "0,0,0:0,0,0",
+        "-o",
+        "/nonexistent/x.png",
+    ]);
     assert!(!o.status.success());
     assert!(text(&o).contains("coincide"), "{}", text(&o));
     let o = gridray(&["render", "--device", "no-such-device"]);
     assert!(!o.status.success());
-    assert!(text(&o).contains("no Vulkan device matches"), "{}", text(&o));
+    assert!(
+        text(&o).contains("no Vulkan device matches"),
+        "{}",
+        text(&o)
+    );
 }
 
 #[test]
@@ -123,5 +204,9 @@ fn devices_lists_lavapipe_or_a_gpu() {
     assert!(text(&o).contains("subgroup size"));
     let o = gridray(&["devices", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert!(v.as_array().unwrap().iter().any(|d| d["subgroup_size"].as_u64().unwrap() >= 1));
+    assert!(v
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|d| d["subgroup_size"].as_u64().unwrap() >= 1));
 }

@@ -11,21 +11,54 @@ fn check(scene: &Scene) {
     let p = grid.params;
     let (lo, hi) = scene.bounds();
     // Bounds are a min/max reduction: exact.
-    assert_eq!([p.bmin[0], p.bmin[1], p.bmin[2]], lo.to_array(), "{}: box minimum", scene.name);
-    assert_eq!([p.bmax[0], p.bmax[1], p.bmax[2]], hi.to_array(), "{}: box maximum", scene.name);
+    assert_eq!(
+        [p.bmin[0], p.bmin[1], p.bmin[2]],
+        lo.to_array(),
+        "{}: box minimum",
+        scene.name
+    );
+    assert_eq!(
+        [p.bmax[0], p.bmax[1], p.bmax[2]],
+        hi.to_array(),
+        "{}: box maximum",
+        scene.name
+    );
     // Resolution: same rule on both sides.
-    let cpu_params = params_for_bounds(lo, hi, scene.triangle_count() as u32, 5.0, DEFAULT_MAX_CELLS.min((g.ctx.max_binding_bytes() / 8) as u32));
+    let cpu_params = params_for_bounds(
+        lo,
+        hi,
+        scene.triangle_count() as u32,
+        5.0,
+        DEFAULT_MAX_CELLS.min((g.ctx.max_binding_bytes() / 8) as u32),
+    );
     assert_eq!(p.res, cpu_params.res, "{}: resolution", scene.name);
     for a in 0..3 {
         let rel = |x: f32, y: f32| (x - y).abs() <= 4.0 * f32::EPSILON * x.abs().max(y.abs());
-        assert!(rel(p.inv_cell[a], cpu_params.inv_cell[a]), "{}: inverse cell size {a}", scene.name);
-        assert!(rel(p.cell[a], cpu_params.cell[a]), "{}: cell size {a}", scene.name);
+        assert!(
+            rel(p.inv_cell[a], cpu_params.inv_cell[a]),
+            "{}: inverse cell size {a}",
+            scene.name
+        );
+        assert!(
+            rel(p.cell[a], cpu_params.cell[a]),
+            "{}: cell size {a}",
+            scene.name
+        );
     }
     // Cell contents, built on the CPU from the GPU's parameters.
     let gpu_grid = grid.download(&g.ctx).unwrap();
     let cpu = build_cpu_with(scene, p);
-    assert_eq!(p.total_refs(), cpu.refs.len() as u64, "{}: reference count", scene.name);
-    assert_eq!(p.refs[2], cpu.params.refs[2], "{}: largest per-triangle count", scene.name);
+    assert_eq!(
+        p.total_refs(),
+        cpu.refs.len() as u64,
+        "{}: reference count",
+        scene.name
+    );
+    assert_eq!(
+        p.refs[2], cpu.params.refs[2],
+        "{}: largest per-triangle count",
+        scene.name
+    );
     assert_eq!(gpu_grid.cells.len(), cpu.cells.len());
     for c in 0..cpu.cells.len() {
         let mut a = gpu_grid.cell(c).to_vec();
@@ -36,7 +69,10 @@ fn check(scene: &Scene) {
     }
     // Every triangle is somewhere, and the structure's size is what it holds.
     assert!(cpu.refs.len() >= scene.triangle_count());
-    assert_eq!(grid.memory_bytes(), (cpu.cells.len() * 8 + cpu.refs.len() * 4 + 144) as u64);
+    assert_eq!(
+        grid.memory_bytes(),
+        (cpu.cells.len() * 8 + cpu.refs.len() * 4 + 144) as u64
+    );
     g.assert_clean();
 }
 
@@ -74,7 +110,11 @@ fn cell_cap_limits_resolution() {
     let s = soup(2000, 0.05, 4);
     let g = gpu();
     let gs = gridray::grid::GpuScene::upload(&g.ctx, &s).unwrap();
-    let opts = gridray::grid::BuildOptions { density: 5.0, max_cells: 1000, workgroup: 256 };
+    let opts = gridray::grid::BuildOptions {
+        density: 5.0,
+        max_cells: 1000,
+        workgroup: 256,
+    };
     let (grid, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
     assert!(grid.params.cells() <= 1000);
     assert!(grid.params.clamped());
@@ -87,8 +127,8 @@ fn cell_cap_limits_resolution() {
 
 #[test]
 fn resolution_rule() {
-    use gridray::grid::resolution;
     use glam::Vec3;
+    use gridray::grid::resolution;
     // A cube with P triangles gets about k*P cells.
     let (n, clamped) = resolution(Vec3::splat(2.0), 1000, 5.0, 1 << 26);
     assert!(!clamped);

@@ -6,7 +6,9 @@ use common::*;
 use gridray::grid::sort_bits;
 use rand::Rng;
 
-const SIZES: [usize; 14] = [0, 1, 2, 255, 256, 257, 1023, 1024, 1025, 4097, 65535, 65537, 100_003, 1_048_577];
+const SIZES: [usize; 14] = [
+    0, 1, 2, 255, 256, 257, 1023, 1024, 1025, 4097, 65535, 65537, 100_003, 1_048_577,
+];
 
 fn cpu_scan(v: &[u32]) -> Vec<u32> {
     let mut acc = 0u32;
@@ -39,7 +41,11 @@ fn scan_matches_cpu() {
 
 fn check_sort(g: &Gpu, keys: &[u32], bits: u32, what: &str) {
     let vals: Vec<u32> = (0..keys.len() as u32).collect();
-    let (k, v) = g.kernels.sorter.sort(&g.ctx, &g.kernels.scanner, keys, &vals, bits).unwrap();
+    let (k, v) = g
+        .kernels
+        .sorter
+        .sort(&g.ctx, &g.kernels.scanner, keys, &vals, bits)
+        .unwrap();
     let mut want: Vec<(u32, u32)> = keys.iter().copied().zip(vals.iter().copied()).collect();
     want.sort_by_key(|p| p.0); // stable
     let (wk, wv): (Vec<u32>, Vec<u32>) = want.into_iter().unzip();
@@ -56,8 +62,15 @@ fn sort_matches_cpu() {
         let bits = sort_bits(cells);
         let random: Vec<u32> = (0..n).map(|_| r.gen_range(0..cells) as u32).collect();
         check_sort(&g, &random, bits, &format!("{n} random keys"));
-        check_sort(&g, &vec![3u32.min(cells as u32 - 1); n], bits, &format!("{n} equal keys"));
-        let desc: Vec<u32> = (0..n).map(|i| ((n - 1 - i) as u64 % cells) as u32).collect();
+        check_sort(
+            &g,
+            &vec![3u32.min(cells as u32 - 1); n],
+            bits,
+            &format!("{n} equal keys"),
+        );
+        let desc: Vec<u32> = (0..n)
+            .map(|i| ((n - 1 - i) as u64 % cells) as u32)
+            .collect();
         check_sort(&g, &desc, bits, &format!("{n} descending keys"));
     }
     g.assert_clean();
@@ -75,7 +88,11 @@ fn sort_bit_counts() {
     // Odd pass counts end in the alternate buffers; every width from 1 to 32 bits.
     let mut r = rng(12);
     for bits in [1u32, 3, 4, 5, 8, 13, 17, 32] {
-        let mask = if bits == 32 { u32::MAX } else { (1u32 << bits) - 1 };
+        let mask = if bits == 32 {
+            u32::MAX
+        } else {
+            (1u32 << bits) - 1
+        };
         let keys: Vec<u32> = (0..3000).map(|_| r.gen::<u32>() & mask).collect();
         check_sort(&g, &keys, bits, &format!("{bits}-bit keys"));
     }

@@ -22,7 +22,13 @@ fn same(a: &Hit, b: &Hit) -> bool {
 }
 
 /// Compares GPU hits to the CPU mirror; returns the number of rays that hit.
-fn compare(scene: &Scene, gpu_hits: &[Hit], rays: &[Ray], grid_cpu: &gridray::grid::Grid, what: &str) -> usize {
+fn compare(
+    scene: &Scene,
+    gpu_hits: &[Hit],
+    rays: &[Ray],
+    grid_cpu: &gridray::grid::Grid,
+    what: &str,
+) -> usize {
     let mut bad = Vec::new();
     for (i, r) in rays.iter().enumerate() {
         let c = trace_cpu(scene, grid_cpu, r, Query::default());
@@ -35,7 +41,13 @@ fn compare(scene: &Scene, gpu_hits: &[Hit], rays: &[Ray], grid_cpu: &gridray::gr
     }
     // Identical f32 operations on both sides; allow one disagreement in 10^4 for devices whose
     // division is not correctly rounded (lavapipe shows none).
-    assert!(bad.len() <= rays.len() / 10_000, "{what}: {} of {} rays differ, first {:?}", bad.len(), rays.len(), &bad[..bad.len().min(5)]);
+    assert!(
+        bad.len() <= rays.len() / 10_000,
+        "{what}: {} of {} rays differ, first {:?}",
+        bad.len(),
+        rays.len(),
+        &bad[..bad.len().min(5)]
+    );
     gpu_hits.iter().filter(|h| h.is_hit()).count()
 }
 
@@ -48,19 +60,38 @@ fn cameras(scene: &Scene, n: usize, seed: u64) -> Vec<Camera> {
         .map(|i| {
             let inside = i % 2 == 0;
             let eye = if inside {
-                lo + ext * Vec3::new(r.gen_range(0.1..0.9), r.gen_range(0.1..0.9), r.gen_range(0.1..0.9))
+                lo + ext
+                    * Vec3::new(
+                        r.gen_range(0.1..0.9),
+                        r.gen_range(0.1..0.9),
+                        r.gen_range(0.1..0.9),
+                    )
             } else {
-                c + Vec3::new(r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0), r.gen_range(-1.0..1.0)).normalize() * ext.length() * 1.2
+                c + Vec3::new(
+                    r.gen_range(-1.0..1.0),
+                    r.gen_range(-1.0..1.0),
+                    r.gen_range(-1.0..1.0),
+                )
+                .normalize()
+                    * ext.length()
+                    * 1.2
             };
             let target = lo + ext * Vec3::new(r.gen(), r.gen(), r.gen());
-            Camera { eye, target, up: Vec3::Y, fov_y_deg: r.gen_range(30.0..80.0) }
+            Camera {
+                eye,
+                target,
+                up: Vec3::Y,
+                fov_y_deg: r.gen_range(30.0..80.0),
+            }
         })
         .collect()
 }
 
 fn camera_rays(cam: &Camera, w: u32, h: u32) -> Vec<Ray> {
     let b = cam.basis(w, h);
-    (0..h).flat_map(|y| (0..w).map(move |x| b.ray(x, y))).collect()
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| b.ray(x, y)))
+        .collect()
 }
 
 fn run_cameras(scene: &Scene, seed: u64) {
@@ -71,12 +102,30 @@ fn run_cameras(scene: &Scene, seed: u64) {
     let mut total_hits = 0;
     for (i, cam) in cameras(scene, 6, seed).iter().enumerate() {
         let rays = camera_rays(cam, w, h);
-        for (mode, wg) in [(TraceMode::Plain, [8, 8]), (TraceMode::Subgroup, [8, 8]), (TraceMode::Plain, [16, 4]), (TraceMode::Subgroup, [32, 1])] {
-            let opts = TraceOptions { workgroup: wg, mode, persistent_groups: 16, ..Default::default() };
+        for (mode, wg) in [
+            (TraceMode::Plain, [8, 8]),
+            (TraceMode::Subgroup, [8, 8]),
+            (TraceMode::Plain, [16, 4]),
+            (TraceMode::Subgroup, [32, 1]),
+        ] {
+            let opts = TraceOptions {
+                workgroup: wg,
+                mode,
+                persistent_groups: 16,
+                ..Default::default()
+            };
             let Gpu { ctx, tracer, .. } = &mut *g;
-            let r = tracer.trace_camera(ctx, &gs, &grid, cam, w, h, &opts).unwrap();
+            let r = tracer
+                .trace_camera(ctx, &gs, &grid, cam, w, h, &opts)
+                .unwrap();
             assert_eq!(r.hits.len(), rays.len());
-            total_hits += compare(scene, &r.hits, &rays, &cpu_grid, &format!("{} camera {i} {mode:?} {wg:?}", scene.name));
+            total_hits += compare(
+                scene,
+                &r.hits,
+                &rays,
+                &cpu_grid,
+                &format!("{} camera {i} {mode:?} {wg:?}", scene.name),
+            );
         }
     }
     assert!(total_hits > 0, "{}: no ray hit anything", scene.name);
@@ -117,19 +166,38 @@ fn ray_buffer_against_reference() {
             (u, v) = (1.0 - u, 1.0 - v);
         }
         let p = a + (b - a) * u + (c - a) * v;
-        let o = Vec3::new(r.gen_range(-0.5..1.5), r.gen_range(-0.5..1.5), r.gen_range(-0.5..1.5));
+        let o = Vec3::new(
+            r.gen_range(-0.5..1.5),
+            r.gen_range(-0.5..1.5),
+            r.gen_range(-0.5..1.5),
+        );
         let (tmin, tmax) = match i % 3 {
             0 => (0.0, f32::INFINITY),
             1 => (r.gen_range(0.0..0.5), r.gen_range(0.5..2.0)),
             _ => (0.0, 1.0 + 1e-4), // ends just past the aimed point
         };
-        rays.push(Ray { origin: o.to_array(), tmin, dir: (p - o).to_array(), tmax });
+        rays.push(Ray {
+            origin: o.to_array(),
+            tmin,
+            dir: (p - o).to_array(),
+            tmax,
+        });
     }
     for mode in [TraceMode::Plain, TraceMode::Subgroup] {
-        let opts = TraceOptions { mode, persistent_groups: 8, ..Default::default() };
+        let opts = TraceOptions {
+            mode,
+            persistent_groups: 8,
+            ..Default::default()
+        };
         let Gpu { ctx, tracer, .. } = &mut *g;
         let res = tracer.trace_rays(ctx, &gs, &grid, &rays, &opts).unwrap();
-        compare(&scene, &res.hits, &rays, &cpu_grid, &format!("ray buffer {mode:?}"));
+        compare(
+            &scene,
+            &res.hits,
+            &rays,
+            &cpu_grid,
+            &format!("ray buffer {mode:?}"),
+        );
         let (mut false_miss, mut must_hit) = (0, 0);
         for (ray, h) in rays.iter().zip(&res.hits) {
             match brute_force_f64(&scene, ray) {
@@ -145,16 +213,31 @@ fn ray_buffer_against_reference() {
                     let [a, b, c] = scene.triangle(rf.id as usize);
                     let n = (b - a).cross(c - a).normalize();
                     let cos = n.dot(Vec3::from(ray.dir).normalize()).abs().max(1e-6) as f64;
-                    assert!(rel < 1e-5 / cos, "t {} (triangle {}) vs reference {} (triangle {}) for {ray:?}", h.t, h.id, rf.t, rf.id);
+                    assert!(
+                        rel < 1e-5 / cos,
+                        "t {} (triangle {}) vs reference {} (triangle {}) for {ray:?}",
+                        h.t,
+                        h.id,
+                        rf.t,
+                        rf.id
+                    );
                     if h.id != rf.id {
                         // Only a tie at the same distance may pick another triangle.
-                        assert!(rel < 1e-5, "triangle {} instead of {} for {ray:?}", h.id, rf.id);
+                        assert!(
+                            rel < 1e-5,
+                            "triangle {} instead of {} for {ray:?}",
+                            h.id,
+                            rf.id
+                        );
                     }
                 }
             }
         }
         assert!(must_hit > 4000, "only {must_hit} rays must hit");
-        assert!(false_miss * 1000 <= must_hit, "{false_miss} false misses of {must_hit}");
+        assert!(
+            false_miss * 1000 <= must_hit,
+            "{false_miss} false misses of {must_hit}"
+        );
     }
     g.assert_clean();
 }
@@ -170,25 +253,81 @@ fn invalid_rays_miss() {
     let nan = f32::NAN;
     let inf = f32::INFINITY;
     let rays = vec![
-        Ray { origin: [nan, 1.0, 3.0], tmin: 0.0, dir: d, tmax: inf },
-        Ray { origin: o, tmin: 0.0, dir: [nan, 0.0, -1.0], tmax: inf },
-        Ray { origin: [inf, 1.0, 3.0], tmin: 0.0, dir: d, tmax: inf },
-        Ray { origin: o, tmin: 0.0, dir: [0.0, -inf, 0.0], tmax: inf },
-        Ray { origin: o, tmin: 0.0, dir: [0.0, 0.0, 0.0], tmax: inf },
-        Ray { origin: o, tmin: 0.0, dir: [-0.0, -0.0, -0.0], tmax: inf },
-        Ray { origin: o, tmin: 5.0, dir: d, tmax: 1.0 },
-        Ray { origin: o, tmin: nan, dir: d, tmax: inf },
-        Ray { origin: o, tmin: 0.0, dir: d, tmax: 1.0 }, // stops before the room
-        Ray { origin: [0.0, 1.5, 3.0], tmin: 0.0, dir: d, tmax: inf }, // the one valid ray: the back wall
+        Ray {
+            origin: [nan, 1.0, 3.0],
+            tmin: 0.0,
+            dir: d,
+            tmax: inf,
+        },
+        Ray {
+            origin: o,
+            tmin: 0.0,
+            dir: [nan, 0.0, -1.0],
+            tmax: inf,
+        },
+        Ray {
+            origin: [inf, 1.0, 3.0],
+            tmin: 0.0,
+            dir: d,
+            tmax: inf,
+        },
+        Ray {
+            origin: o,
+            tmin: 0.0,
+            dir: [0.0, -inf, 0.0],
+            tmax: inf,
+        },
+        Ray {
+            origin: o,
+            tmin: 0.0,
+            dir: [0.0, 0.0, 0.0],
+            tmax: inf,
+        },
+        Ray {
+            origin: o,
+            tmin: 0.0,
+            dir: [-0.0, -0.0, -0.0],
+            tmax: inf,
+        },
+        Ray {
+            origin: o,
+            tmin: 5.0,
+            dir: d,
+            tmax: 1.0,
+        },
+        Ray {
+            origin: o,
+            tmin: nan,
+            dir: d,
+            tmax: inf,
+        },
+        Ray {
+            origin: o,
+            tmin: 0.0,
+            dir: d,
+            tmax: 1.0,
+        }, // stops before the room
+        Ray {
+            origin: [0.0, 1.5, 3.0],
+            tmin: 0.0,
+            dir: d,
+            tmax: inf,
+        }, // the one valid ray: the back wall
     ];
     let Gpu { ctx, tracer, .. } = &mut *g;
-    let res = tracer.trace_rays(ctx, &gs, &grid, &rays, &TraceOptions::default()).unwrap();
+    let res = tracer
+        .trace_rays(ctx, &gs, &grid, &rays, &TraceOptions::default())
+        .unwrap();
     for (i, h) in res.hits[..9].iter().enumerate() {
         assert_eq!(*h, Hit::NONE, "ray {i} must miss");
     }
     let last = res.hits[9];
     assert!(last.is_hit());
-    assert!((last.t - 4.0).abs() < 1e-5, "back wall at distance 4, got {}", last.t);
+    assert!(
+        (last.t - 4.0).abs() < 1e-5,
+        "back wall at distance 4, got {}",
+        last.t
+    );
     g.assert_clean();
 }
 
@@ -201,14 +340,35 @@ fn axis_parallel_and_signed_zero() {
     let cpu_grid = grid.download(&g.ctx).unwrap();
     let mut rays = Vec::new();
     for &z in &[0.0f32, -0.0] {
-        for &dir in &[[1.0, z, z], [-1.0, z, z], [z, 1.0, z], [z, -1.0, z], [z, z, -1.0], [z, z, 1.0]] {
-            for &o in &[[0.0, 1.0, 0.0], [-0.9, 0.1, 0.9], [0.5, 1.5, -0.5], [0.0, 0.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 2.0, 0.0]] {
-                rays.push(Ray { origin: o, tmin: 0.0, dir, tmax: f32::INFINITY });
+        for &dir in &[
+            [1.0, z, z],
+            [-1.0, z, z],
+            [z, 1.0, z],
+            [z, -1.0, z],
+            [z, z, -1.0],
+            [z, z, 1.0],
+        ] {
+            for &o in &[
+                [0.0, 1.0, 0.0],
+                [-0.9, 0.1, 0.9],
+                [0.5, 1.5, -0.5],
+                [0.0, 0.0, 0.0],
+                [-1.0, 1.0, 0.0],
+                [0.0, 2.0, 0.0],
+            ] {
+                rays.push(Ray {
+                    origin: o,
+                    tmin: 0.0,
+                    dir,
+                    tmax: f32::INFINITY,
+                });
             }
         }
     }
     let Gpu { ctx, tracer, .. } = &mut *g;
-    let res = tracer.trace_rays(ctx, &gs, &grid, &rays, &TraceOptions::default()).unwrap();
+    let res = tracer
+        .trace_rays(ctx, &gs, &grid, &rays, &TraceOptions::default())
+        .unwrap();
     compare(&scene, &res.hits, &rays, &cpu_grid, "axis-parallel");
     // Every ray starting strictly inside the closed part of the room hits a wall, the floor,
     // the ceiling or an object, except those leaving through the open front (+z).
@@ -218,7 +378,12 @@ fn axis_parallel_and_signed_zero() {
         }
         if let Some(rf) = brute_force_f64(&scene, r) {
             if h.is_hit() {
-                assert!(((h.t as f64) - rf.t).abs() <= 1e-5 * rf.t.max(1.0), "{r:?}: t {} vs {}", h.t, rf.t);
+                assert!(
+                    ((h.t as f64) - rf.t).abs() <= 1e-5 * rf.t.max(1.0),
+                    "{r:?}: t {} vs {}",
+                    h.t,
+                    rf.t
+                );
             }
         } else {
             assert!(!h.is_hit(), "{r:?}: false hit {h:?}");
@@ -236,13 +401,29 @@ fn variants_agree_on_a_full_image() {
     let (gs, grid) = g.build(&scene);
     let cam = scene.camera.unwrap();
     let Gpu { ctx, tracer, .. } = &mut *g;
-    let plain = TraceOptions { mode: TraceMode::Plain, ..Default::default() };
-    let reference = tracer.trace_camera(ctx, &gs, &grid, &cam, 512, 512, &plain).unwrap().hits;
+    let plain = TraceOptions {
+        mode: TraceMode::Plain,
+        ..Default::default()
+    };
+    let reference = tracer
+        .trace_camera(ctx, &gs, &grid, &cam, 512, 512, &plain)
+        .unwrap()
+        .hits;
     for groups in [1, 7, 1024] {
-        let opts = TraceOptions { mode: TraceMode::Subgroup, persistent_groups: groups, ..Default::default() };
-        let hits = tracer.trace_camera(ctx, &gs, &grid, &cam, 512, 512, &opts).unwrap().hits;
+        let opts = TraceOptions {
+            mode: TraceMode::Subgroup,
+            persistent_groups: groups,
+            ..Default::default()
+        };
+        let hits = tracer
+            .trace_camera(ctx, &gs, &grid, &cam, 512, 512, &opts)
+            .unwrap()
+            .hits;
         let differ = hits.iter().zip(&reference).filter(|(a, b)| a != b).count();
-        assert_eq!(differ, 0, "subgroup variant with {groups} groups differs on {differ} rays");
+        assert_eq!(
+            differ, 0,
+            "subgroup variant with {groups} groups differs on {differ} rays"
+        );
     }
     assert!(reference.iter().filter(|h| h.is_hit()).count() > 200_000);
     g.assert_clean();

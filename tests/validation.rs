@@ -4,11 +4,18 @@ use gridray::vk::{Context, ContextOptions, MemoryKind};
 
 #[test]
 fn validation_messages_are_counted() {
-    if std::env::var("GRIDRAY_VALIDATE").map(|v| v == "0").unwrap_or(false) {
+    if std::env::var("GRIDRAY_VALIDATE")
+        .map(|v| v == "0")
+        .unwrap_or(false)
+    {
         println!("skipped: GRIDRAY_VALIDATE=0 disables validation");
         return;
     }
-    let ctx = Context::new(&ContextOptions { validate: true, device: None }).expect("context with validation");
+    let ctx = Context::new(&ContextOptions {
+        validate: true,
+        device: None,
+    })
+    .expect("context with validation");
     assert!(ctx.validation);
     assert!(ctx.validation_messages().is_empty());
     let buf = ctx.buffer("target", 64, MemoryKind::Device).unwrap();

@@ -36,7 +36,9 @@ fn spread_sample(n: usize, samples: usize) -> Vec<usize> {
     while n > 1 && (mult == 0 || gcd(mult, n as u64) != 1) {
         mult += 1;
     }
-    (0..samples.min(n) as u64).map(|k| ((k * mult.max(1)) % n as u64) as usize).collect()
+    (0..samples.min(n) as u64)
+        .map(|k| ((k * mult.max(1)) % n as u64) as usize)
+        .collect()
 }
 
 /// Compares `hits[i]` with the reference for `rays[i]`, for `samples` evenly spaced rays.
@@ -55,9 +57,12 @@ pub fn sample_accuracy(scene: &Scene, rays: &[Ray], hits: &[Hit], samples: usize
                 (Some(_), false) => (1, None),
                 (Some(rf), true) => {
                     let scale = DVec3::from(r.dir.map(|x| x as f64)).length().max(1e-300);
-                    let err = ((h.t as f64 - rf.t).abs() / rf.t.abs().max(1e-12 / scale)).min(f64::MAX);
+                    let err =
+                        ((h.t as f64 - rf.t).abs() / rf.t.abs().max(1e-12 / scale)).min(f64::MAX);
                     let tied = h.id == rf.id
-                        || triangle_t_f64(scene, h.id, r).map(|t| (t - rf.t).abs() <= TIE_REL * rf.t.abs().max(1e-30)).unwrap_or(false);
+                        || triangle_t_f64(scene, h.id, r)
+                            .map(|t| (t - rf.t).abs() <= TIE_REL * rf.t.abs().max(1e-30))
+                            .unwrap_or(false);
                     (if tied { 0 } else { 3 }, Some(err))
                 }
             }
@@ -65,7 +70,13 @@ pub fn sample_accuracy(scene: &Scene, rays: &[Ray], hits: &[Hit], samples: usize
         .collect();
     let mut errs: Vec<f64> = outcomes.iter().filter_map(|o| o.1).collect();
     errs.sort_by(|a, b| a.total_cmp(b));
-    let q = |p: f64| if errs.is_empty() { 0.0 } else { errs[((errs.len() - 1) as f64 * p).round() as usize] };
+    let q = |p: f64| {
+        if errs.is_empty() {
+            0.0
+        } else {
+            errs[((errs.len() - 1) as f64 * p).round() as usize]
+        }
+    };
     Accuracy {
         rays: picks.len(),
         false_misses: outcomes.iter().filter(|o| o.0 == 1).count(),

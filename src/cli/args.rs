@@ -5,7 +5,11 @@ use anyhow::{bail, Result};
 use clap::{Args, Parser, Subcommand};
 
 #[derive(Parser, Debug)]
-#[command(name = "gridray", version, about = "Vulkan ray tracer over a uniform grid built on the GPU")]
+#[command(
+    name = "gridray",
+    version,
+    about = "Vulkan ray tracer over a uniform grid built on the GPU"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -19,6 +23,46 @@ pub enum Command {
     Build(RenderArgs),
     /// List Vulkan devices with the properties and limits gridray uses.
     Devices(DeviceArgs),
+    /// Trace rays from a RAYS file and write a HITS file (formats in the README).
+    Trace(TraceArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct TraceArgs {
+    /// OBJ or OBJ.gz file, or `builtin`.
+    pub scene: String,
+    /// Input rays: float32 ox oy oz tmin dx dy dz tmax per ray, little-endian, no header.
+    #[arg(long)]
+    pub rays: std::path::PathBuf,
+    /// Output hits: float32 t, uint32 triangle, float32 u, v per ray.
+    #[arg(long)]
+    pub hits: std::path::PathBuf,
+    #[arg(long, value_enum, default_value_t = super::trace::Backend::Gpu)]
+    pub backend: super::trace::Backend,
+    #[arg(long, value_enum, default_value_t = Intersector::Watertight)]
+    pub intersect: Intersector,
+    /// Occlusion queries: report any hit in [tmin, tmax] instead of the closest.
+    #[arg(long)]
+    pub any_hit: bool,
+    /// Rays per batch (the device's binding limit may lower it).
+    #[arg(long, default_value_t = 1 << 20)]
+    pub batch: usize,
+    #[arg(long, default_value_t = 5.0)]
+    pub density: f32,
+    #[arg(long, default_value_t = crate::grid::DEFAULT_MAX_CELLS)]
+    pub max_cells: u32,
+    #[arg(long, value_enum, default_value_t = TraceMode::Subgroup)]
+    pub mode: TraceMode,
+    #[arg(long, default_value = "8x8", value_parser = parse_pair)]
+    pub workgroup: [u32; 2],
+    #[arg(long, default_value_t = 1024)]
+    pub persistent_groups: u32,
+    #[arg(long)]
+    pub device: Option<String>,
+    #[arg(long)]
+    pub validate: bool,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -83,9 +127,17 @@ pub struct RenderArgs {
 }
 
 pub fn parse_pair(s: &str) -> Result<[u32; 2]> {
-    let (a, b) = s.split_once(['x', 'X']).ok_or_else(|| anyhow::anyhow!("'{s}' is not of the form AxB"))?;
-    let a: u32 = a.trim().parse().map_err(|_| anyhow::anyhow!("'{s}': '{a}' is not a positive integer"))?;
-    let b: u32 = b.trim().parse().map_err(|_| anyhow::anyhow!("'{s}': '{b}' is not a positive integer"))?;
+    let (a, b) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| anyhow::anyhow!("'{s}' is not of the form AxB"))?;
+    let a: u32 = a
+        .trim()
+        .parse()
+        .map_err(|_| anyhow::anyhow!("'{s}': '{a}' is not a positive integer"))?;
+    let b: u32 = b
+        .trim()
+        .parse()
+        .map_err(|_| anyhow::anyhow!("'{s}': '{b}' is not a positive integer"))?;
     if a == 0 || b == 0 {
         bail!("'{s}': both numbers must be at least 1");
     }

@@ -15,9 +15,19 @@ pub fn run(a: &DeviceArgs) -> Result<()> {
     }
     for d in &devices {
         println!("[{}] {} ({})", d.index, d.name, d.kind);
-        println!("    Vulkan {}, driver {} {} ({})", d.api_version, d.driver_name, d.driver_version, d.driver_info);
-        let control = if d.subgroup_size_control { "selectable" } else { "fixed" };
-        println!("    subgroup size {} (range {}..{}, {control})", d.subgroup_size, d.min_subgroup_size, d.max_subgroup_size);
+        println!(
+            "    Vulkan {}, driver {} {} ({})",
+            d.api_version, d.driver_name, d.driver_version, d.driver_info
+        );
+        let control = if d.subgroup_size_control {
+            "selectable"
+        } else {
+            "fixed"
+        };
+        println!(
+            "    subgroup size {} (range {}..{}, {control})",
+            d.subgroup_size, d.min_subgroup_size, d.max_subgroup_size
+        );
         println!(
             "    storage binding {} MiB, workgroups {:?}, workgroup size {:?} / {} invocations, shared {} KiB",
             d.max_storage_buffer_range >> 20,
@@ -26,7 +36,10 @@ pub fn run(a: &DeviceArgs) -> Result<()> {
             d.max_workgroup_invocations,
             d.max_shared_memory >> 10
         );
-        println!("    timestamps: {} ns per tick, {} valid bits", d.timestamp_period_ns, d.timestamp_valid_bits);
+        println!(
+            "    timestamps: {} ns per tick, {} valid bits",
+            d.timestamp_period_ns, d.timestamp_valid_bits
+        );
         match d.unsupported_reason() {
             None => println!("    usable by gridray"),
             Some(r) => println!("    not usable: {r}"),

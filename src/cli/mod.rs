@@ -1,13 +1,15 @@
-//! Command-line front end: `render`, `build`, `devices`.
+//! Command-line front end: `render`, `build`, `trace`, `devices`.
 
 mod accuracy;
 mod args;
 mod devices;
 mod render;
 mod report;
+mod trace;
 
 pub use accuracy::{sample_accuracy, Accuracy};
 pub use args::{Cli, Command};
+pub use trace::Backend;
 
 use clap::Parser;
 
@@ -18,6 +20,7 @@ pub fn main() -> i32 {
         Command::Render(a) => render::run(a, false),
         Command::Build(a) => render::run(a, true),
         Command::Devices(a) => devices::run(a),
+        Command::Trace(a) => trace::run(a),
     };
     match result {
         Ok(()) => 0,

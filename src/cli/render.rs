@@ -19,10 +19,17 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
     let load_start = Instant::now();
     let scene = scene::load(a.scene.as_deref())?;
     let load_ms = load_start.elapsed().as_secs_f64() * 1e3;
-    let ctx = Context::new(&ContextOptions { validate: a.validate, device: a.device.clone() })?;
+    let ctx = Context::new(&ContextOptions {
+        validate: a.validate,
+        device: a.device.clone(),
+    })?;
     let kernels = BuildKernels::new(&ctx, a.build_workgroup)?;
     let gpu_scene = GpuScene::upload(&ctx, &scene)?;
-    let opts = BuildOptions { density: a.density, max_cells: a.max_cells, workgroup: a.build_workgroup };
+    let opts = BuildOptions {
+        density: a.density,
+        max_cells: a.max_cells,
+        workgroup: a.build_workgroup,
+    };
 
     let repeats = if a.runs > 1 { a.runs + 1 } else { 1 };
     let mut builds = Vec::new();
@@ -41,12 +48,10 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
         let cpu_view = grid.download(&ctx)?;
         report.stats = Some(cpu_view.stats(scene.triangle_count()));
     } else {
-        let camera = camera
-            .or(scene.camera)
-            .unwrap_or_else(|| {
-                let (lo, hi) = scene.bounds();
-                Camera::framing(lo, hi)
-            });
+        let camera = camera.or(scene.camera).unwrap_or_else(|| {
+            let (lo, hi) = scene.bounds();
+            Camera::framing(lo, hi)
+        });
         camera.check()?;
         let [w, h] = a.size;
         let topts = TraceOptions {
@@ -71,14 +76,24 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
         let basis = camera.basis(w, h);
         let img = shade(&scene, &hits, &basis, w, h);
         let accuracy = if a.check_rays > 0 {
-            let rays: Vec<_> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).map(|(x, y)| basis.ray(x, y)).collect();
+            let rays: Vec<_> = (0..h)
+                .flat_map(|y| (0..w).map(move |x| (x, y)))
+                .map(|(x, y)| basis.ray(x, y))
+                .collect();
             sample_accuracy(&scene, &rays, &hits, a.check_rays as usize)
         } else {
             Accuracy::default()
         };
         let gpu_ms = median(times.iter().map(|t| t.0).collect());
         let host_ms = median(times.iter().map(|t| t.1).collect());
-        report.set_trace(w, h, gpu_ms, host_ms, hits.iter().filter(|h| h.is_hit()).count(), accuracy);
+        report.set_trace(
+            w,
+            h,
+            gpu_ms,
+            host_ms,
+            hits.iter().filter(|h| h.is_hit()).count(),
+            accuracy,
+        );
         let msgs = ctx.validation_messages();
         if !msgs.is_empty() {
             bail!("{} Vulkan validation message(s); see above", msgs.len());

@@ -70,7 +70,14 @@ pub struct Report {
 }
 
 impl Report {
-    pub fn new(ctx: &Context, scene: &Scene, grid: &GpuGrid, builds: &[BuildTimings], load_ms: f64, a: &RenderArgs) -> Report {
+    pub fn new(
+        ctx: &Context,
+        scene: &Scene,
+        grid: &GpuGrid,
+        builds: &[BuildTimings],
+        load_ms: f64,
+        a: &RenderArgs,
+    ) -> Report {
         let p = &grid.params;
         let stages = (0..6)
             .map(|i| {
@@ -109,7 +116,15 @@ impl Report {
         }
     }
 
-    pub fn set_trace(&mut self, width: u32, height: u32, gpu_ms: f64, host_ms: f64, hits: usize, accuracy: Accuracy) {
+    pub fn set_trace(
+        &mut self,
+        width: u32,
+        height: u32,
+        gpu_ms: f64,
+        host_ms: f64,
+        hits: usize,
+        accuracy: Accuracy,
+    ) {
         let rays = width as u64 * height as u64;
         self.trace = Some(TraceReport {
             width,
@@ -118,7 +133,11 @@ impl Report {
             hits,
             gpu_ms,
             host_ms,
-            mrays_per_s: if gpu_ms > 0.0 { rays as f64 / (gpu_ms * 1e3) } else { 0.0 },
+            mrays_per_s: if gpu_ms > 0.0 {
+                rays as f64 / (gpu_ms * 1e3)
+            } else {
+                0.0
+            },
             workgroup: self.args.workgroup,
             mode: self.args.mode,
             accuracy,
@@ -127,15 +146,25 @@ impl Report {
 
     pub fn print(&self) {
         println!("device      {} ({})", self.device, self.driver.trim());
-        println!("scene       {}: {} triangles, {} vertices (loaded in {:.1} ms)", self.scene, self.triangles, self.vertices, self.load_ms);
+        println!(
+            "scene       {}: {} triangles, {} vertices (loaded in {:.1} ms)",
+            self.scene, self.triangles, self.vertices, self.load_ms
+        );
         let [x, y, z] = self.grid_resolution;
         println!(
             "grid        {x} x {y} x {z} = {} cells (density {}){}",
             self.cells,
             self.density,
-            if self.cells_capped { ", reduced to the cell cap" } else { "" }
+            if self.cells_capped {
+                ", reduced to the cell cap"
+            } else {
+                ""
+            }
         );
-        println!("references  {} ({:.2} per triangle)", self.references, self.references_per_triangle);
+        println!(
+            "references  {} ({:.2} per triangle)",
+            self.references, self.references_per_triangle
+        );
         println!(
             "memory      {:.3} MiB structure, {:.3} MiB peak build scratch",
             self.structure_bytes as f64 / 1048576.0,
@@ -150,16 +179,26 @@ impl Report {
                 s.mean_per_nonempty_cell
             );
         }
-        let runs = if self.runs > 1 { format!(", median of {} runs", self.runs) } else { String::new() };
+        let runs = if self.runs > 1 {
+            format!(", median of {} runs", self.runs)
+        } else {
+            String::new()
+        };
         println!("build stage       GPU ms{runs}");
         for s in &self.build_stages {
             if self.runs > 1 {
-                println!("  {:<14} {:>10.4}   (min {:.4}, max {:.4})", s.stage, s.median_ms, s.min_ms, s.max_ms);
+                println!(
+                    "  {:<14} {:>10.4}   (min {:.4}, max {:.4})",
+                    s.stage, s.median_ms, s.min_ms, s.max_ms
+                );
             } else {
                 println!("  {:<14} {:>10.4}", s.stage, s.median_ms);
             }
         }
-        println!("  {:<14} {:>10.4}   (host wall {:.3} ms)", "build total", self.build_gpu_ms, self.build_host_ms);
+        println!(
+            "  {:<14} {:>10.4}   (host wall {:.3} ms)",
+            "build total", self.build_gpu_ms, self.build_host_ms
+        );
         if let Some(t) = &self.trace {
             println!(
                 "traversal   {:.4} ms GPU for {}x{} rays ({:?}, workgroup {}x{}): {:.2} Mrays/s, {} hits (host wall {:.2} ms)",

@@ -43,9 +43,17 @@ impl Grid {
         let nonempty = cells - empty;
         GridStats {
             empty_cells: empty,
-            empty_fraction: if cells > 0 { empty as f64 / cells as f64 } else { 0.0 },
+            empty_fraction: if cells > 0 {
+                empty as f64 / cells as f64
+            } else {
+                0.0
+            },
             max_per_cell: max,
-            mean_per_nonempty_cell: if nonempty > 0 { self.refs.len() as f64 / nonempty as f64 } else { 0.0 },
+            mean_per_nonempty_cell: if nonempty > 0 {
+                self.refs.len() as f64 / nonempty as f64
+            } else {
+                0.0
+            },
             refs_per_triangle: self.refs.len() as f64 / triangles.max(1) as f64,
         }
     }
@@ -54,6 +62,18 @@ impl Grid {
     pub fn memory_bytes(&self) -> u64 {
         (self.cells.len() * 8 + self.refs.len() * 4 + std::mem::size_of::<GridParams>()) as u64
     }
+}
+
+/// Mirror of `degenerate_triangle` in glsl/cells.glsl: the float cross product of the edges is zero.
+pub fn degenerate(tri: &[glam::Vec3; 3]) -> bool {
+    let e1 = tri[1] - tri[0];
+    let e2 = tri[2] - tri[0];
+    let n = glam::Vec3::new(
+        e1.y * e2.z - e1.z * e2.y,
+        e1.z * e2.x - e1.x * e2.z,
+        e1.x * e2.y - e1.y * e2.x,
+    );
+    n == glam::Vec3::ZERO
 }
 
 pub fn build_cpu(scene: &Scene, density: f32, max_cells: u32) -> Grid {
@@ -66,11 +86,21 @@ pub fn build_cpu(scene: &Scene, density: f32, max_cells: u32) -> Grid {
 /// contents does not depend on how each device rounds a division).
 pub fn build_cpu_with(scene: &Scene, mut params: GridParams) -> Grid {
     let n = scene.triangle_count();
-    let ranges: Vec<_> = (0..n).map(|t| params.cell_range(&scene.triangle(t))).collect();
+    // Degenerate triangles get an empty range (lo > hi), exactly as the count stage gives them 0.
+    let ranges: Vec<_> = (0..n)
+        .map(|t| {
+            let tri = scene.triangle(t);
+            if degenerate(&tri) {
+                (glam::IVec3::ONE, glam::IVec3::ZERO)
+            } else {
+                params.cell_range(&tri)
+            }
+        })
+        .collect();
     let counts: Vec<u64> = ranges
         .iter()
         .map(|(lo, hi)| {
-            let s = (*hi - *lo + 1).as_uvec3();
+            let s = (*hi - *lo + 1).max(glam::IVec3::ZERO).as_uvec3();
             s.x as u64 * s.y as u64 * s.z as u64
         })
         .collect();
@@ -96,6 +126,15 @@ pub fn build_cpu_with(scene: &Scene, mut params: GridParams) -> Grid {
             cells[c as usize][1] = i as u32 + 1;
         }
     }
-    params.refs = [total as u32, (total >> 32) as u32, counts.iter().copied().max().unwrap_or(0) as u32, 0];
-    Grid { params, cells, refs: pairs.into_iter().map(|p| p.1).collect() }
+    params.refs = [
+        total as u32,
+        (total >> 32) as u32,
+        counts.iter().copied().max().unwrap_or(0) as u32,
+        0,
+    ];
+    Grid {
+        params,
+        cells,
+        refs: pairs.into_iter().map(|p| p.1).collect(),
+    }
 }

@@ -15,7 +15,14 @@ use anyhow::{bail, Result};
 use serde::Serialize;
 use std::time::Instant;
 
-pub const STAGE_NAMES: [&str; 6] = ["bounds", "count", "scan", "write pairs", "sort", "cell ranges"];
+pub const STAGE_NAMES: [&str; 6] = [
+    "bounds",
+    "count",
+    "scan",
+    "write pairs",
+    "sort",
+    "cell ranges",
+];
 
 #[derive(Clone, Debug)]
 pub struct BuildOptions {
@@ -29,7 +36,11 @@ pub struct BuildOptions {
 
 impl Default for BuildOptions {
     fn default() -> Self {
-        BuildOptions { density: 5.0, max_cells: super::DEFAULT_MAX_CELLS, workgroup: 256 }
+        BuildOptions {
+            density: 5.0,
+            max_cells: super::DEFAULT_MAX_CELLS,
+            workgroup: 256,
+        }
     }
 }
 
@@ -114,25 +125,39 @@ impl BuildKernels {
         Ok(BuildKernels {
             bounds: ctx.kernel(&KernelDesc::new("bounds", shaders::BOUNDS, 3, 16).local(wg, 1))?,
             count: ctx.kernel(&KernelDesc::new("count", shaders::COUNT, 4, 4).local(wg, 1))?,
-            write: ctx.kernel(&KernelDesc::new("write_pairs", shaders::WRITE_PAIRS, 6, 4).local(wg, 1))?,
-            ranges: ctx.kernel(&KernelDesc::new("cell_ranges", shaders::CELL_RANGES, 2, 4).local(wg, 1))?,
+            write: ctx
+                .kernel(&KernelDesc::new("write_pairs", shaders::WRITE_PAIRS, 6, 4).local(wg, 1))?,
+            ranges: ctx
+                .kernel(&KernelDesc::new("cell_ranges", shaders::CELL_RANGES, 2, 4).local(wg, 1))?,
             scanner: Scanner::new(ctx, wg)?,
             sorter: Sorter::new(ctx, wg)?,
             workgroup: wg,
         })
     }
 
-    pub fn build(&self, ctx: &Context, scene: &GpuScene, opts: &BuildOptions) -> Result<(GpuGrid, BuildTimings)> {
+    pub fn build(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &BuildOptions,
+    ) -> Result<(GpuGrid, BuildTimings)> {
         let start = Instant::now();
         let tris = scene.triangles;
         let wg = self.workgroup;
         let limit = ctx.max_binding_bytes();
-        let max_cells = opts.max_cells.min((limit / 8).min(u32::MAX as u64) as u32).max(1);
+        let max_cells = opts
+            .max_cells
+            .min((limit / 8).min(u32::MAX as u64) as u32)
+            .max(1);
         if !(opts.density.is_finite() && opts.density > 0.0) {
             bail!("density must be a positive number, got {}", opts.density);
         }
         let timer = ctx.timer(12)?;
-        let params_buf = ctx.buffer("grid parameters", std::mem::size_of::<GridParams>() as u64, MemoryKind::Device)?;
+        let params_buf = ctx.buffer(
+            "grid parameters",
+            std::mem::size_of::<GridParams>() as u64,
+            MemoryKind::Device,
+        )?;
         let counts = ctx.buffer("per-triangle counts", tris as u64 * 4, MemoryKind::Device)?;
         let scan_scratch = self.scanner.scratch(ctx, tris)?;
         let readback = ctx.buffer("parameter readback", params_buf.size, MemoryKind::Readback)?;
@@ -143,19 +168,33 @@ impl BuildKernels {
         rec.update(&params_buf, 0, bytemuck::bytes_of(&initial_params()));
         rec.barrier(&[&params_buf]);
         let bounds_groups = tris.div_ceil(wg).min(4096);
-        let push: Vec<u8> = [tris, opts.density.to_bits(), max_cells, bounds_groups].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let push: Vec<u8> = [tris, opts.density.to_bits(), max_cells, bounds_groups]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         rec.timestamp(&timer, 0);
-        rec.dispatch(&self.bounds, &[&scene.verts, &scene.indices, &params_buf], &push, [bounds_groups, 1, 1])?;
+        rec.dispatch(
+            &self.bounds,
+            &[&scene.verts, &scene.indices, &params_buf],
+            &push,
+            [bounds_groups, 1, 1],
+        )?;
         rec.barrier(&[&params_buf]);
         rec.timestamp(&timer, 1);
         rec.timestamp(&timer, 2);
         let tri_push = tris.to_le_bytes();
         let tri_groups = tris.div_ceil(wg);
-        rec.dispatch_linear(&self.count, &[&scene.verts, &scene.indices, &params_buf, &counts], &tri_push, tri_groups)?;
+        rec.dispatch_linear(
+            &self.count,
+            &[&scene.verts, &scene.indices, &params_buf, &counts],
+            &tri_push,
+            tri_groups,
+        )?;
         rec.barrier(&[&params_buf, &counts]);
         rec.timestamp(&timer, 3);
         rec.timestamp(&timer, 4);
-        self.scanner.record(&mut rec, &counts, tris, &scan_scratch)?;
+        self.scanner
+            .record(&mut rec, &counts, tris, &scan_scratch)?;
         rec.timestamp(&timer, 5);
         rec.copy(&params_buf, &readback, 0, 0, params_buf.size);
         rec.host_barrier(&[&readback]);
@@ -185,18 +224,45 @@ impl BuildKernels {
         // Submission 2: write pairs, sort, cell ranges.
         let mut rec = ctx.recorder()?;
         rec.timestamp(&timer, 6);
-        rec.dispatch_linear(&self.write, &[&scene.verts, &scene.indices, &params_buf, &counts, &keys, &vals], &tri_push, tri_groups)?;
+        rec.dispatch_linear(
+            &self.write,
+            &[
+                &scene.verts,
+                &scene.indices,
+                &params_buf,
+                &counts,
+                &keys,
+                &vals,
+            ],
+            &tri_push,
+            tri_groups,
+        )?;
         rec.barrier(&[&keys, &vals]);
         rec.timestamp(&timer, 7);
         rec.timestamp(&timer, 8);
         let bits = sort_bits(cells);
-        let primary = self.sorter.record(&mut rec, &self.scanner, &sort_scratch, &keys, &vals, &alt_keys, &alt_vals, n, bits)?;
+        let primary = self.sorter.record(
+            &mut rec,
+            &self.scanner,
+            &sort_scratch,
+            &keys,
+            &vals,
+            &alt_keys,
+            &alt_vals,
+            n,
+            bits,
+        )?;
         rec.timestamp(&timer, 9);
         rec.timestamp(&timer, 10);
         let sorted_keys = if primary { &keys } else { &alt_keys };
         rec.fill(&cell_buf, 0);
         rec.barrier(&[&cell_buf]);
-        rec.dispatch_linear(&self.ranges, &[sorted_keys, &cell_buf], &n.to_le_bytes(), n.div_ceil(wg))?;
+        rec.dispatch_linear(
+            &self.ranges,
+            &[sorted_keys, &cell_buf],
+            &n.to_le_bytes(),
+            n.div_ceil(wg),
+        )?;
         rec.barrier(&[&cell_buf]);
         rec.timestamp(&timer, 11);
         rec.submit_and_wait()?;
@@ -204,8 +270,17 @@ impl BuildKernels {
         let ms = timer.elapsed_ms(&[(0, 1), (2, 3), (4, 5), (6, 7), (8, 9), (10, 11)])?;
         let stages_ms = [ms[0], ms[1], ms[2], ms[3], ms[4], ms[5]];
         // Keep the sorted triangle ids; everything else of the build is released here.
-        let (refs, _unused) = if primary { (vals, alt_vals) } else { (alt_vals, vals) };
-        let grid = GpuGrid { params, params_buf, cells: cell_buf, refs };
+        let (refs, _unused) = if primary {
+            (vals, alt_vals)
+        } else {
+            (alt_vals, vals)
+        };
+        let grid = GpuGrid {
+            params,
+            params_buf,
+            cells: cell_buf,
+            refs,
+        };
         let timings = BuildTimings {
             stages_ms,
             gpu_total_ms: stages_ms.iter().sum(),

@@ -7,7 +7,7 @@ mod params;
 mod scan;
 mod sort;
 
-pub use cpu::{build_cpu, build_cpu_with, Grid, GridStats};
+pub use cpu::{build_cpu, build_cpu_with, degenerate, Grid, GridStats};
 pub use gpu::{BuildKernels, BuildOptions, BuildTimings, GpuGrid, GpuScene, STAGE_NAMES};
 pub use params::{initial_params, params_for_bounds, resolution, GridParams, GridShape};
 pub use scan::Scanner;

@@ -21,7 +21,11 @@ pub struct GridParams {
 
 /// What the host sets before the bounds stage runs: empty box encodings and zeroed counters.
 pub fn initial_params() -> GridParams {
-    GridParams { bmin_bits: [u32::MAX; 4], bmax_bits: [0; 4], ..Default::default() }
+    GridParams {
+        bmin_bits: [u32::MAX; 4],
+        bmax_bits: [0; 4],
+        ..Default::default()
+    }
 }
 
 /// Summary of a grid for tables and JSON.
@@ -72,7 +76,10 @@ impl GridParams {
         let lo_f = (lo - self.lo()) * inv - pad;
         let hi_f = (hi - self.lo()) * inv + pad;
         let top = self.res().as_ivec3() - IVec3::ONE;
-        (lo_f.floor().as_ivec3().clamp(IVec3::ZERO, top), hi_f.floor().as_ivec3().clamp(IVec3::ZERO, top))
+        (
+            lo_f.floor().as_ivec3().clamp(IVec3::ZERO, top),
+            hi_f.floor().as_ivec3().clamp(IVec3::ZERO, top),
+        )
     }
 
     pub fn cell_id(&self, c: IVec3) -> u32 {
@@ -80,7 +87,12 @@ impl GridParams {
     }
 
     pub fn shape(&self) -> GridShape {
-        GridShape { res: [self.res[0], self.res[1], self.res[2]], cells: self.cells(), references: self.total_refs(), clamped: self.clamped() }
+        GridShape {
+            res: [self.res[0], self.res[1], self.res[2]],
+            cells: self.cells(),
+            references: self.total_refs(),
+            clamped: self.clamped(),
+        }
     }
 }
 
@@ -132,14 +144,26 @@ pub fn resolution(ext: Vec3, tris: u32, density: f32, max_cells: u32) -> (UVec3,
             break;
         }
         clamped = true;
-        let a = if n[0] >= n[1] && n[0] >= n[2] { 0 } else if n[1] >= n[2] { 1 } else { 2 };
+        let a = if n[0] >= n[1] && n[0] >= n[2] {
+            0
+        } else if n[1] >= n[2] {
+            1
+        } else {
+            2
+        };
         n[a] -= 1;
     }
     (UVec3::from(n), clamped)
 }
 
 /// The whole parameter block the bounds stage would write for a scene with this box.
-pub fn params_for_bounds(lo: Vec3, hi: Vec3, tris: u32, density: f32, max_cells: u32) -> GridParams {
+pub fn params_for_bounds(
+    lo: Vec3,
+    hi: Vec3,
+    tris: u32,
+    density: f32,
+    max_cells: u32,
+) -> GridParams {
     let ext = hi - lo;
     let (n, clamped) = resolution(ext, tris, density, max_cells);
     let nf = n.as_vec3();

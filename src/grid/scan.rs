@@ -22,9 +22,22 @@ pub struct ScanScratch {
 
 impl Scanner {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Scanner> {
-        let local = ctx.kernel(&KernelDesc::new("scan_local", shaders::SCAN_LOCAL, 2, 4).local(workgroup, 1).spec(2, ITEMS).full_subgroups())?;
-        let add = ctx.kernel(&KernelDesc::new("add_offsets", shaders::ADD_OFFSETS, 2, 4).local(workgroup, 1).spec(2, ITEMS))?;
-        Ok(Scanner { local, add, block: workgroup * ITEMS })
+        let local = ctx.kernel(
+            &KernelDesc::new("scan_local", shaders::SCAN_LOCAL, 2, 4)
+                .local(workgroup, 1)
+                .spec(2, ITEMS)
+                .full_subgroups(),
+        )?;
+        let add = ctx.kernel(
+            &KernelDesc::new("add_offsets", shaders::ADD_OFFSETS, 2, 4)
+                .local(workgroup, 1)
+                .spec(2, ITEMS),
+        )?;
+        Ok(Scanner {
+            local,
+            add,
+            block: workgroup * ITEMS,
+        })
     }
 
     /// Block-sum buffers for scanning `n` elements.
@@ -33,7 +46,10 @@ impl Scanner {
         let mut len = n;
         loop {
             let blocks = len.div_ceil(self.block).max(1);
-            levels.push((ctx.buffer("scan block sums", blocks as u64 * 4, MemoryKind::Device)?, len));
+            levels.push((
+                ctx.buffer("scan block sums", blocks as u64 * 4, MemoryKind::Device)?,
+                len,
+            ));
             if blocks == 1 {
                 break;
             }
@@ -44,14 +60,26 @@ impl Scanner {
 
     /// Records an in-place exclusive scan of the first `n` elements of `data`. `scratch` must come
     /// from `scratch(n)`. Leaves `data` and the scratch visible to later commands.
-    pub fn record(&self, rec: &mut Recorder, data: &Buffer, n: u32, scratch: &ScanScratch) -> Result<()> {
+    pub fn record(
+        &self,
+        rec: &mut Recorder,
+        data: &Buffer,
+        n: u32,
+        scratch: &ScanScratch,
+    ) -> Result<()> {
         if n == 0 {
             return Ok(());
         }
         self.record_level(rec, data, n, &scratch.levels)
     }
 
-    fn record_level(&self, rec: &mut Recorder, data: &Buffer, n: u32, levels: &[(Buffer, u32)]) -> Result<()> {
+    fn record_level(
+        &self,
+        rec: &mut Recorder,
+        data: &Buffer,
+        n: u32,
+        levels: &[(Buffer, u32)],
+    ) -> Result<()> {
         let (sums, len) = &levels[0];
         debug_assert_eq!(*len, n);
         let blocks = n.div_ceil(self.block);

@@ -40,10 +40,19 @@ impl SortScratch {
 
 impl Sorter {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Sorter> {
-        let hist = ctx.kernel(&KernelDesc::new("radix_hist", shaders::RADIX_HIST, 2, 12).local(workgroup, 1))?;
-        let scatter =
-            ctx.kernel(&KernelDesc::new("radix_scatter", shaders::RADIX_SCATTER, 5, 12).local(workgroup, 1).full_subgroups())?;
-        Ok(Sorter { hist, scatter, tile: workgroup })
+        let hist = ctx.kernel(
+            &KernelDesc::new("radix_hist", shaders::RADIX_HIST, 2, 12).local(workgroup, 1),
+        )?;
+        let scatter = ctx.kernel(
+            &KernelDesc::new("radix_scatter", shaders::RADIX_SCATTER, 5, 12)
+                .local(workgroup, 1)
+                .full_subgroups(),
+        )?;
+        Ok(Sorter {
+            hist,
+            scatter,
+            tile: workgroup,
+        })
     }
 
     pub fn scratch(&self, ctx: &Context, scanner: &Scanner, n: u32) -> Result<SortScratch> {
@@ -81,12 +90,24 @@ impl Sorter {
             return Ok(true);
         }
         for p in 0..passes {
-            let (ki, vi, ko, vo) = if in_primary { (keys, vals, alt_keys, alt_vals) } else { (alt_keys, alt_vals, keys, vals) };
-            let push: Vec<u8> = [n, p * RADIX_BITS, scratch.blocks].iter().flat_map(|v| v.to_le_bytes()).collect();
+            let (ki, vi, ko, vo) = if in_primary {
+                (keys, vals, alt_keys, alt_vals)
+            } else {
+                (alt_keys, alt_vals, keys, vals)
+            };
+            let push: Vec<u8> = [n, p * RADIX_BITS, scratch.blocks]
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect();
             rec.dispatch_linear(&self.hist, &[ki, &scratch.hist], &push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
             scanner.record(rec, &scratch.hist, scratch.blocks * RADIX, &scratch.scan)?;
-            rec.dispatch_linear(&self.scatter, &[ki, vi, &scratch.hist, ko, vo], &push, scratch.blocks)?;
+            rec.dispatch_linear(
+                &self.scatter,
+                &[ki, vi, &scratch.hist, ko, vo],
+                &push,
+                scratch.blocks,
+            )?;
             rec.barrier(&[ko, vo]);
             in_primary = !in_primary;
         }
@@ -94,7 +115,14 @@ impl Sorter {
     }
 
     /// Sorts pairs on the GPU (for tests and tools).
-    pub fn sort(&self, ctx: &Context, scanner: &Scanner, keys: &[u32], vals: &[u32], bits: u32) -> Result<(Vec<u32>, Vec<u32>)> {
+    pub fn sort(
+        &self,
+        ctx: &Context,
+        scanner: &Scanner,
+        keys: &[u32],
+        vals: &[u32],
+        bits: u32,
+    ) -> Result<(Vec<u32>, Vec<u32>)> {
         let n = keys.len() as u32;
         let k = ctx.upload("sort keys", bytemuck::cast_slice(keys))?;
         let v = ctx.upload("sort values", bytemuck::cast_slice(vals))?;

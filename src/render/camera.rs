@@ -24,7 +24,12 @@ pub struct Basis {
 impl Basis {
     pub fn ray(&self, x: u32, y: u32) -> Ray {
         let d = self.corner + (x as f32 + 0.5) * self.du + (y as f32 + 0.5) * self.dv;
-        Ray { origin: self.eye.to_array(), tmin: 0.0, dir: d.to_array(), tmax: f32::INFINITY }
+        Ray {
+            origin: self.eye.to_array(),
+            tmin: 0.0,
+            dir: d.to_array(),
+            tmax: f32::INFINITY,
+        }
     }
 }
 
@@ -37,7 +42,12 @@ impl Camera {
         let fov = 45.0f32;
         let dist = radius / (fov.to_radians() * 0.5).sin();
         let dir = Vec3::new(0.35, 0.3, 1.0).normalize();
-        Camera { eye: centre + dir * dist, target: centre, up: Vec3::Y, fov_y_deg: fov }
+        Camera {
+            eye: centre + dir * dist,
+            target: centre,
+            up: Vec3::Y,
+            fov_y_deg: fov,
+        }
     }
 
     /// Parses `ex,ey,ez:tx,ty,tz[:ux,uy,uz[:fov]]`.
@@ -59,13 +69,25 @@ impl Camera {
         };
         let eye = vec(parts[0])?;
         let target = vec(parts[1])?;
-        let up = if parts.len() > 2 { vec(parts[2])? } else { Vec3::Y };
+        let up = if parts.len() > 2 {
+            vec(parts[2])?
+        } else {
+            Vec3::Y
+        };
         let fov_y_deg = if parts.len() > 3 {
-            parts[3].trim().parse::<f32>().with_context(|| format!("--camera '{s}': bad field of view"))?
+            parts[3]
+                .trim()
+                .parse::<f32>()
+                .with_context(|| format!("--camera '{s}': bad field of view"))?
         } else {
             45.0
         };
-        let cam = Camera { eye, target, up, fov_y_deg };
+        let cam = Camera {
+            eye,
+            target,
+            up,
+            fov_y_deg,
+        };
         cam.check()?;
         Ok(cam)
     }
@@ -79,7 +101,10 @@ impl Camera {
             bail!("camera up vector is parallel to the view direction");
         }
         if !(self.fov_y_deg > 0.0 && self.fov_y_deg < 180.0) {
-            bail!("camera field of view {} is not between 0 and 180 degrees", self.fov_y_deg);
+            bail!(
+                "camera field of view {} is not between 0 and 180 degrees",
+                self.fov_y_deg
+            );
         }
         Ok(())
     }
@@ -93,6 +118,11 @@ impl Camera {
         let du = right * (2.0 * half_w / width as f32);
         let dv = -up * (2.0 * half_h / height as f32);
         let corner = fwd - right * half_w + up * half_h;
-        Basis { eye: self.eye, corner, du, dv }
+        Basis {
+            eye: self.eye,
+            corner,
+            du,
+            dv,
+        }
     }
 }

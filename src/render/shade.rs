@@ -9,7 +9,13 @@ use anyhow::{Context as _, Result};
 use glam::Vec3;
 use std::path::Path;
 
-pub fn shade(scene: &Scene, hits: &[Hit], basis: &Basis, width: u32, height: u32) -> image::RgbImage {
+pub fn shade(
+    scene: &Scene,
+    hits: &[Hit],
+    basis: &Basis,
+    width: u32,
+    height: u32,
+) -> image::RgbImage {
     let mut img = image::RgbImage::new(width, height);
     for y in 0..height {
         for x in 0..width {
@@ -34,10 +40,22 @@ pub fn shade(scene: &Scene, hits: &[Hit], basis: &Basis, width: u32, height: u32
 }
 
 pub fn write_png(img: &image::RgbImage, path: &Path) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "render.png".into());
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "render.png".into());
     let tmp = dir.join(format!(".{name}.partial"));
-    img.save_with_format(&tmp, image::ImageFormat::Png).with_context(|| format!("{}: cannot write the image", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot move the finished image into place", path.display()))?;
+    img.save_with_format(&tmp, image::ImageFormat::Png)
+        .with_context(|| format!("{}: cannot write the image", path.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| {
+        format!(
+            "{}: cannot move the finished image into place",
+            path.display()
+        )
+    })?;
     Ok(())
 }

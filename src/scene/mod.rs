@@ -67,22 +67,39 @@ impl Scene {
         if self.indices.is_empty() {
             bail!("{origin}: the scene has no triangles");
         }
-        if self.indices.len() > (u32::MAX / 4) as usize || self.positions.len() > (u32::MAX / 4) as usize {
-            bail!("{origin}: {} triangles / {} vertices is more than gridray supports", self.indices.len(), self.positions.len());
+        if self.indices.len() > (u32::MAX / 4) as usize
+            || self.positions.len() > (u32::MAX / 4) as usize
+        {
+            bail!(
+                "{origin}: {} triangles / {} vertices is more than gridray supports",
+                self.indices.len(),
+                self.positions.len()
+            );
         }
         for (i, p) in self.positions.iter().enumerate() {
             if p.iter().any(|c| !c.is_finite()) {
-                bail!("{origin}: vertex {} has a non-finite coordinate {:?}", i + 1, p);
+                bail!(
+                    "{origin}: vertex {} has a non-finite coordinate {:?}",
+                    i + 1,
+                    p
+                );
             }
         }
         let n = self.positions.len() as u32;
         for (t, tri) in self.indices.iter().enumerate() {
             if let Some(bad) = tri.iter().find(|&&i| i >= n) {
-                bail!("{origin}: triangle {t} refers to vertex {} but there are only {n}", bad + 1);
+                bail!(
+                    "{origin}: triangle {t} refers to vertex {} but there are only {n}",
+                    bad + 1
+                );
             }
         }
         if !self.material.is_empty() && self.material.len() != self.indices.len() {
-            bail!("{origin}: {} material ids for {} triangles", self.material.len(), self.indices.len());
+            bail!(
+                "{origin}: {} material ids for {} triangles",
+                self.material.len(),
+                self.indices.len()
+            );
         }
         Ok(())
     }

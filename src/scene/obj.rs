@@ -9,7 +9,10 @@ use std::path::Path;
 
 fn open(path: &Path) -> Result<Box<dyn BufRead>> {
     let file = File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let gz = path.extension().map(|e| e.eq_ignore_ascii_case("gz")).unwrap_or(false);
+    let gz = path
+        .extension()
+        .map(|e| e.eq_ignore_ascii_case("gz"))
+        .unwrap_or(false);
     Ok(if gz {
         Box::new(BufReader::new(flate2::read::GzDecoder::new(file)))
     } else {
@@ -24,7 +27,12 @@ pub fn load_obj(path: &Path) -> Result<Scene> {
         .read_to_end(&mut text)
         .with_context(|| format!("{origin}: cannot read (corrupt gzip?)"))?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let opts = tobj::LoadOptions { triangulate: true, single_index: false, ignore_points: true, ignore_lines: true };
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ignore_points: true,
+        ignore_lines: true,
+    };
     let (models, materials) = tobj::load_obj_buf(&mut text.as_slice(), &opts, |mtl| {
         let p = dir.join(mtl);
         let f = File::open(&p).map_err(|_| tobj::LoadError::OpenFileFailed)?;
@@ -32,22 +40,39 @@ pub fn load_obj(path: &Path) -> Result<Scene> {
     })
     .map_err(|e| anyhow!("{origin}: not a valid OBJ file ({e})"))?;
     let (palette, have_materials) = match materials {
-        Ok(m) if !m.is_empty() => (m.iter().map(|m| m.diffuse.unwrap_or([0.75; 3])).collect::<Vec<_>>(), true),
+        Ok(m) if !m.is_empty() => (
+            m.iter()
+                .map(|m| m.diffuse.unwrap_or([0.75; 3]))
+                .collect::<Vec<_>>(),
+            true,
+        ),
         Ok(_) => (Vec::new(), false),
         Err(e) => {
             eprintln!("gridray: {origin}: materials not loaded ({e}); shading in grey");
             (Vec::new(), false)
         }
     };
-    let mut scene = Scene { name: scene_name(path), palette, ..Default::default() };
+    let mut scene = Scene {
+        name: scene_name(path),
+        palette,
+        ..Default::default()
+    };
     for m in &models {
         let mesh = &m.mesh;
         if mesh.positions.len() % 3 != 0 || mesh.indices.len() % 3 != 0 {
-            return Err(anyhow!("{origin}: object '{}' has malformed geometry", m.name));
+            return Err(anyhow!(
+                "{origin}: object '{}' has malformed geometry",
+                m.name
+            ));
         }
         let base = scene.positions.len() as u32;
-        scene.positions.extend(mesh.positions.chunks_exact(3).map(|p| [p[0], p[1], p[2]]));
-        let tris = mesh.indices.chunks_exact(3).map(|t| [base + t[0], base + t[1], base + t[2]]);
+        scene
+            .positions
+            .extend(mesh.positions.chunks_exact(3).map(|p| [p[0], p[1], p[2]]));
+        let tris = mesh
+            .indices
+            .chunks_exact(3)
+            .map(|t| [base + t[0], base + t[1], base + t[2]]);
         let count = mesh.indices.len() / 3;
         scene.indices.extend(tris);
         if have_materials {
@@ -60,6 +85,11 @@ pub fn load_obj(path: &Path) -> Result<Scene> {
 }
 
 fn scene_name(path: &Path) -> String {
-    let file = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
-    file.trim_end_matches(".gz").trim_end_matches(".obj").to_string()
+    let file = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    file.trim_end_matches(".gz")
+        .trim_end_matches(".obj")
+        .to_string()
 }

@@ -20,14 +20,27 @@ pub struct Query {
 fn valid(r: &Ray) -> bool {
     let o = Vec3::from(r.origin);
     let d = Vec3::from(r.dir);
-    o.is_finite() && d.is_finite() && !r.tmin.is_nan() && !r.tmax.is_nan() && d != Vec3::ZERO && r.tmin <= r.tmax
+    o.is_finite()
+        && d.is_finite()
+        && !r.tmin.is_nan()
+        && !r.tmax.is_nan()
+        && d != Vec3::ZERO
+        && r.tmin <= r.tmax
 }
 
 fn exit_planes(g: &crate::grid::GridParams, o: Vec3, inv_d: Vec3, c: IVec3, step: IVec3) -> Vec3 {
-    let up = IVec3::new((step.x > 0) as i32, (step.y > 0) as i32, (step.z > 0) as i32);
+    let up = IVec3::new(
+        (step.x > 0) as i32,
+        (step.y > 0) as i32,
+        (step.z > 0) as i32,
+    );
     let planes = g.lo() + (c + up).as_vec3() * g.cell_size();
     let t = (planes - o) * inv_d;
-    Vec3::select(BVec3::new(step.x == 0, step.y == 0, step.z == 0), Vec3::INFINITY, t)
+    Vec3::select(
+        BVec3::new(step.x == 0, step.y == 0, step.z == 0),
+        Vec3::INFINITY,
+        t,
+    )
 }
 
 pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
@@ -61,7 +74,10 @@ pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
     let setup = RaySetup::new(d);
     let res = g.res().as_ivec3();
     let p = o + (t0 - shift) * d;
-    let mut c = ((p - bmin) * g.inv_cell_size()).floor().as_ivec3().clamp(IVec3::ZERO, res - IVec3::ONE);
+    let mut c = ((p - bmin) * g.inv_cell_size())
+        .floor()
+        .as_ivec3()
+        .clamp(IVec3::ZERO, res - IVec3::ONE);
     let step = IVec3::new(
         (d.x > 0.0) as i32 - (d.x < 0.0) as i32,
         (d.y > 0.0) as i32 - (d.y < 0.0) as i32,
@@ -80,7 +96,11 @@ pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
             }
         }
         let a = if next.x <= next.y {
-            if next.x <= next.z { 0 } else { 2 }
+            if next.x <= next.z {
+                0
+            } else {
+                2
+            }
         } else if next.y <= next.z {
             1
         } else {
@@ -103,5 +123,7 @@ pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
 }
 
 pub fn trace_cpu_all(scene: &Scene, grid: &Grid, rays: &[Ray], q: Query) -> Vec<Hit> {
-    rays.par_iter().map(|r| trace_cpu(scene, grid, r, q)).collect()
+    rays.par_iter()
+        .map(|r| trace_cpu(scene, grid, r, q))
+        .collect()
 }

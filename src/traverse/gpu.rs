@@ -78,22 +78,38 @@ pub struct Tracer {
 }
 
 pub enum TraceJob<'a> {
-    Camera { camera: &'a Camera, width: u32, height: u32 },
+    Camera {
+        camera: &'a Camera,
+        width: u32,
+        height: u32,
+    },
     Rays(&'a [Ray]),
 }
 
 impl Tracer {
     fn kernel(&mut self, ctx: &Context, source: u32, opts: &TraceOptions) -> Result<&Kernel> {
-        let key = (source, opts.mode, opts.workgroup, opts.subgroup_size, opts.intersector, opts.any_hit);
+        let key = (
+            source,
+            opts.mode,
+            opts.workgroup,
+            opts.subgroup_size,
+            opts.intersector,
+            opts.any_hit,
+        );
         if !self.kernels.contains_key(&key) {
             // The double-precision fallback of the watertight test where the device has it.
-            let spirv = if ctx.info.shader_float64 { shaders::TRAVERSE_FP64 } else { shaders::TRAVERSE };
-            let mut desc = KernelDesc::new("traverse", spirv, 8, std::mem::size_of::<Push>() as u32)
-                .local(opts.workgroup[0], opts.workgroup[1])
-                .spec(2, source)
-                .spec(3, (opts.mode == TraceMode::Subgroup) as u32)
-                .spec(4, opts.intersector.spec_value())
-                .spec(5, opts.any_hit as u32);
+            let spirv = if ctx.info.shader_float64 {
+                shaders::TRAVERSE_FP64
+            } else {
+                shaders::TRAVERSE
+            };
+            let mut desc =
+                KernelDesc::new("traverse", spirv, 8, std::mem::size_of::<Push>() as u32)
+                    .local(opts.workgroup[0], opts.workgroup[1])
+                    .spec(2, source)
+                    .spec(3, (opts.mode == TraceMode::Subgroup) as u32)
+                    .spec(4, opts.intersector.spec_value())
+                    .spec(5, opts.any_hit as u32);
             desc.subgroup_size = opts.subgroup_size;
             let k = ctx.kernel(&desc)?;
             self.kernels.insert(key, k);
@@ -101,19 +117,56 @@ impl Tracer {
         Ok(&self.kernels[&key])
     }
 
-    pub fn trace_camera(&mut self, ctx: &Context, scene: &GpuScene, grid: &GpuGrid, camera: &Camera, width: u32, height: u32, opts: &TraceOptions) -> Result<TraceResult> {
-        self.trace(ctx, scene, grid, TraceJob::Camera { camera, width, height }, opts)
+    pub fn trace_camera(
+        &mut self,
+        ctx: &Context,
+        scene: &GpuScene,
+        grid: &GpuGrid,
+        camera: &Camera,
+        width: u32,
+        height: u32,
+        opts: &TraceOptions,
+    ) -> Result<TraceResult> {
+        self.trace(
+            ctx,
+            scene,
+            grid,
+            TraceJob::Camera {
+                camera,
+                width,
+                height,
+            },
+            opts,
+        )
     }
 
-    pub fn trace_rays(&mut self, ctx: &Context, scene: &GpuScene, grid: &GpuGrid, rays: &[Ray], opts: &TraceOptions) -> Result<TraceResult> {
+    pub fn trace_rays(
+        &mut self,
+        ctx: &Context,
+        scene: &GpuScene,
+        grid: &GpuGrid,
+        rays: &[Ray],
+        opts: &TraceOptions,
+    ) -> Result<TraceResult> {
         self.trace(ctx, scene, grid, TraceJob::Rays(rays), opts)
     }
 
-    pub fn trace(&mut self, ctx: &Context, scene: &GpuScene, grid: &GpuGrid, job: TraceJob, opts: &TraceOptions) -> Result<TraceResult> {
+    pub fn trace(
+        &mut self,
+        ctx: &Context,
+        scene: &GpuScene,
+        grid: &GpuGrid,
+        job: TraceJob,
+        opts: &TraceOptions,
+    ) -> Result<TraceResult> {
         let start = Instant::now();
         let [wx, wy] = opts.workgroup;
         let (source, count, mut push, rays_buf): (u32, u64, Push, Buffer) = match job {
-            TraceJob::Camera { camera, width, height } => {
+            TraceJob::Camera {
+                camera,
+                width,
+                height,
+            } => {
                 if width == 0 || height == 0 {
                     bail!("image size {width}x{height} is empty");
                 }
@@ -130,15 +183,40 @@ impl Tracer {
                     rounds: 0,
                     _pad: [0; 3],
                 };
-                (0, width as u64 * height as u64, push, ctx.buffer("no rays", 16, MemoryKind::Device)?)
+                (
+                    0,
+                    width as u64 * height as u64,
+                    push,
+                    ctx.buffer("no rays", 16, MemoryKind::Device)?,
+                )
             }
             TraceJob::Rays(rays) => {
-                let push = Push { eye: [0.0; 4], corner: [0.0; 4], du: [0.0; 4], dv: [0.0; 4], width: 0, height: 0, ray_count: rays.len() as u32, row_pitch: 0, rounds: 0, _pad: [0; 3] };
-                (1, rays.len() as u64, push, ctx.upload("rays", bytemuck::cast_slice(rays))?)
+                let push = Push {
+                    eye: [0.0; 4],
+                    corner: [0.0; 4],
+                    du: [0.0; 4],
+                    dv: [0.0; 4],
+                    width: 0,
+                    height: 0,
+                    ray_count: rays.len() as u32,
+                    row_pitch: 0,
+                    rounds: 0,
+                    _pad: [0; 3],
+                };
+                (
+                    1,
+                    rays.len() as u64,
+                    push,
+                    ctx.upload("rays", bytemuck::cast_slice(rays))?,
+                )
             }
         };
         if count == 0 {
-            return Ok(TraceResult { hits: Vec::new(), gpu_ms: 0.0, host_ms: 0.0 });
+            return Ok(TraceResult {
+                hits: Vec::new(),
+                gpu_ms: 0.0,
+                host_ms: 0.0,
+            });
         }
         if count * 32 > ctx.max_binding_bytes() || count > u32::MAX as u64 {
             bail!("{count} rays in one launch exceed this device's storage binding limit; split them into batches");
@@ -147,13 +225,23 @@ impl Tracer {
         let groups = match (opts.mode, source) {
             (TraceMode::Subgroup, _) => {
                 // Slots the kernel hands out (camera rays go in whole 8x8 tiles).
-                let slots = if source == 0 { (push.width.div_ceil(8) * push.height.div_ceil(8)) as u64 * 64 } else { count };
+                let slots = if source == 0 {
+                    (push.width.div_ceil(8) * push.height.div_ceil(8)) as u64 * 64
+                } else {
+                    count
+                };
                 // A CPU device runs workgroups one after another and cuts loops after 65535
                 // iterations, so there each subgroup takes a few batches only and more groups run.
-                let rounds: u64 = if ctx.info.kind == "CPU" { 16 } else { u32::MAX as u64 };
+                let rounds: u64 = if ctx.info.kind == "CPU" {
+                    16
+                } else {
+                    u32::MAX as u64
+                };
                 let wg = (wx * wy) as u64;
                 let needed = slots.div_ceil(wg * rounds);
-                let groups = (opts.persistent_groups as u64).max(needed).clamp(1, max[0] as u64);
+                let groups = (opts.persistent_groups as u64)
+                    .max(needed)
+                    .clamp(1, max[0] as u64);
                 // Every slot must be taken: raise the rounds if the group count hit the limit.
                 push.rounds = rounds.max(slots.div_ceil(groups * wg)).min(u32::MAX as u64) as u32;
                 [groups as u32, 1, 1]
@@ -179,7 +267,16 @@ impl Tracer {
         rec.timestamp(&timer, 0);
         rec.dispatch(
             kernel,
-            &[&scene.verts, &scene.indices, &grid.params_buf, &grid.cells, &grid.refs, &rays_buf, &hits_buf, &work],
+            &[
+                &scene.verts,
+                &scene.indices,
+                &grid.params_buf,
+                &grid.cells,
+                &grid.refs,
+                &rays_buf,
+                &hits_buf,
+                &work,
+            ],
             bytemuck::bytes_of(&push),
             groups,
         )?;
@@ -190,6 +287,10 @@ impl Tracer {
         rec.submit_and_wait()?;
         let gpu_ms = timer.elapsed_ms(&[(0, 1)])?[0];
         let hits: Vec<Hit> = bytemuck::pod_collect_to_vec(readback.mapped()?);
-        Ok(TraceResult { hits, gpu_ms, host_ms: start.elapsed().as_secs_f64() * 1e3 })
+        Ok(TraceResult {
+            hits,
+            gpu_ms,
+            host_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
     }
 }

@@ -32,7 +32,11 @@ impl RaySetup {
     pub fn new(d: Vec3) -> RaySetup {
         let ad = d.abs();
         let kz = if ad.x >= ad.y {
-            if ad.x >= ad.z { 0 } else { 2 }
+            if ad.x >= ad.z {
+                0
+            } else {
+                2
+            }
         } else if ad.y >= ad.z {
             1
         } else {
@@ -44,12 +48,21 @@ impl RaySetup {
             std::mem::swap(&mut kx, &mut ky);
         }
         let sz = 1.0 / d[kz];
-        RaySetup { k: [kx, ky, kz], s: [d[kx] * sz, d[ky] * sz, sz] }
+        RaySetup {
+            k: [kx, ky, kz],
+            s: [d[kx] * sz, d[ky] * sz, sz],
+        }
     }
 }
 
 /// Returns (t, u, v) with p = (1-u-v) v0 + u v1 + v v2.
-pub fn intersect_watertight(o: Vec3, r: &RaySetup, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f32, f32, f32)> {
+pub fn intersect_watertight(
+    o: Vec3,
+    r: &RaySetup,
+    v0: Vec3,
+    v1: Vec3,
+    v2: Vec3,
+) -> Option<(f32, f32, f32)> {
     let (a, b, c) = (v0 - o, v1 - o, v2 - o);
     let [kx, ky, kz] = r.k;
     let [sx, sy, sz] = r.s;
@@ -108,7 +121,15 @@ pub fn intersect_mt(o: Vec3, d: Vec3, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f
     Some((e2.dot(qv) * inv_det, u, v))
 }
 
-pub fn intersect(which: Intersector, o: Vec3, d: Vec3, setup: &RaySetup, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(f32, f32, f32)> {
+pub fn intersect(
+    which: Intersector,
+    o: Vec3,
+    d: Vec3,
+    setup: &RaySetup,
+    v0: Vec3,
+    v1: Vec3,
+    v2: Vec3,
+) -> Option<(f32, f32, f32)> {
     match which {
         Intersector::Watertight => intersect_watertight(o, setup, v0, v1, v2),
         Intersector::Mt => intersect_mt(o, d, v0, v1, v2),

@@ -4,6 +4,7 @@
 mod cpu;
 mod gpu;
 mod intersect;
+pub mod io;
 mod reference;
 
 pub use cpu::{trace_cpu, trace_cpu_all, Query};
@@ -37,7 +38,12 @@ pub struct Hit {
 pub const MISS: u32 = u32::MAX;
 
 impl Hit {
-    pub const NONE: Hit = Hit { t: f32::INFINITY, id: MISS, u: 0.0, v: 0.0 };
+    pub const NONE: Hit = Hit {
+        t: f32::INFINITY,
+        id: MISS,
+        u: 0.0,
+        v: 0.0,
+    };
     pub fn is_hit(&self) -> bool {
         self.id != MISS
     }

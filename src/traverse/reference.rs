@@ -15,7 +15,11 @@ pub struct RefHit {
 pub fn intersect_f64(o: DVec3, d: DVec3, v0: DVec3, v1: DVec3, v2: DVec3) -> Option<f64> {
     let ad = d.abs();
     let kz = if ad.x >= ad.y {
-        if ad.x >= ad.z { 0 } else { 2 }
+        if ad.x >= ad.z {
+            0
+        } else {
+            2
+        }
     } else if ad.y >= ad.z {
         1
     } else {
@@ -46,7 +50,10 @@ pub fn intersect_f64(o: DVec3, d: DVec3, v0: DVec3, v1: DVec3, v2: DVec3) -> Opt
 }
 
 fn ray64(r: &Ray) -> (DVec3, DVec3) {
-    (DVec3::from(r.origin.map(|x| x as f64)), DVec3::from(r.dir.map(|x| x as f64)))
+    (
+        DVec3::from(r.origin.map(|x| x as f64)),
+        DVec3::from(r.dir.map(|x| x as f64)),
+    )
 }
 
 fn tri64(scene: &Scene, t: usize) -> [DVec3; 3] {
@@ -59,12 +66,17 @@ pub fn all_hits_f64(scene: &Scene, r: &Ray) -> Vec<RefHit> {
     if !(o.is_finite() && d.is_finite()) || d == DVec3::ZERO || !(r.tmin <= r.tmax) {
         return Vec::new();
     }
+    // Degenerate triangles are never hit (the same predicate the grid build uses to leave them out).
     let mut out: Vec<RefHit> = (0..scene.triangle_count())
+        .filter(|&t| !crate::grid::degenerate(&scene.triangle(t)))
         .filter_map(|t| {
             let [a, b, c] = tri64(scene, t);
             intersect_f64(o, d, a, b, c)
                 .filter(|&th| th >= r.tmin as f64 && th <= r.tmax as f64)
-                .map(|th| RefHit { t: th, id: t as u32 })
+                .map(|th| RefHit {
+                    t: th,
+                    id: t as u32,
+                })
         })
         .collect();
     out.sort_by(|a, b| a.t.total_cmp(&b.t).then(a.id.cmp(&b.id)));

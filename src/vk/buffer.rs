@@ -41,14 +41,16 @@ impl Buffer {
     /// The bytes of a host-visible buffer.
     pub fn mapped(&self) -> Result<&[u8]> {
         let a = self.alloc.as_ref().and_then(|a| a.mapped_slice());
-        a.map(|s| &s[..self.size as usize]).ok_or_else(|| anyhow!("buffer '{}' is not host-visible", self.name))
+        a.map(|s| &s[..self.size as usize])
+            .ok_or_else(|| anyhow!("buffer '{}' is not host-visible", self.name))
     }
 
     pub fn mapped_mut(&mut self) -> Result<&mut [u8]> {
         let size = self.size as usize;
         let name = self.name.clone();
         let a = self.alloc.as_mut().and_then(|a| a.mapped_slice_mut());
-        a.map(|s| &mut s[..size]).ok_or_else(|| anyhow!("buffer '{name}' is not host-visible"))
+        a.map(|s| &mut s[..size])
+            .ok_or_else(|| anyhow!("buffer '{name}' is not host-visible"))
     }
 }
 
@@ -96,7 +98,13 @@ impl Context {
             }
         };
         let bound = unsafe { dev.bind_buffer_memory(raw, alloc.memory(), alloc.offset()) };
-        let buf = Buffer { shared: self.shared.clone(), raw, alloc: Some(alloc), size, name: name.to_string() };
+        let buf = Buffer {
+            shared: self.shared.clone(),
+            raw,
+            alloc: Some(alloc),
+            size,
+            name: name.to_string(),
+        };
         bound.with_context(|| format!("binding memory of '{name}'"))?;
         Ok(buf)
     }
@@ -105,7 +113,11 @@ impl Context {
     pub fn upload(&self, name: &str, data: &[u8]) -> Result<Buffer> {
         let dst = self.buffer(name, data.len() as u64, MemoryKind::Device)?;
         if !data.is_empty() {
-            let mut staging = self.buffer(&format!("{name} (staging)"), data.len() as u64, MemoryKind::Upload)?;
+            let mut staging = self.buffer(
+                &format!("{name} (staging)"),
+                data.len() as u64,
+                MemoryKind::Upload,
+            )?;
             staging.mapped_mut()?.copy_from_slice(data);
             let mut rec = self.recorder()?;
             rec.copy(&staging, &dst, 0, 0, data.len() as u64);
@@ -121,9 +133,17 @@ impl Context {
             return Ok(Vec::new());
         }
         if offset + len > src.size {
-            bail!("reading {len} bytes at {offset} from '{}' of {} bytes", src.name, src.size);
+            bail!(
+                "reading {len} bytes at {offset} from '{}' of {} bytes",
+                src.name,
+                src.size
+            );
         }
-        let staging = self.buffer(&format!("{} (readback)", src.name), len, MemoryKind::Readback)?;
+        let staging = self.buffer(
+            &format!("{} (readback)", src.name),
+            len,
+            MemoryKind::Readback,
+        )?;
         let mut rec = self.recorder()?;
         rec.copy(src, &staging, offset, 0, len);
         rec.host_barrier(&[&staging]);

@@ -24,7 +24,9 @@ impl ContextOptions {
     /// picks the device. Tests use this so the whole suite runs under validation.
     pub fn from_env() -> Self {
         ContextOptions {
-            validate: std::env::var("GRIDRAY_VALIDATE").map(|v| v != "0").unwrap_or(false),
+            validate: std::env::var("GRIDRAY_VALIDATE")
+                .map(|v| v != "0")
+                .unwrap_or(false),
             device: std::env::var("GRIDRAY_DEVICE").ok(),
         }
     }
@@ -43,13 +45,17 @@ unsafe extern "system" fn on_message(
     user: *mut c_void,
 ) -> vk::Bool32 {
     let serious = severity.intersects(
-        vk::DebugUtilsMessageSeverityFlagsEXT::WARNING | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+        vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+            | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
     );
-    if serious && types.intersects(vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION) && !data.is_null() {
+    if serious && types.intersects(vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION) && !data.is_null()
+    {
         let msg = if (*data).p_message.is_null() {
             String::from("(no message)")
         } else {
-            CStr::from_ptr((*data).p_message).to_string_lossy().into_owned()
+            CStr::from_ptr((*data).p_message)
+                .to_string_lossy()
+                .into_owned()
         };
         eprintln!("gridray: Vulkan validation: {msg}");
         let log = &*(user as *const MessageLog);
@@ -101,7 +107,11 @@ fn load_entry() -> Result<ash::Entry> {
     })
 }
 
-fn create_instance(entry: &ash::Entry, validate: bool, log: &MessageLog) -> Result<(ash::Instance, bool)> {
+fn create_instance(
+    entry: &ash::Entry,
+    validate: bool,
+    log: &MessageLog,
+) -> Result<(ash::Instance, bool)> {
     let app_name = c"gridray";
     let app = vk::ApplicationInfo::default()
         .application_name(app_name)
@@ -109,16 +119,20 @@ fn create_instance(entry: &ash::Entry, validate: bool, log: &MessageLog) -> Resu
         .engine_name(app_name)
         .api_version(vk::API_VERSION_1_3);
     let available_ext = unsafe { entry.enumerate_instance_extension_properties(None) }?;
-    let has_debug_utils = available_ext
-        .iter()
-        .any(|e| e.extension_name_as_c_str().map(|n| n == ash::ext::debug_utils::NAME).unwrap_or(false));
+    let has_debug_utils = available_ext.iter().any(|e| {
+        e.extension_name_as_c_str()
+            .map(|n| n == ash::ext::debug_utils::NAME)
+            .unwrap_or(false)
+    });
     let mut layers = Vec::new();
     let mut exts = Vec::new();
     if validate {
         let available = unsafe { entry.enumerate_instance_layer_properties() }?;
-        let present = available
-            .iter()
-            .any(|l| l.layer_name_as_c_str().map(|n| n == VALIDATION_LAYER).unwrap_or(false));
+        let present = available.iter().any(|l| {
+            l.layer_name_as_c_str()
+                .map(|n| n == VALIDATION_LAYER)
+                .unwrap_or(false)
+        });
         if !present {
             bail!("validation requested but VK_LAYER_KHRONOS_validation is not installed (apt-get install vulkan-validationlayers)");
         }
@@ -138,14 +152,16 @@ fn create_instance(entry: &ash::Entry, validate: bool, log: &MessageLog) -> Resu
     if validate {
         info = info.push_next(&mut features).push_next(&mut messenger_info);
     }
-    let instance = unsafe { entry.create_instance(&info, None) }.context("vkCreateInstance failed")?;
+    let instance =
+        unsafe { entry.create_instance(&info, None) }.context("vkCreateInstance failed")?;
     Ok((instance, validate))
 }
 
 fn messenger_create_info(log: &MessageLog) -> vk::DebugUtilsMessengerCreateInfoEXT<'static> {
     vk::DebugUtilsMessengerCreateInfoEXT::default()
         .message_severity(
-            vk::DebugUtilsMessageSeverityFlagsEXT::WARNING | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+            vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
         )
         .message_type(
             vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
@@ -158,7 +174,13 @@ fn messenger_create_info(log: &MessageLog) -> vk::DebugUtilsMessengerCreateInfoE
 
 fn has_device_ext(instance: &ash::Instance, pdev: vk::PhysicalDevice, name: &CStr) -> bool {
     unsafe { instance.enumerate_device_extension_properties(pdev) }
-        .map(|v| v.iter().any(|e| e.extension_name_as_c_str().map(|n| n == name).unwrap_or(false)))
+        .map(|v| {
+            v.iter().any(|e| {
+                e.extension_name_as_c_str()
+                    .map(|n| n == name)
+                    .unwrap_or(false)
+            })
+        })
         .unwrap_or(false)
 }
 
@@ -170,7 +192,9 @@ fn describe(instance: &ash::Instance, index: usize, pdev: vk::PhysicalDevice) ->
     let mut p12 = vk::PhysicalDeviceVulkan12Properties::default();
     let mut psc = vk::PhysicalDeviceSubgroupSizeControlProperties::default();
     {
-        let mut p2 = vk::PhysicalDeviceProperties2::default().push_next(&mut p11).push_next(&mut p12);
+        let mut p2 = vk::PhysicalDeviceProperties2::default()
+            .push_next(&mut p11)
+            .push_next(&mut p12);
         if size_control {
             p2 = p2.push_next(&mut psc);
         }
@@ -208,17 +232,28 @@ fn describe(instance: &ash::Instance, index: usize, pdev: vk::PhysicalDevice) ->
     };
     DeviceInfo {
         index,
-        name: base.device_name_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+        name: base
+            .device_name_as_c_str()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
         kind: type_name(base.device_type).into(),
         api_version: version_string(base.api_version),
         driver_version: driver_version_string(base.vendor_id, base.driver_version),
-        driver_name: p12.driver_name_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
-        driver_info: p12.driver_info_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+        driver_name: p12
+            .driver_name_as_c_str()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        driver_info: p12
+            .driver_info_as_c_str()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
         subgroup_size: p11.subgroup_size,
         min_subgroup_size: min_sg,
         max_subgroup_size: max_sg,
         subgroup_size_control: size_control && sc_features.subgroup_size_control == vk::TRUE,
-        subgroup_ops_ok: p11.subgroup_supported_stages.contains(vk::ShaderStageFlags::COMPUTE)
+        subgroup_ops_ok: p11
+            .subgroup_supported_stages
+            .contains(vk::ShaderStageFlags::COMPUTE)
             && p11.subgroup_supported_operations.contains(need),
         max_storage_buffer_range: lim.max_storage_buffer_range as u64,
         max_workgroup_count: lim.max_compute_work_group_count,
@@ -243,7 +278,12 @@ pub fn list_devices() -> Result<Vec<DeviceInfo>> {
     let (instance, _) = create_instance(&entry, false, &log)?;
     let result = unsafe { instance.enumerate_physical_devices() }
         .context("vkEnumeratePhysicalDevices failed")
-        .map(|devs| devs.iter().enumerate().map(|(i, &p)| describe(&instance, i, p)).collect());
+        .map(|devs| {
+            devs.iter()
+                .enumerate()
+                .map(|(i, &p)| describe(&instance, i, p))
+                .collect()
+        });
     unsafe { instance.destroy_instance(None) };
     result
 }
@@ -256,11 +296,19 @@ fn choose(infos: &[DeviceInfo], want: Option<&str>) -> Result<usize> {
         Some(w) => {
             let found = match w.parse::<usize>() {
                 Ok(i) => infos.iter().position(|d| d.index == i),
-                Err(_) => infos.iter().position(|d| d.name.to_lowercase().contains(&w.to_lowercase())),
+                Err(_) => infos
+                    .iter()
+                    .position(|d| d.name.to_lowercase().contains(&w.to_lowercase())),
             };
             found.ok_or_else(|| {
-                let names: Vec<_> = infos.iter().map(|d| format!("{}: {}", d.index, d.name)).collect();
-                anyhow!("no Vulkan device matches '{w}'; devices: {}", names.join(", "))
+                let names: Vec<_> = infos
+                    .iter()
+                    .map(|d| format!("{}: {}", d.index, d.name))
+                    .collect();
+                anyhow!(
+                    "no Vulkan device matches '{w}'; devices: {}",
+                    names.join(", ")
+                )
             })?
         }
         None => infos
@@ -296,8 +344,13 @@ impl Context {
         } else {
             None
         };
-        let pdevs = unsafe { instance.enumerate_physical_devices() }.context("vkEnumeratePhysicalDevices")?;
-        let infos: Vec<_> = pdevs.iter().enumerate().map(|(i, &p)| describe(&instance, i, p)).collect();
+        let pdevs = unsafe { instance.enumerate_physical_devices() }
+            .context("vkEnumeratePhysicalDevices")?;
+        let infos: Vec<_> = pdevs
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| describe(&instance, i, p))
+            .collect();
         let pick = match choose(&infos, opts.device.as_deref()) {
             Ok(p) => p,
             Err(e) => {
@@ -320,7 +373,9 @@ impl Context {
             exts.push(ash::ext::subgroup_size_control::NAME.as_ptr());
         }
         let prio = [1.0f32];
-        let queues = [vk::DeviceQueueCreateInfo::default().queue_family_index(family).queue_priorities(&prio)];
+        let queues = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(family)
+            .queue_priorities(&prio)];
         let mut sc = vk::PhysicalDeviceSubgroupSizeControlFeatures::default()
             .subgroup_size_control(true)
             .compute_full_subgroups(true);
@@ -339,7 +394,8 @@ impl Context {
         if use_size_control {
             dinfo = dinfo.push_next(&mut sc);
         }
-        let device = unsafe { instance.create_device(pdev, &dinfo, None) }.context("vkCreateDevice failed")?;
+        let device = unsafe { instance.create_device(pdev, &dinfo, None) }
+            .context("vkCreateDevice failed")?;
         let queue = unsafe { device.get_device_queue(family, 0) };
         let cmd_pool = unsafe {
             device.create_command_pool(
@@ -373,12 +429,21 @@ impl Context {
         });
         let mut info = info;
         info.subgroup_size_control = use_size_control;
-        Ok(Context { shared, info, validation })
+        Ok(Context {
+            shared,
+            info,
+            validation,
+        })
     }
 
     /// Validation messages reported so far (empty without `--validate`).
     pub fn validation_messages(&self) -> Vec<String> {
-        self.shared.log.messages.lock().map(|m| m.clone()).unwrap_or_default()
+        self.shared
+            .log
+            .messages
+            .lock()
+            .map(|m| m.clone())
+            .unwrap_or_default()
     }
 
     /// Largest byte range one storage-buffer binding may cover on this device.

@@ -40,13 +40,18 @@ impl DeviceInfo {
     /// Why gridray cannot run on this device, if it cannot.
     pub fn unsupported_reason(&self) -> Option<String> {
         if self.api_raw < vk::API_VERSION_1_2 {
-            return Some(format!("Vulkan {} is below the required 1.2", self.api_version));
+            return Some(format!(
+                "Vulkan {} is below the required 1.2",
+                self.api_version
+            ));
         }
         if self.queue_family.is_none() {
             return Some("no compute queue with timestamp support".into());
         }
         if !self.subgroup_ops_ok {
-            return Some("compute shaders lack subgroup basic/vote/arithmetic/ballot operations".into());
+            return Some(
+                "compute shaders lack subgroup basic/vote/arithmetic/ballot operations".into(),
+            );
         }
         if !self.push_descriptor {
             return Some("VK_KHR_push_descriptor is not supported".into());
@@ -70,7 +75,12 @@ impl DeviceInfo {
 }
 
 pub(crate) fn version_string(v: u32) -> String {
-    format!("{}.{}.{}", vk::api_version_major(v), vk::api_version_minor(v), vk::api_version_patch(v))
+    format!(
+        "{}.{}.{}",
+        vk::api_version_major(v),
+        vk::api_version_minor(v),
+        vk::api_version_patch(v)
+    )
 }
 
 /// Driver versions are vendor-encoded; NVIDIA packs 10.8.8.6 bits.

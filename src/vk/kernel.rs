@@ -24,7 +24,16 @@ pub struct KernelDesc {
 
 impl KernelDesc {
     pub fn new(name: &'static str, spirv: &'static [u8], bindings: u32, push_bytes: u32) -> Self {
-        KernelDesc { name, spirv, bindings, push_bytes, local: [256, 1], spec: Vec::new(), subgroup_size: None, full_subgroups: false }
+        KernelDesc {
+            name,
+            spirv,
+            bindings,
+            push_bytes,
+            local: [256, 1],
+            spec: Vec::new(),
+            subgroup_size: None,
+            full_subgroups: false,
+        }
     }
     pub fn local(mut self, x: u32, y: u32) -> Self {
         self.local = [x, y];
@@ -66,7 +75,12 @@ impl Context {
     pub fn kernel(&self, desc: &KernelDesc) -> Result<Kernel> {
         let info = &self.info;
         let [x, y] = desc.local;
-        if x == 0 || y == 0 || x * y > info.max_workgroup_invocations || x > info.max_workgroup_size[0] || y > info.max_workgroup_size[1] {
+        if x == 0
+            || y == 0
+            || x * y > info.max_workgroup_invocations
+            || x > info.max_workgroup_size[0]
+            || y > info.max_workgroup_size[1]
+        {
             bail!(
                 "{}: workgroup {x}x{y} is outside this device's limits ({} invocations, {}x{} maximum)",
                 desc.name, info.max_workgroup_invocations, info.max_workgroup_size[0], info.max_workgroup_size[1]
@@ -76,21 +90,39 @@ impl Context {
             bail!("{}: workgroup {x}x{y} exceeds the 1024 invocations gridray's shaders are sized for", desc.name);
         }
         if desc.push_bytes > info.max_push_constants {
-            bail!("{}: {} bytes of push constants exceed the device's {}", desc.name, desc.push_bytes, info.max_push_constants);
+            bail!(
+                "{}: {} bytes of push constants exceed the device's {}",
+                desc.name,
+                desc.push_bytes,
+                info.max_push_constants
+            );
         }
         if let Some(s) = desc.subgroup_size {
-            if !info.subgroup_size_control || s < info.min_subgroup_size || s > info.max_subgroup_size || !s.is_power_of_two() {
+            if !info.subgroup_size_control
+                || s < info.min_subgroup_size
+                || s > info.max_subgroup_size
+                || !s.is_power_of_two()
+            {
                 bail!(
                     "{}: subgroup size {s} cannot be required on this device (supported {}..{}{})",
-                    desc.name, info.min_subgroup_size, info.max_subgroup_size,
-                    if info.subgroup_size_control { "" } else { ", no subgroup size control" }
+                    desc.name,
+                    info.min_subgroup_size,
+                    info.max_subgroup_size,
+                    if info.subgroup_size_control {
+                        ""
+                    } else {
+                        ", no subgroup size control"
+                    }
                 );
             }
         }
         let dev = &self.shared.device;
-        let words = ash::util::read_spv(&mut std::io::Cursor::new(desc.spirv)).context("reading embedded SPIR-V")?;
-        let module = unsafe { dev.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None) }
-            .with_context(|| format!("creating shader module {}", desc.name))?;
+        let words = ash::util::read_spv(&mut std::io::Cursor::new(desc.spirv))
+            .context("reading embedded SPIR-V")?;
+        let module = unsafe {
+            dev.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
+        }
+        .with_context(|| format!("creating shader module {}", desc.name))?;
 
         let bindings: Vec<_> = (0..desc.bindings)
             .map(|b| {
@@ -116,7 +148,9 @@ impl Context {
         let set_layouts = [set_layout];
         let layout = unsafe {
             dev.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts).push_constant_ranges(&ranges),
+                &vk::PipelineLayoutCreateInfo::default()
+                    .set_layouts(&set_layouts)
+                    .push_constant_ranges(&ranges),
                 None,
             )
         }?;
@@ -126,12 +160,20 @@ impl Context {
         let entries: Vec<_> = values
             .iter()
             .enumerate()
-            .map(|(i, (id, _))| vk::SpecializationMapEntry { constant_id: *id, offset: (i * 4) as u32, size: 4 })
+            .map(|(i, (id, _))| vk::SpecializationMapEntry {
+                constant_id: *id,
+                offset: (i * 4) as u32,
+                size: 4,
+            })
             .collect();
         let data: Vec<u8> = values.iter().flat_map(|(_, v)| v.to_le_bytes()).collect();
-        let spec = vk::SpecializationInfo::default().map_entries(&entries).data(&data);
+        let spec = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(&data);
         let mut flags = vk::PipelineShaderStageCreateFlags::empty();
-        let full_ok = desc.full_subgroups && info.subgroup_size_control && x % desc.subgroup_size.unwrap_or(info.max_subgroup_size) == 0;
+        let full_ok = desc.full_subgroups
+            && info.subgroup_size_control
+            && x % desc.subgroup_size.unwrap_or(info.max_subgroup_size) == 0;
         if full_ok {
             flags |= vk::PipelineShaderStageCreateFlags::REQUIRE_FULL_SUBGROUPS;
         }
@@ -149,7 +191,9 @@ impl Context {
         let created = unsafe {
             dev.create_compute_pipelines(
                 vk::PipelineCache::null(),
-                &[vk::ComputePipelineCreateInfo::default().stage(stage).layout(layout)],
+                &[vk::ComputePipelineCreateInfo::default()
+                    .stage(stage)
+                    .layout(layout)],
                 None,
             )
         };

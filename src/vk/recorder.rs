@@ -14,7 +14,12 @@ pub struct Recorder<'a> {
 impl Drop for Recorder<'_> {
     fn drop(&mut self) {
         if !self.submitted {
-            unsafe { self.ctx.shared.device.free_command_buffers(self.ctx.shared.cmd_pool, &[self.cb]) };
+            unsafe {
+                self.ctx
+                    .shared
+                    .device
+                    .free_command_buffers(self.ctx.shared.cmd_pool, &[self.cb])
+            };
         }
     }
 }
@@ -31,11 +36,16 @@ impl Context {
             )
         }
         .context("allocating a command buffer")?[0];
-        let rec = Recorder { ctx: self, cb, submitted: false };
+        let rec = Recorder {
+            ctx: self,
+            cb,
+            submitted: false,
+        };
         unsafe {
             dev.begin_command_buffer(
                 cb,
-                &vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+                &vk::CommandBufferBeginInfo::default()
+                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
             )
         }
         .context("vkBeginCommandBuffer")?;
@@ -44,10 +54,12 @@ impl Context {
 }
 
 /// Everything a compute or transfer command of gridray can do to a buffer.
-const SRC_STAGES: vk::PipelineStageFlags =
-    vk::PipelineStageFlags::from_raw(vk::PipelineStageFlags::COMPUTE_SHADER.as_raw() | vk::PipelineStageFlags::TRANSFER.as_raw());
-const SRC_ACCESS: vk::AccessFlags =
-    vk::AccessFlags::from_raw(vk::AccessFlags::SHADER_WRITE.as_raw() | vk::AccessFlags::TRANSFER_WRITE.as_raw());
+const SRC_STAGES: vk::PipelineStageFlags = vk::PipelineStageFlags::from_raw(
+    vk::PipelineStageFlags::COMPUTE_SHADER.as_raw() | vk::PipelineStageFlags::TRANSFER.as_raw(),
+);
+const SRC_ACCESS: vk::AccessFlags = vk::AccessFlags::from_raw(
+    vk::AccessFlags::SHADER_WRITE.as_raw() | vk::AccessFlags::TRANSFER_WRITE.as_raw(),
+);
 const DST_ACCESS: vk::AccessFlags = vk::AccessFlags::from_raw(
     vk::AccessFlags::SHADER_READ.as_raw()
         | vk::AccessFlags::SHADER_WRITE.as_raw()
@@ -61,12 +73,28 @@ impl Recorder<'_> {
     }
 
     /// Dispatches `groups` workgroups with `buffers` bound in order and `push` as push constants.
-    pub fn dispatch(&mut self, k: &Kernel, buffers: &[&Buffer], push: &[u8], groups: [u32; 3]) -> Result<()> {
+    pub fn dispatch(
+        &mut self,
+        k: &Kernel,
+        buffers: &[&Buffer],
+        push: &[u8],
+        groups: [u32; 3],
+    ) -> Result<()> {
         if buffers.len() != k.bindings as usize {
-            bail!("{}: {} buffers given for {} bindings", k.name, buffers.len(), k.bindings);
+            bail!(
+                "{}: {} buffers given for {} bindings",
+                k.name,
+                buffers.len(),
+                k.bindings
+            );
         }
         if push.len() as u32 > k.push_bytes.max(4) {
-            bail!("{}: {} bytes of push constants for a {}-byte range", k.name, push.len(), k.push_bytes);
+            bail!(
+                "{}: {} bytes of push constants for a {}-byte range",
+                k.name,
+                push.len(),
+                k.push_bytes
+            );
         }
         let limit = self.ctx.max_binding_bytes();
         for b in buffers {
@@ -76,14 +104,24 @@ impl Recorder<'_> {
         }
         let max = self.ctx.info.max_workgroup_count;
         if groups.iter().zip(max.iter()).any(|(g, m)| g > m) {
-            bail!("{}: {:?} workgroups exceed the device's {:?}", k.name, groups, max);
+            bail!(
+                "{}: {:?} workgroups exceed the device's {:?}",
+                k.name,
+                groups,
+                max
+            );
         }
         if groups.contains(&0) {
             return Ok(());
         }
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
             .iter()
-            .map(|b| [vk::DescriptorBufferInfo::default().buffer(b.raw).offset(0).range(vk::WHOLE_SIZE)])
+            .map(|b| {
+                [vk::DescriptorBufferInfo::default()
+                    .buffer(b.raw)
+                    .offset(0)
+                    .range(vk::WHOLE_SIZE)]
+            })
             .collect();
         let writes: Vec<_> = infos
             .iter()
@@ -116,7 +154,13 @@ impl Recorder<'_> {
     /// `groups` workgroups of a 1D kernel, spread over x and y when there are more than the
     /// device allows in x (the shader linearises them with `linear_group_id()`). Returns the
     /// grid it used; the shader must ignore the surplus groups of the last row.
-    pub fn dispatch_linear(&mut self, k: &Kernel, buffers: &[&Buffer], push: &[u8], groups: u32) -> Result<()> {
+    pub fn dispatch_linear(
+        &mut self,
+        k: &Kernel,
+        buffers: &[&Buffer],
+        push: &[u8],
+        groups: u32,
+    ) -> Result<()> {
         let grid = self.linear_grid(groups);
         self.dispatch(k, buffers, push, grid)
     }
@@ -138,10 +182,19 @@ impl Recorder<'_> {
 
     /// Makes device writes to `buffers` visible to the host after the submission's fence.
     pub fn host_barrier(&mut self, buffers: &[&Buffer]) {
-        self.buffer_barrier(buffers, vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ);
+        self.buffer_barrier(
+            buffers,
+            vk::PipelineStageFlags::HOST,
+            vk::AccessFlags::HOST_READ,
+        );
     }
 
-    fn buffer_barrier(&mut self, buffers: &[&Buffer], dst_stage: vk::PipelineStageFlags, dst_access: vk::AccessFlags) {
+    fn buffer_barrier(
+        &mut self,
+        buffers: &[&Buffer],
+        dst_stage: vk::PipelineStageFlags,
+        dst_access: vk::AccessFlags,
+    ) {
         let barriers: Vec<_> = buffers
             .iter()
             .map(|b| {
@@ -159,7 +212,11 @@ impl Recorder<'_> {
             self.dev().cmd_pipeline_barrier(
                 self.cb,
                 SRC_STAGES,
-                if dst_stage == vk::PipelineStageFlags::HOST { dst_stage } else { SRC_STAGES },
+                if dst_stage == vk::PipelineStageFlags::HOST {
+                    dst_stage
+                } else {
+                    SRC_STAGES
+                },
                 vk::DependencyFlags::empty(),
                 &[],
                 &barriers,
@@ -170,7 +227,10 @@ impl Recorder<'_> {
 
     /// Fills the whole buffer with a repeated 32-bit value.
     pub fn fill(&mut self, b: &Buffer, value: u32) {
-        unsafe { self.dev().cmd_fill_buffer(self.cb, b.raw, 0, vk::WHOLE_SIZE, value) };
+        unsafe {
+            self.dev()
+                .cmd_fill_buffer(self.cb, b.raw, 0, vk::WHOLE_SIZE, value)
+        };
     }
 
     /// Writes a small amount of data (at most 64 KiB) inline.
@@ -178,12 +238,26 @@ impl Recorder<'_> {
         unsafe { self.dev().cmd_update_buffer(self.cb, b.raw, offset, data) };
     }
 
-    pub fn copy(&mut self, src: &Buffer, dst: &Buffer, src_offset: u64, dst_offset: u64, size: u64) {
+    pub fn copy(
+        &mut self,
+        src: &Buffer,
+        dst: &Buffer,
+        src_offset: u64,
+        dst_offset: u64,
+        size: u64,
+    ) {
         if size == 0 {
             return;
         }
-        let region = vk::BufferCopy { src_offset, dst_offset, size };
-        unsafe { self.dev().cmd_copy_buffer(self.cb, src.raw, dst.raw, &[region]) };
+        let region = vk::BufferCopy {
+            src_offset,
+            dst_offset,
+            size,
+        };
+        unsafe {
+            self.dev()
+                .cmd_copy_buffer(self.cb, src.raw, dst.raw, &[region])
+        };
     }
 
     pub fn reset_timer(&mut self, t: &Timer) {
@@ -192,19 +266,30 @@ impl Recorder<'_> {
 
     /// A timestamp taken when every earlier command of the queue has completed.
     pub fn timestamp(&mut self, t: &Timer, index: u32) {
-        unsafe { self.dev().cmd_write_timestamp(self.cb, vk::PipelineStageFlags::BOTTOM_OF_PIPE, t.pool, index) };
+        unsafe {
+            self.dev().cmd_write_timestamp(
+                self.cb,
+                vk::PipelineStageFlags::BOTTOM_OF_PIPE,
+                t.pool,
+                index,
+            )
+        };
     }
 
     pub fn submit_and_wait(mut self) -> Result<()> {
         let dev = self.dev().clone();
         let shared = &self.ctx.shared;
         unsafe { dev.end_command_buffer(self.cb) }.context("vkEndCommandBuffer")?;
-        let fence = unsafe { dev.create_fence(&vk::FenceCreateInfo::default(), None) }.context("vkCreateFence")?;
+        let fence = unsafe { dev.create_fence(&vk::FenceCreateInfo::default(), None) }
+            .context("vkCreateFence")?;
         let cbs = [self.cb];
         let submit = vk::SubmitInfo::default().command_buffers(&cbs);
         let result = unsafe { dev.queue_submit(shared.queue, &[submit], fence) }
             .context("vkQueueSubmit")
-            .and_then(|_| unsafe { dev.wait_for_fences(&[fence], true, u64::MAX) }.context("waiting for the GPU (device lost?)"));
+            .and_then(|_| {
+                unsafe { dev.wait_for_fences(&[fence], true, u64::MAX) }
+                    .context("waiting for the GPU (device lost?)")
+            });
         unsafe {
             dev.destroy_fence(fence, None);
             if result.is_ok() {

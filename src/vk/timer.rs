@@ -24,7 +24,9 @@ impl Context {
     pub fn timer(&self, count: u32) -> Result<Timer> {
         let pool = unsafe {
             self.shared.device.create_query_pool(
-                &vk::QueryPoolCreateInfo::default().query_type(vk::QueryType::TIMESTAMP).query_count(count.max(1)),
+                &vk::QueryPoolCreateInfo::default()
+                    .query_type(vk::QueryType::TIMESTAMP)
+                    .query_count(count.max(1)),
                 None,
             )
         }
@@ -35,7 +37,11 @@ impl Context {
             pool,
             count,
             period_ns: self.info.timestamp_period_ns as f64,
-            mask: if bits >= 64 { u64::MAX } else { (1u64 << bits) - 1 },
+            mask: if bits >= 64 {
+                u64::MAX
+            } else {
+                (1u64 << bits) - 1
+            },
         })
     }
 }

@@ -19,14 +19,22 @@ pub struct Gpu {
 impl Gpu {
     pub fn build(&self, scene: &Scene) -> (GpuScene, GpuGrid) {
         let gs = GpuScene::upload(&self.ctx, scene).expect("upload");
-        let (g, _) = self.kernels.build(&self.ctx, &gs, &BuildOptions::default()).expect("build");
+        let (g, _) = self
+            .kernels
+            .build(&self.ctx, &gs, &BuildOptions::default())
+            .expect("build");
         (gs, g)
     }
 
     /// Fails the test if the validation layer reported anything so far.
     pub fn assert_clean(&self) {
         let msgs = self.ctx.validation_messages();
-        assert!(msgs.is_empty(), "{} validation message(s):\n{}", msgs.len(), msgs.join("\n"));
+        assert!(
+            msgs.is_empty(),
+            "{} validation message(s):\n{}",
+            msgs.len(),
+            msgs.join("\n")
+        );
     }
 }
 
@@ -37,11 +45,21 @@ static GPU: OnceLock<Mutex<Gpu>> = OnceLock::new();
 pub fn gpu() -> MutexGuard<'static, Gpu> {
     let m = GPU.get_or_init(|| {
         let mut opts = ContextOptions::from_env();
-        opts.validate = std::env::var("GRIDRAY_VALIDATE").map(|v| v != "0").unwrap_or(true);
-        let ctx = Context::new(&opts).expect("no usable Vulkan device: run scripts/deps.sh (installs lavapipe) first");
-        assert!(!opts.validate || ctx.validation, "validation requested but not active");
+        opts.validate = std::env::var("GRIDRAY_VALIDATE")
+            .map(|v| v != "0")
+            .unwrap_or(true);
+        let ctx = Context::new(&opts)
+            .expect("no usable Vulkan device: run scripts/deps.sh (installs lavapipe) first");
+        assert!(
+            !opts.validate || ctx.validation,
+            "validation requested but not active"
+        );
         let kernels = BuildKernels::new(&ctx, 256).expect("build kernels");
-        Mutex::new(Gpu { ctx, kernels, tracer: Tracer::default() })
+        Mutex::new(Gpu {
+            ctx,
+            kernels,
+            tracer: Tracer::default(),
+        })
     });
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
@@ -53,7 +71,10 @@ pub fn rng(seed: u64) -> SmallRng {
 /// `n` random triangles of size up to `size` inside the unit cube.
 pub fn soup(n: usize, size: f32, seed: u64) -> Scene {
     let mut r = rng(seed);
-    let mut s = Scene { name: "soup".into(), ..Default::default() };
+    let mut s = Scene {
+        name: "soup".into(),
+        ..Default::default()
+    };
     for t in 0..n {
         let c = [r.gen::<f32>(), r.gen::<f32>(), r.gen::<f32>()];
         for _ in 0..3 {
@@ -63,7 +84,8 @@ pub fn soup(n: usize, size: f32, seed: u64) -> Scene {
                 c[2] + size * (r.gen::<f32>() - 0.5),
             ]);
         }
-        s.indices.push([3 * t as u32, 3 * t as u32 + 1, 3 * t as u32 + 2]);
+        s.indices
+            .push([3 * t as u32, 3 * t as u32 + 1, 3 * t as u32 + 2]);
     }
     s
 }
@@ -85,4 +107,96 @@ pub fn single() -> Scene {
         indices: vec![[0, 1, 2]],
         ..Default::default()
     }
+}
+
+/// An icosphere (subdivided icosahedron): closed, every edge shared by two triangles.
+pub fn icosphere(centre: [f64; 3], radius: f64, subdivisions: u32) -> Scene {
+    use std::collections::HashMap;
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut verts: Vec<[f64; 3]> = vec![
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ];
+    let mut faces: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..subdivisions {
+        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut next = Vec::new();
+        for f in &faces {
+            let mut m = [0u32; 3];
+            for e in 0..3 {
+                let (a, b) = (f[e], f[(e + 1) % 3]);
+                let key = (a.min(b), a.max(b));
+                m[e] = *mid.entry(key).or_insert_with(|| {
+                    let (p, q) = (verts[a as usize], verts[b as usize]);
+                    verts.push([
+                        (p[0] + q[0]) / 2.0,
+                        (p[1] + q[1]) / 2.0,
+                        (p[2] + q[2]) / 2.0,
+                    ]);
+                    (verts.len() - 1) as u32
+                });
+            }
+            next.push([f[0], m[0], m[2]]);
+            next.push([f[1], m[1], m[0]]);
+            next.push([f[2], m[2], m[1]]);
+            next.push([m[0], m[1], m[2]]);
+        }
+        faces = next;
+    }
+    let positions = verts
+        .iter()
+        .map(|v| {
+            let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            [
+                (centre[0] + radius * v[0] / l) as f32,
+                (centre[1] + radius * v[1] / l) as f32,
+                (centre[2] + radius * v[2] / l) as f32,
+            ]
+        })
+        .collect();
+    Scene {
+        name: "icosphere".into(),
+        positions,
+        indices: faces,
+        ..Default::default()
+    }
+}
+
+/// Appends `other`'s triangles to `s`.
+pub fn merge(s: &mut Scene, other: &Scene) {
+    let base = s.positions.len() as u32;
+    s.positions.extend_from_slice(&other.positions);
+    s.indices
+        .extend(other.indices.iter().map(|t| t.map(|i| i + base)));
 }
