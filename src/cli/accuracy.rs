@@ -1,14 +1,21 @@
-//! Error of traced hits against the float64 brute-force reference, on a sample of rays.
+//! Error of traced hits against the float64 brute-force reference on a sample of rays, and the
+//! ray sets `gridray accuracy` generates.
 
+use crate::render::Camera;
 use crate::scene::Scene;
-use crate::traverse::{brute_force_f64, triangle_t_f64, Hit, Ray};
-use glam::DVec3;
+use crate::traverse::{all_hits_f64, Hit, Ray, RefHit};
+use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use serde::Serialize;
 
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Accuracy {
+    /// Sampled rays with a well-defined answer (the ambiguous ones are left out of every rate).
     pub rays: usize,
+    /// Sampled rays whose float64 answer changes under a tiny perturbation of the ray.
+    pub ambiguous: usize,
+    /// Rays the reference hits.
+    pub must_hit: usize,
     /// Reference hits, traced miss.
     pub false_misses: usize,
     /// Reference miss, traced hit.
@@ -20,70 +27,246 @@ pub struct Accuracy {
     pub t_rel_err_max: f64,
 }
 
+impl Accuracy {
+    pub fn false_miss_rate(&self) -> f64 {
+        self.false_misses as f64 / self.must_hit.max(1) as f64
+    }
+    pub fn false_hit_rate(&self) -> f64 {
+        self.false_hits as f64 / (self.rays - self.must_hit).max(1) as f64
+    }
+    pub fn wrong_id_rate(&self) -> f64 {
+        self.wrong_ids as f64 / self.must_hit.max(1) as f64
+    }
+}
+
 /// Relative tolerance within which two triangles count as tied for the closest hit.
 const TIE_REL: f64 = 1e-5;
 
 /// `samples` distinct indices below `n`, scattered over the whole range (an image's rays are in
 /// row order, so a plain stride would sample a few columns only).
-fn spread_sample(n: usize, samples: usize) -> Vec<usize> {
+pub fn spread_sample(n: usize, samples: usize) -> Vec<usize> {
     let gcd = |mut a: u64, mut b: u64| {
         while b != 0 {
             (a, b) = (b, a % b);
         }
         a
     };
-    let mut mult = 0x9E37_79B1u64 % n as u64;
+    let mut mult = 0x9E37_79B1u64 % n.max(1) as u64;
     while n > 1 && (mult == 0 || gcd(mult, n as u64) != 1) {
         mult += 1;
     }
-    (0..samples.min(n) as u64)
-        .map(|k| ((k * mult.max(1)) % n as u64) as usize)
+    (0..samples.min(n) as u64).map(|k| ((k * mult.max(1)) % n as u64) as usize).collect()
+}
+
+/// The float64 answers for a sample of rays, computed once and compared with any number of
+/// variants' hits.
+///
+/// Some rays have no well-defined answer at float precision: a ray aimed at a vertex on a
+/// silhouette grazes the surface, and whether it clips a sliver of it is decided by rounding. So
+/// each sampled ray whose closest hit is near an edge (or that misses) is also traced with its
+/// origin moved by 2^-16 of the scene diagonal in four directions across the ray. A traced answer
+/// that is wrong for the ray but right for one of the moved rays counts as ambiguous, not as an
+/// error, as does a hit on a triangle the ray meets within 1e-5/cos(incidence) of its boundary when the reference
+/// has nothing clearly nearer. A ray through a vertex of a closed mesh hits for every moved ray,
+/// so escaping there is still a false miss.
+pub struct Reference {
+    pub picks: Vec<usize>,
+    answers: Vec<Option<RefHit>>,
+    moved: Vec<Vec<Option<RefHit>>>,
+}
+
+/// The ray's crossing with the triangle's plane in f64: (t, smallest barycentric coordinate, the
+/// tolerance float rounding allows there: 1e-5 divided by the cosine of the incidence angle, since
+/// a grazing ray's crossing is that much worse conditioned).
+fn plane_crossing(scene: &Scene, tri: u32, r: &Ray) -> Option<(f64, f64, f64)> {
+    let [a, b, c] = scene.indices[tri as usize].map(|i| DVec3::from(scene.positions[i as usize].map(|x| x as f64)));
+    let (o, d) = (DVec3::from(r.origin.map(|x| x as f64)), DVec3::from(r.dir.map(|x| x as f64)));
+    let (e1, e2) = (b - a, c - a);
+    let n = e1.cross(e2);
+    let (nn, nd) = (n.dot(n), n.dot(d));
+    if nn == 0.0 || nd == 0.0 {
+        return None;
+    }
+    let t = n.dot(a - o) / nd;
+    let p = o + d * t - a;
+    let u = p.cross(e2).dot(n) / nn;
+    let v = e1.cross(p).dot(n) / nn;
+    let cos = nd.abs() / (nn.sqrt() * d.length());
+    Some((t, (1.0 - u - v).min(u).min(v), TIE_REL / cos.max(1e-3)))
+}
+
+fn moved_answers(scene: &Scene, r: &Ray, best: Option<RefHit>, delta: f64) -> Vec<Option<RefHit>> {
+    if let Some(b) = best {
+        if plane_crossing(scene, b.id, r).map(|c| c.1 > c.2.max(1e-3)).unwrap_or(false) {
+            return Vec::new();
+        }
+    }
+    let d = DVec3::from(r.dir.map(|x| x as f64)).normalize();
+    let side = if d.x.abs() < 0.9 { DVec3::X } else { DVec3::Y };
+    let u = d.cross(side).normalize();
+    let v = d.cross(u);
+    [u, -u, v, -v]
+        .iter()
+        .map(|offset| {
+            let o = DVec3::from(r.origin.map(|x| x as f64)) + *offset * delta;
+            all_hits_f64(scene, &Ray { origin: o.as_vec3().to_array(), ..*r }).into_iter().next()
+        })
         .collect()
 }
 
-/// Compares `hits[i]` with the reference for `rays[i]`, for `samples` evenly spaced rays.
+/// Whether a traced hit `h` is the answer `a`: the same triangle, or a triangle the ray meets at
+/// the same t (within the tie tolerance) on it or within 1e-5 of its edges in barycentric terms (a
+/// ray through a shared vertex or edge may rightly report any of the triangles there).
+fn matches(scene: &Scene, r: &Ray, h: &Hit, a: &Option<RefHit>) -> bool {
+    match a {
+        None => !h.is_hit(),
+        Some(rf) => {
+            h.is_hit()
+                && (h.id == rf.id
+                    || plane_crossing(scene, h.id, r)
+                        .map(|(t, b, tol)| (t - rf.t).abs() <= tol * rf.t.abs().max(1e-30) && b >= -tol)
+                        .unwrap_or(false))
+        }
+    }
+}
+
+impl Reference {
+    pub fn new(scene: &Scene, rays: &[Ray], samples: usize) -> Reference {
+        Reference::with_picks(scene, rays, spread_sample(rays.len(), samples))
+    }
+
+    pub fn with_picks(scene: &Scene, rays: &[Ray], picks: Vec<usize>) -> Reference {
+        let (lo, hi) = scene.bounds();
+        let delta = (hi - lo).as_dvec3().length() / 65536.0;
+        let (answers, moved) = picks
+            .par_iter()
+            .map(|&i| {
+                let best = all_hits_f64(scene, &rays[i]).into_iter().next();
+                (best, moved_answers(scene, &rays[i], best, delta))
+            })
+            .unzip();
+        Reference { picks, answers, moved }
+    }
+
+    pub fn evaluate(&self, scene: &Scene, rays: &[Ray], hits: &[Hit]) -> Accuracy {
+        self.evaluate_where(scene, rays, hits, |_| true)
+    }
+
+    /// As `evaluate`, over the sampled rays whose index passes `keep`.
+    pub fn evaluate_where(&self, scene: &Scene, rays: &[Ray], hits: &[Hit], keep: impl Fn(usize) -> bool + Sync) -> Accuracy {
+        // 0 right, 1 false miss, 2 false hit, 3 wrong triangle, 4 ambiguous; with t error where both hit.
+        let outcomes: Vec<(u8, bool, Option<f64>)> = (0..self.picks.len())
+            .into_par_iter()
+            .filter(|&k| keep(self.picks[k]))
+            .map(|k| {
+                let i = self.picks[k];
+                let (r, h, answer) = (&rays[i], &hits[i], &self.answers[k]);
+                let must = answer.is_some();
+                if matches(scene, r, h, answer) {
+                    let err = answer.map(|rf| {
+                        let scale = DVec3::from(r.dir.map(|x| x as f64)).length().max(1e-300);
+                        (h.t as f64 - rf.t).abs() / rf.t.abs().max(1e-12 / scale)
+                    });
+                    return (0, must, err);
+                }
+                if self.moved[k].iter().any(|m| matches(scene, r, h, m)) {
+                    return (4, must, None);
+                }
+                // A hit on a triangle the ray meets within 1e-5/cos of its boundary, with nothing clearly
+                // nearer in the reference, is a graze the reference rounded the other way.
+                let grazes = h.is_hit()
+                    && plane_crossing(scene, h.id, r)
+                        .map(|(t, b, tol)| (t - h.t as f64).abs() <= tol * t.abs().max(1e-30) && b >= -tol)
+                        .unwrap_or(false)
+                    && answer.map(|rf| h.t as f64 <= rf.t * (1.0 + TIE_REL)).unwrap_or(true);
+                if grazes {
+                    return (4, must, None);
+                }
+                let kind = match (answer, h.is_hit()) {
+                    (Some(_), false) => 1,
+                    (None, true) => 2,
+                    _ => 3,
+                };
+                let err = answer.filter(|_| h.is_hit()).map(|rf| (h.t as f64 - rf.t).abs() / rf.t.abs().max(1e-30));
+                (kind, must, err)
+            })
+            .collect();
+        let mut errs: Vec<f64> = outcomes.iter().filter_map(|o| o.2).collect();
+        errs.sort_by(|a, b| a.total_cmp(b));
+        let q = |p: f64| if errs.is_empty() { 0.0 } else { errs[((errs.len() - 1) as f64 * p).round() as usize] };
+        let count = |k: u8| outcomes.iter().filter(|o| o.0 == k).count();
+        let ambiguous = count(4);
+        Accuracy {
+            rays: outcomes.len() - ambiguous,
+            ambiguous,
+            must_hit: outcomes.iter().filter(|o| o.1 && o.0 != 4).count(),
+            false_misses: count(1),
+            false_hits: count(2),
+            wrong_ids: count(3),
+            t_rel_err_median: q(0.5),
+            t_rel_err_p99: q(0.99),
+            t_rel_err_max: errs.last().copied().unwrap_or(0.0),
+        }
+    }
+}
+
+/// Compares `hits[i]` with the reference for `rays[i]`, for `samples` scattered rays.
 pub fn sample_accuracy(scene: &Scene, rays: &[Ray], hits: &[Hit], samples: usize) -> Accuracy {
     if rays.is_empty() || samples == 0 {
         return Accuracy::default();
     }
-    let picks = spread_sample(rays.len(), samples);
-    let outcomes: Vec<(u8, Option<f64>)> = picks
-        .par_iter()
-        .map(|&i| {
-            let (r, h) = (&rays[i], &hits[i]);
-            match (brute_force_f64(scene, r), h.is_hit()) {
-                (None, false) => (0, None),
-                (None, true) => (2, None),
-                (Some(_), false) => (1, None),
-                (Some(rf), true) => {
-                    let scale = DVec3::from(r.dir.map(|x| x as f64)).length().max(1e-300);
-                    let err =
-                        ((h.t as f64 - rf.t).abs() / rf.t.abs().max(1e-12 / scale)).min(f64::MAX);
-                    let tied = h.id == rf.id
-                        || triangle_t_f64(scene, h.id, r)
-                            .map(|t| (t - rf.t).abs() <= TIE_REL * rf.t.abs().max(1e-30))
-                            .unwrap_or(false);
-                    (if tied { 0 } else { 3 }, Some(err))
-                }
-            }
-        })
-        .collect();
-    let mut errs: Vec<f64> = outcomes.iter().filter_map(|o| o.1).collect();
-    errs.sort_by(|a, b| a.total_cmp(b));
-    let q = |p: f64| {
-        if errs.is_empty() {
-            0.0
-        } else {
-            errs[((errs.len() - 1) as f64 * p).round() as usize]
-        }
-    };
-    Accuracy {
-        rays: picks.len(),
-        false_misses: outcomes.iter().filter(|o| o.0 == 1).count(),
-        false_hits: outcomes.iter().filter(|o| o.0 == 2).count(),
-        wrong_ids: outcomes.iter().filter(|o| o.0 == 3).count(),
-        t_rel_err_median: q(0.5),
-        t_rel_err_p99: q(0.99),
-        t_rel_err_max: errs.last().copied().unwrap_or(0.0),
+    Reference::new(scene, rays, samples).evaluate(scene, rays, hits)
+}
+
+/// A small deterministic generator (SplitMix64) so ray sets are the same on every machine.
+struct Mix(u64);
+impl Mix {
+    fn next(&mut self) -> f32 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
     }
+    fn below(&mut self, n: usize) -> usize {
+        ((self.next() as f64 * n as f64) as usize).min(n - 1)
+    }
+}
+
+/// The default ray set of `accuracy`: primary rays of the scene's camera, uniformly random rays
+/// through the scene box, and rays from random points in the box aimed exactly at vertices and
+/// edge midpoints (where a test that is not watertight lets rays through). Returns the rays and the
+/// index ranges of the three kinds.
+pub fn generate_rays(scene: &Scene, camera: &Camera, side: u32, per_kind: usize) -> (Vec<Ray>, [std::ops::Range<usize>; 3]) {
+    let basis = camera.basis(side, side);
+    let mut rays: Vec<Ray> = (0..side).flat_map(|y| (0..side).map(move |x| (x, y))).map(|(x, y)| basis.ray(x, y)).collect();
+    let primary = 0..rays.len();
+    let (lo, hi) = scene.bounds();
+    let ext = hi - lo;
+    let mut m = Mix(0x5EED);
+    let inside = |m: &mut Mix| lo + ext * Vec3::new(m.next(), m.next(), m.next());
+    for _ in 0..per_kind {
+        let o = lo - ext * 0.1 + ext * 1.2 * Vec3::new(m.next(), m.next(), m.next());
+        let d = loop {
+            let v = Vec3::new(m.next(), m.next(), m.next()) * 2.0 - Vec3::ONE;
+            if v.length_squared() > 1e-4 && v.length_squared() <= 1.0 {
+                break v;
+            }
+        };
+        rays.push(Ray { origin: o.to_array(), tmin: 0.0, dir: d.to_array(), tmax: f32::INFINITY });
+    }
+    let random = primary.end..rays.len();
+    for k in 0..per_kind {
+        let o = inside(&mut m);
+        let tri = scene.indices[m.below(scene.indices.len())];
+        let p = Vec3::from(scene.positions[tri[k % 3] as usize]);
+        let target = if k % 2 == 0 { p } else { (p + Vec3::from(scene.positions[tri[(k + 1) % 3] as usize])) * 0.5 };
+        let d = target - o;
+        if d == Vec3::ZERO {
+            continue;
+        }
+        rays.push(Ray { origin: o.to_array(), tmin: 0.0, dir: d.to_array(), tmax: f32::INFINITY });
+    }
+    let aimed = random.end..rays.len();
+    (rays, [primary, random, aimed])
 }

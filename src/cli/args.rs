@@ -25,6 +25,40 @@ pub enum Command {
     Devices(DeviceArgs),
     /// Trace rays from a RAYS file and write a HITS file (formats in the README).
     Trace(TraceArgs),
+    /// Speed and error of every intersector, traversal variant and backend on the same rays.
+    Accuracy(AccuracyArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct AccuracyArgs {
+    /// OBJ or OBJ.gz file, or `builtin`.
+    pub scene: String,
+    /// A RAYS file to use instead of the generated primary, random and vertex-aimed rays.
+    #[arg(long)]
+    pub rays: Option<std::path::PathBuf>,
+    /// Rays checked against the float64 brute-force reference, split evenly over the ray kinds.
+    #[arg(long, default_value_t = 3000)]
+    pub reference_rays: usize,
+    /// Primary rays: a SIDE x SIDE image.
+    #[arg(long, default_value_t = 512)]
+    pub side: u32,
+    /// Random and vertex-aimed rays: this many of each.
+    #[arg(long, default_value_t = 1 << 16)]
+    pub per_kind: usize,
+    /// Timed GPU runs after one warm-up (CPU: at most 3).
+    #[arg(long, default_value_t = 3)]
+    pub runs: u32,
+    #[arg(long, default_value_t = 5.0)]
+    pub density: f32,
+    #[arg(long)]
+    pub device: Option<String>,
+    #[arg(long)]
+    pub validate: bool,
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the table to this markdown file.
+    #[arg(long)]
+    pub markdown: Option<std::path::PathBuf>,
 }
 
 #[derive(Args, Debug, Clone)]

@@ -1,13 +1,14 @@
-//! Command-line front end: `render`, `build`, `trace`, `devices`.
+//! Command-line front end: `render`, `build`, `trace`, `accuracy`, `devices`.
 
 mod accuracy;
+mod accuracy_cmd;
 mod args;
 mod devices;
 mod render;
 mod report;
 mod trace;
 
-pub use accuracy::{sample_accuracy, Accuracy};
+pub use accuracy::{generate_rays, sample_accuracy, spread_sample, Accuracy, Reference};
 pub use args::{Cli, Command};
 pub use trace::Backend;
 
@@ -21,6 +22,7 @@ pub fn main() -> i32 {
         Command::Build(a) => render::run(a, true),
         Command::Devices(a) => devices::run(a),
         Command::Trace(a) => trace::run(a),
+        Command::Accuracy(a) => accuracy_cmd::run(a),
     };
     match result {
         Ok(()) => 0,
