@@ -37,6 +37,9 @@ layout(push_constant) uniform Push {
     uint ray_count;
     uint row_pitch; // rays per dispatch row in the 2D launch over a ray buffer
     uint rounds;    // persistent launch: work fetches per subgroup at most
+    float cam_tmin; // interval of camera rays
+    float cam_tmax;
+    uint pad0;
 } pc;
 
 #define INF uintBitsToFloat(0x7f800000u)
@@ -71,6 +74,18 @@ bool intersect(vec3 o, vec3 d, RaySetup rs, vec3 v0, vec3 v1, vec3 v2, out float
     return intersect_watertight(o, rs, v0, v1, v2, t, u, v);
 }
 
+// Tests the triangle of sorted reference r and keeps it in h if it is the closest valid hit so far
+// (ties at equal t go to the lower triangle id, so every launch shape gives the same answer).
+void test_reference(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, inout Hit h) {
+    uint tri = refs[r];
+    vec3 v0, v1, v2;
+    load_triangle(tri, v0, v1, v2);
+    float t, u, v;
+    if (intersect(o, d, rs, v0, v1, v2, t, u, v) && t >= lo && t <= hi && (t < h.t || (t == h.t && tri < h.id))) {
+        h = Hit(t, tri, u, v);
+    }
+}
+
 // Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax]. The walk and the triangle tests
 // use the ray moved to its entry point into the grid, o' = o + t0 d, and add t0 back: for an origin
 // far outside the scene every later rounding error is then relative to the scene's coordinates, which
@@ -103,14 +118,7 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
             float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t_end));
             uvec2 range = cells[(uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x)];
             for (uint r = range.x; r < range.y; ++r) {
-                uint tri = refs[r];
-                vec3 v0, v1, v2;
-                load_triangle(tri, v0, v1, v2);
-                float t, u, v;
-                if (intersect(o, d, rs, v0, v1, v2, t, u, v) && t >= lo && t <= hi
-                    && (t < h.t || (t == h.t && tri < h.id))) {
-                    h = Hit(t, tri, u, v);
-                }
+                test_reference(r, o, d, rs, lo, hi, h);
             }
             // Step along the axis whose cell plane comes first (ties: x, then y, then z).
             bvec3 pick = next_t.x <= next_t.y
@@ -151,7 +159,7 @@ void trace_slot(uint slot, bool is_pixel_slot, uvec2 px) {
         if (!is_pixel_slot) return;
         vec3 o, d;
         camera_ray(px, o, d);
-        hits[px.y * pc.width + px.x] = trace(o, d, 0.0, INF);
+        hits[px.y * pc.width + px.x] = trace(o, d, pc.cam_tmin, pc.cam_tmax);
     } else {
         if (slot >= pc.ray_count) return;
         Ray r = rays[slot];

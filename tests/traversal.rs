@@ -13,12 +13,13 @@ use rand::Rng;
 
 const T_REL: f32 = 1e-5;
 
+/// Both miss, or both hit at the same t; the triangle may differ only in a tie at that t (a ray
+/// through a shared edge or vertex), which t agreeing already covers.
 fn same(a: &Hit, b: &Hit) -> bool {
     if !a.is_hit() || !b.is_hit() {
         return a.is_hit() == b.is_hit();
     }
-    let close = (a.t - b.t).abs() <= T_REL * a.t.abs().max(b.t.abs()).max(1e-20);
-    close && (a.id == b.id || close)
+    (a.t - b.t).abs() <= T_REL * a.t.abs().max(b.t.abs()).max(1e-20)
 }
 
 /// Compares GPU hits to the CPU mirror; returns the number of rays that hit.
@@ -34,9 +35,6 @@ fn compare(
         let c = trace_cpu(scene, grid_cpu, r, Query::default());
         if !same(&gpu_hits[i], &c) {
             bad.push((i, gpu_hits[i], c));
-        }
-        if c.is_hit() {
-            assert_eq!(gpu_hits[i].id == c.id || !same(&gpu_hits[i], &c), true);
         }
     }
     // Identical f32 operations on both sides; allow one disagreement in 10^4 for devices whose

@@ -55,7 +55,9 @@ pub fn spread_sample(n: usize, samples: usize) -> Vec<usize> {
     while n > 1 && (mult == 0 || gcd(mult, n as u64) != 1) {
         mult += 1;
     }
-    (0..samples.min(n) as u64).map(|k| ((k * mult.max(1)) % n as u64) as usize).collect()
+    (0..samples.min(n) as u64)
+        .map(|k| ((k * mult.max(1)) % n as u64) as usize)
+        .collect()
 }
 
 /// The float64 answers for a sample of rays, computed once and compared with any number of
@@ -66,21 +68,38 @@ pub fn spread_sample(n: usize, samples: usize) -> Vec<usize> {
 /// each sampled ray whose closest hit is near an edge (or that misses) is also traced with its
 /// origin moved by 2^-16 of the scene diagonal in four directions across the ray. A traced answer
 /// that is wrong for the ray but right for one of the moved rays counts as ambiguous, not as an
-/// error, as does a hit on a triangle the ray meets within 1e-5/cos(incidence) of its boundary when the reference
-/// has nothing clearly nearer. A ray through a vertex of a closed mesh hits for every moved ray,
+/// error, as does a hit on a triangle the ray meets within float32 precision of its boundary (see
+/// `Crossing`) when the reference has nothing clearly nearer. Closest hits that are near an edge at
+/// that precision count as near an edge for the moved rays too. A ray through a vertex of a closed mesh hits for every moved ray,
 /// so escaping there is still a false miss.
 pub struct Reference {
     pub picks: Vec<usize>,
     answers: Vec<Option<RefHit>>,
     moved: Vec<Vec<Option<RefHit>>>,
+    /// Print every disagreement counted as an error.
+    pub explain: bool,
 }
 
-/// The ray's crossing with the triangle's plane in f64: (t, smallest barycentric coordinate, the
-/// tolerance float rounding allows there: 1e-5 divided by the cosine of the incidence angle, since
-/// a grazing ray's crossing is that much worse conditioned).
-fn plane_crossing(scene: &Scene, tri: u32, r: &Ray) -> Option<(f64, f64, f64)> {
-    let [a, b, c] = scene.indices[tri as usize].map(|i| DVec3::from(scene.positions[i as usize].map(|x| x as f64)));
-    let (o, d) = (DVec3::from(r.origin.map(|x| x as f64)), DVec3::from(r.dir.map(|x| x as f64)));
+/// The ray's crossing with a triangle's plane in f64, with the slack float32 rounding allows there.
+struct Crossing {
+    t: f64,
+    /// Smallest barycentric coordinate (negative: outside).
+    min_bary: f64,
+    /// Barycentric slack: 64 float32 ulps of the largest coordinate involved, over the triangle's
+    /// height, plus 1e-5; divided by the cosine of the incidence angle, since a grazing crossing is
+    /// that much worse conditioned.
+    bary_tol: f64,
+    /// Relative slack on t, from the same position error along the ray.
+    t_tol: f64,
+}
+
+fn plane_crossing(scene: &Scene, tri: u32, r: &Ray) -> Option<Crossing> {
+    let [a, b, c] = scene.indices[tri as usize]
+        .map(|i| DVec3::from(scene.positions[i as usize].map(|x| x as f64)));
+    let (o, d) = (
+        DVec3::from(r.origin.map(|x| x as f64)),
+        DVec3::from(r.dir.map(|x| x as f64)),
+    );
     let (e1, e2) = (b - a, c - a);
     let n = e1.cross(e2);
     let (nn, nd) = (n.dot(n), n.dot(d));
@@ -91,13 +110,28 @@ fn plane_crossing(scene: &Scene, tri: u32, r: &Ray) -> Option<(f64, f64, f64)> {
     let p = o + d * t - a;
     let u = p.cross(e2).dot(n) / nn;
     let v = e1.cross(p).dot(n) / nn;
-    let cos = nd.abs() / (nn.sqrt() * d.length());
-    Some((t, (1.0 - u - v).min(u).min(v), TIE_REL / cos.max(1e-3)))
+    let cos = (nd.abs() / (nn.sqrt() * d.length())).max(1e-3);
+    let magnitude = [o, a, b, c]
+        .iter()
+        .map(|q| q.abs().max_element())
+        .fold(0.0, f64::max);
+    let pos = 64.0 * f32::EPSILON as f64 * magnitude;
+    let longest = e1.length().max(e2.length()).max((c - b).length());
+    let height = nn.sqrt() / longest;
+    Some(Crossing {
+        t,
+        min_bary: (1.0 - u - v).min(u).min(v),
+        bary_tol: (TIE_REL + pos / height) / cos,
+        t_tol: (TIE_REL + pos / (d.length() * t.abs()).max(1e-300)) / cos,
+    })
 }
 
 fn moved_answers(scene: &Scene, r: &Ray, best: Option<RefHit>, delta: f64) -> Vec<Option<RefHit>> {
     if let Some(b) = best {
-        if plane_crossing(scene, b.id, r).map(|c| c.1 > c.2.max(1e-3)).unwrap_or(false) {
+        if plane_crossing(scene, b.id, r)
+            .map(|c| c.min_bary > c.bary_tol.max(1e-3))
+            .unwrap_or(false)
+        {
             return Vec::new();
         }
     }
@@ -109,7 +143,15 @@ fn moved_answers(scene: &Scene, r: &Ray, best: Option<RefHit>, delta: f64) -> Ve
         .iter()
         .map(|offset| {
             let o = DVec3::from(r.origin.map(|x| x as f64)) + *offset * delta;
-            all_hits_f64(scene, &Ray { origin: o.as_vec3().to_array(), ..*r }).into_iter().next()
+            all_hits_f64(
+                scene,
+                &Ray {
+                    origin: o.as_vec3().to_array(),
+                    ..*r
+                },
+            )
+            .into_iter()
+            .next()
         })
         .collect()
 }
@@ -124,7 +166,10 @@ fn matches(scene: &Scene, r: &Ray, h: &Hit, a: &Option<RefHit>) -> bool {
             h.is_hit()
                 && (h.id == rf.id
                     || plane_crossing(scene, h.id, r)
-                        .map(|(t, b, tol)| (t - rf.t).abs() <= tol * rf.t.abs().max(1e-30) && b >= -tol)
+                        .map(|c| {
+                            (c.t - rf.t).abs() <= c.t_tol * rf.t.abs().max(1e-30)
+                                && c.min_bary >= -c.bary_tol
+                        })
                         .unwrap_or(false))
         }
     }
@@ -145,7 +190,12 @@ impl Reference {
                 (best, moved_answers(scene, &rays[i], best, delta))
             })
             .unzip();
-        Reference { picks, answers, moved }
+        Reference {
+            picks,
+            answers,
+            moved,
+            explain: false,
+        }
     }
 
     pub fn evaluate(&self, scene: &Scene, rays: &[Ray], hits: &[Hit]) -> Accuracy {
@@ -153,7 +203,13 @@ impl Reference {
     }
 
     /// As `evaluate`, over the sampled rays whose index passes `keep`.
-    pub fn evaluate_where(&self, scene: &Scene, rays: &[Ray], hits: &[Hit], keep: impl Fn(usize) -> bool + Sync) -> Accuracy {
+    pub fn evaluate_where(
+        &self,
+        scene: &Scene,
+        rays: &[Ray],
+        hits: &[Hit],
+        keep: impl Fn(usize) -> bool + Sync,
+    ) -> Accuracy {
         // 0 right, 1 false miss, 2 false hit, 3 wrong triangle, 4 ambiguous; with t error where both hit.
         let outcomes: Vec<(u8, bool, Option<f64>)> = (0..self.picks.len())
             .into_par_iter()
@@ -172,13 +228,16 @@ impl Reference {
                 if self.moved[k].iter().any(|m| matches(scene, r, h, m)) {
                     return (4, must, None);
                 }
-                // A hit on a triangle the ray meets within 1e-5/cos of its boundary, with nothing clearly
-                // nearer in the reference, is a graze the reference rounded the other way.
+                // A hit on a triangle the ray meets within float32 precision of its boundary, with
+                // nothing clearly nearer in the reference, is a graze the reference rounded the other way.
                 let grazes = h.is_hit()
                     && plane_crossing(scene, h.id, r)
-                        .map(|(t, b, tol)| (t - h.t as f64).abs() <= tol * t.abs().max(1e-30) && b >= -tol)
-                        .unwrap_or(false)
-                    && answer.map(|rf| h.t as f64 <= rf.t * (1.0 + TIE_REL)).unwrap_or(true);
+                        .map(|c| {
+                            (c.t - h.t as f64).abs() <= c.t_tol * c.t.abs().max(1e-30)
+                                && c.min_bary >= -c.bary_tol
+                                && answer.map(|rf| h.t as f64 <= rf.t * (1.0 + c.t_tol)).unwrap_or(true)
+                        })
+                        .unwrap_or(false);
                 if grazes {
                     return (4, must, None);
                 }
@@ -188,12 +247,24 @@ impl Reference {
                     _ => 3,
                 };
                 let err = answer.filter(|_| h.is_hit()).map(|rf| (h.t as f64 - rf.t).abs() / rf.t.abs().max(1e-30));
+                if self.explain {
+                    let what = ["", "false miss", "false hit", "wrong triangle"][kind as usize];
+                    let traced = plane_crossing(scene, h.id.min(scene.indices.len() as u32 - 1), r);
+                    let traced = traced.map(|c| format!("t {}, min barycentric {:.3e} (slack {:.1e})", c.t, c.min_bary, c.bary_tol));
+                    eprintln!("{what}: ray {i} {r:?}\n  traced {h:?}, its plane: {traced:?}\n  reference {answer:?}, moved {:?}", self.moved[k]);
+                }
                 (kind, must, err)
             })
             .collect();
         let mut errs: Vec<f64> = outcomes.iter().filter_map(|o| o.2).collect();
         errs.sort_by(|a, b| a.total_cmp(b));
-        let q = |p: f64| if errs.is_empty() { 0.0 } else { errs[((errs.len() - 1) as f64 * p).round() as usize] };
+        let q = |p: f64| {
+            if errs.is_empty() {
+                0.0
+            } else {
+                errs[((errs.len() - 1) as f64 * p).round() as usize]
+            }
+        };
         let count = |k: u8| outcomes.iter().filter(|o| o.0 == k).count();
         let ambiguous = count(4);
         Accuracy {
@@ -237,9 +308,17 @@ impl Mix {
 /// through the scene box, and rays from random points in the box aimed exactly at vertices and
 /// edge midpoints (where a test that is not watertight lets rays through). Returns the rays and the
 /// index ranges of the three kinds.
-pub fn generate_rays(scene: &Scene, camera: &Camera, side: u32, per_kind: usize) -> (Vec<Ray>, [std::ops::Range<usize>; 3]) {
+pub fn generate_rays(
+    scene: &Scene,
+    camera: &Camera,
+    side: u32,
+    per_kind: usize,
+) -> (Vec<Ray>, [std::ops::Range<usize>; 3]) {
     let basis = camera.basis(side, side);
-    let mut rays: Vec<Ray> = (0..side).flat_map(|y| (0..side).map(move |x| (x, y))).map(|(x, y)| basis.ray(x, y)).collect();
+    let mut rays: Vec<Ray> = (0..side)
+        .flat_map(|y| (0..side).map(move |x| (x, y)))
+        .map(|(x, y)| basis.ray(x, y))
+        .collect();
     let primary = 0..rays.len();
     let (lo, hi) = scene.bounds();
     let ext = hi - lo;
@@ -253,19 +332,33 @@ pub fn generate_rays(scene: &Scene, camera: &Camera, side: u32, per_kind: usize)
                 break v;
             }
         };
-        rays.push(Ray { origin: o.to_array(), tmin: 0.0, dir: d.to_array(), tmax: f32::INFINITY });
+        rays.push(Ray {
+            origin: o.to_array(),
+            tmin: 0.0,
+            dir: d.to_array(),
+            tmax: f32::INFINITY,
+        });
     }
     let random = primary.end..rays.len();
     for k in 0..per_kind {
         let o = inside(&mut m);
         let tri = scene.indices[m.below(scene.indices.len())];
         let p = Vec3::from(scene.positions[tri[k % 3] as usize]);
-        let target = if k % 2 == 0 { p } else { (p + Vec3::from(scene.positions[tri[(k + 1) % 3] as usize])) * 0.5 };
+        let target = if k % 2 == 0 {
+            p
+        } else {
+            (p + Vec3::from(scene.positions[tri[(k + 1) % 3] as usize])) * 0.5
+        };
         let d = target - o;
         if d == Vec3::ZERO {
             continue;
         }
-        rays.push(Ray { origin: o.to_array(), tmin: 0.0, dir: d.to_array(), tmax: f32::INFINITY });
+        rays.push(Ray {
+            origin: o.to_array(),
+            tmin: 0.0,
+            dir: d.to_array(),
+            tmax: f32::INFINITY,
+        });
     }
     let aimed = random.end..rays.len();
     (rays, [primary, random, aimed])

@@ -58,31 +58,60 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
     // Reference rays split evenly over the ray kinds present.
     let present: Vec<_> = kinds.iter().filter(|k| !k.is_empty()).cloned().collect();
     let per = a.reference_rays / present.len().max(1);
-    let picks: Vec<usize> = present.iter().flat_map(|k| spread_sample(k.len(), per).into_iter().map(move |i| k.start + i)).collect();
+    let picks: Vec<usize> = present
+        .iter()
+        .flat_map(|k| {
+            spread_sample(k.len(), per)
+                .into_iter()
+                .map(move |i| k.start + i)
+        })
+        .collect();
     let t0 = Instant::now();
-    let reference = Reference::with_picks(&scene, &rays, picks);
-    eprintln!("gridray: float64 reference for {} rays in {:.1} s", reference.picks.len(), t0.elapsed().as_secs_f64());
+    let mut reference = Reference::with_picks(&scene, &rays, picks);
+    reference.explain = a.explain;
+    eprintln!(
+        "gridray: float64 reference for {} rays in {:.1} s",
+        reference.picks.len(),
+        t0.elapsed().as_secs_f64()
+    );
     let aimed = kinds[2].clone();
 
-    let ctx = Context::new(&ContextOptions { validate: a.validate, device: a.device.clone() })?;
+    let ctx = Context::new(&ContextOptions {
+        validate: a.validate,
+        device: a.device.clone(),
+    })?;
     let kernels = BuildKernels::new(&ctx, 256)?;
     let gs = GpuScene::upload(&ctx, &scene)?;
-    let (grid, _) = kernels.build(&ctx, &gs, &BuildOptions { density: a.density, ..Default::default() })?;
+    let (grid, _) = kernels.build(
+        &ctx,
+        &gs,
+        &BuildOptions {
+            density: a.density,
+            ..Default::default()
+        },
+    )?;
     let cpu_grid = build_cpu_with(&scene, grid.params);
     let mut tracer = Tracer::default();
     let mut rows = Vec::new();
     let evaluate = |hits: &[crate::traverse::Hit]| {
         let all = reference.evaluate(&scene, &rays, hits);
-        let aimed_acc = (!aimed.is_empty()).then(|| reference.evaluate_where(&scene, &rays, hits, |i| aimed.contains(&i)));
+        let aimed_acc = (!aimed.is_empty())
+            .then(|| reference.evaluate_where(&scene, &rays, hits, |i| aimed.contains(&i)));
         (all, aimed_acc)
     };
     for intersector in [Intersector::Watertight, Intersector::Mt] {
         for mode in [TraceMode::Plain, TraceMode::Subgroup] {
-            let opts = TraceOptions { mode, intersector, ..Default::default() };
+            let opts = TraceOptions {
+                mode,
+                intersector,
+                ..Default::default()
+            };
             let mut times = Vec::new();
             let mut hits = Vec::new();
             for _ in 0..=a.runs {
-                let r = tracer.trace_rays(&ctx, &gs, &grid, &rays, &opts).context("GPU trace")?;
+                let r = tracer
+                    .trace_rays(&ctx, &gs, &grid, &rays, &opts)
+                    .context("GPU trace")?;
                 times.push(r.gpu_ms);
                 hits = r.hits;
             }
@@ -103,7 +132,15 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
         let mut hits = Vec::new();
         for _ in 0..a.runs.min(3) {
             let t = Instant::now();
-            hits = trace_cpu_all(&scene, &cpu_grid, &rays, Query { intersector, any_hit: false });
+            hits = trace_cpu_all(
+                &scene,
+                &cpu_grid,
+                &rays,
+                Query {
+                    intersector,
+                    any_hit: false,
+                },
+            );
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
         let ms = median(times);
@@ -133,7 +170,8 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
     };
     let table = markdown(&report);
     if let Some(path) = &a.markdown {
-        std::fs::write(path, &table).with_context(|| format!("{}: cannot write", path.display()))?;
+        std::fs::write(path, &table)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -155,7 +193,11 @@ fn markdown(r: &AccuracyReport) -> String {
         let a = &v.all;
         // An escape: the ray passed through the surface it was aimed at (a miss, or a hit on
         // something behind it).
-        let aimed = v.aimed.as_ref().map(|x| format!("{} of {}", x.false_misses + x.wrong_ids, x.must_hit)).unwrap_or_else(|| "-".into());
+        let aimed = v
+            .aimed
+            .as_ref()
+            .map(|x| format!("{} of {}", x.false_misses + x.wrong_ids, x.must_hit))
+            .unwrap_or_else(|| "-".into());
         s.push_str(&format!(
             "| {} | {:?} | {} | {:.3} | {:.1} | {:.2e} ({}/{}) | {:.2e} | {:.2e} | {:.1e} / {:.1e} / {:.1e} | {} | {} |\n",
             v.backend,

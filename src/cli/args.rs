@@ -59,6 +59,9 @@ pub struct AccuracyArgs {
     /// Also write the table to this markdown file.
     #[arg(long)]
     pub markdown: Option<std::path::PathBuf>,
+    /// Print each ray counted as an error, with the reference's answer.
+    #[arg(long)]
+    pub explain: bool,
 }
 
 #[derive(Args, Debug, Clone)]

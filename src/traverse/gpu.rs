@@ -66,7 +66,10 @@ struct Push {
     ray_count: u32,
     row_pitch: u32,
     rounds: u32,
-    _pad: [u32; 3],
+    /// Interval of camera rays (read at run time like a ray buffer's, never a compile-time constant).
+    cam_tmin: f32,
+    cam_tmax: f32,
+    _pad: u32,
 }
 
 type KernelKey = (u32, TraceMode, [u32; 2], Option<u32>, Intersector, bool);
@@ -181,7 +184,9 @@ impl Tracer {
                     ray_count: 0,
                     row_pitch: width,
                     rounds: 0,
-                    _pad: [0; 3],
+                    cam_tmin: 0.0,
+                    cam_tmax: f32::INFINITY,
+                    _pad: 0,
                 };
                 (
                     0,
@@ -201,7 +206,9 @@ impl Tracer {
                     ray_count: rays.len() as u32,
                     row_pitch: 0,
                     rounds: 0,
-                    _pad: [0; 3],
+                    cam_tmin: 0.0,
+                    cam_tmax: f32::INFINITY,
+                    _pad: 0,
                 };
                 (
                     1,
@@ -230,10 +237,11 @@ impl Tracer {
                 } else {
                     count
                 };
-                // A CPU device runs workgroups one after another and cuts loops after 65535
-                // iterations, so there each subgroup takes a few batches only and more groups run.
+                // llvmpipe (a CPU device) runs workgroups one after another and ends a shader
+                // invocation's loops after 65535 iterations in total, so there each subgroup takes
+                // one batch only and as many groups run as the rays need.
                 let rounds: u64 = if ctx.info.kind == "CPU" {
-                    16
+                    1
                 } else {
                     u32::MAX as u64
                 };
