@@ -1,6 +1,12 @@
 #version 460
-// Stage 4: for each triangle, one (cell id, triangle id) pair per overlapped cell, written at the
-// triangle's offset from the prefix sum into buffers sized exactly to the total.
+// Stage 4: the (cell id, triangle id) pairs, written into buffers sized exactly to the total.
+//
+// One invocation per pair rather than per triangle: a triangle spanning thousands of cells (a floor,
+// a wall) would otherwise keep one invocation busy while its neighbours idle. Invocation i finds its
+// triangle by binary search over the scanned counts (the last triangle whose offset is <= i; empty
+// triangles share their successor's offset and are skipped by the search), then decodes its cell from
+// its rank within the triangle's range, x fastest, then y, then z. Writes are coalesced and the output
+// equals the per-triangle loop's.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "scene.glsl"
@@ -9,30 +15,32 @@ layout(std430, binding = 2) readonly buffer Params { GridParams g; };
 layout(std430, binding = 3) readonly buffer Offsets { uint offsets[]; };
 layout(std430, binding = 4) writeonly buffer Keys { uint keys[]; };
 layout(std430, binding = 5) writeonly buffer Vals { uint vals[]; };
-layout(push_constant) uniform Push { uint tris; } pc;
+layout(push_constant) uniform Push { uint tris; uint refs; } pc;
 
 void main() {
-    uint t = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
-    if (t >= pc.tris) {
+    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    if (i >= pc.refs) {
         return;
     }
+    // Largest t with offsets[t] <= i.
+    uint lo = 0u;
+    uint hi = pc.tris; // offsets[hi] is taken as +infinity
+    while (hi - lo > 1u) {
+        uint mid = (lo + hi) >> 1u;
+        if (offsets[mid] <= i) lo = mid; else hi = mid;
+    }
+    uint t = lo;
     GridParams p = g;
     vec3 a, b, c;
     load_triangle(t, a, b, c);
-    if (degenerate_triangle(a, b, c)) {
-        return;
-    }
-    ivec3 lo, hi;
-    triangle_cell_range(p, a, b, c, lo, hi);
-    uint out_i = offsets[t];
-    for (int z = lo.z; z <= hi.z; ++z) {
-        for (int y = lo.y; y <= hi.y; ++y) {
-            uint row = (uint(z) * p.res.y + uint(y)) * p.res.x;
-            for (int x = lo.x; x <= hi.x; ++x) {
-                keys[out_i] = row + uint(x);
-                vals[out_i] = t;
-                out_i++;
-            }
-        }
-    }
+    ivec3 cmin, cmax;
+    triangle_cell_range(p, a, b, c, cmin, cmax);
+    uvec3 span = uvec3(cmax - cmin + 1);
+    uint rank = i - offsets[t];
+    uint x = rank % span.x;
+    uint y = (rank / span.x) % span.y;
+    uint z = rank / (span.x * span.y);
+    uvec3 cell = uvec3(cmin) + uvec3(x, y, z);
+    keys[i] = (cell.z * p.res.y + cell.y) * p.res.x + cell.x;
+    vals[i] = t;
 }

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Installs the system packages gridray needs on Debian/Ubuntu, only those that are missing:
 #   - the Vulkan loader, Mesa's lavapipe (software Vulkan) and the Khronos validation layers;
-#   - shaderc, glslang and SPIRV-Tools static libraries, which build.rs links to compile glsl/.
+#   - shaderc, glslang and SPIRV-Tools static libraries, which build.rs links to compile glsl/;
+#   - a TrueType font for the labels of sweep and scaling plots.
 # Safe to run repeatedly: with everything present it does nothing.
 set -euo pipefail
-packages=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers libshaderc-dev glslang-dev spirv-tools)
+packages=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers libshaderc-dev glslang-dev spirv-tools fonts-dejavu-core)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

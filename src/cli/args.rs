@@ -27,6 +27,95 @@ pub enum Command {
     Trace(TraceArgs),
     /// Speed and error of every intersector, traversal variant and backend on the same rays.
     Accuracy(AccuracyArgs),
+    /// Build and trace benchmark over scenes (the paper's Table 2), with the CPU version and targets.
+    Bench(BenchArgs),
+    /// Traversal time per workgroup shape and subgroup size (the paper's Table 3), build per workgroup size.
+    Sweep(SweepArgs),
+    /// Build and traversal time against triangle count for procedural scene families.
+    Scaling(ScalingArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ScalingArgs {
+    /// Comma-separated triangle counts (1000, 10k, 2.5M, ...).
+    #[arg(long, default_value = "1k,10k,100k,1M,10M")]
+    pub sizes: String,
+    /// Families to run (default: all).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = super::scaling::default_families())]
+    pub families: Vec<crate::scene::procedural::Family>,
+    #[arg(long, default_value = "1024x1024", value_parser = parse_pair)]
+    pub size: [u32; 2],
+    #[arg(long, default_value_t = 3)]
+    pub runs: u32,
+    #[arg(long)]
+    pub markdown: Option<std::path::PathBuf>,
+    /// PNG plot of build and traversal time against triangles (log-log).
+    #[arg(long)]
+    pub plot: Option<std::path::PathBuf>,
+    #[arg(long)]
+    pub device: Option<String>,
+    #[arg(long)]
+    pub validate: bool,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct SweepArgs {
+    /// OBJ or OBJ.gz file, or `builtin`.
+    pub scene: String,
+    /// Comma-separated workgroup shapes XxY.
+    #[arg(long, default_value = super::sweep::DEFAULT_SHAPES)]
+    pub workgroups: String,
+    /// Comma-separated subgroup sizes to require (default: every size the device can select).
+    #[arg(long)]
+    pub subgroup_sizes: Option<String>,
+    #[arg(long, default_value = "1024x1024", value_parser = parse_pair)]
+    pub size: [u32; 2],
+    #[arg(long, default_value_t = 5)]
+    pub runs: u32,
+    #[arg(long, value_enum, default_value_t = TraceMode::Plain)]
+    pub mode: TraceMode,
+    #[arg(long)]
+    pub csv: Option<std::path::PathBuf>,
+    #[arg(long)]
+    pub markdown: Option<std::path::PathBuf>,
+    /// PNG plot of traversal time against invocations per workgroup.
+    #[arg(long)]
+    pub plot: Option<std::path::PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+    #[arg(long)]
+    pub device: Option<String>,
+    #[arg(long)]
+    pub validate: bool,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// Scenes (OBJ files or `builtin`); default: the built-in scene and every shared scene found.
+    pub scenes: Vec<String>,
+    /// Where the shared scenes are looked for.
+    #[arg(long, default_value = "../shared/scenes")]
+    pub scene_dir: std::path::PathBuf,
+    /// Rays per set: WxH (primary rays from inside and outside; as many random rays).
+    #[arg(long, default_value = "1024x1024", value_parser = parse_pair)]
+    pub size: [u32; 2],
+    #[arg(long, default_value_t = 5)]
+    pub runs: u32,
+    #[arg(long, default_value = "16x16", value_parser = parse_pair)]
+    pub workgroup: [u32; 2],
+    #[arg(long, value_enum, default_value_t = TraceMode::Plain)]
+    pub mode: TraceMode,
+    /// Skip the CPU version.
+    #[arg(long)]
+    pub no_cpu: bool,
+    #[arg(long)]
+    pub json: Option<std::path::PathBuf>,
+    #[arg(long)]
+    pub markdown: Option<std::path::PathBuf>,
+    #[arg(long)]
+    pub device: Option<String>,
+    #[arg(long)]
+    pub validate: bool,
 }
 
 #[derive(Args, Debug, Clone)]

@@ -1,11 +1,15 @@
-//! Command-line front end: `render`, `build`, `trace`, `accuracy`, `devices`.
+//! Command-line front end: `render`, `build`, `trace`, `accuracy`, `bench`, `sweep`, `scaling`, `devices`.
 
 mod accuracy;
 mod accuracy_cmd;
 mod args;
+mod bench;
 mod devices;
+mod plot;
 mod render;
 mod report;
+mod scaling;
+mod sweep;
 mod trace;
 
 pub use accuracy::{generate_rays, sample_accuracy, spread_sample, Accuracy, Reference};
@@ -23,6 +27,9 @@ pub fn main() -> i32 {
         Command::Devices(a) => devices::run(a),
         Command::Trace(a) => trace::run(a),
         Command::Accuracy(a) => accuracy_cmd::run(a),
+        Command::Bench(a) => bench::run(a),
+        Command::Sweep(a) => sweep::run(a),
+        Command::Scaling(a) => scaling::run(a),
     };
     match result {
         Ok(()) => 0,

@@ -48,10 +48,7 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
         let cpu_view = grid.download(&ctx)?;
         report.stats = Some(cpu_view.stats(scene.triangle_count()));
     } else {
-        let camera = camera.or(scene.camera).unwrap_or_else(|| {
-            let (lo, hi) = scene.bounds();
-            Camera::framing(lo, hi)
-        });
+        let camera = camera.unwrap_or_else(|| crate::scene::cameras::default_view(&scene));
         camera.check()?;
         let [w, h] = a.size;
         let topts = TraceOptions {

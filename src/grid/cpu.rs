@@ -1,9 +1,11 @@
 //! The CPU grid build: the same six steps written plainly (bounds, resolution, per-triangle cell
-//! ranges, offsets, pairs, stable sort by cell, cell ranges). It is the reference the GPU grid is
-//! tested against, cell by cell.
+//! ranges, offsets, pairs, stable sort by cell, cell ranges), parallel over all cores with rayon.
+//! It is the reference the GPU grid is tested against, cell by cell, and the "CPU version" the
+//! bench compares with.
 
 use super::params::{params_for_bounds, GridParams};
 use crate::scene::Scene;
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// A finished grid: per-cell `[start, end)` into `refs`, the triangle ids sorted by cell.
@@ -88,6 +90,7 @@ pub fn build_cpu_with(scene: &Scene, mut params: GridParams) -> Grid {
     let n = scene.triangle_count();
     // Degenerate triangles get an empty range (lo > hi), exactly as the count stage gives them 0.
     let ranges: Vec<_> = (0..n)
+        .into_par_iter()
         .map(|t| {
             let tri = scene.triangle(t);
             if degenerate(&tri) {
@@ -98,24 +101,27 @@ pub fn build_cpu_with(scene: &Scene, mut params: GridParams) -> Grid {
         })
         .collect();
     let counts: Vec<u64> = ranges
-        .iter()
+        .par_iter()
         .map(|(lo, hi)| {
             let s = (*hi - *lo + 1).max(glam::IVec3::ZERO).as_uvec3();
             s.x as u64 * s.y as u64 * s.z as u64
         })
         .collect();
     let total: u64 = counts.iter().sum();
-    let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(total as usize);
-    for (t, (lo, hi)) in ranges.iter().enumerate() {
-        for z in lo.z..=hi.z {
-            for y in lo.y..=hi.y {
-                for x in lo.x..=hi.x {
-                    pairs.push((params.cell_id(glam::IVec3::new(x, y, z)), t as u32));
-                }
-            }
-        }
-    }
-    pairs.sort_by_key(|p| p.0); // stable: triangle order is kept within a cell
+    // Pairs in triangle order, each triangle's cells x fastest, then y, then z (as on the GPU).
+    let mut pairs: Vec<(u32, u32)> = ranges
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(t, (lo, hi))| {
+            let p = &params;
+            (lo.z..=hi.z).flat_map(move |z| {
+                (lo.y..=hi.y).flat_map(move |y| {
+                    (lo.x..=hi.x).map(move |x| (p.cell_id(glam::IVec3::new(x, y, z)), t as u32))
+                })
+            })
+        })
+        .collect();
+    pairs.par_sort_by_key(|p| p.0); // stable: triangle order is kept within a cell
     let cells_n = params.cells() as usize;
     let mut cells = vec![[0u32; 2]; cells_n];
     for (i, &(c, _)) in pairs.iter().enumerate() {

@@ -126,7 +126,7 @@ impl BuildKernels {
             bounds: ctx.kernel(&KernelDesc::new("bounds", shaders::BOUNDS, 3, 16).local(wg, 1))?,
             count: ctx.kernel(&KernelDesc::new("count", shaders::COUNT, 4, 4).local(wg, 1))?,
             write: ctx
-                .kernel(&KernelDesc::new("write_pairs", shaders::WRITE_PAIRS, 6, 4).local(wg, 1))?,
+                .kernel(&KernelDesc::new("write_pairs", shaders::WRITE_PAIRS, 6, 8).local(wg, 1))?,
             ranges: ctx
                 .kernel(&KernelDesc::new("cell_ranges", shaders::CELL_RANGES, 2, 4).local(wg, 1))?,
             scanner: Scanner::new(ctx, wg)?,
@@ -234,8 +234,8 @@ impl BuildKernels {
                 &keys,
                 &vals,
             ],
-            &tri_push,
-            tri_groups,
+            &[tris.to_le_bytes(), n.to_le_bytes()].concat(),
+            n.div_ceil(wg),
         )?;
         rec.barrier(&[&keys, &vals]);
         rec.timestamp(&timer, 7);

@@ -1,7 +1,9 @@
 //! Triangle scenes: loaded from OBJ (plain or gzip'd) or generated in code.
 
 mod builtin;
+pub mod cameras;
 mod obj;
+pub mod procedural;
 
 pub use builtin::{cornell_room, BUILTIN_NAME};
 pub use obj::load_obj;

@@ -1,0 +1,397 @@
+//! `gridray bench`: Table 2 of the paper and beyond. Per scene: grid statistics, every build stage
+//! (median, min, max), traversal of primary rays from inside and from outside and of uniform random
+//! rays, host wall times, agreement with the CPU mirror, the multi-threaded CPU version on the same
+//! work, and each figure beside its target.
+
+use super::args::BenchArgs;
+use super::report::median;
+use crate::grid::{build_cpu, BuildKernels, BuildOptions, GpuScene, STAGE_NAMES};
+use crate::render::Camera;
+use crate::scene::{self, cameras, Scene};
+use crate::traverse::{trace_cpu_all, Hit, Query, Ray, TraceOptions, Tracer};
+use crate::vk::{Context, ContextOptions};
+use anyhow::{bail, Context as _, Result};
+use glam::Vec3;
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+/// Shared scenes looked for when none are named, relative to `--scene-dir`.
+const SHARED: [&str; 6] = [
+    "bunny/bunny.obj",
+    "sponza/sponza.obj.gz",
+    "sibenik/sibenik.obj.gz",
+    "conference/conference.obj.gz",
+    "dragon/dragon.obj.gz",
+    "teapot/teapot.obj",
+];
+
+#[derive(Serialize, Clone, Copy)]
+pub struct Stat {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+fn stat(v: &[f64]) -> Stat {
+    Stat {
+        median: median(v.to_vec()),
+        min: v.iter().copied().fold(f64::INFINITY, f64::min),
+        max: v.iter().copied().fold(0.0, f64::max),
+    }
+}
+
+#[derive(Serialize)]
+pub struct RaySetResult {
+    pub name: &'static str,
+    pub rays: usize,
+    pub gpu_ms: Stat,
+    pub gpu_mrays_per_s: f64,
+    pub host_ms: f64,
+    pub hits: usize,
+    /// Fraction of rays on which GPU and CPU agree (hit or miss, and t within 1e-5).
+    pub agreement: f64,
+    pub cpu_ms: Option<f64>,
+    pub cpu_mrays_per_s: Option<f64>,
+}
+
+#[derive(Serialize)]
+pub struct SceneResult {
+    pub scene: String,
+    pub triangles: usize,
+    pub grid: [u32; 3],
+    pub references: u64,
+    pub structure_bytes: u64,
+    pub stages_ms: Vec<(&'static str, Stat)>,
+    pub build_gpu_ms: Stat,
+    pub build_host_ms: f64,
+    pub cpu_build_ms: Option<f64>,
+    pub ray_sets: Vec<RaySetResult>,
+}
+
+/// Reference figures from the brief (an H200 that day for the GPU peers; Embree 3 on 16 and on 2
+/// cores): (scene, driver RT inside/outside/random Mrays/s, driver BVH build ms, Embree-16
+/// inside/outside/random, Embree-2 inside/outside/random).
+type Peer = (
+    &'static str,
+    [f64; 3],
+    f64,
+    Option<[f64; 3]>,
+    Option<[f64; 3]>,
+);
+const PEERS: [Peer; 3] = [
+    (
+        "conference",
+        [3111.0, 7051.0, 1648.0],
+        1.25,
+        Some([52.0, 99.0, 48.0]),
+        Some([9.1, 17.9, 6.5]),
+    ),
+    ("sponza", [2146.0, 5177.0, 1449.0], 0.58, None, None),
+    ("bunny", [2849.0, 4978.0, 1482.0], 0.52, None, None),
+];
+/// Build-time targets on the H100/H200 (ms of GPU time).
+const BUILD_TARGETS: [(&str, f64); 2] = [("conference", 0.3), ("dragon", 0.8)];
+
+fn random_rays(s: &Scene, n: usize) -> Vec<Ray> {
+    let (lo, hi) = s.bounds();
+    let ext = hi - lo;
+    let mut state = 0x1234_5678_9abc_def0u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    (0..n)
+        .map(|_| {
+            let o = lo + ext * Vec3::new(next(), next(), next());
+            let d = loop {
+                let v = Vec3::new(next(), next(), next()) * 2.0 - Vec3::ONE;
+                if v.length_squared() > 1e-4 && v.length_squared() <= 1.0 {
+                    break v;
+                }
+            };
+            Ray {
+                origin: o.to_array(),
+                tmin: 0.0,
+                dir: d.to_array(),
+                tmax: f32::INFINITY,
+            }
+        })
+        .collect()
+}
+
+fn camera_rays(c: &Camera, w: u32, h: u32) -> Vec<Ray> {
+    let b = c.basis(w, h);
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| b.ray(x, y))
+        .collect()
+}
+
+fn agreement(a: &[Hit], b: &[Hit]) -> f64 {
+    let same = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| {
+            x.is_hit() == y.is_hit()
+                && (!x.is_hit() || (x.t - y.t).abs() <= 1e-5 * x.t.abs().max(y.t.abs()))
+        })
+        .count();
+    same as f64 / a.len().max(1) as f64
+}
+
+pub fn scene_list(a: &BenchArgs) -> Vec<String> {
+    if !a.scenes.is_empty() {
+        return a.scenes.clone();
+    }
+    let mut v = vec!["builtin".to_string()];
+    for s in SHARED {
+        let p = a.scene_dir.join(s);
+        if p.exists() {
+            v.push(p.display().to_string());
+        } else {
+            eprintln!(
+                "gridray: skipping {s}: not found under {}",
+                a.scene_dir.display()
+            );
+        }
+    }
+    v
+}
+
+pub fn run(a: &BenchArgs) -> Result<()> {
+    if a.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let ctx = Context::new(&ContextOptions {
+        validate: a.validate,
+        device: a.device.clone(),
+    })?;
+    let kernels = BuildKernels::new(&ctx, 256)?;
+    let mut tracer = Tracer::default();
+    let [w, h] = a.size;
+    let opts = TraceOptions {
+        workgroup: a.workgroup,
+        mode: a.mode,
+        ..Default::default()
+    };
+    let mut results = Vec::new();
+    let bar = indicatif::ProgressBar::new(scene_list(a).len() as u64);
+    for spec in scene_list(a) {
+        bar.set_message(spec.clone());
+        let scene = scene::load(Some(&spec))?;
+        let gs = GpuScene::upload(&ctx, &scene)?;
+        let mut builds = Vec::new();
+        let mut grid = None;
+        for _ in 0..=a.runs {
+            let (g, t) = kernels.build(&ctx, &gs, &BuildOptions::default())?;
+            builds.push(t);
+            grid = Some(g);
+        }
+        builds.remove(0);
+        let grid = grid.expect("built");
+        let cpu_build_ms = (!a.no_cpu).then(|| {
+            let v: Vec<f64> = (0..a.runs.min(3))
+                .map(|_| {
+                    let t = Instant::now();
+                    let g = build_cpu(
+                        &scene,
+                        5.0,
+                        crate::grid::DEFAULT_MAX_CELLS.min((ctx.max_binding_bytes() / 8) as u32),
+                    );
+                    std::hint::black_box(&g);
+                    t.elapsed().as_secs_f64() * 1e3
+                })
+                .collect();
+            median(v)
+        });
+        // The CPU mirror traces over the grid built from the GPU's parameters, so the two traverse
+        // the same cells.
+        let reference_grid = crate::grid::build_cpu_with(&scene, grid.params);
+        let sets: [(&'static str, Vec<Ray>); 3] = [
+            ("inside", camera_rays(&cameras::inside(&scene), w, h)),
+            ("outside", camera_rays(&cameras::outside(&scene), w, h)),
+            ("random", random_rays(&scene, (w * h) as usize)),
+        ];
+        let mut ray_sets = Vec::new();
+        for (name, rays) in sets {
+            let mut times = Vec::new();
+            let mut hosts = Vec::new();
+            let mut hits = Vec::new();
+            for _ in 0..=a.runs {
+                let r = tracer.trace_rays(&ctx, &gs, &grid, &rays, &opts)?;
+                times.push(r.gpu_ms);
+                hosts.push(r.host_ms);
+                hits = r.hits;
+            }
+            times.remove(0);
+            hosts.remove(0);
+            let t0 = Instant::now();
+            let cpu_hits = trace_cpu_all(&scene, &reference_grid, &rays, Query::default());
+            let cpu_ms = t0.elapsed().as_secs_f64() * 1e3;
+            let g = stat(&times);
+            ray_sets.push(RaySetResult {
+                name,
+                rays: rays.len(),
+                gpu_ms: g,
+                gpu_mrays_per_s: rays.len() as f64 / (g.median * 1e3),
+                host_ms: median(hosts),
+                hits: hits.iter().filter(|h| h.is_hit()).count(),
+                agreement: agreement(&hits, &cpu_hits),
+                cpu_ms: (!a.no_cpu).then_some(cpu_ms),
+                cpu_mrays_per_s: (!a.no_cpu).then(|| rays.len() as f64 / (cpu_ms * 1e3)),
+            });
+        }
+        let stages_ms = (0..6)
+            .map(|i| {
+                (
+                    STAGE_NAMES[i],
+                    stat(&builds.iter().map(|b| b.stages_ms[i]).collect::<Vec<_>>()),
+                )
+            })
+            .collect();
+        results.push(SceneResult {
+            scene: scene.name.clone(),
+            triangles: scene.triangle_count(),
+            grid: [grid.params.res[0], grid.params.res[1], grid.params.res[2]],
+            references: grid.params.total_refs(),
+            structure_bytes: grid.memory_bytes(),
+            stages_ms,
+            build_gpu_ms: stat(&builds.iter().map(|b| b.gpu_total_ms).collect::<Vec<_>>()),
+            build_host_ms: median(builds.iter().map(|b| b.host_ms).collect()),
+            cpu_build_ms,
+            ray_sets,
+        });
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let msgs = ctx.validation_messages();
+    if !msgs.is_empty() {
+        bail!("{} Vulkan validation message(s); see above", msgs.len());
+    }
+    let md = markdown(&ctx, a, &results);
+    if let Some(p) = &a.markdown {
+        write(p, &md)?;
+    }
+    if let Some(p) = &a.json {
+        write(p, &serde_json::to_string_pretty(&results)?)?;
+    }
+    print!("{md}");
+    Ok(())
+}
+
+fn write(p: &Path, text: &str) -> Result<()> {
+    std::fs::write(p, text).with_context(|| format!("{}: cannot write", p.display()))
+}
+
+fn vs(value: f64, target: f64, higher_is_better: bool) -> String {
+    let ratio = if higher_is_better {
+        value / target
+    } else {
+        target / value
+    };
+    format!("{value:.1} vs {target} ({ratio:.2}x)")
+}
+
+pub fn markdown(ctx: &Context, a: &BenchArgs, results: &[SceneResult]) -> String {
+    let mut s = format!(
+        "Device: {} ({} {}); {}x{} rays per set; medians of {} runs after a warm-up; CPU version on {} threads.\n\n",
+        ctx.info.name, ctx.info.driver_name, ctx.info.driver_info, a.size[0], a.size[1], a.runs, rayon::current_num_threads()
+    );
+    s.push_str("| scene | triangles | grid | references | memory MiB | ");
+    s.push_str(&STAGE_NAMES.map(|n| format!("{n} ms")).join(" | "));
+    s.push_str(
+        " | build ms (min-max) | host ms | CPU build ms | GPU/CPU build |\n|---|---|---|---|---|",
+    );
+    s.push_str(&"---|".repeat(6));
+    s.push_str("---|---|---|---|\n");
+    for r in results {
+        let stages: Vec<String> = r
+            .stages_ms
+            .iter()
+            .map(|(_, st)| format!("{:.4}", st.median))
+            .collect();
+        let cpu = r
+            .cpu_build_ms
+            .map(|c| format!("{c:.1}"))
+            .unwrap_or_else(|| "-".into());
+        let ratio = r
+            .cpu_build_ms
+            .map(|c| format!("{:.1}x", c / r.build_gpu_ms.median))
+            .unwrap_or_else(|| "-".into());
+        s.push_str(&format!(
+            "| {} | {} | {}x{}x{} | {} | {:.2} | {} | {:.4} ({:.4}-{:.4}) | {:.2} | {cpu} | {ratio} |\n",
+            r.scene, r.triangles, r.grid[0], r.grid[1], r.grid[2], r.references, r.structure_bytes as f64 / 1048576.0,
+            stages.join(" | "), r.build_gpu_ms.median, r.build_gpu_ms.min, r.build_gpu_ms.max, r.build_host_ms
+        ));
+    }
+    s.push_str("\n| scene | rays | GPU ms (min-max) | GPU Mrays/s | host ms | hits | GPU=CPU | CPU Mrays/s | GPU/CPU |\n|---|---|---|---|---|---|---|---|---|\n");
+    for r in results {
+        for set in &r.ray_sets {
+            let cpu = set
+                .cpu_mrays_per_s
+                .map(|c| format!("{c:.2}"))
+                .unwrap_or_else(|| "-".into());
+            let ratio = set
+                .cpu_mrays_per_s
+                .map(|c| format!("{:.0}x", set.gpu_mrays_per_s / c))
+                .unwrap_or_else(|| "-".into());
+            s.push_str(&format!(
+                "| {} | {} | {:.4} ({:.4}-{:.4}) | {:.1} | {:.2} | {} | {:.4}% | {cpu} | {ratio} |\n",
+                r.scene, set.name, set.gpu_ms.median, set.gpu_ms.min, set.gpu_ms.max, set.gpu_mrays_per_s, set.host_ms, set.hits, 100.0 * set.agreement
+            ));
+        }
+    }
+    s.push_str("\nTargets (figure vs target, and the ratio; above 1 is better):\n\n| scene | figure | gridray vs target |\n|---|---|---|\n");
+    for r in results {
+        for (name, t) in BUILD_TARGETS {
+            if r.scene == name {
+                s.push_str(&format!(
+                    "| {name} | GPU build ms (target) | {} |\n",
+                    vs(r.build_gpu_ms.median, t, false)
+                ));
+            }
+        }
+        for (name, rt, rt_build, e16, e2) in PEERS {
+            if r.scene != name {
+                continue;
+            }
+            s.push_str(&format!(
+                "| {name} | GPU build ms vs driver BVH | {} |\n",
+                vs(r.build_gpu_ms.median, rt_build, false)
+            ));
+            for (k, set) in r.ray_sets.iter().enumerate() {
+                let target = if set.name == "random" {
+                    rt[k] / 2.0
+                } else {
+                    rt[k]
+                };
+                let label = if set.name == "random" {
+                    "half the driver RT"
+                } else {
+                    "the driver RT"
+                };
+                s.push_str(&format!(
+                    "| {name} | {} Mrays/s vs {label} | {} |\n",
+                    set.name,
+                    vs(set.gpu_mrays_per_s, target, true)
+                ));
+                let embree = if rayon::current_num_threads() <= 2 {
+                    e2
+                } else {
+                    e16
+                };
+                if let (Some(e), Some(c)) = (embree, set.cpu_mrays_per_s) {
+                    s.push_str(&format!(
+                        "| {name} | CPU {} Mrays/s vs half Embree | {} |\n",
+                        set.name,
+                        vs(c, e[k] / 2.0, true)
+                    ));
+                }
+            }
+        }
+    }
+    s
+}

@@ -1,0 +1,148 @@
+//! PNG line plots (plotters) for sweeps and scaling runs. Labels use a system TrueType font
+//! (scripts/deps.sh installs fonts-dejavu-core).
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::OnceLock;
+
+const FONTS: [&str; 4] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+];
+
+fn register_font() -> Result<()> {
+    static REGISTERED: OnceLock<Result<(), String>> = OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            let path = FONTS.iter().find(|p| Path::new(p).exists()).copied().ok_or_else(|| {
+                format!("no TrueType font for plot labels (looked for {}); install fonts-dejavu-core", FONTS.join(", "))
+            })?;
+            let bytes = std::fs::read(path).map_err(|e| format!("{path}: cannot read: {e}"))?;
+            // plotters keeps the font for the life of the process.
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| format!("{path}: not a usable TrueType font"))
+        })
+        .clone()
+        .map_err(|e| anyhow!(e))
+}
+
+pub struct Series {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A line plot with points; `log_x`/`log_y` use logarithmic axes.
+pub fn line_plot(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    log_x: bool,
+    log_y: bool,
+) -> Result<()> {
+    register_font()?;
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    if pts.is_empty() {
+        bail!("nothing to plot");
+    }
+    let (mut x0, mut x1) = pts
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (mut y0, mut y1) = pts
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    if y1 <= y0 {
+        y1 = y0 + 1.0;
+    }
+    if log_x {
+        x0 = x0.max(1e-12) * 0.8;
+        x1 *= 1.25;
+    }
+    if log_y {
+        y0 = y0.max(1e-12) * 0.8;
+        y1 *= 1.25;
+    } else {
+        y0 = 0.0;
+        y1 *= 1.1;
+    }
+    let tmp = path.with_extension("partial.png");
+    {
+        let root = BitMapBackend::new(&tmp, (1000, 640)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow!("plot: {e}"))?;
+        let draw = |root: &DrawingArea<BitMapBackend, plotters::coord::Shift>| -> Result<()> {
+            let mut b = ChartBuilder::on(root);
+            b.caption(title, ("sans-serif", 24))
+                .margin(20)
+                .x_label_area_size(50)
+                .y_label_area_size(80);
+            macro_rules! finish {
+                ($chart:expr) => {{
+                    let mut chart = $chart;
+                    chart
+                        .configure_mesh()
+                        .x_desc(x_label)
+                        .y_desc(y_label)
+                        .label_style(("sans-serif", 16))
+                        .draw()
+                        .map_err(|e| anyhow!("plot: {e}"))?;
+                    for (i, s) in series.iter().enumerate() {
+                        let colour = Palette99::pick(i).to_rgba();
+                        chart
+                            .draw_series(LineSeries::new(
+                                s.points.iter().copied(),
+                                colour.stroke_width(2),
+                            ))
+                            .map_err(|e| anyhow!("plot: {e}"))?
+                            .label(s.name.clone())
+                            .legend(move |(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                            });
+                        chart
+                            .draw_series(
+                                s.points.iter().map(|p| Circle::new(*p, 3, colour.filled())),
+                            )
+                            .map_err(|e| anyhow!("plot: {e}"))?;
+                    }
+                    chart
+                        .configure_series_labels()
+                        .label_font(("sans-serif", 16))
+                        .background_style(WHITE.mix(0.8))
+                        .border_style(BLACK)
+                        .draw()
+                        .map_err(|e| anyhow!("plot: {e}"))?;
+                }};
+            }
+            match (log_x, log_y) {
+                (false, false) => finish!(b
+                    .build_cartesian_2d(x0..x1, y0..y1)
+                    .map_err(|e| anyhow!("plot: {e}"))?),
+                (true, false) => finish!(b
+                    .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+                    .map_err(|e| anyhow!("plot: {e}"))?),
+                (false, true) => finish!(b
+                    .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+                    .map_err(|e| anyhow!("plot: {e}"))?),
+                (true, true) => finish!(b
+                    .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                    .map_err(|e| anyhow!("plot: {e}"))?),
+            }
+            Ok(())
+        };
+        draw(&root)?;
+        root.present()
+            .map_err(|e| anyhow!("{}: cannot write the plot: {e}", path.display()))?;
+    }
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("{}: cannot move the plot into place", path.display()))
+}

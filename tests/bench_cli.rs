@@ -1,0 +1,121 @@
+//! `bench`, `sweep` and `scaling` from the command line, at sizes lavapipe runs in seconds.
+
+use std::process::{Command, Output};
+
+fn gridray(args: &[&str]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_gridray"));
+    cmd.args(args);
+    if std::env::var("GRIDRAY_VALIDATE")
+        .map(|v| v != "0")
+        .unwrap_or(true)
+    {
+        cmd.arg("--validate");
+    }
+    cmd.output().expect("running gridray")
+}
+
+fn ok(o: &Output) -> String {
+    let t = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(o.status.success(), "{t}");
+    t
+}
+
+#[test]
+fn bench_reports_stages_ray_sets_cpu_version_and_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, md) = (dir.path().join("b.json"), dir.path().join("b.md"));
+    let out = ok(&gridray(&[
+        "bench",
+        "builtin",
+        "--size",
+        "64x48",
+        "--runs",
+        "2",
+        "--json",
+        json.to_str().unwrap(),
+        "--markdown",
+        md.to_str().unwrap(),
+    ]));
+    assert!(
+        out.contains("| builtin | inside |") && out.contains("| builtin | random |"),
+        "{out}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let s = &v[0];
+    assert_eq!(s["triangles"], 2244);
+    assert_eq!(s["stages_ms"].as_array().unwrap().len(), 6);
+    assert!(s["build_gpu_ms"]["median"].as_f64().unwrap() > 0.0);
+    assert!(s["cpu_build_ms"].as_f64().unwrap() > 0.0);
+    let sets = s["ray_sets"].as_array().unwrap();
+    assert_eq!(sets.len(), 3);
+    for set in sets {
+        assert_eq!(set["rays"], 64 * 48);
+        assert!(set["agreement"].as_f64().unwrap() >= 0.999, "{set}");
+        assert!(set["cpu_mrays_per_s"].as_f64().unwrap() > 0.0);
+    }
+    // Looking from the centre of the closed room along +x, every ray hits.
+    assert_eq!(sets[0]["hits"], 64 * 48);
+    assert_eq!(
+        std::fs::read_to_string(&md).unwrap(),
+        out.trim_start_matches(|c| c != 'D').to_string()
+    );
+}
+
+#[test]
+fn sweep_writes_rows_csv_and_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, png) = (dir.path().join("s.csv"), dir.path().join("s.png"));
+    let out = ok(&gridray(&[
+        "sweep",
+        "builtin",
+        "--size",
+        "64x64",
+        "--runs",
+        "1",
+        "--workgroups",
+        "4x4,8x8,32x1,16x4",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]));
+    assert!(out.contains("| 8x8 |") && out.contains("| 32x1 |"), "{out}");
+    let rows: Vec<String> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(String::from)
+        .collect();
+    assert_eq!(rows.len(), 4);
+    assert!(rows.iter().all(|r| r.split(',').count() == 8));
+    let img = image::open(&png).expect("a PNG plot");
+    assert_eq!((img.width(), img.height()), (1000, 640));
+    assert!(out.contains("Build stages per workgroup size"));
+}
+
+#[test]
+fn scaling_runs_families_and_sizes() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("scale.png");
+    let out = ok(&gridray(&[
+        "scaling",
+        "--sizes",
+        "1k,4k",
+        "--families",
+        "sphere,stadium",
+        "--size",
+        "32x32",
+        "--runs",
+        "1",
+        "--plot",
+        png.to_str().unwrap(),
+    ]));
+    assert_eq!(out.matches("| Sphere |").count(), 2, "{out}");
+    assert_eq!(out.matches("| Stadium |").count(), 2, "{out}");
+    assert!(image::open(&png).is_ok());
+}
