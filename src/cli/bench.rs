@@ -344,8 +344,34 @@ pub fn markdown(ctx: &Context, a: &BenchArgs, results: &[SceneResult]) -> String
             ));
         }
     }
-    s.push_str("\nTargets (figure vs target, and the ratio; above 1 is better):\n\n| scene | figure | gridray vs target |\n|---|---|---|\n");
+    // The GPU targets were measured on an H100/H200; on other devices only the CPU version's apply.
+    let gpu = ctx.info.kind.contains("GPU");
+    s.push_str(&format!(
+        "\nTargets (figure vs target, and the ratio; above 1 is better){}:\n\n| scene | figure | gridray vs target |\n|---|---|---|\n",
+        if gpu { "" } else { "; GPU targets (H100/H200 figures) are left out on this device" }
+    ));
     for r in results {
+        if !gpu {
+            for (name, _, _, e16, e2) in PEERS {
+                let embree = if rayon::current_num_threads() <= 2 {
+                    e2
+                } else {
+                    e16
+                };
+                if let (true, Some(e)) = (r.scene == name, embree) {
+                    for (k, set) in r.ray_sets.iter().enumerate() {
+                        if let Some(c) = set.cpu_mrays_per_s {
+                            s.push_str(&format!(
+                                "| {name} | CPU {} Mrays/s vs half Embree | {} |\n",
+                                set.name,
+                                vs(c, e[k] / 2.0, true)
+                            ));
+                        }
+                    }
+                }
+            }
+            continue;
+        }
         for (name, t) in BUILD_TARGETS {
             if r.scene == name {
                 s.push_str(&format!(
