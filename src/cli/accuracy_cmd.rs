@@ -6,7 +6,6 @@ use super::args::AccuracyArgs;
 use super::report::median;
 use crate::grid::{build_cpu_with, BuildKernels, BuildOptions, GpuScene};
 use crate::render::Camera;
-use crate::scene;
 use crate::traverse::io::RayReader;
 use crate::traverse::{trace_cpu_all, Intersector, Query, TraceMode, TraceOptions, Tracer};
 use crate::vk::{Context, ContextOptions};
@@ -41,7 +40,7 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let scene = scene::load(Some(&a.scene))?;
+    let scene = super::load_scene(Some(&a.scene))?;
     let camera = scene.camera.unwrap_or_else(|| {
         let (lo, hi) = scene.bounds();
         Camera::framing(lo, hi)

@@ -7,7 +7,7 @@ use super::args::BenchArgs;
 use super::report::median;
 use crate::grid::{build_cpu, BuildKernels, BuildOptions, GpuScene, STAGE_NAMES};
 use crate::render::Camera;
-use crate::scene::{self, cameras, Scene};
+use crate::scene::{cameras, Scene};
 use crate::traverse::{trace_cpu_all, Hit, Query, Ray, TraceOptions, Tracer};
 use crate::vk::{Context, ContextOptions};
 use anyhow::{bail, Context as _, Result};
@@ -181,7 +181,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let bar = indicatif::ProgressBar::new(scene_list(a).len() as u64);
     for spec in scene_list(a) {
         bar.set_message(spec.clone());
-        let scene = scene::load(Some(&spec))?;
+        let scene = super::load_scene(Some(&spec))?;
         let gs = GpuScene::upload(&ctx, &scene)?;
         let mut builds = Vec::new();
         let mut grid = None;

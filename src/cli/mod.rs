@@ -13,7 +13,8 @@ mod sweep;
 mod trace;
 
 pub use accuracy::{generate_rays, sample_accuracy, spread_sample, Accuracy, Reference};
-pub use args::{Cli, Command};
+pub use args::{BenchArgs, Cli, Command};
+pub use bench::run as run_bench;
 pub use trace::Backend;
 
 use clap::Parser;
@@ -38,4 +39,17 @@ pub fn main() -> i32 {
             1
         }
     }
+}
+
+/// Loads a scene with a spinner on the terminal (large OBJ files take a while to parse).
+pub(crate) fn load_scene(spec: Option<&str>) -> anyhow::Result<crate::scene::Scene> {
+    let spinner = indicatif::ProgressBar::new_spinner();
+    spinner.set_message(format!(
+        "loading {}",
+        spec.unwrap_or(crate::scene::BUILTIN_NAME)
+    ));
+    spinner.enable_steady_tick(std::time::Duration::from_millis(120));
+    let scene = crate::scene::load(spec);
+    spinner.finish_and_clear();
+    scene
 }

@@ -5,7 +5,6 @@ use super::args::RenderArgs;
 use super::report::{median, Report};
 use crate::grid::{BuildKernels, BuildOptions, GpuScene};
 use crate::render::{shade, write_png, Camera};
-use crate::scene;
 use crate::traverse::{TraceOptions, Tracer};
 use crate::vk::{Context, ContextOptions};
 use anyhow::{bail, Result};
@@ -17,7 +16,7 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
     }
     let camera = a.camera.as_deref().map(Camera::parse).transpose()?;
     let load_start = Instant::now();
-    let scene = scene::load(a.scene.as_deref())?;
+    let scene = super::load_scene(a.scene.as_deref())?;
     let load_ms = load_start.elapsed().as_secs_f64() * 1e3;
     let ctx = Context::new(&ContextOptions {
         validate: a.validate,

@@ -5,7 +5,7 @@ use super::args::SweepArgs;
 use super::plot::{line_plot, Series};
 use super::report::median;
 use crate::grid::{BuildKernels, BuildOptions, GpuScene, STAGE_NAMES};
-use crate::scene::{self, cameras};
+use crate::scene::cameras;
 use crate::traverse::{TraceOptions, Tracer};
 use crate::vk::{Context, ContextOptions};
 use anyhow::{bail, Context as _, Result};
@@ -34,7 +34,7 @@ struct BuildRow {
 }
 
 pub fn run(a: &SweepArgs) -> Result<()> {
-    let scene = scene::load(Some(&a.scene))?;
+    let scene = super::load_scene(Some(&a.scene))?;
     let ctx = Context::new(&ContextOptions {
         validate: a.validate,
         device: a.device.clone(),

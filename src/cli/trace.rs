@@ -2,7 +2,6 @@
 
 use super::args::TraceArgs;
 use crate::grid::{build_cpu, BuildKernels, BuildOptions, GpuScene};
-use crate::scene;
 use crate::traverse::io::{encode_hits, AtomicWriter, RayReader};
 use crate::traverse::{trace_cpu_all, Query, TraceOptions, Tracer};
 use crate::vk::{Context, ContextOptions};
@@ -36,7 +35,7 @@ pub fn run(a: &TraceArgs) -> Result<()> {
     if a.batch == 0 {
         bail!("--batch must be at least 1");
     }
-    let scene = scene::load(Some(&a.scene))?;
+    let scene = super::load_scene(Some(&a.scene))?;
     let mut reader = RayReader::open(&a.rays)?;
     let mut writer = AtomicWriter::create(&a.hits)?;
     let bar = ProgressBar::new(reader.total);
