@@ -14,12 +14,17 @@ use rand::Rng;
 const T_REL: f32 = 1e-5;
 
 /// Both miss, or both hit at the same t; the triangle may differ only in a tie at that t (a ray
-/// through a shared edge or vertex), which t agreeing already covers.
-fn same(a: &Hit, b: &Hit) -> bool {
+/// through a shared edge or vertex), which t agreeing already covers. Distances are compared with
+/// a relative tolerance plus an absolute one of 1e-6 scene units along the ray, and a hit within that
+/// distance of the origin (a camera lying in a surface) may be found by one side only: where the origin
+/// is exactly on a triangle, whether t = 0 counts is decided by rounding.
+fn same(a: &Hit, b: &Hit, dir_len: f32) -> bool {
+    let near = 1e-6 / dir_len.max(1e-30);
     if !a.is_hit() || !b.is_hit() {
-        return a.is_hit() == b.is_hit();
+        let hit = if a.is_hit() { a } else { b };
+        return a.is_hit() == b.is_hit() || hit.t <= near;
     }
-    (a.t - b.t).abs() <= T_REL * a.t.abs().max(b.t.abs()).max(1e-20)
+    (a.t - b.t).abs() <= T_REL * a.t.abs().max(b.t.abs()) + near
 }
 
 /// Compares GPU hits to the CPU mirror; returns the number of rays that hit.
@@ -33,7 +38,7 @@ fn compare(
     let mut bad = Vec::new();
     for (i, r) in rays.iter().enumerate() {
         let c = trace_cpu(scene, grid_cpu, r, Query::default());
-        if !same(&gpu_hits[i], &c) {
+        if !same(&gpu_hits[i], &c, glam::Vec3::from(r.dir).length()) {
             bad.push((i, gpu_hits[i], c));
         }
     }
