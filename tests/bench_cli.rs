@@ -1,25 +1,16 @@
 //! `bench`, `sweep` and `scaling` from the command line, at sizes lavapipe runs in seconds.
 
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod common;
+use common::{output_text, run_gridray};
 
 fn gridray(args: &[&str]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_gridray"));
-    cmd.args(args);
-    if std::env::var("GRIDRAY_VALIDATE")
-        .map(|v| v != "0")
-        .unwrap_or(true)
-    {
-        cmd.arg("--validate");
-    }
-    cmd.output().expect("running gridray")
+    run_gridray(args, true)
 }
 
 fn ok(o: &Output) -> String {
-    let t = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let t = output_text(o);
     assert!(o.status.success(), "{t}");
     t
 }

@@ -1,27 +1,20 @@
 //! The command line: `render` writes a real image, bad inputs fail cleanly, nothing half-written.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod common;
+use common::{output_text, run_gridray};
 
 fn gridray(args: &[&str]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_gridray"));
-    cmd.args(args);
-    if std::env::var("GRIDRAY_VALIDATE")
-        .map(|v| v != "0")
-        .unwrap_or(true)
-        && matches!(args.first(), Some(&"render") | Some(&"build"))
-    {
-        cmd.arg("--validate");
-    }
-    cmd.output().expect("running gridray")
+    run_gridray(
+        args,
+        matches!(args.first(), Some(&"render") | Some(&"build")),
+    )
 }
 
 fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
+    output_text(o)
 }
 
 #[test]

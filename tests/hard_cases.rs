@@ -12,10 +12,11 @@
 
 mod common;
 use common::*;
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use gridray::scene::Scene;
 use gridray::traverse::{
-    all_hits_f64, trace_cpu_all, Hit, Intersector, Query, Ray, TraceMode, TraceOptions,
+    all_hits_f64, plane_crossing_f64, trace_cpu_all, Hit, Intersector, Query, Ray, TraceMode,
+    TraceOptions,
 };
 use rand::Rng;
 
@@ -68,32 +69,10 @@ fn scene_magnitude(s: &Scene) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Where the ray meets triangle `tri`'s plane in float64: (t, smallest barycentric, cosine of the
-/// angle between ray and normal, largest edge / twice the area), or None when edge-on or degenerate.
+/// Where the ray meets triangle `tri`'s plane in float64: (t, smallest barycentric, incidence
+/// cosine, longest edge over twice the area), or None when edge-on or degenerate.
 fn plane_hit(s: &Scene, tri: u32, r: &Ray) -> Option<(f64, f64, f64, f64)> {
-    let [a, b, c] =
-        s.indices[tri as usize].map(|i| DVec3::from(s.positions[i as usize].map(|x| x as f64)));
-    let (o, d) = (
-        DVec3::from(r.origin.map(|x| x as f64)),
-        DVec3::from(r.dir.map(|x| x as f64)),
-    );
-    let (e1, e2) = (b - a, c - a);
-    let n = e1.cross(e2);
-    let (nn, nd) = (n.dot(n), n.dot(d));
-    if nn == 0.0 || nd == 0.0 {
-        return None;
-    }
-    let t = n.dot(a - o) / nd;
-    let p = o + d * t - a;
-    let u = p.cross(e2).dot(n) / nn;
-    let v = e1.cross(p).dot(n) / nn;
-    let longest = e1.length().max(e2.length()).max((c - b).length());
-    Some((
-        t,
-        (1.0 - u - v).min(u).min(v),
-        nd.abs() / (nn.sqrt() * d.length()),
-        longest / nn.sqrt(),
-    ))
+    plane_crossing_f64(s, tri, r).map(|c| (c.t, c.min_bary, c.cos, 1.0 / c.height))
 }
 
 /// Checks one backend's hits; returns (must-hit rays, false misses).

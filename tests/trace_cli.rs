@@ -4,27 +4,17 @@
 use gridray::traverse::io::{read_hits, write_rays};
 use gridray::traverse::{Hit, Ray};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
+
+mod common;
+use common::{output_text, run_gridray};
 
 fn gridray(args: &[&str]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_gridray"));
-    cmd.args(args);
-    if std::env::var("GRIDRAY_VALIDATE")
-        .map(|v| v != "0")
-        .unwrap_or(true)
-        && args.contains(&"gpu")
-    {
-        cmd.arg("--validate");
-    }
-    cmd.output().expect("running gridray")
+    run_gridray(args, args.contains(&"gpu"))
 }
 
 fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
+    output_text(o)
 }
 
 fn trace(rays: &Path, hits: &Path, backend: &str, extra: &[&str]) -> Vec<Hit> {

@@ -3,7 +3,7 @@
 
 use crate::render::Camera;
 use crate::scene::Scene;
-use crate::traverse::{all_hits_f64, Hit, Ray, RefHit};
+use crate::traverse::{all_hits_f64, plane_crossing_f64, Hit, Ray, RefHit};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -94,35 +94,14 @@ struct Crossing {
 }
 
 fn plane_crossing(scene: &Scene, tri: u32, r: &Ray) -> Option<Crossing> {
-    let [a, b, c] = scene.indices[tri as usize]
-        .map(|i| DVec3::from(scene.positions[i as usize].map(|x| x as f64)));
-    let (o, d) = (
-        DVec3::from(r.origin.map(|x| x as f64)),
-        DVec3::from(r.dir.map(|x| x as f64)),
-    );
-    let (e1, e2) = (b - a, c - a);
-    let n = e1.cross(e2);
-    let (nn, nd) = (n.dot(n), n.dot(d));
-    if nn == 0.0 || nd == 0.0 {
-        return None;
-    }
-    let t = n.dot(a - o) / nd;
-    let p = o + d * t - a;
-    let u = p.cross(e2).dot(n) / nn;
-    let v = e1.cross(p).dot(n) / nn;
-    let cos = (nd.abs() / (nn.sqrt() * d.length())).max(1e-3);
-    let magnitude = [o, a, b, c]
-        .iter()
-        .map(|q| q.abs().max_element())
-        .fold(0.0, f64::max);
-    let pos = 64.0 * f32::EPSILON as f64 * magnitude;
-    let longest = e1.length().max(e2.length()).max((c - b).length());
-    let height = nn.sqrt() / longest;
+    let c = plane_crossing_f64(scene, tri, r)?;
+    let cos = c.cos.max(1e-3);
+    let pos = 64.0 * f32::EPSILON as f64 * c.magnitude;
     Some(Crossing {
-        t,
-        min_bary: (1.0 - u - v).min(u).min(v),
-        bary_tol: (TIE_REL + pos / height) / cos,
-        t_tol: (TIE_REL + pos / (d.length() * t.abs()).max(1e-300)) / cos,
+        t: c.t,
+        min_bary: c.min_bary,
+        bary_tol: (TIE_REL + pos / c.height) / cos,
+        t_tol: (TIE_REL + pos / (c.dir_len * c.t.abs()).max(1e-300)) / cos,
     })
 }
 

@@ -4,11 +4,10 @@
 use super::accuracy::{generate_rays, spread_sample, Accuracy, Reference};
 use super::args::AccuracyArgs;
 use super::report::median;
-use crate::grid::{build_cpu_with, BuildKernels, BuildOptions, GpuScene};
+use crate::grid::{build_cpu_with, BuildOptions, GpuScene};
 use crate::render::Camera;
 use crate::traverse::io::RayReader;
 use crate::traverse::{trace_cpu_all, Intersector, Query, TraceMode, TraceOptions, Tracer};
-use crate::vk::{Context, ContextOptions};
 use anyhow::{bail, Context as _, Result};
 use serde::Serialize;
 use std::time::Instant;
@@ -75,11 +74,7 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
     );
     let aimed = kinds[2].clone();
 
-    let ctx = Context::new(&ContextOptions {
-        validate: a.validate,
-        device: a.device.clone(),
-    })?;
-    let kernels = BuildKernels::new(&ctx, 256)?;
+    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
     let gs = GpuScene::upload(&ctx, &scene)?;
     let (grid, _) = kernels.build(
         &ctx,

@@ -5,11 +5,11 @@
 
 use super::args::BenchArgs;
 use super::report::median;
-use crate::grid::{build_cpu, BuildKernels, BuildOptions, GpuScene, STAGE_NAMES};
+use crate::grid::{build_cpu, BuildOptions, GpuScene, STAGE_NAMES};
 use crate::render::Camera;
 use crate::scene::{cameras, Scene};
 use crate::traverse::{trace_cpu_all, Hit, Query, Ray, TraceOptions, Tracer};
-use crate::vk::{Context, ContextOptions};
+use crate::vk::Context;
 use anyhow::{bail, Context as _, Result};
 use glam::Vec3;
 use serde::Serialize;
@@ -165,11 +165,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let ctx = Context::new(&ContextOptions {
-        validate: a.validate,
-        device: a.device.clone(),
-    })?;
-    let kernels = BuildKernels::new(&ctx, 256)?;
+    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
     let mut tracer = Tracer::default();
     let [w, h] = a.size;
     let opts = TraceOptions {

@@ -53,3 +53,17 @@ pub(crate) fn load_scene(spec: Option<&str>) -> anyhow::Result<crate::scene::Sce
     spinner.finish_and_clear();
     scene
 }
+
+/// The Vulkan device a command asked for, with the grid build pipelines at `workgroup` invocations.
+pub(crate) fn open_gpu(
+    device: &Option<String>,
+    validate: bool,
+    workgroup: u32,
+) -> anyhow::Result<(crate::vk::Context, crate::grid::BuildKernels)> {
+    let ctx = crate::vk::Context::new(&crate::vk::ContextOptions {
+        validate,
+        device: device.clone(),
+    })?;
+    let kernels = crate::grid::BuildKernels::new(&ctx, workgroup)?;
+    Ok((ctx, kernels))
+}

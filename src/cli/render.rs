@@ -3,10 +3,9 @@
 use super::accuracy::{sample_accuracy, Accuracy};
 use super::args::RenderArgs;
 use super::report::{median, Report};
-use crate::grid::{BuildKernels, BuildOptions, GpuScene};
+use crate::grid::{BuildOptions, GpuScene};
 use crate::render::{shade, write_png, Camera};
 use crate::traverse::{TraceOptions, Tracer};
-use crate::vk::{Context, ContextOptions};
 use anyhow::{bail, Result};
 use std::time::Instant;
 
@@ -18,11 +17,7 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
     let load_start = Instant::now();
     let scene = super::load_scene(a.scene.as_deref())?;
     let load_ms = load_start.elapsed().as_secs_f64() * 1e3;
-    let ctx = Context::new(&ContextOptions {
-        validate: a.validate,
-        device: a.device.clone(),
-    })?;
-    let kernels = BuildKernels::new(&ctx, a.build_workgroup)?;
+    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, a.build_workgroup)?;
     let gpu_scene = GpuScene::upload(&ctx, &scene)?;
     let opts = BuildOptions {
         density: a.density,

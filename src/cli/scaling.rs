@@ -3,11 +3,10 @@
 use super::args::ScalingArgs;
 use super::plot::{line_plot, Series};
 use super::report::median;
-use crate::grid::{BuildKernels, BuildOptions, GpuScene, STAGE_NAMES};
+use crate::grid::{BuildOptions, GpuScene, STAGE_NAMES};
 use crate::scene::cameras;
 use crate::scene::procedural::{generate, Family};
 use crate::traverse::{TraceOptions, Tracer};
-use crate::vk::{Context, ContextOptions};
 use anyhow::{Context as _, Result};
 use std::fmt::Write as _;
 
@@ -26,11 +25,7 @@ fn parse_count(s: &str) -> Result<usize> {
 
 pub fn run(a: &ScalingArgs) -> Result<()> {
     let sizes: Vec<usize> = a.sizes.split(',').map(parse_count).collect::<Result<_>>()?;
-    let ctx = Context::new(&ContextOptions {
-        validate: a.validate,
-        device: a.device.clone(),
-    })?;
-    let kernels = BuildKernels::new(&ctx, 256)?;
+    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
     let mut tracer = Tracer::default();
     let opts = TraceOptions {
         workgroup: [16, 16],

@@ -7,7 +7,6 @@ use super::report::median;
 use crate::grid::{BuildKernels, BuildOptions, GpuScene, STAGE_NAMES};
 use crate::scene::cameras;
 use crate::traverse::{TraceOptions, Tracer};
-use crate::vk::{Context, ContextOptions};
 use anyhow::{bail, Context as _, Result};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -35,11 +34,7 @@ struct BuildRow {
 
 pub fn run(a: &SweepArgs) -> Result<()> {
     let scene = super::load_scene(Some(&a.scene))?;
-    let ctx = Context::new(&ContextOptions {
-        validate: a.validate,
-        device: a.device.clone(),
-    })?;
-    let kernels = BuildKernels::new(&ctx, 256)?;
+    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
     let gs = GpuScene::upload(&ctx, &scene)?;
     let (grid, _) = kernels.build(&ctx, &gs, &BuildOptions::default())?;
     let camera = cameras::default_view(&scene);

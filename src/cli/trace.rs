@@ -1,10 +1,9 @@
 //! `gridray trace`: rays from a file, hits to a file, on the GPU or the CPU backend.
 
 use super::args::TraceArgs;
-use crate::grid::{build_cpu, BuildKernels, BuildOptions, GpuScene};
+use crate::grid::{build_cpu, BuildOptions, GpuScene};
 use crate::traverse::io::{encode_hits, AtomicWriter, RayReader};
 use crate::traverse::{trace_cpu_all, Query, TraceOptions, Tracer};
-use crate::vk::{Context, ContextOptions};
 use anyhow::{bail, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -52,11 +51,7 @@ pub fn run(a: &TraceArgs) -> Result<()> {
     let (mut hits, mut batches, mut trace_ms) = (0u64, 0u32, 0.0f64);
     let (device, build_ms) = match a.backend {
         Backend::Gpu => {
-            let ctx = Context::new(&ContextOptions {
-                validate: a.validate,
-                device: a.device.clone(),
-            })?;
-            let kernels = BuildKernels::new(&ctx, 256)?;
+            let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
             let gs = GpuScene::upload(&ctx, &scene)?;
             let (grid, t) = kernels.build(
                 &ctx,

@@ -1,9 +1,9 @@
 //! Shading from the geometric normal: a headlight term so shape reads clearly, times the triangle's
-//! diffuse colour. PNGs are written to a temporary file and renamed, so a failed run never leaves a
-//! half-written image behind.
+//! diffuse colour. PNGs go through `AtomicWriter`, so a failed run never leaves a half-written image.
 
 use super::Basis;
 use crate::scene::Scene;
+use crate::traverse::io::AtomicWriter;
 use crate::traverse::Hit;
 use anyhow::{Context as _, Result};
 use glam::Vec3;
@@ -40,22 +40,13 @@ pub fn shade(
 }
 
 pub fn write_png(img: &image::RgbImage, path: &Path) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "render.png".into());
-    let tmp = dir.join(format!(".{name}.partial"));
-    img.save_with_format(&tmp, image::ImageFormat::Png)
-        .with_context(|| format!("{}: cannot write the image", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| {
-        format!(
-            "{}: cannot move the finished image into place",
-            path.display()
-        )
-    })?;
-    Ok(())
+    let mut bytes = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .with_context(|| format!("{}: cannot encode the image", path.display()))?;
+    let mut out = AtomicWriter::create(path)?;
+    out.write(&bytes)?;
+    out.finish()
 }

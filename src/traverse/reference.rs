@@ -94,3 +94,48 @@ pub fn triangle_t_f64(scene: &Scene, tri: u32, r: &Ray) -> Option<f64> {
     let [a, b, c] = tri64(scene, tri as usize);
     intersect_f64(o, d, a, b, c)
 }
+
+/// Where a ray meets a triangle's plane, computed in f64: how far inside the triangle (smallest
+/// barycentric coordinate, negative outside) and how well conditioned (incidence cosine, triangle
+/// height, magnitude of the coordinates involved).
+#[derive(Clone, Copy, Debug)]
+pub struct PlaneCrossing {
+    pub t: f64,
+    pub min_bary: f64,
+    /// |cos| of the angle between the ray and the triangle's normal.
+    pub cos: f64,
+    /// Twice the area over the longest edge.
+    pub height: f64,
+    /// Largest absolute coordinate of the origin and the vertices.
+    pub magnitude: f64,
+    pub dir_len: f64,
+}
+
+/// The ray's crossing with triangle `tri`'s plane, or None when the ray is parallel to it or the
+/// triangle has no area.
+pub fn plane_crossing_f64(scene: &Scene, tri: u32, r: &Ray) -> Option<PlaneCrossing> {
+    let [a, b, c] = tri64(scene, tri as usize);
+    let (o, d) = ray64(r);
+    let (e1, e2) = (b - a, c - a);
+    let n = e1.cross(e2);
+    let (nn, nd) = (n.dot(n), n.dot(d));
+    if nn == 0.0 || nd == 0.0 {
+        return None;
+    }
+    let t = n.dot(a - o) / nd;
+    let p = o + d * t - a;
+    let u = p.cross(e2).dot(n) / nn;
+    let v = e1.cross(p).dot(n) / nn;
+    let longest = e1.length().max(e2.length()).max((c - b).length());
+    Some(PlaneCrossing {
+        t,
+        min_bary: (1.0 - u - v).min(u).min(v),
+        cos: nd.abs() / (nn.sqrt() * d.length()),
+        height: nn.sqrt() / longest,
+        magnitude: [o, a, b, c]
+            .iter()
+            .map(|q| q.abs().max_element())
+            .fold(0.0, f64::max),
+        dir_len: d.length(),
+    })
+}

@@ -200,3 +200,26 @@ pub fn merge(s: &mut Scene, other: &Scene) {
     s.indices
         .extend(other.indices.iter().map(|t| t.map(|i| i + base)));
 }
+
+/// Runs the gridray binary; `validate` adds `--validate` unless GRIDRAY_VALIDATE=0.
+pub fn run_gridray(args: &[&str], validate: bool) -> std::process::Output {
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_gridray"));
+    cmd.args(args);
+    if validate
+        && std::env::var("GRIDRAY_VALIDATE")
+            .map(|v| v != "0")
+            .unwrap_or(true)
+    {
+        cmd.arg("--validate");
+    }
+    cmd.output().expect("running gridray")
+}
+
+/// stdout and stderr together.
+pub fn output_text(o: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
