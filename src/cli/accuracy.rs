@@ -3,8 +3,10 @@
 
 use crate::render::Camera;
 use crate::scene::Scene;
+use crate::traverse::raygen::{self, camera_rays, random_rays};
 use crate::traverse::{all_hits_f64, plane_crossing_f64, Hit, Ray, RefHit};
 use glam::{DVec3, Vec3};
+use rand::Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -268,21 +270,6 @@ pub fn sample_accuracy(scene: &Scene, rays: &[Ray], hits: &[Hit], samples: usize
     Reference::new(scene, rays, samples).evaluate(scene, rays, hits)
 }
 
-/// A small deterministic generator (SplitMix64) so ray sets are the same on every machine.
-struct Mix(u64);
-impl Mix {
-    fn next(&mut self) -> f32 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
-    }
-    fn below(&mut self, n: usize) -> usize {
-        ((self.next() as f64 * n as f64) as usize).min(n - 1)
-    }
-}
-
 /// The default ray set of `accuracy`: primary rays of the scene's camera, uniformly random rays
 /// through the scene box, and rays from random points in the box aimed exactly at vertices and
 /// edge midpoints (where a test that is not watertight lets rays through). Returns the rays and the
@@ -293,35 +280,15 @@ pub fn generate_rays(
     side: u32,
     per_kind: usize,
 ) -> (Vec<Ray>, [std::ops::Range<usize>; 3]) {
-    let basis = camera.basis(side, side);
-    let mut rays: Vec<Ray> = (0..side)
-        .flat_map(|y| (0..side).map(move |x| (x, y)))
-        .map(|(x, y)| basis.ray(x, y))
-        .collect();
+    let mut rays = camera_rays(camera, side, side);
     let primary = 0..rays.len();
     let (lo, hi) = scene.bounds();
-    let ext = hi - lo;
-    let mut m = Mix(0x5EED);
-    let inside = |m: &mut Mix| lo + ext * Vec3::new(m.next(), m.next(), m.next());
-    for _ in 0..per_kind {
-        let o = lo - ext * 0.1 + ext * 1.2 * Vec3::new(m.next(), m.next(), m.next());
-        let d = loop {
-            let v = Vec3::new(m.next(), m.next(), m.next()) * 2.0 - Vec3::ONE;
-            if v.length_squared() > 1e-4 && v.length_squared() <= 1.0 {
-                break v;
-            }
-        };
-        rays.push(Ray {
-            origin: o.to_array(),
-            tmin: 0.0,
-            dir: d.to_array(),
-            tmax: f32::INFINITY,
-        });
-    }
+    rays.extend(random_rays(lo, hi, per_kind, 0.1, 0x5EED));
     let random = primary.end..rays.len();
+    let mut m = raygen::rng(0xA1_3ED);
     for k in 0..per_kind {
-        let o = inside(&mut m);
-        let tri = scene.indices[m.below(scene.indices.len())];
+        let o = raygen::point_in(&mut m, lo, hi, 0.0);
+        let tri = scene.indices[m.gen_range(0..scene.indices.len())];
         let p = Vec3::from(scene.positions[tri[k % 3] as usize]);
         let target = if k % 2 == 0 {
             p

@@ -6,12 +6,11 @@
 use super::args::BenchArgs;
 use super::report::median;
 use crate::grid::{build_cpu, BuildOptions, GpuScene, STAGE_NAMES};
-use crate::render::Camera;
-use crate::scene::{cameras, Scene};
+use crate::scene::cameras;
+use crate::traverse::raygen::{camera_rays, random_rays};
 use crate::traverse::{trace_cpu_all, Hit, Query, Ray, TraceOptions, Tracer};
 use crate::vk::Context;
 use anyhow::{bail, Context as _, Result};
-use glam::Vec3;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
@@ -93,43 +92,6 @@ const PEERS: [Peer; 3] = [
 /// Build-time targets on the H100/H200 (ms of GPU time).
 const BUILD_TARGETS: [(&str, f64); 2] = [("conference", 0.3), ("dragon", 0.8)];
 
-fn random_rays(s: &Scene, n: usize) -> Vec<Ray> {
-    let (lo, hi) = s.bounds();
-    let ext = hi - lo;
-    let mut state = 0x1234_5678_9abc_def0u64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 40) as f32 / (1u64 << 24) as f32
-    };
-    (0..n)
-        .map(|_| {
-            let o = lo + ext * Vec3::new(next(), next(), next());
-            let d = loop {
-                let v = Vec3::new(next(), next(), next()) * 2.0 - Vec3::ONE;
-                if v.length_squared() > 1e-4 && v.length_squared() <= 1.0 {
-                    break v;
-                }
-            };
-            Ray {
-                origin: o.to_array(),
-                tmin: 0.0,
-                dir: d.to_array(),
-                tmax: f32::INFINITY,
-            }
-        })
-        .collect()
-}
-
-fn camera_rays(c: &Camera, w: u32, h: u32) -> Vec<Ray> {
-    let b = c.basis(w, h);
-    (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| b.ray(x, y))
-        .collect()
-}
-
 fn agreement(a: &[Hit], b: &[Hit]) -> f64 {
     let same = a
         .iter()
@@ -209,7 +171,10 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let sets: [(&'static str, Vec<Ray>); 3] = [
             ("inside", camera_rays(&cameras::inside(&scene), w, h)),
             ("outside", camera_rays(&cameras::outside(&scene), w, h)),
-            ("random", random_rays(&scene, (w * h) as usize)),
+            ("random", {
+                let (lo, hi) = scene.bounds();
+                random_rays(lo, hi, (w * h) as usize, 0.0, 0x1234_5678)
+            }),
         ];
         let mut ray_sets = Vec::new();
         for (name, rays) in sets {

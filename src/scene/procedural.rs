@@ -43,13 +43,8 @@ pub fn generate(family: Family, n: usize) -> Scene {
             }
         }
         Family::Soup => {
-            let mut state = 0x2545_F491_4F6C_DD1Du64;
-            let mut next = move || {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                (state >> 40) as f32 / (1u64 << 24) as f32
-            };
+            let mut r = crate::traverse::raygen::rng(0x2545_F491_4F6C_DD1D);
+            let mut next = move || rand::Rng::gen::<f32>(&mut r);
             let size = 2.0 / (n as f32).cbrt();
             for t in 0..n {
                 let c = Vec3::new(next(), next(), next());

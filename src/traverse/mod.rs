@@ -5,6 +5,7 @@ mod cpu;
 mod gpu;
 mod intersect;
 pub mod io;
+pub mod raygen;
 mod reference;
 
 pub use cpu::{trace_cpu, trace_cpu_all, Query};
