@@ -74,7 +74,7 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
     );
     let aimed = kinds[2].clone();
 
-    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
+    let (ctx, kernels) = super::open_gpu(&a.gpu, 256)?;
     let gs = GpuScene::upload(&ctx, &scene)?;
     let (grid, _) = kernels.build(
         &ctx,

@@ -52,10 +52,8 @@ pub struct ScalingArgs {
     /// PNG plot of build and traversal time against triangles (log-log).
     #[arg(long)]
     pub plot: Option<std::path::PathBuf>,
-    #[arg(long)]
-    pub device: Option<String>,
-    #[arg(long)]
-    pub validate: bool,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -83,10 +81,8 @@ pub struct SweepArgs {
     pub plot: Option<std::path::PathBuf>,
     #[arg(long)]
     pub json: bool,
-    #[arg(long)]
-    pub device: Option<String>,
-    #[arg(long)]
-    pub validate: bool,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -112,10 +108,8 @@ pub struct BenchArgs {
     pub json: Option<std::path::PathBuf>,
     #[arg(long)]
     pub markdown: Option<std::path::PathBuf>,
-    #[arg(long)]
-    pub device: Option<String>,
-    #[arg(long)]
-    pub validate: bool,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -139,10 +133,8 @@ pub struct AccuracyArgs {
     pub runs: u32,
     #[arg(long, default_value_t = 5.0)]
     pub density: f32,
-    #[arg(long)]
-    pub device: Option<String>,
-    #[arg(long)]
-    pub validate: bool,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
     #[arg(long)]
     pub json: bool,
     /// Also write the table to this markdown file.
@@ -183,12 +175,21 @@ pub struct TraceArgs {
     pub workgroup: [u32; 2],
     #[arg(long, default_value_t = 1024)]
     pub persistent_groups: u32,
-    #[arg(long)]
-    pub device: Option<String>,
-    #[arg(long)]
-    pub validate: bool,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
     #[arg(long)]
     pub json: bool,
+}
+
+/// Device choice and validation, shared by every command that uses the GPU.
+#[derive(Args, Debug, Clone, Default)]
+pub struct GpuArgs {
+    /// Vulkan device: index or name substring (see `gridray devices`).
+    #[arg(long)]
+    pub device: Option<String>,
+    /// Enable the Khronos validation layer with synchronisation validation; any message fails the run.
+    #[arg(long)]
+    pub validate: bool,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -235,12 +236,8 @@ pub struct RenderArgs {
     /// Camera EYE:TARGET[:UP[:FOV]], each point x,y,z (default: the scene's own, or one framing its box).
     #[arg(long)]
     pub camera: Option<String>,
-    /// Vulkan device: index or name substring (see `gridray devices`).
-    #[arg(long)]
-    pub device: Option<String>,
-    /// Enable the Khronos validation layer with synchronisation validation; any message fails the run.
-    #[arg(long)]
-    pub validate: bool,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,

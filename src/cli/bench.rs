@@ -127,7 +127,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
+    let (ctx, kernels) = super::open_gpu(&a.gpu, 256)?;
     let mut tracer = Tracer::default();
     let [w, h] = a.size;
     let opts = TraceOptions {

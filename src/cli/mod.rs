@@ -13,7 +13,7 @@ mod sweep;
 mod trace;
 
 pub use accuracy::{generate_rays, sample_accuracy, spread_sample, Accuracy, Reference};
-pub use args::{BenchArgs, Cli, Command};
+pub use args::{BenchArgs, Cli, Command, GpuArgs};
 pub use bench::run as run_bench;
 pub use trace::Backend;
 
@@ -56,13 +56,12 @@ pub(crate) fn load_scene(spec: Option<&str>) -> anyhow::Result<crate::scene::Sce
 
 /// The Vulkan device a command asked for, with the grid build pipelines at `workgroup` invocations.
 pub(crate) fn open_gpu(
-    device: &Option<String>,
-    validate: bool,
+    gpu: &args::GpuArgs,
     workgroup: u32,
 ) -> anyhow::Result<(crate::vk::Context, crate::grid::BuildKernels)> {
     let ctx = crate::vk::Context::new(&crate::vk::ContextOptions {
-        validate,
-        device: device.clone(),
+        validate: gpu.validate,
+        device: gpu.device.clone(),
     })?;
     let kernels = crate::grid::BuildKernels::new(&ctx, workgroup)?;
     Ok((ctx, kernels))

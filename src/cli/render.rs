@@ -17,7 +17,7 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
     let load_start = Instant::now();
     let scene = super::load_scene(a.scene.as_deref())?;
     let load_ms = load_start.elapsed().as_secs_f64() * 1e3;
-    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, a.build_workgroup)?;
+    let (ctx, kernels) = super::open_gpu(&a.gpu, a.build_workgroup)?;
     let gpu_scene = GpuScene::upload(&ctx, &scene)?;
     let opts = BuildOptions {
         density: a.density,

@@ -25,7 +25,7 @@ fn parse_count(s: &str) -> Result<usize> {
 
 pub fn run(a: &ScalingArgs) -> Result<()> {
     let sizes: Vec<usize> = a.sizes.split(',').map(parse_count).collect::<Result<_>>()?;
-    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
+    let (ctx, kernels) = super::open_gpu(&a.gpu, 256)?;
     let mut tracer = Tracer::default();
     let opts = TraceOptions {
         workgroup: [16, 16],

@@ -34,7 +34,7 @@ struct BuildRow {
 
 pub fn run(a: &SweepArgs) -> Result<()> {
     let scene = super::load_scene(Some(&a.scene))?;
-    let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
+    let (ctx, kernels) = super::open_gpu(&a.gpu, 256)?;
     let gs = GpuScene::upload(&ctx, &scene)?;
     let (grid, _) = kernels.build(&ctx, &gs, &BuildOptions::default())?;
     let camera = cameras::default_view(&scene);

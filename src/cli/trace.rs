@@ -51,7 +51,7 @@ pub fn run(a: &TraceArgs) -> Result<()> {
     let (mut hits, mut batches, mut trace_ms) = (0u64, 0u32, 0.0f64);
     let (device, build_ms) = match a.backend {
         Backend::Gpu => {
-            let (ctx, kernels) = super::open_gpu(&a.device, a.validate, 256)?;
+            let (ctx, kernels) = super::open_gpu(&a.gpu, 256)?;
             let gs = GpuScene::upload(&ctx, &scene)?;
             let (grid, t) = kernels.build(
                 &ctx,
