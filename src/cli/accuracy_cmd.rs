@@ -3,7 +3,7 @@
 
 use super::accuracy::{generate_rays, spread_sample, Accuracy, Reference};
 use super::args::AccuracyArgs;
-use super::report::median;
+use super::report::{after_warmup, median};
 use crate::grid::{build_cpu_with, BuildOptions, GpuScene};
 use crate::render::Camera;
 use crate::traverse::io::RayReader;
@@ -100,16 +100,14 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
                 intersector,
                 ..Default::default()
             };
-            let mut times = Vec::new();
             let mut hits = Vec::new();
-            for _ in 0..=a.runs {
+            let times = after_warmup(a.runs, || {
                 let r = tracer
                     .trace_rays(&ctx, &gs, &grid, &rays, &opts)
                     .context("GPU trace")?;
-                times.push(r.gpu_ms);
                 hits = r.hits;
-            }
-            times.remove(0);
+                Ok(r.gpu_ms)
+            })?;
             let ms = median(times);
             let (all, aimed_acc) = evaluate(&hits);
             rows.push(VariantRow {

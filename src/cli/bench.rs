@@ -4,7 +4,7 @@
 //! work, and each figure beside its target.
 
 use super::args::BenchArgs;
-use super::report::median;
+use super::report::{after_warmup, median};
 use crate::grid::{build_cpu, BuildOptions, GpuScene, STAGE_NAMES};
 use crate::scene::cameras;
 use crate::traverse::raygen::{camera_rays, random_rays};
@@ -141,14 +141,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         bar.set_message(spec.clone());
         let scene = super::load_scene(Some(&spec))?;
         let gs = GpuScene::upload(&ctx, &scene)?;
-        let mut builds = Vec::new();
         let mut grid = None;
-        for _ in 0..=a.runs {
+        let builds = after_warmup(a.runs, || {
             let (g, t) = kernels.build(&ctx, &gs, &BuildOptions::default())?;
-            builds.push(t);
             grid = Some(g);
-        }
-        builds.remove(0);
+            Ok(t)
+        })?;
         let grid = grid.expect("built");
         let cpu_build_ms = (!a.no_cpu).then(|| {
             let v: Vec<f64> = (0..a.runs.min(3))
@@ -178,17 +176,14 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         ];
         let mut ray_sets = Vec::new();
         for (name, rays) in sets {
-            let mut times = Vec::new();
-            let mut hosts = Vec::new();
             let mut hits = Vec::new();
-            for _ in 0..=a.runs {
+            let (times, hosts): (Vec<f64>, Vec<f64>) = after_warmup(a.runs, || {
                 let r = tracer.trace_rays(&ctx, &gs, &grid, &rays, &opts)?;
-                times.push(r.gpu_ms);
-                hosts.push(r.host_ms);
                 hits = r.hits;
-            }
-            times.remove(0);
-            hosts.remove(0);
+                Ok((r.gpu_ms, r.host_ms))
+            })?
+            .into_iter()
+            .unzip();
             let t0 = Instant::now();
             let cpu_hits = trace_cpu_all(&scene, &reference_grid, &rays, Query::default());
             let cpu_ms = t0.elapsed().as_secs_f64() * 1e3;

@@ -7,6 +7,15 @@ use crate::scene::Scene;
 use crate::vk::Context;
 use serde::Serialize;
 
+/// Runs `f` once as a warm-up, then `runs` more times, and returns the timed runs' results.
+pub fn after_warmup<T>(
+    runs: u32,
+    mut f: impl FnMut() -> anyhow::Result<T>,
+) -> anyhow::Result<Vec<T>> {
+    f()?;
+    (0..runs).map(|_| f()).collect()
+}
+
 pub fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return 0.0;

@@ -2,7 +2,7 @@
 
 use super::args::ScalingArgs;
 use super::plot::{line_plot, Series};
-use super::report::median;
+use super::report::{after_warmup, median};
 use crate::grid::{BuildOptions, GpuScene, STAGE_NAMES};
 use crate::scene::cameras;
 use crate::scene::procedural::{generate, Family};
@@ -77,16 +77,11 @@ pub fn run(a: &ScalingArgs) -> Result<()> {
             };
             builds.remove(0);
             let cam = cameras::default_view(&scene);
-            let mut times = Vec::new();
-            for _ in 0..=a.runs {
-                times.push(
-                    tracer
-                        .trace_camera(&ctx, &gs, &grid, &cam, w, h, &opts)?
-                        .gpu_ms,
-                );
-            }
-            times.remove(0);
-            let t = median(times);
+            let t = median(after_warmup(a.runs, || {
+                Ok(tracer
+                    .trace_camera(&ctx, &gs, &grid, &cam, w, h, &opts)?
+                    .gpu_ms)
+            })?);
             let b = median(builds.iter().map(|b| b.gpu_total_ms).collect());
             let stages: Vec<String> = (0..6)
                 .map(|i| {

@@ -3,7 +3,7 @@
 
 use super::args::SweepArgs;
 use super::plot::{line_plot, Series};
-use super::report::median;
+use super::report::{after_warmup, median};
 use crate::grid::{BuildKernels, BuildOptions, GpuScene, STAGE_NAMES};
 use crate::scene::cameras;
 use crate::traverse::{TraceOptions, Tracer};
@@ -82,15 +82,11 @@ pub fn run(a: &SweepArgs) -> Result<()> {
                 subgroup_size: *sg,
                 ..Default::default()
             };
-            let mut times = Vec::new();
-            for _ in 0..=a.runs {
-                times.push(
-                    tracer
-                        .trace_camera(&ctx, &gs, &grid, &camera, w, h, &opts)?
-                        .gpu_ms,
-                );
-            }
-            times.remove(0);
+            let times = after_warmup(a.runs, || {
+                Ok(tracer
+                    .trace_camera(&ctx, &gs, &grid, &camera, w, h, &opts)?
+                    .gpu_ms)
+            })?;
             let m = median(times.clone());
             let sgs = sg.unwrap_or(info.subgroup_size);
             rows.push(Row {
@@ -115,27 +111,17 @@ pub fn run(a: &SweepArgs) -> Result<()> {
             continue;
         }
         let k = BuildKernels::new(&ctx, wg)?;
-        let mut per = vec![Vec::new(); 6];
-        let mut totals = Vec::new();
-        for i in 0..=a.runs {
-            let (_, t) = k.build(
-                &ctx,
-                &gs,
-                &BuildOptions {
-                    workgroup: wg,
-                    ..Default::default()
-                },
-            )?;
-            if i > 0 {
-                for (p, v) in per.iter_mut().zip(t.stages_ms) {
-                    p.push(v);
-                }
-                totals.push(t.gpu_total_ms);
-            }
-        }
+        let opts = BuildOptions {
+            workgroup: wg,
+            ..Default::default()
+        };
+        let builds = after_warmup(a.runs, || Ok(k.build(&ctx, &gs, &opts)?.1))?;
+        let totals: Vec<f64> = builds.iter().map(|b| b.gpu_total_ms).collect();
         build_rows.push(BuildRow {
             workgroup: wg,
-            stages_ms: per.into_iter().map(median).collect(),
+            stages_ms: (0..6)
+                .map(|i| median(builds.iter().map(|b| b.stages_ms[i]).collect()))
+                .collect(),
             total_ms: median(totals),
         });
     }
