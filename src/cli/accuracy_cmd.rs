@@ -147,10 +147,7 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
             aimed: aimed_acc,
         });
     }
-    let msgs = ctx.validation_messages();
-    if !msgs.is_empty() {
-        bail!("{} Vulkan validation message(s); see above", msgs.len());
-    }
+    ctx.check_validation()?;
     let report = AccuracyReport {
         device: ctx.info.name.clone(),
         scene: scene.name.clone(),

@@ -223,10 +223,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let msgs = ctx.validation_messages();
-    if !msgs.is_empty() {
-        bail!("{} Vulkan validation message(s); see above", msgs.len());
-    }
+    ctx.check_validation()?;
     let md = markdown(&ctx, a, &results);
     if let Some(p) = &a.markdown {
         write(p, &md)?;

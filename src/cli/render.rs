@@ -38,6 +38,7 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
     }
     let grid = grid.expect("at least one build");
     let mut report = Report::new(&ctx, &scene, &grid, &builds, load_ms, a);
+    let mut image = None;
     if build_only {
         let cpu_view = grid.download(&ctx)?;
         report.stats = Some(cpu_view.stats(scene.triangle_count()));
@@ -67,10 +68,7 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
         let basis = camera.basis(w, h);
         let img = shade(&scene, &hits, &basis, w, h);
         let accuracy = if a.check_rays > 0 {
-            let rays: Vec<_> = (0..h)
-                .flat_map(|y| (0..w).map(move |x| (x, y)))
-                .map(|(x, y)| basis.ray(x, y))
-                .collect();
+            let rays = crate::traverse::raygen::camera_rays(&camera, w, h);
             sample_accuracy(&scene, &rays, &hits, a.check_rays as usize)
         } else {
             Accuracy::default()
@@ -85,16 +83,13 @@ pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
             hits.iter().filter(|h| h.is_hit()).count(),
             accuracy,
         );
-        let msgs = ctx.validation_messages();
-        if !msgs.is_empty() {
-            bail!("{} Vulkan validation message(s); see above", msgs.len());
-        }
-        write_png(&img, &a.output)?;
-        report.output = Some(a.output.display().to_string());
+        image = Some(img);
     }
-    let msgs = ctx.validation_messages();
-    if !msgs.is_empty() {
-        bail!("{} Vulkan validation message(s); see above", msgs.len());
+    // Nothing is written when the validation layer complained.
+    ctx.check_validation()?;
+    if let Some(img) = &image {
+        write_png(img, &a.output)?;
+        report.output = Some(a.output.display().to_string());
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

@@ -115,10 +115,7 @@ pub fn run(a: &ScalingArgs) -> Result<()> {
             points: tpts,
         });
     }
-    let msgs = ctx.validation_messages();
-    if !msgs.is_empty() {
-        anyhow::bail!("{} Vulkan validation message(s); see above", msgs.len());
-    }
+    ctx.check_validation()?;
     if let Some(p) = &a.markdown {
         std::fs::write(p, &md).with_context(|| format!("{}: cannot write", p.display()))?;
     }

@@ -125,10 +125,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
             total_ms: median(totals),
         });
     }
-    let msgs = ctx.validation_messages();
-    if !msgs.is_empty() {
-        bail!("{} Vulkan validation message(s); see above", msgs.len());
-    }
+    ctx.check_validation()?;
 
     let mut md = format!(
         "{} ({} triangles) on {}: {}x{} primary rays ({:?} traversal), median of {} runs after a warm-up\n\n\

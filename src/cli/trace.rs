@@ -86,10 +86,7 @@ pub fn run(a: &TraceArgs) -> Result<()> {
                 batches += 1;
                 bar.inc(rays.len() as u64);
             }
-            let msgs = ctx.validation_messages();
-            if !msgs.is_empty() {
-                bail!("{} Vulkan validation message(s); see above", msgs.len());
-            }
+            ctx.check_validation()?;
             (ctx.info.name.clone(), t.gpu_total_ms)
         }
         Backend::Cpu => {

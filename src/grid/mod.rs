@@ -9,7 +9,7 @@ mod sort;
 
 pub use cpu::{build_cpu, build_cpu_with, degenerate, Grid, GridStats};
 pub use gpu::{BuildKernels, BuildOptions, BuildTimings, GpuGrid, GpuScene, STAGE_NAMES};
-pub use params::{initial_params, params_for_bounds, resolution, GridParams, GridShape};
+pub use params::{initial_params, params_for_bounds, resolution, GridParams};
 pub use scan::Scanner;
 pub use sort::{sort_bits, Sorter};
 

@@ -3,7 +3,6 @@
 
 use bytemuck::{Pod, Zeroable};
 use glam::{IVec3, UVec3, Vec3};
-use serde::Serialize;
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
@@ -26,15 +25,6 @@ pub fn initial_params() -> GridParams {
         bmax_bits: [0; 4],
         ..Default::default()
     }
-}
-
-/// Summary of a grid for tables and JSON.
-#[derive(Clone, Debug, Serialize)]
-pub struct GridShape {
-    pub res: [u32; 3],
-    pub cells: u64,
-    pub references: u64,
-    pub clamped: bool,
 }
 
 impl GridParams {
@@ -84,15 +74,6 @@ impl GridParams {
 
     pub fn cell_id(&self, c: IVec3) -> u32 {
         (c.z as u32 * self.res[1] + c.y as u32) * self.res[0] + c.x as u32
-    }
-
-    pub fn shape(&self) -> GridShape {
-        GridShape {
-            res: [self.res[0], self.res[1], self.res[2]],
-            cells: self.cells(),
-            references: self.total_refs(),
-            clamped: self.clamped(),
-        }
     }
 }
 

@@ -12,8 +12,7 @@ pub use cpu::{trace_cpu, trace_cpu_all, Query};
 pub use gpu::{TraceJob, TraceMode, TraceOptions, TraceResult, Tracer};
 pub use intersect::{intersect, intersect_mt, intersect_watertight, Intersector, RaySetup};
 pub use reference::{
-    all_hits_f64, brute_force_f64, intersect_f64, plane_crossing_f64, triangle_t_f64,
-    PlaneCrossing, RefHit,
+    all_hits_f64, brute_force_f64, intersect_f64, plane_crossing_f64, PlaneCrossing, RefHit,
 };
 
 use bytemuck::{Pod, Zeroable};

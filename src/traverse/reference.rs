@@ -88,13 +88,6 @@ pub fn brute_force_f64(scene: &Scene, r: &Ray) -> Option<RefHit> {
     all_hits_f64(scene, r).into_iter().next()
 }
 
-/// t of one triangle's hit in f64, ignoring the ray's interval.
-pub fn triangle_t_f64(scene: &Scene, tri: u32, r: &Ray) -> Option<f64> {
-    let (o, d) = ray64(r);
-    let [a, b, c] = tri64(scene, tri as usize);
-    intersect_f64(o, d, a, b, c)
-}
-
 /// Where a ray meets a triangle's plane, computed in f64: how far inside the triangle (smallest
 /// barycentric coordinate, negative outside) and how well conditioned (incidence cosine, triangle
 /// height, magnitude of the coordinates involved).

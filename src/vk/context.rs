@@ -446,6 +446,15 @@ impl Context {
             .unwrap_or_default()
     }
 
+    /// Fails if the validation layer reported anything (with validation on, any message is an error).
+    pub fn check_validation(&self) -> Result<()> {
+        let n = self.validation_messages().len();
+        if n > 0 {
+            bail!("{n} Vulkan validation message(s); see above");
+        }
+        Ok(())
+    }
+
     /// Largest byte range one storage-buffer binding may cover on this device.
     pub fn max_binding_bytes(&self) -> u64 {
         self.info.max_storage_buffer_range
