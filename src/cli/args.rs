@@ -104,6 +104,13 @@ pub struct BenchArgs {
     /// Skip the CPU version.
     #[arg(long)]
     pub no_cpu: bool,
+    /// Also run Embree and the driver's ray-tracing pipeline on the same rays (where available),
+    /// with every backend's error against the float64 reference.
+    #[arg(long)]
+    pub peers: bool,
+    /// With --peers: rays per set checked against the float64 brute-force reference.
+    #[arg(long, default_value_t = 1000)]
+    pub reference_rays: usize,
     #[arg(long)]
     pub json: Option<std::path::PathBuf>,
     #[arg(long)]

@@ -4,6 +4,7 @@
 //! work, and each figure beside its target.
 
 use super::args::BenchArgs;
+use super::peers::{BackendResult, Judged};
 use super::report::{after_warmup, median};
 use crate::grid::{build_cpu, BuildOptions, GpuScene, STAGE_NAMES};
 use crate::scene::cameras;
@@ -32,7 +33,7 @@ pub struct Stat {
     pub max: f64,
 }
 
-fn stat(v: &[f64]) -> Stat {
+pub fn stat(v: &[f64]) -> Stat {
     Stat {
         median: median(v.to_vec()),
         min: v.iter().copied().fold(f64::INFINITY, f64::min),
@@ -66,6 +67,10 @@ pub struct SceneResult {
     pub build_host_ms: f64,
     pub cpu_build_ms: Option<f64>,
     pub ray_sets: Vec<RaySetResult>,
+    /// With `--peers`: gridray's GPU and CPU backends, Embree and the driver's pipeline on the
+    /// same rays, each judged against the float64 reference.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub peers: Vec<super::peers::BackendResult>,
 }
 
 /// Reference figures from the brief (an H200 that day for the GPU peers; Embree 3 on 16 and on 2
@@ -91,6 +96,14 @@ const PEERS: [Peer; 3] = [
 ];
 /// Build-time targets on the H100/H200 (ms of GPU time).
 const BUILD_TARGETS: [(&str, f64); 2] = [("conference", 0.3), ("dragon", 0.8)];
+
+/// One ray set's timed GPU runs and hits, and the CPU version's, kept for `--peers`.
+struct Traced {
+    gpu_ms: Vec<f64>,
+    gpu_hits: Vec<Hit>,
+    cpu_ms: f64,
+    cpu_hits: Vec<Hit>,
+}
 
 fn agreement(a: &[Hit], b: &[Hit]) -> f64 {
     let same = a
@@ -127,7 +140,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let (ctx, kernels) = super::open_gpu(&a.gpu, 256)?;
+    let (ctx, kernels) = super::open_gpu_with(&a.gpu, 256, a.peers)?;
     let mut tracer = Tracer::default();
     let [w, h] = a.size;
     let opts = TraceOptions {
@@ -142,6 +155,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let scene = super::load_scene(Some(&spec))?;
         let gs = GpuScene::upload(&ctx, &scene)?;
         let mut grid = None;
+        let mut cpu_builds = Vec::new();
         let builds = after_warmup(a.runs, || {
             let (g, t) = kernels.build(&ctx, &gs, &BuildOptions::default())?;
             grid = Some(g);
@@ -149,7 +163,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         })?;
         let grid = grid.expect("built");
         let cpu_build_ms = (!a.no_cpu).then(|| {
-            let v: Vec<f64> = (0..a.runs.min(3))
+            cpu_builds = (0..a.runs.min(3))
                 .map(|_| {
                     let t = Instant::now();
                     let g = build_cpu(
@@ -161,7 +175,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                     t.elapsed().as_secs_f64() * 1e3
                 })
                 .collect();
-            median(v)
+            median(cpu_builds.clone())
         });
         // The CPU mirror traces over the grid built from the GPU's parameters, so the two traverse
         // the same cells.
@@ -175,17 +189,20 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             }),
         ];
         let mut ray_sets = Vec::new();
-        for (name, rays) in sets {
+        // Each set's GPU times and hits, and the CPU version's, for the peer comparison.
+        let mut traced: Vec<Traced> = Vec::new();
+        for (name, rays) in &sets {
+            let (name, rays) = (*name, rays);
             let mut hits = Vec::new();
             let (times, hosts): (Vec<f64>, Vec<f64>) = after_warmup(a.runs, || {
-                let r = tracer.trace_rays(&ctx, &gs, &grid, &rays, &opts)?;
+                let r = tracer.trace_rays(&ctx, &gs, &grid, rays, &opts)?;
                 hits = r.hits;
                 Ok((r.gpu_ms, r.host_ms))
             })?
             .into_iter()
             .unzip();
             let t0 = Instant::now();
-            let cpu_hits = trace_cpu_all(&scene, &reference_grid, &rays, Query::default());
+            let cpu_hits = trace_cpu_all(&scene, &reference_grid, rays, Query::default());
             let cpu_ms = t0.elapsed().as_secs_f64() * 1e3;
             let g = stat(&times);
             ray_sets.push(RaySetResult {
@@ -199,7 +216,47 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 cpu_ms: (!a.no_cpu).then_some(cpu_ms),
                 cpu_mrays_per_s: (!a.no_cpu).then(|| rays.len() as f64 / (cpu_ms * 1e3)),
             });
+            traced.push(Traced {
+                gpu_ms: times,
+                gpu_hits: hits,
+                cpu_ms,
+                cpu_hits,
+            });
         }
+        let peers = if a.peers {
+            bar.set_message(format!("{spec}: peers"));
+            let j = Judged::new(&scene, &sets, a.reference_rays);
+            let gpu_builds: Vec<f64> = builds.iter().map(|b| b.gpu_total_ms).collect();
+            let mut rows = vec![BackendResult {
+                backend: "gridray",
+                device: ctx.info.name.clone(),
+                clock: "GPU timestamps",
+                unavailable: None,
+                build_ms: Some(stat(&gpu_builds)),
+                memory_bytes: Some(grid.memory_bytes()),
+                sets: (0..sets.len())
+                    .map(|k| j.set(k, &traced[k].gpu_ms, &traced[k].gpu_hits))
+                    .collect(),
+            }];
+            if !a.no_cpu {
+                rows.push(BackendResult {
+                    backend: "gridray-cpu",
+                    device: format!("CPU, {} threads", rayon::current_num_threads()),
+                    clock: "host wall",
+                    unavailable: None,
+                    build_ms: Some(stat(&cpu_builds)),
+                    memory_bytes: None,
+                    sets: (0..sets.len())
+                        .map(|k| j.set(k, &[traced[k].cpu_ms], &traced[k].cpu_hits))
+                        .collect(),
+                });
+            }
+            rows.push(super::peers::embree(&j, a.runs)?);
+            rows.push(super::peers::khr_rt(&ctx, &gs, &j, a.runs)?);
+            rows
+        } else {
+            Vec::new()
+        };
         let stages_ms = (0..6)
             .map(|i| {
                 (
@@ -219,12 +276,18 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             build_host_ms: median(builds.iter().map(|b| b.host_ms).collect()),
             cpu_build_ms,
             ray_sets,
+            peers,
         });
         bar.inc(1);
     }
     bar.finish_and_clear();
     ctx.check_validation()?;
-    let md = markdown(&ctx, a, &results);
+    let mut md = markdown(&ctx, a, &results);
+    if a.peers {
+        md.push_str(&super::peers::markdown(
+            results.iter().map(|r| (r.scene.as_str(), r.peers.as_slice())),
+        ));
+    }
     if let Some(p) = &a.markdown {
         write(p, &md)?;
     }

@@ -5,6 +5,7 @@ mod accuracy_cmd;
 mod args;
 mod bench;
 mod devices;
+mod peers;
 mod plot;
 mod render;
 mod report;
@@ -59,9 +60,19 @@ pub(crate) fn open_gpu(
     gpu: &args::GpuArgs,
     workgroup: u32,
 ) -> anyhow::Result<(crate::vk::Context, crate::grid::BuildKernels)> {
+    open_gpu_with(gpu, workgroup, false)
+}
+
+/// As [`open_gpu`], with the driver's ray tracing enabled where the device has it (for `khr-rt`).
+pub(crate) fn open_gpu_with(
+    gpu: &args::GpuArgs,
+    workgroup: u32,
+    ray_tracing: bool,
+) -> anyhow::Result<(crate::vk::Context, crate::grid::BuildKernels)> {
     let ctx = crate::vk::Context::new(&crate::vk::ContextOptions {
         validate: gpu.validate,
         device: gpu.device.clone(),
+        ray_tracing,
     })?;
     let kernels = crate::grid::BuildKernels::new(&ctx, workgroup)?;
     Ok((ctx, kernels))

@@ -17,17 +17,6 @@ pub struct Query {
     pub any_hit: bool,
 }
 
-fn valid(r: &Ray) -> bool {
-    let o = Vec3::from(r.origin);
-    let d = Vec3::from(r.dir);
-    o.is_finite()
-        && d.is_finite()
-        && !r.tmin.is_nan()
-        && !r.tmax.is_nan()
-        && d != Vec3::ZERO
-        && r.tmin <= r.tmax
-}
-
 fn exit_planes(g: &crate::grid::GridParams, o: Vec3, inv_d: Vec3, c: IVec3, step: IVec3) -> Vec3 {
     let up = IVec3::new(
         (step.x > 0) as i32,
@@ -45,7 +34,7 @@ fn exit_planes(g: &crate::grid::GridParams, o: Vec3, inv_d: Vec3, c: IVec3, step
 
 pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
     let mut h = Hit::NONE;
-    if !valid(r) {
+    if !r.is_valid() {
         return h;
     }
     let g = &grid.params;

@@ -38,7 +38,25 @@ pub struct Hit {
     pub v: f32,
 }
 
+impl Ray {
+    /// Finite origin and direction, a non-zero direction and `tmin <= tmax`; every backend answers
+    /// any other ray with a miss.
+    pub fn is_valid(&self) -> bool {
+        let o = glam::Vec3::from(self.origin);
+        let d = glam::Vec3::from(self.dir);
+        o.is_finite()
+            && d.is_finite()
+            && !self.tmin.is_nan()
+            && !self.tmax.is_nan()
+            && d != glam::Vec3::ZERO
+            && self.tmin <= self.tmax
+    }
+}
+
 pub const MISS: u32 = u32::MAX;
+/// The triangle index of an any-hit answer from a backend whose occlusion query names no triangle
+/// (Embree's `rtcOccluded1`): the ray is blocked, by which triangle is unknown.
+pub const OCCLUDED: u32 = u32::MAX - 1;
 
 impl Hit {
     pub const NONE: Hit = Hit {

@@ -38,6 +38,15 @@ impl Drop for Buffer {
 }
 
 impl Buffer {
+    /// The buffer's device address (ray tracing must be enabled on the context).
+    pub(super) fn device_address(&self) -> vk::DeviceAddress {
+        unsafe {
+            self.shared
+                .device
+                .get_buffer_device_address(&vk::BufferDeviceAddressInfo::default().buffer(self.raw))
+        }
+    }
+
     /// The bytes of a host-visible buffer.
     pub fn mapped(&self) -> Result<&[u8]> {
         let a = self.alloc.as_ref().and_then(|a| a.mapped_slice());
@@ -57,10 +66,28 @@ impl Buffer {
 impl Context {
     /// A storage buffer of `size` bytes. Sizes are exact; a zero size still yields a valid buffer.
     pub fn buffer(&self, name: &str, size: u64, kind: MemoryKind) -> Result<Buffer> {
+        self.buffer_with(name, size, kind, vk::BufferUsageFlags::empty())
+    }
+
+    /// A buffer with usages beyond storage and transfer. With ray tracing enabled every buffer can
+    /// also be read by acceleration-structure builds through its device address, so the scene's
+    /// vertex and index buffers serve the grid and the driver's structures alike.
+    pub(super) fn buffer_with(
+        &self,
+        name: &str,
+        size: u64,
+        kind: MemoryKind,
+        extra: vk::BufferUsageFlags,
+    ) -> Result<Buffer> {
         let vk_size = size.max(16).next_multiple_of(4);
-        let usage = vk::BufferUsageFlags::STORAGE_BUFFER
+        let mut usage = vk::BufferUsageFlags::STORAGE_BUFFER
             | vk::BufferUsageFlags::TRANSFER_SRC
-            | vk::BufferUsageFlags::TRANSFER_DST;
+            | vk::BufferUsageFlags::TRANSFER_DST
+            | extra;
+        if self.shared.rt.is_some() {
+            usage |= vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS
+                | vk::BufferUsageFlags::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR;
+        }
         let dev = &self.shared.device;
         let raw = unsafe {
             dev.create_buffer(
@@ -111,7 +138,16 @@ impl Context {
 
     /// A device-local buffer holding `data`.
     pub fn upload(&self, name: &str, data: &[u8]) -> Result<Buffer> {
-        let dst = self.buffer(name, data.len() as u64, MemoryKind::Device)?;
+        self.upload_with(name, data, vk::BufferUsageFlags::empty())
+    }
+
+    pub(super) fn upload_with(
+        &self,
+        name: &str,
+        data: &[u8],
+        extra: vk::BufferUsageFlags,
+    ) -> Result<Buffer> {
+        let dst = self.buffer_with(name, data.len() as u64, MemoryKind::Device, extra)?;
         if !data.is_empty() {
             let mut staging = self.buffer(
                 &format!("{name} (staging)"),

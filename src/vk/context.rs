@@ -17,6 +17,9 @@ pub struct ContextOptions {
     pub validate: bool,
     /// `INDEX` or a case-insensitive substring of the device name.
     pub device: Option<String>,
+    /// Enable the driver's ray-tracing pipeline and acceleration structures where the device has
+    /// them (the peer backend `khr-rt`); the grid kernels never need it.
+    pub ray_tracing: bool,
 }
 
 impl ContextOptions {
@@ -28,6 +31,7 @@ impl ContextOptions {
                 .map(|v| v != "0")
                 .unwrap_or(false),
             device: std::env::var("GRIDRAY_DEVICE").ok(),
+            ray_tracing: false,
         }
     }
 }
@@ -75,6 +79,8 @@ pub(crate) struct Shared {
     pub(crate) push_descriptor: ash::khr::push_descriptor::Device,
     pub(crate) queue: vk::Queue,
     pub(crate) cmd_pool: vk::CommandPool,
+    /// The ray-tracing entry points and limits, when enabled.
+    pub(crate) rt: Option<super::rt::RtFns>,
     debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     pub(crate) log: Box<MessageLog>,
 }
@@ -264,6 +270,9 @@ fn describe(instance: &ash::Instance, index: usize, pdev: vk::PhysicalDevice) ->
         timestamp_period_ns: lim.timestamp_period,
         timestamp_valid_bits: queue_family.map(|q| q.1).unwrap_or(0),
         push_descriptor: has_device_ext(instance, pdev, ash::khr::push_descriptor::NAME),
+        ray_tracing: super::rt::RT_EXTENSIONS
+            .iter()
+            .all(|e| has_device_ext(instance, pdev, e)),
         shader_float64: base_features.shader_float64 == vk::TRUE,
         api_raw: base.api_version,
         queue_family: queue_family.map(|q| q.0),
@@ -386,6 +395,11 @@ impl Context {
             unsafe { instance.get_physical_device_features2(pdev, &mut f2) };
             sc = sc.compute_full_subgroups(probe.compute_full_subgroups == vk::TRUE);
         }
+        let use_rt = opts.ray_tracing && info.ray_tracing;
+        if use_rt {
+            exts.extend(super::rt::RT_EXTENSIONS.iter().map(|e| e.as_ptr()));
+        }
+        let mut rt_features = super::rt::RtFeatures::default();
         let features = vk::PhysicalDeviceFeatures::default().shader_float64(info.shader_float64);
         let mut dinfo = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queues)
@@ -393,6 +407,9 @@ impl Context {
             .enabled_features(&features);
         if use_size_control {
             dinfo = dinfo.push_next(&mut sc);
+        }
+        if use_rt {
+            dinfo = rt_features.chain(dinfo);
         }
         let device = unsafe { instance.create_device(pdev, &dinfo, None) }
             .context("vkCreateDevice failed")?;
@@ -411,11 +428,12 @@ impl Context {
             device: device.clone(),
             physical_device: pdev,
             debug_settings: Default::default(),
-            buffer_device_address: false,
+            buffer_device_address: use_rt,
             allocation_sizes: Default::default(),
         })
         .context("creating the memory allocator")?;
         let push_descriptor = ash::khr::push_descriptor::Device::new(&instance, &device);
+        let rt = use_rt.then(|| super::rt::RtFns::new(&instance, pdev, &device));
         let shared = Arc::new(Shared {
             _entry: entry,
             instance,
@@ -424,6 +442,7 @@ impl Context {
             push_descriptor,
             queue,
             cmd_pool,
+            rt,
             debug,
             log,
         });

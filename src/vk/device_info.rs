@@ -26,6 +26,8 @@ pub struct DeviceInfo {
     pub timestamp_period_ns: f32,
     pub timestamp_valid_bits: u32,
     pub push_descriptor: bool,
+    /// VK_KHR_ray_tracing_pipeline with VK_KHR_acceleration_structure (the `khr-rt` peer).
+    pub ray_tracing: bool,
     /// Double precision in shaders (the watertight test's exact fallback).
     pub shader_float64: bool,
     #[serde(skip)]

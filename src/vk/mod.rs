@@ -6,6 +6,7 @@ mod context;
 mod device_info;
 mod kernel;
 mod recorder;
+mod rt;
 mod timer;
 
 pub use buffer::{Buffer, MemoryKind};
@@ -13,4 +14,5 @@ pub use context::{list_devices, Context, ContextOptions};
 pub use device_info::DeviceInfo;
 pub use kernel::{Kernel, KernelDesc};
 pub use recorder::Recorder;
+pub use rt::{RtPipeline, RtScene};
 pub use timer::Timer;

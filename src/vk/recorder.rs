@@ -6,8 +6,8 @@ use anyhow::{bail, Context as _, Result};
 use ash::vk;
 
 pub struct Recorder<'a> {
-    ctx: &'a Context,
-    cb: vk::CommandBuffer,
+    pub(super) ctx: &'a Context,
+    pub(super) cb: vk::CommandBuffer,
     submitted: bool,
 }
 
@@ -220,6 +220,29 @@ impl Recorder<'_> {
                 vk::DependencyFlags::empty(),
                 &[],
                 &barriers,
+                &[],
+            )
+        };
+    }
+
+    /// A global memory barrier between the given stages and accesses (the acceleration-structure
+    /// builds and ray-tracing stages, which buffer barriers on compute and transfer do not cover).
+    pub(super) fn memory_barrier(
+        &mut self,
+        src: (vk::PipelineStageFlags, vk::AccessFlags),
+        dst: (vk::PipelineStageFlags, vk::AccessFlags),
+    ) {
+        let b = [vk::MemoryBarrier::default()
+            .src_access_mask(src.1)
+            .dst_access_mask(dst.1)];
+        unsafe {
+            self.dev().cmd_pipeline_barrier(
+                self.cb,
+                src.0,
+                dst.0,
+                vk::DependencyFlags::empty(),
+                &b,
+                &[],
                 &[],
             )
         };

@@ -1,0 +1,76 @@
+//! The driver's Vulkan ray-tracing pipeline as a GPU peer: acceleration structures built by the
+//! driver from the very vertex and index buffers the grid is built from, the same RAYS records in
+//! and HITS records out, build and trace timed with timestamps (see `vk::rt`).
+
+use super::PeerTrace;
+use crate::grid::GpuScene;
+use crate::traverse::{Hit, Ray};
+use crate::vk::{Context, MemoryKind, RtPipeline, RtScene};
+use anyhow::Result;
+
+pub struct KhrRt {
+    scene: RtScene,
+    closest: RtPipeline,
+    any: Option<RtPipeline>,
+}
+
+impl KhrRt {
+    /// Builds the driver's structures over `gs`; fails with the reason where the context has no
+    /// ray tracing (open it with `ContextOptions::ray_tracing`).
+    pub fn build(ctx: &Context, gs: &GpuScene) -> Result<KhrRt> {
+        if let Some(why) = ctx.ray_tracing_unavailable() {
+            anyhow::bail!("the khr-rt backend is unavailable: {why}");
+        }
+        let scene = ctx.build_rt_scene(&gs.verts, gs.vertices, &gs.indices, gs.triangles)?;
+        let closest = ctx.rt_pipeline(false)?;
+        Ok(KhrRt {
+            scene,
+            closest,
+            any: None,
+        })
+    }
+
+    /// Rebuilds the acceleration structures (for repeated build timings).
+    pub fn rebuild(&mut self, ctx: &Context, gs: &GpuScene) -> Result<()> {
+        self.scene = ctx.build_rt_scene(&gs.verts, gs.vertices, &gs.indices, gs.triangles)?;
+        Ok(())
+    }
+
+    /// GPU time of the last build, bottom and top level together.
+    pub fn build_ms(&self) -> f64 {
+        self.scene.build_ms
+    }
+
+    pub fn memory_bytes(&self) -> u64 {
+        self.scene.memory_bytes()
+    }
+
+    /// Most rays one launch takes: the rays must fit one storage binding.
+    pub fn max_batch(ctx: &Context) -> usize {
+        (ctx.max_binding_bytes() / 32).max(1) as usize
+    }
+
+    /// Traces `rays` (at most [`KhrRt::max_batch`]); `ms` is the GPU time of the launch.
+    pub fn trace(&mut self, ctx: &Context, rays: &[Ray], any_hit: bool) -> Result<PeerTrace> {
+        if rays.len() > Self::max_batch(ctx) {
+            anyhow::bail!(
+                "khr-rt: {} rays exceed one launch of {}",
+                rays.len(),
+                Self::max_batch(ctx)
+            );
+        }
+        if any_hit && self.any.is_none() {
+            self.any = Some(ctx.rt_pipeline(true)?);
+        }
+        let pipeline = if any_hit {
+            self.any.as_ref().expect("created above")
+        } else {
+            &self.closest
+        };
+        let ray_buf = ctx.upload("khr-rt rays", bytemuck::cast_slice(rays))?;
+        let hit_buf = ctx.buffer("khr-rt hits", rays.len() as u64 * 16, MemoryKind::Device)?;
+        let ms = ctx.trace_rt(pipeline, &self.scene, &ray_buf, &hit_buf, rays.len() as u32)?;
+        let hits: Vec<Hit> = ctx.read_pod(&hit_buf)?;
+        Ok(PeerTrace { hits, ms })
+    }
+}
