@@ -2,10 +2,11 @@
 # Installs the system packages gridray needs on Debian/Ubuntu, only those that are missing:
 #   - the Vulkan loader, Mesa's lavapipe (software Vulkan) and the Khronos validation layers;
 #   - shaderc, glslang and SPIRV-Tools static libraries, which build.rs links to compile glsl/;
-#   - a TrueType font for the labels of sweep and scaling plots.
+#   - a TrueType font for the labels of sweep and scaling plots;
+#   - Intel Embree 3 (libembree-dev), the CPU peer behind the cargo feature `embree`.
 # Safe to run repeatedly: with everything present it does nothing.
 set -euo pipefail
-packages=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers libshaderc-dev glslang-dev spirv-tools fonts-dejavu-core)
+packages=(libvulkan1 mesa-vulkan-drivers vulkan-validationlayers libshaderc-dev glslang-dev spirv-tools fonts-dejavu-core libembree-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

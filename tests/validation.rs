@@ -14,6 +14,7 @@ fn validation_messages_are_counted() {
     let ctx = Context::new(&ContextOptions {
         validate: true,
         device: None,
+        ray_tracing: false,
     })
     .expect("context with validation");
     assert!(ctx.validation);

@@ -251,7 +251,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                         .collect(),
                 });
             }
-            rows.push(super::peers::embree(&j, a.runs)?);
+            rows.push(super::peers::embree(&j, a.runs, false)?);
+            rows.push(super::peers::embree(&j, a.runs, true)?);
             rows.push(super::peers::khr_rt(&ctx, &gs, &j, a.runs)?);
             rows
         } else {

@@ -103,14 +103,16 @@ impl<'a> Judged<'a> {
     }
 }
 
-/// Embree on all cores: build `runs` times after a warm-up, then every set.
-pub fn embree(j: &Judged<'_>, runs: u32) -> Result<BackendResult> {
+/// Embree on all cores, with its default flags or in robust mode: build `runs` times after a
+/// warm-up, then every set.
+pub fn embree(j: &Judged<'_>, runs: u32, robust: bool) -> Result<BackendResult> {
+    let backend = if robust { "embree-robust" } else { "embree" };
     if let Some(why) = crate::peers::embree::unavailable_reason() {
-        return Ok(BackendResult::unavailable("embree", why));
+        return Ok(BackendResult::unavailable(backend, why));
     }
     let mut es = None;
     let builds = after_warmup(runs, || {
-        let s = EmbreeScene::build(j.scene)?;
+        let s = EmbreeScene::build(j.scene, robust)?;
         let ms = s.build_ms;
         es = Some(s);
         Ok(ms)
@@ -118,7 +120,7 @@ pub fn embree(j: &Judged<'_>, runs: u32) -> Result<BackendResult> {
     let es = es.expect("built");
     let sets = j.trace_all(runs, |rays| Ok(es.trace(rays, false)))?;
     Ok(BackendResult {
-        backend: "embree",
+        backend,
         device: format!("Embree 3, {} threads", es.threads),
         clock: "host wall",
         unavailable: None,

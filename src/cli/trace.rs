@@ -6,7 +6,7 @@ use crate::grid::{build_cpu, BuildOptions, GpuGrid, GpuScene, Grid};
 use crate::peers::{embree::EmbreeScene, khr_rt::KhrRt};
 use crate::scene::Scene;
 use crate::traverse::io::{encode_hits, AtomicWriter, RayReader};
-use crate::traverse::{trace_cpu_all, Hit, Query, Ray, TraceOptions, Tracer};
+use crate::traverse::{trace_cpu_all, Hit, Intersector, Query, Ray, TraceOptions, Tracer};
 use crate::vk::Context;
 use anyhow::{bail, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -89,8 +89,10 @@ impl Engine {
                 (Engine::Cpu { grid }, name, ms)
             }
             Backend::Embree => {
-                let es = EmbreeScene::build(scene)?;
-                let (name, ms) = (format!("Embree 3, {} threads", es.threads), es.build_ms);
+                // The watertight default maps to Embree's robust mode, `mt` to its fast default.
+                let es = EmbreeScene::build(scene, a.intersect == Intersector::Watertight)?;
+                let mode = if es.robust { "robust" } else { "default flags" };
+                let (name, ms) = (format!("Embree 3 ({mode}), {} threads", es.threads), es.build_ms);
                 (Engine::Embree(es), name, ms)
             }
             Backend::KhrRt => {

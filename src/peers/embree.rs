@@ -28,7 +28,7 @@ mod imp {
     use anyhow::{anyhow, bail};
     use embree3::{
         BufferUsage, Device, Format, GeometryKind, IntersectContext, Ray as ERay, RayHit,
-        Scene as EScene,
+        Scene as EScene, SceneFlags,
     };
     use rayon::prelude::*;
     use std::time::Instant;
@@ -40,13 +40,16 @@ mod imp {
         /// Wall time of geometry upload and BVH build (`rtcCommitScene`).
         pub build_ms: f64,
         pub threads: usize,
+        pub robust: bool,
     }
 
     /// Rays per rayon task: large enough to amortise scheduling, small enough to balance.
     const CHUNK: usize = 1024;
 
     impl EmbreeScene {
-        pub fn build(scene: &Scene) -> Result<EmbreeScene> {
+        /// `robust` sets `RTC_SCENE_FLAG_ROBUST` (traversal and triangle tests that do not let rays
+        /// through shared edges and vertices, at some cost in speed); otherwise Embree's defaults.
+        pub fn build(scene: &Scene, robust: bool) -> Result<EmbreeScene> {
             let device = Device::new()
                 .map_err(|e| anyhow!("cannot create an Embree device: {e:?} ({INSTALL_HINT})"))?;
             let n = scene.indices.len();
@@ -57,6 +60,9 @@ mod imp {
             let mut es = device
                 .create_scene()
                 .map_err(|e| anyhow!("rtcNewScene failed: {e:?}"))?;
+            if robust {
+                es.set_flags(SceneFlags::ROBUST);
+            }
             let mut mesh = device
                 .create_geometry(GeometryKind::TRIANGLE)
                 .map_err(|e| anyhow!("rtcNewGeometry failed: {e:?}"))?;
@@ -79,6 +85,7 @@ mod imp {
                 _device: device,
                 build_ms,
                 threads: rayon::current_num_threads(),
+                robust,
             })
         }
 
@@ -138,11 +145,12 @@ mod imp {
     pub struct EmbreeScene {
         pub build_ms: f64,
         pub threads: usize,
+        pub robust: bool,
         never: std::convert::Infallible,
     }
 
     impl EmbreeScene {
-        pub fn build(_scene: &Scene) -> Result<EmbreeScene> {
+        pub fn build(_scene: &Scene, _robust: bool) -> Result<EmbreeScene> {
             anyhow::bail!("{}", unavailable_reason().unwrap_or_default())
         }
 
