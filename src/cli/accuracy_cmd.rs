@@ -86,6 +86,8 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
     )?;
     let cpu_grid = build_cpu_with(&scene, grid.params);
     let mut tracer = Tracer::default();
+    // The float64 reference leaves the GPU idle long enough for its clocks to drop.
+    let mut clock = super::clock::ClockSettler::new(&ctx)?;
     let mut rows = Vec::new();
     let evaluate = |hits: &[crate::traverse::Hit]| {
         let all = reference.evaluate(&scene, &rays, hits);
@@ -101,6 +103,7 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
                 ..Default::default()
             };
             let mut hits = Vec::new();
+            clock.settle(&ctx)?;
             let times = after_warmup(a.runs, || {
                 let r = tracer
                     .trace_rays(&ctx, &gs, &grid, &rays, &opts)

@@ -4,6 +4,7 @@
 //! work, and each figure beside its target.
 
 use super::args::BenchArgs;
+use super::clock::ClockSettler;
 use super::peers::{BackendResult, Judged};
 use super::report::{after_warmup, median};
 use crate::grid::{build_cpu, BuildOptions, GpuScene, STAGE_NAMES};
@@ -142,6 +143,15 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     let (ctx, kernels) = super::open_gpu_with(&a.gpu, 256, a.peers)?;
     let mut tracer = Tracer::default();
+    let mut clock = ClockSettler::new(&ctx)?;
+    let mut slowest_start = 1.0f64;
+    let mut settle = |clock: &mut ClockSettler| -> Result<()> {
+        let s = clock.settle(&ctx)?;
+        if s.last_ms > 0.0 {
+            slowest_start = slowest_start.max(s.first_ms / s.last_ms);
+        }
+        Ok(())
+    };
     let [w, h] = a.size;
     let opts = TraceOptions {
         workgroup: a.workgroup,
@@ -156,6 +166,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let gs = GpuScene::upload(&ctx, &scene)?;
         let mut grid = None;
         let mut cpu_builds = Vec::new();
+        settle(&mut clock)?;
         let builds = after_warmup(a.runs, || {
             let (g, t) = kernels.build(&ctx, &gs, &BuildOptions::default())?;
             grid = Some(g);
@@ -194,6 +205,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         for (name, rays) in &sets {
             let (name, rays) = (*name, rays);
             let mut hits = Vec::new();
+            settle(&mut clock)?;
             let (times, hosts): (Vec<f64>, Vec<f64>) = after_warmup(a.runs, || {
                 let r = tracer.trace_rays(&ctx, &gs, &grid, rays, &opts)?;
                 hits = r.hits;
@@ -253,7 +265,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             }
             rows.push(super::peers::embree(&j, a.runs, false)?);
             rows.push(super::peers::embree(&j, a.runs, true)?);
-            rows.push(super::peers::khr_rt(&ctx, &gs, &j, a.runs)?);
+            rows.push(super::peers::khr_rt(&ctx, &gs, &j, a.runs, &mut clock)?);
             rows
         } else {
             Vec::new()
@@ -284,6 +296,11 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     bar.finish_and_clear();
     ctx.check_validation()?;
     let mut md = markdown(&ctx, a, &results);
+    if slowest_start > 1.0 {
+        md.push_str(&format!(
+            "\nThe GPU's clocks were settled before every timed block (src/cli/clock.rs); a busy kernel ran up to {slowest_start:.2}x slower at the start of a settle than once settled.\n"
+        ));
+    }
     if a.peers {
         md.push_str(&super::peers::markdown(
             results.iter().map(|r| (r.scene.as_str(), r.peers.as_slice())),

@@ -4,6 +4,7 @@ mod accuracy;
 mod accuracy_cmd;
 mod args;
 mod bench;
+mod clock;
 mod devices;
 mod peers;
 mod plot;

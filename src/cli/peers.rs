@@ -4,6 +4,7 @@
 
 use super::accuracy::{Accuracy, Reference};
 use super::bench::{stat, Stat};
+use super::clock::ClockSettler;
 use super::report::after_warmup;
 use crate::grid::GpuScene;
 use crate::peers::{embree::EmbreeScene, khr_rt::KhrRt, PeerTrace};
@@ -83,14 +84,16 @@ impl<'a> Judged<'a> {
         }
     }
 
-    /// Traces every set `runs` times after a warm-up with `trace`.
+    /// Traces every set `runs` times after a warm-up with `trace`, calling `before` ahead of each.
     fn trace_all(
         &self,
         runs: u32,
+        mut before: impl FnMut() -> Result<()>,
         mut trace: impl FnMut(&[Ray]) -> Result<PeerTrace>,
     ) -> Result<Vec<BackendSet>> {
         let mut out = Vec::new();
         for (k, (_, rays)) in self.sets.iter().enumerate() {
+            before()?;
             let mut hits = Vec::new();
             let times = after_warmup(runs, || {
                 let p = trace(rays)?;
@@ -118,7 +121,7 @@ pub fn embree(j: &Judged<'_>, runs: u32, robust: bool) -> Result<BackendResult> 
         Ok(ms)
     })?;
     let es = es.expect("built");
-    let sets = j.trace_all(runs, |rays| Ok(es.trace(rays, false)))?;
+    let sets = j.trace_all(runs, || Ok(()), |rays| Ok(es.trace(rays, false)))?;
     Ok(BackendResult {
         backend,
         device: format!("Embree 3, {} threads", es.threads),
@@ -130,18 +133,26 @@ pub fn embree(j: &Judged<'_>, runs: u32, robust: bool) -> Result<BackendResult> 
     })
 }
 
-/// The driver's pipeline on `ctx` (opened with ray tracing), on the scene already uploaded as `gs`.
-pub fn khr_rt(ctx: &Context, gs: &GpuScene, j: &Judged<'_>, runs: u32) -> Result<BackendResult> {
+/// The driver's pipeline on `ctx` (opened with ray tracing), on the scene already uploaded as `gs`;
+/// the clocks are settled before the builds and before each ray set.
+pub fn khr_rt(
+    ctx: &Context,
+    gs: &GpuScene,
+    j: &Judged<'_>,
+    runs: u32,
+    clock: &mut ClockSettler,
+) -> Result<BackendResult> {
     if let Some(why) = ctx.ray_tracing_unavailable() {
         return Ok(BackendResult::unavailable("khr-rt", why));
     }
     let mut rt = KhrRt::build(ctx, gs)?;
+    clock.settle(ctx)?;
     let builds = after_warmup(runs, || {
         rt.rebuild(ctx, gs)?;
         Ok(rt.build_ms())
     })?;
     let batch = KhrRt::max_batch(ctx);
-    let sets = j.trace_all(runs, |rays| {
+    let sets = j.trace_all(runs, || clock.settle(ctx).map(|_| ()), |rays| {
         // Sets larger than one binding go in several launches; their GPU times add up.
         let mut all = PeerTrace {
             hits: Vec::with_capacity(rays.len()),

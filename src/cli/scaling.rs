@@ -27,6 +27,8 @@ pub fn run(a: &ScalingArgs) -> Result<()> {
     let sizes: Vec<usize> = a.sizes.split(',').map(parse_count).collect::<Result<_>>()?;
     let (ctx, kernels) = super::open_gpu(&a.gpu, 256)?;
     let mut tracer = Tracer::default();
+    // Generating a large scene leaves the GPU idle long enough for its clocks to drop.
+    let mut clock = super::clock::ClockSettler::new(&ctx)?;
     let opts = TraceOptions {
         workgroup: [16, 16],
         mode: crate::traverse::TraceMode::Plain,
@@ -55,6 +57,7 @@ pub fn run(a: &ScalingArgs) -> Result<()> {
             let mut builds = Vec::new();
             let mut grid = None;
             let mut refused = None;
+            clock.settle(&ctx)?;
             for _ in 0..=a.runs {
                 match kernels.build(&ctx, &gs, &BuildOptions::default()) {
                     Ok((g, t)) => {
@@ -77,6 +80,7 @@ pub fn run(a: &ScalingArgs) -> Result<()> {
             };
             builds.remove(0);
             let cam = cameras::default_view(&scene);
+            clock.settle(&ctx)?;
             let t = median(after_warmup(a.runs, || {
                 Ok(tracer
                     .trace_camera(&ctx, &gs, &grid, &cam, w, h, &opts)?

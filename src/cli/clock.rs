@@ -1,0 +1,86 @@
+//! Bringing a GPU to its working clocks before a timed block. Drivers lower the clocks after a
+//! second or two of idleness and, under the low duty cycle of a benchmark that waits for each
+//! submission, may not raise them again: on the H100, bench --peers (whose CPU peers and float64
+//! reference leave the GPU idle for seconds) saw the SM clock fall from 1980 to 345 MHz and every
+//! later GPU figure 3-6x slower. So every timed GPU block is preceded by `settle`: a busy kernel
+//! submitted back to back until its own duration stops changing.
+
+use crate::vk::{Context, Kernel, KernelDesc, MemoryKind};
+use anyhow::Result;
+use std::time::Instant;
+
+pub struct ClockSettler {
+    kernel: Option<Kernel>,
+    sink: Option<crate::vk::Buffer>,
+    iters: u32,
+}
+
+/// What one `settle` saw: the busy kernel's first and last duration (their ratio is how far the
+/// clocks were from settled) and the wall time it took.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Settled {
+    pub first_ms: f64,
+    pub last_ms: f64,
+    pub wall_ms: f64,
+}
+
+const GROUPS: u32 = 4096;
+/// Busy kernels of about this long, back to back, for at least `MIN_WALL_MS`.
+const TARGET_MS: f64 = 2.0;
+const MIN_WALL_MS: f64 = 150.0;
+const MAX_WALL_MS: f64 = 3000.0;
+
+impl ClockSettler {
+    /// Does nothing on CPU devices, whose clocks are the host's.
+    pub fn new(ctx: &Context) -> Result<ClockSettler> {
+        if ctx.info.kind.contains("CPU") {
+            return Ok(ClockSettler { kernel: None, sink: None, iters: 0 });
+        }
+        let kernel = ctx.kernel(&KernelDesc::new("spin", crate::shaders::SPIN, 1, 4))?;
+        let sink = ctx.buffer("spin sink", 16, MemoryKind::Device)?;
+        Ok(ClockSettler { kernel: Some(kernel), sink: Some(sink), iters: 1 << 12 })
+    }
+
+    fn run(&self, ctx: &Context, iters: u32) -> Result<f64> {
+        let (Some(k), Some(sink)) = (&self.kernel, &self.sink) else {
+            return Ok(0.0);
+        };
+        let timer = ctx.timer(2)?;
+        let mut rec = ctx.recorder()?;
+        rec.reset_timer(&timer);
+        rec.timestamp(&timer, 0);
+        rec.dispatch(k, &[sink], &iters.to_le_bytes(), [GROUPS, 1, 1])?;
+        rec.timestamp(&timer, 1);
+        rec.submit_and_wait()?;
+        Ok(timer.elapsed_ms(&[(0, 1)])?[0])
+    }
+
+    /// Keeps the GPU busy until the busy kernel's duration is stable (three in a row within 1%)
+    /// and at least `MIN_WALL_MS` have passed.
+    pub fn settle(&mut self, ctx: &Context) -> Result<Settled> {
+        if self.kernel.is_none() {
+            return Ok(Settled::default());
+        }
+        let start = Instant::now();
+        // Size the kernel once: double the chain until one dispatch takes TARGET_MS.
+        let mut first = self.run(ctx, self.iters)?;
+        while first < TARGET_MS && self.iters < (1 << 26) {
+            self.iters *= 2;
+            first = self.run(ctx, self.iters)?;
+        }
+        let mut recent = vec![first];
+        loop {
+            let t = self.run(ctx, self.iters)?;
+            recent.push(t);
+            let wall = start.elapsed().as_secs_f64() * 1e3;
+            let last3 = &recent[recent.len().saturating_sub(3)..];
+            let (lo, hi) = last3
+                .iter()
+                .fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+            let stable = last3.len() == 3 && hi <= lo * 1.01;
+            if (stable && wall >= MIN_WALL_MS) || wall >= MAX_WALL_MS {
+                return Ok(Settled { first_ms: first, last_ms: t, wall_ms: wall });
+            }
+        }
+    }
+}
