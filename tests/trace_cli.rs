@@ -207,15 +207,22 @@ fn accuracy_reports_every_variant() {
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let variants = v["variants"].as_array().unwrap();
-    assert_eq!(
-        variants.len(),
-        6,
-        "2 intersectors x (2 GPU traversals + CPU)"
-    );
+    let ours = variants
+        .iter()
+        .filter(|v| ["gpu", "cpu"].iter().any(|b| v["backend"].as_str().unwrap().starts_with(b)))
+        .count();
+    assert_eq!(ours, 6, "2 intersectors x (2 GPU traversals + CPU)");
+    let embree = variants
+        .iter()
+        .filter(|v| v["backend"].as_str().unwrap().starts_with("embree"))
+        .count();
+    assert_eq!(embree, if cfg!(feature = "embree") { 2 } else { 0 }, "Embree default and robust");
     for var in variants {
         assert!(var["mrays_per_s"].as_f64().unwrap() > 0.0);
         assert!(var["all"]["must_hit"].as_u64().unwrap() > 100);
-        if var["intersector"] == "Watertight" {
+        // The watertight test on every backend, and Embree's robust mode: no false miss, hit or
+        // wrong triangle.
+        if var["intersector"] == "Watertight" || var["intersector"] == "robust" {
             // The watertight test, on every backend: no false miss, hit or wrong triangle.
             assert_eq!(var["all"]["false_misses"], 0, "{var}");
             assert_eq!(var["all"]["false_hits"], 0, "{var}");

@@ -7,7 +7,8 @@ use super::report::{after_warmup, median};
 use crate::grid::{build_cpu_with, BuildOptions, GpuScene};
 use crate::render::Camera;
 use crate::traverse::io::RayReader;
-use crate::traverse::{trace_cpu_all, Intersector, Query, TraceMode, TraceOptions, Tracer};
+use crate::peers::{embree::EmbreeScene, khr_rt::KhrRt};
+use crate::traverse::{trace_cpu_all, Hit, Intersector, Query, TraceMode, TraceOptions, Tracer};
 use anyhow::{bail, Context as _, Result};
 use serde::Serialize;
 use std::time::Instant;
@@ -15,7 +16,9 @@ use std::time::Instant;
 #[derive(Serialize)]
 pub struct VariantRow {
     pub backend: String,
-    pub intersector: Intersector,
+    /// gridray's `Watertight` or `Mt`; for the peers, Embree's `default` or `robust` flags and the
+    /// driver's own test (`driver`).
+    pub intersector: String,
     pub traversal: String,
     pub trace_ms: f64,
     pub mrays_per_s: f64,
@@ -74,7 +77,7 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
     );
     let aimed = kinds[2].clone();
 
-    let (ctx, kernels) = super::open_gpu(&a.gpu, 256)?;
+    let (ctx, kernels) = super::open_gpu_with(&a.gpu, 256, true)?;
     let gs = GpuScene::upload(&ctx, &scene)?;
     let (grid, _) = kernels.build(
         &ctx,
@@ -115,7 +118,7 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
             let (all, aimed_acc) = evaluate(&hits);
             rows.push(VariantRow {
                 backend: "gpu".into(),
-                intersector,
+                intersector: format!("{intersector:?}"),
                 traversal: format!("{mode:?}").to_lowercase(),
                 trace_ms: ms,
                 mrays_per_s: rays.len() as f64 / (ms * 1e3),
@@ -142,13 +145,62 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
         let (all, aimed_acc) = evaluate(&hits);
         rows.push(VariantRow {
             backend: format!("cpu ({} threads)", rayon::current_num_threads()),
-            intersector,
+            intersector: format!("{intersector:?}"),
             traversal: "-".into(),
             trace_ms: ms,
             mrays_per_s: rays.len() as f64 / (ms * 1e3),
             all,
             aimed: aimed_acc,
         });
+    }
+    // The peers, where this build and device have them, on the same rays and reference.
+    let mut peer_row = |backend: String, intersector: &str, times: Vec<f64>, hits: &[Hit]| {
+        let ms = median(times);
+        let (all, aimed_acc) = evaluate(hits);
+        rows.push(VariantRow {
+            backend,
+            intersector: intersector.into(),
+            traversal: "BVH".into(),
+            trace_ms: ms,
+            mrays_per_s: rays.len() as f64 / (ms * 1e3),
+            all,
+            aimed: aimed_acc,
+        });
+    };
+    match crate::peers::embree::unavailable_reason() {
+        Some(why) => eprintln!("gridray: no Embree rows: {why}"),
+        None => {
+            for robust in [false, true] {
+                let es = EmbreeScene::build(&scene, robust)?;
+                let mut hits = Vec::new();
+                let times = after_warmup(a.runs, || {
+                    let p = es.trace(&rays, false);
+                    hits = p.hits;
+                    Ok(p.ms)
+                })?;
+                let name = format!("embree ({} threads)", es.threads);
+                peer_row(name, if robust { "robust" } else { "default" }, times, &hits);
+            }
+        }
+    }
+    match ctx.ray_tracing_unavailable() {
+        Some(why) => eprintln!("gridray: no khr-rt row: {why}"),
+        None => {
+            let mut rt = KhrRt::build(&ctx, &gs)?;
+            let mut hits = Vec::new();
+            clock.settle(&ctx)?;
+            let times = after_warmup(a.runs, || {
+                let mut ms = 0.0;
+                hits.clear();
+                for chunk in rays.chunks(KhrRt::max_batch(&ctx)) {
+                    let p = rt.trace(&ctx, chunk, false)?;
+                    hits.extend(p.hits);
+                    ms += p.ms;
+                }
+                Ok(ms)
+            })?;
+            peer_row("khr-rt".into(), "driver", times, &hits);
+        }
     }
     ctx.check_validation()?;
     let report = AccuracyReport {
@@ -191,7 +243,7 @@ fn markdown(r: &AccuracyReport) -> String {
             .map(|x| format!("{} of {}", x.false_misses + x.wrong_ids, x.must_hit))
             .unwrap_or_else(|| "-".into());
         s.push_str(&format!(
-            "| {} | {:?} | {} | {:.3} | {:.1} | {:.2e} ({}/{}) | {:.2e} | {:.2e} | {:.1e} / {:.1e} / {:.1e} | {} | {} |\n",
+            "| {} | {} | {} | {:.3} | {:.1} | {:.2e} ({}/{}) | {:.2e} | {:.2e} | {:.1e} / {:.1e} / {:.1e} | {} | {} |\n",
             v.backend,
             v.intersector,
             v.traversal,

@@ -144,11 +144,10 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let (ctx, kernels) = super::open_gpu_with(&a.gpu, 256, a.peers)?;
     let mut tracer = Tracer::default();
     let mut clock = ClockSettler::new(&ctx)?;
-    let mut slowest_start = 1.0f64;
+    let mut settles = 0u32;
     let mut settle = |clock: &mut ClockSettler| -> Result<()> {
-        let s = clock.settle(&ctx)?;
-        if s.last_ms > 0.0 {
-            slowest_start = slowest_start.max(s.first_ms / s.last_ms);
+        if clock.settle(&ctx)?.wall_ms > 0.0 {
+            settles += 1;
         }
         Ok(())
     };
@@ -296,9 +295,9 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     bar.finish_and_clear();
     ctx.check_validation()?;
     let mut md = markdown(&ctx, a, &results);
-    if slowest_start > 1.0 {
+    if settles > 0 {
         md.push_str(&format!(
-            "\nThe GPU's clocks were settled before every timed block (src/cli/clock.rs); a busy kernel ran up to {slowest_start:.2}x slower at the start of a settle than once settled.\n"
+            "\nThe GPU was kept busy until its clocks settled before each of the {settles} timed blocks of gridray (and of the driver's pipeline), src/cli/clock.rs.\n"
         ));
     }
     if a.peers {
