@@ -244,6 +244,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 clock: "GPU timestamps",
                 unavailable: None,
                 build_ms: Some(stat(&gpu_builds)),
+                fast_build_ms: None,
                 memory_bytes: Some(grid.memory_bytes()),
                 sets: (0..sets.len())
                     .map(|k| j.set(k, &traced[k].gpu_ms, &traced[k].gpu_hits))
@@ -256,6 +257,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                     clock: "host wall",
                     unavailable: None,
                     build_ms: Some(stat(&cpu_builds)),
+                    fast_build_ms: None,
                     memory_bytes: None,
                     sets: (0..sets.len())
                         .map(|k| j.set(k, &[traced[k].cpu_ms], &traced[k].cpu_hits))

@@ -33,6 +33,9 @@ pub struct BackendResult {
     pub clock: &'static str,
     pub unavailable: Option<String>,
     pub build_ms: Option<Stat>,
+    /// The driver's `PREFER_FAST_BUILD` build, timed but not traced.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fast_build_ms: Option<Stat>,
     pub memory_bytes: Option<u64>,
     pub sets: Vec<BackendSet>,
 }
@@ -45,6 +48,7 @@ impl BackendResult {
             clock: "",
             unavailable: Some(why),
             build_ms: None,
+            fast_build_ms: None,
             memory_bytes: None,
             sets: Vec::new(),
         }
@@ -128,6 +132,7 @@ pub fn embree(j: &Judged<'_>, runs: u32, robust: bool) -> Result<BackendResult> 
         clock: "host wall",
         unavailable: None,
         build_ms: Some(stat(&builds)),
+        fast_build_ms: None,
         memory_bytes: None,
         sets,
     })
@@ -151,6 +156,8 @@ pub fn khr_rt(
         rt.rebuild(ctx, gs)?;
         Ok(rt.build_ms())
     })?;
+    clock.settle(ctx)?;
+    let fast_builds = after_warmup(runs, || KhrRt::fast_build_ms(ctx, gs))?;
     let batch = KhrRt::max_batch(ctx);
     let sets = j.trace_all(runs, || clock.settle(ctx).map(|_| ()), |rays| {
         // Sets larger than one binding go in several launches; their GPU times add up.
@@ -171,6 +178,7 @@ pub fn khr_rt(
         clock: "GPU timestamps",
         unavailable: None,
         build_ms: Some(stat(&builds)),
+        fast_build_ms: Some(stat(&fast_builds)),
         memory_bytes: Some(rt.memory_bytes()),
         sets,
     })
@@ -186,7 +194,8 @@ fn errors(a: &Accuracy) -> String {
 pub fn markdown<'a>(scenes: impl Iterator<Item = (&'a str, &'a [BackendResult])>) -> String {
     let mut s = String::from(
         "\nPeers on the same rays (Mrays/s; build ms; errors = false misses + false hits + wrong triangles \
-         of the sampled rays with a well-defined float64 answer; x = gridray GPU / backend, above 1 gridray is faster):\n\n\
+         of the sampled rays with a well-defined float64 answer; x = gridray GPU / backend, above 1 gridray is faster; \
+         khr-rt traces its PREFER_FAST_TRACE structure, and its PREFER_FAST_BUILD build is timed beside it):\n\n\
          | scene | backend | device | clock | build ms | inside | outside | random | build x | inside x | outside x | random x | errors inside | errors outside | errors random |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
@@ -198,7 +207,10 @@ pub fn markdown<'a>(scenes: impl Iterator<Item = (&'a str, &'a [BackendResult])>
                 continue;
             }
             let mrays: Vec<String> = r.sets.iter().map(|x| format!("{:.1}", x.mrays_per_s)).collect();
-            let build = r.build_ms.map(|b| format!("{:.3}", b.median)).unwrap_or_else(|| "-".into());
+            let mut build = r.build_ms.map(|b| format!("{:.3}", b.median)).unwrap_or_else(|| "-".into());
+            if let Some(f) = r.fast_build_ms {
+                build.push_str(&format!(" (fast build {:.3})", f.median));
+            }
             let build_x = match (base.and_then(|b| b.build_ms), r.build_ms) {
                 (Some(g), Some(p)) => format!("{:.2}", p.median / g.median),
                 _ => "-".into(),

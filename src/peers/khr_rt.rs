@@ -21,7 +21,7 @@ impl KhrRt {
         if let Some(why) = ctx.ray_tracing_unavailable() {
             anyhow::bail!("the khr-rt backend is unavailable: {why}");
         }
-        let scene = ctx.build_rt_scene(&gs.verts, gs.vertices, &gs.indices, gs.triangles)?;
+        let scene = ctx.build_rt_scene(&gs.verts, gs.vertices, &gs.indices, gs.triangles, false)?;
         let closest = ctx.rt_pipeline(false)?;
         Ok(KhrRt {
             scene,
@@ -30,10 +30,19 @@ impl KhrRt {
         })
     }
 
-    /// Rebuilds the acceleration structures (for repeated build timings).
+    /// Rebuilds the acceleration structures that are traced (`PREFER_FAST_TRACE`), for repeated
+    /// build timings.
     pub fn rebuild(&mut self, ctx: &Context, gs: &GpuScene) -> Result<()> {
-        self.scene = ctx.build_rt_scene(&gs.verts, gs.vertices, &gs.indices, gs.triangles)?;
+        self.scene = ctx.build_rt_scene(&gs.verts, gs.vertices, &gs.indices, gs.triangles, false)?;
         Ok(())
+    }
+
+    /// GPU time of a build with `PREFER_FAST_BUILD`, the driver's quickest structure (not traced
+    /// here): the fair figure beside a build-time comparison.
+    pub fn fast_build_ms(ctx: &Context, gs: &GpuScene) -> Result<f64> {
+        Ok(ctx
+            .build_rt_scene(&gs.verts, gs.vertices, &gs.indices, gs.triangles, true)?
+            .build_ms)
     }
 
     /// GPU time of the last build, bottom and top level together.

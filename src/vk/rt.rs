@@ -169,11 +169,12 @@ impl Context {
         ty: vk::AccelerationStructureTypeKHR,
         geom: &[vk::AccelerationStructureGeometryKHR],
         count: u32,
+        flags: vk::BuildAccelerationStructureFlagsKHR,
     ) -> Result<(Accel, Buffer, vk::DeviceAddress)> {
         let rt = self.rt()?;
         let info = vk::AccelerationStructureBuildGeometryInfoKHR::default()
             .ty(ty)
-            .flags(vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE)
+            .flags(flags)
             .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
             .geometries(geom);
         let mut sizes = vk::AccelerationStructureBuildSizesInfoKHR::default();
@@ -226,13 +227,20 @@ impl Context {
 
     /// Builds both levels over `triangles` triangles of `indices` into `verts` (tightly packed
     /// float32 xyz and uint32 triples, as [`crate::grid::GpuScene`] holds them), timing each level.
+    /// `fast_build` asks the driver for `PREFER_FAST_BUILD` instead of `PREFER_FAST_TRACE`.
     pub fn build_rt_scene(
         &self,
         verts: &Buffer,
         vertices: u32,
         indices: &Buffer,
         triangles: u32,
+        fast_build: bool,
     ) -> Result<RtScene> {
+        let flags = if fast_build {
+            vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_BUILD
+        } else {
+            vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE
+        };
         if triangles == 0 || vertices == 0 {
             bail!("the driver's acceleration structure needs at least one triangle");
         }
@@ -256,6 +264,7 @@ impl Context {
             vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL,
             &blas_geom,
             triangles,
+            flags,
         )?;
 
         // VkAccelerationStructureInstanceKHR: a 3x4 row-major transform, then
@@ -267,8 +276,8 @@ impl Context {
             }
         }
         instance.extend_from_slice(&(0xffu32 << 24).to_le_bytes());
-        let flags = vk::GeometryInstanceFlagsKHR::TRIANGLE_FACING_CULL_DISABLE.as_raw();
-        instance.extend_from_slice(&(flags << 24).to_le_bytes());
+        let cull_off = vk::GeometryInstanceFlagsKHR::TRIANGLE_FACING_CULL_DISABLE.as_raw();
+        instance.extend_from_slice(&(cull_off << 24).to_le_bytes());
         instance.extend_from_slice(&blas.address.to_le_bytes());
         let instances = self.upload("top-level instance", &instance)?;
         let inst_data = vk::AccelerationStructureGeometryInstancesDataKHR::default()
@@ -287,6 +296,7 @@ impl Context {
             vk::AccelerationStructureTypeKHR::TOP_LEVEL,
             &tlas_geom,
             1,
+            flags,
         )?;
 
         let rt = self.rt()?;
@@ -310,7 +320,7 @@ impl Context {
                      count| {
             let info = vk::AccelerationStructureBuildGeometryInfoKHR::default()
                 .ty(ty)
-                .flags(vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE)
+                .flags(flags)
                 .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
                 .geometries(geom)
                 .dst_acceleration_structure(dst.raw)
