@@ -264,9 +264,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                         .collect(),
                 });
             }
+            // The GPU peer first: Embree's worker threads keep spinning for a while after it
+            // returns, which slowed the driver's acceleration-structure builds that came next.
+            let khr = super::peers::khr_rt(&ctx, &gs, &j, a.runs, &mut clock)?;
             rows.push(super::peers::embree(&j, a.runs, false)?);
             rows.push(super::peers::embree(&j, a.runs, true)?);
-            rows.push(super::peers::khr_rt(&ctx, &gs, &j, a.runs, &mut clock)?);
+            rows.push(khr);
             rows
         } else {
             Vec::new()

@@ -153,11 +153,13 @@ pub fn khr_rt(
     let mut rt = KhrRt::build(ctx, gs)?;
     clock.settle(ctx)?;
     let builds = after_warmup(runs, || {
-        rt.rebuild(ctx, gs)?;
+        rt.rebuild(ctx)?;
         Ok(rt.build_ms())
     })?;
+    let mut fast = KhrRt::fast_build(ctx, gs)?;
     clock.settle(ctx)?;
-    let fast_builds = after_warmup(runs, || KhrRt::fast_build_ms(ctx, gs))?;
+    let fast_builds = after_warmup(runs, || fast.rebuild(ctx))?;
+    drop(fast);
     let batch = KhrRt::max_batch(ctx);
     let sets = j.trace_all(runs, || clock.settle(ctx).map(|_| ()), |rays| {
         // Sets larger than one binding go in several launches; their GPU times add up.

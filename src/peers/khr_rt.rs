@@ -8,6 +8,17 @@ use crate::traverse::{Hit, Ray};
 use crate::vk::{Context, MemoryKind, RtPipeline, RtScene};
 use anyhow::Result;
 
+/// The driver's structures built for speed of construction.
+pub struct FastBuild(RtScene);
+
+impl FastBuild {
+    /// Builds again in place; returns the GPU time of both levels.
+    pub fn rebuild(&mut self, ctx: &Context) -> Result<f64> {
+        ctx.rebuild_rt_scene(&mut self.0)?;
+        Ok(self.0.build_ms)
+    }
+}
+
 pub struct KhrRt {
     scene: RtScene,
     closest: RtPipeline,
@@ -30,19 +41,21 @@ impl KhrRt {
         })
     }
 
-    /// Rebuilds the acceleration structures that are traced (`PREFER_FAST_TRACE`), for repeated
-    /// build timings.
-    pub fn rebuild(&mut self, ctx: &Context, gs: &GpuScene) -> Result<()> {
-        self.scene = ctx.build_rt_scene(&gs.verts, gs.vertices, &gs.indices, gs.triangles, false)?;
-        Ok(())
+    /// Rebuilds the traced structures (`PREFER_FAST_TRACE`) in place, for repeated build timings.
+    pub fn rebuild(&mut self, ctx: &Context) -> Result<()> {
+        ctx.rebuild_rt_scene(&mut self.scene)
     }
 
-    /// GPU time of a build with `PREFER_FAST_BUILD`, the driver's quickest structure (not traced
-    /// here): the fair figure beside a build-time comparison.
-    pub fn fast_build_ms(ctx: &Context, gs: &GpuScene) -> Result<f64> {
-        Ok(ctx
-            .build_rt_scene(&gs.verts, gs.vertices, &gs.indices, gs.triangles, true)?
-            .build_ms)
+    /// Structures built with `PREFER_FAST_BUILD`, the driver's quickest (timed, not traced here):
+    /// the fair figure beside a build-time comparison. Rebuild them with [`FastBuild::rebuild`].
+    pub fn fast_build(ctx: &Context, gs: &GpuScene) -> Result<FastBuild> {
+        Ok(FastBuild(ctx.build_rt_scene(
+            &gs.verts,
+            gs.vertices,
+            &gs.indices,
+            gs.triangles,
+            true,
+        )?))
     }
 
     /// GPU time of the last build, bottom and top level together.

@@ -92,6 +92,10 @@ impl Drop for Accel {
 pub struct RtScene {
     blas: Accel,
     tlas: Accel,
+    /// Each level's scratch buffer and its aligned address, kept for rebuilds.
+    scratch: [(Buffer, vk::DeviceAddress); 2],
+    _instances: Buffer,
+    inputs: RtInputs,
     /// GPU time of the bottom-level build, the top-level build, and both.
     pub blas_ms: f64,
     pub tlas_ms: f64,
@@ -102,6 +106,49 @@ impl RtScene {
     /// Bytes of both structures as the driver sized them.
     pub fn memory_bytes(&self) -> u64 {
         self.blas.buffer.size + self.tlas.buffer.size
+    }
+}
+
+/// What both levels are built from: device addresses of the scene's buffers and the instance.
+#[derive(Clone, Copy)]
+struct RtInputs {
+    verts: vk::DeviceAddress,
+    indices: vk::DeviceAddress,
+    vertices: u32,
+    triangles: u32,
+    instances: vk::DeviceAddress,
+    flags: vk::BuildAccelerationStructureFlagsKHR,
+}
+
+impl RtInputs {
+    fn blas_geometry(&self) -> [vk::AccelerationStructureGeometryKHR<'static>; 1] {
+        let tri = vk::AccelerationStructureGeometryTrianglesDataKHR::default()
+            .vertex_format(vk::Format::R32G32B32_SFLOAT)
+            .vertex_data(vk::DeviceOrHostAddressConstKHR {
+                device_address: self.verts,
+            })
+            .vertex_stride(12)
+            .max_vertex(self.vertices - 1)
+            .index_type(vk::IndexType::UINT32)
+            .index_data(vk::DeviceOrHostAddressConstKHR {
+                device_address: self.indices,
+            });
+        [vk::AccelerationStructureGeometryKHR::default()
+            .geometry_type(vk::GeometryTypeKHR::TRIANGLES)
+            .geometry(vk::AccelerationStructureGeometryDataKHR { triangles: tri })
+            .flags(vk::GeometryFlagsKHR::OPAQUE)]
+    }
+
+    fn tlas_geometry(&self) -> [vk::AccelerationStructureGeometryKHR<'static>; 1] {
+        let inst = vk::AccelerationStructureGeometryInstancesDataKHR::default()
+            .array_of_pointers(false)
+            .data(vk::DeviceOrHostAddressConstKHR {
+                device_address: self.instances,
+            });
+        [vk::AccelerationStructureGeometryKHR::default()
+            .geometry_type(vk::GeometryTypeKHR::INSTANCES)
+            .geometry(vk::AccelerationStructureGeometryDataKHR { instances: inst })
+            .flags(vk::GeometryFlagsKHR::OPAQUE)]
     }
 }
 
@@ -244,29 +291,21 @@ impl Context {
         if triangles == 0 || vertices == 0 {
             bail!("the driver's acceleration structure needs at least one triangle");
         }
-        let tri = vk::AccelerationStructureGeometryTrianglesDataKHR::default()
-            .vertex_format(vk::Format::R32G32B32_SFLOAT)
-            .vertex_data(vk::DeviceOrHostAddressConstKHR {
-                device_address: verts.device_address(),
-            })
-            .vertex_stride(12)
-            .max_vertex(vertices - 1)
-            .index_type(vk::IndexType::UINT32)
-            .index_data(vk::DeviceOrHostAddressConstKHR {
-                device_address: indices.device_address(),
-            });
-        let blas_geom = [vk::AccelerationStructureGeometryKHR::default()
-            .geometry_type(vk::GeometryTypeKHR::TRIANGLES)
-            .geometry(vk::AccelerationStructureGeometryDataKHR { triangles: tri })
-            .flags(vk::GeometryFlagsKHR::OPAQUE)];
+        let inputs = RtInputs {
+            verts: verts.device_address(),
+            indices: indices.device_address(),
+            vertices,
+            triangles,
+            instances: 0,
+            flags,
+        };
         let (blas, blas_scratch, blas_scratch_addr) = self.new_accel(
             "bottom-level acceleration structure",
             vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL,
-            &blas_geom,
+            &inputs.blas_geometry(),
             triangles,
             flags,
         )?;
-
         // VkAccelerationStructureInstanceKHR: a 3x4 row-major transform, then
         // customIndex:24 | mask:8, sbtOffset:24 | flags:8, and the bottom level's address.
         let mut instance = Vec::with_capacity(64);
@@ -280,36 +319,56 @@ impl Context {
         instance.extend_from_slice(&(cull_off << 24).to_le_bytes());
         instance.extend_from_slice(&blas.address.to_le_bytes());
         let instances = self.upload("top-level instance", &instance)?;
-        let inst_data = vk::AccelerationStructureGeometryInstancesDataKHR::default()
-            .array_of_pointers(false)
-            .data(vk::DeviceOrHostAddressConstKHR {
-                device_address: instances.device_address(),
-            });
-        let tlas_geom = [vk::AccelerationStructureGeometryKHR::default()
-            .geometry_type(vk::GeometryTypeKHR::INSTANCES)
-            .geometry(vk::AccelerationStructureGeometryDataKHR {
-                instances: inst_data,
-            })
-            .flags(vk::GeometryFlagsKHR::OPAQUE)];
+        let inputs = RtInputs {
+            instances: instances.device_address(),
+            ..inputs
+        };
         let (tlas, tlas_scratch, tlas_scratch_addr) = self.new_accel(
             "top-level acceleration structure",
             vk::AccelerationStructureTypeKHR::TOP_LEVEL,
-            &tlas_geom,
+            &inputs.tlas_geometry(),
             1,
             flags,
         )?;
+        let mut scene = RtScene {
+            blas,
+            tlas,
+            scratch: [(blas_scratch, blas_scratch_addr), (tlas_scratch, tlas_scratch_addr)],
+            _instances: instances,
+            inputs,
+            blas_ms: 0.0,
+            tlas_ms: 0.0,
+            build_ms: 0.0,
+        };
+        self.rebuild_rt_scene(&mut scene)?;
+        Ok(scene)
+    }
 
+    /// Builds both levels again into the structures and scratch memory they already have (what a
+    /// renderer does per frame), timing each level; nothing is allocated.
+    pub fn rebuild_rt_scene(&self, scene: &mut RtScene) -> Result<()> {
         let rt = self.rt()?;
+        let inputs = scene.inputs;
         let timer = self.timer(3)?;
         let mut rec = self.recorder()?;
         rec.reset_timer(&timer);
-        // The uploads of vertices, indices and the instance came from transfers.
+        // The inputs came from transfers; an earlier build or trace may still touch the structures.
         rec.memory_barrier(
             (
-                vk::PipelineStageFlags::TRANSFER | vk::PipelineStageFlags::COMPUTE_SHADER,
-                vk::AccessFlags::TRANSFER_WRITE | vk::AccessFlags::SHADER_WRITE,
+                vk::PipelineStageFlags::TRANSFER
+                    | vk::PipelineStageFlags::COMPUTE_SHADER
+                    | RT_SHADER
+                    | AS_BUILD,
+                vk::AccessFlags::TRANSFER_WRITE
+                    | vk::AccessFlags::SHADER_WRITE
+                    | vk::AccessFlags::ACCELERATION_STRUCTURE_WRITE_KHR,
             ),
-            (AS_BUILD, vk::AccessFlags::SHADER_READ),
+            (
+                AS_BUILD,
+                vk::AccessFlags::SHADER_READ
+                    | vk::AccessFlags::ACCELERATION_STRUCTURE_READ_KHR
+                    | vk::AccessFlags::ACCELERATION_STRUCTURE_WRITE_KHR,
+            ),
         );
         rec.timestamp(&timer, 0);
         let build = |rec: &mut Recorder<'_>,
@@ -320,7 +379,7 @@ impl Context {
                      count| {
             let info = vk::AccelerationStructureBuildGeometryInfoKHR::default()
                 .ty(ty)
-                .flags(flags)
+                .flags(inputs.flags)
                 .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
                 .geometries(geom)
                 .dst_acceleration_structure(dst.raw)
@@ -336,10 +395,10 @@ impl Context {
         build(
             &mut rec,
             vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL,
-            &blas_geom,
-            &blas,
-            blas_scratch_addr,
-            triangles,
+            &inputs.blas_geometry(),
+            &scene.blas,
+            scene.scratch[0].1,
+            inputs.triangles,
         );
         rec.memory_barrier(
             (AS_BUILD, vk::AccessFlags::ACCELERATION_STRUCTURE_WRITE_KHR),
@@ -349,9 +408,9 @@ impl Context {
         build(
             &mut rec,
             vk::AccelerationStructureTypeKHR::TOP_LEVEL,
-            &tlas_geom,
-            &tlas,
-            tlas_scratch_addr,
+            &inputs.tlas_geometry(),
+            &scene.tlas,
+            scene.scratch[1].1,
             1,
         );
         rec.memory_barrier(
@@ -362,14 +421,10 @@ impl Context {
         rec.submit_and_wait()
             .context("building the driver's acceleration structures")?;
         let ms = timer.elapsed_ms(&[(0, 1), (1, 2), (0, 2)])?;
-        drop((blas_scratch, tlas_scratch, instances));
-        Ok(RtScene {
-            blas,
-            tlas,
-            blas_ms: ms[0],
-            tlas_ms: ms[1],
-            build_ms: ms[2],
-        })
+        scene.blas_ms = ms[0];
+        scene.tlas_ms = ms[1];
+        scene.build_ms = ms[2];
+        Ok(())
     }
 
     /// The peer's pipeline: closest hit, or with `any_hit` the first hit the driver accepts.
