@@ -29,7 +29,11 @@ fn main() {
         };
         // Ray-tracing stages of one pipeline share a stem; the extension keeps their names apart.
         let stem = path.file_stem().unwrap().to_str().unwrap();
-        let name = if ext == "comp" { stem.to_string() } else { format!("{stem}_{ext}") };
+        let name = if ext == "comp" {
+            stem.to_string()
+        } else {
+            format!("{stem}_{ext}")
+        };
         let text = fs::read_to_string(path).unwrap();
         let mut opts = shaderc::CompileOptions::new().unwrap();
         opts.set_target_env(
@@ -49,13 +53,7 @@ fn main() {
                 .map_err(|e| format!("{}: {e}", p.display()))
         });
         let file = path.display().to_string();
-        match compiler.compile_into_spirv(
-            &text,
-            kind,
-            &file,
-            "main",
-            Some(&opts),
-        ) {
+        match compiler.compile_into_spirv(&text, kind, &file, "main", Some(&opts)) {
             Ok(art) => {
                 if art.get_num_warnings() > 0 {
                     println!(

@@ -36,19 +36,54 @@ fn special_rays(scene: &Scene) -> Vec<Ray> {
             d[axis] = sign;
             let mut o = c;
             o[axis] -= sign * 2.0 * ext;
-            rays.push(Ray { origin: o, tmin: 0.0, dir: d, tmax: f32::INFINITY });
+            rays.push(Ray {
+                origin: o,
+                tmin: 0.0,
+                dir: d,
+                tmax: f32::INFINITY,
+            });
             // The same ray from the far side, counting hits from 4 extents behind its origin.
             let mut o2 = c;
             o2[axis] += sign * 2.0 * ext;
-            rays.push(Ray { origin: o2, tmin: -4.0 * ext, dir: d, tmax: f32::INFINITY });
+            rays.push(Ray {
+                origin: o2,
+                tmin: -4.0 * ext,
+                dir: d,
+                tmax: f32::INFINITY,
+            });
         }
     }
     let bad = [
-        Ray { origin: [f32::NAN, 0.0, 0.0], tmin: 0.0, dir: [1.0, 0.0, 0.0], tmax: f32::INFINITY },
-        Ray { origin: c, tmin: 0.0, dir: [0.0, 0.0, 0.0], tmax: f32::INFINITY },
-        Ray { origin: c, tmin: 0.0, dir: [f32::INFINITY, 1.0, 0.0], tmax: f32::INFINITY },
-        Ray { origin: c, tmin: 2.0, dir: [1.0, 0.0, 0.0], tmax: 1.0 },
-        Ray { origin: c, tmin: f32::NAN, dir: [1.0, 0.0, 0.0], tmax: f32::INFINITY },
+        Ray {
+            origin: [f32::NAN, 0.0, 0.0],
+            tmin: 0.0,
+            dir: [1.0, 0.0, 0.0],
+            tmax: f32::INFINITY,
+        },
+        Ray {
+            origin: c,
+            tmin: 0.0,
+            dir: [0.0, 0.0, 0.0],
+            tmax: f32::INFINITY,
+        },
+        Ray {
+            origin: c,
+            tmin: 0.0,
+            dir: [f32::INFINITY, 1.0, 0.0],
+            tmax: f32::INFINITY,
+        },
+        Ray {
+            origin: c,
+            tmin: 2.0,
+            dir: [1.0, 0.0, 0.0],
+            tmax: 1.0,
+        },
+        Ray {
+            origin: c,
+            tmin: f32::NAN,
+            dir: [1.0, 0.0, 0.0],
+            tmax: f32::INFINITY,
+        },
     ];
     rays.extend(bad);
     rays
@@ -57,7 +92,11 @@ fn special_rays(scene: &Scene) -> Vec<Ray> {
 /// Checks one backend's closest hits on every scene; `trace` maps (scene index, rays) to hits.
 /// `watertight`: the backend claims not to let rays through shared edges and vertices, so rays
 /// aimed exactly at them must hit like every other ray.
-fn check_backend(name: &str, watertight: bool, mut trace: impl FnMut(usize, &Scene, &[Ray], bool) -> Vec<Hit>) {
+fn check_backend(
+    name: &str,
+    watertight: bool,
+    mut trace: impl FnMut(usize, &Scene, &[Ray], bool) -> Vec<Hit>,
+) {
     for (si, scene) in scenes().iter().enumerate() {
         let cam = cameras::default_view(scene);
         let (rays, kinds) = generate_rays(scene, &cam, 48, 1500);
@@ -68,7 +107,10 @@ fn check_backend(name: &str, watertight: bool, mut trace: impl FnMut(usize, &Sce
             let h = &hits[range];
             let acc = Reference::new(scene, r, 400).evaluate(scene, r, h);
             println!("{name} on {} ({kind}): {acc:?}", scene.name);
-            assert!(acc.rays > 300, "{name}: too few rays with a defined answer: {acc:?}");
+            assert!(
+                acc.rays > 300,
+                "{name}: too few rays with a defined answer: {acc:?}"
+            );
             let errors = acc.false_misses + acc.false_hits + acc.wrong_ids;
             // A test that is not watertight lets rays aimed exactly at shared vertices and edges
             // slip through a crack to a surface behind: that is the only error allowed, and only
@@ -78,10 +120,22 @@ fn check_backend(name: &str, watertight: bool, mut trace: impl FnMut(usize, &Sce
                 // Random soup triangles meet rays at grazing angles, where t from a ratio of float32
                 // determinants loses digits (1.6e-4 seen with Embree): a looser bound than a
                 // well-conditioned hit needs, still far below any wrong-surface error.
-                assert!(acc.t_rel_err_max < 1e-3, "{name} on {} ({kind}): {acc:?}", scene.name);
+                assert!(
+                    acc.t_rel_err_max < 1e-3,
+                    "{name} on {} ({kind}): {acc:?}",
+                    scene.name
+                );
             } else {
-                assert_eq!(acc.false_hits, 0, "{name} on {} ({kind}): {acc:?}", scene.name);
-                assert!(errors * 10 <= acc.rays, "{name} on {} ({kind}): {acc:?}", scene.name);
+                assert_eq!(
+                    acc.false_hits, 0,
+                    "{name} on {} ({kind}): {acc:?}",
+                    scene.name
+                );
+                assert!(
+                    errors * 10 <= acc.rays,
+                    "{name} on {} ({kind}): {acc:?}",
+                    scene.name
+                );
             }
         }
 
@@ -91,13 +145,27 @@ fn check_backend(name: &str, watertight: bool, mut trace: impl FnMut(usize, &Sce
         let want = trace_cpu_all(scene, &grid, &special, Query::default());
         let got = trace(si, scene, &special, false);
         for (i, (w, g)) in want.iter().zip(&got).enumerate() {
-            assert_eq!(w.is_hit(), g.is_hit(), "{name} on {}: ray {i} {:?}: {g:?} vs {w:?}", scene.name, special[i]);
+            assert_eq!(
+                w.is_hit(),
+                g.is_hit(),
+                "{name} on {}: ray {i} {:?}: {g:?} vs {w:?}",
+                scene.name,
+                special[i]
+            );
             if w.is_hit() {
-                assert!((w.t - g.t).abs() <= 1e-4 * w.t.abs().max(1.0), "{name}: ray {i}: t {} vs {}", g.t, w.t);
+                assert!(
+                    (w.t - g.t).abs() <= 1e-4 * w.t.abs().max(1.0),
+                    "{name}: ray {i}: t {} vs {}",
+                    g.t,
+                    w.t
+                );
             }
         }
         let invalid = special.len() - 5..special.len();
-        assert!(got[invalid].iter().all(|h| *h == Hit::NONE), "{name}: invalid rays must be misses");
+        assert!(
+            got[invalid].iter().all(|h| *h == Hit::NONE),
+            "{name}: invalid rays must be misses"
+        );
 
         // Occlusion: blocked exactly when the closest-hit query finds something, on segments
         // ending halfway to the closest hit and just past it.
@@ -107,13 +175,32 @@ fn check_backend(name: &str, watertight: bool, mut trace: impl FnMut(usize, &Sce
             .zip(&closest)
             .enumerate()
             .filter(|(_, (_, h))| h.is_hit())
-            .map(|(i, (r, h))| Ray { tmax: if i % 2 == 0 { h.t * 0.5 } else { h.t * 1.01 }, ..*r })
+            .map(|(i, (r, h))| Ray {
+                tmax: if i % 2 == 0 { h.t * 0.5 } else { h.t * 1.01 },
+                ..*r
+            })
             .collect();
         let blocked = trace(si, scene, &segments, true);
-        let want = trace_cpu_all(scene, &grid, &segments, Query { any_hit: true, ..Default::default() });
-        let differ = blocked.iter().zip(&want).filter(|(a, b)| a.is_hit() != b.is_hit()).count();
+        let want = trace_cpu_all(
+            scene,
+            &grid,
+            &segments,
+            Query {
+                any_hit: true,
+                ..Default::default()
+            },
+        );
+        let differ = blocked
+            .iter()
+            .zip(&want)
+            .filter(|(a, b)| a.is_hit() != b.is_hit())
+            .count();
         // Segments ending within float precision of a surface may go either way.
-        assert!(differ * 200 <= segments.len(), "{name}: {differ} of {} occlusion answers differ", segments.len());
+        assert!(
+            differ * 200 <= segments.len(),
+            "{name}: {differ} of {} occlusion answers differ",
+            segments.len()
+        );
     }
 }
 
@@ -122,10 +209,15 @@ fn check_backend(name: &str, watertight: bool, mut trace: impl FnMut(usize, &Sce
 fn embree_matches_the_reference() {
     use gridray::peers::embree::EmbreeScene;
     for robust in [true, false] {
-        let built: Vec<EmbreeScene> = scenes().iter().map(|s| EmbreeScene::build(s, robust).expect("Embree build")).collect();
+        let built: Vec<EmbreeScene> = scenes()
+            .iter()
+            .map(|s| EmbreeScene::build(s, robust).expect("Embree build"))
+            .collect();
         assert!(built.iter().all(|b| b.build_ms > 0.0 && b.robust == robust));
         let name = if robust { "embree-robust" } else { "embree" };
-        check_backend(name, robust, |si, _, rays, any| built[si].trace(rays, any).hits);
+        check_backend(name, robust, |si, _, rays, any| {
+            built[si].trace(rays, any).hits
+        });
     }
 }
 
@@ -134,24 +226,48 @@ fn embree_matches_the_reference() {
 fn embree_is_reported_unavailable_without_the_feature() {
     use gridray::peers::embree::{unavailable_reason, EmbreeScene};
     let why = unavailable_reason().expect("no Embree in this build");
-    assert!(why.contains("--features embree") && why.contains("libembree-dev"), "{why}");
-    let err = EmbreeScene::build(&common::single(), true).err().expect("must fail").to_string();
+    assert!(
+        why.contains("--features embree") && why.contains("libembree-dev"),
+        "{why}"
+    );
+    let err = EmbreeScene::build(&common::single(), true)
+        .err()
+        .expect("must fail")
+        .to_string();
     assert!(err.contains("--features embree"), "{err}");
     let dir = tempfile::tempdir().unwrap();
     let (rays, hits) = (dir.path().join("r.bin"), dir.path().join("h.bin"));
     gridray::traverse::io::write_rays(&rays, &special_rays(&common::single())).unwrap();
     let o = run_gridray(
-        &["trace", "builtin", "--rays", rays.to_str().unwrap(), "--hits", hits.to_str().unwrap(), "--backend", "embree"],
+        &[
+            "trace",
+            "builtin",
+            "--rays",
+            rays.to_str().unwrap(),
+            "--hits",
+            hits.to_str().unwrap(),
+            "--backend",
+            "embree",
+        ],
         false,
     );
     assert_eq!(o.status.code(), Some(1), "{}", output_text(&o));
-    assert!(output_text(&o).contains("libembree-dev"), "{}", output_text(&o));
-    assert!(!hits.exists(), "nothing may be written when the backend is unavailable");
+    assert!(
+        output_text(&o).contains("libembree-dev"),
+        "{}",
+        output_text(&o)
+    );
+    assert!(
+        !hits.exists(),
+        "nothing may be written when the backend is unavailable"
+    );
 }
 
 fn rt_context() -> Context {
     let mut opts = ContextOptions::from_env();
-    opts.validate = std::env::var("GRIDRAY_VALIDATE").map(|v| v != "0").unwrap_or(true);
+    opts.validate = std::env::var("GRIDRAY_VALIDATE")
+        .map(|v| v != "0")
+        .unwrap_or(true);
     opts.ray_tracing = true;
     Context::new(&opts).expect("no usable Vulkan device: run scripts/deps.sh first")
 }
@@ -159,18 +275,39 @@ fn rt_context() -> Context {
 #[test]
 fn khr_rt_matches_the_reference_where_the_device_has_it() {
     let ctx = rt_context();
-    let uploaded: Vec<GpuScene> = scenes().iter().map(|s| GpuScene::upload(&ctx, s).unwrap()).collect();
+    let uploaded: Vec<GpuScene> = scenes()
+        .iter()
+        .map(|s| GpuScene::upload(&ctx, s).unwrap())
+        .collect();
     if let Some(why) = ctx.ray_tracing_unavailable() {
-        let err = KhrRt::build(&ctx, &uploaded[0]).err().expect("must fail").to_string();
-        assert!(err.contains("unavailable") && err.contains("VK_KHR_ray_tracing_pipeline"), "{err}");
+        let err = KhrRt::build(&ctx, &uploaded[0])
+            .err()
+            .expect("must fail")
+            .to_string();
+        assert!(
+            err.contains("unavailable") && err.contains("VK_KHR_ray_tracing_pipeline"),
+            "{err}"
+        );
         println!("skipping the khr-rt comparison: {why}");
         return;
     }
-    let mut built: Vec<KhrRt> = uploaded.iter().map(|g| KhrRt::build(&ctx, g).expect("driver build")).collect();
-    assert!(built.iter().all(|b| b.build_ms() > 0.0 && b.memory_bytes() > 0));
-    check_backend("khr-rt", false, |si, _, rays, any| built[si].trace(&ctx, rays, any).expect("trace").hits);
+    let mut built: Vec<KhrRt> = uploaded
+        .iter()
+        .map(|g| KhrRt::build(&ctx, g).expect("driver build"))
+        .collect();
+    assert!(built
+        .iter()
+        .all(|b| b.build_ms() > 0.0 && b.memory_bytes() > 0));
+    check_backend("khr-rt", false, |si, _, rays, any| {
+        built[si].trace(&ctx, rays, any).expect("trace").hits
+    });
     let msgs = ctx.validation_messages();
-    assert!(msgs.is_empty(), "{} validation message(s):\n{}", msgs.len(), msgs.join("\n"));
+    assert!(
+        msgs.is_empty(),
+        "{} validation message(s):\n{}",
+        msgs.len(),
+        msgs.join("\n")
+    );
 }
 
 #[test]
@@ -183,7 +320,17 @@ fn trace_cli_runs_each_peer_or_says_why_not() {
     let run = |backend: &str| {
         let hits = dir.path().join(format!("{backend}.bin"));
         let o = run_gridray(
-            &["trace", "builtin", "--rays", rays_path.to_str().unwrap(), "--hits", hits.to_str().unwrap(), "--backend", backend, "--json"],
+            &[
+                "trace",
+                "builtin",
+                "--rays",
+                rays_path.to_str().unwrap(),
+                "--hits",
+                hits.to_str().unwrap(),
+                "--backend",
+                backend,
+                "--json",
+            ],
             backend == "khr-rt",
         );
         (o, hits)
@@ -205,8 +352,15 @@ fn trace_cli_runs_each_peer_or_says_why_not() {
         assert_eq!(summary["backend"], backend);
         assert_eq!(summary["rays"], rays.len() as u64);
         let got = gridray::traverse::io::read_hits(&hits).unwrap();
-        let differ = got.iter().zip(&want).filter(|(a, b)| a.is_hit() != b.is_hit()).count();
-        assert!(differ * 100 <= rays.len(), "{backend}: {differ} hit/miss answers differ from the CPU backend");
+        let differ = got
+            .iter()
+            .zip(&want)
+            .filter(|(a, b)| a.is_hit() != b.is_hit())
+            .count();
+        assert!(
+            differ * 100 <= rays.len(),
+            "{backend}: {differ} hit/miss answers differ from the CPU backend"
+        );
     }
 }
 
@@ -215,17 +369,51 @@ fn bench_peers_puts_every_backend_beside_gridray() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("bench.json");
     let o = run_gridray(
-        &["bench", "builtin", "--size", "24x24", "--runs", "1", "--peers", "--reference-rays", "120", "--json", json.to_str().unwrap()],
+        &[
+            "bench",
+            "builtin",
+            "--size",
+            "24x24",
+            "--runs",
+            "1",
+            "--peers",
+            "--reference-rays",
+            "120",
+            "--json",
+            json.to_str().unwrap(),
+        ],
         true,
     );
     assert!(o.status.success(), "{}", output_text(&o));
-    assert!(output_text(&o).contains("Peers on the same rays"), "{}", output_text(&o));
+    assert!(
+        output_text(&o).contains("Peers on the same rays"),
+        "{}",
+        output_text(&o)
+    );
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let rows = v[0]["peers"].as_array().expect("peer rows");
-    let names: Vec<&str> = rows.iter().map(|r| r["backend"].as_str().unwrap()).collect();
-    assert_eq!(names, ["gridray", "gridray-cpu", "embree", "embree-robust", "khr-rt"]);
+    let names: Vec<&str> = rows
+        .iter()
+        .map(|r| r["backend"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "gridray",
+            "gridray-cpu",
+            "embree",
+            "embree-robust",
+            "khr-rt"
+        ]
+    );
     let has_rt = rt_context().ray_tracing_unavailable().is_none();
-    for (r, available) in rows.iter().zip([true, true, cfg!(feature = "embree"), cfg!(feature = "embree"), has_rt]) {
+    for (r, available) in rows.iter().zip([
+        true,
+        true,
+        cfg!(feature = "embree"),
+        cfg!(feature = "embree"),
+        has_rt,
+    ]) {
         assert_eq!(r["unavailable"].is_null(), available, "{r}");
         if !available {
             continue;
@@ -237,7 +425,10 @@ fn bench_peers_puts_every_backend_beside_gridray() {
             assert!(s["mrays_per_s"].as_f64().unwrap() > 0.0, "{s}");
             let a = &s["accuracy"];
             assert!(a["rays"].as_u64().unwrap() > 60, "{s}");
-            let errors = ["false_misses", "false_hits", "wrong_ids"].iter().map(|k| a[k].as_u64().unwrap()).sum::<u64>();
+            let errors = ["false_misses", "false_hits", "wrong_ids"]
+                .iter()
+                .map(|k| a[k].as_u64().unwrap())
+                .sum::<u64>();
             assert_eq!(errors, 0, "{}: {s}", r["backend"]);
         }
     }

@@ -209,14 +209,22 @@ fn accuracy_reports_every_variant() {
     let variants = v["variants"].as_array().unwrap();
     let ours = variants
         .iter()
-        .filter(|v| ["gpu", "cpu"].iter().any(|b| v["backend"].as_str().unwrap().starts_with(b)))
+        .filter(|v| {
+            ["gpu", "cpu"]
+                .iter()
+                .any(|b| v["backend"].as_str().unwrap().starts_with(b))
+        })
         .count();
     assert_eq!(ours, 6, "2 intersectors x (2 GPU traversals + CPU)");
     let embree = variants
         .iter()
         .filter(|v| v["backend"].as_str().unwrap().starts_with("embree"))
         .count();
-    assert_eq!(embree, if cfg!(feature = "embree") { 2 } else { 0 }, "Embree default and robust");
+    assert_eq!(
+        embree,
+        if cfg!(feature = "embree") { 2 } else { 0 },
+        "Embree default and robust"
+    );
     for var in variants {
         assert!(var["mrays_per_s"].as_f64().unwrap() > 0.0);
         assert!(var["all"]["must_hit"].as_u64().unwrap() > 100);

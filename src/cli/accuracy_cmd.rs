@@ -5,9 +5,9 @@ use super::accuracy::{generate_rays, spread_sample, Accuracy, Reference};
 use super::args::AccuracyArgs;
 use super::report::{after_warmup, median};
 use crate::grid::{build_cpu_with, BuildOptions, GpuScene};
+use crate::peers::{embree::EmbreeScene, khr_rt::KhrRt};
 use crate::render::Camera;
 use crate::traverse::io::RayReader;
-use crate::peers::{embree::EmbreeScene, khr_rt::KhrRt};
 use crate::traverse::{trace_cpu_all, Hit, Intersector, Query, TraceMode, TraceOptions, Tracer};
 use anyhow::{bail, Context as _, Result};
 use serde::Serialize;
@@ -179,7 +179,12 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
                     Ok(p.ms)
                 })?;
                 let name = format!("embree ({} threads)", es.threads);
-                peer_row(name, if robust { "robust" } else { "default" }, times, &hits);
+                peer_row(
+                    name,
+                    if robust { "robust" } else { "default" },
+                    times,
+                    &hits,
+                );
             }
         }
     }

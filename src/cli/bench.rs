@@ -238,34 +238,30 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             bar.set_message(format!("{spec}: peers"));
             let j = Judged::new(&scene, &sets, a.reference_rays);
             let gpu_builds: Vec<f64> = builds.iter().map(|b| b.gpu_total_ms).collect();
-            let mut rows = vec![BackendResult {
-                backend: "gridray",
-                device: ctx.info.name.clone(),
-                clock: "GPU timestamps",
-                unavailable: None,
-                build_ms: Some(stat(&gpu_builds)),
-                fast_build_ms: None,
-                memory_bytes: Some(grid.memory_bytes()),
-                sets: (0..sets.len())
+            let mut rows = vec![BackendResult::measured(
+                "gridray",
+                ctx.info.name.clone(),
+                "GPU timestamps",
+                &gpu_builds,
+                Some(grid.memory_bytes()),
+                (0..sets.len())
                     .map(|k| j.set(k, &traced[k].gpu_ms, &traced[k].gpu_hits))
                     .collect(),
-            }];
+            )];
             if !a.no_cpu {
-                rows.push(BackendResult {
-                    backend: "gridray-cpu",
-                    device: format!("CPU, {} threads", rayon::current_num_threads()),
-                    clock: "host wall",
-                    unavailable: None,
-                    build_ms: Some(stat(&cpu_builds)),
-                    fast_build_ms: None,
-                    memory_bytes: None,
-                    sets: (0..sets.len())
+                rows.push(BackendResult::measured(
+                    "gridray-cpu",
+                    format!("CPU, {} threads", rayon::current_num_threads()),
+                    "host wall",
+                    &cpu_builds,
+                    None,
+                    (0..sets.len())
                         .map(|k| j.set(k, &[traced[k].cpu_ms], &traced[k].cpu_hits))
                         .collect(),
-                });
+                ));
             }
-            // The GPU peer first: Embree's worker threads keep spinning for a while after it
-            // returns, which slowed the driver's acceleration-structure builds that came next.
+            // The GPU peer first: measured right after Embree, the driver's acceleration-structure
+            // builds came out up to 4x slower (docs/peers.md).
             let khr = super::peers::khr_rt(&ctx, &gs, &j, a.runs, &mut clock)?;
             rows.push(super::peers::embree(&j, a.runs, false)?);
             rows.push(super::peers::embree(&j, a.runs, true)?);
@@ -302,12 +298,14 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let mut md = markdown(&ctx, a, &results);
     if settles > 0 {
         md.push_str(&format!(
-            "\nThe GPU was kept busy until its clocks settled before each of the {settles} timed blocks of gridray (and of the driver's pipeline), src/cli/clock.rs.\n"
+            "\nThe GPU was kept busy until its clocks settled before each of gridray's {settles} timed blocks, and before those of the driver's pipeline (src/cli/clock.rs).\n"
         ));
     }
     if a.peers {
         md.push_str(&super::peers::markdown(
-            results.iter().map(|r| (r.scene.as_str(), r.peers.as_slice())),
+            results
+                .iter()
+                .map(|r| (r.scene.as_str(), r.peers.as_slice())),
         ));
     }
     if let Some(p) = &a.markdown {

@@ -34,11 +34,19 @@ impl ClockSettler {
     /// Does nothing on CPU devices, whose clocks are the host's.
     pub fn new(ctx: &Context) -> Result<ClockSettler> {
         if ctx.info.kind.contains("CPU") {
-            return Ok(ClockSettler { kernel: None, sink: None, iters: 0 });
+            return Ok(ClockSettler {
+                kernel: None,
+                sink: None,
+                iters: 0,
+            });
         }
         let kernel = ctx.kernel(&KernelDesc::new("spin", crate::shaders::SPIN, 1, 4))?;
         let sink = ctx.buffer("spin sink", 16, MemoryKind::Device)?;
-        Ok(ClockSettler { kernel: Some(kernel), sink: Some(sink), iters: 1 << 12 })
+        Ok(ClockSettler {
+            kernel: Some(kernel),
+            sink: Some(sink),
+            iters: 1 << 12,
+        })
     }
 
     fn run(&self, ctx: &Context, iters: u32) -> Result<f64> {
@@ -74,12 +82,16 @@ impl ClockSettler {
             recent.push(t);
             let wall = start.elapsed().as_secs_f64() * 1e3;
             let last3 = &recent[recent.len().saturating_sub(3)..];
-            let (lo, hi) = last3
-                .iter()
-                .fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+            let (lo, hi) = last3.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
             let stable = last3.len() == 3 && hi <= lo * 1.01;
             if (stable && wall >= MIN_WALL_MS) || wall >= MAX_WALL_MS {
-                return Ok(Settled { first_ms: first, last_ms: t, wall_ms: wall });
+                return Ok(Settled {
+                    first_ms: first,
+                    last_ms: t,
+                    wall_ms: wall,
+                });
             }
         }
     }

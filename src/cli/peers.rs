@@ -41,6 +41,27 @@ pub struct BackendResult {
 }
 
 impl BackendResult {
+    /// A backend that ran: its build times, structure size where known, and ray sets.
+    pub fn measured(
+        backend: &'static str,
+        device: String,
+        clock: &'static str,
+        builds: &[f64],
+        memory_bytes: Option<u64>,
+        sets: Vec<BackendSet>,
+    ) -> Self {
+        BackendResult {
+            backend,
+            device,
+            clock,
+            unavailable: None,
+            build_ms: Some(stat(builds)),
+            fast_build_ms: None,
+            memory_bytes,
+            sets,
+        }
+    }
+
     fn unavailable(backend: &'static str, why: String) -> Self {
         BackendResult {
             backend,
@@ -126,16 +147,14 @@ pub fn embree(j: &Judged<'_>, runs: u32, robust: bool) -> Result<BackendResult> 
     })?;
     let es = es.expect("built");
     let sets = j.trace_all(runs, || Ok(()), |rays| Ok(es.trace(rays, false)))?;
-    Ok(BackendResult {
+    Ok(BackendResult::measured(
         backend,
-        device: format!("Embree 3, {} threads", es.threads),
-        clock: "host wall",
-        unavailable: None,
-        build_ms: Some(stat(&builds)),
-        fast_build_ms: None,
-        memory_bytes: None,
+        format!("Embree 3, {} threads", es.threads),
+        "host wall",
+        &builds,
+        None,
         sets,
-    })
+    ))
 }
 
 /// The driver's pipeline on `ctx` (opened with ray tracing), on the scene already uploaded as `gs`;
@@ -161,28 +180,33 @@ pub fn khr_rt(
     let fast_builds = after_warmup(runs, || fast.rebuild(ctx))?;
     drop(fast);
     let batch = KhrRt::max_batch(ctx);
-    let sets = j.trace_all(runs, || clock.settle(ctx).map(|_| ()), |rays| {
-        // Sets larger than one binding go in several launches; their GPU times add up.
-        let mut all = PeerTrace {
-            hits: Vec::with_capacity(rays.len()),
-            ms: 0.0,
-        };
-        for chunk in rays.chunks(batch) {
-            let p = rt.trace(ctx, chunk, false)?;
-            all.hits.extend(p.hits);
-            all.ms += p.ms;
-        }
-        Ok(all)
-    })?;
+    let sets = j.trace_all(
+        runs,
+        || clock.settle(ctx).map(|_| ()),
+        |rays| {
+            // Sets larger than one binding go in several launches; their GPU times add up.
+            let mut all = PeerTrace {
+                hits: Vec::with_capacity(rays.len()),
+                ms: 0.0,
+            };
+            for chunk in rays.chunks(batch) {
+                let p = rt.trace(ctx, chunk, false)?;
+                all.hits.extend(p.hits);
+                all.ms += p.ms;
+            }
+            Ok(all)
+        },
+    )?;
     Ok(BackendResult {
-        backend: "khr-rt",
-        device: ctx.info.name.clone(),
-        clock: "GPU timestamps",
-        unavailable: None,
-        build_ms: Some(stat(&builds)),
         fast_build_ms: Some(stat(&fast_builds)),
-        memory_bytes: Some(rt.memory_bytes()),
-        sets,
+        ..BackendResult::measured(
+            "khr-rt",
+            ctx.info.name.clone(),
+            "GPU timestamps",
+            &builds,
+            Some(rt.memory_bytes()),
+            sets,
+        )
     })
 }
 
@@ -205,11 +229,21 @@ pub fn markdown<'a>(scenes: impl Iterator<Item = (&'a str, &'a [BackendResult])>
         let base = rows.first();
         for r in rows {
             if let Some(why) = &r.unavailable {
-                s.push_str(&format!("| {scene} | {} | unavailable: {why} |||||||||||||\n", r.backend));
+                s.push_str(&format!(
+                    "| {scene} | {} | unavailable: {why} |||||||||||||\n",
+                    r.backend
+                ));
                 continue;
             }
-            let mrays: Vec<String> = r.sets.iter().map(|x| format!("{:.1}", x.mrays_per_s)).collect();
-            let mut build = r.build_ms.map(|b| format!("{:.3}", b.median)).unwrap_or_else(|| "-".into());
+            let mrays: Vec<String> = r
+                .sets
+                .iter()
+                .map(|x| format!("{:.1}", x.mrays_per_s))
+                .collect();
+            let mut build = r
+                .build_ms
+                .map(|b| format!("{:.3}", b.median))
+                .unwrap_or_else(|| "-".into());
             if let Some(f) = r.fast_build_ms {
                 build.push_str(&format!(" (fast build {:.3})", f.median));
             }

@@ -92,7 +92,10 @@ impl Engine {
                 // The watertight default maps to Embree's robust mode, `mt` to its fast default.
                 let es = EmbreeScene::build(scene, a.intersect == Intersector::Watertight)?;
                 let mode = if es.robust { "robust" } else { "default flags" };
-                let (name, ms) = (format!("Embree 3 ({mode}), {} threads", es.threads), es.build_ms);
+                let (name, ms) = (
+                    format!("Embree 3 ({mode}), {} threads", es.threads),
+                    es.build_ms,
+                );
                 (Engine::Embree(es), name, ms)
             }
             Backend::KhrRt => {
@@ -100,7 +103,14 @@ impl Engine {
                 let gs = GpuScene::upload(&ctx, scene)?;
                 let rt = KhrRt::build(&ctx, &gs)?;
                 let (name, ms) = (ctx.info.name.clone(), rt.build_ms());
-                (Engine::KhrRt { ctx, rt: Box::new(rt) }, name, ms)
+                (
+                    Engine::KhrRt {
+                        ctx,
+                        rt: Box::new(rt),
+                    },
+                    name,
+                    ms,
+                )
             }
         })
     }

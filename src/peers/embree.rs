@@ -54,7 +54,10 @@ mod imp {
                 .map_err(|e| anyhow!("cannot create an Embree device: {e:?} ({INSTALL_HINT})"))?;
             let n = scene.indices.len();
             if n > u32::MAX as usize / 2 {
-                bail!("scene '{}' has {n} triangles, more than Embree's index range", scene.name);
+                bail!(
+                    "scene '{}' has {n} triangles, more than Embree's index range",
+                    scene.name
+                );
             }
             let t0 = Instant::now();
             let mut es = device
@@ -113,7 +116,12 @@ mod imp {
                         if any_hit {
                             let mut er = er;
                             if self.scene.occluded(&mut ctx, &mut er) {
-                                *h = Hit { t: 0.0, id: OCCLUDED, u: 0.0, v: 0.0 };
+                                *h = Hit {
+                                    t: 0.0,
+                                    id: OCCLUDED,
+                                    u: 0.0,
+                                    v: 0.0,
+                                };
                             }
                         } else {
                             let mut rh = RayHit::from(er);

@@ -60,6 +60,92 @@ pub struct Kernel {
     pub name: &'static str,
 }
 
+/// Shader modules that are destroyed when this goes out of scope: a pipeline keeps what it needs.
+pub(super) struct Modules<'a> {
+    dev: &'a ash::Device,
+    pub(super) list: Vec<vk::ShaderModule>,
+}
+
+impl Drop for Modules<'_> {
+    fn drop(&mut self) {
+        for m in &self.list {
+            unsafe { self.dev.destroy_shader_module(*m, None) };
+        }
+    }
+}
+
+impl<'a> Modules<'a> {
+    pub(super) fn new(dev: &'a ash::Device) -> Self {
+        Modules {
+            dev,
+            list: Vec::new(),
+        }
+    }
+
+    /// Adds a module made from embedded SPIR-V bytes.
+    pub(super) fn add(&mut self, spirv: &[u8], name: &str) -> Result<vk::ShaderModule> {
+        let words = ash::util::read_spv(&mut std::io::Cursor::new(spirv))
+            .with_context(|| format!("reading the embedded SPIR-V of {name}"))?;
+        let m = unsafe {
+            self.dev
+                .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
+        }
+        .with_context(|| format!("creating shader module {name}"))?;
+        self.list.push(m);
+        Ok(m)
+    }
+}
+
+/// A push-descriptor set layout with one descriptor of each of `types` at bindings 0, 1, ..., and
+/// a pipeline layout over it with `push_bytes` of push constants, both visible to `stages`.
+pub(super) fn push_layouts(
+    dev: &ash::Device,
+    types: &[vk::DescriptorType],
+    stages: vk::ShaderStageFlags,
+    push_bytes: u32,
+) -> Result<(vk::DescriptorSetLayout, vk::PipelineLayout)> {
+    let bindings: Vec<_> = types
+        .iter()
+        .enumerate()
+        .map(|(b, ty)| {
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(b as u32)
+                .descriptor_type(*ty)
+                .descriptor_count(1)
+                .stage_flags(stages)
+        })
+        .collect();
+    let set_layout = unsafe {
+        dev.create_descriptor_set_layout(
+            &vk::DescriptorSetLayoutCreateInfo::default()
+                .flags(vk::DescriptorSetLayoutCreateFlags::PUSH_DESCRIPTOR_KHR)
+                .bindings(&bindings),
+            None,
+        )
+    }
+    .context("creating a descriptor set layout")?;
+    let ranges = [vk::PushConstantRange::default()
+        .stage_flags(stages)
+        .offset(0)
+        .size(push_bytes.max(4))];
+    let set_layouts = [set_layout];
+    let layout = unsafe {
+        dev.create_pipeline_layout(
+            &vk::PipelineLayoutCreateInfo::default()
+                .set_layouts(&set_layouts)
+                .push_constant_ranges(&ranges),
+            None,
+        )
+    };
+    match layout {
+        Ok(l) => Ok((set_layout, l)),
+        Err(e) => {
+            unsafe { dev.destroy_descriptor_set_layout(set_layout, None) };
+            bail!("creating a pipeline layout: {e}")
+        }
+    }
+}
+
 impl Drop for Kernel {
     fn drop(&mut self) {
         unsafe {
@@ -117,43 +203,22 @@ impl Context {
             }
         }
         let dev = &self.shared.device;
-        let words = ash::util::read_spv(&mut std::io::Cursor::new(desc.spirv))
-            .context("reading embedded SPIR-V")?;
-        let module = unsafe {
-            dev.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
-        }
-        .with_context(|| format!("creating shader module {}", desc.name))?;
-
-        let bindings: Vec<_> = (0..desc.bindings)
-            .map(|b| {
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(b)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .descriptor_count(1)
-                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
-            })
-            .collect();
-        let set_layout = unsafe {
-            dev.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default()
-                    .flags(vk::DescriptorSetLayoutCreateFlags::PUSH_DESCRIPTOR_KHR)
-                    .bindings(&bindings),
-                None,
-            )
-        }?;
-        let ranges = [vk::PushConstantRange::default()
-            .stage_flags(vk::ShaderStageFlags::COMPUTE)
-            .offset(0)
-            .size(desc.push_bytes.max(4))];
-        let set_layouts = [set_layout];
-        let layout = unsafe {
-            dev.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default()
-                    .set_layouts(&set_layouts)
-                    .push_constant_ranges(&ranges),
-                None,
-            )
-        }?;
+        let mut modules = Modules::new(dev);
+        let module = modules.add(desc.spirv, desc.name)?;
+        let types = vec![vk::DescriptorType::STORAGE_BUFFER; desc.bindings as usize];
+        let (set_layout, layout) =
+            push_layouts(dev, &types, vk::ShaderStageFlags::COMPUTE, desc.push_bytes)?;
+        // From here on the kernel owns its layouts (destroying the still-null pipeline is a no-op).
+        let mut kernel = Kernel {
+            shared: self.shared.clone(),
+            pipeline: vk::Pipeline::null(),
+            layout,
+            set_layout,
+            bindings: desc.bindings,
+            push_bytes: desc.push_bytes,
+            local: desc.local,
+            name: desc.name,
+        };
 
         let mut values: Vec<(u32, u32)> = vec![(0, x), (1, y)];
         values.extend(desc.spec.iter().copied());
@@ -197,26 +262,10 @@ impl Context {
                 None,
             )
         };
-        unsafe { dev.destroy_shader_module(module, None) };
-        let pipeline = match created {
+        kernel.pipeline = match created {
             Ok(p) => p[0],
-            Err((_, e)) => {
-                unsafe {
-                    dev.destroy_pipeline_layout(layout, None);
-                    dev.destroy_descriptor_set_layout(set_layout, None);
-                }
-                bail!("creating compute pipeline {}: {e}", desc.name);
-            }
+            Err((_, e)) => bail!("creating compute pipeline {}: {e}", desc.name),
         };
-        Ok(Kernel {
-            shared: self.shared.clone(),
-            pipeline,
-            layout,
-            set_layout,
-            bindings: desc.bindings,
-            push_bytes: desc.push_bytes,
-            local: desc.local,
-            name: desc.name,
-        })
+        Ok(kernel)
     }
 }

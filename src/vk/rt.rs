@@ -3,6 +3,7 @@
 //! ray-generation / miss / closest-hit pipeline with its shader binding table, and timed launches.
 //! Everything is recorded with explicit barriers and timestamps, like the grid stages.
 
+use super::kernel::{push_layouts, Modules};
 use super::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::{bail, Context as _, Result};
 use ash::vk;
@@ -26,7 +27,10 @@ pub(crate) struct RtFeatures {
 }
 
 impl RtFeatures {
-    pub(crate) fn chain<'a>(&'a mut self, info: vk::DeviceCreateInfo<'a>) -> vk::DeviceCreateInfo<'a> {
+    pub(crate) fn chain<'a>(
+        &'a mut self,
+        info: vk::DeviceCreateInfo<'a>,
+    ) -> vk::DeviceCreateInfo<'a> {
         self.v12 = self.v12.buffer_device_address(true);
         self.accel = self.accel.acceleration_structure(true);
         self.pipe = self.pipe.ray_tracing_pipeline(true);
@@ -66,7 +70,9 @@ impl RtFns {
             handle_alignment: pp.shader_group_handle_alignment.max(1),
             base_alignment: pp.shader_group_base_alignment.max(1),
             max_dispatch: pp.max_ray_dispatch_invocation_count,
-            scratch_alignment: ap.min_acceleration_structure_scratch_offset_alignment.max(1),
+            scratch_alignment: ap
+                .min_acceleration_structure_scratch_offset_alignment
+                .max(1),
         }
     }
 }
@@ -202,10 +208,7 @@ impl Context {
     fn rt(&self) -> Result<&RtFns> {
         match &self.shared.rt {
             Some(rt) => Ok(rt),
-            None => bail!(
-                "{}",
-                self.ray_tracing_unavailable().unwrap_or_default()
-            ),
+            None => bail!("{}", self.ray_tracing_unavailable().unwrap_or_default()),
         }
     }
 
@@ -309,7 +312,11 @@ impl Context {
         // VkAccelerationStructureInstanceKHR: a 3x4 row-major transform, then
         // customIndex:24 | mask:8, sbtOffset:24 | flags:8, and the bottom level's address.
         let mut instance = Vec::with_capacity(64);
-        for row in [[1.0f32, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]] {
+        for row in [
+            [1.0f32, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+        ] {
             for v in row {
                 instance.extend_from_slice(&v.to_le_bytes());
             }
@@ -333,7 +340,10 @@ impl Context {
         let mut scene = RtScene {
             blas,
             tlas,
-            scratch: [(blas_scratch, blas_scratch_addr), (tlas_scratch, tlas_scratch_addr)],
+            scratch: [
+                (blas_scratch, blas_scratch_addr),
+                (tlas_scratch, tlas_scratch_addr),
+            ],
             _instances: instances,
             inputs,
             blas_ms: 0.0,
@@ -386,7 +396,8 @@ impl Context {
                 .scratch_data(vk::DeviceOrHostAddressKHR {
                     device_address: scratch,
                 });
-            let range = [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(count)];
+            let range =
+                [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(count)];
             unsafe {
                 rt.accel
                     .cmd_build_acceleration_structures(rec.cb, &[info], &[&range])
@@ -432,71 +443,51 @@ impl Context {
         let rt = self.rt()?;
         let dev = &self.shared.device;
         let rgen_stage = vk::ShaderStageFlags::RAYGEN_KHR;
-        let bindings = [
-            (vk::DescriptorType::ACCELERATION_STRUCTURE_KHR, 0),
-            (vk::DescriptorType::STORAGE_BUFFER, 1),
-            (vk::DescriptorType::STORAGE_BUFFER, 2),
-        ]
-        .map(|(ty, b)| {
-            vk::DescriptorSetLayoutBinding::default()
-                .binding(b)
-                .descriptor_type(ty)
-                .descriptor_count(1)
-                .stage_flags(rgen_stage)
-        });
-        let set_layout = unsafe {
-            dev.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default()
-                    .flags(vk::DescriptorSetLayoutCreateFlags::PUSH_DESCRIPTOR_KHR)
-                    .bindings(&bindings),
-                None,
-            )
-        }?;
-        let ranges = [vk::PushConstantRange::default()
-            .stage_flags(rgen_stage)
-            .offset(0)
-            .size(8)];
-        let set_layouts = [set_layout];
-        let layout = unsafe {
-            dev.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default()
-                    .set_layouts(&set_layouts)
-                    .push_constant_ranges(&ranges),
-                None,
-            )
-        };
-        let layout = match layout {
-            Ok(l) => l,
-            Err(e) => {
-                unsafe { dev.destroy_descriptor_set_layout(set_layout, None) };
-                bail!("creating the ray-tracing pipeline layout: {e}");
-            }
+        // One region per group, each starting on the base alignment; the table's own address is
+        // aligned by starting at the first aligned byte of an over-allocated buffer.
+        let handle = rt.handle_size as u64;
+        let stride = align_up(handle, rt.handle_alignment as u64);
+        let base = rt.base_alignment as u64;
+        let region_size = align_up(stride, base);
+        let mut table = vec![0u8; (3 * region_size + base) as usize];
+        let sbt = self.buffer_with(
+            "shader binding table",
+            table.len() as u64,
+            MemoryKind::Device,
+            vk::BufferUsageFlags::SHADER_BINDING_TABLE_KHR,
+        )?;
+        let (set_layout, layout) = push_layouts(
+            dev,
+            &[
+                vk::DescriptorType::ACCELERATION_STRUCTURE_KHR,
+                vk::DescriptorType::STORAGE_BUFFER,
+                vk::DescriptorType::STORAGE_BUFFER,
+            ],
+            rgen_stage,
+            8,
+        )?;
+        // From here on `out` owns every object, so an error below still destroys them (destroying
+        // the still-null pipeline is a no-op).
+        let mut out = RtPipeline {
+            shared: self.shared.clone(),
+            pipeline: vk::Pipeline::null(),
+            layout,
+            set_layout,
+            sbt,
+            regions: [vk::StridedDeviceAddressRegionKHR::default(); 3],
+            any_hit,
         };
         let sources = [
             (crate::shaders::KHR_RT_RGEN, rgen_stage),
             (crate::shaders::KHR_RT_RMISS, vk::ShaderStageFlags::MISS_KHR),
-            (crate::shaders::KHR_RT_RCHIT, vk::ShaderStageFlags::CLOSEST_HIT_KHR),
+            (
+                crate::shaders::KHR_RT_RCHIT,
+                vk::ShaderStageFlags::CLOSEST_HIT_KHR,
+            ),
         ];
-        let mut modules = Vec::new();
+        let mut modules = Modules::new(dev);
         for (spirv, _) in &sources {
-            let words = ash::util::read_spv(&mut std::io::Cursor::new(spirv))
-                .context("reading embedded SPIR-V")?;
-            let m = unsafe {
-                dev.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
-            };
-            match m {
-                Ok(m) => modules.push(m),
-                Err(e) => {
-                    unsafe {
-                        for m in &modules {
-                            dev.destroy_shader_module(*m, None);
-                        }
-                        dev.destroy_pipeline_layout(layout, None);
-                        dev.destroy_descriptor_set_layout(set_layout, None);
-                    }
-                    bail!("creating a ray-tracing shader module: {e}");
-                }
-            }
+            modules.add(spirv, "khr_rt")?;
         }
         let spec_entries = [vk::SpecializationMapEntry {
             constant_id: 0,
@@ -509,7 +500,7 @@ impl Context {
             .data(&spec_data);
         let stages: Vec<_> = sources
             .iter()
-            .zip(&modules)
+            .zip(&modules.list)
             .enumerate()
             .map(|(i, ((_, stage), m))| {
                 let s = vk::PipelineShaderStageCreateInfo::default()
@@ -554,70 +545,16 @@ impl Context {
                 None,
             )
         };
-        unsafe {
-            for m in &modules {
-                dev.destroy_shader_module(*m, None);
-            }
-        }
-        let pipeline = match created {
+        out.pipeline = match created {
             Ok(p) => p[0],
-            Err((_, e)) => {
-                unsafe {
-                    dev.destroy_pipeline_layout(layout, None);
-                    dev.destroy_descriptor_set_layout(set_layout, None);
-                }
-                bail!("creating the ray-tracing pipeline: {e}");
-            }
+            Err((_, e)) => bail!("creating the ray-tracing pipeline: {e}"),
         };
-        // From here on `out` owns the pipeline objects, so an error below still destroys them.
-        let handle = rt.handle_size as u64;
-        let stride = align_up(handle, rt.handle_alignment as u64);
-        let base = rt.base_alignment as u64;
-        let region_size = align_up(stride, base);
+        drop(modules);
         let handles = unsafe {
             rt.pipe
-                .get_ray_tracing_shader_group_handles(pipeline, 0, 3, 3 * handle as usize)
-        };
-        let handles = match handles {
-            Ok(h) => h,
-            Err(e) => {
-                unsafe {
-                    dev.destroy_pipeline(pipeline, None);
-                    dev.destroy_pipeline_layout(layout, None);
-                    dev.destroy_descriptor_set_layout(set_layout, None);
-                }
-                bail!("reading shader group handles: {e}");
-            }
-        };
-        // One region per group, each starting on the base alignment; the buffer's own address is
-        // aligned by starting at the first aligned byte of an over-allocated table.
-        let mut table = vec![0u8; (3 * region_size + base) as usize];
-        let sbt_buffer = self.buffer_with(
-            "shader binding table",
-            table.len() as u64,
-            MemoryKind::Device,
-            vk::BufferUsageFlags::SHADER_BINDING_TABLE_KHR,
-        );
-        let sbt_buffer = match sbt_buffer {
-            Ok(b) => b,
-            Err(e) => {
-                unsafe {
-                    dev.destroy_pipeline(pipeline, None);
-                    dev.destroy_pipeline_layout(layout, None);
-                    dev.destroy_descriptor_set_layout(set_layout, None);
-                }
-                return Err(e);
-            }
-        };
-        let mut out = RtPipeline {
-            shared: self.shared.clone(),
-            pipeline,
-            layout,
-            set_layout,
-            sbt: sbt_buffer,
-            regions: [vk::StridedDeviceAddressRegionKHR::default(); 3],
-            any_hit,
-        };
+                .get_ray_tracing_shader_group_handles(out.pipeline, 0, 3, 3 * handle as usize)
+        }
+        .context("reading shader group handles")?;
         let start = align_up(out.sbt.device_address(), base) - out.sbt.device_address();
         for g in 0..3u64 {
             let at = (start + g * region_size) as usize;
@@ -625,14 +562,21 @@ impl Context {
                 .copy_from_slice(&handles[(g * handle) as usize..((g + 1) * handle) as usize]);
         }
         let staging = {
-            let mut s = self.buffer("shader binding table (staging)", table.len() as u64, MemoryKind::Upload)?;
+            let mut s = self.buffer(
+                "shader binding table (staging)",
+                table.len() as u64,
+                MemoryKind::Upload,
+            )?;
             s.mapped_mut()?.copy_from_slice(&table);
             s
         };
         let mut rec = self.recorder()?;
         rec.copy(&staging, &out.sbt, 0, 0, table.len() as u64);
         rec.memory_barrier(
-            (vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_WRITE),
+            (
+                vk::PipelineStageFlags::TRANSFER,
+                vk::AccessFlags::TRANSFER_WRITE,
+            ),
             (RT_SHADER, vk::AccessFlags::SHADER_READ),
         );
         rec.submit_and_wait()?;
@@ -667,10 +611,14 @@ impl Context {
         }
         let limit = self.max_binding_bytes();
         if rays.size > limit {
-            bail!("khr-rt: {} bytes of rays exceed the device's {limit}-byte binding limit", rays.size);
+            bail!(
+                "khr-rt: {} bytes of rays exceed the device's {limit}-byte binding limit",
+                rays.size
+            );
         }
         // One launch index per ray, in ray order; a second dimension only beyond the width limit.
-        let max_w = (self.info.max_workgroup_count[0] as u64 * self.info.max_workgroup_size[0] as u64)
+        let max_w = (self.info.max_workgroup_count[0] as u64
+            * self.info.max_workgroup_size[0] as u64)
             .min(rt.max_dispatch as u64)
             .max(1) as u32;
         let width = count.min(max_w);
@@ -686,14 +634,19 @@ impl Context {
         rec.reset_timer(&timer);
         rec.memory_barrier(
             (
-                vk::PipelineStageFlags::TRANSFER | vk::PipelineStageFlags::COMPUTE_SHADER | RT_SHADER,
+                vk::PipelineStageFlags::TRANSFER
+                    | vk::PipelineStageFlags::COMPUTE_SHADER
+                    | RT_SHADER,
                 vk::AccessFlags::TRANSFER_WRITE | vk::AccessFlags::SHADER_WRITE,
             ),
-            (RT_SHADER, vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE),
+            (
+                RT_SHADER,
+                vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE,
+            ),
         );
         let tlas = [scene.tlas.raw];
-        let mut as_write =
-            vk::WriteDescriptorSetAccelerationStructureKHR::default().acceleration_structures(&tlas);
+        let mut as_write = vk::WriteDescriptorSetAccelerationStructureKHR::default()
+            .acceleration_structures(&tlas);
         let infos = [rays, hits].map(|b| {
             [vk::DescriptorBufferInfo::default()
                 .buffer(b.raw)
@@ -715,7 +668,10 @@ impl Context {
                 .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
                 .buffer_info(&infos[1]),
         ];
-        let push: Vec<u8> = [count, width].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let push: Vec<u8> = [count, width]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         rec.timestamp(&timer, 0);
         unsafe {
             let dev = &self.shared.device;
