@@ -50,10 +50,7 @@ impl KernelDesc {
 }
 
 pub struct Kernel {
-    shared: Arc<Shared>,
-    pub(crate) pipeline: vk::Pipeline,
-    pub(crate) layout: vk::PipelineLayout,
-    set_layout: vk::DescriptorSetLayout,
+    pub(super) objects: PipelineObjects,
     pub bindings: u32,
     pub push_bytes: u32,
     pub local: [u32; 2],
@@ -96,14 +93,37 @@ impl<'a> Modules<'a> {
     }
 }
 
+/// A pipeline with its layouts, destroyed together. Owned from the moment the layouts exist, with a
+/// null pipeline until it is created, so that every error path frees what was made (destroying a
+/// null handle is a no-op).
+pub(super) struct PipelineObjects {
+    shared: Arc<Shared>,
+    pub(super) pipeline: vk::Pipeline,
+    pub(super) layout: vk::PipelineLayout,
+    set_layout: vk::DescriptorSetLayout,
+}
+
+impl Drop for PipelineObjects {
+    fn drop(&mut self) {
+        unsafe {
+            let d = &self.shared.device;
+            d.destroy_pipeline(self.pipeline, None);
+            d.destroy_pipeline_layout(self.layout, None);
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}
+
 /// A push-descriptor set layout with one descriptor of each of `types` at bindings 0, 1, ..., and
-/// a pipeline layout over it with `push_bytes` of push constants, both visible to `stages`.
+/// a pipeline layout over it with `push_bytes` of push constants, both visible to `stages`; the
+/// pipeline itself is still to be created.
 pub(super) fn push_layouts(
-    dev: &ash::Device,
+    shared: &Arc<Shared>,
     types: &[vk::DescriptorType],
     stages: vk::ShaderStageFlags,
     push_bytes: u32,
-) -> Result<(vk::DescriptorSetLayout, vk::PipelineLayout)> {
+) -> Result<PipelineObjects> {
+    let dev = &shared.device;
     let bindings: Vec<_> = types
         .iter()
         .enumerate()
@@ -138,21 +158,15 @@ pub(super) fn push_layouts(
         )
     };
     match layout {
-        Ok(l) => Ok((set_layout, l)),
+        Ok(layout) => Ok(PipelineObjects {
+            shared: shared.clone(),
+            pipeline: vk::Pipeline::null(),
+            layout,
+            set_layout,
+        }),
         Err(e) => {
             unsafe { dev.destroy_descriptor_set_layout(set_layout, None) };
             bail!("creating a pipeline layout: {e}")
-        }
-    }
-}
-
-impl Drop for Kernel {
-    fn drop(&mut self) {
-        unsafe {
-            let d = &self.shared.device;
-            d.destroy_pipeline(self.pipeline, None);
-            d.destroy_pipeline_layout(self.layout, None);
-            d.destroy_descriptor_set_layout(self.set_layout, None);
         }
     }
 }
@@ -206,19 +220,13 @@ impl Context {
         let mut modules = Modules::new(dev);
         let module = modules.add(desc.spirv, desc.name)?;
         let types = vec![vk::DescriptorType::STORAGE_BUFFER; desc.bindings as usize];
-        let (set_layout, layout) =
-            push_layouts(dev, &types, vk::ShaderStageFlags::COMPUTE, desc.push_bytes)?;
-        // From here on the kernel owns its layouts (destroying the still-null pipeline is a no-op).
-        let mut kernel = Kernel {
-            shared: self.shared.clone(),
-            pipeline: vk::Pipeline::null(),
-            layout,
-            set_layout,
-            bindings: desc.bindings,
-            push_bytes: desc.push_bytes,
-            local: desc.local,
-            name: desc.name,
-        };
+        let mut objects = push_layouts(
+            &self.shared,
+            &types,
+            vk::ShaderStageFlags::COMPUTE,
+            desc.push_bytes,
+        )?;
+        let layout = objects.layout;
 
         let mut values: Vec<(u32, u32)> = vec![(0, x), (1, y)];
         values.extend(desc.spec.iter().copied());
@@ -262,10 +270,16 @@ impl Context {
                 None,
             )
         };
-        kernel.pipeline = match created {
+        objects.pipeline = match created {
             Ok(p) => p[0],
             Err((_, e)) => bail!("creating compute pipeline {}: {e}", desc.name),
         };
-        Ok(kernel)
+        Ok(Kernel {
+            objects,
+            bindings: desc.bindings,
+            push_bytes: desc.push_bytes,
+            local: desc.local,
+            name: desc.name,
+        })
     }
 }

@@ -135,16 +135,22 @@ impl Recorder<'_> {
             .collect();
         unsafe {
             let dev = self.dev();
-            dev.cmd_bind_pipeline(self.cb, vk::PipelineBindPoint::COMPUTE, k.pipeline);
+            dev.cmd_bind_pipeline(self.cb, vk::PipelineBindPoint::COMPUTE, k.objects.pipeline);
             self.ctx.shared.push_descriptor.cmd_push_descriptor_set(
                 self.cb,
                 vk::PipelineBindPoint::COMPUTE,
-                k.layout,
+                k.objects.layout,
                 0,
                 &writes,
             );
             if !push.is_empty() {
-                dev.cmd_push_constants(self.cb, k.layout, vk::ShaderStageFlags::COMPUTE, 0, push);
+                dev.cmd_push_constants(
+                    self.cb,
+                    k.objects.layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    push,
+                );
             }
             dev.cmd_dispatch(self.cb, groups[0], groups[1], groups[2]);
         }

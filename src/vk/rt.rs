@@ -3,7 +3,7 @@
 //! ray-generation / miss / closest-hit pipeline with its shader binding table, and timed launches.
 //! Everything is recorded with explicit barriers and timestamps, like the grid stages.
 
-use super::kernel::{push_layouts, Modules};
+use super::kernel::{push_layouts, Modules, PipelineObjects};
 use super::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::{bail, Context as _, Result};
 use ash::vk;
@@ -160,24 +160,10 @@ impl RtInputs {
 
 /// A ray-generation / miss / closest-hit pipeline and its shader binding table.
 pub struct RtPipeline {
-    shared: Arc<super::context::Shared>,
-    pipeline: vk::Pipeline,
-    layout: vk::PipelineLayout,
-    set_layout: vk::DescriptorSetLayout,
+    objects: PipelineObjects,
     sbt: Buffer,
     regions: [vk::StridedDeviceAddressRegionKHR; 3],
     pub any_hit: bool,
-}
-
-impl Drop for RtPipeline {
-    fn drop(&mut self) {
-        unsafe {
-            let d = &self.shared.device;
-            d.destroy_pipeline(self.pipeline, None);
-            d.destroy_pipeline_layout(self.layout, None);
-            d.destroy_descriptor_set_layout(self.set_layout, None);
-        }
-    }
 }
 
 const AS_BUILD: vk::PipelineStageFlags = vk::PipelineStageFlags::ACCELERATION_STRUCTURE_BUILD_KHR;
@@ -456,8 +442,8 @@ impl Context {
             MemoryKind::Device,
             vk::BufferUsageFlags::SHADER_BINDING_TABLE_KHR,
         )?;
-        let (set_layout, layout) = push_layouts(
-            dev,
+        let objects = push_layouts(
+            &self.shared,
             &[
                 vk::DescriptorType::ACCELERATION_STRUCTURE_KHR,
                 vk::DescriptorType::STORAGE_BUFFER,
@@ -466,13 +452,10 @@ impl Context {
             rgen_stage,
             8,
         )?;
-        // From here on `out` owns every object, so an error below still destroys them (destroying
-        // the still-null pipeline is a no-op).
+        let layout = objects.layout;
+        // From here on `out` owns every object, so an error below still frees them.
         let mut out = RtPipeline {
-            shared: self.shared.clone(),
-            pipeline: vk::Pipeline::null(),
-            layout,
-            set_layout,
+            objects,
             sbt,
             regions: [vk::StridedDeviceAddressRegionKHR::default(); 3],
             any_hit,
@@ -545,14 +528,18 @@ impl Context {
                 None,
             )
         };
-        out.pipeline = match created {
+        out.objects.pipeline = match created {
             Ok(p) => p[0],
             Err((_, e)) => bail!("creating the ray-tracing pipeline: {e}"),
         };
         drop(modules);
         let handles = unsafe {
-            rt.pipe
-                .get_ray_tracing_shader_group_handles(out.pipeline, 0, 3, 3 * handle as usize)
+            rt.pipe.get_ray_tracing_shader_group_handles(
+                out.objects.pipeline,
+                0,
+                3,
+                3 * handle as usize,
+            )
         }
         .context("reading shader group handles")?;
         let start = align_up(out.sbt.device_address(), base) - out.sbt.device_address();
@@ -675,15 +662,25 @@ impl Context {
         rec.timestamp(&timer, 0);
         unsafe {
             let dev = &self.shared.device;
-            dev.cmd_bind_pipeline(rec.cb, vk::PipelineBindPoint::RAY_TRACING_KHR, p.pipeline);
+            dev.cmd_bind_pipeline(
+                rec.cb,
+                vk::PipelineBindPoint::RAY_TRACING_KHR,
+                p.objects.pipeline,
+            );
             self.shared.push_descriptor.cmd_push_descriptor_set(
                 rec.cb,
                 vk::PipelineBindPoint::RAY_TRACING_KHR,
-                p.layout,
+                p.objects.layout,
                 0,
                 &writes,
             );
-            dev.cmd_push_constants(rec.cb, p.layout, vk::ShaderStageFlags::RAYGEN_KHR, 0, &push);
+            dev.cmd_push_constants(
+                rec.cb,
+                p.objects.layout,
+                vk::ShaderStageFlags::RAYGEN_KHR,
+                0,
+                &push,
+            );
             rt.pipe.cmd_trace_rays(
                 rec.cb,
                 &p.regions[0],
