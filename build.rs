@@ -5,7 +5,38 @@
 
 use std::{env, fs, path::Path};
 
+/// With the `embree` feature, fail early with what to install rather than with a linker error.
+fn check_embree() {
+    println!("cargo:rerun-if-env-changed=EMBREE_DIR");
+    if env::var_os("CARGO_FEATURE_EMBREE").is_none() {
+        return;
+    }
+    let mut dirs: Vec<std::path::PathBuf> = [
+        "/usr/lib/x86_64-linux-gnu",
+        "/usr/lib64",
+        "/usr/lib",
+        "/usr/local/lib",
+    ]
+    .iter()
+    .map(Into::into)
+    .collect();
+    if let Some(d) = env::var_os("EMBREE_DIR") {
+        dirs.insert(0, Path::new(&d).join("lib"));
+    }
+    if let Some(p) = env::var_os("LIBRARY_PATH") {
+        dirs.extend(env::split_paths(&p));
+    }
+    if !dirs.iter().any(|d| d.join("libembree3.so").exists()) {
+        panic!(
+            "the `embree` feature needs Embree 3 (libembree3.so), found in none of {dirs:?}: \
+             install it with `apt-get install libembree-dev` (scripts/deps.sh does), or set EMBREE_DIR \
+             to an Embree 3.13 install, or build without `--features embree`"
+        );
+    }
+}
+
 fn main() {
+    check_embree();
     let glsl = Path::new("glsl");
     println!("cargo:rerun-if-changed=glsl");
     let compiler = shaderc::Compiler::new().expect("shaderc: could not create a compiler");
