@@ -328,7 +328,21 @@ fn vs(value: f64, target: f64, higher_is_better: bool) -> String {
     } else {
         target / value
     };
-    format!("{value:.1} vs {target} ({ratio:.2}x)")
+    format!(
+        "{} vs {} ({ratio:.2}x)",
+        three_digits(value),
+        three_digits(target)
+    )
+}
+
+/// About three significant digits: 5528, 289, 12.3, 0.361.
+fn three_digits(x: f64) -> String {
+    match x.abs() {
+        a if a >= 100.0 => format!("{x:.0}"),
+        a if a >= 10.0 => format!("{x:.1}"),
+        a if a >= 1.0 => format!("{x:.2}"),
+        _ => format!("{x:.3}"),
+    }
 }
 
 pub fn markdown(ctx: &Context, a: &BenchArgs, results: &[SceneResult]) -> String {
@@ -380,80 +394,186 @@ pub fn markdown(ctx: &Context, a: &BenchArgs, results: &[SceneResult]) -> String
             ));
         }
     }
-    // The GPU targets were measured on an H100/H200; on other devices only the CPU version's apply.
+    // The GPU targets are the driver pipeline's figures: measured in this run with --peers, else the
+    // quoted H100/H200 ones, which only apply on such a GPU. The CPU version's target is half of
+    // Embree's speed: measured in this run on the same cores with --peers, else quoted.
     let gpu = ctx.info.kind.contains("GPU");
     s.push_str(&format!(
-        "\nTargets (figure vs target, and the ratio; above 1 is better){}:\n\n| scene | figure | gridray vs target |\n|---|---|---|\n",
-        if gpu { "" } else { "; GPU targets (H100/H200 figures) are left out on this device" }
+        "\nTargets (figure vs target, and the ratio; above 1 is better; 'this run' = the peer measured beside gridray, 'quoted' = a figure from an earlier run on the GPU machine){}:\n\n| scene | figure | gridray vs target |\n|---|---|---|\n",
+        if gpu { "" } else { "; quoted GPU targets are left out on this device" }
     ));
     for r in results {
-        if !gpu {
-            for (name, _, _, e16, e2) in PEERS {
-                let embree = if rayon::current_num_threads() <= 2 {
-                    e2
-                } else {
-                    e16
-                };
-                if let (true, Some(e)) = (r.scene == name, embree) {
-                    for (k, set) in r.ray_sets.iter().enumerate() {
-                        if let Some(c) = set.cpu_mrays_per_s {
-                            s.push_str(&format!(
-                                "| {name} | CPU {} Mrays/s vs half Embree | {} |\n",
-                                set.name,
-                                vs(c, e[k] / 2.0, true)
-                            ));
-                        }
+        let measured = |backend: &str| {
+            r.peers
+                .iter()
+                .find(|p| p.backend == backend && p.unavailable.is_none() && p.sets.len() == 3)
+        };
+        let quoted = PEERS.iter().find(|p| p.0 == r.scene);
+        let driver: Option<([f64; 3], f64, &str)> = match measured("khr-rt") {
+            Some(p) => Some((
+                [0, 1, 2].map(|k| p.sets[k].mrays_per_s),
+                p.fast_build_ms
+                    .or(p.build_ms)
+                    .map(|b| b.median)
+                    .unwrap_or(0.0),
+                "this run",
+            )),
+            None => quoted.filter(|_| gpu).map(|q| (q.1, q.2, "quoted")),
+        };
+        let embree: Option<([f64; 3], &str)> = match measured("embree") {
+            Some(p) => Some(([0, 1, 2].map(|k| p.sets[k].mrays_per_s), "this run")),
+            None => quoted
+                .and_then(|q| {
+                    if rayon::current_num_threads() <= 2 {
+                        q.4
+                    } else {
+                        q.3
                     }
-                }
-            }
-            continue;
-        }
-        for (name, t) in BUILD_TARGETS {
-            if r.scene == name {
-                s.push_str(&format!(
-                    "| {name} | GPU build ms (target) | {} |\n",
-                    vs(r.build_gpu_ms.median, t, false)
-                ));
-            }
-        }
-        for (name, rt, rt_build, e16, e2) in PEERS {
-            if r.scene != name {
-                continue;
-            }
-            s.push_str(&format!(
-                "| {name} | GPU build ms vs driver BVH | {} |\n",
-                vs(r.build_gpu_ms.median, rt_build, false)
-            ));
-            for (k, set) in r.ray_sets.iter().enumerate() {
-                let target = if set.name == "random" {
-                    rt[k] / 2.0
-                } else {
-                    rt[k]
-                };
-                let label = if set.name == "random" {
-                    "half the driver RT"
-                } else {
-                    "the driver RT"
-                };
-                s.push_str(&format!(
-                    "| {name} | {} Mrays/s vs {label} | {} |\n",
-                    set.name,
-                    vs(set.gpu_mrays_per_s, target, true)
-                ));
-                let embree = if rayon::current_num_threads() <= 2 {
-                    e2
-                } else {
-                    e16
-                };
-                if let (Some(e), Some(c)) = (embree, set.cpu_mrays_per_s) {
+                })
+                .map(|e| (e, "quoted")),
+        };
+        if gpu {
+            for (name, t) in BUILD_TARGETS {
+                if r.scene == name {
                     s.push_str(&format!(
-                        "| {name} | CPU {} Mrays/s vs half Embree | {} |\n",
-                        set.name,
-                        vs(c, e[k] / 2.0, true)
+                        "| {name} | GPU build ms (target) | {} |\n",
+                        vs(r.build_gpu_ms.median, t, false)
                     ));
                 }
             }
         }
+        let name = &r.scene;
+        if let Some((_, rt_build, src)) = driver {
+            s.push_str(&format!(
+                "| {name} | GPU build ms vs driver BVH build ({src}) | {} |\n",
+                vs(r.build_gpu_ms.median, rt_build, false)
+            ));
+        }
+        for (k, set) in r.ray_sets.iter().enumerate() {
+            if let Some((rt, _, src)) = driver {
+                let (target, label) = if set.name == "random" {
+                    (rt[k] / 2.0, "half the driver RT")
+                } else {
+                    (rt[k], "the driver RT")
+                };
+                s.push_str(&format!(
+                    "| {name} | {} Mrays/s vs {label} ({src}) | {} |\n",
+                    set.name,
+                    vs(set.gpu_mrays_per_s, target, true)
+                ));
+            }
+            if let (Some((e, src)), Some(c)) = (embree, set.cpu_mrays_per_s) {
+                s.push_str(&format!(
+                    "| {name} | CPU {} Mrays/s vs half Embree ({src}) | {} |\n",
+                    set.name,
+                    vs(c, e[k] / 2.0, true)
+                ));
+            }
+        }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cli::args::{Cli, Command};
+    use crate::cli::peers::BackendSet;
+    use clap::Parser;
+
+    fn stat(m: f64) -> Stat {
+        Stat {
+            median: m,
+            min: m,
+            max: m,
+        }
+    }
+
+    fn peer_set(name: &'static str, mrays_per_s: f64) -> BackendSet {
+        BackendSet {
+            name,
+            ms: stat(1.0),
+            mrays_per_s,
+            hits: 0,
+            accuracy: Default::default(),
+        }
+    }
+
+    fn ray_set(name: &'static str, gpu: f64, cpu: f64) -> RaySetResult {
+        RaySetResult {
+            name,
+            rays: 1,
+            gpu_ms: stat(1.0),
+            gpu_mrays_per_s: gpu,
+            host_ms: 1.0,
+            hits: 1,
+            agreement: 1.0,
+            cpu_ms: Some(1.0),
+            cpu_mrays_per_s: Some(cpu),
+        }
+    }
+
+    /// With --peers the targets are the peers measured in the same run, never the quoted figures.
+    #[test]
+    fn targets_use_the_peers_measured_in_the_same_run() {
+        let ctx = Context::new(&crate::vk::ContextOptions::from_env()).expect("a Vulkan device");
+        let Command::Bench(a) = Cli::parse_from(["gridray", "bench", "builtin"]).command else {
+            panic!("bench arguments");
+        };
+        let three = |v: [f64; 3]| {
+            vec![
+                peer_set("inside", v[0]),
+                peer_set("outside", v[1]),
+                peer_set("random", v[2]),
+            ]
+        };
+        let driver = BackendResult {
+            fast_build_ms: Some(stat(0.5)),
+            ..BackendResult::measured(
+                "khr-rt",
+                "gpu".into(),
+                "GPU timestamps",
+                &[2.0],
+                None,
+                three([1000.0, 2000.0, 400.0]),
+            )
+        };
+        let embree = BackendResult::measured(
+            "embree",
+            "cpu".into(),
+            "host wall",
+            &[9.0],
+            None,
+            three([100.0, 200.0, 50.0]),
+        );
+        let r = SceneResult {
+            scene: "sponza".into(), // one of the scenes with quoted figures
+            triangles: 1,
+            grid: [1, 1, 1],
+            references: 1,
+            structure_bytes: 1,
+            stages_ms: STAGE_NAMES.iter().map(|n| (*n, stat(0.01))).collect(),
+            build_gpu_ms: stat(0.25),
+            build_host_ms: 1.0,
+            cpu_build_ms: Some(5.0),
+            ray_sets: vec![
+                ray_set("inside", 500.0, 10.0),
+                ray_set("outside", 4000.0, 100.0),
+                ray_set("random", 100.0, 20.0),
+            ],
+            peers: vec![driver, embree],
+        };
+        let md = markdown(&ctx, &a, &[r]);
+        for row in [
+            "| sponza | GPU build ms vs driver BVH build (this run) | 0.250 vs 0.500 (2.00x) |",
+            "| sponza | inside Mrays/s vs the driver RT (this run) | 500 vs 1000 (0.50x) |",
+            "| sponza | outside Mrays/s vs the driver RT (this run) | 4000 vs 2000 (2.00x) |",
+            "| sponza | random Mrays/s vs half the driver RT (this run) | 100 vs 200 (0.50x) |",
+            "| sponza | CPU inside Mrays/s vs half Embree (this run) | 10.0 vs 50.0 (0.20x) |",
+            "| sponza | CPU random Mrays/s vs half Embree (this run) | 20.0 vs 25.0 (0.80x) |",
+        ] {
+            assert!(md.contains(row), "missing {row} in\n{md}");
+        }
+        assert!(!md.contains("(quoted)"), "{md}");
+    }
 }
