@@ -195,14 +195,9 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
             let mut hits = Vec::new();
             clock.settle(&ctx)?;
             let times = after_warmup(a.runs, || {
-                let mut ms = 0.0;
-                hits.clear();
-                for chunk in rays.chunks(KhrRt::max_batch(&ctx)) {
-                    let p = rt.trace(&ctx, chunk, false)?;
-                    hits.extend(p.hits);
-                    ms += p.ms;
-                }
-                Ok(ms)
+                let p = rt.trace(&ctx, &rays, false)?;
+                hits = p.hits;
+                Ok(p.ms)
             })?;
             peer_row("khr-rt".into(), "driver", times, &hits);
         }

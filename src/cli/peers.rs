@@ -179,23 +179,10 @@ pub fn khr_rt(
     clock.settle(ctx)?;
     let fast_builds = after_warmup(runs, || fast.rebuild(ctx))?;
     drop(fast);
-    let batch = KhrRt::max_batch(ctx);
     let sets = j.trace_all(
         runs,
         || clock.settle(ctx).map(|_| ()),
-        |rays| {
-            // Sets larger than one binding go in several launches; their GPU times add up.
-            let mut all = PeerTrace {
-                hits: Vec::with_capacity(rays.len()),
-                ms: 0.0,
-            };
-            for chunk in rays.chunks(batch) {
-                let p = rt.trace(ctx, chunk, false)?;
-                all.hits.extend(p.hits);
-                all.ms += p.ms;
-            }
-            Ok(all)
-        },
+        |rays| rt.trace(ctx, rays, false),
     )?;
     Ok(BackendResult {
         fast_build_ms: Some(stat(&fast_builds)),

@@ -67,20 +67,15 @@ impl KhrRt {
         self.scene.memory_bytes()
     }
 
-    /// Most rays one launch takes: the rays must fit one storage binding.
+    /// Most rays one launch takes: the rays must fit one storage binding. Callers that stream
+    /// rays from a file batch by it, so that each batch is one launch.
     pub fn max_batch(ctx: &Context) -> usize {
         (ctx.max_binding_bytes() / 32).max(1) as usize
     }
 
-    /// Traces `rays` (at most [`KhrRt::max_batch`]); `ms` is the GPU time of the launch.
+    /// Traces `rays`, in launches of at most [`KhrRt::max_batch`] rays; `ms` is the GPU time of
+    /// the launches added up.
     pub fn trace(&mut self, ctx: &Context, rays: &[Ray], any_hit: bool) -> Result<PeerTrace> {
-        if rays.len() > Self::max_batch(ctx) {
-            anyhow::bail!(
-                "khr-rt: {} rays exceed one launch of {}",
-                rays.len(),
-                Self::max_batch(ctx)
-            );
-        }
         if any_hit && self.any.is_none() {
             self.any = Some(ctx.rt_pipeline(true)?);
         }
@@ -89,10 +84,22 @@ impl KhrRt {
         } else {
             &self.closest
         };
-        let ray_buf = ctx.upload("khr-rt rays", bytemuck::cast_slice(rays))?;
-        let hit_buf = ctx.buffer("khr-rt hits", rays.len() as u64 * 16, MemoryKind::Device)?;
-        let ms = ctx.trace_rt(pipeline, &self.scene, &ray_buf, &hit_buf, rays.len() as u32)?;
-        let hits: Vec<Hit> = ctx.read_pod(&hit_buf)?;
-        Ok(PeerTrace { hits, ms })
+        let mut out = PeerTrace {
+            hits: Vec::with_capacity(rays.len()),
+            ms: 0.0,
+        };
+        for chunk in rays.chunks(Self::max_batch(ctx)) {
+            let ray_buf = ctx.upload("khr-rt rays", bytemuck::cast_slice(chunk))?;
+            let hit_buf = ctx.buffer("khr-rt hits", chunk.len() as u64 * 16, MemoryKind::Device)?;
+            out.ms += ctx.trace_rt(
+                pipeline,
+                &self.scene,
+                &ray_buf,
+                &hit_buf,
+                chunk.len() as u32,
+            )?;
+            out.hits.extend(ctx.read_pod::<Hit>(&hit_buf)?);
+        }
+        Ok(out)
     }
 }
