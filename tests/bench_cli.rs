@@ -37,11 +37,11 @@ fn bench_reports_stages_ray_sets_cpu_version_and_targets() {
     );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let s = &v[0];
+    let s = &v["result"][0];
     assert_eq!(s["triangles"], 2244);
-    assert_eq!(s["stages_ms"].as_array().unwrap().len(), 6);
-    assert!(s["build_gpu_ms"]["median"].as_f64().unwrap() > 0.0);
-    assert!(s["cpu_build_ms"].as_f64().unwrap() > 0.0);
+    assert_eq!(s["stages"].as_array().unwrap().len(), 6);
+    assert!(s["build"]["median_ms"].as_f64().unwrap() > 0.0);
+    assert!(s["cpu_build"]["median_ms"].as_f64().unwrap() > 0.0);
     let sets = s["ray_sets"].as_array().unwrap();
     assert_eq!(sets.len(), 3);
     for set in sets {
@@ -106,7 +106,7 @@ fn scaling_runs_families_and_sizes() {
         "--plot",
         png.to_str().unwrap(),
     ]));
-    assert_eq!(out.matches("| Sphere |").count(), 2, "{out}");
-    assert_eq!(out.matches("| Stadium |").count(), 2, "{out}");
+    assert_eq!(out.matches("| sphere |").count(), 2, "{out}");
+    assert_eq!(out.matches("| stadium |").count(), 2, "{out}");
     assert!(image::open(&png).is_ok());
 }

@@ -88,7 +88,8 @@ fn render_json_has_the_numbers() {
         "2",
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
+    let v = &doc["result"];
     assert_eq!(v["triangles"], 2244);
     assert_eq!(v["runs"], 2);
     assert_eq!(v["build_stages"].as_array().unwrap().len(), 6);
@@ -197,7 +198,7 @@ fn devices_lists_lavapipe_or_a_gpu() {
     assert!(text(&o).contains("subgroup size"));
     let o = gridray(&["devices", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert!(v
+    assert!(v["result"]
         .as_array()
         .unwrap()
         .iter()

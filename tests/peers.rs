@@ -3,12 +3,12 @@
 //! primary, random and vertex-aimed rays, with the hard rays every backend must answer alike; and
 //! both reported unavailable, with the reason, where they cannot run.
 
-use gridray::cli::{generate_rays, Reference};
-use gridray::grid::{build_cpu, GpuScene};
-use gridray::peers::khr_rt::KhrRt;
+use gridray::backend::{self, Backend, BackendKind, BackendOptions, Gpu};
+use gridray::grid::build_cpu;
+use gridray::measure::{generate_rays, Reference};
 use gridray::scene::{cameras, Scene};
-use gridray::traverse::{trace_cpu_all, Hit, Query, Ray};
-use gridray::vk::{Context, ContextOptions};
+use gridray::traverse::{trace_cpu_all, Hit, Intersector, Query, Ray};
+use gridray::vk::ContextOptions;
 
 mod common;
 use common::{icosphere, output_text, run_gridray, soup};
@@ -99,7 +99,7 @@ fn check_backend(
 ) {
     for (si, scene) in scenes().iter().enumerate() {
         let cam = cameras::default_view(scene);
-        let (rays, kinds) = generate_rays(scene, &cam, 48, 1500);
+        let (rays, kinds) = generate_rays(scene, &cam, 48, 1500, 0);
         let hits = trace(si, scene, &rays, false);
         assert_eq!(hits.len(), rays.len());
         for (kind, range) in ["primary", "random", "aimed"].iter().zip(kinds) {
@@ -204,37 +204,97 @@ fn check_backend(
     }
 }
 
+/// Creates `kind` over every test scene through the one backend interface and checks it there.
+/// `watertight`: see `check_backend`.
+fn check_through_interface(
+    kind: BackendKind,
+    intersector: Intersector,
+    gpu: Option<&Gpu>,
+    watertight: bool,
+) {
+    let scenes = scenes();
+    let opts = BackendOptions {
+        intersector,
+        ..Default::default()
+    };
+    let mut built: Vec<Box<dyn Backend + '_>> = scenes
+        .iter()
+        .map(|s| backend::create(kind, s, gpu, &opts).expect("backend build"))
+        .collect();
+    let name = built[0].label();
+    for b in built.iter_mut() {
+        assert!(b.build_report().ms > 0.0, "{name}: no build time");
+        assert!(b.max_batch() >= 1);
+        let again = b.rebuild().expect("rebuild");
+        assert!(
+            again.ms > 0.0 && again.clock == b.clock(),
+            "{name}: {again:?}"
+        );
+        if let Some(m) = b.memory_bytes() {
+            assert!(m > 0, "{name}: empty structure");
+        }
+        assert!(!b.device().is_empty());
+    }
+    check_backend(name, watertight, |si, _, rays, any| {
+        built[si].trace_all(rays, any).expect("trace").hits
+    });
+    for b in &built {
+        b.finish().expect("no validation messages");
+    }
+}
+
+#[test]
+fn cpu_mirror_matches_the_reference_through_the_interface() {
+    check_through_interface(BackendKind::Cpu, Intersector::Watertight, None, true);
+}
+
+#[test]
+fn gpu_grid_matches_the_reference_through_the_interface() {
+    let gpu = gpu(false);
+    check_through_interface(BackendKind::Gpu, Intersector::Watertight, Some(&gpu), true);
+}
+
 #[cfg(feature = "embree")]
 #[test]
 fn embree_matches_the_reference() {
-    use gridray::peers::embree::EmbreeScene;
-    for robust in [true, false] {
-        let built: Vec<EmbreeScene> = scenes()
-            .iter()
-            .map(|s| EmbreeScene::build(s, robust).expect("Embree build"))
-            .collect();
-        assert!(built.iter().all(|b| b.build_ms > 0.0 && b.robust == robust));
-        let name = if robust { "embree-robust" } else { "embree" };
-        check_backend(name, robust, |si, _, rays, any| {
-            built[si].trace(rays, any).hits
-        });
-    }
+    // Robust mode is watertight; Embree's default flags let aimed rays through cracks.
+    check_through_interface(BackendKind::Embree, Intersector::Watertight, None, true);
+    check_through_interface(BackendKind::Embree, Intersector::Mt, None, false);
 }
 
 #[cfg(not(feature = "embree"))]
 #[test]
 fn embree_is_reported_unavailable_without_the_feature() {
-    use gridray::peers::embree::{unavailable_reason, EmbreeScene};
-    let why = unavailable_reason().expect("no Embree in this build");
+    use gridray::Error;
+    let why = backend::unavailable(BackendKind::Embree, None).expect("no Embree in this build");
+    assert!(
+        matches!(
+            why,
+            Error::Unavailable {
+                backend: "embree",
+                ..
+            }
+        ),
+        "{why:?}"
+    );
+    let why = why.to_string();
     assert!(
         why.contains("--features embree") && why.contains("libembree-dev"),
         "{why}"
     );
-    let err = EmbreeScene::build(&common::single(), true)
-        .err()
-        .expect("must fail")
-        .to_string();
-    assert!(err.contains("--features embree"), "{err}");
+    let scene = common::single();
+    let err = backend::create(
+        BackendKind::Embree,
+        &scene,
+        None,
+        &BackendOptions::default(),
+    )
+    .err()
+    .expect("must fail");
+    assert!(
+        matches!(err.downcast_ref::<Error>(), Some(Error::Unavailable { .. })),
+        "{err}"
+    );
     let dir = tempfile::tempdir().unwrap();
     let (rays, hits) = (dir.path().join("r.bin"), dir.path().join("h.bin"));
     gridray::traverse::io::write_rays(&rays, &special_rays(&common::single())).unwrap();
@@ -263,27 +323,30 @@ fn embree_is_reported_unavailable_without_the_feature() {
     );
 }
 
-fn rt_context() -> Context {
+/// The device under validation (unless GRIDRAY_VALIDATE=0), with ray tracing where it has it.
+fn gpu(ray_tracing: bool) -> Gpu {
     let mut opts = ContextOptions::from_env();
     opts.validate = std::env::var("GRIDRAY_VALIDATE")
         .map(|v| v != "0")
         .unwrap_or(true);
-    opts.ray_tracing = true;
-    Context::new(&opts).expect("no usable Vulkan device: run scripts/deps.sh first")
+    opts.ray_tracing = ray_tracing;
+    Gpu::open(&opts, 256).expect("no usable Vulkan device: run scripts/deps.sh first")
 }
 
 #[test]
 fn khr_rt_matches_the_reference_where_the_device_has_it() {
-    let ctx = rt_context();
-    let uploaded: Vec<GpuScene> = scenes()
-        .iter()
-        .map(|s| GpuScene::upload(&ctx, s).unwrap())
-        .collect();
-    if let Some(why) = ctx.ray_tracing_unavailable() {
-        let err = KhrRt::build(&ctx, &uploaded[0])
-            .err()
-            .expect("must fail")
-            .to_string();
+    let gpu = gpu(true);
+    if let Some(why) = backend::unavailable(BackendKind::KhrRt, Some(&gpu)) {
+        let scene = common::single();
+        let err = backend::create(
+            BackendKind::KhrRt,
+            &scene,
+            Some(&gpu),
+            &BackendOptions::default(),
+        )
+        .err()
+        .expect("must fail")
+        .to_string();
         assert!(
             err.contains("unavailable") && err.contains("VK_KHR_ray_tracing_pipeline"),
             "{err}"
@@ -291,22 +354,11 @@ fn khr_rt_matches_the_reference_where_the_device_has_it() {
         println!("skipping the khr-rt comparison: {why}");
         return;
     }
-    let mut built: Vec<KhrRt> = uploaded
-        .iter()
-        .map(|g| KhrRt::build(&ctx, g).expect("driver build"))
-        .collect();
-    assert!(built
-        .iter()
-        .all(|b| b.build_ms() > 0.0 && b.memory_bytes() > 0));
-    check_backend("khr-rt", false, |si, _, rays, any| {
-        built[si].trace(&ctx, rays, any).expect("trace").hits
-    });
-    let msgs = ctx.validation_messages();
-    assert!(
-        msgs.is_empty(),
-        "{} validation message(s):\n{}",
-        msgs.len(),
-        msgs.join("\n")
+    check_through_interface(
+        BackendKind::KhrRt,
+        Intersector::Watertight,
+        Some(&gpu),
+        false,
     );
 }
 
@@ -315,7 +367,7 @@ fn trace_cli_runs_each_peer_or_says_why_not() {
     let dir = tempfile::tempdir().unwrap();
     let rays_path = dir.path().join("rays.bin");
     let scene = gridray::scene::load(None).unwrap();
-    let (rays, _) = generate_rays(&scene, &cameras::default_view(&scene), 16, 200);
+    let (rays, _) = generate_rays(&scene, &cameras::default_view(&scene), 16, 200, 0);
     gridray::traverse::io::write_rays(&rays_path, &rays).unwrap();
     let run = |backend: &str| {
         let hits = dir.path().join(format!("{backend}.bin"));
@@ -338,7 +390,7 @@ fn trace_cli_runs_each_peer_or_says_why_not() {
     let (o, cpu_hits) = run("cpu");
     assert!(o.status.success(), "{}", output_text(&o));
     let want = gridray::traverse::io::read_hits(&cpu_hits).unwrap();
-    let has_rt = rt_context().ray_tracing_unavailable().is_none();
+    let has_rt = backend::unavailable(BackendKind::KhrRt, Some(&gpu(true))).is_none();
     for (backend, available) in [("embree", cfg!(feature = "embree")), ("khr-rt", has_rt)] {
         let (o, hits) = run(backend);
         if !available {
@@ -349,8 +401,8 @@ fn trace_cli_runs_each_peer_or_says_why_not() {
         }
         assert!(o.status.success(), "{backend}: {}", output_text(&o));
         let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        assert_eq!(summary["backend"], backend);
-        assert_eq!(summary["rays"], rays.len() as u64);
+        assert_eq!(summary["result"]["backend"], backend);
+        assert_eq!(summary["result"]["rays"], rays.len() as u64);
         let got = gridray::traverse::io::read_hits(&hits).unwrap();
         let differ = got
             .iter()
@@ -391,7 +443,7 @@ fn bench_peers_puts_every_backend_beside_gridray() {
         output_text(&o)
     );
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
-    let rows = v[0]["peers"].as_array().expect("peer rows");
+    let rows = v["result"][0]["peers"].as_array().expect("peer rows");
     let names: Vec<&str> = rows
         .iter()
         .map(|r| r["backend"].as_str().unwrap())
@@ -406,7 +458,7 @@ fn bench_peers_puts_every_backend_beside_gridray() {
             "khr-rt"
         ]
     );
-    let has_rt = rt_context().ray_tracing_unavailable().is_none();
+    let has_rt = backend::unavailable(BackendKind::KhrRt, Some(&gpu(true))).is_none();
     for (r, available) in rows.iter().zip([
         true,
         true,
@@ -418,7 +470,7 @@ fn bench_peers_puts_every_backend_beside_gridray() {
         if !available {
             continue;
         }
-        assert!(r["build_ms"]["median"].as_f64().unwrap() > 0.0, "{r}");
+        assert!(r["build"]["median_ms"].as_f64().unwrap() > 0.0, "{r}");
         let sets = r["sets"].as_array().unwrap();
         assert_eq!(sets.len(), 3);
         for s in sets {

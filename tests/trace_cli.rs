@@ -206,7 +206,7 @@ fn accuracy_reports_every_variant() {
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let variants = v["variants"].as_array().unwrap();
+    let variants = v["result"]["variants"].as_array().unwrap();
     let ours = variants
         .iter()
         .filter(|v| {
@@ -230,7 +230,7 @@ fn accuracy_reports_every_variant() {
         assert!(var["all"]["must_hit"].as_u64().unwrap() > 100);
         // The watertight test on every backend, and Embree's robust mode: no false miss, hit or
         // wrong triangle.
-        if var["intersector"] == "Watertight" || var["intersector"] == "robust" {
+        if var["intersector"] == "watertight" || var["intersector"] == "robust" {
             // The watertight test, on every backend: no false miss, hit or wrong triangle.
             assert_eq!(var["all"]["false_misses"], 0, "{var}");
             assert_eq!(var["all"]["false_hits"], 0, "{var}");
@@ -243,5 +243,5 @@ fn accuracy_reports_every_variant() {
     }
     assert!(std::fs::read_to_string(&md)
         .unwrap()
-        .contains("| gpu | Watertight | plain |"));
+        .contains("| gpu | watertight | plain |"));
 }

@@ -6,7 +6,7 @@ mod common;
 use common::*;
 use glam::Vec3;
 use gridray::grid::{GpuGrid, GpuScene};
-use gridray::render::Camera;
+use gridray::scene::Camera;
 use gridray::scene::{cornell_room, Scene};
 use gridray::traverse::{brute_force_f64, trace_cpu, Hit, Query, Ray, TraceMode, TraceOptions};
 use rand::Rng;

@@ -1,8 +1,13 @@
-//! Argument definitions.
+//! Argument definitions. Defaults differ between commands on purpose, and each says so: `render`
+//! and `trace` use the fastest launch (subgroup, 8x8); `bench`, `sweep` and `scaling` the paper's
+//! plain 2D launch (16x16), so their figures compare with its tables.
 
+use crate::backend::BackendKind;
+use crate::scene::procedural::Family;
 use crate::traverse::{Intersector, TraceMode};
 use anyhow::{bail, Result};
 use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -20,7 +25,7 @@ pub enum Command {
     /// Build the grid, trace one primary ray per pixel, write a PNG and print GPU timings.
     Render(RenderArgs),
     /// Build the grid only and print per-stage timings and grid statistics.
-    Build(RenderArgs),
+    Build(BuildArgs),
     /// List Vulkan devices with the properties and limits gridray uses.
     Devices(DeviceArgs),
     /// Trace rays from a RAYS file and write a HITS file (formats in the README).
@@ -35,25 +40,205 @@ pub enum Command {
     Scaling(ScalingArgs),
 }
 
+/// `--json [FILE]`: the report in the schema of the README; a bare `--json` or `-` is stdout.
+#[derive(Args, Debug, Clone, Default)]
+pub struct JsonArg {
+    /// Write the JSON report to FILE (`-` or nothing: stdout).
+    #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "-")]
+    pub json: Option<PathBuf>,
+}
+
+/// Device choice and validation, shared by every command that uses the GPU.
+#[derive(Args, Debug, Clone, Default)]
+pub struct GpuArgs {
+    /// Vulkan device: index or name substring (see `gridray devices`).
+    #[arg(long)]
+    pub device: Option<String>,
+    /// Enable the Khronos validation layer with synchronisation validation; any message fails the run.
+    #[arg(long)]
+    pub validate: bool,
+}
+
+/// How the grid is built.
 #[derive(Args, Debug, Clone)]
-pub struct ScalingArgs {
-    /// Comma-separated triangle counts (1000, 10k, 2.5M, ...).
-    #[arg(long, default_value = "1k,10k,100k,1M,10M")]
-    pub sizes: String,
-    /// Families to run (default: all).
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = super::scaling::default_families())]
-    pub families: Vec<crate::scene::procedural::Family>,
-    #[arg(long, default_value = "1024x1024", value_parser = parse_pair)]
+pub struct GridArgs {
+    /// Grid density k of the paper's equation 1 (target cells per triangle).
+    #[arg(long, default_value_t = 5.0)]
+    pub density: f32,
+    /// Cap on the grid's total cell count (the device's binding limit may lower it).
+    #[arg(long, default_value_t = crate::grid::DEFAULT_MAX_CELLS)]
+    pub max_cells: u32,
+    /// Workgroup size of the build stages.
+    #[arg(long, default_value_t = 256)]
+    pub build_workgroup: u32,
+}
+
+/// How rays are traversed (render and trace; default: the subgroup variant, 8x8).
+#[derive(Args, Debug, Clone)]
+pub struct TraversalArgs {
+    /// Traversal workgroup shape XxY.
+    #[arg(long, default_value = "8x8", value_parser = parse_pair)]
+    pub workgroup: [u32; 2],
+    /// Traversal variant.
+    #[arg(long, value_enum, default_value_t = TraceMode::Subgroup)]
+    pub mode: TraceMode,
+    /// Ray-triangle test.
+    #[arg(long, value_enum, default_value_t = Intersector::Watertight)]
+    pub intersect: Intersector,
+    /// Workgroups launched by the subgroup (persistent) variant.
+    #[arg(long, default_value_t = 1024)]
+    pub persistent_groups: u32,
+    /// Require this subgroup size for traversal (devices with subgroup size control).
+    #[arg(long)]
+    pub subgroup_size: Option<u32>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// OBJ or OBJ.gz file; `builtin` or nothing for the built-in room.
+    pub scene: Option<String>,
+    /// Output image (PNG).
+    #[arg(short, long, default_value = "render.png")]
+    pub output: PathBuf,
+    /// Image size WxH.
+    #[arg(long, default_value = "512x512", value_parser = parse_pair)]
     pub size: [u32; 2],
-    #[arg(long, default_value_t = 3)]
+    /// Camera EYE:TARGET[:UP[:FOV]], each point x,y,z (default: the scene's own, or one framing its box).
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Primary rays checked against a float64 brute-force reference (0: skip the check); any
+    /// wrong answer fails the run.
+    #[arg(long, default_value_t = 1024)]
+    pub check_rays: u32,
+    /// Repeat build and trace this many times after one warm-up run and report medians.
+    #[arg(long, default_value_t = 1)]
     pub runs: u32,
-    #[arg(long)]
-    pub markdown: Option<std::path::PathBuf>,
-    /// PNG plot of build and traversal time against triangles (log-log).
-    #[arg(long)]
-    pub plot: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    pub grid: GridArgs,
+    #[command(flatten)]
+    pub traversal: TraversalArgs,
     #[command(flatten)]
     pub gpu: GpuArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct BuildArgs {
+    /// OBJ or OBJ.gz file; `builtin` or nothing for the built-in room.
+    pub scene: Option<String>,
+    /// Repeat the build this many times after one warm-up run and report medians.
+    #[arg(long, default_value_t = 1)]
+    pub runs: u32,
+    #[command(flatten)]
+    pub grid: GridArgs,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct TraceArgs {
+    /// OBJ or OBJ.gz file, or `builtin`.
+    pub scene: String,
+    /// Input rays: float32 ox oy oz tmin dx dy dz tmax per ray, little-endian, no header.
+    #[arg(long)]
+    pub rays: PathBuf,
+    /// Output hits: float32 t, uint32 triangle, float32 u, v per ray.
+    #[arg(long)]
+    pub hits: PathBuf,
+    #[arg(long, value_enum, default_value_t = BackendKind::Gpu)]
+    pub backend: BackendKind,
+    /// Occlusion queries: report any hit in [tmin, tmax] instead of the closest.
+    #[arg(long)]
+    pub any_hit: bool,
+    /// Rays per batch (the backend's limit may lower it).
+    #[arg(long, default_value_t = 1 << 20)]
+    pub batch: usize,
+    #[command(flatten)]
+    pub grid: GridArgs,
+    #[command(flatten)]
+    pub traversal: TraversalArgs,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct AccuracyArgs {
+    /// OBJ or OBJ.gz file, or `builtin`.
+    pub scene: String,
+    /// A RAYS file to use instead of the generated primary, random and vertex-aimed rays.
+    #[arg(long)]
+    pub rays: Option<PathBuf>,
+    /// Rays checked against the float64 brute-force reference, split evenly over the ray kinds.
+    #[arg(long, default_value_t = 3000)]
+    pub reference_rays: usize,
+    /// Primary rays: a SIDE x SIDE image.
+    #[arg(long, default_value_t = 512)]
+    pub side: u32,
+    /// Random and vertex-aimed rays: this many of each.
+    #[arg(long, default_value_t = 1 << 16)]
+    pub per_kind: usize,
+    /// Seed of the random and aimed rays.
+    #[arg(long, default_value_t = crate::measure::DEFAULT_SEED)]
+    pub seed: u64,
+    /// Timed GPU runs after one warm-up (the CPU mirror: one run).
+    #[arg(long, default_value_t = 3)]
+    pub runs: u32,
+    #[arg(long, default_value_t = 5.0)]
+    pub density: f32,
+    /// Also write the table to this markdown file.
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
+    /// Print each ray counted as an error, with the reference's answer.
+    #[arg(long)]
+    pub explain: bool,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// Scenes (OBJ files or `builtin`); default: the built-in scene and every shared scene found.
+    pub scenes: Vec<String>,
+    /// Where the shared scenes are looked for (default: $GRIDRAY_SCENES, else ../shared/scenes
+    /// beside the working directory or beside the checkout the binary was built in).
+    #[arg(long)]
+    pub scene_dir: Option<PathBuf>,
+    /// Rays per set: WxH (primary rays from inside and outside; as many random rays).
+    #[arg(long, default_value = "1024x1024", value_parser = parse_pair)]
+    pub size: [u32; 2],
+    #[arg(long, default_value_t = 5)]
+    pub runs: u32,
+    /// Traversal workgroup (default: the paper's plain 16x16 launch).
+    #[arg(long, default_value = "16x16", value_parser = parse_pair)]
+    pub workgroup: [u32; 2],
+    #[arg(long, value_enum, default_value_t = TraceMode::Plain)]
+    pub mode: TraceMode,
+    /// Seed of the random ray set.
+    #[arg(long, default_value_t = crate::measure::DEFAULT_SEED)]
+    pub seed: u64,
+    /// Skip the CPU mirror.
+    #[arg(long)]
+    pub no_cpu: bool,
+    /// Also run Embree and the driver's ray-tracing pipeline on the same rays (where available),
+    /// with every backend's error against the float64 reference.
+    #[arg(long)]
+    pub peers: bool,
+    /// With --peers: rays per set checked against the float64 brute-force reference.
+    #[arg(long, default_value_t = 1000)]
+    pub reference_rays: usize,
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -70,206 +255,92 @@ pub struct SweepArgs {
     pub size: [u32; 2],
     #[arg(long, default_value_t = 5)]
     pub runs: u32,
+    /// Traversal variant (default: the paper's plain launch).
     #[arg(long, value_enum, default_value_t = TraceMode::Plain)]
     pub mode: TraceMode,
     #[arg(long)]
-    pub csv: Option<std::path::PathBuf>,
+    pub csv: Option<PathBuf>,
     #[arg(long)]
-    pub markdown: Option<std::path::PathBuf>,
+    pub markdown: Option<PathBuf>,
     /// PNG plot of traversal time against invocations per workgroup.
     #[arg(long)]
-    pub plot: Option<std::path::PathBuf>,
-    #[arg(long)]
-    pub json: bool,
+    pub plot: Option<PathBuf>,
     #[command(flatten)]
     pub gpu: GpuArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
 }
 
 #[derive(Args, Debug, Clone)]
-pub struct BenchArgs {
-    /// Scenes (OBJ files or `builtin`); default: the built-in scene and every shared scene found.
-    pub scenes: Vec<String>,
-    /// Where the shared scenes are looked for.
-    #[arg(long, default_value = "../shared/scenes")]
-    pub scene_dir: std::path::PathBuf,
-    /// Rays per set: WxH (primary rays from inside and outside; as many random rays).
+pub struct ScalingArgs {
+    /// Comma-separated triangle counts (1000, 10k, 2.5M, ...).
+    #[arg(long, default_value = "1k,10k,100k,1M,10M")]
+    pub sizes: String,
+    /// Families to run (default: all).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Family::Sphere, Family::Terrain, Family::Soup, Family::Stadium])]
+    pub families: Vec<Family>,
     #[arg(long, default_value = "1024x1024", value_parser = parse_pair)]
     pub size: [u32; 2],
-    #[arg(long, default_value_t = 5)]
-    pub runs: u32,
-    #[arg(long, default_value = "16x16", value_parser = parse_pair)]
-    pub workgroup: [u32; 2],
-    #[arg(long, value_enum, default_value_t = TraceMode::Plain)]
-    pub mode: TraceMode,
-    /// Skip the CPU version.
-    #[arg(long)]
-    pub no_cpu: bool,
-    /// Also run Embree and the driver's ray-tracing pipeline on the same rays (where available),
-    /// with every backend's error against the float64 reference.
-    #[arg(long)]
-    pub peers: bool,
-    /// With --peers: rays per set checked against the float64 brute-force reference.
-    #[arg(long, default_value_t = 1000)]
-    pub reference_rays: usize,
-    #[arg(long)]
-    pub json: Option<std::path::PathBuf>,
-    #[arg(long)]
-    pub markdown: Option<std::path::PathBuf>,
-    #[command(flatten)]
-    pub gpu: GpuArgs,
-}
-
-#[derive(Args, Debug, Clone)]
-pub struct AccuracyArgs {
-    /// OBJ or OBJ.gz file, or `builtin`.
-    pub scene: String,
-    /// A RAYS file to use instead of the generated primary, random and vertex-aimed rays.
-    #[arg(long)]
-    pub rays: Option<std::path::PathBuf>,
-    /// Rays checked against the float64 brute-force reference, split evenly over the ray kinds.
-    #[arg(long, default_value_t = 3000)]
-    pub reference_rays: usize,
-    /// Primary rays: a SIDE x SIDE image.
-    #[arg(long, default_value_t = 512)]
-    pub side: u32,
-    /// Random and vertex-aimed rays: this many of each.
-    #[arg(long, default_value_t = 1 << 16)]
-    pub per_kind: usize,
-    /// Timed GPU runs after one warm-up (CPU: at most 3).
     #[arg(long, default_value_t = 3)]
     pub runs: u32,
-    #[arg(long, default_value_t = 5.0)]
-    pub density: f32,
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
+    /// PNG plot of build and traversal time against triangles (log-log).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
     #[command(flatten)]
     pub gpu: GpuArgs,
-    #[arg(long)]
-    pub json: bool,
-    /// Also write the table to this markdown file.
-    #[arg(long)]
-    pub markdown: Option<std::path::PathBuf>,
-    /// Print each ray counted as an error, with the reference's answer.
-    #[arg(long)]
-    pub explain: bool,
-}
-
-#[derive(Args, Debug, Clone)]
-pub struct TraceArgs {
-    /// OBJ or OBJ.gz file, or `builtin`.
-    pub scene: String,
-    /// Input rays: float32 ox oy oz tmin dx dy dz tmax per ray, little-endian, no header.
-    #[arg(long)]
-    pub rays: std::path::PathBuf,
-    /// Output hits: float32 t, uint32 triangle, float32 u, v per ray.
-    #[arg(long)]
-    pub hits: std::path::PathBuf,
-    #[arg(long, value_enum, default_value_t = super::trace::Backend::Gpu)]
-    pub backend: super::trace::Backend,
-    #[arg(long, value_enum, default_value_t = Intersector::Watertight)]
-    pub intersect: Intersector,
-    /// Occlusion queries: report any hit in [tmin, tmax] instead of the closest.
-    #[arg(long)]
-    pub any_hit: bool,
-    /// Rays per batch (the device's binding limit may lower it).
-    #[arg(long, default_value_t = 1 << 20)]
-    pub batch: usize,
-    #[arg(long, default_value_t = 5.0)]
-    pub density: f32,
-    #[arg(long, default_value_t = crate::grid::DEFAULT_MAX_CELLS)]
-    pub max_cells: u32,
-    #[arg(long, value_enum, default_value_t = TraceMode::Subgroup)]
-    pub mode: TraceMode,
-    #[arg(long, default_value = "8x8", value_parser = parse_pair)]
-    pub workgroup: [u32; 2],
-    #[arg(long, default_value_t = 1024)]
-    pub persistent_groups: u32,
     #[command(flatten)]
-    pub gpu: GpuArgs,
-    #[arg(long)]
-    pub json: bool,
-}
-
-/// Device choice and validation, shared by every command that uses the GPU.
-#[derive(Args, Debug, Clone, Default)]
-pub struct GpuArgs {
-    /// Vulkan device: index or name substring (see `gridray devices`).
-    #[arg(long)]
-    pub device: Option<String>,
-    /// Enable the Khronos validation layer with synchronisation validation; any message fails the run.
-    #[arg(long)]
-    pub validate: bool,
+    pub json: JsonArg,
 }
 
 #[derive(Args, Debug, Clone)]
 pub struct DeviceArgs {
-    /// Print JSON instead of a table.
-    #[arg(long)]
-    pub json: bool,
-}
-
-#[derive(Args, Debug, Clone)]
-pub struct RenderArgs {
-    /// OBJ or OBJ.gz file; `builtin` or nothing for the built-in room.
-    pub scene: Option<String>,
-    /// Output PNG.
-    #[arg(short, long, default_value = "render.png")]
-    pub output: std::path::PathBuf,
-    /// Image size WxH.
-    #[arg(long, default_value = "512x512", value_parser = parse_pair)]
-    pub size: [u32; 2],
-    /// Grid density k of the paper's equation 1 (target cells per triangle).
-    #[arg(long, default_value_t = 5.0)]
-    pub density: f32,
-    /// Cap on the grid's total cell count (the device's binding limit may lower it).
-    #[arg(long, default_value_t = crate::grid::DEFAULT_MAX_CELLS)]
-    pub max_cells: u32,
-    /// Traversal workgroup shape XxY.
-    #[arg(long, default_value = "8x8", value_parser = parse_pair)]
-    pub workgroup: [u32; 2],
-    /// Workgroup size of the build stages.
-    #[arg(long, default_value_t = 256)]
-    pub build_workgroup: u32,
-    /// Traversal variant.
-    #[arg(long, value_enum, default_value_t = TraceMode::Subgroup)]
-    pub mode: TraceMode,
-    /// Ray-triangle test.
-    #[arg(long, value_enum, default_value_t = Intersector::Watertight)]
-    pub intersect: Intersector,
-    /// Workgroups launched by the subgroup (persistent) variant.
-    #[arg(long, default_value_t = 1024)]
-    pub persistent_groups: u32,
-    /// Require this subgroup size for traversal (devices with subgroup size control).
-    #[arg(long)]
-    pub subgroup_size: Option<u32>,
-    /// Camera EYE:TARGET[:UP[:FOV]], each point x,y,z (default: the scene's own, or one framing its box).
-    #[arg(long)]
-    pub camera: Option<String>,
     #[command(flatten)]
-    pub gpu: GpuArgs,
-    /// Print the report as JSON.
-    #[arg(long)]
-    pub json: bool,
-    /// Repeat build and trace this many times after one warm-up run and report medians.
-    #[arg(long, default_value_t = 1)]
-    pub runs: u32,
-    /// Primary rays checked against a float64 brute-force reference (0: skip the check).
-    #[arg(long, default_value_t = 1024)]
-    pub check_rays: u32,
+    pub json: JsonArg,
 }
 
 pub fn parse_pair(s: &str) -> Result<[u32; 2]> {
     let (a, b) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| anyhow::anyhow!("'{s}' is not of the form AxB"))?;
-    let a: u32 = a
-        .trim()
-        .parse()
-        .map_err(|_| anyhow::anyhow!("'{s}': '{a}' is not a positive integer"))?;
-    let b: u32 = b
-        .trim()
-        .parse()
-        .map_err(|_| anyhow::anyhow!("'{s}': '{b}' is not a positive integer"))?;
+    let num = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .map_err(|_| anyhow::anyhow!("'{s}': '{t}' is not a positive integer"))
+    };
+    let (a, b) = (num(a)?, num(b)?);
     if a == 0 || b == 0 {
         bail!("'{s}': both numbers must be at least 1");
     }
     Ok([a, b])
+}
+
+/// A count such as 1000, 10k or 2.5M: positive, whole, and at most `max`.
+pub fn parse_count(s: &str, max: usize) -> Result<usize> {
+    let t = s.trim().to_lowercase();
+    let (num, mult) = match t.chars().last() {
+        Some('k') => (&t[..t.len() - 1], 1e3),
+        Some('m') => (&t[..t.len() - 1], 1e6),
+        _ => (&t[..], 1.0),
+    };
+    let v: f64 = num
+        .parse()
+        .map_err(|_| anyhow::anyhow!("'{s}' is not a count like 1000, 10k or 2.5M"))?;
+    let n = v * mult;
+    if !(n >= 1.0) {
+        bail!("'{s}': a count must be at least 1");
+    }
+    if n > max as f64 {
+        bail!("'{s}': at most {max} is allowed here");
+    }
+    Ok(n as usize)
+}
+
+/// Checks that every repetition count is at least 1.
+pub fn positive_runs(runs: u32) -> Result<()> {
+    if runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    Ok(())
 }

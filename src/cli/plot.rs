@@ -29,6 +29,29 @@ fn register_font() -> Result<()> {
         .map_err(|e| anyhow!(e))
 }
 
+/// A tick label: integers without a fraction, large values as powers of ten, others with about
+/// three significant digits.
+fn tick(v: f64) -> String {
+    let a = v.abs();
+    if a >= 1e5 {
+        let e = a.log10();
+        if (e - e.round()).abs() < 1e-9 {
+            return format!("1e{}", e.round() as i32);
+        }
+        return format!("{v:.1e}");
+    }
+    if (v - v.round()).abs() < 1e-9 * a.max(1.0) {
+        return format!("{}", v.round() as i64);
+    }
+    match a {
+        a if a >= 100.0 => format!("{v:.0}"),
+        a if a >= 10.0 => format!("{v:.1}"),
+        a if a >= 1.0 => format!("{v:.2}"),
+        a if a >= 0.01 => format!("{v:.3}"),
+        _ => format!("{v:.1e}"),
+    }
+}
+
 pub struct Series {
     pub name: String,
     pub points: Vec<(f64, f64)>,
@@ -91,6 +114,10 @@ pub fn line_plot(
                     let mut chart = $chart;
                     chart
                         .configure_mesh()
+                        .x_labels(8)
+                        .y_labels(8)
+                        .x_label_formatter(&|v| tick(*v))
+                        .y_label_formatter(&|v| tick(*v))
                         .x_desc(x_label)
                         .y_desc(y_label)
                         .label_style(("sans-serif", 16))

@@ -1,100 +1,165 @@
-//! `gridray render` and `gridray build`.
+//! `gridray render` and `gridray build`: the library builds (and traces and shades) the frame;
+//! this prints its report, writes the image, and fails on a failed accuracy check.
 
-use super::accuracy::{sample_accuracy, Accuracy};
-use super::args::RenderArgs;
-use super::report::{median, Report};
-use crate::grid::{BuildOptions, GpuScene};
-use crate::render::{shade, write_png, Camera};
-use crate::traverse::{TraceOptions, Tracer};
+use super::args::{positive_runs, BuildArgs, RenderArgs, TraversalArgs};
+use super::output::{backend_options, json, load_scene, open_gpu};
+use crate::measure::report::Header;
+use crate::render::{self, write_png, FrameOptions, FrameReport};
+use crate::scene::Camera;
 use anyhow::{bail, Result};
+use std::path::Path;
 use std::time::Instant;
 
-pub fn run(a: &RenderArgs, build_only: bool) -> Result<()> {
-    if a.runs == 0 {
-        bail!("--runs must be at least 1");
+/// The image formats `-o` can name, by extension.
+fn check_output(path: &Path) -> Result<()> {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_lowercase)
+    {
+        Some(e) if e == "png" => Ok(()),
+        other => bail!(
+            "{}: unknown image format {}; the output must end in .png",
+            path.display(),
+            other
+                .map(|e| format!("'.{e}'"))
+                .unwrap_or_else(|| "(no extension)".into())
+        ),
     }
-    let camera = a.camera.as_deref().map(Camera::parse).transpose()?;
-    let load_start = Instant::now();
-    let scene = super::load_scene(a.scene.as_deref())?;
-    let load_ms = load_start.elapsed().as_secs_f64() * 1e3;
-    let (ctx, kernels) = super::open_gpu(&a.gpu, a.build_workgroup)?;
-    let gpu_scene = GpuScene::upload(&ctx, &scene)?;
-    let opts = BuildOptions {
-        density: a.density,
-        max_cells: a.max_cells,
-        workgroup: a.build_workgroup,
-    };
+}
 
-    let repeats = if a.runs > 1 { a.runs + 1 } else { 1 };
-    let mut builds = Vec::new();
-    let mut grid = None;
-    for _ in 0..repeats {
-        let (g, t) = kernels.build(&ctx, &gpu_scene, &opts)?;
-        builds.push(t);
-        grid = Some(g);
+pub fn render(a: &RenderArgs) -> Result<()> {
+    positive_runs(a.runs)?;
+    check_output(&a.output)?;
+    let camera = a.camera.as_deref().map(Camera::parse).transpose()?;
+    let t0 = Instant::now();
+    let scene = load_scene(a.scene.as_deref())?;
+    let load_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let gpu = open_gpu(&a.gpu, a.grid.build_workgroup, false)?;
+    let opts = FrameOptions {
+        size: a.size,
+        runs: a.runs,
+        camera,
+        backend: backend_options(&a.grid, &a.traversal),
+        check_rays: a.check_rays,
+    };
+    let (mut report, image) = render::render(&gpu, &scene, &opts)?;
+    report.load_ms = load_ms;
+    // Nothing is written when the validation layer complained (render() checked).
+    write_png(&image, &a.output)?;
+    report.output = Some(a.output.display().to_string());
+    let header = || Header::new(Some(&gpu.ctx.info), vec![scene.name.clone()]);
+    if !json(&a.json, header, &report)? {
+        print(&report, &gpu.ctx.info, Some(&a.traversal));
     }
-    if a.runs > 1 {
-        builds.remove(0);
-    }
-    let grid = grid.expect("at least one build");
-    let mut report = Report::new(&ctx, &scene, &grid, &builds, load_ms, a);
-    let mut image = None;
-    if build_only {
-        let cpu_view = grid.download(&ctx)?;
-        report.stats = Some(cpu_view.stats(scene.triangle_count()));
-    } else {
-        let camera = camera.unwrap_or_else(|| crate::scene::cameras::default_view(&scene));
-        camera.check()?;
-        let [w, h] = a.size;
-        let topts = TraceOptions {
-            workgroup: a.workgroup,
-            mode: a.mode,
-            persistent_groups: a.persistent_groups,
-            subgroup_size: a.subgroup_size,
-            intersector: a.intersect,
-            any_hit: false,
-        };
-        let mut tracer = Tracer::default();
-        let mut times = Vec::new();
-        let mut hits = Vec::new();
-        for _ in 0..repeats {
-            let r = tracer.trace_camera(&ctx, &gpu_scene, &grid, &camera, w, h, &topts)?;
-            times.push((r.gpu_ms, r.host_ms));
-            hits = r.hits;
-        }
-        if a.runs > 1 {
-            times.remove(0);
-        }
-        let basis = camera.basis(w, h);
-        let img = shade(&scene, &hits, &basis, w, h);
-        let accuracy = if a.check_rays > 0 {
-            let rays = crate::traverse::raygen::camera_rays(&camera, w, h);
-            sample_accuracy(&scene, &rays, &hits, a.check_rays as usize)
-        } else {
-            Accuracy::default()
-        };
-        let gpu_ms = median(times.iter().map(|t| t.0).collect());
-        let host_ms = median(times.iter().map(|t| t.1).collect());
-        report.set_trace(
-            w,
-            h,
-            gpu_ms,
-            host_ms,
-            hits.iter().filter(|h| h.is_hit()).count(),
-            accuracy,
-        );
-        image = Some(img);
-    }
-    // Nothing is written when the validation layer complained.
-    ctx.check_validation()?;
-    if let Some(img) = &image {
-        write_png(img, &a.output)?;
-        report.output = Some(a.output.display().to_string());
-    }
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        report.print();
+    render::check(&report)
+        .map_err(|e| e.context(format!("the image was written to {}", a.output.display())))
+}
+
+pub fn build(a: &BuildArgs) -> Result<()> {
+    positive_runs(a.runs)?;
+    let t0 = Instant::now();
+    let scene = load_scene(a.scene.as_deref())?;
+    let load_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let gpu = open_gpu(&a.gpu, a.grid.build_workgroup, false)?;
+    let opts = FrameOptions {
+        size: [1, 1],
+        runs: a.runs,
+        camera: None,
+        backend: crate::backend::BackendOptions {
+            density: a.grid.density,
+            max_cells: a.grid.max_cells,
+            ..Default::default()
+        },
+        check_rays: 0,
+    };
+    let mut report = render::build_only(&gpu, &scene, &opts)?;
+    report.load_ms = load_ms;
+    let header = || Header::new(Some(&gpu.ctx.info), vec![scene.name.clone()]);
+    if !json(&a.json, header, &report)? {
+        print(&report, &gpu.ctx.info, None);
     }
     Ok(())
+}
+
+fn print(r: &FrameReport, dev: &crate::vk::DeviceInfo, t: Option<&TraversalArgs>) {
+    println!(
+        "device      {} ({} {})",
+        dev.name,
+        dev.driver_name,
+        dev.driver_info.trim()
+    );
+    println!(
+        "scene       {}: {} triangles, {} vertices (loaded in {:.1} ms)",
+        r.scene, r.triangles, r.vertices, r.load_ms
+    );
+    let [x, y, z] = r.grid_resolution;
+    let capped = if r.cells_capped {
+        ", reduced to the cell cap"
+    } else {
+        ""
+    };
+    println!(
+        "grid        {x} x {y} x {z} = {} cells (density {}){capped}",
+        r.cells, r.density
+    );
+    println!(
+        "references  {} ({:.2} per triangle)",
+        r.references, r.references_per_triangle
+    );
+    println!(
+        "memory      {:.3} MiB structure, {:.3} MiB peak build scratch",
+        r.structure_bytes as f64 / 1048576.0,
+        r.build_scratch_bytes as f64 / 1048576.0
+    );
+    if let Some(s) = &r.stats {
+        println!(
+            "cells       {} empty ({:.1}%), max {} and mean {:.2} triangles per non-empty cell",
+            s.empty_cells,
+            100.0 * s.empty_fraction,
+            s.max_per_cell,
+            s.mean_per_nonempty_cell
+        );
+    }
+    print_stages(r);
+    if let (Some(tr), Some(t)) = (&r.trace, t) {
+        println!(
+            "traversal   {:.4} ms GPU for {}x{} rays ({:?}, workgroup {}x{}, {:?} test): {:.2} Mrays/s, {} hits (host wall {:.2} ms)",
+            tr.gpu_ms, tr.width, tr.height, tr.mode, tr.workgroup[0], tr.workgroup[1], t.intersect, tr.mrays_per_s, tr.hits, tr.host_ms
+        );
+        let acc = &tr.accuracy;
+        if acc.rays > 0 {
+            println!(
+                "accuracy    {} rays vs float64 brute force: {} false misses, {} false hits, {} wrong ids; t rel. error median {:.2e}, p99 {:.2e}, max {:.2e}",
+                acc.rays, acc.false_misses, acc.false_hits, acc.wrong_ids, acc.t_rel_err_median, acc.t_rel_err_p99, acc.t_rel_err_max
+            );
+        }
+    }
+    if let Some(o) = &r.output {
+        println!("image       {o}");
+    }
+}
+
+fn print_stages(r: &FrameReport) {
+    let many = r.runs > 1;
+    let runs = if many {
+        format!(", median of {} runs", r.runs)
+    } else {
+        String::new()
+    };
+    println!("build stage       GPU ms{runs}");
+    for s in &r.build_stages {
+        if many {
+            println!(
+                "  {:<14} {:>10.4}   (min {:.4}, max {:.4})",
+                s.name, s.ms.median_ms, s.ms.min_ms, s.ms.max_ms
+            );
+        } else {
+            println!("  {:<14} {:>10.4}", s.name, s.ms.median_ms);
+        }
+    }
+    println!(
+        "  {:<14} {:>10.4}   (host wall {:.3} ms)",
+        "build total", r.build.median_ms, r.build_host_ms
+    );
 }

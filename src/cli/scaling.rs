@@ -1,149 +1,125 @@
-//! `gridray scaling`: build stages and traversal against triangle count for procedural families.
+//! `gridray scaling`: the library measures each family and size (measure::scaling); this checks
+//! the sizes, shows progress and prints the table and the plot.
 
-use super::args::ScalingArgs;
+use super::args::{parse_count, positive_runs, ScalingArgs};
+use super::output::{json, open_gpu};
 use super::plot::{line_plot, Series};
-use super::report::{after_warmup, median};
-use crate::grid::{BuildOptions, GpuScene, STAGE_NAMES};
-use crate::scene::cameras;
-use crate::scene::procedural::{generate, Family};
-use crate::traverse::{TraceOptions, Tracer};
-use anyhow::{Context as _, Result};
+use crate::measure::report::{write_text, Header};
+use crate::measure::scaling::{run as measure, Point, ScalingOptions};
+use anyhow::Result;
 use std::fmt::Write as _;
 
-fn parse_count(s: &str) -> Result<usize> {
-    let s = s.trim().to_lowercase();
-    let (num, mult) = match s.chars().last() {
-        Some('k') => (&s[..s.len() - 1], 1_000.0),
-        Some('m') => (&s[..s.len() - 1], 1_000_000.0),
-        _ => (&s[..], 1.0),
-    };
-    let v: f64 = num
-        .parse()
-        .with_context(|| format!("--sizes: '{s}' is not a count like 1000, 10k or 2.5M"))?;
-    Ok((v * mult) as usize)
-}
+/// The largest procedural scene `scaling` generates: its vertices, indices and grid already take
+/// several GiB of host memory at this size.
+const MAX_TRIANGLES: usize = 200_000_000;
 
 pub fn run(a: &ScalingArgs) -> Result<()> {
-    let sizes: Vec<usize> = a.sizes.split(',').map(parse_count).collect::<Result<_>>()?;
-    let (ctx, kernels) = super::open_gpu(&a.gpu, 256)?;
-    let mut tracer = Tracer::default();
-    // Generating a large scene leaves the GPU idle long enough for its clocks to drop.
-    let mut clock = super::clock::ClockSettler::new(&ctx)?;
-    let opts = TraceOptions {
-        workgroup: [16, 16],
-        mode: crate::traverse::TraceMode::Plain,
-        ..Default::default()
+    positive_runs(a.runs)?;
+    let sizes = a
+        .sizes
+        .split(',')
+        .map(|s| parse_count(s, MAX_TRIANGLES).map_err(|e| e.context("--sizes")))
+        .collect::<Result<Vec<_>>>()?;
+    let gpu = open_gpu(&a.gpu, 256, false)?;
+    let o = ScalingOptions {
+        families: a.families.clone(),
+        sizes,
+        size: a.size,
+        runs: a.runs,
     };
-    let [w, h] = a.size;
-    let mut md = format!(
-        "Scaling on {}: build stages (GPU ms) and {w}x{h} primary rays (from outside; the stadium from inside, at its sphere), median of {} runs after a warm-up\n\n\
-         | family | triangles | grid | references | memory MiB | {} | build ms | traversal ms | Mrays/s |\n|---|---|---|---|---|{}---|---|---|\n",
-        ctx.info.name, a.runs, STAGE_NAMES.join(" | "), "---|".repeat(6)
+    let bar = indicatif::ProgressBar::new(0).with_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let mut build_series = Vec::new();
-    let mut trace_series = Vec::new();
-    for &family in &a.families {
-        let (mut bpts, mut tpts) = (Vec::new(), Vec::new());
-        for &n in &sizes {
-            let scene = generate(family, n);
-            let tris = scene.triangle_count();
-            let gs = match GpuScene::upload(&ctx, &scene) {
-                Ok(g) => g,
-                Err(e) => {
-                    let _ = writeln!(md, "| {family:?} | {tris} | refused: {e:#} |");
-                    continue;
-                }
-            };
-            let mut builds = Vec::new();
-            let mut grid = None;
-            let mut refused = None;
-            clock.settle(&ctx)?;
-            for _ in 0..=a.runs {
-                match kernels.build(&ctx, &gs, &BuildOptions::default()) {
-                    Ok((g, t)) => {
-                        builds.push(t);
-                        grid = Some(g);
-                    }
-                    Err(e) => {
-                        refused = Some(e);
-                        break;
-                    }
-                }
-            }
-            let (Some(grid), None) = (grid, refused.as_ref()) else {
-                let _ = writeln!(
-                    md,
-                    "| {family:?} | {tris} | refused: {:#} |",
-                    refused.unwrap()
-                );
-                continue;
-            };
-            builds.remove(0);
-            let cam = cameras::default_view(&scene);
-            clock.settle(&ctx)?;
-            let t = median(after_warmup(a.runs, || {
-                Ok(tracer
-                    .trace_camera(&ctx, &gs, &grid, &cam, w, h, &opts)?
-                    .gpu_ms)
-            })?);
-            let b = median(builds.iter().map(|b| b.gpu_total_ms).collect());
-            let stages: Vec<String> = (0..6)
-                .map(|i| {
-                    format!(
-                        "{:.4}",
-                        median(builds.iter().map(|b| b.stages_ms[i]).collect())
-                    )
-                })
-                .collect();
-            let p = &grid.params;
-            let _ = writeln!(
-                md,
-                "| {family:?} | {tris} | {}x{}x{} | {} | {:.1} | {} | {b:.4} | {t:.4} | {:.1} |",
-                p.res[0],
-                p.res[1],
-                p.res[2],
-                p.total_refs(),
-                grid.memory_bytes() as f64 / 1048576.0,
-                stages.join(" | "),
-                (w * h) as f64 / (t * 1e3)
-            );
-            bpts.push((tris as f64, b));
-            tpts.push((tris as f64, t));
-        }
-        build_series.push(Series {
-            name: format!("{family:?} build"),
-            points: bpts,
-        });
-        trace_series.push(Series {
-            name: format!("{family:?} traversal"),
-            points: tpts,
-        });
-    }
-    ctx.check_validation()?;
+    let points = measure(&gpu, &o, &bar)?;
+    bar.finish_and_clear();
+    let md = markdown(&points, &o, &gpu.ctx.info.name);
     if let Some(p) = &a.markdown {
-        std::fs::write(p, &md).with_context(|| format!("{}: cannot write", p.display()))?;
+        write_text(p, &md)?;
     }
     if let Some(p) = &a.plot {
-        build_series.extend(trace_series);
+        let title = format!("GPU time against triangles ({})", gpu.ctx.info.name);
         line_plot(
             p,
-            &format!("GPU time against triangles ({})", ctx.info.name),
+            &title,
             "triangles",
             "GPU ms",
-            &build_series,
+            &series(&points, &o),
             true,
             true,
         )?;
     }
-    print!("{md}");
+    if !json(
+        &a.json,
+        || Header::new(Some(&gpu.ctx.info), Vec::new()),
+        &points,
+    )? {
+        print!("{md}");
+    }
     Ok(())
 }
 
-pub fn default_families() -> Vec<Family> {
-    vec![
-        Family::Sphere,
-        Family::Terrain,
-        Family::Soup,
-        Family::Stadium,
-    ]
+/// A family as the command line spells it.
+fn family(f: crate::scene::procedural::Family) -> String {
+    format!("{f:?}").to_lowercase()
+}
+
+fn markdown(points: &[Point], o: &ScalingOptions, device: &str) -> String {
+    let [w, h] = o.size;
+    let names: Vec<&str> = points
+        .iter()
+        .find(|p| p.refused.is_none())
+        .map(|p| p.stages.iter().map(|s| s.name).collect())
+        .unwrap_or_default();
+    let mut md = format!(
+        "Scaling on {device}: build stages (GPU ms) and {w}x{h} primary rays (from outside; the stadium from inside, at its sphere), median of {} runs after a warm-up\n\n\
+         | family | triangles | grid | references | memory MiB | {} | build ms | traversal ms | Mrays/s |\n|---|---|---|---|---|{}---|---|---|\n",
+        o.runs, names.join(" | "), "---|".repeat(names.len())
+    );
+    for p in points {
+        let f = family(p.family);
+        if let Some(why) = &p.refused {
+            let _ = writeln!(md, "| {f} | {} | refused: {why} |", p.triangles);
+            continue;
+        }
+        let stages: Vec<String> = p
+            .stages
+            .iter()
+            .map(|s| format!("{:.4}", s.ms.median_ms))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {f} | {} | {}x{}x{} | {} | {:.1} | {} | {:.4} | {:.4} | {:.1} |",
+            p.triangles,
+            p.grid[0],
+            p.grid[1],
+            p.grid[2],
+            p.references,
+            p.structure_bytes as f64 / 1048576.0,
+            stages.join(" | "),
+            p.build.median_ms,
+            p.trace.median_ms,
+            p.mrays_per_s
+        );
+    }
+    md
+}
+
+fn series(points: &[Point], o: &ScalingOptions) -> Vec<Series> {
+    let pick = |f, what: fn(&Point) -> f64| -> Vec<(f64, f64)> {
+        points
+            .iter()
+            .filter(|p| p.family == f && p.refused.is_none())
+            .map(|p| (p.triangles as f64, what(p)))
+            .collect()
+    };
+    let builds = o.families.iter().map(|&f| Series {
+        name: format!("{} build", family(f)),
+        points: pick(f, |p| p.build.median_ms),
+    });
+    let traces = o.families.iter().map(|&f| Series {
+        name: format!("{} traversal", family(f)),
+        points: pick(f, |p| p.trace.median_ms),
+    });
+    builds.chain(traces).collect()
 }

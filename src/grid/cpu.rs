@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 /// A finished grid: per-cell `[start, end)` into `refs`, the triangle ids sorted by cell.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Grid {
     pub params: GridParams,
     pub cells: Vec<[u32; 2]>,

@@ -1,7 +1,8 @@
-//! Rendering: a pinhole camera, shading of hits from the geometric normal, and PNG output.
+//! Rendering: one frame built, traced and shaded from the geometric normal, with its report, and
+//! images written whole or not at all.
 
-mod camera;
+mod frame;
 mod shade;
 
-pub use camera::{Basis, Camera};
+pub use frame::{build_only, check, render, FrameOptions, FrameReport, TraceReport};
 pub use shade::{shade, write_png};

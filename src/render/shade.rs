@@ -1,7 +1,7 @@
 //! Shading from the geometric normal: a headlight term so shape reads clearly, times the triangle's
 //! diffuse colour. PNGs go through `AtomicWriter`, so a failed run never leaves a half-written image.
 
-use super::Basis;
+use crate::scene::Basis;
 use crate::scene::Scene;
 use crate::traverse::io::AtomicWriter;
 use crate::traverse::Hit;

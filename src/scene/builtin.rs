@@ -2,7 +2,7 @@
 //! block, a short block and a sphere. It needs no file and renders in well under a second on lavapipe.
 
 use super::Scene;
-use crate::render::Camera;
+use crate::scene::Camera;
 use glam::Vec3;
 
 pub const BUILTIN_NAME: &str = "builtin";

@@ -2,7 +2,7 @@
 //! and the view a person would choose for each of the shared scenes.
 
 use super::Scene;
-use crate::render::Camera;
+use crate::scene::Camera;
 use glam::Vec3;
 
 /// Interiors: scenes whose interesting view is from inside (the paper's Sponza, Sibenik and

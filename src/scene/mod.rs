@@ -1,14 +1,17 @@
 //! Triangle scenes: loaded from OBJ (plain or gzip'd) or generated in code.
 
 mod builtin;
+mod camera;
 pub mod cameras;
 mod obj;
 pub mod procedural;
 
+use crate::error::Error;
 pub use builtin::{cornell_room, BUILTIN_NAME};
+pub use camera::{Basis, Camera};
 pub use obj::load_obj;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use glam::Vec3;
 use std::path::Path;
 
@@ -26,7 +29,7 @@ pub struct Scene {
     /// One palette index per triangle, or empty when the scene has no materials.
     pub material: Vec<u32>,
     /// A camera chosen for this scene, if it has one.
-    pub camera: Option<crate::render::Camera>,
+    pub camera: Option<crate::scene::Camera>,
 }
 
 impl Scene {
@@ -67,41 +70,53 @@ impl Scene {
     /// Checks the invariants every consumer relies on; `origin` names the source in errors.
     pub fn validate(&self, origin: &str) -> Result<()> {
         if self.indices.is_empty() {
-            bail!("{origin}: the scene has no triangles");
+            return Err(Error::bad_file(origin, "the scene has no triangles").into());
         }
         if self.indices.len() > (u32::MAX / 4) as usize
             || self.positions.len() > (u32::MAX / 4) as usize
         {
-            bail!(
-                "{origin}: {} triangles / {} vertices is more than gridray supports",
-                self.indices.len(),
-                self.positions.len()
-            );
+            return Err(Error::bad_file(
+                origin,
+                format!(
+                    "{} triangles / {} vertices is more than gridray supports",
+                    self.indices.len(),
+                    self.positions.len()
+                ),
+            )
+            .into());
         }
         for (i, p) in self.positions.iter().enumerate() {
             if p.iter().any(|c| !c.is_finite()) {
-                bail!(
-                    "{origin}: vertex {} has a non-finite coordinate {:?}",
-                    i + 1,
-                    p
-                );
+                return Err(Error::bad_file(
+                    origin,
+                    format!("vertex {} has a non-finite coordinate {:?}", i + 1, p),
+                )
+                .into());
             }
         }
         let n = self.positions.len() as u32;
         for (t, tri) in self.indices.iter().enumerate() {
             if let Some(bad) = tri.iter().find(|&&i| i >= n) {
-                bail!(
-                    "{origin}: triangle {t} refers to vertex {} but there are only {n}",
-                    bad + 1
-                );
+                return Err(Error::bad_file(
+                    origin,
+                    format!(
+                        "triangle {t} refers to vertex {} but there are only {n}",
+                        bad + 1
+                    ),
+                )
+                .into());
             }
         }
         if !self.material.is_empty() && self.material.len() != self.indices.len() {
-            bail!(
-                "{origin}: {} material ids for {} triangles",
-                self.material.len(),
-                self.indices.len()
-            );
+            return Err(Error::bad_file(
+                origin,
+                format!(
+                    "{} material ids for {} triangles",
+                    self.material.len(),
+                    self.indices.len()
+                ),
+            )
+            .into());
         }
         Ok(())
     }

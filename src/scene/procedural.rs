@@ -4,6 +4,7 @@ use super::Scene;
 use glam::Vec3;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
 pub enum Family {
     /// A tessellated sphere (latitude-longitude), evenly spread triangles on a closed surface.
     Sphere,
@@ -68,7 +69,7 @@ pub fn generate(family: Family, n: usize) -> Scene {
                 }
             }
             // Look at the small sphere from inside the stadium.
-            s.camera = Some(crate::render::Camera {
+            s.camera = Some(crate::scene::Camera {
                 eye: Vec3::new(0.0, 0.0, 0.05),
                 target: Vec3::ZERO,
                 up: Vec3::Y,

@@ -4,7 +4,7 @@
 
 use super::{Hit, Intersector, Ray};
 use crate::grid::{GpuGrid, GpuScene};
-use crate::render::Camera;
+use crate::scene::Camera;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind};
 use anyhow::{bail, Result};
@@ -13,6 +13,7 @@ use std::collections::HashMap;
 use std::time::Instant;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
 pub enum TraceMode {
     /// One invocation per ray, a 2D dispatch over the image (the paper's launch).
     Plain,
@@ -240,7 +241,7 @@ impl Tracer {
                 // llvmpipe (a CPU device) runs workgroups one after another and ends a shader
                 // invocation's loops after 65535 iterations in total, so there each subgroup takes
                 // one batch only and as many groups run as the rays need.
-                let rounds: u64 = if ctx.info.kind == "CPU" {
+                let rounds: u64 = if ctx.info.kind == crate::vk::DeviceKind::Cpu {
                     1
                 } else {
                     u32::MAX as u64

@@ -4,6 +4,7 @@
 use glam::Vec3;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
 pub enum Intersector {
     /// Woop, Benthin and Wald 2013: no ray passes between triangles sharing an edge.
     #[default]

@@ -5,6 +5,7 @@
 //! (0xFFFFFFFF on a miss), float32 u, v with p = (1-u-v) v0 + u v1 + v v2 (0 on a miss).
 
 use super::{Hit, Ray};
+use crate::error::Error;
 use anyhow::{bail, Context as _, Result};
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
@@ -30,13 +31,14 @@ impl RayReader {
             .with_context(|| format!("{}: cannot read its size", path.display()))?
             .len();
         if len == 0 {
-            bail!("{}: the ray file is empty", path.display());
+            return Err(Error::bad_file(path, "the ray file is empty").into());
         }
         if len % RAY_BYTES != 0 {
-            bail!(
-                "{}: {len} bytes is not a whole number of 32-byte rays (8 float32 each)",
-                path.display()
-            );
+            return Err(Error::bad_file(
+                path,
+                format!("{len} bytes is not a whole number of 32-byte rays (8 float32 each)"),
+            )
+            .into());
         }
         Ok(RayReader {
             reader: BufReader::new(file),

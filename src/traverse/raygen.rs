@@ -2,7 +2,7 @@
 //! generators so every run traces the same rays.
 
 use super::Ray;
-use crate::render::Camera;
+use crate::scene::Camera;
 use glam::Vec3;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};

@@ -28,6 +28,7 @@ pub struct Buffer {
 
 impl Drop for Buffer {
     fn drop(&mut self) {
+        // SAFETY: the buffer was created on this device and its owner guarantees no submission using it is still running (every submission is waited for).
         unsafe { self.shared.device.destroy_buffer(self.raw, None) };
         if let Some(a) = self.alloc.take() {
             if let Ok(mut alloc) = self.shared.allocator.lock() {
@@ -40,6 +41,7 @@ impl Drop for Buffer {
 impl Buffer {
     /// The buffer's device address (ray tracing must be enabled on the context).
     pub(super) fn device_address(&self) -> vk::DeviceAddress {
+        // SAFETY: the buffer belongs to this device, which has buffer device address enabled whenever a caller asks for addresses (ray tracing).
         unsafe {
             self.shared
                 .device
@@ -89,6 +91,7 @@ impl Context {
                 | vk::BufferUsageFlags::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR;
         }
         let dev = &self.shared.device;
+        // SAFETY: a valid create info with a non-zero size on a live device.
         let raw = unsafe {
             dev.create_buffer(
                 &vk::BufferCreateInfo::default()
@@ -99,6 +102,7 @@ impl Context {
             )
         }
         .with_context(|| format!("creating buffer '{name}' of {size} bytes"))?;
+        // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { dev.get_buffer_memory_requirements(raw) };
         let location = match kind {
             MemoryKind::Device => MemoryLocation::GpuOnly,
@@ -120,10 +124,12 @@ impl Context {
         let alloc = match alloc {
             Ok(a) => a,
             Err(e) => {
+                // SAFETY: `raw` is unbound and unused; this is its only destroy.
                 unsafe { dev.destroy_buffer(raw, None) };
                 bail!("allocating {size} bytes for '{name}': {e}");
             }
         };
+        // SAFETY: the allocation came from this device's allocator for these requirements, so memory and offset fit the buffer.
         let bound = unsafe { dev.bind_buffer_memory(raw, alloc.memory(), alloc.offset()) };
         let buf = Buffer {
             shared: self.shared.clone(),

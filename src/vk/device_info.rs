@@ -7,7 +7,7 @@ use serde::Serialize;
 pub struct DeviceInfo {
     pub index: usize,
     pub name: String,
-    pub kind: String,
+    pub kind: DeviceKind,
     pub api_version: String,
     pub driver_version: String,
     pub driver_name: String,
@@ -34,8 +34,6 @@ pub struct DeviceInfo {
     pub(crate) api_raw: u32,
     #[serde(skip)]
     pub(crate) queue_family: Option<u32>,
-    #[serde(skip)]
-    pub(crate) device_type: vk::PhysicalDeviceType,
 }
 
 impl DeviceInfo {
@@ -66,12 +64,12 @@ impl DeviceInfo {
 
     /// Rank for the default choice: discrete, then integrated, then virtual, then CPU.
     pub(crate) fn preference(&self) -> u32 {
-        match self.device_type {
-            vk::PhysicalDeviceType::DISCRETE_GPU => 0,
-            vk::PhysicalDeviceType::INTEGRATED_GPU => 1,
-            vk::PhysicalDeviceType::VIRTUAL_GPU => 2,
-            vk::PhysicalDeviceType::CPU => 3,
-            _ => 4,
+        match self.kind {
+            DeviceKind::DiscreteGpu => 0,
+            DeviceKind::IntegratedGpu => 1,
+            DeviceKind::VirtualGpu => 2,
+            DeviceKind::Cpu => 3,
+            DeviceKind::Other => 4,
         }
     }
 }
@@ -94,12 +92,46 @@ pub(crate) fn driver_version_string(vendor: u32, v: u32) -> String {
     }
 }
 
-pub(crate) fn type_name(t: vk::PhysicalDeviceType) -> &'static str {
-    match t {
-        vk::PhysicalDeviceType::DISCRETE_GPU => "discrete GPU",
-        vk::PhysicalDeviceType::INTEGRATED_GPU => "integrated GPU",
-        vk::PhysicalDeviceType::VIRTUAL_GPU => "virtual GPU",
-        vk::PhysicalDeviceType::CPU => "CPU",
-        _ => "other",
+/// The kind of a physical device, spelled in reports as `discrete-gpu`, `cpu`, ...
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DeviceKind {
+    DiscreteGpu,
+    IntegratedGpu,
+    VirtualGpu,
+    /// A software implementation on the host's cores (lavapipe).
+    Cpu,
+    Other,
+}
+
+impl DeviceKind {
+    pub(crate) fn from_vk(t: vk::PhysicalDeviceType) -> Self {
+        match t {
+            vk::PhysicalDeviceType::DISCRETE_GPU => DeviceKind::DiscreteGpu,
+            vk::PhysicalDeviceType::INTEGRATED_GPU => DeviceKind::IntegratedGpu,
+            vk::PhysicalDeviceType::VIRTUAL_GPU => DeviceKind::VirtualGpu,
+            vk::PhysicalDeviceType::CPU => DeviceKind::Cpu,
+            _ => DeviceKind::Other,
+        }
+    }
+
+    /// A real GPU (discrete, integrated or virtual), whose clocks and targets are a GPU's.
+    pub fn is_gpu(self) -> bool {
+        matches!(
+            self,
+            DeviceKind::DiscreteGpu | DeviceKind::IntegratedGpu | DeviceKind::VirtualGpu
+        )
+    }
+}
+
+impl std::fmt::Display for DeviceKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            DeviceKind::DiscreteGpu => "discrete GPU",
+            DeviceKind::IntegratedGpu => "integrated GPU",
+            DeviceKind::VirtualGpu => "virtual GPU",
+            DeviceKind::Cpu => "CPU",
+            DeviceKind::Other => "other",
+        })
     }
 }

@@ -66,6 +66,7 @@ pub(super) struct Modules<'a> {
 impl Drop for Modules<'_> {
     fn drop(&mut self) {
         for m in &self.list {
+            // SAFETY: the modules were made on this device; a pipeline created from them keeps what it needs.
             unsafe { self.dev.destroy_shader_module(*m, None) };
         }
     }
@@ -83,6 +84,7 @@ impl<'a> Modules<'a> {
     pub(super) fn add(&mut self, spirv: &[u8], name: &str) -> Result<vk::ShaderModule> {
         let words = ash::util::read_spv(&mut std::io::Cursor::new(spirv))
             .with_context(|| format!("reading the embedded SPIR-V of {name}"))?;
+        // SAFETY: `words` is SPIR-V read and aligned by `read_spv`; the device is live.
         let m = unsafe {
             self.dev
                 .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
@@ -105,6 +107,7 @@ pub(super) struct PipelineObjects {
 
 impl Drop for PipelineObjects {
     fn drop(&mut self) {
+        // SAFETY: no command buffer using these objects is pending (submissions are waited for); null handles are no-ops.
         unsafe {
             let d = &self.shared.device;
             d.destroy_pipeline(self.pipeline, None);
@@ -135,6 +138,7 @@ pub(super) fn push_layouts(
                 .stage_flags(stages)
         })
         .collect();
+    // SAFETY: the bindings slice outlives the call; push-descriptor set layouts are supported (checked at device choice).
     let set_layout = unsafe {
         dev.create_descriptor_set_layout(
             &vk::DescriptorSetLayoutCreateInfo::default()
@@ -149,6 +153,7 @@ pub(super) fn push_layouts(
         .offset(0)
         .size(push_bytes.max(4))];
     let set_layouts = [set_layout];
+    // SAFETY: the set layout was just created and the push-constant range is within the device's limit.
     let layout = unsafe {
         dev.create_pipeline_layout(
             &vk::PipelineLayoutCreateInfo::default()
@@ -165,6 +170,7 @@ pub(super) fn push_layouts(
             set_layout,
         }),
         Err(e) => {
+            // SAFETY: the layout is unused: the pipeline layout that would have used it failed to be created.
             unsafe { dev.destroy_descriptor_set_layout(set_layout, None) };
             bail!("creating a pipeline layout: {e}")
         }
@@ -261,6 +267,7 @@ impl Context {
         if desc.subgroup_size.is_some() {
             stage = stage.push_next(&mut required);
         }
+        // SAFETY: modules, layout and specialization data outlive the call; the layout matches the shader's bindings.
         let created = unsafe {
             dev.create_compute_pipelines(
                 vk::PipelineCache::null(),

@@ -1,7 +1,7 @@
 //! Recording and submitting one command buffer: dispatches, explicit buffer barriers, transfers and
 //! timestamps. `submit_and_wait` blocks on a fence.
 
-use super::{Buffer, Context, Kernel, Timer};
+use super::{Buffer, Context, Kernel, PassTimer, Timer};
 use anyhow::{bail, Context as _, Result};
 use ash::vk;
 
@@ -14,6 +14,7 @@ pub struct Recorder<'a> {
 impl Drop for Recorder<'_> {
     fn drop(&mut self) {
         if !self.submitted {
+            // SAFETY: the command buffer was never submitted, so nothing uses it; it came from this pool.
             unsafe {
                 self.ctx
                     .shared
@@ -27,6 +28,7 @@ impl Drop for Recorder<'_> {
 impl Context {
     pub fn recorder(&self) -> Result<Recorder<'_>> {
         let dev = &self.shared.device;
+        // SAFETY: allocation from the context's pool, used from one thread at a time (the Context is not shared across threads while recording).
         let cb = unsafe {
             dev.allocate_command_buffers(
                 &vk::CommandBufferAllocateInfo::default()
@@ -41,6 +43,7 @@ impl Context {
             cb,
             submitted: false,
         };
+        // SAFETY: `cb` was just allocated and is in the initial state.
         unsafe {
             dev.begin_command_buffer(
                 cb,
@@ -133,6 +136,7 @@ impl Recorder<'_> {
                     .buffer_info(info)
             })
             .collect();
+        // SAFETY: the kernel's layout has exactly these bindings and push range (checked above), and every buffer outlives the submission.
         unsafe {
             let dev = self.dev();
             dev.cmd_bind_pipeline(self.cb, vk::PipelineBindPoint::COMPUTE, k.objects.pipeline);
@@ -214,6 +218,7 @@ impl Recorder<'_> {
                     .size(vk::WHOLE_SIZE)
             })
             .collect();
+        // SAFETY: recording state; every barrier names a live buffer of this device.
         unsafe {
             self.dev().cmd_pipeline_barrier(
                 self.cb,
@@ -241,6 +246,7 @@ impl Recorder<'_> {
         let b = [vk::MemoryBarrier::default()
             .src_access_mask(src.1)
             .dst_access_mask(dst.1)];
+        // SAFETY: a global barrier between valid stage and access masks, in recording state.
         unsafe {
             self.dev().cmd_pipeline_barrier(
                 self.cb,
@@ -256,6 +262,7 @@ impl Recorder<'_> {
 
     /// Fills the whole buffer with a repeated 32-bit value.
     pub fn fill(&mut self, b: &Buffer, value: u32) {
+        // SAFETY: the buffer is live and was created with TRANSFER_DST usage (every buffer is).
         unsafe {
             self.dev()
                 .cmd_fill_buffer(self.cb, b.raw, 0, vk::WHOLE_SIZE, value)
@@ -264,6 +271,7 @@ impl Recorder<'_> {
 
     /// Writes a small amount of data (at most 64 KiB) inline.
     pub fn update(&mut self, b: &Buffer, offset: u64, data: &[u8]) {
+        // SAFETY: at most 64 KiB, 4-byte aligned, within the buffer: the callers write small parameter blocks.
         unsafe { self.dev().cmd_update_buffer(self.cb, b.raw, offset, data) };
     }
 
@@ -283,6 +291,7 @@ impl Recorder<'_> {
             dst_offset,
             size,
         };
+        // SAFETY: source and destination regions lie within both buffers (the callers copy whole small buffers).
         unsafe {
             self.dev()
                 .cmd_copy_buffer(self.cb, src.raw, dst.raw, &[region])
@@ -290,11 +299,13 @@ impl Recorder<'_> {
     }
 
     pub fn reset_timer(&mut self, t: &Timer) {
+        // SAFETY: the pool belongs to this device and the reset covers exactly its queries.
         unsafe { self.dev().cmd_reset_query_pool(self.cb, t.pool, 0, t.count) };
     }
 
     /// A timestamp taken when every earlier command of the queue has completed.
     pub fn timestamp(&mut self, t: &Timer, index: u32) {
+        // SAFETY: `index` is below the pool's count (claimed through `PassTimer` or given by the timer's owner).
         unsafe {
             self.dev().cmd_write_timestamp(
                 self.cb,
@@ -305,20 +316,57 @@ impl Recorder<'_> {
         };
     }
 
+    /// Records `body` as the pass `name`: a timestamp before and after it, and a debug label around
+    /// it where debug utils are on. The first pass of a timer also resets its queries.
+    pub fn pass<R>(
+        &mut self,
+        timer: &mut PassTimer,
+        name: &'static str,
+        body: impl FnOnce(&mut Self) -> Result<R>,
+    ) -> Result<R> {
+        let (begin, end, first) = timer.claim(name)?;
+        if first {
+            self.reset_timer(timer.timer());
+        }
+        let label = std::ffi::CString::new(name).unwrap_or_default();
+        if let Some(l) = &self.ctx.shared.labels {
+            // SAFETY: the label string outlives the call; the command buffer is recording.
+            unsafe {
+                l.cmd_begin_debug_utils_label(
+                    self.cb,
+                    &vk::DebugUtilsLabelEXT::default().label_name(&label),
+                )
+            };
+        }
+        self.timestamp(timer.timer(), begin);
+        let out = body(self)?;
+        self.timestamp(timer.timer(), end);
+        if let Some(l) = &self.ctx.shared.labels {
+            // SAFETY: closes the label begun above in this command buffer.
+            unsafe { l.cmd_end_debug_utils_label(self.cb) };
+        }
+        Ok(out)
+    }
+
     pub fn submit_and_wait(mut self) -> Result<()> {
         let dev = self.dev().clone();
         let shared = &self.ctx.shared;
+        // SAFETY: recording state; ends it once.
         unsafe { dev.end_command_buffer(self.cb) }.context("vkEndCommandBuffer")?;
+        // SAFETY: a plain fence on a live device.
         let fence = unsafe { dev.create_fence(&vk::FenceCreateInfo::default(), None) }
             .context("vkCreateFence")?;
         let cbs = [self.cb];
         let submit = vk::SubmitInfo::default().command_buffers(&cbs);
+        // SAFETY: the command buffer is executable and the queue is used from this thread only.
         let result = unsafe { dev.queue_submit(shared.queue, &[submit], fence) }
             .context("vkQueueSubmit")
             .and_then(|_| {
+                // SAFETY: the fence was submitted with the work just above.
                 unsafe { dev.wait_for_fences(&[fence], true, u64::MAX) }
                     .context("waiting for the GPU (device lost?)")
             });
+        // SAFETY: the fence is signalled or the wait failed; the command buffer is freed only once it has completed.
         unsafe {
             dev.destroy_fence(fence, None);
             if result.is_ok() {

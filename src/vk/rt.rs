@@ -62,6 +62,7 @@ impl RtFns {
         let mut p2 = vk::PhysicalDeviceProperties2::default()
             .push_next(&mut pp)
             .push_next(&mut ap);
+        // SAFETY: `pdev` belongs to the live instance; the properties structure outlives the call.
         unsafe { instance.get_physical_device_properties2(pdev, &mut p2) };
         RtFns {
             accel: ash::khr::acceleration_structure::Device::new(instance, device),
@@ -88,6 +89,7 @@ struct Accel {
 impl Drop for Accel {
     fn drop(&mut self) {
         if let Some(rt) = &self.shared.rt {
+            // SAFETY: no pending work uses the structure (submissions are waited for); it was created on this device.
             unsafe { rt.accel.destroy_acceleration_structure(self.raw, None) };
         }
     }
@@ -163,7 +165,16 @@ pub struct RtPipeline {
     objects: PipelineObjects,
     sbt: Buffer,
     regions: [vk::StridedDeviceAddressRegionKHR; 3],
-    pub any_hit: bool,
+}
+
+/// The shaders of a ray-tracing pipeline, chosen by its user: SPIR-V of each stage and the
+/// ray-generation shader's specialization constants (ids 0, 1, ...).
+pub struct RtShaders {
+    pub name: &'static str,
+    pub raygen: &'static [u8],
+    pub miss: &'static [u8],
+    pub closest_hit: &'static [u8],
+    pub raygen_spec: Vec<u32>,
 }
 
 const AS_BUILD: vk::PipelineStageFlags = vk::PipelineStageFlags::ACCELERATION_STRUCTURE_BUILD_KHR;
@@ -214,6 +225,7 @@ impl Context {
             .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
             .geometries(geom);
         let mut sizes = vk::AccelerationStructureBuildSizesInfoKHR::default();
+        // SAFETY: `info` and its geometry outlive the call; the size query only reads them.
         unsafe {
             rt.accel.get_acceleration_structure_build_sizes(
                 vk::AccelerationStructureBuildTypeKHR::DEVICE,
@@ -228,6 +240,7 @@ impl Context {
             MemoryKind::Device,
             vk::BufferUsageFlags::ACCELERATION_STRUCTURE_STORAGE_KHR,
         )?;
+        // SAFETY: the backing buffer was created with acceleration-structure storage usage and the queried size.
         let raw = unsafe {
             rt.accel.create_acceleration_structure(
                 &vk::AccelerationStructureCreateInfoKHR::default()
@@ -238,6 +251,7 @@ impl Context {
             )
         }
         .with_context(|| format!("creating acceleration structure '{name}'"))?;
+        // SAFETY: `raw` was just created on this device.
         let address = unsafe {
             rt.accel.get_acceleration_structure_device_address(
                 &vk::AccelerationStructureDeviceAddressInfoKHR::default()
@@ -384,6 +398,7 @@ impl Context {
                 });
             let range =
                 [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(count)];
+            // SAFETY: source, destination and scratch are live and sized by the build-size query; recording state.
             unsafe {
                 rt.accel
                     .cmd_build_acceleration_structures(rec.cb, &[info], &[&range])
@@ -424,8 +439,9 @@ impl Context {
         Ok(())
     }
 
-    /// The peer's pipeline: closest hit, or with `any_hit` the first hit the driver accepts.
-    pub fn rt_pipeline(&self, any_hit: bool) -> Result<RtPipeline> {
+    /// A ray-generation / miss / closest-hit pipeline from `shaders`, over a top-level structure
+    /// and a RAYS and a HITS buffer (bindings 0, 1, 2), with its shader binding table.
+    pub fn rt_pipeline(&self, shaders: &RtShaders) -> Result<RtPipeline> {
         let rt = self.rt()?;
         let dev = &self.shared.device;
         let rgen_stage = vk::ShaderStageFlags::RAYGEN_KHR;
@@ -458,26 +474,28 @@ impl Context {
             objects,
             sbt,
             regions: [vk::StridedDeviceAddressRegionKHR::default(); 3],
-            any_hit,
         };
         let sources = [
-            (crate::shaders::KHR_RT_RGEN, rgen_stage),
-            (crate::shaders::KHR_RT_RMISS, vk::ShaderStageFlags::MISS_KHR),
-            (
-                crate::shaders::KHR_RT_RCHIT,
-                vk::ShaderStageFlags::CLOSEST_HIT_KHR,
-            ),
+            (shaders.raygen, rgen_stage),
+            (shaders.miss, vk::ShaderStageFlags::MISS_KHR),
+            (shaders.closest_hit, vk::ShaderStageFlags::CLOSEST_HIT_KHR),
         ];
         let mut modules = Modules::new(dev);
         for (spirv, _) in &sources {
-            modules.add(spirv, "khr_rt")?;
+            modules.add(spirv, shaders.name)?;
         }
-        let spec_entries = [vk::SpecializationMapEntry {
-            constant_id: 0,
-            offset: 0,
-            size: 4,
-        }];
-        let spec_data = (any_hit as u32).to_le_bytes();
+        let spec_entries: Vec<_> = (0..shaders.raygen_spec.len() as u32)
+            .map(|i| vk::SpecializationMapEntry {
+                constant_id: i,
+                offset: 4 * i,
+                size: 4,
+            })
+            .collect();
+        let spec_data: Vec<u8> = shaders
+            .raygen_spec
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         let spec = vk::SpecializationInfo::default()
             .map_entries(&spec_entries)
             .data(&spec_data);
@@ -520,6 +538,7 @@ impl Context {
             .groups(&groups)
             .max_pipeline_ray_recursion_depth(1)
             .layout(layout);
+        // SAFETY: stages, groups and layout outlive the call; ray tracing is enabled on this device.
         let created = unsafe {
             rt.pipe.create_ray_tracing_pipelines(
                 vk::DeferredOperationKHR::null(),
@@ -533,6 +552,7 @@ impl Context {
             Err((_, e)) => bail!("creating the ray-tracing pipeline: {e}"),
         };
         drop(modules);
+        // SAFETY: `pipeline` was just created with 3 groups, and the output holds 3 handles of the queried size.
         let handles = unsafe {
             rt.pipe.get_ray_tracing_shader_group_handles(
                 out.objects.pipeline,
@@ -660,6 +680,7 @@ impl Context {
             .flat_map(|v| v.to_le_bytes())
             .collect();
         rec.timestamp(&timer, 0);
+        // SAFETY: the pipeline, its push-descriptor layout and the shader binding table regions are live and match; recording state.
         unsafe {
             let dev = &self.shared.device;
             dev.cmd_bind_pipeline(

@@ -16,12 +16,15 @@ pub struct Timer {
 
 impl Drop for Timer {
     fn drop(&mut self) {
+        // SAFETY: the pool was created on this device, and every submission writing it has been
+        // waited for (`submit_and_wait`) before the timer can be dropped by its owner.
         unsafe { self.shared.device.destroy_query_pool(self.pool, None) };
     }
 }
 
 impl Context {
     pub fn timer(&self, count: u32) -> Result<Timer> {
+        // SAFETY: a valid create info on a live device.
         let pool = unsafe {
             self.shared.device.create_query_pool(
                 &vk::QueryPoolCreateInfo::default()
@@ -50,6 +53,8 @@ impl Timer {
     /// Raw tick values of every query (waits for all of them).
     fn ticks(&self) -> Result<Vec<u64>> {
         let mut out = vec![0u64; self.count as usize];
+        // SAFETY: `out` holds exactly `count` 64-bit results, the size the flags ask for; WAIT makes
+        // the call block until every query is available.
         unsafe {
             self.shared.device.get_query_pool_results(
                 self.pool,
@@ -72,6 +77,65 @@ impl Timer {
                 let d = t[b as usize].wrapping_sub(t[a as usize]) & self.mask;
                 d as f64 * self.period_ns * 1e-6
             })
+            .collect())
+    }
+}
+
+/// GPU passes, each timed by a begin/end timestamp pair and labelled for debuggers and the
+/// validation layer: record them with [`Recorder::pass`](super::Recorder::pass), in any number of
+/// command buffers, then read every pass's time by name. No caller numbers a query.
+pub struct PassTimer {
+    timer: Timer,
+    names: Vec<&'static str>,
+}
+
+/// One timed pass.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PassTime {
+    pub name: &'static str,
+    pub ms: f64,
+}
+
+impl Context {
+    /// A pass timer for up to `capacity` passes.
+    pub fn pass_timer(&self, capacity: u32) -> Result<PassTimer> {
+        Ok(PassTimer {
+            timer: self.timer(2 * capacity)?,
+            names: Vec::new(),
+        })
+    }
+}
+
+impl PassTimer {
+    /// Claims the query pair of a new pass named `name`: (begin, end, whether it is the first).
+    pub(super) fn claim(&mut self, name: &'static str) -> Result<(u32, u32, bool)> {
+        let k = self.names.len() as u32;
+        if 2 * k + 2 > self.timer.count {
+            anyhow::bail!(
+                "pass '{name}': the timer holds {} passes ({:?})",
+                self.timer.count / 2,
+                self.names
+            );
+        }
+        self.names.push(name);
+        Ok((2 * k, 2 * k + 1, k == 0))
+    }
+
+    pub(super) fn timer(&self) -> &Timer {
+        &self.timer
+    }
+
+    /// GPU milliseconds of every pass in recording order (waits for all of them).
+    pub fn times(&self) -> Result<Vec<PassTime>> {
+        let pairs: Vec<(u32, u32)> = (0..self.names.len() as u32)
+            .map(|k| (2 * k, 2 * k + 1))
+            .collect();
+        let ms = self.timer.elapsed_ms(&pairs)?;
+        Ok(self
+            .names
+            .iter()
+            .zip(ms)
+            .map(|(&name, ms)| PassTime { name, ms })
             .collect())
     }
 }

@@ -18,6 +18,15 @@ pub fn sort_bits(cells: u64) -> u32 {
     }
 }
 
+/// Matches `Push` in glsl/prims/radix_hist.comp and radix_scatter.comp.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Push {
+    keys: u32,
+    shift: u32,
+    blocks: u32,
+}
+
 pub struct Sorter {
     hist: Kernel,
     scatter: Kernel,
@@ -41,12 +50,23 @@ impl SortScratch {
 impl Sorter {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Sorter> {
         let hist = ctx.kernel(
-            &KernelDesc::new("radix_hist", shaders::RADIX_HIST, 2, 12).local(workgroup, 1),
+            &KernelDesc::new(
+                "radix_hist",
+                shaders::RADIX_HIST,
+                2,
+                size_of::<Push>() as u32,
+            )
+            .local(workgroup, 1),
         )?;
         let scatter = ctx.kernel(
-            &KernelDesc::new("radix_scatter", shaders::RADIX_SCATTER, 5, 12)
-                .local(workgroup, 1)
-                .full_subgroups(),
+            &KernelDesc::new(
+                "radix_scatter",
+                shaders::RADIX_SCATTER,
+                5,
+                size_of::<Push>() as u32,
+            )
+            .local(workgroup, 1)
+            .full_subgroups(),
         )?;
         Ok(Sorter {
             hist,
@@ -95,17 +115,19 @@ impl Sorter {
             } else {
                 (alt_keys, alt_vals, keys, vals)
             };
-            let push: Vec<u8> = [n, p * RADIX_BITS, scratch.blocks]
-                .iter()
-                .flat_map(|v| v.to_le_bytes())
-                .collect();
-            rec.dispatch_linear(&self.hist, &[ki, &scratch.hist], &push, scratch.blocks)?;
+            let push = Push {
+                keys: n,
+                shift: p * RADIX_BITS,
+                blocks: scratch.blocks,
+            };
+            let push = bytemuck::bytes_of(&push);
+            rec.dispatch_linear(&self.hist, &[ki, &scratch.hist], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
             scanner.record(rec, &scratch.hist, scratch.blocks * RADIX, &scratch.scan)?;
             rec.dispatch_linear(
                 &self.scatter,
                 &[ki, vi, &scratch.hist, ko, vo],
-                &push,
+                push,
                 scratch.blocks,
             )?;
             rec.barrier(&[ko, vo]);

@@ -1,6 +1,6 @@
 //! Pinhole camera. The traversal kernel builds primary rays from `Basis` exactly as `Basis::ray` does.
 
-use crate::traverse::Ray;
+use crate::ray::Ray;
 use anyhow::{bail, Context as _, Result};
 use glam::Vec3;
 

@@ -1,30 +1,61 @@
-//! Intel Embree 3 as a CPU peer: one triangle mesh in one scene, built by Embree's own threads,
+//! Intel Embree 3 as a CPU backend: one triangle mesh in one scene, built by Embree's own threads,
 //! traced with `rtcIntersect1` / `rtcOccluded1` over all cores. Compiled only with the cargo feature
-//! `embree`; without it every entry point reports the backend unavailable.
+//! `embree`; without it the backend reports itself unavailable.
 
-use super::PeerTrace;
+use super::{Backend, BuildReport, Clock, Traced};
+use crate::error::Error;
+use crate::ray::Ray;
 use crate::scene::Scene;
-use crate::traverse::Ray;
 use anyhow::Result;
 
 /// What to do to get the Embree backend.
 pub const INSTALL_HINT: &str = "install Embree 3 (`apt-get install libembree-dev`; scripts/deps.sh does) and build with `cargo build --release --features embree`";
 
 /// Why the backend cannot run in this build, if it cannot.
-pub fn unavailable_reason() -> Option<String> {
-    if cfg!(feature = "embree") {
+pub fn unavailable() -> Option<Error> {
+    (!cfg!(feature = "embree")).then(|| Error::Unavailable {
+        backend: "embree",
+        reason: "it is not in this build of gridray".into(),
+        hint: INSTALL_HINT.into(),
+    })
+}
+
+impl Backend for EmbreeScene<'_> {
+    fn label(&self) -> &'static str {
+        if self.robust {
+            "embree-robust"
+        } else {
+            "embree"
+        }
+    }
+    fn device(&self) -> String {
+        format!("Embree 3, {} threads", self.threads)
+    }
+    fn clock(&self) -> Clock {
+        Clock::HostWall
+    }
+    fn build_report(&self) -> &BuildReport {
+        &self.report
+    }
+    fn rebuild(&mut self) -> Result<BuildReport> {
+        *self = EmbreeScene::build(self.source, self.robust)?;
+        Ok(self.report.clone())
+    }
+    fn memory_bytes(&self) -> Option<u64> {
         None
-    } else {
-        Some(format!(
-            "the Embree backend is not in this build of gridray: {INSTALL_HINT}"
-        ))
+    }
+    fn max_batch(&self) -> usize {
+        usize::MAX
+    }
+    fn trace(&mut self, rays: &[Ray], any_hit: bool) -> Result<Traced> {
+        Ok(self.trace_rays(rays, any_hit))
     }
 }
 
 #[cfg(feature = "embree")]
 mod imp {
     use super::*;
-    use crate::traverse::{Hit, MISS, OCCLUDED};
+    use crate::ray::{Hit, MISS, OCCLUDED};
     use anyhow::{anyhow, bail};
     use embree3::{
         BufferUsage, Device, Format, GeometryKind, IntersectContext, Ray as ERay, RayHit,
@@ -34,11 +65,12 @@ mod imp {
     use std::time::Instant;
 
     /// A committed Embree scene over the triangles of one gridray scene.
-    pub struct EmbreeScene {
+    pub struct EmbreeScene<'a> {
         scene: EScene<'static>,
         _device: Device,
+        pub(super) source: &'a Scene,
         /// Wall time of geometry upload and BVH build (`rtcCommitScene`).
-        pub build_ms: f64,
+        pub(super) report: BuildReport,
         pub threads: usize,
         pub robust: bool,
     }
@@ -46,10 +78,10 @@ mod imp {
     /// Rays per rayon task: large enough to amortise scheduling, small enough to balance.
     const CHUNK: usize = 1024;
 
-    impl EmbreeScene {
+    impl<'a> EmbreeScene<'a> {
         /// `robust` sets `RTC_SCENE_FLAG_ROBUST` (traversal and triangle tests that do not let rays
         /// through shared edges and vertices, at some cost in speed); otherwise Embree's defaults.
-        pub fn build(scene: &Scene, robust: bool) -> Result<EmbreeScene> {
+        pub fn build(scene: &'a Scene, robust: bool) -> Result<EmbreeScene<'a>> {
             let device = Device::new()
                 .map_err(|e| anyhow!("cannot create an Embree device: {e:?} ({INSTALL_HINT})"))?;
             let n = scene.indices.len();
@@ -86,14 +118,15 @@ mod imp {
             Ok(EmbreeScene {
                 scene: es,
                 _device: device,
-                build_ms,
+                source: scene,
+                report: BuildReport::host(build_ms),
                 threads: rayon::current_num_threads(),
                 robust,
             })
         }
 
         /// Closest hits (or occlusion with `any_hit`) of `rays`, in order.
-        pub fn trace(&self, rays: &[Ray], any_hit: bool) -> PeerTrace {
+        pub fn trace_rays(&self, rays: &[Ray], any_hit: bool) -> Traced {
             let t0 = Instant::now();
             let mut hits = vec![Hit::NONE; rays.len()];
             hits.par_chunks_mut(CHUNK)
@@ -137,9 +170,11 @@ mod imp {
                         }
                     }
                 });
-            PeerTrace {
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            Traced {
                 hits,
-                ms: t0.elapsed().as_secs_f64() * 1e3,
+                ms,
+                host_ms: ms,
             }
         }
     }
@@ -150,19 +185,20 @@ mod imp {
     use super::*;
 
     /// Stands in for the Embree scene in a build without the feature; it cannot be constructed.
-    pub struct EmbreeScene {
-        pub build_ms: f64,
+    pub struct EmbreeScene<'a> {
+        pub(super) source: &'a Scene,
+        pub(super) report: BuildReport,
         pub threads: usize,
         pub robust: bool,
         never: std::convert::Infallible,
     }
 
-    impl EmbreeScene {
-        pub fn build(_scene: &Scene, _robust: bool) -> Result<EmbreeScene> {
-            anyhow::bail!("{}", unavailable_reason().unwrap_or_default())
+    impl<'a> EmbreeScene<'a> {
+        pub fn build(_scene: &'a Scene, _robust: bool) -> Result<EmbreeScene<'a>> {
+            Err(unavailable().expect("without the feature").into())
         }
 
-        pub fn trace(&self, _rays: &[Ray], _any_hit: bool) -> PeerTrace {
+        pub fn trace_rays(&self, _rays: &[Ray], _any_hit: bool) -> Traced {
             match self.never {}
         }
     }

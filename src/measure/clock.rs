@@ -5,7 +5,7 @@
 //! later GPU figure 3-6x slower. So every timed GPU block is preceded by `settle`: a busy kernel
 //! submitted back to back until its own duration stops changing.
 
-use crate::vk::{Context, Kernel, KernelDesc, MemoryKind};
+use crate::vk::{Context, Kernel, KernelDesc, MemoryKind, PassTimer};
 use anyhow::Result;
 use std::time::Instant;
 
@@ -33,7 +33,7 @@ const MAX_WALL_MS: f64 = 3000.0;
 impl ClockSettler {
     /// Does nothing on CPU devices, whose clocks are the host's.
     pub fn new(ctx: &Context) -> Result<ClockSettler> {
-        if ctx.info.kind.contains("CPU") {
+        if !ctx.info.kind.is_gpu() {
             return Ok(ClockSettler {
                 kernel: None,
                 sink: None,
@@ -53,14 +53,13 @@ impl ClockSettler {
         let (Some(k), Some(sink)) = (&self.kernel, &self.sink) else {
             return Ok(0.0);
         };
-        let timer = ctx.timer(2)?;
+        let mut timer: PassTimer = ctx.pass_timer(1)?;
         let mut rec = ctx.recorder()?;
-        rec.reset_timer(&timer);
-        rec.timestamp(&timer, 0);
-        rec.dispatch(k, &[sink], &iters.to_le_bytes(), [GROUPS, 1, 1])?;
-        rec.timestamp(&timer, 1);
+        rec.pass(&mut timer, "settle clocks", |r| {
+            r.dispatch(k, &[sink], &iters.to_le_bytes(), [GROUPS, 1, 1])
+        })?;
         rec.submit_and_wait()?;
-        Ok(timer.elapsed_ms(&[(0, 1)])?[0])
+        Ok(timer.times()?[0].ms)
     }
 
     /// Keeps the GPU busy until the busy kernel's duration is stable (three in a row within 1%)

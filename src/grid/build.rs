@@ -1,4 +1,4 @@
-//! GPU grid construction: the paper's six stages, each its own pipeline and timestamp pair.
+//! GPU grid construction: the paper's six stages, each its own pipeline and named timed pass.
 //!
 //! Submission 1: bounds and resolution -> count -> prefix sum; the host then reads the parameter
 //! block (resolution, exact 64-bit reference total) and allocates the pair and cell buffers at
@@ -6,15 +6,16 @@
 
 use super::cpu::Grid;
 use super::params::{initial_params, GridParams};
-use super::scan::Scanner;
-use super::sort::{sort_bits, Sorter};
+use super::stages::{Bounds, CellRanges, Count, WritePairs};
+use crate::error::Error;
+use crate::prims::{sort_bits, Scanner, Sorter};
 use crate::scene::Scene;
-use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind};
+use crate::vk::{Buffer, Context, MemoryKind, PassTime};
 use anyhow::{bail, Result};
 use serde::Serialize;
 use std::time::Instant;
 
+/// The build's stages in order: the names of its timed passes, defined once.
 pub const STAGE_NAMES: [&str; 6] = [
     "bounds",
     "count",
@@ -23,6 +24,12 @@ pub const STAGE_NAMES: [&str; 6] = [
     "sort",
     "cell ranges",
 ];
+const BOUNDS: &str = STAGE_NAMES[0];
+const COUNT: &str = STAGE_NAMES[1];
+const SCAN: &str = STAGE_NAMES[2];
+const WRITE_PAIRS: &str = STAGE_NAMES[3];
+const SORT: &str = STAGE_NAMES[4];
+const CELL_RANGES: &str = STAGE_NAMES[5];
 
 #[derive(Clone, Debug)]
 pub struct BuildOptions {
@@ -55,13 +62,19 @@ pub struct GpuScene {
 impl GpuScene {
     pub fn upload(ctx: &Context, scene: &Scene) -> Result<GpuScene> {
         let limit = ctx.max_binding_bytes();
-        let vb = scene.positions.len() as u64 * 12;
-        let ib = scene.indices.len() as u64 * 12;
-        if vb > limit || ib > limit {
-            bail!(
-                "scene '{}' needs {vb} bytes of vertices and {ib} bytes of indices; this device binds at most {limit} bytes per buffer",
-                scene.name
-            );
+        for (what, bytes) in [
+            ("vertices", scene.positions.len() as u64 * 12),
+            ("indices", scene.indices.len() as u64 * 12),
+        ] {
+            if bytes > limit {
+                return Err(Error::OverBindingLimit {
+                    what: format!("scene '{}': its {what}", scene.name),
+                    needed: bytes,
+                    limit,
+                    advice: String::new(),
+                }
+                .into());
+            }
         }
         Ok(GpuScene {
             verts: ctx.upload("vertices", bytemuck::cast_slice(&scene.positions))?,
@@ -99,7 +112,7 @@ impl GpuGrid {
 #[derive(Clone, Debug, Serialize)]
 pub struct BuildTimings {
     /// GPU milliseconds of each stage, in STAGE_NAMES order.
-    pub stages_ms: [f64; 6],
+    pub stages: Vec<PassTime>,
     /// Sum of the stages (GPU time; excludes the host round trip between submissions).
     pub gpu_total_ms: f64,
     /// Host wall time of the whole build, allocation and the mid-build readback included.
@@ -110,10 +123,10 @@ pub struct BuildTimings {
 
 /// Every build pipeline, created once per device and workgroup size.
 pub struct BuildKernels {
-    bounds: Kernel,
-    count: Kernel,
-    write: Kernel,
-    ranges: Kernel,
+    bounds: Bounds,
+    count: Count,
+    write: WritePairs,
+    ranges: CellRanges,
     pub scanner: Scanner,
     pub sorter: Sorter,
     pub workgroup: u32,
@@ -123,12 +136,10 @@ impl BuildKernels {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<BuildKernels> {
         let wg = workgroup;
         Ok(BuildKernels {
-            bounds: ctx.kernel(&KernelDesc::new("bounds", shaders::BOUNDS, 3, 16).local(wg, 1))?,
-            count: ctx.kernel(&KernelDesc::new("count", shaders::COUNT, 4, 4).local(wg, 1))?,
-            write: ctx
-                .kernel(&KernelDesc::new("write_pairs", shaders::WRITE_PAIRS, 6, 8).local(wg, 1))?,
-            ranges: ctx
-                .kernel(&KernelDesc::new("cell_ranges", shaders::CELL_RANGES, 2, 4).local(wg, 1))?,
+            bounds: Bounds::new(ctx, wg)?,
+            count: Count::new(ctx, wg)?,
+            write: WritePairs::new(ctx, wg)?,
+            ranges: CellRanges::new(ctx, wg)?,
             scanner: Scanner::new(ctx, wg)?,
             sorter: Sorter::new(ctx, wg)?,
             workgroup: wg,
@@ -142,8 +153,6 @@ impl BuildKernels {
         opts: &BuildOptions,
     ) -> Result<(GpuGrid, BuildTimings)> {
         let start = Instant::now();
-        let tris = scene.triangles;
-        let wg = self.workgroup;
         let limit = ctx.max_binding_bytes();
         let max_cells = opts
             .max_cells
@@ -152,50 +161,31 @@ impl BuildKernels {
         if !(opts.density.is_finite() && opts.density > 0.0) {
             bail!("density must be a positive number, got {}", opts.density);
         }
-        let timer = ctx.timer(12)?;
+        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32)?;
         let params_buf = ctx.buffer(
             "grid parameters",
-            std::mem::size_of::<GridParams>() as u64,
+            size_of::<GridParams>() as u64,
             MemoryKind::Device,
         )?;
-        let counts = ctx.buffer("per-triangle counts", tris as u64 * 4, MemoryKind::Device)?;
-        let scan_scratch = self.scanner.scratch(ctx, tris)?;
+        let counts = Count::output(ctx, scene)?;
+        let scan_scratch = self.scanner.scratch(ctx, scene.triangles)?;
         let readback = ctx.buffer("parameter readback", params_buf.size, MemoryKind::Readback)?;
 
-        // Submission 1: bounds and resolution, count, prefix sum.
+        // Submission 1: bounds and resolution, count, prefix sum; then the exact sizes.
         let mut rec = ctx.recorder()?;
-        rec.reset_timer(&timer);
         rec.update(&params_buf, 0, bytemuck::bytes_of(&initial_params()));
         rec.barrier(&[&params_buf]);
-        let bounds_groups = tris.div_ceil(wg).min(4096);
-        let push: Vec<u8> = [tris, opts.density.to_bits(), max_cells, bounds_groups]
-            .iter()
-            .flat_map(|v| v.to_le_bytes())
-            .collect();
-        rec.timestamp(&timer, 0);
-        rec.dispatch(
-            &self.bounds,
-            &[&scene.verts, &scene.indices, &params_buf],
-            &push,
-            [bounds_groups, 1, 1],
-        )?;
-        rec.barrier(&[&params_buf]);
-        rec.timestamp(&timer, 1);
-        rec.timestamp(&timer, 2);
-        let tri_push = tris.to_le_bytes();
-        let tri_groups = tris.div_ceil(wg);
-        rec.dispatch_linear(
-            &self.count,
-            &[&scene.verts, &scene.indices, &params_buf, &counts],
-            &tri_push,
-            tri_groups,
-        )?;
-        rec.barrier(&[&params_buf, &counts]);
-        rec.timestamp(&timer, 3);
-        rec.timestamp(&timer, 4);
-        self.scanner
-            .record(&mut rec, &counts, tris, &scan_scratch)?;
-        rec.timestamp(&timer, 5);
+        rec.pass(&mut passes, BOUNDS, |r| {
+            self.bounds
+                .record(r, scene, &params_buf, opts.density, max_cells)
+        })?;
+        rec.pass(&mut passes, COUNT, |r| {
+            self.count.record(r, scene, &params_buf, &counts)
+        })?;
+        rec.pass(&mut passes, SCAN, |r| {
+            self.scanner
+                .record(r, &counts, scene.triangles, &scan_scratch)
+        })?;
         rec.copy(&params_buf, &readback, 0, 0, params_buf.size);
         rec.host_barrier(&[&readback]);
         rec.submit_and_wait()?;
@@ -203,78 +193,52 @@ impl BuildKernels {
         drop(scan_scratch);
 
         let total = params.total_refs();
-        let cells = params.cells();
         if total > u32::MAX as u64 || total * 4 > limit {
-            bail!(
-                "the grid needs {total} cell/triangle references ({} MiB per buffer), more than this device binds ({} MiB); lower --density",
-                total * 4 >> 20,
-                limit >> 20
-            );
+            return Err(Error::OverBindingLimit {
+                what: format!("the grid's {total} cell/triangle references"),
+                needed: total * 4,
+                limit,
+                advice: "; lower --density".into(),
+            }
+            .into());
         }
         let n = total as u32;
-        // Stage buffers, sized exactly to the reference total and the cell count.
-        let keys = ctx.buffer("pair cell ids", total * 4, MemoryKind::Device)?;
-        let vals = ctx.buffer("pair triangle ids", total * 4, MemoryKind::Device)?;
-        let alt_keys = ctx.buffer("pair cell ids (sort)", total * 4, MemoryKind::Device)?;
-        let alt_vals = ctx.buffer("pair triangle ids (sort)", total * 4, MemoryKind::Device)?;
-        let cell_buf = ctx.buffer("cell ranges", cells * 8, MemoryKind::Device)?;
+        let pairs = WritePairs::output(ctx, n)?;
+        let cell_buf = CellRanges::output(ctx, params.cells())?;
         let sort_scratch = self.sorter.scratch(ctx, &self.scanner, n)?;
-        let scratch_bytes = counts.size + 4 * total * 4 + sort_scratch.bytes();
+        let scratch_bytes = counts.size + pairs.bytes() + sort_scratch.bytes();
 
         // Submission 2: write pairs, sort, cell ranges.
         let mut rec = ctx.recorder()?;
-        rec.timestamp(&timer, 6);
-        rec.dispatch_linear(
-            &self.write,
-            &[
-                &scene.verts,
-                &scene.indices,
-                &params_buf,
-                &counts,
-                &keys,
-                &vals,
-            ],
-            &[tris.to_le_bytes(), n.to_le_bytes()].concat(),
-            n.div_ceil(wg),
-        )?;
-        rec.barrier(&[&keys, &vals]);
-        rec.timestamp(&timer, 7);
-        rec.timestamp(&timer, 8);
-        let bits = sort_bits(cells);
-        let primary = self.sorter.record(
-            &mut rec,
-            &self.scanner,
-            &sort_scratch,
-            &keys,
-            &vals,
-            &alt_keys,
-            &alt_vals,
-            n,
-            bits,
-        )?;
-        rec.timestamp(&timer, 9);
-        rec.timestamp(&timer, 10);
-        let sorted_keys = if primary { &keys } else { &alt_keys };
-        rec.fill(&cell_buf, 0);
-        rec.barrier(&[&cell_buf]);
-        rec.dispatch_linear(
-            &self.ranges,
-            &[sorted_keys, &cell_buf],
-            &n.to_le_bytes(),
-            n.div_ceil(wg),
-        )?;
-        rec.barrier(&[&cell_buf]);
-        rec.timestamp(&timer, 11);
+        rec.pass(&mut passes, WRITE_PAIRS, |r| {
+            self.write.record(r, scene, &params_buf, &counts, &pairs)
+        })?;
+        let primary = rec.pass(&mut passes, SORT, |r| {
+            self.sorter.record(
+                r,
+                &self.scanner,
+                &sort_scratch,
+                &pairs.keys,
+                &pairs.vals,
+                &pairs.alt_keys,
+                &pairs.alt_vals,
+                n,
+                sort_bits(params.cells()),
+            )
+        })?;
+        let sorted_keys = if primary {
+            &pairs.keys
+        } else {
+            &pairs.alt_keys
+        };
+        rec.pass(&mut passes, CELL_RANGES, |r| {
+            self.ranges.record(r, sorted_keys, n, &cell_buf)
+        })?;
         rec.submit_and_wait()?;
 
-        let ms = timer.elapsed_ms(&[(0, 1), (2, 3), (4, 5), (6, 7), (8, 9), (10, 11)])?;
-        let stages_ms = [ms[0], ms[1], ms[2], ms[3], ms[4], ms[5]];
+        let stages = passes.times()?;
         // Keep the sorted triangle ids; everything else of the build is released here.
-        let (refs, _unused) = if primary {
-            (vals, alt_vals)
-        } else {
-            (alt_vals, vals)
-        };
+        let refs = if primary { pairs.vals } else { pairs.alt_vals };
         let grid = GpuGrid {
             params,
             params_buf,
@@ -282,8 +246,8 @@ impl BuildKernels {
             refs,
         };
         let timings = BuildTimings {
-            stages_ms,
-            gpu_total_ms: stages_ms.iter().sum(),
+            gpu_total_ms: stages.iter().map(|s| s.ms).sum(),
+            stages,
             host_ms: start.elapsed().as_secs_f64() * 1e3,
             scratch_bytes,
         };

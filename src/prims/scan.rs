@@ -84,6 +84,7 @@ impl Scanner {
         debug_assert_eq!(*len, n);
         let blocks = n.div_ceil(self.block);
         let push = n.to_le_bytes();
+        // Both kernels' push constants are the one length `n` (`Push` in glsl/prims/scan_local.comp).
         rec.dispatch_linear(&self.local, &[data, sums], &push, blocks)?;
         rec.barrier(&[data, sums]);
         if blocks > 1 {

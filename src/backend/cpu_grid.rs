@@ -1,0 +1,97 @@
+//! gridray's CPU backend: the mirror of the grid build and of the traversal kernel, over all cores
+//! (the reference the GPU stages are tested against).
+
+use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Repeats, Traced};
+use crate::grid::{build_cpu, build_cpu_with, Grid, GridParams};
+use crate::ray::Ray;
+use crate::scene::Scene;
+use crate::traverse::{trace_cpu_all, Intersector, Query};
+use anyhow::Result;
+use std::time::Instant;
+
+pub struct CpuGridBackend<'a> {
+    scene: &'a Scene,
+    grid: Grid,
+    params: Option<GridParams>,
+    density: f32,
+    max_cells: u32,
+    intersector: Intersector,
+    report: BuildReport,
+}
+
+impl<'a> CpuGridBackend<'a> {
+    /// With `gpu`, the cell cap is lowered to what that device binds, as the GPU grid's is.
+    pub fn new(scene: &'a Scene, opts: &BackendOptions, gpu: Option<&Gpu>) -> Self {
+        let max_cells = match gpu {
+            Some(g) => opts
+                .max_cells
+                .min((g.ctx.max_binding_bytes() / 8).min(u32::MAX as u64) as u32),
+            None => opts.max_cells,
+        };
+        let mut b = CpuGridBackend {
+            scene,
+            grid: Grid::default(),
+            params: opts.grid_params,
+            density: opts.density,
+            max_cells,
+            intersector: opts.intersector,
+            report: BuildReport::host(0.0),
+        };
+        b.report = b.build();
+        b
+    }
+
+    fn build(&mut self) -> BuildReport {
+        let t = Instant::now();
+        self.grid = match self.params {
+            Some(p) => build_cpu_with(self.scene, p),
+            None => build_cpu(self.scene, self.density, self.max_cells),
+        };
+        BuildReport::host(t.elapsed().as_secs_f64() * 1e3)
+    }
+}
+
+impl Backend for CpuGridBackend<'_> {
+    fn label(&self) -> &'static str {
+        "gridray-cpu"
+    }
+    fn device(&self) -> String {
+        format!("CPU, {} threads", rayon::current_num_threads())
+    }
+    fn clock(&self) -> Clock {
+        Clock::HostWall
+    }
+    fn build_report(&self) -> &BuildReport {
+        &self.report
+    }
+    fn rebuild(&mut self) -> Result<BuildReport> {
+        self.report = self.build();
+        Ok(self.report.clone())
+    }
+    fn memory_bytes(&self) -> Option<u64> {
+        Some((self.grid.cells.len() * 8 + self.grid.refs.len() * 4) as u64)
+    }
+    fn max_batch(&self) -> usize {
+        usize::MAX
+    }
+    fn trace(&mut self, rays: &[Ray], any_hit: bool) -> Result<Traced> {
+        let t = Instant::now();
+        let q = Query {
+            intersector: self.intersector,
+            any_hit,
+        };
+        let hits = trace_cpu_all(self.scene, &self.grid, rays, q);
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        Ok(Traced {
+            hits,
+            ms,
+            host_ms: ms,
+        })
+    }
+    fn grid_params(&self) -> Option<GridParams> {
+        Some(self.grid.params)
+    }
+    fn repeats(&self) -> Repeats {
+        Repeats::Few
+    }
+}

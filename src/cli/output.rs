@@ -1,0 +1,77 @@
+//! What the command files share: loading a scene with a spinner, opening the device, the backend
+//! options from the arguments, the clock-settling plan and the JSON report.
+
+use super::args::{GpuArgs, GridArgs, JsonArg, TraversalArgs};
+use crate::backend::{BackendOptions, Gpu};
+use crate::measure::clock::ClockSettler;
+use crate::measure::report::{write_json, Header};
+use crate::scene::Scene;
+use crate::traverse::TraceOptions;
+use crate::vk::ContextOptions;
+use anyhow::Result;
+use serde::Serialize;
+
+/// Loads a scene with a spinner on the terminal (large OBJ files take a while to parse).
+pub fn load_scene(spec: Option<&str>) -> Result<Scene> {
+    let spinner = indicatif::ProgressBar::new_spinner();
+    spinner.set_message(format!(
+        "loading {}",
+        spec.unwrap_or(crate::scene::BUILTIN_NAME)
+    ));
+    spinner.enable_steady_tick(std::time::Duration::from_millis(120));
+    let scene = crate::scene::load(spec);
+    spinner.finish_and_clear();
+    scene
+}
+
+/// The device a command asked for, with the build kernels at `build_workgroup` invocations and,
+/// with `ray_tracing`, the driver's pipeline enabled where the device has it.
+pub fn open_gpu(gpu: &GpuArgs, build_workgroup: u32, ray_tracing: bool) -> Result<Gpu> {
+    Gpu::open(
+        &ContextOptions {
+            validate: gpu.validate,
+            device: gpu.device.clone(),
+            ray_tracing,
+        },
+        build_workgroup,
+    )
+}
+
+pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> BackendOptions {
+    BackendOptions {
+        intersector: t.intersect,
+        density: g.density,
+        max_cells: g.max_cells,
+        trace: TraceOptions {
+            workgroup: t.workgroup,
+            mode: t.mode,
+            persistent_groups: t.persistent_groups,
+            subgroup_size: t.subgroup_size,
+            intersector: t.intersect,
+            any_hit: false,
+        },
+        grid_params: None,
+    }
+}
+
+/// Writes the report where `--json` asked, if it did; returns whether it went to stdout (so the
+/// text report should not).
+pub fn json<T: Serialize>(
+    arg: &JsonArg,
+    header: impl FnOnce() -> Header,
+    result: &T,
+) -> Result<bool> {
+    match &arg.json {
+        None => Ok(false),
+        Some(dest) => {
+            write_json(dest, &header(), result)?;
+            Ok(dest.as_os_str() == "-")
+        }
+    }
+}
+
+/// A settle closure for measurement plans: brings the GPU's clocks up before timed GPU blocks.
+pub fn settler(gpu: &Gpu) -> Result<impl FnMut() -> Result<()> + '_> {
+    let mut clock = ClockSettler::new(&gpu.ctx)?;
+    Ok(move || clock.settle(&gpu.ctx).map(|_| ()))
+}

@@ -1,0 +1,94 @@
+//! Stage 4: the (cell id, triangle id) pairs, one invocation per pair, into buffers sized exactly
+//! to the reference total (with the sort's ping-pong partners).
+
+use crate::grid::GpuScene;
+use crate::shaders;
+use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+/// Matches `Push` in glsl/grid/write_pairs.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Push {
+    triangles: u32,
+    refs: u32,
+}
+
+/// The pair buffers: keys (cell ids) and values (triangle ids), and the sort's second pair.
+pub struct Pairs {
+    pub keys: Buffer,
+    pub vals: Buffer,
+    pub alt_keys: Buffer,
+    pub alt_vals: Buffer,
+    pub count: u32,
+}
+
+impl Pairs {
+    pub fn bytes(&self) -> u64 {
+        self.keys.size + self.vals.size + self.alt_keys.size + self.alt_vals.size
+    }
+}
+
+pub struct WritePairs {
+    kernel: Kernel,
+    workgroup: u32,
+}
+
+impl WritePairs {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        let desc = KernelDesc::new(
+            "write_pairs",
+            shaders::WRITE_PAIRS,
+            6,
+            size_of::<Push>() as u32,
+        )
+        .local(workgroup, 1);
+        Ok(WritePairs {
+            kernel: ctx.kernel(&desc)?,
+            workgroup,
+        })
+    }
+
+    /// Buffers for `count` pairs.
+    pub fn output(ctx: &Context, count: u32) -> Result<Pairs> {
+        let bytes = count as u64 * 4;
+        Ok(Pairs {
+            keys: ctx.buffer("pair cell ids", bytes, MemoryKind::Device)?,
+            vals: ctx.buffer("pair triangle ids", bytes, MemoryKind::Device)?,
+            alt_keys: ctx.buffer("pair cell ids (sort)", bytes, MemoryKind::Device)?,
+            alt_vals: ctx.buffer("pair triangle ids (sort)", bytes, MemoryKind::Device)?,
+            count,
+        })
+    }
+
+    /// Records the stage from the scanned per-triangle `offsets` into `pairs.keys` / `pairs.vals`.
+    pub fn record(
+        &self,
+        rec: &mut Recorder,
+        scene: &GpuScene,
+        params: &Buffer,
+        offsets: &Buffer,
+        pairs: &Pairs,
+    ) -> Result<()> {
+        let push = Push {
+            triangles: scene.triangles,
+            refs: pairs.count,
+        };
+        rec.dispatch_linear(
+            &self.kernel,
+            &[
+                &scene.verts,
+                &scene.indices,
+                params,
+                offsets,
+                &pairs.keys,
+                &pairs.vals,
+            ],
+            bytemuck::bytes_of(&push),
+            pairs.count.div_ceil(self.workgroup),
+        )?;
+        rec.barrier(&[&pairs.keys, &pairs.vals]);
+        Ok(())
+    }
+}

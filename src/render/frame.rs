@@ -1,0 +1,181 @@
+//! One rendered frame (or, for `build`, the grid alone): the grid built and the primary rays
+//! traced as often as asked, the image shaded, a sample of the hits judged against the float64
+//! reference, and every figure gathered in one report.
+
+use super::shade;
+use crate::backend::gpu_grid::GpuGridBackend;
+use crate::backend::{Backend, BackendOptions, BuildReport, Gpu};
+use crate::grid::GridStats;
+use crate::measure::stats::{median, stage_stats, total_stat, StageStat, Stat};
+use crate::measure::{sample_accuracy, Accuracy};
+use crate::scene::{cameras, Camera, Scene};
+use crate::traverse::raygen::camera_rays;
+use crate::traverse::{TraceMode, TraceOptions};
+use anyhow::{bail, Result};
+use serde::Serialize;
+
+#[derive(Clone, Debug)]
+pub struct FrameOptions {
+    pub size: [u32; 2],
+    /// Timed runs after one warm-up (1: a single run, no warm-up).
+    pub runs: u32,
+    /// The scene's own view (or one framing its box) when absent.
+    pub camera: Option<Camera>,
+    pub backend: BackendOptions,
+    /// Primary rays judged against the float64 reference (0: none).
+    pub check_rays: u32,
+}
+
+#[derive(Serialize, Clone, Debug)]
+pub struct TraceReport {
+    pub width: u32,
+    pub height: u32,
+    pub rays: u64,
+    pub hits: usize,
+    pub gpu_ms: f64,
+    pub host_ms: f64,
+    pub mrays_per_s: f64,
+    pub workgroup: [u32; 2],
+    pub mode: TraceMode,
+    pub accuracy: Accuracy,
+}
+
+#[derive(Serialize, Clone, Debug)]
+pub struct FrameReport {
+    pub scene: String,
+    pub triangles: usize,
+    pub vertices: usize,
+    pub load_ms: f64,
+    pub runs: usize,
+    pub density: f32,
+    pub grid_resolution: [u32; 3],
+    pub cells: u64,
+    pub cells_capped: bool,
+    pub references: u64,
+    pub references_per_triangle: f64,
+    pub structure_bytes: u64,
+    pub build_scratch_bytes: u64,
+    pub build_stages: Vec<StageStat>,
+    pub build: Stat,
+    pub build_host_ms: f64,
+    pub stats: Option<GridStats>,
+    pub trace: Option<TraceReport>,
+    pub output: Option<String>,
+}
+
+/// The builds a frame asks for: one, or a warm-up and `runs`.
+fn builds(b: &mut GpuGridBackend<'_>, runs: u32) -> Result<Vec<BuildReport>> {
+    let mut v = vec![b.build_report().clone()];
+    if runs > 1 {
+        v = (0..runs).map(|_| b.rebuild()).collect::<Result<_>>()?;
+    }
+    Ok(v)
+}
+
+fn report(
+    b: &GpuGridBackend<'_>,
+    scene: &Scene,
+    builds: &[BuildReport],
+    o: &FrameOptions,
+) -> FrameReport {
+    let p = b.grid().params;
+    let tris = scene.triangle_count();
+    FrameReport {
+        scene: scene.name.clone(),
+        triangles: tris,
+        vertices: scene.positions.len(),
+        load_ms: 0.0,
+        runs: builds.len(),
+        density: o.backend.density,
+        grid_resolution: [p.res[0], p.res[1], p.res[2]],
+        cells: p.cells(),
+        cells_capped: p.clamped(),
+        references: p.total_refs(),
+        references_per_triangle: p.total_refs() as f64 / tris.max(1) as f64,
+        structure_bytes: b.grid().memory_bytes(),
+        build_scratch_bytes: builds.iter().map(|r| r.scratch_bytes).max().unwrap_or(0),
+        build_stages: stage_stats(builds),
+        build: total_stat(builds),
+        build_host_ms: median(builds.iter().map(|r| r.host_ms).collect()),
+        stats: None,
+        trace: None,
+        output: None,
+    }
+}
+
+/// Builds the grid and reports it with its statistics (cells, occupancy), tracing nothing.
+pub fn build_only(gpu: &Gpu, scene: &Scene, o: &FrameOptions) -> Result<FrameReport> {
+    let mut b = GpuGridBackend::new(gpu, scene, &o.backend)?;
+    let builds = builds(&mut b, o.runs)?;
+    let mut r = report(&b, scene, &builds, o);
+    r.stats = Some(b.grid().download(&gpu.ctx)?.stats(scene.triangle_count()));
+    b.finish()?;
+    Ok(r)
+}
+
+/// Builds, traces and shades one frame.
+pub fn render(
+    gpu: &Gpu,
+    scene: &Scene,
+    o: &FrameOptions,
+) -> Result<(FrameReport, image::RgbImage)> {
+    let camera = o.camera.unwrap_or_else(|| cameras::default_view(scene));
+    camera.check()?;
+    let [w, h] = o.size;
+    let mut b = GpuGridBackend::new(gpu, scene, &o.backend)?;
+    let builds = builds(&mut b, o.runs)?;
+    let repeats = if o.runs > 1 { o.runs + 1 } else { 1 };
+    let mut times = Vec::new();
+    let mut hits = Vec::new();
+    for _ in 0..repeats {
+        let r = b.trace_camera(&camera, w, h)?;
+        times.push((r.gpu_ms, r.host_ms));
+        hits = r.hits;
+    }
+    if o.runs > 1 {
+        times.remove(0);
+    }
+    b.finish()?;
+    let img = shade(scene, &hits, &camera.basis(w, h), w, h);
+    let accuracy = if o.check_rays > 0 {
+        sample_accuracy(
+            scene,
+            &camera_rays(&camera, w, h),
+            &hits,
+            o.check_rays as usize,
+        )
+    } else {
+        Accuracy::default()
+    };
+    let gpu_ms = median(times.iter().map(|t| t.0).collect());
+    let rays = w as u64 * h as u64;
+    let mut r = report(&b, scene, &builds, o);
+    let t: &TraceOptions = &o.backend.trace;
+    r.trace = Some(TraceReport {
+        width: w,
+        height: h,
+        rays,
+        hits: hits.iter().filter(|h| h.is_hit()).count(),
+        gpu_ms,
+        host_ms: median(times.iter().map(|t| t.1).collect()),
+        mrays_per_s: crate::measure::stats::mrays_per_s(rays as usize, gpu_ms),
+        workgroup: t.workgroup,
+        mode: t.mode,
+        accuracy,
+    });
+    Ok((r, img))
+}
+
+/// Fails, with the counts, when the frame's accuracy check found wrong answers.
+pub fn check(r: &FrameReport) -> Result<()> {
+    if let Some(t) = &r.trace {
+        let a = &t.accuracy;
+        if a.false_misses + a.false_hits + a.wrong_ids > 0 {
+            bail!(
+                "accuracy check failed: of {} primary rays checked against the float64 reference, {} false misses, {} false hits, {} wrong triangles",
+                a.rays, a.false_misses, a.false_hits, a.wrong_ids
+            );
+        }
+    }
+    Ok(())
+}
