@@ -5,6 +5,9 @@
 //! named after its file. `#include "x.glsl"` looks beside the including file, then in `glsl/`.
 //! A shader error fails the build with the file and line that the compiler reports.
 
+// Linked for its native libraries only (the system shader compiler; see shaderc-system/build.rs).
+extern crate shaderc_system;
+
 use std::{env, fs, path::Path};
 
 /// With the `embree` feature, fail early with what to install rather than with a linker error.

@@ -328,7 +328,7 @@ pub fn parse_count(s: &str, max: usize) -> Result<usize> {
         .parse()
         .map_err(|_| anyhow::anyhow!("'{s}' is not a count like 1000, 10k or 2.5M"))?;
     let n = v * mult;
-    if !(n >= 1.0) {
+    if n.is_nan() || n < 1.0 {
         bail!("'{s}': a count must be at least 1");
     }
     if n > max as f64 {

@@ -57,17 +57,8 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
-/// A line plot with points; `log_x`/`log_y` use logarithmic axes.
-pub fn line_plot(
-    path: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    series: &[Series],
-    log_x: bool,
-    log_y: bool,
-) -> Result<()> {
-    register_font()?;
+/// The axes' ranges over every finite point, widened for log axes; a linear y axis starts at 0.
+fn ranges(series: &[Series], log_x: bool, log_y: bool) -> Result<[f64; 4]> {
     let pts: Vec<(f64, f64)> = series
         .iter()
         .flat_map(|s| s.points.iter().copied())
@@ -99,77 +90,106 @@ pub fn line_plot(
         y0 = 0.0;
         y1 *= 1.1;
     }
+    Ok([x0, x1, y0, y1])
+}
+
+/// A line plot with points; `log_x`/`log_y` use logarithmic axes.
+pub fn line_plot(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    log_x: bool,
+    log_y: bool,
+) -> Result<()> {
+    register_font()?;
+    let [x0, x1, y0, y1] = ranges(series, log_x, log_y)?;
     let tmp = path.with_extension("partial.png");
     {
         let root = BitMapBackend::new(&tmp, (1000, 640)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("plot: {e}"))?;
-        let draw = |root: &DrawingArea<BitMapBackend, plotters::coord::Shift>| -> Result<()> {
-            let mut b = ChartBuilder::on(root);
-            b.caption(title, ("sans-serif", 24))
-                .margin(20)
-                .x_label_area_size(50)
-                .y_label_area_size(80);
-            macro_rules! finish {
-                ($chart:expr) => {{
-                    let mut chart = $chart;
-                    chart
-                        .configure_mesh()
-                        .x_labels(8)
-                        .y_labels(8)
-                        .x_label_formatter(&|v| tick(*v))
-                        .y_label_formatter(&|v| tick(*v))
-                        .x_desc(x_label)
-                        .y_desc(y_label)
-                        .label_style(("sans-serif", 16))
-                        .draw()
-                        .map_err(|e| anyhow!("plot: {e}"))?;
-                    for (i, s) in series.iter().enumerate() {
-                        let colour = Palette99::pick(i).to_rgba();
-                        chart
-                            .draw_series(LineSeries::new(
-                                s.points.iter().copied(),
-                                colour.stroke_width(2),
-                            ))
-                            .map_err(|e| anyhow!("plot: {e}"))?
-                            .label(s.name.clone())
-                            .legend(move |(x, y)| {
-                                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                            });
-                        chart
-                            .draw_series(
-                                s.points.iter().map(|p| Circle::new(*p, 3, colour.filled())),
-                            )
-                            .map_err(|e| anyhow!("plot: {e}"))?;
-                    }
-                    chart
-                        .configure_series_labels()
-                        .label_font(("sans-serif", 16))
-                        .background_style(WHITE.mix(0.8))
-                        .border_style(BLACK)
-                        .draw()
-                        .map_err(|e| anyhow!("plot: {e}"))?;
-                }};
-            }
-            match (log_x, log_y) {
-                (false, false) => finish!(b
-                    .build_cartesian_2d(x0..x1, y0..y1)
-                    .map_err(|e| anyhow!("plot: {e}"))?),
-                (true, false) => finish!(b
-                    .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
-                    .map_err(|e| anyhow!("plot: {e}"))?),
-                (false, true) => finish!(b
-                    .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
-                    .map_err(|e| anyhow!("plot: {e}"))?),
-                (true, true) => finish!(b
-                    .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-                    .map_err(|e| anyhow!("plot: {e}"))?),
-            }
-            Ok(())
-        };
-        draw(&root)?;
+        draw(
+            &root,
+            (title, x_label, y_label),
+            series,
+            [x0, x1, y0, y1],
+            (log_x, log_y),
+        )?;
         root.present()
             .map_err(|e| anyhow!("{}: cannot write the plot: {e}", path.display()))?;
     }
     std::fs::rename(&tmp, path)
         .with_context(|| format!("{}: cannot move the plot into place", path.display()))
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// Draws the chart: mesh with tick labels, one line with points per series, the legend.
+fn draw(
+    root: &Area<'_>,
+    (title, x_label, y_label): (&str, &str, &str),
+    series: &[Series],
+    [x0, x1, y0, y1]: [f64; 4],
+    (log_x, log_y): (bool, bool),
+) -> Result<()> {
+    let mut b = ChartBuilder::on(root);
+    b.caption(title, ("sans-serif", 24))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(80);
+    macro_rules! finish {
+        ($chart:expr) => {{
+            let mut chart = $chart;
+            chart
+                .configure_mesh()
+                .x_labels(8)
+                .y_labels(8)
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
+                .x_desc(x_label)
+                .y_desc(y_label)
+                .label_style(("sans-serif", 16))
+                .draw()
+                .map_err(|e| anyhow!("plot: {e}"))?;
+            for (i, s) in series.iter().enumerate() {
+                let colour = Palette99::pick(i).to_rgba();
+                chart
+                    .draw_series(LineSeries::new(
+                        s.points.iter().copied(),
+                        colour.stroke_width(2),
+                    ))
+                    .map_err(|e| anyhow!("plot: {e}"))?
+                    .label(s.name.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                    });
+                chart
+                    .draw_series(s.points.iter().map(|p| Circle::new(*p, 3, colour.filled())))
+                    .map_err(|e| anyhow!("plot: {e}"))?;
+            }
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 16))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| anyhow!("plot: {e}"))?;
+        }};
+    }
+    match (log_x, log_y) {
+        (false, false) => finish!(b
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| anyhow!("plot: {e}"))?),
+        (true, false) => finish!(b
+            .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+            .map_err(|e| anyhow!("plot: {e}"))?),
+        (false, true) => finish!(b
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+            .map_err(|e| anyhow!("plot: {e}"))?),
+        (true, true) => finish!(b
+            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+            .map_err(|e| anyhow!("plot: {e}"))?),
+    }
+    Ok(())
 }

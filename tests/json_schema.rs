@@ -1,0 +1,210 @@
+//! Every command's `--json` follows the one report schema of the README: a header (gridray's
+//! version, the command line, the date, the device or null, the scenes) and the command's result;
+//! stage times in one shape wherever they appear; enum values spelled as on the command line;
+//! `--json FILE` writes the file and a bare `--json` (or `-`) writes stdout.
+
+use serde_json::Value;
+
+mod common;
+use common::{output_text, run_gridray};
+
+fn doc_from_stdout(args: &[&str]) -> Value {
+    let o = run_gridray(args, args[0] != "devices");
+    assert!(o.status.success(), "{args:?}: {}", output_text(&o));
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{args:?}: stdout is not one JSON document ({e}):\n{}",
+            output_text(&o)
+        )
+    })
+}
+
+fn doc_from_file(args: &[&str]) -> Value {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("report.json");
+    let mut all: Vec<&str> = args.to_vec();
+    all.extend(["--json", path.to_str().unwrap()]);
+    let o = run_gridray(&all, true);
+    assert!(o.status.success(), "{args:?}: {}", output_text(&o));
+    serde_json::from_slice(&std::fs::read(&path).expect("the report file")).unwrap()
+}
+
+/// The header, whatever the command.
+fn check_header(doc: &Value, command: &str, gpu: bool, scenes: &[&str]) {
+    let h = &doc["header"];
+    assert_eq!(h["gridray"], env!("CARGO_PKG_VERSION"), "{h}");
+    let cmd: Vec<&str> = h["command"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(cmd.get(1), Some(&command), "{h}");
+    let date = h["date"].as_str().unwrap();
+    assert!(
+        date.len() == 20 && date.ends_with('Z') && date.as_bytes()[10] == b'T',
+        "{date}"
+    );
+    assert!(date.starts_with("20"), "{date}");
+    if gpu {
+        let d = &h["device"];
+        for key in ["name", "driver", "driver_info", "vulkan"] {
+            assert!(d[key].is_string(), "{key} in {d}");
+        }
+        let kind = d["kind"].as_str().unwrap();
+        assert!(
+            [
+                "discrete-gpu",
+                "integrated-gpu",
+                "virtual-gpu",
+                "cpu",
+                "other"
+            ]
+            .contains(&kind),
+            "{kind}"
+        );
+    } else {
+        assert!(h["device"].is_null(), "{h}");
+    }
+    let got: Vec<&str> = h["scenes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    assert_eq!(got, scenes, "{h}");
+    assert!(!doc["result"].is_null(), "no result");
+}
+
+/// Every object that times something by name has median, min and max in ms; returns how many.
+fn stage_shapes(v: &Value) -> usize {
+    match v {
+        Value::Object(m) => {
+            let own = if m.contains_key("name") && m.contains_key("median_ms") {
+                for k in ["min_ms", "max_ms"] {
+                    assert!(m[k].is_f64(), "{k} missing in {v}");
+                }
+                assert!(m["min_ms"].as_f64() <= m["median_ms"].as_f64(), "{v}");
+                assert!(m["median_ms"].as_f64() <= m["max_ms"].as_f64(), "{v}");
+                1
+            } else {
+                0
+            };
+            own + m.values().map(stage_shapes).sum::<usize>()
+        }
+        Value::Array(a) => a.iter().map(stage_shapes).sum(),
+        _ => 0,
+    }
+}
+
+#[test]
+fn render_and_build() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("r.png");
+    let d = doc_from_stdout(&[
+        "render",
+        "-o",
+        png.to_str().unwrap(),
+        "--size",
+        "16x16",
+        "--json",
+    ]);
+    check_header(&d, "render", true, &["builtin"]);
+    assert_eq!(d["result"]["trace"]["mode"], "subgroup");
+    assert_eq!(stage_shapes(&d["result"]["build_stages"]), 6);
+    let d = doc_from_file(&["build", "--runs", "2"]);
+    check_header(&d, "build", true, &["builtin"]);
+    assert_eq!(stage_shapes(&d), 6);
+}
+
+#[test]
+fn trace_accuracy_and_devices() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rays, hits) = (dir.path().join("r.bin"), dir.path().join("h.bin"));
+    let r = gridray::ray::Ray {
+        origin: [0.0, 0.0, 0.0],
+        tmin: 0.0,
+        dir: [1.0, 0.0, 0.0],
+        tmax: f32::INFINITY,
+    };
+    gridray::traverse::io::write_rays(&rays, &[r; 4]).unwrap();
+    let args = [
+        "trace",
+        "builtin",
+        "--rays",
+        rays.to_str().unwrap(),
+        "--hits",
+        hits.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--json",
+        "-",
+    ];
+    let d = doc_from_stdout(&args);
+    check_header(&d, "trace", false, &["builtin"]);
+    assert_eq!(d["result"]["backend"], "cpu");
+    assert_eq!(d["result"]["build_clock"], "host-wall");
+    let d = doc_from_file(&[
+        "accuracy",
+        "builtin",
+        "--side",
+        "16",
+        "--per-kind",
+        "64",
+        "--reference-rays",
+        "60",
+        "--runs",
+        "1",
+    ]);
+    check_header(&d, "accuracy", true, &["builtin"]);
+    let v = d["result"]["variants"].as_array().unwrap();
+    assert!(
+        v.iter()
+            .any(|x| x["intersector"] == "watertight" && x["traversal"] == "subgroup"),
+        "{v:?}"
+    );
+    let d = doc_from_stdout(&["devices", "--json"]);
+    check_header(&d, "devices", false, &[]);
+    assert!(d["result"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|x| x["kind"] == "cpu" || x["kind"] == "discrete-gpu"));
+}
+
+#[test]
+fn bench_sweep_and_scaling() {
+    let d = doc_from_file(&["bench", "builtin", "--size", "16x16", "--runs", "1"]);
+    check_header(&d, "bench", true, &["builtin"]);
+    let scene = &d["result"][0];
+    assert_eq!(stage_shapes(&scene["stages"]), 6);
+    assert!(scene["build"]["median_ms"].as_f64().unwrap() > 0.0);
+    let d = doc_from_stdout(&[
+        "sweep",
+        "builtin",
+        "--size",
+        "16x16",
+        "--runs",
+        "1",
+        "--workgroups",
+        "8x8",
+        "--json",
+    ]);
+    check_header(&d, "sweep", true, &["builtin"]);
+    assert_eq!(d["result"]["mode"], "plain");
+    assert!(stage_shapes(&d["result"]["build"]) >= 6);
+    let d = doc_from_file(&[
+        "scaling",
+        "--sizes",
+        "1k",
+        "--families",
+        "soup",
+        "--size",
+        "16x16",
+        "--runs",
+        "1",
+    ]);
+    check_header(&d, "scaling", true, &[]);
+    assert_eq!(d["result"][0]["family"], "soup");
+    assert_eq!(stage_shapes(&d["result"][0]["stages"]), 6);
+}
