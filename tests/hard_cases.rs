@@ -664,3 +664,155 @@ fn single_triangle_scene() {
     );
     run(&case);
 }
+
+/// Rays on one line give one answer wherever their origin sits on it: axis-parallel lines (exact
+/// at any distance) into the room from 10 to 1e30 units away, and diagonal ones from exactly
+/// representable points up to 2^16 lengths away (the room is in 1/64 steps; 3 * 2^16 fits 24 bits).
+#[test]
+fn far_origins_on_one_line() {
+    let scene = gridray::scene::cornell_room();
+    let (lo, hi) = scene.bounds();
+    let mut case = Case::new("far origins", scene);
+    let mut r = rng(77);
+    for _ in 0..12 {
+        let p = lo + (hi - lo) * Vec3::new(r.gen(), r.gen(), r.gen());
+        for axis in 0..3 {
+            for sign in [1.0f32, -1.0] {
+                let mut d = Vec3::ZERO;
+                d[axis] = sign;
+                for dist in [10.0f32, 1e4, 1e8, 1e12, 1e20, 1e30] {
+                    let mut o = p;
+                    o[axis] = if sign > 0.0 {
+                        lo[axis] - dist
+                    } else {
+                        hi[axis] + dist
+                    };
+                    case.ray(o, d, 0.0, f32::INFINITY, Expect::Reference);
+                }
+            }
+        }
+        let d = Vec3::new(1.0, 2.0, 3.0);
+        let q = (p * 64.0).round() / 64.0;
+        for k in [4, 8, 12, 16] {
+            let s = (1u32 << k) as f32;
+            case.ray(q - d * s, d, 0.0, f32::INFINITY, Expect::Reference);
+        }
+    }
+    run(&case);
+    // Beyond the reference's checks: every ray of one line hits the same triangle.
+    let mut g = gpu();
+    let (gs, grid) = g.build(&case.scene);
+    let Gpu { ctx, tracer, .. } = &mut *g;
+    let hits = tracer
+        .trace_rays(ctx, &gs, &grid, &case.rays, &TraceOptions::default())
+        .unwrap()
+        .hits;
+    // Per point: 6 axis-parallel lines of 6 origins each, then one diagonal line of 4.
+    for point in hits.chunks(40) {
+        for line in point[..36].chunks(6).chain([&point[36..]]) {
+            assert!(
+                line.iter().all(|h| h.id == line[0].id),
+                "one line, several answers: {line:?}"
+            );
+        }
+    }
+}
+
+/// Scenes whose coordinates or extents are far beyond the cube root of float's range: products in
+/// the intersection test overflow float there, and cell coordinates overflow int.
+#[test]
+fn huge_extents_and_coordinates() {
+    // A unit triangle beside a sliver reaching 1e16 (the insertion pad is then billions of cells).
+    let mut s = Scene {
+        name: "sliver".into(),
+        ..Default::default()
+    };
+    s.positions = vec![
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [5.0, 5.0, 5.0],
+        [6.0, 5.0, 5.0],
+        [5.0, -1e16, 5.0],
+    ];
+    s.indices = vec![[0, 1, 2], [3, 4, 5]];
+    let mut case = Case::new("sliver to 1e16", s);
+    let mut r = rng(5);
+    for _ in 0..64 {
+        let (u, v): (f32, f32) = (r.gen_range(0.05..0.45), r.gen_range(0.05..0.45));
+        case.ray(
+            Vec3::new(u, v, 1.0),
+            Vec3::new(0.0, 0.0, -1.0),
+            0.0,
+            f32::INFINITY,
+            Expect::Reference,
+        );
+    }
+    run(&case);
+
+    // A closed mesh of unit size with one vertex far away at -3e38.
+    let mut s = icosphere([0.0, 0.0, 0.0], 1.0, 2);
+    let n = s.positions.len() as u32;
+    s.positions
+        .extend([[0.0, -3e38, 0.0], [1.0, -3e38, 0.0], [0.0, 5.0, 5.0]]);
+    s.indices.push([n, n + 1, n + 2]);
+    let mut case = Case::new("vertex at -3e38", s.clone());
+    for i in 0..200 {
+        let p = Vec3::from(s.positions[(i * 7) % n as usize]);
+        let o = p * 4.0 + Vec3::new(0.3, 0.1, 0.2);
+        case.aim(o, p * 0.999, Expect::Reference);
+    }
+    run(&case);
+
+    // Triangles at 1e13 (cubes of coordinates overflow float) and of size 1e15.
+    for (name, scale) in [
+        ("triangle at 1e13", 1e13f32),
+        ("triangle of size 1e15", 1e15),
+    ] {
+        let mut s = Scene {
+            name: name.into(),
+            ..Default::default()
+        };
+        s.positions = vec![
+            [-scale, -scale, scale],
+            [scale, -scale, scale],
+            [0.0, scale, scale],
+            [5.0, 5.0, 0.0],
+            [6.0, 5.0, 0.0],
+            [5.0, 6.0, 0.0],
+        ];
+        s.indices = vec![[0, 1, 2], [3, 4, 5]];
+        let mut case = Case::new(name, s);
+        for i in 0..64 {
+            let d = Vec3::new(
+                ((i % 8) as f32 - 3.5) * 0.05,
+                ((i / 8) as f32 - 3.5) * 0.05,
+                1.0,
+            );
+            case.ray(
+                Vec3::new(0.0, -scale * 0.25, 1.0),
+                d,
+                0.0,
+                f32::INFINITY,
+                Expect::Reference,
+            );
+        }
+        run(&case);
+    }
+}
+
+/// A scene whose extent overflows float32 is refused, naming the file and why.
+#[test]
+fn extent_beyond_float_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("huge.obj");
+    std::fs::write(&obj, "v -3e38 0 0\nv 3e38 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let err = gridray::scene::load(Some(obj.to_str().unwrap()))
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("huge.obj") && err.contains("overflows float32"),
+        "{err}"
+    );
+}

@@ -5,9 +5,11 @@
 void triangle_cell_range(GridParams g, vec3 a, vec3 b, vec3 c, out ivec3 lo, out ivec3 hi) {
     precise vec3 lo_f = (min(a, min(b, c)) - g.bmin.xyz) * g.inv_cell.xyz - vec3(g.bmin.w);
     precise vec3 hi_f = (max(a, max(b, c)) - g.bmin.xyz) * g.inv_cell.xyz + vec3(g.bmin.w);
-    ivec3 top = ivec3(g.res.xyz) - 1;
-    lo = clamp(ivec3(floor(lo_f)), ivec3(0), top);
-    hi = clamp(ivec3(floor(hi_f)), ivec3(0), top);
+    // Clamped as floats before the conversion: a cell coordinate beyond the int range (a huge pad
+    // in a scene with huge coordinates) must saturate, not wrap.
+    vec3 top = vec3(ivec3(g.res.xyz) - 1);
+    lo = ivec3(clamp(floor(lo_f), vec3(0.0), top));
+    hi = ivec3(clamp(floor(hi_f), vec3(0.0), top));
 }
 
 // A triangle whose edge vectors have an exactly zero cross product in float (repeated vertices,

@@ -60,11 +60,30 @@ bool intersect_watertight(vec3 o, RaySetup r, vec3 v0, vec3 v1, vec3 v2, out flo
 #endif
     if ((eu < 0.0 || ev < 0.0 || ew < 0.0) && (eu > 0.0 || ev > 0.0 || ew > 0.0)) return false;
     precise float det = eu + ev + ew;
-    if (det == 0.0 || isnan(det)) return false;
     precise float az = r.s.z * a[kz];
     precise float bz = r.s.z * b[kz];
     precise float cz = r.s.z * c[kz];
     precise float tt = eu * az + ev * bz + ew * cz;
+#if HAS_FP64
+    // The edge functions are products of two coordinates and tt of three: beyond about 1e13 (or
+    // below 1e-13) they overflow (or sink into denormals). Outside a safe range everything after the
+    // shear is recomputed in double, where products of floats are exact, and rounded once.
+    if (!(abs(det) >= 1e-30 && abs(det) <= 1e30 && abs(tt) <= 1e30)) {
+        precise double du = double(cx) * double(by) - double(cy) * double(bx);
+        precise double dv = double(ax) * double(cy) - double(ay) * double(cx);
+        precise double dw = double(bx) * double(ay) - double(by) * double(ax);
+        if ((du < 0.0 || dv < 0.0 || dw < 0.0) && (du > 0.0 || dv > 0.0 || dw > 0.0)) return false;
+        precise double ddet = du + dv + dw;
+        if (ddet == 0.0) return false;
+        precise double sz = double(r.s.z);
+        precise double dt = du * (sz * double(a[kz])) + dv * (sz * double(b[kz])) + dw * (sz * double(c[kz]));
+        t = float(dt / ddet);
+        u = float(dv / ddet);
+        v = float(dw / ddet);
+        return !isnan(t);
+    }
+#endif
+    if (det == 0.0 || isnan(det)) return false;
     precise float inv_det = 1.0 / det;
     t = tt * inv_det;
     u = ev * inv_det;

@@ -75,21 +75,50 @@ bool intersect(vec3 o, vec3 d, RaySetup rs, vec3 v0, vec3 v1, vec3 v2, out float
 }
 
 // Tests the triangle of sorted reference r and keeps it in h if it is the closest valid hit so far
-// (ties at equal t go to the lower triangle id, so every launch shape gives the same answer).
+// (ties at equal t go to the lower triangle id, so every launch shape gives the same answer). A t
+// that overflowed is no hit: a HITS record is a finite t with its triangle, or a miss.
 void test_reference(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, inout Hit h) {
     uint tri = refs[r];
     vec3 v0, v1, v2;
     load_triangle(tri, v0, v1, v2);
     float t, u, v;
-    if (intersect(o, d, rs, v0, v1, v2, t, u, v) && t >= lo && t <= hi && (t < h.t || (t == h.t && tri < h.id))) {
+    if (intersect(o, d, rs, v0, v1, v2, t, u, v) && !isinf(t) && t >= lo && t <= hi && (t < h.t || (t == h.t && tri < h.id))) {
         h = Hit(t, tri, u, v);
     }
 }
 
-// Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax]. The walk and the triangle tests
-// use the ray moved to its entry point into the grid, o' = o + t0 d, and add t0 back: for an origin
-// far outside the scene every later rounding error is then relative to the scene's coordinates, which
-// the insertion pad covers, rather than to the origin's.
+// o + s d rounded once to float: in double precision where the device has it (the product of two
+// floats is exact there), otherwise from error-free float transformations. The CPU mirror computes
+// the same double expression.
+vec3 moved_origin(vec3 o, vec3 d, float s) {
+#if HAS_FP64
+    precise dvec3 m = dvec3(o) + double(s) * dvec3(d);
+    return vec3(m);
+#else
+    precise vec3 r;
+    for (int a = 0; a < 3; ++a) {
+        // Dekker's product and Knuth's sum: p + pe = s d[a], q + qe = o[a] + p, both exact.
+        precise float p = s * d[a];
+        precise float c1 = 4097.0 * s, sh = c1 - (c1 - s), sl = s - sh;
+        precise float c2 = 4097.0 * d[a], dh = c2 - (c2 - d[a]), dl = d[a] - dh;
+        precise float pe = ((sh * dh - p) + sh * dl + sl * dh) + sl * dl;
+        precise float q = o[a] + p;
+        precise float bv = q - o[a];
+        precise float qe = (o[a] - (q - bv)) + (p - bv);
+        r[a] = q + (qe + pe);
+    }
+    return r;
+#endif
+}
+
+// Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax].
+//
+// The walk and the triangle tests use the ray moved to its entry point into the
+// grid, o' = o + t0 d (rounded once, see moved_origin), and add t0 back: for an origin far outside
+// the scene every later rounding error is relative to the scene's coordinates, which the insertion
+// pad covers, rather than to the origin's. Because t0 itself rounded at the origin's magnitude, the
+// moved ray is clipped to the box again before the walk starts: its answer does not depend on
+// where along its line the origin sits.
 Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     Hit h = Hit(INF, 0xffffffffu, 0.0, 0.0);
     bool valid = !(any(isnan(o_in)) || any(isinf(o_in)) || any(isnan(d)) || any(isinf(d)) || isnan(tmin)
@@ -99,15 +128,20 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     float t1 = tmax;
     if (valid && clip_to_box(o_in, d, inv_d, t0, t1)) {
         float shift = max(t0, 0.0);
-        precise vec3 o = o_in + shift * d;
+        vec3 o = shift > 0.0 ? moved_origin(o_in, d, shift) : o_in;
         float lo = tmin - shift;          // the query interval relative to o
         float hi = tmax - shift;
-        float t_end = t1 - shift;
+        float t_start = lo;
+        float t_end = hi;
+        if (!clip_to_box(o, d, inv_d, t_start, t_end)) {
+            return h;
+        }
         RaySetup rs = ray_setup(d);
         ivec3 res = ivec3(g.res.xyz);
-        precise vec3 p = o + (t0 - shift) * d;
+        precise vec3 p = o + t_start * d;
         precise vec3 pc_f = (p - g.bmin.xyz) * g.inv_cell.xyz;
-        ivec3 c = clamp(ivec3(floor(pc_f)), ivec3(0), res - 1);
+        // Clamped as floats: a coordinate beyond the int range must not wrap before the clamp.
+        ivec3 c = ivec3(clamp(floor(pc_f), vec3(0.0), vec3(res - 1)));
         // Step sign from the comparison with zero, never from the sign bit: -0.0 does not step.
         ivec3 step_dir = ivec3(greaterThan(d, vec3(0.0))) - ivec3(lessThan(d, vec3(0.0)));
         vec3 next_t = exit_planes(o, inv_d, c, step_dir);

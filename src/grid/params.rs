@@ -65,10 +65,10 @@ impl GridParams {
         let pad = Vec3::splat(self.pad());
         let lo_f = (lo - self.lo()) * inv - pad;
         let hi_f = (hi - self.lo()) * inv + pad;
-        let top = self.res().as_ivec3() - IVec3::ONE;
+        let top = (self.res().as_ivec3() - IVec3::ONE).as_vec3();
         (
-            lo_f.floor().as_ivec3().clamp(IVec3::ZERO, top),
-            hi_f.floor().as_ivec3().clamp(IVec3::ZERO, top),
+            lo_f.floor().clamp(Vec3::ZERO, top).as_ivec3(),
+            hi_f.floor().clamp(Vec3::ZERO, top).as_ivec3(),
         )
     }
 

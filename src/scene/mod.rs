@@ -107,6 +107,15 @@ impl Scene {
                 .into());
             }
         }
+        let (lo, hi) = self.bounds();
+        let extent = hi - lo;
+        if !extent.is_finite() {
+            return Err(Error::bad_file(
+                origin,
+                format!("the scene's extent {extent:?} (from {lo:?} to {hi:?}) overflows float32; gridray cannot trace it"),
+            )
+            .into());
+        }
         if !self.material.is_empty() && self.material.len() != self.indices.len() {
             return Err(Error::bad_file(
                 origin,

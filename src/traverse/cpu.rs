@@ -32,41 +32,69 @@ fn exit_planes(g: &crate::grid::GridParams, o: Vec3, inv_d: Vec3, c: IVec3, step
     )
 }
 
-pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
-    let mut h = Hit::NONE;
-    if !r.is_valid() {
-        return h;
-    }
-    let g = &grid.params;
-    let o_in = Vec3::from(r.origin);
-    let d = Vec3::from(r.dir);
-    let (bmin, bmax) = (g.lo(), g.hi());
-    let inv_d = Vec3::ONE / d;
-    let (mut t0, mut t1) = (r.tmin, r.tmax);
+/// Slab test of `o + t d` against the box, narrowing [t0, t1]; zero components handled without
+/// forming 0 * inf (mirror of `clip_to_box`).
+fn clip(
+    bmin: Vec3,
+    bmax: Vec3,
+    o: Vec3,
+    d: Vec3,
+    inv_d: Vec3,
+    t: (f32, f32),
+) -> Option<(f32, f32)> {
+    let (mut t0, mut t1) = t;
     let mut inside = true;
     for a in 0..3 {
         if d[a] == 0.0 {
-            inside = inside && o_in[a] >= bmin[a] && o_in[a] <= bmax[a];
+            inside = inside && o[a] >= bmin[a] && o[a] <= bmax[a];
         } else {
-            let ta = (bmin[a] - o_in[a]) * inv_d[a];
-            let tb = (bmax[a] - o_in[a]) * inv_d[a];
+            let ta = (bmin[a] - o[a]) * inv_d[a];
+            let tb = (bmax[a] - o[a]) * inv_d[a];
             t0 = t0.max(ta.min(tb));
             t1 = t1.min(ta.max(tb));
         }
     }
-    if !(inside && t0 <= t1) {
+    (inside && t0 <= t1).then_some((t0, t1))
+}
+
+/// `o + s d` rounded once to f32 (mirror of `moved_origin` on devices with doubles).
+fn moved_origin(o: Vec3, d: Vec3, s: f32) -> Vec3 {
+    let m = |a: usize| (o[a] as f64 + s as f64 * d[a] as f64) as f32;
+    Vec3::new(m(0), m(1), m(2))
+}
+
+pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
+    let mut h = Hit::NONE;
+    let g = &grid.params;
+    if !r.is_valid() {
         return h;
     }
+    let o_in = Vec3::from(r.origin);
+    let d = Vec3::from(r.dir);
+    let (bmin, bmax) = (g.lo(), g.hi());
+    let inv_d = Vec3::ONE / d;
+    let Some((t0, _)) = clip(bmin, bmax, o_in, d, inv_d, (r.tmin, r.tmax)) else {
+        return h;
+    };
     let shift = t0.max(0.0);
-    let o = o_in + shift * d;
-    let (lo, hi, t_end) = (r.tmin - shift, r.tmax - shift, t1 - shift);
+    let o = if shift > 0.0 {
+        moved_origin(o_in, d, shift)
+    } else {
+        o_in
+    };
+    let (lo, hi) = (r.tmin - shift, r.tmax - shift);
+    // Clipped again from the moved origin, whose entry is accurate at the scene's scale.
+    let Some((t_start, t_end)) = clip(bmin, bmax, o, d, inv_d, (lo, hi)) else {
+        return h;
+    };
     let setup = RaySetup::new(d);
     let res = g.res().as_ivec3();
-    let p = o + (t0 - shift) * d;
+    let p = o + t_start * d;
+    // Clamped as floats, as on the GPU.
     let mut c = ((p - bmin) * g.inv_cell_size())
         .floor()
-        .as_ivec3()
-        .clamp(IVec3::ZERO, res - IVec3::ONE);
+        .clamp(Vec3::ZERO, (res - IVec3::ONE).as_vec3())
+        .as_ivec3();
     let step = IVec3::new(
         (d.x > 0.0) as i32 - (d.x < 0.0) as i32,
         (d.y > 0.0) as i32 - (d.y < 0.0) as i32,
@@ -79,7 +107,7 @@ pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
         for &tri in grid.cell(g.cell_id(c) as usize) {
             let [v0, v1, v2] = scene.triangle(tri as usize);
             if let Some((t, u, v)) = intersect(q.intersector, o, d, &setup, v0, v1, v2) {
-                if t >= lo && t <= hi && (t < h.t || (t == h.t && tri < h.id)) {
+                if t.is_finite() && t >= lo && t <= hi && (t < h.t || (t == h.t && tri < h.id)) {
                     h = Hit { t, id: tri, u, v };
                 }
             }

@@ -86,11 +86,30 @@ pub fn intersect_watertight(
         return None;
     }
     let det = eu + ev + ew;
+    let (az, bz, cz) = (sz * a[kz], sz * b[kz], sz * c[kz]);
+    let tt = eu * az + ev * bz + ew * cz;
+    // Outside a safe range (products of coordinates overflow near 1e13 or sink into denormals),
+    // everything after the shear again in f64, rounded once (as the shader does with doubles).
+    if !(det.abs() >= 1e-30 && det.abs() <= 1e30 && tt.abs() <= 1e30) {
+        let f = |x: f32| x as f64;
+        let du = f(cx) * f(by) - f(cy) * f(bx);
+        let dv = f(ax) * f(cy) - f(ay) * f(cx);
+        let dw = f(bx) * f(ay) - f(by) * f(ax);
+        if (du < 0.0 || dv < 0.0 || dw < 0.0) && (du > 0.0 || dv > 0.0 || dw > 0.0) {
+            return None;
+        }
+        let ddet = du + dv + dw;
+        if ddet == 0.0 {
+            return None;
+        }
+        let s = f(sz);
+        let dt = du * (s * f(a[kz])) + dv * (s * f(b[kz])) + dw * (s * f(c[kz]));
+        let t = (dt / ddet) as f32;
+        return (!t.is_nan()).then_some((t, (dv / ddet) as f32, (dw / ddet) as f32));
+    }
     if det == 0.0 || det.is_nan() {
         return None;
     }
-    let (az, bz, cz) = (sz * a[kz], sz * b[kz], sz * c[kz]);
-    let tt = eu * az + ev * bz + ew * cz;
     let inv_det = 1.0 / det;
     let t = tt * inv_det;
     if t.is_nan() {
