@@ -38,7 +38,13 @@ fn room_rays() -> Vec<Ray> {
     let mut rays = Vec::new();
     for i in 0..40 {
         for j in 0..30 {
-            let d = [i as f32 / 50.0 - 0.4, j as f32 / 37.5 - 0.4, -1.0]; // all through the open front
+            // All through the open front, half a step in from its edges: the float ray with
+            // j = 0 crosses y = 0 just before z = 1 and passes 1.5e-8 below the floor's front edge.
+            let d = [
+                (i as f32 + 0.5) / 50.0 - 0.4,
+                (j as f32 + 0.5) / 37.5 - 0.4,
+                -1.0,
+            ];
             rays.push(Ray {
                 origin: [0.0, 1.0, 3.5],
                 tmin: 0.0,

@@ -431,3 +431,98 @@ fn variants_agree_on_a_full_image() {
     assert!(reference.iter().filter(|h| h.is_hit()).count() > 200_000);
     g.assert_clean();
 }
+
+/// A ray that must test more than 65,535 triangles in one walk (llvmpipe ends any shader loop
+/// there, silently): all of them in one cell, or 80,000 over two cells. The answers equal the CPU
+/// mirror on every launch; on a device with a loop budget, the cut rays are counted and finished
+/// by the CPU mirror, so no answer is cut short.
+#[test]
+fn walks_longer_than_the_loop_cap() {
+    let tiny = |s: &mut Scene, x: f32, y: f32, z: f32, size: f32| {
+        let b = s.positions.len() as u32;
+        s.positions
+            .extend([[x, y, z], [x + size, y, z], [x, y + size, z]]);
+        s.indices.push([b, b + 1, b + 2]);
+    };
+    let mut one = Scene {
+        name: "one cell".into(),
+        ..Default::default()
+    };
+    for i in 0..69_999 {
+        tiny(
+            &mut one,
+            2.0 + (i % 300) as f32 * 0.01,
+            (i / 300) as f32 * 0.01,
+            0.0,
+            0.005,
+        );
+    }
+    tiny(&mut one, 0.0, 0.0, 0.5, 1.0);
+    let mut two = Scene {
+        name: "two cells".into(),
+        ..Default::default()
+    };
+    for z in [7.5, 2.5] {
+        for i in 0..40_000 {
+            tiny(
+                &mut two,
+                2.0 + (i % 300) as f32 * 0.01,
+                (i / 300) as f32 * 0.01,
+                z,
+                0.005,
+            );
+        }
+    }
+    tiny(&mut two, 0.0, 0.0, 1.0, 1.0);
+    tiny(&mut two, 0.0, 0.0, 10.0, 0.001);
+    let mut g = gpu();
+    for (scene, cells, origin_z) in [(&one, 1, 2.0f32), (&two, 2, 9.9)] {
+        let gs = GpuScene::upload(&g.ctx, scene).unwrap();
+        let opts = gridray::grid::BuildOptions {
+            max_cells: cells,
+            ..Default::default()
+        };
+        let (grid, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
+        assert_eq!(grid.params.cells(), cells as u64);
+        let rays: Vec<Ray> = (0..16)
+            .map(|k| Ray {
+                origin: [
+                    0.05 + 0.05 * (k % 4) as f32,
+                    0.05 + 0.05 * (k / 4) as f32,
+                    origin_z,
+                ],
+                tmin: 0.0,
+                dir: [0.0, 0.0, -1.0],
+                tmax: f32::INFINITY,
+            })
+            .collect();
+        let want = gridray::traverse::trace_cpu_all(
+            scene,
+            &grid.download(&g.ctx).unwrap(),
+            &rays,
+            Query::default(),
+        );
+        assert!(want.iter().all(|h| h.is_hit()), "{want:?}");
+        for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+            let opts = TraceOptions {
+                mode,
+                ..Default::default()
+            };
+            let Gpu { ctx, tracer, .. } = &mut *g;
+            let r = tracer.trace_rays(ctx, &gs, &grid, &rays, &opts).unwrap();
+            assert_eq!(r.hits, want, "{} {mode:?}", scene.name);
+            if ctx.info.kind == gridray::vk::DeviceKind::Cpu {
+                assert!(
+                    r.cut_rays > 0,
+                    "{} {mode:?}: the budget should have cut these walks",
+                    scene.name
+                );
+            }
+            println!(
+                "{} {mode:?}: {} rays finished on the CPU mirror",
+                scene.name, r.cut_rays
+            );
+        }
+    }
+    g.assert_clean();
+}

@@ -16,6 +16,12 @@ layout(constant_id = 2) const uint RAY_SOURCE = 0; // 0: pinhole camera, 1: ray 
 layout(constant_id = 3) const uint PERSISTENT = 0;
 layout(constant_id = 4) const uint INTERSECT = 0;  // INTERSECT_WATERTIGHT or INTERSECT_MT
 layout(constant_id = 5) const uint ANY_HIT = 0;    // 1: occlusion query, stop at the first hit
+// Loop iterations an invocation may run (0: no limit). llvmpipe ends a shader's loops after 65,535
+// iterations, silently; there every loop iteration is counted, as the SIMD batch (the subgroup)
+// runs it, and a ray that would pass the budget stops and is returned as CUT_ID, for the host to
+// finish on the CPU mirror. No answer is ever cut short unnoticed.
+layout(constant_id = 6) const uint LOOP_BUDGET = 0;
+#define CUT_ID 0xfffffffdu
 #include "scene.glsl"
 #include "intersect.glsl"
 layout(std430, binding = 2) readonly buffer Params { GridParams g; };
@@ -43,6 +49,18 @@ layout(push_constant) uniform Push {
 } pc;
 
 #define INF uintBitsToFloat(0x7f800000u)
+
+// Loop iterations this invocation's SIMD batch has run, as far as the budget counts them.
+uint loop_iters = 0u;
+
+// Counts `n` more iterations for the active lanes (a vector loop runs as often as its busiest active
+// lane needs, so the largest count among them is the batch's); false once the budget is spent.
+// Uniform over the active lanes, so they stop together.
+bool spend(uint n) {
+    if (LOOP_BUDGET == 0u) return true;
+    loop_iters = subgroupMax(loop_iters) + n;
+    return loop_iters < LOOP_BUDGET;
+}
 
 // Slab test against the grid box. A zero direction component (+0 or -0) is handled explicitly:
 // the ray either lies between that axis' planes for all t or misses, and no 0 * inf is formed.
@@ -121,6 +139,8 @@ vec3 moved_origin(vec3 o, vec3 d, float s) {
 // where along its line the origin sits.
 Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     Hit h = Hit(INF, 0xffffffffu, 0.0, 0.0);
+    // The box clips and the origin's move loop over the axes.
+    if (!spend(9u)) return Hit(INF, CUT_ID, 0.0, 0.0);
     bool valid = !(any(isnan(o_in)) || any(isinf(o_in)) || any(isnan(d)) || any(isinf(d)) || isnan(tmin)
                    || isnan(tmax) || all(equal(d, vec3(0.0))) || !(tmin <= tmax));
     precise vec3 inv_d = 1.0 / d;
@@ -151,6 +171,9 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
         for (uint s = 0u; walking && s < max_steps; ++s) {
             float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t_end));
             uvec2 range = cells[(uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x)];
+            if (LOOP_BUDGET != 0u && !spend(1u + subgroupMax(range.y - range.x))) {
+                return Hit(INF, CUT_ID, 0.0, 0.0);
+            }
             for (uint r = range.x; r < range.y; ++r) {
                 test_reference(r, o, d, rs, lo, hi, h);
             }
@@ -213,6 +236,7 @@ void main() {
     // taken. The bound keeps llvmpipe, which cuts any loop after 65535 iterations per invocation
     // and runs workgroups one after another, from handing all rays to the first workgroup.
     for (uint round = 0u; round < pc.rounds; ++round) {
+        spend(1u);
         uint base = 0u;
         if (subgroupElect()) {
             base = atomicAdd(next_ray, gl_SubgroupSize);

@@ -86,6 +86,7 @@ impl Backend for CpuGridBackend<'_> {
             hits,
             ms,
             host_ms: ms,
+            finished_on_cpu: 0,
         })
     }
     fn grid_params(&self) -> Option<GridParams> {

@@ -175,6 +175,7 @@ mod imp {
                 hits,
                 ms,
                 host_ms: ms,
+                finished_on_cpu: 0,
             }
         }
     }

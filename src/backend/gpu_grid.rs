@@ -111,6 +111,7 @@ impl Backend for GpuGridBackend<'_> {
             hits: r.hits,
             ms: r.gpu_ms,
             host_ms: r.host_ms,
+            finished_on_cpu: r.cut_rays,
         })
     }
     fn grid_params(&self) -> Option<GridParams> {

@@ -122,6 +122,7 @@ impl Backend for KhrRt<'_> {
             hits,
             ms,
             host_ms: t0.elapsed().as_secs_f64() * 1e3,
+            finished_on_cpu: 0,
         })
     }
     /// The driver's quickest build (`PREFER_FAST_BUILD`), timed but not traced: the fair figure

@@ -137,6 +137,8 @@ pub struct Traced {
     pub ms: f64,
     /// Host wall time including transfers.
     pub host_ms: f64,
+    /// Rays the device stopped at its loop budget (llvmpipe), answered by the CPU mirror instead.
+    pub finished_on_cpu: usize,
 }
 
 /// How much repetition a measurement of the backend is worth: the CPU mirror is slow enough that
@@ -190,12 +192,14 @@ pub trait Backend {
             hits: Vec::with_capacity(rays.len()),
             ms: 0.0,
             host_ms: 0.0,
+            finished_on_cpu: 0,
         };
         for chunk in rays.chunks(self.max_batch().max(1)) {
             let t = self.trace(chunk, any_hit)?;
             out.hits.extend(t.hits);
             out.ms += t.ms;
             out.host_ms += t.host_ms;
+            out.finished_on_cpu += t.finished_on_cpu;
         }
         Ok(out)
     }

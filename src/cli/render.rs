@@ -127,6 +127,12 @@ fn print(r: &FrameReport, dev: &crate::vk::DeviceInfo, t: Option<&TraversalArgs>
             "traversal   {:.4} ms GPU for {}x{} rays ({:?}, workgroup {}x{}, {:?} test): {:.2} Mrays/s, {} hits (host wall {:.2} ms)",
             tr.gpu_ms, tr.width, tr.height, tr.mode, tr.workgroup[0], tr.workgroup[1], t.intersect, tr.mrays_per_s, tr.hits, tr.host_ms
         );
+        if tr.finished_on_cpu > 0 {
+            println!(
+                "            {} rays needed more loop iterations than this device runs in one shader invocation; the CPU mirror of the kernel answered them",
+                tr.finished_on_cpu
+            );
+        }
         let acc = &tr.accuracy;
         if acc.rays > 0 {
             println!(

@@ -23,23 +23,26 @@ struct TraceSummary {
     trace_ms: f64,
     wall_ms: f64,
     mrays_per_s: f64,
+    /// Rays the device cut at its loop budget, answered by the CPU mirror (llvmpipe only).
+    finished_on_cpu: u64,
 }
 
-/// Streams the file through `b` in batches; returns (hits, batches, traced ms).
+/// Streams the file through `b` in batches; returns (hits, batches, traced ms, rays finished on
+/// the CPU mirror).
 fn stream(
     b: &mut dyn Backend,
     reader: &mut RayReader,
     writer: &mut AtomicWriter,
     batch: usize,
     any_hit: bool,
-) -> Result<(u64, u32, f64)> {
+) -> Result<(u64, u32, f64, u64)> {
     let bar = ProgressBar::new(reader.total);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} rays {per_sec} eta {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let per_batch = batch.min(b.max_batch()).max(1);
-    let (mut hits, mut batches, mut ms) = (0u64, 0u32, 0.0f64);
+    let (mut hits, mut batches, mut ms, mut on_cpu) = (0u64, 0u32, 0.0f64, 0u64);
     let mut bytes = Vec::new();
     loop {
         let rays = reader.next_batch(per_batch)?;
@@ -48,6 +51,7 @@ fn stream(
         }
         let t = b.trace(&rays, any_hit)?;
         ms += t.ms;
+        on_cpu += t.finished_on_cpu as u64;
         hits += t.hits.iter().filter(|h| h.is_hit()).count() as u64;
         bytes.clear();
         encode_hits(&t.hits, &mut bytes);
@@ -56,7 +60,7 @@ fn stream(
         bar.inc(rays.len() as u64);
     }
     bar.finish_and_clear();
-    Ok((hits, batches, ms))
+    Ok((hits, batches, ms, on_cpu))
 }
 
 pub fn run(a: &TraceArgs) -> Result<()> {
@@ -81,7 +85,7 @@ pub fn run(a: &TraceArgs) -> Result<()> {
         &backend_options(&a.grid, &a.traversal),
     )?;
     let mut writer = AtomicWriter::create(&a.hits)?;
-    let (hits, batches, trace_ms) =
+    let (hits, batches, trace_ms, finished_on_cpu) =
         stream(b.as_mut(), &mut reader, &mut writer, a.batch, a.any_hit)?;
     b.finish()?;
     writer.finish()?;
@@ -96,7 +100,11 @@ pub fn run(a: &TraceArgs) -> Result<()> {
         trace_ms,
         wall_ms: start.elapsed().as_secs_f64() * 1e3,
         mrays_per_s: mrays_per_s(reader.total as usize, trace_ms),
+        finished_on_cpu,
     };
+    if finished_on_cpu > 0 {
+        eprintln!("gridray: {finished_on_cpu} rays needed more loop iterations than this device runs in one shader invocation; the CPU mirror of the kernel answered them");
+    }
     let header = || Header::new(gpu.as_ref().map(|g| &g.ctx.info), vec![scene.name.clone()]);
     if !json(&a.json, header, &s)? {
         println!(

@@ -38,6 +38,8 @@ pub struct TraceReport {
     pub workgroup: [u32; 2],
     pub mode: TraceMode,
     pub accuracy: Accuracy,
+    /// Rays the device cut at its loop budget, answered by the CPU mirror (llvmpipe only).
+    pub finished_on_cpu: usize,
 }
 
 #[derive(Serialize, Clone, Debug)]
@@ -127,10 +129,12 @@ pub fn render(
     let repeats = if o.runs > 1 { o.runs + 1 } else { 1 };
     let mut times = Vec::new();
     let mut hits = Vec::new();
+    let mut finished_on_cpu = 0;
     for _ in 0..repeats {
         let r = b.trace_camera(&camera, w, h)?;
         times.push((r.gpu_ms, r.host_ms));
         hits = r.hits;
+        finished_on_cpu = r.cut_rays;
     }
     if o.runs > 1 {
         times.remove(0);
@@ -162,6 +166,7 @@ pub fn render(
         workgroup: t.workgroup,
         mode: t.mode,
         accuracy,
+        finished_on_cpu,
     });
     Ok((r, img))
 }

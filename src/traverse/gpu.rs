@@ -53,6 +53,66 @@ pub struct TraceResult {
     pub gpu_ms: f64,
     /// Host wall time including upload of rays and readback of hits.
     pub host_ms: f64,
+    /// Rays the device stopped at its loop budget, whose hits the CPU mirror computed instead.
+    pub cut_rays: usize,
+}
+
+/// The id a ray stopped at the loop budget comes back with (`CUT_ID` in the shader).
+const CUT: u32 = u32::MAX - 2;
+
+/// Loop iterations one invocation may run: llvmpipe (and any software implementation) ends a
+/// shader's loops after 65,535 iterations, so those devices get a budget safely below it; GPUs run
+/// without one.
+fn loop_budget(ctx: &Context) -> u32 {
+    if ctx.info.kind == crate::vk::DeviceKind::Cpu || ctx.info.driver_name.contains("llvmpipe") {
+        65_000
+    } else {
+        0
+    }
+}
+
+/// The rays of a job, as the kernel makes them (camera rays) or as given.
+fn job_rays(job: &TraceJob<'_>) -> Vec<Ray> {
+    match job {
+        TraceJob::Camera {
+            camera,
+            width,
+            height,
+        } => super::raygen::camera_rays(camera, *width, *height),
+        TraceJob::Rays(r) => r.to_vec(),
+    }
+}
+
+/// Finishes the rays the device cut at its loop budget on the CPU mirror of the same kernel, over
+/// the device's own scene and grid; returns how many there were.
+fn finish_cut(
+    ctx: &Context,
+    scene: &GpuScene,
+    grid: &GpuGrid,
+    job: &TraceJob<'_>,
+    opts: &TraceOptions,
+    hits: &mut [Hit],
+) -> Result<usize> {
+    let cut: Vec<usize> = (0..hits.len()).filter(|&i| hits[i].id == CUT).collect();
+    if cut.is_empty() {
+        return Ok(0);
+    }
+    let cpu_scene = crate::scene::Scene {
+        name: "device copy".into(),
+        positions: ctx.read_pod(&scene.verts)?,
+        indices: ctx.read_pod(&scene.indices)?,
+        ..Default::default()
+    };
+    let cpu_grid = grid.download(ctx)?;
+    let rays = job_rays(job);
+    let q = super::Query {
+        intersector: opts.intersector,
+        any_hit: opts.any_hit,
+    };
+    for &i in &cut {
+        hits[i] = super::trace_cpu(&cpu_scene, &cpu_grid, &rays[i], q);
+    }
+    Ok(cut.len())
 }
 
 #[repr(C)]
@@ -113,7 +173,8 @@ impl Tracer {
                     .spec(2, source)
                     .spec(3, (opts.mode == TraceMode::Subgroup) as u32)
                     .spec(4, opts.intersector.spec_value())
-                    .spec(5, opts.any_hit as u32);
+                    .spec(5, opts.any_hit as u32)
+                    .spec(6, loop_budget(ctx));
             desc.subgroup_size = opts.subgroup_size;
             let k = ctx.kernel(&desc)?;
             self.kernels.insert(key, k);
@@ -224,6 +285,7 @@ impl Tracer {
                 hits: Vec::new(),
                 gpu_ms: 0.0,
                 host_ms: 0.0,
+                cut_rays: 0,
             });
         }
         if count * 32 > ctx.max_binding_bytes() || count > u32::MAX as u64 {
@@ -267,39 +329,41 @@ impl Tracer {
         let hits_buf = ctx.buffer("hits", count * 16, MemoryKind::Device)?;
         let work = ctx.buffer("ray counter", 4, MemoryKind::Device)?;
         let readback = ctx.buffer("hits readback", count * 16, MemoryKind::Readback)?;
-        let timer = ctx.timer(2)?;
+        let mut timer = ctx.pass_timer(1)?;
         let kernel = self.kernel(ctx, source, opts)?;
         let mut rec = ctx.recorder()?;
-        rec.reset_timer(&timer);
         rec.fill(&work, 0);
         rec.barrier(&[&work]);
-        rec.timestamp(&timer, 0);
-        rec.dispatch(
-            kernel,
-            &[
-                &scene.verts,
-                &scene.indices,
-                &grid.params_buf,
-                &grid.cells,
-                &grid.refs,
-                &rays_buf,
-                &hits_buf,
-                &work,
-            ],
-            bytemuck::bytes_of(&push),
-            groups,
-        )?;
-        rec.barrier(&[&hits_buf]);
-        rec.timestamp(&timer, 1);
+        rec.pass(&mut timer, "traverse", |r| {
+            r.dispatch(
+                kernel,
+                &[
+                    &scene.verts,
+                    &scene.indices,
+                    &grid.params_buf,
+                    &grid.cells,
+                    &grid.refs,
+                    &rays_buf,
+                    &hits_buf,
+                    &work,
+                ],
+                bytemuck::bytes_of(&push),
+                groups,
+            )?;
+            r.barrier(&[&hits_buf]);
+            Ok(())
+        })?;
         rec.copy(&hits_buf, &readback, 0, 0, count * 16);
         rec.host_barrier(&[&readback]);
         rec.submit_and_wait()?;
-        let gpu_ms = timer.elapsed_ms(&[(0, 1)])?[0];
-        let hits: Vec<Hit> = bytemuck::pod_collect_to_vec(readback.mapped()?);
+        let gpu_ms = timer.times()?[0].ms;
+        let mut hits: Vec<Hit> = bytemuck::pod_collect_to_vec(readback.mapped()?);
+        let cut_rays = finish_cut(ctx, scene, grid, &job, opts, &mut hits)?;
         Ok(TraceResult {
             hits,
             gpu_ms,
             host_ms: start.elapsed().as_secs_f64() * 1e3,
+            cut_rays,
         })
     }
 }
