@@ -3,6 +3,7 @@
 //! Layers, each using only those above it in this list:
 //! - [`error`]: the errors the library names
 //! - [`ray`]: rays and hits, as the GPU and the RAYS/HITS files store them
+//! - [`output`]: output files written whole or not at all, never over an input
 //! - [`vk`]: the Vulkan layer (all `unsafe` lives there)
 //! - [`scene`]: triangles from OBJ files, procedural families, the built-in room, cameras
 //! - [`prims`]: GPU prefix sum and radix sort
@@ -19,6 +20,7 @@ pub mod cli;
 pub mod error;
 pub mod grid;
 pub mod measure;
+pub mod output;
 pub mod prims;
 pub mod ray;
 pub mod render;

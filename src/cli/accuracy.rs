@@ -12,6 +12,16 @@ use anyhow::Result;
 
 pub fn run(a: &AccuracyArgs) -> Result<()> {
     positive_runs(a.runs)?;
+    let inputs: Vec<&std::path::Path> = [Some(std::path::Path::new(&a.scene)), a.rays.as_deref()]
+        .into_iter()
+        .flatten()
+        .collect();
+    for out in [a.markdown.as_deref(), a.json.json.as_deref()]
+        .into_iter()
+        .flatten()
+    {
+        crate::output::refuse_inputs(out, &inputs)?;
+    }
     let scene = load_scene(Some(&a.scene))?;
     let r = match &a.rays {
         Some(path) => {

@@ -83,6 +83,13 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         settle: &mut settle,
     };
     let scenes = scene_list(a);
+    let inputs: Vec<&Path> = scenes.iter().map(Path::new).collect();
+    for out in [a.markdown.as_deref(), a.json.json.as_deref()]
+        .into_iter()
+        .flatten()
+    {
+        crate::output::refuse_inputs(out, &inputs)?;
+    }
     let bar = indicatif::ProgressBar::new(scenes.len() as u64);
     let mut results = Vec::new();
     for spec in &scenes {

@@ -20,6 +20,7 @@ use clap::Parser;
 
 /// Runs the command line; returns the process exit code.
 pub fn main() -> i32 {
+    crate::output::remove_temporaries_on_signals();
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(a) => render::render(a),

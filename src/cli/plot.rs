@@ -1,7 +1,7 @@
 //! PNG line plots (plotters) for sweeps and scaling runs. Labels use a system TrueType font
 //! (scripts/deps.sh installs fonts-dejavu-core).
 
-use anyhow::{anyhow, bail, Context as _, Result};
+use anyhow::{anyhow, bail, Result};
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;
@@ -105,9 +105,10 @@ pub fn line_plot(
 ) -> Result<()> {
     register_font()?;
     let [x0, x1, y0, y1] = ranges(series, log_x, log_y)?;
-    let tmp = path.with_extension("partial.png");
+    let (w, h) = (1000u32, 640u32);
+    let mut pixels = vec![0u8; (w * h * 3) as usize];
     {
-        let root = BitMapBackend::new(&tmp, (1000, 640)).into_drawing_area();
+        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("plot: {e}"))?;
         draw(
             &root,
@@ -116,11 +117,10 @@ pub fn line_plot(
             [x0, x1, y0, y1],
             (log_x, log_y),
         )?;
-        root.present()
-            .map_err(|e| anyhow!("{}: cannot write the plot: {e}", path.display()))?;
+        root.present().map_err(|e| anyhow!("plot: {e}"))?;
     }
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("{}: cannot move the plot into place", path.display()))
+    let img = image::RgbImage::from_raw(w, h, pixels).ok_or_else(|| anyhow!("plot: bad buffer"))?;
+    crate::render::write_png(&img, path)
 }
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;

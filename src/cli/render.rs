@@ -31,6 +31,9 @@ fn check_output(path: &Path) -> Result<()> {
 pub fn render(a: &RenderArgs) -> Result<()> {
     positive_runs(a.runs)?;
     check_output(&a.output)?;
+    if let Some(scene) = &a.scene {
+        crate::output::refuse_inputs(&a.output, &[Path::new(scene)])?;
+    }
     let camera = a.camera.as_deref().map(Camera::parse).transpose()?;
     let t0 = Instant::now();
     let scene = load_scene(a.scene.as_deref())?;

@@ -5,7 +5,8 @@ use super::output::{backend_options, json, load_scene, open_gpu};
 use crate::backend::{self, Backend, Gpu};
 use crate::measure::report::Header;
 use crate::measure::stats::mrays_per_s;
-use crate::traverse::io::{encode_hits, AtomicWriter, RayReader};
+use crate::output::{refuse_inputs, OutputFile};
+use crate::traverse::io::{encode_hits, RayReader};
 use anyhow::{bail, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -32,7 +33,7 @@ struct TraceSummary {
 fn stream(
     b: &mut dyn Backend,
     reader: &mut RayReader,
-    writer: &mut AtomicWriter,
+    writer: &mut OutputFile,
     batch: usize,
     any_hit: bool,
 ) -> Result<(u64, u32, f64, u64)> {
@@ -67,6 +68,11 @@ pub fn run(a: &TraceArgs) -> Result<()> {
     if a.batch == 0 {
         bail!("--batch must be at least 1");
     }
+    refuse_inputs(&a.hits, &[&a.rays, std::path::Path::new(&a.scene)])?;
+    let hits_to_stdout = a.hits.as_os_str() == "-";
+    if hits_to_stdout && a.json.json.as_deref().is_some_and(|j| j.as_os_str() == "-") {
+        bail!("--hits - and --json - both ask for stdout; give one of them a file");
+    }
     let scene = load_scene(Some(&a.scene))?;
     let mut reader = RayReader::open(&a.rays)?;
     let start = Instant::now();
@@ -84,7 +90,7 @@ pub fn run(a: &TraceArgs) -> Result<()> {
         gpu.as_ref(),
         &backend_options(&a.grid, &a.traversal),
     )?;
-    let mut writer = AtomicWriter::create(&a.hits)?;
+    let mut writer = OutputFile::create(&a.hits)?;
     let (hits, batches, trace_ms, finished_on_cpu) =
         stream(b.as_mut(), &mut reader, &mut writer, a.batch, a.any_hit)?;
     b.finish()?;
@@ -107,10 +113,16 @@ pub fn run(a: &TraceArgs) -> Result<()> {
     }
     let header = || Header::new(gpu.as_ref().map(|g| &g.ctx.info), vec![scene.name.clone()]);
     if !json(&a.json, header, &s)? {
-        println!(
+        let line = format!(
             "{} rays, {} hits ({} backend on {}, {} batch{}): build {:.3} ms, trace {:.3} ms = {:.2} Mrays/s, wall {:.1} ms; hits in {}",
             s.rays, s.hits, b.label(), s.device, s.batches, if s.batches == 1 { "" } else { "es" }, s.build_ms, s.trace_ms, s.mrays_per_s, s.wall_ms, a.hits.display()
         );
+        // With the hits on stdout, the summary goes to stderr.
+        if hits_to_stdout {
+            eprintln!("{line}");
+        } else {
+            println!("{line}");
+        }
     }
     Ok(())
 }

@@ -12,7 +12,6 @@
 //! max_ms}` wherever they appear; enum values are spelled as on the command line. `--json FILE`
 //! writes the file (atomically), `--json -` or a bare `--json` writes stdout.
 
-use crate::traverse::io::AtomicWriter;
 use crate::vk::{DeviceInfo, DeviceKind};
 use anyhow::Result;
 use serde::Serialize;
@@ -85,9 +84,7 @@ pub fn write_text(dest: &Path, text: &str) -> Result<()> {
         }
         return Ok(out.flush()?);
     }
-    let mut w = AtomicWriter::create(dest)?;
-    w.write(text.as_bytes())?;
-    w.finish()
+    crate::output::write_all(dest, text.as_bytes())
 }
 
 /// Writes the report to `dest` (see [`write_text`]).

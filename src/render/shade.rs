@@ -1,9 +1,8 @@
 //! Shading from the geometric normal: a headlight term so shape reads clearly, times the triangle's
-//! diffuse colour. PNGs go through `AtomicWriter`, so a failed run never leaves a half-written image.
+//! diffuse colour. PNGs go through `output::OutputFile`, so a failed run never leaves a half-written image.
 
 use crate::scene::Basis;
 use crate::scene::Scene;
-use crate::traverse::io::AtomicWriter;
 use crate::traverse::Hit;
 use anyhow::{Context as _, Result};
 use glam::Vec3;
@@ -46,7 +45,5 @@ pub fn write_png(img: &image::RgbImage, path: &Path) -> Result<()> {
         image::ImageFormat::Png,
     )
     .with_context(|| format!("{}: cannot encode the image", path.display()))?;
-    let mut out = AtomicWriter::create(path)?;
-    out.write(&bytes)?;
-    out.finish()
+    crate::output::write_all(path, &bytes)
 }

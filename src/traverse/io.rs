@@ -8,7 +8,7 @@ use super::{Hit, Ray};
 use crate::error::Error;
 use anyhow::{bail, Context as _, Result};
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Write};
+use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
 pub const RAY_BYTES: u64 = 32;
@@ -79,7 +79,7 @@ impl RayReader {
 }
 
 pub fn write_rays(path: &Path, rays: &[Ray]) -> Result<()> {
-    let mut w = AtomicWriter::create(path)?;
+    let mut w = crate::output::OutputFile::create(path)?;
     for r in rays {
         for v in [
             r.origin[0],
@@ -123,57 +123,4 @@ pub fn read_hits(path: &Path) -> Result<Vec<Hit>> {
             }
         })
         .collect())
-}
-
-/// Writes to `.NAME.partial` beside the target and renames on `finish`; dropped unfinished, the
-/// partial file is removed, so a failed run leaves nothing half-written.
-pub struct AtomicWriter {
-    out: Option<BufWriter<File>>,
-    tmp: PathBuf,
-    path: PathBuf,
-}
-
-impl AtomicWriter {
-    pub fn create(path: &Path) -> Result<AtomicWriter> {
-        let dir = path
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out".into());
-        let tmp = dir.join(format!(".{name}.partial"));
-        let f = File::create(&tmp).with_context(|| format!("{}: cannot create", path.display()))?;
-        Ok(AtomicWriter {
-            out: Some(BufWriter::new(f)),
-            tmp,
-            path: path.to_path_buf(),
-        })
-    }
-
-    pub fn write(&mut self, bytes: &[u8]) -> Result<()> {
-        let out = self.out.as_mut().expect("writer used after finish");
-        out.write_all(bytes)
-            .with_context(|| format!("{}: write failed", self.path.display()))
-    }
-
-    pub fn finish(mut self) -> Result<()> {
-        let out = self.out.take().expect("finished twice");
-        out.into_inner()
-            .map_err(|e| e.into_error())
-            .and_then(|f| f.sync_all())
-            .with_context(|| format!("{}: write failed", self.path.display()))?;
-        std::fs::rename(&self.tmp, &self.path)
-            .with_context(|| format!("{}: cannot move into place", self.path.display()))
-    }
-}
-
-impl Drop for AtomicWriter {
-    fn drop(&mut self) {
-        if self.out.is_some() {
-            self.out = None;
-            let _ = std::fs::remove_file(&self.tmp);
-        }
-    }
 }
