@@ -2,30 +2,60 @@
 //! `.gz` files decompressed on the fly, diffuse colours from the .mtl when it is present.
 
 use super::Scene;
+use crate::error::Error;
 use anyhow::{anyhow, Context as _, Result};
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
-fn open(path: &Path) -> Result<Box<dyn BufRead>> {
-    let file = File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
-    let gz = path
-        .extension()
-        .map(|e| e.eq_ignore_ascii_case("gz"))
-        .unwrap_or(false);
-    Ok(if gz {
-        Box::new(BufReader::new(flate2::read::GzDecoder::new(file)))
+/// Largest decompressed size a gzip'd scene may have: 64 times its compressed size plus 256 MiB
+/// (OBJ text compresses 3-6x; a gzip bomb compresses hundreds of times), unless
+/// `GRIDRAY_MAX_SCENE_BYTES` allows more.
+fn decompressed_limit(compressed: u64) -> u64 {
+    std::env::var("GRIDRAY_MAX_SCENE_BYTES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(compressed.saturating_mul(64).saturating_add(256 << 20))
+}
+
+/// The file's bytes: gzip (recognised by its magic number, every member of a multi-member file,
+/// as `cat a.gz b.gz` makes) decompressed up to `decompressed_limit`, a UTF-8 byte-order mark
+/// dropped.
+fn read_text(path: &Path) -> Result<Vec<u8>> {
+    let origin = path.display();
+    let meta = std::fs::metadata(path).with_context(|| format!("{origin}: cannot open"))?;
+    if meta.is_dir() {
+        return Err(Error::bad_file(path, "is a directory, not a scene file").into());
+    }
+    let mut file = BufReader::new(File::open(path).with_context(|| format!("{origin}: cannot open"))?);
+    let gz = file.fill_buf().map(|b| b.starts_with(&[0x1f, 0x8b])).unwrap_or(false);
+    let mut text = Vec::new();
+    if gz {
+        let limit = decompressed_limit(meta.len());
+        flate2::bufread::MultiGzDecoder::new(file)
+            .take(limit + 1)
+            .read_to_end(&mut text)
+            .map_err(|e| Error::bad_file(path, format!("corrupt gzip data ({e})")))?;
+        if text.len() as u64 > limit {
+            return Err(Error::bad_file(
+                path,
+                format!("decompresses to more than {limit} bytes from {} (a gzip bomb?); set GRIDRAY_MAX_SCENE_BYTES to allow more", meta.len()),
+            )
+            .into());
+        }
     } else {
-        Box::new(BufReader::new(file))
-    })
+        file.read_to_end(&mut text)
+            .map_err(|e| Error::bad_file(path, format!("cannot read ({e})")))?;
+    }
+    if text.starts_with(&[0xef, 0xbb, 0xbf]) {
+        text.drain(..3);
+    }
+    Ok(text)
 }
 
 pub fn load_obj(path: &Path) -> Result<Scene> {
     let origin = path.display().to_string();
-    let mut text = Vec::new();
-    open(path)?
-        .read_to_end(&mut text)
-        .with_context(|| format!("{origin}: cannot read (corrupt gzip?)"))?;
+    let text = read_text(path)?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let opts = tobj::LoadOptions {
         triangulate: true,
