@@ -485,3 +485,65 @@ fn bench_peers_puts_every_backend_beside_gridray() {
         }
     }
 }
+
+/// Rays beyond the range Embree accepts (components past 1.8e18, a very negative tmin, a huge
+/// direction) are answered as gridray's CPU backend answers them, never by aborting.
+#[cfg(feature = "embree")]
+#[test]
+fn embree_answers_rays_beyond_its_range() {
+    let scene = gridray::scene::load(None).unwrap();
+    let mut rays = Vec::new();
+    for k in 0..8 {
+        let x = -0.8 + 0.2 * k as f32;
+        rays.push(Ray {
+            origin: [x, 1.0, 1e20],
+            tmin: 0.0,
+            dir: [0.0, 0.0, -1.0],
+            tmax: f32::INFINITY,
+        });
+        rays.push(Ray {
+            origin: [x, 1.0, 0.5],
+            tmin: -1e25,
+            dir: [0.0, 0.0, -1.0],
+            tmax: f32::INFINITY,
+        });
+        rays.push(Ray {
+            origin: [x, 1.5, 3.0],
+            tmin: 0.0,
+            dir: [0.0, -0.1 * 3e38, -3e38],
+            tmax: f32::INFINITY,
+        });
+        rays.push(Ray {
+            origin: [x * 1e19, 1.0, 0.0],
+            tmin: 0.0,
+            dir: [-x * 1e19, 0.01, 0.0],
+            tmax: f32::INFINITY,
+        });
+    }
+    let grid = build_cpu(&scene, 5.0, gridray::grid::DEFAULT_MAX_CELLS);
+    let want = trace_cpu_all(&scene, &grid, &rays, Query::default());
+    for intersector in [Intersector::Watertight, Intersector::Mt] {
+        let opts = BackendOptions {
+            intersector,
+            ..Default::default()
+        };
+        let mut b = backend::create(BackendKind::Embree, &scene, None, &opts).unwrap();
+        let got = b.trace_all(&rays, false).unwrap().hits;
+        for (i, (w, g)) in want.iter().zip(&got).enumerate() {
+            assert_eq!(
+                w.is_hit(),
+                g.is_hit(),
+                "ray {i} {:?}: {g:?} vs {w:?}",
+                rays[i]
+            );
+            if w.is_hit() {
+                assert_eq!(w.id, g.id, "ray {i}");
+                assert!(
+                    (w.t - g.t).abs() <= 1e-5 * w.t.abs().max(1.0),
+                    "ray {i}: {g:?} vs {w:?}"
+                );
+            }
+        }
+        assert!(want.iter().filter(|h| h.is_hit()).count() >= 24, "{want:?}");
+    }
+}

@@ -147,6 +147,9 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     float t0 = tmin;
     float t1 = tmax;
     if (valid && clip_to_box(o_in, d, inv_d, t0, t1)) {
+        // Move the origin to the entry point; each move rounds t0 at the current origin's
+        // magnitude (2^-24 of it), so moves repeat until the origin lies within a box extent of
+        // the box: from 1e38 away that takes at most six.
         float shift = max(t0, 0.0);
         vec3 o = shift > 0.0 ? moved_origin(o_in, d, shift) : o_in;
         float lo = tmin - shift;          // the query interval relative to o
@@ -155,6 +158,21 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
         float t_end = hi;
         if (!clip_to_box(o, d, inv_d, t_start, t_end)) {
             return h;
+        }
+        // Max norms: exact, so the CPU mirror decides alike.
+        precise vec3 ext3 = g.bmax.xyz - g.bmin.xyz;
+        float extent = max(ext3.x, max(ext3.y, ext3.z));
+        float dmax = max(abs(d.x), max(abs(d.y), abs(d.z)));
+        for (int k = 0; k < 6 && abs(t_start) * dmax > extent && spend(1u); ++k) {
+            o = moved_origin(o, d, t_start);
+            shift += t_start;
+            lo -= t_start;
+            hi -= t_start;
+            t_end = hi;
+            t_start = lo;
+            if (!clip_to_box(o, d, inv_d, t_start, t_end)) {
+                return h;
+            }
         }
         RaySetup rs = ray_setup(d);
         ivec3 res = ivec3(g.res.xyz);

@@ -68,6 +68,8 @@ mod imp {
     pub struct EmbreeScene<'a> {
         scene: EScene<'static>,
         _device: Device,
+        /// The scene's box, where rays beyond Embree's range are moved to.
+        bounds: (glam::Vec3, glam::Vec3),
         pub(super) source: &'a Scene,
         /// Wall time of geometry upload and BVH build (`rtcCommitScene`).
         pub(super) report: BuildReport,
@@ -77,6 +79,109 @@ mod imp {
 
     /// Rays per rayon task: large enough to amortise scheduling, small enough to balance.
     const CHUNK: usize = 1024;
+
+    /// Embree asserts (and aborts the process) on a ray with a component beyond about 1.844e18
+    /// in magnitude, a negative tnear or a non-finite value.
+    const EMBREE_LIMIT: f32 = 1.8e18;
+
+    /// A ray as Embree accepts it, and how to turn its hit distance back into the ray's t.
+    pub(super) struct Segment {
+        o: [f32; 3],
+        d: [f32; 3],
+        tnear: f32,
+        tfar: f32,
+        /// t = (t' + offset) / scale.
+        offset: f64,
+        scale: f64,
+    }
+
+    impl Segment {
+        fn t(&self, t: f32) -> f32 {
+            ((t as f64 + self.offset) / self.scale) as f32
+        }
+    }
+
+    /// The ray in Embree's range, answering the same query: gridray's rays may have any finite
+    /// components and a negative tmin. A direction beyond the range is scaled by a power of two
+    /// (exact; t scales back), and an origin beyond it (or a negative tmin) is moved, in double
+    /// precision, to where the ray's [tmin, tmax] meets the scene's box, widened a little. None: the
+    /// ray misses the box, or is invalid.
+    pub(super) fn segment(r: &Ray, (lo, hi): (glam::Vec3, glam::Vec3)) -> Option<Segment> {
+        if !r.is_valid() {
+            return None;
+        }
+        let fits = |v: &[f32; 3]| v.iter().all(|c| c.abs() <= EMBREE_LIMIT);
+        if r.tmin >= 0.0 && fits(&r.origin) && fits(&r.dir) {
+            return Some(Segment {
+                o: r.origin,
+                d: r.dir,
+                tnear: r.tmin,
+                tfar: r.tmax,
+                offset: 0.0,
+                scale: 1.0,
+            });
+        }
+        let m = r.dir.iter().fold(0.0f32, |a, c| a.max(c.abs()));
+        let e = ((m.to_bits() >> 23) & 0xff) as i32 - 127;
+        let scale = if e > 40 { 2f64.powi(e - 40) } else { 1.0 };
+        let d = r.dir.map(|c| (c as f64 / scale) as f32);
+        // t along d / scale is t along d times scale.
+        let (tmin, tmax) = (r.tmin as f64 * scale, r.tmax as f64 * scale);
+        let extent = (hi - lo).max_element() as f64;
+        let margin = (extent * 1e-5).max(1e-30);
+        let clip = |o: &[f32; 3], (mut t0, mut t1): (f64, f64)| {
+            for a in 0..3 {
+                let (o, dd) = (o[a] as f64, d[a] as f64);
+                let (bl, bh) = (lo[a] as f64 - margin, hi[a] as f64 + margin);
+                if dd == 0.0 {
+                    if o < bl || o > bh {
+                        return None;
+                    }
+                } else {
+                    let (ta, tb) = ((bl - o) / dd, (bh - o) / dd);
+                    t0 = t0.max(ta.min(tb));
+                    t1 = t1.min(ta.max(tb));
+                }
+            }
+            (t0 <= t1).then_some((t0, t1))
+        };
+        // Moved to the entry point, and again while still far (each move rounds at the origin's
+        // magnitude; four reach any scene from any finite origin).
+        let (mut o, mut offset) = (r.origin, 0.0f64);
+        let (mut t0, mut t1) = clip(&o, (tmin, tmax))?;
+        let dmax = d.iter().fold(0.0f64, |a, c| a.max(c.abs() as f64));
+        for _ in 0..4 {
+            if t0.abs() * dmax <= extent && fits(&o) {
+                break;
+            }
+            o = [0, 1, 2].map(|a| (o[a] as f64 + t0 * d[a] as f64) as f32);
+            offset += t0;
+            (t0, t1) = clip(&o, (tmin - offset, tmax - offset))?;
+        }
+        if !fits(&o) {
+            return None; // the scene itself lies beyond Embree's range
+        }
+        // Embree starts at tnear = t0 >= 0 from the moved origin: shift it there too.
+        if t0 < 0.0 {
+            o = [0, 1, 2].map(|a| (o[a] as f64 + t0 * d[a] as f64) as f32);
+            return Some(Segment {
+                o,
+                d,
+                tnear: 0.0,
+                tfar: (t1 - t0) as f32,
+                offset: offset + t0,
+                scale,
+            });
+        }
+        Some(Segment {
+            o,
+            d,
+            tnear: t0 as f32,
+            tfar: t1 as f32,
+            offset,
+            scale,
+        })
+    }
 
     impl<'a> EmbreeScene<'a> {
         /// `robust` sets `RTC_SCENE_FLAG_ROBUST` (traversal and triangle tests that do not let rays
@@ -118,6 +223,7 @@ mod imp {
             Ok(EmbreeScene {
                 scene: es,
                 _device: device,
+                bounds: scene.bounds(),
                 source: scene,
                 report: BuildReport::host(build_ms),
                 threads: rayon::current_num_threads(),
@@ -134,18 +240,10 @@ mod imp {
                 .for_each(|(out, rs)| {
                     let mut ctx = IntersectContext::incoherent();
                     for (h, r) in out.iter_mut().zip(rs) {
-                        if !r.is_valid() {
+                        let Some(seg) = segment(r, self.bounds) else {
                             continue;
-                        }
-                        // Embree wants tnear >= 0: a ray that starts behind its origin is moved
-                        // back to where it starts, and its hit distance moved forward again.
-                        let shift = r.tmin.min(0.0);
-                        let o = [
-                            r.origin[0] + shift * r.dir[0],
-                            r.origin[1] + shift * r.dir[1],
-                            r.origin[2] + shift * r.dir[2],
-                        ];
-                        let er = ERay::segment(o, r.dir, r.tmin - shift, r.tmax - shift);
+                        };
+                        let er = ERay::segment(seg.o, seg.d, seg.tnear, seg.tfar);
                         if any_hit {
                             let mut er = er;
                             if self.scene.occluded(&mut ctx, &mut er) {
@@ -161,7 +259,7 @@ mod imp {
                             self.scene.intersect(&mut ctx, &mut rh);
                             if rh.hit.is_valid() && rh.hit.primID != MISS {
                                 *h = Hit {
-                                    t: rh.ray.tfar + shift,
+                                    t: seg.t(rh.ray.tfar),
                                     id: rh.hit.primID,
                                     u: rh.hit.u,
                                     v: rh.hit.v,

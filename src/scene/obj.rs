@@ -27,8 +27,12 @@ fn read_text(path: &Path) -> Result<Vec<u8>> {
     if meta.is_dir() {
         return Err(Error::bad_file(path, "is a directory, not a scene file").into());
     }
-    let mut file = BufReader::new(File::open(path).with_context(|| format!("{origin}: cannot open"))?);
-    let gz = file.fill_buf().map(|b| b.starts_with(&[0x1f, 0x8b])).unwrap_or(false);
+    let mut file =
+        BufReader::new(File::open(path).with_context(|| format!("{origin}: cannot open"))?);
+    let gz = file
+        .fill_buf()
+        .map(|b| b.starts_with(&[0x1f, 0x8b]))
+        .unwrap_or(false);
     let mut text = Vec::new();
     if gz {
         let limit = decompressed_limit(meta.len());

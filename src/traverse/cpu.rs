@@ -82,11 +82,28 @@ pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
     } else {
         o_in
     };
-    let (lo, hi) = (r.tmin - shift, r.tmax - shift);
-    // Clipped again from the moved origin, whose entry is accurate at the scene's scale.
-    let Some((t_start, t_end)) = clip(bmin, bmax, o, d, inv_d, (lo, hi)) else {
+    let (mut lo, mut hi) = (r.tmin - shift, r.tmax - shift);
+    // Clipped again from the moved origin, and moved again while still far (see the shader).
+    let Some((mut t_start, mut t_end)) = clip(bmin, bmax, o, d, inv_d, (lo, hi)) else {
         return h;
     };
+    let mut o = o;
+    let mut shift = shift;
+    let extent = (bmax - bmin).max_element();
+    let dmax = d.abs().max_element();
+    for _ in 0..6 {
+        if t_start.abs() * dmax <= extent {
+            break;
+        }
+        o = moved_origin(o, d, t_start);
+        shift += t_start;
+        lo -= t_start;
+        hi -= t_start;
+        let Some(t) = clip(bmin, bmax, o, d, inv_d, (lo, hi)) else {
+            return h;
+        };
+        (t_start, t_end) = t;
+    }
     let setup = RaySetup::new(d);
     let res = g.res().as_ivec3();
     let p = o + t_start * d;
