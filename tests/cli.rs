@@ -204,3 +204,37 @@ fn devices_lists_lavapipe_or_a_gpu() {
         .iter()
         .any(|d| d["subgroup_size"].as_u64().unwrap() >= 1));
 }
+
+/// An image whose hits exceed one storage binding is traced in batches, with the same pixels as
+/// one launch (the binding limit is lowered to 1 MiB so that a small image needs two batches).
+#[test]
+fn render_beyond_one_binding_is_batched() {
+    let dir = tempfile::tempdir().unwrap();
+    let (one, batched) = (dir.path().join("one.png"), dir.path().join("batched.png"));
+    let args = |p: &std::path::Path| {
+        vec![
+            "render".to_string(),
+            "--size".into(),
+            "256x160".into(),
+            "-o".into(),
+            p.to_str().unwrap().into(),
+        ]
+    };
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_gridray"))
+        .args(args(&one))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_gridray"))
+        .args(args(&batched))
+        .env("GRIDRAY_MAX_BINDING_BYTES", "1048576")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let (a, b) = (
+        image::open(&one).unwrap().to_rgb8(),
+        image::open(&batched).unwrap().to_rgb8(),
+    );
+    assert_eq!(a.dimensions(), (256, 160));
+    assert!(a == b, "the batched render differs from the single launch");
+}

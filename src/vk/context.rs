@@ -133,6 +133,14 @@ impl Context {
             .map(|_| ash::ext::debug_utils::Device::new(&instance, &parts.device));
         let mut info = infos[pick].clone();
         info.subgroup_size_control = parts.size_control;
+        // GRIDRAY_MAX_BINDING_BYTES lowers the binding limit gridray plans with, so that the
+        // batching and tiling paths can be exercised with small inputs (tests do).
+        if let Some(cap) = std::env::var("GRIDRAY_MAX_BINDING_BYTES")
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+        {
+            info.max_storage_buffer_range = info.max_storage_buffer_range.min(cap.max(1 << 16));
+        }
         let shared = Arc::new(Shared {
             _entry: entry,
             instance,
