@@ -1,15 +1,19 @@
-//! Triangle scenes: loaded from OBJ (plain or gzip'd) or generated in code.
+//! Triangle scenes: loaded from OBJ, PLY or glTF (OBJ and PLY plain or gzip'd), or generated in
+//! code. The format is told by the file's content (PLY and glTF magic), then its extension.
 
 mod builtin;
 mod camera;
 pub mod cameras;
+mod gltf;
 mod obj;
+mod ply;
 pub mod procedural;
 
 use crate::error::Error;
 pub use builtin::{cornell_room, BUILTIN_NAME};
 pub use camera::{Basis, Camera};
 pub use obj::load_obj;
+use obj::{parse_obj, read_text, scene_name};
 
 use anyhow::Result;
 use glam::Vec3;
@@ -24,8 +28,11 @@ pub struct Scene {
     pub positions: Vec<[f32; 3]>,
     /// Three vertex indices per triangle; triangle ids are positions in this list.
     pub indices: Vec<[u32; 3]>,
-    /// Diffuse colours referenced by `material`.
+    /// Diffuse (base) colours referenced by `material`.
     pub palette: Vec<[f32; 3]>,
+    /// Emitted radiance per palette entry, where the file gives it (glTF `emissiveFactor`); empty
+    /// otherwise.
+    pub emission: Vec<[f32; 3]>,
     /// One palette index per triangle, or empty when the scene has no materials.
     pub material: Vec<u32>,
     /// A camera chosen for this scene, if it has one.
@@ -136,6 +143,26 @@ pub fn load(spec: Option<&str>) -> Result<Scene> {
     match spec {
         None => Ok(cornell_room()),
         Some(s) if s == BUILTIN_NAME => Ok(cornell_room()),
-        Some(s) => load_obj(Path::new(s)),
+        Some(s) => load_file(Path::new(s)),
     }
+}
+
+/// A scene file: glTF (`.gltf`, `.glb`, or the binary glTF magic), PLY (its `ply` magic, plain or
+/// gzip'd), else OBJ.
+pub fn load_file(path: &Path) -> Result<Scene> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    let origin = path.display().to_string();
+    let text = read_text(path)?;
+    let scene = if ext == "gltf" || ext == "glb" || text.starts_with(b"glTF") {
+        gltf::parse_gltf(path, &text, scene_name(path))?
+    } else if text.starts_with(b"ply") {
+        ply::parse_ply(path, &text, scene_name(path))?
+    } else {
+        return parse_obj(path, text);
+    };
+    scene.validate(&origin)?;
+    Ok(scene)
 }

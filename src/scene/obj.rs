@@ -21,7 +21,7 @@ fn decompressed_limit(compressed: u64) -> u64 {
 /// The file's bytes: gzip (recognised by its magic number, every member of a multi-member file,
 /// as `cat a.gz b.gz` makes) decompressed up to `decompressed_limit`, a UTF-8 byte-order mark
 /// dropped.
-fn read_text(path: &Path) -> Result<Vec<u8>> {
+pub(super) fn read_text(path: &Path) -> Result<Vec<u8>> {
     let origin = path.display();
     let meta = std::fs::metadata(path).with_context(|| format!("{origin}: cannot open"))?;
     if meta.is_dir() {
@@ -58,8 +58,12 @@ fn read_text(path: &Path) -> Result<Vec<u8>> {
 }
 
 pub fn load_obj(path: &Path) -> Result<Scene> {
+    parse_obj(path, read_text(path)?)
+}
+
+/// An OBJ scene from the file's text (already decompressed); materials are read beside `path`.
+pub(super) fn parse_obj(path: &Path, text: Vec<u8>) -> Result<Scene> {
     let origin = path.display().to_string();
-    let text = read_text(path)?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let opts = tobj::LoadOptions {
         triangulate: true,
@@ -118,12 +122,14 @@ pub fn load_obj(path: &Path) -> Result<Scene> {
     Ok(scene)
 }
 
-fn scene_name(path: &Path) -> String {
+pub(super) fn scene_name(path: &Path) -> String {
     let file = path
         .file_name()
         .map(|f| f.to_string_lossy().into_owned())
         .unwrap_or_default();
-    file.trim_end_matches(".gz")
-        .trim_end_matches(".obj")
+    let file = file.trim_end_matches(".gz");
+    [".obj", ".ply", ".gltf", ".glb"]
+        .iter()
+        .fold(file, |f, e| f.trim_end_matches(e))
         .to_string()
 }
