@@ -13,6 +13,37 @@ use std::fmt::Write as _;
 /// several GiB of host memory at this size.
 const MAX_TRIANGLES: usize = 200_000_000;
 
+/// Host bytes a procedural scene of `n` triangles takes while it is generated, uploaded and
+/// checked: positions (up to three vertices of 12 bytes per triangle), 12 bytes of indices, and the
+/// same again for the staging copies.
+fn host_bytes(n: usize) -> u64 {
+    n as u64 * 2 * (36 + 12)
+}
+
+/// Refuses sizes whose scenes would not fit the memory available now (from /proc/meminfo).
+fn check_memory(sizes: &[usize]) -> Result<()> {
+    let available = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
+        m.lines()
+            .find(|l| l.starts_with("MemAvailable:"))
+            .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+            .map(|kib| kib * 1024)
+    });
+    let Some(available) = available else {
+        return Ok(());
+    };
+    for &n in sizes {
+        let need = host_bytes(n);
+        if need > available {
+            anyhow::bail!(
+                "--sizes: a scene of {n} triangles needs about {:.1} GiB of host memory, {:.1} GiB are available",
+                need as f64 / (1u64 << 30) as f64,
+                available as f64 / (1u64 << 30) as f64
+            );
+        }
+    }
+    Ok(())
+}
+
 pub fn run(a: &ScalingArgs) -> Result<()> {
     positive_runs(a.runs)?;
     let sizes = a
@@ -20,6 +51,7 @@ pub fn run(a: &ScalingArgs) -> Result<()> {
         .split(',')
         .map(|s| parse_count(s, MAX_TRIANGLES).map_err(|e| e.context("--sizes")))
         .collect::<Result<Vec<_>>>()?;
+    check_memory(&sizes)?;
     let gpu = open_gpu(&a.gpu, 256, false)?;
     let o = ScalingOptions {
         families: a.families.clone(),
