@@ -5,15 +5,17 @@
 // stage needs no host round trip.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
-#include "scene.glsl"
 #include "resolution.glsl"
-layout(std430, binding = 2) coherent buffer Params { GridParams g; };
+layout(std430, binding = 0) coherent buffer Params { GridParams g; };
 layout(push_constant) uniform Push {
+    uvec2 verts;
+    uvec2 indices;
     uint tris;
     float density;
     uint max_cells;
     uint num_groups;
 } pc;
+#include "scene.glsl"
 
 shared vec3 sg_min[MAX_SUBGROUPS];
 shared vec3 sg_max[MAX_SUBGROUPS];

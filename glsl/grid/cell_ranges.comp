@@ -3,9 +3,10 @@
 // empty ranges before this runs; only cells with at least one reference are written.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
-layout(std430, binding = 0) readonly buffer Keys { uint keys[]; };
-layout(std430, binding = 1) buffer Cells { uvec2 cells[]; };
-layout(push_constant) uniform Push { uint n; } pc;
+#include "addr.glsl"
+layout(std430, binding = 0) buffer Cells { uvec2 cells[]; };
+layout(push_constant) uniform Push { uvec2 keys; uint n; } pc;
+#define keys RoU32s(pc.keys).v
 
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;

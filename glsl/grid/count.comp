@@ -4,11 +4,11 @@
 // whose reference count would overflow instead of building a corrupt grid.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
-#include "scene.glsl"
 #include "cells.glsl"
-layout(std430, binding = 2) buffer Params { GridParams g; };
-layout(std430, binding = 3) writeonly buffer Counts { uint counts[]; };
-layout(push_constant) uniform Push { uint tris; } pc;
+layout(std430, binding = 0) buffer Params { GridParams g; };
+layout(push_constant) uniform Push { uvec2 verts; uvec2 indices; uvec2 counts; uint tris; } pc;
+#include "scene.glsl"
+#define counts U32s(pc.counts).v
 
 void add_total(uint v) {
     uint old = atomicAdd(g.refs.x, v);

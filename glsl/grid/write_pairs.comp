@@ -9,13 +9,21 @@
 // equals the per-triangle loop's.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
-#include "scene.glsl"
 #include "cells.glsl"
-layout(std430, binding = 2) readonly buffer Params { GridParams g; };
-layout(std430, binding = 3) readonly buffer Offsets { uint offsets[]; };
-layout(std430, binding = 4) writeonly buffer Keys { uint keys[]; };
-layout(std430, binding = 5) writeonly buffer Vals { uint vals[]; };
-layout(push_constant) uniform Push { uint tris; uint refs; } pc;
+layout(std430, binding = 0) readonly buffer Params { GridParams g; };
+layout(push_constant) uniform Push {
+    uvec2 verts;
+    uvec2 indices;
+    uvec2 offsets;
+    uvec2 keys;
+    uvec2 vals;
+    uint tris;
+    uint refs;
+} pc;
+#include "scene.glsl"
+#define offsets RoU32s(pc.offsets).v
+#define keys U32s(pc.keys).v
+#define vals U32s(pc.vals).v
 
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;

@@ -3,9 +3,10 @@
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 layout(constant_id = 2) const uint ITEMS = 4;
-layout(std430, binding = 0) buffer Data { uint data[]; };
-layout(std430, binding = 1) readonly buffer BlockSums { uint block_offsets[]; };
-layout(push_constant) uniform Push { uint n; } pc;
+#include "addr.glsl"
+layout(std430, binding = 0) readonly buffer BlockSums { uint block_offsets[]; };
+layout(push_constant) uniform Push { uvec2 data; uint n; } pc;
+#define data U32s(pc.data).v
 
 void main() {
     uint block = linear_group_id();

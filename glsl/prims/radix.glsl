@@ -4,7 +4,12 @@
 // tile's global output offset per digit, and the sort stays stable.
 #define RADIX_BITS 4u
 #define RADIX (1u << RADIX_BITS)
+#include "addr.glsl"
 layout(push_constant) uniform Push {
+    uvec2 keys_in;  // RoU32s
+    uvec2 vals_in;  // RoU32s (scatter only)
+    uvec2 keys_out; // U32s (scatter only)
+    uvec2 vals_out; // U32s (scatter only)
     uint n;
     uint shift;
     uint num_blocks;

@@ -3,8 +3,8 @@
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "radix.glsl"
-layout(std430, binding = 0) readonly buffer Keys { uint keys[]; };
-layout(std430, binding = 1) writeonly buffer Hist { uint hist[]; };
+layout(std430, binding = 0) writeonly buffer Hist { uint hist[]; };
+#define keys RoU32s(pc.keys_in).v
 
 shared uint counts[RADIX];
 

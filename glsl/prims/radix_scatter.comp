@@ -6,11 +6,11 @@
 layout(local_size_x_id = 0) in;
 #include "radix.glsl"
 #include "wg_scan.glsl"
-layout(std430, binding = 0) readonly buffer KeysIn { uint keys_in[]; };
-layout(std430, binding = 1) readonly buffer ValsIn { uint vals_in[]; };
-layout(std430, binding = 2) readonly buffer Hist { uint offsets[]; };
-layout(std430, binding = 3) writeonly buffer KeysOut { uint keys_out[]; };
-layout(std430, binding = 4) writeonly buffer ValsOut { uint vals_out[]; };
+layout(std430, binding = 0) readonly buffer Hist { uint offsets[]; };
+#define keys_in RoU32s(pc.keys_in).v
+#define vals_in RoU32s(pc.vals_in).v
+#define keys_out U32s(pc.keys_out).v
+#define vals_out U32s(pc.vals_out).v
 
 shared uint s_key[MAX_WG];
 shared uint s_val[MAX_WG];

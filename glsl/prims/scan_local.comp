@@ -7,9 +7,10 @@
 layout(local_size_x_id = 0) in;
 layout(constant_id = 2) const uint ITEMS = 4;
 #include "wg_scan.glsl"
-layout(std430, binding = 0) buffer Data { uint data[]; };
-layout(std430, binding = 1) writeonly buffer BlockSums { uint block_sums[]; };
-layout(push_constant) uniform Push { uint n; } pc;
+#include "addr.glsl"
+layout(std430, binding = 0) writeonly buffer BlockSums { uint block_sums[]; };
+layout(push_constant) uniform Push { uvec2 data; uint n; } pc;
+#define data U32s(pc.data).v
 
 void main() {
     uint block = linear_group_id();

@@ -22,16 +22,14 @@ layout(constant_id = 5) const uint ANY_HIT = 0;    // 1: occlusion query, stop a
 // finish on the CPU mirror. No answer is ever cut short unnoticed.
 layout(constant_id = 6) const uint LOOP_BUDGET = 0;
 #define CUT_ID 0xfffffffdu
-#include "scene.glsl"
 #include "intersect.glsl"
-layout(std430, binding = 2) readonly buffer Params { GridParams g; };
-layout(std430, binding = 3) readonly buffer Cells { uvec2 cells[]; };
-layout(std430, binding = 4) readonly buffer Refs { uint refs[]; };
+layout(std430, binding = 0) readonly buffer Params { GridParams g; };
+layout(std430, binding = 1) readonly buffer Cells { uvec2 cells[]; };
 struct Ray { vec4 o_tmin; vec4 d_tmax; };
-layout(std430, binding = 5) readonly buffer Rays { Ray rays[]; };
+layout(std430, binding = 2) readonly buffer Rays { Ray rays[]; };
 struct Hit { float t; uint id; float u; float v; };
-layout(std430, binding = 6) writeonly buffer Hits { Hit hits[]; };
-layout(std430, binding = 7) buffer Work { uint next_ray; };
+layout(std430, binding = 3) writeonly buffer Hits { Hit hits[]; };
+layout(std430, binding = 4) buffer Work { uint next_ray; };
 
 layout(push_constant) uniform Push {
     vec4 eye;
@@ -46,7 +44,12 @@ layout(push_constant) uniform Push {
     float cam_tmin; // interval of camera rays
     float cam_tmax;
     uint pad0;
+    uvec2 verts;    // device addresses of the scene and the sorted references
+    uvec2 indices;
+    uvec2 refs;
 } pc;
+#include "scene.glsl"
+#define refs RoU32s(pc.refs).v
 
 #define INF uintBitsToFloat(0x7f800000u)
 

@@ -60,22 +60,9 @@ pub struct GpuScene {
 }
 
 impl GpuScene {
+    /// The scene's vertices and indices in device memory. They are read through their device
+    /// addresses, so their size is bounded by device memory only, not by a storage binding.
     pub fn upload(ctx: &Context, scene: &Scene) -> Result<GpuScene> {
-        let limit = ctx.max_binding_bytes();
-        for (what, bytes) in [
-            ("vertices", scene.positions.len() as u64 * 12),
-            ("indices", scene.indices.len() as u64 * 12),
-        ] {
-            if bytes > limit {
-                return Err(Error::OverBindingLimit {
-                    what: format!("scene '{}': its {what}", scene.name),
-                    needed: bytes,
-                    limit,
-                    advice: String::new(),
-                }
-                .into());
-            }
-        }
         Ok(GpuScene {
             verts: ctx.upload("vertices", bytemuck::cast_slice(&scene.positions))?,
             indices: ctx.upload("indices", bytemuck::cast_slice(&scene.indices))?,
@@ -193,10 +180,13 @@ impl BuildKernels {
         drop(scan_scratch);
 
         let total = params.total_refs();
-        if total > u32::MAX as u64 || total * 4 > limit {
+        // The pairs are reached through device addresses (no binding limit); references are
+        // 32-bit indices, and the sort's histogram (16 entries per tile) is a bound buffer.
+        let hist_bytes = total.div_ceil(self.sorter.tile as u64) * 16 * 4;
+        if total > u32::MAX as u64 || hist_bytes > limit {
             return Err(Error::OverBindingLimit {
-                what: format!("the grid's {total} cell/triangle references"),
-                needed: total * 4,
+                what: format!("the grid's {total} cell/triangle references (a sort histogram of {hist_bytes} bytes)"),
+                needed: hist_bytes.max(total * 4),
                 limit,
                 advice: "; lower --density".into(),
             }

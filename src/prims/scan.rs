@@ -8,6 +8,21 @@ use anyhow::Result;
 
 const ITEMS: u32 = 4;
 
+/// Both kernels' push constants (`Push` in glsl/prims/scan_local.comp and add_offsets.comp): the
+/// data's device address and its length.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct Push {
+    data: [u32; 2],
+    n: u32,
+    _pad: u32,
+}
+
+/// A device address as the shaders' `uvec2` (low word first).
+pub fn split(address: u64) -> [u32; 2] {
+    [address as u32, (address >> 32) as u32]
+}
+
 pub struct Scanner {
     local: Kernel,
     add: Kernel,
@@ -23,15 +38,25 @@ pub struct ScanScratch {
 impl Scanner {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Scanner> {
         let local = ctx.kernel(
-            &KernelDesc::new("scan_local", shaders::SCAN_LOCAL, 2, 4)
-                .local(workgroup, 1)
-                .spec(2, ITEMS)
-                .full_subgroups(),
+            &KernelDesc::new(
+                "scan_local",
+                shaders::SCAN_LOCAL,
+                1,
+                size_of::<Push>() as u32,
+            )
+            .local(workgroup, 1)
+            .spec(2, ITEMS)
+            .full_subgroups(),
         )?;
         let add = ctx.kernel(
-            &KernelDesc::new("add_offsets", shaders::ADD_OFFSETS, 2, 4)
-                .local(workgroup, 1)
-                .spec(2, ITEMS),
+            &KernelDesc::new(
+                "add_offsets",
+                shaders::ADD_OFFSETS,
+                1,
+                size_of::<Push>() as u32,
+            )
+            .local(workgroup, 1)
+            .spec(2, ITEMS),
         )?;
         Ok(Scanner {
             local,
@@ -83,13 +108,17 @@ impl Scanner {
         let (sums, len) = &levels[0];
         debug_assert_eq!(*len, n);
         let blocks = n.div_ceil(self.block);
-        let push = n.to_le_bytes();
-        // Both kernels' push constants are the one length `n` (`Push` in glsl/prims/scan_local.comp).
-        rec.dispatch_linear(&self.local, &[data, sums], &push, blocks)?;
+        let push = Push {
+            data: split(data.address()),
+            n,
+            _pad: 0,
+        };
+        let push = bytemuck::bytes_of(&push);
+        rec.dispatch_linear(&self.local, &[sums], push, blocks)?;
         rec.barrier(&[data, sums]);
         if blocks > 1 {
             self.record_level(rec, sums, blocks, &levels[1..])?;
-            rec.dispatch_linear(&self.add, &[data, sums], &push, blocks)?;
+            rec.dispatch_linear(&self.add, &[sums], push, blocks)?;
             rec.barrier(&[data]);
         }
         Ok(())

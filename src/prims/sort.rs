@@ -1,7 +1,7 @@
 //! GPU key-value LSD radix sort (stage 5): 4-bit digits, one histogram, one scan and one stable
 //! scatter per digit, over only the key bits the cell count needs.
 
-use super::scan::{ScanScratch, Scanner};
+use super::scan::{split, ScanScratch, Scanner};
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::{bail, Result};
@@ -22,9 +22,14 @@ pub fn sort_bits(cells: u64) -> u32 {
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct Push {
+    keys_in: [u32; 2],
+    vals_in: [u32; 2],
+    keys_out: [u32; 2],
+    vals_out: [u32; 2],
     keys: u32,
     shift: u32,
     blocks: u32,
+    _pad: u32,
 }
 
 pub struct Sorter {
@@ -53,7 +58,7 @@ impl Sorter {
             &KernelDesc::new(
                 "radix_hist",
                 shaders::RADIX_HIST,
-                2,
+                1,
                 size_of::<Push>() as u32,
             )
             .local(workgroup, 1),
@@ -62,7 +67,7 @@ impl Sorter {
             &KernelDesc::new(
                 "radix_scatter",
                 shaders::RADIX_SCATTER,
-                5,
+                1,
                 size_of::<Push>() as u32,
             )
             .local(workgroup, 1)
@@ -116,20 +121,20 @@ impl Sorter {
                 (alt_keys, alt_vals, keys, vals)
             };
             let push = Push {
+                keys_in: split(ki.address()),
+                vals_in: split(vi.address()),
+                keys_out: split(ko.address()),
+                vals_out: split(vo.address()),
                 keys: n,
                 shift: p * RADIX_BITS,
                 blocks: scratch.blocks,
+                _pad: 0,
             };
             let push = bytemuck::bytes_of(&push);
-            rec.dispatch_linear(&self.hist, &[ki, &scratch.hist], push, scratch.blocks)?;
+            rec.dispatch_linear(&self.hist, &[&scratch.hist], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
             scanner.record(rec, &scratch.hist, scratch.blocks * RADIX, &scratch.scan)?;
-            rec.dispatch_linear(
-                &self.scatter,
-                &[ki, vi, &scratch.hist, ko, vo],
-                push,
-                scratch.blocks,
-            )?;
+            rec.dispatch_linear(&self.scatter, &[&scratch.hist], push, scratch.blocks)?;
             rec.barrier(&[ko, vo]);
             in_primary = !in_primary;
         }

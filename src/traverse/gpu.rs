@@ -4,6 +4,7 @@
 
 use super::{Hit, Intersector, Ray};
 use crate::grid::{GpuGrid, GpuScene};
+use crate::prims::split;
 use crate::scene::Camera;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind};
@@ -131,6 +132,10 @@ struct Push {
     cam_tmin: f32,
     cam_tmax: f32,
     _pad: u32,
+    /// Device addresses of the vertices, indices and sorted references.
+    verts: [u32; 2],
+    indices: [u32; 2],
+    refs: [u32; 2],
 }
 
 type KernelKey = (u32, TraceMode, [u32; 2], Option<u32>, Intersector, bool);
@@ -168,7 +173,7 @@ impl Tracer {
                 shaders::TRAVERSE
             };
             let mut desc =
-                KernelDesc::new("traverse", spirv, 8, std::mem::size_of::<Push>() as u32)
+                KernelDesc::new("traverse", spirv, 5, std::mem::size_of::<Push>() as u32)
                     .local(opts.workgroup[0], opts.workgroup[1])
                     .spec(2, source)
                     .spec(3, (opts.mode == TraceMode::Subgroup) as u32)
@@ -249,6 +254,9 @@ impl Tracer {
                     cam_tmin: 0.0,
                     cam_tmax: f32::INFINITY,
                     _pad: 0,
+                    verts: split(scene.verts.address()),
+                    indices: split(scene.indices.address()),
+                    refs: split(grid.refs.address()),
                 };
                 (
                     0,
@@ -271,6 +279,9 @@ impl Tracer {
                     cam_tmin: 0.0,
                     cam_tmax: f32::INFINITY,
                     _pad: 0,
+                    verts: split(scene.verts.address()),
+                    indices: split(scene.indices.address()),
+                    refs: split(grid.refs.address()),
                 };
                 (
                     1,
@@ -337,16 +348,7 @@ impl Tracer {
         rec.pass(&mut timer, "traverse", |r| {
             r.dispatch(
                 kernel,
-                &[
-                    &scene.verts,
-                    &scene.indices,
-                    &grid.params_buf,
-                    &grid.cells,
-                    &grid.refs,
-                    &rays_buf,
-                    &hits_buf,
-                    &work,
-                ],
+                &[&grid.params_buf, &grid.cells, &rays_buf, &hits_buf, &work],
                 bytemuck::bytes_of(&push),
                 groups,
             )?;

@@ -39,7 +39,12 @@ impl Drop for Buffer {
 }
 
 impl Buffer {
-    /// The buffer's device address (ray tracing must be enabled on the context).
+    /// The buffer's device address, for shaders that reach it through a buffer reference.
+    pub fn address(&self) -> u64 {
+        self.device_address()
+    }
+
+    /// The buffer's device address (every buffer is created with device-address usage).
     pub(super) fn device_address(&self) -> vk::DeviceAddress {
         // SAFETY: the buffer belongs to this device, which has buffer device address enabled whenever a caller asks for addresses (ray tracing).
         unsafe {
@@ -85,10 +90,10 @@ impl Context {
         let mut usage = vk::BufferUsageFlags::STORAGE_BUFFER
             | vk::BufferUsageFlags::TRANSFER_SRC
             | vk::BufferUsageFlags::TRANSFER_DST
+            | vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS
             | extra;
         if self.shared.rt.is_some() {
-            usage |= vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS
-                | vk::BufferUsageFlags::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR;
+            usage |= vk::BufferUsageFlags::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR;
         }
         let dev = &self.shared.device;
         // SAFETY: a valid create info with a non-zero size on a live device.

@@ -52,12 +52,29 @@ pub(crate) fn create(
     if use_rt {
         exts.extend(super::rt::RT_EXTENSIONS.iter().map(|e| e.as_ptr()));
     }
+    // Buffer device addresses (core in Vulkan 1.2): the arrays that grow with the scene are read
+    // and written through them, so no storage-binding limit caps the scene size.
+    let mut probe12 = vk::PhysicalDeviceVulkan12Features::default();
+    {
+        let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut probe12);
+        // SAFETY: `pdev` belongs to this live instance; `probe12` outlives the call.
+        unsafe { instance.get_physical_device_features2(pdev, &mut f2) };
+    }
+    if probe12.buffer_device_address != vk::TRUE {
+        return Err(crate::Error::DeviceLacks {
+            device: info.name.clone(),
+            feature: "bufferDeviceAddress (Vulkan 1.2)".into(),
+        }
+        .into());
+    }
+    let mut v12 = vk::PhysicalDeviceVulkan12Features::default().buffer_device_address(true);
     let mut rt_features = super::rt::RtFeatures::default();
     let features = vk::PhysicalDeviceFeatures::default().shader_float64(info.shader_float64);
     let mut dinfo = vk::DeviceCreateInfo::default()
         .queue_create_infos(&queues)
         .enabled_extension_names(&exts)
-        .enabled_features(&features);
+        .enabled_features(&features)
+        .push_next(&mut v12);
     if size_control {
         dinfo = dinfo.push_next(&mut sc);
     }
@@ -92,7 +109,7 @@ pub(crate) fn create(
         device: device.clone(),
         physical_device: pdev,
         debug_settings: Default::default(),
-        buffer_device_address: use_rt,
+        buffer_device_address: true,
         allocation_sizes: Default::default(),
     });
     let allocator = match allocator {

@@ -21,7 +21,6 @@ pub(crate) const RT_EXTENSIONS: [&CStr; 3] = [
 /// The feature structs enabled with ray tracing.
 #[derive(Default)]
 pub(crate) struct RtFeatures {
-    v12: vk::PhysicalDeviceVulkan12Features<'static>,
     accel: vk::PhysicalDeviceAccelerationStructureFeaturesKHR<'static>,
     pipe: vk::PhysicalDeviceRayTracingPipelineFeaturesKHR<'static>,
 }
@@ -31,12 +30,9 @@ impl RtFeatures {
         &'a mut self,
         info: vk::DeviceCreateInfo<'a>,
     ) -> vk::DeviceCreateInfo<'a> {
-        self.v12 = self.v12.buffer_device_address(true);
         self.accel = self.accel.acceleration_structure(true);
         self.pipe = self.pipe.ray_tracing_pipeline(true);
-        info.push_next(&mut self.v12)
-            .push_next(&mut self.accel)
-            .push_next(&mut self.pipe)
+        info.push_next(&mut self.accel).push_next(&mut self.pipe)
     }
 }
 

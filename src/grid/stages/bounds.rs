@@ -2,6 +2,7 @@
 //! written into the parameter block (no host round trip).
 
 use crate::grid::GpuScene;
+use crate::prims::split;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
 use anyhow::Result;
@@ -11,6 +12,8 @@ use bytemuck::{Pod, Zeroable};
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
+    verts: [u32; 2],
+    indices: [u32; 2],
     triangles: u32,
     density: f32,
     max_cells: u32,
@@ -27,7 +30,7 @@ pub struct Bounds {
 
 impl Bounds {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new("bounds", shaders::BOUNDS, 3, size_of::<Push>() as u32)
+        let desc = KernelDesc::new("bounds", shaders::BOUNDS, 1, size_of::<Push>() as u32)
             .local(workgroup, 1);
         Ok(Bounds {
             kernel: ctx.kernel(&desc)?,
@@ -46,6 +49,8 @@ impl Bounds {
     ) -> Result<()> {
         let groups = scene.triangles.div_ceil(self.workgroup).min(MAX_GROUPS);
         let push = Push {
+            verts: split(scene.verts.address()),
+            indices: split(scene.indices.address()),
             triangles: scene.triangles,
             density,
             max_cells,
@@ -53,7 +58,7 @@ impl Bounds {
         };
         rec.dispatch(
             &self.kernel,
-            &[&scene.verts, &scene.indices, params],
+            &[params],
             bytemuck::bytes_of(&push),
             [groups, 1, 1],
         )?;

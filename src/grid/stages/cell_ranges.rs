@@ -1,5 +1,6 @@
 //! Stage 6: each cell's [start, end) run in the sorted pairs; cells without references stay empty.
 
+use crate::prims::split;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
@@ -9,7 +10,9 @@ use bytemuck::{Pod, Zeroable};
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
+    keys: [u32; 2],
     refs: u32,
+    _pad: u32,
 }
 
 pub struct CellRanges {
@@ -22,7 +25,7 @@ impl CellRanges {
         let desc = KernelDesc::new(
             "cell_ranges",
             shaders::CELL_RANGES,
-            2,
+            1,
             size_of::<Push>() as u32,
         )
         .local(workgroup, 1);
@@ -49,8 +52,12 @@ impl CellRanges {
         rec.barrier(&[cells]);
         rec.dispatch_linear(
             &self.kernel,
-            &[sorted_keys, cells],
-            bytemuck::bytes_of(&Push { refs }),
+            &[cells],
+            bytemuck::bytes_of(&Push {
+                keys: split(sorted_keys.address()),
+                refs,
+                _pad: 0,
+            }),
             refs.div_ceil(self.workgroup),
         )?;
         rec.barrier(&[cells]);

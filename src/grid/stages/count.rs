@@ -2,6 +2,7 @@
 //! parameter block.
 
 use crate::grid::GpuScene;
+use crate::prims::split;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
@@ -11,7 +12,11 @@ use bytemuck::{Pod, Zeroable};
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
+    verts: [u32; 2],
+    indices: [u32; 2],
+    counts: [u32; 2],
     triangles: u32,
+    _pad: u32,
 }
 
 pub struct Count {
@@ -21,7 +26,7 @@ pub struct Count {
 
 impl Count {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new("count", shaders::COUNT, 4, size_of::<Push>() as u32)
+        let desc = KernelDesc::new("count", shaders::COUNT, 1, size_of::<Push>() as u32)
             .local(workgroup, 1);
         Ok(Count {
             kernel: ctx.kernel(&desc)?,
@@ -46,11 +51,15 @@ impl Count {
         counts: &Buffer,
     ) -> Result<()> {
         let push = Push {
+            verts: split(scene.verts.address()),
+            indices: split(scene.indices.address()),
+            counts: split(counts.address()),
             triangles: scene.triangles,
+            _pad: 0,
         };
         rec.dispatch_linear(
             &self.kernel,
-            &[&scene.verts, &scene.indices, params, counts],
+            &[params],
             bytemuck::bytes_of(&push),
             scene.triangles.div_ceil(self.workgroup),
         )?;

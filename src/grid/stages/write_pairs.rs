@@ -2,6 +2,7 @@
 //! to the reference total (with the sort's ping-pong partners).
 
 use crate::grid::GpuScene;
+use crate::prims::split;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
@@ -11,6 +12,11 @@ use bytemuck::{Pod, Zeroable};
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
+    verts: [u32; 2],
+    indices: [u32; 2],
+    offsets: [u32; 2],
+    keys: [u32; 2],
+    vals: [u32; 2],
     triangles: u32,
     refs: u32,
 }
@@ -40,7 +46,7 @@ impl WritePairs {
         let desc = KernelDesc::new(
             "write_pairs",
             shaders::WRITE_PAIRS,
-            6,
+            1,
             size_of::<Push>() as u32,
         )
         .local(workgroup, 1);
@@ -72,19 +78,17 @@ impl WritePairs {
         pairs: &Pairs,
     ) -> Result<()> {
         let push = Push {
+            verts: split(scene.verts.address()),
+            indices: split(scene.indices.address()),
+            offsets: split(offsets.address()),
+            keys: split(pairs.keys.address()),
+            vals: split(pairs.vals.address()),
             triangles: scene.triangles,
             refs: pairs.count,
         };
         rec.dispatch_linear(
             &self.kernel,
-            &[
-                &scene.verts,
-                &scene.indices,
-                params,
-                offsets,
-                &pairs.keys,
-                &pairs.vals,
-            ],
+            &[params],
             bytemuck::bytes_of(&push),
             pairs.count.div_ceil(self.workgroup),
         )?;
