@@ -238,3 +238,28 @@ fn render_beyond_one_binding_is_batched() {
     assert_eq!(a.dimensions(), (256, 160));
     assert!(a == b, "the batched render differs from the single launch");
 }
+
+/// Counts and limits are checked before any work starts.
+#[test]
+fn limits_are_checked_first() {
+    for args in [
+        &["scaling", "--sizes", "99999999999"][..],
+        &["scaling", "--sizes", "0"],
+        &["scaling", "--sizes", "1k", "--runs", "0"],
+        &["sweep", "builtin", "--runs", "0"],
+        &["bench", "builtin", "--runs", "0"],
+        &["render", "--runs", "0"],
+        &["render", "--device", ""],
+    ] {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_gridray"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", text(&o));
+        assert!(
+            text(&o).contains("gridray: error:"),
+            "{args:?}: {}",
+            text(&o)
+        );
+    }
+}

@@ -300,3 +300,32 @@ fn gltf_and_glb_with_transforms_and_materials() {
     );
     assert!(e.contains("m.gltf") && e.contains("buffers"), "{e}");
 }
+
+/// A face before its vertices is accepted when every index resolves, and refused naming the line
+/// when one does not.
+#[test]
+fn faces_resolve_or_name_their_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let ok = dir.path().join("ok.obj");
+    std::fs::write(&ok, "f 1 2 3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n").unwrap();
+    assert_eq!(
+        gridray::scene::load(Some(ok.to_str().unwrap()))
+            .unwrap()
+            .triangle_count(),
+        1
+    );
+    for (text, line) in [
+        ("f 1 2 4\nv 0 0 0\nv 1 0 0\nv 0 1 0\n", "line 1"),
+        ("v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n", "line 3"),
+    ] {
+        let p = dir.path().join("bad.obj");
+        std::fs::write(&p, text).unwrap();
+        let e = format!(
+            "{:#}",
+            gridray::scene::load(Some(p.to_str().unwrap()))
+                .err()
+                .unwrap()
+        );
+        assert!(e.contains("bad.obj") && e.contains(line), "{e}");
+    }
+}

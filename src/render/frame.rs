@@ -197,3 +197,60 @@ pub fn check(r: &FrameReport) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame whose accuracy check found wrong answers fails with the counts.
+    #[test]
+    fn a_failed_check_is_an_error_with_the_counts() {
+        let mut r = FrameReport {
+            scene: "s".into(),
+            triangles: 1,
+            vertices: 3,
+            load_ms: 0.0,
+            runs: 1,
+            density: 5.0,
+            grid_resolution: [1, 1, 1],
+            cells: 1,
+            cells_capped: false,
+            references: 1,
+            references_per_triangle: 1.0,
+            structure_bytes: 1,
+            build_scratch_bytes: 0,
+            build_stages: Vec::new(),
+            build: Stat::default(),
+            build_host_ms: 0.0,
+            stats: None,
+            trace: None,
+            output: None,
+        };
+        assert!(check(&r).is_ok());
+        let accuracy = Accuracy {
+            rays: 100,
+            must_hit: 90,
+            false_misses: 91.min(90),
+            false_hits: 2,
+            ..Default::default()
+        };
+        r.trace = Some(TraceReport {
+            width: 1,
+            height: 1,
+            rays: 1,
+            hits: 0,
+            gpu_ms: 1.0,
+            host_ms: 1.0,
+            mrays_per_s: 0.0,
+            workgroup: [8, 8],
+            mode: TraceMode::Plain,
+            accuracy,
+            finished_on_cpu: 0,
+        });
+        let e = check(&r).unwrap_err().to_string();
+        assert!(
+            e.contains("90 false misses") && e.contains("2 false hits"),
+            "{e}"
+        );
+    }
+}

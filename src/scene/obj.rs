@@ -62,8 +62,46 @@ pub fn load_obj(path: &Path) -> Result<Scene> {
 }
 
 /// An OBJ scene from the file's text (already decompressed); materials are read beside `path`.
+/// The first face line whose vertex index resolves to no vertex of the file: positive indices
+/// count from the file's first vertex (wherever the face stands), negative ones back from the last
+/// vertex before the face.
+fn unresolved_face(text: &[u8]) -> Option<(usize, i64, usize)> {
+    let lines = || text.split(|&b| b == b'\n');
+    let total = lines()
+        .filter(|l| l.starts_with(b"v ") || l.starts_with(b"v\t"))
+        .count();
+    let mut before = 0usize;
+    for (n, line) in lines().enumerate() {
+        if line.starts_with(b"v ") || line.starts_with(b"v\t") {
+            before += 1;
+        } else if line.starts_with(b"f ") || line.starts_with(b"f\t") {
+            let line = String::from_utf8_lossy(line);
+            for tok in line.split_whitespace().skip(1) {
+                let Some(Ok(i)) = tok.split('/').next().map(str::parse::<i64>) else {
+                    continue; // malformed tokens are the parser's to report
+                };
+                let ok = (i > 0 && i as usize <= total)
+                    || (i < 0 && i.unsigned_abs() as usize <= before);
+                if !ok {
+                    return Some((n + 1, i, if i < 0 { before } else { total }));
+                }
+            }
+        }
+    }
+    None
+}
+
 pub(super) fn parse_obj(path: &Path, text: Vec<u8>) -> Result<Scene> {
     let origin = path.display().to_string();
+    if let Some((line, index, count)) = unresolved_face(&text) {
+        return Err(Error::bad_file(
+            path,
+            format!(
+                "line {line}: face vertex {index} does not resolve ({count} vertices to refer to)"
+            ),
+        )
+        .into());
+    }
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let opts = tobj::LoadOptions {
         triangulate: true,
