@@ -122,9 +122,16 @@ impl OutputFile {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "out".into());
+        // A new file gets the usual 0666 less the umask (tempfile's own default is 0600); a
+        // replaced one keeps its permissions.
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(&target)
+            .map(|m| m.permissions())
+            .unwrap_or_else(|_| std::fs::Permissions::from_mode(0o666));
         let tmp = tempfile::Builder::new()
             .prefix(&format!(".{base}."))
             .suffix(".partial")
+            .permissions(mode)
             .tempfile_in(dir)
             .with_context(|| {
                 format!(
