@@ -808,8 +808,7 @@ fn extent_beyond_float_is_refused() {
     let obj = dir.path().join("huge.obj");
     std::fs::write(&obj, "v -3e38 0 0\nv 3e38 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
     let err = gridray::scene::load(Some(obj.to_str().unwrap()))
-        .err()
-        .expect("refused")
+        .expect_err("refused")
         .to_string();
     assert!(
         err.contains("huge.obj") && err.contains("overflows float32"),

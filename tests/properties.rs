@@ -270,6 +270,6 @@ fn component() -> impl Strategy<Value = f32> {
         1 => Just(3e38f32),
         1 => Just(-3e38f32),
         1 => Just(1e20f32),
-        1 => (-1e30f32..1e30),
+        1 => -1e30f32..1e30,
     ]
 }

@@ -230,7 +230,7 @@ mod tests {
         let accuracy = Accuracy {
             rays: 100,
             must_hit: 90,
-            false_misses: 91.min(90),
+            false_misses: 90,
             false_hits: 2,
             ..Default::default()
         };
