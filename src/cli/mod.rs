@@ -7,7 +7,6 @@ mod args;
 mod bench;
 mod devices;
 mod output;
-mod plot;
 mod render;
 mod scaling;
 mod sweep;

@@ -3,7 +3,7 @@
 
 use super::args::{parse_count, positive_runs, ScalingArgs};
 use super::output::{json, open_gpu};
-use super::plot::{line_plot, Series};
+use crate::measure::plot::{line_plot, Series};
 use crate::measure::report::{write_text, Header};
 use crate::measure::scaling::{run as measure, Point, ScalingOptions};
 use anyhow::Result;

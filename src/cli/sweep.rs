@@ -3,7 +3,7 @@
 
 use super::args::{parse_pair, positive_runs, SweepArgs};
 use super::output::{json, load_scene, open_gpu};
-use super::plot::{line_plot, Series};
+use crate::measure::plot::{line_plot, Series};
 use crate::measure::report::{write_text, Header};
 use crate::measure::sweep::{run as measure, selectable_subgroups, SweepOptions, SweepResult};
 use anyhow::{Context as _, Result};
