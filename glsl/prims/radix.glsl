@@ -10,6 +10,7 @@ layout(push_constant) uniform Push {
     uvec2 vals_in;  // RoU32s (scatter only)
     uvec2 keys_out; // U32s (scatter only)
     uvec2 vals_out; // U32s (scatter only)
+    uvec2 hist;     // U32s: digit-major tile histogram (hist), scanned into offsets (scatter)
     uint n;
     uint shift;
     uint num_blocks;

@@ -3,7 +3,7 @@
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "radix.glsl"
-layout(std430, binding = 0) writeonly buffer Hist { uint hist[]; };
+#define hist U32s(pc.hist).v
 #define keys RoU32s(pc.keys_in).v
 
 shared uint counts[RADIX];

@@ -6,7 +6,7 @@
 layout(local_size_x_id = 0) in;
 #include "radix.glsl"
 #include "wg_scan.glsl"
-layout(std430, binding = 0) readonly buffer Hist { uint offsets[]; };
+#define offsets RoU32s(pc.hist).v
 #define keys_in RoU32s(pc.keys_in).v
 #define vals_in RoU32s(pc.vals_in).v
 #define keys_out U32s(pc.keys_out).v

@@ -180,14 +180,13 @@ impl BuildKernels {
         drop(scan_scratch);
 
         let total = params.total_refs();
-        // The pairs are reached through device addresses (no binding limit); references are
-        // 32-bit indices, and the sort's histogram (16 entries per tile) is a bound buffer.
-        let hist_bytes = total.div_ceil(self.sorter.tile as u64) * 16 * 4;
-        if total > u32::MAX as u64 || hist_bytes > limit {
+        // The pairs and the sort's histogram are reached through device addresses (no binding
+        // limit); references are 32-bit indices.
+        if total > u32::MAX as u64 {
             return Err(Error::OverBindingLimit {
-                what: format!("the grid's {total} cell/triangle references (a sort histogram of {hist_bytes} bytes)"),
-                needed: hist_bytes.max(total * 4),
-                limit,
+                what: format!("the grid's {total} cell/triangle references (32-bit indices)"),
+                needed: total * 4,
+                limit: u32::MAX as u64 * 4,
                 advice: "; lower --density".into(),
             }
             .into());

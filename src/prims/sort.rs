@@ -26,6 +26,7 @@ struct Push {
     vals_in: [u32; 2],
     keys_out: [u32; 2],
     vals_out: [u32; 2],
+    hist: [u32; 2],
     keys: u32,
     shift: u32,
     blocks: u32,
@@ -58,7 +59,7 @@ impl Sorter {
             &KernelDesc::new(
                 "radix_hist",
                 shaders::RADIX_HIST,
-                1,
+                0,
                 size_of::<Push>() as u32,
             )
             .local(workgroup, 1),
@@ -67,7 +68,7 @@ impl Sorter {
             &KernelDesc::new(
                 "radix_scatter",
                 shaders::RADIX_SCATTER,
-                1,
+                0,
                 size_of::<Push>() as u32,
             )
             .local(workgroup, 1)
@@ -125,16 +126,17 @@ impl Sorter {
                 vals_in: split(vi.address()),
                 keys_out: split(ko.address()),
                 vals_out: split(vo.address()),
+                hist: split(scratch.hist.address()),
                 keys: n,
                 shift: p * RADIX_BITS,
                 blocks: scratch.blocks,
                 _pad: 0,
             };
             let push = bytemuck::bytes_of(&push);
-            rec.dispatch_linear(&self.hist, &[&scratch.hist], push, scratch.blocks)?;
+            rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
             scanner.record(rec, &scratch.hist, scratch.blocks * RADIX, &scratch.scan)?;
-            rec.dispatch_linear(&self.scatter, &[&scratch.hist], push, scratch.blocks)?;
+            rec.dispatch_linear(&self.scatter, &[], push, scratch.blocks)?;
             rec.barrier(&[ko, vo]);
             in_primary = !in_primary;
         }

@@ -140,13 +140,16 @@ impl Recorder<'_> {
         unsafe {
             let dev = self.dev();
             dev.cmd_bind_pipeline(self.cb, vk::PipelineBindPoint::COMPUTE, k.objects.pipeline);
-            self.ctx.shared.push_descriptor.cmd_push_descriptor_set(
-                self.cb,
-                vk::PipelineBindPoint::COMPUTE,
-                k.objects.layout,
-                0,
-                &writes,
-            );
+            // A kernel that reaches all its buffers by address binds none.
+            if !writes.is_empty() {
+                self.ctx.shared.push_descriptor.cmd_push_descriptor_set(
+                    self.cb,
+                    vk::PipelineBindPoint::COMPUTE,
+                    k.objects.layout,
+                    0,
+                    &writes,
+                );
+            }
             if !push.is_empty() {
                 dev.cmd_push_constants(
                     self.cb,
