@@ -8,7 +8,7 @@ set -u
 out=$1 s=$2
 pack() { (cd "$out" && tar czf r.tgz p c s 2>/dev/null); }
 mkdir -p "$out/p" "$out/c" "$out/s"
-L="builtin $s/bunny/bunny.obj $s/sponza/sponza.obj.gz $s/conference/conference.obj.gz $s/dragon/dragon.obj.gz"
+L="builtin $s/bunny/bunny.obj $s/sponza/sponza.obj.gz $s/conference/conference.obj.gz"
 BENCH_ARGS="--peers --reference-rays 1000" scripts/compare-peers.sh "$out/p" ".dev/gridray-base .dev/gridray-new" $L | tee "$out/p/times.txt"; pack
 BENCH_ARGS="--no-cpu" scripts/compare-peers.sh "$out/c" ".dev/gridray-new .dev/gridray-cur" $L | tee "$out/c/times.txt"; pack
-timeout 200 .dev/gridray-cur scaling --families sphere --sizes 10M,100M --runs 3 --json "$out/s/scaling.json" > "$out/s/scaling.md" 2> "$out/s/scaling.err"; pack
+timeout 200 .dev/gridray-cur scaling --families sphere --sizes 100M --runs 2 --json "$out/s/scaling.json" > "$out/s/scaling.md" 2> "$out/s/scaling.err"; pack
