@@ -182,7 +182,10 @@ fn devices_fifos_and_links_are_written_in_place() {
     std::fs::write(&kept, b"old").unwrap();
     std::fs::set_permissions(&kept, std::fs::Permissions::from_mode(0o640)).unwrap();
     assert!(trace(&r, &kept, &["--backend", "cpu"]).status.success());
-    assert_eq!(std::fs::metadata(&kept).unwrap().permissions().mode() & 0o777, 0o640);
+    assert_eq!(
+        std::fs::metadata(&kept).unwrap().permissions().mode() & 0o777,
+        0o640
+    );
     // A FIFO is written in place (a reader on the other end gets the records).
     let fifo = dir.path().join("fifo");
     assert!(Command::new("mkfifo")

@@ -230,67 +230,7 @@ impl Tracer {
         opts: &TraceOptions,
     ) -> Result<TraceResult> {
         let start = Instant::now();
-        let [wx, wy] = opts.workgroup;
-        let (source, count, mut push, rays_buf): (u32, u64, Push, Buffer) = match job {
-            TraceJob::Camera {
-                camera,
-                width,
-                height,
-            } => {
-                if width == 0 || height == 0 {
-                    bail!("image size {width}x{height} is empty");
-                }
-                let b = camera.basis(width, height);
-                let push = Push {
-                    eye: b.eye.extend(0.0).to_array(),
-                    corner: b.corner.extend(0.0).to_array(),
-                    du: b.du.extend(0.0).to_array(),
-                    dv: b.dv.extend(0.0).to_array(),
-                    width,
-                    height,
-                    ray_count: 0,
-                    row_pitch: width,
-                    rounds: 0,
-                    cam_tmin: 0.0,
-                    cam_tmax: f32::INFINITY,
-                    _pad: 0,
-                    verts: split(scene.verts.address()),
-                    indices: split(scene.indices.address()),
-                    refs: split(grid.refs.address()),
-                };
-                (
-                    0,
-                    width as u64 * height as u64,
-                    push,
-                    ctx.buffer("no rays", 16, MemoryKind::Device)?,
-                )
-            }
-            TraceJob::Rays(rays) => {
-                let push = Push {
-                    eye: [0.0; 4],
-                    corner: [0.0; 4],
-                    du: [0.0; 4],
-                    dv: [0.0; 4],
-                    width: 0,
-                    height: 0,
-                    ray_count: rays.len() as u32,
-                    row_pitch: 0,
-                    rounds: 0,
-                    cam_tmin: 0.0,
-                    cam_tmax: f32::INFINITY,
-                    _pad: 0,
-                    verts: split(scene.verts.address()),
-                    indices: split(scene.indices.address()),
-                    refs: split(grid.refs.address()),
-                };
-                (
-                    1,
-                    rays.len() as u64,
-                    push,
-                    ctx.upload("rays", bytemuck::cast_slice(rays))?,
-                )
-            }
-        };
+        let (source, count, mut push, rays_buf) = job_push(ctx, scene, grid, &job)?;
         if count == 0 {
             return Ok(TraceResult {
                 hits: Vec::new(),
@@ -302,41 +242,7 @@ impl Tracer {
         if count * 32 > ctx.max_binding_bytes() || count > u32::MAX as u64 {
             bail!("{count} rays in one launch exceed this device's storage binding limit; split them into batches");
         }
-        let max = ctx.info.max_workgroup_count;
-        let groups = match (opts.mode, source) {
-            (TraceMode::Subgroup, _) => {
-                // Slots the kernel hands out (camera rays go in whole 8x8 tiles).
-                let slots = if source == 0 {
-                    (push.width.div_ceil(8) * push.height.div_ceil(8)) as u64 * 64
-                } else {
-                    count
-                };
-                // llvmpipe (a CPU device) runs workgroups one after another and ends a shader
-                // invocation's loops after 65535 iterations in total, so there each subgroup takes
-                // one batch only and as many groups run as the rays need.
-                let rounds: u64 = if ctx.info.kind == crate::vk::DeviceKind::Cpu {
-                    1
-                } else {
-                    u32::MAX as u64
-                };
-                let wg = (wx * wy) as u64;
-                let needed = slots.div_ceil(wg * rounds);
-                let groups = (opts.persistent_groups as u64)
-                    .max(needed)
-                    .clamp(1, max[0] as u64);
-                // Every slot must be taken: raise the rounds if the group count hit the limit.
-                push.rounds = rounds.max(slots.div_ceil(groups * wg)).min(u32::MAX as u64) as u32;
-                [groups as u32, 1, 1]
-            }
-            (TraceMode::Plain, 0) => [push.width.div_ceil(wx), push.height.div_ceil(wy), 1],
-            (TraceMode::Plain, _) => {
-                // A near-square virtual image over the ray list.
-                let side = (count as f64).sqrt().ceil() as u32;
-                let gx = side.div_ceil(wx).clamp(1, max[0]);
-                push.row_pitch = gx * wx;
-                [gx, (count as u32).div_ceil(push.row_pitch).div_ceil(wy), 1]
-            }
-        };
+        let groups = launch_shape(ctx, opts, source, count, &mut push);
         let hits_buf = ctx.buffer("hits", count * 16, MemoryKind::Device)?;
         let work = ctx.buffer("ray counter", 4, MemoryKind::Device)?;
         let readback = ctx.buffer("hits readback", count * 16, MemoryKind::Readback)?;
@@ -367,5 +273,102 @@ impl Tracer {
             host_ms: start.elapsed().as_secs_f64() * 1e3,
             cut_rays,
         })
+    }
+}
+
+/// The job's ray source (0 camera, 1 ray buffer), ray count, push constants and ray buffer.
+fn job_push(
+    ctx: &Context,
+    scene: &GpuScene,
+    grid: &GpuGrid,
+    job: &TraceJob<'_>,
+) -> Result<(u32, u64, Push, Buffer)> {
+    let mut push = Push {
+        eye: [0.0; 4],
+        corner: [0.0; 4],
+        du: [0.0; 4],
+        dv: [0.0; 4],
+        width: 0,
+        height: 0,
+        ray_count: 0,
+        row_pitch: 0,
+        rounds: 0,
+        cam_tmin: 0.0,
+        cam_tmax: f32::INFINITY,
+        _pad: 0,
+        verts: split(scene.verts.address()),
+        indices: split(scene.indices.address()),
+        refs: split(grid.refs.address()),
+    };
+    Ok(match *job {
+        TraceJob::Camera {
+            camera,
+            width,
+            height,
+        } => {
+            if width == 0 || height == 0 {
+                bail!("image size {width}x{height} is empty");
+            }
+            let b = camera.basis(width, height);
+            push.eye = b.eye.extend(0.0).to_array();
+            push.corner = b.corner.extend(0.0).to_array();
+            push.du = b.du.extend(0.0).to_array();
+            push.dv = b.dv.extend(0.0).to_array();
+            (push.width, push.height, push.row_pitch) = (width, height, width);
+            let none = ctx.buffer("no rays", 16, MemoryKind::Device)?;
+            (0, width as u64 * height as u64, push, none)
+        }
+        TraceJob::Rays(rays) => {
+            push.ray_count = rays.len() as u32;
+            let buf = ctx.upload("rays", bytemuck::cast_slice(rays))?;
+            (1, rays.len() as u64, push, buf)
+        }
+    })
+}
+
+/// Workgroups to launch for `count` rays, setting the row pitch (plain launch over a ray buffer)
+/// or the rounds per subgroup (persistent launch) in `push`.
+fn launch_shape(
+    ctx: &Context,
+    opts: &TraceOptions,
+    source: u32,
+    count: u64,
+    push: &mut Push,
+) -> [u32; 3] {
+    let [wx, wy] = opts.workgroup;
+    let max = ctx.info.max_workgroup_count;
+    match (opts.mode, source) {
+        (TraceMode::Subgroup, _) => {
+            // Slots the kernel hands out (camera rays go in whole 8x8 tiles).
+            let slots = if source == 0 {
+                (push.width.div_ceil(8) * push.height.div_ceil(8)) as u64 * 64
+            } else {
+                count
+            };
+            // llvmpipe (a CPU device) runs workgroups one after another and ends a shader
+            // invocation's loops after 65535 iterations in total, so there each subgroup takes
+            // one batch only and as many groups run as the rays need.
+            let rounds: u64 = if ctx.info.kind == crate::vk::DeviceKind::Cpu {
+                1
+            } else {
+                u32::MAX as u64
+            };
+            let wg = (wx * wy) as u64;
+            let needed = slots.div_ceil(wg * rounds);
+            let groups = (opts.persistent_groups as u64)
+                .max(needed)
+                .clamp(1, max[0] as u64);
+            // Every slot must be taken: raise the rounds if the group count hit the limit.
+            push.rounds = rounds.max(slots.div_ceil(groups * wg)).min(u32::MAX as u64) as u32;
+            [groups as u32, 1, 1]
+        }
+        (TraceMode::Plain, 0) => [push.width.div_ceil(wx), push.height.div_ceil(wy), 1],
+        (TraceMode::Plain, _) => {
+            // A near-square virtual image over the ray list.
+            let side = (count as f64).sqrt().ceil() as u32;
+            let gx = side.div_ceil(wx).clamp(1, max[0]);
+            push.row_pitch = gx * wx;
+            [gx, (count as u32).div_ceil(push.row_pitch).div_ceil(wy), 1]
+        }
     }
 }
