@@ -5,5 +5,5 @@
 mod scan;
 mod sort;
 
-pub use scan::{split, ScanScratch, Scanner};
+pub use scan::{ScanScratch, Scanner};
 pub use sort::{sort_bits, SortScratch, Sorter, RADIX_BITS};

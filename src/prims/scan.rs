@@ -18,11 +18,6 @@ struct Push {
     _pad: u32,
 }
 
-/// A device address as the shaders' `uvec2` (low word first).
-pub fn split(address: u64) -> [u32; 2] {
-    [address as u32, (address >> 32) as u32]
-}
-
 pub struct Scanner {
     local: Kernel,
     add: Kernel,
@@ -109,7 +104,7 @@ impl Scanner {
         debug_assert_eq!(*len, n);
         let blocks = n.div_ceil(self.block);
         let push = Push {
-            data: split(data.address()),
+            data: data.shader_address(),
             n,
             _pad: 0,
         };

@@ -1,7 +1,7 @@
 //! GPU key-value LSD radix sort (stage 5): 4-bit digits, one histogram, one scan and one stable
 //! scatter per digit, over only the key bits the cell count needs.
 
-use super::scan::{split, ScanScratch, Scanner};
+use super::scan::{ScanScratch, Scanner};
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::{bail, Result};
@@ -122,11 +122,11 @@ impl Sorter {
                 (alt_keys, alt_vals, keys, vals)
             };
             let push = Push {
-                keys_in: split(ki.address()),
-                vals_in: split(vi.address()),
-                keys_out: split(ko.address()),
-                vals_out: split(vo.address()),
-                hist: split(scratch.hist.address()),
+                keys_in: ki.shader_address(),
+                vals_in: vi.shader_address(),
+                keys_out: ko.shader_address(),
+                vals_out: vo.shader_address(),
+                hist: scratch.hist.shader_address(),
                 keys: n,
                 shift: p * RADIX_BITS,
                 blocks: scratch.blocks,

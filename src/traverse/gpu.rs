@@ -4,7 +4,6 @@
 
 use super::{Hit, Intersector, Ray};
 use crate::grid::{GpuGrid, GpuScene};
-use crate::prims::split;
 use crate::scene::Camera;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind};
@@ -296,9 +295,9 @@ fn job_push(
         cam_tmin: 0.0,
         cam_tmax: f32::INFINITY,
         _pad: 0,
-        verts: split(scene.verts.address()),
-        indices: split(scene.indices.address()),
-        refs: split(grid.refs.address()),
+        verts: scene.verts.shader_address(),
+        indices: scene.indices.shader_address(),
+        refs: grid.refs.shader_address(),
     };
     Ok(match *job {
         TraceJob::Camera {

@@ -39,9 +39,11 @@ impl Drop for Buffer {
 }
 
 impl Buffer {
-    /// The buffer's device address, for shaders that reach it through a buffer reference.
-    pub fn address(&self) -> u64 {
-        self.device_address()
+    /// The buffer's device address as the shaders' `uvec2` (low word first), for push constants
+    /// of shaders that reach it through a buffer reference (glsl/addr.glsl).
+    pub fn shader_address(&self) -> [u32; 2] {
+        let a = self.device_address();
+        [a as u32, (a >> 32) as u32]
     }
 
     /// The buffer's device address (every buffer is created with device-address usage).

@@ -2,7 +2,6 @@
 //! written into the parameter block (no host round trip).
 
 use crate::grid::GpuScene;
-use crate::prims::split;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
 use anyhow::Result;
@@ -49,8 +48,8 @@ impl Bounds {
     ) -> Result<()> {
         let groups = scene.triangles.div_ceil(self.workgroup).min(MAX_GROUPS);
         let push = Push {
-            verts: split(scene.verts.address()),
-            indices: split(scene.indices.address()),
+            verts: scene.verts.shader_address(),
+            indices: scene.indices.shader_address(),
             triangles: scene.triangles,
             density,
             max_cells,

@@ -1,6 +1,5 @@
 //! Stage 6: each cell's [start, end) run in the sorted pairs; cells without references stay empty.
 
-use crate::prims::split;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
@@ -54,7 +53,7 @@ impl CellRanges {
             &self.kernel,
             &[cells],
             bytemuck::bytes_of(&Push {
-                keys: split(sorted_keys.address()),
+                keys: sorted_keys.shader_address(),
                 refs,
                 _pad: 0,
             }),

@@ -2,7 +2,6 @@
 //! parameter block.
 
 use crate::grid::GpuScene;
-use crate::prims::split;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
@@ -51,9 +50,9 @@ impl Count {
         counts: &Buffer,
     ) -> Result<()> {
         let push = Push {
-            verts: split(scene.verts.address()),
-            indices: split(scene.indices.address()),
-            counts: split(counts.address()),
+            verts: scene.verts.shader_address(),
+            indices: scene.indices.shader_address(),
+            counts: counts.shader_address(),
             triangles: scene.triangles,
             _pad: 0,
         };

@@ -2,7 +2,6 @@
 //! to the reference total (with the sort's ping-pong partners).
 
 use crate::grid::GpuScene;
-use crate::prims::split;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
@@ -78,11 +77,11 @@ impl WritePairs {
         pairs: &Pairs,
     ) -> Result<()> {
         let push = Push {
-            verts: split(scene.verts.address()),
-            indices: split(scene.indices.address()),
-            offsets: split(offsets.address()),
-            keys: split(pairs.keys.address()),
-            vals: split(pairs.vals.address()),
+            verts: scene.verts.shader_address(),
+            indices: scene.indices.shader_address(),
+            offsets: offsets.shader_address(),
+            keys: pairs.keys.shader_address(),
+            vals: pairs.vals.shader_address(),
             triangles: scene.triangles,
             refs: pairs.count,
         };
