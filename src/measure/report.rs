@@ -15,7 +15,6 @@
 use crate::vk::{DeviceInfo, DeviceKind};
 use anyhow::Result;
 use serde::Serialize;
-use std::io::Write as _;
 use std::path::Path;
 
 #[derive(Serialize, Clone, Debug)]
@@ -76,15 +75,14 @@ pub fn to_json<T: Serialize>(header: &Header, result: &T) -> Result<String> {
 
 /// Writes `text` to `dest`: `-` is stdout; a file is written to a temporary and moved into place.
 pub fn write_text(dest: &Path, text: &str) -> Result<()> {
-    if dest == Path::new("-") {
-        let mut out = std::io::stdout().lock();
-        out.write_all(text.as_bytes())?;
-        if !text.ends_with('\n') {
-            out.write_all(b"\n")?;
-        }
-        return Ok(out.flush()?);
+    // On stdout the text ends a line, so that a shell prompt does not follow it on the same one.
+    let newline = dest == Path::new("-") && !text.ends_with('\n');
+    let mut out = crate::output::OutputFile::create(dest)?;
+    out.write(text.as_bytes())?;
+    if newline {
+        out.write(b"\n")?;
     }
-    crate::output::write_all(dest, text.as_bytes())
+    out.finish()
 }
 
 /// Writes the report to `dest` (see [`write_text`]).
