@@ -130,24 +130,11 @@ pub fn render(
     let mut times = Vec::new();
     let mut hits = Vec::new();
     let mut finished_on_cpu = 0;
-    // An image whose hits exceed one storage binding is traced as batches of its primary rays
-    // (the same rays the kernel would make), as many launches as the device needs.
-    let one_launch = (w as u64 * h as u64) * 32 <= gpu.ctx.max_binding_bytes();
-    let rays = (!one_launch).then(|| camera_rays(&camera, w, h));
     for _ in 0..repeats {
-        let (ms, host, got, cut) = match &rays {
-            None => {
-                let r = b.trace_camera(&camera, w, h)?;
-                (r.gpu_ms, r.host_ms, r.hits, r.cut_rays)
-            }
-            Some(rays) => {
-                let r = b.trace_all(rays, false)?;
-                (r.ms, r.host_ms, r.hits, r.finished_on_cpu)
-            }
-        };
-        times.push((ms, host));
-        hits = got;
-        finished_on_cpu = cut;
+        let r = b.trace_camera(&camera, w, h)?;
+        times.push((r.gpu_ms, r.host_ms));
+        hits = r.hits;
+        finished_on_cpu = r.cut_rays;
     }
     if o.runs > 1 {
         times.remove(0);

@@ -196,6 +196,26 @@ impl Tracer {
         height: u32,
         opts: &TraceOptions,
     ) -> Result<TraceResult> {
+        // An image whose hits or rays exceed one storage binding is traced as batches of its
+        // primary rays (exactly the rays the kernel makes), in as many launches as it needs.
+        let per_launch = (ctx.max_binding_bytes() / 32).max(1);
+        if width as u64 * height as u64 > per_launch {
+            let rays = super::raygen::camera_rays(camera, width, height);
+            let mut out = TraceResult {
+                hits: Vec::with_capacity(rays.len()),
+                gpu_ms: 0.0,
+                host_ms: 0.0,
+                cut_rays: 0,
+            };
+            for chunk in rays.chunks(per_launch as usize) {
+                let r = self.trace_rays(ctx, scene, grid, chunk, opts)?;
+                out.hits.extend(r.hits);
+                out.gpu_ms += r.gpu_ms;
+                out.host_ms += r.host_ms;
+                out.cut_rays += r.cut_rays;
+            }
+            return Ok(out);
+        }
         self.trace(
             ctx,
             scene,
