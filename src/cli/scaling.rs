@@ -6,6 +6,7 @@ use super::output::{json, open_gpu};
 use crate::measure::plot::{line_plot, Series};
 use crate::measure::report::{write_text, Header};
 use crate::measure::scaling::{run as measure, Point, ScalingOptions};
+use crate::measure::tables::stage_cells;
 use anyhow::Result;
 use std::fmt::Write as _;
 
@@ -114,11 +115,6 @@ fn markdown(points: &[Point], o: &ScalingOptions, device: &str) -> String {
             let _ = writeln!(md, "| {f} | {} | refused: {why} |", p.triangles);
             continue;
         }
-        let stages: Vec<String> = p
-            .stages
-            .iter()
-            .map(|s| format!("{:.4}", s.ms.median_ms))
-            .collect();
         let _ = writeln!(
             md,
             "| {f} | {} | {}x{}x{} | {} | {:.1} | {} | {:.4} | {:.4} | {:.1} |",
@@ -128,7 +124,7 @@ fn markdown(points: &[Point], o: &ScalingOptions, device: &str) -> String {
             p.grid[2],
             p.references,
             p.structure_bytes as f64 / 1048576.0,
-            stages.join(" | "),
+            stage_cells(&p.stages),
             p.build.median_ms,
             p.trace.median_ms,
             p.mrays_per_s

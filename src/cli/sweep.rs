@@ -6,6 +6,7 @@ use super::output::{json, load_scene, open_gpu};
 use crate::measure::plot::{line_plot, Series};
 use crate::measure::report::{write_text, Header};
 use crate::measure::sweep::{run as measure, selectable_subgroups, SweepOptions, SweepResult};
+use crate::measure::tables::stage_cells;
 use anyhow::{Context as _, Result};
 use std::fmt::Write as _;
 
@@ -110,16 +111,11 @@ fn markdown(r: &SweepResult, device: &str) -> String {
         "---|".repeat(names.len())
     );
     for b in &r.build {
-        let st: Vec<String> = b
-            .stages
-            .iter()
-            .map(|s| format!("{:.4}", s.ms.median_ms))
-            .collect();
         let _ = writeln!(
             md,
             "| {} | {} | {:.4} |",
             b.workgroup,
-            st.join(" | "),
+            stage_cells(&b.stages),
             b.total.median_ms
         );
     }

@@ -18,6 +18,15 @@ pub fn three_digits(x: f64) -> String {
     }
 }
 
+/// Each stage's median GPU ms as markdown cells: `0.0093 | 0.0043 | ...`.
+pub fn stage_cells(stages: &[super::StageStat]) -> String {
+    let cells: Vec<String> = stages
+        .iter()
+        .map(|s| format!("{:.4}", s.ms.median_ms))
+        .collect();
+    cells.join(" | ")
+}
+
 /// A ratio such as 0.43x, 2.00x, 31.5x or 150x.
 pub fn ratio(x: f64) -> String {
     match x.abs() {
@@ -89,11 +98,6 @@ fn stages_table(results: &[SceneResult]) -> String {
     s.push_str(&"---|".repeat(n));
     s.push_str("---|---|---|---|\n");
     for r in results {
-        let stages: Vec<String> = r
-            .stages
-            .iter()
-            .map(|st| format!("{:.4}", st.ms.median_ms))
-            .collect();
         let cpu = r.cpu_build.map(|c| format!("{:.1}", c.median_ms));
         let ratio_s = r.cpu_build.map(|c| ratio(c.median_ms / r.build.median_ms));
         let _ = writeln!(
@@ -106,7 +110,7 @@ fn stages_table(results: &[SceneResult]) -> String {
             r.grid[2],
             r.references,
             r.structure_bytes as f64 / 1048576.0,
-            stages.join(" | "),
+            stage_cells(&r.stages),
             r.build.median_ms,
             r.build.min_ms,
             r.build.max_ms,
