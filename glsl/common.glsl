@@ -46,3 +46,12 @@ float ordered_to_float(uint u) {
     return uintBitsToFloat((u & 0x80000000u) != 0u ? (u & 0x7fffffffu) : ~u);
 }
 
+
+// What the two-level grid adds after the top level's GridParams in its parameter buffer (host
+// mirror: `grid::two_level::Level2`).
+struct Level2 {
+    uvec2 leaf_begin; // device address: first leaf cell of each top cell (u32 per top cell)
+    uvec2 leaf_cells; // device address: [start, end) of every leaf cell in the leaf references
+    uvec4 totals;     // x, y: leaf cells (low, high word); z, w: leaf references (low, high word)
+    vec4 density;     // x: leaf density (target leaf cells per reference of a top cell)
+};

@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
-# The GPU measurements of one working period, in order of importance, each step's results packed
-# into OUT/r.tgz as soon as it is done (so a cut-off run still returns what it finished):
-#   1. bench --peers with the binary before and after the architecture change, alternating;
-#   2. scaling to 100M triangles with the current binary;
-#   3. bench (no CPU mirror) with the binary before and after the reliability changes.
+# The GPU measurement of one working period, packed into OUT/r.tgz after every scene (so a run cut
+# off by the time limit still returns what it finished):
+#   bench --peers with the current binary and the binary before the architecture change (c522c1b),
+#   alternating, current first, on every scene under SCENES.
 set -u
 out=$1 s=$2
-pack() { (cd "$out" && tar czf r.tgz p c s 2>/dev/null); }
-mkdir -p "$out/p" "$out/c" "$out/s"
-L="builtin $s/sponza/sponza.obj.gz $s/conference/conference.obj.gz"
-BENCH_ARGS="--peers --reference-rays 1000" scripts/compare-peers.sh "$out/p" ".dev/gridray-base .dev/gridray-new" $L | tee "$out/p/times.txt"; pack
-timeout 150 .dev/gridray-cur scaling --families sphere --sizes 100M --runs 2 --json "$out/s/scaling.json" > "$out/s/scaling.md" 2> "$out/s/scaling.err"; pack
-BENCH_ARGS="--no-cpu" scripts/compare-peers.sh "$out/c" ".dev/gridray-new .dev/gridray-cur" $L | tee "$out/c/times.txt"; pack
+pack() { (cd "$out" && tar czf r.tgz p 2>/dev/null); }
+mkdir -p "$out/p"
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > "$out/p/gpu.txt" 2>&1
+for sc in builtin $s/conference/conference.obj.gz $s/sponza/sponza.obj.gz $s/sibenik/sibenik.obj.gz \
+          $s/teapot/teapot.obj $s/bunny/bunny.obj $s/dragon/dragon.obj.gz; do
+  CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \
+    scripts/compare-peers.sh "$out/p" ".dev/gridray-cur .dev/gridray-base" "$sc" | tee -a "$out/p/times.txt"
+  pack
+done

@@ -1,5 +1,10 @@
 // Traversal kernel body, included by traverse.comp and traverse_fp64.comp (which differ only in
-// HAS_FP64, the double-precision fallback of the watertight test).
+// HAS_FP64, the double-precision fallback of the watertight test) over the uniform grid, and by
+// traverse_two_level.comp and traverse_two_level_fp64.comp (TWO_LEVEL = 1) over the two-level grid,
+// whose top-level walk runs a leaf-level walk of the same kind in every non-empty top cell.
+#ifndef TWO_LEVEL
+#define TWO_LEVEL 0
+#endif
 //
 // Traversal: slab test against the grid box, then a 3D-DDA walk through the cells, testing every
 // triangle of each cell. A hit is final once the walk has passed its t (t <= the current cell's exit):
@@ -23,8 +28,14 @@ layout(constant_id = 5) const uint ANY_HIT = 0;    // 1: occlusion query, stop a
 layout(constant_id = 6) const uint LOOP_BUDGET = 0;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
+#if TWO_LEVEL
+#include "../grid/leaf.glsl"
+layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
+layout(std430, binding = 1) readonly buffer TopCells { uint leaf_res[]; };
+#else
 layout(std430, binding = 0) readonly buffer Params { GridParams g; };
 layout(std430, binding = 1) readonly buffer Cells { uvec2 cells[]; };
+#endif
 struct Ray { vec4 o_tmin; vec4 d_tmax; };
 layout(std430, binding = 2) readonly buffer Rays { Ray rays[]; };
 struct Hit { float t; uint id; float u; float v; };
@@ -50,6 +61,11 @@ layout(push_constant) uniform Push {
 } pc;
 #include "scene.glsl"
 #define refs RoU32s(pc.refs).v
+#if TWO_LEVEL
+#define leaf_begin RoU32s(l2.leaf_begin).v
+layout(buffer_reference, std430, buffer_reference_align = 8) readonly restrict buffer RoUVec2s { uvec2 v[]; };
+#define leaf_cells RoUVec2s(l2.leaf_cells).v
+#endif
 
 #define INF uintBitsToFloat(0x7f800000u)
 
@@ -132,6 +148,111 @@ vec3 moved_origin(vec3 o, vec3 d, float s) {
 #endif
 }
 
+// Which way the ray steps along each axis: from the comparison with zero, never from the sign
+// bit, so -0.0 does not step.
+ivec3 step_of(vec3 d) {
+    return ivec3(greaterThan(d, vec3(0.0))) - ivec3(lessThan(d, vec3(0.0)));
+}
+
+// The axis whose cell plane comes first (ties: x, then y, then z).
+bvec3 first_plane(vec3 next_t) {
+    return next_t.x <= next_t.y
+        ? (next_t.x <= next_t.z ? bvec3(true, false, false) : bvec3(false, false, true))
+        : (next_t.y <= next_t.z ? bvec3(false, true, false) : bvec3(false, false, true));
+}
+
+// Tests references [range.x, range.y) and says whether the walk may stop: any hit for an
+// occlusion query, else a hit at or before `t_exit`, where the walk leaves the current cell.
+// False in `ok` if the loop budget ran out first.
+bool test_cell(uvec2 range, vec3 o, vec3 d, RaySetup rs, float lo, float hi, float t_exit, inout Hit h, out bool ok) {
+    ok = LOOP_BUDGET == 0u || spend(1u + subgroupMax(range.y - range.x));
+    if (!ok) return true;
+    for (uint r = range.x; r < range.y; ++r) {
+        test_reference(r, o, d, rs, lo, hi, h);
+    }
+    return ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
+}
+
+#if TWO_LEVEL
+// Walks the leaf grid of top cell `c` (id `cid`, packed resolution `packed`) over [t_in, t_out]
+// with the same 3D-DDA as the top level: leaf planes recomputed from integer leaf coordinates,
+// leaf coordinates of the entry point clamped into the cell. Returns 1 when the hit is final,
+// 2 when the loop budget cut the ray, 0 to continue with the next top cell.
+uint walk_leaves(uvec3 c, uint cid, uint packed, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
+                 float lo, float hi, float t_in, float t_out, inout Hit h) {
+    uvec3 r = unpack_leaf_res(packed);
+    ivec3 res = ivec3(r);
+    uint begin = leaf_begin[cid];
+    vec3 clo = top_cell_lo(g, c);
+    precise vec3 linv = vec3(r) * g.inv_cell.xyz;
+    precise vec3 lsize = g.cell.xyz / vec3(r);
+    precise vec3 p = o + t_in * d;
+    precise vec3 lp = (p - clo) * linv;
+    ivec3 lc = ivec3(clamp(floor(lp), vec3(0.0), vec3(res - 1)));
+    ivec3 up = ivec3(greaterThan(step_dir, ivec3(0)));
+    precise vec3 planes = clo + vec3(lc + up) * lsize;
+    precise vec3 tp = (planes - o) * inv_d;
+    vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
+    uint max_steps = r.x + r.y + r.z + 2u;
+    for (uint s = 0u; s < max_steps; ++s) {
+        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t_out));
+        bool ok;
+        bool found = test_cell(leaf_cells[begin + (uint(lc.z) * r.y + uint(lc.y)) * r.x + uint(lc.x)],
+                               o, d, rs, lo, hi, t_exit, h, ok);
+        if (!ok) return 2u;
+        if (found) return 1u;
+        bvec3 pick = first_plane(next_t);
+        lc += ivec3(pick) * step_dir;
+        if (t_exit >= t_out || any(lessThan(lc, ivec3(0))) || any(greaterThanEqual(lc, res))) break;
+        precise vec3 np = clo + vec3(lc + up) * lsize;
+        precise vec3 nt = (np - o) * inv_d;
+        next_t = mix(next_t, nt, pick);
+    }
+    return 0u;
+}
+#endif
+
+// The 3D-DDA over the top-level cells from t_start to t_end (o already moved to the grid). Each
+// step advances one axis by one cell, so a walk can never take more steps than the bound.
+// Returns false if the loop budget cut the ray.
+bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_start, float t_end, inout Hit h) {
+    ivec3 res = ivec3(g.res.xyz);
+    precise vec3 p = o + t_start * d;
+    precise vec3 pc_f = (p - g.bmin.xyz) * g.inv_cell.xyz;
+    // Clamped as floats: a coordinate beyond the int range must not wrap before the clamp.
+    ivec3 c = ivec3(clamp(floor(pc_f), vec3(0.0), vec3(res - 1)));
+    ivec3 step_dir = step_of(d);
+    vec3 next_t = exit_planes(o, inv_d, c, step_dir);
+    uint max_steps = uint(res.x + res.y + res.z) + 2u;
+    float t_in = t_start;
+    for (uint s = 0u; s < max_steps; ++s) {
+        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t_end));
+        uint cid = (uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x);
+#if TWO_LEVEL
+        uint packed = leaf_res[cid];
+        if (packed != 0u) {
+            uint status = walk_leaves(uvec3(c), cid, packed, o, d, inv_d, step_dir, rs, lo, hi, t_in, t_exit, h);
+            if (status == 2u) return false;
+            if (status == 1u) return true;
+        }
+        bool found = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
+        if (LOOP_BUDGET != 0u && !spend(1u)) return false;
+#else
+        bool ok;
+        bool found = test_cell(cells[cid], o, d, rs, lo, hi, t_exit, h, ok);
+        if (!ok) return false;
+#endif
+        bvec3 pick = first_plane(next_t);
+        ivec3 nc = c + ivec3(pick) * step_dir;
+        bool leaves = any(lessThan(nc, ivec3(0))) || any(greaterThanEqual(nc, res));
+        if (found || t_exit >= t_end || leaves) break;
+        c = nc;
+        t_in = t_exit;
+        next_t = mix(next_t, exit_planes(o, inv_d, c, step_dir), pick);
+    }
+    return true;
+}
+
 // Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax].
 //
 // The walk and the triangle tests use the ray moved to its entry point into the
@@ -178,36 +299,8 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
             }
         }
         RaySetup rs = ray_setup(d);
-        ivec3 res = ivec3(g.res.xyz);
-        precise vec3 p = o + t_start * d;
-        precise vec3 pc_f = (p - g.bmin.xyz) * g.inv_cell.xyz;
-        // Clamped as floats: a coordinate beyond the int range must not wrap before the clamp.
-        ivec3 c = ivec3(clamp(floor(pc_f), vec3(0.0), vec3(res - 1)));
-        // Step sign from the comparison with zero, never from the sign bit: -0.0 does not step.
-        ivec3 step_dir = ivec3(greaterThan(d, vec3(0.0))) - ivec3(lessThan(d, vec3(0.0)));
-        vec3 next_t = exit_planes(o, inv_d, c, step_dir);
-        // Each step advances one axis by one cell, so a walk can never take more steps than this.
-        uint max_steps = uint(res.x + res.y + res.z) + 2u;
-        bool walking = true;
-        for (uint s = 0u; walking && s < max_steps; ++s) {
-            float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t_end));
-            uvec2 range = cells[(uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x)];
-            if (LOOP_BUDGET != 0u && !spend(1u + subgroupMax(range.y - range.x))) {
-                return Hit(INF, CUT_ID, 0.0, 0.0);
-            }
-            for (uint r = range.x; r < range.y; ++r) {
-                test_reference(r, o, d, rs, lo, hi, h);
-            }
-            // Step along the axis whose cell plane comes first (ties: x, then y, then z).
-            bvec3 pick = next_t.x <= next_t.y
-                ? (next_t.x <= next_t.z ? bvec3(true, false, false) : bvec3(false, false, true))
-                : (next_t.y <= next_t.z ? bvec3(false, true, false) : bvec3(false, false, true));
-            ivec3 nc = c + ivec3(pick) * step_dir;
-            bool leaves = any(lessThan(nc, ivec3(0))) || any(greaterThanEqual(nc, res));
-            bool found = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
-            walking = !(found || t_exit >= t_end || leaves);
-            c = nc;
-            next_t = mix(next_t, exit_planes(o, inv_d, c, step_dir), pick);
+        if (!walk(o, d, inv_d, rs, lo, hi, t_start, t_end, h)) {
+            return Hit(INF, CUT_ID, 0.0, 0.0);
         }
         if (h.id != 0xffffffffu) {
             h.t += shift;

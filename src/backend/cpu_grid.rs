@@ -1,19 +1,49 @@
-//! gridray's CPU backend: the mirror of the grid build and of the traversal kernel, over all cores
-//! (the reference the GPU stages are tested against).
+//! gridray's CPU backend: the mirror of the grid builds (uniform or two-level) and of the
+//! traversal kernel, over all cores (the reference the GPU stages are tested against).
 
-use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Repeats, Traced};
+use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Repeats, Structure, Traced};
+use crate::grid::two_level::{build_two_level_cpu, TwoLevelGrid};
 use crate::grid::{build_cpu, build_cpu_with, Grid, GridParams};
 use crate::ray::Ray;
 use crate::scene::Scene;
-use crate::traverse::{trace_cpu_all, Intersector, Query};
+use crate::traverse::{trace_cpu_structure_all, CpuStructure, Intersector, Query};
 use anyhow::Result;
 use std::time::Instant;
 
+/// The structure the mirror built.
+pub enum CpuBuilt {
+    Uniform(Grid),
+    TwoLevel(TwoLevelGrid),
+}
+
+impl CpuBuilt {
+    pub fn structure(&self) -> CpuStructure<'_> {
+        match self {
+            CpuBuilt::Uniform(g) => CpuStructure::Uniform(g),
+            CpuBuilt::TwoLevel(g) => CpuStructure::TwoLevel(g),
+        }
+    }
+    pub fn params(&self) -> GridParams {
+        match self {
+            CpuBuilt::Uniform(g) => g.params,
+            CpuBuilt::TwoLevel(g) => g.params,
+        }
+    }
+    pub fn memory_bytes(&self) -> u64 {
+        match self {
+            CpuBuilt::Uniform(g) => g.memory_bytes(),
+            CpuBuilt::TwoLevel(g) => g.memory_bytes(),
+        }
+    }
+}
+
 pub struct CpuGridBackend<'a> {
     scene: &'a Scene,
-    grid: Grid,
+    built: CpuBuilt,
+    structure: Structure,
     params: Option<GridParams>,
     density: f32,
+    leaf_density: f32,
     max_cells: u32,
     intersector: Intersector,
     report: BuildReport,
@@ -30,9 +60,14 @@ impl<'a> CpuGridBackend<'a> {
         };
         let mut b = CpuGridBackend {
             scene,
-            grid: Grid::default(),
+            built: CpuBuilt::Uniform(Grid::default()),
+            structure: opts.structure,
             params: opts.grid_params,
-            density: opts.density,
+            density: match opts.structure {
+                Structure::Uniform => opts.density,
+                Structure::TwoLevel => opts.top_density,
+            },
+            leaf_density: opts.leaf_density,
             max_cells,
             intersector: opts.intersector,
             report: BuildReport::host(0.0),
@@ -43,9 +78,15 @@ impl<'a> CpuGridBackend<'a> {
 
     fn build(&mut self) -> BuildReport {
         let t = Instant::now();
-        self.grid = match self.params {
+        let top = match self.params {
             Some(p) => build_cpu_with(self.scene, p),
             None => build_cpu(self.scene, self.density, self.max_cells),
+        };
+        self.built = match self.structure {
+            Structure::Uniform => CpuBuilt::Uniform(top),
+            Structure::TwoLevel => {
+                CpuBuilt::TwoLevel(build_two_level_cpu(self.scene, &top, self.leaf_density))
+            }
         };
         BuildReport::host(t.elapsed().as_secs_f64() * 1e3)
     }
@@ -53,7 +94,10 @@ impl<'a> CpuGridBackend<'a> {
 
 impl Backend for CpuGridBackend<'_> {
     fn label(&self) -> &'static str {
-        "gridray-cpu"
+        match self.structure {
+            Structure::Uniform => "gridray-cpu",
+            Structure::TwoLevel => "gridray-cpu-two-level",
+        }
     }
     fn device(&self) -> String {
         format!("CPU, {} threads", rayon::current_num_threads())
@@ -69,7 +113,7 @@ impl Backend for CpuGridBackend<'_> {
         Ok(self.report.clone())
     }
     fn memory_bytes(&self) -> Option<u64> {
-        Some((self.grid.cells.len() * 8 + self.grid.refs.len() * 4) as u64)
+        Some(self.built.memory_bytes())
     }
     fn max_batch(&self) -> usize {
         usize::MAX
@@ -80,7 +124,7 @@ impl Backend for CpuGridBackend<'_> {
             intersector: self.intersector,
             any_hit,
         };
-        let hits = trace_cpu_all(self.scene, &self.grid, rays, q);
+        let hits = trace_cpu_structure_all(self.scene, self.built.structure(), rays, q);
         let ms = t.elapsed().as_secs_f64() * 1e3;
         Ok(Traced {
             hits,
@@ -90,7 +134,7 @@ impl Backend for CpuGridBackend<'_> {
         })
     }
     fn grid_params(&self) -> Option<GridParams> {
-        Some(self.grid.params)
+        Some(self.built.params())
     }
     fn repeats(&self) -> Repeats {
         Repeats::Few

@@ -1,18 +1,43 @@
-//! gridray's own GPU backend: the six-stage grid build and the 3D-DDA traversal kernel.
+//! gridray's own GPU backend: the grid build (uniform or two-level) and its 3D-DDA traversal
+//! kernel.
 
-use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Traced};
+use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Structure, Traced};
+use crate::grid::two_level::{GpuTwoLevel, TwoLevelOptions};
 use crate::grid::{BuildOptions, GpuGrid, GpuScene, GridParams};
 use crate::ray::Ray;
 use crate::scene::{Camera, Scene};
-use crate::traverse::{TraceOptions, TraceResult, Tracer};
+use crate::traverse::{Accel, TraceOptions, TraceResult, Tracer};
 use anyhow::Result;
+
+/// The structure one backend built.
+pub enum Built {
+    Uniform(GpuGrid),
+    TwoLevel(GpuTwoLevel),
+}
+
+impl Built {
+    pub fn accel(&self) -> Accel<'_> {
+        match self {
+            Built::Uniform(g) => Accel::Uniform(g),
+            Built::TwoLevel(g) => Accel::TwoLevel(g),
+        }
+    }
+    pub fn memory_bytes(&self) -> u64 {
+        match self {
+            Built::Uniform(g) => g.memory_bytes(),
+            Built::TwoLevel(g) => g.memory_bytes(),
+        }
+    }
+}
 
 pub struct GpuGridBackend<'a> {
     gpu: &'a Gpu,
     scene: GpuScene,
-    grid: GpuGrid,
+    built: Built,
     tracer: Tracer,
+    structure: Structure,
     build: BuildOptions,
+    leaf_density: f32,
     trace: TraceOptions,
     report: BuildReport,
 }
@@ -21,28 +46,45 @@ impl<'a> GpuGridBackend<'a> {
     pub fn new(gpu: &'a Gpu, scene: &Scene, opts: &BackendOptions) -> Result<Self> {
         let gs = GpuScene::upload(&gpu.ctx, scene)?;
         let build = BuildOptions {
-            density: opts.density,
+            density: match opts.structure {
+                Structure::Uniform => opts.density,
+                Structure::TwoLevel => opts.top_density,
+            },
             max_cells: opts.max_cells,
             workgroup: gpu.kernels.workgroup,
         };
-        let (grid, t) = gpu.kernels.build(&gpu.ctx, &gs, &build)?;
         let trace = TraceOptions {
             intersector: opts.intersector,
             ..opts.trace.clone()
         };
+        let (built, report) = build_on(gpu, &gs, opts.structure, &build, opts.leaf_density)?;
         Ok(GpuGridBackend {
             gpu,
             scene: gs,
-            grid,
+            built,
             tracer: Tracer::default(),
+            structure: opts.structure,
             build,
+            leaf_density: opts.leaf_density,
             trace,
-            report: t.into(),
+            report,
         })
     }
 
-    pub fn grid(&self) -> &GpuGrid {
-        &self.grid
+    pub fn built(&self) -> &Built {
+        &self.built
+    }
+
+    /// The uniform grid, if that is what was built.
+    pub fn grid(&self) -> Option<&GpuGrid> {
+        match &self.built {
+            Built::Uniform(g) => Some(g),
+            Built::TwoLevel(_) => None,
+        }
+    }
+
+    pub fn structure(&self) -> Structure {
+        self.structure
     }
 
     /// Primary rays generated in the kernel from `camera`, one per pixel of a `width` x `height`
@@ -53,10 +95,33 @@ impl<'a> GpuGridBackend<'a> {
         width: u32,
         height: u32,
     ) -> Result<TraceResult> {
-        let (ctx, gs, grid) = (&self.gpu.ctx, &self.scene, &self.grid);
+        let (ctx, gs, accel) = (&self.gpu.ctx, &self.scene, self.built.accel());
         self.tracer
-            .trace_camera(ctx, gs, grid, camera, width, height, &self.trace)
+            .trace_camera(ctx, gs, accel, camera, width, height, &self.trace)
     }
+}
+
+fn build_on(
+    gpu: &Gpu,
+    gs: &GpuScene,
+    structure: Structure,
+    build: &BuildOptions,
+    leaf_density: f32,
+) -> Result<(Built, BuildReport)> {
+    Ok(match structure {
+        Structure::Uniform => {
+            let (g, t) = gpu.kernels.build(&gpu.ctx, gs, build)?;
+            (Built::Uniform(g), t.into())
+        }
+        Structure::TwoLevel => {
+            let opts = TwoLevelOptions {
+                top: build.clone(),
+                leaf_density,
+            };
+            let (g, t) = gpu.kernels.build_two_level(&gpu.ctx, gs, &opts)?;
+            (Built::TwoLevel(g), t.into())
+        }
+    })
 }
 
 impl From<crate::grid::BuildTimings> for BuildReport {
@@ -73,7 +138,10 @@ impl From<crate::grid::BuildTimings> for BuildReport {
 
 impl Backend for GpuGridBackend<'_> {
     fn label(&self) -> &'static str {
-        "gridray"
+        match self.structure {
+            Structure::Uniform => "gridray",
+            Structure::TwoLevel => "gridray-two-level",
+        }
     }
     fn device(&self) -> String {
         self.gpu.ctx.info.name.clone()
@@ -85,16 +153,19 @@ impl Backend for GpuGridBackend<'_> {
         &self.report
     }
     fn rebuild(&mut self) -> Result<BuildReport> {
-        let (grid, t) = self
-            .gpu
-            .kernels
-            .build(&self.gpu.ctx, &self.scene, &self.build)?;
-        self.grid = grid;
-        self.report = t.into();
+        let (built, report) = build_on(
+            self.gpu,
+            &self.scene,
+            self.structure,
+            &self.build,
+            self.leaf_density,
+        )?;
+        self.built = built;
+        self.report = report;
         Ok(self.report.clone())
     }
     fn memory_bytes(&self) -> Option<u64> {
-        Some(self.grid.memory_bytes())
+        Some(self.built.memory_bytes())
     }
     fn max_batch(&self) -> usize {
         (self.gpu.ctx.max_binding_bytes() / 32).max(1) as usize
@@ -104,9 +175,10 @@ impl Backend for GpuGridBackend<'_> {
             any_hit,
             ..self.trace.clone()
         };
+        let accel = self.built.accel();
         let r = self
             .tracer
-            .trace_rays(&self.gpu.ctx, &self.scene, &self.grid, rays, &opts)?;
+            .trace_rays(&self.gpu.ctx, &self.scene, accel, rays, &opts)?;
         Ok(Traced {
             hits: r.hits,
             ms: r.gpu_ms,
@@ -115,7 +187,7 @@ impl Backend for GpuGridBackend<'_> {
         })
     }
     fn grid_params(&self) -> Option<GridParams> {
-        Some(self.grid.params)
+        Some(self.built.accel().params())
     }
     fn finish(&self) -> Result<()> {
         self.gpu.ctx.check_validation()

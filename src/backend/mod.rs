@@ -44,6 +44,27 @@ impl BackendKind {
     }
 }
 
+/// Which of gridray's acceleration structures its own backends build (`--structure`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Structure {
+    /// One uniform grid (the paper's structure).
+    #[default]
+    Uniform,
+    /// A coarse uniform grid with a uniform leaf grid per cell, sized by the cell's triangles.
+    TwoLevel,
+}
+
+impl Structure {
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Structure::Uniform => "uniform",
+            Structure::TwoLevel => "two-level",
+        }
+    }
+}
+
 /// What times were measured with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -68,8 +89,14 @@ impl std::fmt::Display for Clock {
 pub struct BackendOptions {
     /// gridray's test; for Embree, `Watertight` selects its robust mode, `Mt` its default flags.
     pub intersector: Intersector,
-    /// Grid density (gridray's backends).
+    /// Which structure gridray's backends build.
+    pub structure: Structure,
+    /// Grid density (gridray's uniform grid).
     pub density: f32,
+    /// Top-level density of the two-level grid.
+    pub top_density: f32,
+    /// Leaf density of the two-level grid.
+    pub leaf_density: f32,
     /// Grid cell cap (gridray's backends; the device's binding limit lowers it further).
     pub max_cells: u32,
     /// Traversal launch of the GPU grid (its intersector and any-hit fields are overridden).
@@ -83,7 +110,10 @@ impl Default for BackendOptions {
     fn default() -> Self {
         BackendOptions {
             intersector: Intersector::Watertight,
+            structure: Structure::Uniform,
             density: 5.0,
+            top_density: crate::grid::two_level::DEFAULT_TOP_DENSITY,
+            leaf_density: crate::grid::two_level::DEFAULT_LEAF_DENSITY,
             max_cells: DEFAULT_MAX_CELLS,
             trace: TraceOptions::default(),
             grid_params: None,
@@ -153,7 +183,8 @@ pub enum Repeats {
 
 /// A tracer built over one scene.
 pub trait Backend {
-    /// The name reports use: `gridray`, `gridray-cpu`, `embree`, `embree-robust`, `khr-rt`.
+    /// The name reports use: `gridray`, `gridray-cpu` (uniform grid), `gridray-two-level`,
+    /// `gridray-cpu-two-level`, `embree`, `embree-robust`, `khr-rt`.
     fn label(&self) -> &'static str;
     /// The device it runs on, in words.
     fn device(&self) -> String;

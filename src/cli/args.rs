@@ -2,7 +2,7 @@
 //! and `trace` use the fastest launch (subgroup, 8x8); `bench`, `sweep` and `scaling` the paper's
 //! plain 2D launch (16x16), so their figures compare with its tables.
 
-use crate::backend::BackendKind;
+use crate::backend::{BackendKind, Structure};
 use crate::scene::procedural::Family;
 use crate::traverse::{Intersector, TraceMode};
 use anyhow::{bail, Result};
@@ -59,12 +59,37 @@ pub struct GpuArgs {
     pub validate: bool,
 }
 
+/// Which structure gridray builds, and its parameters.
+#[derive(Args, Debug, Clone)]
+pub struct StructureArgs {
+    /// Acceleration structure of gridray's backends.
+    #[arg(long, value_enum, default_value_t = Structure::Uniform)]
+    pub structure: Structure,
+    /// Two-level grid: top-level cells per triangle.
+    #[arg(long, default_value_t = crate::grid::two_level::DEFAULT_TOP_DENSITY)]
+    pub top_density: f32,
+    /// Two-level grid: leaf cells per reference of a top cell.
+    #[arg(long, default_value_t = crate::grid::two_level::DEFAULT_LEAF_DENSITY)]
+    pub leaf_density: f32,
+}
+
+impl StructureArgs {
+    /// These choices written into backend options.
+    pub fn apply(&self, o: &mut crate::backend::BackendOptions) {
+        o.structure = self.structure;
+        o.top_density = self.top_density;
+        o.leaf_density = self.leaf_density;
+    }
+}
+
 /// How the grid is built.
 #[derive(Args, Debug, Clone)]
 pub struct GridArgs {
-    /// Grid density k of the paper's equation 1 (target cells per triangle).
+    /// Uniform grid density k of the paper's equation 1 (target cells per triangle).
     #[arg(long, default_value_t = 5.0)]
     pub density: f32,
+    #[command(flatten)]
+    pub structure: StructureArgs,
     /// Cap on the grid's total cell count (the device's binding limit may lower it).
     #[arg(long, default_value_t = crate::grid::DEFAULT_MAX_CELLS)]
     pub max_cells: u32,

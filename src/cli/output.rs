@@ -38,7 +38,7 @@ pub fn open_gpu(gpu: &GpuArgs, build_workgroup: u32, ray_tracing: bool) -> Resul
 }
 
 pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> BackendOptions {
-    BackendOptions {
+    let mut o = BackendOptions {
         intersector: t.intersect,
         density: g.density,
         max_cells: g.max_cells,
@@ -51,7 +51,10 @@ pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> BackendOptions {
             any_hit: false,
         },
         grid_params: None,
-    }
+        ..Default::default()
+    };
+    g.structure.apply(&mut o);
+    o
 }
 
 /// Writes the report where `--json` asked, if it did; returns whether it went to stdout (so the

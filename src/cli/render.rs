@@ -6,6 +6,7 @@ use super::output::{backend_options, json, load_scene, open_gpu};
 use crate::measure::report::Header;
 use crate::render::{self, write_png, FrameOptions, FrameReport};
 use crate::scene::Camera;
+use crate::backend::Structure;
 use anyhow::{bail, Result};
 use std::path::Path;
 use std::time::Instant;
@@ -69,10 +70,14 @@ pub fn build(a: &BuildArgs) -> Result<()> {
         size: [1, 1],
         runs: a.runs,
         camera: None,
-        backend: crate::backend::BackendOptions {
-            density: a.grid.density,
-            max_cells: a.grid.max_cells,
-            ..Default::default()
+        backend: {
+            let mut o = crate::backend::BackendOptions {
+                density: a.grid.density,
+                max_cells: a.grid.max_cells,
+                ..Default::default()
+            };
+            a.grid.structure.apply(&mut o);
+            o
         },
         check_rays: 0,
     };
@@ -102,22 +107,42 @@ fn print(r: &FrameReport, dev: &crate::vk::DeviceInfo, t: Option<&TraversalArgs>
     } else {
         ""
     };
+    match r.structure {
+        Structure::Uniform => {
+            println!(
+                "grid        {x} x {y} x {z} = {} cells (density {}){capped}",
+                r.cells, r.density
+            );
+            println!(
+                "references  {} ({:.2} per triangle)",
+                r.references, r.references_per_triangle
+            );
+        }
+        Structure::TwoLevel => {
+            println!(
+                "top level   {x} x {y} x {z} = {} cells (density {}){capped}, {} references ({:.2} per triangle)",
+                r.cells, r.density, r.references, r.references_per_triangle
+            );
+            println!(
+                "leaf level  {} cells (density {} per top-cell reference), {} references ({:.2} per triangle)",
+                r.leaf_cells,
+                r.leaf_density,
+                r.leaf_references,
+                r.leaf_references as f64 / r.triangles.max(1) as f64
+            );
+        }
+    }
     println!(
-        "grid        {x} x {y} x {z} = {} cells (density {}){capped}",
-        r.cells, r.density
-    );
-    println!(
-        "references  {} ({:.2} per triangle)",
-        r.references, r.references_per_triangle
-    );
-    println!(
-        "memory      {:.3} MiB structure, {:.3} MiB peak build scratch",
+        "memory      {:.3} MiB structure ({} bytes, {:.1} per triangle), {:.3} MiB peak build scratch",
         r.structure_bytes as f64 / 1048576.0,
+        r.structure_bytes,
+        r.structure_bytes_per_triangle,
         r.build_scratch_bytes as f64 / 1048576.0
     );
     if let Some(s) = &r.stats {
         println!(
-            "cells       {} empty ({:.1}%), max {} and mean {:.2} triangles per non-empty cell",
+            "{:<11} {} empty ({:.1}%), max {} and mean {:.2} triangles per non-empty cell",
+            if r.structure == Structure::Uniform { "cells" } else { "leaf cells" },
             s.empty_cells,
             100.0 * s.empty_fraction,
             s.max_per_cell,
@@ -156,19 +181,19 @@ fn print_stages(r: &FrameReport) {
     } else {
         String::new()
     };
-    println!("build stage       GPU ms{runs}");
+    println!("build stage         GPU ms{runs}");
     for s in &r.build_stages {
         if many {
             println!(
-                "  {:<14} {:>10.4}   (min {:.4}, max {:.4})",
+                "  {:<16} {:>10.4}   (min {:.4}, max {:.4})",
                 s.name, s.ms.median_ms, s.ms.min_ms, s.ms.max_ms
             );
         } else {
-            println!("  {:<14} {:>10.4}", s.name, s.ms.median_ms);
+            println!("  {:<16} {:>10.4}", s.name, s.ms.median_ms);
         }
     }
     println!(
-        "  {:<14} {:>10.4}   (host wall {:.3} ms)",
+        "  {:<16} {:>10.4}   (host wall {:.3} ms)",
         "build total", r.build.median_ms, r.build_host_ms
     );
 }

@@ -6,11 +6,11 @@
 
 use super::cpu::Grid;
 use super::params::{initial_params, GridParams};
-use super::stages::{Bounds, CellRanges, Count, WritePairs};
+use super::stages::{Bounds, CellRanges, Count, Pairs, WritePairs};
 use crate::error::Error;
 use crate::prims::{sort_bits, Scanner, Sorter};
 use crate::scene::Scene;
-use crate::vk::{Buffer, Context, MemoryKind, PassTime};
+use crate::vk::{Buffer, Context, MemoryKind, PassTime, PassTimer, Recorder};
 use anyhow::{bail, Result};
 use serde::Serialize;
 use std::time::Instant;
@@ -24,12 +24,6 @@ pub const STAGE_NAMES: [&str; 6] = [
     "sort",
     "cell ranges",
 ];
-const BOUNDS: &str = STAGE_NAMES[0];
-const COUNT: &str = STAGE_NAMES[1];
-const SCAN: &str = STAGE_NAMES[2];
-const WRITE_PAIRS: &str = STAGE_NAMES[3];
-const SORT: &str = STAGE_NAMES[4];
-const CELL_RANGES: &str = STAGE_NAMES[5];
 
 #[derive(Clone, Debug)]
 pub struct BuildOptions {
@@ -96,6 +90,19 @@ impl GpuGrid {
     }
 }
 
+/// A uniform grid recorded by `record_uniform`: its parameters (read back), its cell ranges and
+/// sorted pairs, and the recorder of its second submission, not yet submitted.
+pub(crate) struct TopLevel<'c> {
+    pub params: GridParams,
+    pub params_buf: Buffer,
+    pub cells: Buffer,
+    pub pairs: Pairs,
+    /// Whether the sorted pairs are in `pairs.keys`/`vals` (else in the `alt_` pair).
+    pub primary: bool,
+    pub recorder: Recorder<'c>,
+    pub scratch_bytes: u64,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct BuildTimings {
     /// GPU milliseconds of each stage, in STAGE_NAMES order.
@@ -108,12 +115,24 @@ pub struct BuildTimings {
     pub scratch_bytes: u64,
 }
 
+impl BuildTimings {
+    pub fn new(stages: Vec<PassTime>, start: Instant, scratch_bytes: u64) -> Self {
+        BuildTimings {
+            gpu_total_ms: stages.iter().map(|s| s.ms).sum(),
+            stages,
+            host_ms: start.elapsed().as_secs_f64() * 1e3,
+            scratch_bytes,
+        }
+    }
+}
+
 /// Every build pipeline, created once per device and workgroup size.
 pub struct BuildKernels {
     bounds: Bounds,
     count: Count,
     write: WritePairs,
-    ranges: CellRanges,
+    pub(crate) ranges: CellRanges,
+    pub(crate) leaf: super::two_level::LeafKernels,
     pub scanner: Scanner,
     pub sorter: Sorter,
     pub workgroup: u32,
@@ -127,6 +146,7 @@ impl BuildKernels {
             count: Count::new(ctx, wg)?,
             write: WritePairs::new(ctx, wg)?,
             ranges: CellRanges::new(ctx, wg)?,
+            leaf: super::two_level::LeafKernels::new(ctx, wg)?,
             scanner: Scanner::new(ctx, wg)?,
             sorter: Sorter::new(ctx, wg)?,
             workgroup: wg,
@@ -140,6 +160,43 @@ impl BuildKernels {
         opts: &BuildOptions,
     ) -> Result<(GpuGrid, BuildTimings)> {
         let start = Instant::now();
+        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32)?;
+        let top = self.record_uniform(ctx, scene, opts, &mut passes, &STAGE_NAMES, 0)?;
+        let TopLevel {
+            params,
+            params_buf,
+            cells,
+            pairs,
+            primary,
+            recorder,
+            scratch_bytes,
+        } = top;
+        recorder.submit_and_wait()?;
+        let stages = passes.times()?;
+        // Keep the sorted triangle ids; everything else of the build is released here.
+        let refs = if primary { pairs.vals } else { pairs.alt_vals };
+        let grid = GpuGrid {
+            params,
+            params_buf,
+            cells,
+            refs,
+        };
+        Ok((grid, BuildTimings::new(stages, start, scratch_bytes)))
+    }
+
+    /// Records the six stages of a uniform grid under the pass names `names`, with `extra_params`
+    /// bytes after the parameter block (for a level built on top of it): the first submission runs
+    /// here, the second is returned unsubmitted so that a caller can append to it.
+    pub(crate) fn record_uniform<'c>(
+        &self,
+        ctx: &'c Context,
+        scene: &GpuScene,
+        opts: &BuildOptions,
+        passes: &mut PassTimer,
+        names: &[&'static str; 6],
+        extra_params: u64,
+    ) -> Result<TopLevel<'c>> {
+        let [bounds, count, scan, write_pairs, sort, cell_ranges] = *names;
         let limit = ctx.max_binding_bytes();
         let max_cells = opts
             .max_cells
@@ -148,10 +205,9 @@ impl BuildKernels {
         if !(opts.density.is_finite() && opts.density > 0.0) {
             bail!("density must be a positive number, got {}", opts.density);
         }
-        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32)?;
         let params_buf = ctx.buffer(
             "grid parameters",
-            size_of::<GridParams>() as u64,
+            size_of::<GridParams>() as u64 + extra_params,
             MemoryKind::Device,
         )?;
         let counts = Count::output(ctx, scene)?;
@@ -160,23 +216,26 @@ impl BuildKernels {
 
         // Submission 1: bounds and resolution, count, prefix sum; then the exact sizes.
         let mut rec = ctx.recorder()?;
+        rec.fill(&params_buf, 0);
+        rec.barrier(&[&params_buf]);
         rec.update(&params_buf, 0, bytemuck::bytes_of(&initial_params()));
         rec.barrier(&[&params_buf]);
-        rec.pass(&mut passes, BOUNDS, |r| {
+        rec.pass(passes, bounds, |r| {
             self.bounds
                 .record(r, scene, &params_buf, opts.density, max_cells)
         })?;
-        rec.pass(&mut passes, COUNT, |r| {
+        rec.pass(passes, count, |r| {
             self.count.record(r, scene, &params_buf, &counts)
         })?;
-        rec.pass(&mut passes, SCAN, |r| {
+        rec.pass(passes, scan, |r| {
             self.scanner
                 .record(r, &counts, scene.triangles, &scan_scratch)
         })?;
-        rec.copy(&params_buf, &readback, 0, 0, params_buf.size);
+        rec.copy(&params_buf, &readback, 0, 0, size_of::<GridParams>() as u64);
         rec.host_barrier(&[&readback]);
         rec.submit_and_wait()?;
-        let params: GridParams = bytemuck::pod_read_unaligned(readback.mapped()?);
+        let params: GridParams =
+            bytemuck::pod_read_unaligned(&readback.mapped()?[..size_of::<GridParams>()]);
         drop(scan_scratch);
 
         let total = params.total_refs();
@@ -193,16 +252,16 @@ impl BuildKernels {
         }
         let n = total as u32;
         let pairs = WritePairs::output(ctx, n)?;
-        let cell_buf = CellRanges::output(ctx, params.cells())?;
+        let cells = CellRanges::output(ctx, params.cells())?;
         let sort_scratch = self.sorter.scratch(ctx, &self.scanner, n)?;
         let scratch_bytes = counts.size + pairs.bytes() + sort_scratch.bytes();
 
         // Submission 2: write pairs, sort, cell ranges.
         let mut rec = ctx.recorder()?;
-        rec.pass(&mut passes, WRITE_PAIRS, |r| {
+        rec.pass(passes, write_pairs, |r| {
             self.write.record(r, scene, &params_buf, &counts, &pairs)
         })?;
-        let primary = rec.pass(&mut passes, SORT, |r| {
+        let primary = rec.pass(passes, sort, |r| {
             self.sorter.record(
                 r,
                 &self.scanner,
@@ -215,31 +274,20 @@ impl BuildKernels {
                 sort_bits(params.cells()),
             )
         })?;
-        let sorted_keys = if primary {
-            &pairs.keys
-        } else {
-            &pairs.alt_keys
-        };
-        rec.pass(&mut passes, CELL_RANGES, |r| {
-            self.ranges.record(r, sorted_keys, n, &cell_buf)
+        let sorted_keys = pairs.sorted(primary).0;
+        rec.pass(passes, cell_ranges, |r| {
+            self.ranges.record(r, sorted_keys, n, &cells)
         })?;
-        rec.submit_and_wait()?;
-
-        let stages = passes.times()?;
-        // Keep the sorted triangle ids; everything else of the build is released here.
-        let refs = if primary { pairs.vals } else { pairs.alt_vals };
-        let grid = GpuGrid {
+        rec.keep(counts);
+        rec.keep(sort_scratch);
+        Ok(TopLevel {
             params,
             params_buf,
-            cells: cell_buf,
-            refs,
-        };
-        let timings = BuildTimings {
-            gpu_total_ms: stages.iter().map(|s| s.ms).sum(),
-            stages,
-            host_ms: start.elapsed().as_secs_f64() * 1e3,
+            cells,
+            pairs,
+            primary,
+            recorder: rec,
             scratch_bytes,
-        };
-        Ok((grid, timings))
+        })
     }
 }

@@ -25,23 +25,19 @@ pub struct GridStats {
     pub refs_per_triangle: f64,
 }
 
-impl Grid {
-    pub fn cell(&self, id: usize) -> &[u32] {
-        let [s, e] = self.cells[id];
-        &self.refs[s as usize..e as usize]
-    }
-
-    pub fn stats(&self, triangles: usize) -> GridStats {
+impl GridStats {
+    /// Occupancy of `cells` (`[start, end)` ranges) holding `refs` references in all.
+    pub fn of(cells: &[[u32; 2]], refs: usize, triangles: usize) -> GridStats {
         let mut empty = 0u64;
         let mut max = 0u32;
-        for &[s, e] in &self.cells {
+        for &[s, e] in cells {
             let n = e - s;
             if n == 0 {
                 empty += 1;
             }
             max = max.max(n);
         }
-        let cells = self.cells.len() as u64;
+        let cells = cells.len() as u64;
         let nonempty = cells - empty;
         GridStats {
             empty_cells: empty,
@@ -52,12 +48,23 @@ impl Grid {
             },
             max_per_cell: max,
             mean_per_nonempty_cell: if nonempty > 0 {
-                self.refs.len() as f64 / nonempty as f64
+                refs as f64 / nonempty as f64
             } else {
                 0.0
             },
-            refs_per_triangle: self.refs.len() as f64 / triangles.max(1) as f64,
+            refs_per_triangle: refs as f64 / triangles.max(1) as f64,
         }
+    }
+}
+
+impl Grid {
+    pub fn cell(&self, id: usize) -> &[u32] {
+        let [s, e] = self.cells[id];
+        &self.refs[s as usize..e as usize]
+    }
+
+    pub fn stats(&self, triangles: usize) -> GridStats {
+        GridStats::of(&self.cells, self.refs.len(), triangles)
     }
 
     /// Bytes of the structure traversal reads: cell ranges, sorted references, parameters.

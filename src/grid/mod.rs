@@ -1,3 +1,4 @@
+//! Grid construction (the two-level grid, whose top level is a uniform grid, is in `two_level/`).
 //! Uniform grid construction: the six GPU stages of the paper (`build.rs` reads as the six stage
 //! calls; the stages of its own are in `stages/`, the scan and radix sort are `prims`) and a plain
 //! CPU build that is their reference.
@@ -6,6 +7,7 @@ mod build;
 mod cpu;
 mod params;
 pub mod stages;
+pub mod two_level;
 
 /// The generic primitives the build uses, re-exported where the build's users look for them.
 pub use crate::prims::{sort_bits, Scanner, Sorter};

@@ -3,8 +3,8 @@
 //! reference, and every figure gathered in one report.
 
 use super::shade;
-use crate::backend::gpu_grid::GpuGridBackend;
-use crate::backend::{Backend, BackendOptions, BuildReport, Gpu};
+use crate::backend::gpu_grid::{Built, GpuGridBackend};
+use crate::backend::{Backend, BackendOptions, BuildReport, Gpu, Structure};
 use crate::grid::GridStats;
 use crate::measure::stats::{median, stage_stats, total_stat, StageStat, Stat};
 use crate::measure::{sample_accuracy, Accuracy};
@@ -49,13 +49,24 @@ pub struct FrameReport {
     pub vertices: usize,
     pub load_ms: f64,
     pub runs: usize,
+    pub structure: Structure,
+    /// The (top-level) grid's density.
     pub density: f32,
+    /// The two-level grid's leaf density (0 for the uniform grid).
+    pub leaf_density: f32,
+    /// Resolution of the grid (of the top level of the two-level grid).
     pub grid_resolution: [u32; 3],
     pub cells: u64,
     pub cells_capped: bool,
+    /// Cell/triangle references of the grid (of its top level).
     pub references: u64,
     pub references_per_triangle: f64,
+    /// Leaf cells and leaf references of the two-level grid (0 for the uniform grid).
+    pub leaf_cells: u64,
+    pub leaf_references: u64,
+    /// Bytes traversal reads.
     pub structure_bytes: u64,
+    pub structure_bytes_per_triangle: f64,
     pub build_scratch_bytes: u64,
     pub build_stages: Vec<StageStat>,
     pub build: Stat,
@@ -80,21 +91,37 @@ fn report(
     builds: &[BuildReport],
     o: &FrameOptions,
 ) -> FrameReport {
-    let p = b.grid().params;
+    let p = b.built().accel().params();
     let tris = scene.triangle_count();
+    let (leaf_cells, leaf_references) = match b.built() {
+        Built::Uniform(_) => (0, 0),
+        Built::TwoLevel(g) => (g.level2.leaf_cells(), g.level2.leaf_refs()),
+    };
+    let bytes = b.built().memory_bytes();
     FrameReport {
         scene: scene.name.clone(),
         triangles: tris,
         vertices: scene.positions.len(),
         load_ms: 0.0,
         runs: builds.len(),
-        density: o.backend.density,
+        structure: b.structure(),
+        density: match b.structure() {
+            Structure::Uniform => o.backend.density,
+            Structure::TwoLevel => o.backend.top_density,
+        },
+        leaf_density: match b.structure() {
+            Structure::Uniform => 0.0,
+            Structure::TwoLevel => o.backend.leaf_density,
+        },
         grid_resolution: [p.res[0], p.res[1], p.res[2]],
         cells: p.cells(),
         cells_capped: p.clamped(),
         references: p.total_refs(),
         references_per_triangle: p.total_refs() as f64 / tris.max(1) as f64,
-        structure_bytes: b.grid().memory_bytes(),
+        leaf_cells,
+        leaf_references,
+        structure_bytes: bytes,
+        structure_bytes_per_triangle: bytes as f64 / tris.max(1) as f64,
         build_scratch_bytes: builds.iter().map(|r| r.scratch_bytes).max().unwrap_or(0),
         build_stages: stage_stats(builds),
         build: total_stat(builds),
@@ -110,7 +137,11 @@ pub fn build_only(gpu: &Gpu, scene: &Scene, o: &FrameOptions) -> Result<FrameRep
     let mut b = GpuGridBackend::new(gpu, scene, &o.backend)?;
     let builds = builds(&mut b, o.runs)?;
     let mut r = report(&b, scene, &builds, o);
-    r.stats = Some(b.grid().download(&gpu.ctx)?.stats(scene.triangle_count()));
+    let tris = scene.triangle_count();
+    r.stats = Some(match b.built() {
+        Built::Uniform(g) => g.download(&gpu.ctx)?.stats(tris),
+        Built::TwoLevel(g) => g.download(&gpu.ctx)?.stats(tris),
+    });
     b.finish()?;
     Ok(r)
 }
@@ -198,13 +229,18 @@ mod tests {
             vertices: 3,
             load_ms: 0.0,
             runs: 1,
+            structure: Structure::Uniform,
             density: 5.0,
+            leaf_density: 0.0,
             grid_resolution: [1, 1, 1],
             cells: 1,
             cells_capped: false,
             references: 1,
             references_per_triangle: 1.0,
+            leaf_cells: 0,
+            leaf_references: 0,
             structure_bytes: 1,
+            structure_bytes_per_triangle: 1.0,
             build_scratch_bytes: 0,
             build_stages: Vec::new(),
             build: Stat::default(),

@@ -1,10 +1,12 @@
 //! The traversal kernel written again in Rust with the same f32 operations: slab test, origin moved
 //! to the grid entry, 3D-DDA with exit distances recomputed from integer cells, the same
-//! intersectors and the same acceptance rule. Multi-threaded over rays with rayon.
+//! intersectors and the same acceptance rule, over the uniform grid and over the two-level grid.
+//! Multi-threaded over rays with rayon.
 
 use super::intersect::{intersect, Intersector, RaySetup};
 use super::{Hit, Ray};
-use crate::grid::Grid;
+use crate::grid::two_level::{leaf, TwoLevelGrid};
+use crate::grid::{Grid, GridParams};
 use crate::scene::Scene;
 use glam::{BVec3, IVec3, Vec3};
 use rayon::prelude::*;
@@ -17,7 +19,7 @@ pub struct Query {
     pub any_hit: bool,
 }
 
-fn exit_planes(g: &crate::grid::GridParams, o: Vec3, inv_d: Vec3, c: IVec3, step: IVec3) -> Vec3 {
+fn exit_planes(g: &GridParams, o: Vec3, inv_d: Vec3, c: IVec3, step: IVec3) -> Vec3 {
     let up = IVec3::new(
         (step.x > 0) as i32,
         (step.y > 0) as i32,
@@ -63,32 +65,40 @@ fn moved_origin(o: Vec3, d: Vec3, s: f32) -> Vec3 {
     Vec3::new(m(0), m(1), m(2))
 }
 
-pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
-    let mut h = Hit::NONE;
-    let g = &grid.params;
+/// A ray moved to its entry into the grid box, with everything the walk needs.
+struct Entry {
+    o: Vec3,
+    d: Vec3,
+    inv_d: Vec3,
+    setup: RaySetup,
+    /// The query interval relative to `o`.
+    lo: f32,
+    hi: f32,
+    t_start: f32,
+    t_end: f32,
+    /// What to add to a hit's t (the distance the origin moved).
+    shift: f32,
+}
+
+/// Slab test, origin moved to the entry point and re-clipped, moved again while still far (see
+/// `trace` in the shader).
+fn enter(g: &GridParams, r: &Ray) -> Option<Entry> {
     if !r.is_valid() {
-        return h;
+        return None;
     }
     let o_in = Vec3::from(r.origin);
     let d = Vec3::from(r.dir);
     let (bmin, bmax) = (g.lo(), g.hi());
     let inv_d = Vec3::ONE / d;
-    let Some((t0, _)) = clip(bmin, bmax, o_in, d, inv_d, (r.tmin, r.tmax)) else {
-        return h;
-    };
-    let shift = t0.max(0.0);
-    let o = if shift > 0.0 {
+    let (t0, _) = clip(bmin, bmax, o_in, d, inv_d, (r.tmin, r.tmax))?;
+    let mut shift = t0.max(0.0);
+    let mut o = if shift > 0.0 {
         moved_origin(o_in, d, shift)
     } else {
         o_in
     };
     let (mut lo, mut hi) = (r.tmin - shift, r.tmax - shift);
-    // Clipped again from the moved origin, and moved again while still far (see the shader).
-    let Some((mut t_start, mut t_end)) = clip(bmin, bmax, o, d, inv_d, (lo, hi)) else {
-        return h;
-    };
-    let mut o = o;
-    let mut shift = shift;
+    let (mut t_start, mut t_end) = clip(bmin, bmax, o, d, inv_d, (lo, hi))?;
     let extent = (bmax - bmin).max_element();
     let dmax = d.abs().max_element();
     for _ in 0..6 {
@@ -99,65 +109,208 @@ pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
         shift += t_start;
         lo -= t_start;
         hi -= t_start;
-        let Some(t) = clip(bmin, bmax, o, d, inv_d, (lo, hi)) else {
-            return h;
-        };
-        (t_start, t_end) = t;
+        (t_start, t_end) = clip(bmin, bmax, o, d, inv_d, (lo, hi))?;
     }
-    let setup = RaySetup::new(d);
-    let res = g.res().as_ivec3();
-    let p = o + t_start * d;
-    // Clamped as floats, as on the GPU.
-    let mut c = ((p - bmin) * g.inv_cell_size())
-        .floor()
-        .clamp(Vec3::ZERO, (res - IVec3::ONE).as_vec3())
-        .as_ivec3();
-    let step = IVec3::new(
+    Some(Entry {
+        o,
+        d,
+        inv_d,
+        setup: RaySetup::new(d),
+        lo,
+        hi,
+        t_start,
+        t_end,
+        shift,
+    })
+}
+
+fn step_of(d: Vec3) -> IVec3 {
+    IVec3::new(
         (d.x > 0.0) as i32 - (d.x < 0.0) as i32,
         (d.y > 0.0) as i32 - (d.y < 0.0) as i32,
         (d.z > 0.0) as i32 - (d.z < 0.0) as i32,
-    );
-    let mut next = exit_planes(g, o, inv_d, c, step);
-    let max_steps = (res.x + res.y + res.z) as u32 + 2;
-    for _ in 0..max_steps {
-        let t_exit = next.x.min(next.y).min(next.z.min(t_end));
-        for &tri in grid.cell(g.cell_id(c) as usize) {
-            let [v0, v1, v2] = scene.triangle(tri as usize);
-            if let Some((t, u, v)) = intersect(q.intersector, o, d, &setup, v0, v1, v2) {
-                if t.is_finite() && t >= lo && t <= hi && (t < h.t || (t == h.t && tri < h.id)) {
-                    h = Hit { t, id: tri, u, v };
-                }
-            }
-        }
-        let a = if next.x <= next.y {
-            if next.x <= next.z {
-                0
-            } else {
-                2
-            }
-        } else if next.y <= next.z {
-            1
+    )
+}
+
+/// The axis whose cell plane comes first (ties: x, then y, then z).
+fn first_plane(next: Vec3) -> usize {
+    if next.x <= next.y {
+        if next.x <= next.z {
+            0
         } else {
             2
-        };
+        }
+    } else if next.y <= next.z {
+        1
+    } else {
+        2
+    }
+}
+
+/// Tests a cell's triangles; whether the walk may stop (any hit, or a hit by `t_exit`).
+fn test_cell(scene: &Scene, tris: &[u32], e: &Entry, q: Query, t_exit: f32, h: &mut Hit) -> bool {
+    for &tri in tris {
+        let [v0, v1, v2] = scene.triangle(tri as usize);
+        if let Some((t, u, v)) = intersect(q.intersector, e.o, e.d, &e.setup, v0, v1, v2) {
+            if t.is_finite() && t >= e.lo && t <= e.hi && (t < h.t || (t == h.t && tri < h.id)) {
+                *h = Hit { t, id: tri, u, v };
+            }
+        }
+    }
+    if q.any_hit {
+        h.is_hit()
+    } else {
+        h.t <= t_exit
+    }
+}
+
+/// The top-level 3D-DDA; `cell` handles one cell over [t_in, t_exit] and says whether the hit is
+/// final.
+fn walk(g: &GridParams, e: &Entry, mut cell: impl FnMut(IVec3, f32, f32) -> bool) {
+    let res = g.res().as_ivec3();
+    let p = e.o + e.t_start * e.d;
+    // Clamped as floats, as on the GPU.
+    let mut c = ((p - g.lo()) * g.inv_cell_size())
+        .floor()
+        .clamp(Vec3::ZERO, (res - IVec3::ONE).as_vec3())
+        .as_ivec3();
+    let step = step_of(e.d);
+    let mut next = exit_planes(g, e.o, e.inv_d, c, step);
+    let max_steps = (res.x + res.y + res.z) as u32 + 2;
+    let mut t_in = e.t_start;
+    for _ in 0..max_steps {
+        let t_exit = next.x.min(next.y).min(next.z.min(e.t_end));
+        let found = cell(c, t_in, t_exit);
+        let a = first_plane(next);
         let mut nc = c;
         nc[a] += step[a];
         let leaves = nc[a] < 0 || nc[a] >= res[a];
-        let found = if q.any_hit { h.is_hit() } else { h.t <= t_exit };
-        if found || t_exit >= t_end || leaves {
+        if found || t_exit >= e.t_end || leaves {
             break;
         }
         c = nc;
-        next[a] = exit_planes(g, o, inv_d, c, step)[a];
+        t_in = t_exit;
+        next[a] = exit_planes(g, e.o, e.inv_d, c, step)[a];
     }
+}
+
+fn finish(mut h: Hit, e: &Entry) -> Hit {
     if h.is_hit() {
-        h.t += shift;
+        h.t += e.shift;
     }
     h
 }
 
+pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
+    let g = &grid.params;
+    let Some(e) = enter(g, r) else {
+        return Hit::NONE;
+    };
+    let mut h = Hit::NONE;
+    walk(g, &e, |c, _, t_exit| {
+        test_cell(scene, grid.cell(g.cell_id(c) as usize), &e, q, t_exit, &mut h)
+    });
+    finish(h, &e)
+}
+
+/// Mirror of `walk_leaves` in the shader: the leaf grid of top cell `c` over [t_in, t_out].
+#[allow(clippy::too_many_arguments)]
+fn walk_leaves(
+    scene: &Scene,
+    grid: &TwoLevelGrid,
+    c: IVec3,
+    e: &Entry,
+    q: Query,
+    t_in: f32,
+    t_out: f32,
+    h: &mut Hit,
+) -> bool {
+    let g = &grid.params;
+    let cid = g.cell_id(c) as usize;
+    let r = leaf::unpack(grid.leaf_res[cid]);
+    if r.x == 0 {
+        return false;
+    }
+    let res = r.as_ivec3();
+    let begin = grid.leaf_begin[cid];
+    let clo = leaf::top_cell_lo(g, c.as_uvec3());
+    let rf = r.as_vec3();
+    let linv = rf * g.inv_cell_size();
+    let lsize = g.cell_size() / rf;
+    let p = e.o + t_in * e.d;
+    let mut lc = ((p - clo) * linv)
+        .floor()
+        .clamp(Vec3::ZERO, (res - IVec3::ONE).as_vec3())
+        .as_ivec3();
+    let step = step_of(e.d);
+    let up = IVec3::new(
+        (step.x > 0) as i32,
+        (step.y > 0) as i32,
+        (step.z > 0) as i32,
+    );
+    let plane_t = |lc: IVec3| {
+        let t = (clo + (lc + up).as_vec3() * lsize - e.o) * e.inv_d;
+        Vec3::select(
+            BVec3::new(step.x == 0, step.y == 0, step.z == 0),
+            Vec3::INFINITY,
+            t,
+        )
+    };
+    let mut next = plane_t(lc);
+    for _ in 0..(r.x + r.y + r.z + 2) {
+        let t_exit = next.x.min(next.y).min(next.z.min(t_out));
+        let id = begin + (lc.z as u32 * r.y + lc.y as u32) * r.x + lc.x as u32;
+        if test_cell(scene, grid.leaf(id as usize), e, q, t_exit, h) {
+            return true;
+        }
+        let a = first_plane(next);
+        lc[a] += step[a];
+        if t_exit >= t_out || lc[a] < 0 || lc[a] >= res[a] {
+            break;
+        }
+        next[a] = plane_t(lc)[a];
+    }
+    false
+}
+
+/// The two-level traversal: the top-level walk with a leaf-level walk in every non-empty cell.
+pub fn trace_cpu_two_level(scene: &Scene, grid: &TwoLevelGrid, r: &Ray, q: Query) -> Hit {
+    let g = &grid.params;
+    let Some(e) = enter(g, r) else {
+        return Hit::NONE;
+    };
+    let mut h = Hit::NONE;
+    walk(g, &e, |c, t_in, t_exit| {
+        walk_leaves(scene, grid, c, &e, q, t_in, t_exit, &mut h)
+            || if q.any_hit {
+                h.is_hit()
+            } else {
+                h.t <= t_exit
+            }
+    });
+    finish(h, &e)
+}
+
+/// Any of gridray's CPU structures.
+#[derive(Clone, Copy)]
+pub enum CpuStructure<'a> {
+    Uniform(&'a Grid),
+    TwoLevel(&'a TwoLevelGrid),
+}
+
+pub fn trace_cpu_structure(scene: &Scene, s: CpuStructure, r: &Ray, q: Query) -> Hit {
+    match s {
+        CpuStructure::Uniform(g) => trace_cpu(scene, g, r, q),
+        CpuStructure::TwoLevel(g) => trace_cpu_two_level(scene, g, r, q),
+    }
+}
+
 pub fn trace_cpu_all(scene: &Scene, grid: &Grid, rays: &[Ray], q: Query) -> Vec<Hit> {
+    trace_cpu_structure_all(scene, CpuStructure::Uniform(grid), rays, q)
+}
+
+pub fn trace_cpu_structure_all(scene: &Scene, s: CpuStructure, rays: &[Ray], q: Query) -> Vec<Hit> {
     rays.par_iter()
-        .map(|r| trace_cpu(scene, grid, r, q))
+        .map(|r| trace_cpu_structure(scene, s, r, q))
         .collect()
 }

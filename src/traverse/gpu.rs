@@ -3,7 +3,8 @@
 //! one atomic per subgroup.
 
 use super::{Hit, Intersector, Ray};
-use crate::grid::{GpuGrid, GpuScene};
+use crate::grid::two_level::GpuTwoLevel;
+use crate::grid::{GpuGrid, GpuScene, GridParams};
 use crate::scene::Camera;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind};
@@ -57,6 +58,50 @@ pub struct TraceResult {
     pub cut_rays: usize,
 }
 
+/// A GPU structure the traversal kernels walk, borrowed for a launch.
+#[derive(Clone, Copy)]
+pub enum Accel<'a> {
+    Uniform(&'a GpuGrid),
+    TwoLevel(&'a GpuTwoLevel),
+}
+
+impl<'a> From<&'a GpuGrid> for Accel<'a> {
+    fn from(g: &'a GpuGrid) -> Self {
+        Accel::Uniform(g)
+    }
+}
+
+impl<'a> From<&'a GpuTwoLevel> for Accel<'a> {
+    fn from(g: &'a GpuTwoLevel) -> Self {
+        Accel::TwoLevel(g)
+    }
+}
+
+impl<'a> Accel<'a> {
+    /// Bindings 0 and 1 of the kernel: the parameter block and the top-level cells.
+    fn bindings(self) -> [&'a Buffer; 2] {
+        match self {
+            Accel::Uniform(g) => [&g.params_buf, &g.cells],
+            Accel::TwoLevel(g) => [&g.params_buf, &g.leaf_res],
+        }
+    }
+    fn refs(self) -> &'a Buffer {
+        match self {
+            Accel::Uniform(g) => &g.refs,
+            Accel::TwoLevel(g) => &g.refs,
+        }
+    }
+    fn two_level(self) -> bool {
+        matches!(self, Accel::TwoLevel(_))
+    }
+    pub fn params(self) -> GridParams {
+        match self {
+            Accel::Uniform(g) => g.params,
+            Accel::TwoLevel(g) => g.params,
+        }
+    }
+}
+
 /// The id a ray stopped at the loop budget comes back with (`CUT_ID` in the shader).
 const CUT: u32 = u32::MAX - 2;
 
@@ -88,7 +133,7 @@ fn job_rays(job: &TraceJob<'_>) -> Vec<Ray> {
 fn finish_cut(
     ctx: &Context,
     scene: &GpuScene,
-    grid: &GpuGrid,
+    grid: Accel<'_>,
     job: &TraceJob<'_>,
     opts: &TraceOptions,
     hits: &mut [Hit],
@@ -103,14 +148,19 @@ fn finish_cut(
         indices: ctx.read_pod(&scene.indices)?,
         ..Default::default()
     };
-    let cpu_grid = grid.download(ctx)?;
     let rays = job_rays(job);
     let q = super::Query {
         intersector: opts.intersector,
         any_hit: opts.any_hit,
     };
-    for &i in &cut {
-        hits[i] = super::trace_cpu(&cpu_scene, &cpu_grid, &rays[i], q);
+    let finish = |hits: &mut [Hit], s: super::CpuStructure| {
+        for &i in &cut {
+            hits[i] = super::trace_cpu_structure(&cpu_scene, s, &rays[i], q);
+        }
+    };
+    match grid {
+        Accel::Uniform(g) => finish(hits, super::CpuStructure::Uniform(&g.download(ctx)?)),
+        Accel::TwoLevel(g) => finish(hits, super::CpuStructure::TwoLevel(&g.download(ctx)?)),
     }
     Ok(cut.len())
 }
@@ -137,7 +187,7 @@ struct Push {
     refs: [u32; 2],
 }
 
-type KernelKey = (u32, TraceMode, [u32; 2], Option<u32>, Intersector, bool);
+type KernelKey = (bool, u32, TraceMode, [u32; 2], Option<u32>, Intersector, bool);
 
 /// Traversal kernels, created on first use per variant and kept.
 #[derive(Default)]
@@ -155,8 +205,15 @@ pub enum TraceJob<'a> {
 }
 
 impl Tracer {
-    fn kernel(&mut self, ctx: &Context, source: u32, opts: &TraceOptions) -> Result<&Kernel> {
+    fn kernel(
+        &mut self,
+        ctx: &Context,
+        two_level: bool,
+        source: u32,
+        opts: &TraceOptions,
+    ) -> Result<&Kernel> {
         let key = (
+            two_level,
             source,
             opts.mode,
             opts.workgroup,
@@ -166,10 +223,11 @@ impl Tracer {
         );
         if !self.kernels.contains_key(&key) {
             // The double-precision fallback of the watertight test where the device has it.
-            let spirv = if ctx.info.shader_float64 {
-                shaders::TRAVERSE_FP64
-            } else {
-                shaders::TRAVERSE
+            let spirv = match (two_level, ctx.info.shader_float64) {
+                (false, true) => shaders::TRAVERSE_FP64,
+                (false, false) => shaders::TRAVERSE,
+                (true, true) => shaders::TRAVERSE_TWO_LEVEL_FP64,
+                (true, false) => shaders::TRAVERSE_TWO_LEVEL,
             };
             let mut desc =
                 KernelDesc::new("traverse", spirv, 5, std::mem::size_of::<Push>() as u32)
@@ -186,16 +244,17 @@ impl Tracer {
         Ok(&self.kernels[&key])
     }
 
-    pub fn trace_camera(
+    pub fn trace_camera<'g>(
         &mut self,
         ctx: &Context,
         scene: &GpuScene,
-        grid: &GpuGrid,
+        grid: impl Into<Accel<'g>>,
         camera: &Camera,
         width: u32,
         height: u32,
         opts: &TraceOptions,
     ) -> Result<TraceResult> {
+        let grid = grid.into();
         // An image whose hits or rays exceed one storage binding is traced as batches of its
         // primary rays (exactly the rays the kernel makes), in as many launches as it needs.
         let per_launch = (ctx.max_binding_bytes() / 32).max(1);
@@ -229,25 +288,26 @@ impl Tracer {
         )
     }
 
-    pub fn trace_rays(
+    pub fn trace_rays<'g>(
         &mut self,
         ctx: &Context,
         scene: &GpuScene,
-        grid: &GpuGrid,
+        grid: impl Into<Accel<'g>>,
         rays: &[Ray],
         opts: &TraceOptions,
     ) -> Result<TraceResult> {
         self.trace(ctx, scene, grid, TraceJob::Rays(rays), opts)
     }
 
-    pub fn trace(
+    pub fn trace<'g>(
         &mut self,
         ctx: &Context,
         scene: &GpuScene,
-        grid: &GpuGrid,
+        grid: impl Into<Accel<'g>>,
         job: TraceJob,
         opts: &TraceOptions,
     ) -> Result<TraceResult> {
+        let grid = grid.into();
         let start = Instant::now();
         let (source, count, mut push, rays_buf) = job_push(ctx, scene, grid, &job)?;
         if count == 0 {
@@ -266,14 +326,15 @@ impl Tracer {
         let work = ctx.buffer("ray counter", 4, MemoryKind::Device)?;
         let readback = ctx.buffer("hits readback", count * 16, MemoryKind::Readback)?;
         let mut timer = ctx.pass_timer(1)?;
-        let kernel = self.kernel(ctx, source, opts)?;
+        let kernel = self.kernel(ctx, grid.two_level(), source, opts)?;
+        let [b0, b1] = grid.bindings();
         let mut rec = ctx.recorder()?;
         rec.fill(&work, 0);
         rec.barrier(&[&work]);
         rec.pass(&mut timer, "traverse", |r| {
             r.dispatch(
                 kernel,
-                &[&grid.params_buf, &grid.cells, &rays_buf, &hits_buf, &work],
+                &[b0, b1, &rays_buf, &hits_buf, &work],
                 bytemuck::bytes_of(&push),
                 groups,
             )?;
@@ -299,7 +360,7 @@ impl Tracer {
 fn job_push(
     ctx: &Context,
     scene: &GpuScene,
-    grid: &GpuGrid,
+    grid: Accel<'_>,
     job: &TraceJob<'_>,
 ) -> Result<(u32, u64, Push, Buffer)> {
     let mut push = Push {
@@ -317,7 +378,7 @@ fn job_push(
         _pad: 0,
         verts: scene.verts.shader_address(),
         indices: scene.indices.shader_address(),
-        refs: grid.refs.shader_address(),
+        refs: grid.refs().shader_address(),
     };
     Ok(match *job {
         TraceJob::Camera {

@@ -8,8 +8,11 @@ pub mod io;
 pub mod raygen;
 mod reference;
 
-pub use cpu::{trace_cpu, trace_cpu_all, Query};
-pub use gpu::{TraceJob, TraceMode, TraceOptions, TraceResult, Tracer};
+pub use cpu::{
+    trace_cpu, trace_cpu_all, trace_cpu_structure, trace_cpu_structure_all, trace_cpu_two_level,
+    CpuStructure, Query,
+};
+pub use gpu::{Accel, TraceJob, TraceMode, TraceOptions, TraceResult, Tracer};
 pub use intersect::{intersect, intersect_mt, intersect_watertight, Intersector, RaySetup};
 pub use reference::{
     all_hits_f64, brute_force_f64, intersect_f64, plane_crossing_f64, PlaneCrossing, RefHit,

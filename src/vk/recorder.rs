@@ -9,6 +9,9 @@ pub struct Recorder<'a> {
     pub(super) ctx: &'a Context,
     pub(super) cb: vk::CommandBuffer,
     submitted: bool,
+    /// Resources the recorded commands use, released once the submission has completed (or the
+    /// recording is dropped unsubmitted).
+    kept: Vec<Box<dyn std::any::Any>>,
 }
 
 impl Drop for Recorder<'_> {
@@ -42,6 +45,7 @@ impl Context {
             ctx: self,
             cb,
             submitted: false,
+            kept: Vec::new(),
         };
         // SAFETY: `cb` was just allocated and is in the initial state.
         unsafe {
@@ -351,6 +355,12 @@ impl Recorder<'_> {
         Ok(out)
     }
 
+    /// Keeps `resource` (buffers the recorded commands read or write) alive until the submission
+    /// has completed.
+    pub fn keep<T: 'static>(&mut self, resource: T) {
+        self.kept.push(Box::new(resource));
+    }
+
     pub fn submit_and_wait(mut self) -> Result<()> {
         let dev = self.dev().clone();
         let shared = &self.ctx.shared;
@@ -376,7 +386,11 @@ impl Recorder<'_> {
                 dev.free_command_buffers(shared.cmd_pool, &cbs);
             }
         }
-        // On failure the command buffer may still be in use; leak it rather than free it in flight.
+        // On failure the command buffer may still be in use; leak it (and what it uses) rather than
+        // free it in flight.
+        if result.is_err() {
+            std::mem::forget(std::mem::take(&mut self.kept));
+        }
         self.submitted = true;
         result
     }

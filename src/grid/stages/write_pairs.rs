@@ -30,6 +30,16 @@ pub struct Pairs {
 }
 
 impl Pairs {
+    /// The sorted keys and values: the first pair if the sort ended there (`primary`), else the
+    /// second.
+    pub fn sorted(&self, primary: bool) -> (&Buffer, &Buffer) {
+        if primary {
+            (&self.keys, &self.vals)
+        } else {
+            (&self.alt_keys, &self.alt_vals)
+        }
+    }
+
     pub fn bytes(&self) -> u64 {
         self.keys.size + self.vals.size + self.alt_keys.size + self.alt_vals.size
     }

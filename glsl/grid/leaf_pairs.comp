@@ -1,0 +1,54 @@
+#version 460
+// Two-level stage 3: the (leaf cell id, triangle id) pairs, one invocation per pair as in the top
+// level's write-pairs stage: invocation i finds its top-level reference by binary search over the
+// scanned leaf counts, then decodes its leaf cell from its rank in the reference's leaf range,
+// x fastest. Leaf cell ids are global: the top cell's first leaf cell plus the local id.
+#include "common.glsl"
+layout(local_size_x_id = 0) in;
+#include "leaf.glsl"
+layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
+layout(push_constant) uniform Push {
+    uvec2 verts;
+    uvec2 indices;
+    uvec2 top_keys;
+    uvec2 top_vals;
+    uvec2 leaf_res;
+    uvec2 offsets;   // scanned leaf counts, per top-level reference
+    uvec2 keys;
+    uvec2 vals;
+    uint top_refs;
+    uint refs;
+} pc;
+#include "scene.glsl"
+#define top_keys RoU32s(pc.top_keys).v
+#define top_vals RoU32s(pc.top_vals).v
+#define leaf_res RoU32s(pc.leaf_res).v
+#define offsets RoU32s(pc.offsets).v
+#define leaf_begin RoU32s(l2.leaf_begin).v
+#define keys U32s(pc.keys).v
+#define vals U32s(pc.vals).v
+
+void main() {
+    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    if (i >= pc.refs) return;
+    uint lo = 0u;
+    uint hi = pc.top_refs;
+    while (hi - lo > 1u) {
+        uint mid = (lo + hi) >> 1u;
+        if (offsets[mid] <= i) lo = mid; else hi = mid;
+    }
+    uint j = lo;
+    GridParams p = g;
+    uint cell = top_keys[j];
+    uint t = top_vals[j];
+    vec3 a, b, c;
+    load_triangle(t, a, b, c);
+    uvec3 r = unpack_leaf_res(leaf_res[cell]);
+    ivec3 cmin, cmax;
+    leaf_cell_range(p, top_cell_coord(p, cell), r, min(a, min(b, c)), max(a, max(b, c)), cmin, cmax);
+    uvec3 span = uvec3(cmax - cmin + 1);
+    uint rank = i - offsets[j];
+    uvec3 l = uvec3(cmin) + uvec3(rank % span.x, (rank / span.x) % span.y, rank / (span.x * span.y));
+    keys[i] = leaf_begin[cell] + (l.z * r.y + l.y) * r.x + l.x;
+    vals[i] = t;
+}

@@ -1,0 +1,77 @@
+//! Two-level stage 3: the (leaf cell, triangle) pairs, one invocation per pair
+//! (glsl/grid/leaf_pairs.comp), into `Pairs` sized exactly to the leaf reference total.
+
+use super::leaf_count::TopRefs;
+use super::Pairs;
+use crate::grid::GpuScene;
+use crate::shaders;
+use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+/// Matches `Push` in glsl/grid/leaf_pairs.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Push {
+    verts: [u32; 2],
+    indices: [u32; 2],
+    top_keys: [u32; 2],
+    top_vals: [u32; 2],
+    leaf_res: [u32; 2],
+    offsets: [u32; 2],
+    keys: [u32; 2],
+    vals: [u32; 2],
+    top_refs: u32,
+    refs: u32,
+}
+
+pub struct LeafPairs {
+    kernel: Kernel,
+    workgroup: u32,
+}
+
+impl LeafPairs {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        let desc = KernelDesc::new("leaf_pairs", shaders::LEAF_PAIRS, 1, size_of::<Push>() as u32)
+            .local(workgroup, 1);
+        Ok(LeafPairs {
+            kernel: ctx.kernel(&desc)?,
+            workgroup,
+        })
+    }
+
+    /// `offsets`: the scanned leaf counts per top-level reference; the parameter block must hold
+    /// the first leaf cell of every top cell's address.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record(
+        &self,
+        rec: &mut Recorder,
+        scene: &GpuScene,
+        params: &Buffer,
+        top: &TopRefs,
+        leaf_res: &Buffer,
+        offsets: &Buffer,
+        pairs: &Pairs,
+    ) -> Result<()> {
+        let push = Push {
+            verts: scene.verts.shader_address(),
+            indices: scene.indices.shader_address(),
+            top_keys: top.keys.shader_address(),
+            top_vals: top.vals.shader_address(),
+            leaf_res: leaf_res.shader_address(),
+            offsets: offsets.shader_address(),
+            keys: pairs.keys.shader_address(),
+            vals: pairs.vals.shader_address(),
+            top_refs: top.count,
+            refs: pairs.count,
+        };
+        rec.dispatch_linear(
+            &self.kernel,
+            &[params],
+            bytemuck::bytes_of(&push),
+            pairs.count.div_ceil(self.workgroup),
+        )?;
+        rec.barrier(&[&pairs.keys, &pairs.vals]);
+        Ok(())
+    }
+}

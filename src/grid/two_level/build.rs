@@ -1,0 +1,280 @@
+//! The two-level grid built on the GPU: the top level's six stages, then the leaf level's seven,
+//! each its own pipeline and named timed pass.
+//!
+//! Submission 1 (in the top level's build): bounds, count, scan; the host reads the top level's
+//! reference total. Submission 2: the top level's write pairs, sort and cell ranges, then leaf
+//! resolution, leaf cell scan, leaf count and leaf scan; the host reads the exact leaf cell and
+//! leaf reference totals. Submission 3: leaf write pairs, leaf sort, leaf cell ranges.
+
+use super::{Level2, PARAMS_BYTES};
+use crate::error::Error;
+use crate::grid::stages::{CellRanges, LeafCount, LeafPairs, LeafRes, TopRefs, WritePairs};
+use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams};
+use crate::prims::sort_bits;
+use crate::vk::{Buffer, Context, MemoryKind};
+use anyhow::{bail, Result};
+use std::time::Instant;
+
+/// The two-level build's stages in order, defined once.
+pub const STAGE_NAMES: [&str; 13] = [
+    "top bounds",
+    "top count",
+    "top scan",
+    "top write pairs",
+    "top sort",
+    "top cell ranges",
+    "leaf resolution",
+    "leaf cell scan",
+    "leaf count",
+    "leaf scan",
+    "leaf write pairs",
+    "leaf sort",
+    "leaf cell ranges",
+];
+const TOP: [&str; 6] = [
+    STAGE_NAMES[0],
+    STAGE_NAMES[1],
+    STAGE_NAMES[2],
+    STAGE_NAMES[3],
+    STAGE_NAMES[4],
+    STAGE_NAMES[5],
+];
+const LEAF_RES: &str = STAGE_NAMES[6];
+const LEAF_CELL_SCAN: &str = STAGE_NAMES[7];
+const LEAF_COUNT: &str = STAGE_NAMES[8];
+const LEAF_SCAN: &str = STAGE_NAMES[9];
+const LEAF_PAIRS: &str = STAGE_NAMES[10];
+const LEAF_SORT: &str = STAGE_NAMES[11];
+const LEAF_RANGES: &str = STAGE_NAMES[12];
+
+#[derive(Clone, Debug)]
+pub struct TwoLevelOptions {
+    /// The top level's build (its density is the top density).
+    pub top: BuildOptions,
+    /// Leaf cells per reference of a top cell.
+    pub leaf_density: f32,
+}
+
+/// The leaf level's own pipelines.
+pub struct LeafKernels {
+    res: LeafRes,
+    count: LeafCount,
+    pairs: LeafPairs,
+}
+
+impl LeafKernels {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        Ok(LeafKernels {
+            res: LeafRes::new(ctx, workgroup)?,
+            count: LeafCount::new(ctx, workgroup)?,
+            pairs: LeafPairs::new(ctx, workgroup)?,
+        })
+    }
+}
+
+/// The structure the two-level traversal kernel reads.
+pub struct GpuTwoLevel {
+    pub params: GridParams,
+    pub level2: Level2,
+    /// `GridParams` then `Level2`.
+    pub params_buf: Buffer,
+    /// Per top cell: packed leaf resolution (0: empty) and first leaf cell.
+    pub leaf_res: Buffer,
+    pub leaf_begin: Buffer,
+    /// Per leaf cell: `[start, end)` in `refs`.
+    pub leaves: Buffer,
+    pub refs: Buffer,
+    pub top_refs: u64,
+}
+
+impl GpuTwoLevel {
+    pub fn memory_bytes(&self) -> u64 {
+        PARAMS_BYTES
+            + self.params.cells() * 8
+            + self.level2.leaf_cells() * 8
+            + self.level2.leaf_refs() * 4
+    }
+
+    /// Copies the structure back (for tests and for finishing cut rays on the CPU mirror).
+    pub fn download(&self, ctx: &Context) -> Result<super::TwoLevelGrid> {
+        let leaves: Vec<u32> = ctx.read_pod(&self.leaves)?;
+        let cells = self.params.cells() as usize;
+        let leaf_cells = self.level2.leaf_cells() as usize;
+        let leaf_refs = self.level2.leaf_refs() as usize;
+        let mut g = super::TwoLevelGrid {
+            params: self.params,
+            leaf_density: self.level2.density[0],
+            leaf_res: ctx.read_pod(&self.leaf_res)?,
+            leaf_begin: ctx.read_pod(&self.leaf_begin)?,
+            leaves: leaves.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
+            refs: ctx.read_pod(&self.refs)?,
+            top_refs: self.top_refs,
+        };
+        // Buffers of zero elements are allocated at a minimum size: trim to the real lengths.
+        g.leaf_res.truncate(cells);
+        g.leaf_begin.truncate(cells);
+        g.leaves.truncate(leaf_cells);
+        g.refs.truncate(leaf_refs);
+        Ok(g)
+    }
+}
+
+fn over_limit(what: &str, total: u64) -> Error {
+    Error::OverBindingLimit {
+        what: format!("the two-level grid's {total} {what} (32-bit indices)"),
+        needed: total * 4,
+        limit: u32::MAX as u64 * 4,
+        advice: "; lower --leaf-density or --top-density".into(),
+    }
+}
+
+impl BuildKernels {
+    pub fn build_two_level(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &TwoLevelOptions,
+    ) -> Result<(GpuTwoLevel, BuildTimings)> {
+        let start = Instant::now();
+        if !(opts.leaf_density.is_finite() && opts.leaf_density > 0.0) {
+            bail!(
+                "leaf density must be a positive number, got {}",
+                opts.leaf_density
+            );
+        }
+        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32)?;
+        let l2_bytes = size_of::<Level2>() as u64;
+        let l2_at = size_of::<GridParams>() as u64;
+        let top = self.record_uniform(ctx, scene, &opts.top, &mut passes, &TOP, l2_bytes)?;
+        let crate::grid::build::TopLevel {
+            params,
+            params_buf,
+            cells: top_cells,
+            pairs: top_pairs,
+            primary: top_primary,
+            recorder: mut rec,
+            scratch_bytes: top_scratch,
+        } = top;
+        let cells = u32::try_from(params.cells())
+            .map_err(|_| over_limit("top cells", params.cells()))?;
+        let (keys, vals) = top_pairs.sorted(top_primary);
+        let top_refs = TopRefs {
+            keys,
+            vals,
+            count: top_pairs.count,
+        };
+        let leaf_res = ctx.buffer("leaf resolutions", cells as u64 * 4, MemoryKind::Device)?;
+        let leaf_begin = ctx.buffer("first leaf cells", cells as u64 * 4, MemoryKind::Device)?;
+        let leaf_counts = ctx.buffer(
+            "leaf counts per top reference",
+            top_refs.count as u64 * 4,
+            MemoryKind::Device,
+        )?;
+        let cell_scan = self.scanner.scratch(ctx, cells)?;
+        let ref_scan = self.scanner.scratch(ctx, top_refs.count)?;
+        let readback = ctx.buffer("leaf totals readback", l2_bytes, MemoryKind::Readback)?;
+        let mut level2 = Level2 {
+            leaf_begin: leaf_begin.shader_address(),
+            density: [opts.leaf_density, 0.0, 0.0, 0.0],
+            ..Default::default()
+        };
+
+        // Submission 2, after the top level's stages: leaf resolutions and counts, scanned.
+        rec.update(&params_buf, l2_at, bytemuck::bytes_of(&level2));
+        rec.barrier(&[&params_buf]);
+        rec.pass(&mut passes, LEAF_RES, |r| {
+            self.leaf
+                .res
+                .record(r, &params_buf, &top_cells, cells, &leaf_res, &leaf_begin)
+        })?;
+        rec.pass(&mut passes, LEAF_CELL_SCAN, |r| {
+            self.scanner.record(r, &leaf_begin, cells, &cell_scan)
+        })?;
+        rec.pass(&mut passes, LEAF_COUNT, |r| {
+            self.leaf.count.record(
+                r,
+                scene,
+                &params_buf,
+                &top_refs,
+                &leaf_res,
+                &leaf_counts,
+            )
+        })?;
+        rec.pass(&mut passes, LEAF_SCAN, |r| {
+            self.scanner
+                .record(r, &leaf_counts, top_refs.count, &ref_scan)
+        })?;
+        rec.copy(&params_buf, &readback, l2_at, 0, l2_bytes);
+        rec.host_barrier(&[&readback]);
+        rec.submit_and_wait()?;
+        let read: Level2 = bytemuck::pod_read_unaligned(readback.mapped()?);
+        level2.totals = read.totals;
+        drop((cell_scan, ref_scan));
+
+        let leaf_cells = level2.leaf_cells();
+        let total = level2.leaf_refs();
+        if leaf_cells > u32::MAX as u64 {
+            return Err(over_limit("leaf cells", leaf_cells).into());
+        }
+        if total > u32::MAX as u64 {
+            return Err(over_limit("leaf references", total).into());
+        }
+        let n = total as u32;
+        let pairs = WritePairs::output(ctx, n)?;
+        let leaves = CellRanges::output(ctx, leaf_cells)?;
+        let sort_scratch = self.sorter.scratch(ctx, &self.scanner, n)?;
+        level2.leaf_cells = leaves.shader_address();
+        let scratch_bytes = top_scratch
+            + leaf_counts.size
+            + pairs.bytes()
+            + sort_scratch.bytes()
+            + top_cells.size;
+
+        // Submission 3: leaf pairs, sorted, and the leaf cells' ranges.
+        let mut rec = ctx.recorder()?;
+        rec.update(&params_buf, l2_at, bytemuck::bytes_of(&level2));
+        rec.barrier(&[&params_buf]);
+        rec.pass(&mut passes, LEAF_PAIRS, |r| {
+            self.leaf.pairs.record(
+                r,
+                scene,
+                &params_buf,
+                &top_refs,
+                &leaf_res,
+                &leaf_counts,
+                &pairs,
+            )
+        })?;
+        let primary = rec.pass(&mut passes, LEAF_SORT, |r| {
+            self.sorter.record(
+                r,
+                &self.scanner,
+                &sort_scratch,
+                &pairs.keys,
+                &pairs.vals,
+                &pairs.alt_keys,
+                &pairs.alt_vals,
+                n,
+                sort_bits(leaf_cells),
+            )
+        })?;
+        let sorted_keys = pairs.sorted(primary).0;
+        rec.pass(&mut passes, LEAF_RANGES, |r| {
+            self.ranges.record(r, sorted_keys, n, &leaves)
+        })?;
+        rec.submit_and_wait()?;
+        let stages = passes.times()?;
+        let refs = if primary { pairs.vals } else { pairs.alt_vals };
+        let grid = GpuTwoLevel {
+            params,
+            level2,
+            params_buf,
+            leaf_res,
+            leaf_begin,
+            leaves,
+            refs,
+            top_refs: top_refs.count as u64,
+        };
+        Ok((grid, BuildTimings::new(stages, start, scratch_bytes)))
+    }
+}

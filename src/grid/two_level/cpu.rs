@@ -1,0 +1,106 @@
+//! The two-level grid built on the CPU, step for step as on the GPU (leaf resolution per top cell,
+//! leaf counts per top-level reference, pairs, stable sort by leaf cell, leaf ranges), parallel
+//! over top cells. It is the reference the GPU build is tested against and the structure the CPU
+//! mirror of the traversal walks.
+
+use super::leaf::{leaf_cell_range, leaf_resolution, pack, top_cell_coord, unpack};
+use crate::grid::{Grid, GridParams};
+use crate::scene::Scene;
+use rayon::prelude::*;
+
+/// A two-level grid: the top level's parameters, and per top cell its leaf resolution (packed,
+/// 0 for an empty cell) and first leaf cell; per leaf cell its `[start, end)` in `refs`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TwoLevelGrid {
+    pub params: GridParams,
+    pub leaf_density: f32,
+    pub leaf_res: Vec<u32>,
+    pub leaf_begin: Vec<u32>,
+    pub leaves: Vec<[u32; 2]>,
+    pub refs: Vec<u32>,
+    /// References of the top level (built and then dropped; kept for statistics).
+    pub top_refs: u64,
+}
+
+impl TwoLevelGrid {
+    pub fn leaf(&self, id: usize) -> &[u32] {
+        let [s, e] = self.leaves[id];
+        &self.refs[s as usize..e as usize]
+    }
+
+    /// Occupancy of the leaf cells.
+    pub fn stats(&self, triangles: usize) -> crate::grid::GridStats {
+        crate::grid::GridStats::of(&self.leaves, self.refs.len(), triangles)
+    }
+
+    /// Bytes traversal reads: top cells (resolution and first leaf), leaf ranges, references and
+    /// the parameter block.
+    pub fn memory_bytes(&self) -> u64 {
+        (self.leaf_res.len() * 8 + self.leaves.len() * 8 + self.refs.len() * 4) as u64
+            + super::PARAMS_BYTES
+    }
+}
+
+/// Builds the leaf level over a finished top-level grid.
+pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoLevelGrid {
+    let g = &top.params;
+    let cells = top.cells.len();
+    let leaf_res: Vec<u32> = (0..cells)
+        .into_par_iter()
+        .map(|c| pack(leaf_resolution(g, top.cell(c).len() as u32, leaf_density)))
+        .collect();
+    let mut leaf_begin = Vec::with_capacity(cells);
+    let mut total = 0u64;
+    for &p in &leaf_res {
+        leaf_begin.push(total as u32);
+        let r = unpack(p);
+        total += r.x as u64 * r.y as u64 * r.z as u64;
+    }
+    // Per top cell, its pairs in triangle order, each triangle's leaves x fastest, then sorted
+    // stably by leaf cell: the order the GPU's pairs and stable radix sort give.
+    let per_cell: Vec<Vec<(u32, u32)>> = (0..cells)
+        .into_par_iter()
+        .map(|c| {
+            let r = unpack(leaf_res[c]);
+            let coord = top_cell_coord(g, c as u32);
+            let mut pairs = Vec::new();
+            for &t in top.cell(c) {
+                let tri = scene.triangle(t as usize);
+                let tlo = tri[0].min(tri[1].min(tri[2]));
+                let thi = tri[0].max(tri[1].max(tri[2]));
+                let (lo, hi) = leaf_cell_range(g, coord, r, tlo, thi);
+                for z in lo.z..=hi.z {
+                    for y in lo.y..=hi.y {
+                        for x in lo.x..=hi.x {
+                            let local = (z as u32 * r.y + y as u32) * r.x + x as u32;
+                            pairs.push((leaf_begin[c] + local, t));
+                        }
+                    }
+                }
+            }
+            pairs.sort_by_key(|p| p.0);
+            pairs
+        })
+        .collect();
+    let mut leaves = vec![[0u32; 2]; total as usize];
+    let mut refs = Vec::with_capacity(per_cell.iter().map(Vec::len).sum());
+    for pairs in per_cell {
+        for (i, &(k, t)) in pairs.iter().enumerate() {
+            let at = refs.len() as u32;
+            if i == 0 || pairs[i - 1].0 != k {
+                leaves[k as usize][0] = at;
+            }
+            leaves[k as usize][1] = at + 1;
+            refs.push(t);
+        }
+    }
+    TwoLevelGrid {
+        params: *g,
+        leaf_density,
+        leaf_res,
+        leaf_begin,
+        leaves,
+        refs,
+        top_refs: top.refs.len() as u64,
+    }
+}

@@ -1,0 +1,46 @@
+//! The two-level grid (Kalojanov, Billeter and Slusallek 2011): a coarse uniform top level built
+//! by the paper's six stages, then per top cell a uniform leaf grid whose resolution follows the
+//! cell's own triangle count, built by the same count / scan / write pairs / sort / ranges pipeline
+//! over the top level's references. Dense regions get fine cells and empty space stays coarse,
+//! which is what the uniform grid cannot do on uneven scenes.
+
+mod build;
+mod cpu;
+pub mod leaf;
+
+pub use build::{GpuTwoLevel, LeafKernels, TwoLevelOptions, STAGE_NAMES};
+pub use cpu::{build_two_level_cpu, TwoLevelGrid};
+
+use crate::grid::GridParams;
+use bytemuck::{Pod, Zeroable};
+
+/// What the two-level grid keeps after the top level's `GridParams` in its parameter buffer
+/// (mirror of `struct Level2` in glsl/common.glsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct Level2 {
+    pub leaf_begin: [u32; 2],
+    pub leaf_cells: [u32; 2],
+    /// Leaf cells (low, high word), leaf references (low, high word).
+    pub totals: [u32; 4],
+    /// x: leaf density.
+    pub density: [f32; 4],
+}
+
+impl Level2 {
+    pub fn leaf_cells(&self) -> u64 {
+        self.totals[0] as u64 | ((self.totals[1] as u64) << 32)
+    }
+    pub fn leaf_refs(&self) -> u64 {
+        self.totals[2] as u64 | ((self.totals[3] as u64) << 32)
+    }
+}
+
+/// Bytes of the two-level parameter block.
+pub const PARAMS_BYTES: u64 = (size_of::<GridParams>() + size_of::<Level2>()) as u64;
+
+/// Default top-level density (cells per triangle): coarse, so that each top cell holds enough
+/// triangles for its own leaf resolution to matter.
+pub const DEFAULT_TOP_DENSITY: f32 = 0.12;
+/// Default leaf density (leaf cells per reference of a top cell).
+pub const DEFAULT_LEAF_DENSITY: f32 = 2.4;
