@@ -57,7 +57,14 @@ impl<'a> GpuGridBackend<'a> {
             intersector: opts.intersector,
             ..opts.trace.clone()
         };
-        let (built, report) = build_on(gpu, &gs, opts.structure, &build, opts.leaf_density)?;
+        let (built, report) = build_on(
+            &gpu.ctx,
+            &gpu.kernels,
+            &gs,
+            opts.structure,
+            &build,
+            opts.leaf_density,
+        )?;
         Ok(GpuGridBackend {
             gpu,
             scene: gs,
@@ -95,14 +102,36 @@ impl<'a> GpuGridBackend<'a> {
         width: u32,
         height: u32,
     ) -> Result<TraceResult> {
+        let opts = self.trace.clone();
+        self.trace_camera_with(camera, [width, height], &opts)
+    }
+
+    /// `trace_camera` with another launch (workgroup, mode, subgroup size) than the backend's.
+    pub fn trace_camera_with(
+        &mut self,
+        camera: &Camera,
+        size: [u32; 2],
+        opts: &TraceOptions,
+    ) -> Result<TraceResult> {
         let (ctx, gs, accel) = (&self.gpu.ctx, &self.scene, self.built.accel());
         self.tracer
-            .trace_camera(ctx, gs, accel, camera, width, height, &self.trace)
+            .trace_camera(ctx, gs, accel, camera, size[0], size[1], opts)
+    }
+
+    /// Builds again with the build stages at another workgroup size (the kernels of `kernels`).
+    pub fn build_with(&self, kernels: &crate::grid::BuildKernels) -> Result<BuildReport> {
+        let build = BuildOptions {
+            workgroup: kernels.workgroup,
+            ..self.build.clone()
+        };
+        let ctx = &self.gpu.ctx;
+        Ok(build_on(ctx, kernels, &self.scene, self.structure, &build, self.leaf_density)?.1)
     }
 }
 
 fn build_on(
-    gpu: &Gpu,
+    ctx: &crate::vk::Context,
+    kernels: &crate::grid::BuildKernels,
     gs: &GpuScene,
     structure: Structure,
     build: &BuildOptions,
@@ -110,7 +139,7 @@ fn build_on(
 ) -> Result<(Built, BuildReport)> {
     Ok(match structure {
         Structure::Uniform => {
-            let (g, t) = gpu.kernels.build(&gpu.ctx, gs, build)?;
+            let (g, t) = kernels.build(ctx, gs, build)?;
             (Built::Uniform(g), t.into())
         }
         Structure::TwoLevel => {
@@ -118,7 +147,7 @@ fn build_on(
                 top: build.clone(),
                 leaf_density,
             };
-            let (g, t) = gpu.kernels.build_two_level(&gpu.ctx, gs, &opts)?;
+            let (g, t) = kernels.build_two_level(ctx, gs, &opts)?;
             (Built::TwoLevel(g), t.into())
         }
     })
@@ -154,7 +183,8 @@ impl Backend for GpuGridBackend<'_> {
     }
     fn rebuild(&mut self) -> Result<BuildReport> {
         let (built, report) = build_on(
-            self.gpu,
+            &self.gpu.ctx,
+            &self.gpu.kernels,
             &self.scene,
             self.structure,
             &self.build,

@@ -1,11 +1,12 @@
 //! `gridray accuracy`: every variant on the same rays, speed beside error (the library runs it).
 
 use super::args::{positive_runs, AccuracyArgs};
-use super::output::{json, load_scene, open_gpu, settler};
+use super::output::{json, load_scene, open_gpu, settler, structure_options};
 use crate::measure::accuracy::{self, markdown, Rays};
 use crate::measure::generate_rays;
 use crate::measure::report::{write_text, Header};
 use crate::measure::runner::Plan;
+use crate::backend::BackendOptions;
 use crate::scene::Camera;
 use crate::traverse::io::RayReader;
 use anyhow::Result;
@@ -49,7 +50,11 @@ pub fn run(a: &AccuracyArgs) -> Result<()> {
         runs: a.runs,
         settle: &mut settle,
     };
-    let report = accuracy::run(&gpu, &scene, &r, &reference, &mut plan, a.density)?;
+    let base = BackendOptions {
+        density: a.density,
+        ..structure_options(&a.structure)?
+    };
+    let report = accuracy::run(&gpu, &scene, &r, &reference, &mut plan, &base)?;
     let table = markdown(&report);
     if let Some(path) = &a.markdown {
         write_text(path, &table)?;

@@ -62,9 +62,10 @@ pub struct GpuArgs {
 /// Which structure gridray builds, and its parameters.
 #[derive(Args, Debug, Clone)]
 pub struct StructureArgs {
-    /// Acceleration structure of gridray's backends.
-    #[arg(long, value_enum, default_value_t = Structure::Uniform)]
-    pub structure: Structure,
+    /// Acceleration structure of gridray's backends (bench: a comma-separated list, each
+    /// measured; the first is the one the tables detail).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Structure::Uniform])]
+    pub structure: Vec<Structure>,
     /// Two-level grid: top-level cells per triangle.
     #[arg(long, default_value_t = crate::grid::two_level::DEFAULT_TOP_DENSITY)]
     pub top_density: f32,
@@ -74,9 +75,17 @@ pub struct StructureArgs {
 }
 
 impl StructureArgs {
-    /// These choices written into backend options.
+    /// The one structure a command other than bench builds.
+    pub fn single(&self) -> Result<Structure> {
+        match self.structure.as_slice() {
+            [s] => Ok(*s),
+            _ => bail!("--structure takes one structure here (bench takes a list)"),
+        }
+    }
+
+    /// These choices written into backend options (the first structure).
     pub fn apply(&self, o: &mut crate::backend::BackendOptions) {
-        o.structure = self.structure;
+        o.structure = self.structure.first().copied().unwrap_or_default();
         o.top_density = self.top_density;
         o.leaf_density = self.leaf_density;
     }
@@ -222,6 +231,8 @@ pub struct AccuracyArgs {
     #[arg(long)]
     pub explain: bool,
     #[command(flatten)]
+    pub structure: StructureArgs,
+    #[command(flatten)]
     pub gpu: GpuArgs,
     #[command(flatten)]
     pub json: JsonArg,
@@ -261,6 +272,8 @@ pub struct BenchArgs {
     #[arg(long)]
     pub markdown: Option<PathBuf>,
     #[command(flatten)]
+    pub structure: StructureArgs,
+    #[command(flatten)]
     pub gpu: GpuArgs,
     #[command(flatten)]
     pub json: JsonArg,
@@ -291,6 +304,8 @@ pub struct SweepArgs {
     #[arg(long)]
     pub plot: Option<PathBuf>,
     #[command(flatten)]
+    pub structure: StructureArgs,
+    #[command(flatten)]
     pub gpu: GpuArgs,
     #[command(flatten)]
     pub json: JsonArg,
@@ -313,6 +328,8 @@ pub struct ScalingArgs {
     /// PNG plot of build and traversal time against triangles (log-log).
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub structure: StructureArgs,
     #[command(flatten)]
     pub gpu: GpuArgs,
     #[command(flatten)]

@@ -64,6 +64,15 @@ pub fn scene_list(a: &BenchArgs) -> Vec<String> {
     v
 }
 
+/// The structures to measure: one, or with --peers several (each a row of the peers table).
+fn structures(a: &BenchArgs) -> Result<Vec<crate::backend::Structure>> {
+    let s = a.structure.structure.clone();
+    if s.len() > 1 && !a.peers {
+        anyhow::bail!("several structures are compared in the peers table: add --peers");
+    }
+    Ok(s)
+}
+
 pub fn run(a: &BenchArgs) -> Result<()> {
     positive_runs(a.runs)?;
     let gpu = open_gpu(&a.gpu, 256, a.peers)?;
@@ -76,6 +85,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         peers: a.peers,
         reference_rays: a.reference_rays,
         seed: a.seed,
+        structures: structures(a)?,
+        structure_options: {
+            let mut s = crate::backend::BackendOptions::default();
+            a.structure.apply(&mut s);
+            s
+        },
     };
     let mut settle = settler(&gpu)?;
     let mut plan = Plan {

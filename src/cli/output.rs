@@ -1,7 +1,7 @@
 //! What the command files share: loading a scene with a spinner, opening the device, the backend
 //! options from the arguments, the clock-settling plan and the JSON report.
 
-use super::args::{GpuArgs, GridArgs, JsonArg, TraversalArgs};
+use super::args::{GpuArgs, GridArgs, JsonArg, StructureArgs, TraversalArgs};
 use crate::backend::{BackendOptions, Gpu};
 use crate::measure::clock::ClockSettler;
 use crate::measure::report::{write_json, Header};
@@ -55,6 +55,14 @@ pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> BackendOptions {
     };
     g.structure.apply(&mut o);
     o
+}
+
+/// Backend options with the one structure (and its parameters) `s` names, everything else default.
+pub fn structure_options(s: &StructureArgs) -> Result<BackendOptions> {
+    s.single()?;
+    let mut o = BackendOptions::default();
+    s.apply(&mut o);
+    Ok(o)
 }
 
 /// Writes the report where `--json` asked, if it did; returns whether it went to stdout (so the

@@ -2,7 +2,7 @@
 //! the sizes, shows progress and prints the table and the plot.
 
 use super::args::{parse_count, positive_runs, ScalingArgs};
-use super::output::{json, open_gpu};
+use super::output::{json, open_gpu, structure_options};
 use crate::measure::plot::{line_plot, Series};
 use crate::measure::report::{write_text, Header};
 use crate::measure::scaling::{run as measure, Point, ScalingOptions};
@@ -59,6 +59,7 @@ pub fn run(a: &ScalingArgs) -> Result<()> {
         sizes,
         size: a.size,
         runs: a.runs,
+        backend: structure_options(&a.structure)?,
     };
     let bar = indicatif::ProgressBar::new(0).with_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} {msg}")

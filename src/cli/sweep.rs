@@ -2,7 +2,7 @@
 //! (measure::sweep); this prints the table, the CSV and the plot.
 
 use super::args::{parse_pair, positive_runs, SweepArgs};
-use super::output::{json, load_scene, open_gpu};
+use super::output::{json, load_scene, open_gpu, structure_options};
 use crate::measure::plot::{line_plot, Series};
 use crate::measure::report::{write_text, Header};
 use crate::measure::sweep::{run as measure, selectable_subgroups, SweepOptions, SweepResult};
@@ -43,6 +43,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         size: a.size,
         runs: a.runs,
         mode: a.mode,
+        backend: structure_options(&a.structure)?,
     };
     let bar = indicatif::ProgressBar::new(0);
     let r = measure(&gpu, &scene, &o, &bar)?;

@@ -78,16 +78,15 @@ struct Variant {
     traversal: &'static str,
 }
 
-fn variants(density: f32) -> Vec<Variant> {
+fn variants(base: &BackendOptions) -> Vec<Variant> {
     let mut v = Vec::new();
     let opts = |intersector, mode| BackendOptions {
         intersector,
-        density,
         trace: TraceOptions {
             mode,
             ..Default::default()
         },
-        ..Default::default()
+        ..base.clone()
     };
     for (intersector, name) in [
         (Intersector::Watertight, "watertight"),
@@ -156,7 +155,7 @@ pub fn run(
     r: &Rays,
     reference: &Reference,
     plan: &mut Plan<'_>,
-    density: f32,
+    base: &BackendOptions,
 ) -> Result<AccuracyReport> {
     let aimed = r.kinds[2].clone();
     let evaluate = |hits: &[Hit]| {
@@ -168,7 +167,7 @@ pub fn run(
     let mut rows = Vec::new();
     let mut unavailable = Vec::new();
     let mut params = None;
-    for v in variants(density) {
+    for v in variants(base) {
         if let Some(e) = backend::unavailable(v.kind, Some(gpu)) {
             let e = e.to_string();
             if !unavailable.contains(&e) {

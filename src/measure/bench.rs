@@ -6,7 +6,7 @@
 use super::raysets::bench_sets;
 use super::runner::{measure, BackendResult, Judged, Measured, Plan};
 use super::stats::{StageStat, Stat};
-use crate::backend::{self, BackendKind, BackendOptions, Gpu};
+use crate::backend::{self, BackendKind, BackendOptions, Gpu, Structure};
 use crate::ray::Hit;
 use crate::scene::Scene;
 use crate::traverse::{Intersector, TraceMode};
@@ -27,6 +27,11 @@ pub struct BenchOptions {
     pub peers: bool,
     pub reference_rays: usize,
     pub seed: u64,
+    /// gridray's structures: the first is detailed (stages, ray sets, CPU mirror); with peers,
+    /// every one is a row of the peers table.
+    pub structures: Vec<Structure>,
+    /// Top and leaf densities of the two-level grid.
+    pub structure_options: BackendOptions,
 }
 
 #[derive(Serialize, Clone, Debug)]
@@ -47,6 +52,9 @@ pub struct RaySetResult {
 pub struct SceneResult {
     pub scene: String,
     pub triangles: usize,
+    /// The structure the build stages and ray sets are of.
+    pub structure: Structure,
+    /// Resolution of the grid (of the two-level grid's top level).
     pub grid: [u32; 3],
     pub references: u64,
     pub structure_bytes: u64,
@@ -115,19 +123,20 @@ pub fn run_scene(
     plan: &mut Plan<'_>,
 ) -> Result<SceneResult> {
     let sets = bench_sets(scene, o.size[0], o.size[1], o.seed);
-    let mut ours = backend::create(
-        BackendKind::Gpu,
-        scene,
-        Some(gpu),
-        &BackendOptions::launch(o.mode, o.workgroup),
-    )?;
+    let ours_opts = |structure| BackendOptions {
+        structure,
+        trace: BackendOptions::launch(o.mode, o.workgroup).trace,
+        ..o.structure_options.clone()
+    };
+    let first = o.structures.first().copied().unwrap_or_default();
+    let mut ours = backend::create(BackendKind::Gpu, scene, Some(gpu), &ours_opts(first))?;
     let g = measure(ours.as_mut(), &sets, plan, None)?;
     let params = ours.grid_params().expect("a grid backend");
     // The CPU mirror walks the cells of the GPU's grid, so that the two trace the same cells.
     let c = if o.cpu {
         let opts = BackendOptions {
             grid_params: Some(params),
-            ..Default::default()
+            ..ours_opts(first)
         };
         let mut cpu = backend::create(BackendKind::Cpu, scene, Some(gpu), &opts)?;
         Some(measure(cpu.as_mut(), &sets, plan, None)?)
@@ -139,6 +148,11 @@ pub fn run_scene(
         let judged = Judged::new(scene, &sets, o.reference_rays);
         peers.push(judge(&g, &sets, &judged));
         peers.extend(c.as_ref().map(|c| judge(c, &sets, &judged)));
+        for &s in o.structures.iter().skip(1) {
+            let mut b = backend::create(BackendKind::Gpu, scene, Some(gpu), &ours_opts(s))?;
+            peers.push(measure(b.as_mut(), &sets, plan, Some(&judged))?.result);
+            b.finish()?;
+        }
         // The GPU peer first: measured right after Embree, the driver's acceleration-structure
         // builds came out up to 4x slower (docs/peers.md).
         let ctx = (scene, gpu, sets.as_slice());
@@ -188,6 +202,7 @@ pub fn run_scene(
     Ok(SceneResult {
         scene: scene.name.clone(),
         triangles: scene.triangle_count(),
+        structure: first,
         grid: [params.res[0], params.res[1], params.res[2]],
         references: params.total_refs(),
         structure_bytes: g.result.memory_bytes.unwrap_or(0),

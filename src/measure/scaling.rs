@@ -3,11 +3,11 @@
 
 use super::clock::ClockSettler;
 use super::stats::{after_warmup, mrays_per_s, stage_stats, total_stat, StageStat, Stat};
-use crate::backend::{BuildReport, Gpu};
-use crate::grid::{BuildOptions, GpuScene};
+use crate::backend::gpu_grid::GpuGridBackend;
+use crate::backend::{Backend, BackendOptions, Gpu};
 use crate::scene::cameras;
 use crate::scene::procedural::{generate, Family};
-use crate::traverse::{TraceMode, TraceOptions, Tracer};
+use crate::traverse::{TraceMode, TraceOptions};
 use anyhow::Result;
 use serde::Serialize;
 
@@ -49,6 +49,8 @@ pub struct ScalingOptions {
     pub sizes: Vec<usize>,
     pub size: [u32; 2],
     pub runs: u32,
+    /// The structure built (and its parameters).
+    pub backend: BackendOptions,
 }
 
 /// The traversal launch every scaling point uses.
@@ -57,13 +59,12 @@ pub const LAUNCH: ([u32; 2], TraceMode) = ([16, 16], TraceMode::Plain);
 pub fn run(gpu: &Gpu, o: &ScalingOptions, bar: &indicatif::ProgressBar) -> Result<Vec<Point>> {
     // Generating a large scene leaves the GPU idle long enough for its clocks to drop.
     let mut clock = ClockSettler::new(&gpu.ctx)?;
-    let mut tracer = Tracer::default();
     let mut out = Vec::new();
     bar.set_length((o.families.len() * o.sizes.len()) as u64);
     for &family in &o.families {
         for &n in &o.sizes {
             bar.set_message(format!("{family:?} {n}"));
-            out.push(point(gpu, family, n, o, &mut clock, &mut tracer)?);
+            out.push(point(gpu, family, n, o, &mut clock)?);
             bar.inc(1);
         }
     }
@@ -77,49 +78,42 @@ fn point(
     n: usize,
     o: &ScalingOptions,
     clock: &mut ClockSettler,
-    tracer: &mut Tracer,
 ) -> Result<Point> {
     let ctx = &gpu.ctx;
     let scene = generate(family, n);
     let tris = scene.triangle_count();
-    let gs = match GpuScene::upload(ctx, &scene) {
-        Ok(g) => g,
+    clock.settle(ctx)?;
+    let opts = BackendOptions {
+        trace: TraceOptions {
+            workgroup: LAUNCH.0,
+            mode: LAUNCH.1,
+            ..Default::default()
+        },
+        ..o.backend.clone()
+    };
+    // Refusals (device memory, index limits) are this point's result, not the run's end.
+    let mut b = match GpuGridBackend::new(gpu, &scene, &opts) {
+        Ok(b) => b,
         Err(e) => return Ok(Point::refused(family, tris, format!("{e:#}"))),
     };
-    clock.settle(ctx)?;
-    let mut grid = None;
-    let built: Result<Vec<BuildReport>> = after_warmup(o.runs, || {
-        let (g, t) = gpu.kernels.build(ctx, &gs, &BuildOptions::default())?;
-        grid = Some(g);
-        Ok(t.into())
-    });
-    let (builds, grid) = match (built, grid) {
-        (Ok(b), Some(g)) => (b, g),
-        (Err(e), _) => return Ok(Point::refused(family, tris, format!("{e:#}"))),
-        (Ok(_), None) => unreachable!("a successful build leaves its grid"),
+    let builds = match after_warmup(o.runs, || b.rebuild()) {
+        Ok(v) => v,
+        Err(e) => return Ok(Point::refused(family, tris, format!("{e:#}"))),
     };
     let cam = cameras::default_view(&scene);
     let [w, h] = o.size;
-    let opts = TraceOptions {
-        workgroup: LAUNCH.0,
-        mode: LAUNCH.1,
-        ..Default::default()
-    };
     clock.settle(ctx)?;
-    let times = after_warmup(o.runs, || {
-        Ok(tracer
-            .trace_camera(ctx, &gs, &grid, &cam, w, h, &opts)?
-            .gpu_ms)
-    })?;
+    let times = after_warmup(o.runs, || Ok(b.trace_camera(&cam, w, h)?.gpu_ms))?;
+    b.finish()?;
     let trace = Stat::of(&times);
-    let p = &grid.params;
+    let p = b.built().accel().params();
     Ok(Point {
         family,
         triangles: tris,
         refused: None,
         grid: [p.res[0], p.res[1], p.res[2]],
         references: p.total_refs(),
-        structure_bytes: grid.memory_bytes(),
+        structure_bytes: b.built().memory_bytes(),
         stages: stage_stats(&builds),
         build: total_stat(&builds),
         mrays_per_s: mrays_per_s((w * h) as usize, trace.median_ms),

@@ -2,10 +2,11 @@
 //! per subgroup size where the device lets one be chosen, and the build stages per workgroup size.
 
 use super::stats::{after_warmup, mrays_per_s, stage_stats, total_stat, StageStat, Stat};
-use crate::backend::{BuildReport, Gpu};
-use crate::grid::{BuildKernels, BuildOptions, GpuScene};
+use crate::backend::gpu_grid::GpuGridBackend;
+use crate::backend::{BackendOptions, BuildReport, Gpu};
+use crate::grid::BuildKernels;
 use crate::scene::{cameras, Scene};
-use crate::traverse::{TraceMode, TraceOptions, Tracer};
+use crate::traverse::{TraceMode, TraceOptions};
 use anyhow::{bail, Result};
 use serde::Serialize;
 
@@ -47,6 +48,8 @@ pub struct SweepOptions {
     pub size: [u32; 2],
     pub runs: u32,
     pub mode: TraceMode,
+    /// The structure traced (and its parameters).
+    pub backend: BackendOptions,
 }
 
 /// Subgroup sizes the device can be asked for (all of them, by doubling), or its default only.
@@ -72,11 +75,9 @@ pub fn run(
 ) -> Result<SweepResult> {
     let ctx = &gpu.ctx;
     let info = ctx.info.clone();
-    let gs = GpuScene::upload(ctx, scene)?;
-    let (grid, _) = gpu.kernels.build(ctx, &gs, &BuildOptions::default())?;
+    let mut b = GpuGridBackend::new(gpu, scene, &o.backend)?;
     let camera = cameras::default_view(scene);
     let [w, h] = o.size;
-    let mut tracer = Tracer::default();
     let mut rows = Vec::new();
     bar.set_length((o.shapes.len() * o.subgroups.len()) as u64);
     for sg in &o.subgroups {
@@ -93,9 +94,7 @@ pub fn run(
                 ..Default::default()
             };
             let times = after_warmup(o.runs, || {
-                Ok(tracer
-                    .trace_camera(ctx, &gs, &grid, &camera, w, h, &opts)?
-                    .gpu_ms)
+                Ok(b.trace_camera_with(&camera, o.size, &opts)?.gpu_ms)
             })?;
             let ms = Stat::of(&times);
             rows.push(Row {
@@ -111,7 +110,7 @@ pub fn run(
     if rows.is_empty() {
         bail!("no workgroup shape fits this device");
     }
-    let build = build_rows(gpu, &gs, o.runs)?;
+    let build = build_rows(gpu, &b, o.runs)?;
     ctx.check_validation()?;
     Ok(SweepResult {
         scene: scene.name.clone(),
@@ -126,7 +125,7 @@ pub fn run(
 }
 
 /// Build stages per workgroup size (a multiple of the largest subgroup size, for the scans).
-fn build_rows(gpu: &Gpu, gs: &GpuScene, runs: u32) -> Result<Vec<BuildRow>> {
+fn build_rows(gpu: &Gpu, b: &GpuGridBackend<'_>, runs: u32) -> Result<Vec<BuildRow>> {
     let (ctx, info) = (&gpu.ctx, &gpu.ctx.info);
     let mut out = Vec::new();
     for wg in [64u32, 128, 256, 512, 1024] {
@@ -134,12 +133,7 @@ fn build_rows(gpu: &Gpu, gs: &GpuScene, runs: u32) -> Result<Vec<BuildRow>> {
             continue;
         }
         let k = BuildKernels::new(ctx, wg)?;
-        let opts = BuildOptions {
-            workgroup: wg,
-            ..Default::default()
-        };
-        let builds: Vec<BuildReport> =
-            after_warmup(runs, || Ok(k.build(ctx, gs, &opts)?.1.into()))?;
+        let builds: Vec<BuildReport> = after_warmup(runs, || b.build_with(&k))?;
         out.push(BuildRow {
             workgroup: wg,
             stages: stage_stats(&builds),

@@ -238,8 +238,11 @@ pub fn bench_markdown(dev: &DeviceInfo, o: &BenchOptions, results: &[SceneResult
         "no CPU mirror (--no-cpu)".into()
     };
     let mut s = format!(
-        "Device: {} ({} {}); {}x{} rays per set; {:?} traversal, workgroup {}x{}; medians of {} runs after a warm-up; {cpu}.\n\n",
-        dev.name, dev.driver_name, dev.driver_info, o.size[0], o.size[1], o.mode, o.workgroup[0], o.workgroup[1], o.runs
+        "Device: {} ({} {}); {}x{} rays per set; {} structure{}; {:?} traversal, workgroup {}x{}; medians of {} runs after a warm-up; {cpu}.\n\n",
+        dev.name, dev.driver_name, dev.driver_info, o.size[0], o.size[1],
+        o.structures.first().copied().unwrap_or_default().name(),
+        if o.structures.len() > 1 { " (the others in the peers table)" } else { "" },
+        o.mode, o.workgroup[0], o.workgroup[1], o.runs
     );
     s.push_str(&stages_table(results));
     s.push_str(&sets_table(results));
