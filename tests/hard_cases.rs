@@ -4,7 +4,8 @@
 //! windows, a far big triangle seen early with a near small one later, degenerate triangles, rays on
 //! box faces and corners, invalid rays, a single triangle.
 //!
-//! Every case runs on the GPU (plain and subgroup traversal) and on the CPU backend, with the
+//! Every case runs over every structure (uniform and two-level grid), on the GPU (plain and
+//! subgroup traversal) and on the CPU mirror, with the
 //! watertight test, and checks: no false miss on a ray the reference hits (rays aimed at the open
 //! boundary of a surface are exempt: either answer is right there), no false hit, the triangle among
 //! the reference's tied candidates, and t within the stated tolerance. Moeller-Trumbore is run on the
@@ -15,8 +16,8 @@ use common::*;
 use glam::Vec3;
 use gridray::scene::Scene;
 use gridray::traverse::{
-    all_hits_f64, plane_crossing_f64, trace_cpu_all, Hit, Intersector, Query, Ray, TraceMode,
-    TraceOptions,
+    all_hits_f64, plane_crossing_f64, trace_cpu_structure_all, Accel, CpuStructure, Hit,
+    Intersector, Query, Ray, TraceMode, TraceOptions,
 };
 use rand::Rng;
 
@@ -160,32 +161,45 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
     let mut g = gpu();
     let (gs, grid) = g.build(&case.scene);
     let cpu_grid = grid.download(&g.ctx).unwrap();
+    let (_, two) = g.build_two_level(&case.scene);
+    let cpu_two = two.download(&g.ctx).unwrap();
     for intersector in [Intersector::Watertight, Intersector::Mt] {
         let mut results = Vec::new();
-        for mode in [TraceMode::Plain, TraceMode::Subgroup] {
-            let opts = TraceOptions {
-                mode,
-                intersector,
-                persistent_groups: 4,
-                ..Default::default()
-            };
-            let Gpu { ctx, tracer, .. } = &mut *g;
-            let hits = tracer
-                .trace_rays(ctx, &gs, &grid, &case.rays, &opts)
-                .unwrap()
-                .hits;
-            results.push((format!("gpu {mode:?} {intersector:?}"), hits));
+        let q = Query {
+            intersector,
+            any_hit: false,
+        };
+        // Every structure: the uniform grid and the two-level grid, on the GPU in both launches
+        // and on the CPU mirror.
+        for (structure, accel, cpu) in [
+            (
+                "uniform",
+                Accel::from(&grid),
+                CpuStructure::Uniform(&cpu_grid),
+            ),
+            (
+                "two-level",
+                Accel::from(&two),
+                CpuStructure::TwoLevel(&cpu_two),
+            ),
+        ] {
+            for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+                let opts = TraceOptions {
+                    mode,
+                    intersector,
+                    persistent_groups: 4,
+                    ..Default::default()
+                };
+                let Gpu { ctx, tracer, .. } = &mut *g;
+                let hits = tracer
+                    .trace_rays(ctx, &gs, accel, &case.rays, &opts)
+                    .unwrap()
+                    .hits;
+                results.push((format!("{structure} gpu {mode:?} {intersector:?}"), hits));
+            }
+            let hits = trace_cpu_structure_all(&case.scene, cpu, &case.rays, q);
+            results.push((format!("{structure} cpu {intersector:?}"), hits));
         }
-        let cpu = trace_cpu_all(
-            &case.scene,
-            &cpu_grid,
-            &case.rays,
-            Query {
-                intersector,
-                any_hit: false,
-            },
-        );
-        results.push((format!("cpu {intersector:?}"), cpu));
         for (what, hits) in &results {
             if intersector == Intersector::Watertight {
                 let (must, missed) = check(case, hits, what);

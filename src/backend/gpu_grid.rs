@@ -125,7 +125,15 @@ impl<'a> GpuGridBackend<'a> {
             ..self.build.clone()
         };
         let ctx = &self.gpu.ctx;
-        Ok(build_on(ctx, kernels, &self.scene, self.structure, &build, self.leaf_density)?.1)
+        Ok(build_on(
+            ctx,
+            kernels,
+            &self.scene,
+            self.structure,
+            &build,
+            self.leaf_density,
+        )?
+        .1)
     }
 }
 

@@ -2,11 +2,11 @@
 
 use super::args::{positive_runs, AccuracyArgs};
 use super::output::{json, load_scene, open_gpu, settler, structure_options};
+use crate::backend::BackendOptions;
 use crate::measure::accuracy::{self, markdown, Rays};
 use crate::measure::generate_rays;
 use crate::measure::report::{write_text, Header};
 use crate::measure::runner::Plan;
-use crate::backend::BackendOptions;
 use crate::scene::Camera;
 use crate::traverse::io::RayReader;
 use anyhow::Result;

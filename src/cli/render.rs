@@ -3,10 +3,10 @@
 
 use super::args::{positive_runs, BuildArgs, RenderArgs, TraversalArgs};
 use super::output::{backend_options, json, load_scene, open_gpu};
+use crate::backend::Structure;
 use crate::measure::report::Header;
 use crate::render::{self, write_png, FrameOptions, FrameReport};
 use crate::scene::Camera;
-use crate::backend::Structure;
 use anyhow::{bail, Result};
 use std::path::Path;
 use std::time::Instant;
@@ -142,7 +142,11 @@ fn print(r: &FrameReport, dev: &crate::vk::DeviceInfo, t: Option<&TraversalArgs>
     if let Some(s) = &r.stats {
         println!(
             "{:<11} {} empty ({:.1}%), max {} and mean {:.2} triangles per non-empty cell",
-            if r.structure == Structure::Uniform { "cells" } else { "leaf cells" },
+            if r.structure == Structure::Uniform {
+                "cells"
+            } else {
+                "leaf cells"
+            },
             s.empty_cells,
             100.0 * s.empty_fraction,
             s.max_per_cell,

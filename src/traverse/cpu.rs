@@ -208,7 +208,14 @@ pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
     };
     let mut h = Hit::NONE;
     walk(g, &e, |c, _, t_exit| {
-        test_cell(scene, grid.cell(g.cell_id(c) as usize), &e, q, t_exit, &mut h)
+        test_cell(
+            scene,
+            grid.cell(g.cell_id(c) as usize),
+            &e,
+            q,
+            t_exit,
+            &mut h,
+        )
     });
     finish(h, &e)
 }
@@ -282,11 +289,7 @@ pub fn trace_cpu_two_level(scene: &Scene, grid: &TwoLevelGrid, r: &Ray, q: Query
     let mut h = Hit::NONE;
     walk(g, &e, |c, t_in, t_exit| {
         walk_leaves(scene, grid, c, &e, q, t_in, t_exit, &mut h)
-            || if q.any_hit {
-                h.is_hit()
-            } else {
-                h.t <= t_exit
-            }
+            || if q.any_hit { h.is_hit() } else { h.t <= t_exit }
     });
     finish(h, &e)
 }

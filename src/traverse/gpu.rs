@@ -187,7 +187,15 @@ struct Push {
     refs: [u32; 2],
 }
 
-type KernelKey = (bool, u32, TraceMode, [u32; 2], Option<u32>, Intersector, bool);
+type KernelKey = (
+    bool,
+    u32,
+    TraceMode,
+    [u32; 2],
+    Option<u32>,
+    Intersector,
+    bool,
+);
 
 /// Traversal kernels, created on first use per variant and kept.
 #[derive(Default)]

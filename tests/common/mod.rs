@@ -3,6 +3,9 @@
 //! message appeared.
 #![allow(dead_code)]
 
+use gridray::grid::two_level::{
+    GpuTwoLevel, TwoLevelOptions, DEFAULT_LEAF_DENSITY, DEFAULT_TOP_DENSITY,
+};
 use gridray::grid::{BuildKernels, BuildOptions, GpuGrid, GpuScene};
 use gridray::scene::Scene;
 use gridray::traverse::Tracer;
@@ -23,6 +26,32 @@ impl Gpu {
             .kernels
             .build(&self.ctx, &gs, &BuildOptions::default())
             .expect("build");
+        (gs, g)
+    }
+
+    /// The two-level grid with the default densities.
+    pub fn build_two_level(&self, scene: &Scene) -> (GpuScene, GpuTwoLevel) {
+        self.build_two_level_with(scene, DEFAULT_TOP_DENSITY, DEFAULT_LEAF_DENSITY)
+    }
+
+    pub fn build_two_level_with(
+        &self,
+        scene: &Scene,
+        top_density: f32,
+        leaf_density: f32,
+    ) -> (GpuScene, GpuTwoLevel) {
+        let gs = GpuScene::upload(&self.ctx, scene).expect("upload");
+        let opts = TwoLevelOptions {
+            top: BuildOptions {
+                density: top_density,
+                ..Default::default()
+            },
+            leaf_density,
+        };
+        let (g, _) = self
+            .kernels
+            .build_two_level(&self.ctx, &gs, &opts)
+            .expect("two-level build");
         (gs, g)
     }
 

@@ -34,8 +34,13 @@ pub struct LeafCount {
 
 impl LeafCount {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new("leaf_count", shaders::LEAF_COUNT, 1, size_of::<Push>() as u32)
-            .local(workgroup, 1);
+        let desc = KernelDesc::new(
+            "leaf_count",
+            shaders::LEAF_COUNT,
+            1,
+            size_of::<Push>() as u32,
+        )
+        .local(workgroup, 1);
         Ok(LeafCount {
             kernel: ctx.kernel(&desc)?,
             workgroup,

@@ -32,8 +32,13 @@ pub struct LeafPairs {
 
 impl LeafPairs {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new("leaf_pairs", shaders::LEAF_PAIRS, 1, size_of::<Push>() as u32)
-            .local(workgroup, 1);
+        let desc = KernelDesc::new(
+            "leaf_pairs",
+            shaders::LEAF_PAIRS,
+            1,
+            size_of::<Push>() as u32,
+        )
+        .local(workgroup, 1);
         Ok(LeafPairs {
             kernel: ctx.kernel(&desc)?,
             workgroup,

@@ -155,8 +155,8 @@ impl BuildKernels {
             recorder: mut rec,
             scratch_bytes: top_scratch,
         } = top;
-        let cells = u32::try_from(params.cells())
-            .map_err(|_| over_limit("top cells", params.cells()))?;
+        let cells =
+            u32::try_from(params.cells()).map_err(|_| over_limit("top cells", params.cells()))?;
         let (keys, vals) = top_pairs.sorted(top_primary);
         let top_refs = TopRefs {
             keys,
@@ -191,14 +191,9 @@ impl BuildKernels {
             self.scanner.record(r, &leaf_begin, cells, &cell_scan)
         })?;
         rec.pass(&mut passes, LEAF_COUNT, |r| {
-            self.leaf.count.record(
-                r,
-                scene,
-                &params_buf,
-                &top_refs,
-                &leaf_res,
-                &leaf_counts,
-            )
+            self.leaf
+                .count
+                .record(r, scene, &params_buf, &top_refs, &leaf_res, &leaf_counts)
         })?;
         rec.pass(&mut passes, LEAF_SCAN, |r| {
             self.scanner
@@ -224,11 +219,8 @@ impl BuildKernels {
         let leaves = CellRanges::output(ctx, leaf_cells)?;
         let sort_scratch = self.sorter.scratch(ctx, &self.scanner, n)?;
         level2.leaf_cells = leaves.shader_address();
-        let scratch_bytes = top_scratch
-            + leaf_counts.size
-            + pairs.bytes()
-            + sort_scratch.bytes()
-            + top_cells.size;
+        let scratch_bytes =
+            top_scratch + leaf_counts.size + pairs.bytes() + sort_scratch.bytes() + top_cells.size;
 
         // Submission 3: leaf pairs, sorted, and the leaf cells' ranges.
         let mut rec = ctx.recorder()?;

@@ -1,0 +1,435 @@
+//! The two-level grid: its GPU build equals the CPU build (top parameters, per top cell the leaf
+//! resolution and first leaf cell, per leaf cell the same triangles in the same order) on the
+//! built-in room, a random soup, a flat scene, a single triangle, a small teapot in a stadium and
+//! the boundary sizes (everything in one top cell, empty top cells, one triangle); the leaf
+//! resolution rule against its definition; and closest and any hits over random cameras inside
+//! and outside equal the float64 brute force, on the GPU (both launches) and the CPU mirror.
+
+mod common;
+use common::*;
+use glam::{UVec3, Vec3};
+use gridray::grid::two_level::leaf::{leaf_resolution, unpack, MAX_LEAF_RES};
+use gridray::grid::two_level::{build_two_level_cpu, TwoLevelGrid, STAGE_NAMES};
+use gridray::grid::{build_cpu_with, GridParams};
+use gridray::scene::procedural::{generate, Family};
+use gridray::scene::{cornell_room, Camera, Scene};
+use gridray::traverse::{
+    brute_force_f64, trace_cpu_two_level, Accel, Hit, Intersector, Query, Ray, RefHit, TraceMode,
+    TraceOptions,
+};
+use rand::Rng;
+
+/// GPU build against the CPU build over the GPU's own top-level parameters.
+fn check_build(scene: &Scene, top_density: f32, leaf_density: f32) -> TwoLevelGrid {
+    let g = gpu();
+    let (_, two) = g.build_two_level_with(scene, top_density, leaf_density);
+    let got = two.download(&g.ctx).unwrap();
+    g.assert_clean();
+    drop(g);
+    let top = build_cpu_with(scene, top_params(&got.params));
+    let want = build_two_level_cpu(scene, &top, leaf_density);
+    assert_eq!(
+        got.params.res, want.params.res,
+        "{}: top resolution",
+        scene.name
+    );
+    assert_eq!(
+        got.top_refs, want.top_refs,
+        "{}: top references",
+        scene.name
+    );
+    assert_eq!(
+        got.leaf_res, want.leaf_res,
+        "{}: leaf resolutions",
+        scene.name
+    );
+    assert_eq!(
+        got.leaf_begin, want.leaf_begin,
+        "{}: first leaf cells",
+        scene.name
+    );
+    assert_eq!(
+        got.leaves.len(),
+        want.leaves.len(),
+        "{}: leaf cells",
+        scene.name
+    );
+    for (i, (a, b)) in got.leaves.iter().zip(&want.leaves).enumerate() {
+        assert_eq!(
+            got.refs[a[0] as usize..a[1] as usize],
+            want.refs[b[0] as usize..b[1] as usize],
+            "{}: leaf cell {i}",
+            scene.name
+        );
+    }
+    assert_eq!(
+        got.refs.len(),
+        want.refs.len(),
+        "{}: leaf references",
+        scene.name
+    );
+    assert_eq!(got.memory_bytes(), want.memory_bytes());
+    got
+}
+
+/// The top level's parameters as the CPU build takes them (the counters zeroed; it fills them).
+fn top_params(p: &GridParams) -> GridParams {
+    GridParams { refs: [0; 4], ..*p }
+}
+
+/// A small teapot in a stadium: a dense sphere in a large box of a few huge triangles.
+fn stadium() -> Scene {
+    generate(Family::Stadium, 3000)
+}
+
+#[test]
+fn gpu_build_equals_cpu_build() {
+    let room = check_build(&cornell_room(), 0.12, 2.4);
+    assert!(
+        room.leaves.len() > room.leaf_res.len(),
+        "leaves subdivide the room's top cells"
+    );
+    check_build(&soup(3000, 0.05, 7), 0.12, 2.4);
+    check_build(&flat(800, 3), 0.12, 2.4);
+    check_build(&single(), 0.12, 2.4);
+    let s = check_build(&stadium(), 0.12, 2.4);
+    // The dense sphere sits in few top cells, which get fine leaves; empty space gets none.
+    let fine = s
+        .leaf_res
+        .iter()
+        .map(|&p| unpack(p))
+        .filter(|r| r.x >= 4)
+        .count();
+    let empty = s.leaf_res.iter().filter(|&&p| p == 0).count();
+    assert!(
+        fine >= 1 && empty > 0,
+        "fine {fine}, empty {empty} of {}",
+        s.leaf_res.len()
+    );
+    // Other densities, coarse and fine.
+    check_build(&soup(2000, 0.1, 9), 0.5, 1.0);
+    check_build(&soup(2000, 0.1, 9), 0.05, 8.0);
+}
+
+#[test]
+fn boundary_sizes() {
+    // Everything in one top cell: few triangles and a low top density give a 1x1x1 top level.
+    let tiny = soup(8, 0.01, 5);
+    let g = check_build(&tiny, 0.12, 2.4);
+    assert_eq!(g.params.res[..3], [1, 1, 1]);
+    assert_eq!(g.leaf_res.len(), 1);
+    // One triangle: one top cell, a leaf level of its own.
+    let one = check_build(&single(), 0.12, 2.4);
+    assert_eq!(one.leaf_res.len(), 1);
+    assert!(one.leaf_res[0] != 0);
+    // Empty top cells: a soup in two far corners leaves the middle empty.
+    let mut corners = soup(200, 0.02, 11);
+    for p in corners.positions.iter_mut().skip(300) {
+        p[0] += 20.0;
+        p[1] += 20.0;
+        p[2] += 20.0;
+    }
+    let c = check_build(&corners, 0.5, 2.4);
+    assert!(
+        c.leaf_res.iter().any(|&p| p == 0),
+        "some top cells are empty"
+    );
+    for (cell, &p) in c.leaf_res.iter().enumerate() {
+        if p == 0 {
+            // An empty top cell owns no leaf cells: its successor starts where it does.
+            let next = c
+                .leaf_begin
+                .get(cell + 1)
+                .copied()
+                .unwrap_or(c.leaves.len() as u32);
+            assert_eq!(next, c.leaf_begin[cell]);
+        }
+    }
+}
+
+/// The largest r <= MAX_LEAF_RES with r^m <= x, found by counting.
+fn brute_r(x: f32, m: u32) -> u32 {
+    (1..=MAX_LEAF_RES)
+        .filter(|r| (r.pow(m) as f32) <= x)
+        .max()
+        .unwrap_or(1)
+}
+
+#[test]
+fn leaf_resolution_rule() {
+    let mut p = GridParams::default();
+    p.cell = [1.0, 1.0, 1.0, 0.0];
+    assert_eq!(
+        leaf_resolution(&p, 0, 2.4),
+        UVec3::ZERO,
+        "empty cells have no leaves"
+    );
+    for n in [1u32, 2, 3, 7, 8, 26, 27, 100, 1000, 12345, 39382, 7_000_000] {
+        for d in [0.5f32, 1.0, 2.4, 8.0] {
+            let x = d * n as f32;
+            assert_eq!(
+                leaf_resolution(&p, n, d),
+                UVec3::splat(brute_r(x, 3)),
+                "n {n}, density {d}"
+            );
+        }
+    }
+    // A flat cell subdivides its two live axes only.
+    p.cell = [2.0, 0.0, 2.0, 0.0];
+    let r = leaf_resolution(&p, 50, 2.0);
+    assert_eq!((r.y, r.x, r.z), (1, brute_r(100.0, 2), brute_r(100.0, 2)));
+    // An elongated cell: each axis in proportion to its side (largest k with k * 4 <= r * side).
+    p.cell = [4.0, 2.0, 1.0, 0.0];
+    let r = leaf_resolution(&p, 1000, 2.4);
+    let full = brute_r(2400.0, 3);
+    assert_eq!(r.x, full);
+    assert_eq!(
+        r.y,
+        (1..=full)
+            .filter(|&k| k as f32 * 4.0 <= full as f32 * 2.0)
+            .max()
+            .unwrap()
+    );
+    assert_eq!(
+        r.z,
+        (1..=full)
+            .filter(|&k| k as f32 * 4.0 <= full as f32)
+            .max()
+            .unwrap()
+            .max(1)
+    );
+}
+
+fn cameras(scene: &Scene, n: usize, seed: u64) -> Vec<Camera> {
+    let (lo, hi) = scene.bounds();
+    let (c, ext) = ((lo + hi) * 0.5, hi - lo);
+    let mut r = rng(seed);
+    (0..n)
+        .map(|i| {
+            let eye = if i % 2 == 0 {
+                lo + ext
+                    * Vec3::new(
+                        r.gen_range(0.1..0.9),
+                        r.gen_range(0.1..0.9),
+                        r.gen_range(0.1..0.9),
+                    )
+            } else {
+                c + Vec3::new(
+                    r.gen_range(-1.0..1.0),
+                    r.gen_range(-1.0..1.0),
+                    r.gen_range(-1.0..1.0),
+                )
+                .normalize()
+                    * ext.length()
+                    * 1.2
+            };
+            Camera {
+                eye,
+                target: lo + ext * Vec3::new(r.gen(), r.gen(), r.gen()),
+                up: Vec3::Y,
+                fov_y_deg: r.gen_range(30.0..80.0),
+            }
+        })
+        .collect()
+}
+
+/// Closest-hit t and any-hit answers against the float64 brute force: a hit where it hits (within
+/// the tolerance of a grazing or tied answer) and a miss where it misses.
+fn check_hits(scene: &Scene, rays: &[Ray], hits: &[Hit], any: &[Hit], what: &str) {
+    let mut bad = Vec::new();
+    for (i, r) in rays.iter().enumerate() {
+        let want = brute_force_f64(scene, r);
+        let h = &hits[i];
+        let dlen = Vec3::from(r.dir).length() as f64;
+        // A camera lying in a surface (the flat scene) meets it at t = 0, where rounding decides
+        // whether the hit counts: within 1e-6 scene units of the origin either answer is right.
+        let near = 1e-6 / dlen;
+        let grazing =
+            want.as_ref().is_some_and(|w| w.t <= near) || (h.is_hit() && (h.t as f64) <= near);
+        if grazing {
+            continue;
+        }
+        let ok = match want {
+            None => !h.is_hit(),
+            Some(RefHit { t, .. }) => {
+                h.is_hit() && ((h.t as f64) - t).abs() <= 2e-5 * t.abs() + 1e-6 / dlen
+            }
+        };
+        // Occlusion over [tmin, tmax] is true exactly when a closest hit exists.
+        if !ok || any[i].is_hit() != h.is_hit() {
+            bad.push((i, *h, want, any[i].is_hit()));
+        }
+    }
+    // A ray grazing an edge or a vertex may go either way in float: allow 1 in 2000.
+    assert!(
+        bad.len() <= rays.len() / 2000,
+        "{what}: {} of {} rays wrong, first {:?}",
+        bad.len(),
+        rays.len(),
+        &bad[..bad.len().min(4)]
+    );
+}
+
+fn run_cameras(scene: &Scene, seed: u64) {
+    let mut g = gpu();
+    let (gs, two) = g.build_two_level(scene);
+    let cpu = two.download(&g.ctx).unwrap();
+    let (w, h) = (64, 48);
+    for (i, cam) in cameras(scene, 4, seed).iter().enumerate() {
+        let b = cam.basis(w, h);
+        let rays: Vec<Ray> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| b.ray(x, y)))
+            .collect();
+        for intersector in [Intersector::Watertight, Intersector::Mt] {
+            let q = |any_hit| Query {
+                intersector,
+                any_hit,
+            };
+            let closest: Vec<Hit> = rays
+                .iter()
+                .map(|r| trace_cpu_two_level(scene, &cpu, r, q(false)))
+                .collect();
+            let any: Vec<Hit> = rays
+                .iter()
+                .map(|r| trace_cpu_two_level(scene, &cpu, r, q(true)))
+                .collect();
+            if intersector == Intersector::Watertight {
+                check_hits(
+                    scene,
+                    &rays,
+                    &closest,
+                    &any,
+                    &format!("{} camera {i} cpu", scene.name),
+                );
+            }
+            for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+                let opts = |any_hit| TraceOptions {
+                    mode,
+                    intersector,
+                    any_hit,
+                    persistent_groups: 8,
+                    ..Default::default()
+                };
+                let Gpu { ctx, tracer, .. } = &mut *g;
+                let gc = tracer
+                    .trace_rays(ctx, &gs, Accel::from(&two), &rays, &opts(false))
+                    .unwrap()
+                    .hits;
+                let ga = tracer
+                    .trace_rays(ctx, &gs, Accel::from(&two), &rays, &opts(true))
+                    .unwrap()
+                    .hits;
+                // The GPU walks exactly as its CPU mirror: the same hits and the same answers.
+                let differ = (0..rays.len())
+                    .filter(|&k| gc[k].id != closest[k].id || ga[k].is_hit() != any[k].is_hit())
+                    .count();
+                assert!(
+                    differ <= rays.len() / 2000,
+                    "{} camera {i} {mode:?} {intersector:?}: {differ} rays differ from the mirror",
+                    scene.name
+                );
+                if intersector == Intersector::Watertight {
+                    check_hits(
+                        scene,
+                        &rays,
+                        &gc,
+                        &ga,
+                        &format!("{} camera {i} gpu {mode:?}", scene.name),
+                    );
+                }
+            }
+        }
+    }
+    g.assert_clean();
+}
+
+#[test]
+fn hits_equal_brute_force_room() {
+    run_cameras(&cornell_room(), 31);
+}
+
+#[test]
+fn hits_equal_brute_force_soup_and_flat() {
+    run_cameras(&soup(1500, 0.08, 13), 32);
+    run_cameras(&flat(400, 14), 33);
+}
+
+#[test]
+fn hits_equal_brute_force_stadium() {
+    run_cameras(&stadium(), 34);
+}
+
+#[test]
+fn build_report_names_every_stage() {
+    let g = gpu();
+    let gs = gridray::grid::GpuScene::upload(&g.ctx, &cornell_room()).unwrap();
+    let opts = gridray::grid::two_level::TwoLevelOptions {
+        top: Default::default(),
+        leaf_density: 2.4,
+    };
+    let (_, t) = g.kernels.build_two_level(&g.ctx, &gs, &opts).unwrap();
+    let names: Vec<&str> = t.stages.iter().map(|s| s.name).collect();
+    assert_eq!(names, STAGE_NAMES);
+    assert!(t.stages.iter().all(|s| s.ms >= 0.0 && s.ms.is_finite()));
+    assert!(t.host_ms >= t.gpu_total_ms * 0.5);
+    g.assert_clean();
+}
+
+/// 70,000 copies of one small triangle fill one leaf cell however fine the leaves are; rays
+/// through its box (missing the triangle itself) hit a big triangle below. On a device with a loop
+/// budget the walks are cut and finished on the CPU mirror of the two-level traversal, so every
+/// answer equals the mirror's.
+#[test]
+fn walks_longer_than_the_loop_cap() {
+    let mut s = Scene {
+        name: "one leaf".into(),
+        ..Default::default()
+    };
+    s.positions
+        .extend([[2.0, 2.0, 0.0], [2.01, 2.0, 0.0], [2.0, 2.01, 0.0]]);
+    s.indices.extend(std::iter::repeat_n([0, 1, 2], 70_000));
+    s.positions
+        .extend([[0.0, 0.0, -1.0], [5.0, 0.0, -1.0], [0.0, 5.0, -1.0]]);
+    s.indices.push([3, 4, 5]);
+    let rays: Vec<Ray> = (0..16)
+        .map(|k| Ray {
+            origin: [
+                2.0095 - 0.0002 * (k % 4) as f32,
+                2.0095 - 0.0002 * (k / 4) as f32,
+                1.0,
+            ],
+            tmin: 0.0,
+            dir: [0.0, 0.0, -1.0],
+            tmax: f32::INFINITY,
+        })
+        .collect();
+    let mut g = gpu();
+    let (gs, two) = g.build_two_level(&s);
+    let cpu = two.download(&g.ctx).unwrap();
+    let want: Vec<Hit> = rays
+        .iter()
+        .map(|r| trace_cpu_two_level(&s, &cpu, r, Query::default()))
+        .collect();
+    assert!(
+        want.iter().all(|h| h.is_hit() && h.id == 70_000),
+        "{want:?}"
+    );
+    for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+        let opts = TraceOptions {
+            mode,
+            ..Default::default()
+        };
+        let Gpu { ctx, tracer, .. } = &mut *g;
+        let r = tracer
+            .trace_rays(ctx, &gs, Accel::from(&two), &rays, &opts)
+            .unwrap();
+        assert_eq!(r.hits, want, "{mode:?}");
+        if ctx.info.kind == gridray::vk::DeviceKind::Cpu {
+            assert!(
+                r.cut_rays > 0,
+                "{mode:?}: the budget should have cut these walks"
+            );
+        }
+    }
+    g.assert_clean();
+}
