@@ -1,16 +1,25 @@
 #!/usr/bin/env bash
-# The GPU measurement of one working period, packed into OUT/r.tgz after every scene (so a run cut
-# off by the time limit still returns what it finished):
-#   bench --peers with the current binary and the binary before the architecture change (c522c1b),
-#   alternating, current first, on every scene under SCENES.
+# GPU measurements of one working period, packed into OUT/r.tgz after every scene (so a run cut off
+# by the time limit still returns what it finished):
+#   structures  bench --peers with every gridray structure beside the driver's pipeline and Embree
+#               (current binary), on every scene under SCENES
+#   compare     bench --peers with the current binary and the binary before the architecture
+#               change (c522c1b), alternating, current first
 set -u
-out=$1 s=$2
-pack() { (cd "$out" && tar czf r.tgz p 2>/dev/null); }
-mkdir -p "$out/p"
-nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > "$out/p/gpu.txt" 2>&1
-for sc in builtin $s/conference/conference.obj.gz $s/sponza/sponza.obj.gz $s/sibenik/sibenik.obj.gz \
-          $s/teapot/teapot.obj $s/bunny/bunny.obj $s/dragon/dragon.obj.gz; do
-  CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \
-    scripts/compare-peers.sh "$out/p" ".dev/gridray-cur .dev/gridray-base" "$sc" | tee -a "$out/p/times.txt"
+out=$1 s=$2 step=$3
+shift 3
+pack() { (cd "$out" && tar czf r.tgz "$step" 2>/dev/null); }
+mkdir -p "$out/$step"
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > "$out/$step/gpu.txt" 2>&1
+scenes="builtin $s/conference/conference.obj.gz $s/sponza/sponza.obj.gz $s/sibenik/sibenik.obj.gz $s/teapot/teapot.obj $s/bunny/bunny.obj $s/dragon/dragon.obj.gz stadium:500k"
+for sc in ${SCENES:-$scenes}; do
+  case $step in
+    structures)
+      CUT=110 BENCH_ARGS="--peers --reference-rays 1000 --structure ${STRUCTURES:-uniform,two-level} $*" \
+        scripts/compare-peers.sh "$out/$step" ".dev/gridray-cur" "$sc" | tee -a "$out/$step/times.txt" ;;
+    compare)
+      CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \
+        scripts/compare-peers.sh "$out/$step" ".dev/gridray-cur .dev/gridray-base" "$sc" | tee -a "$out/$step/times.txt" ;;
+  esac
   pack
 done

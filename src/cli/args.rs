@@ -358,26 +358,7 @@ pub fn parse_pair(s: &str) -> Result<[u32; 2]> {
     Ok([a, b])
 }
 
-/// A count such as 1000, 10k or 2.5M: positive, whole, and at most `max`.
-pub fn parse_count(s: &str, max: usize) -> Result<usize> {
-    let t = s.trim().to_lowercase();
-    let (num, mult) = match t.chars().last() {
-        Some('k') => (&t[..t.len() - 1], 1e3),
-        Some('m') => (&t[..t.len() - 1], 1e6),
-        _ => (&t[..], 1.0),
-    };
-    let v: f64 = num
-        .parse()
-        .map_err(|_| anyhow::anyhow!("'{s}' is not a count like 1000, 10k or 2.5M"))?;
-    let n = v * mult;
-    if n.is_nan() || n < 1.0 {
-        bail!("'{s}': a count must be at least 1");
-    }
-    if n > max as f64 {
-        bail!("'{s}': at most {max} is allowed here");
-    }
-    Ok(n as usize)
-}
+pub use crate::scene::procedural::parse_count;
 
 /// Checks that every repetition count is at least 1.
 pub fn positive_runs(runs: u32) -> Result<()> {

@@ -409,6 +409,7 @@ mod tests {
         let r = SceneResult {
             scene: "sponza".into(), // one of the scenes with quoted figures
             triangles: 1,
+            structure: crate::backend::Structure::Uniform,
             grid: [1, 1, 1],
             references: 1,
             structure_bytes: 1,
@@ -438,6 +439,8 @@ mod tests {
             peers: true,
             reference_rays: 1,
             seed: 0,
+            structures: vec![crate::backend::Structure::Uniform],
+            structure_options: Default::default(),
         };
         let md = bench_markdown(&ctx.info, &o, &[r]);
         for row in [

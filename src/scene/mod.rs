@@ -138,11 +138,16 @@ impl Scene {
     }
 }
 
-/// A scene by name: `builtin` (or nothing) for the generated room, otherwise an OBJ file path.
+/// The scene a command line names: nothing or `builtin` for the built-in room, `FAMILY:COUNT`
+/// for a procedural scene (`stadium:100k`: a dense sphere in a large box), else a scene file.
 pub fn load(spec: Option<&str>) -> Result<Scene> {
     match spec {
         None => Ok(cornell_room()),
         Some(s) if s == BUILTIN_NAME => Ok(cornell_room()),
+        // A procedural family with a triangle count, unless a file has that name.
+        Some(s) if !Path::new(s).exists() && procedural::from_spec(s).is_some() => {
+            procedural::from_spec(s).expect("checked just above")
+        }
         Some(s) => load_file(Path::new(s)),
     }
 }

@@ -119,3 +119,52 @@ fn sphere(s: &mut Scene, c: Vec3, r: f32, n: usize) {
         }
     }
 }
+
+/// A count such as 1000, 10k or 2.5M: positive, whole, and at most `max`.
+pub fn parse_count(s: &str, max: usize) -> anyhow::Result<usize> {
+    let t = s.trim().to_lowercase();
+    let (num, mult) = match t.chars().last() {
+        Some('k') => (&t[..t.len() - 1], 1e3),
+        Some('m') => (&t[..t.len() - 1], 1e6),
+        _ => (&t[..], 1.0),
+    };
+    let v: f64 = num
+        .parse()
+        .map_err(|_| anyhow::anyhow!("'{s}' is not a count like 1000, 10k or 2.5M"))?;
+    let n = v * mult;
+    if n.is_nan() || n < 1.0 {
+        anyhow::bail!("'{s}': a count must be at least 1");
+    }
+    if n > max as f64 {
+        anyhow::bail!("'{s}': at most {max} is allowed here");
+    }
+    Ok(n as usize)
+}
+
+/// A procedural scene named on the command line as `FAMILY:COUNT` (`stadium:100k`, `sphere:1M`),
+/// or `None` if `spec` does not have that form.
+pub fn from_spec(spec: &str) -> Option<anyhow::Result<Scene>> {
+    use clap::ValueEnum;
+    let (family, count) = spec.split_once(':')?;
+    let family = Family::from_str(family, true).ok()?;
+    Some(parse_count(count, 200_000_000).map(|n| generate(family, n)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn procedural_specs() {
+        let s = from_spec("stadium:2k").expect("a spec").unwrap();
+        assert!(
+            s.triangle_count() >= 1500 && s.triangle_count() <= 2500,
+            "{}",
+            s.triangle_count()
+        );
+        assert!(from_spec("Sphere:1k").is_some());
+        assert!(from_spec("teapot.obj").is_none());
+        assert!(from_spec("nothing:10").is_none());
+        assert!(from_spec("soup:0").expect("a spec").is_err());
+    }
+}
