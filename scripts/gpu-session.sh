@@ -11,7 +11,7 @@ shift 3
 pack() { (cd "$out" && tar czf r.tgz "$step" 2>/dev/null); }
 mkdir -p "$out/$step"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > "$out/$step/gpu.txt" 2>&1
-scenes="builtin $s/conference/conference.obj.gz $s/sponza/sponza.obj.gz $s/sibenik/sibenik.obj.gz $s/teapot/teapot.obj $s/bunny/bunny.obj $s/dragon/dragon.obj.gz stadium:500k"
+scenes="builtin $s/conference/conference.obj.gz $s/sponza/sponza.obj.gz $s/sibenik/sibenik.obj.gz $s/teapot/teapot.obj $s/bunny/bunny.obj $s/dragon/dragon.obj.gz"
 for sc in ${SCENES:-$scenes}; do
   case $step in
     structures)

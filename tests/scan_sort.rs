@@ -98,3 +98,41 @@ fn sort_bit_counts() {
     }
     g.assert_clean();
 }
+
+/// More tiles than one dispatch row holds (maxComputeWorkGroupCount[0], 65,535 on lavapipe and
+/// NVIDIA): the launch becomes 2D and its last row has surplus groups, which must neither write
+/// histogram entries of the next digit nor scatter keys. With 64-invocation kernels that happens
+/// from 4.2M keys (sort) and 16.8M elements (scan, 4 per invocation).
+#[test]
+fn sort_and_scan_past_one_dispatch_row() {
+    let g = gpu();
+    let max_x = g.ctx.info.max_workgroup_count[0] as usize;
+    let sorter = gridray::grid::Sorter::new(&g.ctx, 64).unwrap();
+    let scanner = gridray::grid::Scanner::new(&g.ctx, 64).unwrap();
+    let mut r = rng(12);
+    let n = max_x * 64 + 70_001;
+    let cells = 3_000_000u32;
+    let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..cells)).collect();
+    let vals: Vec<u32> = (0..n as u32).collect();
+    let (k, v) = sorter
+        .sort(&g.ctx, &scanner, &keys, &vals, sort_bits(cells as u64))
+        .unwrap();
+    let mut want: Vec<(u32, u32)> = keys.iter().copied().zip(vals.iter().copied()).collect();
+    want.sort_by_key(|p| p.0);
+    assert!(
+        k.iter().zip(&want).all(|(a, b)| *a == b.0),
+        "{n} keys sorted"
+    );
+    assert!(
+        v.iter().zip(&want).all(|(a, b)| *a == b.1),
+        "{n} values in stable order"
+    );
+    let n = max_x * 64 * 4 + 5_000;
+    let ones = vec![1u32; n];
+    let got = scanner.scan(&g.ctx, &ones).unwrap();
+    assert!(
+        got.iter().enumerate().all(|(i, &x)| x == i as u32),
+        "scan of {n} ones"
+    );
+    g.assert_clean();
+}

@@ -54,20 +54,28 @@ fn check_build(scene: &Scene, top_density: f32, leaf_density: f32) -> TwoLevelGr
         "{}: leaf cells",
         scene.name
     );
-    for (i, (a, b)) in got.leaves.iter().zip(&want.leaves).enumerate() {
-        assert_eq!(
-            got.refs[a[0] as usize..a[1] as usize],
-            want.refs[b[0] as usize..b[1] as usize],
-            "{}: leaf cell {i}",
-            scene.name
-        );
-    }
     assert_eq!(
         got.refs.len(),
         want.refs.len(),
         "{}: leaf references",
         scene.name
     );
+    let differ: Vec<usize> = (0..got.leaves.len())
+        .filter(|&i| {
+            let (a, b) = (got.leaves[i], want.leaves[i]);
+            got.refs[a[0] as usize..a[1] as usize] != want.refs[b[0] as usize..b[1] as usize]
+        })
+        .collect();
+    if let Some(&i) = differ.first() {
+        panic!(
+            "{}: {} of {} leaf cells differ; first {i}: GPU range {:?}, CPU range {:?}",
+            scene.name,
+            differ.len(),
+            got.leaves.len(),
+            got.leaves[i],
+            want.leaves[i]
+        );
+    }
     assert_eq!(got.memory_bytes(), want.memory_bytes());
     got
 }
@@ -432,4 +440,24 @@ fn walks_longer_than_the_loop_cap() {
         }
     }
     g.assert_clean();
+}
+
+/// A shared scene at a fine leaf density (opt-in: GRIDRAY_BIG_TESTS=1; skipped with a reason
+/// otherwise): the GPU build still equals the CPU build when the leaf level has millions of cells.
+#[test]
+fn gpu_build_equals_cpu_build_on_conference() {
+    if std::env::var("GRIDRAY_BIG_TESTS").as_deref() != Ok("1") {
+        println!("skipped: set GRIDRAY_BIG_TESTS=1 to run (builds Conference at leaf density 24)");
+        return;
+    }
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/scenes/conference/conference.obj.gz"
+    );
+    if !std::path::Path::new(path).exists() {
+        println!("skipped: {path} is absent");
+        return;
+    }
+    let scene = gridray::scene::load(Some(path)).unwrap();
+    check_build(&scene, 0.5, 24.0);
 }

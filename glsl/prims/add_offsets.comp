@@ -10,6 +10,7 @@ layout(push_constant) uniform Push { uvec2 data; uint n; } pc;
 
 void main() {
     uint block = linear_group_id();
+    if (block * gl_WorkGroupSize.x * ITEMS >= pc.n) return;
     uint off = block_offsets[block];
     uint base = block * gl_WorkGroupSize.x * ITEMS;
     for (uint i = 0u; i < ITEMS; ++i) {

@@ -10,6 +10,9 @@ shared uint counts[RADIX];
 
 void main() {
     uint block = linear_group_id();
+    // A 2D launch (more tiles than one dispatch row holds) has surplus groups in its last row;
+    // they must not write past this pass's histogram (into the next digit's counts).
+    if (block >= pc.num_blocks) return;
     if (gl_LocalInvocationIndex < RADIX) {
         counts[gl_LocalInvocationIndex] = 0u;
     }

@@ -18,6 +18,8 @@ shared uint digit_start[RADIX];
 
 void main() {
     uint block = linear_group_id();
+    // Surplus groups of a 2D launch's last row own no tile.
+    if (block >= pc.num_blocks) return;
     uint rank = lane_rank();
     uint tile = block * gl_WorkGroupSize.x;
     uint i = tile + rank;

@@ -14,6 +14,8 @@ layout(push_constant) uniform Push { uvec2 data; uint n; } pc;
 
 void main() {
     uint block = linear_group_id();
+    // Surplus groups of a 2D launch's last row own no block (and no block sum to write).
+    if (block * gl_WorkGroupSize.x * ITEMS >= pc.n) return;
     uint base = (block * gl_WorkGroupSize.x + lane_rank()) * ITEMS;
     uint vals[ITEMS];
     uint sum = 0u;
