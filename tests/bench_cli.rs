@@ -110,3 +110,64 @@ fn scaling_runs_families_and_sizes() {
     assert_eq!(out.matches("| stadium |").count(), 2, "{out}");
     assert!(image::open(&png).is_ok());
 }
+
+/// A density sweep of the two-level grid: one row per (top, leaf) combination, with the leaf
+/// level's stages, memory and each ray set; more leaf cells per reference cost memory.
+#[test]
+fn sweep_over_two_level_densities() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, png) = (dir.path().join("p.json"), dir.path().join("p.png"));
+    ok(&gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "two-level",
+        "--top-densities",
+        "0.06,0.25",
+        "--leaf-densities",
+        "1,6",
+        "--size",
+        "32x32",
+        "--runs",
+        "1",
+        "--json",
+        json.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = v["result"]["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    let key = |r: &serde_json::Value| {
+        (
+            r["density"].as_f64().unwrap(),
+            r["leaf_density"].as_f64().unwrap(),
+        )
+    };
+    let got: Vec<_> = rows.iter().map(key).collect();
+    assert_eq!(got, [(0.06, 1.0), (0.06, 6.0), (0.25, 1.0), (0.25, 6.0)]);
+    for r in rows {
+        assert_eq!(r["stages"].as_array().unwrap().len(), 13);
+        assert_eq!(r["sets"].as_array().unwrap().len(), 3);
+        assert!(r["build"]["median_ms"].as_f64().unwrap() > 0.0);
+    }
+    let mem = |i: usize| rows[i]["memory_bytes"].as_u64().unwrap();
+    assert!(
+        mem(1) > mem(0) && mem(3) > mem(2),
+        "a finer leaf level takes more memory"
+    );
+    assert!(image::open(&png).is_ok());
+    // The uniform grid's parameter is refused for the two-level grid, and the other way round.
+    let o = gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "two-level",
+        "--densities",
+        "2,4",
+    ]);
+    assert!(!o.status.success() && output_text(&o).contains("--top-densities"));
+    let o = gridray(&["sweep", "builtin", "--leaf-densities", "2,4"]);
+    assert!(!o.status.success() && output_text(&o).contains("--structure two-level"));
+}

@@ -300,9 +300,22 @@ pub struct SweepArgs {
     pub csv: Option<PathBuf>,
     #[arg(long)]
     pub markdown: Option<PathBuf>,
-    /// PNG plot of traversal time against invocations per workgroup.
+    /// PNG plot of traversal time against invocations per workgroup (with densities: traversal
+    /// and build time against the density swept).
     #[arg(long)]
     pub plot: Option<PathBuf>,
+    /// Sweep the uniform grid's density instead of launch shapes: comma-separated values.
+    #[arg(long, value_delimiter = ',')]
+    pub densities: Vec<f32>,
+    /// Sweep the two-level grid's top density (with --structure two-level).
+    #[arg(long, value_delimiter = ',')]
+    pub top_densities: Vec<f32>,
+    /// Sweep the two-level grid's leaf density (with --structure two-level).
+    #[arg(long, value_delimiter = ',')]
+    pub leaf_densities: Vec<f32>,
+    /// Seed of the random ray set of a density sweep.
+    #[arg(long, default_value_t = crate::measure::DEFAULT_SEED)]
+    pub seed: u64,
     #[command(flatten)]
     pub structure: StructureArgs,
     #[command(flatten)]

@@ -10,6 +10,7 @@ mod output;
 mod render;
 mod scaling;
 mod sweep;
+mod sweep_params;
 mod trace;
 
 pub use args::{BenchArgs, Cli, Command, GpuArgs};

@@ -26,6 +26,9 @@ fn subgroup_list(s: &str) -> Result<Vec<Option<u32>>> {
 
 pub fn run(a: &SweepArgs) -> Result<()> {
     positive_runs(a.runs)?;
+    if super::sweep_params::wanted(a) {
+        return super::sweep_params::run(a);
+    }
     let shapes = a
         .workgroups
         .split(',')

@@ -1,11 +1,12 @@
 //! Measurement as a library: the float64 judge and its ambiguity rule, seeded ray sets, GPU clock
 //! settling, warm-up / median / min / max, one runner that measures any backend the same way, the
-//! bench, accuracy, sweep and scaling experiments, their tables and plots, and the one JSON report schema.
+//! bench, accuracy, sweep (launch shapes and structure parameters) and scaling experiments, their tables and plots, and the one JSON report schema.
 
 pub mod accuracy;
 pub mod bench;
 pub mod clock;
 pub mod judge;
+pub mod params;
 pub mod plot;
 pub mod raysets;
 pub mod report;
