@@ -136,3 +136,36 @@ fn sort_and_scan_past_one_dispatch_row() {
     );
     g.assert_clean();
 }
+
+/// Both digit widths sort alike (stable, every key width), at 64 and 256 invocations.
+#[test]
+fn both_digit_widths() {
+    let g = gpu();
+    let mut r = rng(13);
+    for wg in [64, 256] {
+        for bits in [4, 8] {
+            let sorter = gridray::grid::Sorter::with_digit_bits(&g.ctx, wg, bits).unwrap();
+            for (n, cells) in [
+                (1000usize, 3u64),
+                (100_003, 1 << 20),
+                (300_000, (1 << 31) + 5),
+            ] {
+                let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..cells) as u32).collect();
+                let vals: Vec<u32> = (0..n as u32).collect();
+                let (k, v) = sorter
+                    .sort(&g.ctx, &g.kernels.scanner, &keys, &vals, sort_bits(cells))
+                    .unwrap();
+                let mut want: Vec<(u32, u32)> = keys.into_iter().zip(vals).collect();
+                want.sort_by_key(|p| p.0);
+                let (wk, wv): (Vec<u32>, Vec<u32>) = want.into_iter().unzip();
+                assert_eq!(
+                    (k, v),
+                    (wk, wv),
+                    "{n} keys below {cells}, {bits}-bit digits, workgroup {wg}"
+                );
+            }
+        }
+    }
+    assert!(gridray::grid::Sorter::with_digit_bits(&g.ctx, 256, 5).is_err());
+    g.assert_clean();
+}

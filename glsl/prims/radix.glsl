@@ -2,8 +2,9 @@
 // starting at `shift`; a workgroup owns one tile of workgroup-size keys. The digit histogram is
 // stored digit-major (hist[digit * num_blocks + block]) so one exclusive scan over it yields every
 // tile's global output offset per digit, and the sort stays stable.
-#define RADIX_BITS 4u
-#define RADIX (1u << RADIX_BITS)
+// Digit width: 8 (the default) or 4, chosen when the pipeline is created.
+layout(constant_id = 3) const uint RADIX_BITS = 8u;
+const uint RADIX = 1u << RADIX_BITS;
 #include "addr.glsl"
 layout(push_constant) uniform Push {
     uvec2 keys_in;  // RoU32s

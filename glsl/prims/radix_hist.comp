@@ -13,8 +13,9 @@ void main() {
     // A 2D launch (more tiles than one dispatch row holds) has surplus groups in its last row;
     // they must not write past this pass's histogram (into the next digit's counts).
     if (block >= pc.num_blocks) return;
-    if (gl_LocalInvocationIndex < RADIX) {
-        counts[gl_LocalInvocationIndex] = 0u;
+    // RADIX counters, whatever the workgroup size.
+    for (uint d = gl_LocalInvocationIndex; d < RADIX; d += gl_WorkGroupSize.x) {
+        counts[d] = 0u;
     }
     barrier();
     uint i = block * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
@@ -22,7 +23,7 @@ void main() {
         atomicAdd(counts[digit_of(keys[i])], 1u);
     }
     barrier();
-    if (gl_LocalInvocationIndex < RADIX) {
-        hist[gl_LocalInvocationIndex * pc.num_blocks + block] = counts[gl_LocalInvocationIndex];
+    for (uint d = gl_LocalInvocationIndex; d < RADIX; d += gl_WorkGroupSize.x) {
+        hist[d * pc.num_blocks + block] = counts[d];
     }
 }

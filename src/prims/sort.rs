@@ -1,4 +1,4 @@
-//! GPU key-value LSD radix sort (stage 5): 4-bit digits, one histogram, one scan and one stable
+//! GPU key-value LSD radix sort (stage 5): 8-bit digits, one histogram, one scan and one stable
 //! scatter per digit, over only the key bits the cell count needs.
 
 use super::scan::{ScanScratch, Scanner};
@@ -6,8 +6,17 @@ use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::{bail, Result};
 
-pub const RADIX_BITS: u32 = 4;
-const RADIX: u32 = 1 << RADIX_BITS;
+/// Default digit width: 8 bits halves the passes (and their dispatches and global traffic) of 4.
+pub const RADIX_BITS: u32 = 8;
+
+/// The digit width of this process's sorts: `GRIDRAY_SORT_DIGIT_BITS` (4 or 8) for experiments,
+/// else `RADIX_BITS`.
+pub fn digit_bits() -> u32 {
+    match std::env::var("GRIDRAY_SORT_DIGIT_BITS").as_deref() {
+        Ok("4") => 4,
+        _ => RADIX_BITS,
+    }
+}
 
 /// Key bits needed to sort cell ids below `cells`.
 pub fn sort_bits(cells: u64) -> u32 {
@@ -36,6 +45,8 @@ struct Push {
 pub struct Sorter {
     hist: Kernel,
     scatter: Kernel,
+    /// Key bits per pass.
+    pub digit_bits: u32,
     /// Keys per tile (the workgroup size).
     pub tile: u32,
 }
@@ -55,6 +66,14 @@ impl SortScratch {
 
 impl Sorter {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Sorter> {
+        Self::with_digit_bits(ctx, workgroup, digit_bits())
+    }
+
+    /// A sorter of `digit_bits` (4 or 8) key bits per pass.
+    pub fn with_digit_bits(ctx: &Context, workgroup: u32, digit_bits: u32) -> Result<Sorter> {
+        if digit_bits != 4 && digit_bits != 8 {
+            bail!("radix sort digits are 4 or 8 bits, not {digit_bits}");
+        }
         let hist = ctx.kernel(
             &KernelDesc::new(
                 "radix_hist",
@@ -62,7 +81,8 @@ impl Sorter {
                 0,
                 size_of::<Push>() as u32,
             )
-            .local(workgroup, 1),
+            .local(workgroup, 1)
+            .spec(3, digit_bits),
         )?;
         let scatter = ctx.kernel(
             &KernelDesc::new(
@@ -72,18 +92,20 @@ impl Sorter {
                 size_of::<Push>() as u32,
             )
             .local(workgroup, 1)
+            .spec(3, digit_bits)
             .full_subgroups(),
         )?;
         Ok(Sorter {
             hist,
             scatter,
+            digit_bits,
             tile: workgroup,
         })
     }
 
     pub fn scratch(&self, ctx: &Context, scanner: &Scanner, n: u32) -> Result<SortScratch> {
         let blocks = n.div_ceil(self.tile).max(1);
-        let entries = blocks as u64 * RADIX as u64;
+        let entries = blocks as u64 * (1u64 << self.digit_bits);
         if entries > u32::MAX as u64 {
             bail!("radix sort of {n} keys needs too many histogram entries");
         }
@@ -110,7 +132,7 @@ impl Sorter {
         n: u32,
         bits: u32,
     ) -> Result<bool> {
-        let passes = bits.div_ceil(RADIX_BITS);
+        let passes = bits.div_ceil(self.digit_bits);
         let mut in_primary = true;
         if n <= 1 {
             return Ok(true);
@@ -128,14 +150,15 @@ impl Sorter {
                 vals_out: vo.shader_address(),
                 hist: scratch.hist.shader_address(),
                 keys: n,
-                shift: p * RADIX_BITS,
+                shift: p * self.digit_bits,
                 blocks: scratch.blocks,
                 _pad: 0,
             };
             let push = bytemuck::bytes_of(&push);
             rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
-            scanner.record(rec, &scratch.hist, scratch.blocks * RADIX, &scratch.scan)?;
+            let entries = scratch.blocks << self.digit_bits;
+            scanner.record(rec, &scratch.hist, entries, &scratch.scan)?;
             rec.dispatch_linear(&self.scatter, &[], push, scratch.blocks)?;
             rec.barrier(&[ko, vo]);
             in_primary = !in_primary;
