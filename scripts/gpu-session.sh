@@ -3,6 +3,8 @@
 # by the time limit still returns what it finished):
 #   structures  bench --peers with every gridray structure beside the driver's pipeline and Embree
 #               (current binary), on every scene under SCENES
+#   builds      build of every structure with 4-bit and 8-bit radix digits, alternating
+#   sweep       the two-level grid's top and leaf densities on Conference (table, JSON, plot)
 #   compare     bench --peers with the current binary and the binary before the architecture
 #               change (c522c1b), alternating, current first
 set -u
@@ -17,6 +19,19 @@ for sc in ${SCENES:-$scenes}; do
     structures)
       CUT=110 BENCH_ARGS="--peers --reference-rays 1000 --structure ${STRUCTURES:-uniform,two-level} $*" \
         scripts/compare-peers.sh "$out/$step" ".dev/gridray-cur" "$sc" | tee -a "$out/$step/times.txt" ;;
+    builds)
+      n=$(basename "$sc" | cut -d. -f1)
+      for bits in 4 8; do for st in uniform two-level; do
+        GRIDRAY_SORT_DIGIT_BITS=$bits timeout 60 .dev/gridray-cur build "$sc" --structure $st --runs 10 \
+          --json "$out/$step/$n-$st-r$bits.json" > "$out/$step/$n-$st-r$bits.txt" 2>&1
+        echo "$n $st r$bits rc=$?" | tee -a "$out/$step/times.txt"
+      done; done ;;
+    sweep)
+      [ "$sc" = "$s/conference/conference.obj.gz" ] || continue
+      timeout 400 .dev/gridray-cur sweep "$sc" --structure two-level --top-densities 0.06,0.12,0.25,0.5 \
+        --leaf-densities 1,2.4,4,8 --runs 3 --json "$out/$step/conference.json" \
+        --markdown "$out/$step/conference.md" --plot "$out/$step/conference.png" > /dev/null 2> "$out/$step/conference.err"
+      echo "sweep rc=$?" | tee -a "$out/$step/times.txt" ;;
     compare)
       CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \
         scripts/compare-peers.sh "$out/$step" ".dev/gridray-cur .dev/gridray-base" "$sc" | tee -a "$out/$step/times.txt" ;;
