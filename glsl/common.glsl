@@ -54,4 +54,5 @@ struct Level2 {
     uvec2 leaf_cells; // device address: [start, end) of every leaf cell in the leaf references
     uvec4 totals;     // x, y: leaf cells (low, high word); z, w: leaf references (low, high word)
     vec4 density;     // x: leaf density (target leaf cells per reference of a top cell)
+    uvec4 kept;       // x: leaf references that survive the triangle-box test
 };

@@ -383,10 +383,10 @@ fn build_report_names_every_stage() {
     g.assert_clean();
 }
 
-/// 70,000 copies of one small triangle fill one leaf cell however fine the leaves are; rays
-/// through its box (missing the triangle itself) hit a big triangle below. On a device with a loop
-/// budget the walks are cut and finished on the CPU mirror of the two-level traversal, so every
-/// answer equals the mirror's.
+/// 70,000 copies of one small triangle fill the leaf cells it touches however fine the leaves
+/// are; rays through one of those cells, just past the triangle's long edge (missing it), hit a
+/// big triangle below. On a device with a loop budget the walks are cut and finished on the CPU
+/// mirror of the two-level traversal, so every answer equals the mirror's.
 #[test]
 fn walks_longer_than_the_loop_cap() {
     let mut s = Scene {
@@ -401,9 +401,10 @@ fn walks_longer_than_the_loop_cap() {
     s.indices.push([3, 4, 5]);
     let rays: Vec<Ray> = (0..16)
         .map(|k| Ray {
+            // x + y = 4.0102: 1.4e-4 beyond the edge x + y = 4.01.
             origin: [
-                2.0095 - 0.0002 * (k % 4) as f32,
-                2.0095 - 0.0002 * (k / 4) as f32,
+                2.004 + 0.0002 * k as f32,
+                4.0102 - (2.004 + 0.0002 * k as f32),
                 1.0,
             ],
             tmin: 0.0,
@@ -460,4 +461,68 @@ fn gpu_build_equals_cpu_build_on_conference() {
     }
     let scene = gridray::scene::load(Some(path)).unwrap();
     check_build(&scene, 0.5, 24.0);
+}
+
+/// The triangle-box test that drops leaf pairs is conservative: against a float64 separating-axis
+/// test on the cell itself, every triangle that touches the cell is kept (random triangles around
+/// a cell, many of them grazing it), and triangles far from it are dropped.
+#[test]
+fn triangle_box_test_is_conservative() {
+    use glam::{DVec3, IVec3};
+    use gridray::grid::two_level::leaf::triangle_overlaps_leaf;
+    fn overlaps_f64(v: [DVec3; 3], c: DVec3, h: f64) -> bool {
+        let v = v.map(|x| x - c);
+        let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
+        let mut axes = vec![DVec3::X, DVec3::Y, DVec3::Z, e[0].cross(e[1])];
+        for u in [DVec3::X, DVec3::Y, DVec3::Z] {
+            axes.extend(e.iter().map(|ed| u.cross(*ed)));
+        }
+        axes.iter().all(|a| {
+            let p = v.map(|x| x.dot(*a));
+            let r = h * (a.x.abs() + a.y.abs() + a.z.abs());
+            !(p[0].min(p[1].min(p[2])) > r || p[0].max(p[1].max(p[2])) < -r)
+        })
+    }
+    let mut g = GridParams::default();
+    g.bmin[3] = 1e-4; // the insertion pad in top cells
+    let r = UVec3::new(8, 8, 8);
+    let mut rng = rng(41);
+    let (mut touching, mut far_dropped, mut far) = (0, 0, 0);
+    for _ in 0..200_000 {
+        let l = IVec3::new(
+            rng.gen_range(0..8),
+            rng.gen_range(0..8),
+            rng.gen_range(0..8),
+        );
+        let centre = l.as_vec3() + Vec3::splat(0.5);
+        let size = [0.01f32, 0.5, 3.0][rng.gen_range(0..3)];
+        let base = centre
+            + Vec3::new(
+                rng.gen_range(-1.5..1.5),
+                rng.gen_range(-1.5..1.5),
+                rng.gen_range(-1.5..1.5),
+            );
+        let q = [0; 3].map(|_| {
+            base + size
+                * Vec3::new(
+                    rng.gen_range(-1.0..1.0),
+                    rng.gen_range(-1.0..1.0),
+                    rng.gen_range(-1.0..1.0),
+                )
+        });
+        let exact = overlaps_f64(q.map(|p| p.as_dvec3()), centre.as_dvec3(), 0.5);
+        let kept = triangle_overlaps_leaf(&g, r, q, l);
+        if exact {
+            touching += 1;
+            assert!(kept, "a triangle touching leaf {l:?} was dropped: {q:?}");
+        } else if !overlaps_f64(q.map(|p| p.as_dvec3()), centre.as_dvec3(), 0.51) {
+            far += 1;
+            far_dropped += (!kept) as usize;
+        }
+    }
+    assert!(touching > 10_000, "{touching} touching cases");
+    assert_eq!(
+        far_dropped, far,
+        "every triangle 0.01 cells away or more is dropped"
+    );
 }

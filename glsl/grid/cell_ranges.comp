@@ -5,7 +5,7 @@
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
 layout(std430, binding = 0) buffer Cells { uvec2 cells[]; };
-layout(push_constant) uniform Push { uvec2 keys; uint n; } pc;
+layout(push_constant) uniform Push { uvec2 keys; uint n; uint cells; } pc;
 #define keys RoU32s(pc.keys).v
 
 void main() {
@@ -14,6 +14,10 @@ void main() {
         return;
     }
     uint key = keys[i];
+    // Keys at or past the cell count mark dropped pairs (sorted after every real cell).
+    if (key >= pc.cells) {
+        return;
+    }
     if (i == 0u || keys[i - 1u] != key) {
         cells[key].x = i;
     }

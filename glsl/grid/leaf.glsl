@@ -52,6 +52,60 @@ uvec3 top_cell_coord(GridParams g, uint id) {
     return uvec3(id % g.res.x, (id / g.res.x) % g.res.y, id / (g.res.x * g.res.y));
 }
 
+// The top cell's leaf space: x_leaf = (x - cell_lo) * r * inv_cell per axis, where leaf cell l is the
+// unit box [l, l + 1]. Multiplications and subtractions only, so host and device agree bit for bit.
+vec3 to_leaf_space(GridParams g, vec3 clo, uvec3 r, vec3 p) {
+    precise vec3 linv = vec3(r) * g.inv_cell.xyz;
+    precise vec3 q = (p - clo) * linv;
+    return q;
+}
+
+// Separating-axis test of a triangle (in leaf space) against leaf cell l widened by the insertion
+// pad: false only if an axis separates them by more than the pad plus a margin for the test's own
+// rounding (4e-6 of the vertices' distance from the cell centre), so the test never drops a
+// triangle that touches the cell. Axis-aligned scaling maps boxes to boxes and preserves
+// overlap, so testing in leaf space is exact. Cross products are spelled out: the built-in's
+// evaluation order is not specified, and the host mirror must round identically.
+float sat_extent(vec3 axis, vec3 h) {
+    precise float e = h.x * abs(axis.x) + h.y * abs(axis.y) + h.z * abs(axis.z);
+    return e;
+}
+bool sat_separates(vec3 axis, vec3 v0, vec3 v1, vec3 v2, vec3 h) {
+    precise float p0 = v0.x * axis.x + v0.y * axis.y + v0.z * axis.z;
+    precise float p1 = v1.x * axis.x + v1.y * axis.y + v1.z * axis.z;
+    precise float p2 = v2.x * axis.x + v2.y * axis.y + v2.z * axis.z;
+    float r = sat_extent(axis, h);
+    return min(p0, min(p1, p2)) > r || max(p0, max(p1, p2)) < -r;
+}
+vec3 cross_exact(vec3 a, vec3 b) {
+    precise vec3 c = vec3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+    return c;
+}
+bool triangle_overlaps_leaf(GridParams g, uvec3 r, vec3 q0, vec3 q1, vec3 q2, ivec3 l) {
+    precise vec3 centre = vec3(l) + vec3(0.5);
+    precise vec3 v0 = q0 - centre;
+    precise vec3 v1 = q1 - centre;
+    precise vec3 v2 = q2 - centre;
+    vec3 m = max(abs(v0), max(abs(v1), abs(v2)));
+    precise float margin = 4e-6 * (max(m.x, max(m.y, m.z)) + 1.0);
+    precise vec3 h = vec3(0.5) + vec3(g.bmin.w) * vec3(r) + vec3(margin);
+    // The box's own axes: the triangle's box against the widened cell.
+    if (any(greaterThan(min(v0, min(v1, v2)), h)) || any(lessThan(max(v0, max(v1, v2)), -h))) return false;
+    precise vec3 e0 = v1 - v0;
+    precise vec3 e1 = v2 - v1;
+    precise vec3 e2 = v0 - v2;
+    // The triangle's normal, then the nine edge-axis cross products.
+    if (sat_separates(cross_exact(e0, e1), v0, v1, v2, h)) return false;
+    for (int a = 0; a < 3; ++a) {
+        vec3 u = vec3(0.0);
+        u[a] = 1.0;
+        if (sat_separates(cross_exact(u, e0), v0, v1, v2, h)) return false;
+        if (sat_separates(cross_exact(u, e1), v0, v1, v2, h)) return false;
+        if (sat_separates(cross_exact(u, e2), v0, v1, v2, h)) return false;
+    }
+    return true;
+}
+
 // Leaf cells of top cell c (resolution r) that a triangle with box [tlo, thi] is inserted into:
 // as at the top level, the box widened by the insertion pad, which is the top level's pad in
 // world units (g.bmin.w top cells = g.bmin.w * r leaf cells), and clamped to the cell's leaves.

@@ -2,11 +2,14 @@
 // Two-level stage 3: the (leaf cell id, triangle id) pairs, one invocation per pair as in the top
 // level's write-pairs stage: invocation i finds its top-level reference by binary search over the
 // scanned leaf counts, then decodes its leaf cell from its rank in the reference's leaf range,
-// x fastest. Leaf cell ids are global: the top cell's first leaf cell plus the local id.
+// x fastest. Leaf cell ids are global: the top cell's first leaf cell plus the local id. A pair whose
+// triangle does not touch its leaf cell (the triangle-box test, conservative) gets the key "no cell"
+// (the leaf cell total), which sorts after every real cell and is dropped: the kept pairs are
+// counted, and the host keeps only them.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "leaf.glsl"
-layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
+layout(std430, binding = 0) buffer Params { GridParams g; Level2 l2; };
 layout(push_constant) uniform Push {
     uvec2 verts;
     uvec2 indices;
@@ -30,7 +33,7 @@ layout(push_constant) uniform Push {
 
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
-    if (i >= pc.refs) return;
+    if (i >= pc.refs) return; // after this, only the returning lanes leave the subgroup add
     uint lo = 0u;
     uint hi = pc.top_refs;
     while (hi - lo > 1u) {
@@ -49,6 +52,11 @@ void main() {
     uvec3 span = uvec3(cmax - cmin + 1);
     uint rank = i - offsets[j];
     uvec3 l = uvec3(cmin) + uvec3(rank % span.x, (rank / span.x) % span.y, rank / (span.x * span.y));
-    keys[i] = leaf_begin[cell] + (l.z * r.y + l.y) * r.x + l.x;
+    vec3 clo = top_cell_lo(p, top_cell_coord(p, cell));
+    bool touches = triangle_overlaps_leaf(p, r, to_leaf_space(p, clo, r, a), to_leaf_space(p, clo, r, b),
+                                          to_leaf_space(p, clo, r, c), ivec3(l));
+    keys[i] = touches ? leaf_begin[cell] + (l.z * r.y + l.y) * r.x + l.x : l2.totals.x;
     vals[i] = t;
+    uint kept = subgroupAdd(touches ? 1u : 0u);
+    if (subgroupElect()) atomicAdd(l2.kept.x, kept);
 }

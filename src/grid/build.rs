@@ -276,7 +276,8 @@ impl BuildKernels {
         })?;
         let sorted_keys = pairs.sorted(primary).0;
         rec.pass(passes, cell_ranges, |r| {
-            self.ranges.record(r, sorted_keys, n, &cells)
+            self.ranges
+                .record(r, sorted_keys, n, &cells, params.cells() as u32)
         })?;
         rec.keep(counts);
         rec.keep(sort_scratch);

@@ -11,7 +11,8 @@ use bytemuck::{Pod, Zeroable};
 struct Push {
     keys: [u32; 2],
     refs: u32,
-    _pad: u32,
+    /// Cells: keys at or past this are dropped pairs.
+    cells: u32,
 }
 
 pub struct CellRanges {
@@ -39,13 +40,15 @@ impl CellRanges {
         ctx.buffer("cell ranges", cells * 8, MemoryKind::Device)
     }
 
-    /// Clears `cells` to empty ranges and writes the runs of the `refs` sorted keys.
+    /// Clears `cells` (`count` ranges) and writes the runs of the `refs` sorted keys; keys of
+    /// `count` or more (dropped pairs) are skipped.
     pub fn record(
         &self,
         rec: &mut Recorder,
         sorted_keys: &Buffer,
         refs: u32,
         cells: &Buffer,
+        count: u32,
     ) -> Result<()> {
         rec.fill(cells, 0);
         rec.barrier(&[cells]);
@@ -55,7 +58,7 @@ impl CellRanges {
             bytemuck::bytes_of(&Push {
                 keys: sorted_keys.shader_address(),
                 refs,
-                _pad: 0,
+                cells: count,
             }),
             refs.div_ceil(self.workgroup),
         )?;

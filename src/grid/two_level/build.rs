@@ -16,7 +16,7 @@ use anyhow::{bail, Result};
 use std::time::Instant;
 
 /// The two-level build's stages in order, defined once.
-pub const STAGE_NAMES: [&str; 13] = [
+pub const STAGE_NAMES: [&str; 14] = [
     "top bounds",
     "top count",
     "top scan",
@@ -30,6 +30,7 @@ pub const STAGE_NAMES: [&str; 13] = [
     "leaf write pairs",
     "leaf sort",
     "leaf cell ranges",
+    "leaf refs copy",
 ];
 const TOP: [&str; 6] = [
     STAGE_NAMES[0],
@@ -46,6 +47,7 @@ const LEAF_SCAN: &str = STAGE_NAMES[9];
 const LEAF_PAIRS: &str = STAGE_NAMES[10];
 const LEAF_SORT: &str = STAGE_NAMES[11];
 const LEAF_RANGES: &str = STAGE_NAMES[12];
+const LEAF_COPY: &str = STAGE_NAMES[13];
 
 #[derive(Clone, Debug)]
 pub struct TwoLevelOptions {
@@ -207,8 +209,9 @@ impl BuildKernels {
         drop((cell_scan, ref_scan));
 
         let leaf_cells = level2.leaf_cells();
-        let total = level2.leaf_refs();
-        if leaf_cells > u32::MAX as u64 {
+        let total = level2.leaf_box_refs();
+        // The leaf cell total itself is the key of dropped pairs.
+        if leaf_cells >= u32::MAX as u64 {
             return Err(over_limit("leaf cells", leaf_cells).into());
         }
         if total > u32::MAX as u64 {
@@ -247,16 +250,32 @@ impl BuildKernels {
                 &pairs.alt_keys,
                 &pairs.alt_vals,
                 n,
-                sort_bits(leaf_cells),
+                sort_bits(leaf_cells + 1),
             )
         })?;
         let sorted_keys = pairs.sorted(primary).0;
         rec.pass(&mut passes, LEAF_RANGES, |r| {
-            self.ranges.record(r, sorted_keys, n, &leaves)
+            self.ranges
+                .record(r, sorted_keys, n, &leaves, leaf_cells as u32)
+        })?;
+        rec.copy(&params_buf, &readback, l2_at, 0, l2_bytes);
+        rec.host_barrier(&[&readback]);
+        rec.submit_and_wait()?;
+        let read: Level2 = bytemuck::pod_read_unaligned(readback.mapped()?);
+        level2.kept = read.kept;
+
+        // Submission 4: the kept references (the sorted prefix) at their exact size.
+        let kept = level2.leaf_refs();
+        let refs = ctx.buffer("leaf references", kept * 4, MemoryKind::Device)?;
+        let sorted_vals = pairs.sorted(primary).1;
+        let mut rec = ctx.recorder()?;
+        rec.pass(&mut passes, LEAF_COPY, |r| {
+            r.copy(sorted_vals, &refs, 0, 0, kept * 4);
+            r.barrier(&[&refs]);
+            Ok(())
         })?;
         rec.submit_and_wait()?;
         let stages = passes.times()?;
-        let refs = if primary { pairs.vals } else { pairs.alt_vals };
         let grid = GpuTwoLevel {
             params,
             level2,

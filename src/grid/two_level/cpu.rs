@@ -1,9 +1,13 @@
 //! The two-level grid built on the CPU, step for step as on the GPU (leaf resolution per top cell,
-//! leaf counts per top-level reference, pairs, stable sort by leaf cell, leaf ranges), parallel
+//! leaf counts per top-level reference, pairs kept by the triangle-box test, stable sort by leaf
+//! cell, leaf ranges), parallel
 //! over top cells. It is the reference the GPU build is tested against and the structure the CPU
 //! mirror of the traversal walks.
 
-use super::leaf::{leaf_cell_range, leaf_resolution, pack, top_cell_coord, unpack};
+use super::leaf::{
+    leaf_cell_range, leaf_resolution, pack, to_leaf_space, top_cell_coord, top_cell_lo,
+    triangle_overlaps_leaf, unpack,
+};
 use crate::grid::{Grid, GridParams};
 use crate::scene::Scene;
 use rayon::prelude::*;
@@ -69,11 +73,16 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
                 let tlo = tri[0].min(tri[1].min(tri[2]));
                 let thi = tri[0].max(tri[1].max(tri[2]));
                 let (lo, hi) = leaf_cell_range(g, coord, r, tlo, thi);
+                let clo = top_cell_lo(g, coord);
+                let q = tri.map(|p| to_leaf_space(g, clo, r, p));
                 for z in lo.z..=hi.z {
                     for y in lo.y..=hi.y {
                         for x in lo.x..=hi.x {
-                            let local = (z as u32 * r.y + y as u32) * r.x + x as u32;
-                            pairs.push((leaf_begin[c] + local, t));
+                            // Only the leaf cells the triangle itself touches (as on the GPU).
+                            if triangle_overlaps_leaf(g, r, q, glam::IVec3::new(x, y, z)) {
+                                let local = (z as u32 * r.y + y as u32) * r.x + x as u32;
+                                pairs.push((leaf_begin[c] + local, t));
+                            }
                         }
                     }
                 }

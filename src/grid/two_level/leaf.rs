@@ -89,3 +89,49 @@ pub fn leaf_cell_range(g: &GridParams, c: UVec3, r: UVec3, tlo: Vec3, thi: Vec3)
         hi_f.floor().clamp(Vec3::ZERO, top).as_ivec3(),
     )
 }
+
+/// Mirror of `to_leaf_space`: leaf cell l of top cell `clo` (resolution `r`) is [l, l + 1].
+pub fn to_leaf_space(g: &GridParams, clo: Vec3, r: UVec3, p: Vec3) -> Vec3 {
+    (p - clo) * (r.as_vec3() * g.inv_cell_size())
+}
+
+fn sat_separates(axis: Vec3, v: [Vec3; 3], h: Vec3) -> bool {
+    let p = v.map(|x| x.x * axis.x + x.y * axis.y + x.z * axis.z);
+    let r = h.x * axis.x.abs() + h.y * axis.y.abs() + h.z * axis.z.abs();
+    p[0].min(p[1].min(p[2])) > r || p[0].max(p[1].max(p[2])) < -r
+}
+
+fn cross_exact(a: Vec3, b: Vec3) -> Vec3 {
+    Vec3::new(
+        a.y * b.z - a.z * b.y,
+        a.z * b.x - a.x * b.z,
+        a.x * b.y - a.y * b.x,
+    )
+}
+
+/// Mirror of `triangle_overlaps_leaf`: the conservative separating-axis test of a triangle in leaf
+/// space (`q`) against leaf cell `l` widened by the insertion pad and a rounding margin.
+pub fn triangle_overlaps_leaf(g: &GridParams, r: UVec3, q: [Vec3; 3], l: IVec3) -> bool {
+    let centre = l.as_vec3() + Vec3::splat(0.5);
+    let v = q.map(|x| x - centre);
+    let m = v[0].abs().max(v[1].abs().max(v[2].abs()));
+    let margin = 4e-6 * (m.x.max(m.y.max(m.z)) + 1.0);
+    let h = Vec3::splat(0.5) + Vec3::splat(g.pad()) * r.as_vec3() + Vec3::splat(margin);
+    let lo = v[0].min(v[1].min(v[2]));
+    let hi = v[0].max(v[1].max(v[2]));
+    if lo.cmpgt(h).any() || hi.cmplt(-h).any() {
+        return false;
+    }
+    let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
+    if sat_separates(cross_exact(e[0], e[1]), v, h) {
+        return false;
+    }
+    for u in [Vec3::X, Vec3::Y, Vec3::Z] {
+        for edge in e {
+            if sat_separates(cross_exact(u, edge), v, h) {
+                return false;
+            }
+        }
+    }
+    true
+}

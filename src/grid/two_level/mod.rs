@@ -25,14 +25,21 @@ pub struct Level2 {
     pub totals: [u32; 4],
     /// x: leaf density.
     pub density: [f32; 4],
+    /// x: leaf references kept by the triangle-box test.
+    pub kept: [u32; 4],
 }
 
 impl Level2 {
     pub fn leaf_cells(&self) -> u64 {
         self.totals[0] as u64 | ((self.totals[1] as u64) << 32)
     }
-    pub fn leaf_refs(&self) -> u64 {
+    /// Leaf references before the triangle-box test (every leaf cell a triangle's box touches).
+    pub fn leaf_box_refs(&self) -> u64 {
         self.totals[2] as u64 | ((self.totals[3] as u64) << 32)
+    }
+    /// Leaf references the structure keeps.
+    pub fn leaf_refs(&self) -> u64 {
+        self.kept[0] as u64
     }
 }
 
