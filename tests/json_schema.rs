@@ -115,6 +115,16 @@ fn render_and_build() {
     let d = doc_from_file(&["build", "--runs", "2"]);
     check_header(&d, "build", true, &["builtin"]);
     assert_eq!(stage_shapes(&d), 6);
+    assert_eq!(d["result"]["structure"], "uniform");
+    // The two-level grid: its fourteen stages in the same shape, and its leaf level's figures.
+    let d = doc_from_file(&["build", "--structure", "two-level"]);
+    check_header(&d, "build", true, &["builtin"]);
+    assert_eq!(stage_shapes(&d), 14);
+    let r = &d["result"];
+    assert_eq!(r["structure"], "two-level");
+    assert!(r["leaf_cells"].as_u64().unwrap() > r["cells"].as_u64().unwrap());
+    assert!(r["leaf_references"].as_u64().unwrap() > 0);
+    assert!(r["structure_bytes_per_triangle"].as_f64().unwrap() > 0.0);
 }
 
 #[test]

@@ -251,3 +251,46 @@ fn accuracy_reports_every_variant() {
         .unwrap()
         .contains("| gpu | watertight | plain |"));
 }
+
+/// Every structure answers the same rays alike through the command line: the two-level grid's
+/// hits on the GPU and on its CPU mirror equal the uniform grid's (same triangle, same t), the
+/// closed room's rays all hit, and invalid rays get the miss record.
+#[test]
+fn structures_agree_through_the_file_formats() {
+    let dir = tempfile::tempdir().unwrap();
+    let rays_path = dir.path().join("r.bin");
+    let rays = room_rays();
+    write_rays(&rays_path, &rays).unwrap();
+    let run = |backend: &str, structure: &str| {
+        let out = dir.path().join(format!("{backend}-{structure}.bin"));
+        trace(&rays_path, &out, backend, &["--structure", structure])
+    };
+    let uniform = run("gpu", "uniform");
+    for (backend, structure) in [("gpu", "two-level"), ("cpu", "two-level")] {
+        let hits = run(backend, structure);
+        for (i, (a, b)) in uniform.iter().zip(&hits).enumerate() {
+            assert_eq!(a.id, b.id, "{backend} {structure}, ray {i}: {a:?} vs {b:?}");
+            assert!(
+                !a.is_hit() || (a.t - b.t).abs() <= 1e-6 * a.t,
+                "ray {i}: {a:?} vs {b:?}"
+            );
+        }
+    }
+    let n = rays.len();
+    assert!(uniform[..n - 3].iter().all(|h| h.is_hit()));
+    let o = gridray(&[
+        "trace",
+        "builtin",
+        "--rays",
+        rays_path.to_str().unwrap(),
+        "--hits",
+        "-",
+        "--structure",
+        "uniform,two-level",
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("takes one structure"),
+        "{}",
+        text(&o)
+    );
+}

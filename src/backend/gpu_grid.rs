@@ -10,6 +10,8 @@ use crate::traverse::{Accel, TraceOptions, TraceResult, Tracer};
 use anyhow::Result;
 
 /// The structure one backend built.
+// One per backend, never in a collection: the variants' size difference costs nothing.
+#[allow(clippy::large_enum_variant)]
 pub enum Built {
     Uniform(GpuGrid),
     TwoLevel(GpuTwoLevel),

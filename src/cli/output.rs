@@ -37,7 +37,8 @@ pub fn open_gpu(gpu: &GpuArgs, build_workgroup: u32, ray_tracing: bool) -> Resul
     )
 }
 
-pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> BackendOptions {
+pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> Result<BackendOptions> {
+    g.structure.single()?;
     let mut o = BackendOptions {
         intersector: t.intersect,
         density: g.density,
@@ -54,7 +55,7 @@ pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> BackendOptions {
         ..Default::default()
     };
     g.structure.apply(&mut o);
-    o
+    Ok(o)
 }
 
 /// Backend options with the one structure (and its parameters) `s` names, everything else default.

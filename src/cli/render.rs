@@ -44,7 +44,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         size: a.size,
         runs: a.runs,
         camera,
-        backend: backend_options(&a.grid, &a.traversal),
+        backend: backend_options(&a.grid, &a.traversal)?,
         check_rays: a.check_rays,
     };
     let (mut report, image) = render::render(&gpu, &scene, &opts)?;
@@ -76,6 +76,7 @@ pub fn build(a: &BuildArgs) -> Result<()> {
                 max_cells: a.grid.max_cells,
                 ..Default::default()
             };
+            a.grid.structure.single()?;
             a.grid.structure.apply(&mut o);
             o
         },
