@@ -148,7 +148,10 @@ fn sweep_over_two_level_densities() {
     let got: Vec<_> = rows.iter().map(key).collect();
     assert_eq!(got, [(0.06, 1.0), (0.06, 6.0), (0.25, 1.0), (0.25, 6.0)]);
     for r in rows {
-        assert_eq!(r["stages"].as_array().unwrap().len(), 13);
+        assert_eq!(
+            r["stages"].as_array().unwrap().len(),
+            gridray::grid::two_level::STAGE_NAMES.len()
+        );
         assert_eq!(r["sets"].as_array().unwrap().len(), 3);
         assert!(r["build"]["median_ms"].as_f64().unwrap() > 0.0);
     }

@@ -138,10 +138,7 @@ fn boundary_sizes() {
         p[2] += 20.0;
     }
     let c = check_build(&corners, 0.5, 2.4);
-    assert!(
-        c.leaf_res.iter().any(|&p| p == 0),
-        "some top cells are empty"
-    );
+    assert!(c.leaf_res.contains(&0), "some top cells are empty");
     for (cell, &p) in c.leaf_res.iter().enumerate() {
         if p == 0 {
             // An empty top cell owns no leaf cells: its successor starts where it does.
@@ -165,8 +162,10 @@ fn brute_r(x: f32, m: u32) -> u32 {
 
 #[test]
 fn leaf_resolution_rule() {
-    let mut p = GridParams::default();
-    p.cell = [1.0, 1.0, 1.0, 0.0];
+    let mut p = GridParams {
+        cell: [1.0, 1.0, 1.0, 0.0],
+        ..Default::default()
+    };
     assert_eq!(
         leaf_resolution(&p, 0, 2.4),
         UVec3::ZERO,

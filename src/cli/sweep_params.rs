@@ -1,17 +1,15 @@
 //! `gridray sweep --densities / --top-densities / --leaf-densities`: the library measures every
-//! combination (measure::params); this prints the table and plots traversal and build time
-//! against the density swept.
+//! combination and formats it (measure::params); this prints the table and plots traversal and
+//! build time against the density swept.
 
 use super::args::SweepArgs;
 use super::output::{json, load_scene, open_gpu, settler, structure_options};
-use crate::measure::params::{run as measure, ParamSweep, ParamSweepResult};
-use crate::measure::plot::{line_plot, Series};
+use crate::measure::params::{markdown, run as measure, series, ParamSweep};
+use crate::measure::plot::line_plot;
 use crate::measure::report::{write_text, Header};
 use crate::measure::runner::Plan;
-use crate::measure::tables::stage_cells;
 use crate::traverse::TraceOptions;
 use anyhow::Result;
-use std::fmt::Write as _;
 
 /// Whether the command line asks for a density sweep rather than a launch sweep.
 pub fn wanted(a: &SweepArgs) -> bool {
@@ -67,97 +65,4 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         print!("{md}");
     }
     Ok(())
-}
-
-fn markdown(r: &ParamSweepResult, device: &str) -> String {
-    let names: Vec<&str> = r
-        .rows
-        .first()
-        .map(|row| row.stages.iter().map(|s| s.name).collect())
-        .unwrap_or_default();
-    let sets: Vec<&str> = r
-        .rows
-        .first()
-        .map(|row| row.sets.iter().map(|s| s.name).collect())
-        .unwrap_or_default();
-    let mut md = format!(
-        "{} ({} triangles), {} grid, on {device}: {}x{} rays per set, medians of {} runs after a warm-up\n\n\
-         | density | leaf density | memory MiB | bytes/triangle | build ms | host ms | {} | {} |\n|---|---|---|---|---|---|{}{}\n",
-        r.scene,
-        r.triangles,
-        r.structure.name(),
-        r.size[0],
-        r.size[1],
-        r.runs,
-        sets.iter().map(|s| format!("{s} ms")).collect::<Vec<_>>().join(" | "),
-        names.iter().map(|s| format!("{s} ms")).collect::<Vec<_>>().join(" | "),
-        "---|".repeat(sets.len()),
-        "---|".repeat(names.len()),
-    );
-    for row in &r.rows {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {:.2} | {:.1} | {:.4} | {:.2} | {} | {} |",
-            row.density,
-            row.leaf_density
-                .map(|l| l.to_string())
-                .unwrap_or_else(|| "-".into()),
-            row.memory_bytes as f64 / 1048576.0,
-            row.bytes_per_triangle,
-            row.build.median_ms,
-            row.build_host_ms,
-            row.sets
-                .iter()
-                .map(|s| format!("{:.4}", s.ms.median_ms))
-                .collect::<Vec<_>>()
-                .join(" | "),
-            stage_cells(&row.stages)
-        );
-    }
-    md
-}
-
-/// Per ray set and for the build, one line over the swept density (the leaf density where the
-/// two-level grid's is swept, one line per top density).
-fn series(r: &ParamSweepResult) -> Vec<Series> {
-    let two_level = r.rows.iter().any(|row| row.leaf_density.is_some());
-    let mut groups: Vec<f32> = Vec::new();
-    for row in &r.rows {
-        let g = if two_level { row.density } else { 0.0 };
-        if !groups.contains(&g) {
-            groups.push(g);
-        }
-    }
-    let mut out = Vec::new();
-    for g in groups {
-        let rows: Vec<_> = r
-            .rows
-            .iter()
-            .filter(|row| !two_level || row.density == g)
-            .collect();
-        let x =
-            |row: &crate::measure::params::ParamRow| row.leaf_density.unwrap_or(row.density) as f64;
-        let tag = if two_level {
-            format!(" (top {g})")
-        } else {
-            String::new()
-        };
-        out.push(Series {
-            name: format!("build{tag}"),
-            points: rows
-                .iter()
-                .map(|row| (x(row), row.build.median_ms))
-                .collect(),
-        });
-        for (k, set) in rows[0].sets.iter().enumerate() {
-            out.push(Series {
-                name: format!("{} rays{tag}", set.name),
-                points: rows
-                    .iter()
-                    .map(|row| (x(row), row.sets[k].ms.median_ms))
-                    .collect(),
-            });
-        }
-    }
-    out
 }

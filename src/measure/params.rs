@@ -3,13 +3,16 @@
 //! time, memory) and the traversal of the bench's inside, outside and random ray sets, so that
 //! traversal and build time can be charted against each parameter.
 
+use super::plot::Series;
 use super::raysets::bench_sets;
 use super::runner::{measure, Plan};
 use super::stats::{StageStat, Stat};
+use super::tables::stage_cells;
 use crate::backend::{self, BackendKind, BackendOptions, Gpu, Structure};
 use crate::scene::Scene;
 use anyhow::{bail, Result};
 use serde::Serialize;
+use std::fmt::Write as _;
 
 #[derive(Clone, Debug)]
 pub struct ParamSweep {
@@ -151,4 +154,97 @@ pub fn run(
         runs: plan.runs,
         rows,
     })
+}
+
+/// The sweep as a markdown table: one row per combination, its memory, build, ray sets and stages.
+pub fn markdown(r: &ParamSweepResult, device: &str) -> String {
+    let names: Vec<&str> = r
+        .rows
+        .first()
+        .map(|row| row.stages.iter().map(|s| s.name).collect())
+        .unwrap_or_default();
+    let sets: Vec<&str> = r
+        .rows
+        .first()
+        .map(|row| row.sets.iter().map(|s| s.name).collect())
+        .unwrap_or_default();
+    let mut md = format!(
+        "{} ({} triangles), {} grid, on {device}: {}x{} rays per set, medians of {} runs after a warm-up\n\n\
+         | density | leaf density | memory MiB | bytes/triangle | build ms | host ms | {} | {} |\n|---|---|---|---|---|---|{}{}\n",
+        r.scene,
+        r.triangles,
+        r.structure.name(),
+        r.size[0],
+        r.size[1],
+        r.runs,
+        sets.iter().map(|s| format!("{s} ms")).collect::<Vec<_>>().join(" | "),
+        names.iter().map(|s| format!("{s} ms")).collect::<Vec<_>>().join(" | "),
+        "---|".repeat(sets.len()),
+        "---|".repeat(names.len()),
+    );
+    for row in &r.rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.2} | {:.1} | {:.4} | {:.2} | {} | {} |",
+            row.density,
+            row.leaf_density
+                .map(|l| l.to_string())
+                .unwrap_or_else(|| "-".into()),
+            row.memory_bytes as f64 / 1048576.0,
+            row.bytes_per_triangle,
+            row.build.median_ms,
+            row.build_host_ms,
+            row.sets
+                .iter()
+                .map(|s| format!("{:.4}", s.ms.median_ms))
+                .collect::<Vec<_>>()
+                .join(" | "),
+            stage_cells(&row.stages)
+        );
+    }
+    md
+}
+
+/// Per ray set and for the build, one line over the swept density (the leaf density where the
+/// two-level grid's is swept, one line per top density).
+pub fn series(r: &ParamSweepResult) -> Vec<Series> {
+    let two_level = r.rows.iter().any(|row| row.leaf_density.is_some());
+    let mut groups: Vec<f32> = Vec::new();
+    for row in &r.rows {
+        let g = if two_level { row.density } else { 0.0 };
+        if !groups.contains(&g) {
+            groups.push(g);
+        }
+    }
+    let mut out = Vec::new();
+    for g in groups {
+        let rows: Vec<_> = r
+            .rows
+            .iter()
+            .filter(|row| !two_level || row.density == g)
+            .collect();
+        let x = |row: &ParamRow| row.leaf_density.unwrap_or(row.density) as f64;
+        let tag = if two_level {
+            format!(" (top {g})")
+        } else {
+            String::new()
+        };
+        out.push(Series {
+            name: format!("build{tag}"),
+            points: rows
+                .iter()
+                .map(|row| (x(row), row.build.median_ms))
+                .collect(),
+        });
+        for (k, set) in rows[0].sets.iter().enumerate() {
+            out.push(Series {
+                name: format!("{} rays{tag}", set.name),
+                points: rows
+                    .iter()
+                    .map(|row| (x(row), row.sets[k].ms.median_ms))
+                    .collect(),
+            });
+        }
+    }
+    out
 }
