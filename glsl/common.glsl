@@ -14,7 +14,7 @@
 // `grid::GridParams` (src/grid/params.rs); keep the two in the same order.
 struct GridParams {
     vec4 bmin;      // xyz: scene box minimum; w: insertion pad in cell units
-    vec4 bmax;      // xyz: scene box maximum
+    vec4 bmax;      // xyz: scene box maximum; w: largest coordinate magnitude of the box
     vec4 cell;      // xyz: cell size (0 on a flat axis)
     vec4 inv_cell;  // xyz: cells per unit length (0 on a flat axis)
     uvec4 res;      // xyz: cells per axis; w: total cells
@@ -55,4 +55,6 @@ struct Level2 {
     uvec4 totals;     // x, y: leaf cells (low, high word); z, w: leaf references (low, high word)
     vec4 density;     // x: leaf density (target leaf cells per reference of a top cell)
     uvec4 kept;       // x: leaf references that survive the triangle-box test
+    uvec2 blocks;     // device address: each top cell's leaf block (two uvec4, see grid/leaf.glsl)
+    uvec2 pad;
 };

@@ -8,7 +8,9 @@
 mod common;
 use common::*;
 use glam::{UVec3, Vec3};
-use gridray::grid::two_level::leaf::{leaf_resolution, unpack, MAX_LEAF_RES};
+use gridray::grid::two_level::leaf::{
+    axis_resolution, block_of, leaf_block, LeafBlock, MAX_LEAF_RES,
+};
 use gridray::grid::two_level::{build_two_level_cpu, TwoLevelGrid, STAGE_NAMES};
 use gridray::grid::{build_cpu_with, GridParams};
 use gridray::scene::procedural::{generate, Family};
@@ -38,11 +40,7 @@ fn check_build(scene: &Scene, top_density: f32, leaf_density: f32) -> TwoLevelGr
         "{}: top references",
         scene.name
     );
-    assert_eq!(
-        got.leaf_res, want.leaf_res,
-        "{}: leaf resolutions",
-        scene.name
-    );
+    assert_eq!(got.blocks, want.blocks, "{}: leaf blocks", scene.name);
     assert_eq!(
         got.leaf_begin, want.leaf_begin,
         "{}: first leaf cells",
@@ -94,26 +92,24 @@ fn stadium() -> Scene {
 fn gpu_build_equals_cpu_build() {
     let room = check_build(&cornell_room(), 0.12, 2.4);
     assert!(
-        room.leaves.len() > room.leaf_res.len(),
+        room.leaves.len() > room.blocks.len(),
         "leaves subdivide the room's top cells"
     );
     check_build(&soup(3000, 0.05, 7), 0.12, 2.4);
     check_build(&flat(800, 3), 0.12, 2.4);
     check_build(&single(), 0.12, 2.4);
     let s = check_build(&stadium(), 0.12, 2.4);
-    // The dense sphere sits in few top cells, which get fine leaves; empty space gets none.
-    let fine = s
-        .leaf_res
-        .iter()
-        .map(|&p| unpack(p))
-        .filter(|r| r.x >= 4)
-        .count();
-    let empty = s.leaf_res.iter().filter(|&&p| p == 0).count();
+    // The dense sphere (radius 0.01 in a box 200 wide) sits in one top cell, whose leaf block
+    // covers the sphere only, at a resolution that gives its ~3000 triangles ~2.4 leaves each:
+    // far finer than the cell's own triangle count alone would give; empty space gets none.
+    let sphere = s.blocks.iter().max_by_key(|k| k.cells()).copied().unwrap();
+    assert!(sphere.res.x >= 10_000, "{sphere:?}");
     assert!(
-        fine >= 1 && empty > 0,
-        "fine {fine}, empty {empty} of {}",
-        s.leaf_res.len()
+        sphere.cells() <= (2.4 * 3000.0) as u64 && sphere.cells() > 1000,
+        "{sphere:?}"
     );
+    let empty = s.blocks.iter().filter(|k| k.is_empty()).count();
+    assert!(empty > 0, "empty {empty} of {}", s.blocks.len());
     // Other densities, coarse and fine.
     check_build(&soup(2000, 0.1, 9), 0.5, 1.0);
     check_build(&soup(2000, 0.1, 9), 0.05, 8.0);
@@ -125,11 +121,11 @@ fn boundary_sizes() {
     let tiny = soup(8, 0.01, 5);
     let g = check_build(&tiny, 0.12, 2.4);
     assert_eq!(g.params.res[..3], [1, 1, 1]);
-    assert_eq!(g.leaf_res.len(), 1);
+    assert_eq!(g.blocks.len(), 1);
     // One triangle: one top cell, a leaf level of its own.
     let one = check_build(&single(), 0.12, 2.4);
-    assert_eq!(one.leaf_res.len(), 1);
-    assert!(one.leaf_res[0] != 0);
+    assert_eq!(one.blocks.len(), 1);
+    assert!(!one.blocks[0].is_empty());
     // Empty top cells: a soup in two far corners leaves the middle empty.
     let mut corners = soup(200, 0.02, 11);
     for p in corners.positions.iter_mut().skip(300) {
@@ -138,9 +134,12 @@ fn boundary_sizes() {
         p[2] += 20.0;
     }
     let c = check_build(&corners, 0.5, 2.4);
-    assert!(c.leaf_res.contains(&0), "some top cells are empty");
-    for (cell, &p) in c.leaf_res.iter().enumerate() {
-        if p == 0 {
+    assert!(
+        c.blocks.iter().any(|k| k.is_empty()),
+        "some top cells are empty"
+    );
+    for (cell, k) in c.blocks.iter().enumerate() {
+        if k.is_empty() {
             // An empty top cell owns no leaf cells: its successor starts where it does.
             let next = c
                 .leaf_begin
@@ -152,59 +151,68 @@ fn boundary_sizes() {
     }
 }
 
-/// The largest r <= MAX_LEAF_RES with r^m <= x, found by counting.
-fn brute_r(x: f32, m: u32) -> u32 {
-    (1..=MAX_LEAF_RES)
-        .filter(|r| (r.pow(m) as f32) <= x)
-        .max()
-        .unwrap_or(1)
-}
-
+/// The leaf block against its definition: the largest R (by counting, not bisection) whose block
+/// over the content fits density * n cells is what the bisection finds wherever the count grows
+/// with R, and the block always fits; a cell full of triangles gets about density * n leaves.
 #[test]
-fn leaf_resolution_rule() {
-    let mut p = GridParams {
+fn leaf_block_rule() {
+    let p = GridParams {
         cell: [1.0, 1.0, 1.0, 0.0],
         ..Default::default()
     };
-    assert_eq!(
-        leaf_resolution(&p, 0, 2.4),
-        UVec3::ZERO,
+    assert!(
+        leaf_block(&p, 0, 2.4, Vec3::ZERO, Vec3::ONE).is_empty(),
         "empty cells have no leaves"
     );
-    for n in [1u32, 2, 3, 7, 8, 26, 27, 100, 1000, 12345, 39382, 7_000_000] {
-        for d in [0.5f32, 1.0, 2.4, 8.0] {
-            let x = d * n as f32;
-            assert_eq!(
-                leaf_resolution(&p, n, d),
-                UVec3::splat(brute_r(x, 3)),
-                "n {n}, density {d}"
-            );
+    let count = |r: u32, lo: Vec3, hi: Vec3| {
+        let (_, d) = block_of(axis_resolution(p.cell_size(), r), lo, hi);
+        d.x as u64 * d.y as u64 * d.z as u64
+    };
+    for n in [1u32, 2, 7, 27, 100, 1000, 39382] {
+        for d in [1.0f32, 2.4, 8.0] {
+            let t = (d * n as f32).floor().max(1.0) as u64;
+            // A full cell: the cube rule (R^3 <= d n).
+            let k = leaf_block(&p, n, d, Vec3::ZERO, Vec3::ONE);
+            let r = (1..=MAX_LEAF_RES)
+                .take_while(|r| (*r as u64).pow(3) <= t)
+                .last()
+                .unwrap();
+            assert_eq!(k.res, UVec3::splat(r), "n {n}, density {d}");
+            assert_eq!((k.lmin, k.dims), (UVec3::ZERO, UVec3::splat(r)));
+            // Content in a corner of a tenth of the cell per axis: ~10x finer, same cell count.
+            let (lo, hi) = (Vec3::splat(0.3), Vec3::splat(0.4));
+            let k = leaf_block(&p, n, d, lo, hi);
+            assert!(k.cells() <= t, "n {n}, density {d}: {k:?}");
+            assert_eq!(k.cells(), count(k.res.x, lo, hi));
+            if t >= 27 {
+                assert!(k.res.x >= 8 * r, "n {n}, density {d}: {k:?} against {r}");
+            }
         }
     }
-    // A flat cell subdivides its two live axes only.
-    p.cell = [2.0, 0.0, 2.0, 0.0];
-    let r = leaf_resolution(&p, 50, 2.0);
-    assert_eq!((r.y, r.x, r.z), (1, brute_r(100.0, 2), brute_r(100.0, 2)));
-    // An elongated cell: each axis in proportion to its side (largest k with k * 4 <= r * side).
-    p.cell = [4.0, 2.0, 1.0, 0.0];
-    let r = leaf_resolution(&p, 1000, 2.4);
-    let full = brute_r(2400.0, 3);
-    assert_eq!(r.x, full);
-    assert_eq!(
-        r.y,
-        (1..=full)
-            .filter(|&k| k as f32 * 4.0 <= full as f32 * 2.0)
-            .max()
-            .unwrap()
+    // Flat content (a wall in the cell): a 2D block, finer than the 3D rule.
+    let k = leaf_block(
+        &p,
+        50,
+        2.0,
+        Vec3::new(0.0, 0.5, 0.0),
+        Vec3::new(1.0, 0.5, 1.0),
     );
+    assert_eq!(k.dims.y, 1);
+    assert_eq!(k.dims.x, 10, "{k:?}");
+    // An elongated cell: each axis in proportion to its side.
+    let q = GridParams {
+        cell: [4.0, 2.0, 1.0, 0.0],
+        ..Default::default()
+    };
+    let k = leaf_block(&q, 1000, 2.4, Vec3::ZERO, Vec3::ONE);
     assert_eq!(
-        r.z,
-        (1..=full)
-            .filter(|&k| k as f32 * 4.0 <= full as f32)
-            .max()
-            .unwrap()
-            .max(1)
+        (k.res.y, k.res.z),
+        ((k.res.x * 2) / 4, k.res.x / 4),
+        "{k:?}"
     );
+    assert!(k.cells() <= 2400);
+    // The block words round-trip.
+    assert_eq!(LeafBlock::from_words(&k.words()), k);
 }
 
 fn cameras(scene: &Scene, n: usize, seed: u64) -> Vec<Camera> {
@@ -414,6 +422,15 @@ fn walks_longer_than_the_loop_cap() {
     let mut g = gpu();
     let (gs, two) = g.build_two_level(&s);
     let cpu = two.download(&g.ctx).unwrap();
+    // 70,000 copies of one triangle gain nothing from leaves finer than the triangle: the fine
+    // block (which would make every copy a candidate in every one of its cells) is refused for
+    // the coarse one, so the references stay within the candidate limit.
+    let n = 70_001u64;
+    assert!(
+        (cpu.refs.len() as u64) <= gridray::grid::two_level::leaf::CANDIDATE_FACTOR * 3 * n,
+        "{} leaf references",
+        cpu.refs.len()
+    );
     let want: Vec<Hit> = rays
         .iter()
         .map(|r| trace_cpu_two_level(&s, &cpu, r, Query::default()))

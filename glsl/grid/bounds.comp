@@ -83,7 +83,7 @@ void main() {
     float inv_max = max(inv.x, max(inv.y, inv.z));
     float pad = 1e-4 + 16.0 * 1.1920929e-7 * mag * inv_max;
     g.bmin = vec4(bmin, pad);
-    g.bmax = vec4(bmax, 0.0);
+    g.bmax = vec4(bmax, mag);
     g.cell = vec4(cell, 0.0);
     g.inv_cell = vec4(inv, 0.0);
     g.res = uvec4(n, n.x * n.y * n.z);

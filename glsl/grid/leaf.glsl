@@ -2,43 +2,127 @@
 // cells a triangle is inserted into. Host mirror: `grid::two_level::leaf` (same f32 operations in
 // the same order; every operation here is an add, multiply or compare, which Vulkan rounds
 // correctly, so host and device agree bit for bit).
-#define MAX_LEAF_RES 255u
+#define MAX_LEAF_RES 65535u
 
-// Leaf resolution of a top cell holding `n` references, packed as x | y << 8 | z << 16 (0: the
-// cell is empty and has no leaf level). The cell gets about density * n leaf cells: r per axis
-// with r^m <= density * n over its m non-flat axes, the largest such r up to MAX_LEAF_RES, then
-// each axis scaled by its share of the longest cell side, so leaf cells stay near cubic.
-uint leaf_resolution(GridParams g, uint n, float density) {
-    if (n == 0u) return 0u;
-    vec3 cell = g.cell.xyz;
-    uint m = uint(cell.x > 0.0) + uint(cell.y > 0.0) + uint(cell.z > 0.0);
-    if (m == 0u) return 1u | (1u << 8) | (1u << 16);
-    precise float x = density * float(n);
-    // A float estimate, then exact integer corrections (the estimate may round either way).
-    uint r = uint(clamp(floor(pow(max(x, 1.0), 1.0 / float(m))), 1.0, float(MAX_LEAF_RES)));
-    for (int i = 0; i < 8 && r > 1u && float(m == 1u ? r : (m == 2u ? r * r : r * r * r)) > x; ++i) r -= 1u;
-    for (int i = 0; i < 8 && r < MAX_LEAF_RES; ++i) {
-        uint q = r + 1u;
-        if (float(m == 1u ? q : (m == 2u ? q * q : q * q * q)) > x) break;
-        r = q;
-    }
+// A top cell's leaf level: the resolution `res` the whole cell would have, and the block of those
+// leaf cells, from `lmin` with `dims` cells per axis, that covers the cell's content (only that
+// block exists). res.x == 0: the cell is empty and has no leaf level. Stored per top cell as two
+// uvec4: (res, 0) and (lmin | dims << 16 per axis, 0).
+struct LeafBlock {
+    uvec3 res;
+    uvec3 lmin;
+    uvec3 dims;
+};
+
+LeafBlock unpack_block(uvec4 a, uvec4 b) {
+    LeafBlock k;
+    k.res = a.xyz;
+    k.lmin = b.xyz & uvec3(0xffffu);
+    k.dims = b.xyz >> 16;
+    return k;
+}
+
+uvec4 block_word0(LeafBlock k) { return uvec4(k.res, 0u); }
+uvec4 block_word1(LeafBlock k) { return uvec4(k.lmin | (k.dims << 16), 0u); }
+
+// Per-axis resolution for R leaf cells along the cell's longest side: on each non-flat axis the
+// largest k in [1, R] with k * longest <= R * side (so leaf cells stay near cubic), 1 on flat axes.
+uvec3 axis_resolution(vec3 cell, uint R) {
     float cmax = max(cell.x, max(cell.y, cell.z));
     uvec3 res = uvec3(1u);
     for (int a = 0; a < 3; ++a) {
         if (cell[a] > 0.0) {
-            // Largest k in [1, r] with k * cmax <= r * cell[a].
-            precise float lim = float(r) * cell[a];
-            uint k = uint(clamp(floor(lim / cmax), 1.0, float(r)));
+            precise float lim = float(R) * cell[a];
+            uint k = uint(clamp(floor(lim / cmax), 1.0, float(R)));
             for (int i = 0; i < 4 && k > 1u && float(k) * cmax > lim; ++i) k -= 1u;
-            for (int i = 0; i < 4 && k < r && float(k + 1u) * cmax <= lim; ++i) k += 1u;
+            for (int i = 0; i < 4 && k < R && float(k + 1u) * cmax <= lim; ++i) k += 1u;
             res[a] = k;
         }
     }
-    return res.x | (res.y << 8) | (res.z << 16);
+    return res;
 }
 
-uvec3 unpack_leaf_res(uint packed) {
-    return uvec3(packed & 0xffu, (packed >> 8) & 0xffu, (packed >> 16) & 0xffu);
+// The block of leaf cells at resolution `res` that covers [umin, umax] (cell units).
+void block_of(uvec3 res, vec3 umin, vec3 umax, out uvec3 lmin, out uvec3 dims) {
+    vec3 top = vec3(res - 1u);
+    precise vec3 a = umin * vec3(res);
+    precise vec3 b = umax * vec3(res);
+    uvec3 lo = uvec3(clamp(floor(a), vec3(0.0), top));
+    uvec3 hi = uvec3(clamp(floor(b), vec3(0.0), top));
+    lmin = lo;
+    dims = max(hi, lo) - lo + 1u;
+}
+
+// dims.x * dims.y * dims.z <= t, in exact integer arithmetic.
+bool block_fits(uvec3 dims, uint t) {
+    return dims.x <= (t / dims.z) / dims.y;
+}
+
+// The leaf level of a top cell with `n` references whose padded boxes span [umin, umax] in cell
+// units: the finest R (leaf cells along the longest side, at most MAX_LEAF_RES) whose block over the
+// content has at most density * n cells, found by a fixed 16-step bisection so that host and device
+// take the same steps. A cell whose triangles fill it gets about density * n leaves over all of it,
+// as Kalojanov et al.'s rule gives; a small dense object in a large cell gets its leaves where the
+// object is (the teapot in a stadium).
+LeafBlock leaf_block(GridParams g, uint n, float density, vec3 umin, vec3 umax) {
+    LeafBlock k;
+    k.res = uvec3(0u);
+    k.lmin = uvec3(0u);
+    k.dims = uvec3(0u);
+    if (n == 0u) return k;
+    precise float x = density * float(n);
+    uint t = uint(clamp(floor(x), 1.0, 4294967040.0));
+    uint lo = 1u;
+    uint hi = MAX_LEAF_RES;
+    for (int i = 0; i < 16; ++i) {
+        uint mid = (lo + hi + 1u) >> 1u;
+        uvec3 lmin, dims;
+        block_of(axis_resolution(g.cell.xyz, mid), umin, umax, lmin, dims);
+        if (block_fits(dims, t)) lo = mid; else hi = mid - 1u;
+    }
+    k.res = axis_resolution(g.cell.xyz, lo);
+    block_of(k.res, umin, umax, k.lmin, k.dims);
+    return k;
+}
+
+// The coarse alternative: the resolution the cube rule gives the whole cell (about density * n
+// leaves over all of it, Kalojanov et al.'s rule), restricted to the block over the content.
+LeafBlock coarse_block(GridParams g, uint n, float density, vec3 umin, vec3 umax) {
+    LeafBlock k = leaf_block(g, n, density, vec3(0.0), vec3(1.0));
+    if (n == 0u) return k;
+    block_of(k.res, umin, umax, k.lmin, k.dims);
+    return k;
+}
+
+// Whether the fine block is kept: its candidate pairs (every reference's leaf range in it) are at
+// most CANDIDATE_FACTOR times max(density * n, n). Triangles much larger than the fine leaves (many
+// overlapping big triangles in a small region) would multiply the references; then the coarse block
+// is used. Integer arithmetic on the exact 64-bit candidate count, so host and device agree.
+#define CANDIDATE_FACTOR 4u
+bool keep_fine(uint n, float density, uvec2 candidates) {
+    precise float x = density * float(n);
+    uint t = uint(clamp(floor(x), 1.0, 4294967040.0));
+    uint limit = max(t, n);
+    if (candidates.y != 0u) return false;
+    return limit > 0xffffffffu / CANDIDATE_FACTOR || candidates.x <= limit * CANDIDATE_FACTOR;
+}
+
+// A triangle's padded box in cell units ([0, 1] is the cell).
+void cell_units_box(GridParams g, vec3 clo, vec3 tlo, vec3 thi, out vec3 ulo, out vec3 uhi) {
+    precise vec3 a = (tlo - clo) * g.inv_cell.xyz - vec3(g.bmin.w);
+    precise vec3 b = (thi - clo) * g.inv_cell.xyz + vec3(g.bmin.w);
+    ulo = clamp(a, vec3(0.0), vec3(1.0));
+    uhi = clamp(b, vec3(0.0), vec3(1.0));
+}
+
+// The insertion pad of a leaf level in leaf cells: as at the top level, a fixed 1e-4 cells plus the
+// float spacing of the scene's largest coordinate (16 ulp) measured in leaf cells, so it covers the
+// rounding of coordinates at the scene's magnitude however fine the leaves are.
+float leaf_pad(GridParams g, uvec3 res) {
+    precise vec3 linv = vec3(res) * g.inv_cell.xyz;
+    float lmax = max(linv.x, max(linv.y, linv.z));
+    precise float p = 1e-4 + 1.9073486e-6 * g.bmax.w * lmax;
+    return p;
 }
 
 // Lower corner of top cell c.
@@ -88,7 +172,7 @@ bool triangle_overlaps_leaf(GridParams g, uvec3 r, vec3 q0, vec3 q1, vec3 q2, iv
     precise vec3 v2 = q2 - centre;
     vec3 m = max(abs(v0), max(abs(v1), abs(v2)));
     precise float margin = 4e-6 * (max(m.x, max(m.y, m.z)) + 1.0);
-    precise vec3 h = vec3(0.5) + vec3(g.bmin.w) * vec3(r) + vec3(margin);
+    precise vec3 h = vec3(0.5) + vec3(leaf_pad(g, r)) + vec3(margin);
     // The box's own axes: the triangle's box against the widened cell.
     if (any(greaterThan(min(v0, min(v1, v2)), h)) || any(lessThan(max(v0, max(v1, v2)), -h))) return false;
     precise vec3 e0 = v1 - v0;
@@ -106,16 +190,33 @@ bool triangle_overlaps_leaf(GridParams g, uvec3 r, vec3 q0, vec3 q1, vec3 q2, iv
     return true;
 }
 
-// Leaf cells of top cell c (resolution r) that a triangle with box [tlo, thi] is inserted into:
-// as at the top level, the box widened by the insertion pad, which is the top level's pad in
-// world units (g.bmin.w top cells = g.bmin.w * r leaf cells), and clamped to the cell's leaves.
-void leaf_cell_range(GridParams g, uvec3 c, uvec3 r, vec3 tlo, vec3 thi, out ivec3 lo, out ivec3 hi) {
+// Leaf cells of top cell c (leaf level k) that a triangle with box [tlo, thi] is inserted into: as
+// at the top level, the box widened by the leaf level's insertion pad, and clamped to the cell's
+// leaf block.
+void leaf_cell_range(GridParams g, uvec3 c, LeafBlock k, vec3 tlo, vec3 thi, out ivec3 lo, out ivec3 hi) {
     vec3 clo = top_cell_lo(g, c);
-    precise vec3 linv = vec3(r) * g.inv_cell.xyz;
-    precise vec3 pad = vec3(g.bmin.w) * vec3(r);
+    precise vec3 linv = vec3(k.res) * g.inv_cell.xyz;
+    vec3 pad = vec3(leaf_pad(g, k.res));
     precise vec3 lo_f = (tlo - clo) * linv - pad;
     precise vec3 hi_f = (thi - clo) * linv + pad;
-    vec3 top = vec3(ivec3(r) - 1);
-    lo = ivec3(clamp(floor(lo_f), vec3(0.0), top));
-    hi = ivec3(clamp(floor(hi_f), vec3(0.0), top));
+    vec3 first = vec3(k.lmin);
+    vec3 last = vec3(k.lmin + k.dims - 1u);
+    lo = ivec3(clamp(floor(lo_f), first, last));
+    hi = ivec3(clamp(floor(hi_f), first, last));
 }
+
+// Id of leaf l (leaf-space coordinate) within its cell's block.
+uint block_local_id(LeafBlock k, uvec3 l) {
+    uvec3 d = l - k.lmin;
+    return (d.z * k.dims.y + d.y) * k.dims.x + d.x;
+}
+
+// A top cell's leaf block from the blocks array (8 uints per top cell) at device address `addr`.
+#ifdef LEAF_BLOCKS_READABLE
+LeafBlock load_block(uvec2 addr, uint cell) {
+    RoU32s b = RoU32s(addr);
+    uint o = 8u * cell;
+    return unpack_block(uvec4(b.v[o], b.v[o + 1u], b.v[o + 2u], b.v[o + 3u]),
+                        uvec4(b.v[o + 4u], b.v[o + 5u], b.v[o + 6u], b.v[o + 7u]));
+}
+#endif

@@ -8,6 +8,8 @@
 // counted, and the host keeps only them.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
+#include "addr.glsl"
+#define LEAF_BLOCKS_READABLE
 #include "leaf.glsl"
 layout(std430, binding = 0) buffer Params { GridParams g; Level2 l2; };
 layout(push_constant) uniform Push {
@@ -15,7 +17,7 @@ layout(push_constant) uniform Push {
     uvec2 indices;
     uvec2 top_keys;
     uvec2 top_vals;
-    uvec2 leaf_res;
+    uvec2 blocks;
     uvec2 offsets;   // scanned leaf counts, per top-level reference
     uvec2 keys;
     uvec2 vals;
@@ -25,7 +27,6 @@ layout(push_constant) uniform Push {
 #include "scene.glsl"
 #define top_keys RoU32s(pc.top_keys).v
 #define top_vals RoU32s(pc.top_vals).v
-#define leaf_res RoU32s(pc.leaf_res).v
 #define offsets RoU32s(pc.offsets).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
 #define keys U32s(pc.keys).v
@@ -46,16 +47,17 @@ void main() {
     uint t = top_vals[j];
     vec3 a, b, c;
     load_triangle(t, a, b, c);
-    uvec3 r = unpack_leaf_res(leaf_res[cell]);
+    LeafBlock k = load_block(pc.blocks, cell);
+    uvec3 r = k.res;
     ivec3 cmin, cmax;
-    leaf_cell_range(p, top_cell_coord(p, cell), r, min(a, min(b, c)), max(a, max(b, c)), cmin, cmax);
+    leaf_cell_range(p, top_cell_coord(p, cell), k, min(a, min(b, c)), max(a, max(b, c)), cmin, cmax);
     uvec3 span = uvec3(cmax - cmin + 1);
     uint rank = i - offsets[j];
     uvec3 l = uvec3(cmin) + uvec3(rank % span.x, (rank / span.x) % span.y, rank / (span.x * span.y));
     vec3 clo = top_cell_lo(p, top_cell_coord(p, cell));
     bool touches = triangle_overlaps_leaf(p, r, to_leaf_space(p, clo, r, a), to_leaf_space(p, clo, r, b),
                                           to_leaf_space(p, clo, r, c), ivec3(l));
-    keys[i] = touches ? leaf_begin[cell] + (l.z * r.y + l.y) * r.x + l.x : l2.totals.x;
+    keys[i] = touches ? leaf_begin[cell] + block_local_id(k, l) : l2.totals.x;
     vals[i] = t;
     uint kept = subgroupAdd(touches ? 1u : 0u);
     if (subgroupElect()) atomicAdd(l2.kept.x, kept);

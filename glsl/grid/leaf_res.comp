@@ -1,34 +1,53 @@
 #version 460
-// Two-level stage 1: each top cell's leaf resolution from its reference count, and its number of
-// leaf cells (scanned afterwards into each top cell's first leaf cell). The total is accumulated
-// exactly in 64 bits, so the host can size the leaf cells and refuse an overflowing build.
+// Two-level stage 2: each top cell's two candidate leaf blocks (grid/leaf.glsl): the fine one from
+// its reference count and the extent of its content, and the coarse one of the cube rule over the
+// whole cell. The leaf-choice stage keeps one of them.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "leaf.glsl"
 #include "addr.glsl"
 layout(std430, binding = 0) buffer Params { GridParams g; Level2 l2; };
-layout(push_constant) uniform Push { uvec2 top_ranges; uvec2 leaf_res; uvec2 counts; uint cells; } pc;
+layout(push_constant) uniform Push {
+    uvec2 top_ranges;
+    uvec2 lo;
+    uvec2 hi;
+    uvec2 blocks;
+    uvec2 alt;
+    uint cells;
+} pc;
 #define top_ranges RoU32s(pc.top_ranges).v
-#define leaf_res U32s(pc.leaf_res).v
-#define counts U32s(pc.counts).v
+#define lo_bits RoU32s(pc.lo).v
+#define hi_bits RoU32s(pc.hi).v
+#define blocks U32s(pc.blocks).v
+#define alt U32s(pc.alt).v
 
-void add_total(uint v) {
-    uint old = atomicAdd(l2.totals.x, v);
-    if (old + v < old) atomicAdd(l2.totals.y, 1u);
+void store(uint base, LeafBlock k) {
+    uvec4 w0 = block_word0(k);
+    uvec4 w1 = block_word1(k);
+    for (uint j = 0u; j < 4u; ++j) {
+        blocks[base + j] = w0[j];
+        blocks[base + 4u + j] = w1[j];
+    }
 }
 
 void main() {
     uint c = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
-    uint n = 0u;
     if (c < pc.cells) {
         uint refs = top_ranges[2u * c + 1u] - top_ranges[2u * c];
-        uint packed = leaf_resolution(g, refs, l2.density.x);
-        uvec3 r = unpack_leaf_res(packed);
-        n = r.x * r.y * r.z;
-        leaf_res[c] = packed;
-        counts[c] = n;
+        vec3 umin = vec3(0.0), umax = vec3(0.0);
+        if (refs > 0u) {
+            for (int a = 0; a < 3; ++a) {
+                umin[a] = ordered_to_float(lo_bits[3u * c + uint(a)]);
+                umax[a] = ordered_to_float(hi_bits[3u * c + uint(a)]);
+            }
+        }
+        store(8u * c, leaf_block(g, refs, l2.density.x, umin, umax));
+        LeafBlock k = coarse_block(g, refs, l2.density.x, umin, umax);
+        uvec4 w0 = block_word0(k);
+        uvec4 w1 = block_word1(k);
+        for (uint j = 0u; j < 4u; ++j) {
+            alt[8u * c + j] = w0[j];
+            alt[8u * c + 4u + j] = w1[j];
+        }
     }
-    // Each top cell has at most 255^3 < 2^24 leaf cells, so a subgroup's sum cannot wrap.
-    uint sum = subgroupAdd(n);
-    if (subgroupElect() && sum > 0u) add_total(sum);
 }

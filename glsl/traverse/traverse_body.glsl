@@ -29,9 +29,12 @@ layout(constant_id = 6) const uint LOOP_BUDGET = 0;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
 #if TWO_LEVEL
+#include "addr.glsl"
+#define LEAF_BLOCKS_READABLE
 #include "../grid/leaf.glsl"
 layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
-layout(std430, binding = 1) readonly buffer TopCells { uint leaf_res[]; };
+// Each top cell's first leaf cell (its leaf block is read through l2.blocks).
+layout(std430, binding = 1) readonly buffer TopCells { uint top_begin[]; };
 #else
 layout(std430, binding = 0) readonly buffer Params { GridParams g; };
 layout(std430, binding = 1) readonly buffer Cells { uvec2 cells[]; };
@@ -62,7 +65,6 @@ layout(push_constant) uniform Push {
 #include "scene.glsl"
 #define refs RoU32s(pc.refs).v
 #if TWO_LEVEL
-#define leaf_begin RoU32s(l2.leaf_begin).v
 layout(buffer_reference, std430, buffer_reference_align = 8) readonly restrict buffer RoUVec2s { uvec2 v[]; };
 #define leaf_cells RoUVec2s(l2.leaf_cells).v
 #endif
@@ -174,36 +176,52 @@ bool test_cell(uvec2 range, vec3 o, vec3 d, RaySetup rs, float lo, float hi, flo
 }
 
 #if TWO_LEVEL
-// Walks the leaf grid of top cell `c` (id `cid`, packed resolution `packed`) over [t_in, t_out]
-// with the same 3D-DDA as the top level: leaf planes recomputed from integer leaf coordinates,
-// leaf coordinates of the entry point clamped into the cell. Returns 1 when the hit is final,
-// 2 when the loop budget cut the ray, 0 to continue with the next top cell.
-uint walk_leaves(uvec3 c, uint cid, uint packed, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
+// Walks the leaf block of top cell `c` (id `cid`) over the part of [t_in, t_out] inside the block
+// (widened by the insertion pad: outside it the cell holds nothing) with the same 3D-DDA as the top
+// level: leaf planes recomputed from integer leaf coordinates, the entry point's leaf clamped into
+// the block. Returns 1 when the hit is final, 2 when the loop budget cut the ray, 0 to continue
+// with the next top cell.
+uint walk_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
                  float lo, float hi, float t_in, float t_out, inout Hit h) {
-    uvec3 r = unpack_leaf_res(packed);
-    ivec3 res = ivec3(r);
-    uint begin = leaf_begin[cid];
+    ivec3 first = ivec3(k.lmin);
+    ivec3 last = ivec3(k.lmin + k.dims) - 1;
+    uint begin = top_begin[cid];
     vec3 clo = top_cell_lo(g, c);
-    precise vec3 linv = vec3(r) * g.inv_cell.xyz;
-    precise vec3 lsize = g.cell.xyz / vec3(r);
-    precise vec3 p = o + t_in * d;
+    precise vec3 linv = vec3(k.res) * g.inv_cell.xyz;
+    precise vec3 lsize = g.cell.xyz / vec3(k.res);
+    precise vec3 pad = vec3(g.bmin.w) * g.cell.xyz;
+    precise vec3 box_lo = clo + vec3(first) * lsize - pad;
+    precise vec3 box_hi = clo + vec3(last + 1) * lsize + pad;
+    float ta = t_in;
+    float tb = t_out;
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] != 0.0) {
+            precise float t0 = (box_lo[a] - o[a]) * inv_d[a];
+            precise float t1 = (box_hi[a] - o[a]) * inv_d[a];
+            ta = max(ta, min(t0, t1));
+            tb = min(tb, max(t0, t1));
+        } else if (o[a] < box_lo[a] || o[a] > box_hi[a]) {
+            return 0u;
+        }
+    }
+    if (ta > tb) return 0u;
+    precise vec3 p = o + ta * d;
     precise vec3 lp = (p - clo) * linv;
-    ivec3 lc = ivec3(clamp(floor(lp), vec3(0.0), vec3(res - 1)));
+    ivec3 lc = ivec3(clamp(floor(lp), vec3(first), vec3(last)));
     ivec3 up = ivec3(greaterThan(step_dir, ivec3(0)));
     precise vec3 planes = clo + vec3(lc + up) * lsize;
     precise vec3 tp = (planes - o) * inv_d;
     vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
-    uint max_steps = r.x + r.y + r.z + 2u;
+    uint max_steps = k.dims.x + k.dims.y + k.dims.z + 2u;
     for (uint s = 0u; s < max_steps; ++s) {
-        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t_out));
+        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, tb));
         bool ok;
-        bool found = test_cell(leaf_cells[begin + (uint(lc.z) * r.y + uint(lc.y)) * r.x + uint(lc.x)],
-                               o, d, rs, lo, hi, t_exit, h, ok);
+        bool found = test_cell(leaf_cells[begin + block_local_id(k, uvec3(lc))], o, d, rs, lo, hi, t_exit, h, ok);
         if (!ok) return 2u;
         if (found) return 1u;
         bvec3 pick = first_plane(next_t);
         lc += ivec3(pick) * step_dir;
-        if (t_exit >= t_out || any(lessThan(lc, ivec3(0))) || any(greaterThanEqual(lc, res))) break;
+        if (t_exit >= tb || any(lessThan(lc, first)) || any(greaterThan(lc, last))) break;
         precise vec3 np = clo + vec3(lc + up) * lsize;
         precise vec3 nt = (np - o) * inv_d;
         next_t = mix(next_t, nt, pick);
@@ -229,9 +247,10 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
         float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t_end));
         uint cid = (uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x);
 #if TWO_LEVEL
-        uint packed = leaf_res[cid];
-        if (packed != 0u) {
-            uint status = walk_leaves(uvec3(c), cid, packed, o, d, inv_d, step_dir, rs, lo, hi, t_in, t_exit, h);
+        // An empty top cell (resolution 0) is skipped after one load.
+        if (RoU32s(l2.blocks).v[8u * cid] != 0u) {
+            LeafBlock k = load_block(l2.blocks, cid);
+            uint status = walk_leaves(uvec3(c), cid, k, o, d, inv_d, step_dir, rs, lo, hi, t_in, t_exit, h);
             if (status == 2u) return false;
             if (status == 1u) return true;
         }

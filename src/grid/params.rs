@@ -49,6 +49,10 @@ impl GridParams {
     pub fn pad(&self) -> f32 {
         self.bmin[3]
     }
+    /// The largest coordinate magnitude of the box.
+    pub fn magnitude(&self) -> f32 {
+        self.bmax[3]
+    }
     pub fn total_refs(&self) -> u64 {
         self.refs[0] as u64 | ((self.refs[1] as u64) << 32)
     }
@@ -161,7 +165,7 @@ pub fn params_for_bounds(
     let pad = 1e-4 + 16.0 * 1.192_092_9e-7 * mag * inv_max;
     GridParams {
         bmin: [lo.x, lo.y, lo.z, pad],
-        bmax: [hi.x, hi.y, hi.z, 0.0],
+        bmax: [hi.x, hi.y, hi.z, mag],
         cell,
         inv_cell: inv,
         res: [n.x, n.y, n.z, n.x.wrapping_mul(n.y).wrapping_mul(n.z)],

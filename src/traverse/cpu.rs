@@ -234,20 +234,39 @@ fn walk_leaves(
 ) -> bool {
     let g = &grid.params;
     let cid = g.cell_id(c) as usize;
-    let r = leaf::unpack(grid.leaf_res[cid]);
-    if r.x == 0 {
+    let k = grid.blocks[cid];
+    if k.is_empty() {
         return false;
     }
-    let res = r.as_ivec3();
+    let first = k.lmin.as_ivec3();
+    let last = (k.lmin + k.dims).as_ivec3() - IVec3::ONE;
     let begin = grid.leaf_begin[cid];
     let clo = leaf::top_cell_lo(g, c.as_uvec3());
-    let rf = r.as_vec3();
+    let rf = k.res.as_vec3();
     let linv = rf * g.inv_cell_size();
     let lsize = g.cell_size() / rf;
-    let p = e.o + t_in * e.d;
+    // The block's box, widened by the pad: outside it the cell holds nothing.
+    let pad = Vec3::splat(g.pad()) * g.cell_size();
+    let box_lo = clo + first.as_vec3() * lsize - pad;
+    let box_hi = clo + (last + IVec3::ONE).as_vec3() * lsize + pad;
+    let (mut ta, mut tb) = (t_in, t_out);
+    for a in 0..3 {
+        if e.d[a] != 0.0 {
+            let t0 = (box_lo[a] - e.o[a]) * e.inv_d[a];
+            let t1 = (box_hi[a] - e.o[a]) * e.inv_d[a];
+            ta = ta.max(t0.min(t1));
+            tb = tb.min(t0.max(t1));
+        } else if e.o[a] < box_lo[a] || e.o[a] > box_hi[a] {
+            return false;
+        }
+    }
+    if ta > tb {
+        return false;
+    }
+    let p = e.o + ta * e.d;
     let mut lc = ((p - clo) * linv)
         .floor()
-        .clamp(Vec3::ZERO, (res - IVec3::ONE).as_vec3())
+        .clamp(first.as_vec3(), last.as_vec3())
         .as_ivec3();
     let step = step_of(e.d);
     let up = IVec3::new(
@@ -264,15 +283,15 @@ fn walk_leaves(
         )
     };
     let mut next = plane_t(lc);
-    for _ in 0..(r.x + r.y + r.z + 2) {
-        let t_exit = next.x.min(next.y).min(next.z.min(t_out));
-        let id = begin + (lc.z as u32 * r.y + lc.y as u32) * r.x + lc.x as u32;
+    for _ in 0..(k.dims.x + k.dims.y + k.dims.z + 2) {
+        let t_exit = next.x.min(next.y).min(next.z.min(tb));
+        let id = begin + k.local_id(lc.as_uvec3());
         if test_cell(scene, grid.leaf(id as usize), e, q, t_exit, h) {
             return true;
         }
         let a = first_plane(next);
         lc[a] += step[a];
-        if t_exit >= t_out || lc[a] < 0 || lc[a] >= res[a] {
+        if t_exit >= tb || lc[a] < first[a] || lc[a] > last[a] {
             break;
         }
         next[a] = plane_t(lc)[a];

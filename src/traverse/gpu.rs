@@ -82,7 +82,7 @@ impl<'a> Accel<'a> {
     fn bindings(self) -> [&'a Buffer; 2] {
         match self {
             Accel::Uniform(g) => [&g.params_buf, &g.cells],
-            Accel::TwoLevel(g) => [&g.params_buf, &g.leaf_res],
+            Accel::TwoLevel(g) => [&g.params_buf, &g.leaf_begin],
         }
     }
     fn refs(self) -> &'a Buffer {

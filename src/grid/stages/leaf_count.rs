@@ -1,4 +1,4 @@
-//! Two-level stage 2: leaf cells per top-level reference (glsl/grid/leaf_count.comp).
+//! Two-level stage 3: leaf cells per top-level reference (glsl/grid/leaf_count.comp).
 
 use crate::grid::GpuScene;
 use crate::shaders;
@@ -14,8 +14,9 @@ struct Push {
     indices: [u32; 2],
     top_keys: [u32; 2],
     top_vals: [u32; 2],
-    leaf_res: [u32; 2],
+    blocks: [u32; 2],
     counts: [u32; 2],
+    candidates: [u32; 2],
     refs: u32,
     _pad: u32,
 }
@@ -29,50 +30,106 @@ pub struct TopRefs<'a> {
 
 pub struct LeafCount {
     kernel: Kernel,
+    probe: Kernel,
     workgroup: u32,
 }
 
 impl LeafCount {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new(
-            "leaf_count",
-            shaders::LEAF_COUNT,
-            1,
-            size_of::<Push>() as u32,
-        )
-        .local(workgroup, 1);
+        let desc = |probe| {
+            KernelDesc::new(
+                "leaf_count",
+                shaders::LEAF_COUNT,
+                1,
+                size_of::<Push>() as u32,
+            )
+            .local(workgroup, 1)
+            .spec(7, probe)
+        };
         Ok(LeafCount {
-            kernel: ctx.kernel(&desc)?,
+            kernel: ctx.kernel(&desc(0))?,
+            probe: ctx.kernel(&desc(1))?,
             workgroup,
         })
     }
 
+    /// Per reference, its leaf cells in the chosen blocks, into `counts`, with their total.
     pub fn record(
         &self,
         rec: &mut Recorder,
         scene: &GpuScene,
         params: &Buffer,
         top: &TopRefs,
-        leaf_res: &Buffer,
+        blocks: &Buffer,
         counts: &Buffer,
+    ) -> Result<()> {
+        self.dispatch(
+            rec,
+            &self.kernel,
+            scene,
+            params,
+            top,
+            blocks,
+            counts,
+            counts,
+        )
+    }
+
+    /// The probe: every reference's leaf cells in the fine blocks added to its top cell's
+    /// 64-bit total in `candidates` (cleared here; 2 words per top cell).
+    pub fn record_probe(
+        &self,
+        rec: &mut Recorder,
+        scene: &GpuScene,
+        params: &Buffer,
+        top: &TopRefs,
+        blocks: &Buffer,
+        candidates: &Buffer,
+    ) -> Result<()> {
+        rec.fill(candidates, 0);
+        rec.barrier(&[candidates]);
+        self.dispatch(
+            rec,
+            &self.probe,
+            scene,
+            params,
+            top,
+            blocks,
+            candidates,
+            candidates,
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn dispatch(
+        &self,
+        rec: &mut Recorder,
+        kernel: &Kernel,
+        scene: &GpuScene,
+        params: &Buffer,
+        top: &TopRefs,
+        blocks: &Buffer,
+        counts: &Buffer,
+        candidates: &Buffer,
     ) -> Result<()> {
         let push = Push {
             verts: scene.verts.shader_address(),
             indices: scene.indices.shader_address(),
             top_keys: top.keys.shader_address(),
             top_vals: top.vals.shader_address(),
-            leaf_res: leaf_res.shader_address(),
+            blocks: blocks.shader_address(),
             counts: counts.shader_address(),
+            candidates: candidates.shader_address(),
             refs: top.count,
             _pad: 0,
         };
         rec.dispatch_linear(
-            &self.kernel,
+            kernel,
             &[params],
             bytemuck::bytes_of(&push),
             top.count.div_ceil(self.workgroup),
         )?;
-        rec.barrier(&[params, counts]);
+        rec.barrier(&[params, counts, candidates]);
         Ok(())
     }
 }

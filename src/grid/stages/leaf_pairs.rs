@@ -1,4 +1,4 @@
-//! Two-level stage 3: the (leaf cell, triangle) pairs, one invocation per pair
+//! Two-level stage 4: the (leaf cell, triangle) pairs, one invocation per pair
 //! (glsl/grid/leaf_pairs.comp), into `Pairs` sized exactly to the leaf reference total.
 
 use super::leaf_count::TopRefs;
@@ -17,7 +17,7 @@ struct Push {
     indices: [u32; 2],
     top_keys: [u32; 2],
     top_vals: [u32; 2],
-    leaf_res: [u32; 2],
+    blocks: [u32; 2],
     offsets: [u32; 2],
     keys: [u32; 2],
     vals: [u32; 2],
@@ -54,7 +54,7 @@ impl LeafPairs {
         scene: &GpuScene,
         params: &Buffer,
         top: &TopRefs,
-        leaf_res: &Buffer,
+        blocks: &Buffer,
         offsets: &Buffer,
         pairs: &Pairs,
     ) -> Result<()> {
@@ -63,7 +63,7 @@ impl LeafPairs {
             indices: scene.indices.shader_address(),
             top_keys: top.keys.shader_address(),
             top_vals: top.vals.shader_address(),
-            leaf_res: leaf_res.shader_address(),
+            blocks: blocks.shader_address(),
             offsets: offsets.shader_address(),
             keys: pairs.keys.shader_address(),
             vals: pairs.vals.shader_address(),

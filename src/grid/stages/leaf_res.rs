@@ -1,4 +1,4 @@
-//! Two-level stage 1: each top cell's leaf resolution and leaf-cell count (glsl/grid/leaf_res.comp).
+//! Two-level stage 2: each top cell's fine and coarse leaf blocks (glsl/grid/leaf_res.comp).
 
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
@@ -10,8 +10,10 @@ use bytemuck::{Pod, Zeroable};
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
     top_ranges: [u32; 2],
-    leaf_res: [u32; 2],
-    counts: [u32; 2],
+    lo: [u32; 2],
+    hi: [u32; 2],
+    blocks: [u32; 2],
+    alt: [u32; 2],
     cells: u32,
     _pad: u32,
 }
@@ -31,21 +33,25 @@ impl LeafRes {
         })
     }
 
-    /// From the top level's cell ranges, writes `leaf_res` (packed, per top cell) and `counts`
-    /// (leaf cells per top cell) and adds their total to the parameter block.
+    /// From the top level's cell ranges and the content extents, writes the fine `blocks` and the
+    /// coarse `alt` blocks (8 words per top cell each).
+    #[allow(clippy::too_many_arguments)]
     pub fn record(
         &self,
         rec: &mut Recorder,
         params: &Buffer,
         top_ranges: &Buffer,
+        extents: &super::leaf_bounds::Extents,
         cells: u32,
-        leaf_res: &Buffer,
-        counts: &Buffer,
+        blocks: &Buffer,
+        alt: &Buffer,
     ) -> Result<()> {
         let push = Push {
             top_ranges: top_ranges.shader_address(),
-            leaf_res: leaf_res.shader_address(),
-            counts: counts.shader_address(),
+            lo: extents.lo.shader_address(),
+            hi: extents.hi.shader_address(),
+            blocks: blocks.shader_address(),
+            alt: alt.shader_address(),
             cells,
             _pad: 0,
         };
@@ -55,7 +61,7 @@ impl LeafRes {
             bytemuck::bytes_of(&push),
             cells.div_ceil(self.workgroup),
         )?;
-        rec.barrier(&[params, leaf_res, counts]);
+        rec.barrier(&[params, blocks, alt]);
         Ok(())
     }
 }

@@ -6,6 +6,8 @@
 mod bounds;
 mod cell_ranges;
 mod count;
+mod leaf_bounds;
+mod leaf_choose;
 mod leaf_count;
 mod leaf_pairs;
 mod leaf_res;
@@ -14,6 +16,8 @@ mod write_pairs;
 pub use bounds::Bounds;
 pub use cell_ranges::CellRanges;
 pub use count::Count;
+pub use leaf_bounds::{Extents, LeafBounds};
+pub use leaf_choose::{Choice, LeafChoose};
 pub use leaf_count::{LeafCount, TopRefs};
 pub use leaf_pairs::LeafPairs;
 pub use leaf_res::LeafRes;

@@ -8,7 +8,9 @@
 
 use super::{Level2, PARAMS_BYTES};
 use crate::error::Error;
-use crate::grid::stages::{CellRanges, LeafCount, LeafPairs, LeafRes, TopRefs, WritePairs};
+use crate::grid::stages::{
+    CellRanges, Choice, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs, WritePairs,
+};
 use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams};
 use crate::prims::sort_bits;
 use crate::vk::{Buffer, Context, MemoryKind};
@@ -16,14 +18,17 @@ use anyhow::{bail, Result};
 use std::time::Instant;
 
 /// The two-level build's stages in order, defined once.
-pub const STAGE_NAMES: [&str; 14] = [
+pub const STAGE_NAMES: [&str; 17] = [
     "top bounds",
     "top count",
     "top scan",
     "top write pairs",
     "top sort",
     "top cell ranges",
+    "leaf bounds",
     "leaf resolution",
+    "leaf probe",
+    "leaf choice",
     "leaf cell scan",
     "leaf count",
     "leaf scan",
@@ -40,14 +45,17 @@ const TOP: [&str; 6] = [
     STAGE_NAMES[4],
     STAGE_NAMES[5],
 ];
-const LEAF_RES: &str = STAGE_NAMES[6];
-const LEAF_CELL_SCAN: &str = STAGE_NAMES[7];
-const LEAF_COUNT: &str = STAGE_NAMES[8];
-const LEAF_SCAN: &str = STAGE_NAMES[9];
-const LEAF_PAIRS: &str = STAGE_NAMES[10];
-const LEAF_SORT: &str = STAGE_NAMES[11];
-const LEAF_RANGES: &str = STAGE_NAMES[12];
-const LEAF_COPY: &str = STAGE_NAMES[13];
+const LEAF_BOUNDS: &str = STAGE_NAMES[6];
+const LEAF_RES: &str = STAGE_NAMES[7];
+const LEAF_PROBE: &str = STAGE_NAMES[8];
+const LEAF_CHOICE: &str = STAGE_NAMES[9];
+const LEAF_CELL_SCAN: &str = STAGE_NAMES[10];
+const LEAF_COUNT: &str = STAGE_NAMES[11];
+const LEAF_SCAN: &str = STAGE_NAMES[12];
+const LEAF_PAIRS: &str = STAGE_NAMES[13];
+const LEAF_SORT: &str = STAGE_NAMES[14];
+const LEAF_RANGES: &str = STAGE_NAMES[15];
+const LEAF_COPY: &str = STAGE_NAMES[16];
 
 #[derive(Clone, Debug)]
 pub struct TwoLevelOptions {
@@ -59,7 +67,9 @@ pub struct TwoLevelOptions {
 
 /// The leaf level's own pipelines.
 pub struct LeafKernels {
+    bounds: LeafBounds,
     res: LeafRes,
+    choose: LeafChoose,
     count: LeafCount,
     pairs: LeafPairs,
 }
@@ -67,7 +77,9 @@ pub struct LeafKernels {
 impl LeafKernels {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
         Ok(LeafKernels {
+            bounds: LeafBounds::new(ctx, workgroup)?,
             res: LeafRes::new(ctx, workgroup)?,
+            choose: LeafChoose::new(ctx, workgroup)?,
             count: LeafCount::new(ctx, workgroup)?,
             pairs: LeafPairs::new(ctx, workgroup)?,
         })
@@ -80,8 +92,8 @@ pub struct GpuTwoLevel {
     pub level2: Level2,
     /// `GridParams` then `Level2`.
     pub params_buf: Buffer,
-    /// Per top cell: packed leaf resolution (0: empty) and first leaf cell.
-    pub leaf_res: Buffer,
+    /// Per top cell: its leaf block (8 words) and its first leaf cell.
+    pub blocks: Buffer,
     pub leaf_begin: Buffer,
     /// Per leaf cell: `[start, end)` in `refs`.
     pub leaves: Buffer,
@@ -92,7 +104,7 @@ pub struct GpuTwoLevel {
 impl GpuTwoLevel {
     pub fn memory_bytes(&self) -> u64 {
         PARAMS_BYTES
-            + self.params.cells() * 8
+            + self.params.cells() * super::TOP_CELL_BYTES
             + self.level2.leaf_cells() * 8
             + self.level2.leaf_refs() * 4
     }
@@ -106,14 +118,19 @@ impl GpuTwoLevel {
         let mut g = super::TwoLevelGrid {
             params: self.params,
             leaf_density: self.level2.density[0],
-            leaf_res: ctx.read_pod(&self.leaf_res)?,
+            blocks: Vec::new(),
             leaf_begin: ctx.read_pod(&self.leaf_begin)?,
             leaves: leaves.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
             refs: ctx.read_pod(&self.refs)?,
             top_refs: self.top_refs,
         };
         // Buffers of zero elements are allocated at a minimum size: trim to the real lengths.
-        g.leaf_res.truncate(cells);
+        let words: Vec<u32> = ctx.read_pod(&self.blocks)?;
+        g.blocks = words
+            .chunks_exact(8)
+            .take(cells)
+            .map(super::leaf::LeafBlock::from_words)
+            .collect();
         g.leaf_begin.truncate(cells);
         g.leaves.truncate(leaf_cells);
         g.refs.truncate(leaf_refs);
@@ -165,7 +182,10 @@ impl BuildKernels {
             vals,
             count: top_pairs.count,
         };
-        let leaf_res = ctx.buffer("leaf resolutions", cells as u64 * 4, MemoryKind::Device)?;
+        let blocks = ctx.buffer("leaf blocks", cells as u64 * 32, MemoryKind::Device)?;
+        let extents = LeafBounds::output(ctx, cells)?;
+        let alt = ctx.buffer("coarse leaf blocks", cells as u64 * 32, MemoryKind::Device)?;
+        let candidates = ctx.buffer("leaf candidates", cells as u64 * 8, MemoryKind::Device)?;
         let leaf_begin = ctx.buffer("first leaf cells", cells as u64 * 4, MemoryKind::Device)?;
         let leaf_counts = ctx.buffer(
             "leaf counts per top reference",
@@ -177,6 +197,7 @@ impl BuildKernels {
         let readback = ctx.buffer("leaf totals readback", l2_bytes, MemoryKind::Readback)?;
         let mut level2 = Level2 {
             leaf_begin: leaf_begin.shader_address(),
+            blocks: blocks.shader_address(),
             density: [opts.leaf_density, 0.0, 0.0, 0.0],
             ..Default::default()
         };
@@ -184,10 +205,30 @@ impl BuildKernels {
         // Submission 2, after the top level's stages: leaf resolutions and counts, scanned.
         rec.update(&params_buf, l2_at, bytemuck::bytes_of(&level2));
         rec.barrier(&[&params_buf]);
+        rec.pass(&mut passes, LEAF_BOUNDS, |r| {
+            self.leaf
+                .bounds
+                .record(r, scene, &params_buf, &top_refs, &extents)
+        })?;
         rec.pass(&mut passes, LEAF_RES, |r| {
             self.leaf
                 .res
-                .record(r, &params_buf, &top_cells, cells, &leaf_res, &leaf_begin)
+                .record(r, &params_buf, &top_cells, &extents, cells, &blocks, &alt)
+        })?;
+        rec.pass(&mut passes, LEAF_PROBE, |r| {
+            self.leaf
+                .count
+                .record_probe(r, scene, &params_buf, &top_refs, &blocks, &candidates)
+        })?;
+        let choice = Choice {
+            top_ranges: &top_cells,
+            candidates: &candidates,
+            alt: &alt,
+        };
+        rec.pass(&mut passes, LEAF_CHOICE, |r| {
+            self.leaf
+                .choose
+                .record(r, &params_buf, &choice, cells, &blocks, &leaf_begin)
         })?;
         rec.pass(&mut passes, LEAF_CELL_SCAN, |r| {
             self.scanner.record(r, &leaf_begin, cells, &cell_scan)
@@ -195,7 +236,7 @@ impl BuildKernels {
         rec.pass(&mut passes, LEAF_COUNT, |r| {
             self.leaf
                 .count
-                .record(r, scene, &params_buf, &top_refs, &leaf_res, &leaf_counts)
+                .record(r, scene, &params_buf, &top_refs, &blocks, &leaf_counts)
         })?;
         rec.pass(&mut passes, LEAF_SCAN, |r| {
             self.scanner
@@ -206,7 +247,7 @@ impl BuildKernels {
         rec.submit_and_wait()?;
         let read: Level2 = bytemuck::pod_read_unaligned(readback.mapped()?);
         level2.totals = read.totals;
-        drop((cell_scan, ref_scan));
+        drop((cell_scan, ref_scan, extents, alt, candidates));
 
         let leaf_cells = level2.leaf_cells();
         let total = level2.leaf_box_refs();
@@ -235,7 +276,7 @@ impl BuildKernels {
                 scene,
                 &params_buf,
                 &top_refs,
-                &leaf_res,
+                &blocks,
                 &leaf_counts,
                 &pairs,
             )
@@ -280,7 +321,7 @@ impl BuildKernels {
             params,
             level2,
             params_buf,
-            leaf_res,
+            blocks,
             leaf_begin,
             leaves,
             refs,

@@ -5,20 +5,20 @@
 //! mirror of the traversal walks.
 
 use super::leaf::{
-    leaf_cell_range, leaf_resolution, pack, to_leaf_space, top_cell_coord, top_cell_lo,
-    triangle_overlaps_leaf, unpack,
+    cell_units_box, coarse_block, keep_fine, leaf_block, leaf_cell_range, to_leaf_space,
+    top_cell_coord, top_cell_lo, triangle_overlaps_leaf, LeafBlock,
 };
 use crate::grid::{Grid, GridParams};
 use crate::scene::Scene;
 use rayon::prelude::*;
 
-/// A two-level grid: the top level's parameters, and per top cell its leaf resolution (packed,
-/// 0 for an empty cell) and first leaf cell; per leaf cell its `[start, end)` in `refs`.
+/// A two-level grid: the top level's parameters, and per top cell its leaf block (empty for an
+/// empty cell) and first leaf cell; per leaf cell its `[start, end)` in `refs`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TwoLevelGrid {
     pub params: GridParams,
     pub leaf_density: f32,
-    pub leaf_res: Vec<u32>,
+    pub blocks: Vec<LeafBlock>,
     pub leaf_begin: Vec<u32>,
     pub leaves: Vec<[u32; 2]>,
     pub refs: Vec<u32>,
@@ -40,7 +40,9 @@ impl TwoLevelGrid {
     /// Bytes traversal reads: top cells (resolution and first leaf), leaf ranges, references and
     /// the parameter block.
     pub fn memory_bytes(&self) -> u64 {
-        (self.leaf_res.len() * 8 + self.leaves.len() * 8 + self.refs.len() * 4) as u64
+        (self.blocks.len() * super::TOP_CELL_BYTES as usize
+            + self.leaves.len() * 8
+            + self.refs.len() * 4) as u64
             + super::PARAMS_BYTES
     }
 }
@@ -49,30 +51,68 @@ impl TwoLevelGrid {
 pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoLevelGrid {
     let g = &top.params;
     let cells = top.cells.len();
-    let leaf_res: Vec<u32> = (0..cells)
+    let tri_box = |t: u32| {
+        let tri = scene.triangle(t as usize);
+        (
+            tri[0].min(tri[1].min(tri[2])),
+            tri[0].max(tri[1].max(tri[2])),
+        )
+    };
+    // Per top cell: the extent of its content in cell units, then its leaf block.
+    let blocks: Vec<LeafBlock> = (0..cells)
         .into_par_iter()
-        .map(|c| pack(leaf_resolution(g, top.cell(c).len() as u32, leaf_density)))
+        .map(|c| {
+            let refs = top.cell(c);
+            let clo = top_cell_lo(g, top_cell_coord(g, c as u32));
+            let (mut umin, mut umax) = (glam::Vec3::splat(f32::INFINITY), glam::Vec3::ZERO);
+            for &t in refs {
+                let (tlo, thi) = tri_box(t);
+                let (a, b) = cell_units_box(g, clo, tlo, thi);
+                umin = umin.min(a);
+                umax = umax.max(b);
+            }
+            if refs.is_empty() {
+                umin = glam::Vec3::ZERO;
+            }
+            let n = refs.len() as u32;
+            let fine = leaf_block(g, n, leaf_density, umin, umax);
+            // The probe: every reference's leaf cells in the fine block (as on the GPU).
+            let coord = top_cell_coord(g, c as u32);
+            let candidates: u64 = refs
+                .iter()
+                .map(|&t| {
+                    let (tlo, thi) = tri_box(t);
+                    let (lo, hi) = leaf_cell_range(g, coord, &fine, tlo, thi);
+                    let s = (hi - lo + glam::IVec3::ONE).as_uvec3();
+                    s.x as u64 * s.y as u64 * s.z as u64
+                })
+                .sum();
+            if keep_fine(n, leaf_density, candidates) {
+                fine
+            } else {
+                coarse_block(g, n, leaf_density, umin, umax)
+            }
+        })
         .collect();
     let mut leaf_begin = Vec::with_capacity(cells);
     let mut total = 0u64;
-    for &p in &leaf_res {
+    for k in &blocks {
         leaf_begin.push(total as u32);
-        let r = unpack(p);
-        total += r.x as u64 * r.y as u64 * r.z as u64;
+        total += k.cells();
     }
     // Per top cell, its pairs in triangle order, each triangle's leaves x fastest, then sorted
     // stably by leaf cell: the order the GPU's pairs and stable radix sort give.
     let per_cell: Vec<Vec<(u32, u32)>> = (0..cells)
         .into_par_iter()
         .map(|c| {
-            let r = unpack(leaf_res[c]);
+            let k = blocks[c];
+            let r = k.res;
             let coord = top_cell_coord(g, c as u32);
             let mut pairs = Vec::new();
             for &t in top.cell(c) {
                 let tri = scene.triangle(t as usize);
-                let tlo = tri[0].min(tri[1].min(tri[2]));
-                let thi = tri[0].max(tri[1].max(tri[2]));
-                let (lo, hi) = leaf_cell_range(g, coord, r, tlo, thi);
+                let (tlo, thi) = tri_box(t);
+                let (lo, hi) = leaf_cell_range(g, coord, &k, tlo, thi);
                 let clo = top_cell_lo(g, coord);
                 let q = tri.map(|p| to_leaf_space(g, clo, r, p));
                 for z in lo.z..=hi.z {
@@ -80,8 +120,8 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
                         for x in lo.x..=hi.x {
                             // Only the leaf cells the triangle itself touches (as on the GPU).
                             if triangle_overlaps_leaf(g, r, q, glam::IVec3::new(x, y, z)) {
-                                let local = (z as u32 * r.y + y as u32) * r.x + x as u32;
-                                pairs.push((leaf_begin[c] + local, t));
+                                let l = glam::UVec3::new(x as u32, y as u32, z as u32);
+                                pairs.push((leaf_begin[c] + k.local_id(l), t));
                             }
                         }
                     }
@@ -106,7 +146,7 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
     TwoLevelGrid {
         params: *g,
         leaf_density,
-        leaf_res,
+        blocks,
         leaf_begin,
         leaves,
         refs,

@@ -5,36 +5,48 @@
 use crate::grid::GridParams;
 use glam::{IVec3, UVec3, Vec3};
 
-/// Largest leaf resolution per axis (it is packed into 8 bits).
-pub const MAX_LEAF_RES: u32 = 255;
+/// Largest leaf resolution per axis (packed into 16 bits).
+pub const MAX_LEAF_RES: u32 = 65535;
 
-/// `r^m` for the small exponents the rule uses.
-fn power(r: u32, m: u32) -> u32 {
-    r.pow(m)
+/// A top cell's leaf level (mirror of `LeafBlock` in glsl/grid/leaf.glsl): the resolution the
+/// whole cell would have, and the block of those leaf cells, from `lmin` with `dims` per axis,
+/// that covers the cell's content; only the block exists. `res.x == 0`: an empty cell.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LeafBlock {
+    pub res: UVec3,
+    pub lmin: UVec3,
+    pub dims: UVec3,
 }
 
-/// Leaf resolution of a top cell with `n` references (zero for an empty cell): the largest r up
-/// to `MAX_LEAF_RES` with r^m <= density * n over the cell's m non-flat axes, each axis then
-/// scaled to its share of the longest side (largest k <= r with k * longest <= r * side).
-pub fn leaf_resolution(g: &GridParams, n: u32, density: f32) -> UVec3 {
-    if n == 0 {
-        return UVec3::ZERO;
+impl LeafBlock {
+    pub fn is_empty(&self) -> bool {
+        self.res.x == 0
     }
-    let cell = g.cell_size();
-    let m = (0..3).filter(|&a| cell[a] > 0.0).count() as u32;
-    if m == 0 {
-        return UVec3::ONE;
+    pub fn cells(&self) -> u64 {
+        self.dims.x as u64 * self.dims.y as u64 * self.dims.z as u64
     }
-    let x = density * n as f32;
-    // An estimate, then exact corrections (the definition above is the answer, however the
-    // estimate rounds).
-    let mut r = (x.max(1.0).powf(1.0 / m as f32).floor() as u32).clamp(1, MAX_LEAF_RES);
-    while r > 1 && power(r, m) as f32 > x {
-        r -= 1;
+    /// The two uvec4 the GPU stores.
+    pub fn words(&self) -> [u32; 8] {
+        let w = |a: usize| self.lmin[a] | (self.dims[a] << 16);
+        [self.res.x, self.res.y, self.res.z, 0, w(0), w(1), w(2), 0]
     }
-    while r < MAX_LEAF_RES && power(r + 1, m) as f32 <= x {
-        r += 1;
+    pub fn from_words(w: &[u32]) -> Self {
+        LeafBlock {
+            res: UVec3::new(w[0], w[1], w[2]),
+            lmin: UVec3::new(w[4] & 0xffff, w[5] & 0xffff, w[6] & 0xffff),
+            dims: UVec3::new(w[4] >> 16, w[5] >> 16, w[6] >> 16),
+        }
     }
+    /// Id of leaf `l` within the block.
+    pub fn local_id(&self, l: UVec3) -> u32 {
+        let d = l - self.lmin;
+        (d.z * self.dims.y + d.y) * self.dims.x + d.x
+    }
+}
+
+/// Mirror of `axis_resolution`: R leaf cells along the longest side, each non-flat axis the
+/// largest k in [1, R] with k * longest <= R * side.
+pub fn axis_resolution(cell: Vec3, r: u32) -> UVec3 {
     let cmax = cell.max_element();
     let mut res = UVec3::ONE;
     for a in 0..3 {
@@ -53,12 +65,76 @@ pub fn leaf_resolution(g: &GridParams, n: u32, density: f32) -> UVec3 {
     res
 }
 
-pub fn pack(r: UVec3) -> u32 {
-    r.x | (r.y << 8) | (r.z << 16)
+/// Mirror of `block_of`: the block of leaf cells at `res` covering [umin, umax] (cell units).
+pub fn block_of(res: UVec3, umin: Vec3, umax: Vec3) -> (UVec3, UVec3) {
+    let top = (res - UVec3::ONE).as_vec3();
+    let lo = (umin * res.as_vec3())
+        .floor()
+        .clamp(Vec3::ZERO, top)
+        .as_uvec3();
+    let hi = (umax * res.as_vec3())
+        .floor()
+        .clamp(Vec3::ZERO, top)
+        .as_uvec3();
+    (lo, hi.max(lo) - lo + UVec3::ONE)
 }
 
-pub fn unpack(p: u32) -> UVec3 {
-    UVec3::new(p & 0xff, (p >> 8) & 0xff, (p >> 16) & 0xff)
+/// Mirror of `leaf_block`: the finest R up to `MAX_LEAF_RES` whose block over the content has at
+/// most density * n cells, by the same fixed 16-step bisection as the GPU.
+pub fn leaf_block(g: &GridParams, n: u32, density: f32, umin: Vec3, umax: Vec3) -> LeafBlock {
+    if n == 0 {
+        return LeafBlock::default();
+    }
+    let x = density * n as f32;
+    let t = x.floor().clamp(1.0, 4294967040.0) as u32;
+    let fits = |d: UVec3| d.x <= (t / d.z) / d.y;
+    let (mut lo, mut hi) = (1u32, MAX_LEAF_RES);
+    for _ in 0..16 {
+        let mid = (lo + hi + 1) >> 1;
+        let (_, dims) = block_of(axis_resolution(g.cell_size(), mid), umin, umax);
+        if fits(dims) {
+            lo = mid;
+        } else {
+            hi = mid - 1;
+        }
+    }
+    let res = axis_resolution(g.cell_size(), lo);
+    let (lmin, dims) = block_of(res, umin, umax);
+    LeafBlock { res, lmin, dims }
+}
+
+/// Mirror of `coarse_block`: the cube rule's resolution for the whole cell, restricted to the
+/// block over the content.
+pub fn coarse_block(g: &GridParams, n: u32, density: f32, umin: Vec3, umax: Vec3) -> LeafBlock {
+    let mut k = leaf_block(g, n, density, Vec3::ZERO, Vec3::ONE);
+    if n > 0 {
+        (k.lmin, k.dims) = block_of(k.res, umin, umax);
+    }
+    k
+}
+
+/// Most candidate pairs per reference-or-leaf-cell the fine block may cost (see `keep_fine`).
+pub const CANDIDATE_FACTOR: u64 = 4;
+
+/// Mirror of `keep_fine`: the fine block is kept while its candidate pairs are at most
+/// `CANDIDATE_FACTOR` times max(density * n, n).
+pub fn keep_fine(n: u32, density: f32, candidates: u64) -> bool {
+    let x = density * n as f32;
+    let t = x.floor().clamp(1.0, 4294967040.0) as u32;
+    let limit = t.max(n) as u64;
+    candidates <= u32::MAX as u64 && candidates <= limit * CANDIDATE_FACTOR
+}
+
+/// Mirror of `cell_units_box`: a triangle's padded box in cell units, clipped to the cell.
+pub fn cell_units_box(g: &GridParams, clo: Vec3, tlo: Vec3, thi: Vec3) -> (Vec3, Vec3) {
+    let inv = g.inv_cell_size();
+    let pad = Vec3::splat(g.pad());
+    let a = (tlo - clo) * inv - pad;
+    let b = (thi - clo) * inv + pad;
+    (
+        a.clamp(Vec3::ZERO, Vec3::ONE),
+        b.clamp(Vec3::ZERO, Vec3::ONE),
+    )
 }
 
 /// Lower corner of top cell `c`.
@@ -74,19 +150,35 @@ pub fn top_cell_coord(g: &GridParams, id: u32) -> UVec3 {
     )
 }
 
-/// Leaf cells of top cell `c` (resolution `r`) a triangle with box [`tlo`, `thi`] goes into: the
-/// box widened by the top level's pad in world units and clamped to the cell's leaves.
-pub fn leaf_cell_range(g: &GridParams, c: UVec3, r: UVec3, tlo: Vec3, thi: Vec3) -> (IVec3, IVec3) {
+/// Mirror of `leaf_pad`: the leaf level's insertion pad in leaf cells, 1e-4 plus 16 ulp of the
+/// scene's largest coordinate measured in leaf cells.
+pub fn leaf_pad(g: &GridParams, res: UVec3) -> f32 {
+    let linv = res.as_vec3() * g.inv_cell_size();
+    let lmax = linv.x.max(linv.y.max(linv.z));
+    1e-4 + 1.907_348_6e-6 * g.magnitude() * lmax
+}
+
+/// Mirror of `leaf_cell_range`: leaf cells of top cell `c` (leaf level `k`) a triangle with box
+/// [`tlo`, `thi`] goes into: the box widened by the top level's pad in world units and clamped to
+/// the cell's leaf block.
+pub fn leaf_cell_range(
+    g: &GridParams,
+    c: UVec3,
+    k: &LeafBlock,
+    tlo: Vec3,
+    thi: Vec3,
+) -> (IVec3, IVec3) {
     let clo = top_cell_lo(g, c);
-    let rf = r.as_vec3();
+    let rf = k.res.as_vec3();
     let linv = rf * g.inv_cell_size();
-    let pad = Vec3::splat(g.pad()) * rf;
+    let pad = Vec3::splat(leaf_pad(g, k.res));
     let lo_f = (tlo - clo) * linv - pad;
     let hi_f = (thi - clo) * linv + pad;
-    let top = (r.as_ivec3() - IVec3::ONE).as_vec3();
+    let first = k.lmin.as_vec3();
+    let last = (k.lmin + k.dims - UVec3::ONE).as_vec3();
     (
-        lo_f.floor().clamp(Vec3::ZERO, top).as_ivec3(),
-        hi_f.floor().clamp(Vec3::ZERO, top).as_ivec3(),
+        lo_f.floor().clamp(first, last).as_ivec3(),
+        hi_f.floor().clamp(first, last).as_ivec3(),
     )
 }
 
@@ -116,7 +208,7 @@ pub fn triangle_overlaps_leaf(g: &GridParams, r: UVec3, q: [Vec3; 3], l: IVec3) 
     let v = q.map(|x| x - centre);
     let m = v[0].abs().max(v[1].abs().max(v[2].abs()));
     let margin = 4e-6 * (m.x.max(m.y.max(m.z)) + 1.0);
-    let h = Vec3::splat(0.5) + Vec3::splat(g.pad()) * r.as_vec3() + Vec3::splat(margin);
+    let h = Vec3::splat(0.5) + Vec3::splat(leaf_pad(g, r)) + Vec3::splat(margin);
     let lo = v[0].min(v[1].min(v[2]));
     let hi = v[0].max(v[1].max(v[2]));
     if lo.cmpgt(h).any() || hi.cmplt(-h).any() {

@@ -27,6 +27,9 @@ pub struct Level2 {
     pub density: [f32; 4],
     /// x: leaf references kept by the triangle-box test.
     pub kept: [u32; 4],
+    /// Device address of the leaf blocks (8 words per top cell).
+    pub blocks: [u32; 2],
+    pub _pad: [u32; 2],
 }
 
 impl Level2 {
@@ -42,6 +45,9 @@ impl Level2 {
         self.kept[0] as u64
     }
 }
+
+/// Bytes per top cell traversal reads: its leaf block (two uvec4) and its first leaf cell.
+pub const TOP_CELL_BYTES: u64 = 36;
 
 /// Bytes of the two-level parameter block.
 pub const PARAMS_BYTES: u64 = (size_of::<GridParams>() + size_of::<Level2>()) as u64;

@@ -1,0 +1,89 @@
+//! Two-level stage 1: each top cell's content extent in cell units (glsl/grid/leaf_bounds.comp).
+
+use super::leaf_count::TopRefs;
+use crate::grid::GpuScene;
+use crate::shaders;
+use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+/// Matches `Push` in glsl/grid/leaf_bounds.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Push {
+    verts: [u32; 2],
+    indices: [u32; 2],
+    top_keys: [u32; 2],
+    top_vals: [u32; 2],
+    lo: [u32; 2],
+    hi: [u32; 2],
+    refs: u32,
+    _pad: u32,
+}
+
+/// The extents: per top cell three ordered-uint minima and three maxima.
+pub struct Extents {
+    pub lo: Buffer,
+    pub hi: Buffer,
+}
+
+pub struct LeafBounds {
+    kernel: Kernel,
+    workgroup: u32,
+}
+
+impl LeafBounds {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        let desc = KernelDesc::new(
+            "leaf_bounds",
+            shaders::LEAF_BOUNDS,
+            1,
+            size_of::<Push>() as u32,
+        )
+        .local(workgroup, 1);
+        Ok(LeafBounds {
+            kernel: ctx.kernel(&desc)?,
+            workgroup,
+        })
+    }
+
+    pub fn output(ctx: &Context, cells: u32) -> Result<Extents> {
+        let bytes = cells as u64 * 12;
+        Ok(Extents {
+            lo: ctx.buffer("content minima", bytes, MemoryKind::Device)?,
+            hi: ctx.buffer("content maxima", bytes, MemoryKind::Device)?,
+        })
+    }
+
+    /// Clears `out` and folds every top-level reference's padded box into its cell's extent.
+    pub fn record(
+        &self,
+        rec: &mut Recorder,
+        scene: &GpuScene,
+        params: &Buffer,
+        top: &TopRefs,
+        out: &Extents,
+    ) -> Result<()> {
+        rec.fill(&out.lo, u32::MAX);
+        rec.fill(&out.hi, 0);
+        rec.barrier(&[&out.lo, &out.hi]);
+        let push = Push {
+            verts: scene.verts.shader_address(),
+            indices: scene.indices.shader_address(),
+            top_keys: top.keys.shader_address(),
+            top_vals: top.vals.shader_address(),
+            lo: out.lo.shader_address(),
+            hi: out.hi.shader_address(),
+            refs: top.count,
+            _pad: 0,
+        };
+        rec.dispatch_linear(
+            &self.kernel,
+            &[params],
+            bytemuck::bytes_of(&push),
+            top.count.div_ceil(self.workgroup),
+        )?;
+        rec.barrier(&[&out.lo, &out.hi]);
+        Ok(())
+    }
+}
