@@ -116,10 +116,13 @@ fn render_and_build() {
     check_header(&d, "build", true, &["builtin"]);
     assert_eq!(stage_shapes(&d), 6);
     assert_eq!(d["result"]["structure"], "uniform");
-    // The two-level grid: its fourteen stages in the same shape, and its leaf level's figures.
+    // The two-level grid: its stages in the same shape, and its leaf level's figures.
     let d = doc_from_file(&["build", "--structure", "two-level"]);
     check_header(&d, "build", true, &["builtin"]);
-    assert_eq!(stage_shapes(&d), 14);
+    assert_eq!(
+        stage_shapes(&d),
+        gridray::grid::two_level::STAGE_NAMES.len()
+    );
     let r = &d["result"];
     assert_eq!(r["structure"], "two-level");
     assert!(r["leaf_cells"].as_u64().unwrap() > r["cells"].as_u64().unwrap());

@@ -2,8 +2,8 @@
 // starting at `shift`; a workgroup owns one tile of workgroup-size keys. The digit histogram is
 // stored digit-major (hist[digit * num_blocks + block]) so one exclusive scan over it yields every
 // tile's global output offset per digit, and the sort stays stable.
-// Digit width: 8 (the default) or 4, chosen when the pipeline is created.
-layout(constant_id = 3) const uint RADIX_BITS = 8u;
+// Digit width: 4 (the default) or 8, chosen when the pipeline is created.
+layout(constant_id = 3) const uint RADIX_BITS = 4u;
 const uint RADIX = 1u << RADIX_BITS;
 #include "addr.glsl"
 layout(push_constant) uniform Push {

@@ -1,4 +1,4 @@
-//! GPU key-value LSD radix sort (stage 5): 8-bit digits, one histogram, one scan and one stable
+//! GPU key-value LSD radix sort (stage 5): 4-bit digits (8 optional), one histogram, one scan and one stable
 //! scatter per digit, over only the key bits the cell count needs.
 
 use super::scan::{ScanScratch, Scanner};
@@ -6,14 +6,17 @@ use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::{bail, Result};
 
-/// Default digit width: 8 bits halves the passes (and their dispatches and global traffic) of 4.
-pub const RADIX_BITS: u32 = 8;
+/// Default digit width. 8-bit digits halve the passes (and their dispatches and global traffic),
+/// but each pass does twice the one-bit splits in shared memory: on the H100 they were 3-10% slower
+/// on Conference and the Dragon and up to 25% faster on the small scenes (docs/results.md §10).
+pub const RADIX_BITS: u32 = 4;
 
 /// The digit width of this process's sorts: `GRIDRAY_SORT_DIGIT_BITS` (4 or 8) for experiments,
 /// else `RADIX_BITS`.
 pub fn digit_bits() -> u32 {
     match std::env::var("GRIDRAY_SORT_DIGIT_BITS").as_deref() {
         Ok("4") => 4,
+        Ok("8") => 8,
         _ => RADIX_BITS,
     }
 }
