@@ -132,6 +132,16 @@ pub fn run_scene(
     let mut ours = backend::create(BackendKind::Gpu, scene, Some(gpu), &ours_opts(first))?;
     let g = measure(ours.as_mut(), &sets, plan, None)?;
     let params = ours.grid_params().expect("a grid backend");
+    // gridray's other structures right after the first, on the same warm GPU. Measured after the
+    // CPU mirror and the float64 reference (seconds of host work), the two-level grid's stages
+    // came out 2.5-3.5x slower than `build` gives on the H100 (docs/structures.md).
+    let mut others = Vec::new();
+    if o.peers {
+        for &s in o.structures.iter().skip(1) {
+            let mut b = backend::create(BackendKind::Gpu, scene, Some(gpu), &ours_opts(s))?;
+            others.push(measure(b.as_mut(), &sets, plan, None)?);
+        }
+    }
     // The CPU mirror walks the cells of the GPU's grid, so that the two trace the same cells.
     let c = if o.cpu {
         let opts = BackendOptions {
@@ -148,11 +158,7 @@ pub fn run_scene(
         let judged = Judged::new(scene, &sets, o.reference_rays);
         peers.push(judge(&g, &sets, &judged));
         peers.extend(c.as_ref().map(|c| judge(c, &sets, &judged)));
-        for &s in o.structures.iter().skip(1) {
-            let mut b = backend::create(BackendKind::Gpu, scene, Some(gpu), &ours_opts(s))?;
-            peers.push(measure(b.as_mut(), &sets, plan, Some(&judged))?.result);
-            b.finish()?;
-        }
+        peers.extend(others.iter().map(|m| judge(m, &sets, &judged)));
         // The GPU peer first: measured right after Embree, the driver's acceleration-structure
         // builds came out up to 4x slower (docs/peers.md).
         let ctx = (scene, gpu, sets.as_slice());
