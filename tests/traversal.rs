@@ -54,42 +54,6 @@ fn compare(
     gpu_hits.iter().filter(|h| h.is_hit()).count()
 }
 
-fn cameras(scene: &Scene, n: usize, seed: u64) -> Vec<Camera> {
-    let (lo, hi) = scene.bounds();
-    let c = (lo + hi) * 0.5;
-    let ext = hi - lo;
-    let mut r = rng(seed);
-    (0..n)
-        .map(|i| {
-            let inside = i % 2 == 0;
-            let eye = if inside {
-                lo + ext
-                    * Vec3::new(
-                        r.gen_range(0.1..0.9),
-                        r.gen_range(0.1..0.9),
-                        r.gen_range(0.1..0.9),
-                    )
-            } else {
-                c + Vec3::new(
-                    r.gen_range(-1.0..1.0),
-                    r.gen_range(-1.0..1.0),
-                    r.gen_range(-1.0..1.0),
-                )
-                .normalize()
-                    * ext.length()
-                    * 1.2
-            };
-            let target = lo + ext * Vec3::new(r.gen(), r.gen(), r.gen());
-            Camera {
-                eye,
-                target,
-                up: Vec3::Y,
-                fov_y_deg: r.gen_range(30.0..80.0),
-            }
-        })
-        .collect()
-}
-
 fn camera_rays(cam: &Camera, w: u32, h: u32) -> Vec<Ray> {
     let b = cam.basis(w, h);
     (0..h)
@@ -103,7 +67,7 @@ fn run_cameras(scene: &Scene, seed: u64) {
     let cpu_grid = grid.download(&g.ctx).unwrap();
     let (w, h) = (96, 64);
     let mut total_hits = 0;
-    for (i, cam) in cameras(scene, 6, seed).iter().enumerate() {
+    for (i, cam) in random_cameras(scene, 6, seed).iter().enumerate() {
         let rays = camera_rays(cam, w, h);
         for (mode, wg) in [
             (TraceMode::Plain, [8, 8]),

@@ -14,7 +14,7 @@ use gridray::grid::two_level::leaf::{
 use gridray::grid::two_level::{build_two_level_cpu, TwoLevelGrid, STAGE_NAMES};
 use gridray::grid::{build_cpu_with, GridParams};
 use gridray::scene::procedural::{generate, Family};
-use gridray::scene::{cornell_room, Camera, Scene};
+use gridray::scene::{cornell_room, Scene};
 use gridray::traverse::{
     brute_force_f64, trace_cpu_two_level, Accel, Hit, Intersector, Query, Ray, RefHit, TraceMode,
     TraceOptions,
@@ -215,39 +215,6 @@ fn leaf_block_rule() {
     assert_eq!(LeafBlock::from_words(&k.words()), k);
 }
 
-fn cameras(scene: &Scene, n: usize, seed: u64) -> Vec<Camera> {
-    let (lo, hi) = scene.bounds();
-    let (c, ext) = ((lo + hi) * 0.5, hi - lo);
-    let mut r = rng(seed);
-    (0..n)
-        .map(|i| {
-            let eye = if i % 2 == 0 {
-                lo + ext
-                    * Vec3::new(
-                        r.gen_range(0.1..0.9),
-                        r.gen_range(0.1..0.9),
-                        r.gen_range(0.1..0.9),
-                    )
-            } else {
-                c + Vec3::new(
-                    r.gen_range(-1.0..1.0),
-                    r.gen_range(-1.0..1.0),
-                    r.gen_range(-1.0..1.0),
-                )
-                .normalize()
-                    * ext.length()
-                    * 1.2
-            };
-            Camera {
-                eye,
-                target: lo + ext * Vec3::new(r.gen(), r.gen(), r.gen()),
-                up: Vec3::Y,
-                fov_y_deg: r.gen_range(30.0..80.0),
-            }
-        })
-        .collect()
-}
-
 /// Closest-hit t and any-hit answers against the float64 brute force: a hit where it hits (within
 /// the tolerance of a grazing or tied answer) and a miss where it misses.
 fn check_hits(scene: &Scene, rays: &[Ray], hits: &[Hit], any: &[Hit], what: &str) {
@@ -290,7 +257,7 @@ fn run_cameras(scene: &Scene, seed: u64) {
     let (gs, two) = g.build_two_level(scene);
     let cpu = two.download(&g.ctx).unwrap();
     let (w, h) = (64, 48);
-    for (i, cam) in cameras(scene, 4, seed).iter().enumerate() {
+    for (i, cam) in random_cameras(scene, 4, seed).iter().enumerate() {
         let b = cam.basis(w, h);
         let rays: Vec<Ray> = (0..h)
             .flat_map(|y| (0..w).map(move |x| b.ray(x, y)))

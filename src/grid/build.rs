@@ -262,17 +262,7 @@ impl BuildKernels {
             self.write.record(r, scene, &params_buf, &counts, &pairs)
         })?;
         let primary = rec.pass(passes, sort, |r| {
-            self.sorter.record(
-                r,
-                &self.scanner,
-                &sort_scratch,
-                &pairs.keys,
-                &pairs.vals,
-                &pairs.alt_keys,
-                &pairs.alt_vals,
-                n,
-                sort_bits(params.cells()),
-            )
+            pairs.record_sort(r, self, &sort_scratch, sort_bits(params.cells()))
         })?;
         let sorted_keys = pairs.sorted(primary).0;
         rec.pass(passes, cell_ranges, |r| {

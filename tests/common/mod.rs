@@ -3,6 +3,7 @@
 //! message appeared.
 #![allow(dead_code)]
 
+use glam::Vec3;
 use gridray::grid::two_level::{
     GpuTwoLevel, TwoLevelOptions, DEFAULT_LEAF_DENSITY, DEFAULT_TOP_DENSITY,
 };
@@ -251,4 +252,39 @@ pub fn output_text(o: &std::process::Output) -> String {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     )
+}
+
+/// `n` cameras with random fields of view looking at random points of the scene's box: even ones
+/// from inside the box, odd ones from outside (1.2 box diagonals from the centre).
+pub fn random_cameras(scene: &Scene, n: usize, seed: u64) -> Vec<gridray::scene::Camera> {
+    let (lo, hi) = scene.bounds();
+    let (c, ext) = ((lo + hi) * 0.5, hi - lo);
+    let mut r = rng(seed);
+    (0..n)
+        .map(|i| {
+            let eye = if i % 2 == 0 {
+                lo + ext
+                    * Vec3::new(
+                        r.gen_range(0.1..0.9),
+                        r.gen_range(0.1..0.9),
+                        r.gen_range(0.1..0.9),
+                    )
+            } else {
+                c + Vec3::new(
+                    r.gen_range(-1.0..1.0),
+                    r.gen_range(-1.0..1.0),
+                    r.gen_range(-1.0..1.0),
+                )
+                .normalize()
+                    * ext.length()
+                    * 1.2
+            };
+            gridray::scene::Camera {
+                eye,
+                target: lo + ext * Vec3::new(r.gen(), r.gen(), r.gen()),
+                up: Vec3::Y,
+                fov_y_deg: r.gen_range(30.0..80.0),
+            }
+        })
+        .collect()
 }

@@ -1,7 +1,8 @@
 //! Stage 6: each cell's [start, end) run in the sorted pairs; cells without references stay empty.
 
+use super::ItemKernel;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -16,22 +17,13 @@ struct Push {
 }
 
 pub struct CellRanges {
-    kernel: Kernel,
-    workgroup: u32,
+    kernel: ItemKernel,
 }
 
 impl CellRanges {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new(
-            "cell_ranges",
-            shaders::CELL_RANGES,
-            1,
-            size_of::<Push>() as u32,
-        )
-        .local(workgroup, 1);
         Ok(CellRanges {
-            kernel: ctx.kernel(&desc)?,
-            workgroup,
+            kernel: ItemKernel::new::<Push>(ctx, "cell_ranges", shaders::CELL_RANGES, workgroup)?,
         })
     }
 
@@ -52,16 +44,12 @@ impl CellRanges {
     ) -> Result<()> {
         rec.fill(cells, 0);
         rec.barrier(&[cells]);
-        rec.dispatch_linear(
-            &self.kernel,
-            &[cells],
-            bytemuck::bytes_of(&Push {
-                keys: sorted_keys.shader_address(),
-                refs,
-                cells: count,
-            }),
-            refs.div_ceil(self.workgroup),
-        )?;
+        let push = Push {
+            keys: sorted_keys.shader_address(),
+            refs,
+            cells: count,
+        };
+        self.kernel.dispatch(rec, cells, &push, refs)?;
         rec.barrier(&[cells]);
         Ok(())
     }

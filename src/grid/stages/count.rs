@@ -1,9 +1,10 @@
 //! Stage 2: the number of cells each triangle overlaps, and their exact 64-bit total in the
 //! parameter block.
 
+use super::ItemKernel;
 use crate::grid::GpuScene;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -19,17 +20,13 @@ struct Push {
 }
 
 pub struct Count {
-    kernel: Kernel,
-    workgroup: u32,
+    kernel: ItemKernel,
 }
 
 impl Count {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new("count", shaders::COUNT, 1, size_of::<Push>() as u32)
-            .local(workgroup, 1);
         Ok(Count {
-            kernel: ctx.kernel(&desc)?,
-            workgroup,
+            kernel: ItemKernel::new::<Push>(ctx, "count", shaders::COUNT, workgroup)?,
         })
     }
 
@@ -56,12 +53,7 @@ impl Count {
             triangles: scene.triangles,
             _pad: 0,
         };
-        rec.dispatch_linear(
-            &self.kernel,
-            &[params],
-            bytemuck::bytes_of(&push),
-            scene.triangles.div_ceil(self.workgroup),
-        )?;
+        self.kernel.dispatch(rec, params, &push, scene.triangles)?;
         rec.barrier(&[params, counts]);
         Ok(())
     }

@@ -1,9 +1,10 @@
 //! Two-level stage 1: each top cell's content extent in cell units (glsl/grid/leaf_bounds.comp).
 
 use super::leaf_count::TopRefs;
+use super::ItemKernel;
 use crate::grid::GpuScene;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -28,22 +29,13 @@ pub struct Extents {
 }
 
 pub struct LeafBounds {
-    kernel: Kernel,
-    workgroup: u32,
+    kernel: ItemKernel,
 }
 
 impl LeafBounds {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new(
-            "leaf_bounds",
-            shaders::LEAF_BOUNDS,
-            1,
-            size_of::<Push>() as u32,
-        )
-        .local(workgroup, 1);
         Ok(LeafBounds {
-            kernel: ctx.kernel(&desc)?,
-            workgroup,
+            kernel: ItemKernel::new::<Push>(ctx, "leaf_bounds", shaders::LEAF_BOUNDS, workgroup)?,
         })
     }
 
@@ -77,12 +69,7 @@ impl LeafBounds {
             refs: top.count,
             _pad: 0,
         };
-        rec.dispatch_linear(
-            &self.kernel,
-            &[params],
-            bytemuck::bytes_of(&push),
-            top.count.div_ceil(self.workgroup),
-        )?;
+        self.kernel.dispatch(rec, params, &push, top.count)?;
         rec.barrier(&[&out.lo, &out.hi]);
         Ok(())
     }

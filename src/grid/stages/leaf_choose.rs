@@ -1,8 +1,9 @@
 //! Two-level stage 4: each top cell keeps its fine leaf block or takes the coarse one, and its
 //! leaf-cell count (glsl/grid/leaf_choose.comp).
 
+use super::ItemKernel;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
+use crate::vk::{Buffer, Context, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -27,22 +28,13 @@ pub struct Choice<'a> {
 }
 
 pub struct LeafChoose {
-    kernel: Kernel,
-    workgroup: u32,
+    kernel: ItemKernel,
 }
 
 impl LeafChoose {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new(
-            "leaf_choose",
-            shaders::LEAF_CHOOSE,
-            1,
-            size_of::<Push>() as u32,
-        )
-        .local(workgroup, 1);
         Ok(LeafChoose {
-            kernel: ctx.kernel(&desc)?,
-            workgroup,
+            kernel: ItemKernel::new::<Push>(ctx, "leaf_choose", shaders::LEAF_CHOOSE, workgroup)?,
         })
     }
 
@@ -65,12 +57,7 @@ impl LeafChoose {
             cells,
             _pad: 0,
         };
-        rec.dispatch_linear(
-            &self.kernel,
-            &[params],
-            bytemuck::bytes_of(&push),
-            cells.div_ceil(self.workgroup),
-        )?;
+        self.kernel.dispatch(rec, params, &push, cells)?;
         rec.barrier(&[params, blocks, counts]);
         Ok(())
     }

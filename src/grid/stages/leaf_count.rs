@@ -1,8 +1,9 @@
 //! Two-level stage 3: leaf cells per top-level reference (glsl/grid/leaf_count.comp).
 
+use super::ItemKernel;
 use crate::grid::GpuScene;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
+use crate::vk::{Buffer, Context, KernelDesc, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -29,9 +30,8 @@ pub struct TopRefs<'a> {
 }
 
 pub struct LeafCount {
-    kernel: Kernel,
-    probe: Kernel,
-    workgroup: u32,
+    kernel: ItemKernel,
+    probe: ItemKernel,
 }
 
 impl LeafCount {
@@ -47,9 +47,8 @@ impl LeafCount {
             .spec(7, probe)
         };
         Ok(LeafCount {
-            kernel: ctx.kernel(&desc(0))?,
-            probe: ctx.kernel(&desc(1))?,
-            workgroup,
+            kernel: ItemKernel::with(ctx, desc(0))?,
+            probe: ItemKernel::with(ctx, desc(1))?,
         })
     }
 
@@ -104,7 +103,7 @@ impl LeafCount {
     fn dispatch(
         &self,
         rec: &mut Recorder,
-        kernel: &Kernel,
+        kernel: &ItemKernel,
         scene: &GpuScene,
         params: &Buffer,
         top: &TopRefs,
@@ -123,12 +122,7 @@ impl LeafCount {
             refs: top.count,
             _pad: 0,
         };
-        rec.dispatch_linear(
-            kernel,
-            &[params],
-            bytemuck::bytes_of(&push),
-            top.count.div_ceil(self.workgroup),
-        )?;
+        kernel.dispatch(rec, params, &push, top.count)?;
         rec.barrier(&[params, counts, candidates]);
         Ok(())
     }

@@ -2,10 +2,11 @@
 //! (glsl/grid/leaf_pairs.comp), into `Pairs` sized exactly to the leaf reference total.
 
 use super::leaf_count::TopRefs;
+use super::ItemKernel;
 use super::Pairs;
 use crate::grid::GpuScene;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
+use crate::vk::{Buffer, Context, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -26,22 +27,13 @@ struct Push {
 }
 
 pub struct LeafPairs {
-    kernel: Kernel,
-    workgroup: u32,
+    kernel: ItemKernel,
 }
 
 impl LeafPairs {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new(
-            "leaf_pairs",
-            shaders::LEAF_PAIRS,
-            1,
-            size_of::<Push>() as u32,
-        )
-        .local(workgroup, 1);
         Ok(LeafPairs {
-            kernel: ctx.kernel(&desc)?,
-            workgroup,
+            kernel: ItemKernel::new::<Push>(ctx, "leaf_pairs", shaders::LEAF_PAIRS, workgroup)?,
         })
     }
 
@@ -70,12 +62,7 @@ impl LeafPairs {
             top_refs: top.count,
             refs: pairs.count,
         };
-        rec.dispatch_linear(
-            &self.kernel,
-            &[params],
-            bytemuck::bytes_of(&push),
-            pairs.count.div_ceil(self.workgroup),
-        )?;
+        self.kernel.dispatch(rec, params, &push, pairs.count)?;
         rec.barrier(&[&pairs.keys, &pairs.vals]);
         Ok(())
     }

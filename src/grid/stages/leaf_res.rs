@@ -1,7 +1,8 @@
 //! Two-level stage 2: each top cell's fine and coarse leaf blocks (glsl/grid/leaf_res.comp).
 
+use super::ItemKernel;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
+use crate::vk::{Buffer, Context, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -19,17 +20,13 @@ struct Push {
 }
 
 pub struct LeafRes {
-    kernel: Kernel,
-    workgroup: u32,
+    kernel: ItemKernel,
 }
 
 impl LeafRes {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new("leaf_res", shaders::LEAF_RES, 1, size_of::<Push>() as u32)
-            .local(workgroup, 1);
         Ok(LeafRes {
-            kernel: ctx.kernel(&desc)?,
-            workgroup,
+            kernel: ItemKernel::new::<Push>(ctx, "leaf_res", shaders::LEAF_RES, workgroup)?,
         })
     }
 
@@ -55,12 +52,7 @@ impl LeafRes {
             cells,
             _pad: 0,
         };
-        rec.dispatch_linear(
-            &self.kernel,
-            &[params],
-            bytemuck::bytes_of(&push),
-            cells.div_ceil(self.workgroup),
-        )?;
+        self.kernel.dispatch(rec, params, &push, cells)?;
         rec.barrier(&[params, blocks, alt]);
         Ok(())
     }

@@ -22,3 +22,47 @@ pub use leaf_count::{LeafCount, TopRefs};
 pub use leaf_pairs::LeafPairs;
 pub use leaf_res::LeafRes;
 pub use write_pairs::{Pairs, WritePairs};
+
+use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
+
+/// The shape most stages share: a one-dimensional kernel with one bound buffer and push constants
+/// of type `P`, launched with one invocation per item (a triangle, a reference, a pair, a cell).
+pub(crate) struct ItemKernel {
+    kernel: Kernel,
+}
+
+impl ItemKernel {
+    pub fn new<P>(
+        ctx: &Context,
+        name: &'static str,
+        spirv: &'static [u8],
+        workgroup: u32,
+    ) -> anyhow::Result<Self> {
+        Self::with(
+            ctx,
+            KernelDesc::new(name, spirv, 1, size_of::<P>() as u32).local(workgroup, 1),
+        )
+    }
+
+    pub fn with(ctx: &Context, desc: KernelDesc) -> anyhow::Result<Self> {
+        Ok(ItemKernel {
+            kernel: ctx.kernel(&desc)?,
+        })
+    }
+
+    /// Records `items` invocations with `bound` at binding 0.
+    pub fn dispatch<P: bytemuck::Pod>(
+        &self,
+        rec: &mut Recorder,
+        bound: &Buffer,
+        push: &P,
+        items: u32,
+    ) -> anyhow::Result<()> {
+        rec.dispatch_linear(
+            &self.kernel,
+            &[bound],
+            bytemuck::bytes_of(push),
+            items.div_ceil(self.kernel.local[0]),
+        )
+    }
+}

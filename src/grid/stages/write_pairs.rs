@@ -1,9 +1,10 @@
 //! Stage 4: the (cell id, triangle id) pairs, one invocation per pair, into buffers sized exactly
 //! to the reference total (with the sort's ping-pong partners).
 
+use super::ItemKernel;
 use crate::grid::GpuScene;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -40,28 +41,41 @@ impl Pairs {
         }
     }
 
+    /// Records the radix sort of the pairs by their low `bits` key bits; returns whether the
+    /// result is in the first pair of buffers (see `sorted`).
+    pub fn record_sort(
+        &self,
+        rec: &mut Recorder,
+        kernels: &crate::grid::BuildKernels,
+        scratch: &crate::prims::SortScratch,
+        bits: u32,
+    ) -> Result<bool> {
+        kernels.sorter.record(
+            rec,
+            &kernels.scanner,
+            scratch,
+            &self.keys,
+            &self.vals,
+            &self.alt_keys,
+            &self.alt_vals,
+            self.count,
+            bits,
+        )
+    }
+
     pub fn bytes(&self) -> u64 {
         self.keys.size + self.vals.size + self.alt_keys.size + self.alt_vals.size
     }
 }
 
 pub struct WritePairs {
-    kernel: Kernel,
-    workgroup: u32,
+    kernel: ItemKernel,
 }
 
 impl WritePairs {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new(
-            "write_pairs",
-            shaders::WRITE_PAIRS,
-            1,
-            size_of::<Push>() as u32,
-        )
-        .local(workgroup, 1);
         Ok(WritePairs {
-            kernel: ctx.kernel(&desc)?,
-            workgroup,
+            kernel: ItemKernel::new::<Push>(ctx, "write_pairs", shaders::WRITE_PAIRS, workgroup)?,
         })
     }
 
@@ -95,12 +109,7 @@ impl WritePairs {
             triangles: scene.triangles,
             refs: pairs.count,
         };
-        rec.dispatch_linear(
-            &self.kernel,
-            &[params],
-            bytemuck::bytes_of(&push),
-            pairs.count.div_ceil(self.workgroup),
-        )?;
+        self.kernel.dispatch(rec, params, &push, pairs.count)?;
         rec.barrier(&[&pairs.keys, &pairs.vals]);
         Ok(())
     }

@@ -282,17 +282,7 @@ impl BuildKernels {
             )
         })?;
         let primary = rec.pass(&mut passes, LEAF_SORT, |r| {
-            self.sorter.record(
-                r,
-                &self.scanner,
-                &sort_scratch,
-                &pairs.keys,
-                &pairs.vals,
-                &pairs.alt_keys,
-                &pairs.alt_vals,
-                n,
-                sort_bits(leaf_cells + 1),
-            )
+            pairs.record_sort(r, self, &sort_scratch, sort_bits(leaf_cells + 1))
         })?;
         let sorted_keys = pairs.sorted(primary).0;
         rec.pass(&mut passes, LEAF_RANGES, |r| {
