@@ -18,15 +18,14 @@ layout(push_constant) uniform Push {
 #define top_ranges RoU32s(pc.top_ranges).v
 #define lo_bits RoU32s(pc.lo).v
 #define hi_bits RoU32s(pc.hi).v
-#define blocks U32s(pc.blocks).v
-#define alt U32s(pc.alt).v
-
-void store(uint base, LeafBlock k) {
+// Top cell c's block as its 8 words in the blocks array at `dst`.
+void store(uvec2 dst, uint c, LeafBlock k) {
+    U32s words = U32s(dst);
     uvec4 w0 = block_word0(k);
     uvec4 w1 = block_word1(k);
     for (uint j = 0u; j < 4u; ++j) {
-        blocks[base + j] = w0[j];
-        blocks[base + 4u + j] = w1[j];
+        words.v[8u * c + j] = w0[j];
+        words.v[8u * c + 4u + j] = w1[j];
     }
 }
 
@@ -41,13 +40,7 @@ void main() {
                 umax[a] = ordered_to_float(hi_bits[3u * c + uint(a)]);
             }
         }
-        store(8u * c, leaf_block(g, refs, l2.density.x, umin, umax));
-        LeafBlock k = coarse_block(g, refs, l2.density.x, umin, umax);
-        uvec4 w0 = block_word0(k);
-        uvec4 w1 = block_word1(k);
-        for (uint j = 0u; j < 4u; ++j) {
-            alt[8u * c + j] = w0[j];
-            alt[8u * c + 4u + j] = w1[j];
-        }
+        store(pc.blocks, c, leaf_block(g, refs, l2.density.x, umin, umax));
+        store(pc.alt, c, coarse_block(g, refs, l2.density.x, umin, umax));
     }
 }

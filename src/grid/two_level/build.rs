@@ -1,10 +1,13 @@
-//! The two-level grid built on the GPU: the top level's six stages, then the leaf level's seven,
+//! The two-level grid built on the GPU: the top level's six stages, then the leaf level's eleven,
 //! each its own pipeline and named timed pass.
 //!
 //! Submission 1 (in the top level's build): bounds, count, scan; the host reads the top level's
 //! reference total. Submission 2: the top level's write pairs, sort and cell ranges, then leaf
-//! resolution, leaf cell scan, leaf count and leaf scan; the host reads the exact leaf cell and
-//! leaf reference totals. Submission 3: leaf write pairs, leaf sort, leaf cell ranges.
+//! bounds, leaf resolution, leaf probe, leaf choice, leaf cell scan, leaf count and leaf scan; the
+//! host reads the exact leaf cell and candidate pair totals. Submission 3: leaf write pairs (which
+//! drops, by a conservative triangle-box test, the pairs whose triangle misses its leaf cell), leaf
+//! sort, leaf cell ranges; the host reads how many pairs were kept. Submission 4: the kept
+//! references copied into a buffer of exactly their size.
 
 use super::{Level2, PARAMS_BYTES};
 use crate::error::Error;
@@ -13,7 +16,7 @@ use crate::grid::stages::{
 };
 use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams};
 use crate::prims::sort_bits;
-use crate::vk::{Buffer, Context, MemoryKind};
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::{bail, Result};
 use std::time::Instant;
 
@@ -115,27 +118,37 @@ impl GpuTwoLevel {
         let cells = self.params.cells() as usize;
         let leaf_cells = self.level2.leaf_cells() as usize;
         let leaf_refs = self.level2.leaf_refs() as usize;
+        let words: Vec<u32> = ctx.read_pod(&self.blocks)?;
+        // Buffers of zero elements are allocated at a minimum size: take the real lengths.
         let mut g = super::TwoLevelGrid {
             params: self.params,
             leaf_density: self.level2.density[0],
-            blocks: Vec::new(),
+            blocks: words
+                .chunks_exact(8)
+                .take(cells)
+                .map(super::leaf::LeafBlock::from_words)
+                .collect(),
             leaf_begin: ctx.read_pod(&self.leaf_begin)?,
             leaves: leaves.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
             refs: ctx.read_pod(&self.refs)?,
             top_refs: self.top_refs,
         };
-        // Buffers of zero elements are allocated at a minimum size: trim to the real lengths.
-        let words: Vec<u32> = ctx.read_pod(&self.blocks)?;
-        g.blocks = words
-            .chunks_exact(8)
-            .take(cells)
-            .map(super::leaf::LeafBlock::from_words)
-            .collect();
         g.leaf_begin.truncate(cells);
         g.leaves.truncate(leaf_cells);
         g.refs.truncate(leaf_refs);
         Ok(g)
     }
+}
+
+/// Ends `rec` with a copy of the parameter block's `Level2` into `readback`, submits, waits, and
+/// returns what the GPU left there.
+fn submit_and_read_level2(rec: Recorder<'_>, params: &Buffer, readback: &Buffer) -> Result<Level2> {
+    let mut rec = rec;
+    let at = size_of::<GridParams>() as u64;
+    rec.copy(params, readback, at, 0, size_of::<Level2>() as u64);
+    rec.host_barrier(&[readback]);
+    rec.submit_and_wait()?;
+    Ok(bytemuck::pod_read_unaligned(readback.mapped()?))
 }
 
 fn over_limit(what: &str, total: u64) -> Error {
@@ -242,11 +255,7 @@ impl BuildKernels {
             self.scanner
                 .record(r, &leaf_counts, top_refs.count, &ref_scan)
         })?;
-        rec.copy(&params_buf, &readback, l2_at, 0, l2_bytes);
-        rec.host_barrier(&[&readback]);
-        rec.submit_and_wait()?;
-        let read: Level2 = bytemuck::pod_read_unaligned(readback.mapped()?);
-        level2.totals = read.totals;
+        level2.totals = submit_and_read_level2(rec, &params_buf, &readback)?.totals;
         drop((cell_scan, ref_scan, extents, alt, candidates));
 
         let leaf_cells = level2.leaf_cells();
@@ -289,11 +298,7 @@ impl BuildKernels {
             self.ranges
                 .record(r, sorted_keys, n, &leaves, leaf_cells as u32)
         })?;
-        rec.copy(&params_buf, &readback, l2_at, 0, l2_bytes);
-        rec.host_barrier(&[&readback]);
-        rec.submit_and_wait()?;
-        let read: Level2 = bytemuck::pod_read_unaligned(readback.mapped()?);
-        level2.kept = read.kept;
+        level2.kept = submit_and_read_level2(rec, &params_buf, &readback)?.kept;
 
         // Submission 4: the kept references (the sorted prefix) at their exact size.
         let kept = level2.leaf_refs();

@@ -63,7 +63,8 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
         .into_par_iter()
         .map(|c| {
             let refs = top.cell(c);
-            let clo = top_cell_lo(g, top_cell_coord(g, c as u32));
+            let coord = top_cell_coord(g, c as u32);
+            let clo = top_cell_lo(g, coord);
             let (mut umin, mut umax) = (glam::Vec3::splat(f32::INFINITY), glam::Vec3::ZERO);
             for &t in refs {
                 let (tlo, thi) = tri_box(t);
@@ -77,7 +78,6 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
             let n = refs.len() as u32;
             let fine = leaf_block(g, n, leaf_density, umin, umax);
             // The probe: every reference's leaf cells in the fine block (as on the GPU).
-            let coord = top_cell_coord(g, c as u32);
             let candidates: u64 = refs
                 .iter()
                 .map(|&t| {
