@@ -56,5 +56,7 @@ struct Level2 {
     vec4 density;     // x: leaf density (target leaf cells per reference of a top cell)
     uvec4 kept;       // x: leaf references that survive the triangle-box test
     uvec2 blocks;     // device address: each top cell's leaf block (two uvec4, see grid/leaf.glsl)
-    uvec2 pad;
+    uvec2 cells;      // device address: the irregular grid's cells (leaf_cells is then each leaf
+                      // cell's cell id); zero in the two-level grid
+    uvec4 max_dims;   // xyz: the largest leaf block extent per axis (sets the merge rounds)
 };

@@ -15,10 +15,7 @@ use gridray::grid::two_level::{build_two_level_cpu, TwoLevelGrid, STAGE_NAMES};
 use gridray::grid::{build_cpu_with, GridParams};
 use gridray::scene::procedural::{generate, Family};
 use gridray::scene::{cornell_room, Scene};
-use gridray::traverse::{
-    brute_force_f64, trace_cpu_two_level, Accel, Hit, Intersector, Query, Ray, RefHit, TraceMode,
-    TraceOptions,
-};
+use gridray::traverse::{trace_cpu_two_level, Accel, Hit, Query, Ray, TraceMode, TraceOptions};
 use rand::Rng;
 
 /// GPU build against the CPU build over the GPU's own top-level parameters.
@@ -215,113 +212,12 @@ fn leaf_block_rule() {
     assert_eq!(LeafBlock::from_words(&k.words()), k);
 }
 
-/// Closest-hit t and any-hit answers against the float64 brute force: a hit where it hits (within
-/// the tolerance of a grazing or tied answer) and a miss where it misses.
-fn check_hits(scene: &Scene, rays: &[Ray], hits: &[Hit], any: &[Hit], what: &str) {
-    let mut bad = Vec::new();
-    for (i, r) in rays.iter().enumerate() {
-        let want = brute_force_f64(scene, r);
-        let h = &hits[i];
-        let dlen = Vec3::from(r.dir).length() as f64;
-        // A camera lying in a surface (the flat scene) meets it at t = 0, where rounding decides
-        // whether the hit counts: within 1e-6 scene units of the origin either answer is right.
-        let near = 1e-6 / dlen;
-        let grazing =
-            want.as_ref().is_some_and(|w| w.t <= near) || (h.is_hit() && (h.t as f64) <= near);
-        if grazing {
-            continue;
-        }
-        let ok = match want {
-            None => !h.is_hit(),
-            Some(RefHit { t, .. }) => {
-                h.is_hit() && ((h.t as f64) - t).abs() <= 2e-5 * t.abs() + 1e-6 / dlen
-            }
-        };
-        // Occlusion over [tmin, tmax] is true exactly when a closest hit exists.
-        if !ok || any[i].is_hit() != h.is_hit() {
-            bad.push((i, *h, want, any[i].is_hit()));
-        }
-    }
-    // A ray grazing an edge or a vertex may go either way in float: allow 1 in 2000.
-    assert!(
-        bad.len() <= rays.len() / 2000,
-        "{what}: {} of {} rays wrong, first {:?}",
-        bad.len(),
-        rays.len(),
-        &bad[..bad.len().min(4)]
-    );
-}
-
 fn run_cameras(scene: &Scene, seed: u64) {
     let mut g = gpu();
     let (gs, two) = g.build_two_level(scene);
     let cpu = two.download(&g.ctx).unwrap();
-    let (w, h) = (64, 48);
-    for (i, cam) in random_cameras(scene, 4, seed).iter().enumerate() {
-        let b = cam.basis(w, h);
-        let rays: Vec<Ray> = (0..h)
-            .flat_map(|y| (0..w).map(move |x| b.ray(x, y)))
-            .collect();
-        for intersector in [Intersector::Watertight, Intersector::Mt] {
-            let q = |any_hit| Query {
-                intersector,
-                any_hit,
-            };
-            let closest: Vec<Hit> = rays
-                .iter()
-                .map(|r| trace_cpu_two_level(scene, &cpu, r, q(false)))
-                .collect();
-            let any: Vec<Hit> = rays
-                .iter()
-                .map(|r| trace_cpu_two_level(scene, &cpu, r, q(true)))
-                .collect();
-            if intersector == Intersector::Watertight {
-                check_hits(
-                    scene,
-                    &rays,
-                    &closest,
-                    &any,
-                    &format!("{} camera {i} cpu", scene.name),
-                );
-            }
-            for mode in [TraceMode::Plain, TraceMode::Subgroup] {
-                let opts = |any_hit| TraceOptions {
-                    mode,
-                    intersector,
-                    any_hit,
-                    persistent_groups: 8,
-                    ..Default::default()
-                };
-                let Gpu { ctx, tracer, .. } = &mut *g;
-                let gc = tracer
-                    .trace_rays(ctx, &gs, Accel::from(&two), &rays, &opts(false))
-                    .unwrap()
-                    .hits;
-                let ga = tracer
-                    .trace_rays(ctx, &gs, Accel::from(&two), &rays, &opts(true))
-                    .unwrap()
-                    .hits;
-                // The GPU walks exactly as its CPU mirror: the same hits and the same answers.
-                let differ = (0..rays.len())
-                    .filter(|&k| gc[k].id != closest[k].id || ga[k].is_hit() != any[k].is_hit())
-                    .count();
-                assert!(
-                    differ <= rays.len() / 2000,
-                    "{} camera {i} {mode:?} {intersector:?}: {differ} rays differ from the mirror",
-                    scene.name
-                );
-                if intersector == Intersector::Watertight {
-                    check_hits(
-                        scene,
-                        &rays,
-                        &gc,
-                        &ga,
-                        &format!("{} camera {i} gpu {mode:?}", scene.name),
-                    );
-                }
-            }
-        }
-    }
+    let mirror = |r: &Ray, q: Query| trace_cpu_two_level(scene, &cpu, r, q);
+    compare_cameras(&mut g, scene, &gs, Accel::from(&two), &mirror, seed);
     g.assert_clean();
 }
 

@@ -32,6 +32,7 @@ void add_total(uint v) {
 void main() {
     uint c = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     uint n = 0u;
+    uvec3 dims = uvec3(0u);
     if (c < pc.cells) {
         uint refs = top_ranges[2u * c + 1u] - top_ranges[2u * c];
         if (!keep_fine(refs, l2.density.x, uvec2(candidates[2u * c], candidates[2u * c + 1u]))) {
@@ -40,6 +41,14 @@ void main() {
         LeafBlock k = load_block(pc.blocks, c);
         n = k.dims.x * k.dims.y * k.dims.z;
         counts[c] = n;
+        dims = n > 0u ? k.dims : uvec3(0u);
+    }
+    // The largest block extent per axis (it sets the irregular grid's merge rounds).
+    uvec3 m = uvec3(subgroupMax(dims.x), subgroupMax(dims.y), subgroupMax(dims.z));
+    if (subgroupElect() && m.x > 0u) {
+        atomicMax(l2.max_dims.x, m.x);
+        atomicMax(l2.max_dims.y, m.y);
+        atomicMax(l2.max_dims.z, m.z);
     }
     // One atomic per subgroup when the subgroup's sum cannot wrap, else one per invocation.
     if (subgroupMax(n) <= 0xffffffffu / gl_SubgroupSize) {

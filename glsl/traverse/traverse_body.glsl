@@ -1,9 +1,13 @@
 // Traversal kernel body, included by traverse.comp and traverse_fp64.comp (which differ only in
 // HAS_FP64, the double-precision fallback of the watertight test) over the uniform grid, and by
 // traverse_two_level.comp and traverse_two_level_fp64.comp (TWO_LEVEL = 1) over the two-level grid,
-// whose top-level walk runs a leaf-level walk of the same kind in every non-empty top cell.
+// whose top-level walk runs a leaf-level walk of the same kind in every non-empty top cell, and by
+// traverse_irregular[_fp64].comp (IRREGULAR = 1), whose walk inside a top cell goes cell to cell.
 #ifndef TWO_LEVEL
 #define TWO_LEVEL 0
+#endif
+#ifndef IRREGULAR
+#define IRREGULAR 0
 #endif
 //
 // Traversal: slab test against the grid box, then a 3D-DDA walk through the cells, testing every
@@ -66,7 +70,13 @@ layout(push_constant) uniform Push {
 #define refs RoU32s(pc.refs).v
 #if TWO_LEVEL
 layout(buffer_reference, std430, buffer_reference_align = 8) readonly restrict buffer RoUVec2s { uvec2 v[]; };
+#if IRREGULAR
+// The irregular grid: each leaf cell's cell id, and per cell [begin, end) and its expanded box.
+#define cell_map RoU32s(l2.leaf_cells).v
+#define icells RoU32s(l2.cells).v
+#else
 #define leaf_cells RoUVec2s(l2.leaf_cells).v
+#endif
 #endif
 
 #define INF uintBitsToFloat(0x7f800000u)
@@ -176,58 +186,117 @@ bool test_cell(uvec2 range, vec3 o, vec3 d, RaySetup rs, float lo, float hi, flo
 }
 
 #if TWO_LEVEL
-// Walks the leaf block of top cell `c` (id `cid`) over the part of [t_in, t_out] inside the block
-// (widened by the insertion pad: outside it the cell holds nothing) with the same 3D-DDA as the top
-// level: leaf planes recomputed from integer leaf coordinates, the entry point's leaf clamped into
-// the block. Returns 1 when the hit is final, 2 when the loop budget cut the ray, 0 to continue
-// with the next top cell.
-uint walk_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
-                 float lo, float hi, float t_in, float t_out, inout Hit h) {
-    ivec3 first = ivec3(k.lmin);
-    ivec3 last = ivec3(k.lmin + k.dims) - 1;
-    uint begin = top_begin[cid];
-    vec3 clo = top_cell_lo(g, c);
+// A top cell's leaf block as the walks inside it see it: its leaf coordinate range, the cell's
+// corner, leaf cells per unit length and leaf cell size, and the part [ta, tb] of the ray's
+// interval inside the block (widened by the insertion pad: outside it the cell holds nothing).
+struct BlockSpan { ivec3 first; ivec3 last; vec3 clo; vec3 linv; vec3 lsize; float ta; float tb; };
+
+bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, float t_out, out BlockSpan b) {
+    b.first = ivec3(k.lmin);
+    b.last = ivec3(k.lmin + k.dims) - 1;
+    b.clo = top_cell_lo(g, c);
     precise vec3 linv = vec3(k.res) * g.inv_cell.xyz;
     precise vec3 lsize = g.cell.xyz / vec3(k.res);
+    b.linv = linv;
+    b.lsize = lsize;
     precise vec3 pad = vec3(g.bmin.w) * g.cell.xyz;
-    precise vec3 box_lo = clo + vec3(first) * lsize - pad;
-    precise vec3 box_hi = clo + vec3(last + 1) * lsize + pad;
-    float ta = t_in;
-    float tb = t_out;
+    precise vec3 box_lo = b.clo + vec3(b.first) * lsize - pad;
+    precise vec3 box_hi = b.clo + vec3(b.last + 1) * lsize + pad;
+    b.ta = t_in;
+    b.tb = t_out;
     for (int a = 0; a < 3; ++a) {
         if (d[a] != 0.0) {
             precise float t0 = (box_lo[a] - o[a]) * inv_d[a];
             precise float t1 = (box_hi[a] - o[a]) * inv_d[a];
-            ta = max(ta, min(t0, t1));
-            tb = min(tb, max(t0, t1));
+            b.ta = max(b.ta, min(t0, t1));
+            b.tb = min(b.tb, max(t0, t1));
         } else if (o[a] < box_lo[a] || o[a] > box_hi[a]) {
-            return 0u;
+            return false;
         }
     }
-    if (ta > tb) return 0u;
-    precise vec3 p = o + ta * d;
-    precise vec3 lp = (p - clo) * linv;
-    ivec3 lc = ivec3(clamp(floor(lp), vec3(first), vec3(last)));
+    return b.ta <= b.tb;
+}
+
+// The leaf cell holding the ray's point at t, clamped into [lo, hi].
+ivec3 leaf_at(BlockSpan b, vec3 o, vec3 d, float t, ivec3 lo, ivec3 hi) {
+    precise vec3 p = o + t * d;
+    precise vec3 lp = (p - b.clo) * b.linv;
+    return ivec3(clamp(floor(lp), vec3(lo), vec3(hi)));
+}
+
+#if IRREGULAR
+// Walks the cells of top cell `cid`'s block: from the leaf cell at the entry, look up its cell,
+// test the cell's triangles up to the exit of its expanded box, and continue from the leaf cell
+// just past that exit (on the exit axis the box's next layer; on the others the exit point's leaf
+// cell, clamped into the box's cross-section and never behind the previous one, so every step
+// moves forward along the exit axis and never back along the others: the walk ends within the
+// block's extent sum). Returns as walk_leaves does.
+uint walk_cells(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
+                float lo, float hi, float t_in, float t_out, inout Hit h) {
+    BlockSpan b;
+    if (!enter_block(c, k, o, d, inv_d, t_in, t_out, b)) return 0u;
+    uint begin = top_begin[cid];
+    ivec3 lc = leaf_at(b, o, d, b.ta, b.first, b.last);
+    bvec3 up = greaterThan(step_dir, ivec3(0));
+    uint max_steps = k.dims.x + k.dims.y + k.dims.z + 2u;
+    for (uint s = 0u; s < max_steps; ++s) {
+        uint id = cell_map[begin + block_local_id(k, uvec3(lc))];
+        uint w = 5u * id;
+        uvec3 packed = uvec3(icells[w + 2u], icells[w + 3u], icells[w + 4u]);
+        ivec3 elo = ivec3(packed & uvec3(0xffffu));
+        ivec3 ehi = ivec3(packed >> 16);
+        precise vec3 planes = b.clo + vec3(mix(elo, ehi, up)) * b.lsize;
+        precise vec3 tp = (planes - o) * inv_d;
+        vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
+        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, b.tb));
+        bool ok;
+        bool found = test_cell(uvec2(icells[w], icells[w + 1u]), o, d, rs, lo, hi, t_exit, h, ok);
+        if (!ok) return 2u;
+        if (found) return 1u;
+        if (t_exit >= b.tb) break;
+        bvec3 pick = first_plane(next_t);
+        ivec3 nl = leaf_at(b, o, d, t_exit, elo, ehi - 1);
+        nl = mix(nl, max(nl, lc), greaterThan(step_dir, ivec3(0)));
+        nl = mix(nl, min(nl, lc), lessThan(step_dir, ivec3(0)));
+        nl = mix(nl, lc, equal(step_dir, ivec3(0)));
+        ivec3 across = mix(elo - 1, ehi, up);
+        lc = mix(nl, across, pick);
+        if (any(lessThan(lc, b.first)) || any(greaterThan(lc, b.last))) break;
+    }
+    return 0u;
+}
+#else
+// Walks the leaf block of top cell `c` (id `cid`) over the part of [t_in, t_out] inside the block
+// with the same 3D-DDA as the top level: leaf planes recomputed from integer leaf coordinates, the
+// entry point's leaf clamped into the block. Returns 1 when the hit is final, 2 when the loop
+// budget cut the ray, 0 to continue with the next top cell.
+uint walk_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
+                 float lo, float hi, float t_in, float t_out, inout Hit h) {
+    BlockSpan b;
+    if (!enter_block(c, k, o, d, inv_d, t_in, t_out, b)) return 0u;
+    uint begin = top_begin[cid];
+    ivec3 lc = leaf_at(b, o, d, b.ta, b.first, b.last);
     ivec3 up = ivec3(greaterThan(step_dir, ivec3(0)));
-    precise vec3 planes = clo + vec3(lc + up) * lsize;
+    precise vec3 planes = b.clo + vec3(lc + up) * b.lsize;
     precise vec3 tp = (planes - o) * inv_d;
     vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
     uint max_steps = k.dims.x + k.dims.y + k.dims.z + 2u;
     for (uint s = 0u; s < max_steps; ++s) {
-        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, tb));
+        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, b.tb));
         bool ok;
         bool found = test_cell(leaf_cells[begin + block_local_id(k, uvec3(lc))], o, d, rs, lo, hi, t_exit, h, ok);
         if (!ok) return 2u;
         if (found) return 1u;
         bvec3 pick = first_plane(next_t);
         lc += ivec3(pick) * step_dir;
-        if (t_exit >= tb || any(lessThan(lc, first)) || any(greaterThan(lc, last))) break;
-        precise vec3 np = clo + vec3(lc + up) * lsize;
+        if (t_exit >= b.tb || any(lessThan(lc, b.first)) || any(greaterThan(lc, b.last))) break;
+        precise vec3 np = b.clo + vec3(lc + up) * b.lsize;
         precise vec3 nt = (np - o) * inv_d;
         next_t = mix(next_t, nt, pick);
     }
     return 0u;
 }
+#endif
 #endif
 
 // The 3D-DDA over the top-level cells from t_start to t_end (o already moved to the grid). Each
@@ -250,7 +319,11 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
         // An empty top cell (resolution 0) is skipped after one load.
         if (RoU32s(l2.blocks).v[8u * cid] != 0u) {
             LeafBlock k = load_block(l2.blocks, cid);
+#if IRREGULAR
+            uint status = walk_cells(uvec3(c), cid, k, o, d, inv_d, step_dir, rs, lo, hi, t_in, t_exit, h);
+#else
             uint status = walk_leaves(uvec3(c), cid, k, o, d, inv_d, step_dir, rs, lo, hi, t_in, t_exit, h);
+#endif
             if (status == 2u) return false;
             if (status == 1u) return true;
         }

@@ -1,7 +1,8 @@
-//! gridray's CPU backend: the mirror of the grid builds (uniform or two-level) and of the
+//! gridray's CPU backend: the mirror of the grid builds (uniform, two-level or irregular) and of the
 //! traversal kernel, over all cores (the reference the GPU stages are tested against).
 
 use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Repeats, Structure, Traced};
+use crate::grid::irregular::{build_irregular_cpu, IrregularGrid, IrregularOptions};
 use crate::grid::two_level::{build_two_level_cpu, TwoLevelGrid};
 use crate::grid::{build_cpu, build_cpu_with, Grid, GridParams};
 use crate::ray::Ray;
@@ -14,6 +15,7 @@ use std::time::Instant;
 pub enum CpuBuilt {
     Uniform(Grid),
     TwoLevel(TwoLevelGrid),
+    Irregular(IrregularGrid),
 }
 
 impl CpuBuilt {
@@ -21,18 +23,21 @@ impl CpuBuilt {
         match self {
             CpuBuilt::Uniform(g) => CpuStructure::Uniform(g),
             CpuBuilt::TwoLevel(g) => CpuStructure::TwoLevel(g),
+            CpuBuilt::Irregular(g) => CpuStructure::Irregular(g),
         }
     }
     pub fn params(&self) -> GridParams {
         match self {
             CpuBuilt::Uniform(g) => g.params,
             CpuBuilt::TwoLevel(g) => g.params,
+            CpuBuilt::Irregular(g) => g.params,
         }
     }
     pub fn memory_bytes(&self) -> u64 {
         match self {
             CpuBuilt::Uniform(g) => g.memory_bytes(),
             CpuBuilt::TwoLevel(g) => g.memory_bytes(),
+            CpuBuilt::Irregular(g) => g.memory_bytes(),
         }
     }
 }
@@ -44,6 +49,7 @@ pub struct CpuGridBackend<'a> {
     params: Option<GridParams>,
     density: f32,
     leaf_density: f32,
+    irregular: IrregularOptions,
     max_cells: u32,
     intersector: Intersector,
     report: BuildReport,
@@ -63,11 +69,9 @@ impl<'a> CpuGridBackend<'a> {
             built: CpuBuilt::Uniform(Grid::default()),
             structure: opts.structure,
             params: opts.grid_params,
-            density: match opts.structure {
-                Structure::Uniform => opts.density,
-                Structure::TwoLevel => opts.top_density,
-            },
+            density: opts.structure.grid_density(opts),
             leaf_density: opts.leaf_density,
+            irregular: opts.irregular,
             max_cells,
             intersector: opts.intersector,
             report: BuildReport::host(0.0),
@@ -87,6 +91,10 @@ impl<'a> CpuGridBackend<'a> {
             Structure::TwoLevel => {
                 CpuBuilt::TwoLevel(build_two_level_cpu(self.scene, &top, self.leaf_density))
             }
+            Structure::Irregular => {
+                let two = build_two_level_cpu(self.scene, &top, self.leaf_density);
+                CpuBuilt::Irregular(build_irregular_cpu(&two, &self.irregular))
+            }
         };
         BuildReport::host(t.elapsed().as_secs_f64() * 1e3)
     }
@@ -97,6 +105,7 @@ impl Backend for CpuGridBackend<'_> {
         match self.structure {
             Structure::Uniform => "gridray-cpu",
             Structure::TwoLevel => "gridray-cpu-two-level",
+            Structure::Irregular => "gridray-cpu-irregular",
         }
     }
     fn device(&self) -> String {

@@ -1,7 +1,8 @@
-//! gridray's own GPU backend: the grid build (uniform or two-level) and its 3D-DDA traversal
+//! gridray's own GPU backend: the grid build (uniform, two-level or irregular) and its 3D-DDA traversal
 //! kernel.
 
 use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Structure, Traced};
+use crate::grid::irregular::{GpuIrregular, IrregularOptions};
 use crate::grid::two_level::{GpuTwoLevel, TwoLevelOptions};
 use crate::grid::{BuildOptions, GpuGrid, GpuScene, GridParams};
 use crate::ray::Ray;
@@ -15,6 +16,7 @@ use anyhow::Result;
 pub enum Built {
     Uniform(GpuGrid),
     TwoLevel(GpuTwoLevel),
+    Irregular(GpuIrregular),
 }
 
 impl Built {
@@ -22,12 +24,14 @@ impl Built {
         match self {
             Built::Uniform(g) => Accel::Uniform(g),
             Built::TwoLevel(g) => Accel::TwoLevel(g),
+            Built::Irregular(g) => Accel::Irregular(g),
         }
     }
     pub fn memory_bytes(&self) -> u64 {
         match self {
             Built::Uniform(g) => g.memory_bytes(),
             Built::TwoLevel(g) => g.memory_bytes(),
+            Built::Irregular(g) => g.memory_bytes(),
         }
     }
 }
@@ -39,19 +43,23 @@ pub struct GpuGridBackend<'a> {
     tracer: Tracer,
     structure: Structure,
     build: BuildOptions,
-    leaf_density: f32,
+    leaf: LeafOptions,
     trace: TraceOptions,
     report: BuildReport,
+}
+
+/// What the structures built over a leaf level take beyond the top level's build options.
+#[derive(Clone, Copy)]
+struct LeafOptions {
+    density: f32,
+    irregular: IrregularOptions,
 }
 
 impl<'a> GpuGridBackend<'a> {
     pub fn new(gpu: &'a Gpu, scene: &Scene, opts: &BackendOptions) -> Result<Self> {
         let gs = GpuScene::upload(&gpu.ctx, scene)?;
         let build = BuildOptions {
-            density: match opts.structure {
-                Structure::Uniform => opts.density,
-                Structure::TwoLevel => opts.top_density,
-            },
+            density: opts.structure.grid_density(opts),
             max_cells: opts.max_cells,
             workgroup: gpu.kernels.workgroup,
         };
@@ -59,14 +67,11 @@ impl<'a> GpuGridBackend<'a> {
             intersector: opts.intersector,
             ..opts.trace.clone()
         };
-        let (built, report) = build_on(
-            &gpu.ctx,
-            &gpu.kernels,
-            &gs,
-            opts.structure,
-            &build,
-            opts.leaf_density,
-        )?;
+        let leaf = LeafOptions {
+            density: opts.leaf_density,
+            irregular: opts.irregular,
+        };
+        let (built, report) = build_on(&gpu.ctx, &gpu.kernels, &gs, opts.structure, &build, leaf)?;
         Ok(GpuGridBackend {
             gpu,
             scene: gs,
@@ -74,7 +79,7 @@ impl<'a> GpuGridBackend<'a> {
             tracer: Tracer::default(),
             structure: opts.structure,
             build,
-            leaf_density: opts.leaf_density,
+            leaf,
             trace,
             report,
         })
@@ -88,7 +93,7 @@ impl<'a> GpuGridBackend<'a> {
     pub fn grid(&self) -> Option<&GpuGrid> {
         match &self.built {
             Built::Uniform(g) => Some(g),
-            Built::TwoLevel(_) => None,
+            Built::TwoLevel(_) | Built::Irregular(_) => None,
         }
     }
 
@@ -127,15 +132,7 @@ impl<'a> GpuGridBackend<'a> {
             ..self.build.clone()
         };
         let ctx = &self.gpu.ctx;
-        Ok(build_on(
-            ctx,
-            kernels,
-            &self.scene,
-            self.structure,
-            &build,
-            self.leaf_density,
-        )?
-        .1)
+        Ok(build_on(ctx, kernels, &self.scene, self.structure, &build, self.leaf)?.1)
     }
 }
 
@@ -145,20 +142,24 @@ fn build_on(
     gs: &GpuScene,
     structure: Structure,
     build: &BuildOptions,
-    leaf_density: f32,
+    leaf: LeafOptions,
 ) -> Result<(Built, BuildReport)> {
+    let two_level = TwoLevelOptions {
+        top: build.clone(),
+        leaf_density: leaf.density,
+    };
     Ok(match structure {
         Structure::Uniform => {
             let (g, t) = kernels.build(ctx, gs, build)?;
             (Built::Uniform(g), t.into())
         }
         Structure::TwoLevel => {
-            let opts = TwoLevelOptions {
-                top: build.clone(),
-                leaf_density,
-            };
-            let (g, t) = kernels.build_two_level(ctx, gs, &opts)?;
+            let (g, t) = kernels.build_two_level(ctx, gs, &two_level)?;
             (Built::TwoLevel(g), t.into())
+        }
+        Structure::Irregular => {
+            let (g, t) = kernels.build_irregular(ctx, gs, &two_level, &leaf.irregular)?;
+            (Built::Irregular(g), t.into())
         }
     })
 }
@@ -180,6 +181,7 @@ impl Backend for GpuGridBackend<'_> {
         match self.structure {
             Structure::Uniform => "gridray",
             Structure::TwoLevel => "gridray-two-level",
+            Structure::Irregular => "gridray-irregular",
         }
     }
     fn device(&self) -> String {
@@ -198,7 +200,7 @@ impl Backend for GpuGridBackend<'_> {
             &self.scene,
             self.structure,
             &self.build,
-            self.leaf_density,
+            self.leaf,
         )?;
         self.built = built;
         self.report = report;

@@ -53,6 +53,9 @@ pub enum Structure {
     Uniform,
     /// A coarse uniform grid with a uniform leaf grid per cell, sized by the cell's triangles.
     TwoLevel,
+    /// The two-level grid's leaf cells merged where the cost model says so, and expanded over
+    /// neighbours that hold no other triangles.
+    Irregular,
 }
 
 impl Structure {
@@ -61,6 +64,21 @@ impl Structure {
         match self {
             Structure::Uniform => "uniform",
             Structure::TwoLevel => "two-level",
+            Structure::Irregular => "irregular",
+        }
+    }
+
+    /// Whether it is built over a top level and a leaf level (two-level and irregular).
+    pub fn has_leaves(self) -> bool {
+        !matches!(self, Structure::Uniform)
+    }
+
+    /// The density of its (top-level) uniform grid in `opts`.
+    pub fn grid_density(self, opts: &BackendOptions) -> f32 {
+        if self.has_leaves() {
+            opts.top_density
+        } else {
+            opts.density
         }
     }
 }
@@ -95,8 +113,10 @@ pub struct BackendOptions {
     pub density: f32,
     /// Top-level density of the two-level grid.
     pub top_density: f32,
-    /// Leaf density of the two-level grid.
+    /// Leaf density of the two-level grid (and of the irregular grid's start).
     pub leaf_density: f32,
+    /// Merge and expansion of the irregular grid.
+    pub irregular: crate::grid::irregular::IrregularOptions,
     /// Grid cell cap (gridray's backends; the device's binding limit lowers it further).
     pub max_cells: u32,
     /// Traversal launch of the GPU grid (its intersector and any-hit fields are overridden).
@@ -114,6 +134,7 @@ impl Default for BackendOptions {
             density: 5.0,
             top_density: crate::grid::two_level::DEFAULT_TOP_DENSITY,
             leaf_density: crate::grid::two_level::DEFAULT_LEAF_DENSITY,
+            irregular: Default::default(),
             max_cells: DEFAULT_MAX_CELLS,
             trace: TraceOptions::default(),
             grid_params: None,

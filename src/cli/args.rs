@@ -72,6 +72,12 @@ pub struct StructureArgs {
     /// Two-level grid: leaf cells per reference of a top cell.
     #[arg(long, default_value_t = crate::grid::two_level::DEFAULT_LEAF_DENSITY)]
     pub leaf_density: f32,
+    /// Irregular grid: keep the two-level grid's leaf cells unmerged.
+    #[arg(long)]
+    pub no_merge: bool,
+    /// Irregular grid: keep every cell's box as merged, unexpanded.
+    #[arg(long)]
+    pub no_expand: bool,
 }
 
 impl StructureArgs {
@@ -88,6 +94,10 @@ impl StructureArgs {
         o.structure = self.structure.first().copied().unwrap_or_default();
         o.top_density = self.top_density;
         o.leaf_density = self.leaf_density;
+        o.irregular = crate::grid::irregular::IrregularOptions {
+            merge: !self.no_merge,
+            expand: !self.no_expand,
+        };
     }
 }
 

@@ -119,7 +119,7 @@ fn print(r: &FrameReport, dev: &crate::vk::DeviceInfo, t: Option<&TraversalArgs>
                 r.references, r.references_per_triangle
             );
         }
-        Structure::TwoLevel => {
+        Structure::TwoLevel | Structure::Irregular => {
             println!(
                 "top level   {x} x {y} x {z} = {} cells (density {}){capped}, {} references ({:.2} per triangle)",
                 r.cells, r.density, r.references, r.references_per_triangle
@@ -131,6 +131,11 @@ fn print(r: &FrameReport, dev: &crate::vk::DeviceInfo, t: Option<&TraversalArgs>
                 r.leaf_references,
                 r.leaf_references as f64 / r.triangles.max(1) as f64
             );
+            if r.structure == Structure::Irregular {
+                let per = r.merged_references as f64 / r.triangles.max(1) as f64;
+                let (n, k, m) = (r.merged_cells, r.merge_rounds, r.merged_references);
+                println!("cells       {n} after {k} merge rounds, {m} references ({per:.2} per triangle)");
+            }
         }
     }
     println!(

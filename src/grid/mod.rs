@@ -1,10 +1,12 @@
-//! Grid construction (the two-level grid, whose top level is a uniform grid, is in `two_level/`).
+//! Grid construction (the two-level grid, whose top level is a uniform grid, is in `two_level/`;
+//! the irregular grid built from it in `irregular/`).
 //! Uniform grid construction: the six GPU stages of the paper (`build.rs` reads as the six stage
 //! calls; the stages of its own are in `stages/`, the scan and radix sort are `prims`) and a plain
 //! CPU build that is their reference.
 
 mod build;
 mod cpu;
+pub mod irregular;
 mod params;
 pub mod stages;
 pub mod two_level;

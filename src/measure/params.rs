@@ -68,7 +68,7 @@ pub fn combinations(o: &ParamSweep) -> Result<Vec<(f32, Option<f32>)>> {
     Ok(match o.structure {
         Structure::Uniform => {
             if !o.top_densities.is_empty() || !o.leaf_densities.is_empty() {
-                bail!("--top-densities and --leaf-densities are the two-level grid's: add --structure two-level");
+                bail!("--top-densities and --leaf-densities are the two-level and irregular grids': add --structure two-level or irregular");
             }
             let ks = if o.densities.is_empty() {
                 vec![d.density]
@@ -77,9 +77,9 @@ pub fn combinations(o: &ParamSweep) -> Result<Vec<(f32, Option<f32>)>> {
             };
             ks.into_iter().map(|k| (k, None)).collect()
         }
-        Structure::TwoLevel => {
+        Structure::TwoLevel | Structure::Irregular => {
             if !o.densities.is_empty() {
-                bail!("--densities is the uniform grid's; the two-level grid takes --top-densities and --leaf-densities");
+                bail!("--densities is the uniform grid's; the two-level and irregular grids take --top-densities and --leaf-densities");
             }
             let tops = if o.top_densities.is_empty() {
                 vec![d.top_density]

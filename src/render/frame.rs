@@ -64,6 +64,11 @@ pub struct FrameReport {
     /// Leaf cells and leaf references of the two-level grid (0 for the uniform grid).
     pub leaf_cells: u64,
     pub leaf_references: u64,
+    /// The irregular grid: its cells after merging, their references, and the merge rounds run
+    /// (0 for the other structures).
+    pub merged_cells: u64,
+    pub merged_references: u64,
+    pub merge_rounds: u32,
     /// Bytes traversal reads.
     pub structure_bytes: u64,
     pub structure_bytes_per_triangle: f64,
@@ -96,6 +101,11 @@ fn report(
     let (leaf_cells, leaf_references) = match b.built() {
         Built::Uniform(_) => (0, 0),
         Built::TwoLevel(g) => (g.level2.leaf_cells(), g.level2.leaf_refs()),
+        Built::Irregular(g) => (g.leaf_cells, g.leaf_refs),
+    };
+    let (merged_cells, merged_references, merge_rounds) = match b.built() {
+        Built::Irregular(g) => (g.cell_count, g.ref_count, g.rounds),
+        _ => (0, 0, 0),
     };
     let bytes = b.built().memory_bytes();
     FrameReport {
@@ -105,13 +115,11 @@ fn report(
         load_ms: 0.0,
         runs: builds.len(),
         structure: b.structure(),
-        density: match b.structure() {
-            Structure::Uniform => o.backend.density,
-            Structure::TwoLevel => o.backend.top_density,
-        },
-        leaf_density: match b.structure() {
-            Structure::Uniform => 0.0,
-            Structure::TwoLevel => o.backend.leaf_density,
+        density: b.structure().grid_density(&o.backend),
+        leaf_density: if b.structure().has_leaves() {
+            o.backend.leaf_density
+        } else {
+            0.0
         },
         grid_resolution: [p.res[0], p.res[1], p.res[2]],
         cells: p.cells(),
@@ -120,6 +128,9 @@ fn report(
         references_per_triangle: p.total_refs() as f64 / tris.max(1) as f64,
         leaf_cells,
         leaf_references,
+        merged_cells,
+        merged_references,
+        merge_rounds,
         structure_bytes: bytes,
         structure_bytes_per_triangle: bytes as f64 / tris.max(1) as f64,
         build_scratch_bytes: builds.iter().map(|r| r.scratch_bytes).max().unwrap_or(0),
@@ -141,6 +152,7 @@ pub fn build_only(gpu: &Gpu, scene: &Scene, o: &FrameOptions) -> Result<FrameRep
     r.stats = Some(match b.built() {
         Built::Uniform(g) => g.download(&gpu.ctx)?.stats(tris),
         Built::TwoLevel(g) => g.download(&gpu.ctx)?.stats(tris),
+        Built::Irregular(g) => g.download(&gpu.ctx)?.stats(tris),
     });
     b.finish()?;
     Ok(r)
@@ -239,6 +251,9 @@ mod tests {
             references_per_triangle: 1.0,
             leaf_cells: 0,
             leaf_references: 0,
+            merged_cells: 0,
+            merged_references: 0,
+            merge_rounds: 0,
             structure_bytes: 1,
             structure_bytes_per_triangle: 1.0,
             build_scratch_bytes: 0,

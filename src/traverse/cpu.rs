@@ -5,6 +5,8 @@
 
 use super::intersect::{intersect, Intersector, RaySetup};
 use super::{Hit, Ray};
+use crate::grid::irregular::IrregularGrid;
+use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{leaf, TwoLevelGrid};
 use crate::grid::{Grid, GridParams};
 use crate::scene::Scene;
@@ -220,6 +222,73 @@ pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
     finish(h, &e)
 }
 
+/// A top cell's leaf block as the walks inside it see it (mirror of `BlockSpan`).
+struct BlockSpan {
+    first: IVec3,
+    last: IVec3,
+    clo: Vec3,
+    linv: Vec3,
+    lsize: Vec3,
+    ta: f32,
+    tb: f32,
+}
+
+/// Mirror of `enter_block`: the part of [t_in, t_out] inside top cell `c`'s block, widened by the
+/// pad (outside it the cell holds nothing).
+fn enter_block(
+    g: &GridParams,
+    c: IVec3,
+    k: &LeafBlock,
+    e: &Entry,
+    t_in: f32,
+    t_out: f32,
+) -> Option<BlockSpan> {
+    let first = k.lmin.as_ivec3();
+    let last = (k.lmin + k.dims).as_ivec3() - IVec3::ONE;
+    let clo = leaf::top_cell_lo(g, c.as_uvec3());
+    let rf = k.res.as_vec3();
+    let linv = rf * g.inv_cell_size();
+    let lsize = g.cell_size() / rf;
+    let pad = Vec3::splat(g.pad()) * g.cell_size();
+    let box_lo = clo + first.as_vec3() * lsize - pad;
+    let box_hi = clo + (last + IVec3::ONE).as_vec3() * lsize + pad;
+    let (mut ta, mut tb) = (t_in, t_out);
+    for a in 0..3 {
+        if e.d[a] != 0.0 {
+            let t0 = (box_lo[a] - e.o[a]) * e.inv_d[a];
+            let t1 = (box_hi[a] - e.o[a]) * e.inv_d[a];
+            ta = ta.max(t0.min(t1));
+            tb = tb.min(t0.max(t1));
+        } else if e.o[a] < box_lo[a] || e.o[a] > box_hi[a] {
+            return None;
+        }
+    }
+    (ta <= tb).then_some(BlockSpan {
+        first,
+        last,
+        clo,
+        linv,
+        lsize,
+        ta,
+        tb,
+    })
+}
+
+impl BlockSpan {
+    /// Mirror of `leaf_at`: the leaf cell of the ray's point at t, clamped into [lo, hi].
+    fn leaf_at(&self, e: &Entry, t: f32, lo: IVec3, hi: IVec3) -> IVec3 {
+        let p = e.o + t * e.d;
+        ((p - self.clo) * self.linv)
+            .floor()
+            .clamp(lo.as_vec3(), hi.as_vec3())
+            .as_ivec3()
+    }
+}
+
+fn is_zero(step: IVec3) -> BVec3 {
+    BVec3::new(step.x == 0, step.y == 0, step.z == 0)
+}
+
 /// Mirror of `walk_leaves` in the shader: the leaf grid of top cell `c` over [t_in, t_out].
 #[allow(clippy::too_many_arguments)]
 fn walk_leaves(
@@ -238,36 +307,11 @@ fn walk_leaves(
     if k.is_empty() {
         return false;
     }
-    let first = k.lmin.as_ivec3();
-    let last = (k.lmin + k.dims).as_ivec3() - IVec3::ONE;
-    let begin = grid.leaf_begin[cid];
-    let clo = leaf::top_cell_lo(g, c.as_uvec3());
-    let rf = k.res.as_vec3();
-    let linv = rf * g.inv_cell_size();
-    let lsize = g.cell_size() / rf;
-    // The block's box, widened by the pad: outside it the cell holds nothing.
-    let pad = Vec3::splat(g.pad()) * g.cell_size();
-    let box_lo = clo + first.as_vec3() * lsize - pad;
-    let box_hi = clo + (last + IVec3::ONE).as_vec3() * lsize + pad;
-    let (mut ta, mut tb) = (t_in, t_out);
-    for a in 0..3 {
-        if e.d[a] != 0.0 {
-            let t0 = (box_lo[a] - e.o[a]) * e.inv_d[a];
-            let t1 = (box_hi[a] - e.o[a]) * e.inv_d[a];
-            ta = ta.max(t0.min(t1));
-            tb = tb.min(t0.max(t1));
-        } else if e.o[a] < box_lo[a] || e.o[a] > box_hi[a] {
-            return false;
-        }
-    }
-    if ta > tb {
+    let Some(b) = enter_block(g, c, &k, e, t_in, t_out) else {
         return false;
-    }
-    let p = e.o + ta * e.d;
-    let mut lc = ((p - clo) * linv)
-        .floor()
-        .clamp(first.as_vec3(), last.as_vec3())
-        .as_ivec3();
+    };
+    let begin = grid.leaf_begin[cid];
+    let mut lc = b.leaf_at(e, b.ta, b.first, b.last);
     let step = step_of(e.d);
     let up = IVec3::new(
         (step.x > 0) as i32,
@@ -275,28 +319,94 @@ fn walk_leaves(
         (step.z > 0) as i32,
     );
     let plane_t = |lc: IVec3| {
-        let t = (clo + (lc + up).as_vec3() * lsize - e.o) * e.inv_d;
-        Vec3::select(
-            BVec3::new(step.x == 0, step.y == 0, step.z == 0),
-            Vec3::INFINITY,
-            t,
-        )
+        let t = (b.clo + (lc + up).as_vec3() * b.lsize - e.o) * e.inv_d;
+        Vec3::select(is_zero(step), Vec3::INFINITY, t)
     };
     let mut next = plane_t(lc);
     for _ in 0..(k.dims.x + k.dims.y + k.dims.z + 2) {
-        let t_exit = next.x.min(next.y).min(next.z.min(tb));
+        let t_exit = next.x.min(next.y).min(next.z.min(b.tb));
         let id = begin + k.local_id(lc.as_uvec3());
         if test_cell(scene, grid.leaf(id as usize), e, q, t_exit, h) {
             return true;
         }
         let a = first_plane(next);
         lc[a] += step[a];
-        if t_exit >= tb || lc[a] < first[a] || lc[a] > last[a] {
+        if t_exit >= b.tb || lc[a] < b.first[a] || lc[a] > b.last[a] {
             break;
         }
         next[a] = plane_t(lc)[a];
     }
     false
+}
+
+/// Mirror of `walk_cells` in the shader: the irregular cells of top cell `c` over [t_in, t_out].
+#[allow(clippy::too_many_arguments)]
+fn walk_cells(
+    scene: &Scene,
+    grid: &IrregularGrid,
+    c: IVec3,
+    e: &Entry,
+    q: Query,
+    t_in: f32,
+    t_out: f32,
+    h: &mut Hit,
+) -> bool {
+    let g = &grid.params;
+    let cid = g.cell_id(c) as usize;
+    let k = grid.blocks[cid];
+    if k.is_empty() {
+        return false;
+    }
+    let Some(b) = enter_block(g, c, &k, e, t_in, t_out) else {
+        return false;
+    };
+    let begin = grid.leaf_begin[cid];
+    let mut lc = b.leaf_at(e, b.ta, b.first, b.last);
+    let step = step_of(e.d);
+    for _ in 0..(k.dims.x + k.dims.y + k.dims.z + 2) {
+        let id = grid.map[(begin + k.local_id(lc.as_uvec3())) as usize] as usize;
+        let (elo, ehi) = crate::grid::irregular::rules::unpack_box(grid.cells[id].ebox);
+        let (elo, ehi) = (elo.as_ivec3(), ehi.as_ivec3());
+        let exit_plane = IVec3::select(BVec3::new(step.x > 0, step.y > 0, step.z > 0), ehi, elo);
+        let t = (b.clo + exit_plane.as_vec3() * b.lsize - e.o) * e.inv_d;
+        let next = Vec3::select(is_zero(step), Vec3::INFINITY, t);
+        let t_exit = next.x.min(next.y).min(next.z.min(b.tb));
+        if test_cell(scene, grid.cell_refs(id), e, q, t_exit, h) {
+            return true;
+        }
+        if t_exit >= b.tb {
+            break;
+        }
+        let a = first_plane(next);
+        let mut nl = b.leaf_at(e, t_exit, elo, ehi - IVec3::ONE);
+        for i in 0..3 {
+            nl[i] = match step[i] {
+                1 => nl[i].max(lc[i]),
+                -1 => nl[i].min(lc[i]),
+                _ => lc[i],
+            };
+        }
+        nl[a] = if step[a] > 0 { ehi[a] } else { elo[a] - 1 };
+        lc = nl;
+        if lc.cmplt(b.first).any() || lc.cmpgt(b.last).any() {
+            break;
+        }
+    }
+    false
+}
+
+/// The irregular traversal: the top-level walk with a cell-to-cell walk in every non-empty cell.
+pub fn trace_cpu_irregular(scene: &Scene, grid: &IrregularGrid, r: &Ray, q: Query) -> Hit {
+    let g = &grid.params;
+    let Some(e) = enter(g, r) else {
+        return Hit::NONE;
+    };
+    let mut h = Hit::NONE;
+    walk(g, &e, |c, t_in, t_exit| {
+        walk_cells(scene, grid, c, &e, q, t_in, t_exit, &mut h)
+            || if q.any_hit { h.is_hit() } else { h.t <= t_exit }
+    });
+    finish(h, &e)
 }
 
 /// The two-level traversal: the top-level walk with a leaf-level walk in every non-empty cell.
@@ -318,12 +428,14 @@ pub fn trace_cpu_two_level(scene: &Scene, grid: &TwoLevelGrid, r: &Ray, q: Query
 pub enum CpuStructure<'a> {
     Uniform(&'a Grid),
     TwoLevel(&'a TwoLevelGrid),
+    Irregular(&'a IrregularGrid),
 }
 
 pub fn trace_cpu_structure(scene: &Scene, s: CpuStructure, r: &Ray, q: Query) -> Hit {
     match s {
         CpuStructure::Uniform(g) => trace_cpu(scene, g, r, q),
         CpuStructure::TwoLevel(g) => trace_cpu_two_level(scene, g, r, q),
+        CpuStructure::Irregular(g) => trace_cpu_irregular(scene, g, r, q),
     }
 }
 

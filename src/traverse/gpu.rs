@@ -3,6 +3,7 @@
 //! one atomic per subgroup.
 
 use super::{Hit, Intersector, Ray};
+use crate::grid::irregular::GpuIrregular;
 use crate::grid::two_level::GpuTwoLevel;
 use crate::grid::{GpuGrid, GpuScene, GridParams};
 use crate::scene::Camera;
@@ -63,6 +64,7 @@ pub struct TraceResult {
 pub enum Accel<'a> {
     Uniform(&'a GpuGrid),
     TwoLevel(&'a GpuTwoLevel),
+    Irregular(&'a GpuIrregular),
 }
 
 impl<'a> From<&'a GpuGrid> for Accel<'a> {
@@ -77,27 +79,48 @@ impl<'a> From<&'a GpuTwoLevel> for Accel<'a> {
     }
 }
 
+impl<'a> From<&'a GpuIrregular> for Accel<'a> {
+    fn from(g: &'a GpuIrregular) -> Self {
+        Accel::Irregular(g)
+    }
+}
+
+/// Which traversal kernel a structure needs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Walk {
+    Uniform,
+    TwoLevel,
+    Irregular,
+}
+
 impl<'a> Accel<'a> {
     /// Bindings 0 and 1 of the kernel: the parameter block and the top-level cells.
     fn bindings(self) -> [&'a Buffer; 2] {
         match self {
             Accel::Uniform(g) => [&g.params_buf, &g.cells],
             Accel::TwoLevel(g) => [&g.params_buf, &g.leaf_begin],
+            Accel::Irregular(g) => [&g.params_buf, &g.leaf_begin],
         }
     }
     fn refs(self) -> &'a Buffer {
         match self {
             Accel::Uniform(g) => &g.refs,
             Accel::TwoLevel(g) => &g.refs,
+            Accel::Irregular(g) => &g.refs,
         }
     }
-    fn two_level(self) -> bool {
-        matches!(self, Accel::TwoLevel(_))
+    fn walk(self) -> Walk {
+        match self {
+            Accel::Uniform(_) => Walk::Uniform,
+            Accel::TwoLevel(_) => Walk::TwoLevel,
+            Accel::Irregular(_) => Walk::Irregular,
+        }
     }
     pub fn params(self) -> GridParams {
         match self {
             Accel::Uniform(g) => g.params,
             Accel::TwoLevel(g) => g.params,
+            Accel::Irregular(g) => g.params,
         }
     }
 }
@@ -161,6 +184,7 @@ fn finish_cut(
     match grid {
         Accel::Uniform(g) => finish(hits, super::CpuStructure::Uniform(&g.download(ctx)?)),
         Accel::TwoLevel(g) => finish(hits, super::CpuStructure::TwoLevel(&g.download(ctx)?)),
+        Accel::Irregular(g) => finish(hits, super::CpuStructure::Irregular(&g.download(ctx)?)),
     }
     Ok(cut.len())
 }
@@ -188,7 +212,7 @@ struct Push {
 }
 
 type KernelKey = (
-    bool,
+    Walk,
     u32,
     TraceMode,
     [u32; 2],
@@ -216,12 +240,12 @@ impl Tracer {
     fn kernel(
         &mut self,
         ctx: &Context,
-        two_level: bool,
+        walk: Walk,
         source: u32,
         opts: &TraceOptions,
     ) -> Result<&Kernel> {
         let key = (
-            two_level,
+            walk,
             source,
             opts.mode,
             opts.workgroup,
@@ -231,11 +255,13 @@ impl Tracer {
         );
         if !self.kernels.contains_key(&key) {
             // The double-precision fallback of the watertight test where the device has it.
-            let spirv = match (two_level, ctx.info.shader_float64) {
-                (false, true) => shaders::TRAVERSE_FP64,
-                (false, false) => shaders::TRAVERSE,
-                (true, true) => shaders::TRAVERSE_TWO_LEVEL_FP64,
-                (true, false) => shaders::TRAVERSE_TWO_LEVEL,
+            let spirv = match (walk, ctx.info.shader_float64) {
+                (Walk::Uniform, true) => shaders::TRAVERSE_FP64,
+                (Walk::Uniform, false) => shaders::TRAVERSE,
+                (Walk::TwoLevel, true) => shaders::TRAVERSE_TWO_LEVEL_FP64,
+                (Walk::TwoLevel, false) => shaders::TRAVERSE_TWO_LEVEL,
+                (Walk::Irregular, true) => shaders::TRAVERSE_IRREGULAR_FP64,
+                (Walk::Irregular, false) => shaders::TRAVERSE_IRREGULAR,
             };
             let mut desc =
                 KernelDesc::new("traverse", spirv, 5, std::mem::size_of::<Push>() as u32)
@@ -334,7 +360,7 @@ impl Tracer {
         let work = ctx.buffer("ray counter", 4, MemoryKind::Device)?;
         let readback = ctx.buffer("hits readback", count * 16, MemoryKind::Readback)?;
         let mut timer = ctx.pass_timer(1)?;
-        let kernel = self.kernel(ctx, grid.two_level(), source, opts)?;
+        let kernel = self.kernel(ctx, grid.walk(), source, opts)?;
         let [b0, b1] = grid.bindings();
         let mut rec = ctx.recorder()?;
         rec.fill(&work, 0);

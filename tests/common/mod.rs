@@ -4,12 +4,15 @@
 #![allow(dead_code)]
 
 use glam::Vec3;
+use gridray::grid::irregular::{GpuIrregular, IrregularOptions};
 use gridray::grid::two_level::{
     GpuTwoLevel, TwoLevelOptions, DEFAULT_LEAF_DENSITY, DEFAULT_TOP_DENSITY,
 };
 use gridray::grid::{BuildKernels, BuildOptions, GpuGrid, GpuScene};
 use gridray::scene::Scene;
-use gridray::traverse::Tracer;
+use gridray::traverse::{
+    brute_force_f64, Accel, Hit, Intersector, Query, Ray, RefHit, TraceMode, TraceOptions, Tracer,
+};
 use gridray::vk::{Context, ContextOptions};
 use rand::{rngs::SmallRng, Rng, SeedableRng};
 use std::sync::{Mutex, MutexGuard, OnceLock};
@@ -54,6 +57,29 @@ impl Gpu {
             .build_two_level(&self.ctx, &gs, &opts)
             .expect("two-level build");
         (gs, g)
+    }
+
+    /// The irregular grid over the two-level grid of the given densities.
+    pub fn build_irregular_with(
+        &self,
+        scene: &Scene,
+        top_density: f32,
+        leaf_density: f32,
+        irr: IrregularOptions,
+    ) -> (GpuScene, GpuIrregular, gridray::grid::BuildTimings) {
+        let gs = GpuScene::upload(&self.ctx, scene).expect("upload");
+        let opts = TwoLevelOptions {
+            top: BuildOptions {
+                density: top_density,
+                ..Default::default()
+            },
+            leaf_density,
+        };
+        let (g, t) = self
+            .kernels
+            .build_irregular(&self.ctx, &gs, &opts, &irr)
+            .expect("irregular build");
+        (gs, g, t)
     }
 
     /// Fails the test if the validation layer reported anything so far.
@@ -287,4 +313,114 @@ pub fn random_cameras(scene: &Scene, n: usize, seed: u64) -> Vec<gridray::scene:
             }
         })
         .collect()
+}
+
+/// Closest-hit t and any-hit answers against the float64 brute force: a hit where it hits (within
+/// the tolerance of a grazing or tied answer) and a miss where it misses.
+pub fn check_hits(scene: &Scene, rays: &[Ray], hits: &[Hit], any: &[Hit], what: &str) {
+    let mut bad = Vec::new();
+    for (i, r) in rays.iter().enumerate() {
+        let want = brute_force_f64(scene, r);
+        let h = &hits[i];
+        let dlen = Vec3::from(r.dir).length() as f64;
+        // A camera lying in a surface (the flat scene) meets it at t = 0, where rounding decides
+        // whether the hit counts: within 1e-6 scene units of the origin either answer is right.
+        let near = 1e-6 / dlen;
+        let grazing =
+            want.as_ref().is_some_and(|w| w.t <= near) || (h.is_hit() && (h.t as f64) <= near);
+        if grazing {
+            continue;
+        }
+        let ok = match want {
+            None => !h.is_hit(),
+            Some(RefHit { t, .. }) => {
+                h.is_hit() && ((h.t as f64) - t).abs() <= 2e-5 * t.abs() + 1e-6 / dlen
+            }
+        };
+        // Occlusion over [tmin, tmax] is true exactly when a closest hit exists.
+        if !ok || any[i].is_hit() != h.is_hit() {
+            bad.push((i, *h, want, any[i].is_hit()));
+        }
+    }
+    // A ray grazing an edge or a vertex may go either way in float: allow 1 in 2000.
+    assert!(
+        bad.len() <= rays.len() / 2000,
+        "{what}: {} of {} rays wrong, first {:?}",
+        bad.len(),
+        rays.len(),
+        &bad[..bad.len().min(4)]
+    );
+}
+
+/// Random cameras inside and outside `scene`, both intersectors, closest and any hit: the CPU
+/// mirror `mirror` against the float64 brute force, and the GPU walk of `accel` (plain and
+/// subgroup launches) against the mirror and the brute force.
+pub fn compare_cameras(
+    g: &mut Gpu,
+    scene: &Scene,
+    gs: &gridray::grid::GpuScene,
+    accel: Accel<'_>,
+    mirror: &dyn Fn(&Ray, Query) -> Hit,
+    seed: u64,
+) {
+    let (w, h) = (64, 48);
+    for (i, cam) in random_cameras(scene, 4, seed).iter().enumerate() {
+        let b = cam.basis(w, h);
+        let rays: Vec<Ray> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| b.ray(x, y)))
+            .collect();
+        for intersector in [Intersector::Watertight, Intersector::Mt] {
+            let q = |any_hit| Query {
+                intersector,
+                any_hit,
+            };
+            let closest: Vec<Hit> = rays.iter().map(|r| mirror(r, q(false))).collect();
+            let any: Vec<Hit> = rays.iter().map(|r| mirror(r, q(true))).collect();
+            if intersector == Intersector::Watertight {
+                check_hits(
+                    scene,
+                    &rays,
+                    &closest,
+                    &any,
+                    &format!("{} camera {i} cpu", scene.name),
+                );
+            }
+            for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+                let opts = |any_hit| TraceOptions {
+                    mode,
+                    intersector,
+                    any_hit,
+                    persistent_groups: 8,
+                    ..Default::default()
+                };
+                let Gpu { ctx, tracer, .. } = &mut *g;
+                let gc = tracer
+                    .trace_rays(ctx, gs, accel, &rays, &opts(false))
+                    .unwrap()
+                    .hits;
+                let ga = tracer
+                    .trace_rays(ctx, gs, accel, &rays, &opts(true))
+                    .unwrap()
+                    .hits;
+                // The GPU walks exactly as its CPU mirror: the same hits and the same answers.
+                let differ = (0..rays.len())
+                    .filter(|&k| gc[k].id != closest[k].id || ga[k].is_hit() != any[k].is_hit())
+                    .count();
+                assert!(
+                    differ <= rays.len() / 2000,
+                    "{} camera {i} {mode:?} {intersector:?}: {differ} rays differ from the mirror",
+                    scene.name
+                );
+                if intersector == Intersector::Watertight {
+                    check_hits(
+                        scene,
+                        &rays,
+                        &gc,
+                        &ga,
+                        &format!("{} camera {i} gpu {mode:?}", scene.name),
+                    );
+                }
+            }
+        }
+    }
 }

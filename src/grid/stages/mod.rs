@@ -1,26 +1,35 @@
 //! The grid builds' stages of their own (scan and sort are the generic primitives in `prims`), one
 //! file each: a `#[repr(C)]` push-constant struct matching its shader in `glsl/grid/`, its kernel,
 //! the buffers it produces sized exactly, and a `record` call. The `leaf_*` stages build the second
-//! level of the two-level grid.
+//! level of the two-level grid; `cells_init`, `merge`, `expand` and `compact_refs` build the
+//! irregular grid from it.
 
 mod bounds;
 mod cell_ranges;
+mod cells_init;
+mod compact_refs;
 mod count;
+mod expand;
 mod leaf_bounds;
 mod leaf_choose;
 mod leaf_count;
 mod leaf_pairs;
 mod leaf_res;
+mod merge;
 mod write_pairs;
 
 pub use bounds::Bounds;
 pub use cell_ranges::CellRanges;
+pub use cells_init::{CellsInit, MergeState, MERGE_CELL_BYTES};
+pub use compact_refs::CompactRefs;
 pub use count::Count;
+pub use expand::{Expand, Numbering};
 pub use leaf_bounds::{Extents, LeafBounds};
 pub use leaf_choose::{Choice, LeafChoose};
 pub use leaf_count::{LeafCount, TopRefs};
 pub use leaf_pairs::LeafPairs;
 pub use leaf_res::LeafRes;
+pub use merge::{LiveCounts, Merge};
 pub use write_pairs::{Pairs, WritePairs};
 
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};

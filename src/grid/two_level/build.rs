@@ -255,7 +255,9 @@ impl BuildKernels {
             self.scanner
                 .record(r, &leaf_counts, top_refs.count, &ref_scan)
         })?;
-        level2.totals = submit_and_read_level2(rec, &params_buf, &readback)?.totals;
+        let back = submit_and_read_level2(rec, &params_buf, &readback)?;
+        level2.totals = back.totals;
+        level2.max_dims = back.max_dims;
         drop((cell_scan, ref_scan, extents, alt, candidates));
 
         let leaf_cells = level2.leaf_cells();

@@ -29,7 +29,11 @@ pub struct Level2 {
     pub kept: [u32; 4],
     /// Device address of the leaf blocks (8 words per top cell).
     pub blocks: [u32; 2],
-    pub _pad: [u32; 2],
+    /// Device address of the irregular grid's cells (`leaf_cells` is then each leaf cell's cell
+    /// id); zero in the two-level grid.
+    pub cells: [u32; 2],
+    /// xyz: the largest leaf block extent per axis.
+    pub max_dims: [u32; 4],
 }
 
 impl Level2 {

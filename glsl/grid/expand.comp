@@ -1,0 +1,86 @@
+#version 460
+// Irregular stage 3: each leaf cell's final cell id (the map traversal reads), and each live
+// cell's expanded box (the rule of `grid::irregular::rules::expand`: face by face, one layer of
+// leaf cells at a time while the layer is in the block and every leaf cell of it belongs to a cell
+// whose triangles are all among this cell's), written with its reference range at its compacted
+// position.
+#include "common.glsl"
+layout(local_size_x_id = 0) in;
+#include "addr.glsl"
+#define LEAF_BLOCKS_READABLE
+#include "leaf.glsl"
+layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
+layout(push_constant) uniform Push {
+    uvec2 cur;      // MCell per slot, after the last round
+    uvec2 refs0;
+    uvec2 cur_refs;
+    uvec2 owner;
+    uvec2 ids;      // per slot: exclusive scan of the live flags
+    uvec2 begins;   // per slot: exclusive scan of the live cells' reference counts
+    uvec2 map;      // per leaf cell: its cell's id (written)
+    uvec2 cells;    // compacted cells, 5 words each (written)
+    uint slots;
+    uint expand;    // 0: boxes stay as merged
+} pc;
+#define REFS0 RoU32s(pc.refs0).v
+#define REFSP RoU32s(pc.cur_refs).v
+#include "irregular.glsl"
+#define cur MCells(pc.cur).v
+#define owner RoU32s(pc.owner).v
+#define ids RoU32s(pc.ids).v
+#define leaf_begin RoU32s(l2.leaf_begin).v
+
+void main() {
+    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    if (i >= pc.slots) return;
+    U32s(pc.map).v[i] = ids[owner[i]];
+    MCell c = cur[i];
+    if (c.link != i) return;
+    uvec3 elo = box_lo(c), ehi = box_hi(c);
+    if (pc.expand != 0u) {
+        LeafBlock k = load_block(l2.blocks, c.top);
+        uint first = leaf_begin[c.top];
+        uvec3 end = k.lmin + k.dims;
+        uint work = 0u;
+        uint last_ok = 0xffffffffu;
+        for (uint face = 0u; face < 6u; ++face) {
+            uint a = face / 2u;
+            bool up = face % 2u == 1u;
+            uint b = (a + 1u) % 3u, cc = (a + 2u) % 3u;
+            bool grow = true;
+            while (grow) {
+                if ((up && ehi[a] >= end[a]) || (!up && elo[a] <= k.lmin[a])) break;
+                uint layer = up ? ehi[a] : elo[a] - 1u;
+                for (uint v = elo[cc]; grow && v < ehi[cc]; ++v) {
+                    for (uint u = elo[b]; u < ehi[b]; ++u) {
+                        work += 1u;
+                        if (work > EXPAND_WORK) { grow = false; break; }
+                        uvec3 l;
+                        l[a] = layer;
+                        l[b] = u;
+                        l[cc] = v;
+                        uint id = owner[first + block_local_id(k, l)];
+                        MCell o = cur[id];
+                        if (id == last_ok || o.count == 0u) { last_ok = id; continue; }
+                        uint cost = o.count + c.count;
+                        if (cost > EXPAND_WORK - work || !subset_of(o, c)) {
+                            work += min(cost, EXPAND_WORK - work);
+                            grow = false;
+                            break;
+                        }
+                        work += cost;
+                        last_ok = id;
+                    }
+                }
+                if (!grow) break;
+                if (up) ehi[a] += 1u; else elo[a] -= 1u;
+            }
+        }
+    }
+    uint at = 5u * ids[i];
+    U32s out_cells = U32s(pc.cells);
+    uint begin = RoU32s(pc.begins).v[i];
+    out_cells.v[at] = begin;
+    out_cells.v[at + 1u] = begin + c.count;
+    for (int e = 0; e < 3; ++e) out_cells.v[at + 2u + uint(e)] = elo[e] | (ehi[e] << 16);
+}

@@ -1,0 +1,97 @@
+// The irregular grid's build rules (host mirror: `grid::irregular::rules`, same integer steps and
+// f32 operations in the same order, so host and device agree bit for bit). Included after the
+// shader defines REFS0 (the two-level grid's references) and REFSP (the current merge arena).
+#define COST_STEP 1.0
+#define COST_TEST 1.0
+#define MERGE_LIST_CAP 8192u
+#define EXPAND_WORK 4096u
+
+// A cell while the irregular grid is built, at the slot of its first leaf cell: its box of leaf
+// cells [lo, hi) packed per axis as lo | hi << 16, its top cell, its sorted triangle ids (`count`
+// from `begin`, in REFS0 if arena == 0, else in the current arena), and `link`: its own slot while
+// it lives, else the slot of the cell that absorbed it.
+struct MCell { uint box[3]; uint top; uint begin; uint count; uint link; uint arena; };
+layout(buffer_reference, std430, buffer_reference_align = 4) buffer MCells { MCell v[]; };
+
+uvec3 box_lo(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) & uvec3(0xffffu); }
+uvec3 box_hi(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) >> 16; }
+
+uint cell_ref(MCell c, uint i) {
+    return c.arena == 0u ? REFS0[c.begin + i] : REFSP[c.begin + i];
+}
+
+// Surface-area factors of a top cell's leaf cells: a box of w leaf cells has surface area times
+// rx ry rz of w.x w.y f.z + w.y w.z f.x + w.z w.x f.y (no division needed).
+vec3 area_factors(GridParams g, uvec3 res) {
+    vec3 c = g.cell.xyz;
+    vec3 r = vec3(res);
+    precise vec3 f = vec3(c.y * c.z * r.x, c.z * c.x * r.y, c.x * c.y * r.z);
+    return f;
+}
+
+// Expected cost of a cell: the chance a ray meets it (its area) times the work of one visit.
+float cell_cost(vec3 f, uvec3 w, uint n) {
+    vec3 x = vec3(w);
+    precise float area = x.x * x.y * f.z + x.y * x.z * f.x + x.z * x.x * f.y;
+    precise float c = area * (COST_STEP + COST_TEST * float(n));
+    return c;
+}
+
+bool merges(vec3 f, uvec3 a, uvec3 b, uvec3 u, uint na, uint nb, uint nu) {
+    if (na + nb > MERGE_LIST_CAP) return false;
+    precise float split = cell_cost(f, a, na) + cell_cost(f, b, nb);
+    return cell_cost(f, u, nu) <= split;
+}
+
+// Distinct ids in two sorted lists (at most MERGE_LIST_CAP iterations).
+uint union_len(MCell a, MCell b) {
+    uint i = 0u, j = 0u, n = 0u;
+    while (i < a.count || j < b.count) {
+        uint x = i < a.count ? cell_ref(a, i) : 0xffffffffu;
+        uint y = j < b.count ? cell_ref(b, j) : 0xffffffffu;
+        if (j == b.count || (i < a.count && x < y)) {
+            ++i;
+        } else if (i == a.count || y < x) {
+            ++j;
+        } else {
+            ++i;
+            ++j;
+        }
+        ++n;
+    }
+    return n;
+}
+
+// Whether the sorted ids of `s` are all among those of `big`.
+bool subset_of(MCell s, MCell big) {
+    uint j = 0u;
+    for (uint i = 0u; i < s.count; ++i) {
+        uint x = cell_ref(s, i);
+        while (j < big.count && cell_ref(big, j) < x) ++j;
+        if (j == big.count || cell_ref(big, j) != x) return false;
+        ++j;
+    }
+    return true;
+}
+
+// The pairing rule of a merge round along `axis`: a cell whose offset from its block's start is a
+// multiple of twice its size there is the lower of a pair with the cell right above; one whose
+// offset is an odd multiple is the upper of a pair with the cell right below. `p` is the
+// partner's first leaf cell.
+bool partner(LeafBlock k, uvec3 lo, uvec3 hi, uint axis, out uvec3 p, out bool lower) {
+    uint s = hi[axis] - lo[axis];
+    uint rel = lo[axis] - k.lmin[axis];
+    uint end = k.lmin[axis] + k.dims[axis];
+    p = lo;
+    lower = rel % (2u * s) == 0u;
+    if (lower) {
+        if (hi[axis] + s > end) return false;
+        p[axis] = hi[axis];
+        return true;
+    }
+    if (rel % (2u * s) == s) {
+        p[axis] = lo[axis] - s;
+        return true;
+    }
+    return false;
+}

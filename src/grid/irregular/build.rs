@@ -1,0 +1,255 @@
+//! The irregular grid built on the GPU: the two-level grid's seventeen stages, then seven of its
+//! own, each its own pipeline and named timed pass.
+//!
+//! Submission 1 (after the two-level build): cells init; merge (one dispatch per round, the
+//! rounds set by the largest leaf block, which the two-level build reads back with its totals);
+//! merge owners; the scans that number the live cells and place their references. The host reads
+//! the live cell and reference totals. Submission 2: expand, which writes the leaf-cell map and the
+//! compacted cells with their expanded boxes at exact size, and refs compact.
+
+use super::rules::rounds;
+use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
+use crate::grid::stages::{
+    CellsInit, CompactRefs, Expand, LiveCounts, Merge, MergeState, Numbering,
+};
+use crate::grid::two_level::leaf::LeafBlock;
+use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions};
+use crate::grid::{BuildKernels, BuildTimings, GpuScene, GridParams};
+use crate::vk::{Buffer, Context, MemoryKind};
+use anyhow::Result;
+use glam::UVec3;
+use std::time::Instant;
+
+/// The irregular build's own stages in order, after the two-level build's.
+pub const STAGE_NAMES: [&str; 7] = [
+    "cells init",
+    "merge",
+    "merge owners",
+    "cell number scan",
+    "cell refs scan",
+    "expand",
+    "refs compact",
+];
+
+/// The irregular build's own pipelines.
+pub struct IrregularKernels {
+    init: CellsInit,
+    merge: Merge,
+    expand: Expand,
+    compact: CompactRefs,
+}
+
+impl IrregularKernels {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        Ok(IrregularKernels {
+            init: CellsInit::new(ctx, workgroup)?,
+            merge: Merge::new(ctx, workgroup)?,
+            expand: Expand::new(ctx, workgroup)?,
+            compact: CompactRefs::new(ctx, workgroup)?,
+        })
+    }
+}
+
+/// The structure the irregular traversal kernel reads.
+pub struct GpuIrregular {
+    pub params: GridParams,
+    /// The two-level grid's `Level2`, with `leaf_cells` pointing at the map and `cells` at the
+    /// cells.
+    pub level2: Level2,
+    pub params_buf: Buffer,
+    pub blocks: Buffer,
+    pub leaf_begin: Buffer,
+    /// Per leaf cell: its cell's id.
+    pub map: Buffer,
+    /// Per cell: `[begin, end)` in `refs` and the expanded box (5 words).
+    pub cells: Buffer,
+    pub refs: Buffer,
+    pub cell_count: u64,
+    pub ref_count: u64,
+    /// Merge rounds run.
+    pub rounds: u32,
+    /// The two-level grid it was built from: leaf cells, references, top-level references.
+    pub leaf_cells: u64,
+    pub leaf_refs: u64,
+    pub top_refs: u64,
+}
+
+impl GpuIrregular {
+    pub fn memory_bytes(&self) -> u64 {
+        super::memory_bytes(
+            self.params.cells(),
+            self.leaf_cells,
+            self.cell_count,
+            self.ref_count,
+        )
+    }
+
+    /// Copies the structure back (for tests and for finishing cut rays on the CPU mirror).
+    pub fn download(&self, ctx: &Context) -> Result<IrregularGrid> {
+        let tops = self.params.cells() as usize;
+        let words: Vec<u32> = ctx.read_pod(&self.blocks)?;
+        let mut leaf_begin: Vec<u32> = ctx.read_pod(&self.leaf_begin)?;
+        leaf_begin.truncate(tops);
+        let mut map: Vec<u32> = ctx.read_pod(&self.map)?;
+        map.truncate(self.leaf_cells as usize);
+        let cell_words: Vec<u32> = ctx.read_pod(&self.cells)?;
+        let mut refs: Vec<u32> = ctx.read_pod(&self.refs)?;
+        refs.truncate(self.ref_count as usize);
+        Ok(IrregularGrid {
+            params: self.params,
+            blocks: words
+                .chunks_exact(8)
+                .take(tops)
+                .map(LeafBlock::from_words)
+                .collect(),
+            leaf_begin,
+            map,
+            cells: cell_words
+                .chunks_exact(5)
+                .take(self.cell_count as usize)
+                .map(|w| IrregularCell {
+                    begin: w[0],
+                    end: w[1],
+                    ebox: [w[2], w[3], w[4]],
+                })
+                .collect(),
+            refs,
+            leaf_cells: self.leaf_cells,
+            leaf_refs: self.leaf_refs,
+        })
+    }
+}
+
+impl BuildKernels {
+    pub fn build_irregular(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &TwoLevelOptions,
+        irr: &IrregularOptions,
+    ) -> Result<(GpuIrregular, BuildTimings)> {
+        let start = Instant::now();
+        let (two, two_timings) = self.build_two_level(ctx, scene, opts)?;
+        let GpuTwoLevel {
+            params,
+            mut level2,
+            params_buf,
+            blocks,
+            leaf_begin,
+            leaves,
+            refs: refs0,
+            top_refs,
+        } = two;
+        // The two-level build refuses more than u32::MAX - 1 leaf cells.
+        let slots = level2.leaf_cells() as u32;
+        let tops = params.cells() as u32;
+        let max = UVec3::new(level2.max_dims[0], level2.max_dims[1], level2.max_dims[2]);
+        let plan = if irr.merge { rounds(max) } else { Vec::new() };
+        let k = &self.irregular;
+        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32)?;
+        let state = MergeState::new(ctx, slots, level2.leaf_refs())?;
+        let live = LiveCounts {
+            live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,
+            counts: ctx.buffer("live cell references", slots as u64 * 4, MemoryKind::Device)?,
+        };
+        let id_scan = self.scanner.scratch(ctx, slots)?;
+        let begin_scan = self.scanner.scratch(ctx, slots)?;
+        let readback = ctx.buffer("irregular totals readback", 16, MemoryKind::Readback)?;
+
+        // Submission 1: cells, merge rounds, owners, numbering.
+        let mut rec = ctx.recorder()?;
+        rec.pass(&mut passes, STAGE_NAMES[0], |r| {
+            k.init.record(r, &params_buf, &state, tops)
+        })?;
+        let cur = rec.pass(&mut passes, STAGE_NAMES[1], |r| {
+            k.merge.record_rounds(r, &params_buf, &state, &refs0, &plan)
+        })?;
+        rec.pass(&mut passes, STAGE_NAMES[2], |r| {
+            k.merge.record_owners(r, &params_buf, &state, cur, &live)
+        })?;
+        rec.pass(&mut passes, STAGE_NAMES[3], |r| {
+            self.scanner.record(r, &live.live, slots, &id_scan)
+        })?;
+        rec.pass(&mut passes, STAGE_NAMES[4], |r| {
+            self.scanner.record(r, &live.counts, slots, &begin_scan)
+        })?;
+        rec.copy(&state.counter, &readback, 0, 0, 16);
+        rec.host_barrier(&[&readback]);
+        rec.submit_and_wait()?;
+        let totals: [u32; 4] = bytemuck::pod_read_unaligned(readback.mapped()?);
+        let (cell_count, ref_count) = (totals[1] as u64, totals[2] as u64);
+
+        // Submission 2: the map, the expanded cells and the references, each at exact size.
+        let map = ctx.buffer("irregular leaf map", slots as u64 * 4, MemoryKind::Device)?;
+        let cells = ctx.buffer(
+            "irregular cells",
+            cell_count * CELL_BYTES,
+            MemoryKind::Device,
+        )?;
+        let refs = ctx.buffer("irregular references", ref_count * 4, MemoryKind::Device)?;
+        level2.leaf_cells = map.shader_address();
+        level2.cells = cells.shader_address();
+        let mut rec = ctx.recorder()?;
+        let numbering = Numbering {
+            ids: &live.live,
+            begins: &live.counts,
+        };
+        rec.pass(&mut passes, STAGE_NAMES[5], |r| {
+            k.expand.record(
+                r,
+                &params_buf,
+                &state,
+                cur,
+                &refs0,
+                &numbering,
+                irr.expand,
+                &map,
+                &cells,
+            )
+        })?;
+        rec.pass(&mut passes, STAGE_NAMES[6], |r| {
+            k.compact.record(
+                r,
+                &params_buf,
+                &state,
+                cur,
+                &refs0,
+                &live.counts,
+                &refs,
+                ref_count as u32,
+            )
+        })?;
+        rec.update(
+            &params_buf,
+            size_of::<GridParams>() as u64,
+            bytemuck::bytes_of(&level2),
+        );
+        rec.barrier(&[&params_buf]);
+        rec.submit_and_wait()?;
+        let mut stages = two_timings.stages;
+        stages.extend(passes.times()?);
+        let scratch = two_timings.scratch_bytes
+            + state.bytes()
+            + live.live.size
+            + live.counts.size
+            + leaves.size
+            + refs0.size;
+        let grid = GpuIrregular {
+            params,
+            level2,
+            params_buf,
+            blocks,
+            leaf_begin,
+            map,
+            cells,
+            refs,
+            cell_count,
+            ref_count,
+            rounds: plan.len() as u32,
+            leaf_cells: slots as u64,
+            leaf_refs: refs0.size / 4,
+            top_refs,
+        };
+        Ok((grid, BuildTimings::new(stages, start, scratch)))
+    }
+}

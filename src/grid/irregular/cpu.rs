@@ -1,0 +1,171 @@
+//! The irregular grid built on the CPU from a two-level grid, round for round as on the GPU: the
+//! leaf cells become cells, merge rounds join pairs of cells where the cost model says so, each
+//! cell's box is expanded, and the live cells are numbered in order. It is the reference the GPU
+//! build is tested against and the structure the CPU mirror of the traversal walks.
+
+use super::rules::{
+    area_factors, expand, merges, pack_box, partner, rounds, union, union_len, MergeCell,
+};
+use super::{IrregularCell, IrregularGrid, IrregularOptions};
+use crate::grid::two_level::leaf::LeafBlock;
+use crate::grid::two_level::TwoLevelGrid;
+use glam::UVec3;
+use rayon::prelude::*;
+
+/// Leaf coordinate of slot `local` of block `k`.
+fn block_coord(k: &LeafBlock, local: u32) -> UVec3 {
+    let d = k.dims;
+    k.lmin + UVec3::new(local % d.x, (local / d.x) % d.y, local / (d.x * d.y))
+}
+
+/// Top cell of every leaf slot.
+fn slot_tops(two: &TwoLevelGrid) -> Vec<u32> {
+    let mut tops = vec![0u32; two.leaves.len()];
+    for (c, k) in two.blocks.iter().enumerate() {
+        let b = two.leaf_begin[c] as usize;
+        tops[b..b + k.cells() as usize].fill(c as u32);
+    }
+    tops
+}
+
+/// The largest leaf block extent per axis.
+pub fn max_dims(blocks: &[LeafBlock]) -> UVec3 {
+    blocks.iter().fold(UVec3::ZERO, |m, k| m.max(k.dims))
+}
+
+/// One merge round along `axis` over `cells` (indexed by slot; `None`: absorbed). Returns the
+/// new cells and, per slot, the cell that absorbed it this round (itself if none).
+fn merge_round(
+    two: &TwoLevelGrid,
+    cells: &[Option<MergeCell>],
+    axis: usize,
+) -> (Vec<Option<MergeCell>>, Vec<u32>) {
+    let g = &two.params;
+    let out: Vec<(Option<MergeCell>, u32)> = cells
+        .par_iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let Some(c) = c else {
+                return (None, i as u32);
+            };
+            let k = &two.blocks[c.top as usize];
+            let keep = (Some(c.clone()), i as u32);
+            let Some((p, lower)) = partner(k, c.lo, c.hi, axis) else {
+                return keep;
+            };
+            let j = (two.leaf_begin[c.top as usize] + k.local_id(p)) as usize;
+            let Some(o) = &cells[j] else {
+                return keep;
+            };
+            let (a, b) = if lower { (c, o) } else { (o, c) };
+            let s = a.hi[axis] - a.lo[axis];
+            let mut want_lo = a.lo;
+            want_lo[axis] = a.hi[axis];
+            let mut want_hi = a.hi;
+            want_hi[axis] += s;
+            if b.lo != want_lo || b.hi != want_hi || o.lo != p {
+                return keep;
+            }
+            let nu = union_len(&a.refs, &b.refs);
+            let f = area_factors(g, k.res);
+            let (na, nb) = (a.refs.len() as u32, b.refs.len() as u32);
+            if !merges(f, a.hi - a.lo, b.hi - b.lo, b.hi - a.lo, na, nb, nu) {
+                return keep;
+            }
+            if lower {
+                let m = MergeCell {
+                    top: c.top,
+                    lo: a.lo,
+                    hi: b.hi,
+                    refs: union(&a.refs, &b.refs),
+                };
+                (Some(m), i as u32)
+            } else {
+                (None, j as u32)
+            }
+        })
+        .collect();
+    out.into_iter().unzip()
+}
+
+/// Builds the irregular grid over a finished two-level grid.
+pub fn build_irregular_cpu(two: &TwoLevelGrid, opts: &IrregularOptions) -> IrregularGrid {
+    let tops = slot_tops(two);
+    let mut cells: Vec<Option<MergeCell>> = (0..two.leaves.len())
+        .map(|s| {
+            let top = tops[s];
+            let k = &two.blocks[top as usize];
+            let lo = block_coord(k, s as u32 - two.leaf_begin[top as usize]);
+            Some(MergeCell {
+                top,
+                lo,
+                hi: lo + UVec3::ONE,
+                refs: two.leaf(s).to_vec(),
+            })
+        })
+        .collect();
+    let mut owner: Vec<u32> = (0..cells.len() as u32).collect();
+    if opts.merge {
+        for (axis, _) in rounds(max_dims(&two.blocks)) {
+            let (next, link) = merge_round(two, &cells, axis as usize);
+            for o in owner.iter_mut() {
+                *o = link[*o as usize];
+            }
+            cells = next;
+        }
+    }
+    // Live cells numbered in slot order; each expanded.
+    let mut ids = vec![u32::MAX; cells.len()];
+    let mut n = 0u32;
+    for (i, c) in cells.iter().enumerate() {
+        if c.is_some() {
+            ids[i] = n;
+            n += 1;
+        }
+    }
+    let live: Vec<(usize, &MergeCell)> = cells
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| c.as_ref().map(|c| (i, c)))
+        .collect();
+    let boxes: Vec<[u32; 3]> = live
+        .par_iter()
+        .map(|&(_, c)| {
+            let k = &two.blocks[c.top as usize];
+            let begin = two.leaf_begin[c.top as usize];
+            let (elo, ehi) = if opts.expand {
+                expand(k, c.lo, c.hi, &c.refs, |l| {
+                    let o = owner[(begin + k.local_id(l)) as usize];
+                    (
+                        o,
+                        &cells[o as usize].as_ref().expect("owners are live").refs[..],
+                    )
+                })
+            } else {
+                (c.lo, c.hi)
+            };
+            pack_box(elo, ehi)
+        })
+        .collect();
+    let mut refs = Vec::new();
+    let mut out = Vec::with_capacity(live.len());
+    for (&(_, c), b) in live.iter().zip(boxes) {
+        let begin = refs.len() as u32;
+        refs.extend_from_slice(&c.refs);
+        out.push(IrregularCell {
+            begin,
+            end: refs.len() as u32,
+            ebox: b,
+        });
+    }
+    IrregularGrid {
+        params: two.params,
+        blocks: two.blocks.clone(),
+        leaf_begin: two.leaf_begin.clone(),
+        map: owner.iter().map(|&o| ids[o as usize]).collect(),
+        cells: out,
+        refs,
+        leaf_cells: two.leaves.len() as u64,
+        leaf_refs: two.refs.len() as u64,
+    }
+}

@@ -1,0 +1,93 @@
+//! The irregular grid (after Pérard-Gayot, Kalojanov and Slusallek 2017), built from the two-level
+//! grid: every leaf cell starts as a cell; merge rounds join neighbouring cells of the same cross-
+//! section where the expected traversal cost drops (the cost model is in `rules`); every cell's
+//! box is then expanded over neighbouring leaf cells that hold none of its missing triangles, so a
+//! ray leaving a cell skips the empty space beyond it in one step; and the live cells are compacted
+//! for traversal. Traversal walks the top level as the two-level grid does and, inside a top cell,
+//! goes from cell to cell by looking up the leaf cell past the current cell's exit.
+
+mod build;
+mod cpu;
+pub mod rules;
+
+pub use build::{GpuIrregular, IrregularKernels, STAGE_NAMES};
+pub use cpu::{build_irregular_cpu, max_dims};
+
+use crate::grid::two_level::leaf::LeafBlock;
+use crate::grid::GridParams;
+
+/// What the irregular build may do beyond the two-level grid it starts from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IrregularOptions {
+    pub merge: bool,
+    pub expand: bool,
+}
+
+impl Default for IrregularOptions {
+    fn default() -> Self {
+        IrregularOptions {
+            merge: true,
+            expand: true,
+        }
+    }
+}
+
+/// A compacted cell (mirror of the five words per cell in glsl/grid/irregular.glsl): its
+/// `[begin, end)` in `refs` and its expanded box in its top cell's leaf space, packed per axis
+/// as `lo | hi << 16`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct IrregularCell {
+    pub begin: u32,
+    pub end: u32,
+    pub ebox: [u32; 3],
+}
+
+/// Bytes per compacted cell.
+pub const CELL_BYTES: u64 = 20;
+
+/// An irregular grid: the two-level grid's top level and leaf blocks, per leaf cell the cell that
+/// holds it (`map`), the cells, and their references.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IrregularGrid {
+    pub params: GridParams,
+    pub blocks: Vec<LeafBlock>,
+    pub leaf_begin: Vec<u32>,
+    pub map: Vec<u32>,
+    pub cells: Vec<IrregularCell>,
+    pub refs: Vec<u32>,
+    /// The two-level grid's leaf cells and references it was built from (for statistics).
+    pub leaf_cells: u64,
+    pub leaf_refs: u64,
+}
+
+impl IrregularGrid {
+    pub fn cell_refs(&self, id: usize) -> &[u32] {
+        let c = self.cells[id];
+        &self.refs[c.begin as usize..c.end as usize]
+    }
+
+    /// Occupancy of the cells.
+    pub fn stats(&self, triangles: usize) -> crate::grid::GridStats {
+        let ranges: Vec<[u32; 2]> = self.cells.iter().map(|c| [c.begin, c.end]).collect();
+        crate::grid::GridStats::of(&ranges, self.refs.len(), triangles)
+    }
+
+    /// Bytes traversal reads: top cells, the leaf-cell map, the cells, the references and the
+    /// parameter block.
+    pub fn memory_bytes(&self) -> u64 {
+        memory_bytes(
+            self.blocks.len() as u64,
+            self.map.len() as u64,
+            self.cells.len() as u64,
+            self.refs.len() as u64,
+        )
+    }
+}
+
+pub fn memory_bytes(top_cells: u64, leaf_cells: u64, cells: u64, refs: u64) -> u64 {
+    crate::grid::two_level::PARAMS_BYTES
+        + top_cells * crate::grid::two_level::TOP_CELL_BYTES
+        + leaf_cells * 4
+        + cells * CELL_BYTES
+        + refs * 4
+}

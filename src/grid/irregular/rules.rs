@@ -1,0 +1,218 @@
+//! Host mirror of glsl/grid/irregular.glsl: the merge pass's cost model and pairing rule, and the
+//! expansion pass's rule, with the same integer steps and f32 operations in the same order
+//! (multiplies, adds and compares only), so the CPU build equals the GPU's bit for bit.
+
+use crate::grid::two_level::leaf::LeafBlock;
+use crate::grid::GridParams;
+use glam::UVec3;
+
+/// Cost of one traversal step (find the cell, compute its exit) in the merge's cost model.
+pub const COST_STEP: f32 = 1.0;
+/// Cost of one ray-triangle test in the merge's cost model.
+pub const COST_TEST: f32 = 1.0;
+/// Two cells merge only if their reference lists together hold at most this many entries: it
+/// bounds every loop of the merge kernel (llvmpipe ends loops after 65,535 iterations).
+pub const MERGE_LIST_CAP: u32 = 8192;
+/// Work (layer voxels looked at plus list entries compared) one cell's expansion may spend.
+pub const EXPAND_WORK: u32 = 4096;
+
+/// A cell of the irregular grid while it is built: a box of leaf cells `[lo, hi)` in its top
+/// cell's leaf space, and its sorted triangle ids.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct MergeCell {
+    pub top: u32,
+    pub lo: UVec3,
+    pub hi: UVec3,
+    pub refs: Vec<u32>,
+}
+
+/// The box packed as the GPU stores it: per axis `lo | hi << 16`.
+pub fn pack_box(lo: UVec3, hi: UVec3) -> [u32; 3] {
+    [
+        lo.x | (hi.x << 16),
+        lo.y | (hi.y << 16),
+        lo.z | (hi.z << 16),
+    ]
+}
+
+pub fn unpack_box(b: [u32; 3]) -> (UVec3, UVec3) {
+    (
+        UVec3::new(b[0] & 0xffff, b[1] & 0xffff, b[2] & 0xffff),
+        UVec3::new(b[0] >> 16, b[1] >> 16, b[2] >> 16),
+    )
+}
+
+/// Surface-area factors of a top cell's leaf cells: the cost of a box of `w` leaf cells is
+/// `(w.x w.y f.z + w.y w.z f.x + w.z w.x f.y) (COST_STEP + COST_TEST n)`, its surface area times
+/// the product of the resolutions (so no division is needed), where `f.z = cx cy rz` etc.
+pub fn area_factors(g: &GridParams, res: UVec3) -> [f32; 3] {
+    let c = g.cell_size();
+    let r = res.as_vec3();
+    [c.y * c.z * r.x, c.z * c.x * r.y, c.x * c.y * r.z]
+}
+
+fn cost(f: [f32; 3], w: UVec3, n: u32) -> f32 {
+    let (x, y, z) = (w.x as f32, w.y as f32, w.z as f32);
+    let area = x * y * f[2] + y * z * f[0] + z * x * f[1];
+    area * (COST_STEP + COST_TEST * n as f32)
+}
+
+/// Whether cells `a` (the lower) and `b` (its neighbour above along the round's axis, of the same
+/// cross-section) merge: the merged cell's expected cost, area times the work of one visit, is at
+/// most the two cells' together. Empty cells and cells of the same triangles always merge.
+pub fn merges(f: [f32; 3], a: UVec3, b: UVec3, union: UVec3, na: u32, nb: u32, nu: u32) -> bool {
+    if na + nb > MERGE_LIST_CAP {
+        return false;
+    }
+    let split = cost(f, a, na) + cost(f, b, nb);
+    cost(f, union, nu) <= split
+}
+
+/// Number of distinct ids in two sorted lists.
+pub fn union_len(a: &[u32], b: &[u32]) -> u32 {
+    let (mut i, mut j, mut n) = (0, 0, 0u32);
+    while i < a.len() || j < b.len() {
+        if j == b.len() || (i < a.len() && a[i] < b[j]) {
+            i += 1;
+        } else if i == a.len() || b[j] < a[i] {
+            j += 1;
+        } else {
+            i += 1;
+            j += 1;
+        }
+        n += 1;
+    }
+    n
+}
+
+pub fn union(a: &[u32], b: &[u32]) -> Vec<u32> {
+    let (mut i, mut j) = (0, 0);
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    while i < a.len() || j < b.len() {
+        if j == b.len() || (i < a.len() && a[i] < b[j]) {
+            out.push(a[i]);
+            i += 1;
+        } else if i == a.len() || b[j] < a[i] {
+            out.push(b[j]);
+            j += 1;
+        } else {
+            out.push(a[i]);
+            i += 1;
+            j += 1;
+        }
+    }
+    out
+}
+
+/// Whether sorted `small` is a subset of sorted `big`.
+pub fn subset(small: &[u32], big: &[u32]) -> bool {
+    let mut j = 0;
+    for &x in small {
+        while j < big.len() && big[j] < x {
+            j += 1;
+        }
+        if j == big.len() || big[j] != x {
+            return false;
+        }
+        j += 1;
+    }
+    true
+}
+
+/// Merge rounds for blocks up to `max_dims` leaf cells per axis: level by level (cell sizes 1, 2,
+/// 4, ...), each level along x, then y, then z, while a block can still hold two cells of that
+/// size along the axis.
+pub fn rounds(max_dims: UVec3) -> Vec<(u32, u32)> {
+    let mut out = Vec::new();
+    for level in 0..16u32 {
+        for axis in 0..3u32 {
+            if (1u64 << level) < max_dims[axis as usize] as u64 {
+                out.push((axis, level));
+            }
+        }
+    }
+    out
+}
+
+/// The partner of a cell in a round along `axis`: a cell whose offset from the block's start is
+/// a multiple of twice its size there proposes to the cell right above it, which must have the
+/// same size and cross-section. Returns the lower and the upper cell's boxes' first leaf cells
+/// (`lower`, `upper`) if this cell is one of such a pair, and whether it is the lower one.
+pub fn partner(k: &LeafBlock, lo: UVec3, hi: UVec3, axis: usize) -> Option<(UVec3, bool)> {
+    let s = hi[axis] - lo[axis];
+    let rel = lo[axis] - k.lmin[axis];
+    let end = k.lmin[axis] + k.dims[axis];
+    let mut p = lo;
+    if rel.is_multiple_of(2 * s) {
+        if hi[axis] + s > end {
+            return None;
+        }
+        p[axis] = hi[axis];
+        Some((p, true))
+    } else if rel % (2 * s) == s {
+        p[axis] = lo[axis] - s;
+        Some((p, false))
+    } else {
+        None
+    }
+}
+
+/// The expansion of cell `[lo, hi)` with triangles `refs`: face by face (-x, +x, -y, +y, -z,
+/// +z), the box grows by one layer of leaf cells at a time while the layer lies in the block and
+/// every leaf cell of it belongs to a cell whose triangles are all among `refs` (an empty cell,
+/// or one of a subset). A ray in the grown box then meets no triangle the cell does not list, so
+/// its exit can be the grown box's. `owner(l)` is the cell holding leaf cell `l`: its id and its
+/// triangles. The work is capped by EXPAND_WORK, counted the same way on both sides.
+pub fn expand<'a>(
+    k: &LeafBlock,
+    lo: UVec3,
+    hi: UVec3,
+    refs: &[u32],
+    mut owner: impl FnMut(UVec3) -> (u32, &'a [u32]),
+) -> (UVec3, UVec3) {
+    let (mut elo, mut ehi) = (lo, hi);
+    let end = k.lmin + k.dims;
+    let mut work = 0u32;
+    let mut last_ok = u32::MAX;
+    for face in 0..6usize {
+        let a = face / 2;
+        let up = face % 2 == 1;
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        'grow: loop {
+            if (up && ehi[a] >= end[a]) || (!up && elo[a] <= k.lmin[a]) {
+                break;
+            }
+            let layer = if up { ehi[a] } else { elo[a] - 1 };
+            for v in elo[c]..ehi[c] {
+                for u in elo[b]..ehi[b] {
+                    work += 1;
+                    if work > EXPAND_WORK {
+                        break 'grow;
+                    }
+                    let mut l = UVec3::ZERO;
+                    l[a] = layer;
+                    l[b] = u;
+                    l[c] = v;
+                    let (id, tris) = owner(l);
+                    if id == last_ok || tris.is_empty() {
+                        last_ok = id;
+                        continue;
+                    }
+                    let cost = tris.len() as u32 + refs.len() as u32;
+                    if cost > EXPAND_WORK - work || !subset(tris, refs) {
+                        work += cost.min(EXPAND_WORK - work);
+                        break 'grow;
+                    }
+                    work += cost;
+                    last_ok = id;
+                }
+            }
+            if up {
+                ehi[a] += 1;
+            } else {
+                elo[a] -= 1;
+            }
+        }
+    }
+    (elo, ehi)
+}

@@ -1,0 +1,91 @@
+//! Irregular stage 1: every leaf cell becomes a cell and its own owner (glsl/grid/cells_init.comp).
+
+use super::ItemKernel;
+use crate::shaders;
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+/// Bytes of one cell while the irregular grid is built (`MCell` in glsl/grid/irregular.glsl).
+pub const MERGE_CELL_BYTES: u64 = 32;
+
+/// Matches `Push` in glsl/grid/cells_init.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Push {
+    cells: [u32; 2],
+    owner: [u32; 2],
+    slots: u32,
+    tops: u32,
+}
+
+/// What the merge rounds work on: the cells of the previous and of the current round (one per
+/// leaf cell, at the slot of its first leaf cell), two arenas for merged cells' triangles, each
+/// leaf cell's owner, and the counters (arena fill, live cells, their references).
+pub struct MergeState {
+    pub cells: [Buffer; 2],
+    pub arenas: [Buffer; 2],
+    pub owner: Buffer,
+    pub counter: Buffer,
+    pub slots: u32,
+}
+
+impl MergeState {
+    /// Buffers for `slots` leaf cells holding `refs` references (merged lists never hold more).
+    pub fn new(ctx: &Context, slots: u32, refs: u64) -> Result<Self> {
+        let cells = slots as u64 * MERGE_CELL_BYTES;
+        Ok(MergeState {
+            cells: [
+                ctx.buffer("merge cells", cells, MemoryKind::Device)?,
+                ctx.buffer("merge cells", cells, MemoryKind::Device)?,
+            ],
+            arenas: [
+                ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
+                ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
+            ],
+            owner: ctx.buffer("leaf cell owners", slots as u64 * 4, MemoryKind::Device)?,
+            counter: ctx.buffer("merge counters", 16, MemoryKind::Device)?,
+            slots,
+        })
+    }
+
+    pub fn bytes(&self) -> u64 {
+        self.cells
+            .iter()
+            .chain(&self.arenas)
+            .map(|b| b.size)
+            .sum::<u64>()
+            + self.owner.size
+    }
+}
+
+pub struct CellsInit {
+    kernel: ItemKernel,
+}
+
+impl CellsInit {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        Ok(CellsInit {
+            kernel: ItemKernel::new::<Push>(ctx, "cells_init", shaders::CELLS_INIT, workgroup)?,
+        })
+    }
+
+    /// Fills `state.cells[0]` and the owners from the two-level grid behind `params`.
+    pub fn record(
+        &self,
+        rec: &mut Recorder,
+        params: &Buffer,
+        state: &MergeState,
+        tops: u32,
+    ) -> Result<()> {
+        let push = Push {
+            cells: state.cells[0].shader_address(),
+            owner: state.owner.shader_address(),
+            slots: state.slots,
+            tops,
+        };
+        self.kernel.dispatch(rec, params, &push, state.slots)?;
+        rec.barrier(&[&state.cells[0], &state.owner]);
+        Ok(())
+    }
+}

@@ -1,0 +1,73 @@
+//! Irregular stage 3: the leaf-cell map and every live cell's expanded box, written compacted
+//! (glsl/grid/expand.comp).
+
+use super::cells_init::MergeState;
+use super::ItemKernel;
+use crate::shaders;
+use crate::vk::{Buffer, Context, Recorder};
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+/// Matches `Push` in glsl/grid/expand.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Push {
+    cur: [u32; 2],
+    refs0: [u32; 2],
+    cur_refs: [u32; 2],
+    owner: [u32; 2],
+    ids: [u32; 2],
+    begins: [u32; 2],
+    map: [u32; 2],
+    cells: [u32; 2],
+    slots: u32,
+    expand: u32,
+}
+
+/// The scanned live flags (each live cell's id) and reference counts (its first reference).
+pub struct Numbering<'a> {
+    pub ids: &'a Buffer,
+    pub begins: &'a Buffer,
+}
+
+pub struct Expand {
+    kernel: ItemKernel,
+}
+
+impl Expand {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        Ok(Expand {
+            kernel: ItemKernel::new::<Push>(ctx, "expand", shaders::EXPAND, workgroup)?,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn record(
+        &self,
+        rec: &mut Recorder,
+        params: &Buffer,
+        state: &MergeState,
+        cur: usize,
+        refs0: &Buffer,
+        numbering: &Numbering,
+        expand: bool,
+        map: &Buffer,
+        cells: &Buffer,
+    ) -> Result<()> {
+        let push = Push {
+            cur: state.cells[cur].shader_address(),
+            refs0: refs0.shader_address(),
+            cur_refs: state.arenas[cur].shader_address(),
+            owner: state.owner.shader_address(),
+            ids: numbering.ids.shader_address(),
+            begins: numbering.begins.shader_address(),
+            map: map.shader_address(),
+            cells: cells.shader_address(),
+            slots: state.slots,
+            expand: expand as u32,
+        };
+        self.kernel.dispatch(rec, params, &push, state.slots)?;
+        rec.barrier(&[map, cells]);
+        Ok(())
+    }
+}

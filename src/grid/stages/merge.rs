@@ -1,0 +1,114 @@
+//! Irregular stage 2: the merge rounds, then the owners finished and the live cells counted
+//! (glsl/grid/merge.comp).
+
+use super::cells_init::MergeState;
+use super::ItemKernel;
+use crate::shaders;
+use crate::vk::{Buffer, Context, Recorder};
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+/// Matches `Push` in glsl/grid/merge.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Push {
+    cur: [u32; 2],
+    next: [u32; 2],
+    refs0: [u32; 2],
+    cur_refs: [u32; 2],
+    next_refs: [u32; 2],
+    owner: [u32; 2],
+    counter: [u32; 2],
+    slots: u32,
+    axis: u32,
+    mode: u32,
+    _pad: u32,
+}
+
+/// Per slot after the rounds: 1 for a live cell, and its reference count.
+pub struct LiveCounts {
+    pub live: Buffer,
+    pub counts: Buffer,
+}
+
+pub struct Merge {
+    kernel: ItemKernel,
+}
+
+impl Merge {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        Ok(Merge {
+            kernel: ItemKernel::new::<Push>(ctx, "merge", shaders::MERGE, workgroup)?,
+        })
+    }
+
+    /// Records one round per `(axis, level)` of `rounds`, over the two-level grid's references
+    /// `refs0`. Returns which of the two cell buffers and arenas hold the result.
+    pub fn record_rounds(
+        &self,
+        rec: &mut Recorder,
+        params: &Buffer,
+        state: &MergeState,
+        refs0: &Buffer,
+        rounds: &[(u32, u32)],
+    ) -> Result<usize> {
+        let mut cur = 0usize;
+        for &(axis, _) in rounds {
+            let next = 1 - cur;
+            rec.fill(&state.counter, 0);
+            rec.barrier(&[&state.counter]);
+            let push = Push {
+                cur: state.cells[cur].shader_address(),
+                next: state.cells[next].shader_address(),
+                refs0: refs0.shader_address(),
+                cur_refs: state.arenas[cur].shader_address(),
+                next_refs: state.arenas[next].shader_address(),
+                owner: state.owner.shader_address(),
+                counter: state.counter.shader_address(),
+                slots: state.slots,
+                axis,
+                mode: 0,
+                _pad: 0,
+            };
+            self.kernel.dispatch(rec, params, &push, state.slots)?;
+            rec.barrier(&[
+                &state.cells[next],
+                &state.arenas[next],
+                &state.owner,
+                &state.counter,
+            ]);
+            cur = next;
+        }
+        Ok(cur)
+    }
+
+    /// Moves every owner to its final cell and writes each slot's live flag and reference count;
+    /// the counter's words 1 and 2 receive the live cells and their references.
+    pub fn record_owners(
+        &self,
+        rec: &mut Recorder,
+        params: &Buffer,
+        state: &MergeState,
+        cur: usize,
+        out: &LiveCounts,
+    ) -> Result<()> {
+        rec.fill(&state.counter, 0);
+        rec.barrier(&[&state.counter]);
+        let push = Push {
+            cur: state.cells[cur].shader_address(),
+            next: out.live.shader_address(),
+            refs0: [0, 0],
+            cur_refs: [0, 0],
+            next_refs: out.counts.shader_address(),
+            owner: state.owner.shader_address(),
+            counter: state.counter.shader_address(),
+            slots: state.slots,
+            axis: 0,
+            mode: 1,
+            _pad: 0,
+        };
+        self.kernel.dispatch(rec, params, &push, state.slots)?;
+        rec.barrier(&[&out.live, &out.counts, &state.owner, &state.counter]);
+        Ok(())
+    }
+}

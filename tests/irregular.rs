@@ -1,0 +1,212 @@
+//! The irregular grid: its GPU build equals the CPU build (the same cells with the same merged
+//! and expanded boxes, the same triangles in the same order, the same map from leaf cells to
+//! cells) on the built-in room, a random soup, a flat scene, a single triangle and a small teapot
+//! in a stadium, with merge and expansion each on and off; the merge and expansion rules against
+//! their definitions; and closest and any hits over random cameras inside and outside equal the
+//! float64 brute force, on the GPU (both launches) and the CPU mirror.
+
+mod common;
+use common::*;
+use glam::UVec3;
+use gridray::grid::irregular::rules::{expand, merges, subset, union, union_len, unpack_box};
+use gridray::grid::irregular::{build_irregular_cpu, IrregularGrid, IrregularOptions, STAGE_NAMES};
+use gridray::grid::two_level::{build_two_level_cpu, leaf::LeafBlock};
+use gridray::grid::{build_cpu_with, GridParams};
+use gridray::scene::procedural::{generate, Family};
+use gridray::scene::{cornell_room, Scene};
+use gridray::traverse::{trace_cpu_irregular, Accel, Query, Ray};
+
+const ALL: IrregularOptions = IrregularOptions {
+    merge: true,
+    expand: true,
+};
+
+/// GPU build against the CPU build over the GPU's own top-level parameters.
+fn check_build(scene: &Scene, top: f32, leaf: f32, irr: IrregularOptions) -> IrregularGrid {
+    let g = gpu();
+    let (_, grid, _) = g.build_irregular_with(scene, top, leaf, irr);
+    let got = grid.download(&g.ctx).unwrap();
+    g.assert_clean();
+    drop(g);
+    let p = GridParams {
+        refs: [0; 4],
+        ..got.params
+    };
+    let two = build_two_level_cpu(scene, &build_cpu_with(scene, p), leaf);
+    let want = build_irregular_cpu(&two, &irr);
+    let what = format!("{} {irr:?}", scene.name);
+    assert_eq!(got.blocks, want.blocks, "{what}: leaf blocks");
+    assert_eq!(got.cells.len(), want.cells.len(), "{what}: cells");
+    if let Some(i) = (0..got.cells.len()).find(|&i| got.cells[i] != want.cells[i]) {
+        panic!(
+            "{what}: cell {i}: GPU {:?}, CPU {:?}",
+            got.cells[i], want.cells[i]
+        );
+    }
+    assert_eq!(got.map, want.map, "{what}: leaf map");
+    assert_eq!(got.refs, want.refs, "{what}: references");
+    assert_eq!(got.memory_bytes(), want.memory_bytes());
+    check_invariants(&got, &two.leaves.len());
+    got
+}
+
+/// Every leaf cell maps to a cell whose expanded box holds it; the merged cells partition each
+/// block (the map's cells cover it, and a cell's leaf cells are a box).
+fn check_invariants(g: &IrregularGrid, leaf_cells: &usize) {
+    assert_eq!(g.map.len(), *leaf_cells);
+    let mut seen = vec![0u64; g.cells.len()];
+    for (top, k) in g.blocks.iter().enumerate() {
+        let begin = g.leaf_begin[top];
+        for z in 0..k.dims.z {
+            for y in 0..k.dims.y {
+                for x in 0..k.dims.x {
+                    let l = k.lmin + UVec3::new(x, y, z);
+                    let id = g.map[(begin + k.local_id(l)) as usize] as usize;
+                    let (lo, hi) = unpack_box(g.cells[id].ebox);
+                    assert!(
+                        l.cmpge(lo).all() && l.cmplt(hi).all(),
+                        "leaf {l} outside {lo}..{hi}"
+                    );
+                    assert!(hi.cmple(k.lmin + k.dims).all() && lo.cmpge(k.lmin).all());
+                    seen[id] += 1;
+                }
+            }
+        }
+    }
+    assert!(seen.iter().all(|&n| n > 0), "every cell holds a leaf cell");
+    for c in &g.cells {
+        let r = &g.refs[c.begin as usize..c.end as usize];
+        assert!(
+            r.windows(2).all(|w| w[0] < w[1]),
+            "a cell's triangles are sorted and distinct"
+        );
+    }
+}
+
+fn stadium() -> Scene {
+    generate(Family::Stadium, 3000)
+}
+
+#[test]
+fn gpu_build_equals_cpu_build() {
+    for irr in [
+        ALL,
+        IrregularOptions {
+            merge: false,
+            expand: true,
+        },
+        IrregularOptions {
+            merge: true,
+            expand: false,
+        },
+    ] {
+        let room = check_build(&cornell_room(), 0.12, 2.4, irr);
+        if irr.merge {
+            assert!(
+                room.cells.len() * 2 < room.map.len(),
+                "merging joins the room's empty cells"
+            );
+        } else {
+            assert_eq!(room.cells.len(), room.map.len());
+        }
+        check_build(&soup(3000, 0.05, 7), 0.12, 2.4, irr);
+        check_build(&flat(800, 3), 0.12, 2.4, irr);
+        check_build(&single(), 0.12, 2.4, irr);
+        check_build(&stadium(), 0.12, 2.4, irr);
+    }
+    check_build(&soup(2000, 0.1, 9), 0.5, 1.0, ALL);
+    check_build(&soup(2000, 0.1, 9), 0.05, 8.0, ALL);
+}
+
+#[test]
+fn boundary_sizes() {
+    // Everything in one top cell.
+    let g = check_build(&soup(8, 0.01, 5), 0.12, 2.4, ALL);
+    assert_eq!(g.blocks.len(), 1);
+    // One triangle.
+    let one = check_build(&single(), 0.12, 2.4, ALL);
+    assert!(!one.cells.is_empty());
+    // Empty top cells between two clusters.
+    let mut corners = soup(200, 0.02, 11);
+    for p in corners.positions.iter_mut().skip(300) {
+        p[0] += 20.0;
+        p[1] += 20.0;
+        p[2] += 20.0;
+    }
+    check_build(&corners, 0.5, 2.4, ALL);
+}
+
+/// The rules against their definitions.
+#[test]
+fn merge_and_expand_rules() {
+    let a = [1, 4, 9];
+    let b = [2, 4, 10, 11];
+    assert_eq!(union(&a, &b), vec![1, 2, 4, 9, 10, 11]);
+    assert_eq!(union_len(&a, &b), 6);
+    assert!(subset(&[4, 9], &a) && !subset(&[4, 5], &a) && subset(&[], &a));
+    let f = [1.0, 1.0, 1.0];
+    let one = UVec3::ONE;
+    let two = UVec3::new(2, 1, 1);
+    // Empty cells and cells of the same triangles always merge; two full, disjoint cells do not.
+    assert!(merges(f, one, one, two, 0, 0, 0));
+    assert!(merges(f, one, one, two, 5, 5, 5));
+    assert!(!merges(f, one, one, two, 5, 5, 10));
+    // Over the list cap nothing merges.
+    assert!(!merges(f, one, one, two, 5000, 5000, 5000));
+    // Expansion: a cell of triangle 7 in a 4x1x1 block whose other cells are empty, 7 and 8.
+    let k = LeafBlock {
+        res: UVec3::new(4, 1, 1),
+        lmin: UVec3::ZERO,
+        dims: UVec3::new(4, 1, 1),
+    };
+    let lists: [&[u32]; 4] = [&[], &[7], &[7], &[7, 8]];
+    let owner = |l: UVec3| (l.x, lists[l.x as usize]);
+    let (lo, hi) = expand(&k, UVec3::new(1, 0, 0), UVec3::new(2, 1, 1), &[7], owner);
+    assert_eq!((lo, hi), (UVec3::ZERO, UVec3::new(3, 1, 1)));
+}
+
+fn run_cameras(scene: &Scene, irr: IrregularOptions, seed: u64) {
+    let mut g = gpu();
+    let (gs, grid, _) = g.build_irregular_with(scene, 0.12, 2.4, irr);
+    let cpu = grid.download(&g.ctx).unwrap();
+    let mirror = |r: &Ray, q: Query| trace_cpu_irregular(scene, &cpu, r, q);
+    compare_cameras(&mut g, scene, &gs, Accel::from(&grid), &mirror, seed);
+    g.assert_clean();
+}
+
+#[test]
+fn hits_equal_brute_force_room() {
+    run_cameras(&cornell_room(), ALL, 41);
+    run_cameras(
+        &cornell_room(),
+        IrregularOptions {
+            merge: true,
+            expand: false,
+        },
+        42,
+    );
+}
+
+#[test]
+fn hits_equal_brute_force_soup_and_flat() {
+    run_cameras(&soup(1500, 0.08, 13), ALL, 43);
+    run_cameras(&flat(400, 14), ALL, 44);
+}
+
+#[test]
+fn hits_equal_brute_force_stadium() {
+    run_cameras(&stadium(), ALL, 45);
+}
+
+#[test]
+fn build_report_names_every_stage() {
+    let g = gpu();
+    let (_, grid, t) = g.build_irregular_with(&cornell_room(), 0.12, 2.4, ALL);
+    let names: Vec<&str> = t.stages.iter().map(|s| s.name).collect();
+    let mut want: Vec<&str> = gridray::grid::two_level::STAGE_NAMES.to_vec();
+    want.extend(STAGE_NAMES);
+    assert_eq!(names, want);
+    assert!(t.stages.iter().all(|s| s.ms >= 0.0 && s.ms.is_finite()));
+    assert!(grid.rounds > 0 && grid.cell_count > 0);
+    g.assert_clean();
+}
