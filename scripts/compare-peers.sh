@@ -8,7 +8,7 @@ out=$1 bins=$2
 shift 2
 mkdir -p "$out"
 for s in "$@"; do
-  n=$(basename "$s" | cut -d. -f1)
+  n=$(basename "$s" | cut -d. -f1 | tr : -)
   for bin in $bins; do
     tag=$(basename "$bin")
     start=$(date +%s%N)

@@ -13,15 +13,15 @@ shift 3
 pack() { (cd "$out" && tar czf r.tgz "$step" 2>/dev/null); }
 mkdir -p "$out/$step"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > "$out/$step/gpu.txt" 2>&1
-scenes="builtin $s/conference/conference.obj.gz $s/sponza/sponza.obj.gz $s/sibenik/sibenik.obj.gz $s/teapot/teapot.obj $s/bunny/bunny.obj $s/dragon/dragon.obj.gz"
+scenes="builtin $s/conference/conference.obj.gz $s/sponza/sponza.obj.gz $s/sibenik/sibenik.obj.gz $s/teapot/teapot.obj $s/bunny/bunny.obj $s/dragon/dragon.obj.gz stadium:100k"
 for sc in ${SCENES:-$scenes}; do
   case $step in
     structures)
-      CUT=110 BENCH_ARGS="--peers --reference-rays 1000 --structure ${STRUCTURES:-uniform,two-level} $*" \
+      CUT=110 BENCH_ARGS="--peers --reference-rays 1000 --structure ${STRUCTURES:-uniform,two-level,irregular} $*" \
         scripts/compare-peers.sh "$out/$step" ".dev/gridray-cur" "$sc" | tee -a "$out/$step/times.txt" ;;
     builds)
-      n=$(basename "$sc" | cut -d. -f1)
-      for bits in 4 8; do for st in uniform two-level; do
+      n=$(basename "$sc" | cut -d. -f1 | tr : -)
+      for bits in ${BITS:-4 8}; do for st in ${STRUCTURES:-uniform two-level irregular}; do
         GRIDRAY_SORT_DIGIT_BITS=$bits timeout 60 .dev/gridray-cur build "$sc" --structure $st --runs 10 \
           --json "$out/$step/$n-$st-r$bits.json" > "$out/$step/$n-$st-r$bits.txt" 2>&1
         echo "$n $st r$bits rc=$?" | tee -a "$out/$step/times.txt"

@@ -174,3 +174,77 @@ fn sweep_over_two_level_densities() {
     let o = gridray(&["sweep", "builtin", "--leaf-densities", "2,4"]);
     assert!(!o.status.success() && output_text(&o).contains("--structure two-level"));
 }
+
+/// The irregular grid's passes swept: one row per leaf density and passes, the irregular stages
+/// in every row; merging leaves fewer cells, so less memory, than keeping the leaf cells.
+#[test]
+fn sweep_over_irregular_passes() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("p.json");
+    ok(&gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "irregular",
+        "--leaf-densities",
+        "1,4",
+        "--passes",
+        "merge+expand,none",
+        "--size",
+        "32x32",
+        "--runs",
+        "1",
+        "--json",
+        json.to_str().unwrap(),
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = v["result"]["rows"].as_array().unwrap();
+    let got: Vec<(f64, &str)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["leaf_density"].as_f64().unwrap(),
+                r["passes"].as_str().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        got,
+        [
+            (1.0, "merge+expand"),
+            (1.0, "none"),
+            (4.0, "merge+expand"),
+            (4.0, "none")
+        ]
+    );
+    let stages =
+        gridray::grid::two_level::STAGE_NAMES.len() + gridray::grid::irregular::STAGE_NAMES.len();
+    for r in rows {
+        assert_eq!(r["stages"].as_array().unwrap().len(), stages);
+        assert_eq!(r["sets"].as_array().unwrap().len(), 3);
+    }
+    let mem = |i: usize| rows[i]["memory_bytes"].as_u64().unwrap();
+    assert!(
+        mem(0) < mem(1) && mem(2) < mem(3),
+        "merged cells take less memory"
+    );
+    let o = gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "two-level",
+        "--passes",
+        "none",
+    ]);
+    assert!(!o.status.success() && output_text(&o).contains("--structure irregular"));
+    let o = gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "irregular",
+        "--passes",
+        "most",
+    ]);
+    assert!(!o.status.success() && output_text(&o).contains("expected merge+expand"));
+}

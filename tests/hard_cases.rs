@@ -4,7 +4,7 @@
 //! windows, a far big triangle seen early with a near small one later, degenerate triangles, rays on
 //! box faces and corners, invalid rays, a single triangle.
 //!
-//! Every case runs over every structure (uniform and two-level grid), on the GPU (plain and
+//! Every case runs over every structure (uniform, two-level and irregular grid), on the GPU (plain and
 //! subgroup traversal) and on the CPU mirror, with the
 //! watertight test, and checks: no false miss on a ray the reference hits (rays aimed at the open
 //! boundary of a surface are exempt: either answer is right there), no false hit, the triangle among
@@ -163,14 +163,21 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
     let cpu_grid = grid.download(&g.ctx).unwrap();
     let (_, two) = g.build_two_level(&case.scene);
     let cpu_two = two.download(&g.ctx).unwrap();
+    let (_, irr, _) = g.build_irregular_with(
+        &case.scene,
+        gridray::grid::two_level::DEFAULT_TOP_DENSITY,
+        gridray::grid::two_level::DEFAULT_LEAF_DENSITY,
+        Default::default(),
+    );
+    let cpu_irr = irr.download(&g.ctx).unwrap();
     for intersector in [Intersector::Watertight, Intersector::Mt] {
         let mut results = Vec::new();
         let q = Query {
             intersector,
             any_hit: false,
         };
-        // Every structure: the uniform grid and the two-level grid, on the GPU in both launches
-        // and on the CPU mirror.
+        // Every structure: the uniform, two-level and irregular grids, on the GPU in both
+        // launches and on the CPU mirror.
         for (structure, accel, cpu) in [
             (
                 "uniform",
@@ -181,6 +188,11 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
                 "two-level",
                 Accel::from(&two),
                 CpuStructure::TwoLevel(&cpu_two),
+            ),
+            (
+                "irregular",
+                Accel::from(&irr),
+                CpuStructure::Irregular(&cpu_irr),
             ),
         ] {
             for mode in [TraceMode::Plain, TraceMode::Subgroup] {

@@ -128,6 +128,18 @@ fn render_and_build() {
     assert!(r["leaf_cells"].as_u64().unwrap() > r["cells"].as_u64().unwrap());
     assert!(r["leaf_references"].as_u64().unwrap() > 0);
     assert!(r["structure_bytes_per_triangle"].as_f64().unwrap() > 0.0);
+    // The irregular grid: the two-level grid's stages and its own, its merged cells.
+    let d = doc_from_file(&["build", "--structure", "irregular"]);
+    assert_eq!(
+        stage_shapes(&d),
+        gridray::grid::two_level::STAGE_NAMES.len() + gridray::grid::irregular::STAGE_NAMES.len()
+    );
+    let r = &d["result"];
+    assert_eq!(r["structure"], "irregular");
+    let merged = r["merged_cells"].as_u64().unwrap();
+    assert!(merged > 0 && merged < r["leaf_cells"].as_u64().unwrap());
+    assert!(r["merge_rounds"].as_u64().unwrap() > 0);
+    assert!(r["merged_references"].as_u64().unwrap() > 0);
 }
 
 #[test]

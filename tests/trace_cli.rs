@@ -252,8 +252,8 @@ fn accuracy_reports_every_variant() {
         .contains("| gpu | watertight | plain |"));
 }
 
-/// Every structure answers the same rays alike through the command line: the two-level grid's
-/// hits on the GPU and on its CPU mirror equal the uniform grid's (same triangle, same t), the
+/// Every structure answers the same rays alike through the command line: the two-level and
+/// irregular grids' hits on the GPU and on its CPU mirror equal the uniform grid's (same triangle, same t), the
 /// closed room's rays all hit, and invalid rays get the miss record.
 #[test]
 fn structures_agree_through_the_file_formats() {
@@ -266,7 +266,12 @@ fn structures_agree_through_the_file_formats() {
         trace(&rays_path, &out, backend, &["--structure", structure])
     };
     let uniform = run("gpu", "uniform");
-    for (backend, structure) in [("gpu", "two-level"), ("cpu", "two-level")] {
+    for (backend, structure) in [
+        ("gpu", "two-level"),
+        ("cpu", "two-level"),
+        ("gpu", "irregular"),
+        ("cpu", "irregular"),
+    ] {
         let hits = run(backend, structure);
         for (i, (a, b)) in uniform.iter().zip(&hits).enumerate() {
             assert_eq!(a.id, b.id, "{backend} {structure}, ray {i}: {a:?} vs {b:?}");

@@ -323,6 +323,10 @@ pub struct SweepArgs {
     /// Sweep the two-level grid's leaf density (with --structure two-level).
     #[arg(long, value_delimiter = ',')]
     pub leaf_densities: Vec<f32>,
+    /// Sweep the irregular grid's passes (with --structure irregular): any of merge+expand,
+    /// merge, expand, none.
+    #[arg(long, value_delimiter = ',', value_parser = crate::grid::irregular::IrregularOptions::parse)]
+    pub passes: Vec<crate::grid::irregular::IrregularOptions>,
     /// Seed of the random ray set of a density sweep.
     #[arg(long, default_value_t = crate::measure::DEFAULT_SEED)]
     pub seed: u64,

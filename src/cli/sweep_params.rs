@@ -13,7 +13,10 @@ use anyhow::Result;
 
 /// Whether the command line asks for a density sweep rather than a launch sweep.
 pub fn wanted(a: &SweepArgs) -> bool {
-    !(a.densities.is_empty() && a.top_densities.is_empty() && a.leaf_densities.is_empty())
+    !(a.densities.is_empty()
+        && a.top_densities.is_empty()
+        && a.leaf_densities.is_empty()
+        && a.passes.is_empty())
 }
 
 pub fn run(a: &SweepArgs) -> Result<()> {
@@ -27,6 +30,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         densities: a.densities.clone(),
         top_densities: a.top_densities.clone(),
         leaf_densities: a.leaf_densities.clone(),
+        passes: a.passes.clone(),
         size: a.size,
         seed: a.seed,
         backend,

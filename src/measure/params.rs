@@ -1,5 +1,6 @@
 //! The structure-parameter sweep: for every combination of the densities asked for (the uniform
-//! grid's k, or the two-level grid's top and leaf densities), the build (stages, GPU and host
+//! grid's k, or the two-level and irregular grids' top and leaf densities, and the irregular grid's
+//! merge and expansion on or off), the build (stages, GPU and host
 //! time, memory) and the traversal of the bench's inside, outside and random ray sets, so that
 //! traversal and build time can be charted against each parameter.
 
@@ -9,6 +10,7 @@ use super::runner::{measure, Plan};
 use super::stats::{StageStat, Stat};
 use super::tables::stage_cells;
 use crate::backend::{self, BackendKind, BackendOptions, Gpu, Structure};
+use crate::grid::irregular::IrregularOptions;
 use crate::scene::Scene;
 use anyhow::{bail, Result};
 use serde::Serialize;
@@ -21,6 +23,8 @@ pub struct ParamSweep {
     pub densities: Vec<f32>,
     pub top_densities: Vec<f32>,
     pub leaf_densities: Vec<f32>,
+    /// The irregular grid's passes (merge and expansion on or off).
+    pub passes: Vec<IrregularOptions>,
     /// Rays per set (a `w` x `h` image, and as many random rays).
     pub size: [u32; 2],
     pub seed: u64,
@@ -44,6 +48,9 @@ pub struct ParamRow {
     /// The two-level grid's leaf density (absent for the uniform grid).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub leaf_density: Option<f32>,
+    /// The irregular grid's passes (absent for the other structures).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passes: Option<&'static str>,
     pub build: Stat,
     pub build_host_ms: f64,
     pub stages: Vec<StageStat>,
@@ -62,8 +69,40 @@ pub struct ParamSweepResult {
     pub rows: Vec<ParamRow>,
 }
 
+/// One point of the sweep: the (top) density, the leaf density and the irregular grid's passes
+/// where the structure has them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Combo {
+    pub density: f32,
+    pub leaf: Option<f32>,
+    pub passes: Option<IrregularOptions>,
+}
+
+/// The combinations the sweep runs.
+pub fn combinations(o: &ParamSweep) -> Result<Vec<Combo>> {
+    if !o.passes.is_empty() && o.structure != Structure::Irregular {
+        bail!("--passes is the irregular grid's: add --structure irregular");
+    }
+    let passes: Vec<Option<IrregularOptions>> = match o.structure {
+        Structure::Irregular if o.passes.is_empty() => vec![Some(o.backend.irregular)],
+        Structure::Irregular => o.passes.iter().copied().map(Some).collect(),
+        _ => vec![None],
+    };
+    let pairs = density_pairs(o)?;
+    Ok(pairs
+        .iter()
+        .flat_map(|&(density, leaf)| {
+            passes.iter().map(move |&passes| Combo {
+                density,
+                leaf,
+                passes,
+            })
+        })
+        .collect())
+}
+
 /// The (density, leaf density) pairs the sweep runs.
-pub fn combinations(o: &ParamSweep) -> Result<Vec<(f32, Option<f32>)>> {
+fn density_pairs(o: &ParamSweep) -> Result<Vec<(f32, Option<f32>)>> {
     let d = &o.backend;
     Ok(match o.structure {
         Structure::Uniform => {
@@ -109,10 +148,18 @@ pub fn run(
     let sets = bench_sets(scene, o.size[0], o.size[1], o.seed);
     bar.set_length(combos.len() as u64);
     let mut rows = Vec::new();
-    for (density, leaf) in combos {
+    for Combo {
+        density,
+        leaf,
+        passes,
+    } in combos
+    {
+        let tag = passes
+            .map(|p| format!(", {}", p.name()))
+            .unwrap_or_default();
         bar.set_message(match leaf {
             None => format!("density {density}"),
-            Some(l) => format!("top {density}, leaf {l}"),
+            Some(l) => format!("top {density}, leaf {l}{tag}"),
         });
         let mut opts = BackendOptions {
             structure: o.structure,
@@ -122,6 +169,9 @@ pub fn run(
             None => opts.density = density,
             Some(l) => (opts.top_density, opts.leaf_density) = (density, l),
         }
+        if let Some(p) = passes {
+            opts.irregular = p;
+        }
         let mut b = backend::create(BackendKind::Gpu, scene, Some(gpu), &opts)?;
         let m = measure(b.as_mut(), &sets, plan, None)?.result;
         let memory = m.memory_bytes.unwrap_or(0);
@@ -129,6 +179,7 @@ pub fn run(
             structure: o.structure,
             density,
             leaf_density: leaf,
+            passes: passes.map(|p| p.name()),
             build: m.build.unwrap_or_default(),
             build_host_ms: m.build_host_ms.unwrap_or(0.0),
             stages: m.stages,
@@ -170,7 +221,7 @@ pub fn markdown(r: &ParamSweepResult, device: &str) -> String {
         .unwrap_or_default();
     let mut md = format!(
         "{} ({} triangles), {} grid, on {device}: {}x{} rays per set, medians of {} runs after a warm-up\n\n\
-         | density | leaf density | memory MiB | bytes/triangle | build ms | host ms | {} | {} |\n|---|---|---|---|---|---|{}{}\n",
+         | density | leaf density | passes | memory MiB | bytes/triangle | build ms | host ms | {} | {} |\n|---|---|---|---|---|---|---|{}{}\n",
         r.scene,
         r.triangles,
         r.structure.name(),
@@ -185,11 +236,12 @@ pub fn markdown(r: &ParamSweepResult, device: &str) -> String {
     for row in &r.rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {:.2} | {:.1} | {:.4} | {:.2} | {} | {} |",
+            "| {} | {} | {} | {:.2} | {:.1} | {:.4} | {:.2} | {} | {} |",
             row.density,
             row.leaf_density
                 .map(|l| l.to_string())
                 .unwrap_or_else(|| "-".into()),
+            row.passes.unwrap_or("-"),
             row.memory_bytes as f64 / 1048576.0,
             row.bytes_per_triangle,
             row.build.median_ms,
@@ -206,26 +258,23 @@ pub fn markdown(r: &ParamSweepResult, device: &str) -> String {
 }
 
 /// Per ray set and for the build, one line over the swept density (the leaf density where the
-/// two-level grid's is swept, one line per top density).
+/// two-level or irregular grid's is swept, one line per top density and irregular passes).
 pub fn series(r: &ParamSweepResult) -> Vec<Series> {
     let two_level = r.rows.iter().any(|row| row.leaf_density.is_some());
-    let mut groups: Vec<f32> = Vec::new();
+    let group_of = |row: &ParamRow| (if two_level { row.density } else { 0.0 }, row.passes);
+    let mut groups: Vec<(f32, Option<&str>)> = Vec::new();
     for row in &r.rows {
-        let g = if two_level { row.density } else { 0.0 };
-        if !groups.contains(&g) {
-            groups.push(g);
+        if !groups.contains(&group_of(row)) {
+            groups.push(group_of(row));
         }
     }
     let mut out = Vec::new();
     for g in groups {
-        let rows: Vec<_> = r
-            .rows
-            .iter()
-            .filter(|row| !two_level || row.density == g)
-            .collect();
+        let rows: Vec<_> = r.rows.iter().filter(|row| group_of(row) == g).collect();
         let x = |row: &ParamRow| row.leaf_density.unwrap_or(row.density) as f64;
+        let passes = g.1.map(|p| format!(", {p}")).unwrap_or_default();
         let tag = if two_level {
-            format!(" (top {g})")
+            format!(" (top {}{passes})", g.0)
         } else {
             String::new()
         };

@@ -32,6 +32,33 @@ impl Default for IrregularOptions {
     }
 }
 
+impl IrregularOptions {
+    /// Parses `merge+expand`, `merge`, `expand` or `none`.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let (merge, expand) = match s {
+            "merge+expand" => (true, true),
+            "merge" => (true, false),
+            "expand" => (false, true),
+            "none" => (false, false),
+            _ => {
+                return Err(format!(
+                    "'{s}': expected merge+expand, merge, expand or none"
+                ))
+            }
+        };
+        Ok(IrregularOptions { merge, expand })
+    }
+
+    pub fn name(&self) -> &'static str {
+        match (self.merge, self.expand) {
+            (true, true) => "merge+expand",
+            (true, false) => "merge",
+            (false, true) => "expand",
+            (false, false) => "none",
+        }
+    }
+}
+
 /// A compacted cell (mirror of the five words per cell in glsl/grid/irregular.glsl): its
 /// `[begin, end)` in `refs` and its expanded box in its top cell's leaf space, packed per axis
 /// as `lo | hi << 16`.
