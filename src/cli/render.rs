@@ -102,41 +102,8 @@ fn print(r: &FrameReport, dev: &crate::vk::DeviceInfo, t: Option<&TraversalArgs>
         "scene       {}: {} triangles, {} vertices (loaded in {:.1} ms)",
         r.scene, r.triangles, r.vertices, r.load_ms
     );
-    let [x, y, z] = r.grid_resolution;
-    let capped = if r.cells_capped {
-        ", reduced to the cell cap"
-    } else {
-        ""
-    };
-    match r.structure {
-        Structure::Uniform => {
-            println!(
-                "grid        {x} x {y} x {z} = {} cells (density {}){capped}",
-                r.cells, r.density
-            );
-            println!(
-                "references  {} ({:.2} per triangle)",
-                r.references, r.references_per_triangle
-            );
-        }
-        Structure::TwoLevel | Structure::Irregular => {
-            println!(
-                "top level   {x} x {y} x {z} = {} cells (density {}){capped}, {} references ({:.2} per triangle)",
-                r.cells, r.density, r.references, r.references_per_triangle
-            );
-            println!(
-                "leaf level  {} cells (density {} per top-cell reference), {} references ({:.2} per triangle)",
-                r.leaf_cells,
-                r.leaf_density,
-                r.leaf_references,
-                r.leaf_references as f64 / r.triangles.max(1) as f64
-            );
-            if r.structure == Structure::Irregular {
-                let per = r.merged_references as f64 / r.triangles.max(1) as f64;
-                let (n, k, m) = (r.merged_cells, r.merge_rounds, r.merged_references);
-                println!("cells       {n} after {k} merge rounds, {m} references ({per:.2} per triangle)");
-            }
-        }
+    for line in r.structure_lines() {
+        println!("{line}");
     }
     println!(
         "memory      {:.3} MiB structure ({} bytes, {:.1} per triangle), {:.3} MiB peak build scratch",
@@ -148,10 +115,10 @@ fn print(r: &FrameReport, dev: &crate::vk::DeviceInfo, t: Option<&TraversalArgs>
     if let Some(s) = &r.stats {
         println!(
             "{:<11} {} empty ({:.1}%), max {} and mean {:.2} triangles per non-empty cell",
-            if r.structure == Structure::Uniform {
-                "cells"
-            } else {
+            if r.structure == Structure::TwoLevel {
                 "leaf cells"
+            } else {
+                "cells"
             },
             s.empty_cells,
             100.0 * s.empty_fraction,

@@ -3,6 +3,7 @@
 
 mod frame;
 mod shade;
+mod summary;
 
 pub use frame::{build_only, check, render, FrameOptions, FrameReport, TraceReport};
 pub use shade::{shade, write_png};
