@@ -284,7 +284,7 @@ fn gltf_and_glb_with_transforms_and_materials() {
         );
         assert_eq!(s.albedo(0), [0.8, 0.2, 0.1], "{name}");
         assert_eq!(
-            s.emission[s.material[0] as usize],
+            s.materials[s.material[0] as usize].ke,
             [1.0, 0.5, 0.0],
             "{name}"
         );

@@ -13,8 +13,8 @@ struct Builder {
 
 impl Builder {
     fn colour(&mut self, rgb: [f32; 3]) -> u32 {
-        self.scene.palette.push(rgb);
-        (self.scene.palette.len() - 1) as u32
+        self.scene.materials.push(super::Material::diffuse(rgb));
+        (self.scene.materials.len() - 1) as u32
     }
 
     fn vertex(&mut self, p: Vec3) -> u32 {

@@ -1,7 +1,7 @@
 //! glTF 2.0 (`.gltf` with its buffers, or `.glb`) through the gltf crate: the default scene's node
 //! tree (every scene when none is marked default) with node transforms applied, every triangle
 //! primitive flattened into one mesh (strips and fans unrolled), and each material's base colour
-//! and emission kept as a palette entry for the renderer.
+//! and emission kept as a material for the renderer.
 
 use super::Scene;
 use crate::error::Error;
@@ -102,13 +102,13 @@ pub fn parse_gltf(path: &Path, bytes: &[u8], name: String) -> Result<Scene> {
     let mut materials = Vec::new();
     for m in g.document.materials() {
         let c = m.pbr_metallic_roughness().base_color_factor();
-        scene.palette.push([c[0], c[1], c[2]]);
-        scene.emission.push(m.emissive_factor());
+        let mut mat = super::Material::diffuse([c[0], c[1], c[2]]);
+        mat.ke = m.emissive_factor();
+        scene.materials.push(mat);
         materials.push(materials.len() as u32);
     }
-    scene.palette.push([0.75; 3]);
-    scene.emission.push([0.0; 3]);
-    let default_material = scene.palette.len() as u32 - 1;
+    scene.materials.push(super::Material::default());
+    let default_material = scene.materials.len() as u32 - 1;
     let mut b = Builder {
         buffers: &buffers,
         scene,

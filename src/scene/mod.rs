@@ -5,6 +5,8 @@ mod builtin;
 mod camera;
 pub mod cameras;
 mod gltf;
+pub mod material;
+pub mod normals;
 mod obj;
 mod ply;
 pub mod procedural;
@@ -12,6 +14,7 @@ pub mod procedural;
 use crate::error::Error;
 pub use builtin::{cornell_room, BUILTIN_NAME};
 pub use camera::{Basis, Camera};
+pub use material::{Kind, Material};
 pub use obj::load_obj;
 use obj::{parse_obj, read_text, scene_name};
 
@@ -20,7 +23,8 @@ use glam::Vec3;
 use std::path::Path;
 
 /// Indexed triangles, exactly as the GPU receives them, plus the per-triangle shading data the
-/// renderer needs (a palette and one palette index per triangle, or nothing for uniform grey).
+/// renderer needs (materials and one material index per triangle, or nothing for uniform grey;
+/// corner normals where the file gives them).
 #[derive(Clone, Debug, Default)]
 pub struct Scene {
     pub name: String,
@@ -28,13 +32,13 @@ pub struct Scene {
     pub positions: Vec<[f32; 3]>,
     /// Three vertex indices per triangle; triangle ids are positions in this list.
     pub indices: Vec<[u32; 3]>,
-    /// Diffuse (base) colours referenced by `material`.
-    pub palette: Vec<[f32; 3]>,
-    /// Emitted radiance per palette entry, where the file gives it (glTF `emissiveFactor`); empty
-    /// otherwise.
-    pub emission: Vec<[f32; 3]>,
-    /// One palette index per triangle, or empty when the scene has no materials.
+    /// The materials referenced by `material`.
+    pub materials: Vec<Material>,
+    /// One index into `materials` per triangle, or empty when the scene has no materials.
     pub material: Vec<u32>,
+    /// Shading normals, one per triangle corner (three per triangle), where the file gives them;
+    /// empty otherwise (the renderer computes them, see `normals`).
+    pub normals: Vec<[f32; 3]>,
     /// A camera chosen for this scene, if it has one.
     pub camera: Option<crate::scene::Camera>,
 }
@@ -67,11 +71,21 @@ impl Scene {
         (lo, hi)
     }
 
-    pub fn albedo(&self, t: usize) -> [f32; 3] {
-        match self.material.get(t) {
-            Some(&m) => self.palette.get(m as usize).copied().unwrap_or([0.75; 3]),
-            None => [0.75; 3],
+    /// The material of triangle `t` (the default grey where it has none).
+    pub fn material_of(&self, t: usize) -> &Material {
+        static GREY: std::sync::LazyLock<Material> = std::sync::LazyLock::new(Material::default);
+        match self
+            .material
+            .get(t)
+            .and_then(|&m| self.materials.get(m as usize))
+        {
+            Some(m) => m,
+            None => &GREY,
         }
+    }
+
+    pub fn albedo(&self, t: usize) -> [f32; 3] {
+        self.material_of(t).kd
     }
 
     /// Checks the invariants every consumer relies on; `origin` names the source in errors.

@@ -1,5 +1,6 @@
 //! Wavefront OBJ through tobj: polygons fan-triangulated, objects concatenated in file order,
-//! `.gz` files decompressed on the fly, diffuse colours from the .mtl when it is present.
+//! `.gz` files decompressed on the fly, materials from the .mtl when it is present, corner normals
+//! from `vn` where every face gives them.
 
 use super::Scene;
 use crate::error::Error;
@@ -117,9 +118,7 @@ pub(super) fn parse_obj(path: &Path, text: Vec<u8>) -> Result<Scene> {
     .map_err(|e| anyhow!("{origin}: not a valid OBJ file ({e})"))?;
     let (palette, have_materials) = match materials {
         Ok(m) if !m.is_empty() => (
-            m.iter()
-                .map(|m| m.diffuse.unwrap_or([0.75; 3]))
-                .collect::<Vec<_>>(),
+            m.iter().map(|m| material(m, &dir)).collect::<Vec<_>>(),
             true,
         ),
         Ok(_) => (Vec::new(), false),
@@ -130,9 +129,10 @@ pub(super) fn parse_obj(path: &Path, text: Vec<u8>) -> Result<Scene> {
     };
     let mut scene = Scene {
         name: scene_name(path),
-        palette,
+        materials: palette,
         ..Default::default()
     };
+    let mut normals_lost = false;
     for m in &models {
         let mesh = &m.mesh;
         if mesh.positions.len() % 3 != 0 || mesh.indices.len() % 3 != 0 {
@@ -151,13 +151,67 @@ pub(super) fn parse_obj(path: &Path, text: Vec<u8>) -> Result<Scene> {
             .map(|t| [base + t[0], base + t[1], base + t[2]]);
         let count = mesh.indices.len() / 3;
         scene.indices.extend(tris);
+        // Corner normals where every face of every object gives them (`vn`); a file that gives
+        // them for some objects only gets computed normals everywhere.
+        let complete = mesh.normal_indices.len() == mesh.indices.len() && !mesh.normals.is_empty();
+        if complete && (scene.normals.len() == 3 * (scene.indices.len() - count)) {
+            for &ni in &mesh.normal_indices {
+                let k = 3 * ni as usize;
+                match mesh.normals.get(k..k + 3) {
+                    Some(n) => scene.normals.push([n[0], n[1], n[2]]),
+                    None => {
+                        return Err(anyhow!(
+                            "{origin}: object '{}' has a normal index out of range",
+                            m.name
+                        ))
+                    }
+                }
+            }
+        } else {
+            scene.normals.clear();
+            normals_lost = true;
+        }
         if have_materials {
             let id = mesh.material_id.map(|i| i as u32).unwrap_or(u32::MAX);
             scene.material.extend(std::iter::repeat_n(id, count));
         }
     }
+    if normals_lost {
+        scene.normals.clear();
+    }
     scene.validate(&origin)?;
     Ok(scene)
+}
+
+/// A material from its MTL entry; `map_Kd` is resolved beside the OBJ file.
+fn material(m: &tobj::Material, dir: &Path) -> super::Material {
+    let d = super::Material::default();
+    let ke = m
+        .emissive
+        .or_else(|| {
+            let v: Vec<f32> = m
+                .unknown_param
+                .get("Ke")?
+                .split_whitespace()
+                .filter_map(|t| t.parse().ok())
+                .collect();
+            (v.len() == 3).then(|| [v[0], v[1], v[2]])
+        })
+        .unwrap_or([0.0; 3]);
+    super::Material {
+        name: m.name.clone(),
+        kd: m.diffuse.unwrap_or(d.kd),
+        ks: m.specular.unwrap_or([0.0; 3]),
+        ns: m.shininess.unwrap_or(0.0),
+        ke,
+        ior: m.optical_density.unwrap_or(1.5),
+        dissolve: m.dissolve.unwrap_or(1.0),
+        illum: m.illumination_model.map(u32::from).unwrap_or(2),
+        map_kd: m
+            .diffuse_texture
+            .as_ref()
+            .map(|t| dir.join(t.replace('\\', "/"))),
+    }
 }
 
 pub(super) fn scene_name(path: &Path) -> String {
