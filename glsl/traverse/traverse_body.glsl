@@ -30,6 +30,9 @@ layout(constant_id = 5) const uint ANY_HIT = 0;    // 1: occlusion query, stop a
 // runs it, and a ray that would pass the budget stops and is returned as CUT_ID, for the host to
 // finish on the CPU mirror. No answer is ever cut short unnoticed.
 layout(constant_id = 6) const uint LOOP_BUDGET = 0;
+// 1: the ray count is the Work buffer's `queued` (written on the device, e.g. by the renderer's
+// compaction), not the push constant.
+layout(constant_id = 7) const uint COUNT_FROM_WORK = 0;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
 #if TWO_LEVEL
@@ -47,7 +50,7 @@ struct Ray { vec4 o_tmin; vec4 d_tmax; };
 layout(std430, binding = 2) readonly buffer Rays { Ray rays[]; };
 struct Hit { float t; uint id; float u; float v; };
 layout(std430, binding = 3) writeonly buffer Hits { Hit hits[]; };
-layout(std430, binding = 4) buffer Work { uint next_ray; };
+layout(std430, binding = 4) buffer Work { uint next_ray; uint queued; };
 
 layout(push_constant) uniform Push {
     vec4 eye;
@@ -66,6 +69,10 @@ layout(push_constant) uniform Push {
     uvec2 indices;
     uvec2 refs;
 } pc;
+
+uint buffer_ray_count() {
+    return COUNT_FROM_WORK != 0u ? queued : pc.ray_count;
+}
 #include "scene.glsl"
 #define refs RoU32s(pc.refs).v
 #if TWO_LEVEL
@@ -424,7 +431,7 @@ void trace_slot(uint slot, bool is_pixel_slot, uvec2 px) {
         camera_ray(px, o, d);
         hits[px.y * pc.width + px.x] = trace(o, d, pc.cam_tmin, pc.cam_tmax);
     } else {
-        if (slot >= pc.ray_count) return;
+        if (slot >= buffer_ray_count()) return;
         Ray r = rays[slot];
         hits[slot] = trace(r.o_tmin.xyz, r.d_tmax.xyz, r.o_tmin.w, r.d_tmax.w);
     }
@@ -437,7 +444,7 @@ void main() {
         trace_slot(slot, px.x < pc.width && px.y < pc.height, px);
         return;
     }
-    uint total = RAY_SOURCE == 0u ? ((pc.width + 7u) / 8u) * ((pc.height + 7u) / 8u) * 64u : pc.ray_count;
+    uint total = RAY_SOURCE == 0u ? ((pc.width + 7u) / 8u) * ((pc.height + 7u) / 8u) * 64u : buffer_ray_count();
     // At most pc.rounds fetches per subgroup; the host launches enough workgroups that all slots are
     // taken. The bound keeps llvmpipe, which cuts any loop after 65535 iterations per invocation
     // and runs workgroups one after another, from handing all rays to the first workgroup.

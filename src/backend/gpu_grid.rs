@@ -97,6 +97,52 @@ impl<'a> GpuGridBackend<'a> {
         }
     }
 
+    /// The scene as the device holds it.
+    pub fn gpu_scene(&self) -> &GpuScene {
+        &self.scene
+    }
+
+    /// The build kernels' scan (the renderer's compaction uses it).
+    pub fn scanner(&self) -> &crate::grid::Scanner {
+        &self.gpu.kernels.scanner
+    }
+
+    /// Records a traversal of a ray queue on the device (see `Tracer::record_queue`) with this
+    /// backend's launch: closest hits, or with `any_hit` occlusion.
+    pub fn record_queue(
+        &mut self,
+        rec: &mut crate::vk::Recorder<'_>,
+        rays: &crate::vk::Buffer,
+        hits: &crate::vk::Buffer,
+        work: &crate::vk::Buffer,
+        capacity: u32,
+        any_hit: bool,
+    ) -> Result<()> {
+        let opts = TraceOptions {
+            any_hit,
+            ..self.trace.clone()
+        };
+        let accel = self.built.accel();
+        self.tracer.record_queue(
+            rec,
+            &self.gpu.ctx,
+            &self.scene,
+            accel,
+            rays,
+            hits,
+            work,
+            capacity,
+            &opts,
+        )?;
+        rec.global_barrier();
+        Ok(())
+    }
+
+    /// Fails if the validation layer reported anything.
+    pub fn finish_check(&self) -> Result<()> {
+        self.gpu.ctx.check_validation()
+    }
+
     pub fn structure(&self) -> Structure {
         self.structure
     }

@@ -141,9 +141,21 @@ pub struct TraversalArgs {
 pub struct RenderArgs {
     /// OBJ or OBJ.gz file; `builtin` or nothing for the built-in room.
     pub scene: Option<String>,
-    /// Output image (PNG).
+    /// Output image: .png (tone-mapped sRGB) or .exr (linear float RGB).
     #[arg(short, long, default_value = "render.png")]
     pub output: PathBuf,
+    /// What each pixel shows: path tracing, direct light only, ambient occlusion, or normals.
+    #[arg(long, value_enum, default_value_t = crate::render::path::ShadeMode::Path)]
+    pub shade: crate::render::path::ShadeMode,
+    /// Samples per pixel (stratified within the pixel).
+    #[arg(long, default_value_t = 16)]
+    pub spp: u32,
+    /// Surface interactions a path may scatter at (Russian roulette from the third).
+    #[arg(long, default_value_t = 8)]
+    pub bounces: u32,
+    /// Seed of the samples: the same seed on the same device gives the same image, bit for bit.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u32,
     /// Image size WxH.
     #[arg(long, default_value = "512x512", value_parser = parse_pair)]
     pub size: [u32; 2],
@@ -165,6 +177,20 @@ pub struct RenderArgs {
     pub gpu: GpuArgs,
     #[command(flatten)]
     pub json: JsonArg,
+}
+
+impl RenderArgs {
+    pub fn path_options(&self) -> crate::render::path::PathOptions {
+        crate::render::path::PathOptions {
+            width: self.size[0],
+            height: self.size[1],
+            spp: self.spp,
+            bounces: self.bounces,
+            seed: self.seed,
+            mode: self.shade,
+            ..Default::default()
+        }
+    }
 }
 
 #[derive(Args, Debug, Clone)]

@@ -5,33 +5,15 @@ use super::args::{positive_runs, BuildArgs, RenderArgs, TraversalArgs};
 use super::output::{backend_options, json, load_scene, open_gpu};
 use crate::backend::Structure;
 use crate::measure::report::Header;
-use crate::render::{self, write_png, FrameOptions, FrameReport};
+use crate::render::{self, write_image, FrameOptions, FrameReport};
 use crate::scene::Camera;
-use anyhow::{bail, Result};
+use anyhow::Result;
 use std::path::Path;
 use std::time::Instant;
 
-/// The image formats `-o` can name, by extension.
-fn check_output(path: &Path) -> Result<()> {
-    match path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_lowercase)
-    {
-        Some(e) if e == "png" => Ok(()),
-        other => bail!(
-            "{}: unknown image format {}; the output must end in .png",
-            path.display(),
-            other
-                .map(|e| format!("'.{e}'"))
-                .unwrap_or_else(|| "(no extension)".into())
-        ),
-    }
-}
-
 pub fn render(a: &RenderArgs) -> Result<()> {
     positive_runs(a.runs)?;
-    check_output(&a.output)?;
+    crate::render::image_out::kind_of(&a.output)?;
     if let Some(scene) = &a.scene {
         crate::output::refuse_inputs(&a.output, &[Path::new(scene)])?;
     }
@@ -46,11 +28,14 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         camera,
         backend: backend_options(&a.grid, &a.traversal)?,
         check_rays: a.check_rays,
+        path: a.path_options(),
     };
-    let (mut report, image) = render::render(&gpu, &scene, &opts)?;
+    let bar = indicatif::ProgressBar::new(a.spp as u64).with_message("samples");
+    let (mut report, image) = render::render(&gpu, &scene, &opts, |s| bar.set_position(s as u64))?;
+    bar.finish_and_clear();
     report.load_ms = load_ms;
     // Nothing is written when the validation layer complained (render() checked).
-    write_png(&image, &a.output)?;
+    write_image(&a.output, image.width, image.height, &image.rgb)?;
     report.output = Some(a.output.display().to_string());
     let header = || Header::new(Some(&gpu.ctx.info), vec![scene.name.clone()]);
     if !json(&a.json, header, &report)? {
@@ -81,6 +66,7 @@ pub fn build(a: &BuildArgs) -> Result<()> {
             o
         },
         check_rays: 0,
+        path: Default::default(),
     };
     let mut report = render::build_only(&gpu, &scene, &opts)?;
     report.load_ms = load_ms;

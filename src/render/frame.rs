@@ -2,7 +2,6 @@
 //! traced as often as asked, the image shaded, a sample of the hits judged against the float64
 //! reference, and every figure gathered in one report.
 
-use super::shade;
 use crate::backend::gpu_grid::{Built, GpuGridBackend};
 use crate::backend::{Backend, BackendOptions, BuildReport, Gpu, Structure};
 use crate::grid::GridStats;
@@ -24,6 +23,8 @@ pub struct FrameOptions {
     pub backend: BackendOptions,
     /// Primary rays judged against the float64 reference (0: none).
     pub check_rays: u32,
+    /// How the image is rendered (its size is `size`).
+    pub path: crate::render::path::PathOptions,
 }
 
 #[derive(Serialize, Clone, Debug)]
@@ -78,6 +79,8 @@ pub struct FrameReport {
     pub build_host_ms: f64,
     pub stats: Option<GridStats>,
     pub trace: Option<TraceReport>,
+    /// The path tracer's passes, rays and buffers.
+    pub render: Option<crate::render::path::RenderReport>,
     pub output: Option<String>,
 }
 
@@ -139,6 +142,7 @@ fn report(
         build_host_ms: median(builds.iter().map(|r| r.host_ms).collect()),
         stats: None,
         trace: None,
+        render: None,
         output: None,
     }
 }
@@ -158,12 +162,14 @@ pub fn build_only(gpu: &Gpu, scene: &Scene, o: &FrameOptions) -> Result<FrameRep
     Ok(r)
 }
 
-/// Builds, traces and shades one frame.
+/// Builds, traces the primary rays (timed, and judged against the float64 reference), and
+/// renders one frame with the path tracer; `progress` is told each finished sample.
 pub fn render(
     gpu: &Gpu,
     scene: &Scene,
     o: &FrameOptions,
-) -> Result<(FrameReport, image::RgbImage)> {
+    progress: impl FnMut(u32),
+) -> Result<(FrameReport, crate::render::path::RenderedImage)> {
     let camera = o.camera.unwrap_or_else(|| cameras::default_view(scene));
     camera.check()?;
     let [w, h] = o.size;
@@ -183,7 +189,12 @@ pub fn render(
         times.remove(0);
     }
     b.finish()?;
-    let img = shade(scene, &hits, &camera.basis(w, h), w, h);
+    let path = crate::render::path::PathOptions {
+        width: w,
+        height: h,
+        ..o.path.clone()
+    };
+    let img = crate::render::path::render_path(&gpu.ctx, &mut b, scene, &camera, &path, progress)?;
     let accuracy = if o.check_rays > 0 {
         sample_accuracy(
             scene,
@@ -211,6 +222,7 @@ pub fn render(
         accuracy,
         finished_on_cpu,
     });
+    r.render = Some(img.report.clone());
     Ok((r, img))
 }
 

@@ -1,9 +1,10 @@
-//! Rendering: one frame built, traced and shaded from the geometric normal, with its report, and
-//! images written whole or not at all.
+//! Rendering: one frame built, its primary rays traced and judged, and the image path traced on
+//! the GPU (`path`), with its report; images written whole or not at all.
 
 mod frame;
-mod shade;
+pub mod image_out;
+pub mod path;
 mod summary;
 
 pub use frame::{build_only, check, render, FrameOptions, FrameReport, TraceReport};
-pub use shade::{shade, write_png};
+pub use image_out::{write_image, write_png};

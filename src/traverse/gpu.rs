@@ -126,7 +126,11 @@ impl<'a> Accel<'a> {
 }
 
 /// The id a ray stopped at the loop budget comes back with (`CUT_ID` in the shader).
-const CUT: u32 = u32::MAX - 2;
+pub const CUT: u32 = u32::MAX - 2;
+
+/// Ray source of a queue on the device: a ray buffer whose count the device wrote (see
+/// `Tracer::record_queue`).
+const QUEUE: u32 = 2;
 
 /// Loop iterations one invocation may run: llvmpipe (and any software implementation) ends a
 /// shader's loops after 65,535 iterations, so those devices get a budget safely below it; GPUs run
@@ -266,7 +270,8 @@ impl Tracer {
             let mut desc =
                 KernelDesc::new("traverse", spirv, 5, std::mem::size_of::<Push>() as u32)
                     .local(opts.workgroup[0], opts.workgroup[1])
-                    .spec(2, source)
+                    .spec(2, source.min(1))
+                    .spec(7, (source == QUEUE) as u32)
                     .spec(3, (opts.mode == TraceMode::Subgroup) as u32)
                     .spec(4, opts.intersector.spec_value())
                     .spec(5, opts.any_hit as u32)
@@ -322,6 +327,39 @@ impl Tracer {
         )
     }
 
+    /// Records a traversal of the rays in `rays` whose count the device wrote at word 1 of
+    /// `work` (word 0 must be 0 when it runs: the persistent launch's counter), at most `capacity`
+    /// of them, into `hits`. Nothing is read back: a ray the device's loop budget cuts comes back
+    /// with the id `CUT`, for the caller to count.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record_queue<'g>(
+        &mut self,
+        rec: &mut crate::vk::Recorder<'_>,
+        ctx: &Context,
+        scene: &GpuScene,
+        grid: impl Into<Accel<'g>>,
+        rays: &Buffer,
+        hits: &Buffer,
+        work: &Buffer,
+        capacity: u32,
+        opts: &TraceOptions,
+    ) -> Result<()> {
+        let grid = grid.into();
+        let mut push = base_push(scene, grid);
+        push.ray_count = capacity;
+        let groups = launch_shape(ctx, opts, 1, capacity.max(1) as u64, &mut push);
+        let kernel = self.kernel(ctx, grid.walk(), QUEUE, opts)?;
+        let [b0, b1] = grid.bindings();
+        rec.dispatch(
+            kernel,
+            &[b0, b1, rays, hits, work],
+            bytemuck::bytes_of(&push),
+            groups,
+        )?;
+        rec.barrier(&[hits]);
+        Ok(())
+    }
+
     pub fn trace_rays<'g>(
         &mut self,
         ctx: &Context,
@@ -357,7 +395,7 @@ impl Tracer {
         }
         let groups = launch_shape(ctx, opts, source, count, &mut push);
         let hits_buf = ctx.buffer("hits", count * 16, MemoryKind::Device)?;
-        let work = ctx.buffer("ray counter", 4, MemoryKind::Device)?;
+        let work = ctx.buffer("ray counter", 8, MemoryKind::Device)?;
         let readback = ctx.buffer("hits readback", count * 16, MemoryKind::Readback)?;
         let mut timer = ctx.pass_timer(1)?;
         let kernel = self.kernel(ctx, grid.walk(), source, opts)?;
@@ -390,14 +428,9 @@ impl Tracer {
     }
 }
 
-/// The job's ray source (0 camera, 1 ray buffer), ray count, push constants and ray buffer.
-fn job_push(
-    ctx: &Context,
-    scene: &GpuScene,
-    grid: Accel<'_>,
-    job: &TraceJob<'_>,
-) -> Result<(u32, u64, Push, Buffer)> {
-    let mut push = Push {
+/// Push constants with the scene's and the structure's addresses and nothing else set.
+fn base_push(scene: &GpuScene, grid: Accel<'_>) -> Push {
+    Push {
         eye: [0.0; 4],
         corner: [0.0; 4],
         du: [0.0; 4],
@@ -413,7 +446,17 @@ fn job_push(
         verts: scene.verts.shader_address(),
         indices: scene.indices.shader_address(),
         refs: grid.refs().shader_address(),
-    };
+    }
+}
+
+/// The job's ray source (0 camera, 1 ray buffer), ray count, push constants and ray buffer.
+fn job_push(
+    ctx: &Context,
+    scene: &GpuScene,
+    grid: Accel<'_>,
+    job: &TraceJob<'_>,
+) -> Result<(u32, u64, Push, Buffer)> {
+    let mut push = base_push(scene, grid);
     Ok(match *job {
         TraceJob::Camera {
             camera,

@@ -197,6 +197,13 @@ impl Recorder<'_> {
         self.buffer_barrier(buffers, SRC_STAGES, DST_ACCESS);
     }
 
+    /// Makes every earlier compute and transfer write visible to later compute and transfer
+    /// commands, whichever buffers they went to (kernels that reach their buffers through device
+    /// addresses name none).
+    pub fn global_barrier(&mut self) {
+        self.memory_barrier((SRC_STAGES, SRC_ACCESS), (SRC_STAGES, DST_ACCESS));
+    }
+
     /// Makes device writes to `buffers` visible to the host after the submission's fence.
     pub fn host_barrier(&mut self, buffers: &[&Buffer]) {
         self.buffer_barrier(

@@ -50,11 +50,12 @@ impl Context {
 }
 
 impl Timer {
-    /// Raw tick values of every query (waits for all of them).
-    fn ticks(&self) -> Result<Vec<u64>> {
-        let mut out = vec![0u64; self.count as usize];
-        // SAFETY: `out` holds exactly `count` 64-bit results, the size the flags ask for; WAIT makes
-        // the call block until every query is available.
+    /// Raw tick values of the first `n` queries (waits for all of them; queries past them need
+    /// not have been written).
+    fn ticks(&self, n: u32) -> Result<Vec<u64>> {
+        let mut out = vec![0u64; n.min(self.count) as usize];
+        // SAFETY: `out` holds exactly `n` 64-bit results from query 0, the size the flags ask for;
+        // WAIT makes the call block until every one of them is available.
         unsafe {
             self.shared.device.get_query_pool_results(
                 self.pool,
@@ -70,7 +71,11 @@ impl Timer {
     /// Milliseconds between query `a` and query `b` for each pair; wraps of a narrow counter are
     /// undone with the valid-bit mask.
     pub fn elapsed_ms(&self, pairs: &[(u32, u32)]) -> Result<Vec<f64>> {
-        let t = self.ticks()?;
+        let n = pairs.iter().map(|&(a, b)| a.max(b) + 1).max().unwrap_or(0);
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let t = self.ticks(n)?;
         Ok(pairs
             .iter()
             .map(|&(a, b)| {
