@@ -159,10 +159,15 @@ void main() {
     } else {
         wi = glossy_sample(m, n, wo, rand(p.pixel, 5u), rand(p.pixel, 6u), rand(p.pixel, 7u));
         vec3 fr = glossy_eval(m, n, wo, wi, pdf);
-        if (pdf <= 0.0 || dot(n_geo, wi) <= 0.0) return;
+        if (pdf <= 0.0) return;
         tp *= fr * dot(n, wi) / pdf;
+        // A direction above the shading normal's hemisphere but below the surface (smooth
+        // normals tilt away from the facets) is mirrored across the surface rather than lost, so
+        // scattering conserves energy (a white object under a uniform sky stays invisible).
+        float below = dot(n_geo, wi);
+        if (below <= 0.0) wi = normalize(wi - 2.0 * below * n_geo);
     }
-    if (kind != 2u && dot(n_geo, wi) <= 0.0) return;
+    if (kind == 1u && dot(n_geo, wi) <= 0.0) wi = normalize(wi - 2.0 * dot(n_geo, wi) * n_geo);
     if (pc.bounce + 1u >= f.cfg.z) {
         float q = min(max(tp.r, max(tp.g, tp.b)), 0.95);
         if (rand(p.pixel, 8u) >= q) return;

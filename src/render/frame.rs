@@ -273,6 +273,7 @@ mod tests {
             build: Stat::default(),
             build_host_ms: 0.0,
             stats: None,
+            render: None,
             trace: None,
             output: None,
         };
