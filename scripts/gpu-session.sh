@@ -5,6 +5,8 @@
 #               (current binary), on every scene under SCENES
 #   builds      build of every structure with 4-bit and 8-bit radix digits, alternating
 #   sweep       the two-level grid's top and leaf densities on Conference (table, JSON, plot)
+#   render      the path tracer at 1024x1024, 16 samples, every scene (JSON with per-pass timings,
+#               EXR and PNG)
 #   compare     bench --peers with the current binary and the binary before the architecture
 #               change (c522c1b), alternating, current first
 set -u
@@ -32,6 +34,11 @@ for sc in ${SCENES:-$scenes}; do
         --leaf-densities 1,2.4,4,8 --runs 3 --json "$out/$step/conference.json" \
         --markdown "$out/$step/conference.md" --plot "$out/$step/conference.png" > /dev/null 2> "$out/$step/conference.err"
       echo "sweep rc=$?" | tee -a "$out/$step/times.txt" ;;
+    render)
+      n=$(basename "$sc" | cut -d. -f1 | tr : -)
+      timeout 120 .dev/gridray-cur render "$sc" --size 1024x1024 --spp 16 --structure ${STRUCTURE:-uniform} \
+        -o "$out/$step/$n.png" --json "$out/$step/$n.json" > /dev/null 2> "$out/$step/$n.err"
+      echo "$n render rc=$?" | tee -a "$out/$step/times.txt" ;;
     compare)
       CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \
         scripts/compare-peers.sh "$out/$step" ".dev/gridray-cur .dev/gridray-base" "$sc" | tee -a "$out/$step/times.txt" ;;

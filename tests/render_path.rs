@@ -380,3 +380,69 @@ fn same_seed_same_bits() {
     );
     assert!(!p("x.jpg").exists());
 }
+
+/// `converge`: a reference, then 1, 2, 4 samples per pixel, each with its GPU time and relative
+/// MSE; the error falls with the samples (slope near -1), the plot is a real image, and a
+/// reference of the wrong size is refused naming the file.
+#[test]
+fn converge_reports_error_against_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, png, exr) = (
+        dir.path().join("c.json"),
+        dir.path().join("c.png"),
+        dir.path().join("r.exr"),
+    );
+    let o = run_gridray(
+        &[
+            "converge",
+            "--size",
+            "16x16",
+            "--reference-spp",
+            "128",
+            "--max-spp",
+            "8",
+            "--plot",
+            png.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+        ],
+        true,
+    );
+    assert!(o.status.success(), "{}", output_text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let pts = v["result"]["points"].as_array().unwrap();
+    let spp: Vec<u64> = pts.iter().map(|p| p["spp"].as_u64().unwrap()).collect();
+    assert_eq!(spp, [1, 2, 4, 8]);
+    let err: Vec<f64> = pts.iter().map(|p| p["rel_mse"].as_f64().unwrap()).collect();
+    assert!(err[3] < err[0] / 3.0, "{err:?}");
+    let slope = v["result"]["slope_spp"].as_f64().unwrap();
+    assert!((-1.5..=-0.6).contains(&slope), "slope {slope}");
+    assert!(image::open(&png).is_ok());
+    let o = run_gridray(
+        &[
+            "render",
+            "--size",
+            "8x8",
+            "--spp",
+            "1",
+            "-o",
+            exr.to_str().unwrap(),
+        ],
+        false,
+    );
+    assert!(o.status.success(), "{}", output_text(&o));
+    let o = run_gridray(
+        &[
+            "converge",
+            "--size",
+            "16x16",
+            "--reference",
+            exr.to_str().unwrap(),
+        ],
+        false,
+    );
+    assert!(
+        !o.status.success() && output_text(&o).contains("r.exr") && output_text(&o).contains("8x8")
+    );
+}

@@ -22,8 +22,11 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// Build the grid, trace one primary ray per pixel, write a PNG and print GPU timings.
+    /// Build the structure, path trace the scene on the GPU, write a PNG or EXR and print per-pass
+    /// GPU timings (and the primary rays' traversal and accuracy).
     Render(RenderArgs),
+    /// Image error against GPU time: a reference, then renders at 1, 2, 4, ... samples per pixel.
+    Converge(ConvergeArgs),
     /// Build the grid only and print per-stage timings and grid statistics.
     Build(BuildArgs),
     /// List Vulkan devices with the properties and limits gridray uses.
@@ -173,6 +176,41 @@ pub struct RenderArgs {
     pub grid: GridArgs,
     #[command(flatten)]
     pub traversal: TraversalArgs,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
+    #[command(flatten)]
+    pub json: JsonArg,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ConvergeArgs {
+    /// OBJ or OBJ.gz file; `builtin` or nothing for the built-in room.
+    pub scene: Option<String>,
+    #[arg(long, default_value = "128x128", value_parser = parse_pair)]
+    pub size: [u32; 2],
+    /// Camera EYE:TARGET[:UP[:FOV]] (default: the scene's own, or one framing its box).
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// A linear EXR of the same size to measure against, instead of rendering a reference.
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    /// Samples per pixel of the rendered reference.
+    #[arg(long, default_value_t = 1024)]
+    pub reference_spp: u32,
+    /// Largest samples per pixel (a power of two; every power of two up to it is measured).
+    #[arg(long, default_value_t = 64)]
+    pub max_spp: u32,
+    #[arg(long, value_enum, default_value_t = crate::render::path::ShadeMode::Path)]
+    pub shade: crate::render::path::ShadeMode,
+    #[arg(long, default_value_t = 8)]
+    pub bounces: u32,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u32,
+    /// PNG plot of relative MSE against GPU time (log-log).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub grid: GridArgs,
     #[command(flatten)]
     pub gpu: GpuArgs,
     #[command(flatten)]

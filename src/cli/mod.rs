@@ -5,6 +5,7 @@
 mod accuracy;
 mod args;
 mod bench;
+mod converge;
 mod devices;
 mod output;
 mod render;
@@ -25,6 +26,7 @@ pub fn main() -> i32 {
     let result = match &cli.command {
         Command::Render(a) => render::render(a),
         Command::Build(a) => render::build(a),
+        Command::Converge(a) => converge::run(a),
         Command::Devices(a) => devices::run(a),
         Command::Trace(a) => trace::run(a),
         Command::Accuracy(a) => accuracy::run(a),

@@ -5,6 +5,7 @@
 pub mod accuracy;
 pub mod bench;
 pub mod clock;
+pub mod converge;
 pub mod judge;
 pub mod params;
 pub mod plot;

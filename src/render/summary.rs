@@ -1,10 +1,112 @@
-//! The structure part of a frame report as text: the uniform grid's resolution and references,
-//! or the top and leaf levels (and the irregular grid's merged cells).
+//! A frame report as the text `render` and `build` print: device and scene, the structure (the
+//! uniform grid's resolution and references, or the top and leaf levels and the irregular grid's
+//! merged cells), memory, build stages, the primary rays' traversal and accuracy, and the path
+//! tracer's passes and rays.
 
 use super::frame::FrameReport;
 use crate::backend::Structure;
+use crate::traverse::Intersector;
+use crate::vk::DeviceInfo;
+use std::fmt::Write as _;
 
 impl FrameReport {
+    /// The whole report as lines of text; `intersector` names the primary rays' test.
+    pub fn text(&self, dev: &DeviceInfo, intersector: Option<Intersector>) -> String {
+        let mut o = String::new();
+        let _ = writeln!(
+            o,
+            "device      {} ({} {})",
+            dev.name,
+            dev.driver_name,
+            dev.driver_info.trim()
+        );
+        let _ = writeln!(
+            o,
+            "scene       {}: {} triangles, {} vertices (loaded in {:.1} ms)",
+            self.scene, self.triangles, self.vertices, self.load_ms
+        );
+        for line in self.structure_lines() {
+            let _ = writeln!(o, "{line}");
+        }
+        let _ = writeln!(
+            o,
+            "memory      {:.3} MiB structure ({} bytes, {:.1} per triangle), {:.3} MiB peak build scratch",
+            self.structure_bytes as f64 / 1048576.0,
+            self.structure_bytes,
+            self.structure_bytes_per_triangle,
+            self.build_scratch_bytes as f64 / 1048576.0
+        );
+        if let Some(s) = &self.stats {
+            let what = if self.structure == Structure::TwoLevel {
+                "leaf cells"
+            } else {
+                "cells"
+            };
+            let _ = writeln!(
+                o,
+                "{what:<11} {} empty ({:.1}%), max {} and mean {:.2} triangles per non-empty cell",
+                s.empty_cells,
+                100.0 * s.empty_fraction,
+                s.max_per_cell,
+                s.mean_per_nonempty_cell
+            );
+        }
+        self.stage_lines(&mut o);
+        if let (Some(tr), Some(test)) = (&self.trace, intersector) {
+            let _ = writeln!(
+                o,
+                "traversal   {:.4} ms GPU for {}x{} primary rays ({:?}, workgroup {}x{}, {test:?} test): {:.2} Mrays/s, {} hits (host wall {:.2} ms)",
+                tr.gpu_ms, tr.width, tr.height, tr.mode, tr.workgroup[0], tr.workgroup[1], tr.mrays_per_s, tr.hits, tr.host_ms
+            );
+            if tr.finished_on_cpu > 0 {
+                let _ = writeln!(
+                    o,
+                    "            {} rays needed more loop iterations than this device runs in one shader invocation; the CPU mirror of the kernel answered them",
+                    tr.finished_on_cpu
+                );
+            }
+            let a = &tr.accuracy;
+            if a.rays > 0 {
+                let _ = writeln!(
+                    o,
+                    "accuracy    {} rays vs float64 brute force: {} false misses, {} false hits, {} wrong ids; t rel. error median {:.2e}, p99 {:.2e}, max {:.2e}",
+                    a.rays, a.false_misses, a.false_hits, a.wrong_ids, a.t_rel_err_median, a.t_rel_err_p99, a.t_rel_err_max
+                );
+            }
+        }
+        if let Some(r) = &self.render {
+            r.lines(&mut o);
+        }
+        if let Some(out) = &self.output {
+            let _ = writeln!(o, "image       {out}");
+        }
+        o
+    }
+
+    fn stage_lines(&self, o: &mut String) {
+        let many = self.runs > 1;
+        let runs = if many {
+            format!(", median of {} runs", self.runs)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(o, "build stage         GPU ms{runs}");
+        for s in &self.build_stages {
+            if many {
+                let (m, lo, hi) = (s.ms.median_ms, s.ms.min_ms, s.ms.max_ms);
+                let _ = writeln!(o, "  {:<16} {m:>10.4}   (min {lo:.4}, max {hi:.4})", s.name);
+            } else {
+                let _ = writeln!(o, "  {:<16} {:>10.4}", s.name, s.ms.median_ms);
+            }
+        }
+        let (m, host) = (self.build.median_ms, self.build_host_ms);
+        let _ = writeln!(
+            o,
+            "  {:<16} {m:>10.4}   (host wall {host:.3} ms)",
+            "build total"
+        );
+    }
+
     /// One line per level of the structure, as `render` and `build` print them.
     pub fn structure_lines(&self) -> Vec<String> {
         let [x, y, z] = self.grid_resolution;
@@ -40,5 +142,45 @@ impl FrameReport {
             ));
         }
         lines
+    }
+}
+
+impl crate::render::path::RenderReport {
+    /// The path tracer's part of the report: the frame, rays per second of each kind, every pass
+    /// (per bounce where it runs per bounce), the buffers.
+    pub fn lines(&self, o: &mut String) {
+        let _ = writeln!(
+            o,
+            "render      {:?}, {}x{}, {} samples per pixel, {} bounces, seed {}: {:.3} ms GPU for the frame (host wall {:.1} ms)",
+            self.mode, self.width, self.height, self.spp, self.bounces, self.seed, self.frame_ms, self.host_ms
+        );
+        let _ = writeln!(
+            o,
+            "rays        camera {} ({:.1} Mrays/s), extension {} ({:.1} Mrays/s), shadow {} ({:.1} Mrays/s)",
+            self.camera_rays, self.camera_mrays_per_s, self.extension_rays, self.extension_mrays_per_s, self.shadow_rays, self.shadow_mrays_per_s
+        );
+        if self.cut_rays > 0 {
+            let _ = writeln!(o, "            {} rays ran past this device's loop budget and count as misses (shadow rays: as occluded)", self.cut_rays);
+        }
+        let _ = writeln!(o, "render pass         GPU ms (all samples)");
+        for p in &self.passes {
+            let name = match p.bounce {
+                Some(b) => format!("{} {b}", p.name),
+                None => p.name.to_string(),
+            };
+            let _ = writeln!(o, "  {name:<16} {:>10.4}", p.ms);
+        }
+        let total: u64 = self.buffers.iter().map(|b| b.1).sum();
+        let list: Vec<String> = self
+            .buffers
+            .iter()
+            .map(|(n, b)| format!("{n} {:.2}", *b as f64 / 1048576.0))
+            .collect();
+        let _ = writeln!(
+            o,
+            "buffers     {:.2} MiB: {}",
+            total as f64 / 1048576.0,
+            list.join(", ")
+        );
     }
 }
