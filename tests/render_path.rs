@@ -264,6 +264,7 @@ fn buffers_only_for_what_the_scene_has() {
         "{room:?}"
     );
     assert!(room.contains(&"materials"));
+    assert!(!room.contains(&"textures") && !room.contains(&"texture coordinates"));
     let plain = names(&common::soup(50, 0.1, 3));
     assert!(
         !plain.contains(&"materials") && !plain.contains(&"triangle materials"),
@@ -445,4 +446,56 @@ fn converge_reports_error_against_time() {
     assert!(
         !o.status.success() && output_text(&o).contains("r.exr") && output_text(&o).contains("8x8")
     );
+}
+
+/// A diffuse texture (`map_Kd`, with `vt` coordinates): a quad textured with 2x2 blocks of red,
+/// green, blue and yellow texels, one bounce under a uniform sky, shows each texel's linear
+/// colour (sRGB decoded) over its block; a scene without textures makes no texture buffers.
+#[test]
+fn diffuse_textures() {
+    let dir = tempfile::tempdir().unwrap();
+    let colours = [[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 0]];
+    let tex = image::RgbImage::from_fn(4, 4, |x, y| {
+        image::Rgb(colours[(x / 2 + 2 * (y / 2)) as usize])
+    });
+    tex.save(dir.path().join("t.png")).unwrap();
+    std::fs::write(
+        dir.path().join("q.mtl"),
+        "newmtl tex\nKd 1 1 1\nmap_Kd t.png\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("q.obj"),
+        "mtllib q.mtl\nv 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl tex\nf 1/1 4/4 3/3 2/2\n",
+    )
+    .unwrap();
+    let s = gridray::scene::load(Some(dir.path().join("q.obj").to_str().unwrap())).unwrap();
+    assert_eq!(s.texcoords.len(), 6);
+    let cam = Camera {
+        eye: Vec3::new(0.5, 2.0, 0.5),
+        target: Vec3::new(0.5, 0.0, 0.5),
+        up: Vec3::Z,
+        fov_y_deg: 30.0,
+    };
+    let img = render(&s, &cam, &furnace(4, 1));
+    assert!(img.report.buffers.iter().any(|b| b.0 == "textures"));
+    let pure = |want: [f32; 3]| {
+        img.rgb
+            .iter()
+            .filter(|p| (0..3).all(|c| (p[c] - want[c]).abs() < 0.02))
+            .count()
+    };
+    let n = img.rgb.len();
+    for want in [
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [1.0, 1.0, 0.0],
+    ] {
+        assert!(
+            pure(want) > n / 30,
+            "{want:?}: {} of {n} pixels",
+            pure(want)
+        );
+    }
 }

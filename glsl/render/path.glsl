@@ -10,13 +10,15 @@ layout(constant_id = 4) const uint SMOOTH = 0;        // corner normals uploaded
 layout(constant_id = 5) const uint HAS_EMITTERS = 0;  // emissive triangles (lit by them, no sky)
 layout(constant_id = 6) const uint HAS_DIELECTRIC = 0;
 layout(constant_id = 7) const uint NEE = 1;           // next-event estimation with MIS
+layout(constant_id = 8) const uint HAS_TEXTURES = 0;  // diffuse textures and texture coordinates
 
 struct Ray { vec4 o_tmin; vec4 d_tmax; };
 struct Hit { float t; uint id; float u; float v; };
 // A live path: its throughput, the pdf of the direction it was sampled with (0 after the camera
 // and after a mirror or glass: such a direction cannot be sampled by light sampling), its pixel.
 struct Path { vec4 tp_pdf; uint pixel; uint pad0; uint pad1; uint pad2; };
-struct Material { vec4 kd_kind; vec4 ks_ns; vec4 ke_ior; };
+// tex: x 1 if the material has a diffuse texture, y width, z height, w first texel.
+struct Material { vec4 kd_kind; vec4 ks_ns; vec4 ke_ior; uvec4 tex; };
 
 layout(std430, binding = 0) readonly buffer FrameBlock {
     vec4 eye;
@@ -38,7 +40,8 @@ layout(std430, binding = 0) readonly buffer FrameBlock {
     uvec2 materials;
     uvec2 lights;      // emissive triangle ids (HAS_EMITTERS)
     uvec2 light_cdf;   // their cumulative emitted power
-    uvec2 pad0;
+    uvec2 texcoords;   // 3 uv per triangle (HAS_TEXTURES)
+    uvec2 texels;      // RGBA8 texels of every texture, one after another
     uvec2 rays[2];     // the two path queues' rays and paths (ping-pong between bounces)
     uvec2 paths[2];
     uvec2 hits;
@@ -108,8 +111,24 @@ vec3 oct_decode(uint p) {
     return normalize(n);
 }
 Material material_of(uint t) {
-    if (HAS_MATERIALS == 0u) return Material(vec4(0.75, 0.75, 0.75, 0.0), vec4(0.0), vec4(0.0, 0.0, 0.0, 1.5));
+    if (HAS_MATERIALS == 0u) return Material(vec4(0.75, 0.75, 0.75, 0.0), vec4(0.0), vec4(0.0, 0.0, 0.0, 1.5), uvec4(0u));
     return Materials(f.materials).v[RoU32s(f.mat_index).v[t]];
+}
+// Texel (x, y) of texture `t`, wrapped, decoded from sRGB to linear.
+vec3 texel(uvec4 t, int x, int y) {
+    int w = int(t.y), h = int(t.z);
+    x = ((x % w) + w) % w;
+    y = ((y % h) + h) % h;
+    vec4 c = unpackUnorm4x8(RoU32s(f.texels).v[t.w + uint(y * w + x)]);
+    return pow(c.rgb, vec3(2.2));
+}
+// Bilinear lookup at uv (repeating; v up, as OBJ's vt).
+vec3 texture_at(uvec4 t, vec2 uv) {
+    vec2 p = vec2(uv.x, 1.0 - uv.y) * vec2(t.yz) - 0.5;
+    vec2 b = floor(p);
+    vec2 fr = p - b;
+    int x = int(b.x), y = int(b.y);
+    return mix(mix(texel(t, x, y), texel(t, x + 1, y), fr.x), mix(texel(t, x, y + 1), texel(t, x + 1, y + 1), fr.x), fr.y);
 }
 float luminance(vec3 c) { return dot(c, vec3(0.2126, 0.7152, 0.0722)); }
 

@@ -98,6 +98,13 @@ void main() {
         return;
     }
     Material m = material_of(h.id);
+    if (HAS_TEXTURES != 0u && m.tex.x != 0u) {
+        RoF32s uv = RoF32s(f.texcoords);
+        uint k = 6u * h.id;
+        vec2 t = (1.0 - h.u - h.v) * vec2(uv.v[k], uv.v[k + 1u]) + h.u * vec2(uv.v[k + 2u], uv.v[k + 3u])
+                 + h.v * vec2(uv.v[k + 4u], uv.v[k + 5u]);
+        m.kd_kind.rgb *= texture_at(m.tex, t);
+    }
     // Emission, two-sided; weighted against light sampling unless the direction could not have
     // been light-sampled.
     vec3 ke = m.ke_ior.rgb;

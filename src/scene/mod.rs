@@ -39,6 +39,8 @@ pub struct Scene {
     /// Shading normals, one per triangle corner (three per triangle), where the file gives them;
     /// empty otherwise (the renderer computes them, see `normals`).
     pub normals: Vec<[f32; 3]>,
+    /// Texture coordinates, one per triangle corner, where the file gives them; empty otherwise.
+    pub texcoords: Vec<[f32; 2]>,
     /// A camera chosen for this scene, if it has one.
     pub camera: Option<crate::scene::Camera>,
 }

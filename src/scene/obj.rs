@@ -132,7 +132,7 @@ pub(super) fn parse_obj(path: &Path, text: Vec<u8>) -> Result<Scene> {
         materials: palette,
         ..Default::default()
     };
-    let mut normals_lost = false;
+    let (mut normals_lost, mut uvs_lost) = (false, false);
     for m in &models {
         let mesh = &m.mesh;
         if mesh.positions.len() % 3 != 0 || mesh.indices.len() % 3 != 0 {
@@ -151,26 +151,33 @@ pub(super) fn parse_obj(path: &Path, text: Vec<u8>) -> Result<Scene> {
             .map(|t| [base + t[0], base + t[1], base + t[2]]);
         let count = mesh.indices.len() / 3;
         scene.indices.extend(tris);
-        // Corner normals where every face of every object gives them (`vn`); a file that gives
-        // them for some objects only gets computed normals everywhere.
-        let complete = mesh.normal_indices.len() == mesh.indices.len() && !mesh.normals.is_empty();
-        if complete && (scene.normals.len() == 3 * (scene.indices.len() - count)) {
-            for &ni in &mesh.normal_indices {
-                let k = 3 * ni as usize;
-                match mesh.normals.get(k..k + 3) {
-                    Some(n) => scene.normals.push([n[0], n[1], n[2]]),
-                    None => {
-                        return Err(anyhow!(
-                            "{origin}: object '{}' has a normal index out of range",
-                            m.name
-                        ))
-                    }
-                }
-            }
-        } else {
-            scene.normals.clear();
-            normals_lost = true;
-        }
+        // Corner normals (`vn`) and texture coordinates (`vt`) where every face of every object
+        // gives them; a file that gives them for some objects only keeps none.
+        let before = scene.indices.len() - count;
+        let attr = |what| {
+            format!(
+                "{origin}: object '{}' has a {what} index out of range",
+                m.name
+            )
+        };
+        corner_attr(
+            &mut scene.normals,
+            &mut normals_lost,
+            &mesh.normal_indices,
+            &mesh.normals,
+            before,
+            mesh.indices.len(),
+        )
+        .map_err(|_| anyhow!(attr("normal")))?;
+        corner_attr(
+            &mut scene.texcoords,
+            &mut uvs_lost,
+            &mesh.texcoord_indices,
+            &mesh.texcoords,
+            before,
+            mesh.indices.len(),
+        )
+        .map_err(|_| anyhow!(attr("texture coordinate")))?;
         if have_materials {
             let id = mesh.material_id.map(|i| i as u32).unwrap_or(u32::MAX);
             scene.material.extend(std::iter::repeat_n(id, count));
@@ -179,8 +186,35 @@ pub(super) fn parse_obj(path: &Path, text: Vec<u8>) -> Result<Scene> {
     if normals_lost {
         scene.normals.clear();
     }
+    if uvs_lost {
+        scene.texcoords.clear();
+    }
     scene.validate(&origin)?;
     Ok(scene)
+}
+
+/// Appends an object's per-corner attribute (`N` floats per value, `index` per corner into
+/// `values`) to `dst`, which holds it for the `before` triangles so far; an object without it
+/// (or a scene that already lost it) clears it and marks it lost. Err: an index out of range.
+fn corner_attr<const N: usize>(
+    dst: &mut Vec<[f32; N]>,
+    lost: &mut bool,
+    index: &[u32],
+    values: &[f32],
+    before: usize,
+    corners: usize,
+) -> Result<(), ()> {
+    if *lost || index.len() != corners || values.is_empty() || dst.len() != 3 * before {
+        dst.clear();
+        *lost = true;
+        return Ok(());
+    }
+    for &i in index {
+        let k = N * i as usize;
+        let v = values.get(k..k + N).ok_or(())?;
+        dst.push(std::array::from_fn(|c| v[c]));
+    }
+    Ok(())
 }
 
 /// A material from its MTL entry; `map_Kd` is resolved beside the OBJ file.

@@ -5,7 +5,7 @@ use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
 use anyhow::Result;
 
-/// The shader features a frame needs (specialization constants 2-7 of glsl/render/path.glsl).
+/// The shader features a frame needs (specialization constants 2-8 of glsl/render/path.glsl).
 #[derive(Clone, Copy, Debug)]
 pub struct Features {
     pub mode: u32,
@@ -14,6 +14,7 @@ pub struct Features {
     pub emitters: bool,
     pub dielectric: bool,
     pub nee: bool,
+    pub textures: bool,
 }
 
 pub struct PathKernel {
@@ -31,7 +32,8 @@ impl PathKernel {
             .spec(4, f.smooth as u32)
             .spec(5, f.emitters as u32)
             .spec(6, f.dielectric as u32)
-            .spec(7, f.nee as u32);
+            .spec(7, f.nee as u32)
+            .spec(8, f.textures as u32);
         Ok(PathKernel {
             kernel: ctx.kernel(&desc)?,
         })

@@ -260,6 +260,7 @@ pub fn render_path(
         emitters: shading.lights.is_some(),
         dielectric: shading.has_dielectric,
         nee: opts.nee,
+        textures: shading.texels.is_some(),
     };
     let kernels = PathKernels::new(ctx, features)?;
     let frame = frame_block(scene, camera, opts, bounces, &shading, &q, backend)?;
@@ -534,7 +535,8 @@ fn frame_block(
         materials: addr(&shading.materials),
         lights: addr(&shading.lights),
         light_cdf: addr(&shading.light_cdf),
-        _pad0: [0, 0],
+        texcoords: addr(&shading.texcoords),
+        texels: addr(&shading.texels),
         rays: [q.rays[0].shader_address(), q.rays[1].shader_address()],
         paths: [q.paths[0].shader_address(), q.paths[1].shader_address()],
         hits: q.hits.shader_address(),

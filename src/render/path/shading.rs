@@ -15,10 +15,15 @@ struct GpuMaterial {
     kd_kind: [f32; 4],
     ks_ns: [f32; 4],
     ke_ior: [f32; 4],
+    /// The diffuse texture: x 1 if there is one, y width, z height, w first texel.
+    tex: [u32; 4],
 }
 
 pub struct ShadingData {
     pub normals: Option<Buffer>,
+    /// Texture coordinates per corner, and the texels (RGBA8, sRGB) of every diffuse texture.
+    pub texcoords: Option<Buffer>,
+    pub texels: Option<Buffer>,
     pub mat_index: Option<Buffer>,
     pub materials: Option<Buffer>,
     pub lights: Option<Buffer>,
@@ -41,6 +46,59 @@ pub fn oct_encode(n: Vec3) -> u32 {
     q(x) | (q(y) << 16)
 }
 
+/// The diffuse textures the scene's triangles use, decoded and packed one after another.
+struct Textures {
+    /// Per material: `GpuMaterial::tex`.
+    slots: Vec<[u32; 4]>,
+    texels: Vec<u32>,
+}
+
+impl Textures {
+    /// Textures only where the scene has texture coordinates and a material used by some
+    /// triangle names one; a texture that cannot be read is reported and left out.
+    fn load(scene: &Scene, has_materials: bool) -> Self {
+        let mut t = Textures {
+            slots: vec![[0; 4]; scene.materials.len()],
+            texels: Vec::new(),
+        };
+        if !has_materials || scene.texcoords.len() != 3 * scene.triangle_count() {
+            return t;
+        }
+        let mut used = vec![false; scene.materials.len()];
+        for &m in &scene.material {
+            if let Some(u) = used.get_mut(m as usize) {
+                *u = true;
+            }
+        }
+        let mut loaded: Vec<(std::path::PathBuf, [u32; 4])> = Vec::new();
+        for (i, m) in scene.materials.iter().enumerate() {
+            let Some(path) = m.map_kd.as_ref().filter(|_| used[i]) else {
+                continue;
+            };
+            if let Some((_, slot)) = loaded.iter().find(|(p, _)| p == path) {
+                t.slots[i] = *slot;
+                continue;
+            }
+            match image::open(path) {
+                Ok(img) => {
+                    let img = img.to_rgba8();
+                    let slot = [1, img.width(), img.height(), t.texels.len() as u32];
+                    t.texels
+                        .extend(img.pixels().map(|p| u32::from_le_bytes(p.0)));
+                    t.slots[i] = slot;
+                    loaded.push((path.clone(), slot));
+                }
+                Err(e) => eprintln!(
+                    "gridray: {}: texture of material '{}' not loaded ({e}); using its Kd",
+                    path.display(),
+                    m.name
+                ),
+            }
+        }
+        t
+    }
+}
+
 fn luminance(c: [f32; 3]) -> f32 {
     0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
 }
@@ -55,6 +113,18 @@ impl ShadingData {
             Some(ctx.upload("corner normals", bytemuck::cast_slice(&packed))?)
         };
         let has_materials = !scene.material.is_empty() && !scene.materials.is_empty();
+        let textures = Textures::load(scene, has_materials);
+        let (texcoords, texels) = if textures.texels.is_empty() {
+            (None, None)
+        } else {
+            (
+                Some(ctx.upload(
+                    "texture coordinates",
+                    bytemuck::cast_slice(&scene.texcoords),
+                )?),
+                Some(ctx.upload("textures", bytemuck::cast_slice(&textures.texels))?),
+            )
+        };
         let (mat_index, materials) = if has_materials {
             let default = scene.materials.len() as u32;
             let index: Vec<u32> = scene
@@ -71,7 +141,8 @@ impl ShadingData {
             let mut table: Vec<GpuMaterial> = scene
                 .materials
                 .iter()
-                .map(|m| {
+                .zip(&textures.slots)
+                .map(|(m, tex)| {
                     let kind = match m.kind() {
                         Kind::Glossy => 0.0,
                         Kind::Mirror => 1.0,
@@ -86,6 +157,7 @@ impl ShadingData {
                             m.ke[2],
                             if m.ior > 0.0 { m.ior } else { 1.5 },
                         ],
+                        tex: *tex,
                     }
                 })
                 .collect();
@@ -93,6 +165,7 @@ impl ShadingData {
                 kd_kind: [0.75, 0.75, 0.75, 0.0],
                 ks_ns: [0.0; 4],
                 ke_ior: [0.0, 0.0, 0.0, 1.5],
+                tex: [0; 4],
             });
             (
                 Some(ctx.upload("triangle materials", bytemuck::cast_slice(&index))?),
@@ -136,6 +209,8 @@ impl ShadingData {
         };
         Ok(ShadingData {
             normals,
+            texcoords,
+            texels,
             mat_index,
             materials,
             lights,
@@ -150,6 +225,8 @@ impl ShadingData {
     pub fn buffers(&self) -> Vec<(&'static str, u64)> {
         [
             ("corner normals", &self.normals),
+            ("texture coordinates", &self.texcoords),
+            ("textures", &self.texels),
             ("triangle materials", &self.mat_index),
             ("materials", &self.materials),
             ("emissive triangles", &self.lights),
