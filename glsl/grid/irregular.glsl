@@ -3,7 +3,7 @@
 // shader defines REFS0 (the two-level grid's references) and REFSP (the current merge arena).
 #define COST_STEP 1.0
 #define COST_TEST 1.0
-#define MERGE_LIST_CAP 8192u
+#define MERGE_LIST_CAP 512u
 #define EXPAND_WORK 4096u
 
 // A cell while the irregular grid is built, at the slot of its first leaf cell: its box of leaf

@@ -95,7 +95,9 @@ void main() {
             uvec3 want_lo = alo, want_hi = ahi;
             want_lo[axis] = ahi[axis];
             want_hi[axis] += s;
-            if (all(equal(blo, want_lo)) && all(equal(bhi, want_hi))) {
+            // Lists over the cap never merge: decided before the union is counted, so no
+            // invocation walks two long lists for nothing.
+            if (all(equal(blo, want_lo)) && all(equal(bhi, want_hi)) && a.count + b.count <= MERGE_LIST_CAP) {
                 uint nu = union_len(a, b);
                 vec3 f = area_factors(g, k.res);
                 if (merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu)) {

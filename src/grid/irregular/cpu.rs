@@ -5,6 +5,7 @@
 
 use super::rules::{
     area_factors, expand, merges, pack_box, partner, rounds, union, union_len, MergeCell,
+    MERGE_LIST_CAP,
 };
 use super::{IrregularCell, IrregularGrid, IrregularOptions};
 use crate::grid::two_level::leaf::LeafBlock;
@@ -64,6 +65,9 @@ fn merge_round(
             let mut want_hi = a.hi;
             want_hi[axis] += s;
             if b.lo != want_lo || b.hi != want_hi || o.lo != p {
+                return keep;
+            }
+            if a.refs.len() + b.refs.len() > MERGE_LIST_CAP as usize {
                 return keep;
             }
             let nu = union_len(&a.refs, &b.refs);

@@ -10,9 +10,12 @@ use glam::UVec3;
 pub const COST_STEP: f32 = 1.0;
 /// Cost of one ray-triangle test in the merge's cost model.
 pub const COST_TEST: f32 = 1.0;
-/// Two cells merge only if their reference lists together hold at most this many entries: it
-/// bounds every loop of the merge kernel (llvmpipe ends loops after 65,535 iterations).
-pub const MERGE_LIST_CAP: u32 = 8192;
+/// Two cells merge only if their reference lists together hold at most this many entries. It
+/// bounds every loop of the merge kernel (llvmpipe ends loops after 65,535 iterations), and it is
+/// checked before the union is counted: at 8192 the H100 spent 15.6 ms of Conference's 19.3 ms
+/// build counting unions of dense cells that then did not merge (two full cells of different
+/// triangles never do).
+pub const MERGE_LIST_CAP: u32 = 512;
 /// Work (layer voxels looked at plus list entries compared) one cell's expansion may spend.
 pub const EXPAND_WORK: u32 = 4096;
 
