@@ -39,7 +39,11 @@ fn bench_reports_stages_ray_sets_cpu_version_and_targets() {
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let s = &v["result"][0];
     assert_eq!(s["triangles"], 2244);
-    assert_eq!(s["stages"].as_array().unwrap().len(), 6);
+    // The default structure, the two-level grid, reports its 17 stages.
+    assert_eq!(
+        s["stages"].as_array().unwrap().len(),
+        gridray::grid::two_level::STAGE_NAMES.len()
+    );
     assert!(s["build"]["median_ms"].as_f64().unwrap() > 0.0);
     assert!(s["cpu_build"]["median_ms"].as_f64().unwrap() > 0.0);
     let sets = s["ray_sets"].as_array().unwrap();
@@ -171,7 +175,14 @@ fn sweep_over_two_level_densities() {
         "2,4",
     ]);
     assert!(!o.status.success() && output_text(&o).contains("--top-densities"));
-    let o = gridray(&["sweep", "builtin", "--leaf-densities", "2,4"]);
+    let o = gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "uniform",
+        "--leaf-densities",
+        "2,4",
+    ]);
     assert!(!o.status.success() && output_text(&o).contains("--structure two-level"));
 }
 

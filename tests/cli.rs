@@ -92,7 +92,10 @@ fn render_json_has_the_numbers() {
     let v = &doc["result"];
     assert_eq!(v["triangles"], 2244);
     assert_eq!(v["runs"], 2);
-    assert_eq!(v["build_stages"].as_array().unwrap().len(), 6);
+    assert_eq!(
+        v["build_stages"].as_array().unwrap().len(),
+        gridray::grid::two_level::STAGE_NAMES.len()
+    );
     assert!(v["references"].as_u64().unwrap() >= 2244);
     assert_eq!(v["trace"]["rays"], 1024);
     assert_eq!(v["trace"]["workgroup"], serde_json::json!([16, 4]));

@@ -111,9 +111,14 @@ fn render_and_build() {
     ]);
     check_header(&d, "render", true, &["builtin"]);
     assert_eq!(d["result"]["trace"]["mode"], "subgroup");
-    assert_eq!(stage_shapes(&d["result"]["build_stages"]), 6);
+    let two = gridray::grid::two_level::STAGE_NAMES.len();
+    assert_eq!(stage_shapes(&d["result"]["build_stages"]), two);
+    // The default structure is the two-level grid; the uniform grid reports the paper's six.
     let d = doc_from_file(&["build", "--runs", "2"]);
     check_header(&d, "build", true, &["builtin"]);
+    assert_eq!(stage_shapes(&d), two);
+    assert_eq!(d["result"]["structure"], "two-level");
+    let d = doc_from_file(&["build", "--runs", "2", "--structure", "uniform"]);
     assert_eq!(stage_shapes(&d), 6);
     assert_eq!(d["result"]["structure"], "uniform");
     // The two-level grid: its stages in the same shape, and its leaf level's figures.
@@ -202,7 +207,10 @@ fn bench_sweep_and_scaling() {
     let d = doc_from_file(&["bench", "builtin", "--size", "16x16", "--runs", "1"]);
     check_header(&d, "bench", true, &["builtin"]);
     let scene = &d["result"][0];
-    assert_eq!(stage_shapes(&scene["stages"]), 6);
+    assert_eq!(
+        stage_shapes(&scene["stages"]),
+        gridray::grid::two_level::STAGE_NAMES.len()
+    );
     assert!(scene["build"]["median_ms"].as_f64().unwrap() > 0.0);
     let d = doc_from_stdout(&[
         "sweep",
@@ -231,5 +239,8 @@ fn bench_sweep_and_scaling() {
     ]);
     check_header(&d, "scaling", true, &[]);
     assert_eq!(d["result"][0]["family"], "soup");
-    assert_eq!(stage_shapes(&d["result"][0]["stages"]), 6);
+    assert_eq!(
+        stage_shapes(&d["result"][0]["stages"]),
+        gridray::grid::two_level::STAGE_NAMES.len()
+    );
 }

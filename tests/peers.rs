@@ -451,8 +451,8 @@ fn bench_peers_puts_every_backend_beside_gridray() {
     assert_eq!(
         names,
         [
-            "gridray",
-            "gridray-cpu",
+            "gridray-two-level",
+            "gridray-cpu-two-level",
             "embree",
             "embree-robust",
             "khr-rt"

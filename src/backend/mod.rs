@@ -49,9 +49,11 @@ impl BackendKind {
 #[serde(rename_all = "kebab-case")]
 pub enum Structure {
     /// One uniform grid (the paper's structure).
-    #[default]
     Uniform,
-    /// A coarse uniform grid with a uniform leaf grid per cell, sized by the cell's triangles.
+    /// A coarse uniform grid with a uniform leaf grid per cell, sized by the cell's triangles (the
+    /// default: on the H100 it traces every ray set of every bench scene faster than the uniform
+    /// grid, see docs/structures.md).
+    #[default]
     TwoLevel,
     /// The two-level grid's leaf cells merged where the cost model says so, and expanded over
     /// neighbours that hold no other triangles.
@@ -130,7 +132,7 @@ impl Default for BackendOptions {
     fn default() -> Self {
         BackendOptions {
             intersector: Intersector::Watertight,
-            structure: Structure::Uniform,
+            structure: Structure::default(),
             density: 5.0,
             top_density: crate::grid::two_level::DEFAULT_TOP_DENSITY,
             leaf_density: crate::grid::two_level::DEFAULT_LEAF_DENSITY,

@@ -67,7 +67,7 @@ pub struct GpuArgs {
 pub struct StructureArgs {
     /// Acceleration structure of gridray's backends (bench: a comma-separated list, each
     /// measured; the first is the one the tables detail).
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Structure::Uniform])]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Structure::TwoLevel])]
     pub structure: Vec<Structure>,
     /// Two-level grid: top-level cells per triangle.
     #[arg(long, default_value_t = crate::grid::two_level::DEFAULT_TOP_DENSITY)]
