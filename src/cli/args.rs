@@ -147,18 +147,11 @@ pub struct RenderArgs {
     /// Output image: .png (tone-mapped sRGB) or .exr (linear float RGB).
     #[arg(short, long, default_value = "render.png")]
     pub output: PathBuf,
-    /// What each pixel shows: path tracing, direct light only, ambient occlusion, or normals.
-    #[arg(long, value_enum, default_value_t = crate::render::path::ShadeMode::Path)]
-    pub shade: crate::render::path::ShadeMode,
     /// Samples per pixel (stratified within the pixel).
     #[arg(long, default_value_t = 16)]
     pub spp: u32,
-    /// Surface interactions a path may scatter at (Russian roulette from the third).
-    #[arg(long, default_value_t = 8)]
-    pub bounces: u32,
-    /// Seed of the samples: the same seed on the same device gives the same image, bit for bit.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u32,
+    #[command(flatten)]
+    pub path: PathArgs,
     /// Image size WxH.
     #[arg(long, default_value = "512x512", value_parser = parse_pair)]
     pub size: [u32; 2],
@@ -200,12 +193,8 @@ pub struct ConvergeArgs {
     /// Largest samples per pixel (a power of two; every power of two up to it is measured).
     #[arg(long, default_value_t = 64)]
     pub max_spp: u32,
-    #[arg(long, value_enum, default_value_t = crate::render::path::ShadeMode::Path)]
-    pub shade: crate::render::path::ShadeMode,
-    #[arg(long, default_value_t = 8)]
-    pub bounces: u32,
-    #[arg(long, default_value_t = 1)]
-    pub seed: u32,
+    #[command(flatten)]
+    pub path: PathArgs,
     /// PNG plot of relative MSE against GPU time (log-log).
     #[arg(long)]
     pub plot: Option<PathBuf>,
@@ -217,12 +206,27 @@ pub struct ConvergeArgs {
     pub json: JsonArg,
 }
 
-impl RenderArgs {
-    pub fn path_options(&self) -> crate::render::path::PathOptions {
+/// How paths are traced (render and converge).
+#[derive(Args, Debug, Clone)]
+pub struct PathArgs {
+    /// What each pixel shows: path tracing, direct light only, ambient occlusion, or normals.
+    #[arg(long, value_enum, default_value_t = crate::render::path::ShadeMode::Path)]
+    pub shade: crate::render::path::ShadeMode,
+    /// Surface interactions a path may scatter at (Russian roulette from the third).
+    #[arg(long, default_value_t = 8)]
+    pub bounces: u32,
+    /// Seed of the samples: the same seed on the same device gives the same image, bit for bit.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u32,
+}
+
+impl PathArgs {
+    /// The path tracer's options for a `size` image at `spp` samples per pixel.
+    pub fn options(&self, size: [u32; 2], spp: u32) -> crate::render::path::PathOptions {
         crate::render::path::PathOptions {
-            width: self.size[0],
-            height: self.size[1],
-            spp: self.spp,
+            width: size[0],
+            height: size[1],
+            spp,
             bounces: self.bounces,
             seed: self.seed,
             mode: self.shade,

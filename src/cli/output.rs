@@ -58,6 +58,13 @@ pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> Result<BackendOptions
     Ok(o)
 }
 
+/// Backend options of the grid arguments (density, cell cap, one structure), the launch default.
+pub fn grid_options(g: &GridArgs) -> Result<BackendOptions> {
+    let mut o = structure_options(&g.structure)?;
+    (o.density, o.max_cells) = (g.density, g.max_cells);
+    Ok(o)
+}
+
 /// Backend options with the one structure (and its parameters) `s` names, everything else default.
 pub fn structure_options(s: &StructureArgs) -> Result<BackendOptions> {
     s.single()?;

@@ -2,7 +2,7 @@
 //! this prints its report, writes the image, and fails on a failed accuracy check.
 
 use super::args::{positive_runs, BuildArgs, RenderArgs, TraversalArgs};
-use super::output::{backend_options, json, load_scene, open_gpu};
+use super::output::{backend_options, grid_options, json, load_scene, open_gpu};
 use crate::measure::report::Header;
 use crate::render::{self, write_image, FrameOptions, FrameReport};
 use crate::scene::Camera;
@@ -27,7 +27,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         camera,
         backend: backend_options(&a.grid, &a.traversal)?,
         check_rays: a.check_rays,
-        path: a.path_options(),
+        path: a.path.options(a.size, a.spp),
     };
     let bar = indicatif::ProgressBar::new(a.spp as u64).with_message("samples");
     let (mut report, image) = render::render(&gpu, &scene, &opts, |s| bar.set_position(s as u64))?;
@@ -54,16 +54,7 @@ pub fn build(a: &BuildArgs) -> Result<()> {
         size: [1, 1],
         runs: a.runs,
         camera: None,
-        backend: {
-            let mut o = crate::backend::BackendOptions {
-                density: a.grid.density,
-                max_cells: a.grid.max_cells,
-                ..Default::default()
-            };
-            a.grid.structure.single()?;
-            a.grid.structure.apply(&mut o);
-            o
-        },
+        backend: grid_options(&a.grid)?,
         check_rays: 0,
         path: Default::default(),
     };

@@ -151,3 +151,33 @@ pub fn run(
         slope_spp,
     })
 }
+
+impl ConvergeResult {
+    /// The table and the fitted slopes, as `converge` prints them.
+    pub fn markdown(&self, device: &str) -> String {
+        let mut o = format!(
+            "{} at {}x{} against a reference of {} on {device}\n| spp | GPU ms | relative MSE |\n|---|---|---|\n",
+            self.scene, self.width, self.height, self.reference
+        );
+        for p in &self.points {
+            o += &format!("| {} | {:.3} | {:.3e} |\n", p.spp, p.gpu_ms, p.rel_mse);
+        }
+        o + &format!(
+            "slope of log relMSE: {:.3} against log GPU time, {:.3} against log samples (expected -1)\n",
+            self.slope_time, self.slope_spp
+        )
+    }
+
+    /// Relative MSE against GPU time, log-log, as a PNG.
+    pub fn plot(&self, path: &std::path::Path, device: &str) -> Result<()> {
+        let series = [super::plot::Series {
+            name: "relative MSE".into(),
+            points: self.points.iter().map(|p| (p.gpu_ms, p.rel_mse)).collect(),
+        }];
+        let title = format!(
+            "{}: relative MSE against GPU time, slope {:.2} ({device})",
+            self.scene, self.slope_time
+        );
+        super::plot::line_plot(path, &title, "GPU ms", "relative MSE", &series, true, true)
+    }
+}
