@@ -43,20 +43,26 @@ bool merges(vec3 f, uvec3 a, uvec3 b, uvec3 u, uint na, uint nb, uint nu) {
     return cell_cost(f, u, nu) <= split;
 }
 
-// Distinct ids in two sorted lists (at most MERGE_LIST_CAP iterations).
-uint union_len(MCell a, MCell b) {
+// Distinct ids in two sorted lists (at most MERGE_LIST_CAP iterations); with `write`, the sorted
+// union is also stored from `dst.v[at]`.
+uint union_of(MCell a, MCell b, bool write, U32s dst, uint at) {
     uint i = 0u, j = 0u, n = 0u;
     while (i < a.count || j < b.count) {
         uint x = i < a.count ? cell_ref(a, i) : 0xffffffffu;
         uint y = j < b.count ? cell_ref(b, j) : 0xffffffffu;
+        uint id;
         if (j == b.count || (i < a.count && x < y)) {
+            id = x;
             ++i;
         } else if (i == a.count || y < x) {
+            id = y;
             ++j;
         } else {
+            id = x;
             ++i;
             ++j;
         }
+        if (write) dst.v[at + n] = id;
         ++n;
     }
     return n;

@@ -32,28 +32,6 @@ layout(push_constant) uniform Push {
 #define cur MCells(pc.cur).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
 
-// Writes the sorted union of a's and b's triangles (nu of them) to the next arena from `at`.
-void write_union(MCell a, MCell b, uint at) {
-    U32s out_refs = U32s(pc.next_refs);
-    uint i = 0u, j = 0u, n = 0u;
-    while (i < a.count || j < b.count) {
-        uint x = i < a.count ? cell_ref(a, i) : 0xffffffffu;
-        uint y = j < b.count ? cell_ref(b, j) : 0xffffffffu;
-        if (j == b.count || (i < a.count && x < y)) {
-            out_refs.v[at + n] = x;
-            ++i;
-        } else if (i == a.count || y < x) {
-            out_refs.v[at + n] = y;
-            ++j;
-        } else {
-            out_refs.v[at + n] = x;
-            ++i;
-            ++j;
-        }
-        ++n;
-    }
-}
-
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (i >= pc.slots) return;
@@ -98,13 +76,13 @@ void main() {
             // Lists over the cap never merge: decided before the union is counted, so no
             // invocation walks two long lists for nothing.
             if (all(equal(blo, want_lo)) && all(equal(bhi, want_hi)) && a.count + b.count <= MERGE_LIST_CAP) {
-                uint nu = union_len(a, b);
+                uint nu = union_of(a, b, false, U32s(pc.next_refs), 0u);
                 vec3 f = area_factors(g, k.res);
                 if (merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu)) {
                     merged = true;
                     if (lower) {
                         uint at = atomicAdd(U32s(pc.counter).v[0], nu);
-                        write_union(a, b, at);
+                        union_of(a, b, true, U32s(pc.next_refs), at);
                         for (int e = 0; e < 3; ++e) c.box[e] = alo[e] | (bhi[e] << 16);
                         c.begin = at;
                         c.count = nu;

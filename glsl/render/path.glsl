@@ -94,16 +94,9 @@ float rand(uint pixel, uint dim) {
 }
 
 // --- scene
-vec3 vertex(uint i) {
-    RoF32s v = RoF32s(f.verts);
-    return vec3(v.v[3u * i], v.v[3u * i + 1u], v.v[3u * i + 2u]);
-}
-void triangle(uint t, out vec3 a, out vec3 b, out vec3 c) {
-    RoU32s ix = RoU32s(f.indices);
-    a = vertex(ix.v[3u * t]);
-    b = vertex(ix.v[3u * t + 1u]);
-    c = vertex(ix.v[3u * t + 2u]);
-}
+#define SCENE_VERTS f.verts
+#define SCENE_INDICES f.indices
+#include "scene.glsl"
 vec3 oct_decode(uint p) {
     vec2 e = vec2(float(int(p << 16) >> 16), float(int(p) >> 16)) / 32767.0;
     vec3 n = vec3(e, 1.0 - abs(e.x) - abs(e.y));

@@ -74,7 +74,7 @@ void main() {
         return;
     }
     vec3 a, b, c;
-    triangle(h.id, a, b, c);
+    load_triangle(h.id, a, b, c);
     vec3 ng = normalize(cross(b - a, c - a));
     vec3 pos = (1.0 - h.u - h.v) * a + h.u * b + h.v * c;
     vec3 ns = ng;
@@ -124,7 +124,7 @@ void main() {
         if (HAS_EMITTERS != 0u) {
             uint lt = pick_light(rand(p.pixel, 2u));
             vec3 la, lb, lc;
-            triangle(lt, la, lb, lc);
+            load_triangle(lt, la, lb, lc);
             float su = sqrt(rand(p.pixel, 3u)), sv = rand(p.pixel, 4u);
             vec3 q = (1.0 - su) * la + su * (1.0 - sv) * lb + su * sv * lc;
             vec3 to = q - off;

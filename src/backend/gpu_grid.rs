@@ -138,11 +138,6 @@ impl<'a> GpuGridBackend<'a> {
         Ok(())
     }
 
-    /// Fails if the validation layer reported anything.
-    pub fn finish_check(&self) -> Result<()> {
-        self.gpu.ctx.check_validation()
-    }
-
     pub fn structure(&self) -> Structure {
         self.structure
     }

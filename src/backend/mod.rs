@@ -207,7 +207,8 @@ pub enum Repeats {
 /// A tracer built over one scene.
 pub trait Backend {
     /// The name reports use: `gridray`, `gridray-cpu` (uniform grid), `gridray-two-level`,
-    /// `gridray-cpu-two-level`, `embree`, `embree-robust`, `khr-rt`.
+    /// `gridray-cpu-two-level`, `gridray-irregular`, `gridray-cpu-irregular`, `embree`,
+    /// `embree-robust`, `khr-rt`.
     fn label(&self) -> &'static str;
     /// The device it runs on, in words.
     fn device(&self) -> String;

@@ -289,29 +289,63 @@ fn is_zero(step: IVec3) -> BVec3 {
     BVec3::new(step.x == 0, step.y == 0, step.z == 0)
 }
 
-/// Mirror of `walk_leaves` in the shader: the leaf grid of top cell `c` over [t_in, t_out].
-#[allow(clippy::too_many_arguments)]
+/// A top cell's leaf block as the ray enters it: the block, the part of the ray inside it, its
+/// first leaf cell, and the leaf cell at the entry point.
+struct BlockEntry {
+    k: LeafBlock,
+    b: BlockSpan,
+    begin: u32,
+    lc: IVec3,
+}
+
+/// The top-level walk of a structure with leaf blocks (two-level and irregular), with `inner`
+/// walking the block of every non-empty top cell the ray visits; `inner` says whether the hit is
+/// final.
+fn trace_blocks(
+    g: &GridParams,
+    blocks: &[LeafBlock],
+    leaf_begin: &[u32],
+    r: &Ray,
+    q: Query,
+    mut inner: impl FnMut(&Entry, BlockEntry, &mut Hit) -> bool,
+) -> Hit {
+    let Some(e) = enter(g, r) else {
+        return Hit::NONE;
+    };
+    let mut h = Hit::NONE;
+    walk(g, &e, |c, t_in, t_exit| {
+        let cid = g.cell_id(c) as usize;
+        let k = blocks[cid];
+        let entered = if k.is_empty() {
+            None
+        } else {
+            enter_block(g, c, &k, &e, t_in, t_exit)
+        };
+        let found = entered.is_some_and(|b| {
+            let lc = b.leaf_at(&e, b.ta, b.first, b.last);
+            let begin = leaf_begin[cid];
+            inner(&e, BlockEntry { k, b, begin, lc }, &mut h)
+        });
+        found || if q.any_hit { h.is_hit() } else { h.t <= t_exit }
+    });
+    finish(h, &e)
+}
+
+/// Mirror of `walk_leaves` in the shader: the 3D-DDA through a top cell's leaf block.
 fn walk_leaves(
     scene: &Scene,
     grid: &TwoLevelGrid,
-    c: IVec3,
     e: &Entry,
     q: Query,
-    t_in: f32,
-    t_out: f32,
+    be: BlockEntry,
     h: &mut Hit,
 ) -> bool {
-    let g = &grid.params;
-    let cid = g.cell_id(c) as usize;
-    let k = grid.blocks[cid];
-    if k.is_empty() {
-        return false;
-    }
-    let Some(b) = enter_block(g, c, &k, e, t_in, t_out) else {
-        return false;
-    };
-    let begin = grid.leaf_begin[cid];
-    let mut lc = b.leaf_at(e, b.ta, b.first, b.last);
+    let BlockEntry {
+        k,
+        b,
+        begin,
+        mut lc,
+    } = be;
     let step = step_of(e.d);
     let up = IVec3::new(
         (step.x > 0) as i32,
@@ -339,29 +373,21 @@ fn walk_leaves(
     false
 }
 
-/// Mirror of `walk_cells` in the shader: the irregular cells of top cell `c` over [t_in, t_out].
-#[allow(clippy::too_many_arguments)]
+/// Mirror of `walk_cells` in the shader: cell to cell through a top cell's irregular cells.
 fn walk_cells(
     scene: &Scene,
     grid: &IrregularGrid,
-    c: IVec3,
     e: &Entry,
     q: Query,
-    t_in: f32,
-    t_out: f32,
+    be: BlockEntry,
     h: &mut Hit,
 ) -> bool {
-    let g = &grid.params;
-    let cid = g.cell_id(c) as usize;
-    let k = grid.blocks[cid];
-    if k.is_empty() {
-        return false;
-    }
-    let Some(b) = enter_block(g, c, &k, e, t_in, t_out) else {
-        return false;
-    };
-    let begin = grid.leaf_begin[cid];
-    let mut lc = b.leaf_at(e, b.ta, b.first, b.last);
+    let BlockEntry {
+        k,
+        b,
+        begin,
+        mut lc,
+    } = be;
     let step = step_of(e.d);
     for _ in 0..(k.dims.x + k.dims.y + k.dims.z + 2) {
         let id = grid.map[(begin + k.local_id(lc.as_uvec3())) as usize] as usize;
@@ -397,30 +423,26 @@ fn walk_cells(
 
 /// The irregular traversal: the top-level walk with a cell-to-cell walk in every non-empty cell.
 pub fn trace_cpu_irregular(scene: &Scene, grid: &IrregularGrid, r: &Ray, q: Query) -> Hit {
-    let g = &grid.params;
-    let Some(e) = enter(g, r) else {
-        return Hit::NONE;
-    };
-    let mut h = Hit::NONE;
-    walk(g, &e, |c, t_in, t_exit| {
-        walk_cells(scene, grid, c, &e, q, t_in, t_exit, &mut h)
-            || if q.any_hit { h.is_hit() } else { h.t <= t_exit }
-    });
-    finish(h, &e)
+    trace_blocks(
+        &grid.params,
+        &grid.blocks,
+        &grid.leaf_begin,
+        r,
+        q,
+        |e, be, h| walk_cells(scene, grid, e, q, be, h),
+    )
 }
 
 /// The two-level traversal: the top-level walk with a leaf-level walk in every non-empty cell.
 pub fn trace_cpu_two_level(scene: &Scene, grid: &TwoLevelGrid, r: &Ray, q: Query) -> Hit {
-    let g = &grid.params;
-    let Some(e) = enter(g, r) else {
-        return Hit::NONE;
-    };
-    let mut h = Hit::NONE;
-    walk(g, &e, |c, t_in, t_exit| {
-        walk_leaves(scene, grid, c, &e, q, t_in, t_exit, &mut h)
-            || if q.any_hit { h.is_hit() } else { h.t <= t_exit }
-    });
-    finish(h, &e)
+    trace_blocks(
+        &grid.params,
+        &grid.blocks,
+        &grid.leaf_begin,
+        r,
+        q,
+        |e, be, h| walk_leaves(scene, grid, e, q, be, h),
+    )
 }
 
 /// Any of gridray's CPU structures.

@@ -23,6 +23,17 @@ pub struct Gpu {
     pub tracer: Tracer,
 }
 
+/// Two-level build options at the given densities, the rest default.
+fn two_level_options(top_density: f32, leaf_density: f32) -> TwoLevelOptions {
+    TwoLevelOptions {
+        top: BuildOptions {
+            density: top_density,
+            ..Default::default()
+        },
+        leaf_density,
+    }
+}
+
 impl Gpu {
     pub fn build(&self, scene: &Scene) -> (GpuScene, GpuGrid) {
         let gs = GpuScene::upload(&self.ctx, scene).expect("upload");
@@ -45,13 +56,7 @@ impl Gpu {
         leaf_density: f32,
     ) -> (GpuScene, GpuTwoLevel) {
         let gs = GpuScene::upload(&self.ctx, scene).expect("upload");
-        let opts = TwoLevelOptions {
-            top: BuildOptions {
-                density: top_density,
-                ..Default::default()
-            },
-            leaf_density,
-        };
+        let opts = two_level_options(top_density, leaf_density);
         let (g, _) = self
             .kernels
             .build_two_level(&self.ctx, &gs, &opts)
@@ -68,13 +73,7 @@ impl Gpu {
         irr: IrregularOptions,
     ) -> (GpuScene, GpuIrregular, gridray::grid::BuildTimings) {
         let gs = GpuScene::upload(&self.ctx, scene).expect("upload");
-        let opts = TwoLevelOptions {
-            top: BuildOptions {
-                density: top_density,
-                ..Default::default()
-            },
-            leaf_density,
-        };
+        let opts = two_level_options(top_density, leaf_density);
         let (g, t) = self
             .kernels
             .build_irregular(&self.ctx, &gs, &opts, &irr)

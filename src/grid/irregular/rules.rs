@@ -71,15 +71,19 @@ pub fn merges(f: [f32; 3], a: UVec3, b: UVec3, union: UVec3, na: u32, nb: u32, n
     cost(f, union, nu) <= split
 }
 
-/// Number of distinct ids in two sorted lists.
-pub fn union_len(a: &[u32], b: &[u32]) -> u32 {
+/// Walks the sorted union of two sorted lists, calling `emit` with each distinct id in order;
+/// returns how many there are (the same steps as `union_of` in glsl/grid/irregular.glsl).
+fn walk_union(a: &[u32], b: &[u32], mut emit: impl FnMut(u32)) -> u32 {
     let (mut i, mut j, mut n) = (0, 0, 0u32);
     while i < a.len() || j < b.len() {
         if j == b.len() || (i < a.len() && a[i] < b[j]) {
+            emit(a[i]);
             i += 1;
         } else if i == a.len() || b[j] < a[i] {
+            emit(b[j]);
             j += 1;
         } else {
+            emit(a[i]);
             i += 1;
             j += 1;
         }
@@ -88,22 +92,14 @@ pub fn union_len(a: &[u32], b: &[u32]) -> u32 {
     n
 }
 
+/// Number of distinct ids in two sorted lists.
+pub fn union_len(a: &[u32], b: &[u32]) -> u32 {
+    walk_union(a, b, |_| {})
+}
+
 pub fn union(a: &[u32], b: &[u32]) -> Vec<u32> {
-    let (mut i, mut j) = (0, 0);
     let mut out = Vec::with_capacity(a.len() + b.len());
-    while i < a.len() || j < b.len() {
-        if j == b.len() || (i < a.len() && a[i] < b[j]) {
-            out.push(a[i]);
-            i += 1;
-        } else if i == a.len() || b[j] < a[i] {
-            out.push(b[j]);
-            j += 1;
-        } else {
-            out.push(a[i]);
-            i += 1;
-            j += 1;
-        }
-    }
+    walk_union(a, b, |x| out.push(x));
     out
 }
 

@@ -19,6 +19,7 @@ mod shading;
 pub use shading::{oct_encode, ShadingData};
 
 use crate::backend::gpu_grid::GpuGridBackend;
+use crate::backend::Backend as _;
 use crate::scene::{Camera, Scene};
 use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::{bail, Result};
@@ -326,7 +327,7 @@ pub fn render_path(
         add_times(&mut totals, &timer.times()?);
         progress(s + 1);
     }
-    backend.finish_check()?;
+    backend.finish()?;
     let accum: Vec<[f32; 4]> = ctx.read_pod(&q.accum)?;
     let inv = 1.0 / opts.spp as f32;
     let rgb = accum
