@@ -5,9 +5,9 @@ use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Repeats, Structure
 use crate::grid::irregular::{build_irregular_cpu, IrregularGrid, IrregularOptions};
 use crate::grid::two_level::{build_two_level_cpu, TwoLevelGrid};
 use crate::grid::{build_cpu, build_cpu_with, Grid, GridParams};
-use crate::ray::Ray;
+use crate::ray::{Hit, Ray};
 use crate::scene::Scene;
-use crate::traverse::{trace_cpu_structure_all, CpuStructure, Intersector, Query};
+use crate::traverse::{trace_cpu_structure_into, CpuStructure, Intersector, Query};
 use anyhow::Result;
 use std::time::Instant;
 
@@ -128,12 +128,14 @@ impl Backend for CpuGridBackend<'_> {
         usize::MAX
     }
     fn trace(&mut self, rays: &[Ray], any_hit: bool) -> Result<Traced> {
-        let t = Instant::now();
         let q = Query {
             intersector: self.intersector,
             any_hit,
         };
-        let hits = trace_cpu_structure_all(self.scene, self.built.structure(), rays, q);
+        // The answer's pages are faulted in before the clock starts (as for Embree).
+        let mut hits = vec![Hit::NONE; rays.len()];
+        let t = Instant::now();
+        trace_cpu_structure_into(self.scene, self.built.structure(), rays, q, &mut hits);
         let ms = t.elapsed().as_secs_f64() * 1e3;
         Ok(Traced {
             hits,

@@ -243,6 +243,9 @@ pub trait Backend {
 
     /// Any number of rays, in batches of at most `max_batch()`; times add up.
     fn trace_all(&mut self, rays: &[Ray], any_hit: bool) -> Result<Traced> {
+        if rays.len() <= self.max_batch() {
+            return self.trace(rays, any_hit);
+        }
         let mut out = Traced {
             hits: Vec::with_capacity(rays.len()),
             ms: 0.0,

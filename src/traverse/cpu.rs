@@ -466,7 +466,20 @@ pub fn trace_cpu_all(scene: &Scene, grid: &Grid, rays: &[Ray], q: Query) -> Vec<
 }
 
 pub fn trace_cpu_structure_all(scene: &Scene, s: CpuStructure, rays: &[Ray], q: Query) -> Vec<Hit> {
-    rays.par_iter()
-        .map(|r| trace_cpu_structure(scene, s, r, q))
-        .collect()
+    let mut hits = vec![Hit::NONE; rays.len()];
+    trace_cpu_structure_into(scene, s, rays, q, &mut hits);
+    hits
+}
+
+/// `trace_cpu_structure_all` into memory the caller provides (and may have timed apart).
+pub fn trace_cpu_structure_into(
+    scene: &Scene,
+    s: CpuStructure,
+    rays: &[Ray],
+    q: Query,
+    hits: &mut [Hit],
+) {
+    hits.par_iter_mut()
+        .zip(rays.par_iter())
+        .for_each(|(h, r)| *h = trace_cpu_structure(scene, s, r, q));
 }
