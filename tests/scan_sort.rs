@@ -3,11 +3,14 @@
 
 mod common;
 use common::*;
-use gridray::grid::sort_bits;
+use gridray::grid::{sort_bits, SortMethod};
 use rand::Rng;
 
-const SIZES: [usize; 14] = [
-    0, 1, 2, 255, 256, 257, 1023, 1024, 1025, 4097, 65535, 65537, 100_003, 1_048_577,
+// Around the split sort's tiles (workgroup size) and the ranked sort's (2,048 keys on lavapipe and
+// NVIDIA), and the scan's blocks.
+const SIZES: [usize; 18] = [
+    0, 1, 2, 255, 256, 257, 1023, 1024, 1025, 2047, 2048, 2049, 4097, 6143, 65535, 65537, 100_003,
+    1_048_577,
 ];
 
 fn cpu_scan(v: &[u32]) -> Vec<u32> {
@@ -107,7 +110,7 @@ fn sort_bit_counts() {
 fn sort_and_scan_past_one_dispatch_row() {
     let g = gpu();
     let max_x = g.ctx.info.max_workgroup_count[0] as usize;
-    let sorter = gridray::grid::Sorter::new(&g.ctx, 64).unwrap();
+    let sorter = gridray::grid::Sorter::with_digit_bits(&g.ctx, 64, 4).unwrap();
     let scanner = gridray::grid::Scanner::new(&g.ctx, 64).unwrap();
     let mut r = rng(12);
     let n = max_x * 64 + 70_001;
@@ -137,14 +140,21 @@ fn sort_and_scan_past_one_dispatch_row() {
     g.assert_clean();
 }
 
-/// Both digit widths sort alike (stable, every key width), at 64 and 256 invocations.
+/// Every sort method sorts alike (stable, every key width): the split sort with both digit widths
+/// at 64 and 256 invocations, and the ranked sort (which sizes its own workgroup).
 #[test]
-fn both_digit_widths() {
+fn every_sort_method() {
     let g = gpu();
     let mut r = rng(13);
+    assert_eq!(g.kernels.sorter.method, SortMethod::Ranked, "the default");
     for wg in [64, 256] {
-        for bits in [4, 8] {
-            let sorter = gridray::grid::Sorter::with_digit_bits(&g.ctx, wg, bits).unwrap();
+        for method in [
+            SortMethod::Split { digit_bits: 4 },
+            SortMethod::Split { digit_bits: 8 },
+            SortMethod::Ranked,
+        ] {
+            let sorter = gridray::grid::Sorter::with_method(&g.ctx, wg, method).unwrap();
+            assert_eq!(sorter.method, method);
             for (n, cells) in [
                 (1000usize, 3u64),
                 (100_003, 1 << 20),
@@ -161,7 +171,7 @@ fn both_digit_widths() {
                 assert_eq!(
                     (k, v),
                     (wk, wv),
-                    "{n} keys below {cells}, {bits}-bit digits, workgroup {wg}"
+                    "{n} keys below {cells}, {method:?}, workgroup {wg}"
                 );
             }
         }

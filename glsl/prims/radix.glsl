@@ -15,6 +15,7 @@ layout(push_constant) uniform Push {
     uint n;
     uint shift;
     uint num_blocks;
+    uint pass_bits; // key bits this pass sorts by (ranked sort only; at most RADIX_BITS)
 } pc;
 
 uint digit_of(uint key) {

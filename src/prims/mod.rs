@@ -6,4 +6,4 @@ mod scan;
 mod sort;
 
 pub use scan::{ScanScratch, Scanner};
-pub use sort::{sort_bits, SortScratch, Sorter, RADIX_BITS};
+pub use sort::{sort_bits, SortMethod, SortScratch, Sorter};

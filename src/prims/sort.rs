@@ -1,25 +1,47 @@
-//! GPU key-value LSD radix sort (stage 5): 4-bit digits (8 optional), one histogram, one scan and one stable
-//! scatter per digit, over only the key bits the cell count needs.
+//! GPU key-value LSD radix sort (stage 5), over only the key bits the cell count needs: one
+//! histogram, one scan and one stable scatter per digit. Two kernels sets do the scatter:
+//! - **ranked** (the default): 8-bit digits, tiles of about 2,048 keys; each subgroup ranks its keys
+//!   by digit with one ballot per digit bit, and one workgroup scan over per-(digit, subgroup) counts
+//!   places every key in its tile. Half the passes of 4-bit digits and few barriers per key.
+//! - **split**: 4- or 8-bit digits over tiles of one key per invocation, ordered by one-bit splits
+//!   (a workgroup scan per bit): the earlier sort, kept to compare against and for devices whose
+//!   shared memory cannot hold a ranked tile.
 
 use super::scan::{ScanScratch, Scanner};
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::{bail, Result};
 
-/// Default digit width. 8-bit digits halve the passes (and their dispatches and global traffic),
-/// but each pass does twice the one-bit splits in shared memory: on the H100 they were 3-10% slower
-/// on Conference and the Dragon and up to 25% faster on the small scenes (docs/results.md §10).
-pub const RADIX_BITS: u32 = 4;
+/// Which scatter the sort uses, and its digit width.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SortMethod {
+    /// Subgroup-ranked 8-bit digits.
+    Ranked,
+    /// One-bit splits per digit bit, with digits of 4 or 8 bits.
+    Split { digit_bits: u32 },
+}
 
-/// The digit width of this process's sorts: `GRIDRAY_SORT_DIGIT_BITS` (4 or 8) for experiments,
-/// else `RADIX_BITS`.
-pub fn digit_bits() -> u32 {
-    match std::env::var("GRIDRAY_SORT_DIGIT_BITS").as_deref() {
-        Ok("4") => 4,
-        Ok("8") => 8,
-        _ => RADIX_BITS,
+impl SortMethod {
+    /// This process's sort: `GRIDRAY_SORT` = `ranked`, `split4` or `split8` for experiments, else
+    /// ranked (docs/results.md §12 has the comparison).
+    pub fn from_env() -> SortMethod {
+        match std::env::var("GRIDRAY_SORT").as_deref() {
+            Ok("split4") => SortMethod::Split { digit_bits: 4 },
+            Ok("split8") => SortMethod::Split { digit_bits: 8 },
+            _ => SortMethod::Ranked,
+        }
+    }
+
+    pub fn name(self) -> String {
+        match self {
+            SortMethod::Ranked => "ranked 8-bit".into(),
+            SortMethod::Split { digit_bits } => format!("split {digit_bits}-bit"),
+        }
     }
 }
+
+/// Keys one ranked workgroup sorts (rounded to whole rounds of its invocations).
+const RANKED_TILE: u32 = 2048;
 
 /// Key bits needed to sort cell ids below `cells`.
 pub fn sort_bits(cells: u64) -> u32 {
@@ -30,7 +52,7 @@ pub fn sort_bits(cells: u64) -> u32 {
     }
 }
 
-/// Matches `Push` in glsl/prims/radix_hist.comp and radix_scatter.comp.
+/// Matches `Push` in glsl/prims/radix.glsl.
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct Push {
@@ -42,15 +64,16 @@ struct Push {
     keys: u32,
     shift: u32,
     blocks: u32,
-    _pad: u32,
+    pass_bits: u32,
 }
 
 pub struct Sorter {
     hist: Kernel,
     scatter: Kernel,
+    pub method: SortMethod,
     /// Key bits per pass.
     pub digit_bits: u32,
-    /// Keys per tile (the workgroup size).
+    /// Keys per tile (one workgroup's).
     pub tile: u32,
 }
 
@@ -68,41 +91,62 @@ impl SortScratch {
 }
 
 impl Sorter {
+    /// This process's sort method (`SortMethod::from_env`); split sorts use `workgroup`
+    /// invocations, the ranked sort sizes its own workgroup from the device's subgroups.
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Sorter> {
-        Self::with_digit_bits(ctx, workgroup, digit_bits())
+        Self::with_method(ctx, workgroup, SortMethod::from_env())
     }
 
-    /// A sorter of `digit_bits` (4 or 8) key bits per pass.
+    /// A split sorter of `digit_bits` (4 or 8) key bits per pass.
     pub fn with_digit_bits(ctx: &Context, workgroup: u32, digit_bits: u32) -> Result<Sorter> {
+        Self::with_method(ctx, workgroup, SortMethod::Split { digit_bits })
+    }
+
+    /// A sorter of the given method. The ranked sort falls back to the 4-bit split where the
+    /// device's shared memory cannot hold its tile.
+    pub fn with_method(ctx: &Context, workgroup: u32, method: SortMethod) -> Result<Sorter> {
+        match method {
+            SortMethod::Ranked => match ranked_shape(ctx) {
+                Some(shape) => Self::ranked(ctx, shape),
+                None => Self::split(ctx, workgroup, 4),
+            },
+            SortMethod::Split { digit_bits } => Self::split(ctx, workgroup, digit_bits),
+        }
+    }
+
+    fn split(ctx: &Context, workgroup: u32, digit_bits: u32) -> Result<Sorter> {
         if digit_bits != 4 && digit_bits != 8 {
             bail!("radix sort digits are 4 or 8 bits, not {digit_bits}");
         }
-        let hist = ctx.kernel(
-            &KernelDesc::new(
-                "radix_hist",
-                shaders::RADIX_HIST,
-                0,
-                size_of::<Push>() as u32,
-            )
-            .local(workgroup, 1)
-            .spec(3, digit_bits),
-        )?;
-        let scatter = ctx.kernel(
-            &KernelDesc::new(
-                "radix_scatter",
-                shaders::RADIX_SCATTER,
-                0,
-                size_of::<Push>() as u32,
-            )
-            .local(workgroup, 1)
-            .spec(3, digit_bits)
-            .full_subgroups(),
-        )?;
+        let desc = |name, spirv| {
+            KernelDesc::new(name, spirv, 0, size_of::<Push>() as u32)
+                .local(workgroup, 1)
+                .spec(3, digit_bits)
+        };
         Ok(Sorter {
-            hist,
-            scatter,
+            hist: ctx.kernel(&desc("radix_hist", shaders::RADIX_HIST))?,
+            scatter: ctx.kernel(&desc("radix_scatter", shaders::RADIX_SCATTER).full_subgroups())?,
+            method: SortMethod::Split { digit_bits },
             digit_bits,
             tile: workgroup,
+        })
+    }
+
+    fn ranked(ctx: &Context, shape: RankedShape) -> Result<Sorter> {
+        let desc = |name, spirv| {
+            KernelDesc::new(name, spirv, 0, size_of::<Push>() as u32)
+                .local(shape.workgroup, 1)
+                .spec(3, 8)
+                .spec(4, shape.items)
+                .spec(5, shape.max_subgroups)
+                .full_subgroups()
+        };
+        Ok(Sorter {
+            hist: ctx.kernel(&desc("radix_rank_hist", shaders::RADIX_RANK_HIST))?,
+            scatter: ctx.kernel(&desc("radix_rank_scatter", shaders::RADIX_RANK_SCATTER))?,
+            method: SortMethod::Ranked,
+            digit_bits: 8,
+            tile: shape.workgroup * shape.items,
         })
     }
 
@@ -155,12 +199,17 @@ impl Sorter {
                 keys: n,
                 shift: p * self.digit_bits,
                 blocks: scratch.blocks,
-                _pad: 0,
+                pass_bits: push_bits(bits, p, self.digit_bits),
             };
             let push = bytemuck::bytes_of(&push);
             rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
-            let entries = scratch.blocks << self.digit_bits;
+            // The split kernels write every digit's counts; the ranked ones only this pass's.
+            let digits_written = match self.method {
+                SortMethod::Ranked => push_bits(bits, p, self.digit_bits),
+                SortMethod::Split { .. } => self.digit_bits,
+            };
+            let entries = scratch.blocks << digits_written;
             scanner.record(rec, &scratch.hist, entries, &scratch.scan)?;
             rec.dispatch_linear(&self.scatter, &[], push, scratch.blocks)?;
             rec.barrier(&[ko, vo]);
@@ -190,4 +239,42 @@ impl Sorter {
         let (rk, rv) = if primary { (&k, &v) } else { (&k2, &v2) };
         Ok((ctx.read_pod(rk)?, ctx.read_pod(rv)?))
     }
+}
+
+/// Key bits pass `p` of a sort by `bits` bits in `digit_bits`-bit digits covers.
+fn push_bits(bits: u32, p: u32, digit_bits: u32) -> u32 {
+    digit_bits.min(bits - p * digit_bits)
+}
+
+/// The ranked kernels' workgroup: eight subgroups of the largest subgroup size, tiles of about
+/// `RANKED_TILE` keys.
+#[derive(Clone, Copy, Debug)]
+struct RankedShape {
+    workgroup: u32,
+    items: u32,
+    max_subgroups: u32,
+}
+
+/// The ranked sort's shape on this device, or None where it does not fit (shared memory, or a
+/// subgroup size that full subgroups cannot guarantee).
+fn ranked_shape(ctx: &Context) -> Option<RankedShape> {
+    let info = &ctx.info;
+    let (min_sg, max_sg) = (info.min_subgroup_size.max(1), info.max_subgroup_size.max(1));
+    // Varying subgroup sizes need the full-subgroups guarantee to keep the ranking's lanes whole.
+    if min_sg != max_sg && !info.subgroup_size_control {
+        return None;
+    }
+    let workgroup = (8 * max_sg).min(info.max_workgroup_invocations).min(1024);
+    if workgroup % max_sg != 0 || 256 % max_sg != 0 {
+        return None;
+    }
+    let items = (RANKED_TILE / workgroup).max(1);
+    let max_subgroups = workgroup / min_sg;
+    // Tile keys and values, the run counts, and the workgroup scan's partials (MAX_SUBGROUPS).
+    let shared = 8 * workgroup * items + 4 * 256 * max_subgroups + 4 * 256;
+    (shared <= info.max_shared_memory).then_some(RankedShape {
+        workgroup,
+        items,
+        max_subgroups,
+    })
 }
