@@ -3,12 +3,12 @@
 # by the time limit still returns what it finished):
 #   structures  bench --peers with every gridray structure beside the driver's pipeline and Embree
 #               (current binary), on every scene under SCENES
-#   builds      build of every structure with 4-bit and 8-bit radix digits, alternating
+#   builds      build of every structure with each sort of SORTS (default: split4 ranked), alternating
 #   sweep       the two-level grid's top and leaf densities on Conference (table, JSON, plot)
 #   render      the path tracer at 1024x1024, 16 samples, every scene (JSON with per-pass timings,
 #               EXR and PNG)
-#   compare     bench --peers with the current binary and the binary before the architecture
-#               change (c522c1b), alternating, current first
+#   compare     bench --peers with the binaries of BINS (default: the current one and the one
+#               before the architecture change, c522c1b), alternating, in that order
 set -u
 out=$1 s=$2 step=$3
 shift 3
@@ -23,10 +23,10 @@ for sc in ${SCENES:-$scenes}; do
         scripts/compare-peers.sh "$out/$step" ".dev/gridray-cur" "$sc" | tee -a "$out/$step/times.txt" ;;
     builds)
       n=$(basename "$sc" | cut -d. -f1 | tr : -)
-      for bits in ${BITS:-4 8}; do for st in ${STRUCTURES:-uniform two-level irregular}; do
-        GRIDRAY_SORT_DIGIT_BITS=$bits timeout 60 .dev/gridray-cur build "$sc" --structure $st --runs 10 \
-          --json "$out/$step/$n-$st-r$bits.json" > "$out/$step/$n-$st-r$bits.txt" 2>&1
-        echo "$n $st r$bits rc=$?" | tee -a "$out/$step/times.txt"
+      for sort in ${SORTS:-split4 ranked}; do for st in ${STRUCTURES:-uniform two-level irregular}; do
+        GRIDRAY_SORT=$sort timeout 60 .dev/gridray-cur build "$sc" --structure $st --runs 10 \
+          --json "$out/$step/$n-$st-$sort.json" > "$out/$step/$n-$st-$sort.txt" 2>&1
+        echo "$n $st $sort rc=$? $(grep 'build total' "$out/$step/$n-$st-$sort.txt")" | tee -a "$out/$step/times.txt"
       done; done ;;
     sweep)
       [ "$sc" = "$s/conference/conference.obj.gz" ] || continue
@@ -41,7 +41,7 @@ for sc in ${SCENES:-$scenes}; do
       echo "$n render rc=$?" | tee -a "$out/$step/times.txt" ;;
     compare)
       CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \
-        scripts/compare-peers.sh "$out/$step" ".dev/gridray-cur .dev/gridray-base" "$sc" | tee -a "$out/$step/times.txt" ;;
+        scripts/compare-peers.sh "$out/$step" "${BINS:-.dev/gridray-cur .dev/gridray-base}" "$sc" | tee -a "$out/$step/times.txt" ;;
   esac
   pack
 done

@@ -213,6 +213,7 @@ impl From<crate::grid::BuildTimings> for BuildReport {
             stages: t.stages,
             host_ms: t.host_ms,
             scratch_bytes: t.scratch_bytes,
+            host: t.host,
         }
     }
 }

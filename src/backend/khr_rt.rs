@@ -72,6 +72,7 @@ fn report(rt: &RtScene, t0: Instant) -> BuildReport {
         stages: Vec::new(),
         host_ms: t0.elapsed().as_secs_f64() * 1e3,
         scratch_bytes: 0,
+        host: Default::default(),
     }
 }
 

@@ -19,7 +19,7 @@ use crate::grid::{BuildKernels, GridParams, DEFAULT_MAX_CELLS};
 use crate::ray::{Hit, Ray};
 use crate::scene::Scene;
 use crate::traverse::{Intersector, TraceMode, TraceOptions};
-use crate::vk::{Context, ContextOptions, PassTime};
+use crate::vk::{Context, ContextOptions, HostStats, PassTime};
 use anyhow::Result;
 use serde::Serialize;
 
@@ -168,6 +168,8 @@ pub struct BuildReport {
     pub host_ms: f64,
     /// Peak temporary bytes during the build, where known.
     pub scratch_bytes: u64,
+    /// Of `host_ms`, for gridray's GPU builds: creating buffers, and waiting on submissions.
+    pub host: HostStats,
 }
 
 impl BuildReport {
@@ -179,6 +181,7 @@ impl BuildReport {
             stages: Vec::new(),
             host_ms: ms,
             scratch_bytes: 0,
+            host: HostStats::default(),
         }
     }
 }

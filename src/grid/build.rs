@@ -10,7 +10,7 @@ use super::stages::{Bounds, CellRanges, Count, Pairs, WritePairs};
 use crate::error::Error;
 use crate::prims::{sort_bits, Scanner, Sorter};
 use crate::scene::Scene;
-use crate::vk::{Buffer, Context, MemoryKind, PassTime, PassTimer, Recorder};
+use crate::vk::{Buffer, Context, HostStats, MemoryKind, PassTime, PassTimer, Recorder};
 use anyhow::{bail, Result};
 use serde::Serialize;
 use std::time::Instant;
@@ -109,18 +109,41 @@ pub struct BuildTimings {
     pub stages: Vec<PassTime>,
     /// Sum of the stages (GPU time; excludes the host round trip between submissions).
     pub gpu_total_ms: f64,
-    /// Host wall time of the whole build, allocation and the mid-build readback included.
+    /// Host wall time of the whole build, allocation and the mid-build readbacks included.
     pub host_ms: f64,
+    /// Of `host_ms`: creating buffers, and waiting on the build's submissions (GPU time included).
+    pub host: HostStats,
     /// Peak bytes of temporary buffers during the build.
     pub scratch_bytes: u64,
 }
 
+/// When a build started, on the host clock and in the context's host counters.
+pub(crate) struct BuildStart {
+    at: Instant,
+    stats: HostStats,
+}
+
+impl BuildStart {
+    pub fn now(ctx: &Context) -> BuildStart {
+        BuildStart {
+            at: Instant::now(),
+            stats: ctx.host_stats(),
+        }
+    }
+}
+
 impl BuildTimings {
-    pub fn new(stages: Vec<PassTime>, start: Instant, scratch_bytes: u64) -> Self {
+    pub(crate) fn new(
+        stages: Vec<PassTime>,
+        start: BuildStart,
+        scratch_bytes: u64,
+        ctx: &Context,
+    ) -> Self {
         BuildTimings {
             gpu_total_ms: stages.iter().map(|s| s.ms).sum(),
             stages,
-            host_ms: start.elapsed().as_secs_f64() * 1e3,
+            host_ms: start.at.elapsed().as_secs_f64() * 1e3,
+            host: ctx.host_stats().since(start.stats),
             scratch_bytes,
         }
     }
@@ -161,7 +184,7 @@ impl BuildKernels {
         scene: &GpuScene,
         opts: &BuildOptions,
     ) -> Result<(GpuGrid, BuildTimings)> {
-        let start = Instant::now();
+        let start = BuildStart::now(ctx);
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32)?;
         let top = self.record_uniform(ctx, scene, opts, &mut passes, &STAGE_NAMES, 0)?;
         let TopLevel {
@@ -183,7 +206,7 @@ impl BuildKernels {
             cells,
             refs,
         };
-        Ok((grid, BuildTimings::new(stages, start, scratch_bytes)))
+        Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
     }
 
     /// Records the six stages of a uniform grid under the pass names `names`, with `extra_params`

@@ -4,7 +4,9 @@
 
 use super::judge::{Accuracy, Reference};
 use super::raysets::RaySet;
-use super::stats::{after_warmup, median, mrays_per_s, stage_stats, total_stat, StageStat, Stat};
+use super::stats::{
+    after_warmup, host_stats, median, mrays_per_s, stage_stats, total_stat, StageStat, Stat,
+};
 use crate::backend::{Backend, Clock, Repeats};
 use crate::ray::Hit;
 use crate::scene::Scene;
@@ -40,6 +42,10 @@ pub struct BackendResult {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub stages: Vec<StageStat>,
     pub build_host_ms: Option<f64>,
+    /// Of the build's host wall time: creating buffers, and waiting on submissions (gridray's
+    /// GPU builds).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub build_host: Option<crate::vk::HostStats>,
     pub build_scratch_bytes: Option<u64>,
     /// The driver's `PREFER_FAST_BUILD` build, timed but not traced.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -58,6 +64,7 @@ impl BackendResult {
             build: None,
             stages: Vec::new(),
             build_host_ms: None,
+            build_host: None,
             build_scratch_bytes: None,
             fast_build: None,
             memory_bytes: None,
@@ -183,6 +190,7 @@ pub fn measure(
         build: Some(total_stat(&builds)),
         stages: stage_stats(&builds),
         build_host_ms: Some(median(builds.iter().map(|r| r.host_ms).collect())),
+        build_host: (!b.build_report().stages.is_empty()).then(|| host_stats(&builds)),
         build_scratch_bytes: builds.iter().map(|r| r.scratch_bytes).max(),
         fast_build: (!fast.is_empty()).then(|| Stat::of(&fast)),
         memory_bytes: b.memory_bytes(),

@@ -84,3 +84,13 @@ pub fn mrays_per_s(rays: usize, ms: f64) -> f64 {
         0.0
     }
 }
+
+/// The median of each host-time part over `builds` (and the submissions of the first).
+pub fn host_stats(builds: &[BuildReport]) -> crate::vk::HostStats {
+    crate::vk::HostStats {
+        alloc_ms: median(builds.iter().map(|r| r.host.alloc_ms).collect()),
+        wait_ms: median(builds.iter().map(|r| r.host.wait_ms).collect()),
+        submissions: builds.first().map_or(0, |r| r.host.submissions),
+        timer_ms: median(builds.iter().map(|r| r.host.timer_ms).collect()),
+    }
+}

@@ -5,7 +5,7 @@
 use crate::backend::gpu_grid::{Built, GpuGridBackend};
 use crate::backend::{Backend, BackendOptions, BuildReport, Gpu, Structure};
 use crate::grid::GridStats;
-use crate::measure::stats::{median, stage_stats, total_stat, StageStat, Stat};
+use crate::measure::stats::{host_stats, median, stage_stats, total_stat, StageStat, Stat};
 use crate::measure::{sample_accuracy, Accuracy};
 use crate::scene::{cameras, Camera, Scene};
 use crate::traverse::raygen::camera_rays;
@@ -77,6 +77,8 @@ pub struct FrameReport {
     pub build_stages: Vec<StageStat>,
     pub build: Stat,
     pub build_host_ms: f64,
+    /// Of the host wall time: creating buffers, and waiting on the build's submissions.
+    pub build_host: crate::vk::HostStats,
     pub stats: Option<GridStats>,
     pub trace: Option<TraceReport>,
     /// The path tracer's passes, rays and buffers.
@@ -140,6 +142,7 @@ fn report(
         build_stages: stage_stats(builds),
         build: total_stat(builds),
         build_host_ms: median(builds.iter().map(|r| r.host_ms).collect()),
+        build_host: host_stats(builds),
         stats: None,
         trace: None,
         render: None,
@@ -272,6 +275,7 @@ mod tests {
             build_stages: Vec::new(),
             build: Stat::default(),
             build_host_ms: 0.0,
+            build_host: Default::default(),
             stats: None,
             render: None,
             trace: None,

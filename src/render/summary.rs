@@ -100,10 +100,11 @@ impl FrameReport {
             }
         }
         let (m, host) = (self.build.median_ms, self.build_host_ms);
+        let h = &self.build_host;
         let _ = writeln!(
             o,
-            "  {:<16} {m:>10.4}   (host wall {host:.3} ms)",
-            "build total"
+            "  {:<16} {m:>10.4}   (host wall {host:.3} ms: {:.3} waiting on {} submissions, {:.3} on buffers, {:.3} on timestamps)",
+            "build total", h.wait_ms, h.submissions, h.alloc_ms, h.timer_ms
         );
     }
 

@@ -28,6 +28,7 @@ pub struct Buffer {
 
 impl Drop for Buffer {
     fn drop(&mut self) {
+        let started = std::time::Instant::now();
         // SAFETY: the buffer was created on this device and its owner guarantees no submission using it is still running (every submission is waited for).
         unsafe { self.shared.device.destroy_buffer(self.raw, None) };
         if let Some(a) = self.alloc.take() {
@@ -35,6 +36,7 @@ impl Drop for Buffer {
                 let _ = alloc.free(a);
             }
         }
+        super::context::HostCounters::add(&self.shared.host.alloc_ns, started);
     }
 }
 
@@ -82,6 +84,19 @@ impl Context {
     /// also be read by acceleration-structure builds through its device address, so the scene's
     /// vertex and index buffers serve the grid and the driver's structures alike.
     pub(super) fn buffer_with(
+        &self,
+        name: &str,
+        size: u64,
+        kind: MemoryKind,
+        extra: vk::BufferUsageFlags,
+    ) -> Result<Buffer> {
+        let started = std::time::Instant::now();
+        let made = self.create_buffer(name, size, kind, extra);
+        super::context::HostCounters::add(&self.shared.host.alloc_ns, started);
+        made
+    }
+
+    fn create_buffer(
         &self,
         name: &str,
         size: u64,

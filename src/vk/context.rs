@@ -51,6 +51,49 @@ pub(crate) struct Shared {
     pub(crate) labels: Option<ash::ext::debug_utils::Device>,
     messenger: Option<Messenger>,
     pub(crate) log: Box<MessageLog>,
+    /// Host time spent creating buffers and waiting on submissions (see `HostStats`).
+    pub(crate) host: HostCounters,
+}
+
+/// Running totals of host time the context spends on behalf of its callers, in nanoseconds.
+#[derive(Default)]
+pub(crate) struct HostCounters {
+    pub(crate) alloc_ns: std::sync::atomic::AtomicU64,
+    pub(crate) wait_ns: std::sync::atomic::AtomicU64,
+    pub(crate) submits: std::sync::atomic::AtomicU64,
+    pub(crate) timer_ns: std::sync::atomic::AtomicU64,
+}
+
+impl HostCounters {
+    pub(crate) fn add(counter: &std::sync::atomic::AtomicU64, since: std::time::Instant) {
+        counter.fetch_add(
+            since.elapsed().as_nanos() as u64,
+            std::sync::atomic::Ordering::Relaxed,
+        );
+    }
+}
+
+/// Where a job's host wall time went, as running totals (subtract two snapshots for one job):
+/// creating and freeing buffers (memory allocation and binding included), waiting for submissions
+/// to finish (GPU execution included), and creating timestamp pools and reading them. The rest is
+/// command recording and the caller's own work.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct HostStats {
+    pub alloc_ms: f64,
+    pub wait_ms: f64,
+    pub submissions: u64,
+    pub timer_ms: f64,
+}
+
+impl HostStats {
+    pub fn since(self, earlier: HostStats) -> HostStats {
+        HostStats {
+            alloc_ms: self.alloc_ms - earlier.alloc_ms,
+            wait_ms: self.wait_ms - earlier.wait_ms,
+            submissions: self.submissions - earlier.submissions,
+            timer_ms: self.timer_ms - earlier.timer_ms,
+        }
+    }
 }
 
 impl Drop for Shared {
@@ -78,6 +121,18 @@ pub struct Context {
 }
 
 impl Context {
+    /// Host time spent so far creating buffers and waiting on submissions.
+    pub fn host_stats(&self) -> HostStats {
+        use std::sync::atomic::Ordering::Relaxed;
+        let h = &self.shared.host;
+        HostStats {
+            alloc_ms: h.alloc_ns.load(Relaxed) as f64 * 1e-6,
+            wait_ms: h.wait_ns.load(Relaxed) as f64 * 1e-6,
+            submissions: h.submits.load(Relaxed),
+            timer_ms: h.timer_ns.load(Relaxed) as f64 * 1e-6,
+        }
+    }
+
     pub fn new(opts: &ContextOptions) -> Result<Context> {
         let entry = load_entry()?;
         let log = Box::<MessageLog>::default();
@@ -153,6 +208,7 @@ impl Context {
             labels,
             messenger,
             log,
+            host: HostCounters::default(),
         });
         Ok(Context {
             shared,

@@ -19,7 +19,7 @@ mod rt;
 mod timer;
 
 pub use buffer::{Buffer, MemoryKind};
-pub use context::{Context, ContextOptions};
+pub use context::{Context, ContextOptions, HostStats};
 pub use device_info::{DeviceInfo, DeviceKind};
 pub use kernel::{Kernel, KernelDesc};
 pub use physical::list_devices;

@@ -378,6 +378,7 @@ impl Recorder<'_> {
             .context("vkCreateFence")?;
         let cbs = [self.cb];
         let submit = vk::SubmitInfo::default().command_buffers(&cbs);
+        let started = std::time::Instant::now();
         // SAFETY: the command buffer is executable and the queue is used from this thread only.
         let result = unsafe { dev.queue_submit(shared.queue, &[submit], fence) }
             .context("vkQueueSubmit")
@@ -386,6 +387,11 @@ impl Recorder<'_> {
                 unsafe { dev.wait_for_fences(&[fence], true, u64::MAX) }
                     .context("waiting for the GPU (device lost?)")
             });
+        super::context::HostCounters::add(&shared.host.wait_ns, started);
+        shared
+            .host
+            .submits
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         // SAFETY: the fence is signalled or the wait failed; the command buffer is freed only once it has completed.
         unsafe {
             dev.destroy_fence(fence, None);

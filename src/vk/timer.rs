@@ -24,6 +24,13 @@ impl Drop for Timer {
 
 impl Context {
     pub fn timer(&self, count: u32) -> Result<Timer> {
+        let started = std::time::Instant::now();
+        let made = self.create_timer(count);
+        super::context::HostCounters::add(&self.shared.host.timer_ns, started);
+        made
+    }
+
+    fn create_timer(&self, count: u32) -> Result<Timer> {
         // SAFETY: a valid create info on a live device.
         let pool = unsafe {
             self.shared.device.create_query_pool(
@@ -75,7 +82,10 @@ impl Timer {
         if n == 0 {
             return Ok(Vec::new());
         }
-        let t = self.ticks(n)?;
+        let started = std::time::Instant::now();
+        let t = self.ticks(n);
+        super::context::HostCounters::add(&self.shared.host.timer_ns, started);
+        let t = t?;
         Ok(pairs
             .iter()
             .map(|&(a, b)| {

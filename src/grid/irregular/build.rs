@@ -9,6 +9,7 @@
 
 use super::rules::rounds;
 use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
+use crate::grid::build::BuildStart;
 use crate::grid::stages::{
     CellsInit, CompactRefs, Expand, LiveCounts, Merge, MergeState, Numbering,
 };
@@ -18,7 +19,6 @@ use crate::grid::{BuildKernels, BuildTimings, GpuScene, GridParams};
 use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::Result;
 use glam::UVec3;
-use std::time::Instant;
 
 /// The irregular build's own stages in order, after the two-level build's.
 pub const STAGE_NAMES: [&str; 7] = [
@@ -128,7 +128,7 @@ impl BuildKernels {
         opts: &TwoLevelOptions,
         irr: &IrregularOptions,
     ) -> Result<(GpuIrregular, BuildTimings)> {
-        let start = Instant::now();
+        let start = BuildStart::now(ctx);
         let (two, two_timings) = self.build_two_level(ctx, scene, opts)?;
         let GpuTwoLevel {
             params,
@@ -250,6 +250,6 @@ impl BuildKernels {
             leaf_refs: refs0.size / 4,
             top_refs,
         };
-        Ok((grid, BuildTimings::new(stages, start, scratch)))
+        Ok((grid, BuildTimings::new(stages, start, scratch, ctx)))
     }
 }

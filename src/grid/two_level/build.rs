@@ -11,6 +11,7 @@
 
 use super::{Level2, PARAMS_BYTES};
 use crate::error::Error;
+use crate::grid::build::BuildStart;
 use crate::grid::stages::{
     CellRanges, Choice, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs, WritePairs,
 };
@@ -18,7 +19,6 @@ use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams
 use crate::prims::sort_bits;
 use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::{bail, Result};
-use std::time::Instant;
 
 /// The two-level build's stages in order, defined once.
 pub const STAGE_NAMES: [&str; 17] = [
@@ -167,7 +167,7 @@ impl BuildKernels {
         scene: &GpuScene,
         opts: &TwoLevelOptions,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
-        let start = Instant::now();
+        let start = BuildStart::now(ctx);
         if !(opts.leaf_density.is_finite() && opts.leaf_density > 0.0) {
             bail!(
                 "leaf density must be a positive number, got {}",
@@ -324,6 +324,6 @@ impl BuildKernels {
             refs,
             top_refs: top_refs.count as u64,
         };
-        Ok((grid, BuildTimings::new(stages, start, scratch_bytes)))
+        Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
     }
 }
