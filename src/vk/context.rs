@@ -53,6 +53,10 @@ pub(crate) struct Shared {
     pub(crate) log: Box<MessageLog>,
     /// Host time spent creating buffers and waiting on submissions (see `HostStats`).
     pub(crate) host: HostCounters,
+    /// The fence every submission signals, made once and reset after each wait: creating and
+    /// destroying one per submission cost 0.7 ms of host time on the H100's driver, three times
+    /// the uniform grid's whole GPU build.
+    pub(crate) fence: Mutex<Option<vk::Fence>>,
 }
 
 /// Running totals of host time the context spends on behalf of its callers, in nanoseconds.
@@ -102,6 +106,9 @@ impl Drop for Shared {
         // so after the idle wait nothing uses the device; objects go in reverse creation order.
         unsafe {
             let _ = self.device.device_wait_idle();
+            if let Some(f) = self.fence.get_mut().ok().and_then(|f| f.take()) {
+                self.device.destroy_fence(f, None);
+            }
             ManuallyDrop::drop(&mut self.allocator);
             self.device.destroy_command_pool(self.cmd_pool, None);
             self.device.destroy_device(None);
@@ -209,6 +216,7 @@ impl Context {
             messenger,
             log,
             host: HostCounters::default(),
+            fence: Mutex::new(None),
         });
         Ok(Context {
             shared,

@@ -373,9 +373,18 @@ impl Recorder<'_> {
         let shared = &self.ctx.shared;
         // SAFETY: recording state; ends it once.
         unsafe { dev.end_command_buffer(self.cb) }.context("vkEndCommandBuffer")?;
-        // SAFETY: a plain fence on a live device.
-        let fence = unsafe { dev.create_fence(&vk::FenceCreateInfo::default(), None) }
-            .context("vkCreateFence")?;
+        let mut slot = shared
+            .fence
+            .lock()
+            .map_err(|_| anyhow::anyhow!("submission fence lock poisoned"))?;
+        let fence = match *slot {
+            Some(f) => f,
+            // SAFETY: a plain fence on a live device.
+            None => *slot.insert(
+                unsafe { dev.create_fence(&vk::FenceCreateInfo::default(), None) }
+                    .context("vkCreateFence")?,
+            ),
+        };
         let cbs = [self.cb];
         let submit = vk::SubmitInfo::default().command_buffers(&cbs);
         let started = std::time::Instant::now();
@@ -392,13 +401,17 @@ impl Recorder<'_> {
             .host
             .submits
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        // SAFETY: the fence is signalled or the wait failed; the command buffer is freed only once it has completed.
-        unsafe {
-            dev.destroy_fence(fence, None);
-            if result.is_ok() {
-                dev.free_command_buffers(shared.cmd_pool, &cbs);
-            }
+        // SAFETY: on success the fence is signalled and nothing waits on it, so it can be reset
+        // for the next submission, and the command buffer has completed, so it can be freed.
+        let result = result.and_then(|_| unsafe {
+            dev.free_command_buffers(shared.cmd_pool, &cbs);
+            dev.reset_fences(&[fence]).context("vkResetFences")
+        });
+        if result.is_err() {
+            // The fence may never signal (device lost): the next submission makes a new one.
+            *slot = None;
         }
+        drop(slot);
         // On failure the command buffer may still be in use; leak it (and what it uses) rather than
         // free it in flight.
         if result.is_err() {
