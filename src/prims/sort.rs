@@ -40,8 +40,19 @@ impl SortMethod {
     }
 }
 
-/// Keys one ranked workgroup sorts (rounded to whole rounds of its invocations).
+/// Keys one ranked workgroup sorts (rounded to whole rounds of its invocations); halved until the
+/// tile fits the device's shared memory.
 const RANKED_TILE: u32 = 2048;
+
+/// The ranked tile of this process: `GRIDRAY_SORT_TILE` (a power of two from 256 to 8192) for
+/// experiments, else `RANKED_TILE`.
+fn ranked_tile() -> u32 {
+    std::env::var("GRIDRAY_SORT_TILE")
+        .ok()
+        .and_then(|v| v.parse::<u32>().ok())
+        .filter(|t| t.is_power_of_two() && (256..=8192).contains(t))
+        .unwrap_or(RANKED_TILE)
+}
 
 /// Key bits needed to sort cell ids below `cells`.
 pub fn sort_bits(cells: u64) -> u32 {
@@ -247,7 +258,7 @@ fn push_bits(bits: u32, p: u32, digit_bits: u32) -> u32 {
 }
 
 /// The ranked kernels' workgroup: eight subgroups of the largest subgroup size, tiles of about
-/// `RANKED_TILE` keys.
+/// `ranked_tile()` keys, fewer where shared memory is short.
 #[derive(Clone, Copy, Debug)]
 struct RankedShape {
     workgroup: u32,
@@ -268,11 +279,14 @@ fn ranked_shape(ctx: &Context) -> Option<RankedShape> {
     if workgroup % max_sg != 0 || 256 % max_sg != 0 {
         return None;
     }
-    let items = (RANKED_TILE / workgroup).max(1);
     let max_subgroups = workgroup / min_sg;
     // Tile keys and values, the run counts, and the workgroup scan's partials (MAX_SUBGROUPS).
-    let shared = 8 * workgroup * items + 4 * 256 * max_subgroups + 4 * 256;
-    (shared <= info.max_shared_memory).then_some(RankedShape {
+    let shared = |items: u32| 8 * workgroup * items + 4 * 256 * max_subgroups + 4 * 256;
+    let mut items = (ranked_tile() / workgroup).max(1);
+    while items > 1 && shared(items) > info.max_shared_memory {
+        items /= 2;
+    }
+    (shared(items) <= info.max_shared_memory).then_some(RankedShape {
         workgroup,
         items,
         max_subgroups,
