@@ -94,6 +94,22 @@ LeafBlock coarse_block(GridParams g, uint n, float density, vec3 umin, vec3 umax
     return k;
 }
 
+// The probe's ladder of candidate blocks: step 0 is the fine block, step j halves its resolution j
+// times (R >> j leaf cells along the longest side) over the same content. The insertion pad is a
+// fixed distance (leaf_pad), so on a small object far from the scene's largest coordinates it can
+// span most of a fine leaf and multiply the candidate pairs; a coarser step then keeps the leaves
+// on the object instead of falling back to the cube rule over the whole cell, whose leaves can be
+// larger than the object (the teapot in a stadium: 14,626 triangles in one leaf cell).
+#define LADDER 4u
+uint longest(uvec3 r) { return max(r.x, max(r.y, r.z)); }
+LeafBlock ladder_block(GridParams g, LeafBlock fine, uint j, vec3 umin, vec3 umax) {
+    if (j == 0u || fine.res.x == 0u) return fine;
+    LeafBlock k;
+    k.res = axis_resolution(g.cell.xyz, max(longest(fine.res) >> j, 1u));
+    block_of(k.res, umin, umax, k.lmin, k.dims);
+    return k;
+}
+
 // Whether the fine block is kept: its candidate pairs (every reference's leaf range in it) are at
 // most CANDIDATE_FACTOR times max(density * n, n). Triangles much larger than the fine leaves (many
 // overlapping big triangles in a small region) would multiply the references; then the coarse block
@@ -218,5 +234,27 @@ LeafBlock load_block(uvec2 addr, uint cell) {
     uint o = 8u * cell;
     return unpack_block(uvec4(b.v[o], b.v[o + 1u], b.v[o + 2u], b.v[o + 3u]),
                         uvec4(b.v[o + 4u], b.v[o + 5u], b.v[o + 6u], b.v[o + 7u]));
+}
+
+// Top cell c's block as its 8 words in the blocks array at `dst`.
+void store_block(uvec2 dst, uint c, LeafBlock k) {
+    U32s words = U32s(dst);
+    uvec4 w0 = block_word0(k);
+    uvec4 w1 = block_word1(k);
+    for (uint j = 0u; j < 4u; ++j) {
+        words.v[8u * c + j] = w0[j];
+        words.v[8u * c + 4u + j] = w1[j];
+    }
+}
+
+// The extent of top cell c's content in cell units, from the leaf-bounds stage's order-preserving
+// minima and maxima (3 words per cell at `lo` and `hi`).
+void load_extent(uvec2 lo, uvec2 hi, uint c, out vec3 umin, out vec3 umax) {
+    RoU32s l = RoU32s(lo);
+    RoU32s h = RoU32s(hi);
+    for (uint a = 0u; a < 3u; ++a) {
+        umin[a] = ordered_to_float(l.v[3u * c + a]);
+        umax[a] = ordered_to_float(h.v[3u * c + a]);
+    }
 }
 #endif

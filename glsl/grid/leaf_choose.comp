@@ -1,7 +1,8 @@
 #version 460
-// Two-level stage 4: each top cell keeps its fine leaf block unless its candidate pairs (counted by
-// the probe pass) exceed the limit of grid/leaf.glsl's keep_fine, in which case the coarse block
-// replaces it; then its number of leaf cells (scanned afterwards into each top cell's first leaf
+// Two-level stage 4: each top cell takes the finest step of its ladder (grid/leaf.glsl) whose
+// candidate pairs (counted by the probe pass) are within the limit of keep_fine and whose
+// resolution is not below the coarse block's; failing that, the coarse block. Then its number of
+// leaf cells (scanned afterwards into each top cell's first leaf
 // cell). The total is accumulated exactly in 64 bits, so the host can size the leaf cells and
 // refuse an overflowing build.
 #include "common.glsl"
@@ -12,16 +13,16 @@ layout(local_size_x_id = 0) in;
 layout(std430, binding = 0) buffer Params { GridParams g; Level2 l2; };
 layout(push_constant) uniform Push {
     uvec2 top_ranges;
-    uvec2 candidates; // 2 words per top cell (low, high)
+    uvec2 candidates; // 2 words per top cell and ladder step (low, high)
     uvec2 blocks;
     uvec2 alt;
     uvec2 counts;
+    uvec2 lo; // content extents
+    uvec2 hi;
     uint cells;
 } pc;
 #define top_ranges RoU32s(pc.top_ranges).v
 #define candidates RoU32s(pc.candidates).v
-#define block_words U32s(pc.blocks).v
-#define alt RoU32s(pc.alt).v
 #define counts U32s(pc.counts).v
 
 void add_total(uint v) {
@@ -35,10 +36,24 @@ void main() {
     uvec3 dims = uvec3(0u);
     if (c < pc.cells) {
         uint refs = top_ranges[2u * c + 1u] - top_ranges[2u * c];
-        if (!keep_fine(refs, l2.density.x, uvec2(candidates[2u * c], candidates[2u * c + 1u]))) {
-            for (uint j = 0u; j < 8u; ++j) block_words[8u * c + j] = alt[8u * c + j];
-        }
         LeafBlock k = load_block(pc.blocks, c);
+        if (refs > 0u) {
+            LeafBlock coarse = load_block(pc.alt, c);
+            vec3 umin, umax;
+            load_extent(pc.lo, pc.hi, c, umin, umax);
+            bool chosen = false;
+            for (uint j = 0u; j < LADDER && !chosen; ++j) {
+                LeafBlock s = ladder_block(g, k, j, umin, umax);
+                if (longest(s.res) < longest(coarse.res)) break;
+                uint w = 2u * (LADDER * c + j);
+                if (keep_fine(refs, l2.density.x, uvec2(candidates[w], candidates[w + 1u]))) {
+                    k = s;
+                    chosen = true;
+                }
+            }
+            if (!chosen) k = coarse;
+            store_block(pc.blocks, c, k);
+        }
         n = k.dims.x * k.dims.y * k.dims.z;
         counts[c] = n;
         dims = n > 0u ? k.dims : uvec3(0u);

@@ -3,8 +3,8 @@
 // cell's leaf cells the triangle is inserted into; the exact 64-bit total goes to the parameters.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
-// 1: the probe pass, which adds each reference's count to its top cell's candidate total (64 bits,
-// 2 words per cell) instead of writing it.
+// 1: the probe pass, which adds each reference's count in each block of the ladder (leaf.glsl) to
+// its top cell's candidate totals (64 bits, 2 words per cell and step) instead of writing it.
 layout(constant_id = 7) const uint PROBE = 0;
 #include "addr.glsl"
 #define LEAF_BLOCKS_READABLE
@@ -18,6 +18,8 @@ layout(push_constant) uniform Push {
     uvec2 blocks;
     uvec2 counts;
     uvec2 candidates;
+    uvec2 lo; // content extents (probe only)
+    uvec2 hi;
     uint refs;
 } pc;
 #include "scene.glsl"
@@ -39,15 +41,26 @@ void main() {
         vec3 a, b, c;
         load_triangle(top_vals[i], a, b, c);
         ivec3 lo, hi;
-        leaf_cell_range(p, top_cell_coord(p, cell), load_block(pc.blocks, cell), min(a, min(b, c)), max(a, max(b, c)), lo, hi);
-        uvec3 span = uvec3(hi - lo + 1);
-        n = span.x * span.y * span.z;
+        vec3 tlo = min(a, min(b, c)), thi = max(a, max(b, c));
+        uvec3 coord = top_cell_coord(p, cell);
+        LeafBlock k = load_block(pc.blocks, cell);
         if (PROBE != 0u) {
+            vec3 umin, umax;
+            load_extent(pc.lo, pc.hi, cell, umin, umax);
             U32s cand = U32s(pc.candidates);
-            uint old = atomicAdd(cand.v[2u * cell], n);
-            if (old + n < old) atomicAdd(cand.v[2u * cell + 1u], 1u);
+            for (uint j = 0u; j < LADDER; ++j) {
+                leaf_cell_range(p, coord, ladder_block(p, k, j, umin, umax), tlo, thi, lo, hi);
+                uvec3 span = uvec3(hi - lo + 1);
+                uint m = span.x * span.y * span.z;
+                uint w = 2u * (LADDER * cell + j);
+                uint old = atomicAdd(cand.v[w], m);
+                if (old + m < old) atomicAdd(cand.v[w + 1u], 1u);
+            }
             return;
         }
+        leaf_cell_range(p, coord, k, tlo, thi, lo, hi);
+        uvec3 span = uvec3(hi - lo + 1);
+        n = span.x * span.y * span.z;
         counts[i] = n;
     }
     // One atomic per subgroup when the subgroup's sum cannot wrap, else one per invocation.

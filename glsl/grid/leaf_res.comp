@@ -4,8 +4,9 @@
 // whole cell. The leaf-choice stage keeps one of them.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
-#include "leaf.glsl"
 #include "addr.glsl"
+#define LEAF_BLOCKS_READABLE
+#include "leaf.glsl"
 layout(std430, binding = 0) buffer Params { GridParams g; Level2 l2; };
 layout(push_constant) uniform Push {
     uvec2 top_ranges;
@@ -16,18 +17,6 @@ layout(push_constant) uniform Push {
     uint cells;
 } pc;
 #define top_ranges RoU32s(pc.top_ranges).v
-#define lo_bits RoU32s(pc.lo).v
-#define hi_bits RoU32s(pc.hi).v
-// Top cell c's block as its 8 words in the blocks array at `dst`.
-void store(uvec2 dst, uint c, LeafBlock k) {
-    U32s words = U32s(dst);
-    uvec4 w0 = block_word0(k);
-    uvec4 w1 = block_word1(k);
-    for (uint j = 0u; j < 4u; ++j) {
-        words.v[8u * c + j] = w0[j];
-        words.v[8u * c + 4u + j] = w1[j];
-    }
-}
 
 void main() {
     uint c = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
@@ -35,12 +24,9 @@ void main() {
         uint refs = top_ranges[2u * c + 1u] - top_ranges[2u * c];
         vec3 umin = vec3(0.0), umax = vec3(0.0);
         if (refs > 0u) {
-            for (int a = 0; a < 3; ++a) {
-                umin[a] = ordered_to_float(lo_bits[3u * c + uint(a)]);
-                umax[a] = ordered_to_float(hi_bits[3u * c + uint(a)]);
-            }
+            load_extent(pc.lo, pc.hi, c, umin, umax);
         }
-        store(pc.blocks, c, leaf_block(g, refs, l2.density.x, umin, umax));
-        store(pc.alt, c, coarse_block(g, refs, l2.density.x, umin, umax));
+        store_block(pc.blocks, c, leaf_block(g, refs, l2.density.x, umin, umax));
+        store_block(pc.alt, c, coarse_block(g, refs, l2.density.x, umin, umax));
     }
 }

@@ -1,5 +1,5 @@
-//! Two-level stage 4: each top cell keeps its fine leaf block or takes the coarse one, and its
-//! leaf-cell count (glsl/grid/leaf_choose.comp).
+//! Two-level stage 4: each top cell takes the finest step of its ladder within the candidate limit
+//! or the coarse block, and its leaf-cell count (glsl/grid/leaf_choose.comp).
 
 use super::ItemKernel;
 use crate::shaders;
@@ -16,6 +16,8 @@ struct Push {
     blocks: [u32; 2],
     alt: [u32; 2],
     counts: [u32; 2],
+    lo: [u32; 2],
+    hi: [u32; 2],
     cells: u32,
     _pad: u32,
 }
@@ -25,6 +27,7 @@ pub struct Choice<'a> {
     pub top_ranges: &'a Buffer,
     pub candidates: &'a Buffer,
     pub alt: &'a Buffer,
+    pub extents: &'a super::Extents,
 }
 
 pub struct LeafChoose {
@@ -54,6 +57,8 @@ impl LeafChoose {
             blocks: blocks.shader_address(),
             alt: c.alt.shader_address(),
             counts: counts.shader_address(),
+            lo: c.extents.lo.shader_address(),
+            hi: c.extents.hi.shader_address(),
             cells,
             _pad: 0,
         };

@@ -1,6 +1,7 @@
 //! Two-level stage 3: leaf cells per top-level reference (glsl/grid/leaf_count.comp).
 
-use super::ItemKernel;
+use super::{Extents, ItemKernel};
+use crate::grid::two_level::LADDER;
 use crate::grid::GpuScene;
 use crate::shaders;
 use crate::vk::{Buffer, Context, KernelDesc, Recorder};
@@ -18,6 +19,8 @@ struct Push {
     blocks: [u32; 2],
     counts: [u32; 2],
     candidates: [u32; 2],
+    lo: [u32; 2],
+    hi: [u32; 2],
     refs: u32,
     _pad: u32,
 }
@@ -68,14 +71,16 @@ impl LeafCount {
             scene,
             params,
             top,
-            blocks,
+            (blocks, None),
             counts,
             counts,
         )
     }
 
-    /// The probe: every reference's leaf cells in the fine blocks added to its top cell's
-    /// 64-bit total in `candidates` (cleared here; 2 words per top cell).
+    /// The probe: every reference's leaf cells in each step of its top cell's ladder (the fine
+    /// blocks and coarser ones over the content `extents`) added to the cell's 64-bit totals in
+    /// `candidates` (cleared here; 2 words per top cell and step, `candidate_bytes`).
+    #[allow(clippy::too_many_arguments)]
     pub fn record_probe(
         &self,
         rec: &mut Recorder,
@@ -83,6 +88,7 @@ impl LeafCount {
         params: &Buffer,
         top: &TopRefs,
         blocks: &Buffer,
+        extents: &Extents,
         candidates: &Buffer,
     ) -> Result<()> {
         rec.fill(candidates, 0);
@@ -93,10 +99,15 @@ impl LeafCount {
             scene,
             params,
             top,
-            blocks,
+            (blocks, Some(extents)),
             candidates,
             candidates,
         )
+    }
+
+    /// Bytes of the probe's candidate totals for `cells` top cells.
+    pub fn candidate_bytes(cells: u32) -> u64 {
+        cells as u64 * LADDER as u64 * 8
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -107,10 +118,11 @@ impl LeafCount {
         scene: &GpuScene,
         params: &Buffer,
         top: &TopRefs,
-        blocks: &Buffer,
+        (blocks, extents): (&Buffer, Option<&Extents>),
         counts: &Buffer,
         candidates: &Buffer,
     ) -> Result<()> {
+        let address = |b: Option<&Buffer>| b.map_or([0, 0], |b| b.shader_address());
         let push = Push {
             verts: scene.verts.shader_address(),
             indices: scene.indices.shader_address(),
@@ -119,6 +131,8 @@ impl LeafCount {
             blocks: blocks.shader_address(),
             counts: counts.shader_address(),
             candidates: candidates.shader_address(),
+            lo: address(extents.map(|e| &e.lo)),
+            hi: address(extents.map(|e| &e.hi)),
             refs: top.count,
             _pad: 0,
         };

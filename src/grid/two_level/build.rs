@@ -198,7 +198,11 @@ impl BuildKernels {
         let blocks = ctx.buffer("leaf blocks", cells as u64 * 32, MemoryKind::Device)?;
         let extents = LeafBounds::output(ctx, cells)?;
         let alt = ctx.buffer("coarse leaf blocks", cells as u64 * 32, MemoryKind::Device)?;
-        let candidates = ctx.buffer("leaf candidates", cells as u64 * 8, MemoryKind::Device)?;
+        let candidates = ctx.buffer(
+            "leaf candidates",
+            LeafCount::candidate_bytes(cells),
+            MemoryKind::Device,
+        )?;
         let leaf_begin = ctx.buffer("first leaf cells", cells as u64 * 4, MemoryKind::Device)?;
         let leaf_counts = ctx.buffer(
             "leaf counts per top reference",
@@ -229,14 +233,21 @@ impl BuildKernels {
                 .record(r, &params_buf, &top_cells, &extents, cells, &blocks, &alt)
         })?;
         rec.pass(&mut passes, LEAF_PROBE, |r| {
-            self.leaf
-                .count
-                .record_probe(r, scene, &params_buf, &top_refs, &blocks, &candidates)
+            self.leaf.count.record_probe(
+                r,
+                scene,
+                &params_buf,
+                &top_refs,
+                &blocks,
+                &extents,
+                &candidates,
+            )
         })?;
         let choice = Choice {
             top_ranges: &top_cells,
             candidates: &candidates,
             alt: &alt,
+            extents: &extents,
         };
         rec.pass(&mut passes, LEAF_CHOICE, |r| {
             self.leaf

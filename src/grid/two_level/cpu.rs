@@ -5,8 +5,8 @@
 //! mirror of the traversal walks.
 
 use super::leaf::{
-    cell_units_box, coarse_block, keep_fine, leaf_block, leaf_cell_range, to_leaf_space,
-    top_cell_coord, top_cell_lo, triangle_overlaps_leaf, LeafBlock,
+    cell_units_box, coarse_block, keep_fine, ladder_block, leaf_block, leaf_cell_range,
+    to_leaf_space, top_cell_coord, top_cell_lo, triangle_overlaps_leaf, LeafBlock, LADDER,
 };
 use crate::grid::{Grid, GridParams};
 use crate::scene::Scene;
@@ -77,21 +77,32 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
             }
             let n = refs.len() as u32;
             let fine = leaf_block(g, n, leaf_density, umin, umax);
-            // The probe: every reference's leaf cells in the fine block (as on the GPU).
-            let candidates: u64 = refs
-                .iter()
-                .map(|&t| {
-                    let (tlo, thi) = tri_box(t);
-                    let (lo, hi) = leaf_cell_range(g, coord, &fine, tlo, thi);
-                    let s = (hi - lo + glam::IVec3::ONE).as_uvec3();
-                    s.x as u64 * s.y as u64 * s.z as u64
-                })
-                .sum();
-            if keep_fine(n, leaf_density, candidates) {
-                fine
-            } else {
-                coarse_block(g, n, leaf_density, umin, umax)
+            let coarse = coarse_block(g, n, leaf_density, umin, umax);
+            if n == 0 {
+                return fine;
             }
+            // The probe and the choice: the finest step of the ladder whose candidate pairs
+            // (every reference's leaf cells in it) are within the limit, not coarser than the
+            // coarse block; else the coarse block (as on the GPU).
+            for j in 0..LADDER {
+                let step = ladder_block(g, &fine, j, umin, umax);
+                if step.res.max_element() < coarse.res.max_element() {
+                    break;
+                }
+                let candidates: u64 = refs
+                    .iter()
+                    .map(|&t| {
+                        let (tlo, thi) = tri_box(t);
+                        let (lo, hi) = leaf_cell_range(g, coord, &step, tlo, thi);
+                        let s = (hi - lo + glam::IVec3::ONE).as_uvec3();
+                        s.x as u64 * s.y as u64 * s.z as u64
+                    })
+                    .sum();
+                if keep_fine(n, leaf_density, candidates) {
+                    return step;
+                }
+            }
+            coarse
         })
         .collect();
     let mut leaf_begin = Vec::with_capacity(cells);

@@ -113,6 +113,20 @@ pub fn coarse_block(g: &GridParams, n: u32, density: f32, umin: Vec3, umax: Vec3
     k
 }
 
+/// Steps of the probe's ladder (mirror of `LADDER` in glsl/grid/leaf.glsl): the fine block, then
+/// its resolution halved up to three times over the same content.
+pub const LADDER: u32 = 4;
+
+/// Mirror of `ladder_block`: step `j` of the ladder that starts at the fine block.
+pub fn ladder_block(g: &GridParams, fine: &LeafBlock, j: u32, umin: Vec3, umax: Vec3) -> LeafBlock {
+    if j == 0 || fine.res.x == 0 {
+        return *fine;
+    }
+    let res = axis_resolution(g.cell_size(), (fine.res.max_element() >> j).max(1));
+    let (lmin, dims) = block_of(res, umin, umax);
+    LeafBlock { res, lmin, dims }
+}
+
 /// Most candidate pairs per reference-or-leaf-cell the fine block may cost (see `keep_fine`).
 pub const CANDIDATE_FACTOR: u64 = 4;
 

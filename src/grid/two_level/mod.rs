@@ -10,6 +10,7 @@ pub mod leaf;
 
 pub use build::{GpuTwoLevel, LeafKernels, TwoLevelOptions, STAGE_NAMES};
 pub use cpu::{build_two_level_cpu, TwoLevelGrid};
+pub use leaf::LADDER;
 
 use crate::grid::GridParams;
 use bytemuck::{Pod, Zeroable};
