@@ -112,6 +112,21 @@ fn gpu_build_equals_cpu_build() {
     check_build(&soup(2000, 0.1, 9), 0.05, 8.0);
 }
 
+/// A denser teapot in a stadium (40,000 sphere triangles): the insertion pad, set by the box's
+/// coordinates, spans most of a fine leaf on the sphere, so the fine block fails the candidate
+/// limit; the cube rule's coarse block over the whole top cell then put 5,763 triangles into one
+/// leaf. The ladder's coarser step over the sphere (equal on the GPU and the CPU) keeps the densest
+/// leaf under 1,000, and the coarse block stays where a cell's content fills it.
+#[test]
+fn ladder_keeps_small_object_leaves() {
+    let scene = generate(Family::Stadium, 40_000);
+    let s = check_build(&scene, 0.12, 2.4);
+    let stats = s.stats(scene.triangle_count());
+    assert!(stats.max_per_cell < 1000, "{stats:?}");
+    // The sphere straddles top cells; their fine steps give it thousands of leaves.
+    assert!(s.leaves.len() > 10_000, "{} leaf cells", s.leaves.len());
+}
+
 #[test]
 fn boundary_sizes() {
     // Everything in one top cell: few triangles and a low top density give a 1x1x1 top level.

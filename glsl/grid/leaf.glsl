@@ -100,8 +100,17 @@ LeafBlock coarse_block(GridParams g, uint n, float density, vec3 umin, vec3 umax
 // span most of a fine leaf and multiply the candidate pairs; a coarser step then keeps the leaves
 // on the object instead of falling back to the cube rule over the whole cell, whose leaves can be
 // larger than the object (the teapot in a stadium: 14,626 triangles in one leaf cell).
+// The ladder is climbed only where the coarse block uses at most 1/64 of the leaf budget over
+// the content (it is much coarser than the content needs): on Conference, taking a ladder step
+// instead of the coarse block in cells whose content fills them made primary rays from outside 23%
+// slower on the H100.
 #define LADDER 4u
 uint longest(uvec3 r) { return max(r.x, max(r.y, r.z)); }
+bool climbs_ladder(uint n, float density, LeafBlock coarse) {
+    precise float x = density * float(n);
+    uint t = uint(clamp(floor(x), 1.0, 4294967040.0));
+    return block_fits(coarse.dims, t / 64u);
+}
 LeafBlock ladder_block(GridParams g, LeafBlock fine, uint j, vec3 umin, vec3 umax) {
     if (j == 0u || fine.res.x == 0u) return fine;
     LeafBlock k;

@@ -42,7 +42,8 @@ void main() {
             vec3 umin, umax;
             load_extent(pc.lo, pc.hi, c, umin, umax);
             bool chosen = false;
-            for (uint j = 0u; j < LADDER && !chosen; ++j) {
+            uint steps = climbs_ladder(refs, l2.density.x, coarse) ? LADDER : 1u;
+            for (uint j = 0u; j < steps && !chosen; ++j) {
                 LeafBlock s = ladder_block(g, k, j, umin, umax);
                 if (longest(s.res) < longest(coarse.res)) break;
                 uint w = 2u * (LADDER * c + j);

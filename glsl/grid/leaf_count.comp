@@ -20,6 +20,8 @@ layout(push_constant) uniform Push {
     uvec2 candidates;
     uvec2 lo; // content extents (probe only)
     uvec2 hi;
+    uvec2 alt;        // coarse blocks (probe only)
+    uvec2 top_ranges; // top cells' reference ranges (probe only)
     uint refs;
 } pc;
 #include "scene.glsl"
@@ -48,7 +50,11 @@ void main() {
             vec3 umin, umax;
             load_extent(pc.lo, pc.hi, cell, umin, umax);
             U32s cand = U32s(pc.candidates);
-            for (uint j = 0u; j < LADDER; ++j) {
+            RoU32s ranges = RoU32s(pc.top_ranges);
+            uint n_cell = ranges.v[2u * cell + 1u] - ranges.v[2u * cell];
+            // Steps past the fine block only where the choice may take them.
+            uint steps = climbs_ladder(n_cell, l2.density.x, load_block(pc.alt, cell)) ? LADDER : 1u;
+            for (uint j = 0u; j < steps; ++j) {
                 leaf_cell_range(p, coord, ladder_block(p, k, j, umin, umax), tlo, thi, lo, hi);
                 uvec3 span = uvec3(hi - lo + 1);
                 uint m = span.x * span.y * span.z;

@@ -21,9 +21,15 @@ struct Push {
     candidates: [u32; 2],
     lo: [u32; 2],
     hi: [u32; 2],
+    alt: [u32; 2],
+    top_ranges: [u32; 2],
     refs: u32,
     _pad: u32,
 }
+
+/// What the probe reads to walk the ladder: the content extents, the coarse blocks and the top
+/// cells' reference ranges.
+pub type Ladder<'a> = (&'a Extents, &'a Buffer, &'a Buffer);
 
 /// The top level's sorted references: cell ids and triangle ids, `count` of each.
 pub struct TopRefs<'a> {
@@ -78,7 +84,8 @@ impl LeafCount {
     }
 
     /// The probe: every reference's leaf cells in each step of its top cell's ladder (the fine
-    /// blocks and coarser ones over the content `extents`) added to the cell's 64-bit totals in
+    /// blocks and coarser ones over the content extents, where the coarse blocks and the cells'
+    /// reference ranges say the choice may climb it) added to the cell's 64-bit totals in
     /// `candidates` (cleared here; 2 words per top cell and step, `candidate_bytes`).
     #[allow(clippy::too_many_arguments)]
     pub fn record_probe(
@@ -88,7 +95,7 @@ impl LeafCount {
         params: &Buffer,
         top: &TopRefs,
         blocks: &Buffer,
-        extents: &Extents,
+        ladder: Ladder,
         candidates: &Buffer,
     ) -> Result<()> {
         rec.fill(candidates, 0);
@@ -99,7 +106,7 @@ impl LeafCount {
             scene,
             params,
             top,
-            (blocks, Some(extents)),
+            (blocks, Some(ladder)),
             candidates,
             candidates,
         )
@@ -118,7 +125,7 @@ impl LeafCount {
         scene: &GpuScene,
         params: &Buffer,
         top: &TopRefs,
-        (blocks, extents): (&Buffer, Option<&Extents>),
+        (blocks, extents): (&Buffer, Option<Ladder>),
         counts: &Buffer,
         candidates: &Buffer,
     ) -> Result<()> {
@@ -131,8 +138,10 @@ impl LeafCount {
             blocks: blocks.shader_address(),
             counts: counts.shader_address(),
             candidates: candidates.shader_address(),
-            lo: address(extents.map(|e| &e.lo)),
-            hi: address(extents.map(|e| &e.hi)),
+            lo: address(extents.map(|e| &e.0.lo)),
+            hi: address(extents.map(|e| &e.0.hi)),
+            alt: address(extents.map(|e| e.1)),
+            top_ranges: address(extents.map(|e| e.2)),
             refs: top.count,
             _pad: 0,
         };

@@ -239,7 +239,7 @@ impl BuildKernels {
                 &params_buf,
                 &top_refs,
                 &blocks,
-                &extents,
+                (&extents, &alt, &top_cells),
                 &candidates,
             )
         })?;

@@ -5,8 +5,9 @@
 //! mirror of the traversal walks.
 
 use super::leaf::{
-    cell_units_box, coarse_block, keep_fine, ladder_block, leaf_block, leaf_cell_range,
-    to_leaf_space, top_cell_coord, top_cell_lo, triangle_overlaps_leaf, LeafBlock, LADDER,
+    cell_units_box, climbs_ladder, coarse_block, keep_fine, ladder_block, leaf_block,
+    leaf_cell_range, to_leaf_space, top_cell_coord, top_cell_lo, triangle_overlaps_leaf, LeafBlock,
+    LADDER,
 };
 use crate::grid::{Grid, GridParams};
 use crate::scene::Scene;
@@ -84,7 +85,12 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
             // The probe and the choice: the finest step of the ladder whose candidate pairs
             // (every reference's leaf cells in it) are within the limit, not coarser than the
             // coarse block; else the coarse block (as on the GPU).
-            for j in 0..LADDER {
+            let steps = if climbs_ladder(n, leaf_density, &coarse) {
+                LADDER
+            } else {
+                1
+            };
+            for j in 0..steps {
                 let step = ladder_block(g, &fine, j, umin, umax);
                 if step.res.max_element() < coarse.res.max_element() {
                     break;

@@ -117,6 +117,15 @@ pub fn coarse_block(g: &GridParams, n: u32, density: f32, umin: Vec3, umax: Vec3
 /// its resolution halved up to three times over the same content.
 pub const LADDER: u32 = 4;
 
+/// Mirror of `climbs_ladder`: whether steps past the fine block are tried, i.e. the coarse block
+/// uses at most 1/64 of the leaf budget over the content.
+pub fn climbs_ladder(n: u32, density: f32, coarse: &LeafBlock) -> bool {
+    let x = density * n as f32;
+    let t = x.floor().clamp(1.0, 4294967040.0) as u32;
+    let d = coarse.dims;
+    d.z != 0 && d.y != 0 && d.x <= ((t / 64) / d.z) / d.y
+}
+
 /// Mirror of `ladder_block`: step `j` of the ladder that starts at the fine block.
 pub fn ladder_block(g: &GridParams, fine: &LeafBlock, j: u32, umin: Vec3, umax: Vec3) -> LeafBlock {
     if j == 0 || fine.res.x == 0 {
