@@ -5,6 +5,9 @@ use std::process::Output;
 mod common;
 use common::{output_text, run_gridray};
 
+/// The gather pass every build ends with (`gridray::grid::GATHER_STAGE`).
+const GATHER: usize = 1;
+
 fn gridray(args: &[&str]) -> Output {
     run_gridray(args, true)
 }
@@ -39,10 +42,10 @@ fn bench_reports_stages_ray_sets_cpu_version_and_targets() {
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let s = &v["result"][0];
     assert_eq!(s["triangles"], 2244);
-    // The default structure, the two-level grid, reports its 17 stages.
+    // The default structure, the two-level grid, reports its 17 stages and the gather pass.
     assert_eq!(
         s["stages"].as_array().unwrap().len(),
-        gridray::grid::two_level::STAGE_NAMES.len()
+        gridray::grid::two_level::STAGE_NAMES.len() + GATHER
     );
     assert!(s["build"]["median_ms"].as_f64().unwrap() > 0.0);
     assert!(s["cpu_build"]["median_ms"].as_f64().unwrap() > 0.0);
@@ -154,7 +157,7 @@ fn sweep_over_two_level_densities() {
     for r in rows {
         assert_eq!(
             r["stages"].as_array().unwrap().len(),
-            gridray::grid::two_level::STAGE_NAMES.len()
+            gridray::grid::two_level::STAGE_NAMES.len() + GATHER
         );
         assert_eq!(r["sets"].as_array().unwrap().len(), 3);
         assert!(r["build"]["median_ms"].as_f64().unwrap() > 0.0);
@@ -229,8 +232,9 @@ fn sweep_over_irregular_passes() {
             (4.0, "none")
         ]
     );
-    let stages =
-        gridray::grid::two_level::STAGE_NAMES.len() + gridray::grid::irregular::STAGE_NAMES.len();
+    let stages = gridray::grid::two_level::STAGE_NAMES.len()
+        + gridray::grid::irregular::STAGE_NAMES.len()
+        + GATHER;
     for r in rows {
         assert_eq!(r["stages"].as_array().unwrap().len(), stages);
         assert_eq!(r["sets"].as_array().unwrap().len(), 3);

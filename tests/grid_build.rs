@@ -67,12 +67,25 @@ fn check(scene: &Scene) {
         b.sort_unstable();
         assert_eq!(a, b, "{}: cell {c}", scene.name);
     }
-    // Every triangle is somewhere, and the structure's size is what it holds.
+    // Every triangle is somewhere, and the structure's size is what it holds: cells, references
+    // and each reference's triangle in reference order.
     assert!(cpu.refs.len() >= scene.triangle_count());
     assert_eq!(
         grid.memory_bytes(),
         (cpu.cells.len() * 8 + cpu.refs.len() * 4 + 144) as u64
+            + cpu.refs.len() as u64 * gridray::grid::GATHERED_BYTES
     );
+    // The gathered triangles are each reference's triangle, bit for bit, in reference order.
+    let tris: Vec<u32> = g.ctx.read_pod(grid.tris.as_ref().expect("gathered")).unwrap();
+    assert_eq!(tris.len(), gpu_grid.refs.len() * 12, "{}", scene.name);
+    for (r, &t) in gpu_grid.refs.iter().enumerate() {
+        let w = &tris[12 * r..12 * r + 12];
+        assert_eq!(w[3], t, "{}: reference {r}'s triangle id", scene.name);
+        for (k, &vi) in scene.indices[t as usize].iter().enumerate() {
+            let want = scene.positions[vi as usize].map(f32::to_bits);
+            assert_eq!(w[4 * k..4 * k + 3], want, "{}: reference {r}, vertex {k}", scene.name);
+        }
+    }
     g.assert_clean();
 }
 

@@ -8,6 +8,9 @@ use serde_json::Value;
 mod common;
 use common::{output_text, run_gridray};
 
+/// The gather pass every build ends with (`gridray::grid::GATHER_STAGE`).
+const GATHER: usize = 1;
+
 fn doc_from_stdout(args: &[&str]) -> Value {
     let o = run_gridray(args, args[0] != "devices");
     assert!(o.status.success(), "{args:?}: {}", output_text(&o));
@@ -111,22 +114,23 @@ fn render_and_build() {
     ]);
     check_header(&d, "render", true, &["builtin"]);
     assert_eq!(d["result"]["trace"]["mode"], "subgroup");
-    let two = gridray::grid::two_level::STAGE_NAMES.len();
+    let two = gridray::grid::two_level::STAGE_NAMES.len() + GATHER;
     assert_eq!(stage_shapes(&d["result"]["build_stages"]), two);
-    // The default structure is the two-level grid; the uniform grid reports the paper's six.
+    // The default structure is the two-level grid; the uniform grid reports the paper's six and
+    // the gather pass.
     let d = doc_from_file(&["build", "--runs", "2"]);
     check_header(&d, "build", true, &["builtin"]);
     assert_eq!(stage_shapes(&d), two);
     assert_eq!(d["result"]["structure"], "two-level");
     let d = doc_from_file(&["build", "--runs", "2", "--structure", "uniform"]);
-    assert_eq!(stage_shapes(&d), 6);
+    assert_eq!(stage_shapes(&d), 7);
     assert_eq!(d["result"]["structure"], "uniform");
     // The two-level grid: its stages in the same shape, and its leaf level's figures.
     let d = doc_from_file(&["build", "--structure", "two-level"]);
     check_header(&d, "build", true, &["builtin"]);
     assert_eq!(
         stage_shapes(&d),
-        gridray::grid::two_level::STAGE_NAMES.len()
+        gridray::grid::two_level::STAGE_NAMES.len() + GATHER
     );
     let r = &d["result"];
     assert_eq!(r["structure"], "two-level");
@@ -137,7 +141,9 @@ fn render_and_build() {
     let d = doc_from_file(&["build", "--structure", "irregular"]);
     assert_eq!(
         stage_shapes(&d),
-        gridray::grid::two_level::STAGE_NAMES.len() + gridray::grid::irregular::STAGE_NAMES.len()
+        gridray::grid::two_level::STAGE_NAMES.len()
+            + gridray::grid::irregular::STAGE_NAMES.len()
+            + GATHER
     );
     let r = &d["result"];
     assert_eq!(r["structure"], "irregular");
@@ -209,7 +215,7 @@ fn bench_sweep_and_scaling() {
     let scene = &d["result"][0];
     assert_eq!(
         stage_shapes(&scene["stages"]),
-        gridray::grid::two_level::STAGE_NAMES.len()
+        gridray::grid::two_level::STAGE_NAMES.len() + GATHER
     );
     assert!(scene["build"]["median_ms"].as_f64().unwrap() > 0.0);
     let d = doc_from_stdout(&[
@@ -241,6 +247,6 @@ fn bench_sweep_and_scaling() {
     assert_eq!(d["result"][0]["family"], "soup");
     assert_eq!(
         stage_shapes(&d["result"][0]["stages"]),
-        gridray::grid::two_level::STAGE_NAMES.len()
+        gridray::grid::two_level::STAGE_NAMES.len() + GATHER
     );
 }

@@ -33,6 +33,9 @@ layout(constant_id = 6) const uint LOOP_BUDGET = 0;
 // 1: the ray count is the Work buffer's `queued` (written on the device, e.g. by the renderer's
 // compaction), not the push constant.
 layout(constant_id = 7) const uint COUNT_FROM_WORK = 0;
+// 1: pc.refs is the structure's triangles in reference order (grid/gather_tris.comp), read instead
+// of the reference, its indices and its vertices.
+layout(constant_id = 8) const uint GATHERED = 0;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
 #if TWO_LEVEL
@@ -74,6 +77,9 @@ uint buffer_ray_count() {
     return COUNT_FROM_WORK != 0u ? queued : pc.ray_count;
 }
 #include "scene.glsl"
+#include "gathered.glsl"
+layout(buffer_reference, std430, buffer_reference_align = 16) readonly restrict buffer RoGathered { GatheredTri v[]; };
+GatheredTri gathered_at(uint r) { return RoGathered(pc.refs).v[r]; }
 #define refs RoU32s(pc.refs).v
 #if TWO_LEVEL
 layout(buffer_reference, std430, buffer_reference_align = 8) readonly restrict buffer RoUVec2s { uvec2 v[]; };
@@ -134,9 +140,18 @@ bool intersect(vec3 o, vec3 d, RaySetup rs, vec3 v0, vec3 v1, vec3 v2, out float
 // (ties at equal t go to the lower triangle id, so every launch shape gives the same answer). A t
 // that overflowed is no hit: a HITS record is a finite t with its triangle, or a miss.
 void test_reference(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, inout Hit h) {
-    uint tri = refs[r];
+    uint tri;
     vec3 v0, v1, v2;
-    load_triangle(tri, v0, v1, v2);
+    if (GATHERED != 0u) {
+        GatheredTri g3 = gathered_at(r);
+        tri = g3.id;
+        v0 = g3.v0;
+        v1 = g3.v1;
+        v2 = g3.v2;
+    } else {
+        tri = refs[r];
+        load_triangle(tri, v0, v1, v2);
+    }
     float t, u, v;
     if (intersect(o, d, rs, v0, v1, v2, t, u, v) && !isinf(t) && t >= lo && t <= hi && (t < h.t || (t == h.t && tri < h.id))) {
         h = Hit(t, tri, u, v);

@@ -6,7 +6,9 @@
 
 use super::cpu::Grid;
 use super::params::{initial_params, GridParams};
-use super::stages::{Bounds, CellRanges, Count, Pairs, WritePairs};
+use super::stages::{
+    gather_enabled, Bounds, CellRanges, Count, Gather, Pairs, WritePairs, GATHER_STAGE,
+};
 use crate::error::Error;
 use crate::prims::{sort_bits, Scanner, Sorter};
 use crate::scene::Scene;
@@ -72,11 +74,13 @@ pub struct GpuGrid {
     pub params_buf: Buffer,
     pub cells: Buffer,
     pub refs: Buffer,
+    /// The references' triangles in reference order (see `stages::Gather`), unless left out.
+    pub tris: Option<Buffer>,
 }
 
 impl GpuGrid {
     pub fn memory_bytes(&self) -> u64 {
-        self.params_buf.size + self.cells.size + self.refs.size
+        self.params_buf.size + self.cells.size + self.refs.size + tris_bytes(&self.tris)
     }
 
     /// Copies the structure back (for tests and statistics).
@@ -88,6 +92,11 @@ impl GpuGrid {
             refs: ctx.read_pod(&self.refs)?,
         })
     }
+}
+
+/// Bytes of a structure's gathered triangles, if it has them.
+pub(crate) fn tris_bytes(tris: &Option<Buffer>) -> u64 {
+    tris.as_ref().map_or(0, |b| b.size)
 }
 
 /// A uniform grid recorded by `record_uniform`: its parameters (read back), its cell ranges and
@@ -154,6 +163,7 @@ pub struct BuildKernels {
     bounds: Bounds,
     count: Count,
     write: WritePairs,
+    pub(crate) gather: Gather,
     pub(crate) ranges: CellRanges,
     pub(crate) leaf: super::two_level::LeafKernels,
     pub(crate) irregular: super::irregular::IrregularKernels,
@@ -169,6 +179,7 @@ impl BuildKernels {
             bounds: Bounds::new(ctx, wg)?,
             count: Count::new(ctx, wg)?,
             write: WritePairs::new(ctx, wg)?,
+            gather: Gather::new(ctx, wg)?,
             ranges: CellRanges::new(ctx, wg)?,
             leaf: super::two_level::LeafKernels::new(ctx, wg)?,
             irregular: super::irregular::IrregularKernels::new(ctx, wg)?,
@@ -185,7 +196,7 @@ impl BuildKernels {
         opts: &BuildOptions,
     ) -> Result<(GpuGrid, BuildTimings)> {
         let start = BuildStart::now(ctx);
-        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32)?;
+        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
         let top = self.record_uniform(ctx, scene, opts, &mut passes, &STAGE_NAMES, 0)?;
         let TopLevel {
             params,
@@ -193,20 +204,44 @@ impl BuildKernels {
             cells,
             pairs,
             primary,
-            recorder,
+            mut recorder,
             scratch_bytes,
         } = top;
-        recorder.submit_and_wait()?;
-        let stages = passes.times()?;
         // Keep the sorted triangle ids; everything else of the build is released here.
         let refs = if primary { pairs.vals } else { pairs.alt_vals };
+        let tris =
+            self.record_gather(ctx, &mut recorder, &mut passes, scene, &refs, pairs.count)?;
+        recorder.submit_and_wait()?;
+        let stages = passes.times()?;
         let grid = GpuGrid {
             params,
             params_buf,
             cells,
             refs,
+            tris,
         };
         Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
+    }
+
+    /// Appends the gather pass over `n` references to `rec` (unless `GRIDRAY_GATHER=0`) and
+    /// returns its output.
+    pub(crate) fn record_gather(
+        &self,
+        ctx: &Context,
+        rec: &mut Recorder,
+        passes: &mut PassTimer,
+        scene: &GpuScene,
+        refs: &Buffer,
+        n: u32,
+    ) -> Result<Option<Buffer>> {
+        if !gather_enabled() {
+            return Ok(None);
+        }
+        let tris = Gather::output(ctx, n as u64)?;
+        rec.pass(passes, GATHER_STAGE, |r| {
+            self.gather.record(r, scene, refs, n, &tris)
+        })?;
+        Ok(Some(tris))
     }
 
     /// Records the six stages of a uniform grid under the pass names `names`, with `extra_params`

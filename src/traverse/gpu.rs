@@ -102,11 +102,21 @@ impl<'a> Accel<'a> {
             Accel::Irregular(g) => [&g.params_buf, &g.leaf_begin],
         }
     }
+    /// What the kernel's `refs` address points at: the gathered triangles where the structure has
+    /// them (`gathered()`), else the references.
     fn refs(self) -> &'a Buffer {
+        let (refs, tris) = match self {
+            Accel::Uniform(g) => (&g.refs, &g.tris),
+            Accel::TwoLevel(g) => (&g.refs, &g.tris),
+            Accel::Irregular(g) => (&g.refs, &g.tris),
+        };
+        tris.as_ref().unwrap_or(refs)
+    }
+    fn gathered(self) -> bool {
         match self {
-            Accel::Uniform(g) => &g.refs,
-            Accel::TwoLevel(g) => &g.refs,
-            Accel::Irregular(g) => &g.refs,
+            Accel::Uniform(g) => g.tris.is_some(),
+            Accel::TwoLevel(g) => g.tris.is_some(),
+            Accel::Irregular(g) => g.tris.is_some(),
         }
     }
     fn walk(self) -> Walk {
@@ -216,7 +226,7 @@ struct Push {
 }
 
 type KernelKey = (
-    Walk,
+    (Walk, bool),
     u32,
     TraceMode,
     [u32; 2],
@@ -244,12 +254,12 @@ impl Tracer {
     fn kernel(
         &mut self,
         ctx: &Context,
-        walk: Walk,
+        (walk, gathered): (Walk, bool),
         source: u32,
         opts: &TraceOptions,
     ) -> Result<&Kernel> {
         let key = (
-            walk,
+            (walk, gathered),
             source,
             opts.mode,
             opts.workgroup,
@@ -275,7 +285,8 @@ impl Tracer {
                     .spec(3, (opts.mode == TraceMode::Subgroup) as u32)
                     .spec(4, opts.intersector.spec_value())
                     .spec(5, opts.any_hit as u32)
-                    .spec(6, loop_budget(ctx));
+                    .spec(6, loop_budget(ctx))
+                    .spec(8, gathered as u32);
             desc.subgroup_size = opts.subgroup_size;
             let k = ctx.kernel(&desc)?;
             self.kernels.insert(key, k);
@@ -348,7 +359,7 @@ impl Tracer {
         let mut push = base_push(scene, grid);
         push.ray_count = capacity;
         let groups = launch_shape(ctx, opts, 1, capacity.max(1) as u64, &mut push);
-        let kernel = self.kernel(ctx, grid.walk(), QUEUE, opts)?;
+        let kernel = self.kernel(ctx, (grid.walk(), grid.gathered()), QUEUE, opts)?;
         let [b0, b1] = grid.bindings();
         rec.dispatch(
             kernel,
@@ -398,7 +409,7 @@ impl Tracer {
         let work = ctx.buffer("ray counter", 8, MemoryKind::Device)?;
         let readback = ctx.buffer("hits readback", count * 16, MemoryKind::Readback)?;
         let mut timer = ctx.pass_timer(1)?;
-        let kernel = self.kernel(ctx, grid.walk(), source, opts)?;
+        let kernel = self.kernel(ctx, (grid.walk(), grid.gathered()), source, opts)?;
         let [b0, b1] = grid.bindings();
         let mut rec = ctx.recorder()?;
         rec.fill(&work, 0);

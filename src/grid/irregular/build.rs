@@ -66,6 +66,8 @@ pub struct GpuIrregular {
     pub refs: Buffer,
     pub cell_count: u64,
     pub ref_count: u64,
+    /// The references' triangles in reference order (see `stages::Gather`), unless left out.
+    pub tris: Option<Buffer>,
     /// Merge rounds run.
     pub rounds: u32,
     /// The two-level grid it was built from: leaf cells, references, top-level references.
@@ -81,7 +83,7 @@ impl GpuIrregular {
             self.leaf_cells,
             self.cell_count,
             self.ref_count,
-        )
+        ) + crate::grid::build::tris_bytes(&self.tris)
     }
 
     /// Copies the structure back (for tests and for finishing cut rays on the CPU mirror).
@@ -129,7 +131,7 @@ impl BuildKernels {
         irr: &IrregularOptions,
     ) -> Result<(GpuIrregular, BuildTimings)> {
         let start = BuildStart::now(ctx);
-        let (two, two_timings) = self.build_two_level(ctx, scene, opts)?;
+        let (two, two_timings) = self.build_two_level_with(ctx, scene, opts, false)?;
         let GpuTwoLevel {
             params,
             mut level2,
@@ -139,6 +141,7 @@ impl BuildKernels {
             leaves,
             refs: refs0,
             top_refs,
+            tris: _,
         } = two;
         // The two-level build refuses more than u32::MAX - 1 leaf cells.
         let slots = level2.leaf_cells() as u32;
@@ -146,7 +149,7 @@ impl BuildKernels {
         let max = UVec3::new(level2.max_dims[0], level2.max_dims[1], level2.max_dims[2]);
         let plan = if irr.merge { rounds(max) } else { Vec::new() };
         let k = &self.irregular;
-        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32)?;
+        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
         let state = MergeState::new(ctx, slots, level2.leaf_refs())?;
         let live = LiveCounts {
             live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,
@@ -225,6 +228,8 @@ impl BuildKernels {
             bytemuck::bytes_of(&level2),
         );
         rec.barrier(&[&params_buf]);
+        let tris =
+            self.record_gather(ctx, &mut rec, &mut passes, scene, &refs, ref_count as u32)?;
         rec.submit_and_wait()?;
         let mut stages = two_timings.stages;
         stages.extend(passes.times()?);
@@ -249,6 +254,7 @@ impl BuildKernels {
             leaf_cells: slots as u64,
             leaf_refs: refs0.size / 4,
             top_refs,
+            tris,
         };
         Ok((grid, BuildTimings::new(stages, start, scratch, ctx)))
     }

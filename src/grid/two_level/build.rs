@@ -102,6 +102,8 @@ pub struct GpuTwoLevel {
     pub leaves: Buffer,
     pub refs: Buffer,
     pub top_refs: u64,
+    /// The references' triangles in reference order (see `stages::Gather`), unless left out.
+    pub tris: Option<Buffer>,
 }
 
 impl GpuTwoLevel {
@@ -110,6 +112,7 @@ impl GpuTwoLevel {
             + self.params.cells() * super::TOP_CELL_BYTES
             + self.level2.leaf_cells() * 8
             + self.level2.leaf_refs() * 4
+            + crate::grid::build::tris_bytes(&self.tris)
     }
 
     /// Copies the structure back (for tests and for finishing cut rays on the CPU mirror).
@@ -167,6 +170,18 @@ impl BuildKernels {
         scene: &GpuScene,
         opts: &TwoLevelOptions,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
+        self.build_two_level_with(ctx, scene, opts, true)
+    }
+
+    /// The two-level build, with the gather pass or (for the irregular grid, which gathers its
+    /// own references) without.
+    pub(crate) fn build_two_level_with(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &TwoLevelOptions,
+        gather: bool,
+    ) -> Result<(GpuTwoLevel, BuildTimings)> {
         let start = BuildStart::now(ctx);
         if !(opts.leaf_density.is_finite() && opts.leaf_density > 0.0) {
             bail!(
@@ -174,7 +189,7 @@ impl BuildKernels {
                 opts.leaf_density
             );
         }
-        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32)?;
+        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
         let l2_bytes = size_of::<Level2>() as u64;
         let l2_at = size_of::<GridParams>() as u64;
         let top = self.record_uniform(ctx, scene, &opts.top, &mut passes, &TOP, l2_bytes)?;
@@ -323,6 +338,11 @@ impl BuildKernels {
             r.barrier(&[&refs]);
             Ok(())
         })?;
+        let tris = if gather {
+            self.record_gather(ctx, &mut rec, &mut passes, scene, &refs, kept as u32)?
+        } else {
+            None
+        };
         rec.submit_and_wait()?;
         let stages = passes.times()?;
         let grid = GpuTwoLevel {
@@ -334,6 +354,7 @@ impl BuildKernels {
             leaves,
             refs,
             top_refs: top_refs.count as u64,
+            tris,
         };
         Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
     }
