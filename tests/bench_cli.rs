@@ -5,8 +5,10 @@ use std::process::Output;
 mod common;
 use common::{output_text, run_gridray};
 
-/// The gather pass every build ends with (`gridray::grid::GATHER_STAGE`).
-const GATHER: usize = 1;
+/// The gather pass builds end with where it is on (`GRIDRAY_GATHER=1`; off by default).
+fn gather() -> usize {
+    gridray::grid::gather_enabled() as usize
+}
 
 fn gridray(args: &[&str]) -> Output {
     run_gridray(args, true)
@@ -42,10 +44,11 @@ fn bench_reports_stages_ray_sets_cpu_version_and_targets() {
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let s = &v["result"][0];
     assert_eq!(s["triangles"], 2244);
-    // The default structure, the two-level grid, reports its 17 stages and the gather pass.
+    // The default structure, the two-level grid, reports its 17 stages (and the gather pass where
+    // it is on).
     assert_eq!(
         s["stages"].as_array().unwrap().len(),
-        gridray::grid::two_level::STAGE_NAMES.len() + GATHER
+        gridray::grid::two_level::STAGE_NAMES.len() + gather()
     );
     assert!(s["build"]["median_ms"].as_f64().unwrap() > 0.0);
     assert!(s["cpu_build"]["median_ms"].as_f64().unwrap() > 0.0);
@@ -157,7 +160,7 @@ fn sweep_over_two_level_densities() {
     for r in rows {
         assert_eq!(
             r["stages"].as_array().unwrap().len(),
-            gridray::grid::two_level::STAGE_NAMES.len() + GATHER
+            gridray::grid::two_level::STAGE_NAMES.len() + gather()
         );
         assert_eq!(r["sets"].as_array().unwrap().len(), 3);
         assert!(r["build"]["median_ms"].as_f64().unwrap() > 0.0);
@@ -234,7 +237,7 @@ fn sweep_over_irregular_passes() {
     );
     let stages = gridray::grid::two_level::STAGE_NAMES.len()
         + gridray::grid::irregular::STAGE_NAMES.len()
-        + GATHER;
+        + gather();
     for r in rows {
         assert_eq!(r["stages"].as_array().unwrap().len(), stages);
         assert_eq!(r["sets"].as_array().unwrap().len(), 3);

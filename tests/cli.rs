@@ -6,8 +6,10 @@ use std::process::Output;
 mod common;
 use common::{output_text, run_gridray};
 
-/// The gather pass every build ends with (`gridray::grid::GATHER_STAGE`).
-const GATHER: usize = 1;
+/// The gather pass builds end with where it is on (`GRIDRAY_GATHER=1`; off by default).
+fn gather() -> usize {
+    gridray::grid::gather_enabled() as usize
+}
 
 fn gridray(args: &[&str]) -> Output {
     run_gridray(
@@ -42,7 +44,6 @@ fn render_default_scene_writes_a_real_image() {
         "write pairs",
         "sort",
         "cell ranges",
-        "gather triangles",
         "build total",
         "Mrays/s",
         "references",
@@ -98,7 +99,7 @@ fn render_json_has_the_numbers() {
     assert_eq!(v["runs"], 2);
     assert_eq!(
         v["build_stages"].as_array().unwrap().len(),
-        gridray::grid::two_level::STAGE_NAMES.len() + GATHER
+        gridray::grid::two_level::STAGE_NAMES.len() + gather()
     );
     assert!(v["references"].as_u64().unwrap() >= 2244);
     assert_eq!(v["trace"]["rays"], 1024);

@@ -7,7 +7,13 @@ use gridray::scene::{cornell_room, Scene};
 
 fn check(scene: &Scene) {
     let g = gpu();
-    let (_, grid) = g.build(scene);
+    // With the gather pass (off by default), so that its output is checked too.
+    let gs = gridray::grid::GpuScene::upload(&g.ctx, scene).unwrap();
+    let opts = gridray::grid::BuildOptions {
+        gather: true,
+        ..Default::default()
+    };
+    let (grid, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
     let p = grid.params;
     let (lo, hi) = scene.bounds();
     // Bounds are a min/max reduction: exact.
@@ -76,14 +82,22 @@ fn check(scene: &Scene) {
             + cpu.refs.len() as u64 * gridray::grid::GATHERED_BYTES
     );
     // The gathered triangles are each reference's triangle, bit for bit, in reference order.
-    let tris: Vec<u32> = g.ctx.read_pod(grid.tris.as_ref().expect("gathered")).unwrap();
+    let tris: Vec<u32> = g
+        .ctx
+        .read_pod(grid.tris.as_ref().expect("gathered"))
+        .unwrap();
     assert_eq!(tris.len(), gpu_grid.refs.len() * 12, "{}", scene.name);
     for (r, &t) in gpu_grid.refs.iter().enumerate() {
         let w = &tris[12 * r..12 * r + 12];
         assert_eq!(w[3], t, "{}: reference {r}'s triangle id", scene.name);
         for (k, &vi) in scene.indices[t as usize].iter().enumerate() {
             let want = scene.positions[vi as usize].map(f32::to_bits);
-            assert_eq!(w[4 * k..4 * k + 3], want, "{}: reference {r}, vertex {k}", scene.name);
+            assert_eq!(
+                w[4 * k..4 * k + 3],
+                want,
+                "{}: reference {r}, vertex {k}",
+                scene.name
+            );
         }
     }
     g.assert_clean();
@@ -127,6 +141,7 @@ fn cell_cap_limits_resolution() {
         density: 5.0,
         max_cells: 1000,
         workgroup: 256,
+        gather: false,
     };
     let (grid, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
     assert!(grid.params.cells() <= 1000);

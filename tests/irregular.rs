@@ -205,7 +205,9 @@ fn build_report_names_every_stage() {
     let names: Vec<&str> = t.stages.iter().map(|s| s.name).collect();
     let mut want: Vec<&str> = gridray::grid::two_level::STAGE_NAMES.to_vec();
     want.extend(STAGE_NAMES);
-    want.push(gridray::grid::GATHER_STAGE);
+    if gridray::grid::gather_enabled() {
+        want.push(gridray::grid::GATHER_STAGE);
+    }
     assert_eq!(names, want);
     assert!(t.stages.iter().all(|s| s.ms >= 0.0 && s.ms.is_finite()));
     assert!(grid.rounds > 0 && grid.cell_count > 0);

@@ -490,3 +490,84 @@ fn walks_longer_than_the_loop_cap() {
     }
     g.assert_clean();
 }
+
+/// Traversal over the gathered triangles (`BuildOptions::gather`) answers exactly as over the
+/// indices, bit for bit, for all three structures, closest and any hit, on random rays through the
+/// room and a random soup.
+#[test]
+fn gathered_triangles_give_the_same_hits() {
+    use gridray::grid::irregular::IrregularOptions;
+    use gridray::grid::two_level::TwoLevelOptions;
+    use gridray::grid::BuildOptions;
+    let mut g = gpu();
+    let mut r = rng(31);
+    for scene in [cornell_room(), soup(1500, 0.08, 3)] {
+        let (lo, hi) = scene.bounds();
+        let rays: Vec<Ray> = (0..4000)
+            .map(|_| {
+                let o = lo + (hi - lo) * Vec3::new(r.gen(), r.gen(), r.gen());
+                let d = Vec3::new(
+                    r.gen::<f32>() - 0.5,
+                    r.gen::<f32>() - 0.5,
+                    r.gen::<f32>() - 0.5,
+                );
+                Ray {
+                    origin: o.to_array(),
+                    tmin: 0.0,
+                    dir: d.to_array(),
+                    tmax: f32::INFINITY,
+                }
+            })
+            .collect();
+        let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
+        let opts = |gather| TwoLevelOptions {
+            top: BuildOptions {
+                density: 0.12,
+                gather,
+                ..Default::default()
+            },
+            leaf_density: 2.4,
+        };
+        let Gpu {
+            ctx,
+            tracer,
+            kernels,
+            ..
+        } = &mut *g;
+        for any_hit in [false, true] {
+            let t = TraceOptions {
+                any_hit,
+                ..Default::default()
+            };
+            let mut answers = Vec::new();
+            for gather in [false, true] {
+                let uniform = BuildOptions {
+                    gather,
+                    ..Default::default()
+                };
+                let (u, _) = kernels.build(ctx, &gs, &uniform).unwrap();
+                let (two, _) = kernels.build_two_level(ctx, &gs, &opts(gather)).unwrap();
+                let (irr, _) = kernels
+                    .build_irregular(ctx, &gs, &opts(gather), &IrregularOptions::default())
+                    .unwrap();
+                assert_eq!(u.tris.is_some(), gather);
+                assert_eq!(two.tris.is_some(), gather);
+                assert_eq!(irr.tris.is_some(), gather);
+                answers.push([
+                    tracer.trace_rays(ctx, &gs, &u, &rays, &t).unwrap().hits,
+                    tracer.trace_rays(ctx, &gs, &two, &rays, &t).unwrap().hits,
+                    tracer.trace_rays(ctx, &gs, &irr, &rays, &t).unwrap().hits,
+                ]);
+            }
+            for k in 0..3 {
+                assert_eq!(
+                    answers[0][k], answers[1][k],
+                    "{}: structure {k}, any hit {any_hit}",
+                    scene.name
+                );
+                assert!(answers[0][k].iter().filter(|h| h.is_hit()).count() > 200);
+            }
+        }
+    }
+    g.assert_clean();
+}

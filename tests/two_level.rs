@@ -263,7 +263,9 @@ fn build_report_names_every_stage() {
     let (_, t) = g.kernels.build_two_level(&g.ctx, &gs, &opts).unwrap();
     let names: Vec<&str> = t.stages.iter().map(|s| s.name).collect();
     let mut want = STAGE_NAMES.to_vec();
-    want.push(gridray::grid::GATHER_STAGE);
+    if gridray::grid::gather_enabled() {
+        want.push(gridray::grid::GATHER_STAGE);
+    }
     assert_eq!(names, want);
     assert!(t.stages.iter().all(|s| s.ms >= 0.0 && s.ms.is_finite()));
     assert!(t.host_ms >= t.gpu_total_ms * 0.5);

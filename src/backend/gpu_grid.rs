@@ -62,6 +62,7 @@ impl<'a> GpuGridBackend<'a> {
             density: opts.structure.grid_density(opts),
             max_cells: opts.max_cells,
             workgroup: gpu.kernels.workgroup,
+            ..Default::default()
         };
         let trace = TraceOptions {
             intersector: opts.intersector,

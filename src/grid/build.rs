@@ -35,6 +35,10 @@ pub struct BuildOptions {
     pub max_cells: u32,
     /// Workgroup size of every build stage.
     pub workgroup: u32,
+    /// End the build with the gather pass (the triangles in reference order, read by traversal
+    /// instead of the indices): `GRIDRAY_GATHER=1` by default, off otherwise (on the H100 it made
+    /// outside rays up to 21% slower; docs/results.md §13).
+    pub gather: bool,
 }
 
 impl Default for BuildOptions {
@@ -43,6 +47,7 @@ impl Default for BuildOptions {
             density: 5.0,
             max_cells: super::DEFAULT_MAX_CELLS,
             workgroup: 256,
+            gather: gather_enabled(),
         }
     }
 }
@@ -209,8 +214,15 @@ impl BuildKernels {
         } = top;
         // Keep the sorted triangle ids; everything else of the build is released here.
         let refs = if primary { pairs.vals } else { pairs.alt_vals };
-        let tris =
-            self.record_gather(ctx, &mut recorder, &mut passes, scene, &refs, pairs.count)?;
+        let tris = self.record_gather(
+            ctx,
+            &mut recorder,
+            &mut passes,
+            scene,
+            &refs,
+            pairs.count,
+            opts.gather,
+        )?;
         recorder.submit_and_wait()?;
         let stages = passes.times()?;
         let grid = GpuGrid {
@@ -223,8 +235,9 @@ impl BuildKernels {
         Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
     }
 
-    /// Appends the gather pass over `n` references to `rec` (unless `GRIDRAY_GATHER=0`) and
+    /// Appends the gather pass over `n` references to `rec` where `gather` asks for it, and
     /// returns its output.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn record_gather(
         &self,
         ctx: &Context,
@@ -233,8 +246,9 @@ impl BuildKernels {
         scene: &GpuScene,
         refs: &Buffer,
         n: u32,
+        gather: bool,
     ) -> Result<Option<Buffer>> {
-        if !gather_enabled() {
+        if !gather {
             return Ok(None);
         }
         let tris = Gather::output(ctx, n as u64)?;

@@ -228,8 +228,15 @@ impl BuildKernels {
             bytemuck::bytes_of(&level2),
         );
         rec.barrier(&[&params_buf]);
-        let tris =
-            self.record_gather(ctx, &mut rec, &mut passes, scene, &refs, ref_count as u32)?;
+        let tris = self.record_gather(
+            ctx,
+            &mut rec,
+            &mut passes,
+            scene,
+            &refs,
+            ref_count as u32,
+            opts.top.gather,
+        )?;
         rec.submit_and_wait()?;
         let mut stages = two_timings.stages;
         stages.extend(passes.times()?);

@@ -1,7 +1,9 @@
 //! Last stage of every structure: the references' triangles copied into reference order
 //! (glsl/grid/gather_tris.comp), 48 bytes per reference, which traversal reads instead of the
-//! reference, the indices and the vertices. `GRIDRAY_GATHER=0` leaves it out (traversal then reads
-//! through the indices), to compare the two in one binary.
+//! reference, the indices and the vertices. Off by default (`BuildOptions::gather`;
+//! `GRIDRAY_GATHER=1` turns it on): on the H100 it was 1-12% faster on primary rays from inside and
+//! on some random rays, but up to 21% slower from outside, with 6x the structure's memory; on
+//! lavapipe it was 1.3-1.6x faster (docs/results.md §13).
 
 use crate::grid::GpuScene;
 use crate::shaders;
@@ -15,9 +17,9 @@ pub const GATHER_STAGE: &str = "gather triangles";
 /// Bytes per gathered reference (`GatheredTri` in glsl/traverse/gathered.glsl).
 pub const GATHERED_BYTES: u64 = 48;
 
-/// Whether this process's builds gather the triangles: unless `GRIDRAY_GATHER=0`.
+/// Whether this process's builds gather the triangles by default: `GRIDRAY_GATHER=1`.
 pub fn gather_enabled() -> bool {
-    std::env::var("GRIDRAY_GATHER").map_or(true, |v| v != "0")
+    std::env::var("GRIDRAY_GATHER").is_ok_and(|v| v == "1")
 }
 
 /// Matches `Push` in glsl/grid/gather_tris.comp.

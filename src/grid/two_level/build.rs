@@ -170,11 +170,11 @@ impl BuildKernels {
         scene: &GpuScene,
         opts: &TwoLevelOptions,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
-        self.build_two_level_with(ctx, scene, opts, true)
+        self.build_two_level_with(ctx, scene, opts, opts.top.gather)
     }
 
-    /// The two-level build, with the gather pass or (for the irregular grid, which gathers its
-    /// own references) without.
+    /// The two-level build, with the gather pass where `gather` asks for it (the irregular grid,
+    /// which gathers its own references, asks for none).
     pub(crate) fn build_two_level_with(
         &self,
         ctx: &Context,
@@ -338,11 +338,15 @@ impl BuildKernels {
             r.barrier(&[&refs]);
             Ok(())
         })?;
-        let tris = if gather {
-            self.record_gather(ctx, &mut rec, &mut passes, scene, &refs, kept as u32)?
-        } else {
-            None
-        };
+        let tris = self.record_gather(
+            ctx,
+            &mut rec,
+            &mut passes,
+            scene,
+            &refs,
+            kept as u32,
+            gather,
+        )?;
         rec.submit_and_wait()?;
         let stages = passes.times()?;
         let grid = GpuTwoLevel {
