@@ -3,12 +3,7 @@
 use std::process::Output;
 
 mod common;
-use common::{output_text, run_gridray};
-
-/// The gather pass builds end with where it is on (`GRIDRAY_GATHER=1`; off by default).
-fn gather() -> usize {
-    gridray::grid::gather_enabled() as usize
-}
+use common::{gather_stages, output_text, run_gridray};
 
 fn gridray(args: &[&str]) -> Output {
     run_gridray(args, true)
@@ -48,7 +43,7 @@ fn bench_reports_stages_ray_sets_cpu_version_and_targets() {
     // it is on).
     assert_eq!(
         s["stages"].as_array().unwrap().len(),
-        gridray::grid::two_level::STAGE_NAMES.len() + gather()
+        gridray::grid::two_level::STAGE_NAMES.len() + gather_stages()
     );
     assert!(s["build"]["median_ms"].as_f64().unwrap() > 0.0);
     assert!(s["cpu_build"]["median_ms"].as_f64().unwrap() > 0.0);
@@ -160,7 +155,7 @@ fn sweep_over_two_level_densities() {
     for r in rows {
         assert_eq!(
             r["stages"].as_array().unwrap().len(),
-            gridray::grid::two_level::STAGE_NAMES.len() + gather()
+            gridray::grid::two_level::STAGE_NAMES.len() + gather_stages()
         );
         assert_eq!(r["sets"].as_array().unwrap().len(), 3);
         assert!(r["build"]["median_ms"].as_f64().unwrap() > 0.0);
@@ -237,7 +232,7 @@ fn sweep_over_irregular_passes() {
     );
     let stages = gridray::grid::two_level::STAGE_NAMES.len()
         + gridray::grid::irregular::STAGE_NAMES.len()
-        + gather();
+        + gather_stages();
     for r in rows {
         assert_eq!(r["stages"].as_array().unwrap().len(), stages);
         assert_eq!(r["sets"].as_array().unwrap().len(), 3);

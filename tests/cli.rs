@@ -4,12 +4,7 @@ use std::path::Path;
 use std::process::Output;
 
 mod common;
-use common::{output_text, run_gridray};
-
-/// The gather pass builds end with where it is on (`GRIDRAY_GATHER=1`; off by default).
-fn gather() -> usize {
-    gridray::grid::gather_enabled() as usize
-}
+use common::{gather_stages, output_text, run_gridray};
 
 fn gridray(args: &[&str]) -> Output {
     run_gridray(
@@ -99,7 +94,7 @@ fn render_json_has_the_numbers() {
     assert_eq!(v["runs"], 2);
     assert_eq!(
         v["build_stages"].as_array().unwrap().len(),
-        gridray::grid::two_level::STAGE_NAMES.len() + gather()
+        gridray::grid::two_level::STAGE_NAMES.len() + gather_stages()
     );
     assert!(v["references"].as_u64().unwrap() >= 2244);
     assert_eq!(v["trace"]["rays"], 1024);

@@ -6,12 +6,7 @@
 use serde_json::Value;
 
 mod common;
-use common::{output_text, run_gridray};
-
-/// The gather pass builds end with where it is on (`GRIDRAY_GATHER=1`; off by default).
-fn gather() -> usize {
-    gridray::grid::gather_enabled() as usize
-}
+use common::{gather_stages, output_text, run_gridray};
 
 fn doc_from_stdout(args: &[&str]) -> Value {
     let o = run_gridray(args, args[0] != "devices");
@@ -116,7 +111,7 @@ fn render_and_build() {
     ]);
     check_header(&d, "render", true, &["builtin"]);
     assert_eq!(d["result"]["trace"]["mode"], "subgroup");
-    let two = gridray::grid::two_level::STAGE_NAMES.len() + gather();
+    let two = gridray::grid::two_level::STAGE_NAMES.len() + gather_stages();
     assert_eq!(stage_shapes(&d["result"]["build_stages"]), two);
     // The default structure is the two-level grid; the uniform grid reports the paper's six (and
     // the gather pass where it is on).
@@ -125,14 +120,14 @@ fn render_and_build() {
     assert_eq!(stage_shapes(&d), two);
     assert_eq!(d["result"]["structure"], "two-level");
     let d = doc_from_file(&["build", "--runs", "2", "--structure", "uniform"]);
-    assert_eq!(stage_shapes(&d), 6 + gather());
+    assert_eq!(stage_shapes(&d), 6 + gather_stages());
     assert_eq!(d["result"]["structure"], "uniform");
     // The two-level grid: its stages in the same shape, and its leaf level's figures.
     let d = doc_from_file(&["build", "--structure", "two-level"]);
     check_header(&d, "build", true, &["builtin"]);
     assert_eq!(
         stage_shapes(&d),
-        gridray::grid::two_level::STAGE_NAMES.len() + gather()
+        gridray::grid::two_level::STAGE_NAMES.len() + gather_stages()
     );
     let r = &d["result"];
     assert_eq!(r["structure"], "two-level");
@@ -145,7 +140,7 @@ fn render_and_build() {
         stage_shapes(&d),
         gridray::grid::two_level::STAGE_NAMES.len()
             + gridray::grid::irregular::STAGE_NAMES.len()
-            + gather()
+            + gather_stages()
     );
     let r = &d["result"];
     assert_eq!(r["structure"], "irregular");
@@ -217,7 +212,7 @@ fn bench_sweep_and_scaling() {
     let scene = &d["result"][0];
     assert_eq!(
         stage_shapes(&scene["stages"]),
-        gridray::grid::two_level::STAGE_NAMES.len() + gather()
+        gridray::grid::two_level::STAGE_NAMES.len() + gather_stages()
     );
     assert!(scene["build"]["median_ms"].as_f64().unwrap() > 0.0);
     let d = doc_from_stdout(&[
@@ -249,6 +244,6 @@ fn bench_sweep_and_scaling() {
     assert_eq!(d["result"][0]["family"], "soup");
     assert_eq!(
         stage_shapes(&d["result"][0]["stages"]),
-        gridray::grid::two_level::STAGE_NAMES.len() + gather()
+        gridray::grid::two_level::STAGE_NAMES.len() + gather_stages()
     );
 }

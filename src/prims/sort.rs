@@ -201,6 +201,7 @@ impl Sorter {
             } else {
                 (alt_keys, alt_vals, keys, vals)
             };
+            let pass_bits = self.digit_bits.min(bits - p * self.digit_bits);
             let push = Push {
                 keys_in: ki.shader_address(),
                 vals_in: vi.shader_address(),
@@ -210,14 +211,14 @@ impl Sorter {
                 keys: n,
                 shift: p * self.digit_bits,
                 blocks: scratch.blocks,
-                pass_bits: push_bits(bits, p, self.digit_bits),
+                pass_bits,
             };
             let push = bytemuck::bytes_of(&push);
             rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
             // The split kernels write every digit's counts; the ranked ones only this pass's.
             let digits_written = match self.method {
-                SortMethod::Ranked => push_bits(bits, p, self.digit_bits),
+                SortMethod::Ranked => pass_bits,
                 SortMethod::Split { .. } => self.digit_bits,
             };
             let entries = scratch.blocks << digits_written;
@@ -250,11 +251,6 @@ impl Sorter {
         let (rk, rv) = if primary { (&k, &v) } else { (&k2, &v2) };
         Ok((ctx.read_pod(rk)?, ctx.read_pod(rv)?))
     }
-}
-
-/// Key bits pass `p` of a sort by `bits` bits in `digit_bits`-bit digits covers.
-fn push_bits(bits: u32, p: u32, digit_bits: u32) -> u32 {
-    digit_bits.min(bits - p * digit_bits)
 }
 
 /// The ranked kernels' workgroup: eight subgroups of the largest subgroup size, tiles of about

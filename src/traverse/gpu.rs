@@ -102,22 +102,22 @@ impl<'a> Accel<'a> {
             Accel::Irregular(g) => [&g.params_buf, &g.leaf_begin],
         }
     }
-    /// What the kernel's `refs` address points at: the gathered triangles where the structure has
-    /// them (`gathered()`), else the references.
-    fn refs(self) -> &'a Buffer {
-        let (refs, tris) = match self {
+    /// The references and, where the build gathered them, the triangles in reference order.
+    fn refs_and_tris(self) -> (&'a Buffer, &'a Option<Buffer>) {
+        match self {
             Accel::Uniform(g) => (&g.refs, &g.tris),
             Accel::TwoLevel(g) => (&g.refs, &g.tris),
             Accel::Irregular(g) => (&g.refs, &g.tris),
-        };
+        }
+    }
+    /// What the kernel's `refs` address points at: the gathered triangles where the structure has
+    /// them (`gathered()`), else the references.
+    fn refs(self) -> &'a Buffer {
+        let (refs, tris) = self.refs_and_tris();
         tris.as_ref().unwrap_or(refs)
     }
     fn gathered(self) -> bool {
-        match self {
-            Accel::Uniform(g) => g.tris.is_some(),
-            Accel::TwoLevel(g) => g.tris.is_some(),
-            Accel::Irregular(g) => g.tris.is_some(),
-        }
+        self.refs_and_tris().1.is_some()
     }
     fn walk(self) -> Walk {
         match self {

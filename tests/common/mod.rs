@@ -423,3 +423,9 @@ pub fn compare_cameras(
         }
     }
 }
+
+/// Stages the gather pass adds to a build report where it is on (`GRIDRAY_GATHER=1`; off by
+/// default).
+pub fn gather_stages() -> usize {
+    gridray::grid::gather_enabled() as usize
+}
