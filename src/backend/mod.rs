@@ -168,7 +168,7 @@ pub struct BuildReport {
     pub host_ms: f64,
     /// Peak temporary bytes during the build, where known.
     pub scratch_bytes: u64,
-    /// Of `host_ms`, for gridray's GPU builds: creating buffers, and waiting on submissions.
+    /// Where `host_ms` went, for gridray's GPU builds (buffers, submissions, timestamps: `HostStats`).
     pub host: HostStats,
 }
 

@@ -42,8 +42,7 @@ pub struct BackendResult {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub stages: Vec<StageStat>,
     pub build_host_ms: Option<f64>,
-    /// Of the build's host wall time: creating buffers, and waiting on submissions (gridray's
-    /// GPU builds).
+    /// Where the build's host wall time went, for gridray's GPU builds (`HostStats`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub build_host: Option<crate::vk::HostStats>,
     pub build_scratch_bytes: Option<u64>,

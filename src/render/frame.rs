@@ -77,7 +77,7 @@ pub struct FrameReport {
     pub build_stages: Vec<StageStat>,
     pub build: Stat,
     pub build_host_ms: f64,
-    /// Of the host wall time: creating buffers, and waiting on the build's submissions.
+    /// Where the build's host wall time went (buffers, submissions, timestamps: `HostStats`).
     pub build_host: crate::vk::HostStats,
     pub stats: Option<GridStats>,
     pub trace: Option<TraceReport>,
