@@ -12,6 +12,7 @@ layout(push_constant) uniform Push {
     uvec2 refs;
     uvec2 tris;
     uint n;
+    uint triangles;
 } pc;
 #include "scene.glsl"
 #include "../traverse/gathered.glsl"
@@ -21,6 +22,11 @@ void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (i >= pc.n) return;
     uint tri = RoU32s(pc.refs).v[i];
+    // Slots past a rebuild's reference total (its buffers have an earlier build's size) hold ~0.
+    if (tri >= pc.triangles) {
+        Gathered(pc.tris).v[i] = GatheredTri(vec3(0.0), tri, vec3(0.0), 0u, vec3(0.0), 0u);
+        return;
+    }
     vec3 a, b, c;
     load_triangle(tri, a, b, c);
     Gathered(pc.tris).v[i] = GatheredTri(a, tri, b, 0u, c, 0u);

@@ -25,6 +25,8 @@ void main() {
     if (i >= pc.refs) return;
     GridParams p = g;
     uint cell = top_keys[i];
+    // A rebuild's slots past this build's top references (key ~0).
+    if (cell >= p.res.w) return;
     vec3 a, b, c;
     load_triangle(top_vals[i], a, b, c);
     vec3 ulo, uhi;

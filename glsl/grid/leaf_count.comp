@@ -37,8 +37,11 @@ void add_total(uint v) {
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     uint n = 0u;
-    if (i < pc.refs) {
-        GridParams p = g;
+    GridParams p = g;
+    // Slots of a rebuild past this build's top references hold the key ~0: they count nothing.
+    if (i < pc.refs && top_keys[i] >= p.res.w) {
+        if (PROBE == 0u) counts[i] = 0u;
+    } else if (i < pc.refs) {
         uint cell = top_keys[i];
         vec3 a, b, c;
         load_triangle(top_vals[i], a, b, c);

@@ -35,6 +35,13 @@ layout(push_constant) uniform Push {
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (i >= pc.refs) return; // after this, only the returning lanes leave the subgroup add
+    // A rebuild's slots past this build's candidate pairs (the buffers have an earlier build's
+    // size) get the key ~0, which sorts after every leaf cell and after the dropped pairs.
+    if (l2.totals.w != 0u || i >= l2.totals.z) {
+        keys[i] = 0xffffffffu;
+        vals[i] = 0xffffffffu;
+        return;
+    }
     uint lo = 0u;
     uint hi = pc.top_refs;
     while (hi - lo > 1u) {

@@ -1,5 +1,8 @@
 #version 460
-// Stage 4: the (cell id, triangle id) pairs, written into buffers sized exactly to the total.
+// Stage 4: the (cell id, triangle id) pairs, written into buffers sized exactly to the total, or
+// in a rebuild to the earlier build's total (`pc.refs`): slots past this build's total (read from
+// the parameter block, which the count stage wrote) get the key ~0, which sorts after every cell
+// and which the cell ranges skip.
 //
 // One invocation per pair rather than per triangle: a triangle spanning thousands of cells (a floor,
 // a wall) would otherwise keep one invocation busy while its neighbours idle. Invocation i finds its
@@ -19,6 +22,7 @@ layout(push_constant) uniform Push {
     uvec2 vals;
     uint tris;
     uint refs;
+    uint cells; // cells the cell buffer holds
 } pc;
 #include "scene.glsl"
 #define offsets RoU32s(pc.offsets).v
@@ -30,6 +34,14 @@ void main() {
     if (i >= pc.refs) {
         return;
     }
+    GridParams p = g;
+    // A total past 32 bits cannot fit any capacity: the host sees it and builds again.
+    uint total = p.refs.y != 0u ? 0xffffffffu : p.refs.x;
+    if (i >= total) {
+        keys[i] = 0xffffffffu;
+        vals[i] = 0xffffffffu;
+        return;
+    }
     // Largest t with offsets[t] <= i.
     uint lo = 0u;
     uint hi = pc.tris; // offsets[hi] is taken as +infinity
@@ -38,7 +50,6 @@ void main() {
         if (offsets[mid] <= i) lo = mid; else hi = mid;
     }
     uint t = lo;
-    GridParams p = g;
     vec3 a, b, c;
     load_triangle(t, a, b, c);
     ivec3 cmin, cmax;
@@ -49,6 +60,9 @@ void main() {
     uint y = (rank / span.x) % span.y;
     uint z = rank / (span.x * span.y);
     uvec3 cell = uvec3(cmin) + uvec3(x, y, z);
-    keys[i] = (cell.z * p.res.y + cell.y) * p.res.x + cell.x;
+    uint key = (cell.z * p.res.y + cell.y) * p.res.x + cell.x;
+    // Only where a rebuild's cell buffer is too small (the host then builds again): the key ~0
+    // keeps every later stage inside its buffers.
+    keys[i] = key < pc.cells ? key : 0xffffffffu;
     vals[i] = t;
 }

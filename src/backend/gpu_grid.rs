@@ -72,7 +72,7 @@ impl<'a> GpuGridBackend<'a> {
             density: opts.leaf_density,
             irregular: opts.irregular,
         };
-        let (built, report) = build_on(&gpu.ctx, &gpu.kernels, &gs, opts.structure, &build, leaf)?;
+        let (built, report) = build_on(&gpu.ctx, &gpu.kernels, &gs, opts.structure, &build, leaf, None)?;
         Ok(GpuGridBackend {
             gpu,
             scene: gs,
@@ -174,10 +174,13 @@ impl<'a> GpuGridBackend<'a> {
             ..self.build.clone()
         };
         let ctx = &self.gpu.ctx;
-        Ok(build_on(ctx, kernels, &self.scene, self.structure, &build, self.leaf)?.1)
+        let prev = Some(&self.built);
+        Ok(build_on(ctx, kernels, &self.scene, self.structure, &build, self.leaf, prev)?.1)
     }
 }
 
+/// Builds `structure`; a rebuild passes the structure it replaces (`prev`), whose sizes let the
+/// uniform and two-level builds run in one submission.
 fn build_on(
     ctx: &crate::vk::Context,
     kernels: &crate::grid::BuildKernels,
@@ -185,21 +188,30 @@ fn build_on(
     structure: Structure,
     build: &BuildOptions,
     leaf: LeafOptions,
+    prev: Option<&Built>,
 ) -> Result<(Built, BuildReport)> {
     let two_level = TwoLevelOptions {
         top: build.clone(),
         leaf_density: leaf.density,
     };
-    Ok(match structure {
-        Structure::Uniform => {
+    Ok(match (structure, prev) {
+        (Structure::Uniform, Some(Built::Uniform(p))) => {
+            let (g, t) = kernels.rebuild(ctx, gs, build, p.sizes())?;
+            (Built::Uniform(g), t.into())
+        }
+        (Structure::Uniform, _) => {
             let (g, t) = kernels.build(ctx, gs, build)?;
             (Built::Uniform(g), t.into())
         }
-        Structure::TwoLevel => {
+        (Structure::TwoLevel, Some(Built::TwoLevel(p))) => {
+            let (g, t) = kernels.rebuild_two_level(ctx, gs, &two_level, p.sizes())?;
+            (Built::TwoLevel(g), t.into())
+        }
+        (Structure::TwoLevel, _) => {
             let (g, t) = kernels.build_two_level(ctx, gs, &two_level)?;
             (Built::TwoLevel(g), t.into())
         }
-        Structure::Irregular => {
+        (Structure::Irregular, _) => {
             let (g, t) = kernels.build_irregular(ctx, gs, &two_level, &leaf.irregular)?;
             (Built::Irregular(g), t.into())
         }
@@ -244,6 +256,7 @@ impl Backend for GpuGridBackend<'_> {
             self.structure,
             &self.build,
             self.leaf,
+            Some(&self.built),
         )?;
         self.built = built;
         self.report = report;

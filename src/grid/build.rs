@@ -1,8 +1,14 @@
 //! GPU grid construction: the paper's six stages, each its own pipeline and named timed pass.
 //!
-//! Submission 1: bounds and resolution -> count -> prefix sum; the host then reads the parameter
-//! block (resolution, exact 64-bit reference total) and allocates the pair and cell buffers at
-//! their exact sizes. Submission 2: write pairs -> radix sort -> cell ranges.
+//! A first build has two submissions. Submission 1: bounds and resolution -> count -> prefix sum;
+//! the host then reads the parameter block (resolution, exact 64-bit reference total) and
+//! allocates the pair and cell buffers at their exact sizes. Submission 2: write pairs -> radix
+//! sort -> cell ranges.
+//!
+//! A rebuild of the same scene (`BuildKernels::rebuild`) knows those sizes from the earlier
+//! build, so all six stages go into one submission with no host round trip; the host reads the
+//! parameter block once the build is done and, where the scene now needs more, builds again at
+//! the exact sizes.
 
 use super::cpu::Grid;
 use super::params::{initial_params, GridParams};
@@ -13,7 +19,7 @@ use crate::error::Error;
 use crate::prims::{sort_bits, Scanner, Sorter};
 use crate::scene::Scene;
 use crate::vk::{Buffer, Context, HostStats, MemoryKind, PassTime, PassTimer, Recorder};
-use anyhow::{bail, Result};
+use anyhow::{anyhow, bail, Result};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -88,15 +94,89 @@ impl GpuGrid {
         self.params_buf.size + self.cells.size + self.refs.size + tris_bytes(&self.tris)
     }
 
-    /// Copies the structure back (for tests and statistics).
+    /// This grid's exact sizes, for a rebuild of the same scene (`BuildKernels::rebuild`).
+    pub fn sizes(&self) -> UniformSizes {
+        UniformSizes::of(&self.params)
+    }
+
+    /// Copies the structure back (for tests and statistics): its cells and references, without
+    /// the unused tail a rebuild's buffers can have.
     pub fn download(&self, ctx: &Context) -> Result<Grid> {
         let cells: Vec<u32> = ctx.read_pod(&self.cells)?;
+        let mut refs: Vec<u32> = ctx.read_pod(&self.refs)?;
+        refs.truncate(self.params.total_refs() as usize);
         Ok(Grid {
             params: self.params,
-            cells: cells.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
-            refs: ctx.read_pod(&self.refs)?,
+            cells: cells
+                .chunks_exact(2)
+                .take(self.params.cells() as usize)
+                .map(|c| [c[0], c[1]])
+                .collect(),
+            refs,
         })
     }
+}
+
+/// The buffer sizes of a uniform grid (or a two-level grid's top level): its cells and its
+/// references. A rebuild given them records every stage in one submission.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct UniformSizes {
+    pub cells: u32,
+    pub refs: u32,
+}
+
+impl UniformSizes {
+    /// The sizes of a build whose parameter block is `p`.
+    pub fn of(p: &GridParams) -> UniformSizes {
+        UniformSizes {
+            cells: p.cells().min(u32::MAX as u64) as u32,
+            refs: p.total_refs().min(u32::MAX as u64) as u32,
+        }
+    }
+
+    /// Whether buffers of these sizes hold the build whose parameter block is `p`.
+    pub fn holds(&self, p: &GridParams) -> bool {
+        p.cells() <= self.cells as u64 && p.total_refs() <= self.refs as u64
+    }
+
+    /// Sizes a one-submission build can use (an empty earlier build cannot size one).
+    fn usable(&self) -> bool {
+        self.cells > 0 && self.refs > 0
+    }
+}
+
+/// The exact sizes of the build whose parameter block is `p`, or why they do not fit 32-bit
+/// indices.
+fn exact_sizes(p: &GridParams) -> Result<UniformSizes> {
+    let total = p.total_refs();
+    // The pairs and the sort's histogram are reached through device addresses (no binding
+    // limit); references are 32-bit indices.
+    if total > u32::MAX as u64 {
+        return Err(Error::OverBindingLimit {
+            what: format!("the grid's {total} cell/triangle references (32-bit indices)"),
+            needed: total * 4,
+            limit: u32::MAX as u64 * 4,
+            advice: "; lower --density".into(),
+        }
+        .into());
+    }
+    Ok(UniformSizes::of(p))
+}
+
+/// Ends `rec` with a copy of the `T` at byte `at` of `src` into `readback`, submits, waits, and
+/// returns it.
+pub(crate) fn submit_and_read<T: bytemuck::Pod>(
+    mut rec: Recorder<'_>,
+    src: &Buffer,
+    at: u64,
+    readback: &Buffer,
+) -> Result<T> {
+    rec.copy(src, readback, at, 0, size_of::<T>() as u64);
+    rec.host_barrier(&[readback]);
+    rec.submit_and_wait()?;
+    Ok(bytemuck::pod_read_unaligned(
+        &readback.mapped()?[..size_of::<T>()],
+    ))
 }
 
 /// Bytes of a structure's gathered triangles, if it has them.
@@ -104,10 +184,14 @@ pub(crate) fn tris_bytes(tris: &Option<Buffer>) -> u64 {
     tris.as_ref().map_or(0, |b| b.size)
 }
 
-/// A uniform grid recorded by `record_uniform`: its parameters (read back), its cell ranges and
-/// sorted pairs, and the recorder of its second submission, not yet submitted.
+/// A uniform grid recorded by `record_uniform`: its parameters, its cell ranges and sorted pairs,
+/// and the recorder that ends its build, not yet submitted.
 pub(crate) struct TopLevel<'c> {
-    pub params: GridParams,
+    /// Read back between the submissions; None in a one-submission rebuild (the parameter block
+    /// is read after the build).
+    pub params: Option<GridParams>,
+    /// The sizes the buffers have.
+    pub cap: UniformSizes,
     pub params_buf: Buffer,
     pub cells: Buffer,
     pub pairs: Pairs,
@@ -194,17 +278,62 @@ impl BuildKernels {
         })
     }
 
+    /// Builds the uniform grid at exact sizes: the host reads the reference total between two
+    /// submissions.
     pub fn build(
         &self,
         ctx: &Context,
         scene: &GpuScene,
         opts: &BuildOptions,
     ) -> Result<(GpuGrid, BuildTimings)> {
+        self.build_sized(ctx, scene, opts, None)
+    }
+
+    /// Builds again at the sizes of an earlier build of the same scene and options
+    /// (`GpuGrid::sizes`): one submission, no mid-build readback. Where this build needs more
+    /// than `sizes` (the scene changed), it is built again at its exact sizes; the host time and
+    /// submission count then include the first attempt.
+    pub fn rebuild(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &BuildOptions,
+        sizes: UniformSizes,
+    ) -> Result<(GpuGrid, BuildTimings)> {
+        self.build_sized(ctx, scene, opts, Some(sizes))
+    }
+
+    fn build_sized(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &BuildOptions,
+        sizes: Option<UniformSizes>,
+    ) -> Result<(GpuGrid, BuildTimings)> {
         let start = BuildStart::now(ctx);
+        let built = match self.try_build(ctx, scene, opts, sizes.filter(UniformSizes::usable))? {
+            Some(b) => b,
+            None => self
+                .try_build(ctx, scene, opts, None)?
+                .ok_or_else(|| anyhow!("the exact-size grid build did not fit its own sizes"))?,
+        };
+        let (grid, stages, scratch_bytes) = built;
+        Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
+    }
+
+    /// One attempt of the build; None where `sizes` were given and this build needs more.
+    fn try_build(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &BuildOptions,
+        sizes: Option<UniformSizes>,
+    ) -> Result<Option<(GpuGrid, Vec<PassTime>, u64)>> {
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
-        let top = self.record_uniform(ctx, scene, opts, &mut passes, &STAGE_NAMES, 0)?;
+        let top = self.record_uniform(ctx, scene, opts, &mut passes, &STAGE_NAMES, 0, sizes)?;
         let TopLevel {
             params,
+            cap,
             params_buf,
             cells,
             pairs,
@@ -223,7 +352,21 @@ impl BuildKernels {
             pairs.count,
             opts.gather,
         )?;
-        recorder.submit_and_wait()?;
+        let params = match params {
+            Some(p) => {
+                recorder.submit_and_wait()?;
+                p
+            }
+            None => {
+                let bytes = size_of::<GridParams>() as u64;
+                let readback = ctx.buffer("parameter readback", bytes, MemoryKind::Readback)?;
+                let p: GridParams = submit_and_read(recorder, &params_buf, 0, &readback)?;
+                if !cap.holds(&p) {
+                    return Ok(None);
+                }
+                p
+            }
+        };
         let stages = passes.times()?;
         let grid = GpuGrid {
             params,
@@ -232,7 +375,7 @@ impl BuildKernels {
             refs,
             tris,
         };
-        Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
+        Ok(Some((grid, stages, scratch_bytes)))
     }
 
     /// Appends the gather pass over `n` references to `rec` where `gather` asks for it, and
@@ -259,8 +402,11 @@ impl BuildKernels {
     }
 
     /// Records the six stages of a uniform grid under the pass names `names`, with `extra_params`
-    /// bytes after the parameter block (for a level built on top of it): the first submission runs
-    /// here, the second is returned unsubmitted so that a caller can append to it.
+    /// bytes after the parameter block (for a level built on top of it). Without `sizes` the first
+    /// submission runs here and the host reads the exact sizes; with `sizes` (a rebuild) every
+    /// stage goes into one recorder at those sizes. The recorder is returned unsubmitted so that a
+    /// caller can append to it.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn record_uniform<'c>(
         &self,
         ctx: &'c Context,
@@ -269,6 +415,7 @@ impl BuildKernels {
         passes: &mut PassTimer,
         names: &[&'static str; 6],
         extra_params: u64,
+        sizes: Option<UniformSizes>,
     ) -> Result<TopLevel<'c>> {
         let [bounds, count, scan, write_pairs, sort, cell_ranges] = *names;
         let limit = ctx.max_binding_bytes();
@@ -286,9 +433,8 @@ impl BuildKernels {
         )?;
         let counts = Count::output(ctx, scene)?;
         let scan_scratch = self.scanner.scratch(ctx, scene.triangles)?;
-        let readback = ctx.buffer("parameter readback", params_buf.size, MemoryKind::Readback)?;
 
-        // Submission 1: bounds and resolution, count, prefix sum; then the exact sizes.
+        // Bounds and resolution, count, prefix sum.
         let mut rec = ctx.recorder()?;
         rec.fill(&params_buf, 0);
         rec.barrier(&[&params_buf]);
@@ -305,48 +451,46 @@ impl BuildKernels {
             self.scanner
                 .record(r, &counts, scene.triangles, &scan_scratch)
         })?;
-        rec.copy(&params_buf, &readback, 0, 0, size_of::<GridParams>() as u64);
-        rec.host_barrier(&[&readback]);
-        rec.submit_and_wait()?;
-        let params: GridParams =
-            bytemuck::pod_read_unaligned(&readback.mapped()?[..size_of::<GridParams>()]);
-        drop(scan_scratch);
-
-        let total = params.total_refs();
-        // The pairs and the sort's histogram are reached through device addresses (no binding
-        // limit); references are 32-bit indices.
-        if total > u32::MAX as u64 {
-            return Err(Error::OverBindingLimit {
-                what: format!("the grid's {total} cell/triangle references (32-bit indices)"),
-                needed: total * 4,
-                limit: u32::MAX as u64 * 4,
-                advice: "; lower --density".into(),
+        let (params, cap, sort_bits_needed) = match sizes {
+            Some(cap) => {
+                rec.keep(scan_scratch);
+                // Slots past this build's totals hold the key ~0, which must sort after every
+                // cell: one key value more than the cells.
+                (None, cap, sort_bits(cap.cells as u64 + 1))
             }
-            .into());
-        }
-        let n = total as u32;
+            None => {
+                let readback =
+                    ctx.buffer("parameter readback", params_buf.size, MemoryKind::Readback)?;
+                let params: GridParams = submit_and_read(rec, &params_buf, 0, &readback)?;
+                rec = ctx.recorder()?;
+                drop(scan_scratch);
+                let cap = exact_sizes(&params)?;
+                (Some(params), cap, sort_bits(params.cells()))
+            }
+        };
+        let n = cap.refs;
         let pairs = WritePairs::output(ctx, n)?;
-        let cells = CellRanges::output(ctx, params.cells())?;
+        let cells = CellRanges::output(ctx, cap.cells as u64)?;
         let sort_scratch = self.sorter.scratch(ctx, &self.scanner, n)?;
         let scratch_bytes = counts.size + pairs.bytes() + sort_scratch.bytes();
 
-        // Submission 2: write pairs, sort, cell ranges.
-        let mut rec = ctx.recorder()?;
+        // Write pairs, sort, cell ranges.
         rec.pass(passes, write_pairs, |r| {
-            self.write.record(r, scene, &params_buf, &counts, &pairs)
+            self.write
+                .record(r, scene, &params_buf, &counts, &pairs, cap.cells)
         })?;
         let primary = rec.pass(passes, sort, |r| {
-            pairs.record_sort(r, self, &sort_scratch, sort_bits(params.cells()))
+            pairs.record_sort(r, self, &sort_scratch, sort_bits_needed)
         })?;
         let sorted_keys = pairs.sorted(primary).0;
         rec.pass(passes, cell_ranges, |r| {
-            self.ranges
-                .record(r, sorted_keys, n, &cells, params.cells() as u32)
+            self.ranges.record(r, sorted_keys, n, &cells, cap.cells)
         })?;
         rec.keep(counts);
         rec.keep(sort_scratch);
         Ok(TopLevel {
             params,
+            cap,
             params_buf,
             cells,
             pairs,

@@ -131,7 +131,7 @@ impl BuildKernels {
         irr: &IrregularOptions,
     ) -> Result<(GpuIrregular, BuildTimings)> {
         let start = BuildStart::now(ctx);
-        let (two, two_timings) = self.build_two_level_with(ctx, scene, opts, false)?;
+        let (two, two_timings) = self.build_two_level_with(ctx, scene, opts, false, None)?;
         let GpuTwoLevel {
             params,
             mut level2,

@@ -31,7 +31,7 @@ struct Push {
     refs: [u32; 2],
     tris: [u32; 2],
     n: u32,
-    _pad: u32,
+    triangles: u32,
 }
 
 pub struct Gather {
@@ -79,7 +79,7 @@ impl Gather {
             refs: refs.shader_address(),
             tris: out.shader_address(),
             n,
-            _pad: 0,
+            triangles: scene.triangles,
         };
         let groups = n.div_ceil(self.kernel.local[0]);
         rec.dispatch_linear(&self.kernel, &[], bytemuck::bytes_of(&push), groups)?;

@@ -1,5 +1,6 @@
 //! Stage 4: the (cell id, triangle id) pairs, one invocation per pair, into buffers sized exactly
-//! to the reference total (with the sort's ping-pong partners).
+//! to the reference total, or in a rebuild to an earlier build's (with the sort's ping-pong
+//! partners).
 
 use super::ItemKernel;
 use crate::grid::GpuScene;
@@ -19,6 +20,8 @@ struct Push {
     vals: [u32; 2],
     triangles: u32,
     refs: u32,
+    cells: u32,
+    _pad: u32,
 }
 
 /// The pair buffers: keys (cell ids) and values (triangle ids), and the sort's second pair.
@@ -91,7 +94,8 @@ impl WritePairs {
         })
     }
 
-    /// Records the stage from the scanned per-triangle `offsets` into `pairs.keys` / `pairs.vals`.
+    /// Records the stage from the scanned per-triangle `offsets` into `pairs.keys` / `pairs.vals`,
+    /// for a cell buffer of `cells` cells.
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -99,6 +103,7 @@ impl WritePairs {
         params: &Buffer,
         offsets: &Buffer,
         pairs: &Pairs,
+        cells: u32,
     ) -> Result<()> {
         let push = Push {
             verts: scene.verts.shader_address(),
@@ -108,6 +113,8 @@ impl WritePairs {
             vals: pairs.vals.shader_address(),
             triangles: scene.triangles,
             refs: pairs.count,
+            cells,
+            _pad: 0,
         };
         self.kernel.dispatch(rec, params, &push, pairs.count)?;
         rec.barrier(&[&pairs.keys, &pairs.vals]);

@@ -11,14 +11,14 @@
 
 use super::{Level2, PARAMS_BYTES};
 use crate::error::Error;
-use crate::grid::build::BuildStart;
+use crate::grid::build::{submit_and_read, BuildStart, UniformSizes};
 use crate::grid::stages::{
     CellRanges, Choice, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs, WritePairs,
 };
 use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams};
 use crate::prims::sort_bits;
 use crate::vk::{Buffer, Context, MemoryKind, Recorder};
-use anyhow::{bail, Result};
+use anyhow::{anyhow, bail, Result};
 
 /// The two-level build's stages in order, defined once.
 pub const STAGE_NAMES: [&str; 17] = [
@@ -143,17 +143,6 @@ impl GpuTwoLevel {
     }
 }
 
-/// Ends `rec` with a copy of the parameter block's `Level2` into `readback`, submits, waits, and
-/// returns what the GPU left there.
-fn submit_and_read_level2(rec: Recorder<'_>, params: &Buffer, readback: &Buffer) -> Result<Level2> {
-    let mut rec = rec;
-    let at = size_of::<GridParams>() as u64;
-    rec.copy(params, readback, at, 0, size_of::<Level2>() as u64);
-    rec.host_barrier(&[readback]);
-    rec.submit_and_wait()?;
-    Ok(bytemuck::pod_read_unaligned(readback.mapped()?))
-}
-
 fn over_limit(what: &str, total: u64) -> Error {
     Error::OverBindingLimit {
         what: format!("the two-level grid's {total} {what} (32-bit indices)"),
@@ -163,24 +152,90 @@ fn over_limit(what: &str, total: u64) -> Error {
     }
 }
 
+/// The buffer sizes of a two-level grid: a rebuild given them records every stage in one
+/// submission (`BuildKernels::rebuild_two_level`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TwoLevelSizes {
+    pub top: UniformSizes,
+    pub leaf_cells: u32,
+    /// Leaf pairs before the triangle-box test.
+    pub leaf_pairs: u32,
+    /// Leaf references kept.
+    pub leaf_refs: u32,
+}
+
+impl TwoLevelSizes {
+    fn of(p: &GridParams, l2: &Level2) -> TwoLevelSizes {
+        let small = |v: u64| v.min(u32::MAX as u64) as u32;
+        TwoLevelSizes {
+            top: UniformSizes::of(p),
+            leaf_cells: small(l2.leaf_cells()),
+            leaf_pairs: small(l2.leaf_box_refs()),
+            leaf_refs: small(l2.leaf_refs()),
+        }
+    }
+
+    fn holds(&self, p: &GridParams, l2: &Level2) -> bool {
+        self.top.holds(p)
+            // The leaf cell total itself is the key of dropped pairs: it must stay below ~0.
+            && l2.leaf_cells() <= self.leaf_cells as u64
+            && l2.leaf_box_refs() <= self.leaf_pairs as u64
+            && l2.leaf_refs() <= self.leaf_refs as u64
+    }
+
+    fn usable(&self) -> bool {
+        self.top.cells > 0
+            && self.top.refs > 0
+            && self.leaf_cells > 0
+            && self.leaf_cells < u32::MAX
+            && self.leaf_pairs > 0
+            && self.leaf_refs > 0
+    }
+}
+
+impl GpuTwoLevel {
+    /// This grid's exact sizes, for a rebuild of the same scene.
+    pub fn sizes(&self) -> TwoLevelSizes {
+        TwoLevelSizes::of(&self.params, &self.level2)
+    }
+}
+
+/// A two-level build's result: the structure, its stage times and its peak scratch bytes.
+type Attempt = (GpuTwoLevel, Vec<crate::vk::PassTime>, u64);
+
 impl BuildKernels {
+    /// Builds the two-level grid at exact sizes (four submissions, three host readbacks).
     pub fn build_two_level(
         &self,
         ctx: &Context,
         scene: &GpuScene,
         opts: &TwoLevelOptions,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
-        self.build_two_level_with(ctx, scene, opts, opts.top.gather)
+        self.build_two_level_with(ctx, scene, opts, opts.top.gather, None)
+    }
+
+    /// Builds again at the sizes of an earlier build of the same scene and options
+    /// (`GpuTwoLevel::sizes`): one submission, no mid-build readback; where this build needs
+    /// more, it is built again at its exact sizes (the timings then include both).
+    pub fn rebuild_two_level(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &TwoLevelOptions,
+        sizes: TwoLevelSizes,
+    ) -> Result<(GpuTwoLevel, BuildTimings)> {
+        self.build_two_level_with(ctx, scene, opts, opts.top.gather, Some(sizes))
     }
 
     /// The two-level build, with the gather pass where `gather` asks for it (the irregular grid,
-    /// which gathers its own references, asks for none).
+    /// which gathers its own references, asks for none), at `sizes` where given.
     pub(crate) fn build_two_level_with(
         &self,
         ctx: &Context,
         scene: &GpuScene,
         opts: &TwoLevelOptions,
         gather: bool,
+        sizes: Option<TwoLevelSizes>,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
         let start = BuildStart::now(ctx);
         if !(opts.leaf_density.is_finite() && opts.leaf_density > 0.0) {
@@ -189,12 +244,35 @@ impl BuildKernels {
                 opts.leaf_density
             );
         }
+        let sizes = sizes.filter(TwoLevelSizes::usable);
+        let built = match self.try_two_level(ctx, scene, opts, gather, sizes)? {
+            Some(b) => b,
+            None => self
+                .try_two_level(ctx, scene, opts, gather, None)?
+                .ok_or_else(|| anyhow!("the exact-size two-level build did not fit its sizes"))?,
+        };
+        let (grid, stages, scratch_bytes) = built;
+        Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
+    }
+
+    /// One attempt of the build; None where `sizes` were given and this build needs more.
+    fn try_two_level(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &TwoLevelOptions,
+        gather: bool,
+        sizes: Option<TwoLevelSizes>,
+    ) -> Result<Option<Attempt>> {
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
         let l2_bytes = size_of::<Level2>() as u64;
         let l2_at = size_of::<GridParams>() as u64;
-        let top = self.record_uniform(ctx, scene, &opts.top, &mut passes, &TOP, l2_bytes)?;
+        let top_sizes = sizes.map(|s| s.top);
+        let top =
+            self.record_uniform(ctx, scene, &opts.top, &mut passes, &TOP, l2_bytes, top_sizes)?;
         let crate::grid::build::TopLevel {
             params,
+            cap: top_cap,
             params_buf,
             cells: top_cells,
             pairs: top_pairs,
@@ -202,8 +280,10 @@ impl BuildKernels {
             recorder: mut rec,
             scratch_bytes: top_scratch,
         } = top;
-        let cells =
-            u32::try_from(params.cells()).map_err(|_| over_limit("top cells", params.cells()))?;
+        let cells = match params {
+            Some(p) => u32::try_from(p.cells()).map_err(|_| over_limit("top cells", p.cells()))?,
+            None => top_cap.cells,
+        };
         let (keys, vals) = top_pairs.sorted(top_primary);
         let top_refs = TopRefs {
             keys,
@@ -226,15 +306,23 @@ impl BuildKernels {
         )?;
         let cell_scan = self.scanner.scratch(ctx, cells)?;
         let ref_scan = self.scanner.scratch(ctx, top_refs.count)?;
-        let readback = ctx.buffer("leaf totals readback", l2_bytes, MemoryKind::Readback)?;
+        let readback = ctx.buffer("leaf totals readback", PARAMS_BYTES, MemoryKind::Readback)?;
+        // A rebuild allocates the leaf level now, at the earlier build's sizes.
+        let leaf_level = match sizes {
+            Some(s) => Some(self.leaf_level(ctx, s.leaf_cells, s.leaf_pairs, s.leaf_refs)?),
+            None => None,
+        };
         let mut level2 = Level2 {
             leaf_begin: leaf_begin.shader_address(),
             blocks: blocks.shader_address(),
             density: [opts.leaf_density, 0.0, 0.0, 0.0],
+            leaf_cells: leaf_level
+                .as_ref()
+                .map_or([0; 2], |l| l.leaves.shader_address()),
             ..Default::default()
         };
 
-        // Submission 2, after the top level's stages: leaf resolutions and counts, scanned.
+        // After the top level's stages: leaf resolutions and counts, scanned.
         rec.update(&params_buf, l2_at, bytemuck::bytes_of(&level2));
         rec.barrier(&[&params_buf]);
         rec.pass(&mut passes, LEAF_BOUNDS, |r| {
@@ -281,32 +369,48 @@ impl BuildKernels {
             self.scanner
                 .record(r, &leaf_counts, top_refs.count, &ref_scan)
         })?;
-        let back = submit_and_read_level2(rec, &params_buf, &readback)?;
-        level2.totals = back.totals;
-        level2.max_dims = back.max_dims;
-        drop((cell_scan, ref_scan, extents, alt, candidates));
-
-        let leaf_cells = level2.leaf_cells();
-        let total = level2.leaf_box_refs();
-        // The leaf cell total itself is the key of dropped pairs.
-        if leaf_cells >= u32::MAX as u64 {
-            return Err(over_limit("leaf cells", leaf_cells).into());
-        }
-        if total > u32::MAX as u64 {
-            return Err(over_limit("leaf references", total).into());
-        }
-        let n = total as u32;
-        let pairs = WritePairs::output(ctx, n)?;
-        let leaves = CellRanges::output(ctx, leaf_cells)?;
-        let sort_scratch = self.sorter.scratch(ctx, &self.scanner, n)?;
-        level2.leaf_cells = leaves.shader_address();
+        let (params, leaf, cap, leaf_cells) = match (params, leaf_level) {
+            (Some(params), _) => {
+                // A first build: the host reads the exact leaf totals (submission 2 ends).
+                let back = submit_and_read::<Level2>(rec, &params_buf, l2_at, &readback)?;
+                level2.totals = back.totals;
+                level2.max_dims = back.max_dims;
+                rec = ctx.recorder()?;
+                drop((cell_scan, ref_scan, extents, alt, candidates));
+                let leaf_cells = level2.leaf_cells();
+                let total = level2.leaf_box_refs();
+                // The leaf cell total itself is the key of dropped pairs.
+                if leaf_cells >= u32::MAX as u64 {
+                    return Err(over_limit("leaf cells", leaf_cells).into());
+                }
+                if total > u32::MAX as u64 {
+                    return Err(over_limit("leaf references", total).into());
+                }
+                // Kept references are not known yet: their buffer comes after the sort.
+                let leaf = self.leaf_level(ctx, leaf_cells as u32, total as u32, 0)?;
+                level2.leaf_cells = leaf.leaves.shader_address();
+                rec.update(&params_buf, l2_at, bytemuck::bytes_of(&level2));
+                rec.barrier(&[&params_buf]);
+                (Some(params), leaf, None, leaf_cells as u32)
+            }
+            // A rebuild: the scratch above lives until the one submission is done.
+            (None, Some(leaf)) => match sizes {
+                Some(s) => (None, leaf, Some(s), s.leaf_cells),
+                None => bail!("a one-submission two-level build needs its leaf sizes"),
+            },
+            (None, None) => bail!("a one-submission two-level build needs its leaf sizes"),
+        };
+        let LeafLevel {
+            pairs,
+            leaves,
+            sort_scratch,
+            refs,
+        } = leaf;
+        let n = pairs.count;
         let scratch_bytes =
             top_scratch + leaf_counts.size + pairs.bytes() + sort_scratch.bytes() + top_cells.size;
 
-        // Submission 3: leaf pairs, sorted, and the leaf cells' ranges.
-        let mut rec = ctx.recorder()?;
-        rec.update(&params_buf, l2_at, bytemuck::bytes_of(&level2));
-        rec.barrier(&[&params_buf]);
+        // Leaf pairs, sorted, and the leaf cells' ranges.
         rec.pass(&mut passes, LEAF_PAIRS, |r| {
             self.leaf.pairs.record(
                 r,
@@ -318,23 +422,30 @@ impl BuildKernels {
                 &pairs,
             )
         })?;
+        // Dropped pairs have the key `leaf_cells` and a rebuild's unused slots ~0: both sort
+        // after every leaf cell.
         let primary = rec.pass(&mut passes, LEAF_SORT, |r| {
-            pairs.record_sort(r, self, &sort_scratch, sort_bits(leaf_cells + 1))
+            pairs.record_sort(r, self, &sort_scratch, sort_bits(leaf_cells as u64 + 1))
         })?;
-        let sorted_keys = pairs.sorted(primary).0;
+        let (sorted_keys, sorted_vals) = pairs.sorted(primary);
         rec.pass(&mut passes, LEAF_RANGES, |r| {
-            self.ranges
-                .record(r, sorted_keys, n, &leaves, leaf_cells as u32)
+            self.ranges.record(r, sorted_keys, n, &leaves, leaf_cells)
         })?;
-        level2.kept = submit_and_read_level2(rec, &params_buf, &readback)?.kept;
-
-        // Submission 4: the kept references (the sorted prefix) at their exact size.
-        let kept = level2.leaf_refs();
-        let refs = ctx.buffer("leaf references", kept * 4, MemoryKind::Device)?;
-        let sorted_vals = pairs.sorted(primary).1;
-        let mut rec = ctx.recorder()?;
+        let refs = match refs {
+            Some(refs) => refs,
+            None => {
+                // A first build: the host reads how many pairs were kept (submission 3 ends) and
+                // keeps exactly them.
+                level2.kept = submit_and_read::<Level2>(rec, &params_buf, l2_at, &readback)?.kept;
+                rec = ctx.recorder()?;
+                let kept = level2.leaf_refs();
+                ctx.buffer("leaf references", kept * 4, MemoryKind::Device)?
+            }
+        };
+        // The kept references are the sorted prefix: a rebuild copies its earlier count.
+        let kept_slots = (refs.size / 4).min(n as u64);
         rec.pass(&mut passes, LEAF_COPY, |r| {
-            r.copy(sorted_vals, &refs, 0, 0, kept * 4);
+            r.copy(sorted_vals, &refs, 0, 0, kept_slots * 4);
             r.barrier(&[&refs]);
             Ok(())
         })?;
@@ -344,10 +455,23 @@ impl BuildKernels {
             &mut passes,
             scene,
             &refs,
-            kept as u32,
+            kept_slots as u32,
             gather,
         )?;
-        rec.submit_and_wait()?;
+        let params = match (params, cap) {
+            (Some(p), _) => {
+                rec.submit_and_wait()?;
+                p
+            }
+            (None, cap) => {
+                let block: ParamsBlock = submit_and_read(rec, &params_buf, 0, &readback)?;
+                if !cap.is_some_and(|c| c.holds(&block.grid, &block.level2)) {
+                    return Ok(None);
+                }
+                level2 = block.level2;
+                block.grid
+            }
+        };
         let stages = passes.times()?;
         let grid = GpuTwoLevel {
             params,
@@ -357,9 +481,39 @@ impl BuildKernels {
             leaf_begin,
             leaves,
             refs,
-            top_refs: top_refs.count as u64,
+            top_refs: params.total_refs(),
             tris,
         };
-        Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
+        Ok(Some((grid, stages, scratch_bytes)))
     }
+
+    /// The leaf level's buffers for `leaf_cells` cells and `pairs` candidate pairs, and the kept
+    /// references' buffer where `kept` is known (a rebuild).
+    fn leaf_level(&self, ctx: &Context, leaf_cells: u32, pairs: u32, kept: u32) -> Result<LeafLevel> {
+        Ok(LeafLevel {
+            pairs: WritePairs::output(ctx, pairs)?,
+            leaves: CellRanges::output(ctx, leaf_cells as u64)?,
+            sort_scratch: self.sorter.scratch(ctx, &self.scanner, pairs)?,
+            refs: match kept {
+                0 => None,
+                k => Some(ctx.buffer("leaf references", k as u64 * 4, MemoryKind::Device)?),
+            },
+        })
+    }
+}
+
+/// The whole parameter buffer, as a rebuild reads it back at the end.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct ParamsBlock {
+    grid: GridParams,
+    level2: Level2,
+}
+
+/// The leaf level's pair, cell and sort buffers.
+struct LeafLevel {
+    pairs: crate::grid::stages::Pairs,
+    leaves: Buffer,
+    sort_scratch: crate::prims::SortScratch,
+    refs: Option<Buffer>,
 }

@@ -8,7 +8,7 @@ mod build;
 mod cpu;
 pub mod leaf;
 
-pub use build::{GpuTwoLevel, LeafKernels, TwoLevelOptions, STAGE_NAMES};
+pub use build::{GpuTwoLevel, LeafKernels, TwoLevelOptions, TwoLevelSizes, STAGE_NAMES};
 pub use cpu::{build_two_level_cpu, TwoLevelGrid};
 pub use leaf::LADDER;
 

@@ -1,0 +1,219 @@
+//! One-submission rebuilds. A rebuild given the sizes of an earlier build of the same scene runs
+//! every stage in one submission (no mid-build readback) and gives exactly the first build's
+//! structure, for the uniform and the two-level grid, on the room, a random soup, a flat scene, a
+//! single triangle and a small teapot in a stadium. Given larger sizes (the scene got smaller) it
+//! still takes one submission and gives the exact build's structure and hits; given smaller sizes
+//! (the scene grew) it builds again at the exact sizes and says so in its submission count.
+
+mod common;
+use common::*;
+use gridray::grid::two_level::{
+    TwoLevelOptions, TwoLevelSizes, DEFAULT_LEAF_DENSITY, DEFAULT_TOP_DENSITY,
+};
+use gridray::grid::{BuildOptions, BuildTimings, GpuScene, UniformSizes};
+use gridray::scene::procedural::{generate, Family};
+use gridray::scene::{cornell_room, Scene};
+use gridray::traverse::{trace_cpu, trace_cpu_two_level, Accel, Query, Ray};
+
+fn scenes() -> Vec<Scene> {
+    vec![
+        cornell_room(),
+        soup(2000, 0.05, 41),
+        flat(600, 42),
+        single(),
+        generate(Family::Stadium, 3000),
+    ]
+}
+
+fn two_level_opts() -> TwoLevelOptions {
+    TwoLevelOptions {
+        top: BuildOptions {
+            density: DEFAULT_TOP_DENSITY,
+            ..Default::default()
+        },
+        leaf_density: DEFAULT_LEAF_DENSITY,
+    }
+}
+
+fn submissions(t: &BuildTimings) -> u64 {
+    t.host.submissions
+}
+
+/// Uniform grid: first build, then a rebuild at its sizes, then rebuilds at other sizes.
+fn uniform_case(scene: &Scene, larger: UniformSizes, smaller: UniformSizes) {
+    let g = gpu();
+    let gs = GpuScene::upload(&g.ctx, scene).unwrap();
+    let opts = BuildOptions::default();
+    let (first, t) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
+    assert_eq!(submissions(&t), 2, "{}: first build", scene.name);
+    let want = first.download(&g.ctx).unwrap();
+
+    let (again, t) = g
+        .kernels
+        .rebuild(&g.ctx, &gs, &opts, first.sizes())
+        .unwrap();
+    assert_eq!(submissions(&t), 1, "{}: rebuild", scene.name);
+    assert_eq!(again.download(&g.ctx).unwrap(), want, "{}: rebuild", scene.name);
+    assert_eq!(again.memory_bytes(), first.memory_bytes());
+    assert_eq!(t.stages.len(), 6 + gather_stages());
+
+    let (big, t) = g.kernels.rebuild(&g.ctx, &gs, &opts, larger).unwrap();
+    assert_eq!(submissions(&t), 1, "{}: larger sizes", scene.name);
+    assert_eq!(big.download(&g.ctx).unwrap(), want, "{}: larger", scene.name);
+    assert_eq!(big.sizes(), first.sizes());
+
+    let (small, t) = g.kernels.rebuild(&g.ctx, &gs, &opts, smaller).unwrap();
+    let fits = smaller.cells as u64 >= first.params.cells()
+        && smaller.refs as u64 >= first.params.total_refs();
+    let want_subs = if fits { 1 } else { 3 };
+    assert_eq!(submissions(&t), want_subs, "{}: smaller sizes", scene.name);
+    assert_eq!(small.download(&g.ctx).unwrap(), want, "{}: smaller", scene.name);
+    assert_eq!(small.memory_bytes(), first.memory_bytes());
+    g.assert_clean();
+}
+
+fn grow(s: UniformSizes, by: u32) -> UniformSizes {
+    UniformSizes {
+        cells: s.cells + by,
+        refs: s.refs * 2 + by,
+    }
+}
+
+#[test]
+fn uniform_rebuild_equals_build() {
+    for scene in scenes() {
+        let sizes = {
+            let g = gpu();
+            g.build(&scene).1.sizes()
+        };
+        // Smaller: cells fit, references do not; then neither.
+        uniform_case(&scene, grow(sizes, 37), UniformSizes { refs: sizes.refs / 2, ..sizes });
+        uniform_case(
+            &scene,
+            grow(sizes, 1),
+            UniformSizes {
+                cells: (sizes.cells / 3).max(1),
+                refs: sizes.refs,
+            },
+        );
+    }
+}
+
+/// A rebuild at larger sizes leaves unused slots after the real references; the walk over the
+/// rebuilt grid, with gathered triangles too, equals the brute force and the CPU mirror.
+#[test]
+fn uniform_rebuild_at_larger_sizes_traces_the_same() {
+    let scene = soup(1500, 0.08, 43);
+    let mut g = gpu();
+    let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
+    for gather in [false, true] {
+        let opts = BuildOptions {
+            gather,
+            ..Default::default()
+        };
+        let (first, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
+        let (big, t) = g
+            .kernels
+            .rebuild(&g.ctx, &gs, &opts, grow(first.sizes(), 500))
+            .unwrap();
+        assert_eq!(submissions(&t), 1);
+        let cpu = big.download(&g.ctx).unwrap();
+        let mirror = |r: &Ray, q: Query| trace_cpu(&scene, &cpu, r, q);
+        compare_cameras(&mut g, &scene, &gs, Accel::from(&big), &mirror, 44);
+    }
+    g.assert_clean();
+}
+
+fn two_level_grow(s: TwoLevelSizes) -> TwoLevelSizes {
+    TwoLevelSizes {
+        top: grow(s.top, 5),
+        leaf_cells: s.leaf_cells + 100,
+        leaf_pairs: s.leaf_pairs * 2 + 3,
+        leaf_refs: s.leaf_refs + 50,
+    }
+}
+
+/// Two-level grid: the same three cases, plus smaller sizes at each of its levels.
+#[test]
+fn two_level_rebuild_equals_build() {
+    let opts = two_level_opts();
+    for scene in scenes() {
+        let g = gpu();
+        let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
+        let (first, t) = g.kernels.build_two_level(&g.ctx, &gs, &opts).unwrap();
+        assert_eq!(submissions(&t), 4, "{}: first build", scene.name);
+        let want = first.download(&g.ctx).unwrap();
+        let s = first.sizes();
+        let (again, t) = g.kernels.rebuild_two_level(&g.ctx, &gs, &opts, s).unwrap();
+        assert_eq!(submissions(&t), 1, "{}: rebuild", scene.name);
+        assert_eq!(again.download(&g.ctx).unwrap(), want, "{}", scene.name);
+        assert_eq!(again.level2.max_dims, first.level2.max_dims);
+        assert_eq!(again.memory_bytes(), first.memory_bytes());
+        let (big, t) = g
+            .kernels
+            .rebuild_two_level(&g.ctx, &gs, &opts, two_level_grow(s))
+            .unwrap();
+        assert_eq!(submissions(&t), 1, "{}: larger sizes", scene.name);
+        assert_eq!(big.download(&g.ctx).unwrap(), want, "{}: larger", scene.name);
+        assert_eq!(big.sizes(), s);
+        let short = [
+            TwoLevelSizes {
+                top: UniformSizes {
+                    refs: s.top.refs - 1,
+                    ..s.top
+                },
+                ..s
+            },
+            TwoLevelSizes {
+                leaf_cells: s.leaf_cells - 1,
+                ..s
+            },
+            TwoLevelSizes {
+                leaf_pairs: s.leaf_pairs - 1,
+                ..s
+            },
+            TwoLevelSizes {
+                leaf_refs: s.leaf_refs - 1,
+                ..s
+            },
+        ];
+        for (k, small) in short.into_iter().enumerate() {
+            let (got, t) = g
+                .kernels
+                .rebuild_two_level(&g.ctx, &gs, &opts, small)
+                .unwrap();
+            // A size of zero cannot size a rebuild: that is the exact build's four at once.
+            let usable = [
+                small.top.refs,
+                small.leaf_cells,
+                small.leaf_pairs,
+                small.leaf_refs,
+            ]
+            .iter()
+            .all(|&v| v > 0);
+            let subs = if usable { 5 } else { 4 };
+            assert_eq!(submissions(&t), subs, "{}: short size {k}", scene.name);
+            assert_eq!(got.download(&g.ctx).unwrap(), want, "{}: short {k}", scene.name);
+        }
+        g.assert_clean();
+    }
+}
+
+/// The two-level rebuild at larger sizes traces as the exact build does.
+#[test]
+fn two_level_rebuild_at_larger_sizes_traces_the_same() {
+    let scene = generate(Family::Stadium, 3000);
+    let mut g = gpu();
+    let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
+    let opts = two_level_opts();
+    let (first, _) = g.kernels.build_two_level(&g.ctx, &gs, &opts).unwrap();
+    let (big, t) = g
+        .kernels
+        .rebuild_two_level(&g.ctx, &gs, &opts, two_level_grow(first.sizes()))
+        .unwrap();
+    assert_eq!(submissions(&t), 1);
+    let cpu = big.download(&g.ctx).unwrap();
+    let mirror = |r: &Ray, q: Query| trace_cpu_two_level(&scene, &cpu, r, q);
+    compare_cameras(&mut g, &scene, &gs, Accel::from(&big), &mirror, 45);
+    g.assert_clean();
+}
