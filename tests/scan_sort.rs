@@ -176,6 +176,21 @@ fn every_sort_method() {
             }
         }
     }
+    // The ranked sort's column scan walks a digit's column in chunks of four entries per
+    // invocation: more tiles than one chunk (1.1M keys are over 500 tiles) take several.
+    let n = 1_100_000usize;
+    let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..1u32 << 22)).collect();
+    let vals: Vec<u32> = (0..n as u32).collect();
+    let (k, v) = g
+        .kernels
+        .sorter
+        .sort(&g.ctx, &g.kernels.scanner, &keys, &vals, 22)
+        .unwrap();
+    let mut want: Vec<(u32, u32)> = keys.into_iter().zip(vals).collect();
+    want.sort_by_key(|p| p.0);
+    let (wk, wv): (Vec<u32>, Vec<u32>) = want.into_iter().unzip();
+    assert!(k == wk && v == wv, "ranked sort of {n} keys");
+    assert!(n as u32 / g.kernels.sorter.tile > 4 * 128, "tiles past one column chunk");
     assert!(gridray::grid::Sorter::with_digit_bits(&g.ctx, 256, 5).is_err());
     g.assert_clean();
 }

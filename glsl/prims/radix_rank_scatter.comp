@@ -3,7 +3,9 @@
 // (digit_peers) and a running count per (digit, subgroup) in shared memory; one workgroup scan over
 // those counts, digit-major, gives every key its place in the tile sorted by digit. The tile is
 // reordered in shared memory and written out in order, each key to its tile's scanned global offset
-// for its digit plus its place within the digit: writes of one digit are contiguous.
+// for its digit plus its place within the digit: writes of one digit are contiguous. The global
+// offset is the tile's place in its digit's column (scanned by radix_rank_scan.comp) plus the
+// digit's base, the exclusive scan of the digit totals, which every tile computes for itself.
 // Needs full subgroups; shared memory: 8 bytes per tile key + 4 * RADIX * MAX_NSG bytes.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
@@ -22,6 +24,8 @@ shared uint s_val[gl_WorkGroupSize.x * ITEMS];
 // Keys of each (digit, subgroup) ranked so far, then (after the scan) where each run starts in the
 // tile: index digit * gl_NumSubgroups + subgroup.
 shared uint runs[RADIX * MAX_NSG];
+// Where each digit's keys start in the output.
+shared uint digit_base[RADIX];
 
 void main() {
     uint block = linear_group_id();
@@ -74,6 +78,25 @@ void main() {
     }
     barrier();
     uint count = total; // valid keys in this tile
+    // Digit bases: the digit totals after the histogram, scanned in lane_rank order.
+    uint radix = 1u << pc.pass_bits;
+    uint per_d = (RADIX + wg - 1u) / wg;
+    uint first_d = lane_rank() * per_d;
+    uint totals_at = RADIX * pc.num_blocks;
+    uint dsum = 0u;
+    for (uint k = 0u; k < per_d; ++k) {
+        uint e = first_d + k;
+        dsum += e < radix ? offsets[totals_at + e] : 0u;
+    }
+    uint all_keys;
+    uint dprefix = wg_exclusive_add(dsum, all_keys);
+    for (uint k = 0u; k < per_d; ++k) {
+        uint e = first_d + k;
+        if (e < RADIX) {
+            digit_base[e] = dprefix;
+            dprefix += e < radix ? offsets[totals_at + e] : 0u;
+        }
+    }
     for (uint r = 0u; r < ITEMS; ++r) {
         if (rank_key_index(tile_base, r) < pc.n) {
             uint pos = runs[pass_digit(key[r]) * nsg + gl_SubgroupID] + place[r];
@@ -87,7 +110,7 @@ void main() {
         if (pos < count) {
             uint k = s_key[pos];
             uint d = pass_digit(k);
-            uint dst = offsets[d * pc.num_blocks + block] + (pos - runs[d * nsg]);
+            uint dst = digit_base[d] + offsets[d * pc.num_blocks + block] + (pos - runs[d * nsg]);
             keys_out[dst] = k;
             vals_out[dst] = s_val[pos];
         }

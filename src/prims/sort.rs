@@ -2,7 +2,9 @@
 //! histogram, one scan and one stable scatter per digit. Two kernels sets do the scatter:
 //! - **ranked** (the default): 8-bit digits, tiles of about 2,048 keys; each subgroup ranks its keys
 //!   by digit with one ballot per digit bit, and one workgroup scan over per-(digit, subgroup) counts
-//!   places every key in its tile. Half the passes of 4-bit digits and few barriers per key.
+//!   places every key in its tile. Half the passes of 4-bit digits and few barriers per key. The
+//!   histogram's scan is one workgroup per digit over its column, and each tile adds the digit
+//!   bases itself: three dispatches per pass whatever the key count.
 //! - **split**: 4- or 8-bit digits over tiles of one key per invocation, ordered by one-bit splits
 //!   (a workgroup scan per bit): the earlier sort, kept to compare against and for devices whose
 //!   shared memory cannot hold a ranked tile.
@@ -80,6 +82,8 @@ struct Push {
 
 pub struct Sorter {
     hist: Kernel,
+    /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`).
+    column_scan: Option<Kernel>,
     scatter: Kernel,
     pub method: SortMethod,
     /// Key bits per pass.
@@ -91,7 +95,8 @@ pub struct Sorter {
 /// Histogram and scan buffers for one sort size.
 pub struct SortScratch {
     hist: Buffer,
-    scan: ScanScratch,
+    /// The split sort's scan buffers (the ranked sort scans per digit, in place).
+    scan: Option<ScanScratch>,
     blocks: u32,
 }
 
@@ -136,6 +141,7 @@ impl Sorter {
         };
         Ok(Sorter {
             hist: ctx.kernel(&desc("radix_hist", shaders::RADIX_HIST))?,
+            column_scan: None,
             scatter: ctx.kernel(&desc("radix_scatter", shaders::RADIX_SCATTER).full_subgroups())?,
             method: SortMethod::Split { digit_bits },
             digit_bits,
@@ -154,6 +160,7 @@ impl Sorter {
         };
         Ok(Sorter {
             hist: ctx.kernel(&desc("radix_rank_hist", shaders::RADIX_RANK_HIST))?,
+            column_scan: Some(ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?),
             scatter: ctx.kernel(&desc("radix_rank_scatter", shaders::RADIX_RANK_SCATTER))?,
             method: SortMethod::Ranked,
             digit_bits: 8,
@@ -163,13 +170,19 @@ impl Sorter {
 
     pub fn scratch(&self, ctx: &Context, scanner: &Scanner, n: u32) -> Result<SortScratch> {
         let blocks = n.div_ceil(self.tile).max(1);
-        let entries = blocks as u64 * (1u64 << self.digit_bits);
-        if entries > u32::MAX as u64 {
+        let radix = 1u64 << self.digit_bits;
+        let entries = blocks as u64 * radix;
+        if entries + radix > u32::MAX as u64 {
             bail!("radix sort of {n} keys needs too many histogram entries");
         }
+        // The ranked sort keeps the digit totals after the histogram and scans per digit.
+        let (hist_entries, scan) = match self.column_scan {
+            Some(_) => (entries + radix, None),
+            None => (entries, Some(scanner.scratch(ctx, entries as u32)?)),
+        };
         Ok(SortScratch {
-            hist: ctx.buffer("radix histogram", entries * 4, MemoryKind::Device)?,
-            scan: scanner.scratch(ctx, entries as u32)?,
+            hist: ctx.buffer("radix histogram", hist_entries * 4, MemoryKind::Device)?,
+            scan,
             blocks,
         })
     }
@@ -221,8 +234,17 @@ impl Sorter {
                 SortMethod::Ranked => pass_bits,
                 SortMethod::Split { .. } => self.digit_bits,
             };
-            let entries = scratch.blocks << digits_written;
-            scanner.record(rec, &scratch.hist, entries, &scratch.scan)?;
+            match (&self.column_scan, &scratch.scan) {
+                (Some(column_scan), _) => {
+                    rec.dispatch_linear(column_scan, &[], push, 1 << pass_bits)?;
+                    rec.barrier(&[&scratch.hist]);
+                }
+                (None, Some(scan)) => {
+                    let entries = scratch.blocks << digits_written;
+                    scanner.record(rec, &scratch.hist, entries, scan)?;
+                }
+                (None, None) => bail!("a split sort's scratch needs its scan buffers"),
+            }
             rec.dispatch_linear(&self.scatter, &[], push, scratch.blocks)?;
             rec.barrier(&[ko, vo]);
             in_primary = !in_primary;
@@ -276,8 +298,9 @@ fn ranked_shape(ctx: &Context) -> Option<RankedShape> {
         return None;
     }
     let max_subgroups = workgroup / min_sg;
-    // Tile keys and values, the run counts, and the workgroup scan's partials (MAX_SUBGROUPS).
-    let shared = |items: u32| 8 * workgroup * items + 4 * 256 * max_subgroups + 4 * 256;
+    // Tile keys and values, the run counts, the digit bases, and the workgroup scan's partials
+    // (MAX_SUBGROUPS).
+    let shared = |items: u32| 8 * workgroup * items + 4 * 256 * max_subgroups + 4 * 256 + 4 * 256;
     let mut items = (ranked_tile() / workgroup).max(1);
     while items > 1 && shared(items) > info.max_shared_memory {
         items /= 2;

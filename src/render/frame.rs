@@ -79,6 +79,10 @@ pub struct FrameReport {
     pub build_host_ms: f64,
     /// Where the build's host wall time went (buffers, submissions, timestamps: `HostStats`).
     pub build_host: crate::vk::HostStats,
+    /// The first build's host wall time and submissions: it reads its sizes back between
+    /// submissions, where the timed rebuilds (`runs` > 1) reuse them in one submission.
+    pub first_build_host_ms: f64,
+    pub first_build_submissions: u64,
     pub stats: Option<GridStats>,
     pub trace: Option<TraceReport>,
     /// The path tracer's passes, rays and buffers.
@@ -86,19 +90,21 @@ pub struct FrameReport {
     pub output: Option<String>,
 }
 
-/// The builds a frame asks for: one, or a warm-up and `runs`.
-fn builds(b: &mut GpuGridBackend<'_>, runs: u32) -> Result<Vec<BuildReport>> {
-    let mut v = vec![b.build_report().clone()];
+/// The builds a frame asks for: the first build, and where `runs` > 1, `runs` rebuilds (the first
+/// build is then the warm-up). Rebuilds know the first build's sizes: one submission each.
+fn builds(b: &mut GpuGridBackend<'_>, runs: u32) -> Result<(BuildReport, Vec<BuildReport>)> {
+    let first = b.build_report().clone();
+    let mut v = vec![first.clone()];
     if runs > 1 {
         v = (0..runs).map(|_| b.rebuild()).collect::<Result<_>>()?;
     }
-    Ok(v)
+    Ok((first, v))
 }
 
 fn report(
     b: &GpuGridBackend<'_>,
     scene: &Scene,
-    builds: &[BuildReport],
+    (first, builds): &(BuildReport, Vec<BuildReport>),
     o: &FrameOptions,
 ) -> FrameReport {
     let p = b.built().accel().params();
@@ -143,6 +149,8 @@ fn report(
         build: total_stat(builds),
         build_host_ms: median(builds.iter().map(|r| r.host_ms).collect()),
         build_host: host_stats(builds),
+        first_build_host_ms: first.host_ms,
+        first_build_submissions: first.host.submissions,
         stats: None,
         trace: None,
         render: None,
@@ -276,6 +284,8 @@ mod tests {
             build: Stat::default(),
             build_host_ms: 0.0,
             build_host: Default::default(),
+            first_build_host_ms: 0.0,
+            first_build_submissions: 0,
             stats: None,
             render: None,
             trace: None,

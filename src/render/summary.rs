@@ -106,6 +106,13 @@ impl FrameReport {
             "  {:<16} {m:>10.4}   (host wall {host:.3} ms: {:.3} waiting on {} submissions, {:.3} on buffers, {:.3} on timestamps)",
             "build total", h.wait_ms, h.submissions, h.alloc_ms, h.timer_ms
         );
+        if many {
+            let _ = writeln!(
+                o,
+                "  {:<16} host wall {:.3} ms, {} submissions (its sizes read back between them; the rebuilds above reuse them)",
+                "first build", self.first_build_host_ms, self.first_build_submissions
+            );
+        }
     }
 
     /// One line per level of the structure, as `render` and `build` print them.

@@ -17,7 +17,7 @@ use crate::grid::stages::{
 };
 use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams};
 use crate::prims::sort_bits;
-use crate::vk::{Buffer, Context, MemoryKind, Recorder};
+use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::{anyhow, bail, Result};
 
 /// The two-level build's stages in order, defined once.
