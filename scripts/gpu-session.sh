@@ -7,6 +7,8 @@
 #   sweep       the two-level grid's top and leaf densities on Conference (table, JSON, plot)
 #   render      the path tracer at 1024x1024, 16 samples, every scene (JSON with per-pass timings,
 #               EXR and PNG)
+#   buildab     build of every structure (20 timed rebuilds after the first build) with each binary
+#               of BINS (default: the current one and .dev/gridray-base), alternating
 #   compare     bench --peers with the binaries of BINS (default: the current one and the one
 #               before the architecture change, c522c1b), alternating, in that order
 set -u
@@ -27,6 +29,14 @@ for sc in ${SCENES:-$scenes}; do
         GRIDRAY_SORT=$sort timeout 60 .dev/gridray-cur build "$sc" --structure $st --runs 10 \
           --json "$out/$step/$n-$st-$sort.json" > "$out/$step/$n-$st-$sort.txt" 2>&1
         echo "$n $st $sort rc=$? $(grep 'build total' "$out/$step/$n-$st-$sort.txt")" | tee -a "$out/$step/times.txt"
+      done; done ;;
+    buildab)
+      n=$(basename "$sc" | cut -d. -f1 | tr : -)
+      for st in ${STRUCTURES:-uniform two-level irregular}; do for bin in ${BINS:-.dev/gridray-cur .dev/gridray-base}; do
+        tag=$(basename "$bin")
+        timeout 60 "$bin" build "$sc" --structure $st --runs 20 \
+          --json "$out/$step/$n-$st-$tag.json" > "$out/$step/$n-$st-$tag.txt" 2>&1
+        echo "$n $st $tag rc=$? $(grep -E 'build total|first build|  sort|top sort|leaf sort' "$out/$step/$n-$st-$tag.txt" | tr -s ' ' | paste -sd'|')" | tee -a "$out/$step/times.txt"
       done; done ;;
     sweep)
       [ "$sc" = "$s/conference/conference.obj.gz" ] || continue

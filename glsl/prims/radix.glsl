@@ -16,6 +16,8 @@ layout(push_constant) uniform Push {
     uint shift;
     uint num_blocks;
     uint pass_bits; // key bits this pass sorts by (ranked sort only; at most RADIX_BITS)
+    uint column_scanned; // 1: the histogram was scanned per digit column (ranked sort only)
+    uint pad_;
 } pc;
 
 uint digit_of(uint key) {

@@ -78,8 +78,9 @@ void main() {
     }
     barrier();
     uint count = total; // valid keys in this tile
-    // Digit bases: the digit totals after the histogram, scanned in lane_rank order.
-    uint radix = 1u << pc.pass_bits;
+    // Digit bases: the digit totals after the histogram, scanned in lane_rank order (zero where
+    // the whole histogram was scanned at once; the branch is uniform).
+    uint radix = pc.column_scanned != 0u ? 1u << pc.pass_bits : 0u;
     uint per_d = (RADIX + wg - 1u) / wg;
     uint first_d = lane_rank() * per_d;
     uint totals_at = RADIX * pc.num_blocks;

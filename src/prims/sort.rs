@@ -3,8 +3,9 @@
 //! - **ranked** (the default): 8-bit digits, tiles of about 2,048 keys; each subgroup ranks its keys
 //!   by digit with one ballot per digit bit, and one workgroup scan over per-(digit, subgroup) counts
 //!   places every key in its tile. Half the passes of 4-bit digits and few barriers per key. The
-//!   histogram's scan is one workgroup per digit over its column, and each tile adds the digit
-//!   bases itself: three dispatches per pass whatever the key count.
+//!   histogram's scan, where one workgroup cannot do it in one dispatch, is one workgroup per digit
+//!   over its column, and each tile adds the digit bases itself: three dispatches per pass
+//!   whatever the key count.
 //! - **split**: 4- or 8-bit digits over tiles of one key per invocation, ordered by one-bit splits
 //!   (a workgroup scan per bit): the earlier sort, kept to compare against and for devices whose
 //!   shared memory cannot hold a ranked tile.
@@ -78,12 +79,15 @@ struct Push {
     shift: u32,
     blocks: u32,
     pass_bits: u32,
+    column_scanned: u32,
+    _pad: u32,
 }
 
 pub struct Sorter {
     hist: Kernel,
-    /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`).
-    column_scan: Option<Kernel>,
+    /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`) and the
+    /// digits one of its workgroups scans (one per subgroup).
+    column_scan: Option<(Kernel, u32)>,
     scatter: Kernel,
     pub method: SortMethod,
     /// Key bits per pass.
@@ -95,8 +99,8 @@ pub struct Sorter {
 /// Histogram and scan buffers for one sort size.
 pub struct SortScratch {
     hist: Buffer,
-    /// The split sort's scan buffers (the ranked sort scans per digit, in place).
-    scan: Option<ScanScratch>,
+    /// The scan over the whole histogram, where a pass uses it.
+    scan: ScanScratch,
     blocks: u32,
 }
 
@@ -160,7 +164,10 @@ impl Sorter {
         };
         Ok(Sorter {
             hist: ctx.kernel(&desc("radix_rank_hist", shaders::RADIX_RANK_HIST))?,
-            column_scan: Some(ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?),
+            column_scan: Some((
+                ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?,
+                shape.workgroup / ctx.info.max_subgroup_size.max(1),
+            )),
             scatter: ctx.kernel(&desc("radix_rank_scatter", shaders::RADIX_RANK_SCATTER))?,
             method: SortMethod::Ranked,
             digit_bits: 8,
@@ -175,14 +182,11 @@ impl Sorter {
         if entries + radix > u32::MAX as u64 {
             bail!("radix sort of {n} keys needs too many histogram entries");
         }
-        // The ranked sort keeps the digit totals after the histogram and scans per digit.
-        let (hist_entries, scan) = match self.column_scan {
-            Some(_) => (entries + radix, None),
-            None => (entries, Some(scanner.scratch(ctx, entries as u32)?)),
-        };
+        // The ranked sort's column scan keeps the digit totals after the histogram.
+        let hist_entries = entries + if self.column_scan.is_some() { radix } else { 0 };
         Ok(SortScratch {
             hist: ctx.buffer("radix histogram", hist_entries * 4, MemoryKind::Device)?,
-            scan,
+            scan: scanner.scratch(ctx, entries as u32)?,
             blocks,
         })
     }
@@ -215,6 +219,18 @@ impl Sorter {
                 (alt_keys, alt_vals, keys, vals)
             };
             let pass_bits = self.digit_bits.min(bits - p * self.digit_bits);
+            // The split kernels write every digit's counts; the ranked ones only this pass's.
+            let digits_written = match self.method {
+                SortMethod::Ranked => pass_bits,
+                SortMethod::Split { .. } => self.digit_bits,
+            };
+            let entries = scratch.blocks << digits_written;
+            // A histogram one workgroup scans takes one dispatch either way; past that the
+            // ranked sort scans per digit column (one dispatch instead of three or more).
+            let column_scan = self
+                .column_scan
+                .as_ref()
+                .filter(|_| entries > scanner.block);
             let push = Push {
                 keys_in: ki.shader_address(),
                 vals_in: vi.shader_address(),
@@ -225,25 +241,19 @@ impl Sorter {
                 shift: p * self.digit_bits,
                 blocks: scratch.blocks,
                 pass_bits,
+                column_scanned: column_scan.is_some() as u32,
+                _pad: 0,
             };
             let push = bytemuck::bytes_of(&push);
             rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
-            // The split kernels write every digit's counts; the ranked ones only this pass's.
-            let digits_written = match self.method {
-                SortMethod::Ranked => pass_bits,
-                SortMethod::Split { .. } => self.digit_bits,
-            };
-            match (&self.column_scan, &scratch.scan) {
-                (Some(column_scan), _) => {
-                    rec.dispatch_linear(column_scan, &[], push, 1 << pass_bits)?;
+            match column_scan {
+                Some((k, digits_per_group)) => {
+                    let groups = (1u32 << pass_bits).div_ceil(*digits_per_group);
+                    rec.dispatch_linear(k, &[], push, groups)?;
                     rec.barrier(&[&scratch.hist]);
                 }
-                (None, Some(scan)) => {
-                    let entries = scratch.blocks << digits_written;
-                    scanner.record(rec, &scratch.hist, entries, scan)?;
-                }
-                (None, None) => bail!("a split sort's scratch needs its scan buffers"),
+                None => scanner.record(rec, &scratch.hist, entries, &scratch.scan)?,
             }
             rec.dispatch_linear(&self.scatter, &[], push, scratch.blocks)?;
             rec.barrier(&[ko, vo]);
