@@ -3,7 +3,8 @@
 //! structure, for the uniform and the two-level grid, on the room, a random soup, a flat scene, a
 //! single triangle and a small teapot in a stadium. Given larger sizes (the scene got smaller) it
 //! still takes one submission and gives the exact build's structure and hits; given smaller sizes
-//! (the scene grew) it builds again at the exact sizes and says so in its submission count.
+//! (the scene grew) it builds again at the exact sizes and says so in its submission count. The
+//! irregular grid's rebuild takes two submissions instead of six, under the same checks.
 
 mod common;
 use common::*;
@@ -13,7 +14,8 @@ use gridray::grid::two_level::{
 use gridray::grid::{BuildOptions, BuildTimings, GpuScene, UniformSizes};
 use gridray::scene::procedural::{generate, Family};
 use gridray::scene::{cornell_room, Scene};
-use gridray::traverse::{trace_cpu, trace_cpu_two_level, Accel, Query, Ray};
+use gridray::grid::irregular::{IrregularOptions, IrregularSizes};
+use gridray::traverse::{trace_cpu, trace_cpu_irregular, trace_cpu_two_level, Accel, Query, Ray};
 
 fn scenes() -> Vec<Scene> {
     vec![
@@ -216,4 +218,65 @@ fn two_level_rebuild_at_larger_sizes_traces_the_same() {
     let mirror = |r: &Ray, q: Query| trace_cpu_two_level(&scene, &cpu, r, q);
     compare_cameras(&mut g, &scene, &gs, Accel::from(&big), &mirror, 45);
     g.assert_clean();
+}
+
+/// Irregular grid: a rebuild at its sizes takes two submissions (the two-level grid, then the
+/// irregular stages) instead of six and gives the same structure; larger sizes too; fewer cells
+/// or references than it needs build again at exact sizes.
+#[test]
+fn irregular_rebuild_equals_build() {
+    let opts = two_level_opts();
+    let irr = IrregularOptions::default();
+    for (k, scene) in scenes().into_iter().enumerate() {
+        let mut g = gpu();
+        let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
+        let (first, t) = g.kernels.build_irregular(&g.ctx, &gs, &opts, &irr).unwrap();
+        assert_eq!(submissions(&t), 6, "{}: first build", scene.name);
+        let want = first.download(&g.ctx).unwrap();
+        let s = first.sizes();
+        let (again, t) = g
+            .kernels
+            .rebuild_irregular(&g.ctx, &gs, &opts, &irr, s)
+            .unwrap();
+        assert_eq!(submissions(&t), 2, "{}: rebuild", scene.name);
+        assert_eq!(again.download(&g.ctx).unwrap(), want, "{}", scene.name);
+        assert_eq!(again.memory_bytes(), first.memory_bytes());
+        let larger = IrregularSizes {
+            two: two_level_grow(s.two),
+            cells: s.cells + 9,
+            refs: s.refs * 2,
+        };
+        let (big, t) = g
+            .kernels
+            .rebuild_irregular(&g.ctx, &gs, &opts, &irr, larger)
+            .unwrap();
+        assert_eq!(submissions(&t), 2, "{}: larger sizes", scene.name);
+        assert_eq!(big.download(&g.ctx).unwrap(), want, "{}: larger", scene.name);
+        assert_eq!(big.sizes(), s);
+        // The soup and the stadium: the walk over the rebuilt grid.
+        if k == 1 || k == 4 {
+            let cpu = big.download(&g.ctx).unwrap();
+            let mirror = |r: &Ray, q: Query| trace_cpu_irregular(&scene, &cpu, r, q);
+            compare_cameras(&mut g, &scene, &gs, Accel::from(&big), &mirror, 46);
+        }
+        for small in [
+            IrregularSizes {
+                cells: s.cells - 1,
+                ..s
+            },
+            IrregularSizes {
+                refs: s.refs - 1,
+                ..s
+            },
+        ] {
+            let (got, t) = g
+                .kernels
+                .rebuild_irregular(&g.ctx, &gs, &opts, &irr, small)
+                .unwrap();
+            let subs = if small.cells == 0 || small.refs == 0 { 6 } else { 8 };
+            assert_eq!(submissions(&t), subs, "{}: short {small:?}", scene.name);
+            assert_eq!(got.download(&g.ctx).unwrap(), want, "{}: short", scene.name);
+        }
+        g.assert_clean();
+    }
 }

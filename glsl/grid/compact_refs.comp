@@ -15,7 +15,8 @@ layout(push_constant) uniform Push {
     uvec2 begins;
     uvec2 out_refs;
     uint slots;
-    uint total;
+    uint total;     // slots of the output (a rebuild's: an earlier build's total)
+    uvec2 counter;  // z: this build's live references
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
 #define REFSP RoU32s(pc.cur_refs).v
@@ -24,7 +25,7 @@ layout(push_constant) uniform Push {
 
 void main() {
     uint r = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
-    if (r >= pc.total) return;
+    if (r >= min(pc.total, RoU32s(pc.counter).v[2])) return;
     uint lo = 0u, hi = pc.slots - 1u;
     while (lo < hi) {
         uint mid = (lo + hi + 1u) >> 1u;

@@ -21,6 +21,7 @@ layout(push_constant) uniform Push {
     uvec2 cells;    // compacted cells, 5 words each (written)
     uint slots;
     uint expand;    // 0: boxes stay as merged
+    uint cells_cap; // cells the cell buffer holds
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
 #define REFSP RoU32s(pc.cur_refs).v
@@ -77,6 +78,9 @@ void main() {
             }
         }
     }
+    // A rebuild's cell buffer has an earlier build's size: a cell past it is not written (the
+    // host sees the larger total and builds again).
+    if (ids[i] >= pc.cells_cap) return;
     uint at = 5u * ids[i];
     U32s out_cells = U32s(pc.cells);
     uint begin = RoU32s(pc.begins).v[i];

@@ -180,7 +180,7 @@ impl<'a> GpuGridBackend<'a> {
 }
 
 /// Builds `structure`; a rebuild passes the structure it replaces (`prev`), whose sizes let the
-/// uniform and two-level builds run in one submission.
+/// uniform and two-level builds run in one submission and the irregular build in two.
 fn build_on(
     ctx: &crate::vk::Context,
     kernels: &crate::grid::BuildKernels,
@@ -210,6 +210,11 @@ fn build_on(
         (Structure::TwoLevel, _) => {
             let (g, t) = kernels.build_two_level(ctx, gs, &two_level)?;
             (Built::TwoLevel(g), t.into())
+        }
+        (Structure::Irregular, Some(Built::Irregular(p))) => {
+            let irr = &leaf.irregular;
+            let (g, t) = kernels.rebuild_irregular(ctx, gs, &two_level, irr, p.sizes())?;
+            (Built::Irregular(g), t.into())
         }
         (Structure::Irregular, _) => {
             let (g, t) = kernels.build_irregular(ctx, gs, &two_level, &leaf.irregular)?;

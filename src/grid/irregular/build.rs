@@ -6,6 +6,10 @@
 //! merge owners; the scans that number the live cells and place their references. The host reads
 //! the live cell and reference totals. Submission 2: expand, which writes the leaf-cell map and the
 //! compacted cells with their expanded boxes at exact size, and refs compact.
+//!
+//! A rebuild at an earlier build's sizes (`BuildKernels::rebuild_irregular`) builds the two-level
+//! grid in one submission, then records all seven stages in one more at the earlier cell and
+//! reference counts, and reads the totals at the end.
 
 use super::rules::rounds;
 use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
@@ -14,10 +18,10 @@ use crate::grid::stages::{
     CellsInit, CompactRefs, Expand, LiveCounts, Merge, MergeState, Numbering,
 };
 use crate::grid::two_level::leaf::LeafBlock;
-use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions};
+use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
 use crate::grid::{BuildKernels, BuildTimings, GpuScene, GridParams};
 use crate::vk::{Buffer, Context, MemoryKind};
-use anyhow::Result;
+use anyhow::{anyhow, Result};
 use glam::UVec3;
 
 /// The irregular build's own stages in order, after the two-level build's.
@@ -122,7 +126,29 @@ impl GpuIrregular {
     }
 }
 
+/// The buffer sizes of an irregular grid: its two-level grid's, then its cells and references. A
+/// rebuild given them takes two submissions: the two-level grid in one, then every irregular stage
+/// in one (the merge rounds follow the two-level grid's largest leaf block, read after it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IrregularSizes {
+    pub two: TwoLevelSizes,
+    pub cells: u32,
+    pub refs: u32,
+}
+
+impl GpuIrregular {
+    /// This grid's exact sizes, for a rebuild of the same scene.
+    pub fn sizes(&self) -> IrregularSizes {
+        IrregularSizes {
+            two: TwoLevelSizes::of(&self.params, &self.level2),
+            cells: self.cell_count.min(u32::MAX as u64) as u32,
+            refs: self.ref_count.min(u32::MAX as u64) as u32,
+        }
+    }
+}
+
 impl BuildKernels {
+    /// Builds the irregular grid at exact sizes: the two-level grid's four submissions, then two.
     pub fn build_irregular(
         &self,
         ctx: &Context,
@@ -130,8 +156,54 @@ impl BuildKernels {
         opts: &TwoLevelOptions,
         irr: &IrregularOptions,
     ) -> Result<(GpuIrregular, BuildTimings)> {
+        self.build_irregular_sized(ctx, scene, opts, irr, None)
+    }
+
+    /// Builds again at the sizes of an earlier build of the same scene and options
+    /// (`GpuIrregular::sizes`): two submissions; where this build needs more, it is built again
+    /// at its exact sizes (the timings then include both).
+    pub fn rebuild_irregular(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &TwoLevelOptions,
+        irr: &IrregularOptions,
+        sizes: IrregularSizes,
+    ) -> Result<(GpuIrregular, BuildTimings)> {
+        self.build_irregular_sized(ctx, scene, opts, irr, Some(sizes))
+    }
+
+    fn build_irregular_sized(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &TwoLevelOptions,
+        irr: &IrregularOptions,
+        sizes: Option<IrregularSizes>,
+    ) -> Result<(GpuIrregular, BuildTimings)> {
         let start = BuildStart::now(ctx);
-        let (two, two_timings) = self.build_two_level_with(ctx, scene, opts, false, None)?;
+        let sizes = sizes.filter(|s| s.cells > 0 && s.refs > 0);
+        let built = match self.try_irregular(ctx, scene, opts, irr, sizes)? {
+            Some(b) => b,
+            None => self
+                .try_irregular(ctx, scene, opts, irr, None)?
+                .ok_or_else(|| anyhow!("the exact-size irregular build did not fit its sizes"))?,
+        };
+        let (grid, stages, scratch) = built;
+        Ok((grid, BuildTimings::new(stages, start, scratch, ctx)))
+    }
+
+    /// One attempt of the build; None where `sizes` were given and this build needs more.
+    fn try_irregular(
+        &self,
+        ctx: &Context,
+        scene: &GpuScene,
+        opts: &TwoLevelOptions,
+        irr: &IrregularOptions,
+        sizes: Option<IrregularSizes>,
+    ) -> Result<Option<(GpuIrregular, Vec<crate::vk::PassTime>, u64)>> {
+        let (two, two_timings) =
+            self.build_two_level_with(ctx, scene, opts, false, sizes.map(|s| s.two))?;
         let GpuTwoLevel {
             params,
             mut level2,
@@ -176,13 +248,21 @@ impl BuildKernels {
         rec.pass(&mut passes, STAGE_NAMES[4], |r| {
             self.scanner.record(r, &live.counts, slots, &begin_scan)
         })?;
-        rec.copy(&state.counter, &readback, 0, 0, 16);
-        rec.host_barrier(&[&readback]);
-        rec.submit_and_wait()?;
-        let totals: [u32; 4] = bytemuck::pod_read_unaligned(readback.mapped()?);
-        let (cell_count, ref_count) = (totals[1] as u64, totals[2] as u64);
+        // A first build reads the live cell and reference totals (submission 1 ends) and sizes
+        // the output exactly; a rebuild goes on in the same submission at the earlier sizes.
+        let (cell_count, ref_count) = match sizes {
+            None => {
+                rec.copy(&state.counter, &readback, 0, 0, 16);
+                rec.host_barrier(&[&readback]);
+                rec.submit_and_wait()?;
+                rec = ctx.recorder()?;
+                let totals: [u32; 4] = bytemuck::pod_read_unaligned(readback.mapped()?);
+                (totals[1] as u64, totals[2] as u64)
+            }
+            Some(s) => (s.cells as u64, s.refs as u64),
+        };
 
-        // Submission 2: the map, the expanded cells and the references, each at exact size.
+        // The map, the expanded cells and the references.
         let map = ctx.buffer("irregular leaf map", slots as u64 * 4, MemoryKind::Device)?;
         let cells = ctx.buffer(
             "irregular cells",
@@ -192,7 +272,6 @@ impl BuildKernels {
         let refs = ctx.buffer("irregular references", ref_count * 4, MemoryKind::Device)?;
         level2.leaf_cells = map.shader_address();
         level2.cells = cells.shader_address();
-        let mut rec = ctx.recorder()?;
         let numbering = Numbering {
             ids: &live.live,
             begins: &live.counts,
@@ -237,7 +316,25 @@ impl BuildKernels {
             ref_count as u32,
             opts.top.gather,
         )?;
-        rec.submit_and_wait()?;
+        let (cell_count, ref_count) = match sizes {
+            None => {
+                rec.submit_and_wait()?;
+                (cell_count, ref_count)
+            }
+            Some(_) => {
+                // A rebuild reads the totals at the end: where they outgrew the earlier build's,
+                // the caller builds again at exact sizes.
+                rec.copy(&state.counter, &readback, 0, 0, 16);
+                rec.host_barrier(&[&readback]);
+                rec.submit_and_wait()?;
+                let totals: [u32; 4] = bytemuck::pod_read_unaligned(readback.mapped()?);
+                let (c, r) = (totals[1] as u64, totals[2] as u64);
+                if c > cell_count || r > ref_count {
+                    return Ok(None);
+                }
+                (c, r)
+            }
+        };
         let mut stages = two_timings.stages;
         stages.extend(passes.times()?);
         let scratch = two_timings.scratch_bytes
@@ -259,10 +356,10 @@ impl BuildKernels {
             ref_count,
             rounds: plan.len() as u32,
             leaf_cells: slots as u64,
-            leaf_refs: refs0.size / 4,
+            leaf_refs: level2.leaf_refs(),
             top_refs,
             tris,
         };
-        Ok((grid, BuildTimings::new(stages, start, scratch, ctx)))
+        Ok(Some((grid, stages, scratch)))
     }
 }

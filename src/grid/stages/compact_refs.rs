@@ -18,6 +18,7 @@ struct Push {
     out_refs: [u32; 2],
     slots: u32,
     total: u32,
+    counter: [u32; 2],
 }
 
 pub struct CompactRefs {
@@ -51,6 +52,7 @@ impl CompactRefs {
             out_refs: out.shader_address(),
             slots: state.slots,
             total,
+            counter: state.counter.shader_address(),
         };
         self.kernel.dispatch(rec, params, &push, total)?;
         rec.barrier(&[out]);

@@ -22,6 +22,8 @@ struct Push {
     cells: [u32; 2],
     slots: u32,
     expand: u32,
+    cells_cap: u32,
+    _pad: u32,
 }
 
 /// The scanned live flags (each live cell's id) and reference counts (its first reference).
@@ -65,6 +67,9 @@ impl Expand {
             cells: cells.shader_address(),
             slots: state.slots,
             expand: expand as u32,
+            // A rebuild's cell buffer can hold fewer cells than this build makes.
+            cells_cap: (cells.size / crate::grid::irregular::CELL_BYTES).min(u32::MAX as u64) as u32,
+            _pad: 0,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
         rec.barrier(&[map, cells]);

@@ -165,7 +165,7 @@ pub struct TwoLevelSizes {
 }
 
 impl TwoLevelSizes {
-    fn of(p: &GridParams, l2: &Level2) -> TwoLevelSizes {
+    pub(crate) fn of(p: &GridParams, l2: &Level2) -> TwoLevelSizes {
         let small = |v: u64| v.min(u32::MAX as u64) as u32;
         TwoLevelSizes {
             top: UniformSizes::of(p),
