@@ -163,6 +163,25 @@ fn exact_sizes(p: &GridParams) -> Result<UniformSizes> {
     Ok(UniformSizes::of(p))
 }
 
+/// One attempt of a build: the structure, its stage times and its peak scratch bytes; None where
+/// it was recorded at given sizes that turned out too small.
+pub(crate) type Attempt<T> = Option<(T, Vec<PassTime>, u64)>;
+
+/// Runs `attempt` at `sizes`, and where those did not hold the build, again at exact sizes (None);
+/// the timings' host time and submissions then cover both attempts.
+pub(crate) fn sized_or_exact<T, S>(
+    ctx: &Context,
+    sizes: Option<S>,
+    mut attempt: impl FnMut(Option<S>) -> Result<Attempt<T>>,
+) -> Result<(T, BuildTimings)> {
+    let start = BuildStart::now(ctx);
+    let (built, stages, scratch_bytes) = match attempt(sizes)? {
+        Some(b) => b,
+        None => attempt(None)?.ok_or_else(|| anyhow!("an exact-size build did not fit its sizes"))?,
+    };
+    Ok((built, BuildTimings::new(stages, start, scratch_bytes, ctx)))
+}
+
 /// Ends `rec` with a copy of the `T` at byte `at` of `src` into `readback`, submits, waits, and
 /// returns it.
 pub(crate) fn submit_and_read<T: bytemuck::Pod>(
@@ -310,15 +329,9 @@ impl BuildKernels {
         opts: &BuildOptions,
         sizes: Option<UniformSizes>,
     ) -> Result<(GpuGrid, BuildTimings)> {
-        let start = BuildStart::now(ctx);
-        let built = match self.try_build(ctx, scene, opts, sizes.filter(UniformSizes::usable))? {
-            Some(b) => b,
-            None => self
-                .try_build(ctx, scene, opts, None)?
-                .ok_or_else(|| anyhow!("the exact-size grid build did not fit its own sizes"))?,
-        };
-        let (grid, stages, scratch_bytes) = built;
-        Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
+        sized_or_exact(ctx, sizes.filter(UniformSizes::usable), |s| {
+            self.try_build(ctx, scene, opts, s)
+        })
     }
 
     /// One attempt of the build; None where `sizes` were given and this build needs more.
@@ -328,7 +341,7 @@ impl BuildKernels {
         scene: &GpuScene,
         opts: &BuildOptions,
         sizes: Option<UniformSizes>,
-    ) -> Result<Option<(GpuGrid, Vec<PassTime>, u64)>> {
+    ) -> Result<Attempt<GpuGrid>> {
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
         let top = self.record_uniform(ctx, scene, opts, &mut passes, &STAGE_NAMES, 0, sizes)?;
         let TopLevel {

@@ -13,7 +13,7 @@
 
 use super::rules::rounds;
 use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
-use crate::grid::build::BuildStart;
+use crate::grid::build::{sized_or_exact, Attempt};
 use crate::grid::stages::{
     CellsInit, CompactRefs, Expand, LiveCounts, Merge, MergeState, Numbering,
 };
@@ -21,7 +21,7 @@ use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
 use crate::grid::{BuildKernels, BuildTimings, GpuScene, GridParams};
 use crate::vk::{Buffer, Context, MemoryKind};
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use glam::UVec3;
 
 /// The irregular build's own stages in order, after the two-level build's.
@@ -181,16 +181,8 @@ impl BuildKernels {
         irr: &IrregularOptions,
         sizes: Option<IrregularSizes>,
     ) -> Result<(GpuIrregular, BuildTimings)> {
-        let start = BuildStart::now(ctx);
         let sizes = sizes.filter(|s| s.cells > 0 && s.refs > 0);
-        let built = match self.try_irregular(ctx, scene, opts, irr, sizes)? {
-            Some(b) => b,
-            None => self
-                .try_irregular(ctx, scene, opts, irr, None)?
-                .ok_or_else(|| anyhow!("the exact-size irregular build did not fit its sizes"))?,
-        };
-        let (grid, stages, scratch) = built;
-        Ok((grid, BuildTimings::new(stages, start, scratch, ctx)))
+        sized_or_exact(ctx, sizes, |s| self.try_irregular(ctx, scene, opts, irr, s))
     }
 
     /// One attempt of the build; None where `sizes` were given and this build needs more.
@@ -201,7 +193,7 @@ impl BuildKernels {
         opts: &TwoLevelOptions,
         irr: &IrregularOptions,
         sizes: Option<IrregularSizes>,
-    ) -> Result<Option<(GpuIrregular, Vec<crate::vk::PassTime>, u64)>> {
+    ) -> Result<Attempt<GpuIrregular>> {
         let (two, two_timings) =
             self.build_two_level_with(ctx, scene, opts, false, sizes.map(|s| s.two))?;
         let GpuTwoLevel {

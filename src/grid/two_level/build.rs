@@ -11,14 +11,14 @@
 
 use super::{Level2, PARAMS_BYTES};
 use crate::error::Error;
-use crate::grid::build::{submit_and_read, BuildStart, UniformSizes};
+use crate::grid::build::{sized_or_exact, submit_and_read, Attempt, UniformSizes};
 use crate::grid::stages::{
     CellRanges, Choice, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs, WritePairs,
 };
 use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams};
 use crate::prims::sort_bits;
 use crate::vk::{Buffer, Context, MemoryKind};
-use anyhow::{anyhow, bail, Result};
+use anyhow::{bail, Result};
 
 /// The two-level build's stages in order, defined once.
 pub const STAGE_NAMES: [&str; 17] = [
@@ -200,9 +200,6 @@ impl GpuTwoLevel {
     }
 }
 
-/// A two-level build's result: the structure, its stage times and its peak scratch bytes.
-type Attempt = (GpuTwoLevel, Vec<crate::vk::PassTime>, u64);
-
 impl BuildKernels {
     /// Builds the two-level grid at exact sizes (four submissions, three host readbacks).
     pub fn build_two_level(
@@ -237,22 +234,15 @@ impl BuildKernels {
         gather: bool,
         sizes: Option<TwoLevelSizes>,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
-        let start = BuildStart::now(ctx);
         if !(opts.leaf_density.is_finite() && opts.leaf_density > 0.0) {
             bail!(
                 "leaf density must be a positive number, got {}",
                 opts.leaf_density
             );
         }
-        let sizes = sizes.filter(TwoLevelSizes::usable);
-        let built = match self.try_two_level(ctx, scene, opts, gather, sizes)? {
-            Some(b) => b,
-            None => self
-                .try_two_level(ctx, scene, opts, gather, None)?
-                .ok_or_else(|| anyhow!("the exact-size two-level build did not fit its sizes"))?,
-        };
-        let (grid, stages, scratch_bytes) = built;
-        Ok((grid, BuildTimings::new(stages, start, scratch_bytes, ctx)))
+        sized_or_exact(ctx, sizes.filter(TwoLevelSizes::usable), |s| {
+            self.try_two_level(ctx, scene, opts, gather, s)
+        })
     }
 
     /// One attempt of the build; None where `sizes` were given and this build needs more.
@@ -263,7 +253,7 @@ impl BuildKernels {
         opts: &TwoLevelOptions,
         gather: bool,
         sizes: Option<TwoLevelSizes>,
-    ) -> Result<Option<Attempt>> {
+    ) -> Result<Attempt<GpuTwoLevel>> {
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
         let l2_bytes = size_of::<Level2>() as u64;
         let l2_at = size_of::<GridParams>() as u64;
