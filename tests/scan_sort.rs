@@ -8,9 +8,11 @@ use rand::Rng;
 
 // Around the split sort's tiles (workgroup size) and the ranked sort's (2,048 keys on lavapipe and
 // NVIDIA), and the scan's blocks.
-const SIZES: [usize; 18] = [
+// 1,048,576 is the most elements (1,024 blocks of 1,024) whose block sums the last pass adds up
+// itself; one more takes the scan of the block sums.
+const SIZES: [usize; 19] = [
     0, 1, 2, 255, 256, 257, 1023, 1024, 1025, 2047, 2048, 2049, 4097, 6143, 65535, 65537, 100_003,
-    1_048_577,
+    1_048_576, 1_048_577,
 ];
 
 fn cpu_scan(v: &[u32]) -> Vec<u32> {

@@ -1,12 +1,17 @@
 //! GPU exclusive prefix sum over u32 (stage 3, and the histogram scan inside the radix sort):
 //! reduce-then-scan over as many levels as the input needs, so any length works and no workgroup
-//! waits for another.
+//! waits for another. Up to 1,024 blocks (about a million elements) the block sums are not scanned
+//! by a dispatch of their own: each workgroup of the last pass adds up those before it.
 
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
 
 const ITEMS: u32 = 4;
+
+/// Up to this many blocks, each workgroup of the last pass adds up the block sums before its own
+/// instead of a dispatch scanning them (at most 1,024 reads per workgroup).
+const DIRECT_SUM_BLOCKS: u32 = 1024;
 
 /// Both kernels' push constants (`Push` in glsl/prims/scan_local.comp and add_offsets.comp): the
 /// data's device address and its length.
@@ -21,6 +26,8 @@ struct Push {
 pub struct Scanner {
     local: Kernel,
     add: Kernel,
+    /// `add` summing the unscanned block sums itself (inputs of at most DIRECT_SUM_BLOCKS blocks).
+    add_sums: Kernel,
     /// Elements one workgroup scans.
     pub block: u32,
 }
@@ -53,9 +60,22 @@ impl Scanner {
             .local(workgroup, 1)
             .spec(2, ITEMS),
         )?;
+        let add_sums = ctx.kernel(
+            &KernelDesc::new(
+                "add_block_sums",
+                shaders::ADD_OFFSETS,
+                1,
+                size_of::<Push>() as u32,
+            )
+            .local(workgroup, 1)
+            .spec(2, ITEMS)
+            .spec(3, 1)
+            .full_subgroups(),
+        )?;
         Ok(Scanner {
             local,
             add,
+            add_sums,
             block: workgroup * ITEMS,
         })
     }
@@ -111,7 +131,10 @@ impl Scanner {
         let push = bytemuck::bytes_of(&push);
         rec.dispatch_linear(&self.local, &[sums], push, blocks)?;
         rec.barrier(&[data, sums]);
-        if blocks > 1 {
+        if blocks > 1 && blocks <= DIRECT_SUM_BLOCKS {
+            rec.dispatch_linear(&self.add_sums, &[sums], push, blocks)?;
+            rec.barrier(&[data]);
+        } else if blocks > 1 {
             self.record_level(rec, sums, blocks, &levels[1..])?;
             rec.dispatch_linear(&self.add, &[sums], push, blocks)?;
             rec.barrier(&[data]);
