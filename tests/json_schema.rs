@@ -119,9 +119,15 @@ fn render_and_build() {
     check_header(&d, "build", true, &["builtin"]);
     assert_eq!(stage_shapes(&d), two);
     assert_eq!(d["result"]["structure"], "two-level");
+    // The first build reads its sizes back between submissions; the timed rebuilds take one.
+    assert_eq!(d["result"]["first_build_submissions"], 4);
+    assert_eq!(d["result"]["build_host"]["submissions"], 1);
     let d = doc_from_file(&["build", "--runs", "2", "--structure", "uniform"]);
     assert_eq!(stage_shapes(&d), 6 + gather_stages());
     assert_eq!(d["result"]["structure"], "uniform");
+    assert_eq!(d["result"]["first_build_submissions"], 2);
+    assert_eq!(d["result"]["build_host"]["submissions"], 1);
+    assert!(d["result"]["first_build_host_ms"].as_f64().unwrap() > 0.0);
     // The two-level grid: its stages in the same shape, and its leaf level's figures.
     let d = doc_from_file(&["build", "--structure", "two-level"]);
     check_header(&d, "build", true, &["builtin"]);
