@@ -5,8 +5,7 @@
 // reordered in shared memory and written out in order, each key to its tile's scanned global offset
 // for its digit plus its place within the digit: writes of one digit are contiguous. The global
 // offset is the tile's place in its digit's column (scanned by radix_rank_scan.comp) plus the
-// digit's base, the exclusive scan of the digit totals, which every tile's first subgroup computes
-// for itself (no barrier of its own).
+// digit's base, the exclusive scan of the digit totals, which every tile computes for itself.
 // Needs full subgroups; shared memory: 8 bytes per tile key + 4 * RADIX * MAX_NSG bytes.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
@@ -36,24 +35,6 @@ void main() {
     uint entries = RADIX * nsg;
     for (uint e = gl_LocalInvocationIndex; e < entries; e += wg) {
         runs[e] = 0u;
-    }
-    // Digit bases: the exclusive scan of the digit totals after the histogram, by the first
-    // subgroup before the barrier the others wait at anyway (zero where the whole histogram was
-    // scanned at once). RADIX is a multiple of the subgroup size.
-    if (gl_SubgroupID == 0u) {
-        uint radix = pc.column_scanned != 0u ? 1u << pc.pass_bits : 0u;
-        uint per = RADIX / gl_SubgroupSize;
-        uint first = gl_SubgroupInvocationID * per;
-        uint totals_at = RADIX * pc.num_blocks;
-        uint sum = 0u;
-        for (uint k = 0u; k < per; ++k) {
-            sum += first + k < radix ? offsets[totals_at + first + k] : 0u;
-        }
-        uint prefix = subgroupExclusiveAdd(sum);
-        for (uint k = 0u; k < per; ++k) {
-            digit_base[first + k] = prefix;
-            prefix += first + k < radix ? offsets[totals_at + first + k] : 0u;
-        }
     }
     barrier();
     uint tile_base = block * wg * ITEMS;
@@ -97,6 +78,26 @@ void main() {
     }
     barrier();
     uint count = total; // valid keys in this tile
+    // Digit bases: the digit totals after the histogram, scanned in lane_rank order (zero where
+    // the whole histogram was scanned at once; the branch is uniform).
+    uint radix = pc.column_scanned != 0u ? 1u << pc.pass_bits : 0u;
+    uint per_d = (RADIX + wg - 1u) / wg;
+    uint first_d = lane_rank() * per_d;
+    uint totals_at = RADIX * pc.num_blocks;
+    uint dsum = 0u;
+    for (uint k = 0u; k < per_d; ++k) {
+        uint e = first_d + k;
+        dsum += e < radix ? offsets[totals_at + e] : 0u;
+    }
+    uint all_keys;
+    uint dprefix = wg_exclusive_add(dsum, all_keys);
+    for (uint k = 0u; k < per_d; ++k) {
+        uint e = first_d + k;
+        if (e < RADIX) {
+            digit_base[e] = dprefix;
+            dprefix += e < radix ? offsets[totals_at + e] : 0u;
+        }
+    }
     for (uint r = 0u; r < ITEMS; ++r) {
         if (rank_key_index(tile_base, r) < pc.n) {
             uint pos = runs[pass_digit(key[r]) * nsg + gl_SubgroupID] + place[r];
