@@ -178,9 +178,8 @@ fn every_sort_method() {
             }
         }
     }
-    // The ranked sort's column scan gives long columns a workgroup per digit, which walks them in
-    // chunks of eight entries per invocation: 1.1M keys are over 500 tiles, more than one chunk
-    // of lavapipe's workgroup (smaller sorts above take the one-subgroup-per-digit shape).
+    // The ranked sort's column scan walks a digit's column in chunks of four entries per
+    // invocation: more tiles than one chunk (1.1M keys are over 500 tiles) take several.
     let n = 1_100_000usize;
     let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..1u32 << 22)).collect();
     let vals: Vec<u32> = (0..n as u32).collect();

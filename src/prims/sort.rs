@@ -85,43 +85,15 @@ struct Push {
 
 pub struct Sorter {
     hist: Kernel,
-    /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`).
-    column_scan: Option<ColumnScan>,
+    /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`) and the
+    /// digits one of its workgroups scans (one per subgroup).
+    column_scan: Option<(Kernel, u32)>,
     scatter: Kernel,
     pub method: SortMethod,
     /// Key bits per pass.
     pub digit_bits: u32,
     /// Keys per tile (one workgroup's).
     pub tile: u32,
-}
-
-/// Entries each invocation of the column scan takes per step (`PER` in radix_rank_scan.comp).
-const COLUMN_PER_LANE: u32 = 8;
-
-/// The two shapes of the ranked sort's column scan.
-struct ColumnScan {
-    /// One subgroup per digit, `digits_per_group` digits per workgroup.
-    per_subgroup: Kernel,
-    /// One workgroup per digit.
-    per_group: Kernel,
-    digits_per_group: u32,
-    /// Column entries one subgroup scans in one step.
-    subgroup_chunk: u32,
-}
-
-impl ColumnScan {
-    /// The kernel and workgroup count for columns of `blocks` entries and `radix` digits: columns
-    /// a subgroup scans in one step get one subgroup each (few small workgroups, which lavapipe
-    /// runs faster); longer ones a workgroup each, so that all of them run side by side (a
-    /// subgroup walking the 1,500-entry columns of the Dragon took longer than the whole-histogram
-    /// scan it replaced).
-    fn launch(&self, blocks: u32, radix: u32) -> (&Kernel, u32) {
-        if blocks <= self.subgroup_chunk {
-            (&self.per_subgroup, radix.div_ceil(self.digits_per_group))
-        } else {
-            (&self.per_group, radix)
-        }
-    }
 }
 
 /// Histogram and scan buffers for one sort size.
@@ -192,14 +164,10 @@ impl Sorter {
         };
         Ok(Sorter {
             hist: ctx.kernel(&desc("radix_rank_hist", shaders::RADIX_RANK_HIST))?,
-            column_scan: Some(ColumnScan {
-                per_subgroup: ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?,
-                per_group: ctx.kernel(
-                    &desc("radix_rank_scan_group", shaders::RADIX_RANK_SCAN).spec(6, 1),
-                )?,
-                digits_per_group: shape.workgroup / ctx.info.max_subgroup_size.max(1),
-                subgroup_chunk: COLUMN_PER_LANE * ctx.info.max_subgroup_size.max(1),
-            }),
+            column_scan: Some((
+                ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?,
+                shape.workgroup / ctx.info.max_subgroup_size.max(1),
+            )),
             scatter: ctx.kernel(&desc("radix_rank_scatter", shaders::RADIX_RANK_SCATTER))?,
             method: SortMethod::Ranked,
             digit_bits: 8,
@@ -280,8 +248,8 @@ impl Sorter {
             rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
             match column_scan {
-                Some(c) => {
-                    let (k, groups) = c.launch(scratch.blocks, 1 << pass_bits);
+                Some((k, digits_per_group)) => {
+                    let groups = (1u32 << pass_bits).div_ceil(*digits_per_group);
                     rec.dispatch_linear(k, &[], push, groups)?;
                     rec.barrier(&[&scratch.hist]);
                 }
