@@ -178,8 +178,9 @@ fn every_sort_method() {
             }
         }
     }
-    // The ranked sort's column scan walks a digit's column in chunks of four entries per
-    // invocation: more tiles than one chunk (1.1M keys are over 500 tiles) take several.
+    // The ranked sort scans its histogram per digit column up to five subgroup steps of tiles
+    // (300,000 keys above take several steps) and keeps the whole-histogram scan past that:
+    // 1.1M keys are over 500 tiles.
     let n = 1_100_000usize;
     let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..1u32 << 22)).collect();
     let vals: Vec<u32> = (0..n as u32).collect();
@@ -192,7 +193,7 @@ fn every_sort_method() {
     want.sort_by_key(|p| p.0);
     let (wk, wv): (Vec<u32>, Vec<u32>) = want.into_iter().unzip();
     assert!(k == wk && v == wv, "ranked sort of {n} keys");
-    assert!(n as u32 / g.kernels.sorter.tile > 4 * 128, "tiles past one column chunk");
+    assert!(n as u32 / g.kernels.sorter.tile > 5 * 4 * 8, "tiles past the column scan's limit");
     assert!(gridray::grid::Sorter::with_digit_bits(&g.ctx, 256, 5).is_err());
     g.assert_clean();
 }

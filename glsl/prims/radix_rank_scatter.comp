@@ -78,24 +78,27 @@ void main() {
     }
     barrier();
     uint count = total; // valid keys in this tile
-    // Digit bases: the digit totals after the histogram, scanned in lane_rank order (zero where
-    // the whole histogram was scanned at once; the branch is uniform).
-    uint radix = pc.column_scanned != 0u ? 1u << pc.pass_bits : 0u;
-    uint per_d = (RADIX + wg - 1u) / wg;
-    uint first_d = lane_rank() * per_d;
-    uint totals_at = RADIX * pc.num_blocks;
-    uint dsum = 0u;
-    for (uint k = 0u; k < per_d; ++k) {
-        uint e = first_d + k;
-        dsum += e < radix ? offsets[totals_at + e] : 0u;
-    }
-    uint all_keys;
-    uint dprefix = wg_exclusive_add(dsum, all_keys);
-    for (uint k = 0u; k < per_d; ++k) {
-        uint e = first_d + k;
-        if (e < RADIX) {
-            digit_base[e] = dprefix;
-            dprefix += e < radix ? offsets[totals_at + e] : 0u;
+    // Digit bases: the digit totals after the histogram, scanned in lane_rank order, where the
+    // histogram was scanned per digit column (the branch is uniform; after a whole-histogram scan
+    // the offsets are global already).
+    if (pc.column_scanned != 0u) {
+        uint radix = 1u << pc.pass_bits;
+        uint per_d = (RADIX + wg - 1u) / wg;
+        uint first_d = lane_rank() * per_d;
+        uint totals_at = RADIX * pc.num_blocks;
+        uint dsum = 0u;
+        for (uint k = 0u; k < per_d; ++k) {
+            uint e = first_d + k;
+            dsum += e < radix ? offsets[totals_at + e] : 0u;
+        }
+        uint all_keys;
+        uint dprefix = wg_exclusive_add(dsum, all_keys);
+        for (uint k = 0u; k < per_d; ++k) {
+            uint e = first_d + k;
+            if (e < RADIX) {
+                digit_base[e] = dprefix;
+                dprefix += e < radix ? offsets[totals_at + e] : 0u;
+            }
         }
     }
     for (uint r = 0u; r < ITEMS; ++r) {
@@ -111,7 +114,8 @@ void main() {
         if (pos < count) {
             uint k = s_key[pos];
             uint d = pass_digit(k);
-            uint dst = digit_base[d] + offsets[d * pc.num_blocks + block] + (pos - runs[d * nsg]);
+            uint base_d = pc.column_scanned != 0u ? digit_base[d] : 0u;
+            uint dst = base_d + offsets[d * pc.num_blocks + block] + (pos - runs[d * nsg]);
             keys_out[dst] = k;
             vals_out[dst] = s_val[pos];
         }

@@ -85,9 +85,9 @@ struct Push {
 
 pub struct Sorter {
     hist: Kernel,
-    /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`) and the
-    /// digits one of its workgroups scans (one per subgroup).
-    column_scan: Option<(Kernel, u32)>,
+    /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`), the
+    /// digits one of its workgroups scans (one per subgroup), and the longest column it takes.
+    column_scan: Option<(Kernel, u32, u32)>,
     scatter: Kernel,
     pub method: SortMethod,
     /// Key bits per pass.
@@ -95,6 +95,11 @@ pub struct Sorter {
     /// Keys per tile (one workgroup's).
     pub tile: u32,
 }
+
+/// Entries each lane of the column scan takes per step (`PER` in radix_rank_scan.comp).
+const COLUMN_PER_LANE: u32 = 4;
+/// Most steps of the column scan's subgroup walk (640 tiles on 32-wide subgroups).
+const COLUMN_STEPS: u32 = 5;
 
 /// Histogram and scan buffers for one sort size.
 pub struct SortScratch {
@@ -167,6 +172,7 @@ impl Sorter {
             column_scan: Some((
                 ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?,
                 shape.workgroup / ctx.info.max_subgroup_size.max(1),
+                COLUMN_STEPS * COLUMN_PER_LANE * ctx.info.max_subgroup_size.max(1),
             )),
             scatter: ctx.kernel(&desc("radix_rank_scatter", shaders::RADIX_RANK_SCATTER))?,
             method: SortMethod::Ranked,
@@ -226,11 +232,17 @@ impl Sorter {
             };
             let entries = scratch.blocks << digits_written;
             // A histogram one workgroup scans takes one dispatch either way; past that the
-            // ranked sort scans per digit column (one dispatch instead of three or more).
+            // ranked sort scans per digit column (one dispatch instead of three or more) while a
+            // subgroup walks a column in at most COLUMN_STEPS steps. On the H100 that made sorts
+            // of up to 565 tiles 5-25% faster, and sorts of 1,160 tiles and more slower than the
+            // whole-histogram scan (docs/results.md §14), which they keep.
             let column_scan = self
                 .column_scan
                 .as_ref()
-                .filter(|_| entries > scanner.block);
+                .filter(|(_, _, column_limit)| {
+                    entries > scanner.block && scratch.blocks <= *column_limit
+                })
+                .map(|(k, digits_per_group, _)| (k, digits_per_group));
             let push = Push {
                 keys_in: ki.shader_address(),
                 vals_in: vi.shader_address(),
