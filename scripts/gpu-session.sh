@@ -37,6 +37,7 @@ for sc in ${SCENES:-$scenes}; do
         timeout 60 "$bin" build "$sc" --structure $st --runs 20 \
           --json "$out/$step/$n-$st-$tag.json" > "$out/$step/$n-$st-$tag.txt" 2>&1
         echo "$n $st $tag rc=$? $(grep -E 'build total|first build|  sort|top sort|leaf sort' "$out/$step/$n-$st-$tag.txt" | tr -s ' ' | paste -sd'|')" | tee -a "$out/$step/times.txt"
+        pack  # after every build, so that a call cut off mid-scene still returns its rows
       done; done ;;
     sweep)
       [ "$sc" = "$s/conference/conference.obj.gz" ] || continue
