@@ -8,13 +8,13 @@
 
 mod common;
 use common::*;
+use gridray::grid::irregular::{IrregularOptions, IrregularSizes};
 use gridray::grid::two_level::{
     TwoLevelOptions, TwoLevelSizes, DEFAULT_LEAF_DENSITY, DEFAULT_TOP_DENSITY,
 };
 use gridray::grid::{BuildOptions, BuildTimings, GpuScene, UniformSizes};
 use gridray::scene::procedural::{generate, Family};
 use gridray::scene::{cornell_room, Scene};
-use gridray::grid::irregular::{IrregularOptions, IrregularSizes};
 use gridray::traverse::{trace_cpu, trace_cpu_irregular, trace_cpu_two_level, Accel, Query, Ray};
 
 fn scenes() -> Vec<Scene> {
@@ -55,13 +55,23 @@ fn uniform_case(scene: &Scene, larger: UniformSizes, smaller: UniformSizes) {
         .rebuild(&g.ctx, &gs, &opts, first.sizes())
         .unwrap();
     assert_eq!(submissions(&t), 1, "{}: rebuild", scene.name);
-    assert_eq!(again.download(&g.ctx).unwrap(), want, "{}: rebuild", scene.name);
+    assert_eq!(
+        again.download(&g.ctx).unwrap(),
+        want,
+        "{}: rebuild",
+        scene.name
+    );
     assert_eq!(again.memory_bytes(), first.memory_bytes());
     assert_eq!(t.stages.len(), 6 + gather_stages());
 
     let (big, t) = g.kernels.rebuild(&g.ctx, &gs, &opts, larger).unwrap();
     assert_eq!(submissions(&t), 1, "{}: larger sizes", scene.name);
-    assert_eq!(big.download(&g.ctx).unwrap(), want, "{}: larger", scene.name);
+    assert_eq!(
+        big.download(&g.ctx).unwrap(),
+        want,
+        "{}: larger",
+        scene.name
+    );
     assert_eq!(big.sizes(), first.sizes());
 
     let (small, t) = g.kernels.rebuild(&g.ctx, &gs, &opts, smaller).unwrap();
@@ -69,7 +79,12 @@ fn uniform_case(scene: &Scene, larger: UniformSizes, smaller: UniformSizes) {
         && smaller.refs as u64 >= first.params.total_refs();
     let want_subs = if fits { 1 } else { 3 };
     assert_eq!(submissions(&t), want_subs, "{}: smaller sizes", scene.name);
-    assert_eq!(small.download(&g.ctx).unwrap(), want, "{}: smaller", scene.name);
+    assert_eq!(
+        small.download(&g.ctx).unwrap(),
+        want,
+        "{}: smaller",
+        scene.name
+    );
     assert_eq!(small.memory_bytes(), first.memory_bytes());
     g.assert_clean();
 }
@@ -89,7 +104,14 @@ fn uniform_rebuild_equals_build() {
             g.build(&scene).1.sizes()
         };
         // Smaller: cells fit, references do not; then neither.
-        uniform_case(&scene, grow(sizes, 37), UniformSizes { refs: sizes.refs / 2, ..sizes });
+        uniform_case(
+            &scene,
+            grow(sizes, 37),
+            UniformSizes {
+                refs: sizes.refs / 2,
+                ..sizes
+            },
+        );
         uniform_case(
             &scene,
             grow(sizes, 1),
@@ -156,7 +178,12 @@ fn two_level_rebuild_equals_build() {
             .rebuild_two_level(&g.ctx, &gs, &opts, two_level_grow(s))
             .unwrap();
         assert_eq!(submissions(&t), 1, "{}: larger sizes", scene.name);
-        assert_eq!(big.download(&g.ctx).unwrap(), want, "{}: larger", scene.name);
+        assert_eq!(
+            big.download(&g.ctx).unwrap(),
+            want,
+            "{}: larger",
+            scene.name
+        );
         assert_eq!(big.sizes(), s);
         let short = [
             TwoLevelSizes {
@@ -195,7 +222,12 @@ fn two_level_rebuild_equals_build() {
             .all(|&v| v > 0);
             let subs = if usable { 5 } else { 4 };
             assert_eq!(submissions(&t), subs, "{}: short size {k}", scene.name);
-            assert_eq!(got.download(&g.ctx).unwrap(), want, "{}: short {k}", scene.name);
+            assert_eq!(
+                got.download(&g.ctx).unwrap(),
+                want,
+                "{}: short {k}",
+                scene.name
+            );
         }
         g.assert_clean();
     }
@@ -251,7 +283,12 @@ fn irregular_rebuild_equals_build() {
             .rebuild_irregular(&g.ctx, &gs, &opts, &irr, larger)
             .unwrap();
         assert_eq!(submissions(&t), 2, "{}: larger sizes", scene.name);
-        assert_eq!(big.download(&g.ctx).unwrap(), want, "{}: larger", scene.name);
+        assert_eq!(
+            big.download(&g.ctx).unwrap(),
+            want,
+            "{}: larger",
+            scene.name
+        );
         assert_eq!(big.sizes(), s);
         // The soup and the stadium: the walk over the rebuilt grid.
         if k == 1 || k == 4 {
@@ -273,7 +310,11 @@ fn irregular_rebuild_equals_build() {
                 .kernels
                 .rebuild_irregular(&g.ctx, &gs, &opts, &irr, small)
                 .unwrap();
-            let subs = if small.cells == 0 || small.refs == 0 { 6 } else { 8 };
+            let subs = if small.cells == 0 || small.refs == 0 {
+                6
+            } else {
+                8
+            };
             assert_eq!(submissions(&t), subs, "{}: short {small:?}", scene.name);
             assert_eq!(got.download(&g.ctx).unwrap(), want, "{}: short", scene.name);
         }

@@ -193,7 +193,10 @@ fn every_sort_method() {
     want.sort_by_key(|p| p.0);
     let (wk, wv): (Vec<u32>, Vec<u32>) = want.into_iter().unzip();
     assert!(k == wk && v == wv, "ranked sort of {n} keys");
-    assert!(n as u32 / g.kernels.sorter.tile > 5 * 4 * 8, "tiles past the column scan's limit");
+    assert!(
+        n as u32 / g.kernels.sorter.tile > 5 * 4 * 8,
+        "tiles past the column scan's limit"
+    );
     assert!(gridray::grid::Sorter::with_digit_bits(&g.ctx, 256, 5).is_err());
     g.assert_clean();
 }

@@ -72,7 +72,15 @@ impl<'a> GpuGridBackend<'a> {
             density: opts.leaf_density,
             irregular: opts.irregular,
         };
-        let (built, report) = build_on(&gpu.ctx, &gpu.kernels, &gs, opts.structure, &build, leaf, None)?;
+        let (built, report) = build_on(
+            &gpu.ctx,
+            &gpu.kernels,
+            &gs,
+            opts.structure,
+            &build,
+            leaf,
+            None,
+        )?;
         Ok(GpuGridBackend {
             gpu,
             scene: gs,
@@ -175,7 +183,16 @@ impl<'a> GpuGridBackend<'a> {
         };
         let ctx = &self.gpu.ctx;
         let prev = Some(&self.built);
-        Ok(build_on(ctx, kernels, &self.scene, self.structure, &build, self.leaf, prev)?.1)
+        Ok(build_on(
+            ctx,
+            kernels,
+            &self.scene,
+            self.structure,
+            &build,
+            self.leaf,
+            prev,
+        )?
+        .1)
     }
 }
 

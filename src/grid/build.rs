@@ -177,7 +177,9 @@ pub(crate) fn sized_or_exact<T, S>(
     let start = BuildStart::now(ctx);
     let (built, stages, scratch_bytes) = match attempt(sizes)? {
         Some(b) => b,
-        None => attempt(None)?.ok_or_else(|| anyhow!("an exact-size build did not fit its sizes"))?,
+        None => {
+            attempt(None)?.ok_or_else(|| anyhow!("an exact-size build did not fit its sizes"))?
+        }
     };
     Ok((built, BuildTimings::new(stages, start, scratch_bytes, ctx)))
 }

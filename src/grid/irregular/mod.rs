@@ -10,7 +10,7 @@ mod build;
 mod cpu;
 pub mod rules;
 
-pub use build::{GpuIrregular, IrregularSizes, IrregularKernels, STAGE_NAMES};
+pub use build::{GpuIrregular, IrregularKernels, IrregularSizes, STAGE_NAMES};
 pub use cpu::{build_irregular_cpu, max_dims};
 
 use crate::grid::two_level::leaf::LeafBlock;

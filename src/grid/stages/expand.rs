@@ -68,7 +68,8 @@ impl Expand {
             slots: state.slots,
             expand: expand as u32,
             // A rebuild's cell buffer can hold fewer cells than this build makes.
-            cells_cap: (cells.size / crate::grid::irregular::CELL_BYTES).min(u32::MAX as u64) as u32,
+            cells_cap: (cells.size / crate::grid::irregular::CELL_BYTES).min(u32::MAX as u64)
+                as u32,
             _pad: 0,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;

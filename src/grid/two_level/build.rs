@@ -258,8 +258,15 @@ impl BuildKernels {
         let l2_bytes = size_of::<Level2>() as u64;
         let l2_at = size_of::<GridParams>() as u64;
         let top_sizes = sizes.map(|s| s.top);
-        let top =
-            self.record_uniform(ctx, scene, &opts.top, &mut passes, &TOP, l2_bytes, top_sizes)?;
+        let top = self.record_uniform(
+            ctx,
+            scene,
+            &opts.top,
+            &mut passes,
+            &TOP,
+            l2_bytes,
+            top_sizes,
+        )?;
         let crate::grid::build::TopLevel {
             params,
             cap: top_cap,
@@ -479,7 +486,13 @@ impl BuildKernels {
 
     /// The leaf level's buffers for `leaf_cells` cells and `pairs` candidate pairs, and the kept
     /// references' buffer where `kept` is known (a rebuild).
-    fn leaf_level(&self, ctx: &Context, leaf_cells: u32, pairs: u32, kept: u32) -> Result<LeafLevel> {
+    fn leaf_level(
+        &self,
+        ctx: &Context,
+        leaf_cells: u32,
+        pairs: u32,
+        kept: u32,
+    ) -> Result<LeafLevel> {
         Ok(LeafLevel {
             pairs: WritePairs::output(ctx, pairs)?,
             leaves: CellRanges::output(ctx, leaf_cells as u64)?,
