@@ -140,7 +140,7 @@ impl UniformSizes {
     }
 
     /// Sizes a one-submission build can use (an empty earlier build cannot size one).
-    fn usable(&self) -> bool {
+    pub(crate) fn usable(&self) -> bool {
         self.cells > 0 && self.refs > 0
     }
 }

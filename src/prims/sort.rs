@@ -85,9 +85,8 @@ struct Push {
 
 pub struct Sorter {
     hist: Kernel,
-    /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`), the
-    /// digits one of its workgroups scans (one per subgroup), and the longest column it takes.
-    column_scan: Option<(Kernel, u32, u32)>,
+    /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`).
+    column_scan: Option<ColumnScan>,
     scatter: Kernel,
     pub method: SortMethod,
     /// Key bits per pass.
@@ -100,6 +99,14 @@ pub struct Sorter {
 const COLUMN_PER_LANE: u32 = 4;
 /// Most steps of the column scan's subgroup walk (640 tiles on 32-wide subgroups).
 const COLUMN_STEPS: u32 = 5;
+
+/// The ranked sort's column scan: one subgroup per digit, `digits_per_group` digits per
+/// workgroup, for histograms of at most `max_blocks` tiles.
+struct ColumnScan {
+    kernel: Kernel,
+    digits_per_group: u32,
+    max_blocks: u32,
+}
 
 /// Histogram and scan buffers for one sort size.
 pub struct SortScratch {
@@ -169,11 +176,11 @@ impl Sorter {
         };
         Ok(Sorter {
             hist: ctx.kernel(&desc("radix_rank_hist", shaders::RADIX_RANK_HIST))?,
-            column_scan: Some((
-                ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?,
-                shape.workgroup / ctx.info.max_subgroup_size.max(1),
-                COLUMN_STEPS * COLUMN_PER_LANE * ctx.info.max_subgroup_size.max(1),
-            )),
+            column_scan: Some(ColumnScan {
+                kernel: ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?,
+                digits_per_group: shape.workgroup / ctx.info.max_subgroup_size.max(1),
+                max_blocks: COLUMN_STEPS * COLUMN_PER_LANE * ctx.info.max_subgroup_size.max(1),
+            }),
             scatter: ctx.kernel(&desc("radix_rank_scatter", shaders::RADIX_RANK_SCATTER))?,
             method: SortMethod::Ranked,
             digit_bits: 8,
@@ -239,10 +246,8 @@ impl Sorter {
             let column_scan = self
                 .column_scan
                 .as_ref()
-                .filter(|(_, _, column_limit)| {
-                    entries > scanner.block && scratch.blocks <= *column_limit
-                })
-                .map(|(k, digits_per_group, _)| (k, digits_per_group));
+                .filter(|_| entries > scanner.block)
+                .filter(|c| scratch.blocks <= c.max_blocks);
             let push = Push {
                 keys_in: ki.shader_address(),
                 vals_in: vi.shader_address(),
@@ -260,9 +265,9 @@ impl Sorter {
             rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
             match column_scan {
-                Some((k, digits_per_group)) => {
-                    let groups = (1u32 << pass_bits).div_ceil(*digits_per_group);
-                    rec.dispatch_linear(k, &[], push, groups)?;
+                Some(c) => {
+                    let groups = (1u32 << pass_bits).div_ceil(c.digits_per_group);
+                    rec.dispatch_linear(&c.kernel, &[], push, groups)?;
                     rec.barrier(&[&scratch.hist]);
                 }
                 None => scanner.record(rec, &scratch.hist, entries, &scratch.scan)?,

@@ -13,7 +13,7 @@
 
 use super::rules::rounds;
 use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
-use crate::grid::build::{sized_or_exact, Attempt};
+use crate::grid::build::{sized_or_exact, submit_and_read, Attempt};
 use crate::grid::stages::{
     CellsInit, CompactRefs, Expand, LiveCounts, Merge, MergeState, Numbering,
 };
@@ -244,11 +244,8 @@ impl BuildKernels {
         // the output exactly; a rebuild goes on in the same submission at the earlier sizes.
         let (cell_count, ref_count) = match sizes {
             None => {
-                rec.copy(&state.counter, &readback, 0, 0, 16);
-                rec.host_barrier(&[&readback]);
-                rec.submit_and_wait()?;
+                let totals: [u32; 4] = submit_and_read(rec, &state.counter, 0, &readback)?;
                 rec = ctx.recorder()?;
-                let totals: [u32; 4] = bytemuck::pod_read_unaligned(readback.mapped()?);
                 (totals[1] as u64, totals[2] as u64)
             }
             Some(s) => (s.cells as u64, s.refs as u64),
@@ -316,10 +313,7 @@ impl BuildKernels {
             Some(_) => {
                 // A rebuild reads the totals at the end: where they outgrew the earlier build's,
                 // the caller builds again at exact sizes.
-                rec.copy(&state.counter, &readback, 0, 0, 16);
-                rec.host_barrier(&[&readback]);
-                rec.submit_and_wait()?;
-                let totals: [u32; 4] = bytemuck::pod_read_unaligned(readback.mapped()?);
+                let totals: [u32; 4] = submit_and_read(rec, &state.counter, 0, &readback)?;
                 let (c, r) = (totals[1] as u64, totals[2] as u64);
                 if c > cell_count || r > ref_count {
                     return Ok(None);

@@ -184,8 +184,7 @@ impl TwoLevelSizes {
     }
 
     fn usable(&self) -> bool {
-        self.top.cells > 0
-            && self.top.refs > 0
+        self.top.usable()
             && self.leaf_cells > 0
             && self.leaf_cells < u32::MAX
             && self.leaf_pairs > 0
