@@ -45,10 +45,12 @@ fn scan_matches_cpu() {
 }
 
 fn check_sort(g: &Gpu, keys: &[u32], bits: u32, what: &str) {
+    check_sort_with(g, &g.kernels.sorter, keys, bits, what);
+}
+
+fn check_sort_with(g: &Gpu, sorter: &gridray::grid::Sorter, keys: &[u32], bits: u32, what: &str) {
     let vals: Vec<u32> = (0..keys.len() as u32).collect();
-    let (k, v) = g
-        .kernels
-        .sorter
+    let (k, v) = sorter
         .sort(&g.ctx, &g.kernels.scanner, keys, &vals, bits)
         .unwrap();
     let mut want: Vec<(u32, u32)> = keys.iter().copied().zip(vals.iter().copied()).collect();
@@ -154,6 +156,7 @@ fn every_sort_method() {
             SortMethod::Split { digit_bits: 4 },
             SortMethod::Split { digit_bits: 8 },
             SortMethod::Ranked,
+            SortMethod::Onesweep,
         ] {
             let sorter = gridray::grid::Sorter::with_method(&g.ctx, wg, method).unwrap();
             assert_eq!(sorter.method, method);
@@ -198,5 +201,50 @@ fn every_sort_method() {
         "tiles past the column scan's limit"
     );
     assert!(gridray::grid::Sorter::with_digit_bits(&g.ctx, 256, 5).is_err());
+    g.assert_clean();
+}
+
+/// The one-sweep sort against the CPU's stable sort at its tile boundaries, at every key width,
+/// on keys that all share a digit and on keys past the sorted bits (the rebuilds' ~0 slots): with
+/// this device's wait before a tile counts a late predecessor itself, and with no wait at all, so
+/// that every tile counts every predecessor's digits itself and that path is checked alone.
+#[test]
+fn onesweep_sort() {
+    let g = gpu();
+    let mut r = rng(17);
+    let waiting = gridray::grid::Sorter::with_method(&g.ctx, 256, SortMethod::Onesweep).unwrap();
+    let counting = gridray::grid::Sorter::onesweep_with_spin_limit(&g.ctx, 0).unwrap();
+    assert_eq!(waiting.method, SortMethod::Onesweep);
+    let t = waiting.tile as usize;
+    for (sorter, name) in [(&waiting, "waiting"), (&counting, "counting")] {
+        for n in [2, t - 1, t, t + 1, 3 * t - 1, 5 * t + 7] {
+            let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..1u32 << 21)).collect();
+            check_sort_with(&g, sorter, &keys, 21, &format!("{name}: {n} keys"));
+            let same = vec![77u32; n];
+            check_sort_with(&g, sorter, &same, 21, &format!("{name}: {n} equal keys"));
+        }
+        for bits in 1..=32u32 {
+            let n = 2 * t + 3;
+            let keys: Vec<u32> = (0..n)
+                .map(|_| (r.gen::<u64>() & ((1u64 << bits) - 1)) as u32)
+                .collect();
+            check_sort_with(&g, sorter, &keys, bits, &format!("{name}: {bits}-bit keys"));
+        }
+        // Keys of ~0 (past any cell) among 20-bit keys sort by their low 20 bits, after all others.
+        let keys: Vec<u32> = (0..4 * t)
+            .map(|i| if i % 5 == 0 { u32::MAX } else { r.gen_range(0..1u32 << 20) })
+            .collect();
+        let vals: Vec<u32> = (0..keys.len() as u32).collect();
+        let (k, v) = sorter
+            .sort(&g.ctx, &g.kernels.scanner, &keys, &vals, 20)
+            .unwrap();
+        let mut want: Vec<(u32, u32)> = keys.iter().copied().zip(vals).collect();
+        want.sort_by_key(|p| p.0 & ((1 << 20) - 1));
+        let (wk, wv): (Vec<u32>, Vec<u32>) = want.into_iter().unzip();
+        assert!(k == wk && v == wv, "{name}: keys past the sorted bits");
+    }
+    // Many tiles in flight at once: half a million keys.
+    let keys: Vec<u32> = (0..500_000).map(|_| r.gen_range(0..1u32 << 22)).collect();
+    check_sort_with(&g, &waiting, &keys, 22, "waiting: 500,000 keys");
     g.assert_clean();
 }

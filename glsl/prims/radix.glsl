@@ -15,9 +15,10 @@ layout(push_constant) uniform Push {
     uint n;
     uint shift;
     uint num_blocks;
-    uint pass_bits; // key bits this pass sorts by (ranked sort only; at most RADIX_BITS)
+    uint pass_bits; // key bits this pass sorts by (ranked and one-sweep sorts; at most RADIX_BITS);
+                    // the one-sweep histogram: the key's bits over all passes
     uint column_scanned; // 1: the histogram was scanned per digit column (ranked sort only)
-    uint pad_;
+    uint pass_index;     // which pass this is (one-sweep scatter only)
 } pc;
 
 uint digit_of(uint key) {

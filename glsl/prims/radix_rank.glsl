@@ -19,12 +19,16 @@ uint pass_digit(uint key) {
 // The lanes of this subgroup whose key is valid and has the same digit as this lane's: one ballot
 // per digit bit (the warp-level multisplit of Onesweep and of Ashkiani et al.). Called in uniform
 // control flow by the whole subgroup.
-uvec4 digit_peers(uint digit, bool valid) {
+uvec4 digit_peers_of(uint digit, bool valid, uint bits) {
     uvec4 peers = subgroupBallot(valid);
-    for (uint b = 0u; b < pc.pass_bits; ++b) {
+    for (uint b = 0u; b < bits; ++b) {
         bool set = ((digit >> b) & 1u) != 0u;
         uvec4 ones = subgroupBallot(set);
         peers &= set ? ones : ~ones;
     }
     return peers;
+}
+
+uvec4 digit_peers(uint digit, bool valid) {
+    return digit_peers_of(digit, valid, pc.pass_bits);
 }

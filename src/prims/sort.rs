@@ -6,13 +6,18 @@
 //!   histogram's scan, where one workgroup cannot do it in one dispatch, is one workgroup per digit
 //!   over its column, and each tile adds the digit bases itself: three dispatches per pass
 //!   whatever the key count.
+//! - **one-sweep**: the ranked tiles, with every pass's digit totals counted in one read of the
+//!   keys up front and each pass one dispatch, whose tiles find their offsets by decoupled
+//!   look-back over the tiles before them (glsl/prims/radix_sweep_scatter.comp); a tile that waits
+//!   too long counts its predecessor's digit itself, so no device needs forward progress between
+//!   workgroups.
 //! - **split**: 4- or 8-bit digits over tiles of one key per invocation, ordered by one-bit splits
 //!   (a workgroup scan per bit): the earlier sort, kept to compare against and for devices whose
 //!   shared memory cannot hold a ranked tile.
 
 use super::scan::{ScanScratch, Scanner};
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use crate::vk::{Buffer, Context, DeviceKind, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::{bail, Result};
 
 /// Which scatter the sort uses, and its digit width.
@@ -20,6 +25,8 @@ use anyhow::{bail, Result};
 pub enum SortMethod {
     /// Subgroup-ranked 8-bit digits.
     Ranked,
+    /// Subgroup-ranked 8-bit digits, one dispatch per pass with decoupled look-back.
+    Onesweep,
     /// One-bit splits per digit bit, with digits of 4 or 8 bits.
     Split { digit_bits: u32 },
 }
@@ -31,6 +38,7 @@ impl SortMethod {
         match std::env::var("GRIDRAY_SORT").as_deref() {
             Ok("split4") => SortMethod::Split { digit_bits: 4 },
             Ok("split8") => SortMethod::Split { digit_bits: 8 },
+            Ok("onesweep") => SortMethod::Onesweep,
             _ => SortMethod::Ranked,
         }
     }
@@ -38,6 +46,7 @@ impl SortMethod {
     pub fn name(self) -> String {
         match self {
             SortMethod::Ranked => "ranked 8-bit".into(),
+            SortMethod::Onesweep => "one-sweep 8-bit".into(),
             SortMethod::Split { digit_bits } => format!("split {digit_bits}-bit"),
         }
     }
@@ -80,10 +89,11 @@ struct Push {
     blocks: u32,
     pass_bits: u32,
     column_scanned: u32,
-    _pad: u32,
+    pass_index: u32,
 }
 
 pub struct Sorter {
+    /// The per-pass histogram (ranked, split), or the one-sweep sort's histogram of all passes.
     hist: Kernel,
     /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`).
     column_scan: Option<ColumnScan>,
@@ -108,13 +118,23 @@ struct ColumnScan {
     max_blocks: u32,
 }
 
-/// Histogram and scan buffers for one sort size.
+/// Histogram and scan buffers for one sort size (for the one-sweep sort: its state buffer,
+/// glsl/prims/radix_sweep.glsl).
 pub struct SortScratch {
     hist: Buffer,
-    /// The scan over the whole histogram, where a pass uses it.
-    scan: ScanScratch,
+    /// The scan over the whole histogram, where a pass uses it (not the one-sweep sort).
+    scan: Option<ScanScratch>,
     blocks: u32,
 }
+
+/// Words of the one-sweep state before its tile status (`SWEEP_STATUS` in radix_sweep.glsl):
+/// digit totals of up to four passes and one tile counter per pass.
+const SWEEP_STATUS: u64 = 4 * 256 + 4;
+/// Reads of a predecessor's status before a one-sweep tile counts that tile's digit itself
+/// (`SPIN_LIMIT`): devices that run workgroups side by side wait long, CPU devices (which may run
+/// them one after another and cut loops at 65,535 iterations) little.
+const SPIN_LIMIT_GPU: u32 = 1 << 14;
+const SPIN_LIMIT_CPU: u32 = 64;
 
 impl SortScratch {
     pub fn bytes(&self) -> u64 {
@@ -138,12 +158,21 @@ impl Sorter {
     /// device's shared memory cannot hold its tile.
     pub fn with_method(ctx: &Context, workgroup: u32, method: SortMethod) -> Result<Sorter> {
         match method {
-            SortMethod::Ranked => match ranked_shape(ctx) {
-                Some(shape) => Self::ranked(ctx, shape),
+            SortMethod::Ranked | SortMethod::Onesweep => match ranked_shape(ctx) {
+                Some(shape) => Self::ranked(ctx, shape, method),
                 None => Self::split(ctx, workgroup, 4),
             },
             SortMethod::Split { digit_bits } => Self::split(ctx, workgroup, digit_bits),
         }
+    }
+
+    /// A one-sweep sorter whose tiles read a predecessor's status at most `spin_limit` times
+    /// before counting its digits themselves (0: always count; for tests of that path).
+    pub fn onesweep_with_spin_limit(ctx: &Context, spin_limit: u32) -> Result<Sorter> {
+        let Some(shape) = ranked_shape(ctx) else {
+            bail!("the one-sweep sort's tile does not fit this device");
+        };
+        Self::ranked_with(ctx, shape, SortMethod::Onesweep, spin_limit)
     }
 
     fn split(ctx: &Context, workgroup: u32, digit_bits: u32) -> Result<Sorter> {
@@ -165,7 +194,21 @@ impl Sorter {
         })
     }
 
-    fn ranked(ctx: &Context, shape: RankedShape) -> Result<Sorter> {
+    fn ranked(ctx: &Context, shape: RankedShape, method: SortMethod) -> Result<Sorter> {
+        let spin = if ctx.info.kind == DeviceKind::Cpu {
+            SPIN_LIMIT_CPU
+        } else {
+            SPIN_LIMIT_GPU
+        };
+        Self::ranked_with(ctx, shape, method, spin)
+    }
+
+    fn ranked_with(
+        ctx: &Context,
+        shape: RankedShape,
+        method: SortMethod,
+        spin: u32,
+    ) -> Result<Sorter> {
         let desc = |name, spirv| {
             KernelDesc::new(name, spirv, 0, size_of::<Push>() as u32)
                 .local(shape.workgroup, 1)
@@ -174,6 +217,18 @@ impl Sorter {
                 .spec(5, shape.max_subgroups)
                 .full_subgroups()
         };
+        if method == SortMethod::Onesweep {
+            return Ok(Sorter {
+                hist: ctx.kernel(&desc("radix_sweep_hist", shaders::RADIX_SWEEP_HIST))?,
+                column_scan: None,
+                scatter: ctx.kernel(
+                    &desc("radix_sweep_scatter", shaders::RADIX_SWEEP_SCATTER).spec(6, spin),
+                )?,
+                method,
+                digit_bits: 8,
+                tile: shape.workgroup * shape.items,
+            });
+        }
         Ok(Sorter {
             hist: ctx.kernel(&desc("radix_rank_hist", shaders::RADIX_RANK_HIST))?,
             column_scan: Some(ColumnScan {
@@ -191,6 +246,19 @@ impl Sorter {
     pub fn scratch(&self, ctx: &Context, scanner: &Scanner, n: u32) -> Result<SortScratch> {
         let blocks = n.div_ceil(self.tile).max(1);
         let radix = 1u64 << self.digit_bits;
+        if self.method == SortMethod::Onesweep {
+            // Two parities of tile status (a pass reads one and clears the other for the next);
+            // counts share a word with a two-bit flag.
+            if n >= 1 << 30 {
+                bail!("one-sweep radix sort of {n} keys: at most 2^30 - 1");
+            }
+            let words = SWEEP_STATUS + 2 * blocks as u64 * radix;
+            return Ok(SortScratch {
+                hist: ctx.buffer("radix sort state", words * 4, MemoryKind::Device)?,
+                scan: None,
+                blocks,
+            });
+        }
         let entries = blocks as u64 * radix;
         if entries + radix > u32::MAX as u64 {
             bail!("radix sort of {n} keys needs too many histogram entries");
@@ -199,7 +267,7 @@ impl Sorter {
         let hist_entries = entries + if self.column_scan.is_some() { radix } else { 0 };
         Ok(SortScratch {
             hist: ctx.buffer("radix histogram", hist_entries * 4, MemoryKind::Device)?,
-            scan: scanner.scratch(ctx, entries as u32)?,
+            scan: Some(scanner.scratch(ctx, entries as u32)?),
             blocks,
         })
     }
@@ -222,8 +290,11 @@ impl Sorter {
     ) -> Result<bool> {
         let passes = bits.div_ceil(self.digit_bits);
         let mut in_primary = true;
-        if n <= 1 {
+        if n <= 1 || passes == 0 {
             return Ok(true);
+        }
+        if self.method == SortMethod::Onesweep {
+            return self.record_onesweep(rec, scratch, [keys, vals, alt_keys, alt_vals], n, bits);
         }
         for p in 0..passes {
             let (ki, vi, ko, vo) = if in_primary {
@@ -234,7 +305,7 @@ impl Sorter {
             let pass_bits = self.digit_bits.min(bits - p * self.digit_bits);
             // The split kernels write every digit's counts; the ranked ones only this pass's.
             let digits_written = match self.method {
-                SortMethod::Ranked => pass_bits,
+                SortMethod::Ranked | SortMethod::Onesweep => pass_bits,
                 SortMethod::Split { .. } => self.digit_bits,
             };
             let entries = scratch.blocks << digits_written;
@@ -259,7 +330,7 @@ impl Sorter {
                 blocks: scratch.blocks,
                 pass_bits,
                 column_scanned: column_scan.is_some() as u32,
-                _pad: 0,
+                pass_index: p,
             };
             let push = bytemuck::bytes_of(&push);
             rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
@@ -270,10 +341,60 @@ impl Sorter {
                     rec.dispatch_linear(&c.kernel, &[], push, groups)?;
                     rec.barrier(&[&scratch.hist]);
                 }
-                None => scanner.record(rec, &scratch.hist, entries, &scratch.scan)?,
+                None => {
+                    let scan = scratch.scan.as_ref().expect("a split or ranked sort's scratch");
+                    scanner.record(rec, &scratch.hist, entries, scan)?
+                }
             }
             rec.dispatch_linear(&self.scatter, &[], push, scratch.blocks)?;
             rec.barrier(&[ko, vo]);
+            in_primary = !in_primary;
+        }
+        Ok(in_primary)
+    }
+
+    /// The one-sweep sort: the state cleared, one histogram of every pass's digits, then one
+    /// scatter dispatch per pass.
+    fn record_onesweep(
+        &self,
+        rec: &mut Recorder,
+        scratch: &SortScratch,
+        [keys, vals, alt_keys, alt_vals]: [&Buffer; 4],
+        n: u32,
+        bits: u32,
+    ) -> Result<bool> {
+        if bits > 32 {
+            bail!("one-sweep radix sort of {bits}-bit keys: at most 32");
+        }
+        let push = |ki: &Buffer, vi: &Buffer, ko: &Buffer, vo: &Buffer, p: u32, pass_bits| Push {
+            keys_in: ki.shader_address(),
+            vals_in: vi.shader_address(),
+            keys_out: ko.shader_address(),
+            vals_out: vo.shader_address(),
+            hist: scratch.hist.shader_address(),
+            keys: n,
+            shift: p * self.digit_bits,
+            blocks: scratch.blocks,
+            pass_bits,
+            column_scanned: 0,
+            pass_index: p,
+        };
+        rec.fill(&scratch.hist, 0);
+        rec.barrier(&[&scratch.hist]);
+        let all = push(keys, vals, keys, vals, 0, bits);
+        rec.dispatch_linear(&self.hist, &[], bytemuck::bytes_of(&all), scratch.blocks)?;
+        rec.barrier(&[&scratch.hist]);
+        let mut in_primary = true;
+        for p in 0..bits.div_ceil(self.digit_bits) {
+            let (ki, vi, ko, vo) = if in_primary {
+                (keys, vals, alt_keys, alt_vals)
+            } else {
+                (alt_keys, alt_vals, keys, vals)
+            };
+            let pass_bits = self.digit_bits.min(bits - p * self.digit_bits);
+            let pass = push(ki, vi, ko, vo, p, pass_bits);
+            rec.dispatch_linear(&self.scatter, &[], bytemuck::bytes_of(&pass), scratch.blocks)?;
+            rec.barrier(&[ko, vo, &scratch.hist]);
             in_primary = !in_primary;
         }
         Ok(in_primary)
@@ -326,8 +447,9 @@ fn ranked_shape(ctx: &Context) -> Option<RankedShape> {
     }
     let max_subgroups = workgroup / min_sg;
     // Tile keys and values, the run counts, the digit bases, and the workgroup scan's partials
-    // (MAX_SUBGROUPS).
-    let shared = |items: u32| 8 * workgroup * items + 4 * 256 * max_subgroups + 4 * 256 + 4 * 256;
+    // (MAX_SUBGROUPS); the one-sweep scatter's earlier-tile counts and tile id too.
+    let shared =
+        |items: u32| 8 * workgroup * items + 4 * 256 * max_subgroups + 3 * 4 * 256 + 4;
     let mut items = (ranked_tile() / workgroup).max(1);
     while items > 1 && shared(items) > info.max_shared_memory {
         items /= 2;
