@@ -145,18 +145,21 @@ fn sort_and_scan_past_one_dispatch_row() {
 }
 
 /// Every sort method sorts alike (stable, every key width): the split sort with both digit widths
-/// at 64 and 256 invocations, and the ranked sort (which sizes its own workgroup).
+/// at 64 and 256 invocations, and the ranked, one-sweep and hybrid sorts (which size their own
+/// workgroups).
 #[test]
 fn every_sort_method() {
     let g = gpu();
     let mut r = rng(13);
-    assert_eq!(g.kernels.sorter.method, SortMethod::Ranked, "the default");
+    assert_eq!(g.kernels.sorter.method, SortMethod::Hybrid, "the default");
     for wg in [64, 256] {
         for method in [
             SortMethod::Split { digit_bits: 4 },
             SortMethod::Split { digit_bits: 8 },
             SortMethod::Ranked,
             SortMethod::Onesweep,
+            // One sweep for 1,000 keys, ranked for 100,003 and 300,000 (past 128 tiles).
+            SortMethod::Hybrid,
         ] {
             let sorter = gridray::grid::Sorter::with_method(&g.ctx, wg, method).unwrap();
             assert_eq!(sorter.method, method);
@@ -232,7 +235,13 @@ fn onesweep_sort() {
         }
         // Keys of ~0 (past any cell) among 20-bit keys sort by their low 20 bits, after all others.
         let keys: Vec<u32> = (0..4 * t)
-            .map(|i| if i % 5 == 0 { u32::MAX } else { r.gen_range(0..1u32 << 20) })
+            .map(|i| {
+                if i % 5 == 0 {
+                    u32::MAX
+                } else {
+                    r.gen_range(0..1u32 << 20)
+                }
+            })
             .collect();
         let vals: Vec<u32> = (0..keys.len() as u32).collect();
         let (k, v) = sorter

@@ -14,6 +14,8 @@
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 layout(constant_id = 6) const uint SPIN_LIMIT = 4096u;
+// Predecessor counts a look-back step reads at once.
+layout(constant_id = 7) const uint LOOK = 1u;
 #include "radix.glsl"
 #include "radix_rank.glsl"
 #include "wg_scan.glsl"
@@ -61,17 +63,39 @@ void main() {
     scan_digit_totals(RoU32s(pc.hist), SWEEP_TOTALS + pc.pass_index * RADIX);
     for (uint d = gl_LocalInvocationIndex; d < RADIX; d += wg) {
         uint before = 0u;
-        for (uint j = tile; j > 0u; --j) {
-            uint s = 0u;
-            for (uint spin = 0u; spin < SPIN_LIMIT && (s & FLAG_MASK) == 0u; ++spin) {
-                s = st.v[cur + (j - 1u) * RADIX + d];
+        // Each step reads the next LOOK predecessors at once (their reads overlap, so a chain of
+        // published counts costs one memory latency per LOOK tiles) and takes them nearest first up
+        // to one that includes its own predecessors, or one not yet published, which it then waits
+        // for. Every step takes at least one tile.
+        for (uint j = tile; j > 0u;) {
+            uint m = min(LOOK, j);
+            uint s[LOOK];
+            for (uint k = 0u; k < m; ++k) {
+                s[k] = st.v[cur + (j - 1u - k) * RADIX + d];
             }
-            if ((s & FLAG_MASK) == 0u) {
+            uint k = 0u;
+            bool done = false;
+            for (; k < m && (s[k] & FLAG_MASK) != 0u; ++k) {
+                before += s[k] & COUNT_MASK;
+                if ((s[k] & FLAG_MASK) == FLAG_PREFIX) {
+                    done = true;
+                    break;
+                }
+            }
+            if (done) break;
+            j -= k;
+            if (k == m) continue;
+            uint w = s[k];
+            for (uint spin = 0u; spin < SPIN_LIMIT && (w & FLAG_MASK) == 0u; ++spin) {
+                w = st.v[cur + (j - 1u) * RADIX + d];
+            }
+            if ((w & FLAG_MASK) == 0u) {
                 before += count_digit(j - 1u, d);
-                continue;
+            } else {
+                before += w & COUNT_MASK;
+                if ((w & FLAG_MASK) == FLAG_PREFIX) break;
             }
-            before += s & COUNT_MASK;
-            if ((s & FLAG_MASK) == FLAG_PREFIX) break;
+            --j;
         }
         tile_prefix[d] = before;
         if (tile != 0u) {

@@ -11,6 +11,7 @@
 //!   look-back over the tiles before them (glsl/prims/radix_sweep_scatter.comp); a tile that waits
 //!   too long counts its predecessor's digit itself, so no device needs forward progress between
 //!   workgroups.
+//! - **hybrid** (the default): one-sweep up to `SWEEP_MAX_TILES` tiles, ranked past that.
 //! - **split**: 4- or 8-bit digits over tiles of one key per invocation, ordered by one-bit splits
 //!   (a workgroup scan per bit): the earlier sort, kept to compare against and for devices whose
 //!   shared memory cannot hold a ranked tile.
@@ -27,19 +28,22 @@ pub enum SortMethod {
     Ranked,
     /// Subgroup-ranked 8-bit digits, one dispatch per pass with decoupled look-back.
     Onesweep,
+    /// One-sweep for sorts of at most `SWEEP_MAX_TILES` tiles, ranked past that (the default).
+    Hybrid,
     /// One-bit splits per digit bit, with digits of 4 or 8 bits.
     Split { digit_bits: u32 },
 }
 
 impl SortMethod {
-    /// This process's sort: `GRIDRAY_SORT` = `ranked`, `split4` or `split8` for experiments, else
-    /// ranked (docs/results.md §12 has the comparison).
+    /// This process's sort method: `GRIDRAY_SORT` = `ranked`, `onesweep`, `split4` or `split8` for
+    /// experiments, else the hybrid (docs/results.md §12 and §15 have the comparisons).
     pub fn from_env() -> SortMethod {
         match std::env::var("GRIDRAY_SORT").as_deref() {
             Ok("split4") => SortMethod::Split { digit_bits: 4 },
             Ok("split8") => SortMethod::Split { digit_bits: 8 },
             Ok("onesweep") => SortMethod::Onesweep,
-            _ => SortMethod::Ranked,
+            Ok("ranked") => SortMethod::Ranked,
+            _ => SortMethod::Hybrid,
         }
     }
 
@@ -47,6 +51,9 @@ impl SortMethod {
         match self {
             SortMethod::Ranked => "ranked 8-bit".into(),
             SortMethod::Onesweep => "one-sweep 8-bit".into(),
+            SortMethod::Hybrid => {
+                format!("one-sweep 8-bit up to {SWEEP_MAX_TILES} tiles, ranked past")
+            }
             SortMethod::Split { digit_bits } => format!("split {digit_bits}-bit"),
         }
     }
@@ -93,11 +100,13 @@ struct Push {
 }
 
 pub struct Sorter {
-    /// The per-pass histogram (ranked, split), or the one-sweep sort's histogram of all passes.
+    /// The per-pass histogram (ranked, split).
     hist: Kernel,
     /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`).
     column_scan: Option<ColumnScan>,
     scatter: Kernel,
+    /// The one-sweep kernels, for sorts of at most `max_blocks` tiles.
+    sweep: Option<Sweep>,
     pub method: SortMethod,
     /// Key bits per pass.
     pub digit_bits: u32,
@@ -118,6 +127,19 @@ struct ColumnScan {
     max_blocks: u32,
 }
 
+/// The one-sweep sort's kernels: the histogram of every pass, the look-back scatter.
+struct Sweep {
+    hist: Kernel,
+    scatter: Kernel,
+    max_blocks: u32,
+}
+
+/// Most tiles the hybrid sort sorts with one sweep. On the H100 (docs/results.md §15) one-sweep
+/// sorts of up to 63 tiles were 3-20% faster than ranked ones (one dispatch per pass instead of
+/// three), 116 tiles tied, and 165 tiles and more were slower: there the look-back over many
+/// tiles in flight costs more than the two dispatches it saves.
+const SWEEP_MAX_TILES: u32 = 128;
+
 /// Histogram and scan buffers for one sort size (for the one-sweep sort: its state buffer,
 /// glsl/prims/radix_sweep.glsl).
 pub struct SortScratch {
@@ -135,6 +157,19 @@ const SWEEP_STATUS: u64 = 4 * 256 + 4;
 /// them one after another and cut loops at 65,535 iterations) little.
 const SPIN_LIMIT_GPU: u32 = 1 << 14;
 const SPIN_LIMIT_CPU: u32 = 64;
+/// Predecessor counts a one-sweep look-back step reads at once (`LOOK`). One: on the H100 reading
+/// 8, 16 or 32 at once made every sort slower, by up to 30% at 1,160 tiles (docs/results.md §15).
+const SWEEP_LOOK: u32 = 1;
+
+/// This process's look-back width: `GRIDRAY_SORT_LOOK` (1 to 64) for experiments, else
+/// `SWEEP_LOOK`.
+fn sweep_look() -> u32 {
+    std::env::var("GRIDRAY_SORT_LOOK")
+        .ok()
+        .and_then(|v| v.parse::<u32>().ok())
+        .filter(|l| (1..=64).contains(l))
+        .unwrap_or(SWEEP_LOOK)
+}
 
 impl SortScratch {
     pub fn bytes(&self) -> u64 {
@@ -158,10 +193,12 @@ impl Sorter {
     /// device's shared memory cannot hold its tile.
     pub fn with_method(ctx: &Context, workgroup: u32, method: SortMethod) -> Result<Sorter> {
         match method {
-            SortMethod::Ranked | SortMethod::Onesweep => match ranked_shape(ctx) {
-                Some(shape) => Self::ranked(ctx, shape, method),
-                None => Self::split(ctx, workgroup, 4),
-            },
+            SortMethod::Ranked | SortMethod::Onesweep | SortMethod::Hybrid => {
+                match ranked_shape(ctx) {
+                    Some(shape) => Self::ranked(ctx, shape, method),
+                    None => Self::split(ctx, workgroup, 4),
+                }
+            }
             SortMethod::Split { digit_bits } => Self::split(ctx, workgroup, digit_bits),
         }
     }
@@ -188,6 +225,7 @@ impl Sorter {
             hist: ctx.kernel(&desc("radix_hist", shaders::RADIX_HIST))?,
             column_scan: None,
             scatter: ctx.kernel(&desc("radix_scatter", shaders::RADIX_SCATTER).full_subgroups())?,
+            sweep: None,
             method: SortMethod::Split { digit_bits },
             digit_bits,
             tile: workgroup,
@@ -217,18 +255,22 @@ impl Sorter {
                 .spec(5, shape.max_subgroups)
                 .full_subgroups()
         };
-        if method == SortMethod::Onesweep {
-            return Ok(Sorter {
+        let sweep = match method {
+            SortMethod::Onesweep | SortMethod::Hybrid => Some(Sweep {
                 hist: ctx.kernel(&desc("radix_sweep_hist", shaders::RADIX_SWEEP_HIST))?,
-                column_scan: None,
                 scatter: ctx.kernel(
-                    &desc("radix_sweep_scatter", shaders::RADIX_SWEEP_SCATTER).spec(6, spin),
+                    &desc("radix_sweep_scatter", shaders::RADIX_SWEEP_SCATTER)
+                        .spec(6, spin)
+                        .spec(7, sweep_look()),
                 )?,
-                method,
-                digit_bits: 8,
-                tile: shape.workgroup * shape.items,
-            });
-        }
+                max_blocks: if method == SortMethod::Onesweep {
+                    u32::MAX
+                } else {
+                    SWEEP_MAX_TILES
+                },
+            }),
+            _ => None,
+        };
         Ok(Sorter {
             hist: ctx.kernel(&desc("radix_rank_hist", shaders::RADIX_RANK_HIST))?,
             column_scan: Some(ColumnScan {
@@ -237,16 +279,22 @@ impl Sorter {
                 max_blocks: COLUMN_STEPS * COLUMN_PER_LANE * ctx.info.max_subgroup_size.max(1),
             }),
             scatter: ctx.kernel(&desc("radix_rank_scatter", shaders::RADIX_RANK_SCATTER))?,
-            method: SortMethod::Ranked,
+            sweep,
+            method,
             digit_bits: 8,
             tile: shape.workgroup * shape.items,
         })
     }
 
+    /// Whether a sort of `blocks` tiles takes the one-sweep kernels.
+    fn sweeps(&self, blocks: u32) -> bool {
+        self.sweep.as_ref().is_some_and(|s| blocks <= s.max_blocks)
+    }
+
     pub fn scratch(&self, ctx: &Context, scanner: &Scanner, n: u32) -> Result<SortScratch> {
         let blocks = n.div_ceil(self.tile).max(1);
         let radix = 1u64 << self.digit_bits;
-        if self.method == SortMethod::Onesweep {
+        if self.sweeps(blocks) {
             // Two parities of tile status (a pass reads one and clears the other for the next);
             // counts share a word with a two-bit flag.
             if n >= 1 << 30 {
@@ -293,7 +341,7 @@ impl Sorter {
         if n <= 1 || passes == 0 {
             return Ok(true);
         }
-        if self.method == SortMethod::Onesweep {
+        if self.sweeps(scratch.blocks) {
             return self.record_onesweep(rec, scratch, [keys, vals, alt_keys, alt_vals], n, bits);
         }
         for p in 0..passes {
@@ -305,7 +353,7 @@ impl Sorter {
             let pass_bits = self.digit_bits.min(bits - p * self.digit_bits);
             // The split kernels write every digit's counts; the ranked ones only this pass's.
             let digits_written = match self.method {
-                SortMethod::Ranked | SortMethod::Onesweep => pass_bits,
+                SortMethod::Ranked | SortMethod::Onesweep | SortMethod::Hybrid => pass_bits,
                 SortMethod::Split { .. } => self.digit_bits,
             };
             let entries = scratch.blocks << digits_written;
@@ -342,7 +390,10 @@ impl Sorter {
                     rec.barrier(&[&scratch.hist]);
                 }
                 None => {
-                    let scan = scratch.scan.as_ref().expect("a split or ranked sort's scratch");
+                    let scan = scratch
+                        .scan
+                        .as_ref()
+                        .expect("a split or ranked sort's scratch");
                     scanner.record(rec, &scratch.hist, entries, scan)?
                 }
             }
@@ -382,7 +433,8 @@ impl Sorter {
         rec.fill(&scratch.hist, 0);
         rec.barrier(&[&scratch.hist]);
         let all = push(keys, vals, keys, vals, 0, bits);
-        rec.dispatch_linear(&self.hist, &[], bytemuck::bytes_of(&all), scratch.blocks)?;
+        let sweep = self.sweep.as_ref().expect("a one-sweep sorter");
+        rec.dispatch_linear(&sweep.hist, &[], bytemuck::bytes_of(&all), scratch.blocks)?;
         rec.barrier(&[&scratch.hist]);
         let mut in_primary = true;
         for p in 0..bits.div_ceil(self.digit_bits) {
@@ -393,7 +445,12 @@ impl Sorter {
             };
             let pass_bits = self.digit_bits.min(bits - p * self.digit_bits);
             let pass = push(ki, vi, ko, vo, p, pass_bits);
-            rec.dispatch_linear(&self.scatter, &[], bytemuck::bytes_of(&pass), scratch.blocks)?;
+            rec.dispatch_linear(
+                &sweep.scatter,
+                &[],
+                bytemuck::bytes_of(&pass),
+                scratch.blocks,
+            )?;
             rec.barrier(&[ko, vo, &scratch.hist]);
             in_primary = !in_primary;
         }
@@ -448,8 +505,7 @@ fn ranked_shape(ctx: &Context) -> Option<RankedShape> {
     let max_subgroups = workgroup / min_sg;
     // Tile keys and values, the run counts, the digit bases, and the workgroup scan's partials
     // (MAX_SUBGROUPS); the one-sweep scatter's earlier-tile counts and tile id too.
-    let shared =
-        |items: u32| 8 * workgroup * items + 4 * 256 * max_subgroups + 3 * 4 * 256 + 4;
+    let shared = |items: u32| 8 * workgroup * items + 4 * 256 * max_subgroups + 3 * 4 * 256 + 4;
     let mut items = (ranked_tile() / workgroup).max(1);
     while items > 1 && shared(items) > info.max_shared_memory {
         items /= 2;
