@@ -114,6 +114,12 @@ fn sort_bit_counts() {
 fn sort_and_scan_past_one_dispatch_row() {
     let g = gpu();
     let max_x = g.ctx.info.max_workgroup_count[0] as usize;
+    // Past one row of 64-invocation groups means over max_x * 64 keys: 4.2M on lavapipe, but
+    // 137 billion on devices with 2^31 - 1 groups per row, more than any host holds.
+    if max_x > 1 << 20 {
+        eprintln!("skipped: {max_x} workgroups per dispatch row; the inputs would not fit in memory");
+        return;
+    }
     let sorter = gridray::grid::Sorter::with_digit_bits(&g.ctx, 64, 4).unwrap();
     let scanner = gridray::grid::Scanner::new(&g.ctx, 64).unwrap();
     let mut r = rng(12);

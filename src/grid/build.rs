@@ -489,9 +489,8 @@ impl BuildKernels {
         let sort_scratch = self.sorter.scratch(ctx, &self.scanner, n)?;
         let scratch_bytes = counts.size + pairs.bytes() + sort_scratch.bytes();
 
-        // Write pairs (the cells cleared beside it), sort, cell ranges.
+        // Write pairs, sort, cell ranges.
         rec.pass(passes, write_pairs, |r| {
-            self.ranges.clear(r, &cells);
             self.write
                 .record(r, scene, &params_buf, &counts, &pairs, cap.cells)
         })?;

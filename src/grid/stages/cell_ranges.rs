@@ -32,15 +32,8 @@ impl CellRanges {
         ctx.buffer("cell ranges", cells * 8, MemoryKind::Device)
     }
 
-    /// Clears the cell buffer to empty ranges, with no barrier of its own (`record` makes the
-    /// clear visible): recorded beside the pairs stage, whose dispatch it overlaps, instead of
-    /// between the sort and the ranges, where it ran alone.
-    pub fn clear(&self, rec: &mut Recorder, cells: &Buffer) {
-        rec.fill(cells, 0);
-    }
-
-    /// Writes the runs of the `refs` sorted keys into `cells` (`count` ranges, cleared by `clear`
-    /// earlier in the same submission); keys of `count` or more (dropped pairs) are skipped.
+    /// Clears `cells` (`count` ranges) and writes the runs of the `refs` sorted keys; keys of
+    /// `count` or more (dropped pairs) are skipped.
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -49,6 +42,7 @@ impl CellRanges {
         cells: &Buffer,
         count: u32,
     ) -> Result<()> {
+        rec.fill(cells, 0);
         rec.barrier(&[cells]);
         let push = Push {
             keys: sorted_keys.shader_address(),

@@ -408,8 +408,6 @@ impl BuildKernels {
 
         // Leaf pairs, sorted, and the leaf cells' ranges.
         rec.pass(&mut passes, LEAF_PAIRS, |r| {
-            // The leaf cells are cleared beside the pairs (the ranges stage makes it visible).
-            self.ranges.clear(r, &leaves);
             self.leaf.pairs.record(
                 r,
                 scene,
