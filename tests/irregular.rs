@@ -158,6 +158,7 @@ fn merge_and_expand_rules() {
         res: UVec3::new(4, 1, 1),
         lmin: UVec3::ZERO,
         dims: UVec3::new(4, 1, 1),
+        skip: 0,
     };
     let lists: [&[u32]; 4] = [&[], &[7], &[7], &[7, 8]];
     let owner = |l: UVec3| (l.x, lists[l.x as usize]);
@@ -212,4 +213,89 @@ fn build_report_names_every_stage() {
     assert!(t.stages.iter().all(|s| s.ms >= 0.0 && s.ms.is_finite()));
     assert!(grid.rounds > 0 && grid.cell_count > 0);
     g.assert_clean();
+}
+
+/// The CPU mirror's count of each ray's work (the `work` column of `bench`): counting changes no
+/// hit; a ray that misses the box does no work and a hit tests at least its own triangle; counted
+/// in parallel equals counted one ray at a time; and on the uniform grid a ray along a row of
+/// cells that hits nothing visits every cell of the row and tests exactly their triangles.
+#[test]
+fn work_per_ray() {
+    use gridray::grid::{build_cpu, build_cpu_with};
+    use gridray::traverse::{trace_cpu_structure, trace_cpu_structure_work, CpuStructure, Work};
+    use rayon::prelude::*;
+    let scene = soup(300, 0.08, 21);
+    let uniform = build_cpu(&scene, 5.0, 1 << 22);
+    let two = build_two_level_cpu(&scene, &build_cpu_with(&scene, uniform.params), 2.4);
+    let irr = build_irregular_cpu(&two, &ALL);
+    let (lo, hi) = scene.bounds();
+    let rays = gridray::traverse::raygen::random_rays(lo, hi, 2000, 0.2, 5);
+    let q = Query::default();
+    for s in [
+        CpuStructure::Uniform(&uniform),
+        CpuStructure::TwoLevel(&two),
+        CpuStructure::Irregular(&irr),
+    ] {
+        let one: Vec<(gridray::traverse::Hit, Work)> = rays
+            .iter()
+            .map(|r| trace_cpu_structure_work(&scene, s, r, q))
+            .collect();
+        let par: Vec<(gridray::traverse::Hit, Work)> = rays
+            .par_iter()
+            .map(|r| trace_cpu_structure_work(&scene, s, r, q))
+            .collect();
+        assert_eq!(one, par, "parallel counts");
+        for (r, (h, w)) in rays.iter().zip(&one) {
+            assert_eq!(
+                *h,
+                trace_cpu_structure(&scene, s, r, q),
+                "counting changed a hit"
+            );
+            if h.is_hit() {
+                assert!(w.cells >= 1 && w.tests >= 1, "a hit without work: {w:?}");
+            }
+        }
+        assert!(one.iter().any(|(h, _)| h.is_hit()) && one.iter().any(|(h, _)| !h.is_hit()));
+        let away = Ray {
+            origin: [lo.x - 10.0, lo.y - 10.0, lo.z - 10.0],
+            tmin: 0.0,
+            dir: [-1.0, 0.0, 0.0],
+            tmax: f32::INFINITY,
+        };
+        assert_eq!(
+            trace_cpu_structure_work(&scene, s, &away, q).1,
+            Work::default()
+        );
+    }
+    // Rows of uniform cells along x, through cell centres.
+    let p = uniform.params;
+    let (res, cell) = (p.res(), p.cell_size());
+    let mut checked = 0;
+    for y in 0..res.y as i32 {
+        for z in 0..res.z as i32 {
+            let ray = Ray {
+                origin: [
+                    p.lo().x - 1.0,
+                    p.lo().y + (y as f32 + 0.5) * cell.y,
+                    p.lo().z + (z as f32 + 0.5) * cell.z,
+                ],
+                tmin: 0.0,
+                dir: [1.0, 0.0, 0.0],
+                tmax: f32::INFINITY,
+            };
+            let (h, w) = trace_cpu_structure_work(&scene, CpuStructure::Uniform(&uniform), &ray, q);
+            if h.is_hit() {
+                continue;
+            }
+            let ids = (0..res.x as i32).map(|x| p.cell_id(glam::IVec3::new(x, y, z)) as usize);
+            let tests: usize = ids.map(|id| uniform.cell(id).len()).sum();
+            assert_eq!(
+                (w.cells, w.tests as usize),
+                (res.x, tests),
+                "row y {y} z {z}"
+            );
+            checked += (tests > 0) as usize;
+        }
+    }
+    assert!(checked > 0, "no row with triangles and no hit");
 }

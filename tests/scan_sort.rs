@@ -117,7 +117,9 @@ fn sort_and_scan_past_one_dispatch_row() {
     // Past one row of 64-invocation groups means over max_x * 64 keys: 4.2M on lavapipe, but
     // 137 billion on devices with 2^31 - 1 groups per row, more than any host holds.
     if max_x > 1 << 20 {
-        eprintln!("skipped: {max_x} workgroups per dispatch row; the inputs would not fit in memory");
+        eprintln!(
+            "skipped: {max_x} workgroups per dispatch row; the inputs would not fit in memory"
+        );
         return;
     }
     let sorter = gridray::grid::Sorter::with_digit_bits(&g.ctx, 64, 4).unwrap();

@@ -36,6 +36,9 @@ layout(constant_id = 7) const uint COUNT_FROM_WORK = 0;
 // 1: pc.refs is the structure's triangles in reference order (grid/gather_tris.comp), read instead
 // of the reference, its indices and its vertices.
 layout(constant_id = 8) const uint GATHERED = 0;
+// 1: the top-level walk of the two-level and irregular grids leaves the box of empty top cells
+// around an empty cell in one step (its distance to content, word 3 of its leaf block).
+layout(constant_id = 9) const uint TOP_SKIP = 1;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
 #if TWO_LEVEL
@@ -339,7 +342,9 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
         uint cid = (uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x);
 #if TWO_LEVEL
         // An empty top cell (resolution 0) is skipped after one load.
-        if (RoU32s(l2.blocks).v[8u * cid] != 0u) {
+        bool empty = RoU32s(l2.blocks).v[8u * cid] == 0u;
+        uint skip = TOP_SKIP != 0u && empty ? RoU32s(l2.blocks).v[8u * cid + 3u] : 0u;
+        if (!empty) {
             LeafBlock k = load_block(l2.blocks, cid);
 #if IRREGULAR
             uint status = walk_cells(uvec3(c), cid, k, o, d, inv_d, step_dir, rs, lo, hi, t_in, t_exit, h);
@@ -351,6 +356,36 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
         }
         bool found = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
         if (LOOP_BUDGET != 0u && !spend(1u)) return false;
+        if (!found && skip >= 2u) {
+            // Every top cell within skip - 1 of c is empty: leave that box in one step, to the
+            // cell just past its exit face on the exit axis, and on the others the exit point's
+            // cell, clamped into the box and the grid and never behind c (every step moves at
+            // least two cells forward on one axis and never back, so the step bound holds).
+            ivec3 r = ivec3(int(skip) - 1);
+            ivec3 blo = c - r;
+            ivec3 bhi = c + r;
+            bvec3 up = greaterThan(step_dir, ivec3(0));
+            ivec3 far = mix(blo, bhi + 1, up);
+            precise vec3 planes = g.bmin.xyz + vec3(far) * g.cell.xyz;
+            precise vec3 tp = (planes - o) * inv_d;
+            vec3 box_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
+            float t_box = min(min(box_t.x, box_t.y), box_t.z);
+            bool done = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_box;
+            if (done || t_box >= t_end) break;
+            bvec3 pick = first_plane(box_t);
+            precise vec3 p = o + t_box * d;
+            precise vec3 q = (p - g.bmin.xyz) * g.inv_cell.xyz;
+            ivec3 nc = ivec3(clamp(floor(q), vec3(max(blo, ivec3(0))), vec3(min(bhi, res - 1))));
+            nc = mix(nc, max(nc, c), up);
+            nc = mix(nc, min(nc, c), lessThan(step_dir, ivec3(0)));
+            nc = mix(nc, c, equal(step_dir, ivec3(0)));
+            nc = mix(nc, far - ivec3(lessThan(step_dir, ivec3(0))), pick);
+            if (any(lessThan(nc, ivec3(0))) || any(greaterThanEqual(nc, res))) break;
+            c = nc;
+            t_in = t_box;
+            next_t = exit_planes(o, inv_d, c, step_dir);
+            continue;
+        }
 #else
         bool ok;
         bool found = test_cell(cells[cid], o, d, rs, lo, hi, t_exit, h, ok);

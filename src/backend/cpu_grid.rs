@@ -7,8 +7,11 @@ use crate::grid::two_level::{build_two_level_cpu, TwoLevelGrid};
 use crate::grid::{build_cpu, build_cpu_with, Grid, GridParams};
 use crate::ray::{Hit, Ray};
 use crate::scene::Scene;
-use crate::traverse::{trace_cpu_structure_into, CpuStructure, Intersector, Query};
+use crate::traverse::{
+    trace_cpu_structure_into, trace_cpu_structure_work, CpuStructure, Intersector, Query, Work,
+};
 use anyhow::Result;
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// The structure the mirror built.
@@ -146,6 +149,18 @@ impl Backend for CpuGridBackend<'_> {
     }
     fn grid_params(&self) -> Option<GridParams> {
         Some(self.built.params())
+    }
+    fn work(&self, rays: &[Ray]) -> Option<Vec<Work>> {
+        let q = Query {
+            intersector: self.intersector,
+            any_hit: false,
+        };
+        let s = self.built.structure();
+        Some(
+            rays.par_iter()
+                .map(|r| trace_cpu_structure_work(self.scene, s, r, q).1)
+                .collect(),
+        )
     }
     fn repeats(&self) -> Repeats {
         Repeats::Few

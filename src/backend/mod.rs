@@ -236,6 +236,11 @@ pub trait Backend {
     fn grid_params(&self) -> Option<GridParams> {
         None
     }
+    /// The work each ray's walk does (cells visited, triangle tests), for backends that can count
+    /// it (gridray's CPU mirror, which walks as the kernel does).
+    fn work(&self, _rays: &[Ray]) -> Option<Vec<crate::traverse::Work>> {
+        None
+    }
     fn repeats(&self) -> Repeats {
         Repeats::Full
     }

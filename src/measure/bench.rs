@@ -5,7 +5,7 @@
 
 use super::raysets::bench_sets;
 use super::runner::{measure, BackendResult, Judged, Measured, Plan};
-use super::stats::{StageStat, Stat};
+use super::stats::{work_sample, StageStat, Stat, WorkStats};
 use crate::backend::{self, BackendKind, BackendOptions, Gpu, Structure};
 use crate::ray::Hit;
 use crate::scene::Scene;
@@ -46,6 +46,8 @@ pub struct RaySetResult {
     pub agreement: Option<f64>,
     pub cpu_ms: Option<f64>,
     pub cpu_mrays_per_s: Option<f64>,
+    /// Cells visited and triangle tests per ray, counted on the CPU mirror (with the mirror).
+    pub work: Option<WorkStats>,
 }
 
 #[derive(Serialize, Clone, Debug)]
@@ -149,9 +151,18 @@ pub fn run_scene(
             ..ours_opts(first)
         };
         let mut cpu = backend::create(BackendKind::Cpu, scene, Some(gpu), &opts)?;
-        Some(measure(cpu.as_mut(), &sets, plan, None)?)
+        let m = measure(cpu.as_mut(), &sets, plan, None)?;
+        let work: Vec<Option<WorkStats>> = sets
+            .iter()
+            .map(|s| cpu.work(&work_sample(&s.rays)).map(|w| WorkStats::of(&w)))
+            .collect();
+        Some((m, work))
     } else {
         None
+    };
+    let (c, work) = match c {
+        Some((m, w)) => (Some(m), w),
+        None => (None, vec![None; sets.len()]),
     };
     let mut peers = Vec::new();
     if o.peers {
@@ -202,6 +213,7 @@ pub fn run_scene(
                 agreement: c.as_ref().map(|c| agreement(&g.hits[k], &c.hits[k])),
                 cpu_ms: cpu.map(|x| x.ms.median_ms),
                 cpu_mrays_per_s: cpu.map(|x| x.mrays_per_s),
+                work: work[k],
             }
         })
         .collect();

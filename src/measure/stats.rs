@@ -94,3 +94,79 @@ pub fn host_stats(builds: &[BuildReport]) -> crate::vk::HostStats {
         timer_ms: median(builds.iter().map(|r| r.host.timer_ms).collect()),
     }
 }
+
+/// Rays of a set whose walk `bench` counts on the CPU mirror (evenly spaced through the set).
+pub const WORK_SAMPLE: usize = 65_536;
+
+/// The work per ray of a ray set's walk, from the CPU mirror (which walks as the kernel does):
+/// cells visited and triangle tests per ray, over `rays` sampled rays.
+#[derive(Serialize, Clone, Copy, Debug, Default, PartialEq)]
+pub struct WorkStats {
+    pub rays: usize,
+    /// Top cells per ray (two-level and irregular grids).
+    pub top_cells_mean: f64,
+    pub cells_mean: f64,
+    pub tests_mean: f64,
+    pub tests_p50: u32,
+    pub tests_p99: u32,
+    pub tests_max: u32,
+}
+
+impl WorkStats {
+    pub fn of(work: &[crate::traverse::Work]) -> WorkStats {
+        if work.is_empty() {
+            return WorkStats::default();
+        }
+        let n = work.len();
+        let mut tests: Vec<u32> = work.iter().map(|w| w.tests).collect();
+        tests.sort_unstable();
+        // Nearest rank: the smallest value with at least p of the rays at or below it.
+        let rank = |p: f64| tests[((p * n as f64).ceil() as usize).clamp(1, n) - 1];
+        WorkStats {
+            rays: n,
+            top_cells_mean: work.iter().map(|w| w.top_cells as f64).sum::<f64>() / n as f64,
+            cells_mean: work.iter().map(|w| w.cells as f64).sum::<f64>() / n as f64,
+            tests_mean: tests.iter().map(|&t| t as f64).sum::<f64>() / n as f64,
+            tests_p50: rank(0.5),
+            tests_p99: rank(0.99),
+            tests_max: tests[n - 1],
+        }
+    }
+}
+
+/// Every `len / WORK_SAMPLE`-th ray (all of them for sets up to `WORK_SAMPLE`).
+pub fn work_sample<T: Clone>(rays: &[T]) -> Vec<T> {
+    let step = rays.len().div_ceil(WORK_SAMPLE).max(1);
+    rays.iter().step_by(step).cloned().collect()
+}
+
+#[cfg(test)]
+mod work_tests {
+    use super::*;
+    use crate::traverse::Work;
+
+    #[test]
+    fn work_stats_by_rank() {
+        let w: Vec<Work> = (1..=100)
+            .map(|t| Work {
+                cells: 2,
+                tests: t,
+                top_cells: 3,
+            })
+            .collect();
+        let s = WorkStats::of(&w);
+        assert_eq!(
+            (s.rays, s.tests_p50, s.tests_p99, s.tests_max),
+            (100, 50, 99, 100)
+        );
+        assert_eq!(
+            (s.top_cells_mean, s.cells_mean, s.tests_mean),
+            (3.0, 2.0, 50.5)
+        );
+        assert_eq!(WorkStats::of(&[]), WorkStats::default());
+        assert_eq!(work_sample(&(0..10).collect::<Vec<_>>()).len(), 10);
+        let many: Vec<u32> = (0..(3 * WORK_SAMPLE as u32 + 1)).collect();
+        let s = work_sample(&many);
+        assert!(s.len() <= WORK_SAMPLE && s.len() > WORK_SAMPLE / 2 && s[1] == 4);
+    }
+}

@@ -123,15 +123,26 @@ fn stages_table(results: &[SceneResult]) -> String {
 }
 
 fn sets_table(results: &[SceneResult]) -> String {
-    let mut s = String::from("\n| scene | rays | GPU ms (min-max) | GPU Mrays/s | host ms | hits | GPU=CPU | CPU Mrays/s | GPU/CPU |\n|---|---|---|---|---|---|---|---|---|\n");
+    let mut s = String::from("\n| scene | rays | GPU ms (min-max) | GPU Mrays/s | host ms | hits | GPU=CPU | CPU Mrays/s | GPU/CPU | top cells / ray | cells / ray | tests / ray (p50, p99, max) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in results {
         for set in &r.ray_sets {
             let dash = || "-".to_string();
             let cpu = set.cpu_mrays_per_s.map(three_digits);
             let gc = set.cpu_mrays_per_s.map(|c| ratio(set.gpu_mrays_per_s / c));
+            let (tops, cells, tests) = match set.work {
+                Some(w) => (
+                    format!("{:.1}", w.top_cells_mean),
+                    format!("{:.1}", w.cells_mean),
+                    format!(
+                        "{:.1} ({}, {}, {})",
+                        w.tests_mean, w.tests_p50, w.tests_p99, w.tests_max
+                    ),
+                ),
+                None => (dash(), dash(), dash()),
+            };
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.4} ({:.4}-{:.4}) | {} | {:.2} | {} | {} | {} | {} |",
+                "| {} | {} | {:.4} ({:.4}-{:.4}) | {} | {:.2} | {} | {} | {} | {} | {} | {} | {} |",
                 r.scene,
                 set.name,
                 set.gpu.median_ms,
@@ -142,7 +153,10 @@ fn sets_table(results: &[SceneResult]) -> String {
                 set.hits,
                 set.agreement.map(percent).unwrap_or_else(dash),
                 cpu.unwrap_or_else(dash),
-                gc.unwrap_or_else(dash)
+                gc.unwrap_or_else(dash),
+                tops,
+                cells,
+                tests
             );
         }
     }
@@ -377,6 +391,7 @@ mod tests {
             agreement: Some(1.0),
             cpu_ms: Some(1.0),
             cpu_mrays_per_s: Some(cpu),
+            work: None,
         }
     }
 

@@ -149,8 +149,30 @@ fn first_plane(next: Vec3) -> usize {
     }
 }
 
+/// The work one ray's walk did: cells whose triangle lists it tested (every cell the walk visits,
+/// empty ones included; for the two-level and irregular grids, leaf cells) and triangle tests. The
+/// mirror walks exactly as the kernel, so this is the kernel's work per ray too.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Work {
+    pub cells: u32,
+    pub tests: u32,
+    /// Top cells the walk visits (two-level and irregular grids; empty ones included).
+    pub top_cells: u32,
+}
+
+thread_local! {
+    /// The work of the ray this thread is tracing (reset by `trace_cpu_structure_work`).
+    static WORK: std::cell::Cell<Work> = const { std::cell::Cell::new(Work { cells: 0, tests: 0, top_cells: 0 }) };
+}
+
 /// Tests a cell's triangles; whether the walk may stop (any hit, or a hit by `t_exit`).
 fn test_cell(scene: &Scene, tris: &[u32], e: &Entry, q: Query, t_exit: f32, h: &mut Hit) -> bool {
+    WORK.with(|w| {
+        let mut x = w.get();
+        x.cells += 1;
+        x.tests += tris.len() as u32;
+        w.set(x);
+    });
     for &tri in tris {
         let [v0, v1, v2] = scene.triangle(tri as usize);
         if let Some((t, u, v)) = intersect(q.intersector, e.o, e.d, &e.setup, v0, v1, v2) {
@@ -166,9 +188,29 @@ fn test_cell(scene: &Scene, tris: &[u32], e: &Entry, q: Query, t_exit: f32, h: &
     }
 }
 
-/// The top-level 3D-DDA; `cell` handles one cell over [t_in, t_exit] and says whether the hit is
-/// final.
-fn walk(g: &GridParams, e: &Entry, mut cell: impl FnMut(IVec3, f32, f32) -> bool) {
+/// What the walk learns from a top-level cell: whether the hit is final; for an empty cell of a
+/// two-level grid, its distance to the nearest cell with content (`LeafBlock::skip`, 0 for none)
+/// and the t by which the hit so far is final (-inf for an occlusion query that has one).
+struct Visit {
+    found: bool,
+    skip: u32,
+    final_by: f32,
+}
+
+impl Visit {
+    fn plain(found: bool) -> Visit {
+        Visit {
+            found,
+            skip: 0,
+            final_by: f32::INFINITY,
+        }
+    }
+}
+
+/// The top-level 3D-DDA; `cell` handles one cell over [t_in, t_exit] (mirror of `walk` in the
+/// shader, with its empty-box step: from an empty cell at distance d from any content, the walk
+/// leaves the box of cells within d - 1 in one step).
+fn walk(g: &GridParams, e: &Entry, mut cell: impl FnMut(IVec3, f32, f32) -> Visit) {
     let res = g.res().as_ivec3();
     let p = e.o + e.t_start * e.d;
     // Clamped as floats, as on the GPU.
@@ -182,12 +224,42 @@ fn walk(g: &GridParams, e: &Entry, mut cell: impl FnMut(IVec3, f32, f32) -> bool
     let mut t_in = e.t_start;
     for _ in 0..max_steps {
         let t_exit = next.x.min(next.y).min(next.z.min(e.t_end));
-        let found = cell(c, t_in, t_exit);
+        let v = cell(c, t_in, t_exit);
+        if !v.found && v.skip >= 2 {
+            let r = IVec3::splat(v.skip as i32 - 1);
+            let (blo, bhi) = (c - r, c + r);
+            let up = step.cmpgt(IVec3::ZERO);
+            let far = IVec3::select(up, bhi + IVec3::ONE, blo);
+            let planes = g.lo() + far.as_vec3() * g.cell_size();
+            let box_t = Vec3::select(is_zero(step), Vec3::INFINITY, (planes - e.o) * e.inv_d);
+            let t_box = box_t.x.min(box_t.y).min(box_t.z);
+            if v.final_by <= t_box || t_box >= e.t_end {
+                break;
+            }
+            let a = first_plane(box_t);
+            let p = e.o + t_box * e.d;
+            let (lo_c, hi_c) = (blo.max(IVec3::ZERO), bhi.min(res - IVec3::ONE));
+            let mut nc = ((p - g.lo()) * g.inv_cell_size())
+                .floor()
+                .clamp(lo_c.as_vec3(), hi_c.as_vec3())
+                .as_ivec3();
+            nc = IVec3::select(up, nc.max(c), nc);
+            nc = IVec3::select(step.cmplt(IVec3::ZERO), nc.min(c), nc);
+            nc = IVec3::select(is_zero(step), c, nc);
+            nc[a] = far[a] - (step[a] < 0) as i32;
+            if nc.cmplt(IVec3::ZERO).any() || nc.cmpge(res).any() {
+                break;
+            }
+            c = nc;
+            t_in = t_box;
+            next = exit_planes(g, e.o, e.inv_d, c, step);
+            continue;
+        }
         let a = first_plane(next);
         let mut nc = c;
         nc[a] += step[a];
         let leaves = nc[a] < 0 || nc[a] >= res[a];
-        if found || t_exit >= e.t_end || leaves {
+        if v.found || t_exit >= e.t_end || leaves {
             break;
         }
         c = nc;
@@ -210,16 +282,23 @@ pub fn trace_cpu(scene: &Scene, grid: &Grid, r: &Ray, q: Query) -> Hit {
     };
     let mut h = Hit::NONE;
     walk(g, &e, |c, _, t_exit| {
-        test_cell(
+        Visit::plain(test_cell(
             scene,
             grid.cell(g.cell_id(c) as usize),
             &e,
             q,
             t_exit,
             &mut h,
-        )
+        ))
     });
     finish(h, &e)
+}
+
+/// Whether the two-level walks take the empty-box step (`GRIDRAY_TOP_SKIP=0` turns it off, on the
+/// GPU and in the mirror alike, to measure it).
+pub fn top_skip() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var("GRIDRAY_TOP_SKIP").map_or(true, |v| v != "0"))
 }
 
 /// A top cell's leaf block as the walks inside it see it (mirror of `BlockSpan`).
@@ -314,6 +393,11 @@ fn trace_blocks(
     };
     let mut h = Hit::NONE;
     walk(g, &e, |c, t_in, t_exit| {
+        WORK.with(|w| {
+            let mut x = w.get();
+            x.top_cells += 1;
+            w.set(x);
+        });
         let cid = g.cell_id(c) as usize;
         let k = blocks[cid];
         let entered = if k.is_empty() {
@@ -326,7 +410,21 @@ fn trace_blocks(
             let begin = leaf_begin[cid];
             inner(&e, BlockEntry { k, b, begin, lc }, &mut h)
         });
-        found || if q.any_hit { h.is_hit() } else { h.t <= t_exit }
+        let final_by = match (q.any_hit, h.is_hit()) {
+            (true, true) => f32::NEG_INFINITY,
+            (true, false) => f32::INFINITY,
+            (false, _) => h.t,
+        };
+        let done = if q.any_hit { h.is_hit() } else { h.t <= t_exit };
+        Visit {
+            found: found || done,
+            skip: if k.is_empty() && top_skip() {
+                k.skip
+            } else {
+                0
+            },
+            final_by,
+        }
     });
     finish(h, &e)
 }
@@ -459,6 +557,13 @@ pub fn trace_cpu_structure(scene: &Scene, s: CpuStructure, r: &Ray, q: Query) ->
         CpuStructure::TwoLevel(g) => trace_cpu_two_level(scene, g, r, q),
         CpuStructure::Irregular(g) => trace_cpu_irregular(scene, g, r, q),
     }
+}
+
+/// `trace_cpu_structure` and the work the walk did.
+pub fn trace_cpu_structure_work(scene: &Scene, s: CpuStructure, r: &Ray, q: Query) -> (Hit, Work) {
+    WORK.with(|w| w.set(Work::default()));
+    let h = trace_cpu_structure(scene, s, r, q);
+    (h, WORK.with(|w| w.get()))
 }
 
 pub fn trace_cpu_all(scene: &Scene, grid: &Grid, rays: &[Ray], q: Query) -> Vec<Hit> {

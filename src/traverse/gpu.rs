@@ -286,7 +286,8 @@ impl Tracer {
                     .spec(4, opts.intersector.spec_value())
                     .spec(5, opts.any_hit as u32)
                     .spec(6, loop_budget(ctx))
-                    .spec(8, gathered as u32);
+                    .spec(8, gathered as u32)
+                    .spec(9, super::cpu::top_skip() as u32);
             desc.subgroup_size = opts.subgroup_size;
             let k = ctx.kernel(&desc)?;
             self.kernels.insert(key, k);

@@ -10,7 +10,8 @@ mod reference;
 
 pub use cpu::{
     trace_cpu, trace_cpu_all, trace_cpu_irregular, trace_cpu_structure, trace_cpu_structure_all,
-    trace_cpu_structure_into, trace_cpu_two_level, CpuStructure, Query,
+    trace_cpu_structure_into, trace_cpu_structure_work, trace_cpu_two_level, CpuStructure, Query,
+    Work,
 };
 pub use gpu::{Accel, TraceJob, TraceMode, TraceOptions, TraceResult, Tracer};
 pub use intersect::{intersect, intersect_mt, intersect_watertight, Intersector, RaySetup};

@@ -17,6 +17,7 @@ mod leaf_count;
 mod leaf_pairs;
 mod leaf_res;
 mod merge;
+mod top_skip;
 mod write_pairs;
 
 pub use bounds::Bounds;
@@ -32,6 +33,7 @@ pub use leaf_count::{LeafCount, TopRefs};
 pub use leaf_pairs::LeafPairs;
 pub use leaf_res::LeafRes;
 pub use merge::{LiveCounts, Merge};
+pub use top_skip::TopSkip;
 pub use write_pairs::{Pairs, WritePairs};
 
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};

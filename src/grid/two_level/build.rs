@@ -13,7 +13,8 @@ use super::{Level2, PARAMS_BYTES};
 use crate::error::Error;
 use crate::grid::build::{sized_or_exact, submit_and_read, Attempt, UniformSizes};
 use crate::grid::stages::{
-    CellRanges, Choice, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs, WritePairs,
+    CellRanges, Choice, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs, TopSkip,
+    WritePairs,
 };
 use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams};
 use crate::prims::sort_bits;
@@ -21,7 +22,7 @@ use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::{bail, Result};
 
 /// The two-level build's stages in order, defined once.
-pub const STAGE_NAMES: [&str; 17] = [
+pub const STAGE_NAMES: [&str; 18] = [
     "top bounds",
     "top count",
     "top scan",
@@ -39,6 +40,7 @@ pub const STAGE_NAMES: [&str; 17] = [
     "leaf sort",
     "leaf cell ranges",
     "leaf refs copy",
+    "top skip",
 ];
 const TOP: [&str; 6] = [
     STAGE_NAMES[0],
@@ -59,6 +61,7 @@ const LEAF_PAIRS: &str = STAGE_NAMES[13];
 const LEAF_SORT: &str = STAGE_NAMES[14];
 const LEAF_RANGES: &str = STAGE_NAMES[15];
 const LEAF_COPY: &str = STAGE_NAMES[16];
+const TOP_SKIP: &str = STAGE_NAMES[17];
 
 #[derive(Clone, Debug)]
 pub struct TwoLevelOptions {
@@ -75,6 +78,7 @@ pub struct LeafKernels {
     choose: LeafChoose,
     count: LeafCount,
     pairs: LeafPairs,
+    skip: TopSkip,
 }
 
 impl LeafKernels {
@@ -85,6 +89,7 @@ impl LeafKernels {
             choose: LeafChoose::new(ctx, workgroup)?,
             count: LeafCount::new(ctx, workgroup)?,
             pairs: LeafPairs::new(ctx, workgroup)?,
+            skip: TopSkip::new(ctx, workgroup)?,
         })
     }
 }
@@ -444,6 +449,9 @@ impl BuildKernels {
             r.copy(sorted_vals, &refs, 0, 0, kept_slots * 4);
             r.barrier(&[&refs]);
             Ok(())
+        })?;
+        rec.pass(&mut passes, TOP_SKIP, |r| {
+            self.leaf.skip.record(r, ctx, &params_buf, &blocks, cells)
         })?;
         let tris = self.record_gather(
             ctx,

@@ -60,7 +60,7 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
         )
     };
     // Per top cell: the extent of its content in cell units, then its leaf block.
-    let blocks: Vec<LeafBlock> = (0..cells)
+    let mut blocks: Vec<LeafBlock> = (0..cells)
         .into_par_iter()
         .map(|c| {
             let refs = top.cell(c);
@@ -111,6 +111,7 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
             coarse
         })
         .collect();
+    super::skip::set_skips(&mut blocks, g.res());
     let mut leaf_begin = Vec::with_capacity(cells);
     let mut total = 0u64;
     for k in &blocks {

@@ -16,6 +16,10 @@ pub struct LeafBlock {
     pub res: UVec3,
     pub lmin: UVec3,
     pub dims: UVec3,
+    /// The top cell's L-infinity distance, in top cells, to the nearest top cell with content
+    /// (0 for a cell with content; `skip::SKIP_CAP` in a grid without any): the cells within
+    /// `skip - 1` of it are empty (stage "top skip").
+    pub skip: u32,
 }
 
 impl LeafBlock {
@@ -28,13 +32,23 @@ impl LeafBlock {
     /// The two uvec4 the GPU stores.
     pub fn words(&self) -> [u32; 8] {
         let w = |a: usize| self.lmin[a] | (self.dims[a] << 16);
-        [self.res.x, self.res.y, self.res.z, 0, w(0), w(1), w(2), 0]
+        [
+            self.res.x,
+            self.res.y,
+            self.res.z,
+            self.skip,
+            w(0),
+            w(1),
+            w(2),
+            0,
+        ]
     }
     pub fn from_words(w: &[u32]) -> Self {
         LeafBlock {
             res: UVec3::new(w[0], w[1], w[2]),
             lmin: UVec3::new(w[4] & 0xffff, w[5] & 0xffff, w[6] & 0xffff),
             dims: UVec3::new(w[4] >> 16, w[5] >> 16, w[6] >> 16),
+            skip: w[3],
         }
     }
     /// Id of leaf `l` within the block.
@@ -100,7 +114,12 @@ pub fn leaf_block(g: &GridParams, n: u32, density: f32, umin: Vec3, umax: Vec3) 
     }
     let res = axis_resolution(g.cell_size(), lo);
     let (lmin, dims) = block_of(res, umin, umax);
-    LeafBlock { res, lmin, dims }
+    LeafBlock {
+        res,
+        lmin,
+        dims,
+        skip: 0,
+    }
 }
 
 /// Mirror of `coarse_block`: the cube rule's resolution for the whole cell, restricted to the
@@ -133,7 +152,12 @@ pub fn ladder_block(g: &GridParams, fine: &LeafBlock, j: u32, umin: Vec3, umax: 
     }
     let res = axis_resolution(g.cell_size(), (fine.res.max_element() >> j).max(1));
     let (lmin, dims) = block_of(res, umin, umax);
-    LeafBlock { res, lmin, dims }
+    LeafBlock {
+        res,
+        lmin,
+        dims,
+        skip: 0,
+    }
 }
 
 /// Most candidate pairs per reference-or-leaf-cell the fine block may cost (see `keep_fine`).

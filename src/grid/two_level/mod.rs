@@ -7,6 +7,7 @@
 mod build;
 mod cpu;
 pub mod leaf;
+pub mod skip;
 
 pub use build::{GpuTwoLevel, LeafKernels, TwoLevelOptions, TwoLevelSizes, STAGE_NAMES};
 pub use cpu::{build_two_level_cpu, TwoLevelGrid};

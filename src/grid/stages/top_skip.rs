@@ -1,0 +1,65 @@
+//! Two-level stage "top skip": each top cell's distance to the nearest top cell with content,
+//! for the walk to leave empty regions in one step (glsl/grid/top_skip.comp; host mirror
+//! `grid::two_level::skip`).
+
+use super::ItemKernel;
+use crate::shaders;
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+/// Matches `Push` in glsl/grid/top_skip.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Push {
+    blocks: [u32; 2],
+    src: [u32; 2],
+    dst: [u32; 2],
+    axis: u32,
+    cells: u32,
+}
+
+pub struct TopSkip {
+    kernel: ItemKernel,
+}
+
+impl TopSkip {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        Ok(TopSkip {
+            kernel: ItemKernel::new::<Push>(ctx, "top_skip", shaders::TOP_SKIP, workgroup)?,
+        })
+    }
+
+    /// Writes word 3 of each of the `cells` top cells' `blocks` (their resolutions written
+    /// before): three passes, one per axis, through two scratch buffers kept by the recorder.
+    pub fn record(
+        &self,
+        rec: &mut Recorder,
+        ctx: &Context,
+        params: &Buffer,
+        blocks: &Buffer,
+        cells: u32,
+    ) -> Result<()> {
+        let scratch = |name| ctx.buffer(name, cells.max(1) as u64 * 4, MemoryKind::Device);
+        let (a, b) = (scratch("top skip (x)")?, scratch("top skip (xy)")?);
+        let none = [0u32; 2];
+        for (axis, src, dst) in [
+            (0, none, a.shader_address()),
+            (1, a.shader_address(), b.shader_address()),
+            (2, b.shader_address(), none),
+        ] {
+            let push = Push {
+                blocks: blocks.shader_address(),
+                src,
+                dst,
+                axis,
+                cells,
+            };
+            self.kernel.dispatch(rec, params, &push, cells)?;
+            rec.barrier(&[&a, &b, blocks]);
+        }
+        rec.keep(a);
+        rec.keep(b);
+        Ok(())
+    }
+}
