@@ -14,7 +14,8 @@
 set -u
 out=$1 s=$2 step=$3
 shift 3
-pack() { (cd "$out" && tar czf r.tgz "$step" 2>/dev/null); }
+# Every step's folder under OUT, so that two steps run in one call both come back.
+pack() { (cd "$out" && tar czf r.tgz -- */ 2>/dev/null); }
 mkdir -p "$out/$step"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > "$out/$step/gpu.txt" 2>&1
 scenes="builtin $s/conference/conference.obj.gz $s/sponza/sponza.obj.gz $s/sibenik/sibenik.obj.gz $s/teapot/teapot.obj $s/bunny/bunny.obj $s/dragon/dragon.obj.gz stadium:100k"
