@@ -9,6 +9,8 @@
 #               EXR and PNG)
 #   buildab     build of every structure (20 timed rebuilds after the first build) with each binary
 #               of BINS (default: the current one and .dev/gridray-base), alternating
+#   topskip     bench --peers of the two-level and irregular grids (persistent launch) with the
+#               top skip on and off (GRIDRAY_TOP_SKIP), alternating, same binary
 #   compare     bench --peers with the binaries of BINS (default: the current one and the one
 #               before the architecture change, c522c1b), alternating, in that order
 set -u
@@ -51,6 +53,14 @@ for sc in ${SCENES:-$scenes}; do
       timeout 120 .dev/gridray-cur render "$sc" --size 1024x1024 --spp 16 --structure ${STRUCTURE:-uniform} \
         -o "$out/$step/$n.png" --json "$out/$step/$n.json" > /dev/null 2> "$out/$step/$n.err"
       echo "$n render rc=$?" | tee -a "$out/$step/times.txt" ;;
+    topskip)
+      n=$(basename "$sc" | cut -d. -f1 | tr : -)
+      for v in 1 0; do
+        GRIDRAY_TOP_SKIP=$v timeout 90 .dev/gridray-cur bench "$sc" --size 1024x1024 --runs 5 --peers \
+          --reference-rays 1000 --no-cpu --mode subgroup --structure two-level,irregular \
+          --json "$out/$step/$n-skip$v.json" --markdown "$out/$step/$n-skip$v.md" > /dev/null 2> "$out/$step/$n-skip$v.err"
+        echo "$n skip=$v rc=$?" | tee -a "$out/$step/times.txt"
+      done ;;
     compare)
       CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \
         scripts/compare-peers.sh "$out/$step" "${BINS:-.dev/gridray-cur .dev/gridray-base}" "$sc" | tee -a "$out/$step/times.txt" ;;

@@ -424,3 +424,87 @@ fn triangle_box_test_is_conservative() {
         "every triangle 0.01 cells away or more is dropped"
     );
 }
+
+/// The top skip changes the path, not the answer: with every block's distance zeroed the walk
+/// takes one top cell at a time (the walk before the skip), and on scenes with large empty regions
+/// (a teapot in a stadium, two far clusters, the room) both walks give the same closest and any
+/// hits for random rays from inside and outside the box, on the two-level and the irregular grid,
+/// while the skipping walk visits fewer top cells.
+#[test]
+fn top_skip_keeps_every_hit() {
+    use gridray::grid::irregular::{build_irregular_cpu, IrregularOptions};
+    use gridray::traverse::{trace_cpu_structure_work, CpuStructure};
+    let mut clusters = soup(400, 0.02, 31);
+    let mut far = soup(400, 0.02, 32);
+    for p in &mut far.positions {
+        *p = [p[0] + 40.0, p[1] - 25.0, p[2] + 60.0];
+    }
+    merge(&mut clusters, &far);
+    // Top densities fine enough that each scene has top cells two or more from any content.
+    for (scene, density) in [(stadium(), 1.0), (clusters, 0.12), (cornell_room(), 2.0)] {
+        let (lo, hi) = scene.bounds();
+        let top = gridray::grid::build_cpu(&scene, density, 1 << 22);
+        let two = build_two_level_cpu(&scene, &top, 2.4);
+        assert!(
+            two.blocks.iter().any(|k| k.skip >= 2),
+            "{}: no empty box to skip",
+            scene.name
+        );
+        let mut plain = two.clone();
+        for k in &mut plain.blocks {
+            k.skip = 0;
+        }
+        let irr_opts = IrregularOptions {
+            merge: true,
+            expand: true,
+        };
+        let (irr, irr_plain) = (
+            build_irregular_cpu(&two, &irr_opts),
+            build_irregular_cpu(&plain, &irr_opts),
+        );
+        let rays = gridray::traverse::raygen::random_rays(lo, hi, 3000, 0.3, 9);
+        for (skipping, stepping, what) in [
+            (
+                CpuStructure::TwoLevel(&two),
+                CpuStructure::TwoLevel(&plain),
+                "two-level",
+            ),
+            (
+                CpuStructure::Irregular(&irr),
+                CpuStructure::Irregular(&irr_plain),
+                "irregular",
+            ),
+        ] {
+            let (mut fewer, mut tops) = (0u64, [0u64; 2]);
+            for any_hit in [false, true] {
+                let q = Query {
+                    any_hit,
+                    ..Default::default()
+                };
+                for r in &rays {
+                    let (a, wa) = trace_cpu_structure_work(&scene, skipping, r, q);
+                    let (b, wb) = trace_cpu_structure_work(&scene, stepping, r, q);
+                    assert_eq!(
+                        (a.id, a.t.to_bits(), a.is_hit()),
+                        (b.id, b.t.to_bits(), b.is_hit()),
+                        "{} {what}: ray {r:?}, any hit {any_hit}",
+                        scene.name
+                    );
+                    assert!(wa.top_cells <= wb.top_cells);
+                    fewer += (wa.top_cells < wb.top_cells) as u64;
+                    tops[0] += wa.top_cells as u64;
+                    tops[1] += wb.top_cells as u64;
+                }
+            }
+            assert!(
+                fewer > 0,
+                "{} {what}: the skip never shortened a walk",
+                scene.name
+            );
+            eprintln!(
+                "{} {what}: top cells {} -> {}",
+                scene.name, tops[1], tops[0]
+            );
+        }
+    }
+}
