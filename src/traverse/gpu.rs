@@ -267,7 +267,7 @@ impl Tracer {
             opts.intersector,
             opts.any_hit,
         );
-        if !self.kernels.contains_key(&key) {
+        if let std::collections::hash_map::Entry::Vacant(slot) = self.kernels.entry(key) {
             // The double-precision fallback of the watertight test where the device has it.
             let spirv = match (walk, ctx.info.shader_float64) {
                 (Walk::Uniform, true) => shaders::TRAVERSE_FP64,
@@ -289,12 +289,12 @@ impl Tracer {
                     .spec(8, gathered as u32)
                     .spec(9, super::cpu::top_skip() as u32);
             desc.subgroup_size = opts.subgroup_size;
-            let k = ctx.kernel(&desc)?;
-            self.kernels.insert(key, k);
+            slot.insert(ctx.kernel(&desc)?);
         }
         Ok(&self.kernels[&key])
     }
 
+    #[allow(clippy::too_many_arguments)]
     pub fn trace_camera<'g>(
         &mut self,
         ctx: &Context,

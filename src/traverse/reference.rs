@@ -61,6 +61,8 @@ fn tri64(scene: &Scene, t: usize) -> [DVec3; 3] {
 }
 
 /// Every hit with t in [tmin, tmax], sorted by t (then triangle id).
+// `!(tmin <= tmax)` is meant: it is also true when either is NaN.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
 pub fn all_hits_f64(scene: &Scene, r: &Ray) -> Vec<RefHit> {
     let (o, d) = ray64(r);
     if !(o.is_finite() && d.is_finite()) || d == DVec3::ZERO || !(r.tmin <= r.tmax) {
