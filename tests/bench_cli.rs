@@ -53,7 +53,16 @@ fn bench_reports_stages_ray_sets_cpu_version_and_targets() {
         assert_eq!(set["rays"], 64 * 48);
         assert!(set["agreement"].as_f64().unwrap() >= 0.999, "{set}");
         assert!(set["cpu_mrays_per_s"].as_f64().unwrap() > 0.0);
+        // The mirror's work counts, over every ray of a set this small.
+        let w = &set["work"];
+        assert_eq!(w["rays"], 64 * 48, "{set}");
+        assert!(w["tests_p50"].as_u64().unwrap() <= w["tests_p99"].as_u64().unwrap());
+        assert!(w["tests_p99"].as_u64().unwrap() <= w["tests_max"].as_u64().unwrap());
     }
+    // Every ray from inside the closed room walks top cells and tests triangles.
+    assert!(sets[0]["work"]["top_cells_mean"].as_f64().unwrap() >= 1.0);
+    assert!(sets[0]["work"]["tests_mean"].as_f64().unwrap() >= 1.0);
+    assert!(out.contains("| top cells / ray |"), "{out}");
     // Looking from the centre of the closed room along +x, every ray hits.
     assert_eq!(sets[0]["hits"], 64 * 48);
     assert_eq!(

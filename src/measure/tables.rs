@@ -131,7 +131,12 @@ fn sets_table(results: &[SceneResult]) -> String {
             let gc = set.cpu_mrays_per_s.map(|c| ratio(set.gpu_mrays_per_s / c));
             let (tops, cells, tests) = match set.work {
                 Some(w) => (
-                    format!("{:.1}", w.top_cells_mean),
+                    // The uniform grid has one level: its walk is the cells column.
+                    if r.structure == crate::backend::Structure::Uniform {
+                        dash()
+                    } else {
+                        format!("{:.1}", w.top_cells_mean)
+                    },
                     format!("{:.1}", w.cells_mean),
                     format!(
                         "{:.1} ({}, {}, {})",
