@@ -39,38 +39,17 @@ pub struct ScanScratch {
 
 impl Scanner {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Scanner> {
-        let local = ctx.kernel(
-            &KernelDesc::new(
-                "scan_local",
-                shaders::SCAN_LOCAL,
-                1,
-                size_of::<Push>() as u32,
-            )
-            .local(workgroup, 1)
-            .spec(2, ITEMS)
-            .full_subgroups(),
-        )?;
-        let add = ctx.kernel(
-            &KernelDesc::new(
-                "add_offsets",
-                shaders::ADD_OFFSETS,
-                1,
-                size_of::<Push>() as u32,
-            )
-            .local(workgroup, 1)
-            .spec(2, ITEMS),
-        )?;
+        let desc = |name, spirv| {
+            KernelDesc::new(name, spirv, 1, size_of::<Push>() as u32)
+                .local(workgroup, 1)
+                .spec(2, ITEMS)
+        };
+        let local = ctx.kernel(&desc("scan_local", shaders::SCAN_LOCAL).full_subgroups())?;
+        let add = ctx.kernel(&desc("add_offsets", shaders::ADD_OFFSETS))?;
         let add_sums = ctx.kernel(
-            &KernelDesc::new(
-                "add_block_sums",
-                shaders::ADD_OFFSETS,
-                1,
-                size_of::<Push>() as u32,
-            )
-            .local(workgroup, 1)
-            .spec(2, ITEMS)
-            .spec(3, 1)
-            .full_subgroups(),
+            &desc("add_block_sums", shaders::ADD_OFFSETS)
+                .spec(3, 1)
+                .full_subgroups(),
         )?;
         Ok(Scanner {
             local,

@@ -337,20 +337,16 @@ impl Sorter {
         bits: u32,
     ) -> Result<bool> {
         let passes = bits.div_ceil(self.digit_bits);
-        let mut in_primary = true;
         if n <= 1 || passes == 0 {
             return Ok(true);
         }
+        let pairs = [keys, vals, alt_keys, alt_vals];
         if self.sweeps(scratch.blocks) {
-            return self.record_onesweep(rec, scratch, [keys, vals, alt_keys, alt_vals], n, bits);
+            self.record_onesweep(rec, scratch, pairs, n, bits)?;
+            return Ok(passes & 1 == 0);
         }
         for p in 0..passes {
-            let (ki, vi, ko, vo) = if in_primary {
-                (keys, vals, alt_keys, alt_vals)
-            } else {
-                (alt_keys, alt_vals, keys, vals)
-            };
-            let pass_bits = self.digit_bits.min(bits - p * self.digit_bits);
+            let (pass_bits, io) = self.pass_io(p, bits, pairs);
             // The split kernels write every digit's counts; the ranked ones only this pass's.
             let digits_written = match self.method {
                 SortMethod::Ranked | SortMethod::Onesweep | SortMethod::Hybrid => pass_bits,
@@ -367,19 +363,7 @@ impl Sorter {
                 .as_ref()
                 .filter(|_| entries > scanner.block)
                 .filter(|c| scratch.blocks <= c.max_blocks);
-            let push = Push {
-                keys_in: ki.shader_address(),
-                vals_in: vi.shader_address(),
-                keys_out: ko.shader_address(),
-                vals_out: vo.shader_address(),
-                hist: scratch.hist.shader_address(),
-                keys: n,
-                shift: p * self.digit_bits,
-                blocks: scratch.blocks,
-                pass_bits,
-                column_scanned: column_scan.is_some() as u32,
-                pass_index: p,
-            };
+            let push = self.push(scratch, io, n, p, pass_bits, column_scan.is_some());
             let push = bytemuck::bytes_of(&push);
             rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
@@ -398,26 +382,40 @@ impl Sorter {
                 }
             }
             rec.dispatch_linear(&self.scatter, &[], push, scratch.blocks)?;
-            rec.barrier(&[ko, vo]);
-            in_primary = !in_primary;
+            rec.barrier(&[io[2], io[3]]);
         }
-        Ok(in_primary)
+        // Each pass swaps the pairs: an even count ends where it began.
+        Ok(passes & 1 == 0)
     }
 
-    /// The one-sweep sort: the state cleared, one histogram of every pass's digits, then one
-    /// scatter dispatch per pass.
-    fn record_onesweep(
+    /// Pass `p` of a sort of `bits`-bit keys: its key bits, and its keys in, values in, keys out
+    /// and values out (the passes alternate between the two pairs, starting from the first).
+    fn pass_io<'b>(
         &self,
-        rec: &mut Recorder,
-        scratch: &SortScratch,
-        [keys, vals, alt_keys, alt_vals]: [&Buffer; 4],
-        n: u32,
+        p: u32,
         bits: u32,
-    ) -> Result<bool> {
-        if bits > 32 {
-            bail!("one-sweep radix sort of {bits}-bit keys: at most 32");
-        }
-        let push = |ki: &Buffer, vi: &Buffer, ko: &Buffer, vo: &Buffer, p: u32, pass_bits| Push {
+        [keys, vals, alt_keys, alt_vals]: [&'b Buffer; 4],
+    ) -> (u32, [&'b Buffer; 4]) {
+        let pass_bits = self.digit_bits.min(bits - p * self.digit_bits);
+        let io = if p & 1 == 0 {
+            [keys, vals, alt_keys, alt_vals]
+        } else {
+            [alt_keys, alt_vals, keys, vals]
+        };
+        (pass_bits, io)
+    }
+
+    /// The push constants of pass `p` over `[keys in, values in, keys out, values out]`.
+    fn push(
+        &self,
+        scratch: &SortScratch,
+        [ki, vi, ko, vo]: [&Buffer; 4],
+        n: u32,
+        p: u32,
+        pass_bits: u32,
+        column_scanned: bool,
+    ) -> Push {
+        Push {
             keys_in: ki.shader_address(),
             vals_in: vi.shader_address(),
             keys_out: ko.shader_address(),
@@ -427,34 +425,43 @@ impl Sorter {
             shift: p * self.digit_bits,
             blocks: scratch.blocks,
             pass_bits,
-            column_scanned: 0,
+            column_scanned: column_scanned as u32,
             pass_index: p,
-        };
+        }
+    }
+
+    /// The one-sweep sort: the state cleared, one histogram of every pass's digits, then one
+    /// scatter dispatch per pass.
+    fn record_onesweep(
+        &self,
+        rec: &mut Recorder,
+        scratch: &SortScratch,
+        pairs: [&Buffer; 4],
+        n: u32,
+        bits: u32,
+    ) -> Result<()> {
+        if bits > 32 {
+            bail!("one-sweep radix sort of {bits}-bit keys: at most 32");
+        }
         rec.fill(&scratch.hist, 0);
         rec.barrier(&[&scratch.hist]);
-        let all = push(keys, vals, keys, vals, 0, bits);
+        // The histogram reads the input keys only; its `pass_bits` is the key's width.
+        let all = self.push(scratch, pairs, n, 0, bits, false);
         let sweep = self.sweep.as_ref().expect("a one-sweep sorter");
         rec.dispatch_linear(&sweep.hist, &[], bytemuck::bytes_of(&all), scratch.blocks)?;
         rec.barrier(&[&scratch.hist]);
-        let mut in_primary = true;
         for p in 0..bits.div_ceil(self.digit_bits) {
-            let (ki, vi, ko, vo) = if in_primary {
-                (keys, vals, alt_keys, alt_vals)
-            } else {
-                (alt_keys, alt_vals, keys, vals)
-            };
-            let pass_bits = self.digit_bits.min(bits - p * self.digit_bits);
-            let pass = push(ki, vi, ko, vo, p, pass_bits);
+            let (pass_bits, io) = self.pass_io(p, bits, pairs);
+            let pass = self.push(scratch, io, n, p, pass_bits, false);
             rec.dispatch_linear(
                 &sweep.scatter,
                 &[],
                 bytemuck::bytes_of(&pass),
                 scratch.blocks,
             )?;
-            rec.barrier(&[ko, vo, &scratch.hist]);
-            in_primary = !in_primary;
+            rec.barrier(&[io[2], io[3], &scratch.hist]);
         }
-        Ok(in_primary)
+        Ok(())
     }
 
     /// Sorts pairs on the GPU (for tests and tools).

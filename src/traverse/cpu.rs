@@ -165,13 +165,20 @@ thread_local! {
     static WORK: std::cell::Cell<Work> = const { std::cell::Cell::new(Work { cells: 0, tests: 0, top_cells: 0 }) };
 }
 
-/// Tests a cell's triangles; whether the walk may stop (any hit, or a hit by `t_exit`).
-fn test_cell(scene: &Scene, tris: &[u32], e: &Entry, q: Query, t_exit: f32, h: &mut Hit) -> bool {
+/// Adds to the work of the ray this thread is tracing.
+fn count_work(add: impl FnOnce(&mut Work)) {
     WORK.with(|w| {
         let mut x = w.get();
-        x.cells += 1;
-        x.tests += tris.len() as u32;
+        add(&mut x);
         w.set(x);
+    });
+}
+
+/// Tests a cell's triangles; whether the walk may stop (any hit, or a hit by `t_exit`).
+fn test_cell(scene: &Scene, tris: &[u32], e: &Entry, q: Query, t_exit: f32, h: &mut Hit) -> bool {
+    count_work(|w| {
+        w.cells += 1;
+        w.tests += tris.len() as u32;
     });
     for &tri in tris {
         let [v0, v1, v2] = scene.triangle(tri as usize);
@@ -393,11 +400,7 @@ fn trace_blocks(
     };
     let mut h = Hit::NONE;
     walk(g, &e, |c, t_in, t_exit| {
-        WORK.with(|w| {
-            let mut x = w.get();
-            x.top_cells += 1;
-            w.set(x);
-        });
+        count_work(|w| w.top_cells += 1);
         let cid = g.cell_id(c) as usize;
         let k = blocks[cid];
         let entered = if k.is_empty() {
