@@ -11,6 +11,12 @@
 #               of BINS (default: the current one and .dev/gridray-base), alternating
 #   topskip     bench --peers of the two-level and irregular grids (persistent launch) with the
 #               top skip on and off (GRIDRAY_TOP_SKIP), alternating, same binary
+#   walkab      bench of the two-level and irregular grids (persistent launch) with the top skip
+#               and the flat walk each on and off (GRIDRAY_TOP_SKIP, GRIDRAY_FLAT_WALK), alternating,
+#               same binary; the peers beside the new default only (VARIANTS: which of 11 10 01 00)
+#   irrcaps     the irregular grid with each merge cap / expansion budget of CAPS (default
+#               512:4096 128:1024 64:256): its build (10 timed rebuilds) and its rays (persistent
+#               launch), alternating
 #   compare     bench --peers with the binaries of BINS (default: the current one and the one
 #               before the architecture change, c522c1b), alternating, in that order
 set -u
@@ -60,6 +66,28 @@ for sc in ${SCENES:-$scenes}; do
           --reference-rays 1000 --no-cpu --mode subgroup --structure two-level,irregular \
           --json "$out/$step/$n-skip$v.json" --markdown "$out/$step/$n-skip$v.md" > /dev/null 2> "$out/$step/$n-skip$v.err"
         echo "$n skip=$v rc=$?" | tee -a "$out/$step/times.txt"
+      done ;;
+    walkab)
+      n=$(basename "$sc" | cut -d. -f1 | tr : -)
+      for v in ${VARIANTS:-11 10 01 00}; do
+        if [ $v = 11 ]; then runs="peers:two-level,irregular"; else runs="two-level irregular"; fi
+        for r in $runs; do
+          st=${r#peers:}; tag=$n-sf$v-${st%%,*}; peers=; [ "$st" != "$r" ] && peers="--peers --reference-rays 1000"
+          GRIDRAY_TOP_SKIP=${v:0:1} GRIDRAY_FLAT_WALK=${v:1:1} timeout 90 .dev/gridray-cur bench "$sc" --size 1024x1024 \
+            --runs 5 $peers --no-cpu --mode subgroup --structure $st \
+            --json "$out/$step/$tag.json" --markdown "$out/$step/$tag.md" > /dev/null 2> "$out/$step/$tag.err"
+          echo "$n skip,flat=$v $st rc=$? $(grep -E '^\| [a-z:0-9-]+ \| (inside|outside|random) ' "$out/$step/$tag.md" | awk -F'|' '{printf "%s %s; ", $3, $5}')" | tee -a "$out/$step/times.txt"
+        done
+      done ;;
+    irrcaps)
+      n=$(basename "$sc" | cut -d. -f1 | tr : -)
+      for cap in ${CAPS:-512:4096 128:1024 64:256}; do
+        m=${cap%:*} e=${cap#*:} tag=$n-m${cap%:*}-e${cap#*:}
+        timeout 60 .dev/gridray-cur build "$sc" --structure irregular --runs 10 --merge-cap $m --expand-work $e \
+          --json "$out/$step/$tag-build.json" > "$out/$step/$tag-build.txt" 2>&1
+        timeout 90 .dev/gridray-cur bench "$sc" --size 1024x1024 --runs 5 --no-cpu --mode subgroup --structure irregular \
+          --merge-cap $m --expand-work $e --json "$out/$step/$tag.json" --markdown "$out/$step/$tag.md" > /dev/null 2> "$out/$step/$tag.err"
+        echo "$n merge-cap $m expand-work $e rc=$? $(grep -E '  (merge|expand) |build total' "$out/$step/$tag-build.txt" | tr -s ' ' | paste -sd'|') $(grep -E '^\| [a-z:0-9-]+ \| (inside|outside|random) ' "$out/$step/$tag.md" | awk -F'|' '{printf "%s %s; ", $3, $5}')" | tee -a "$out/$step/times.txt"
       done ;;
     compare)
       CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \

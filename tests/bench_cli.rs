@@ -3,7 +3,7 @@
 use std::process::Output;
 
 mod common;
-use common::{gather_stages, output_text, run_gridray};
+use common::{gather_stages, output_text, run_gridray, run_gridray_env};
 
 fn gridray(args: &[&str]) -> Output {
     run_gridray(args, true)
@@ -269,4 +269,68 @@ fn sweep_over_irregular_passes() {
         "most",
     ]);
     assert!(!o.status.success() && output_text(&o).contains("expected merge+expand"));
+}
+
+/// The two-level and irregular walks run both levels in one loop by default; the nested loops
+/// (`GRIDRAY_FLAT_WALK=0`) must give the same hits bit for bit, in both launches, closest and any
+/// hit, and so must the CPU mirror.
+#[test]
+fn flat_and_nested_walks_agree() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = gridray::scene::cornell_room();
+    let (lo, hi) = scene.bounds();
+    let mut rays = gridray::traverse::raygen::random_rays(lo, hi, 4000, 0.3, 21);
+    // Primary-like rays from outside too, so the walks enter through empty top cells.
+    rays.extend(gridray::traverse::raygen::random_rays(
+        lo, hi, 2000, 2.0, 22,
+    ));
+    let path = dir.path().join("rays.bin");
+    gridray::traverse::io::write_rays(&path, &rays).unwrap();
+    let rays_arg = path.to_str().unwrap();
+    for structure in ["two-level", "irregular"] {
+        for extra in [
+            &["--mode", "plain"][..],
+            &["--mode", "subgroup"],
+            &["--any-hit"],
+        ] {
+            let mut hits = Vec::new();
+            for (backend, flat) in [("gpu", "1"), ("gpu", "0"), ("cpu", "1")] {
+                let out = dir.path().join(format!("{structure}-{backend}-{flat}.bin"));
+                let mut args = vec![
+                    "trace",
+                    "builtin",
+                    "--rays",
+                    rays_arg,
+                    "--hits",
+                    out.to_str().unwrap(),
+                    "--structure",
+                    structure,
+                    "--backend",
+                    backend,
+                ];
+                if backend == "gpu" || extra[0] == "--any-hit" {
+                    args.extend_from_slice(extra);
+                }
+                ok(&run_gridray_env(
+                    &args,
+                    backend == "gpu",
+                    &[("GRIDRAY_FLAT_WALK", flat)],
+                ));
+                hits.push(gridray::traverse::io::read_hits(&out).unwrap());
+            }
+            let n_hit = hits[0].iter().filter(|h| h.is_hit()).count();
+            assert!(
+                n_hit > 1000 && n_hit < rays.len(),
+                "{structure} {extra:?}: {n_hit} hits"
+            );
+            assert!(
+                hits[0] == hits[1],
+                "{structure} {extra:?}: flat and nested walks differ"
+            );
+            assert!(
+                hits[0] == hits[2],
+                "{structure} {extra:?}: GPU and CPU mirror differ"
+            );
+        }
+    }
 }

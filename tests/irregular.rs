@@ -8,7 +8,9 @@
 mod common;
 use common::*;
 use glam::UVec3;
-use gridray::grid::irregular::rules::{expand, merges, subset, union, union_len, unpack_box};
+use gridray::grid::irregular::rules::{
+    expand, merges, subset, union, union_len, unpack_box, EXPAND_WORK, MERGE_LIST_CAP,
+};
 use gridray::grid::irregular::{build_irregular_cpu, IrregularGrid, IrregularOptions, STAGE_NAMES};
 use gridray::grid::two_level::{build_two_level_cpu, leaf::LeafBlock};
 use gridray::grid::{build_cpu_with, GridParams};
@@ -19,6 +21,14 @@ use gridray::traverse::{trace_cpu_irregular, Accel, Query, Ray};
 const ALL: IrregularOptions = IrregularOptions {
     merge: true,
     expand: true,
+    merge_cap: gridray::grid::irregular::rules::MERGE_LIST_CAP,
+    expand_work: gridray::grid::irregular::rules::EXPAND_WORK,
+};
+/// Caps small enough to bind on the test scenes.
+const TIGHT: IrregularOptions = IrregularOptions {
+    merge_cap: 6,
+    expand_work: 40,
+    ..ALL
 };
 
 /// GPU build against the CPU build over the GPU's own top-level parameters.
@@ -93,12 +103,13 @@ fn gpu_build_equals_cpu_build() {
         ALL,
         IrregularOptions {
             merge: false,
-            expand: true,
+            ..ALL
         },
         IrregularOptions {
-            merge: true,
             expand: false,
+            ..ALL
         },
+        TIGHT,
     ] {
         let room = check_build(&cornell_room(), 0.12, 2.4, irr);
         if irr.merge {
@@ -116,6 +127,40 @@ fn gpu_build_equals_cpu_build() {
     }
     check_build(&soup(2000, 0.1, 9), 0.5, 1.0, ALL);
     check_build(&soup(2000, 0.1, 9), 0.05, 8.0, ALL);
+    // The caps bind: fewer merges, and boxes that grow less.
+    let scene = soup(3000, 0.05, 7);
+    let (all, tight) = (
+        check_build(&scene, 0.12, 2.4, ALL),
+        check_build(&scene, 0.12, 2.4, TIGHT),
+    );
+    assert!(
+        tight.cells.len() > all.cells.len(),
+        "{} vs {} cells",
+        tight.cells.len(),
+        all.cells.len()
+    );
+    let volume = |g: &IrregularGrid| -> u64 {
+        g.cells
+            .iter()
+            .map(|c| {
+                let (lo, hi) = unpack_box(c.ebox);
+                (hi - lo).as_u64vec3().element_product()
+            })
+            .sum()
+    };
+    let unexpanded = check_build(
+        &scene,
+        0.12,
+        2.4,
+        IrregularOptions {
+            expand: false,
+            ..TIGHT
+        },
+    );
+    assert!(
+        volume(&tight) > volume(&unexpanded),
+        "the tight budget still expands"
+    );
 }
 
 #[test]
@@ -148,11 +193,12 @@ fn merge_and_expand_rules() {
     let one = UVec3::ONE;
     let two = UVec3::new(2, 1, 1);
     // Empty cells and cells of the same triangles always merge; two full, disjoint cells do not.
-    assert!(merges(f, one, one, two, 0, 0, 0));
-    assert!(merges(f, one, one, two, 5, 5, 5));
-    assert!(!merges(f, one, one, two, 5, 5, 10));
+    assert!(merges(f, one, one, two, 0, 0, 0, MERGE_LIST_CAP));
+    assert!(merges(f, one, one, two, 5, 5, 5, MERGE_LIST_CAP));
+    assert!(!merges(f, one, one, two, 5, 5, 10, MERGE_LIST_CAP));
     // Over the list cap nothing merges.
-    assert!(!merges(f, one, one, two, 5000, 5000, 5000));
+    assert!(!merges(f, one, one, two, 5000, 5000, 5000, MERGE_LIST_CAP));
+    assert!(!merges(f, one, one, two, 5, 5, 5, 9));
     // Expansion: a cell of triangle 7 in a 4x1x1 block whose other cells are empty, 7 and 8.
     let k = LeafBlock {
         res: UVec3::new(4, 1, 1),
@@ -162,8 +208,18 @@ fn merge_and_expand_rules() {
     };
     let lists: [&[u32]; 4] = [&[], &[7], &[7], &[7, 8]];
     let owner = |l: UVec3| (l.x, lists[l.x as usize]);
-    let (lo, hi) = expand(&k, UVec3::new(1, 0, 0), UVec3::new(2, 1, 1), &[7], owner);
+    let (lo, hi) = expand(
+        EXPAND_WORK,
+        &k,
+        UVec3::new(1, 0, 0),
+        UVec3::new(2, 1, 1),
+        &[7],
+        owner,
+    );
     assert_eq!((lo, hi), (UVec3::ZERO, UVec3::new(3, 1, 1)));
+    // A budget of one leaf cell looks at the empty one below and stops there.
+    let (lo, hi) = expand(1, &k, UVec3::new(1, 0, 0), UVec3::new(2, 1, 1), &[7], owner);
+    assert_eq!((lo, hi), (UVec3::ZERO, UVec3::new(2, 1, 1)));
 }
 
 fn run_cameras(scene: &Scene, irr: IrregularOptions, seed: u64) {
@@ -181,11 +237,12 @@ fn hits_equal_brute_force_room() {
     run_cameras(
         &cornell_room(),
         IrregularOptions {
-            merge: true,
             expand: false,
+            ..ALL
         },
         42,
     );
+    run_cameras(&cornell_room(), TIGHT, 46);
 }
 
 #[test]

@@ -454,10 +454,7 @@ fn top_skip_keeps_every_hit() {
         for k in &mut plain.blocks {
             k.skip = 0;
         }
-        let irr_opts = IrregularOptions {
-            merge: true,
-            expand: true,
-        };
+        let irr_opts = IrregularOptions::default();
         let (irr, irr_plain) = (
             build_irregular_cpu(&two, &irr_opts),
             build_irregular_cpu(&plain, &irr_opts),

@@ -22,6 +22,7 @@ layout(push_constant) uniform Push {
     uint slots;
     uint expand;    // 0: boxes stay as merged
     uint cells_cap; // cells the cell buffer holds
+    uint budget;    // IrregularOptions::expand_work
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
 #define REFSP RoU32s(pc.cur_refs).v
@@ -55,7 +56,7 @@ void main() {
                 for (uint v = elo[cc]; grow && v < ehi[cc]; ++v) {
                     for (uint u = elo[b]; u < ehi[b]; ++u) {
                         work += 1u;
-                        if (work > EXPAND_WORK) { grow = false; break; }
+                        if (work > pc.budget) { grow = false; break; }
                         uvec3 l;
                         l[a] = layer;
                         l[b] = u;
@@ -64,8 +65,8 @@ void main() {
                         MCell o = cur[id];
                         if (id == last_ok || o.count == 0u) { last_ok = id; continue; }
                         uint cost = o.count + c.count;
-                        if (cost > EXPAND_WORK - work || !subset_of(o, c)) {
-                            work += min(cost, EXPAND_WORK - work);
+                        if (cost > pc.budget - work || !subset_of(o, c)) {
+                            work += min(cost, pc.budget - work);
                             grow = false;
                             break;
                         }

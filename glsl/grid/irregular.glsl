@@ -3,8 +3,6 @@
 // shader defines REFS0 (the two-level grid's references) and REFSP (the current merge arena).
 #define COST_STEP 1.0
 #define COST_TEST 1.0
-#define MERGE_LIST_CAP 512u
-#define EXPAND_WORK 4096u
 
 // A cell while the irregular grid is built, at the slot of its first leaf cell: its box of leaf
 // cells [lo, hi) packed per axis as lo | hi << 16, its top cell, its sorted triangle ids (`count`
@@ -37,13 +35,13 @@ float cell_cost(vec3 f, uvec3 w, uint n) {
     return c;
 }
 
-bool merges(vec3 f, uvec3 a, uvec3 b, uvec3 u, uint na, uint nb, uint nu) {
-    if (na + nb > MERGE_LIST_CAP) return false;
+bool merges(vec3 f, uvec3 a, uvec3 b, uvec3 u, uint na, uint nb, uint nu, uint cap) {
+    if (na + nb > cap) return false;
     precise float split = cell_cost(f, a, na) + cell_cost(f, b, nb);
     return cell_cost(f, u, nu) <= split;
 }
 
-// Distinct ids in two sorted lists (at most MERGE_LIST_CAP iterations); with `write`, the sorted
+// Distinct ids in two sorted lists (at most the merge cap's iterations); with `write`, the sorted
 // union is also stored from `dst.v[at]`.
 uint union_of(MCell a, MCell b, bool write, U32s dst, uint at) {
     uint i = 0u, j = 0u, n = 0u;

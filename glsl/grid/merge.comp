@@ -25,6 +25,7 @@ layout(push_constant) uniform Push {
     uint slots;
     uint axis;
     uint mode;
+    uint merge_cap; // IrregularOptions::merge_cap
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
 #define REFSP RoU32s(pc.cur_refs).v
@@ -75,10 +76,10 @@ void main() {
             want_hi[axis] += s;
             // Lists over the cap never merge: decided before the union is counted, so no
             // invocation walks two long lists for nothing.
-            if (all(equal(blo, want_lo)) && all(equal(bhi, want_hi)) && a.count + b.count <= MERGE_LIST_CAP) {
+            if (all(equal(blo, want_lo)) && all(equal(bhi, want_hi)) && a.count + b.count <= pc.merge_cap) {
                 uint nu = union_of(a, b, false, U32s(pc.next_refs), 0u);
                 vec3 f = area_factors(g, k.res);
-                if (merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu)) {
+                if (merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu, pc.merge_cap)) {
                     merged = true;
                     if (lower) {
                         uint at = atomicAdd(U32s(pc.counter).v[0], nu);

@@ -39,6 +39,9 @@ layout(constant_id = 8) const uint GATHERED = 0;
 // 1: the top-level walk of the two-level and irregular grids leaves the box of empty top cells
 // around an empty cell in one step (its distance to content, word 3 of its leaf block).
 layout(constant_id = 9) const uint TOP_SKIP = 1;
+// 1: the two-level and irregular walks run both levels in one loop (see walk); 0: a leaf walk
+// nested in the top-level walk.
+layout(constant_id = 10) const uint FLAT_WALK = 1;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
 #if TWO_LEVEL
@@ -86,6 +89,9 @@ GatheredTri gathered_at(uint r) { return RoGathered(pc.refs).v[r]; }
 #define refs RoU32s(pc.refs).v
 #if TWO_LEVEL
 layout(buffer_reference, std430, buffer_reference_align = 8) readonly restrict buffer RoUVec2s { uvec2 v[]; };
+// The leaf blocks as two uvec4 per top cell (32-byte records): the first holds the resolution
+// (0: empty) and the top skip, so an empty cell costs one 16-byte load.
+layout(buffer_reference, std430, buffer_reference_align = 16) readonly restrict buffer RoUVec4s { uvec4 v[]; };
 #if IRREGULAR
 // The irregular grid: each leaf cell's cell id, and per cell [begin, end) and its expanded box.
 #define cell_map RoU32s(l2.leaf_cells).v
@@ -249,155 +255,237 @@ ivec3 leaf_at(BlockSpan b, vec3 o, vec3 d, float t, ivec3 lo, ivec3 hi) {
     return ivec3(clamp(floor(lp), vec3(lo), vec3(hi)));
 }
 
-#if IRREGULAR
-// Walks the cells of top cell `cid`'s block: from the leaf cell at the entry, look up its cell,
-// test the cell's triangles up to the exit of its expanded box, and continue from the leaf cell
-// just past that exit (on the exit axis the box's next layer; on the others the exit point's leaf
-// cell, clamped into the box's cross-section and never behind the previous one, so every step
-// moves forward along the exit axis and never back along the others: the walk ends within the
-// block's extent sum). Returns as walk_leaves does.
-uint walk_cells(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
-                float lo, float hi, float t_in, float t_out, inout Hit h) {
-    BlockSpan b;
-    if (!enter_block(c, k, o, d, inv_d, t_in, t_out, b)) return 0u;
-    uint begin = top_begin[cid];
-    ivec3 lc = leaf_at(b, o, d, b.ta, b.first, b.last);
-    bvec3 up = greaterThan(step_dir, ivec3(0));
-    uint max_steps = k.dims.x + k.dims.y + k.dims.z + 2u;
-    for (uint s = 0u; s < max_steps; ++s) {
-        uint id = cell_map[begin + block_local_id(k, uvec3(lc))];
-        uint w = 5u * id;
-        uvec3 packed = uvec3(icells[w + 2u], icells[w + 3u], icells[w + 4u]);
-        ivec3 elo = ivec3(packed & uvec3(0xffffu));
-        ivec3 ehi = ivec3(packed >> 16);
-        precise vec3 planes = b.clo + vec3(mix(elo, ehi, up)) * b.lsize;
-        precise vec3 tp = (planes - o) * inv_d;
-        vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
-        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, b.tb));
-        bool ok;
-        bool found = test_cell(uvec2(icells[w], icells[w + 1u]), o, d, rs, lo, hi, t_exit, h, ok);
-        if (!ok) return 2u;
-        if (found) return 1u;
-        if (t_exit >= b.tb) break;
-        bvec3 pick = first_plane(next_t);
-        ivec3 nl = leaf_at(b, o, d, t_exit, elo, ehi - 1);
-        nl = mix(nl, max(nl, lc), greaterThan(step_dir, ivec3(0)));
-        nl = mix(nl, min(nl, lc), lessThan(step_dir, ivec3(0)));
-        nl = mix(nl, lc, equal(step_dir, ivec3(0)));
-        ivec3 across = mix(elo - 1, ehi, up);
-        lc = mix(nl, across, pick);
-        if (any(lessThan(lc, b.first)) || any(greaterThan(lc, b.last))) break;
-    }
-    return 0u;
+// A walk inside one top cell's leaf block, as state that lives from one step to the next (the flat
+// walk interleaves its steps with the top level's, so this is kept small: the block's extent is
+// b.first..b.last, nothing more of the LeafBlock): the block, its first leaf cell, the current
+// leaf cell, its exit planes (leaf grid only) and the steps left of its bound
+// dims.x + dims.y + dims.z + 2.
+struct LeafWalk { BlockSpan b; uint begin; ivec3 lc; vec3 next_t; uint steps_left; };
+
+// The leaf cell's index in its block (block_local_id from the span).
+uint span_local_id(BlockSpan b, ivec3 l) {
+    uvec3 d = uvec3(l - b.first);
+    uvec3 dims = uvec3(b.last - b.first) + 1u;
+    return (d.z * dims.y + d.y) * dims.x + d.x;
 }
+
+// Starts the walk of top cell `c`'s block over [t_in, t_out]; false if the ray misses the block.
+bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir,
+                  float t_in, float t_out, out LeafWalk w) {
+    if (!enter_block(c, k, o, d, inv_d, t_in, t_out, w.b)) return false;
+    w.begin = top_begin[cid];
+    w.lc = leaf_at(w.b, o, d, w.b.ta, w.b.first, w.b.last);
+    w.steps_left = k.dims.x + k.dims.y + k.dims.z + 2u;
+#if IRREGULAR
+    w.next_t = vec3(INF); // each step takes its planes from its cell's box
 #else
-// Walks the leaf block of top cell `c` (id `cid`) over the part of [t_in, t_out] inside the block
-// with the same 3D-DDA as the top level: leaf planes recomputed from integer leaf coordinates, the
-// entry point's leaf clamped into the block. Returns 1 when the hit is final, 2 when the loop
-// budget cut the ray, 0 to continue with the next top cell.
-uint walk_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
-                 float lo, float hi, float t_in, float t_out, inout Hit h) {
-    BlockSpan b;
-    if (!enter_block(c, k, o, d, inv_d, t_in, t_out, b)) return 0u;
-    uint begin = top_begin[cid];
-    ivec3 lc = leaf_at(b, o, d, b.ta, b.first, b.last);
     ivec3 up = ivec3(greaterThan(step_dir, ivec3(0)));
-    precise vec3 planes = b.clo + vec3(lc + up) * b.lsize;
+    precise vec3 planes = w.b.clo + vec3(w.lc + up) * w.b.lsize;
+    precise vec3 tp = (planes - o) * inv_d;
+    w.next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
+#endif
+    return true;
+}
+
+#define LEAF_GO_ON 0u
+#define LEAF_FINAL 1u
+#define LEAF_CUT 2u
+#define LEAF_DONE 3u
+
+#if IRREGULAR
+// One step of the walk through the cells of a block: look up the current leaf cell's cell, test
+// its triangles up to the exit of its expanded box, and move to the leaf cell just past that exit
+// (on the exit axis the box's next layer; on the others the exit point's leaf cell, clamped into
+// the box's cross-section and never behind the previous one, so every step moves forward along the
+// exit axis and never back along the others: the walk ends within the block's extent sum).
+uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
+               float lo, float hi, inout Hit h) {
+    uint id = cell_map[w.begin + span_local_id(w.b, w.lc)];
+    uint at = 5u * id;
+    uvec3 packed = uvec3(icells[at + 2u], icells[at + 3u], icells[at + 4u]);
+    ivec3 elo = ivec3(packed & uvec3(0xffffu));
+    ivec3 ehi = ivec3(packed >> 16);
+    bvec3 up = greaterThan(step_dir, ivec3(0));
+    precise vec3 planes = w.b.clo + vec3(mix(elo, ehi, up)) * w.b.lsize;
     precise vec3 tp = (planes - o) * inv_d;
     vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
-    uint max_steps = k.dims.x + k.dims.y + k.dims.z + 2u;
-    for (uint s = 0u; s < max_steps; ++s) {
-        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, b.tb));
-        bool ok;
-        bool found = test_cell(leaf_cells[begin + block_local_id(k, uvec3(lc))], o, d, rs, lo, hi, t_exit, h, ok);
-        if (!ok) return 2u;
-        if (found) return 1u;
-        bvec3 pick = first_plane(next_t);
-        lc += ivec3(pick) * step_dir;
-        if (t_exit >= b.tb || any(lessThan(lc, b.first)) || any(greaterThan(lc, b.last))) break;
-        precise vec3 np = b.clo + vec3(lc + up) * b.lsize;
-        precise vec3 nt = (np - o) * inv_d;
-        next_t = mix(next_t, nt, pick);
-    }
-    return 0u;
+    float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
+    bool ok;
+    bool found = test_cell(uvec2(icells[at], icells[at + 1u]), o, d, rs, lo, hi, t_exit, h, ok);
+    if (!ok) return LEAF_CUT;
+    if (found) return LEAF_FINAL;
+    if (t_exit >= w.b.tb) return LEAF_DONE;
+    bvec3 pick = first_plane(next_t);
+    ivec3 nl = leaf_at(w.b, o, d, t_exit, elo, ehi - 1);
+    nl = mix(nl, max(nl, w.lc), greaterThan(step_dir, ivec3(0)));
+    nl = mix(nl, min(nl, w.lc), lessThan(step_dir, ivec3(0)));
+    nl = mix(nl, w.lc, equal(step_dir, ivec3(0)));
+    w.lc = mix(nl, mix(elo - 1, ehi, up), pick);
+    if (any(lessThan(w.lc, w.b.first)) || any(greaterThan(w.lc, w.b.last))) return LEAF_DONE;
+    return --w.steps_left > 0u ? LEAF_GO_ON : LEAF_DONE;
+}
+#else
+// One step of the 3D-DDA through a leaf block, the same walk as the top level's: leaf planes
+// recomputed from integer leaf coordinates, the entry point's leaf clamped into the block.
+uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
+               float lo, float hi, inout Hit h) {
+    float t_exit = min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, w.b.tb));
+    bool ok;
+    bool found = test_cell(leaf_cells[w.begin + span_local_id(w.b, w.lc)], o, d, rs, lo, hi, t_exit, h, ok);
+    if (!ok) return LEAF_CUT;
+    if (found) return LEAF_FINAL;
+    bvec3 pick = first_plane(w.next_t);
+    w.lc += ivec3(pick) * step_dir;
+    if (t_exit >= w.b.tb || any(lessThan(w.lc, w.b.first)) || any(greaterThan(w.lc, w.b.last))) return LEAF_DONE;
+    precise vec3 np = w.b.clo + vec3(w.lc + ivec3(greaterThan(step_dir, ivec3(0)))) * w.b.lsize;
+    precise vec3 nt = (np - o) * inv_d;
+    w.next_t = mix(w.next_t, nt, pick);
+    return --w.steps_left > 0u ? LEAF_GO_ON : LEAF_DONE;
 }
 #endif
 #endif
 
+// The top level's walk position: the current cell, its exit planes and the t it was entered at.
+struct TopWalk { ivec3 c; vec3 next_t; float t_in; };
+
+// Moves the top-level walk past cell w.c, which the ray leaves at t_exit. `skip` >= 2 (an empty
+// cell's distance to content) leaves the box of cells within skip - 1 of it, all empty, in one
+// step: to the cell just past its exit face on the exit axis, and on the others the exit point's
+// cell, clamped into the box and the grid and never behind c (every step moves at least two cells
+// forward on one axis and never back, so the top level's step bound holds). False when the walk is
+// over: a final hit (`found`, or one before the box's exit), or the ray leaves [.., t_end] or the grid.
+bool top_advance(inout TopWalk w, bool found, uint skip, float t_exit, vec3 o, vec3 d, vec3 inv_d,
+                 ivec3 step_dir, float t_end, Hit h) {
+    ivec3 res = ivec3(g.res.xyz);
+    if (!found && skip >= 2u) {
+        ivec3 r = ivec3(int(skip) - 1);
+        ivec3 blo = w.c - r;
+        ivec3 bhi = w.c + r;
+        bvec3 up = greaterThan(step_dir, ivec3(0));
+        ivec3 far = mix(blo, bhi + 1, up);
+        precise vec3 planes = g.bmin.xyz + vec3(far) * g.cell.xyz;
+        precise vec3 tp = (planes - o) * inv_d;
+        vec3 box_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
+        float t_box = min(min(box_t.x, box_t.y), box_t.z);
+        bool done = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_box;
+        if (done || t_box >= t_end) return false;
+        bvec3 pick = first_plane(box_t);
+        precise vec3 p = o + t_box * d;
+        precise vec3 q = (p - g.bmin.xyz) * g.inv_cell.xyz;
+        ivec3 nc = ivec3(clamp(floor(q), vec3(max(blo, ivec3(0))), vec3(min(bhi, res - 1))));
+        nc = mix(nc, max(nc, w.c), up);
+        nc = mix(nc, min(nc, w.c), lessThan(step_dir, ivec3(0)));
+        nc = mix(nc, w.c, equal(step_dir, ivec3(0)));
+        nc = mix(nc, far - ivec3(lessThan(step_dir, ivec3(0))), pick);
+        if (any(lessThan(nc, ivec3(0))) || any(greaterThanEqual(nc, res))) return false;
+        w.c = nc;
+        w.t_in = t_box;
+        w.next_t = exit_planes(o, inv_d, nc, step_dir);
+        return true;
+    }
+    bvec3 pick = first_plane(w.next_t);
+    ivec3 nc = w.c + ivec3(pick) * step_dir;
+    bool leaves = any(lessThan(nc, ivec3(0))) || any(greaterThanEqual(nc, res));
+    if (found || t_exit >= t_end || leaves) return false;
+    w.c = nc;
+    w.t_in = t_exit;
+    w.next_t = mix(w.next_t, exit_planes(o, inv_d, nc, step_dir), pick);
+    return true;
+}
+
+float top_exit(TopWalk w, float t_end) {
+    return min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, t_end));
+}
+
+uint top_cell_id(ivec3 c) {
+    return (uint(c.z) * g.res.y + uint(c.y)) * g.res.x + uint(c.x);
+}
+
 // The 3D-DDA over the top-level cells from t_start to t_end (o already moved to the grid). Each
-// step advances one axis by one cell, so a walk can never take more steps than the bound.
+// top step advances at least one cell along one axis and never back, so a walk can never take more
+// top steps than the bound, nor more leaf steps in one block than that block's bound.
 // Returns false if the loop budget cut the ray.
 bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_start, float t_end, inout Hit h) {
     ivec3 res = ivec3(g.res.xyz);
     precise vec3 p = o + t_start * d;
     precise vec3 pc_f = (p - g.bmin.xyz) * g.inv_cell.xyz;
-    // Clamped as floats: a coordinate beyond the int range must not wrap before the clamp.
-    ivec3 c = ivec3(clamp(floor(pc_f), vec3(0.0), vec3(res - 1)));
     ivec3 step_dir = step_of(d);
-    vec3 next_t = exit_planes(o, inv_d, c, step_dir);
+    TopWalk w;
+    // Clamped as floats: a coordinate beyond the int range must not wrap before the clamp.
+    w.c = ivec3(clamp(floor(pc_f), vec3(0.0), vec3(res - 1)));
+    w.next_t = exit_planes(o, inv_d, w.c, step_dir);
+    w.t_in = t_start;
     uint max_steps = uint(res.x + res.y + res.z) + 2u;
-    float t_in = t_start;
-    for (uint s = 0u; s < max_steps; ++s) {
-        float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, t_end));
-        uint cid = (uint(c.z) * uint(res.y) + uint(c.y)) * uint(res.x) + uint(c.x);
 #if TWO_LEVEL
-        // An empty top cell (resolution 0) is skipped after one load.
-        bool empty = RoU32s(l2.blocks).v[8u * cid] == 0u;
-        uint skip = TOP_SKIP != 0u && empty ? RoU32s(l2.blocks).v[8u * cid + 3u] : 0u;
-        if (!empty) {
-            LeafBlock k = load_block(l2.blocks, cid);
-#if IRREGULAR
-            uint status = walk_cells(uvec3(c), cid, k, o, d, inv_d, step_dir, rs, lo, hi, t_in, t_exit, h);
-#else
-            uint status = walk_leaves(uvec3(c), cid, k, o, d, inv_d, step_dir, rs, lo, hi, t_in, t_exit, h);
+    if (FLAT_WALK != 0u) {
+        // One loop for both levels: each iteration takes one leaf step where the ray is inside a
+        // block, and one top step where it is not (or has just left one), so the lanes of a
+        // subgroup step together whichever level each is at, instead of a lane in empty space
+        // waiting for its neighbours' whole leaf walks. The same cells, tests and hits as the
+        // nested loops below. Bounded by the two step bounds: every iteration takes a leaf step
+        // (at most the block's bound per block) or a top step (at most max_steps).
+        bool in_block = false;
+        LeafWalk lw;
+        float t_exit = t_start;
+        uint skip = 0u;
+        uint s = 0u;
+        for (;;) {
+            bool advance = false;
+            if (!in_block) {
+                if (s == max_steps) break;
+                ++s;
+                t_exit = top_exit(w, t_end);
+                uint cid = top_cell_id(w.c);
+                // An empty top cell (resolution 0) costs one load.
+                uvec4 w0 = RoUVec4s(l2.blocks).v[2u * cid];
+                bool empty = w0.x == 0u;
+                skip = TOP_SKIP != 0u && empty ? w0.w : 0u;
+                in_block = !empty && start_leaves(uvec3(w.c), cid, unpack_block(w0, RoUVec4s(l2.blocks).v[2u * cid + 1u]),
+                                                  o, d, inv_d, step_dir, w.t_in, t_exit, lw);
+                advance = !in_block;
+            }
+            if (in_block) {
+                uint st = leaf_step(lw, o, d, inv_d, step_dir, rs, lo, hi, h);
+                if (st == LEAF_CUT) return false;
+                if (st == LEAF_FINAL) return true;
+                in_block = st == LEAF_GO_ON;
+                advance = !in_block;
+            }
+            if (advance) {
+                bool found = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
+                if (LOOP_BUDGET != 0u && !spend(1u)) return false;
+                if (!top_advance(w, found, skip, t_exit, o, d, inv_d, step_dir, t_end, h)) break;
+            }
+        }
+        return true;
+    }
 #endif
-            if (status == 2u) return false;
-            if (status == 1u) return true;
+    for (uint s = 0u; s < max_steps; ++s) {
+        float t_exit = top_exit(w, t_end);
+        uint cid = top_cell_id(w.c);
+#if TWO_LEVEL
+        uvec4 w0 = RoUVec4s(l2.blocks).v[2u * cid];
+        bool empty = w0.x == 0u;
+        uint skip = TOP_SKIP != 0u && empty ? w0.w : 0u;
+        LeafWalk lw;
+        if (!empty && start_leaves(uvec3(w.c), cid, unpack_block(w0, RoUVec4s(l2.blocks).v[2u * cid + 1u]),
+                                   o, d, inv_d, step_dir, w.t_in, t_exit, lw)) {
+            uint st;
+            do {
+                st = leaf_step(lw, o, d, inv_d, step_dir, rs, lo, hi, h);
+            } while (st == LEAF_GO_ON);
+            if (st == LEAF_CUT) return false;
+            if (st == LEAF_FINAL) return true;
         }
         bool found = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
         if (LOOP_BUDGET != 0u && !spend(1u)) return false;
-        if (!found && skip >= 2u) {
-            // Every top cell within skip - 1 of c is empty: leave that box in one step, to the
-            // cell just past its exit face on the exit axis, and on the others the exit point's
-            // cell, clamped into the box and the grid and never behind c (every step moves at
-            // least two cells forward on one axis and never back, so the step bound holds).
-            ivec3 r = ivec3(int(skip) - 1);
-            ivec3 blo = c - r;
-            ivec3 bhi = c + r;
-            bvec3 up = greaterThan(step_dir, ivec3(0));
-            ivec3 far = mix(blo, bhi + 1, up);
-            precise vec3 planes = g.bmin.xyz + vec3(far) * g.cell.xyz;
-            precise vec3 tp = (planes - o) * inv_d;
-            vec3 box_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
-            float t_box = min(min(box_t.x, box_t.y), box_t.z);
-            bool done = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_box;
-            if (done || t_box >= t_end) break;
-            bvec3 pick = first_plane(box_t);
-            precise vec3 p = o + t_box * d;
-            precise vec3 q = (p - g.bmin.xyz) * g.inv_cell.xyz;
-            ivec3 nc = ivec3(clamp(floor(q), vec3(max(blo, ivec3(0))), vec3(min(bhi, res - 1))));
-            nc = mix(nc, max(nc, c), up);
-            nc = mix(nc, min(nc, c), lessThan(step_dir, ivec3(0)));
-            nc = mix(nc, c, equal(step_dir, ivec3(0)));
-            nc = mix(nc, far - ivec3(lessThan(step_dir, ivec3(0))), pick);
-            if (any(lessThan(nc, ivec3(0))) || any(greaterThanEqual(nc, res))) break;
-            c = nc;
-            t_in = t_box;
-            next_t = exit_planes(o, inv_d, c, step_dir);
-            continue;
-        }
 #else
+        uint skip = 0u;
         bool ok;
         bool found = test_cell(cells[cid], o, d, rs, lo, hi, t_exit, h, ok);
         if (!ok) return false;
 #endif
-        bvec3 pick = first_plane(next_t);
-        ivec3 nc = c + ivec3(pick) * step_dir;
-        bool leaves = any(lessThan(nc, ivec3(0))) || any(greaterThanEqual(nc, res));
-        if (found || t_exit >= t_end || leaves) break;
-        c = nc;
-        t_in = t_exit;
-        next_t = mix(next_t, exit_planes(o, inv_d, c, step_dir), pick);
+        if (!top_advance(w, found, skip, t_exit, o, d, inv_d, step_dir, t_end, h)) break;
     }
     return true;
 }

@@ -81,6 +81,16 @@ pub struct StructureArgs {
     /// Irregular grid: keep every cell's box as merged, unexpanded.
     #[arg(long)]
     pub no_expand: bool,
+    /// Irregular grid: two cells merge only if their lists hold at most this many references
+    /// together (it bounds the merge kernel's list walks)
+    #[arg(long, default_value_t = crate::grid::irregular::rules::MERGE_LIST_CAP,
+          value_parser = clap::value_parser!(u32).range(0..=crate::grid::irregular::rules::MAX_CAP as i64))]
+    pub merge_cap: u32,
+    /// Irregular grid: work one cell's expansion may spend (leaf cells looked at plus list entries
+    /// compared)
+    #[arg(long, default_value_t = crate::grid::irregular::rules::EXPAND_WORK,
+          value_parser = clap::value_parser!(u32).range(0..=crate::grid::irregular::rules::MAX_CAP as i64))]
+    pub expand_work: u32,
 }
 
 impl StructureArgs {
@@ -100,6 +110,8 @@ impl StructureArgs {
         o.irregular = crate::grid::irregular::IrregularOptions {
             merge: !self.no_merge,
             expand: !self.no_expand,
+            merge_cap: self.merge_cap,
+            expand_work: self.expand_work,
         };
     }
 }

@@ -287,7 +287,8 @@ impl Tracer {
                     .spec(5, opts.any_hit as u32)
                     .spec(6, loop_budget(ctx))
                     .spec(8, gathered as u32)
-                    .spec(9, super::cpu::top_skip() as u32);
+                    .spec(9, super::cpu::top_skip() as u32)
+                    .spec(10, flat_walk() as u32);
             desc.subgroup_size = opts.subgroup_size;
             slot.insert(ctx.kernel(&desc)?);
         }
@@ -540,4 +541,11 @@ fn launch_shape(
             [gx, (count as u32).div_ceil(push.row_pitch).div_ceil(wy), 1]
         }
     }
+}
+
+/// Whether the two-level and irregular walks run both levels in one loop (`GRIDRAY_FLAT_WALK=0`
+/// nests the leaf walk in the top-level walk instead, to measure it; the hits are the same).
+pub fn flat_walk() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var("GRIDRAY_FLAT_WALK").map_or(true, |v| v != "0"))
 }

@@ -108,7 +108,7 @@ pub fn encode_hits(hits: &[Hit], out: &mut Vec<u8>) {
 
 pub fn read_hits(path: &Path) -> Result<Vec<Hit>> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    if bytes.len() as u64 % HIT_BYTES != 0 {
+    if !(bytes.len() as u64).is_multiple_of(HIT_BYTES) {
         bail!("{}: not a whole number of 16-byte hits", path.display());
     }
     Ok(bytes

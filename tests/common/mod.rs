@@ -258,8 +258,17 @@ pub fn merge(s: &mut Scene, other: &Scene) {
 
 /// Runs the gridray binary; `validate` adds `--validate` unless GRIDRAY_VALIDATE=0.
 pub fn run_gridray(args: &[&str], validate: bool) -> std::process::Output {
+    run_gridray_env(args, validate, &[])
+}
+
+/// `run_gridray` with environment variables set for the child.
+pub fn run_gridray_env(
+    args: &[&str],
+    validate: bool,
+    env: &[(&str, &str)],
+) -> std::process::Output {
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_gridray"));
-    cmd.args(args);
+    cmd.args(args).envs(env.iter().copied());
     if validate
         && std::env::var("GRIDRAY_VALIDATE")
             .map(|v| v != "0")

@@ -229,7 +229,8 @@ impl BuildKernels {
             k.init.record(r, &params_buf, &state, tops)
         })?;
         let cur = rec.pass(&mut passes, STAGE_NAMES[1], |r| {
-            k.merge.record_rounds(r, &params_buf, &state, &refs0, &plan)
+            k.merge
+                .record_rounds(r, &params_buf, &state, &refs0, &plan, irr.merge_cap)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[2], |r| {
             k.merge.record_owners(r, &params_buf, &state, cur, &live)
@@ -273,7 +274,7 @@ impl BuildKernels {
                 cur,
                 &refs0,
                 &numbering,
-                irr.expand,
+                irr.expand.then_some(irr.expand_work),
                 &map,
                 &cells,
             )

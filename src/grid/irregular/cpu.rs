@@ -5,7 +5,6 @@
 
 use super::rules::{
     area_factors, expand, merges, pack_box, partner, rounds, union, union_len, MergeCell,
-    MERGE_LIST_CAP,
 };
 use super::{IrregularCell, IrregularGrid, IrregularOptions};
 use crate::grid::two_level::leaf::LeafBlock;
@@ -40,6 +39,7 @@ fn merge_round(
     two: &TwoLevelGrid,
     cells: &[Option<MergeCell>],
     axis: usize,
+    cap: u32,
 ) -> (Vec<Option<MergeCell>>, Vec<u32>) {
     let g = &two.params;
     let out: Vec<(Option<MergeCell>, u32)> = cells
@@ -67,13 +67,13 @@ fn merge_round(
             if b.lo != want_lo || b.hi != want_hi || o.lo != p {
                 return keep;
             }
-            if a.refs.len() + b.refs.len() > MERGE_LIST_CAP as usize {
+            if a.refs.len() + b.refs.len() > cap as usize {
                 return keep;
             }
             let nu = union_len(&a.refs, &b.refs);
             let f = area_factors(g, k.res);
             let (na, nb) = (a.refs.len() as u32, b.refs.len() as u32);
-            if !merges(f, a.hi - a.lo, b.hi - b.lo, b.hi - a.lo, na, nb, nu) {
+            if !merges(f, a.hi - a.lo, b.hi - b.lo, b.hi - a.lo, na, nb, nu, cap) {
                 return keep;
             }
             if lower {
@@ -111,7 +111,7 @@ pub fn build_irregular_cpu(two: &TwoLevelGrid, opts: &IrregularOptions) -> Irreg
     let mut owner: Vec<u32> = (0..cells.len() as u32).collect();
     if opts.merge {
         for (axis, _) in rounds(max_dims(&two.blocks)) {
-            let (next, link) = merge_round(two, &cells, axis as usize);
+            let (next, link) = merge_round(two, &cells, axis as usize, opts.merge_cap);
             for o in owner.iter_mut() {
                 *o = link[*o as usize];
             }
@@ -138,7 +138,7 @@ pub fn build_irregular_cpu(two: &TwoLevelGrid, opts: &IrregularOptions) -> Irreg
             let k = &two.blocks[c.top as usize];
             let begin = two.leaf_begin[c.top as usize];
             let (elo, ehi) = if opts.expand {
-                expand(k, c.lo, c.hi, &c.refs, |l| {
+                expand(opts.expand_work, k, c.lo, c.hi, &c.refs, |l| {
                     let o = owner[(begin + k.local_id(l)) as usize];
                     (
                         o,

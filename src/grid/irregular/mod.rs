@@ -21,6 +21,10 @@ use crate::grid::GridParams;
 pub struct IrregularOptions {
     pub merge: bool,
     pub expand: bool,
+    /// Two cells merge only if their lists hold at most this many references together.
+    pub merge_cap: u32,
+    /// Work one cell's expansion may spend (leaf cells looked at plus list entries compared).
+    pub expand_work: u32,
 }
 
 impl Default for IrregularOptions {
@@ -28,6 +32,8 @@ impl Default for IrregularOptions {
         IrregularOptions {
             merge: true,
             expand: true,
+            merge_cap: rules::MERGE_LIST_CAP,
+            expand_work: rules::EXPAND_WORK,
         }
     }
 }
@@ -46,7 +52,11 @@ impl IrregularOptions {
                 ))
             }
         };
-        Ok(IrregularOptions { merge, expand })
+        Ok(IrregularOptions {
+            merge,
+            expand,
+            ..Default::default()
+        })
     }
 
     pub fn name(&self) -> &'static str {

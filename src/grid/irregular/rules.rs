@@ -10,14 +10,22 @@ use glam::UVec3;
 pub const COST_STEP: f32 = 1.0;
 /// Cost of one ray-triangle test in the merge's cost model.
 pub const COST_TEST: f32 = 1.0;
-/// Two cells merge only if their reference lists together hold at most this many entries. It
-/// bounds every loop of the merge kernel (llvmpipe ends loops after 65,535 iterations), and it is
-/// checked before the union is counted: at 8192 the H100 spent 15.6 ms of Conference's 19.3 ms
-/// build counting unions of dense cells that then did not merge (two full cells of different
-/// triangles never do).
-pub const MERGE_LIST_CAP: u32 = 512;
-/// Work (layer voxels looked at plus list entries compared) one cell's expansion may spend.
-pub const EXPAND_WORK: u32 = 4096;
+/// Two cells merge only if their reference lists together hold at most this many entries (the
+/// default of `IrregularOptions::merge_cap`). It bounds every loop of the merge kernel (llvmpipe
+/// ends loops after 65,535 iterations), and it is checked before the union is counted. The
+/// longest list walk sets a merge round's time on the GPU: on the H100, Conference's merge took
+/// 15.6 ms at 8192, 3.22 ms at 512 and 1.96 ms at 64, and its rays ran as fast at 64 as at 512
+/// (docs/results.md §16): merging cells of many triangles saves steps that cost little beside
+/// their tests.
+pub const MERGE_LIST_CAP: u32 = 64;
+/// Work (layer voxels looked at plus list entries compared) one cell's expansion may spend (the
+/// default of `IrregularOptions::expand_work`). As with the merge cap, the largest expansion sets
+/// the pass's time: Conference's took 2.52 ms at 4096 and 0.33 ms at 256 on the H100, with the
+/// same rays per second.
+pub const EXPAND_WORK: u32 = 256;
+/// Largest merge cap and expansion budget accepted: every loop of the two kernels stays far below
+/// llvmpipe's 65,535 iterations.
+pub const MAX_CAP: u32 = 16384;
 
 /// A cell of the irregular grid while it is built: a box of leaf cells `[lo, hi)` in its top
 /// cell's leaf space, and its sorted triangle ids.
@@ -63,8 +71,18 @@ fn cost(f: [f32; 3], w: UVec3, n: u32) -> f32 {
 /// Whether cells `a` (the lower) and `b` (its neighbour above along the round's axis, of the same
 /// cross-section) merge: the merged cell's expected cost, area times the work of one visit, is at
 /// most the two cells' together. Empty cells and cells of the same triangles always merge.
-pub fn merges(f: [f32; 3], a: UVec3, b: UVec3, union: UVec3, na: u32, nb: u32, nu: u32) -> bool {
-    if na + nb > MERGE_LIST_CAP {
+#[allow(clippy::too_many_arguments)]
+pub fn merges(
+    f: [f32; 3],
+    a: UVec3,
+    b: UVec3,
+    union: UVec3,
+    na: u32,
+    nb: u32,
+    nu: u32,
+    cap: u32,
+) -> bool {
+    if na + nb > cap {
         return false;
     }
     let split = cost(f, a, na) + cost(f, b, nb);
@@ -161,8 +179,9 @@ pub fn partner(k: &LeafBlock, lo: UVec3, hi: UVec3, axis: usize) -> Option<(UVec
 /// every leaf cell of it belongs to a cell whose triangles are all among `refs` (an empty cell,
 /// or one of a subset). A ray in the grown box then meets no triangle the cell does not list, so
 /// its exit can be the grown box's. `owner(l)` is the cell holding leaf cell `l`: its id and its
-/// triangles. The work is capped by EXPAND_WORK, counted the same way on both sides.
+/// triangles. The work is capped by `budget`, counted the same way on both sides.
 pub fn expand<'a>(
+    budget: u32,
     k: &LeafBlock,
     lo: UVec3,
     hi: UVec3,
@@ -185,7 +204,7 @@ pub fn expand<'a>(
             for v in elo[c]..ehi[c] {
                 for u in elo[b]..ehi[b] {
                     work += 1;
-                    if work > EXPAND_WORK {
+                    if work > budget {
                         break 'grow;
                     }
                     let mut l = UVec3::ZERO;
@@ -198,8 +217,8 @@ pub fn expand<'a>(
                         continue;
                     }
                     let cost = tris.len() as u32 + refs.len() as u32;
-                    if cost > EXPAND_WORK - work || !subset(tris, refs) {
-                        work += cost.min(EXPAND_WORK - work);
+                    if cost > budget - work || !subset(tris, refs) {
+                        work += cost.min(budget - work);
                         break 'grow;
                     }
                     work += cost;

@@ -23,7 +23,7 @@ struct Push {
     slots: u32,
     expand: u32,
     cells_cap: u32,
-    _pad: u32,
+    budget: u32,
 }
 
 /// The scanned live flags (each live cell's id) and reference counts (its first reference).
@@ -52,7 +52,7 @@ impl Expand {
         cur: usize,
         refs0: &Buffer,
         numbering: &Numbering,
-        expand: bool,
+        expand: Option<u32>,
         map: &Buffer,
         cells: &Buffer,
     ) -> Result<()> {
@@ -66,11 +66,11 @@ impl Expand {
             map: map.shader_address(),
             cells: cells.shader_address(),
             slots: state.slots,
-            expand: expand as u32,
+            expand: expand.is_some() as u32,
             // A rebuild's cell buffer can hold fewer cells than this build makes.
             cells_cap: (cells.size / crate::grid::irregular::CELL_BYTES).min(u32::MAX as u64)
                 as u32,
-            _pad: 0,
+            budget: expand.unwrap_or(0),
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
         rec.barrier(&[map, cells]);

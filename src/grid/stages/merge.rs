@@ -22,7 +22,7 @@ struct Push {
     slots: u32,
     axis: u32,
     mode: u32,
-    _pad: u32,
+    merge_cap: u32,
 }
 
 /// Per slot after the rounds: 1 for a live cell, and its reference count.
@@ -51,6 +51,7 @@ impl Merge {
         state: &MergeState,
         refs0: &Buffer,
         rounds: &[(u32, u32)],
+        merge_cap: u32,
     ) -> Result<usize> {
         let mut cur = 0usize;
         for &(axis, _) in rounds {
@@ -68,7 +69,7 @@ impl Merge {
                 slots: state.slots,
                 axis,
                 mode: 0,
-                _pad: 0,
+                merge_cap,
             };
             self.kernel.dispatch(rec, params, &push, state.slots)?;
             rec.barrier(&[
@@ -105,7 +106,7 @@ impl Merge {
             slots: state.slots,
             axis: 0,
             mode: 1,
-            _pad: 0,
+            merge_cap: 0,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
         rec.barrier(&[&out.live, &out.counts, &state.owner, &state.counter]);
