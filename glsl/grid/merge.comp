@@ -63,12 +63,14 @@ void main() {
     uvec3 p;
     bool lower;
     bool merged = false;
+    MCell a, b;
+    uint nu = 0u;
     if (partner(k, lo, hi, axis, p, lower)) {
         uint j = leaf_begin[c.top] + block_local_id(k, p);
         MCell o = cur[j];
         if (o.link == j) {
-            MCell a = lower ? c : o;
-            MCell b = lower ? o : c;
+            a = lower ? c : o;
+            b = lower ? o : c;
             uvec3 alo = box_lo(a), ahi = box_hi(a), blo = box_lo(b), bhi = box_hi(b);
             uint s = ahi[axis] - alo[axis];
             uvec3 want_lo = alo, want_hi = ahi;
@@ -77,26 +79,31 @@ void main() {
             // Lists over the cap never merge: decided before the union is counted, so no
             // invocation walks two long lists for nothing.
             if (all(equal(blo, want_lo)) && all(equal(bhi, want_hi)) && a.count + b.count <= pc.merge_cap) {
-                uint nu = union_of(a, b, false, U32s(pc.next_refs), 0u);
+                nu = union_of(a, b, false, U32s(pc.next_refs), 0u);
                 vec3 f = area_factors(g, k.res);
-                if (merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu, pc.merge_cap)) {
-                    merged = true;
-                    if (lower) {
-                        uint at = atomicAdd(U32s(pc.counter).v[0], nu);
-                        union_of(a, b, true, U32s(pc.next_refs), at);
-                        for (int e = 0; e < 3; ++e) c.box[e] = alo[e] | (bhi[e] << 16);
-                        c.begin = at;
-                        c.count = nu;
-                        c.arena = 1u;
-                    } else {
-                        c.link = j;
-                    }
-                }
+                merged = merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu, pc.merge_cap);
+                if (merged && !lower) c.link = j;
             }
         }
     }
-    if (!merged && c.arena == 1u) {
-        uint at = atomicAdd(U32s(pc.counter).v[0], c.count);
+    // Space in the next arena: the lower cell of a merged pair writes the union, a kept cell whose
+    // triangles sit in the current arena copies them. One atomic per subgroup, not per cell: the
+    // kept cells of earlier rounds copy every round, and a million atomics on one counter would
+    // queue behind each other.
+    bool writes_union = merged && lower;
+    uint need = writes_union ? nu : (!merged && c.arena == 1u ? c.count : 0u);
+    uint sum = subgroupAdd(need);
+    uint base = 0u;
+    if (subgroupElect() && sum > 0u) base = atomicAdd(U32s(pc.counter).v[0], sum);
+    uint at = subgroupBroadcastFirst(base) + subgroupExclusiveAdd(need);
+    if (writes_union) {
+        union_of(a, b, true, U32s(pc.next_refs), at);
+        uvec3 alo = box_lo(a), bhi = box_hi(b);
+        for (int e = 0; e < 3; ++e) c.box[e] = alo[e] | (bhi[e] << 16);
+        c.begin = at;
+        c.count = nu;
+        c.arena = 1u;
+    } else if (!merged && c.arena == 1u) {
         U32s out_refs = U32s(pc.next_refs);
         for (uint r = 0u; r < c.count; ++r) out_refs.v[at + r] = REFSP[c.begin + r];
         c.begin = at;
