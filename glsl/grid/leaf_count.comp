@@ -34,13 +34,75 @@ void add_total(uint v) {
     if (old + v < old) atomicAdd(l2.totals.w, 1u);
 }
 
+// Adds the 64-bit value (lo, hi) to the candidate total at words w, w + 1.
+void add_candidates(uint w, uint lo, uint hi) {
+    U32s cand = U32s(pc.candidates);
+    uint old = atomicAdd(cand.v[w], lo);
+    uint carry = old + lo < old ? 1u : 0u;
+    if (hi + carry > 0u) atomicAdd(cand.v[w + 1u], hi + carry);
+}
+
+// The probe: each reference's leaf-cell count in every step of its top cell's ladder, summed per
+// top cell and step. The references are sorted by top cell, so a subgroup holds few cells: each
+// cell's sum is formed in the subgroup and added with one atomic, instead of one per reference
+// (Conference's fullest top cells hold tens of thousands of references, whose atomics on one
+// address would queue behind each other). At most one round per distinct cell in the subgroup.
+void probe(uint i) {
+    GridParams p = g;
+    bool valid = i < pc.refs && top_keys[i] < p.res.w;
+    uint cell = valid ? top_keys[i] : 0xffffffffu;
+    uint steps = 0u;
+    LeafBlock k;
+    vec3 umin, umax, tlo, thi;
+    uvec3 coord;
+    if (valid) {
+        vec3 a, b, c;
+        load_triangle(top_vals[i], a, b, c);
+        tlo = min(a, min(b, c));
+        thi = max(a, max(b, c));
+        coord = top_cell_coord(p, cell);
+        k = load_block(pc.blocks, cell);
+        load_extent(pc.lo, pc.hi, cell, umin, umax);
+        RoU32s ranges = RoU32s(pc.top_ranges);
+        uint n_cell = ranges.v[2u * cell + 1u] - ranges.v[2u * cell];
+        // Steps past the fine block only where the choice may take them.
+        steps = climbs_ladder(n_cell, l2.density.x, load_block(pc.alt, cell)) ? LADDER : 1u;
+    }
+    for (uint j = 0u; j < LADDER; ++j) {
+        uint m = 0u;
+        if (j < steps) {
+            ivec3 lo, hi;
+            leaf_cell_range(p, coord, ladder_block(p, k, j, umin, umax), tlo, thi, lo, hi);
+            uvec3 span = uvec3(hi - lo + 1);
+            m = span.x * span.y * span.z;
+        }
+        bool pending = m > 0u;
+        for (uint round = 0u; round < gl_SubgroupSize && subgroupAny(pending); ++round) {
+            uint leader = subgroupMin(pending ? cell : 0xffffffffu);
+            bool mine = pending && cell == leader;
+            // The sum in 64 bits from two 16-bit halves, each of whose sums fits 32 bits.
+            uint lo16 = subgroupAdd(mine ? m & 0xffffu : 0u);
+            uint hi16 = subgroupAdd(mine ? m >> 16 : 0u);
+            uint low = hi16 << 16;
+            uint sum_lo = low + lo16;
+            uint sum_hi = (hi16 >> 16) + (sum_lo < low ? 1u : 0u);
+            if (subgroupElect()) add_candidates(2u * (LADDER * leader + j), sum_lo, sum_hi);
+            pending = pending && !mine;
+        }
+    }
+}
+
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    if (PROBE != 0u) {
+        probe(i);
+        return;
+    }
     uint n = 0u;
     GridParams p = g;
     // Slots of a rebuild past this build's top references hold the key ~0: they count nothing.
     if (i < pc.refs && top_keys[i] >= p.res.w) {
-        if (PROBE == 0u) counts[i] = 0u;
+        counts[i] = 0u;
     } else if (i < pc.refs) {
         uint cell = top_keys[i];
         vec3 a, b, c;
@@ -49,24 +111,6 @@ void main() {
         vec3 tlo = min(a, min(b, c)), thi = max(a, max(b, c));
         uvec3 coord = top_cell_coord(p, cell);
         LeafBlock k = load_block(pc.blocks, cell);
-        if (PROBE != 0u) {
-            vec3 umin, umax;
-            load_extent(pc.lo, pc.hi, cell, umin, umax);
-            U32s cand = U32s(pc.candidates);
-            RoU32s ranges = RoU32s(pc.top_ranges);
-            uint n_cell = ranges.v[2u * cell + 1u] - ranges.v[2u * cell];
-            // Steps past the fine block only where the choice may take them.
-            uint steps = climbs_ladder(n_cell, l2.density.x, load_block(pc.alt, cell)) ? LADDER : 1u;
-            for (uint j = 0u; j < steps; ++j) {
-                leaf_cell_range(p, coord, ladder_block(p, k, j, umin, umax), tlo, thi, lo, hi);
-                uvec3 span = uvec3(hi - lo + 1);
-                uint m = span.x * span.y * span.z;
-                uint w = 2u * (LADDER * cell + j);
-                uint old = atomicAdd(cand.v[w], m);
-                if (old + m < old) atomicAdd(cand.v[w + 1u], 1u);
-            }
-            return;
-        }
         leaf_cell_range(p, coord, k, tlo, thi, lo, hi);
         uvec3 span = uvec3(hi - lo + 1);
         n = span.x * span.y * span.z;
