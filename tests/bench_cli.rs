@@ -272,8 +272,7 @@ fn sweep_over_irregular_passes() {
 }
 
 /// The two-level and irregular walks run both levels in one loop by default; the nested loops
-/// (`GRIDRAY_FLAT_WALK=0`) and the one loop with repeated leaf steps (`2`) must give the same hits
-/// bit for bit, in both launches, closest and any
+/// (`GRIDRAY_FLAT_WALK=0`) must give the same hits bit for bit, in both launches, closest and any
 /// hit, and so must the CPU mirror.
 #[test]
 fn flat_and_nested_walks_agree() {
@@ -295,7 +294,7 @@ fn flat_and_nested_walks_agree() {
             &["--any-hit"],
         ] {
             let mut hits = Vec::new();
-            for (backend, flat) in [("gpu", "1"), ("gpu", "0"), ("gpu", "2"), ("cpu", "1")] {
+            for (backend, flat) in [("gpu", "1"), ("gpu", "0"), ("cpu", "1")] {
                 let out = dir.path().join(format!("{structure}-{backend}-{flat}.bin"));
                 let mut args = vec![
                     "trace",

@@ -39,9 +39,10 @@ layout(constant_id = 8) const uint GATHERED = 0;
 // 1: the top-level walk of the two-level and irregular grids leaves the box of empty top cells
 // around an empty cell in one step (its distance to content, word 3 of its leaf block).
 layout(constant_id = 9) const uint TOP_SKIP = 1;
-// 1: the two-level and irregular walks run both levels in one loop (see walk); 2: the same, with
-// leaf steps repeated while the whole subgroup is inside blocks; 0: a leaf walk nested in the
-// top-level walk.
+// 1: the two-level and irregular walks run both levels in one loop (see walk); 0: a leaf walk
+// nested in the top-level walk. (Repeating leaf steps while the whole subgroup is inside blocks,
+// to keep the nested walk's tight loop for coherent rays, was 5-24% slower on the H100:
+// docs/results.md §16.)
 layout(constant_id = 10) const uint FLAT_WALK = 1;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
@@ -445,19 +446,13 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
                                                   o, d, inv_d, step_dir, w.t_in, t_exit, lw);
                 advance = !in_block;
             }
-            // FLAT_WALK = 2: leaf steps repeat while every active lane of the subgroup is in a
-            // block (coherent rays keep the tight loop of the nested walk).
-            bool again;
-            do {
-                if (in_block) {
-                    uint st = leaf_step(lw, o, d, inv_d, step_dir, rs, lo, hi, h);
-                    if (st == LEAF_CUT) return false;
-                    if (st == LEAF_FINAL) return true;
-                    in_block = st == LEAF_GO_ON;
-                    advance = !in_block;
-                }
-                again = FLAT_WALK == 2u && subgroupAll(in_block);
-            } while (again);
+            if (in_block) {
+                uint st = leaf_step(lw, o, d, inv_d, step_dir, rs, lo, hi, h);
+                if (st == LEAF_CUT) return false;
+                if (st == LEAF_FINAL) return true;
+                in_block = st == LEAF_GO_ON;
+                advance = !in_block;
+            }
             if (advance) {
                 bool found = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
                 if (LOOP_BUDGET != 0u && !spend(1u)) return false;

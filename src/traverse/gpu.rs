@@ -288,7 +288,7 @@ impl Tracer {
                     .spec(6, loop_budget(ctx))
                     .spec(8, gathered as u32)
                     .spec(9, super::cpu::top_skip() as u32)
-                    .spec(10, flat_walk());
+                    .spec(10, flat_walk() as u32);
             desc.subgroup_size = opts.subgroup_size;
             slot.insert(ctx.kernel(&desc)?);
         }
@@ -543,14 +543,9 @@ fn launch_shape(
     }
 }
 
-/// How the two-level and irregular walks loop (spec constant 10): 1 (default) both levels in one
-/// loop; `GRIDRAY_FLAT_WALK=2` the same with leaf steps repeated while the whole subgroup is in
-/// blocks; `GRIDRAY_FLAT_WALK=0` the leaf walk nested in the top-level walk. The hits are the same.
-pub fn flat_walk() -> u32 {
-    static MODE: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-    *MODE.get_or_init(|| match std::env::var("GRIDRAY_FLAT_WALK").as_deref() {
-        Ok("0") => 0,
-        Ok("2") => 2,
-        _ => 1,
-    })
+/// Whether the two-level and irregular walks run both levels in one loop (`GRIDRAY_FLAT_WALK=0`
+/// nests the leaf walk in the top-level walk instead, to measure it; the hits are the same).
+pub fn flat_walk() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var("GRIDRAY_FLAT_WALK").map_or(true, |v| v != "0"))
 }
