@@ -559,13 +559,13 @@ fn gathered_triangles_give_the_same_hits() {
                     tracer.trace_rays(ctx, &gs, &irr, &rays, &t).unwrap().hits,
                 ]);
             }
-            for k in 0..3 {
+            for (k, (plain, gathered)) in answers[0].iter().zip(&answers[1]).enumerate() {
                 assert_eq!(
-                    answers[0][k], answers[1][k],
+                    plain, gathered,
                     "{}: structure {k}, any hit {any_hit}",
                     scene.name
                 );
-                assert!(answers[0][k].iter().filter(|h| h.is_hit()).count() > 200);
+                assert!(plain.iter().filter(|h| h.is_hit()).count() > 200);
             }
         }
     }
