@@ -41,7 +41,7 @@ layout(constant_id = 8) const uint GATHERED = 0;
 layout(constant_id = 9) const uint TOP_SKIP = 1;
 // 1: the two-level and irregular walks run both levels in one loop (see walk); 0: a leaf walk
 // nested in the top-level walk. (Repeating leaf steps while the whole subgroup is inside blocks,
-// to keep the nested walk's tight loop for coherent rays, was 5-24% slower on the H100:
+// to keep the nested walk's tight loop for coherent rays, was 11-21% slower than the one loop on the H100:
 // docs/results.md §16.)
 layout(constant_id = 10) const uint FLAT_WALK = 1;
 #define CUT_ID 0xfffffffdu
