@@ -206,6 +206,12 @@ bvec3 first_plane(vec3 next_t) {
         : (next_t.y <= next_t.z ? bvec3(false, true, false) : bvec3(false, false, true));
 }
 
+// Whether the walk may stop once it has passed t: any hit for an occlusion query, else a hit at or
+// before t (every triangle that could be closer lies in a cell already visited).
+bool hit_final(Hit h, float t) {
+    return ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t;
+}
+
 // Tests references [range.x, range.y) and says whether the walk may stop: any hit for an
 // occlusion query, else a hit at or before `t_exit`, where the walk leaves the current cell.
 // False in `ok` if the loop budget ran out first.
@@ -215,7 +221,7 @@ bool test_cell(uvec2 range, vec3 o, vec3 d, RaySetup rs, float lo, float hi, flo
     for (uint r = range.x; r < range.y; ++r) {
         test_reference(r, o, d, rs, lo, hi, h);
     }
-    return ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
+    return hit_final(h, t_exit);
 }
 
 #if TWO_LEVEL
@@ -319,7 +325,7 @@ uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, Ray
     if (t_exit >= w.b.tb) return LEAF_DONE;
     bvec3 pick = first_plane(next_t);
     ivec3 nl = leaf_at(w.b, o, d, t_exit, elo, ehi - 1);
-    nl = mix(nl, max(nl, w.lc), greaterThan(step_dir, ivec3(0)));
+    nl = mix(nl, max(nl, w.lc), up);
     nl = mix(nl, min(nl, w.lc), lessThan(step_dir, ivec3(0)));
     nl = mix(nl, w.lc, equal(step_dir, ivec3(0)));
     w.lc = mix(nl, mix(elo - 1, ehi, up), pick);
@@ -369,8 +375,7 @@ bool top_advance(inout TopWalk w, bool found, uint skip, float t_exit, vec3 o, v
         precise vec3 tp = (planes - o) * inv_d;
         vec3 box_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
         float t_box = min(min(box_t.x, box_t.y), box_t.z);
-        bool done = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_box;
-        if (done || t_box >= t_end) return false;
+        if (hit_final(h, t_box) || t_box >= t_end) return false;
         bvec3 pick = first_plane(box_t);
         precise vec3 p = o + t_box * d;
         precise vec3 q = (p - g.bmin.xyz) * g.inv_cell.xyz;
@@ -402,6 +407,21 @@ float top_exit(TopWalk w, float t_end) {
 uint top_cell_id(ivec3 c) {
     return (uint(c.z) * g.res.y + uint(c.y)) * g.res.x + uint(c.x);
 }
+
+#if TWO_LEVEL
+// Reads top cell w.c (one 16-byte load when it is empty) and starts the walk of its leaf block
+// over [w.t_in, t_exit]; false when the cell is empty or the ray misses its block. `skip` is the
+// empty cell's distance to content (0 for a cell with content, or with the skip off).
+bool enter_top_cell(TopWalk w, float t_exit, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uint skip,
+                    out LeafWalk lw) {
+    uint cid = top_cell_id(w.c);
+    uvec4 w0 = RoUVec4s(l2.blocks).v[2u * cid];
+    bool empty = w0.x == 0u;
+    skip = TOP_SKIP != 0u && empty ? w0.w : 0u;
+    return !empty && start_leaves(uvec3(w.c), cid, unpack_block(w0, RoUVec4s(l2.blocks).v[2u * cid + 1u]),
+                                  o, d, inv_d, step_dir, w.t_in, t_exit, lw);
+}
+#endif
 
 // The 3D-DDA over the top-level cells from t_start to t_end (o already moved to the grid). Each
 // top step advances at least one cell along one axis and never back, so a walk can never take more
@@ -437,13 +457,7 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
                 if (s == max_steps) break;
                 ++s;
                 t_exit = top_exit(w, t_end);
-                uint cid = top_cell_id(w.c);
-                // An empty top cell (resolution 0) costs one load.
-                uvec4 w0 = RoUVec4s(l2.blocks).v[2u * cid];
-                bool empty = w0.x == 0u;
-                skip = TOP_SKIP != 0u && empty ? w0.w : 0u;
-                in_block = !empty && start_leaves(uvec3(w.c), cid, unpack_block(w0, RoUVec4s(l2.blocks).v[2u * cid + 1u]),
-                                                  o, d, inv_d, step_dir, w.t_in, t_exit, lw);
+                in_block = enter_top_cell(w, t_exit, o, d, inv_d, step_dir, skip, lw);
                 advance = !in_block;
             }
             if (in_block) {
@@ -454,7 +468,7 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
                 advance = !in_block;
             }
             if (advance) {
-                bool found = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
+                bool found = hit_final(h, t_exit);
                 if (LOOP_BUDGET != 0u && !spend(1u)) return false;
                 if (!top_advance(w, found, skip, t_exit, o, d, inv_d, step_dir, t_end, h)) break;
             }
@@ -464,14 +478,10 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
 #endif
     for (uint s = 0u; s < max_steps; ++s) {
         float t_exit = top_exit(w, t_end);
-        uint cid = top_cell_id(w.c);
 #if TWO_LEVEL
-        uvec4 w0 = RoUVec4s(l2.blocks).v[2u * cid];
-        bool empty = w0.x == 0u;
-        uint skip = TOP_SKIP != 0u && empty ? w0.w : 0u;
+        uint skip;
         LeafWalk lw;
-        if (!empty && start_leaves(uvec3(w.c), cid, unpack_block(w0, RoUVec4s(l2.blocks).v[2u * cid + 1u]),
-                                   o, d, inv_d, step_dir, w.t_in, t_exit, lw)) {
+        if (enter_top_cell(w, t_exit, o, d, inv_d, step_dir, skip, lw)) {
             uint st;
             do {
                 st = leaf_step(lw, o, d, inv_d, step_dir, rs, lo, hi, h);
@@ -479,12 +489,12 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
             if (st == LEAF_CUT) return false;
             if (st == LEAF_FINAL) return true;
         }
-        bool found = ANY_HIT != 0u ? h.id != 0xffffffffu : h.t <= t_exit;
+        bool found = hit_final(h, t_exit);
         if (LOOP_BUDGET != 0u && !spend(1u)) return false;
 #else
         uint skip = 0u;
         bool ok;
-        bool found = test_cell(cells[cid], o, d, rs, lo, hi, t_exit, h, ok);
+        bool found = test_cell(cells[top_cell_id(w.c)], o, d, rs, lo, hi, t_exit, h, ok);
         if (!ok) return false;
 #endif
         if (!top_advance(w, found, skip, t_exit, o, d, inv_d, step_dir, t_end, h)) break;
