@@ -266,3 +266,43 @@ fn limits_are_checked_first() {
         );
     }
 }
+
+/// `--kernel-stats` names every traversal kernel a bench creates with the driver's statistics
+/// where the device reports them, and says plainly that it does not where it does not.
+#[test]
+fn kernel_stats_are_reported_or_said_to_be_absent() {
+    let args = [
+        "bench",
+        "builtin",
+        "--size",
+        "16x16",
+        "--runs",
+        "1",
+        "--no-cpu",
+        "--structure",
+        "two-level",
+        "--kernel-stats",
+    ];
+    let o = gridray(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    // The device the trace ran on either reports statistics or is said not to.
+    let reports = !err.contains("does not report pipeline statistics");
+    if reports {
+        let line = err
+            .lines()
+            .find(|l| l.starts_with("kernel traverse [TwoLevel"))
+            .unwrap_or_else(|| panic!("no traversal kernel statistics in:\n{err}"));
+        // Every statistic is a name and a value.
+        let stats = line.split_once(": ").unwrap().1;
+        assert!(stats.contains("subgroup"), "{line}");
+        assert!(stats.split(", ").count() >= 2, "{line}");
+        println!("{line}");
+    } else {
+        assert!(
+            !err.lines().any(|l| l.starts_with("kernel traverse")),
+            "{err}"
+        );
+        println!("skipped the statistics themselves: the device does not report them");
+    }
+}

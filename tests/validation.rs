@@ -15,6 +15,7 @@ fn validation_messages_are_counted() {
         validate: true,
         device: None,
         ray_tracing: false,
+        kernel_stats: false,
     })
     .expect("context with validation");
     assert!(ctx.validation);

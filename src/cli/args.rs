@@ -60,6 +60,11 @@ pub struct GpuArgs {
     /// Enable the Khronos validation layer with synchronisation validation; any message fails the run.
     #[arg(long)]
     pub validate: bool,
+    /// Print, on stderr, the driver's statistics of every compute pipeline as it is created
+    /// (registers, shared memory, occupancy, as the driver names them), where the device reports
+    /// them (`gridray devices` says whether it does).
+    #[arg(long)]
+    pub kernel_stats: bool,
 }
 
 /// Which structure gridray builds, and its parameters.

@@ -45,6 +45,14 @@ fn print(d: &DeviceInfo) {
         "    timestamps: {} ns per tick, {} valid bits",
         d.timestamp_period_ns, d.timestamp_valid_bits
     );
+    println!(
+        "    pipeline statistics (--kernel-stats): {}",
+        if d.pipeline_statistics {
+            "reported"
+        } else {
+            "not reported"
+        }
+    );
     match d.unsupported_reason() {
         None => println!("    usable by gridray"),
         Some(r) => println!("    not usable: {r}"),

@@ -32,6 +32,7 @@ pub fn open_gpu(gpu: &GpuArgs, build_workgroup: u32, ray_tracing: bool) -> Resul
             validate: gpu.validate,
             device: gpu.device.clone(),
             ray_tracing,
+            kernel_stats: gpu.kernel_stats,
         },
         build_workgroup,
     )

@@ -290,6 +290,17 @@ impl Tracer {
                     .spec(9, super::cpu::top_skip() as u32)
                     .spec(10, flat_walk() as u32);
             desc.subgroup_size = opts.subgroup_size;
+            let desc = desc.label(format!(
+                "{walk:?}, {:?} launch, {:?}, {}{}",
+                opts.mode,
+                opts.intersector,
+                if opts.any_hit {
+                    "any hit"
+                } else {
+                    "closest hit"
+                },
+                if gathered { ", gathered" } else { "" }
+            ));
             slot.insert(ctx.kernel(&desc)?);
         }
         Ok(&self.kernels[&key])

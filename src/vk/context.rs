@@ -20,6 +20,9 @@ pub struct ContextOptions {
     /// Enable the driver's ray-tracing pipeline and acceleration structures where the device has
     /// them (the `khr-rt` backend); the grid kernels never need it.
     pub ray_tracing: bool,
+    /// Print the driver's statistics of every compute pipeline as it is created, where the device
+    /// reports them (VK_KHR_pipeline_executable_properties).
+    pub kernel_stats: bool,
 }
 
 impl ContextOptions {
@@ -32,6 +35,7 @@ impl ContextOptions {
                 .unwrap_or(false),
             device: std::env::var("GRIDRAY_DEVICE").ok(),
             ray_tracing: false,
+            kernel_stats: false,
         }
     }
 }
@@ -47,6 +51,8 @@ pub(crate) struct Shared {
     pub(crate) cmd_pool: vk::CommandPool,
     /// The ray-tracing entry points and limits, when enabled.
     pub(crate) rt: Option<super::rt::RtFns>,
+    /// Pipeline statistics queries, where `ContextOptions::kernel_stats` asked and the device has them.
+    pub(crate) exec_props: Option<ash::khr::pipeline_executable_properties::Device>,
     /// Debug labels on command buffers (with validation, where debug utils are enabled).
     pub(crate) labels: Option<ash::ext::debug_utils::Device>,
     messenger: Option<Messenger>,
@@ -179,8 +185,13 @@ impl Context {
             .map(|(i, &p)| describe(&instance, i, p))
             .collect();
         let chosen = choose(&infos, opts.device.as_deref()).and_then(|pick| {
-            let parts =
-                super::device::create(&instance, pdevs[pick], &infos[pick], opts.ray_tracing)?;
+            let parts = super::device::create(
+                &instance,
+                pdevs[pick],
+                &infos[pick],
+                opts.ray_tracing,
+                opts.kernel_stats,
+            )?;
             Ok((pick, parts))
         });
         let (pick, parts) = match chosen {
@@ -195,6 +206,12 @@ impl Context {
             .map(|_| ash::ext::debug_utils::Device::new(&instance, &parts.device));
         let mut info = infos[pick].clone();
         info.subgroup_size_control = parts.size_control;
+        if opts.kernel_stats && !info.pipeline_statistics {
+            eprintln!(
+                "kernel statistics: {} does not report pipeline statistics (no VK_KHR_pipeline_executable_properties)",
+                info.name
+            );
+        }
         // GRIDRAY_MAX_BINDING_BYTES lowers the binding limit gridray plans with, so that the
         // batching and tiling paths can be exercised with small inputs (tests do).
         if let Some(cap) = std::env::var("GRIDRAY_MAX_BINDING_BYTES")
@@ -212,6 +229,7 @@ impl Context {
             queue: parts.queue,
             cmd_pool: parts.cmd_pool,
             rt: parts.rt,
+            exec_props: parts.exec_props,
             labels,
             messenger,
             log,

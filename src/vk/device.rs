@@ -15,17 +15,20 @@ pub(crate) struct DeviceParts {
     pub(crate) allocator: Allocator,
     pub(crate) push_descriptor: ash::khr::push_descriptor::Device,
     pub(crate) rt: Option<super::rt::RtFns>,
+    pub(crate) exec_props: Option<ash::khr::pipeline_executable_properties::Device>,
     /// Subgroup size control was enabled.
     pub(crate) size_control: bool,
 }
 
 /// Creates the device for `info` (which `physical::choose` accepted); `ray_tracing` enables the
-/// driver's ray-tracing extensions where the device has them.
+/// driver's ray-tracing extensions and `kernel_stats` its pipeline statistics where the device
+/// has them.
 pub(crate) fn create(
     instance: &ash::Instance,
     pdev: vk::PhysicalDevice,
     info: &DeviceInfo,
     ray_tracing: bool,
+    kernel_stats: bool,
 ) -> Result<DeviceParts> {
     let family = info.queue_family.expect("checked by unsupported_reason");
     let mut exts = vec![ash::khr::push_descriptor::NAME.as_ptr()];
@@ -48,6 +51,12 @@ pub(crate) fn create(
         unsafe { instance.get_physical_device_features2(pdev, &mut f2) };
         sc = sc.compute_full_subgroups(probe.compute_full_subgroups == vk::TRUE);
     }
+    let use_stats = kernel_stats && info.pipeline_statistics;
+    if use_stats {
+        exts.push(ash::khr::pipeline_executable_properties::NAME.as_ptr());
+    }
+    let mut stats_feature = vk::PhysicalDevicePipelineExecutablePropertiesFeaturesKHR::default()
+        .pipeline_executable_info(true);
     let use_rt = ray_tracing && info.ray_tracing;
     if use_rt {
         exts.extend(super::rt::RT_EXTENSIONS.iter().map(|e| e.as_ptr()));
@@ -80,6 +89,9 @@ pub(crate) fn create(
     }
     if use_rt {
         dinfo = rt_features.chain(dinfo);
+    }
+    if use_stats {
+        dinfo = dinfo.push_next(&mut stats_feature);
     }
     // SAFETY: every extension and feature requested was reported by this physical device, and all
     // chained structures are locals that outlive the call.
@@ -125,6 +137,8 @@ pub(crate) fn create(
     };
     let push_descriptor = ash::khr::push_descriptor::Device::new(instance, &device);
     let rt = use_rt.then(|| super::rt::RtFns::new(instance, pdev, &device));
+    let exec_props =
+        use_stats.then(|| ash::khr::pipeline_executable_properties::Device::new(instance, &device));
     Ok(DeviceParts {
         device,
         queue,
@@ -132,6 +146,7 @@ pub(crate) fn create(
         allocator,
         push_descriptor,
         rt,
+        exec_props,
         size_control,
     })
 }

@@ -30,6 +30,9 @@ pub struct DeviceInfo {
     pub ray_tracing: bool,
     /// Double precision in shaders (the watertight test's exact fallback).
     pub shader_float64: bool,
+    /// VK_KHR_pipeline_executable_properties: the driver reports each compute pipeline's
+    /// statistics (registers, shared memory, ...), printed by `--kernel-stats`.
+    pub pipeline_statistics: bool,
     #[serde(skip)]
     pub(crate) api_raw: u32,
     #[serde(skip)]

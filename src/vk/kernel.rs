@@ -20,6 +20,8 @@ pub struct KernelDesc {
     pub subgroup_size: Option<u32>,
     /// The shader's scans rely on full subgroups.
     pub full_subgroups: bool,
+    /// Which variant of the shader this is, for `--kernel-stats` (empty: the name says it all).
+    pub label: String,
 }
 
 impl KernelDesc {
@@ -33,7 +35,12 @@ impl KernelDesc {
             spec: Vec::new(),
             subgroup_size: None,
             full_subgroups: false,
+            label: String::new(),
         }
+    }
+    pub fn label(mut self, label: String) -> Self {
+        self.label = label;
+        self
     }
     pub fn local(mut self, x: u32, y: u32) -> Self {
         self.local = [x, y];
@@ -267,11 +274,17 @@ impl Context {
         if desc.subgroup_size.is_some() {
             stage = stage.push_next(&mut required);
         }
+        let stats = self.shared.exec_props.as_ref();
+        let create_flags = match stats {
+            Some(_) => vk::PipelineCreateFlags::CAPTURE_STATISTICS_KHR,
+            None => vk::PipelineCreateFlags::empty(),
+        };
         // SAFETY: modules, layout and specialization data outlive the call; the layout matches the shader's bindings.
         let created = unsafe {
             dev.create_compute_pipelines(
                 vk::PipelineCache::null(),
                 &[vk::ComputePipelineCreateInfo::default()
+                    .flags(create_flags)
                     .stage(stage)
                     .layout(layout)],
                 None,
@@ -281,6 +294,16 @@ impl Context {
             Ok(p) => p[0],
             Err((_, e)) => bail!("creating compute pipeline {}: {e}", desc.name),
         };
+        if let Some(fns) = stats {
+            let what = match desc.label.as_str() {
+                "" => format!("{} ({x}x{y})", desc.name),
+                l => format!("{} [{l}] ({x}x{y})", desc.name),
+            };
+            eprintln!(
+                "kernel {what}: {}",
+                super::kernel_stats::describe(fns, objects.pipeline)
+            );
+        }
         Ok(Kernel {
             objects,
             bindings: desc.bindings,

@@ -6,6 +6,7 @@
 //! - `physical`: what each physical device offers, and the choice of one
 //! - `device`: the logical device, its queue, command pool and allocator
 //! - `context`: the `Context` that owns them; `buffer`, `kernel`, `recorder`, `timer`, `rt` hang off it
+//! - `kernel_stats`: the driver's statistics of a compute pipeline, for `--kernel-stats`
 
 mod buffer;
 mod context;
@@ -13,6 +14,7 @@ mod device;
 mod device_info;
 mod instance;
 mod kernel;
+mod kernel_stats;
 mod physical;
 mod recorder;
 mod rt;

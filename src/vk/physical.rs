@@ -118,6 +118,11 @@ pub(crate) fn describe(
             .iter()
             .all(|e| has_device_ext(instance, pdev, e)),
         shader_float64: base_features.shader_float64 == vk::TRUE,
+        pipeline_statistics: has_device_ext(
+            instance,
+            pdev,
+            ash::khr::pipeline_executable_properties::NAME,
+        ),
         api_raw: base.api_version,
         queue_family: queue_family.map(|q| q.0),
     }
