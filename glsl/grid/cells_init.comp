@@ -1,6 +1,6 @@
 #version 460
 // Irregular stage 1: every leaf cell of the two-level grid becomes a cell of its own (box one leaf
-// cell, its triangles where the two-level grid keeps them) and its own owner.
+// cell, its triangles where the two-level grid keeps them), linked to itself.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
@@ -9,13 +9,12 @@ layout(local_size_x_id = 0) in;
 layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
 layout(push_constant) uniform Push {
     uvec2 cells;  // MCell per leaf cell (written)
-    uvec2 owner;  // per leaf cell: the cell holding it (written)
     uint slots;   // leaf cells
     uint tops;    // top cells
 } pc;
 // No references are read here (cell_ref is unused); the macros only complete the include.
-#define REFS0 RoU32s(pc.owner).v
-#define REFSP RoU32s(pc.owner).v
+#define REFS0 RoU32s(pc.cells).v
+#define REFSP RoU32s(pc.cells).v
 #include "irregular.glsl"
 layout(buffer_reference, std430, buffer_reference_align = 8) readonly restrict buffer RoUVec2s { uvec2 v[]; };
 #define leaf_begin RoU32s(l2.leaf_begin).v
@@ -43,5 +42,4 @@ void main() {
     c.link = s;
     c.arena = 0u;
     MCells(pc.cells).v[s] = c;
-    U32s(pc.owner).v[s] = s;
 }

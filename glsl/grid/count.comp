@@ -16,6 +16,8 @@ void add_total(uint v) {
         atomicAdd(g.refs.y, 1u);
     }
 }
+#define WG_TOTAL add_total
+#include "prims/wg_reduce.glsl"
 
 void main() {
     uint t = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
@@ -30,16 +32,6 @@ void main() {
         n = degenerate_triangle(a, b, c) ? 0u : span.x * span.y * span.z;
         counts[t] = n;
     }
-    uint largest = subgroupMax(n);
-    // One atomic per subgroup when the subgroup's sum cannot wrap, else one per invocation.
-    if (largest <= 0xffffffffu / gl_SubgroupSize) {
-        uint sum = subgroupAdd(n);
-        if (subgroupElect()) {
-            add_total(sum);
-            atomicMax(g.refs.z, largest);
-        }
-    } else if (n > 0u) {
-        add_total(n);
-        atomicMax(g.refs.z, n);
-    }
+    uint largest = scope_fold_total(n);
+    if (scope_leader() && largest > 0u) atomicMax(g.refs.z, largest);
 }

@@ -29,6 +29,8 @@ void add_total(uint v) {
     uint old = atomicAdd(l2.totals.x, v);
     if (old + v < old) atomicAdd(l2.totals.y, 1u);
 }
+#define WG_TOTAL add_total
+#include "prims/wg_reduce.glsl"
 
 void main() {
     uint c = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
@@ -60,17 +62,11 @@ void main() {
         dims = n > 0u ? k.dims : uvec3(0u);
     }
     // The largest block extent per axis (it sets the irregular grid's merge rounds).
-    uvec3 m = uvec3(subgroupMax(dims.x), subgroupMax(dims.y), subgroupMax(dims.z));
-    if (subgroupElect() && m.x > 0u) {
+    uvec3 m = scope_max(uvec4(dims, 0u)).xyz;
+    if (scope_leader() && m.x > 0u) {
         atomicMax(l2.max_dims.x, m.x);
         atomicMax(l2.max_dims.y, m.y);
         atomicMax(l2.max_dims.z, m.z);
     }
-    // One atomic per subgroup when the subgroup's sum cannot wrap, else one per invocation.
-    if (subgroupMax(n) <= 0xffffffffu / gl_SubgroupSize) {
-        uint sum = subgroupAdd(n);
-        if (subgroupElect() && sum > 0u) add_total(sum);
-    } else if (n > 0u) {
-        add_total(n);
-    }
+    scope_fold_total(n);
 }

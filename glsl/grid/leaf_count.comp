@@ -33,6 +33,8 @@ void add_total(uint v) {
     uint old = atomicAdd(l2.totals.z, v);
     if (old + v < old) atomicAdd(l2.totals.w, 1u);
 }
+#define WG_TOTAL add_total
+#include "prims/wg_reduce.glsl"
 
 // Adds the 64-bit value (lo, hi) to the candidate total at words w, w + 1.
 void add_candidates(uint w, uint lo, uint hi) {
@@ -116,11 +118,5 @@ void main() {
         n = span.x * span.y * span.z;
         counts[i] = n;
     }
-    // One atomic per subgroup when the subgroup's sum cannot wrap, else one per invocation.
-    if (subgroupMax(n) <= 0xffffffffu / gl_SubgroupSize) {
-        uint sum = subgroupAdd(n);
-        if (subgroupElect() && sum > 0u) add_total(sum);
-    } else if (n > 0u) {
-        add_total(n);
-    }
+    scope_fold_total(n);
 }

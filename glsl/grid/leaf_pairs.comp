@@ -32,15 +32,17 @@ layout(push_constant) uniform Push {
 #define keys U32s(pc.keys).v
 #define vals U32s(pc.vals).v
 
-void main() {
-    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
-    if (i >= pc.refs) return; // after this, only the returning lanes leave the subgroup add
+#include "prims/wg_reduce.glsl"
+
+// Writes pair i and says whether it was kept.
+bool write_pair(uint i) {
+    if (i >= pc.refs) return false;
     // A rebuild's slots past this build's candidate pairs (the buffers have an earlier build's
     // size) get the key ~0, which sorts after every leaf cell and after the dropped pairs.
     if (l2.totals.w != 0u || i >= l2.totals.z) {
         keys[i] = 0xffffffffu;
         vals[i] = 0xffffffffu;
-        return;
+        return false;
     }
     uint lo = 0u;
     uint hi = pc.top_refs;
@@ -66,6 +68,13 @@ void main() {
                                           to_leaf_space(p, clo, r, c), ivec3(l));
     keys[i] = touches ? leaf_begin[cell] + block_local_id(k, l) : l2.totals.x;
     vals[i] = t;
-    uint kept = subgroupAdd(touches ? 1u : 0u);
-    if (subgroupElect()) atomicAdd(l2.kept.x, kept);
+    return touches;
+}
+
+void main() {
+    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    // The kept pairs are counted with one atomic per reduction scope (a workgroup holds far
+    // fewer than 2^32 pairs).
+    uint kept = scope_add(write_pair(i) ? 1u : 0u);
+    if (scope_leader() && kept > 0u) atomicAdd(l2.kept.x, kept);
 }

@@ -1,13 +1,13 @@
 #version 460
-// Irregular stage 2, one dispatch per merge round along `axis` (MODE 0), then once to finish the
-// owners (MODE 1). Every invocation first moves its leaf cell's owner to the cell that absorbed it
-// in the previous round (links never chain: owners always name cells that lived a round ago).
+// Irregular stage 2, one dispatch per merge round along `axis` (MODE 0), then once to find the
+// owners (MODE 1). A cell absorbed in a round links to its absorber, and keeps that link: so each
+// leaf cell's owner is the end of its chain of links, at most one link per round.
 // MODE 0: a live cell and its partner of the round (grid/irregular.glsl) both decide, from the
 // same inputs, whether they merge; the lower keeps the union of their triangles (written to the
 // next arena), the upper links to it. A kept cell whose triangles sit in the current arena is
 // copied to the next one; cells in the two-level grid's references stay there.
-// MODE 1: each live cell's flag and reference count, for the scans that number the cells, and
-// their totals.
+// MODE 1: each leaf cell's owner (the end of its chain), and each live cell's flag and reference
+// count, for the scans that number the cells, and their totals.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
@@ -26,6 +26,7 @@ layout(push_constant) uniform Push {
     uint axis;
     uint mode;
     uint merge_cap; // IrregularOptions::merge_cap
+    uint rounds;    // MODE 1: the merge rounds run, which bound every chain of links
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
 #define REFSP RoU32s(pc.cur_refs).v
@@ -33,39 +34,50 @@ layout(push_constant) uniform Push {
 #define cur MCells(pc.cur).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
 
+#include "prims/wg_reduce.glsl"
+
+// Every counter below takes one atomic per reduction scope (prims/wg_reduce.glsl): in the later
+// rounds most cells copy their lists, and a million atomics on one counter queue behind each
+// other. So every invocation runs to the reductions, the slots past the end doing nothing.
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
-    if (i >= pc.slots) return;
-    U32s owner = U32s(pc.owner);
-    owner.v[i] = cur[owner.v[i]].link;
-    MCell c = cur[i];
-    bool live = c.link == i;
+    bool slot = i < pc.slots;
+    MCell c;
+    bool live = false;
+    if (slot) {
+        c = cur[i];
+        live = c.link == i;
+    }
     if (pc.mode == 1u) {
-        U32s(pc.next).v[i] = live ? 1u : 0u;
-        U32s(pc.next_refs).v[i] = live ? c.count : 0u;
-        uint n = live ? 1u : 0u;
-        uint sum_cells = subgroupAdd(n);
-        uint sum_refs = subgroupAdd(live ? c.count : 0u);
-        if (subgroupElect()) {
-            atomicAdd(U32s(pc.counter).v[1], sum_cells);
-            atomicAdd(U32s(pc.counter).v[2], sum_refs);
+        if (slot) {
+            // Following the chain here, once, rather than moving every owner one link in every
+            // round: the rounds then read and write no owners at all.
+            uint o = c.link;
+            for (uint k = 0u; k < pc.rounds && cur[o].link != o; ++k) o = cur[o].link;
+            U32s(pc.owner).v[i] = o;
+            U32s(pc.next).v[i] = live ? 1u : 0u;
+            U32s(pc.next_refs).v[i] = live ? c.count : 0u;
+        }
+        // The references of any set of cells number fewer than 2^32 (their buffer's index).
+        uint sum_cells = scope_add(live ? 1u : 0u);
+        uint sum_refs = scope_add(live ? c.count : 0u);
+        if (scope_leader()) {
+            if (sum_cells > 0u) atomicAdd(U32s(pc.counter).v[1], sum_cells);
+            if (sum_refs > 0u) atomicAdd(U32s(pc.counter).v[2], sum_refs);
         }
         return;
     }
     MCells next = MCells(pc.next);
-    if (!live) {
-        next.v[i] = c;
-        return;
-    }
+    if (slot && !live) next.v[i] = c;
     uint axis = pc.axis;
-    LeafBlock k = load_block(l2.blocks, c.top);
-    uvec3 lo = box_lo(c), hi = box_hi(c);
-    uvec3 p;
-    bool lower;
+    bool lower = false;
     bool merged = false;
     MCell a, b;
     uint nu = 0u;
-    if (partner(k, lo, hi, axis, p, lower)) {
+    uvec3 p;
+    LeafBlock k;
+    if (live) k = load_block(l2.blocks, c.top);
+    if (live && partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
         uint j = leaf_begin[c.top] + block_local_id(k, p);
         MCell o = cur[j];
         if (o.link == j) {
@@ -87,15 +99,16 @@ void main() {
         }
     }
     // Space in the next arena: the lower cell of a merged pair writes the union, a kept cell whose
-    // triangles sit in the current arena copies them. One atomic per subgroup, not per cell: the
-    // kept cells of earlier rounds copy every round, and a million atomics on one counter would
-    // queue behind each other.
+    // triangles sit in the current arena copies them.
     bool writes_union = merged && lower;
-    uint need = writes_union ? nu : (!merged && c.arena == 1u ? c.count : 0u);
-    uint sum = subgroupAdd(need);
+    bool copies = live && !merged && c.arena == 1u;
+    uint need = writes_union ? nu : (copies ? c.count : 0u);
+    uint total;
+    uint offset = scope_exclusive_add(need, total);
     uint base = 0u;
-    if (subgroupElect() && sum > 0u) base = atomicAdd(U32s(pc.counter).v[0], sum);
-    uint at = subgroupBroadcastFirst(base) + subgroupExclusiveAdd(need);
+    if (scope_leader() && total > 0u) base = atomicAdd(U32s(pc.counter).v[0], total);
+    uint at = scope_broadcast_leader(base) + offset;
+    if (!live) return;
     if (writes_union) {
         union_of(a, b, true, U32s(pc.next_refs), at);
         uvec3 alo = box_lo(a), bhi = box_hi(b);
@@ -103,7 +116,7 @@ void main() {
         c.begin = at;
         c.count = nu;
         c.arena = 1u;
-    } else if (!merged && c.arena == 1u) {
+    } else if (copies) {
         U32s out_refs = U32s(pc.next_refs);
         for (uint r = 0u; r < c.count; ++r) out_refs.v[at + r] = REFSP[c.begin + r];
         c.begin = at;

@@ -499,7 +499,8 @@ impl BuildKernels {
         })?;
         let sorted_keys = pairs.sorted(primary).0;
         rec.pass(passes, cell_ranges, |r| {
-            self.ranges.record(r, sorted_keys, n, &cells, cap.cells)
+            self.ranges
+                .record(r, sorted_keys, n, &cells, cap.cells, None)
         })?;
         rec.keep(counts);
         rec.keep(sort_scratch);

@@ -233,7 +233,8 @@ impl BuildKernels {
                 .record_rounds(r, &params_buf, &state, &refs0, &plan, irr.merge_cap)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[2], |r| {
-            k.merge.record_owners(r, &params_buf, &state, cur, &live)
+            k.merge
+                .record_owners(r, &params_buf, &state, (cur, plan.len() as u32), &live)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[3], |r| {
             self.scanner.record(r, &live.live, slots, &id_scan)

@@ -11,9 +11,22 @@ use bytemuck::{Pod, Zeroable};
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
     keys: [u32; 2],
+    vals: [u32; 2],
+    dst: [u32; 2],
     refs: u32,
     /// Cells: keys at or past this are dropped pairs.
     cells: u32,
+    /// Sorted values copied into `dst` (0: none).
+    copy: u32,
+    pad: u32,
+}
+
+/// The sorted prefix of values that `CellRanges::record` copies as it goes: the first `count`
+/// of `vals` into `dst`.
+pub struct CopyPrefix<'a> {
+    pub vals: &'a Buffer,
+    pub dst: &'a Buffer,
+    pub count: u32,
 }
 
 pub struct CellRanges {
@@ -33,7 +46,7 @@ impl CellRanges {
     }
 
     /// Clears `cells` (`count` ranges) and writes the runs of the `refs` sorted keys; keys of
-    /// `count` or more (dropped pairs) are skipped.
+    /// `count` or more (dropped pairs) are skipped. Copies `copy`'s prefix on the way, where given.
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -41,16 +54,24 @@ impl CellRanges {
         refs: u32,
         cells: &Buffer,
         count: u32,
+        copy: Option<CopyPrefix>,
     ) -> Result<()> {
         rec.fill(cells, 0);
         rec.barrier(&[cells]);
         let push = Push {
             keys: sorted_keys.shader_address(),
+            vals: copy.as_ref().map_or([0; 2], |c| c.vals.shader_address()),
+            dst: copy.as_ref().map_or([0; 2], |c| c.dst.shader_address()),
             refs,
             cells: count,
+            copy: copy.as_ref().map_or(0, |c| c.count.min(refs)),
+            pad: 0,
         };
         self.kernel.dispatch(rec, cells, &push, refs)?;
-        rec.barrier(&[cells]);
+        match &copy {
+            Some(c) => rec.barrier(&[cells, c.dst]),
+            None => rec.barrier(&[cells]),
+        }
         Ok(())
     }
 }

@@ -1,4 +1,4 @@
-//! Irregular stage 1: every leaf cell becomes a cell and its own owner (glsl/grid/cells_init.comp).
+//! Irregular stage 1: every leaf cell becomes a cell of its own (glsl/grid/cells_init.comp).
 
 use super::ItemKernel;
 use crate::shaders;
@@ -14,7 +14,6 @@ pub const MERGE_CELL_BYTES: u64 = 32;
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
     cells: [u32; 2],
-    owner: [u32; 2],
     slots: u32,
     tops: u32,
 }
@@ -70,7 +69,7 @@ impl CellsInit {
         })
     }
 
-    /// Fills `state.cells[0]` and the owners from the two-level grid behind `params`.
+    /// Fills `state.cells[0]` from the two-level grid behind `params`.
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -80,12 +79,11 @@ impl CellsInit {
     ) -> Result<()> {
         let push = Push {
             cells: state.cells[0].shader_address(),
-            owner: state.owner.shader_address(),
             slots: state.slots,
             tops,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
-        rec.barrier(&[&state.cells[0], &state.owner]);
+        rec.barrier(&[&state.cells[0]]);
         Ok(())
     }
 }

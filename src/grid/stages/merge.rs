@@ -23,6 +23,8 @@ struct Push {
     axis: u32,
     mode: u32,
     merge_cap: u32,
+    /// The owners pass: the rounds run, which bound each chain of links.
+    rounds: u32,
 }
 
 /// Per slot after the rounds: 1 for a live cell, and its reference count.
@@ -70,27 +72,24 @@ impl Merge {
                 axis,
                 mode: 0,
                 merge_cap,
+                rounds: 0,
             };
             self.kernel.dispatch(rec, params, &push, state.slots)?;
-            rec.barrier(&[
-                &state.cells[next],
-                &state.arenas[next],
-                &state.owner,
-                &state.counter,
-            ]);
+            rec.barrier(&[&state.cells[next], &state.arenas[next], &state.counter]);
             cur = next;
         }
         Ok(cur)
     }
 
-    /// Moves every owner to its final cell and writes each slot's live flag and reference count;
-    /// the counter's words 1 and 2 receive the live cells and their references.
+    /// Writes every leaf cell's owner (the end of its chain of links over `rounds` rounds) and
+    /// each slot's live flag and reference count; the counter's words 1 and 2 receive the live
+    /// cells and their references.
     pub fn record_owners(
         &self,
         rec: &mut Recorder,
         params: &Buffer,
         state: &MergeState,
-        cur: usize,
+        (cur, rounds): (usize, u32),
         out: &LiveCounts,
     ) -> Result<()> {
         rec.fill(&state.counter, 0);
@@ -107,6 +106,7 @@ impl Merge {
             axis: 0,
             mode: 1,
             merge_cap: 0,
+            rounds,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
         rec.barrier(&[&out.live, &out.counts, &state.owner, &state.counter]);

@@ -21,7 +21,7 @@ mod top_skip;
 mod write_pairs;
 
 pub use bounds::Bounds;
-pub use cell_ranges::CellRanges;
+pub use cell_ranges::{CellRanges, CopyPrefix};
 pub use cells_init::{CellsInit, MergeState, MERGE_CELL_BYTES};
 pub use compact_refs::CompactRefs;
 pub use count::Count;
@@ -36,7 +36,22 @@ pub use merge::{LiveCounts, Merge};
 pub use top_skip::TopSkip;
 pub use write_pairs::{Pairs, WritePairs};
 
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
+use crate::vk::{Buffer, Context, DeviceKind, Kernel, KernelDesc, Recorder};
+
+/// `WG_REDUCE` in glsl/prims/wg_reduce.glsl.
+const REDUCE_SCOPE_ID: u32 = 20;
+
+/// Where the stages that fold counts into one counter reduce before their atomic: 1, the
+/// workgroup, on GPUs (one atomic per workgroup: atomics on one address queue behind each other),
+/// 0, the subgroup, on CPU devices (whose barriers cost more than the atomics they save).
+/// `GRIDRAY_WG_REDUCE=0|1` picks one, for tests and measurements.
+pub(crate) fn reduce_scope(ctx: &Context) -> u32 {
+    match std::env::var("GRIDRAY_WG_REDUCE").as_deref() {
+        Ok("0") => 0,
+        Ok("1") => 1,
+        _ => (ctx.info.kind != DeviceKind::Cpu) as u32,
+    }
+}
 
 /// The shape most stages share: a one-dimensional kernel with one bound buffer and push constants
 /// of type `P`, launched with one invocation per item (a triangle, a reference, a pair, a cell).
@@ -59,7 +74,7 @@ impl ItemKernel {
 
     pub fn with(ctx: &Context, desc: KernelDesc) -> anyhow::Result<Self> {
         Ok(ItemKernel {
-            kernel: ctx.kernel(&desc)?,
+            kernel: ctx.kernel(&desc.spec(REDUCE_SCOPE_ID, reduce_scope(ctx)))?,
         })
     }
 

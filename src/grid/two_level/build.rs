@@ -5,16 +5,16 @@
 //! reference total. Submission 2: the top level's write pairs, sort and cell ranges, then leaf
 //! bounds, leaf resolution, leaf probe, leaf choice, leaf cell scan, leaf count and leaf scan; the
 //! host reads the exact leaf cell and candidate pair totals. Submission 3: leaf write pairs (which
-//! drops, by a conservative triangle-box test, the pairs whose triangle misses its leaf cell), leaf
-//! sort, leaf cell ranges; the host reads how many pairs were kept. Submission 4: the kept
-//! references copied into a buffer of exactly their size.
+//! drops, by a conservative triangle-box test, the pairs whose triangle misses its leaf cell) and
+//! leaf sort; the host reads how many pairs were kept. Submission 4: leaf cell ranges, which also
+//! copy the kept references into a buffer of exactly their size, and the top skip.
 
 use super::{Level2, PARAMS_BYTES};
 use crate::error::Error;
 use crate::grid::build::{sized_or_exact, submit_and_read, Attempt, UniformSizes};
 use crate::grid::stages::{
-    CellRanges, Choice, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs, TopSkip,
-    WritePairs,
+    CellRanges, Choice, CopyPrefix, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs,
+    TopSkip, WritePairs,
 };
 use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams};
 use crate::prims::sort_bits;
@@ -22,7 +22,7 @@ use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::{bail, Result};
 
 /// The two-level build's stages in order, defined once.
-pub const STAGE_NAMES: [&str; 18] = [
+pub const STAGE_NAMES: [&str; 17] = [
     "top bounds",
     "top count",
     "top scan",
@@ -39,7 +39,6 @@ pub const STAGE_NAMES: [&str; 18] = [
     "leaf write pairs",
     "leaf sort",
     "leaf cell ranges",
-    "leaf refs copy",
     "top skip",
 ];
 const TOP: [&str; 6] = [
@@ -60,8 +59,7 @@ const LEAF_SCAN: &str = STAGE_NAMES[12];
 const LEAF_PAIRS: &str = STAGE_NAMES[13];
 const LEAF_SORT: &str = STAGE_NAMES[14];
 const LEAF_RANGES: &str = STAGE_NAMES[15];
-const LEAF_COPY: &str = STAGE_NAMES[16];
-const TOP_SKIP: &str = STAGE_NAMES[17];
+const TOP_SKIP: &str = STAGE_NAMES[16];
 
 #[derive(Clone, Debug)]
 pub struct TwoLevelOptions {
@@ -429,9 +427,6 @@ impl BuildKernels {
             pairs.record_sort(r, self, &sort_scratch, sort_bits(leaf_cells as u64 + 1))
         })?;
         let (sorted_keys, sorted_vals) = pairs.sorted(primary);
-        rec.pass(&mut passes, LEAF_RANGES, |r| {
-            self.ranges.record(r, sorted_keys, n, &leaves, leaf_cells)
-        })?;
         let refs = match refs {
             Some(refs) => refs,
             None => {
@@ -443,12 +438,17 @@ impl BuildKernels {
                 ctx.buffer("leaf references", kept * 4, MemoryKind::Device)?
             }
         };
-        // The kept references are the sorted prefix: a rebuild copies its earlier count.
+        // The kept references are the sorted prefix, copied as the ranges are found: a rebuild
+        // copies its earlier count.
         let kept_slots = (refs.size / 4).min(n as u64);
-        rec.pass(&mut passes, LEAF_COPY, |r| {
-            r.copy(sorted_vals, &refs, 0, 0, kept_slots * 4);
-            r.barrier(&[&refs]);
-            Ok(())
+        rec.pass(&mut passes, LEAF_RANGES, |r| {
+            let copy = CopyPrefix {
+                vals: sorted_vals,
+                dst: &refs,
+                count: kept_slots as u32,
+            };
+            self.ranges
+                .record(r, sorted_keys, n, &leaves, leaf_cells, Some(copy))
         })?;
         rec.pass(&mut passes, TOP_SKIP, |r| {
             self.leaf.skip.record(r, ctx, &params_buf, &blocks, cells)
