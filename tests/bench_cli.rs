@@ -271,6 +271,80 @@ fn sweep_over_irregular_passes() {
     assert!(!o.status.success() && output_text(&o).contains("expected merge+expand"));
 }
 
+/// The irregular grid's merge cap and expansion work as sweep axes: one row per combination, in
+/// order, each carrying its values; a tighter cap keeps more cells; `--merge-cap` applies to
+/// `--passes` rows; the plot runs along the merge cap.
+#[test]
+fn sweep_over_irregular_caps() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("c.json");
+    let plot = dir.path().join("c.png");
+    ok(&gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "irregular",
+        "--merge-caps",
+        "6,64",
+        "--expand-works",
+        "0,256",
+        "--size",
+        "16x16",
+        "--runs",
+        "1",
+        "--json",
+        json.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = v["result"]["rows"].as_array().unwrap();
+    let got: Vec<(u64, u64)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["merge_cap"].as_u64().unwrap(),
+                r["expand_work"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(got, [(6, 0), (6, 256), (64, 0), (64, 256)]);
+    let mem = |i: usize| rows[i]["memory_bytes"].as_u64().unwrap();
+    assert!(mem(0) > mem(2), "a cap of 6 keeps more cells than 64");
+    assert_eq!(mem(0), mem(1), "the expansion changes boxes, not cells");
+    assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
+    let o = gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "irregular",
+        "--passes",
+        "merge+expand,none",
+        "--merge-cap",
+        "6",
+        "--size",
+        "16x16",
+        "--runs",
+        "1",
+        "--json",
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for r in v["result"]["rows"].as_array().unwrap() {
+        assert_eq!(r["merge_cap"].as_u64(), Some(6), "{r}");
+    }
+    let o = gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "two-level",
+        "--merge-caps",
+        "6",
+    ]);
+    assert!(!o.status.success() && output_text(&o).contains("--structure irregular"));
+}
+
 /// The two-level and irregular walks run both levels in one loop by default; the nested loops
 /// (`GRIDRAY_FLAT_WALK=0`) must give the same hits bit for bit, in both launches, closest and any
 /// hit, and so must the CPU mirror.

@@ -412,6 +412,14 @@ pub struct SweepArgs {
     /// merge, expand, none.
     #[arg(long, value_delimiter = ',', value_parser = crate::grid::irregular::IrregularOptions::parse)]
     pub passes: Vec<crate::grid::irregular::IrregularOptions>,
+    /// Sweep the irregular grid's merge cap (with --structure irregular): comma-separated values.
+    #[arg(long, value_delimiter = ',',
+          value_parser = clap::value_parser!(u32).range(0..=crate::grid::irregular::rules::MAX_CAP as i64))]
+    pub merge_caps: Vec<u32>,
+    /// Sweep the irregular grid's expansion work per cell (with --structure irregular).
+    #[arg(long, value_delimiter = ',',
+          value_parser = clap::value_parser!(u32).range(0..=crate::grid::irregular::rules::MAX_CAP as i64))]
+    pub expand_works: Vec<u32>,
     /// Seed of the random ray set of a density sweep.
     #[arg(long, default_value_t = crate::measure::DEFAULT_SEED)]
     pub seed: u64,

@@ -1,10 +1,10 @@
-//! `gridray sweep --densities / --top-densities / --leaf-densities`: the library measures every
-//! combination and formats it (measure::params); this prints the table and plots traversal and
-//! build time against the density swept.
+//! `gridray sweep --densities / --top-densities / --leaf-densities / --passes / --merge-caps /
+//! --expand-works`: the library measures every combination and formats it (measure::params); this
+//! prints the table and plots traversal and build time against the parameter swept.
 
 use super::args::SweepArgs;
 use super::output::{json, load_scene, open_gpu, settler, structure_options};
-use crate::measure::params::{markdown, run as measure, series, ParamSweep};
+use crate::measure::params::{markdown, run as measure, series, x_axis, ParamSweep};
 use crate::measure::plot::line_plot;
 use crate::measure::report::{write_text, Header};
 use crate::measure::runner::Plan;
@@ -16,7 +16,9 @@ pub fn wanted(a: &SweepArgs) -> bool {
     !(a.densities.is_empty()
         && a.top_densities.is_empty()
         && a.leaf_densities.is_empty()
-        && a.passes.is_empty())
+        && a.passes.is_empty()
+        && a.merge_caps.is_empty()
+        && a.expand_works.is_empty())
 }
 
 pub fn run(a: &SweepArgs) -> Result<()> {
@@ -31,6 +33,8 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         top_densities: a.top_densities.clone(),
         leaf_densities: a.leaf_densities.clone(),
         passes: a.passes.clone(),
+        merge_caps: a.merge_caps.clone(),
+        expand_works: a.expand_works.clone(),
         size: a.size,
         seed: a.seed,
         backend,
@@ -51,18 +55,15 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         write_text(p, &md)?;
     }
     if let Some(p) = &a.plot {
+        let x = x_axis(&r);
         let title = format!(
-            "{}: {} grid, GPU ms against density ({})",
+            "{}: {} grid, GPU ms against {} ({})",
             r.scene,
             r.structure.name(),
+            x.name(),
             gpu.ctx.info.name
         );
-        let x = if r.rows.iter().any(|row| row.leaf_density.is_some()) {
-            "leaf density"
-        } else {
-            "density"
-        };
-        line_plot(p, &title, x, "GPU ms", &series(&r), true, true)?;
+        line_plot(p, &title, x.name(), "GPU ms", &series(&r), true, true)?;
     }
     let header = || Header::new(Some(&gpu.ctx.info), vec![scene.name.clone()]);
     if !json(&a.json, header, &r)? {

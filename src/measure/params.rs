@@ -1,6 +1,6 @@
 //! The structure-parameter sweep: for every combination of the densities asked for (the uniform
 //! grid's k, or the two-level and irregular grids' top and leaf densities, and the irregular grid's
-//! merge and expansion on or off), the build (stages, GPU and host
+//! merge and expansion on or off, merge cap and expansion work), the build (stages, GPU and host
 //! time, memory) and the traversal of the bench's inside, outside and random ray sets, so that
 //! traversal and build time can be charted against each parameter.
 
@@ -25,6 +25,9 @@ pub struct ParamSweep {
     pub leaf_densities: Vec<f32>,
     /// The irregular grid's passes (merge and expansion on or off).
     pub passes: Vec<IrregularOptions>,
+    /// The irregular grid's merge caps and expansion work per cell.
+    pub merge_caps: Vec<u32>,
+    pub expand_works: Vec<u32>,
     /// Rays per set (a `w` x `h` image, and as many random rays).
     pub size: [u32; 2],
     pub seed: u64,
@@ -51,6 +54,11 @@ pub struct ParamRow {
     /// The irregular grid's passes (absent for the other structures).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub passes: Option<&'static str>,
+    /// The irregular grid's merge cap and expansion work (absent for the other structures).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub merge_cap: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub expand_work: Option<u32>,
     pub build: Stat,
     pub build_host_ms: f64,
     pub stages: Vec<StageStat>,
@@ -69,8 +77,8 @@ pub struct ParamSweepResult {
     pub rows: Vec<ParamRow>,
 }
 
-/// One point of the sweep: the (top) density, the leaf density and the irregular grid's passes
-/// where the structure has them.
+/// One point of the sweep: the (top) density, the leaf density and the irregular grid's options
+/// (passes, merge cap, expansion work) where the structure has them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Combo {
     pub density: f32,
@@ -80,14 +88,35 @@ pub struct Combo {
 
 /// The combinations the sweep runs.
 pub fn combinations(o: &ParamSweep) -> Result<Vec<Combo>> {
-    if !o.passes.is_empty() && o.structure != Structure::Irregular {
-        bail!("--passes is the irregular grid's: add --structure irregular");
+    let irregular = o.structure == Structure::Irregular;
+    let irregular_axes = !(o.passes.is_empty() && o.merge_caps.is_empty() && o.expand_works.is_empty());
+    if irregular_axes && !irregular
+    {
+        bail!("--passes, --merge-caps and --expand-works are the irregular grid's: add --structure irregular");
     }
-    let passes: Vec<Option<IrregularOptions>> = match o.structure {
-        Structure::Irregular if o.passes.is_empty() => vec![Some(o.backend.irregular)],
-        Structure::Irregular => o.passes.iter().copied().map(Some).collect(),
-        _ => vec![None],
+    // Each list swept, or the one value the backend options hold (--merge-cap, ...).
+    let or_one = |v: &[u32], one: u32| if v.is_empty() { vec![one] } else { v.to_vec() };
+    let base = o.backend.irregular;
+    let switches: Vec<(bool, bool)> = match o.passes.is_empty() {
+        true => vec![(base.merge, base.expand)],
+        false => o.passes.iter().map(|p| (p.merge, p.expand)).collect(),
     };
+    let mut passes: Vec<Option<IrregularOptions>> = Vec::new();
+    for &(merge, expand) in &switches {
+        for merge_cap in or_one(&o.merge_caps, base.merge_cap) {
+            for expand_work in or_one(&o.expand_works, base.expand_work) {
+                passes.push(Some(IrregularOptions {
+                    merge,
+                    expand,
+                    merge_cap,
+                    expand_work,
+                }));
+            }
+        }
+    }
+    if !irregular {
+        passes = vec![None];
+    }
     let pairs = density_pairs(o)?;
     Ok(pairs
         .iter()
@@ -155,7 +184,14 @@ pub fn run(
     } in combos
     {
         let tag = passes
-            .map(|p| format!(", {}", p.name()))
+            .map(|p| {
+                format!(
+                    ", {}, merge cap {}, expand work {}",
+                    p.name(),
+                    p.merge_cap,
+                    p.expand_work
+                )
+            })
             .unwrap_or_default();
         bar.set_message(match leaf {
             None => format!("density {density}"),
@@ -180,6 +216,8 @@ pub fn run(
             density,
             leaf_density: leaf,
             passes: passes.map(|p| p.name()),
+            merge_cap: passes.map(|p| p.merge_cap),
+            expand_work: passes.map(|p| p.expand_work),
             build: m.build.unwrap_or_default(),
             build_host_ms: m.build_host_ms.unwrap_or(0.0),
             stages: m.stages,
@@ -221,7 +259,7 @@ pub fn markdown(r: &ParamSweepResult, device: &str) -> String {
         .unwrap_or_default();
     let mut md = format!(
         "{} ({} triangles), {} grid, on {device}: {}x{} rays per set, medians of {} runs after a warm-up\n\n\
-         | density | leaf density | passes | memory MiB | bytes/triangle | build ms | host ms | {} | {} |\n|---|---|---|---|---|---|---|{}{}\n",
+         | density | leaf density | passes | merge cap | expand work | memory MiB | bytes/triangle | build ms | host ms | {} | {} |\n|---|---|---|---|---|---|---|---|---|{}{}\n",
         r.scene,
         r.triangles,
         r.structure.name(),
@@ -236,12 +274,12 @@ pub fn markdown(r: &ParamSweepResult, device: &str) -> String {
     for row in &r.rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:.2} | {:.1} | {:.4} | {:.2} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {:.2} | {:.1} | {:.4} | {:.2} | {} | {} |",
             row.density,
-            row.leaf_density
-                .map(|l| l.to_string())
-                .unwrap_or_else(|| "-".into()),
+            or_dash(row.leaf_density),
             row.passes.unwrap_or("-"),
+            or_dash(row.merge_cap),
+            or_dash(row.expand_work),
             row.memory_bytes as f64 / 1048576.0,
             row.bytes_per_triangle,
             row.build.median_ms,
@@ -257,32 +295,115 @@ pub fn markdown(r: &ParamSweepResult, device: &str) -> String {
     md
 }
 
-/// Per ray set and for the build, one line over the swept density (the leaf density where the
-/// two-level or irregular grid's is swept, one line per top density and irregular passes).
-pub fn series(r: &ParamSweepResult) -> Vec<Series> {
+fn or_dash<T: ToString>(v: Option<T>) -> String {
+    v.map(|v| v.to_string()).unwrap_or_else(|| "-".into())
+}
+
+/// The parameter a sweep's chart runs along: the first of leaf density, merge cap and expansion
+/// work that takes more than one value, else the (top) density.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Axis {
+    Density,
+    LeafDensity,
+    MergeCap,
+    ExpandWork,
+}
+
+impl Axis {
+    pub fn name(self) -> &'static str {
+        match self {
+            Axis::Density => "density",
+            Axis::LeafDensity => "leaf density",
+            Axis::MergeCap => "merge cap",
+            Axis::ExpandWork => "expand work",
+        }
+    }
+
+    fn of(self, row: &ParamRow) -> f64 {
+        match self {
+            Axis::Density => row.density as f64,
+            Axis::LeafDensity => row.leaf_density.unwrap_or(row.density) as f64,
+            Axis::MergeCap => row.merge_cap.unwrap_or(0) as f64,
+            Axis::ExpandWork => row.expand_work.unwrap_or(0) as f64,
+        }
+    }
+}
+
+pub fn x_axis(r: &ParamSweepResult) -> Axis {
+    let varies = |a: Axis| {
+        r.rows
+            .iter()
+            .any(|row| a.of(row) != r.rows.first().map_or(0.0, |f| a.of(f)))
+    };
     let two_level = r.rows.iter().any(|row| row.leaf_density.is_some());
-    let group_of = |row: &ParamRow| (if two_level { row.density } else { 0.0 }, row.passes);
-    let mut groups: Vec<(f32, Option<&str>)> = Vec::new();
-    for row in &r.rows {
-        if !groups.contains(&group_of(row)) {
-            groups.push(group_of(row));
+    [Axis::LeafDensity, Axis::MergeCap, Axis::ExpandWork]
+        .into_iter()
+        .find(|&a| two_level && varies(a))
+        .unwrap_or(if two_level {
+            Axis::LeafDensity
+        } else {
+            Axis::Density
+        })
+}
+
+/// Per ray set and for the build, one line over the chart's axis (`x_axis`), one line per value
+/// of every other parameter that varies.
+pub fn series(r: &ParamSweepResult) -> Vec<Series> {
+    let x = x_axis(r);
+    // What tells a row's line apart: every parameter but the axis, as its label reads.
+    let label = |row: &ParamRow| {
+        let mut parts = Vec::new();
+        if let Some(leaf) = row.leaf_density {
+            parts.push(format!("top {}", row.density));
+            if x != Axis::LeafDensity {
+                parts.push(format!("leaf {leaf}"));
+            }
+        }
+        if let Some(p) = row.passes {
+            parts.push(p.to_string());
+        }
+        if let (Some(c), true) = (row.merge_cap, x != Axis::MergeCap) {
+            parts.push(format!("cap {c}"));
+        }
+        if let (Some(w), true) = (row.expand_work, x != Axis::ExpandWork) {
+            parts.push(format!("work {w}"));
+        }
+        parts
+    };
+    // Only the parameters that vary go into the legend.
+    let all: Vec<Vec<String>> = r.rows.iter().map(label).collect();
+    let keep: Vec<bool> = (0..all.first().map_or(0, |l| l.len()))
+        .map(|k| all.iter().any(|l| l.get(k) != all[0].get(k)))
+        .collect();
+    let key = |i: usize| {
+        let parts: Vec<&str> = all[i]
+            .iter()
+            .zip(&keep)
+            .filter(|(_, &k)| k)
+            .map(|(p, _)| p.as_str())
+            .collect();
+        match parts.is_empty() {
+            true => String::new(),
+            false => format!(" ({})", parts.join(", ")),
+        }
+    };
+    let mut groups: Vec<String> = Vec::new();
+    for i in 0..r.rows.len() {
+        if !groups.contains(&key(i)) {
+            groups.push(key(i));
         }
     }
     let mut out = Vec::new();
-    for g in groups {
-        let rows: Vec<_> = r.rows.iter().filter(|row| group_of(row) == g).collect();
-        let x = |row: &ParamRow| row.leaf_density.unwrap_or(row.density) as f64;
-        let passes = g.1.map(|p| format!(", {p}")).unwrap_or_default();
-        let tag = if two_level {
-            format!(" (top {}{passes})", g.0)
-        } else {
-            String::new()
-        };
+    for tag in groups {
+        let rows: Vec<&ParamRow> = (0..r.rows.len())
+            .filter(|&i| key(i) == tag)
+            .map(|i| &r.rows[i])
+            .collect();
         out.push(Series {
             name: format!("build{tag}"),
             points: rows
                 .iter()
-                .map(|row| (x(row), row.build.median_ms))
+                .map(|row| (x.of(row), row.build.median_ms))
                 .collect(),
         });
         for (k, set) in rows[0].sets.iter().enumerate() {
@@ -290,7 +411,7 @@ pub fn series(r: &ParamSweepResult) -> Vec<Series> {
                 name: format!("{} rays{tag}", set.name),
                 points: rows
                     .iter()
-                    .map(|row| (x(row), row.sets[k].ms.median_ms))
+                    .map(|row| (x.of(row), row.sets[k].ms.median_ms))
                     .collect(),
             });
         }
