@@ -125,15 +125,31 @@ fn scaling_runs_families_and_sizes() {
     assert!(image::open(&png).is_ok());
 }
 
+/// Runs `sweep builtin ARGS --runs 1 --json FILE --plot FILE` and returns its rows, checking that
+/// the plot is an image.
+fn sweep_rows(args: &[&str]) -> Vec<serde_json::Value> {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, png) = (dir.path().join("p.json"), dir.path().join("p.png"));
+    let mut all = vec!["sweep", "builtin", "--runs", "1"];
+    all.extend_from_slice(args);
+    all.extend([
+        "--json",
+        json.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    ok(&gridray(&all));
+    assert!(image::open(&png).is_ok());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    v["result"]["rows"].as_array().unwrap().clone()
+}
+
 /// A density sweep of the two-level grid: one row per (top, leaf) combination, with the leaf
 /// level's stages, memory and each ray set; more leaf cells per reference cost memory.
 #[test]
 fn sweep_over_two_level_densities() {
-    let dir = tempfile::tempdir().unwrap();
-    let (json, png) = (dir.path().join("p.json"), dir.path().join("p.png"));
-    ok(&gridray(&[
-        "sweep",
-        "builtin",
+    let rows = sweep_rows(&[
         "--structure",
         "two-level",
         "--top-densities",
@@ -142,16 +158,8 @@ fn sweep_over_two_level_densities() {
         "1,6",
         "--size",
         "32x32",
-        "--runs",
-        "1",
-        "--json",
-        json.to_str().unwrap(),
-        "--plot",
-        png.to_str().unwrap(),
-    ]));
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let rows = v["result"]["rows"].as_array().unwrap();
+    ]);
+    let rows = &rows;
     assert_eq!(rows.len(), 4);
     let key = |r: &serde_json::Value| {
         (
@@ -174,7 +182,6 @@ fn sweep_over_two_level_densities() {
         mem(1) > mem(0) && mem(3) > mem(2),
         "a finer leaf level takes more memory"
     );
-    assert!(image::open(&png).is_ok());
     // The uniform grid's parameter is refused for the two-level grid, and the other way round.
     let o = gridray(&[
         "sweep",
@@ -276,12 +283,7 @@ fn sweep_over_irregular_passes() {
 /// `--passes` rows; the plot runs along the merge cap.
 #[test]
 fn sweep_over_irregular_caps() {
-    let dir = tempfile::tempdir().unwrap();
-    let json = dir.path().join("c.json");
-    let plot = dir.path().join("c.png");
-    ok(&gridray(&[
-        "sweep",
-        "builtin",
+    let rows = sweep_rows(&[
         "--structure",
         "irregular",
         "--merge-caps",
@@ -290,16 +292,7 @@ fn sweep_over_irregular_caps() {
         "0,256",
         "--size",
         "16x16",
-        "--runs",
-        "1",
-        "--json",
-        json.to_str().unwrap(),
-        "--plot",
-        plot.to_str().unwrap(),
-    ]));
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let rows = v["result"]["rows"].as_array().unwrap();
+    ]);
     let got: Vec<(u64, u64)> = rows
         .iter()
         .map(|r| {
@@ -313,7 +306,6 @@ fn sweep_over_irregular_caps() {
     let mem = |i: usize| rows[i]["memory_bytes"].as_u64().unwrap();
     assert!(mem(0) > mem(2), "a cap of 6 keeps more cells than 64");
     assert_eq!(mem(0), mem(1), "the expansion changes boxes, not cells");
-    assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
     let o = gridray(&[
         "sweep",
         "builtin",
