@@ -89,9 +89,9 @@ pub struct Combo {
 /// The combinations the sweep runs.
 pub fn combinations(o: &ParamSweep) -> Result<Vec<Combo>> {
     let irregular = o.structure == Structure::Irregular;
-    let irregular_axes = !(o.passes.is_empty() && o.merge_caps.is_empty() && o.expand_works.is_empty());
-    if irregular_axes && !irregular
-    {
+    let irregular_axes =
+        !(o.passes.is_empty() && o.merge_caps.is_empty() && o.expand_works.is_empty());
+    if irregular_axes && !irregular {
         bail!("--passes, --merge-caps and --expand-works are the irregular grid's: add --structure irregular");
     }
     // Each list swept, or the one value the backend options hold (--merge-cap, ...).

@@ -46,12 +46,7 @@ impl Bounds {
         density: f32,
         max_cells: u32,
     ) -> Result<()> {
-        let cap = std::env::var("GRIDRAY_BOUNDS_GROUPS")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(MAX_GROUPS)
-            .max(1);
-        let groups = scene.triangles.div_ceil(self.workgroup).min(cap);
+        let groups = scene.triangles.div_ceil(self.workgroup).min(MAX_GROUPS);
         let push = Push {
             verts: scene.verts.shader_address(),
             indices: scene.indices.shader_address(),
