@@ -36,9 +36,12 @@ layout(push_constant) uniform Push {
 
 #include "prims/wg_reduce.glsl"
 
-// Every counter below takes one atomic per reduction scope (prims/wg_reduce.glsl): in the later
-// rounds most cells copy their lists, and a million atomics on one counter queue behind each
-// other. So every invocation runs to the reductions, the slots past the end doing nothing.
+// The owners pass counts the live cells with one atomic per reduction scope (prims/wg_reduce.glsl),
+// so there every invocation runs to the reductions, the slots past the end doing nothing. A
+// round takes arena space with one atomic per subgroup (by the later rounds most cells copy their
+// lists, and an atomic per cell on one counter would queue), never per workgroup: its invocations
+// walk lists of very different lengths, and a workgroup barrier made every subgroup wait for the
+// longest walk of the workgroup (on the H100 the merge took 12-18% longer).
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     bool slot = i < pc.slots;
@@ -103,11 +106,11 @@ void main() {
     bool writes_union = merged && lower;
     bool copies = live && !merged && c.arena == 1u;
     uint need = writes_union ? nu : (copies ? c.count : 0u);
-    uint total;
-    uint offset = scope_exclusive_add(need, total);
+    if (!slot) return;
+    uint total = subgroupAdd(need);
     uint base = 0u;
-    if (scope_leader() && total > 0u) base = atomicAdd(U32s(pc.counter).v[0], total);
-    uint at = scope_broadcast_leader(base) + offset;
+    if (subgroupElect() && total > 0u) base = atomicAdd(U32s(pc.counter).v[0], total);
+    uint at = subgroupBroadcastFirst(base) + subgroupExclusiveAdd(need);
     if (!live) return;
     if (writes_union) {
         union_of(a, b, true, U32s(pc.next_refs), at);

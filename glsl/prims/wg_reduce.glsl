@@ -1,9 +1,9 @@
-// Sums, maxima and prefix sums over a reduction scope, for stages that fold per-invocation values
-// into one counter: the caller makes one atomic per scope. Atomics on one address queue behind
-// each other in a GPU's memory system, so a stage making one per subgroup on a large input spent
-// much of its time in that queue: on GPUs the scope is the workgroup. On CPU devices (lavapipe)
-// every barrier splits the shader and costs more than the atomics it saves, so there the scope is
-// the subgroup, with no barrier (the host sets WG_REDUCE, see `grid::stages::reduce_scope`).
+// Sums and maxima over a reduction scope, for stages that fold per-invocation values into one
+// counter: the caller makes one atomic per scope. Atomics on one address queue behind each other
+// in a GPU's memory system, so a stage making one per subgroup on a large input spent much of
+// its time in that queue: on GPUs the scope is the workgroup. On CPU devices (lavapipe) every
+// barrier splits the shader and costs more than the atomics it saves, so there the scope is the
+// subgroup, with no barrier (the host sets WG_REDUCE, see `grid::stages::reduce_scope`).
 //
 // Call in uniform control flow by every invocation of the workgroup: with WG_REDUCE each call
 // holds two barriers. Partial subgroups are fine.
@@ -35,42 +35,9 @@ uvec4 scope_max(uvec4 v) {
     return r;
 }
 
-// An exclusive prefix sum over the scope (in some order of its invocations) and, in `total`, the
-// scope's sum.
-uint scope_exclusive_add(uint v, out uint total) {
-    uint before = subgroupExclusiveAdd(v);
-    uint s = subgroupAdd(v);
-    if (WG_REDUCE == 0u) {
-        total = s;
-        return before;
-    }
-    if (subgroupElect()) wg_reduce_slots[gl_SubgroupID].x = s;
-    barrier();
-    uint earlier = 0u;
-    total = 0u;
-    for (uint k = 0u; k < gl_NumSubgroups; ++k) {
-        uint e = wg_reduce_slots[k].x;
-        earlier += k < gl_SubgroupID ? e : 0u;
-        total += e;
-    }
-    barrier();
-    return earlier + before;
-}
-
 // The one invocation of the scope that makes its atomic.
 bool scope_leader() {
     return WG_REDUCE == 0u ? subgroupElect() : gl_LocalInvocationIndex == 0u;
-}
-
-// The scope leader's value of `v` (which the leader alone may have), in every invocation.
-shared uint wg_reduce_word;
-uint scope_broadcast_leader(uint v) {
-    if (WG_REDUCE == 0u) return subgroupBroadcastFirst(v);
-    if (gl_LocalInvocationIndex == 0u) wg_reduce_word = v;
-    barrier();
-    uint r = wg_reduce_word;
-    barrier();
-    return r;
 }
 
 // Whether the scope's sum of values none of which exceeds `largest` fits 32 bits.
