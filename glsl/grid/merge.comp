@@ -36,51 +36,57 @@ layout(push_constant) uniform Push {
 
 #include "prims/wg_reduce.glsl"
 
-// The owners pass counts the live cells with one atomic per reduction scope (prims/wg_reduce.glsl),
-// so there every invocation runs to the reductions, the slots past the end doing nothing. A
-// round takes arena space with one atomic per subgroup (by the later rounds most cells copy their
-// lists, and an atomic per cell on one counter would queue), never per workgroup: its invocations
-// walk lists of very different lengths, and a workgroup barrier made every subgroup wait for the
-// longest walk of the workgroup (on the H100 the merge took 12-18% longer).
-void main() {
-    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+// MODE 1. Its live cells are counted with one atomic per reduction scope (prims/wg_reduce.glsl),
+// so every invocation runs to the reductions, the slots past the end doing nothing.
+void owners(uint i) {
     bool slot = i < pc.slots;
     MCell c;
     bool live = false;
     if (slot) {
         c = cur[i];
         live = c.link == i;
+        // Following the chain here, once, rather than moving every owner one link in every
+        // round: the rounds then read and write no owners at all.
+        uint o = c.link;
+        for (uint k = 0u; k < pc.rounds && cur[o].link != o; ++k) o = cur[o].link;
+        U32s(pc.owner).v[i] = o;
+        U32s(pc.next).v[i] = live ? 1u : 0u;
+        U32s(pc.next_refs).v[i] = live ? c.count : 0u;
     }
+    // The references of any set of cells number fewer than 2^32 (their buffer's index).
+    uint sum_cells = scope_add(live ? 1u : 0u);
+    uint sum_refs = scope_add(live ? c.count : 0u);
+    if (scope_leader()) {
+        if (sum_cells > 0u) atomicAdd(U32s(pc.counter).v[1], sum_cells);
+        if (sum_refs > 0u) atomicAdd(U32s(pc.counter).v[2], sum_refs);
+    }
+}
+
+// A round (MODE 0) takes arena space with one atomic per subgroup (by the later rounds most cells
+// copy their lists, and an atomic per cell on one counter would queue), never per workgroup: its
+// invocations walk lists of very different lengths, and a workgroup barrier made every subgroup
+// wait for the longest walk of the workgroup (on the H100 the merge took 12-18% longer).
+void main() {
+    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (pc.mode == 1u) {
-        if (slot) {
-            // Following the chain here, once, rather than moving every owner one link in every
-            // round: the rounds then read and write no owners at all.
-            uint o = c.link;
-            for (uint k = 0u; k < pc.rounds && cur[o].link != o; ++k) o = cur[o].link;
-            U32s(pc.owner).v[i] = o;
-            U32s(pc.next).v[i] = live ? 1u : 0u;
-            U32s(pc.next_refs).v[i] = live ? c.count : 0u;
-        }
-        // The references of any set of cells number fewer than 2^32 (their buffer's index).
-        uint sum_cells = scope_add(live ? 1u : 0u);
-        uint sum_refs = scope_add(live ? c.count : 0u);
-        if (scope_leader()) {
-            if (sum_cells > 0u) atomicAdd(U32s(pc.counter).v[1], sum_cells);
-            if (sum_refs > 0u) atomicAdd(U32s(pc.counter).v[2], sum_refs);
-        }
+        owners(i);
         return;
     }
+    if (i >= pc.slots) return;
+    MCell c = cur[i];
     MCells next = MCells(pc.next);
-    if (slot && !live) next.v[i] = c;
+    if (c.link != i) {
+        next.v[i] = c;
+        return;
+    }
     uint axis = pc.axis;
-    bool lower = false;
+    LeafBlock k = load_block(l2.blocks, c.top);
+    uvec3 p;
+    bool lower;
     bool merged = false;
     MCell a, b;
     uint nu = 0u;
-    uvec3 p;
-    LeafBlock k;
-    if (live) k = load_block(l2.blocks, c.top);
-    if (live && partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
+    if (partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
         uint j = leaf_begin[c.top] + block_local_id(k, p);
         MCell o = cur[j];
         if (o.link == j) {
@@ -104,14 +110,12 @@ void main() {
     // Space in the next arena: the lower cell of a merged pair writes the union, a kept cell whose
     // triangles sit in the current arena copies them.
     bool writes_union = merged && lower;
-    bool copies = live && !merged && c.arena == 1u;
+    bool copies = !merged && c.arena == 1u;
     uint need = writes_union ? nu : (copies ? c.count : 0u);
-    if (!slot) return;
     uint total = subgroupAdd(need);
     uint base = 0u;
     if (subgroupElect() && total > 0u) base = atomicAdd(U32s(pc.counter).v[0], total);
     uint at = subgroupBroadcastFirst(base) + subgroupExclusiveAdd(need);
-    if (!live) return;
     if (writes_union) {
         union_of(a, b, true, U32s(pc.next_refs), at);
         uvec3 alo = box_lo(a), bhi = box_hi(b);

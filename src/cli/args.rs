@@ -61,8 +61,8 @@ pub struct GpuArgs {
     #[arg(long)]
     pub validate: bool,
     /// Print, on stderr, the driver's statistics of every compute pipeline as it is created
-    /// (registers, shared memory, occupancy, as the driver names them), where the device reports
-    /// them (`gridray devices` says whether it does).
+    /// (registers, shared and local memory, ..., as the driver names them), where the device
+    /// reports them (`gridray devices` says whether it does).
     #[arg(long)]
     pub kernel_stats: bool,
 }

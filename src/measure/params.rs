@@ -97,9 +97,10 @@ pub fn combinations(o: &ParamSweep) -> Result<Vec<Combo>> {
     // Each list swept, or the one value the backend options hold (--merge-cap, ...).
     let or_one = |v: &[u32], one: u32| if v.is_empty() { vec![one] } else { v.to_vec() };
     let base = o.backend.irregular;
-    let switches: Vec<(bool, bool)> = match o.passes.is_empty() {
-        true => vec![(base.merge, base.expand)],
-        false => o.passes.iter().map(|p| (p.merge, p.expand)).collect(),
+    let switches: Vec<(bool, bool)> = match (irregular, o.passes.is_empty()) {
+        (false, _) => Vec::new(),
+        (true, true) => vec![(base.merge, base.expand)],
+        (true, false) => o.passes.iter().map(|p| (p.merge, p.expand)).collect(),
     };
     let mut passes: Vec<Option<IrregularOptions>> = Vec::new();
     for &(merge, expand) in &switches {
@@ -115,7 +116,7 @@ pub fn combinations(o: &ParamSweep) -> Result<Vec<Combo>> {
         }
     }
     if !irregular {
-        passes = vec![None];
+        passes.push(None);
     }
     let pairs = density_pairs(o)?;
     Ok(pairs
@@ -375,29 +376,35 @@ pub fn series(r: &ParamSweepResult) -> Vec<Series> {
     let keep: Vec<bool> = (0..all.first().map_or(0, |l| l.len()))
         .map(|k| all.iter().any(|l| l.get(k) != all[0].get(k)))
         .collect();
-    let key = |i: usize| {
-        let parts: Vec<&str> = all[i]
-            .iter()
-            .zip(&keep)
-            .filter(|(_, &k)| k)
-            .map(|(p, _)| p.as_str())
-            .collect();
-        match parts.is_empty() {
-            true => String::new(),
-            false => format!(" ({})", parts.join(", ")),
-        }
-    };
-    let mut groups: Vec<String> = Vec::new();
-    for i in 0..r.rows.len() {
-        if !groups.contains(&key(i)) {
-            groups.push(key(i));
+    let keys: Vec<String> = all
+        .iter()
+        .map(|l| {
+            let parts: Vec<&str> = l
+                .iter()
+                .zip(&keep)
+                .filter(|(_, &k)| k)
+                .map(|(p, _)| p.as_str())
+                .collect();
+            match parts.is_empty() {
+                true => String::new(),
+                false => format!(" ({})", parts.join(", ")),
+            }
+        })
+        .collect();
+    let mut groups: Vec<&String> = Vec::new();
+    for k in &keys {
+        if !groups.contains(&k) {
+            groups.push(k);
         }
     }
     let mut out = Vec::new();
     for tag in groups {
-        let rows: Vec<&ParamRow> = (0..r.rows.len())
-            .filter(|&i| key(i) == tag)
-            .map(|i| &r.rows[i])
+        let rows: Vec<&ParamRow> = r
+            .rows
+            .iter()
+            .zip(&keys)
+            .filter(|(_, k)| *k == tag)
+            .map(|(row, _)| row)
             .collect();
         out.push(Series {
             name: format!("build{tag}"),
