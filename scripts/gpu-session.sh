@@ -17,6 +17,13 @@
 #   irrcaps     the irregular grid with each merge cap / expansion budget of CAPS (default
 #               512:4096 128:1024 64:256): its build (10 timed rebuilds) and its rays (persistent
 #               launch), alternating
+#   tracewg     bench of STRUCTURES (default two-level,irregular; persistent launch) with each traversal
+#               workgroup of WGS (default 16x16 32x16 32x24 32x32), alternating, the peers beside the
+#               first; --kernel-stats on every run (the driver's registers per invocation), BINS
+#               (default: the current binary) each in turn
+#   envab       bench of STRUCTURE (default irregular; persistent launch) under each environment of
+#               VARIANTS (space-separated; each a comma-separated list of NAME=VALUE, `-` for none),
+#               alternating, the peers beside the first, same binary
 #   compare     bench --peers with the binaries of BINS (default: the current one and the one
 #               before the architecture change, c522c1b), alternating, in that order
 set -u
@@ -88,6 +95,34 @@ for sc in ${SCENES:-$scenes}; do
         timeout 90 .dev/gridray-cur bench "$sc" --size 1024x1024 --runs 5 --no-cpu --mode subgroup --structure irregular \
           --merge-cap $m --expand-work $e --json "$out/$step/$tag.json" --markdown "$out/$step/$tag.md" > /dev/null 2> "$out/$step/$tag.err"
         echo "$n merge-cap $m expand-work $e rc=$? $(grep -E '  (merge|expand) |build total' "$out/$step/$tag-build.txt" | tr -s ' ' | paste -sd'|') $(grep -E '^\| [a-z:0-9-]+ \| (inside|outside|random) ' "$out/$step/$tag.md" | awk -F'|' '{printf "%s %s; ", $3, $5}')" | tee -a "$out/$step/times.txt"
+      done ;;
+    tracewg)
+      # A bench of several structures needs --peers: without the peers each structure runs alone.
+      n=$(basename "$sc" | cut -d. -f1 | tr : -)
+      sts=${STRUCTURES:-two-level,irregular}
+      first=1
+      for wg in ${WGS:-16x16 32x16 32x24 32x32}; do for bin in ${BINS:-.dev/gridray-cur}; do
+        if [ $first = 1 ]; then runs="peers:$sts"; else runs=$(echo "$sts" | tr , ' '); fi
+        for r in $runs; do
+          st=${r#peers:}; tag=$n-$(basename "$bin")-$wg-${st%%,*}; peers=; [ "$st" != "$r" ] && peers="--peers --reference-rays 1000"
+          timeout 120 "$bin" bench "$sc" --size 1024x1024 --runs 5 $peers --no-cpu --mode subgroup --workgroup $wg \
+            --structure $st --kernel-stats \
+            --json "$out/$step/$tag.json" --markdown "$out/$step/$tag.md" > /dev/null 2> "$out/$step/$tag.err"
+          echo "$n $(basename "$bin") wg=$wg $st rc=$? $(grep -E '^\| [a-z:0-9-]+ \| (inside|outside|random) ' "$out/$step/$tag.md" | awk -F'|' '{printf "%s %s; ", $3, $5}') $(grep -o 'traverse \[[A-Za-z]*.*Register Count [0-9]*' "$out/$step/$tag.err" | sed 's/,.*Register Count/:/' | paste -sd' ')" | tee -a "$out/$step/times.txt"
+          pack
+        done
+      done; first=0; done ;;
+    envab)
+      n=$(basename "$sc" | cut -d. -f1 | tr : -)
+      first=1
+      for v in ${VARIANTS:--}; do
+        tag=$n-$(echo "$v" | tr ',=' '_-'); peers=; [ $first = 1 ] && peers="--peers --reference-rays 1000"
+        env $(echo "$v" | tr ',' ' ' | sed 's/^-$//') timeout 120 .dev/gridray-cur bench "$sc" --size 1024x1024 --runs 5 \
+          $peers --no-cpu --mode subgroup --structure ${STRUCTURE:-irregular} --kernel-stats \
+          --json "$out/$step/$tag.json" --markdown "$out/$step/$tag.md" > /dev/null 2> "$out/$step/$tag.err"
+        echo "$n $v rc=$? $(grep -E '^\| [a-z:0-9-]+ \| (inside|outside|random) ' "$out/$step/$tag.md" | awk -F'|' '{printf "%s %s; ", $3, $5}')" | tee -a "$out/$step/times.txt"
+        pack
+        first=0
       done ;;
     compare)
       CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \

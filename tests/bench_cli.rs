@@ -341,7 +341,7 @@ fn sweep_over_irregular_caps() {
 /// (`GRIDRAY_FLAT_WALK=0`) must give the same hits bit for bit, in both launches, closest and any
 /// hit, and so must the CPU mirror.
 #[test]
-fn flat_and_nested_walks_agree() {
+fn flat_nested_and_chunked_walks_agree() {
     let dir = tempfile::tempdir().unwrap();
     let scene = gridray::scene::cornell_room();
     let (lo, hi) = scene.bounds();
@@ -360,8 +360,20 @@ fn flat_and_nested_walks_agree() {
             &["--any-hit"],
         ] {
             let mut hits = Vec::new();
-            for (backend, flat) in [("gpu", "1"), ("gpu", "0"), ("cpu", "1")] {
-                let out = dir.path().join(format!("{structure}-{backend}-{flat}.bin"));
+            // The one loop with whole lists, nested loops, the one loop with lists in chunks of
+            // one and of two tests, the CPU mirror.
+            // And chunks of at least two tests, grown to the shortest rest among the lanes.
+            for (backend, flat, chunk, adapt) in [
+                ("gpu", "1", "0", "0"),
+                ("gpu", "0", "0", "0"),
+                ("gpu", "1", "1", "0"),
+                ("gpu", "1", "2", "0"),
+                ("cpu", "1", "0", "0"),
+                ("gpu", "1", "2", "1"),
+            ] {
+                let out = dir.path().join(format!(
+                    "{structure}-{backend}-{flat}-{chunk}-{adapt}.bin"
+                ));
                 let mut args = vec![
                     "trace",
                     "builtin",
@@ -380,7 +392,11 @@ fn flat_and_nested_walks_agree() {
                 ok(&run_gridray_env(
                     &args,
                     backend == "gpu",
-                    &[("GRIDRAY_FLAT_WALK", flat)],
+                    &[
+                        ("GRIDRAY_FLAT_WALK", flat),
+                        ("GRIDRAY_TEST_CHUNK", chunk),
+                        ("GRIDRAY_CHUNK_ADAPT", adapt),
+                    ],
                 ));
                 hits.push(gridray::traverse::io::read_hits(&out).unwrap());
             }
@@ -393,9 +409,19 @@ fn flat_and_nested_walks_agree() {
                 hits[0] == hits[1],
                 "{structure} {extra:?}: flat and nested walks differ"
             );
+            for (k, chunk) in [(2, 1), (3, 2)] {
+                assert!(
+                    hits[0] == hits[k],
+                    "{structure} {extra:?}: whole lists and chunks of {chunk} differ"
+                );
+            }
             assert!(
-                hits[0] == hits[2],
+                hits[0] == hits[4],
                 "{structure} {extra:?}: GPU and CPU mirror differ"
+            );
+            assert!(
+                hits[0] == hits[5],
+                "{structure} {extra:?}: fixed and growing chunks differ"
             );
         }
     }

@@ -44,6 +44,13 @@ layout(constant_id = 9) const uint TOP_SKIP = 1;
 // to keep the nested walk's tight loop for coherent rays, was 11-21% slower than the one loop on the H100:
 // docs/results.md §16.)
 layout(constant_id = 10) const uint FLAT_WALK = 1;
+// Two-level and irregular grids, one loop: 0 tests a leaf cell's whole list in the iteration that
+// enters it; k > 0 tests at most k of its triangles per iteration and the rest in the next ones, so
+// a lane with a long list does not hold up its subgroup's steps elsewhere (the same tests and hits).
+layout(constant_id = 11) const uint TEST_CHUNK = 0;
+// 1: a chunk is at least TEST_CHUNK tests and at least the shortest rest of a list among the lanes
+// testing (where every lane has a long list, none waits for another's, and fewer iterations run).
+layout(constant_id = 12) const uint CHUNK_ADAPT = 0;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
 #if TWO_LEVEL
@@ -301,15 +308,17 @@ bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, iv
 #define LEAF_DONE 3u
 
 #if IRREGULAR
-// One step of the walk through the cells of a block: look up the current leaf cell's cell, test
-// its triangles up to the exit of its expanded box, and move to the leaf cell just past that exit
-// (on the exit axis the box's next layer; on the others the exit point's leaf cell, clamped into
-// the box's cross-section and never behind the previous one, so every step moves forward along the
-// exit axis and never back along the others: the walk ends within the block's extent sum).
-uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
-               float lo, float hi, inout Hit h) {
+// Enters the current leaf cell of the walk through the cells of a block: its list in `range`,
+// the exit of its expanded box in `t_exit`, and the walk moved on to the leaf cell just past that
+// exit (on the exit axis the box's next layer; on the others the exit point's leaf cell, clamped
+// into the box's cross-section and never behind the previous one, so every step moves forward
+// along the exit axis and never back along the others: the walk ends within the block's extent
+// sum). Returns LEAF_DONE if the block ends with this cell, else LEAF_GO_ON. The move does not
+// depend on the cell's tests, which the caller runs (all at once, or in chunks, see TEST_CHUNK).
+uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
     uint id = cell_map[w.begin + span_local_id(w.b, w.lc)];
     uint at = 5u * id;
+    range = uvec2(icells[at], icells[at + 1u]);
     uvec3 packed = uvec3(icells[at + 2u], icells[at + 3u], icells[at + 4u]);
     ivec3 elo = ivec3(packed & uvec3(0xffffu));
     ivec3 ehi = ivec3(packed >> 16);
@@ -317,11 +326,7 @@ uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, Ray
     precise vec3 planes = w.b.clo + vec3(mix(elo, ehi, up)) * w.b.lsize;
     precise vec3 tp = (planes - o) * inv_d;
     vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
-    float t_exit = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
-    bool ok;
-    bool found = test_cell(uvec2(icells[at], icells[at + 1u]), o, d, rs, lo, hi, t_exit, h, ok);
-    if (!ok) return LEAF_CUT;
-    if (found) return LEAF_FINAL;
+    t_exit = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
     if (t_exit >= w.b.tb) return LEAF_DONE;
     bvec3 pick = first_plane(next_t);
     ivec3 nl = leaf_at(w.b, o, d, t_exit, elo, ehi - 1);
@@ -333,15 +338,13 @@ uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, Ray
     return --w.steps_left > 0u ? LEAF_GO_ON : LEAF_DONE;
 }
 #else
-// One step of the 3D-DDA through a leaf block, the same walk as the top level's: leaf planes
-// recomputed from integer leaf coordinates, the entry point's leaf clamped into the block.
-uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
-               float lo, float hi, inout Hit h) {
-    float t_exit = min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, w.b.tb));
-    bool ok;
-    bool found = test_cell(leaf_cells[w.begin + span_local_id(w.b, w.lc)], o, d, rs, lo, hi, t_exit, h, ok);
-    if (!ok) return LEAF_CUT;
-    if (found) return LEAF_FINAL;
+// Enters the current leaf cell of the 3D-DDA through a leaf block, the same walk as the top
+// level's (leaf planes recomputed from integer leaf coordinates, the entry point's leaf clamped
+// into the block): its list in `range`, its exit in `t_exit`, and the walk moved on to the next
+// leaf cell. Returns LEAF_DONE if the block ends with this cell, else LEAF_GO_ON.
+uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
+    t_exit = min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, w.b.tb));
+    range = leaf_cells[w.begin + span_local_id(w.b, w.lc)];
     bvec3 pick = first_plane(w.next_t);
     w.lc += ivec3(pick) * step_dir;
     if (t_exit >= w.b.tb || any(lessThan(w.lc, w.b.first)) || any(greaterThan(w.lc, w.b.last))) return LEAF_DONE;
@@ -351,6 +354,21 @@ uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, Ray
     return --w.steps_left > 0u ? LEAF_GO_ON : LEAF_DONE;
 }
 #endif
+
+// One step of the walk inside a block: enter the current leaf cell, test its whole list up to
+// the cell's exit, and say whether the walk goes on in the block, is over (a final hit) or ran
+// out of its loop budget.
+uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, RaySetup rs,
+               float lo, float hi, inout Hit h) {
+    uvec2 range;
+    float t_exit;
+    uint next = leaf_enter(w, o, d, inv_d, step_dir, range, t_exit);
+    bool ok;
+    bool found = test_cell(range, o, d, rs, lo, hi, t_exit, h, ok);
+    if (!ok) return LEAF_CUT;
+    if (found) return LEAF_FINAL;
+    return next;
+}
 #endif
 
 // The top level's walk position: the current cell, its exit planes and the t it was entered at.
@@ -451,6 +469,10 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
         float t_exit = t_start;
         uint skip = 0u;
         uint s = 0u;
+        // TEST_CHUNK > 0: the rest of the current leaf cell's list, its exit, and what follows it.
+        uvec2 pend = uvec2(0u);
+        float cell_exit = 0.0;
+        uint after = LEAF_DONE;
         for (;;) {
             bool advance = false;
             if (!in_block) {
@@ -460,12 +482,35 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
                 in_block = enter_top_cell(w, t_exit, o, d, inv_d, step_dir, skip, lw);
                 advance = !in_block;
             }
-            if (in_block) {
+            if (in_block && TEST_CHUNK == 0u) {
                 uint st = leaf_step(lw, o, d, inv_d, step_dir, rs, lo, hi, h);
                 if (st == LEAF_CUT) return false;
                 if (st == LEAF_FINAL) return true;
                 in_block = st == LEAF_GO_ON;
                 advance = !in_block;
+            } else if (in_block) {
+                // The cell's list in chunks: enter the next leaf cell once the last one's list is
+                // done (`pend` is empty between cells), test up to TEST_CHUNK of its triangles,
+                // and decide once the list is done, as leaf_step does.
+                if (pend.x == pend.y) {
+                    after = leaf_enter(lw, o, d, inv_d, step_dir, pend, cell_exit);
+                }
+                uint chunk = TEST_CHUNK;
+                if (CHUNK_ADAPT != 0u) {
+                    uint rest = pend.y - pend.x;
+                    chunk = max(chunk, subgroupMin(rest == 0u ? 0xffffffffu : rest));
+                }
+                uint e = pend.x + min(pend.y - pend.x, chunk);
+                if (LOOP_BUDGET != 0u && !spend(1u + subgroupMax(e - pend.x))) return false;
+                for (uint r = pend.x; r < e; ++r) {
+                    test_reference(r, o, d, rs, lo, hi, h);
+                }
+                pend.x = e;
+                if (e == pend.y) {
+                    if (hit_final(h, cell_exit)) return true;
+                    in_block = after == LEAF_GO_ON;
+                    advance = !in_block;
+                }
             }
             if (advance) {
                 bool found = hit_final(h, t_exit);

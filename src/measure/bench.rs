@@ -154,7 +154,10 @@ pub fn run_scene(
         let m = measure(cpu.as_mut(), &sets, plan, None)?;
         let work: Vec<Option<WorkStats>> = sets
             .iter()
-            .map(|s| cpu.work(&work_sample(&s.rays)).map(|w| WorkStats::of(&w)))
+            .map(|s| {
+                cpu.work(&work_sample(&s.rays))
+                    .map(|w| WorkStats::of(&w, gpu.ctx.info.subgroup_size))
+            })
             .collect();
         Some((m, work))
     } else {

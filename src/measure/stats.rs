@@ -110,10 +110,17 @@ pub struct WorkStats {
     pub tests_p50: u32,
     pub tests_p99: u32,
     pub tests_max: u32,
+    /// Lane use of a subgroup of `width` rays that run together (consecutive sampled rays): the
+    /// mean over batches of the batch's total over `width` times its longest lane, for the walk's
+    /// steps (top and leaf cells) and for its triangle tests. 1.0: every lane busy to the end; a
+    /// batch takes as long as its busiest lane, so 1 / this is the cost of divergence.
+    pub lane_use_steps: f64,
+    pub lane_use_tests: f64,
+    pub width: u32,
 }
 
 impl WorkStats {
-    pub fn of(work: &[crate::traverse::Work]) -> WorkStats {
+    pub fn of(work: &[crate::traverse::Work], width: u32) -> WorkStats {
         if work.is_empty() {
             return WorkStats::default();
         }
@@ -130,15 +137,49 @@ impl WorkStats {
             tests_p50: rank(0.5),
             tests_p99: rank(0.99),
             tests_max: tests[n - 1],
+            lane_use_steps: lane_use(work, width, |w| w.cells + w.top_cells),
+            lane_use_tests: lane_use(work, width, |w| w.tests),
+            width,
         }
     }
 }
 
-/// Every `len / WORK_SAMPLE`-th ray (all of them for sets up to `WORK_SAMPLE`).
-pub fn work_sample<T: Clone>(rays: &[T]) -> Vec<T> {
-    let step = rays.len().div_ceil(WORK_SAMPLE).max(1);
-    rays.iter().step_by(step).cloned().collect()
+/// Mean over batches of `width` consecutive rays of sum / (width * max) of `f` (batches where
+/// every lane is idle count as fully used: they cost nothing).
+fn lane_use(
+    work: &[crate::traverse::Work],
+    width: u32,
+    f: impl Fn(&crate::traverse::Work) -> u32,
+) -> f64 {
+    let batches: Vec<f64> = work
+        .chunks(width.max(1) as usize)
+        .map(|b| {
+            let max = b.iter().map(&f).max().unwrap_or(0);
+            if max == 0 {
+                1.0
+            } else {
+                b.iter().map(|w| f(w) as f64).sum::<f64>() / (width as f64 * max as f64)
+            }
+        })
+        .collect();
+    batches.iter().sum::<f64>() / batches.len().max(1) as f64
 }
+
+/// Rays of a set, in runs of `WORK_RUN` consecutive rays spaced evenly through it (all of them
+/// for sets up to `WORK_SAMPLE`): runs, so that the rays of one subgroup (up to 64 consecutive
+/// rays of the ray buffer) stay together for the lane use.
+pub fn work_sample<T: Clone>(rays: &[T]) -> Vec<T> {
+    let runs = rays.len().div_ceil(WORK_RUN);
+    let step = runs.div_ceil(WORK_SAMPLE / WORK_RUN).max(1);
+    rays.chunks(WORK_RUN)
+        .step_by(step)
+        .flatten()
+        .cloned()
+        .collect()
+}
+
+/// Consecutive rays per run of the work sample.
+pub const WORK_RUN: usize = 64;
 
 #[cfg(test)]
 mod work_tests {
@@ -154,7 +195,14 @@ mod work_tests {
                 top_cells: 3,
             })
             .collect();
-        let s = WorkStats::of(&w);
+        let s = WorkStats::of(&w, 4);
+        // Batches of 4 rays with 4k+1..4k+4 tests: (16k + 10) / (4 (4k + 4)).
+        let want = (0..25)
+            .map(|k| (16.0 * k as f64 + 10.0) / (16.0 * k as f64 + 16.0))
+            .sum::<f64>()
+            / 25.0;
+        assert!((s.lane_use_tests - want).abs() < 1e-12);
+        assert_eq!((s.lane_use_steps, s.width), (1.0, 4));
         assert_eq!(
             (s.rays, s.tests_p50, s.tests_p99, s.tests_max),
             (100, 50, 99, 100)
@@ -163,10 +211,11 @@ mod work_tests {
             (s.top_cells_mean, s.cells_mean, s.tests_mean),
             (3.0, 2.0, 50.5)
         );
-        assert_eq!(WorkStats::of(&[]), WorkStats::default());
+        assert_eq!(WorkStats::of(&[], 32), WorkStats::default());
         assert_eq!(work_sample(&(0..10).collect::<Vec<_>>()).len(), 10);
         let many: Vec<u32> = (0..(3 * WORK_SAMPLE as u32 + 1)).collect();
         let s = work_sample(&many);
-        assert!(s.len() <= WORK_SAMPLE && s.len() > WORK_SAMPLE / 2 && s[1] == 4);
+        assert!(s.len() <= WORK_SAMPLE && s.len() > WORK_SAMPLE / 2);
+        assert_eq!((s[63], s[64], s[65]), (63, 256, 257));
     }
 }

@@ -123,13 +123,13 @@ fn stages_table(results: &[SceneResult]) -> String {
 }
 
 fn sets_table(results: &[SceneResult]) -> String {
-    let mut s = String::from("\n| scene | rays | GPU ms (min-max) | GPU Mrays/s | host ms | hits | GPU=CPU | CPU Mrays/s | GPU/CPU | top cells / ray | cells / ray | tests / ray (p50, p99, max) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mut s = String::from("\n| scene | rays | GPU ms (min-max) | GPU Mrays/s | host ms | hits | GPU=CPU | CPU Mrays/s | GPU/CPU | top cells / ray | cells / ray | tests / ray (p50, p99, max) | lane use: steps, tests |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for r in results {
         for set in &r.ray_sets {
             let dash = || "-".to_string();
             let cpu = set.cpu_mrays_per_s.map(three_digits);
             let gc = set.cpu_mrays_per_s.map(|c| ratio(set.gpu_mrays_per_s / c));
-            let (tops, cells, tests) = match set.work {
+            let (tops, cells, tests, lanes) = match set.work {
                 Some(w) => (
                     // The uniform grid has one level: its walk is the cells column.
                     if r.structure == crate::backend::Structure::Uniform {
@@ -142,12 +142,18 @@ fn sets_table(results: &[SceneResult]) -> String {
                         "{:.1} ({}, {}, {})",
                         w.tests_mean, w.tests_p50, w.tests_p99, w.tests_max
                     ),
+                    format!(
+                        "{:.0}%, {:.0}% of {}",
+                        100.0 * w.lane_use_steps,
+                        100.0 * w.lane_use_tests,
+                        w.width
+                    ),
                 ),
-                None => (dash(), dash(), dash()),
+                None => (dash(), dash(), dash(), dash()),
             };
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.4} ({:.4}-{:.4}) | {} | {:.2} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {:.4} ({:.4}-{:.4}) | {} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 r.scene,
                 set.name,
                 set.gpu.median_ms,
@@ -161,7 +167,8 @@ fn sets_table(results: &[SceneResult]) -> String {
                 gc.unwrap_or_else(dash),
                 tops,
                 cells,
-                tests
+                tests,
+                lanes
             );
         }
     }

@@ -288,7 +288,9 @@ impl Tracer {
                     .spec(6, loop_budget(ctx))
                     .spec(8, gathered as u32)
                     .spec(9, super::cpu::top_skip() as u32)
-                    .spec(10, flat_walk() as u32);
+                    .spec(10, flat_walk() as u32)
+                    .spec(11, test_chunk())
+                    .spec(12, chunk_adapt() as u32);
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
@@ -552,6 +554,29 @@ fn launch_shape(
             [gx, (count as u32).div_ceil(push.row_pitch).div_ceil(wy), 1]
         }
     }
+}
+
+/// Triangle tests per loop iteration of the two-level and irregular grids' one loop
+/// (`GRIDRAY_TEST_CHUNK`; 0, the default: a leaf cell's whole list in the iteration that enters
+/// it). The same tests and hits either way.
+pub fn test_chunk() -> u32 {
+    static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    *N.get_or_init(|| env_u32("GRIDRAY_TEST_CHUNK", 0))
+}
+
+/// Whether a chunk of tests grows to the shortest rest of a list among the lanes testing
+/// (`GRIDRAY_CHUNK_ADAPT=1`).
+pub fn chunk_adapt() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var("GRIDRAY_CHUNK_ADAPT").is_ok_and(|v| v == "1"))
+}
+
+/// A non-negative integer from the environment, or `default` where it is unset or not one.
+fn env_u32(name: &str, default: u32) -> u32 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
 }
 
 /// Whether the two-level and irregular walks run both levels in one loop (`GRIDRAY_FLAT_WALK=0`
