@@ -341,7 +341,7 @@ fn sweep_over_irregular_caps() {
 /// (`GRIDRAY_FLAT_WALK=0`) must give the same hits bit for bit, in both launches, closest and any
 /// hit, and so must the CPU mirror.
 #[test]
-fn flat_nested_and_chunked_walks_agree() {
+fn walk_variants_agree() {
     let dir = tempfile::tempdir().unwrap();
     let scene = gridray::scene::cornell_room();
     let (lo, hi) = scene.bounds();
@@ -362,18 +362,18 @@ fn flat_nested_and_chunked_walks_agree() {
             let mut hits = Vec::new();
             // The one loop with whole lists, nested loops, the one loop with lists in chunks of
             // one and of two tests, the CPU mirror.
-            // And chunks of at least two tests, grown to the shortest rest among the lanes.
-            for (backend, flat, chunk, adapt) in [
+            // And refills of the persistent launch's idle lanes (from 3 idle lanes).
+            for (backend, flat, chunk, refill) in [
                 ("gpu", "1", "0", "0"),
                 ("gpu", "0", "0", "0"),
                 ("gpu", "1", "1", "0"),
                 ("gpu", "1", "2", "0"),
                 ("cpu", "1", "0", "0"),
-                ("gpu", "1", "2", "1"),
+                ("gpu", "1", "0", "3"),
             ] {
-                let out = dir.path().join(format!(
-                    "{structure}-{backend}-{flat}-{chunk}-{adapt}.bin"
-                ));
+                let out = dir
+                    .path()
+                    .join(format!("{structure}-{backend}-{flat}-{chunk}-{refill}.bin"));
                 let mut args = vec![
                     "trace",
                     "builtin",
@@ -395,7 +395,7 @@ fn flat_nested_and_chunked_walks_agree() {
                     &[
                         ("GRIDRAY_FLAT_WALK", flat),
                         ("GRIDRAY_TEST_CHUNK", chunk),
-                        ("GRIDRAY_CHUNK_ADAPT", adapt),
+                        ("GRIDRAY_REFILL", refill),
                     ],
                 ));
                 hits.push(gridray::traverse::io::read_hits(&out).unwrap());
@@ -421,7 +421,7 @@ fn flat_nested_and_chunked_walks_agree() {
             );
             assert!(
                 hits[0] == hits[5],
-                "{structure} {extra:?}: fixed and growing chunks differ"
+                "{structure} {extra:?}: batches and refills differ"
             );
         }
     }

@@ -48,9 +48,10 @@ layout(constant_id = 10) const uint FLAT_WALK = 1;
 // enters it; k > 0 tests at most k of its triangles per iteration and the rest in the next ones, so
 // a lane with a long list does not hold up its subgroup's steps elsewhere (the same tests and hits).
 layout(constant_id = 11) const uint TEST_CHUNK = 0;
-// 1: a chunk is at least TEST_CHUNK tests and at least the shortest rest of a list among the lanes
-// testing (where every lane has a long list, none waits for another's, and fewer iterations run).
-layout(constant_id = 12) const uint CHUNK_ADAPT = 0;
+// Two-level and irregular grids, one loop, persistent launch: 0 takes a subgroup's rays a batch at
+// a time (the batch runs as long as its longest ray); k > 0 hands a lane whose ray is done a new
+// one as soon as k lanes of its subgroup are idle, so the lanes stay busy (one atomic per refill).
+layout(constant_id = 12) const uint REFILL = 0;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
 #if TWO_LEVEL
@@ -441,21 +442,107 @@ bool enter_top_cell(TopWalk w, float t_exit, vec3 o, vec3 d, vec3 inv_d, ivec3 s
 }
 #endif
 
+// The top-level walk's start: the cell holding the ray's point at t_start.
+TopWalk top_start(vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, float t_start) {
+    precise vec3 p = o + t_start * d;
+    precise vec3 pc_f = (p - g.bmin.xyz) * g.inv_cell.xyz;
+    TopWalk w;
+    // Clamped as floats: a coordinate beyond the int range must not wrap before the clamp.
+    w.c = ivec3(clamp(floor(pc_f), vec3(0.0), vec3(ivec3(g.res.xyz) - 1)));
+    w.next_t = exit_planes(o, inv_d, w.c, step_dir);
+    w.t_in = t_start;
+    return w;
+}
+
+// Top steps a walk may take: every top step advances at least one cell along one axis and never
+// back.
+uint top_step_bound() {
+    return g.res.x + g.res.y + g.res.z + 2u;
+}
+
+// A ray as the walk sees it: moved to its entry point into the grid (see trace), its interval
+// relative to the moved origin ([lo, hi] for hits, [t_start, t_end] inside the grid), and the
+// shift to add back to a hit's t.
+struct RayJob { vec3 o; vec3 d; vec3 inv_d; RaySetup rs; float lo; float hi; float t_start; float t_end; float shift; };
+
+#define WALK_ON 0u
+#define WALK_DONE 1u
+#define WALK_CUT 2u
+
+#if TWO_LEVEL
+// The one loop's state between iterations (see walk): the top-level walk, the leaf walk of the
+// block the ray is in (if in_block), the top cell's exit and distance to content, the top steps
+// taken, and with TEST_CHUNK > 0 the rest of the current leaf cell's list, its exit and what
+// follows it.
+struct FlatWalk { TopWalk w; LeafWalk lw; bool in_block; float t_exit; uint skip; uint s;
+                  uvec2 pend; float cell_exit; uint after; };
+
+FlatWalk flat_begin(RayJob j, ivec3 step_dir) {
+    FlatWalk f;
+    f.w = top_start(j.o, j.d, j.inv_d, step_dir, j.t_start);
+    f.in_block = false;
+    f.t_exit = j.t_start;
+    f.skip = 0u;
+    f.s = 0u;
+    f.pend = uvec2(0u);
+    f.cell_exit = 0.0;
+    f.after = LEAF_DONE;
+    return f;
+}
+
+// One iteration of the one loop: a leaf step where the ray is inside a block, and a top step
+// where it is not (or has just left one). WALK_DONE when the walk is over (a final hit, or the
+// ray leaves the grid or its interval), WALK_CUT when the loop budget ran out.
+uint flat_step(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps, inout Hit h) {
+    bool advance = false;
+    if (!f.in_block) {
+        if (f.s == max_steps) return WALK_DONE;
+        ++f.s;
+        f.t_exit = top_exit(f.w, j.t_end);
+        f.in_block = enter_top_cell(f.w, f.t_exit, j.o, j.d, j.inv_d, step_dir, f.skip, f.lw);
+        advance = !f.in_block;
+    }
+    if (f.in_block && TEST_CHUNK == 0u) {
+        uint st = leaf_step(f.lw, j.o, j.d, j.inv_d, step_dir, j.rs, j.lo, j.hi, h);
+        if (st == LEAF_CUT) return WALK_CUT;
+        if (st == LEAF_FINAL) return WALK_DONE;
+        f.in_block = st == LEAF_GO_ON;
+        advance = !f.in_block;
+    } else if (f.in_block) {
+        // The cell's list in chunks: enter the next leaf cell once the last one's list is done
+        // (`pend` is empty between cells), test up to TEST_CHUNK of its triangles, and decide
+        // once the list is done, as leaf_step does.
+        if (f.pend.x == f.pend.y) {
+            f.after = leaf_enter(f.lw, j.o, j.d, j.inv_d, step_dir, f.pend, f.cell_exit);
+        }
+        uint e = f.pend.x + min(f.pend.y - f.pend.x, TEST_CHUNK);
+        if (LOOP_BUDGET != 0u && !spend(1u + subgroupMax(e - f.pend.x))) return WALK_CUT;
+        for (uint r = f.pend.x; r < e; ++r) {
+            test_reference(r, j.o, j.d, j.rs, j.lo, j.hi, h);
+        }
+        f.pend.x = e;
+        if (e == f.pend.y) {
+            if (hit_final(h, f.cell_exit)) return WALK_DONE;
+            f.in_block = f.after == LEAF_GO_ON;
+            advance = !f.in_block;
+        }
+    }
+    if (advance) {
+        bool found = hit_final(h, f.t_exit);
+        if (LOOP_BUDGET != 0u && !spend(1u)) return WALK_CUT;
+        if (!top_advance(f.w, found, f.skip, f.t_exit, j.o, j.d, j.inv_d, step_dir, j.t_end, h)) return WALK_DONE;
+    }
+    return WALK_ON;
+}
+#endif
+
 // The 3D-DDA over the top-level cells from t_start to t_end (o already moved to the grid). Each
 // top step advances at least one cell along one axis and never back, so a walk can never take more
 // top steps than the bound, nor more leaf steps in one block than that block's bound.
 // Returns false if the loop budget cut the ray.
-bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_start, float t_end, inout Hit h) {
-    ivec3 res = ivec3(g.res.xyz);
-    precise vec3 p = o + t_start * d;
-    precise vec3 pc_f = (p - g.bmin.xyz) * g.inv_cell.xyz;
-    ivec3 step_dir = step_of(d);
-    TopWalk w;
-    // Clamped as floats: a coordinate beyond the int range must not wrap before the clamp.
-    w.c = ivec3(clamp(floor(pc_f), vec3(0.0), vec3(res - 1)));
-    w.next_t = exit_planes(o, inv_d, w.c, step_dir);
-    w.t_in = t_start;
-    uint max_steps = uint(res.x + res.y + res.z) + 2u;
+bool walk(RayJob j, inout Hit h) {
+    ivec3 step_dir = step_of(j.d);
+    uint max_steps = top_step_bound();
 #if TWO_LEVEL
     if (FLAT_WALK != 0u) {
         // One loop for both levels: each iteration takes one leaf step where the ray is inside a
@@ -464,72 +551,25 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
         // waiting for its neighbours' whole leaf walks. The same cells, tests and hits as the
         // nested loops below. Bounded by the two step bounds: every iteration takes a leaf step
         // (at most the block's bound per block) or a top step (at most max_steps).
-        bool in_block = false;
-        LeafWalk lw;
-        float t_exit = t_start;
-        uint skip = 0u;
-        uint s = 0u;
-        // TEST_CHUNK > 0: the rest of the current leaf cell's list, its exit, and what follows it.
-        uvec2 pend = uvec2(0u);
-        float cell_exit = 0.0;
-        uint after = LEAF_DONE;
-        for (;;) {
-            bool advance = false;
-            if (!in_block) {
-                if (s == max_steps) break;
-                ++s;
-                t_exit = top_exit(w, t_end);
-                in_block = enter_top_cell(w, t_exit, o, d, inv_d, step_dir, skip, lw);
-                advance = !in_block;
-            }
-            if (in_block && TEST_CHUNK == 0u) {
-                uint st = leaf_step(lw, o, d, inv_d, step_dir, rs, lo, hi, h);
-                if (st == LEAF_CUT) return false;
-                if (st == LEAF_FINAL) return true;
-                in_block = st == LEAF_GO_ON;
-                advance = !in_block;
-            } else if (in_block) {
-                // The cell's list in chunks: enter the next leaf cell once the last one's list is
-                // done (`pend` is empty between cells), test up to TEST_CHUNK of its triangles,
-                // and decide once the list is done, as leaf_step does.
-                if (pend.x == pend.y) {
-                    after = leaf_enter(lw, o, d, inv_d, step_dir, pend, cell_exit);
-                }
-                uint chunk = TEST_CHUNK;
-                if (CHUNK_ADAPT != 0u) {
-                    uint rest = pend.y - pend.x;
-                    chunk = max(chunk, subgroupMin(rest == 0u ? 0xffffffffu : rest));
-                }
-                uint e = pend.x + min(pend.y - pend.x, chunk);
-                if (LOOP_BUDGET != 0u && !spend(1u + subgroupMax(e - pend.x))) return false;
-                for (uint r = pend.x; r < e; ++r) {
-                    test_reference(r, o, d, rs, lo, hi, h);
-                }
-                pend.x = e;
-                if (e == pend.y) {
-                    if (hit_final(h, cell_exit)) return true;
-                    in_block = after == LEAF_GO_ON;
-                    advance = !in_block;
-                }
-            }
-            if (advance) {
-                bool found = hit_final(h, t_exit);
-                if (LOOP_BUDGET != 0u && !spend(1u)) return false;
-                if (!top_advance(w, found, skip, t_exit, o, d, inv_d, step_dir, t_end, h)) break;
-            }
-        }
-        return true;
+        FlatWalk f = flat_begin(j, step_dir);
+        uint st;
+        do {
+            st = flat_step(f, j, step_dir, max_steps, h);
+        } while (st == WALK_ON);
+        return st == WALK_DONE;
     }
 #endif
+    vec3 o = j.o, d = j.d, inv_d = j.inv_d;
+    TopWalk w = top_start(o, d, inv_d, step_dir, j.t_start);
     for (uint s = 0u; s < max_steps; ++s) {
-        float t_exit = top_exit(w, t_end);
+        float t_exit = top_exit(w, j.t_end);
 #if TWO_LEVEL
         uint skip;
         LeafWalk lw;
         if (enter_top_cell(w, t_exit, o, d, inv_d, step_dir, skip, lw)) {
             uint st;
             do {
-                st = leaf_step(lw, o, d, inv_d, step_dir, rs, lo, hi, h);
+                st = leaf_step(lw, o, d, inv_d, step_dir, j.rs, j.lo, j.hi, h);
             } while (st == LEAF_GO_ON);
             if (st == LEAF_CUT) return false;
             if (st == LEAF_FINAL) return true;
@@ -539,15 +579,20 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
 #else
         uint skip = 0u;
         bool ok;
-        bool found = test_cell(cells[top_cell_id(w.c)], o, d, rs, lo, hi, t_exit, h, ok);
+        bool found = test_cell(cells[top_cell_id(w.c)], o, d, j.rs, j.lo, j.hi, t_exit, h, ok);
         if (!ok) return false;
 #endif
-        if (!top_advance(w, found, skip, t_exit, o, d, inv_d, step_dir, t_end, h)) break;
+        if (!top_advance(w, found, skip, t_exit, o, d, inv_d, step_dir, j.t_end, h)) break;
     }
     return true;
 }
 
-// Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax].
+#define MISS Hit(INF, 0xffffffffu, 0.0, 0.0)
+#define CUT Hit(INF, CUT_ID, 0.0, 0.0)
+
+// The start of a closest-hit (or, with ANY_HIT, any-hit) query with t in [tmin, tmax]: WALK_ON
+// with the ray in `j` where it needs a walk, WALK_DONE where it misses the grid (or is invalid),
+// WALK_CUT where the loop budget ran out.
 //
 // The walk and the triangle tests use the ray moved to its entry point into the
 // grid, o' = o + t0 d (rounded once, see moved_origin), and add t0 back: for an origin far outside
@@ -555,52 +600,66 @@ bool walk(vec3 o, vec3 d, vec3 inv_d, RaySetup rs, float lo, float hi, float t_s
 // pad covers, rather than to the origin's. Because t0 itself rounded at the origin's magnitude, the
 // moved ray is clipped to the box again before the walk starts: its answer does not depend on
 // where along its line the origin sits.
-Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
-    Hit h = Hit(INF, 0xffffffffu, 0.0, 0.0);
+uint ray_begin(vec3 o_in, vec3 d, float tmin, float tmax, out RayJob j) {
     // The box clips and the origin's move loop over the axes.
-    if (!spend(9u)) return Hit(INF, CUT_ID, 0.0, 0.0);
+    if (!spend(9u)) return WALK_CUT;
     bool valid = !(any(isnan(o_in)) || any(isinf(o_in)) || any(isnan(d)) || any(isinf(d)) || isnan(tmin)
                    || isnan(tmax) || all(equal(d, vec3(0.0))) || !(tmin <= tmax));
     precise vec3 inv_d = 1.0 / d;
+    j.d = d;
+    j.inv_d = inv_d;
     float t0 = tmin;
     float t1 = tmax;
-    if (valid && clip_to_box(o_in, d, inv_d, t0, t1)) {
-        // Move the origin to the entry point; each move rounds t0 at the current origin's
-        // magnitude (2^-24 of it), so moves repeat until the origin lies within a box extent of
-        // the box: from 1e38 away that takes at most six.
-        float shift = max(t0, 0.0);
-        vec3 o = shift > 0.0 ? moved_origin(o_in, d, shift) : o_in;
-        float lo = tmin - shift;          // the query interval relative to o
-        float hi = tmax - shift;
-        float t_start = lo;
-        float t_end = hi;
-        if (!clip_to_box(o, d, inv_d, t_start, t_end)) {
-            return h;
-        }
-        // Max norms: exact, so the CPU mirror decides alike.
-        precise vec3 ext3 = g.bmax.xyz - g.bmin.xyz;
-        float extent = max(ext3.x, max(ext3.y, ext3.z));
-        float dmax = max(abs(d.x), max(abs(d.y), abs(d.z)));
-        for (int k = 0; k < 6 && abs(t_start) * dmax > extent && spend(1u); ++k) {
-            o = moved_origin(o, d, t_start);
-            shift += t_start;
-            lo -= t_start;
-            hi -= t_start;
-            t_end = hi;
-            t_start = lo;
-            if (!clip_to_box(o, d, inv_d, t_start, t_end)) {
-                return h;
-            }
-        }
-        RaySetup rs = ray_setup(d);
-        if (!walk(o, d, inv_d, rs, lo, hi, t_start, t_end, h)) {
-            return Hit(INF, CUT_ID, 0.0, 0.0);
-        }
-        if (h.id != 0xffffffffu) {
-            h.t += shift;
-        }
+    if (!valid || !clip_to_box(o_in, d, inv_d, t0, t1)) return WALK_DONE;
+    // Move the origin to the entry point; each move rounds t0 at the current origin's
+    // magnitude (2^-24 of it), so moves repeat until the origin lies within a box extent of
+    // the box: from 1e38 away that takes at most six.
+    float shift = max(t0, 0.0);
+    vec3 o = shift > 0.0 ? moved_origin(o_in, d, shift) : o_in;
+    float lo = tmin - shift;          // the query interval relative to o
+    float hi = tmax - shift;
+    float t_start = lo;
+    float t_end = hi;
+    if (!clip_to_box(o, d, inv_d, t_start, t_end)) return WALK_DONE;
+    // Max norms: exact, so the CPU mirror decides alike.
+    precise vec3 ext3 = g.bmax.xyz - g.bmin.xyz;
+    float extent = max(ext3.x, max(ext3.y, ext3.z));
+    float dmax = max(abs(d.x), max(abs(d.y), abs(d.z)));
+    for (int k = 0; k < 6 && abs(t_start) * dmax > extent && spend(1u); ++k) {
+        o = moved_origin(o, d, t_start);
+        shift += t_start;
+        lo -= t_start;
+        hi -= t_start;
+        t_end = hi;
+        t_start = lo;
+        if (!clip_to_box(o, d, inv_d, t_start, t_end)) return WALK_DONE;
     }
+    j.o = o;
+    j.rs = ray_setup(d);
+    j.lo = lo;
+    j.hi = hi;
+    j.t_start = t_start;
+    j.t_end = t_end;
+    j.shift = shift;
+    return WALK_ON;
+}
+
+// The answer of a walk that ended with `st` (WALK_DONE or WALK_CUT): the hit's t back in the
+// caller's ray parameter.
+Hit ray_end(uint st, RayJob j, Hit h) {
+    if (st == WALK_CUT) return CUT;
+    if (h.id != 0xffffffffu) h.t += j.shift;
     return h;
+}
+
+// Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax] (see ray_begin).
+Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
+    RayJob j;
+    uint st = ray_begin(o_in, d, tmin, tmax, j);
+    if (st == WALK_CUT) return CUT;
+    if (st == WALK_DONE) return MISS;
+    Hit h = MISS;
+    return ray_end(walk(j, h) ? WALK_DONE : WALK_CUT, j, h);
 }
 
 // Pixel of a linear ray slot in the persistent launch: slots run through 8x8 tiles in row order of
@@ -632,6 +691,88 @@ void trace_slot(uint slot, bool is_pixel_slot, uvec2 px) {
     }
 }
 
+// The ray of a persistent launch's slot and where its hit goes; false where the slot holds none
+// (a camera slot outside the image, or past the ray count).
+bool slot_ray(uint slot, out vec3 o, out vec3 d, out float tmin, out float tmax, out uint at) {
+    if (RAY_SOURCE == 0u) {
+        uvec2 px;
+        if (!slot_pixel(slot, px)) return false;
+        camera_ray(px, o, d);
+        tmin = pc.cam_tmin;
+        tmax = pc.cam_tmax;
+        at = px.y * pc.width + px.x;
+    } else {
+        if (slot >= buffer_ray_count()) return false;
+        Ray r = rays[slot];
+        o = r.o_tmin.xyz;
+        d = r.d_tmax.xyz;
+        tmin = r.o_tmin.w;
+        tmax = r.d_tmax.w;
+        at = slot;
+    }
+    return true;
+}
+
+#if TWO_LEVEL
+// The persistent launch with refills (REFILL > 0, one loop): every iteration each busy lane (one with a ray)
+// takes one step of its walk; once REFILL lanes are idle (their rays done), the subgroup takes as
+// many slots with one atomic and the idle lanes start them. The loop ends when the slots are all
+// taken and every lane is idle: each iteration steps a walk, which is bounded, or takes new slots,
+// of which there are `total`. The same walks and hits as batch by batch.
+void main_refill(uint total) {
+    uint need = min(REFILL, gl_SubgroupSize);
+    bool busy = false;
+    bool drained = false;
+    uint at = 0u;
+    RayJob j;
+    FlatWalk f;
+    Hit h = MISS;
+    ivec3 step_dir = ivec3(0);
+    uint max_steps = top_step_bound();
+    for (;;) {
+        if (LOOP_BUDGET != 0u && !spend(1u)) {
+            if (busy) hits[at] = CUT;
+            return;
+        }
+        uvec4 idle = subgroupBallot(!busy);
+        uint n_idle = subgroupBallotBitCount(idle);
+        if (!drained && n_idle >= need) {
+            uint base = 0u;
+            if (subgroupElect()) {
+                base = atomicAdd(next_ray, n_idle);
+            }
+            base = subgroupBroadcastFirst(base);
+            drained = base + n_idle >= total;
+            vec3 o, d;
+            float tmin, tmax;
+            uint slot = base + subgroupBallotExclusiveBitCount(idle);
+            if (!busy && slot < total && slot_ray(slot, o, d, tmin, tmax, at)) {
+                uint st = ray_begin(o, d, tmin, tmax, j);
+                if (st == WALK_ON) {
+                    busy = true;
+                    step_dir = step_of(j.d);
+                    f = flat_begin(j, step_dir);
+                    h = MISS;
+                } else {
+                    hits[at] = st == WALK_CUT ? CUT : MISS;
+                }
+            }
+        }
+        if (subgroupAll(!busy)) {
+            if (drained) return;
+            continue;
+        }
+        if (busy) {
+            uint st = flat_step(f, j, step_dir, max_steps, h);
+            if (st != WALK_ON) {
+                hits[at] = ray_end(st, j, h);
+                busy = false;
+            }
+        }
+    }
+}
+#endif
+
 void main() {
     if (PERSISTENT == 0u) {
         uvec2 px = gl_GlobalInvocationID.xy;
@@ -640,6 +781,12 @@ void main() {
         return;
     }
     uint total = RAY_SOURCE == 0u ? ((pc.width + 7u) / 8u) * ((pc.height + 7u) / 8u) * 64u : buffer_ray_count();
+#if TWO_LEVEL
+    if (REFILL != 0u && FLAT_WALK != 0u) {
+        main_refill(total);
+        return;
+    }
+#endif
     // At most pc.rounds fetches per subgroup; the host launches enough workgroups that all slots are
     // taken. The bound keeps llvmpipe, which cuts any loop after 65535 iterations per invocation
     // and runs workgroups one after another, from handing all rays to the first workgroup.

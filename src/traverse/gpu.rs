@@ -290,7 +290,7 @@ impl Tracer {
                     .spec(9, super::cpu::top_skip() as u32)
                     .spec(10, flat_walk() as u32)
                     .spec(11, test_chunk())
-                    .spec(12, chunk_adapt() as u32);
+                    .spec(12, refill());
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
@@ -564,11 +564,11 @@ pub fn test_chunk() -> u32 {
     *N.get_or_init(|| env_u32("GRIDRAY_TEST_CHUNK", 0))
 }
 
-/// Whether a chunk of tests grows to the shortest rest of a list among the lanes testing
-/// (`GRIDRAY_CHUNK_ADAPT=1`).
-pub fn chunk_adapt() -> bool {
-    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *ON.get_or_init(|| std::env::var("GRIDRAY_CHUNK_ADAPT").is_ok_and(|v| v == "1"))
+/// Idle lanes at which a subgroup of the persistent launch takes new rays for them, with the
+/// two-level and irregular grids' one loop (`GRIDRAY_REFILL`; 0: a batch at a time).
+pub fn refill() -> u32 {
+    static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    *N.get_or_init(|| env_u32("GRIDRAY_REFILL", 0))
 }
 
 /// A non-negative integer from the environment, or `default` where it is unset or not one.
