@@ -362,18 +362,16 @@ fn walk_variants_agree() {
             let mut hits = Vec::new();
             // The one loop with whole lists, nested loops, the one loop with lists in chunks of
             // one and of two tests, the CPU mirror.
-            // And refills of the persistent launch's idle lanes (from 3 idle lanes).
-            for (backend, flat, chunk, refill) in [
-                ("gpu", "1", "0", "0"),
-                ("gpu", "0", "0", "0"),
-                ("gpu", "1", "1", "0"),
-                ("gpu", "1", "2", "0"),
-                ("cpu", "1", "0", "0"),
-                ("gpu", "1", "0", "3"),
+            for (backend, flat, chunk) in [
+                ("gpu", "1", "0"),
+                ("gpu", "0", "0"),
+                ("gpu", "1", "1"),
+                ("gpu", "1", "2"),
+                ("cpu", "1", "0"),
             ] {
                 let out = dir
                     .path()
-                    .join(format!("{structure}-{backend}-{flat}-{chunk}-{refill}.bin"));
+                    .join(format!("{structure}-{backend}-{flat}-{chunk}.bin"));
                 let mut args = vec![
                     "trace",
                     "builtin",
@@ -392,11 +390,7 @@ fn walk_variants_agree() {
                 ok(&run_gridray_env(
                     &args,
                     backend == "gpu",
-                    &[
-                        ("GRIDRAY_FLAT_WALK", flat),
-                        ("GRIDRAY_TEST_CHUNK", chunk),
-                        ("GRIDRAY_REFILL", refill),
-                    ],
+                    &[("GRIDRAY_FLAT_WALK", flat), ("GRIDRAY_TEST_CHUNK", chunk)],
                 ));
                 hits.push(gridray::traverse::io::read_hits(&out).unwrap());
             }
@@ -418,10 +412,6 @@ fn walk_variants_agree() {
             assert!(
                 hits[0] == hits[4],
                 "{structure} {extra:?}: GPU and CPU mirror differ"
-            );
-            assert!(
-                hits[0] == hits[5],
-                "{structure} {extra:?}: batches and refills differ"
             );
         }
     }

@@ -48,10 +48,6 @@ layout(constant_id = 10) const uint FLAT_WALK = 1;
 // enters it; k > 0 tests at most k of its triangles per iteration and the rest in the next ones, so
 // a lane with a long list does not hold up its subgroup's steps elsewhere (the same tests and hits).
 layout(constant_id = 11) const uint TEST_CHUNK = 0;
-// Two-level and irregular grids, one loop, persistent launch: 0 takes a subgroup's rays a batch at
-// a time (the batch runs as long as its longest ray); k > 0 hands a lane whose ray is done a new
-// one as soon as k lanes of its subgroup are idle, so the lanes stay busy (one atomic per refill).
-layout(constant_id = 12) const uint REFILL = 0;
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
 #if TWO_LEVEL
@@ -691,88 +687,6 @@ void trace_slot(uint slot, bool is_pixel_slot, uvec2 px) {
     }
 }
 
-// The ray of a persistent launch's slot and where its hit goes; false where the slot holds none
-// (a camera slot outside the image, or past the ray count).
-bool slot_ray(uint slot, out vec3 o, out vec3 d, out float tmin, out float tmax, out uint at) {
-    if (RAY_SOURCE == 0u) {
-        uvec2 px;
-        if (!slot_pixel(slot, px)) return false;
-        camera_ray(px, o, d);
-        tmin = pc.cam_tmin;
-        tmax = pc.cam_tmax;
-        at = px.y * pc.width + px.x;
-    } else {
-        if (slot >= buffer_ray_count()) return false;
-        Ray r = rays[slot];
-        o = r.o_tmin.xyz;
-        d = r.d_tmax.xyz;
-        tmin = r.o_tmin.w;
-        tmax = r.d_tmax.w;
-        at = slot;
-    }
-    return true;
-}
-
-#if TWO_LEVEL
-// The persistent launch with refills (REFILL > 0, one loop): every iteration each busy lane (one with a ray)
-// takes one step of its walk; once REFILL lanes are idle (their rays done), the subgroup takes as
-// many slots with one atomic and the idle lanes start them. The loop ends when the slots are all
-// taken and every lane is idle: each iteration steps a walk, which is bounded, or takes new slots,
-// of which there are `total`. The same walks and hits as batch by batch.
-void main_refill(uint total) {
-    uint need = min(REFILL, gl_SubgroupSize);
-    bool busy = false;
-    bool drained = false;
-    uint at = 0u;
-    RayJob j;
-    FlatWalk f;
-    Hit h = MISS;
-    ivec3 step_dir = ivec3(0);
-    uint max_steps = top_step_bound();
-    for (;;) {
-        if (LOOP_BUDGET != 0u && !spend(1u)) {
-            if (busy) hits[at] = CUT;
-            return;
-        }
-        uvec4 idle = subgroupBallot(!busy);
-        uint n_idle = subgroupBallotBitCount(idle);
-        if (!drained && n_idle >= need) {
-            uint base = 0u;
-            if (subgroupElect()) {
-                base = atomicAdd(next_ray, n_idle);
-            }
-            base = subgroupBroadcastFirst(base);
-            drained = base + n_idle >= total;
-            vec3 o, d;
-            float tmin, tmax;
-            uint slot = base + subgroupBallotExclusiveBitCount(idle);
-            if (!busy && slot < total && slot_ray(slot, o, d, tmin, tmax, at)) {
-                uint st = ray_begin(o, d, tmin, tmax, j);
-                if (st == WALK_ON) {
-                    busy = true;
-                    step_dir = step_of(j.d);
-                    f = flat_begin(j, step_dir);
-                    h = MISS;
-                } else {
-                    hits[at] = st == WALK_CUT ? CUT : MISS;
-                }
-            }
-        }
-        if (subgroupAll(!busy)) {
-            if (drained) return;
-            continue;
-        }
-        if (busy) {
-            uint st = flat_step(f, j, step_dir, max_steps, h);
-            if (st != WALK_ON) {
-                hits[at] = ray_end(st, j, h);
-                busy = false;
-            }
-        }
-    }
-}
-#endif
-
 void main() {
     if (PERSISTENT == 0u) {
         uvec2 px = gl_GlobalInvocationID.xy;
@@ -781,12 +695,6 @@ void main() {
         return;
     }
     uint total = RAY_SOURCE == 0u ? ((pc.width + 7u) / 8u) * ((pc.height + 7u) / 8u) * 64u : buffer_ray_count();
-#if TWO_LEVEL
-    if (REFILL != 0u && FLAT_WALK != 0u) {
-        main_refill(total);
-        return;
-    }
-#endif
     // At most pc.rounds fetches per subgroup; the host launches enough workgroups that all slots are
     // taken. The bound keeps llvmpipe, which cuts any loop after 65535 iterations per invocation
     // and runs workgroups one after another, from handing all rays to the first workgroup.

@@ -448,6 +448,7 @@ impl BuildKernels {
         )?;
         let counts = Count::output(ctx, scene)?;
         let scan_scratch = self.scanner.scratch(ctx, scene.triangles)?;
+        let partials = self.bounds.partials(ctx, scene)?;
 
         // Bounds and resolution, count, prefix sum.
         let mut rec = ctx.recorder()?;
@@ -457,7 +458,7 @@ impl BuildKernels {
         rec.barrier(&[&params_buf]);
         rec.pass(passes, bounds, |r| {
             self.bounds
-                .record(r, scene, &params_buf, opts.density, max_cells)
+                .record(r, scene, &params_buf, &partials, opts.density, max_cells)
         })?;
         rec.pass(passes, count, |r| {
             self.count.record(r, scene, &params_buf, &counts)
@@ -469,6 +470,7 @@ impl BuildKernels {
         let (params, cap, sort_bits_needed) = match sizes {
             Some(cap) => {
                 rec.keep(scan_scratch);
+                rec.keep(partials);
                 // Slots past this build's totals hold the key ~0, which must sort after every
                 // cell: one key value more than the cells.
                 (None, cap, sort_bits(cap.cells as u64 + 1))
@@ -479,6 +481,7 @@ impl BuildKernels {
                 let params: GridParams = submit_and_read(rec, &params_buf, 0, &readback)?;
                 rec = ctx.recorder()?;
                 drop(scan_scratch);
+                drop(partials);
                 let cap = exact_sizes(&params)?;
                 (Some(params), cap, sort_bits(params.cells()))
             }

@@ -289,8 +289,7 @@ impl Tracer {
                     .spec(8, gathered as u32)
                     .spec(9, super::cpu::top_skip() as u32)
                     .spec(10, flat_walk() as u32)
-                    .spec(11, test_chunk())
-                    .spec(12, refill());
+                    .spec(11, test_chunk());
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
@@ -562,13 +561,6 @@ fn launch_shape(
 pub fn test_chunk() -> u32 {
     static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
     *N.get_or_init(|| env_u32("GRIDRAY_TEST_CHUNK", 0))
-}
-
-/// Idle lanes at which a subgroup of the persistent launch takes new rays for them, with the
-/// two-level and irregular grids' one loop (`GRIDRAY_REFILL`; 0: a batch at a time).
-pub fn refill() -> u32 {
-    static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-    *N.get_or_init(|| env_u32("GRIDRAY_REFILL", 0))
 }
 
 /// A non-negative integer from the environment, or `default` where it is unset or not one.

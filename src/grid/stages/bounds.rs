@@ -3,7 +3,7 @@
 
 use crate::grid::GpuScene;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, Recorder};
+use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -19,8 +19,12 @@ struct Push {
     groups: u32,
 }
 
-/// Workgroups reduce grid-stride over the triangles; this many is enough to fill any device.
-const MAX_GROUPS: u32 = 4096;
+/// Workgroups reduce grid-stride over the triangles. This many fill any device, and the last
+/// workgroup reads their boxes (32 bytes each) after one counter atomic per workgroup.
+const MAX_GROUPS: u32 = 1024;
+
+/// Bytes of one workgroup's box in the partials buffer (two uvec4).
+const PARTIAL_BYTES: u64 = 32;
 
 pub struct Bounds {
     kernel: Kernel,
@@ -29,7 +33,7 @@ pub struct Bounds {
 
 impl Bounds {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new("bounds", shaders::BOUNDS, 1, size_of::<Push>() as u32)
+        let desc = KernelDesc::new("bounds", shaders::BOUNDS, 2, size_of::<Push>() as u32)
             .local(workgroup, 1);
         Ok(Bounds {
             kernel: ctx.kernel(&desc)?,
@@ -37,16 +41,34 @@ impl Bounds {
         })
     }
 
-    /// Records the stage into `params`, which must hold `initial_params()`.
+    fn groups(&self, scene: &GpuScene) -> u32 {
+        scene
+            .triangles
+            .div_ceil(self.workgroup)
+            .clamp(1, MAX_GROUPS)
+    }
+
+    /// The workgroups' boxes of `scene`'s stage, exactly sized (scratch of the first submission).
+    pub fn partials(&self, ctx: &Context, scene: &GpuScene) -> Result<Buffer> {
+        ctx.buffer(
+            "bounds partials",
+            self.groups(scene) as u64 * PARTIAL_BYTES,
+            MemoryKind::Device,
+        )
+    }
+
+    /// Records the stage into `params`, which must hold `initial_params()`, with `partials` from
+    /// `partials()`.
     pub fn record(
         &self,
         rec: &mut Recorder,
         scene: &GpuScene,
         params: &Buffer,
+        partials: &Buffer,
         density: f32,
         max_cells: u32,
     ) -> Result<()> {
-        let groups = scene.triangles.div_ceil(self.workgroup).min(MAX_GROUPS);
+        let groups = self.groups(scene);
         let push = Push {
             verts: scene.verts.shader_address(),
             indices: scene.indices.shader_address(),
@@ -57,7 +79,7 @@ impl Bounds {
         };
         rec.dispatch(
             &self.kernel,
-            &[params],
+            &[params, partials],
             bytemuck::bytes_of(&push),
             [groups, 1, 1],
         )?;
