@@ -6,8 +6,8 @@ use common::*;
 use gridray::grid::{sort_bits, SortMethod};
 use rand::Rng;
 
-// Around the split sort's tiles (workgroup size) and the ranked sort's (2,048 keys on lavapipe and
-// NVIDIA), and the scan's blocks.
+// Around the split sort's tiles (workgroup size), the ranked sort's (1,024 keys on lavapipe and
+// NVIDIA) and the one-sweep sort's (2,048), and the scan's blocks.
 // 1,048,576 is the most elements (1,024 blocks of 1,024) whose block sums the last pass adds up
 // itself; one more takes the scan of the block sums.
 const SIZES: [usize; 19] = [
@@ -166,7 +166,7 @@ fn every_sort_method() {
             SortMethod::Split { digit_bits: 8 },
             SortMethod::Ranked,
             SortMethod::Onesweep,
-            // One sweep for 1,000 keys, ranked for 100,003 and 300,000 (past 128 tiles).
+            // One sweep for 1,000 and 100,003 keys, ranked for 300,000 (past 128 tiles of 2,048).
             SortMethod::Hybrid,
         ] {
             let sorter = gridray::grid::Sorter::with_method(&g.ctx, wg, method).unwrap();

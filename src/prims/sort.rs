@@ -1,17 +1,18 @@
 //! GPU key-value LSD radix sort (stage 5), over only the key bits the cell count needs: one
 //! histogram, one scan and one stable scatter per digit. Two kernels sets do the scatter:
-//! - **ranked** (the default): 8-bit digits, tiles of about 2,048 keys; each subgroup ranks its keys
+//! - **ranked**: 8-bit digits, tiles of about 1,024 keys; each subgroup ranks its keys
 //!   by digit with one ballot per digit bit, and one workgroup scan over per-(digit, subgroup) counts
 //!   places every key in its tile. Half the passes of 4-bit digits and few barriers per key. The
 //!   histogram's scan, where one workgroup cannot do it in one dispatch, is one workgroup per digit
 //!   over its column, and each tile adds the digit bases itself: three dispatches per pass
 //!   whatever the key count.
-//! - **one-sweep**: the ranked tiles, with every pass's digit totals counted in one read of the
+//! - **one-sweep**: ranked tiles (of about 2,048 keys), with every pass's digit totals counted in one read of the
 //!   keys up front and each pass one dispatch, whose tiles find their offsets by decoupled
 //!   look-back over the tiles before them (glsl/prims/radix_sweep_scatter.comp); a tile that waits
 //!   too long counts its predecessor's digit itself, so no device needs forward progress between
 //!   workgroups.
-//! - **hybrid** (the default): one-sweep up to `SWEEP_MAX_TILES` tiles, ranked past that.
+//! - **hybrid** (the default): one-sweep up to `SWEEP_MAX_TILES` one-sweep tiles (262,144 keys),
+//!   ranked past that.
 //! - **split**: 4- or 8-bit digits over tiles of one key per invocation, ordered by one-bit splits
 //!   (a workgroup scan per bit): the earlier sort, kept to compare against and for devices whose
 //!   shared memory cannot hold a ranked tile.
@@ -60,8 +61,14 @@ impl SortMethod {
 }
 
 /// Keys one ranked workgroup sorts (rounded to whole rounds of its invocations); halved until the
-/// tile fits the device's shared memory.
-const RANKED_TILE: u32 = 2048;
+/// tile fits the device's shared memory. On the H100 (docs/results.md §18) tiles of 1,024 keys
+/// made the sorts of 0.5-2.4M keys 4-10% faster than tiles of 2,048 (a tile's rounds are a chain of
+/// barriers, and every tile of these sorts is resident at once), and tiles of 512 slower.
+const RANKED_TILE: u32 = 1024;
+
+/// Keys one one-sweep workgroup sorts. Its sorts are short (at most SWEEP_MAX_TILES tiles), where
+/// fewer tiles mean shorter look-back chains.
+const SWEEP_TILE: u32 = 2048;
 
 /// The ranked tile of this process: `GRIDRAY_SORT_TILE` (a power of two from 256 to 8192) for
 /// experiments, else `RANKED_TILE`.
@@ -132,6 +139,8 @@ struct Sweep {
     hist: Kernel,
     scatter: Kernel,
     max_blocks: u32,
+    /// Keys per tile.
+    tile: u32,
 }
 
 /// Most tiles the hybrid sort sorts with one sweep. On the H100 (docs/results.md §15) one-sweep
@@ -147,6 +156,8 @@ pub struct SortScratch {
     /// The scan over the whole histogram, where a pass uses it (not the one-sweep sort).
     scan: Option<ScanScratch>,
     blocks: u32,
+    /// Whether this size takes the one-sweep kernels (`blocks` are then their tiles).
+    sweep: bool,
 }
 
 /// Words of the one-sweep state before its tile status (`SWEEP_STATUS` in radix_sweep.glsl):
@@ -194,8 +205,8 @@ impl Sorter {
     pub fn with_method(ctx: &Context, workgroup: u32, method: SortMethod) -> Result<Sorter> {
         match method {
             SortMethod::Ranked | SortMethod::Onesweep | SortMethod::Hybrid => {
-                match ranked_shape(ctx) {
-                    Some(shape) => Self::ranked(ctx, shape, method),
+                match ranked_shape(ctx, ranked_tile()).zip(ranked_shape(ctx, SWEEP_TILE)) {
+                    Some(shapes) => Self::ranked(ctx, shapes, method),
                     None => Self::split(ctx, workgroup, 4),
                 }
             }
@@ -206,10 +217,11 @@ impl Sorter {
     /// A one-sweep sorter whose tiles read a predecessor's status at most `spin_limit` times
     /// before counting its digits themselves (0: always count; for tests of that path).
     pub fn onesweep_with_spin_limit(ctx: &Context, spin_limit: u32) -> Result<Sorter> {
-        let Some(shape) = ranked_shape(ctx) else {
+        let Some(shapes) = ranked_shape(ctx, ranked_tile()).zip(ranked_shape(ctx, SWEEP_TILE))
+        else {
             bail!("the one-sweep sort's tile does not fit this device");
         };
-        Self::ranked_with(ctx, shape, SortMethod::Onesweep, spin_limit)
+        Self::ranked_with(ctx, shapes, SortMethod::Onesweep, spin_limit)
     }
 
     fn split(ctx: &Context, workgroup: u32, digit_bits: u32) -> Result<Sorter> {
@@ -232,22 +244,28 @@ impl Sorter {
         })
     }
 
-    fn ranked(ctx: &Context, shape: RankedShape, method: SortMethod) -> Result<Sorter> {
+    /// The ranked kernels in `shapes.0`, the one-sweep kernels (one-sweep and hybrid methods) in
+    /// `shapes.1`.
+    fn ranked(
+        ctx: &Context,
+        shapes: (RankedShape, RankedShape),
+        method: SortMethod,
+    ) -> Result<Sorter> {
         let spin = if ctx.info.kind == DeviceKind::Cpu {
             SPIN_LIMIT_CPU
         } else {
             SPIN_LIMIT_GPU
         };
-        Self::ranked_with(ctx, shape, method, spin)
+        Self::ranked_with(ctx, shapes, method, spin)
     }
 
     fn ranked_with(
         ctx: &Context,
-        shape: RankedShape,
+        (shape, sweep_shape): (RankedShape, RankedShape),
         method: SortMethod,
         spin: u32,
     ) -> Result<Sorter> {
-        let desc = |name, spirv| {
+        let desc_of = |shape: RankedShape, name, spirv| {
             KernelDesc::new(name, spirv, 0, size_of::<Push>() as u32)
                 .local(shape.workgroup, 1)
                 .spec(3, 8)
@@ -255,11 +273,13 @@ impl Sorter {
                 .spec(5, shape.max_subgroups)
                 .full_subgroups()
         };
+        let desc = |name, spirv| desc_of(shape, name, spirv);
+        let sweep_desc = |name, spirv| desc_of(sweep_shape, name, spirv);
         let sweep = match method {
             SortMethod::Onesweep | SortMethod::Hybrid => Some(Sweep {
-                hist: ctx.kernel(&desc("radix_sweep_hist", shaders::RADIX_SWEEP_HIST))?,
+                hist: ctx.kernel(&sweep_desc("radix_sweep_hist", shaders::RADIX_SWEEP_HIST))?,
                 scatter: ctx.kernel(
-                    &desc("radix_sweep_scatter", shaders::RADIX_SWEEP_SCATTER)
+                    &sweep_desc("radix_sweep_scatter", shaders::RADIX_SWEEP_SCATTER)
                         .spec(6, spin)
                         .spec(7, sweep_look()),
                 )?,
@@ -268,6 +288,7 @@ impl Sorter {
                 } else {
                     SWEEP_MAX_TILES
                 },
+                tile: sweep_shape.workgroup * sweep_shape.items,
             }),
             _ => None,
         };
@@ -282,19 +303,24 @@ impl Sorter {
             sweep,
             method,
             digit_bits: 8,
-            tile: shape.workgroup * shape.items,
+            // The one-sweep sorter's every sort sweeps: its tile is the one-sweep tile.
+            tile: match method {
+                SortMethod::Onesweep => sweep_shape.workgroup * sweep_shape.items,
+                _ => shape.workgroup * shape.items,
+            },
         })
     }
 
-    /// Whether a sort of `blocks` tiles takes the one-sweep kernels.
-    fn sweeps(&self, blocks: u32) -> bool {
-        self.sweep.as_ref().is_some_and(|s| blocks <= s.max_blocks)
+    /// The one-sweep tiles of a sort of `n` keys, where it takes the one-sweep kernels.
+    fn sweep_blocks(&self, n: u32) -> Option<u32> {
+        let s = self.sweep.as_ref()?;
+        let blocks = n.div_ceil(s.tile).max(1);
+        (blocks <= s.max_blocks).then_some(blocks)
     }
 
     pub fn scratch(&self, ctx: &Context, scanner: &Scanner, n: u32) -> Result<SortScratch> {
-        let blocks = n.div_ceil(self.tile).max(1);
         let radix = 1u64 << self.digit_bits;
-        if self.sweeps(blocks) {
+        if let Some(blocks) = self.sweep_blocks(n) {
             // Two parities of tile status (a pass reads one and clears the other for the next);
             // counts share a word with a two-bit flag.
             if n >= 1 << 30 {
@@ -305,8 +331,10 @@ impl Sorter {
                 hist: ctx.buffer("radix sort state", words * 4, MemoryKind::Device)?,
                 scan: None,
                 blocks,
+                sweep: true,
             });
         }
+        let blocks = n.div_ceil(self.tile).max(1);
         let entries = blocks as u64 * radix;
         if entries + radix > u32::MAX as u64 {
             bail!("radix sort of {n} keys needs too many histogram entries");
@@ -317,6 +345,7 @@ impl Sorter {
             hist: ctx.buffer("radix histogram", hist_entries * 4, MemoryKind::Device)?,
             scan: Some(scanner.scratch(ctx, entries as u32)?),
             blocks,
+            sweep: false,
         })
     }
 
@@ -341,7 +370,7 @@ impl Sorter {
             return Ok(true);
         }
         let pairs = [keys, vals, alt_keys, alt_vals];
-        if self.sweeps(scratch.blocks) {
+        if scratch.sweep {
             self.record_onesweep(rec, scratch, pairs, n, bits)?;
             return Ok(passes & 1 == 0);
         }
@@ -488,7 +517,7 @@ impl Sorter {
 }
 
 /// The ranked kernels' workgroup: eight subgroups of the largest subgroup size, tiles of about
-/// `ranked_tile()` keys, fewer where shared memory is short.
+/// `ranked_tile()` (one-sweep: `SWEEP_TILE`) keys, fewer where shared memory is short.
 #[derive(Clone, Copy, Debug)]
 struct RankedShape {
     workgroup: u32,
@@ -496,9 +525,9 @@ struct RankedShape {
     max_subgroups: u32,
 }
 
-/// The ranked sort's shape on this device, or None where it does not fit (shared memory, or a
-/// subgroup size that full subgroups cannot guarantee).
-fn ranked_shape(ctx: &Context) -> Option<RankedShape> {
+/// The ranked tile's shape for tiles of about `tile` keys on this device, or None where it does
+/// not fit (shared memory, or a subgroup size that full subgroups cannot guarantee).
+fn ranked_shape(ctx: &Context, tile: u32) -> Option<RankedShape> {
     let info = &ctx.info;
     let (min_sg, max_sg) = (info.min_subgroup_size.max(1), info.max_subgroup_size.max(1));
     // Varying subgroup sizes need the full-subgroups guarantee to keep the ranking's lanes whole.
@@ -513,7 +542,7 @@ fn ranked_shape(ctx: &Context) -> Option<RankedShape> {
     // Tile keys and values, the run counts, the digit bases, and the workgroup scan's partials
     // (MAX_SUBGROUPS); the one-sweep scatter's earlier-tile counts and tile id too.
     let shared = |items: u32| 8 * workgroup * items + 4 * 256 * max_subgroups + 3 * 4 * 256 + 4;
-    let mut items = (ranked_tile() / workgroup).max(1);
+    let mut items = (tile / workgroup).max(1);
     while items > 1 && shared(items) > info.max_shared_memory {
         items /= 2;
     }
