@@ -6,8 +6,8 @@ use common::*;
 use gridray::grid::{sort_bits, SortMethod};
 use rand::Rng;
 
-// Around the split sort's tiles (workgroup size), the ranked sort's (1,024 keys on lavapipe and
-// NVIDIA) and the one-sweep sort's (2,048), and the scan's blocks.
+// Around the split sort's tiles (workgroup size) and the ranked and one-sweep sorts' (2,048 keys on
+// lavapipe and NVIDIA; 1,024 for ranked sorts from 2^20 keys), and the scan's blocks.
 // 1,048,576 is the most elements (1,024 blocks of 1,024) whose block sums the last pass adds up
 // itself; one more takes the scan of the block sums.
 const SIZES: [usize; 19] = [
@@ -194,7 +194,7 @@ fn every_sort_method() {
     }
     // The ranked sort scans its histogram per digit column up to five subgroup steps of tiles
     // (300,000 keys above take several steps) and keeps the whole-histogram scan past that:
-    // 1.1M keys are over 500 tiles.
+    // 1.1M keys are over 500 tiles, and past 2^20 keys, of the large sorts' tiles.
     let n = 1_100_000usize;
     let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..1u32 << 22)).collect();
     let vals: Vec<u32> = (0..n as u32).collect();

@@ -1,12 +1,12 @@
 //! GPU key-value LSD radix sort (stage 5), over only the key bits the cell count needs: one
 //! histogram, one scan and one stable scatter per digit. Two kernels sets do the scatter:
-//! - **ranked**: 8-bit digits, tiles of about 1,024 keys; each subgroup ranks its keys
+//! - **ranked**: 8-bit digits, tiles of about 2,048 keys (1,024 from 2^20 keys); each subgroup ranks its keys
 //!   by digit with one ballot per digit bit, and one workgroup scan over per-(digit, subgroup) counts
 //!   places every key in its tile. Half the passes of 4-bit digits and few barriers per key. The
 //!   histogram's scan, where one workgroup cannot do it in one dispatch, is one workgroup per digit
 //!   over its column, and each tile adds the digit bases itself: three dispatches per pass
 //!   whatever the key count.
-//! - **one-sweep**: ranked tiles (of about 2,048 keys), with every pass's digit totals counted in one read of the
+//! - **one-sweep**: ranked tiles of about 2,048 keys, with every pass's digit totals counted in one read of the
 //!   keys up front and each pass one dispatch, whose tiles find their offsets by decoupled
 //!   look-back over the tiles before them (glsl/prims/radix_sweep_scatter.comp); a tile that waits
 //!   too long counts its predecessor's digit itself, so no device needs forward progress between
@@ -61,23 +61,24 @@ impl SortMethod {
 }
 
 /// Keys one ranked workgroup sorts (rounded to whole rounds of its invocations); halved until the
-/// tile fits the device's shared memory. On the H100 (docs/results.md §18) tiles of 1,024 keys
-/// made the sorts of 0.5-2.4M keys 4-10% faster than tiles of 2,048 (a tile's rounds are a chain of
-/// barriers, and every tile of these sorts is resident at once), and tiles of 512 slower.
-const RANKED_TILE: u32 = 1024;
+/// tile fits the device's shared memory. The one-sweep sort's tiles are the same size.
+const RANKED_TILE: u32 = 2048;
 
-/// Keys one one-sweep workgroup sorts. Its sorts are short (at most SWEEP_MAX_TILES tiles), where
-/// fewer tiles mean shorter look-back chains.
-const SWEEP_TILE: u32 = 2048;
+/// From this many keys the ranked sort takes tiles of `RANKED_TILE_LARGE` keys. On the H100
+/// (docs/results.md §18) tiles of 1,024 keys made every sort of 1.1-2.4M keys 4-10% faster than
+/// tiles of 2,048 (a tile's rounds are a chain of barriers, and every tile of these sorts is
+/// resident at once), and were up to 12% slower or 2-4% faster on sorts of 0.3-0.7M keys; tiles of
+/// 512 were slower everywhere.
+const LARGE_KEYS: u32 = 1 << 20;
+const RANKED_TILE_LARGE: u32 = 1024;
 
-/// The ranked tile of this process: `GRIDRAY_SORT_TILE` (a power of two from 256 to 8192) for
-/// experiments, else `RANKED_TILE`.
-fn ranked_tile() -> u32 {
+/// The ranked tile of this process at every size: `GRIDRAY_SORT_TILE` (a power of two from 256
+/// to 8192) for experiments, else None (`RANKED_TILE`, and `RANKED_TILE_LARGE` from `LARGE_KEYS`).
+fn ranked_tile() -> Option<u32> {
     std::env::var("GRIDRAY_SORT_TILE")
         .ok()
         .and_then(|v| v.parse::<u32>().ok())
         .filter(|t| t.is_power_of_two() && (256..=8192).contains(t))
-        .unwrap_or(RANKED_TILE)
 }
 
 /// Key bits needed to sort cell ids below `cells`.
@@ -106,18 +107,27 @@ struct Push {
     pass_index: u32,
 }
 
-pub struct Sorter {
+/// One tile size's pass kernels: histogram, column scan (ranked) and scatter.
+struct Tiles {
     /// The per-pass histogram (ranked, split).
     hist: Kernel,
     /// The ranked sort's per-digit column scan (the split sort scans with the `Scanner`).
     column_scan: Option<ColumnScan>,
     scatter: Kernel,
+    /// Keys per tile (one workgroup's).
+    tile: u32,
+}
+
+pub struct Sorter {
+    tiles: Tiles,
+    /// The ranked kernels for sorts of at least `LARGE_KEYS` keys, where their tile differs.
+    large: Option<Tiles>,
     /// The one-sweep kernels, for sorts of at most `max_blocks` tiles.
     sweep: Option<Sweep>,
     pub method: SortMethod,
     /// Key bits per pass.
     pub digit_bits: u32,
-    /// Keys per tile (one workgroup's).
+    /// Keys per tile (one workgroup's) below `LARGE_KEYS` keys.
     pub tile: u32,
 }
 
@@ -158,6 +168,8 @@ pub struct SortScratch {
     blocks: u32,
     /// Whether this size takes the one-sweep kernels (`blocks` are then their tiles).
     sweep: bool,
+    /// Whether it takes the large-sort tiles.
+    large: bool,
 }
 
 /// Words of the one-sweep state before its tile status (`SWEEP_STATUS` in radix_sweep.glsl):
@@ -205,7 +217,7 @@ impl Sorter {
     pub fn with_method(ctx: &Context, workgroup: u32, method: SortMethod) -> Result<Sorter> {
         match method {
             SortMethod::Ranked | SortMethod::Onesweep | SortMethod::Hybrid => {
-                match ranked_shape(ctx, ranked_tile()).zip(ranked_shape(ctx, SWEEP_TILE)) {
+                match ranked_shapes(ctx) {
                     Some(shapes) => Self::ranked(ctx, shapes, method),
                     None => Self::split(ctx, workgroup, 4),
                 }
@@ -217,8 +229,7 @@ impl Sorter {
     /// A one-sweep sorter whose tiles read a predecessor's status at most `spin_limit` times
     /// before counting its digits themselves (0: always count; for tests of that path).
     pub fn onesweep_with_spin_limit(ctx: &Context, spin_limit: u32) -> Result<Sorter> {
-        let Some(shapes) = ranked_shape(ctx, ranked_tile()).zip(ranked_shape(ctx, SWEEP_TILE))
-        else {
+        let Some(shapes) = ranked_shapes(ctx) else {
             bail!("the one-sweep sort's tile does not fit this device");
         };
         Self::ranked_with(ctx, shapes, SortMethod::Onesweep, spin_limit)
@@ -234,9 +245,14 @@ impl Sorter {
                 .spec(3, digit_bits)
         };
         Ok(Sorter {
-            hist: ctx.kernel(&desc("radix_hist", shaders::RADIX_HIST))?,
-            column_scan: None,
-            scatter: ctx.kernel(&desc("radix_scatter", shaders::RADIX_SCATTER).full_subgroups())?,
+            tiles: Tiles {
+                hist: ctx.kernel(&desc("radix_hist", shaders::RADIX_HIST))?,
+                column_scan: None,
+                scatter: ctx
+                    .kernel(&desc("radix_scatter", shaders::RADIX_SCATTER).full_subgroups())?,
+                tile: workgroup,
+            },
+            large: None,
             sweep: None,
             method: SortMethod::Split { digit_bits },
             digit_bits,
@@ -244,13 +260,7 @@ impl Sorter {
         })
     }
 
-    /// The ranked kernels in `shapes.0`, the one-sweep kernels (one-sweep and hybrid methods) in
-    /// `shapes.1`.
-    fn ranked(
-        ctx: &Context,
-        shapes: (RankedShape, RankedShape),
-        method: SortMethod,
-    ) -> Result<Sorter> {
+    fn ranked(ctx: &Context, shapes: RankedShapes, method: SortMethod) -> Result<Sorter> {
         let spin = if ctx.info.kind == DeviceKind::Cpu {
             SPIN_LIMIT_CPU
         } else {
@@ -261,7 +271,7 @@ impl Sorter {
 
     fn ranked_with(
         ctx: &Context,
-        (shape, sweep_shape): (RankedShape, RankedShape),
+        shapes: RankedShapes,
         method: SortMethod,
         spin: u32,
     ) -> Result<Sorter> {
@@ -273,13 +283,26 @@ impl Sorter {
                 .spec(5, shape.max_subgroups)
                 .full_subgroups()
         };
+        let shape = shapes.normal;
         let desc = |name, spirv| desc_of(shape, name, spirv);
-        let sweep_desc = |name, spirv| desc_of(sweep_shape, name, spirv);
+        let tiles_of = |shape: RankedShape| -> Result<Tiles> {
+            let desc = |name, spirv| desc_of(shape, name, spirv);
+            Ok(Tiles {
+                hist: ctx.kernel(&desc("radix_rank_hist", shaders::RADIX_RANK_HIST))?,
+                column_scan: Some(ColumnScan {
+                    kernel: ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?,
+                    digits_per_group: shape.workgroup / ctx.info.max_subgroup_size.max(1),
+                    max_blocks: COLUMN_STEPS * COLUMN_PER_LANE * ctx.info.max_subgroup_size.max(1),
+                }),
+                scatter: ctx.kernel(&desc("radix_rank_scatter", shaders::RADIX_RANK_SCATTER))?,
+                tile: shape.tile(),
+            })
+        };
         let sweep = match method {
             SortMethod::Onesweep | SortMethod::Hybrid => Some(Sweep {
-                hist: ctx.kernel(&sweep_desc("radix_sweep_hist", shaders::RADIX_SWEEP_HIST))?,
+                hist: ctx.kernel(&desc("radix_sweep_hist", shaders::RADIX_SWEEP_HIST))?,
                 scatter: ctx.kernel(
-                    &sweep_desc("radix_sweep_scatter", shaders::RADIX_SWEEP_SCATTER)
+                    &desc("radix_sweep_scatter", shaders::RADIX_SWEEP_SCATTER)
                         .spec(6, spin)
                         .spec(7, sweep_look()),
                 )?,
@@ -288,27 +311,31 @@ impl Sorter {
                 } else {
                     SWEEP_MAX_TILES
                 },
-                tile: sweep_shape.workgroup * sweep_shape.items,
+                tile: shape.tile(),
             }),
             _ => None,
         };
+        let large = match (method, shapes.large) {
+            (SortMethod::Ranked | SortMethod::Hybrid, Some(l)) => Some(tiles_of(l)?),
+            _ => None,
+        };
         Ok(Sorter {
-            hist: ctx.kernel(&desc("radix_rank_hist", shaders::RADIX_RANK_HIST))?,
-            column_scan: Some(ColumnScan {
-                kernel: ctx.kernel(&desc("radix_rank_scan", shaders::RADIX_RANK_SCAN))?,
-                digits_per_group: shape.workgroup / ctx.info.max_subgroup_size.max(1),
-                max_blocks: COLUMN_STEPS * COLUMN_PER_LANE * ctx.info.max_subgroup_size.max(1),
-            }),
-            scatter: ctx.kernel(&desc("radix_rank_scatter", shaders::RADIX_RANK_SCATTER))?,
+            tiles: tiles_of(shape)?,
+            large,
             sweep,
             method,
             digit_bits: 8,
-            // The one-sweep sorter's every sort sweeps: its tile is the one-sweep tile.
-            tile: match method {
-                SortMethod::Onesweep => sweep_shape.workgroup * sweep_shape.items,
-                _ => shape.workgroup * shape.items,
-            },
+            tile: shape.tile(),
         })
+    }
+
+    /// The pass kernels a sort of `n` keys takes (not the one-sweep ones), and whether they are
+    /// the large-sort ones.
+    fn tiles_for(&self, n: u32) -> (&Tiles, bool) {
+        match &self.large {
+            Some(l) if n >= LARGE_KEYS => (l, true),
+            _ => (&self.tiles, false),
+        }
     }
 
     /// The one-sweep tiles of a sort of `n` keys, where it takes the one-sweep kernels.
@@ -332,20 +359,28 @@ impl Sorter {
                 scan: None,
                 blocks,
                 sweep: true,
+                large: false,
             });
         }
-        let blocks = n.div_ceil(self.tile).max(1);
+        let (tiles, large) = self.tiles_for(n);
+        let blocks = n.div_ceil(tiles.tile).max(1);
         let entries = blocks as u64 * radix;
         if entries + radix > u32::MAX as u64 {
             bail!("radix sort of {n} keys needs too many histogram entries");
         }
         // The ranked sort's column scan keeps the digit totals after the histogram.
-        let hist_entries = entries + if self.column_scan.is_some() { radix } else { 0 };
+        let hist_entries = entries
+            + if tiles.column_scan.is_some() {
+                radix
+            } else {
+                0
+            };
         Ok(SortScratch {
             hist: ctx.buffer("radix histogram", hist_entries * 4, MemoryKind::Device)?,
             scan: Some(scanner.scratch(ctx, entries as u32)?),
             blocks,
             sweep: false,
+            large,
         })
     }
 
@@ -374,6 +409,11 @@ impl Sorter {
             self.record_onesweep(rec, scratch, pairs, n, bits)?;
             return Ok(passes & 1 == 0);
         }
+        let tiles = if scratch.large {
+            self.large.as_ref().expect("a sorter with large-sort tiles")
+        } else {
+            &self.tiles
+        };
         for p in 0..passes {
             let (pass_bits, io) = self.pass_io(p, bits, pairs);
             // The split kernels write every digit's counts; the ranked ones only this pass's.
@@ -387,14 +427,14 @@ impl Sorter {
             // subgroup walks a column in at most COLUMN_STEPS steps. On the H100 that made sorts
             // of up to 565 tiles 5-25% faster, and sorts of 1,160 tiles and more slower than the
             // whole-histogram scan (docs/results.md §14), which they keep.
-            let column_scan = self
+            let column_scan = tiles
                 .column_scan
                 .as_ref()
                 .filter(|_| entries > scanner.block)
                 .filter(|c| scratch.blocks <= c.max_blocks);
             let push = self.push(scratch, io, n, p, pass_bits, column_scan.is_some());
             let push = bytemuck::bytes_of(&push);
-            rec.dispatch_linear(&self.hist, &[], push, scratch.blocks)?;
+            rec.dispatch_linear(&tiles.hist, &[], push, scratch.blocks)?;
             rec.barrier(&[&scratch.hist]);
             match column_scan {
                 Some(c) => {
@@ -410,7 +450,7 @@ impl Sorter {
                     scanner.record(rec, &scratch.hist, entries, scan)?
                 }
             }
-            rec.dispatch_linear(&self.scatter, &[], push, scratch.blocks)?;
+            rec.dispatch_linear(&tiles.scatter, &[], push, scratch.blocks)?;
             rec.barrier(&[io[2], io[3]]);
         }
         // Each pass swaps the pairs: an even count ends where it began.
@@ -517,12 +557,37 @@ impl Sorter {
 }
 
 /// The ranked kernels' workgroup: eight subgroups of the largest subgroup size, tiles of about
-/// `ranked_tile()` (one-sweep: `SWEEP_TILE`) keys, fewer where shared memory is short.
+/// `tile()` keys, fewer where shared memory is short.
 #[derive(Clone, Copy, Debug)]
 struct RankedShape {
     workgroup: u32,
     items: u32,
     max_subgroups: u32,
+}
+
+impl RankedShape {
+    fn tile(&self) -> u32 {
+        self.workgroup * self.items
+    }
+}
+
+/// The ranked and one-sweep tiles' shape, and the ranked tiles' of large sorts where it differs.
+#[derive(Clone, Copy, Debug)]
+struct RankedShapes {
+    normal: RankedShape,
+    large: Option<RankedShape>,
+}
+
+/// The shapes on this device (`GRIDRAY_SORT_TILE` sets one tile for every size), or None where
+/// the ranked tile does not fit.
+fn ranked_shapes(ctx: &Context) -> Option<RankedShapes> {
+    let (normal, large) = match ranked_tile() {
+        Some(t) => (t, t),
+        None => (RANKED_TILE, RANKED_TILE_LARGE),
+    };
+    let normal = ranked_shape(ctx, normal)?;
+    let large = ranked_shape(ctx, large).filter(|l| l.tile() != normal.tile());
+    Some(RankedShapes { normal, large })
 }
 
 /// The ranked tile's shape for tiles of about `tile` keys on this device, or None where it does
