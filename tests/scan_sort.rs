@@ -211,6 +211,27 @@ fn every_sort_method() {
         n as u32 / g.kernels.sorter.tile > 5 * 4 * 8,
         "tiles past the column scan's limit"
     );
+    // The large sorts' tiles (1,024 keys; GPUs take them from 2^20 keys, CPU devices never), here
+    // from 100,000 keys: across their boundaries and past the column scan's limit.
+    for method in [SortMethod::Ranked, SortMethod::Hybrid] {
+        let large =
+            gridray::grid::Sorter::with_large_tiles_from(&g.ctx, 256, method, 100_000).unwrap();
+        let t = large.ranked_tile_of(100_000) as usize;
+        assert!(
+            t < large.tile as usize,
+            "{method:?}: large tiles are smaller"
+        );
+        for n in [100_000, 100_000 + t - 1, 300_000 + 1, 1_100_000] {
+            let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..1u32 << 21)).collect();
+            check_sort_with(
+                &g,
+                &large,
+                &keys,
+                21,
+                &format!("{method:?}, large tiles: {n} keys"),
+            );
+        }
+    }
     assert!(gridray::grid::Sorter::with_digit_bits(&g.ctx, 256, 5).is_err());
     g.assert_clean();
 }

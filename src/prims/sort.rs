@@ -64,11 +64,12 @@ impl SortMethod {
 /// tile fits the device's shared memory. The one-sweep sort's tiles are the same size.
 const RANKED_TILE: u32 = 2048;
 
-/// From this many keys the ranked sort takes tiles of `RANKED_TILE_LARGE` keys. On the H100
-/// (docs/results.md §18) tiles of 1,024 keys made every sort of 1.1-2.4M keys 4-10% faster than
-/// tiles of 2,048 (a tile's rounds are a chain of barriers, and every tile of these sorts is
+/// From this many keys the ranked sort takes tiles of `RANKED_TILE_LARGE` keys on GPUs. On the
+/// H100 (docs/results.md §18) tiles of 1,024 keys made every sort of 1.1-2.4M keys 4-10% faster
+/// than tiles of 2,048 (a tile's rounds are a chain of barriers, and every tile of these sorts is
 /// resident at once), and were up to 12% slower or 2-4% faster on sorts of 0.3-0.7M keys; tiles of
-/// 512 were slower everywhere.
+/// 512 were slower everywhere. On lavapipe, which runs one tile after another, Conference's leaf
+/// sort took 15-19% longer with them, so CPU devices keep one tile size.
 const LARGE_KEYS: u32 = 1 << 20;
 const RANKED_TILE_LARGE: u32 = 1024;
 
@@ -120,8 +121,9 @@ struct Tiles {
 
 pub struct Sorter {
     tiles: Tiles,
-    /// The ranked kernels for sorts of at least `LARGE_KEYS` keys, where their tile differs.
+    /// The ranked kernels for sorts of at least `large_from` keys, where their tile differs.
     large: Option<Tiles>,
+    large_from: u32,
     /// The one-sweep kernels, for sorts of at most `max_blocks` tiles.
     sweep: Option<Sweep>,
     pub method: SortMethod,
@@ -226,6 +228,24 @@ impl Sorter {
         }
     }
 
+    /// A sorter of `method` that takes the large sorts' tiles from `keys` keys, on any device
+    /// (for tests of those tiles on CPU devices, which otherwise never take them).
+    pub fn with_large_tiles_from(
+        ctx: &Context,
+        workgroup: u32,
+        method: SortMethod,
+        keys: u32,
+    ) -> Result<Sorter> {
+        let mut s = Self::with_method(ctx, workgroup, method)?;
+        s.large_from = keys;
+        Ok(s)
+    }
+
+    /// Keys per tile of sorts of `n` keys past the one-sweep sort's sizes.
+    pub fn ranked_tile_of(&self, n: u32) -> u32 {
+        self.tiles_for(n).0.tile
+    }
+
     /// A one-sweep sorter whose tiles read a predecessor's status at most `spin_limit` times
     /// before counting its digits themselves (0: always count; for tests of that path).
     pub fn onesweep_with_spin_limit(ctx: &Context, spin_limit: u32) -> Result<Sorter> {
@@ -253,6 +273,7 @@ impl Sorter {
                 tile: workgroup,
             },
             large: None,
+            large_from: u32::MAX,
             sweep: None,
             method: SortMethod::Split { digit_bits },
             digit_bits,
@@ -319,9 +340,15 @@ impl Sorter {
             (SortMethod::Ranked | SortMethod::Hybrid, Some(l)) => Some(tiles_of(l)?),
             _ => None,
         };
+        let large_from = if ctx.info.kind == DeviceKind::Cpu {
+            u32::MAX
+        } else {
+            LARGE_KEYS
+        };
         Ok(Sorter {
             tiles: tiles_of(shape)?,
             large,
+            large_from,
             sweep,
             method,
             digit_bits: 8,
@@ -333,7 +360,7 @@ impl Sorter {
     /// the large-sort ones.
     fn tiles_for(&self, n: u32) -> (&Tiles, bool) {
         match &self.large {
-            Some(l) if n >= LARGE_KEYS => (l, true),
+            Some(l) if n >= self.large_from => (l, true),
             _ => (&self.tiles, false),
         }
     }
