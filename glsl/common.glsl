@@ -60,3 +60,18 @@ struct Level2 {
                       // cell's cell id); zero in the two-level grid
     uvec4 max_dims;   // xyz: the largest leaf block extent per axis (sets the merge rounds)
 };
+
+// a / b rounded once to the nearest float, as the CPU mirror's division rounds it. SPIR-V allows a
+// device's float division 2.5 ulp of error; one correction step with fused multiply-adds (whose
+// residual a - q b is exact) gives the correctly rounded quotient except for quotients within a
+// hair of a rounding midpoint. Infinite or NaN quotients, and division by zero or infinity, are
+// returned as the device's division gives them (they are exact there).
+float div_rn(float a, float b) {
+    precise float q = a / b;
+    if (isinf(q) || isnan(q) || isinf(b) || b == 0.0 || q == 0.0) return q;
+    precise float r = fma(-q, b, a);
+    return fma(r, 1.0 / b, q);
+}
+vec3 div_rn(vec3 a, vec3 b) {
+    return vec3(div_rn(a.x, b.x), div_rn(a.y, b.y), div_rn(a.z, b.z));
+}

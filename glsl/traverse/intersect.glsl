@@ -26,7 +26,7 @@ RaySetup ray_setup(vec3 d) {
     if (d[kz] < 0.0) { int tmp = kx; kx = ky; ky = tmp; }
     RaySetup r;
     r.k = ivec3(kx, ky, kz);
-    precise float sz = 1.0 / d[kz];
+    precise float sz = quot(1.0, d[kz]);
     precise float sx = d[kx] * sz;
     precise float sy = d[ky] * sz;
     r.s = vec3(sx, sy, sz);
@@ -84,28 +84,39 @@ bool intersect_watertight(vec3 o, RaySetup r, vec3 v0, vec3 v1, vec3 v2, out flo
     }
 #endif
     if (det == 0.0 || isnan(det)) return false;
-    precise float inv_det = 1.0 / det;
+    precise float inv_det = quot(1.0, det);
     t = tt * inv_det;
     u = ev * inv_det;
     v = ew * inv_det;
     return !isnan(t);
 }
 
+// Dot and cross products in the CPU mirror's order of operations (glam's), each product and sum
+// rounded on its own: the built-in dot() and cross() leave a device free to fuse or reorder them.
+float dot_rn(vec3 a, vec3 b) {
+    precise float r = (a.x * b.x) + (a.y * b.y) + (a.z * b.z);
+    return r;
+}
+vec3 cross_rn(vec3 a, vec3 b) {
+    precise vec3 r = vec3(a.y * b.z - b.y * a.z, a.z * b.x - b.z * a.x, a.x * b.y - b.x * a.y);
+    return r;
+}
+
 bool intersect_mt(vec3 o, vec3 d, vec3 v0, vec3 v1, vec3 v2, out float t, out float u, out float v) {
     precise vec3 e1 = v1 - v0;
     precise vec3 e2 = v2 - v0;
-    precise vec3 pv = cross(d, e2);
-    precise float det = dot(e1, pv);
+    precise vec3 pv = cross_rn(d, e2);
+    precise float det = dot_rn(e1, pv);
     t = 0.0; u = 0.0; v = 0.0;
     if (det == 0.0 || isnan(det)) return false;
-    precise float inv_det = 1.0 / det;
+    precise float inv_det = quot(1.0, det);
     precise vec3 tv = o - v0;
-    precise float uu = dot(tv, pv) * inv_det;
+    precise float uu = dot_rn(tv, pv) * inv_det;
     if (!(uu >= 0.0 && uu <= 1.0)) return false;
-    precise vec3 qv = cross(tv, e1);
-    precise float vv = dot(d, qv) * inv_det;
+    precise vec3 qv = cross_rn(tv, e1);
+    precise float vv = dot_rn(d, qv) * inv_det;
     if (!(vv >= 0.0 && uu + vv <= 1.0)) return false;
-    precise float tt = dot(e2, qv) * inv_det;
+    precise float tt = dot_rn(e2, qv) * inv_det;
     t = tt; u = uu; v = vv;
     return true;
 }

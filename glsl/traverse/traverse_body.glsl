@@ -48,6 +48,13 @@ layout(constant_id = 10) const uint FLAT_WALK = 1;
 // enters it; k > 0 tests at most k of its triangles per iteration and the rest in the next ones, so
 // a lane with a long list does not hold up its subgroup's steps elsewhere (the same tests and hits).
 layout(constant_id = 11) const uint TEST_CHUNK = 0;
+// 1: the device's float division rounds correctly (CPU devices: llvmpipe's is IEEE division); 0
+// (GPUs): it may be off by the 2.5 ulp SPIR-V allows, as the H100's is, and the walk's quotients
+// are corrected with fused multiply-adds (div_rn), so that the GPU takes the cells and the
+// triangles at ties its CPU mirror takes. (div_rn needs a fused fma(); llvmpipe may split it.)
+layout(constant_id = 13) const uint EXACT_DIV = 0;
+float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
+vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
 #include "intersect.glsl"
 #if TWO_LEVEL
@@ -239,7 +246,7 @@ bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, f
     b.last = ivec3(k.lmin + k.dims) - 1;
     b.clo = top_cell_lo(g, c);
     precise vec3 linv = vec3(k.res) * g.inv_cell.xyz;
-    precise vec3 lsize = g.cell.xyz / vec3(k.res);
+    precise vec3 lsize = quot(g.cell.xyz, vec3(k.res));
     b.linv = linv;
     b.lsize = lsize;
     precise vec3 pad = vec3(g.bmin.w) * g.cell.xyz;
@@ -601,7 +608,7 @@ uint ray_begin(vec3 o_in, vec3 d, float tmin, float tmax, out RayJob j) {
     if (!spend(9u)) return WALK_CUT;
     bool valid = !(any(isnan(o_in)) || any(isinf(o_in)) || any(isnan(d)) || any(isinf(d)) || isnan(tmin)
                    || isnan(tmax) || all(equal(d, vec3(0.0))) || !(tmin <= tmax));
-    precise vec3 inv_d = 1.0 / d;
+    precise vec3 inv_d = quot(vec3(1.0), d);
     j.d = d;
     j.inv_d = inv_d;
     float t0 = tmin;

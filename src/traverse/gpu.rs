@@ -289,7 +289,9 @@ impl Tracer {
                     .spec(8, gathered as u32)
                     .spec(9, super::cpu::top_skip() as u32)
                     .spec(10, flat_walk() as u32)
-                    .spec(11, test_chunk());
+                    .spec(11, test_chunk())
+                    // CPU devices divide exactly; GPUs get their quotients corrected.
+                    .spec(13, (ctx.info.kind == crate::vk::DeviceKind::Cpu) as u32);
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
