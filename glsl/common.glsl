@@ -64,9 +64,10 @@ struct Level2 {
 // a / b rounded once to the nearest float, as the CPU mirror's division rounds it. SPIR-V allows a
 // device's float division 2.5 ulp of error; one correction step with fused multiply-adds (whose
 // residual a - q b is exact) gives the correctly rounded quotient except for quotients within a
-// hair of a rounding midpoint (simulated on the CPU with the quotient and the reciprocal each off by
-// up to 2 ulp: 25 of 50 million stayed off by one ulp). Infinite or NaN quotients, and division by zero or infinity, are
-// returned as the device's division gives them (they are exact there).
+// hair of a rounding midpoint (simulated on the CPU with the quotient and the reciprocal each off
+// by up to 2 ulp: 25 of 50 million stayed off by one ulp). Infinite or NaN quotients, and
+// division by zero or infinity, are returned as the device's division gives them (they are exact
+// there).
 float div_rn(float a, float b) {
     precise float q = a / b;
     if (isinf(q) || isnan(q) || isinf(b) || b == 0.0 || q == 0.0) return q;

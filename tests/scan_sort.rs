@@ -208,7 +208,7 @@ fn every_sort_method() {
     let (wk, wv): (Vec<u32>, Vec<u32>) = want.into_iter().unzip();
     assert!(k == wk && v == wv, "ranked sort of {n} keys");
     assert!(
-        n as u32 / g.kernels.sorter.tile > 5 * 4 * 8,
+        n as u32 / g.kernels.sorter.tile() > 5 * 4 * 8,
         "tiles past the column scan's limit"
     );
     // The large sorts' tiles (1,024 keys; GPUs take them from 2^20 keys, CPU devices never), here
@@ -218,7 +218,7 @@ fn every_sort_method() {
             gridray::grid::Sorter::with_large_tiles_from(&g.ctx, 256, method, 100_000).unwrap();
         let t = large.ranked_tile_of(100_000) as usize;
         assert!(
-            t < large.tile as usize,
+            t < large.tile() as usize,
             "{method:?}: large tiles are smaller"
         );
         for n in [100_000, 100_000 + t - 1, 300_000 + 1, 1_100_000] {
@@ -247,7 +247,7 @@ fn onesweep_sort() {
     let waiting = gridray::grid::Sorter::with_method(&g.ctx, 256, SortMethod::Onesweep).unwrap();
     let counting = gridray::grid::Sorter::onesweep_with_spin_limit(&g.ctx, 0).unwrap();
     assert_eq!(waiting.method, SortMethod::Onesweep);
-    let t = waiting.tile as usize;
+    let t = waiting.tile() as usize;
     for (sorter, name) in [(&waiting, "waiting"), (&counting, "counting")] {
         for n in [2, t - 1, t, t + 1, 3 * t - 1, 5 * t + 7] {
             let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..1u32 << 21)).collect();

@@ -52,7 +52,7 @@ layout(constant_id = 11) const uint TEST_CHUNK = 0;
 // (GPUs): it may be off by the 2.5 ulp SPIR-V allows, as the H100's is, and the walk's quotients
 // are corrected with fused multiply-adds (div_rn), so that the GPU takes the cells and the
 // triangles at ties its CPU mirror takes. (div_rn needs a fused fma(); llvmpipe may split it.)
-layout(constant_id = 13) const uint EXACT_DIV = 0;
+layout(constant_id = 12) const uint EXACT_DIV = 0;
 float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
@@ -647,22 +647,17 @@ uint ray_begin(vec3 o_in, vec3 d, float tmin, float tmax, out RayJob j) {
     return WALK_ON;
 }
 
-// The answer of a walk that ended with `st` (WALK_DONE or WALK_CUT): the hit's t back in the
-// caller's ray parameter.
-Hit ray_end(uint st, RayJob j, Hit h) {
-    if (st == WALK_CUT) return CUT;
-    if (h.id != 0xffffffffu) h.t += j.shift;
-    return h;
-}
-
-// Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax] (see ray_begin).
+// Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax] (see ray_begin), its t back in
+// the caller's ray parameter.
 Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     RayJob j;
     uint st = ray_begin(o_in, d, tmin, tmax, j);
     if (st == WALK_CUT) return CUT;
     if (st == WALK_DONE) return MISS;
     Hit h = MISS;
-    return ray_end(walk(j, h) ? WALK_DONE : WALK_CUT, j, h);
+    if (!walk(j, h)) return CUT;
+    if (h.id != 0xffffffffu) h.t += j.shift;
+    return h;
 }
 
 // Pixel of a linear ray slot in the persistent launch: slots run through 8x8 tiles in row order of

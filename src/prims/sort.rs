@@ -129,8 +129,6 @@ pub struct Sorter {
     pub method: SortMethod,
     /// Key bits per pass.
     pub digit_bits: u32,
-    /// Keys per tile (one workgroup's) below `LARGE_KEYS` keys.
-    pub tile: u32,
 }
 
 /// Entries each lane of the column scan takes per step (`PER` in radix_rank_scan.comp).
@@ -151,8 +149,6 @@ struct Sweep {
     hist: Kernel,
     scatter: Kernel,
     max_blocks: u32,
-    /// Keys per tile.
-    tile: u32,
 }
 
 /// Most tiles the hybrid sort sorts with one sweep. On the H100 (docs/results.md §15) one-sweep
@@ -220,7 +216,7 @@ impl Sorter {
         match method {
             SortMethod::Ranked | SortMethod::Onesweep | SortMethod::Hybrid => {
                 match ranked_shapes(ctx) {
-                    Some(shapes) => Self::ranked(ctx, shapes, method),
+                    Some(shapes) => Self::ranked(ctx, shapes, method, default_large_from(ctx)),
                     None => Self::split(ctx, workgroup, 4),
                 }
             }
@@ -236,9 +232,17 @@ impl Sorter {
         method: SortMethod,
         keys: u32,
     ) -> Result<Sorter> {
-        let mut s = Self::with_method(ctx, workgroup, method)?;
-        s.large_from = keys;
-        Ok(s)
+        match (method, ranked_shapes(ctx)) {
+            (SortMethod::Ranked | SortMethod::Hybrid, Some(shapes)) => {
+                Self::ranked(ctx, shapes, method, keys)
+            }
+            _ => Self::with_method(ctx, workgroup, method),
+        }
+    }
+
+    /// Keys per tile (one workgroup's) of sorts below the large sorts' sizes.
+    pub fn tile(&self) -> u32 {
+        self.tiles.tile
     }
 
     /// Keys per tile of sorts of `n` keys past the one-sweep sort's sizes.
@@ -252,7 +256,7 @@ impl Sorter {
         let Some(shapes) = ranked_shapes(ctx) else {
             bail!("the one-sweep sort's tile does not fit this device");
         };
-        Self::ranked_with(ctx, shapes, SortMethod::Onesweep, spin_limit)
+        Self::ranked_with(ctx, shapes, SortMethod::Onesweep, spin_limit, u32::MAX)
     }
 
     fn split(ctx: &Context, workgroup: u32, digit_bits: u32) -> Result<Sorter> {
@@ -277,17 +281,23 @@ impl Sorter {
             sweep: None,
             method: SortMethod::Split { digit_bits },
             digit_bits,
-            tile: workgroup,
         })
     }
 
-    fn ranked(ctx: &Context, shapes: RankedShapes, method: SortMethod) -> Result<Sorter> {
+    /// The ranked sorter, with the large sorts' tiles from `large_from` keys (`u32::MAX`: none,
+    /// and their kernels are not made).
+    fn ranked(
+        ctx: &Context,
+        shapes: RankedShapes,
+        method: SortMethod,
+        large_from: u32,
+    ) -> Result<Sorter> {
         let spin = if ctx.info.kind == DeviceKind::Cpu {
             SPIN_LIMIT_CPU
         } else {
             SPIN_LIMIT_GPU
         };
-        Self::ranked_with(ctx, shapes, method, spin)
+        Self::ranked_with(ctx, shapes, method, spin, large_from)
     }
 
     fn ranked_with(
@@ -295,6 +305,7 @@ impl Sorter {
         shapes: RankedShapes,
         method: SortMethod,
         spin: u32,
+        large_from: u32,
     ) -> Result<Sorter> {
         let desc_of = |shape: RankedShape, name, spirv| {
             KernelDesc::new(name, spirv, 0, size_of::<Push>() as u32)
@@ -332,18 +343,14 @@ impl Sorter {
                 } else {
                     SWEEP_MAX_TILES
                 },
-                tile: shape.tile(),
             }),
             _ => None,
         };
         let large = match (method, shapes.large) {
-            (SortMethod::Ranked | SortMethod::Hybrid, Some(l)) => Some(tiles_of(l)?),
+            (SortMethod::Ranked | SortMethod::Hybrid, Some(l)) if large_from != u32::MAX => {
+                Some(tiles_of(l)?)
+            }
             _ => None,
-        };
-        let large_from = if ctx.info.kind == DeviceKind::Cpu {
-            u32::MAX
-        } else {
-            LARGE_KEYS
         };
         Ok(Sorter {
             tiles: tiles_of(shape)?,
@@ -352,7 +359,6 @@ impl Sorter {
             sweep,
             method,
             digit_bits: 8,
-            tile: shape.tile(),
         })
     }
 
@@ -368,7 +374,8 @@ impl Sorter {
     /// The one-sweep tiles of a sort of `n` keys, where it takes the one-sweep kernels.
     fn sweep_blocks(&self, n: u32) -> Option<u32> {
         let s = self.sweep.as_ref()?;
-        let blocks = n.div_ceil(s.tile).max(1);
+        // The one-sweep kernels share the ranked tiles of sorts below the large sorts' sizes.
+        let blocks = n.div_ceil(self.tiles.tile).max(1);
         (blocks <= s.max_blocks).then_some(blocks)
     }
 
@@ -595,6 +602,16 @@ struct RankedShape {
 impl RankedShape {
     fn tile(&self) -> u32 {
         self.workgroup * self.items
+    }
+}
+
+/// Keys from which this device's ranked sorts take the large sorts' tiles: `LARGE_KEYS` on GPUs,
+/// never (`u32::MAX`) on CPU devices.
+fn default_large_from(ctx: &Context) -> u32 {
+    if ctx.info.kind == DeviceKind::Cpu {
+        u32::MAX
+    } else {
+        LARGE_KEYS
     }
 }
 

@@ -291,7 +291,7 @@ impl Tracer {
                     .spec(10, flat_walk() as u32)
                     .spec(11, test_chunk())
                     // CPU devices divide exactly; GPUs get their quotients corrected.
-                    .spec(13, (ctx.info.kind == crate::vk::DeviceKind::Cpu) as u32);
+                    .spec(12, (ctx.info.kind == crate::vk::DeviceKind::Cpu) as u32);
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
@@ -562,15 +562,12 @@ fn launch_shape(
 /// it). The same tests and hits either way.
 pub fn test_chunk() -> u32 {
     static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-    *N.get_or_init(|| env_u32("GRIDRAY_TEST_CHUNK", 0))
-}
-
-/// A non-negative integer from the environment, or `default` where it is unset or not one.
-fn env_u32(name: &str, default: u32) -> u32 {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
+    *N.get_or_init(|| {
+        std::env::var("GRIDRAY_TEST_CHUNK")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0)
+    })
 }
 
 /// Whether the two-level and irregular walks run both levels in one loop (`GRIDRAY_FLAT_WALK=0`
