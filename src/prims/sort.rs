@@ -65,7 +65,7 @@ impl SortMethod {
 const RANKED_TILE: u32 = 2048;
 
 /// From this many keys the ranked sort takes tiles of `RANKED_TILE_LARGE` keys on GPUs. On the
-/// H100 (docs/results.md §18) tiles of 1,024 keys made every sort of 1.1-2.4M keys 4-10% faster
+/// H100 (docs/results.md §18) tiles of 1,024 keys made every sort of 1.1-2.4M keys 3-9% faster
 /// than tiles of 2,048 (a tile's rounds are a chain of barriers, and every tile of these sorts is
 /// resident at once), and were up to 12% slower or 2-4% faster on sorts of 0.3-0.7M keys; tiles of
 /// 512 were slower everywhere. On lavapipe, which runs one tile after another, Conference's leaf
