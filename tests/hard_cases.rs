@@ -443,6 +443,90 @@ fn tiny_dense_mesh_in_huge_box() {
     run(&case);
 }
 
+/// Small dense spheres in a large box, seen from its far corners: the leaf walks run in their top
+/// cell's frame with an insertion pad sized from the cell, not from the distance the rays came
+/// (about 170 units, 17,000 sphere radii) or the box's coordinates. One sphere is centred on the
+/// origin, where top-cell planes of the symmetric box meet, so its triangles straddle several top
+/// cells; the other lies inside one. Rays from the corners at vertices, edge midpoints and random
+/// points of the spheres, and from each sphere's centre at its vertices.
+#[test]
+fn small_spheres_seen_from_far_corners() {
+    run(&small_spheres_case());
+}
+
+fn small_spheres_case() -> Case {
+    let mut scene = icosphere([0.0, 0.0, 0.0], 0.01, 4);
+    let off = icosphere([21.37, -13.61, 7.93], 0.004, 3);
+    merge(&mut scene, &off);
+    let e = 100.0f32;
+    let mut walls = Scene::default();
+    for z in [-e, e] {
+        for y in [-e, e] {
+            for x in [-e, e] {
+                walls.positions.push([x, y, z]);
+            }
+        }
+    }
+    for f in [
+        [0, 1, 3, 2],
+        [4, 6, 7, 5],
+        [0, 4, 5, 1],
+        [2, 3, 7, 6],
+        [0, 2, 6, 4],
+        [1, 5, 7, 3],
+    ] {
+        walls.indices.push([f[0], f[1], f[2]]);
+        walls.indices.push([f[0], f[2], f[3]]);
+    }
+    merge(&mut scene, &walls);
+    let mut case = Case::new("small spheres, far corners", scene.clone());
+    let mut r = rng(51);
+    // A point near the corner of the box on the side the surface at `p` faces (the outward
+    // normal's octant), so the ray meets the sphere at least 54 degrees from grazing: a ray along
+    // the silhouette may rightly miss, its sliver lost to the rounding of coordinates 170 away.
+    let corner = |r: &mut rand::rngs::SmallRng, n: Vec3| {
+        let s = |x: f32| if x >= 0.0 { 1.0 } else { -1.0 };
+        Vec3::new(
+            s(n.x) * r.gen_range(80.0..99.0),
+            s(n.y) * r.gen_range(80.0..99.0),
+            s(n.z) * r.gen_range(80.0..99.0),
+        )
+    };
+    for (sphere, centre, step) in [(0usize, Vec3::ZERO, 6usize), (1, Vec3::new(21.37, -13.61, 7.93), 3)] {
+        let tris: Vec<[u32; 3]> = scene
+            .indices
+            .iter()
+            .copied()
+            .filter(|t| {
+                let p = Vec3::from(scene.positions[t[0] as usize]);
+                (p - centre).length() < 0.02
+            })
+            .collect();
+        assert!(!tris.is_empty(), "sphere {sphere}");
+        let verts: Vec<Vec3> = tris
+            .iter()
+            .flat_map(|t| t.iter().map(|&i| Vec3::from(scene.positions[i as usize])))
+            .collect();
+        for v in verts.iter().step_by(3 * step) {
+            let o = corner(&mut r, *v - centre);
+            case.aim(o, *v, Expect::Reference);
+            case.aim(centre, *v, Expect::Reference);
+        }
+        for t in tris.iter().step_by(step) {
+            let p = |k: usize| Vec3::from(scene.positions[t[k] as usize]);
+            let mid = (p(0) + p(1)) * 0.5;
+            let o = corner(&mut r, mid - centre);
+            case.aim(o, mid, Expect::Reference);
+            let (a, b) = (r.gen_range(0.0..1.0f32), r.gen_range(0.0..1.0f32));
+            let (a, b) = if a + b > 1.0 { (1.0 - a, 1.0 - b) } else { (a, b) };
+            let q = p(0) + (p(1) - p(0)) * a + (p(2) - p(0)) * b;
+            let o = corner(&mut r, q - centre);
+            case.aim(o, q, Expect::Reference);
+        }
+    }
+    case
+}
+
 /// Long thin triangles crossing the whole grid, hit at random points along their length.
 #[test]
 fn long_thin_triangles() {

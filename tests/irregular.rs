@@ -356,3 +356,45 @@ fn work_per_ray() {
     }
     assert!(checked > 0, "no row with triangles and no hit");
 }
+
+/// A small dense object in a large scene keeps short lists: the teapot in a stadium (100,000
+/// triangles on a sphere of radius 0.01 in a box 200 wide), seen from inside the sphere (the
+/// bench's inside rays, from the box centre) and from the scene's camera just outside it. The leaf
+/// walk runs in its top cell's frame, so the leaf level's insertion pad is sized from the cell
+/// (6.5 units), not from the box's coordinates (100); with the pad from the box's coordinates the
+/// two-level grid made 142 tests per inside ray here.
+#[test]
+fn small_object_keeps_short_lists_in_a_large_scene() {
+    use gridray::grid::build_cpu;
+    use gridray::grid::two_level::{DEFAULT_LEAF_DENSITY, DEFAULT_TOP_DENSITY};
+    use gridray::scene::cameras;
+    use gridray::traverse::{trace_cpu_structure_work, CpuStructure};
+    use rayon::prelude::*;
+    let scene = generate(Family::Stadium, 100_000);
+    let top = build_cpu(&scene, DEFAULT_TOP_DENSITY, 1 << 24);
+    let two = build_two_level_cpu(&scene, &top, DEFAULT_LEAF_DENSITY);
+    let irr = build_irregular_cpu(&two, &IrregularOptions::default());
+    for (view, cam) in [
+        ("inside", cameras::inside(&scene)),
+        ("scene camera", scene.camera.unwrap()),
+    ] {
+        let b = cam.basis(48, 32);
+        let rays: Vec<Ray> = (0..32)
+            .flat_map(|y| (0..48).map(move |x| b.ray(x, y)))
+            .collect();
+        for (name, s) in [
+            ("two-level", CpuStructure::TwoLevel(&two)),
+            ("irregular", CpuStructure::Irregular(&irr)),
+        ] {
+            let work: Vec<_> = rays
+                .par_iter()
+                .map(|r| trace_cpu_structure_work(&scene, s, r, Query::default()))
+                .collect();
+            let hits = work.iter().filter(|(h, _)| h.is_hit()).count();
+            let tests = work.iter().map(|(_, w)| w.tests as f64).sum::<f64>() / rays.len() as f64;
+            println!("{view} {name}: {tests:.1} tests per ray, {hits} hits of {}", rays.len());
+            assert!(hits > rays.len() / 4, "{view} {name}: {hits} hits");
+            assert!(tests <= 40.0, "{view} {name}: {tests:.1} tests per ray");
+        }
+    }
+}

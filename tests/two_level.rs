@@ -112,11 +112,12 @@ fn gpu_build_equals_cpu_build() {
     check_build(&soup(2000, 0.1, 9), 0.05, 8.0);
 }
 
-/// A denser teapot in a stadium (40,000 sphere triangles): the insertion pad, set by the box's
-/// coordinates, spans most of a fine leaf on the sphere, so the fine block fails the candidate
-/// limit; the cube rule's coarse block over the whole top cell then put 5,763 triangles into one
-/// leaf. The ladder's coarser step over the sphere (equal on the GPU and the CPU) keeps the densest
-/// leaf under 1,000, and the coarse block stays where a cell's content fills it.
+/// A denser teapot in a stadium (40,000 sphere triangles). While the insertion pad was set by the
+/// box's coordinates it spanned most of a fine leaf on the sphere, the fine block failed the
+/// candidate limit, and the cube rule's coarse block over the whole top cell put 5,763 triangles
+/// into one leaf; the ladder's coarser step over the sphere (equal on the GPU and the CPU) kept the
+/// densest leaf under 1,000. With the pad from the top cell's size the fine block is kept: the
+/// bounds hold either way, and the coarse block stays where a cell's content fills it.
 #[test]
 fn ladder_keeps_small_object_leaves() {
     let scene = generate(Family::Stadium, 40_000);
@@ -125,6 +126,17 @@ fn ladder_keeps_small_object_leaves() {
     assert!(stats.max_per_cell < 1000, "{stats:?}");
     // The sphere straddles top cells; their fine steps give it thousands of leaves.
     assert!(s.leaves.len() > 10_000, "{} leaf cells", s.leaves.len());
+    // A soup of 20,000 triangles 0.15 wide in the unit box, in the stadium: at the fine leaves
+    // (about 36 along the soup's side) each triangle spans several leaves and the candidate pairs
+    // pass the limit; the ladder's second step (a quarter of the resolution) is kept, where the
+    // coarse block over the whole top cell would give the soup one or two leaves a side.
+    let mut scene = soup(20_000, 0.15, 3);
+    merge(&mut scene, &generate(Family::Stadium, 14));
+    let s = check_build(&scene, 0.12, 2.4);
+    let k = s.blocks.iter().max_by_key(|k| k.cells()).copied().unwrap();
+    println!("soup block {k:?}");
+    let side = k.dims.max_element();
+    assert!((5..=20).contains(&side), "{k:?}");
 }
 
 #[test]

@@ -95,11 +95,12 @@ LeafBlock coarse_block(GridParams g, uint n, float density, vec3 umin, vec3 umax
 }
 
 // The probe's ladder of candidate blocks: step 0 is the fine block, step j halves its resolution j
-// times (R >> j leaf cells along the longest side) over the same content. The insertion pad is a
-// fixed distance (leaf_pad), so on a small object far from the scene's largest coordinates it can
-// span most of a fine leaf and multiply the candidate pairs; a coarser step then keeps the leaves
-// on the object instead of falling back to the cube rule over the whole cell, whose leaves can be
-// larger than the object (the teapot in a stadium: 14,626 triangles in one leaf cell).
+// times (R >> j leaf cells along the longest side) over the same content. Where the fine leaves
+// are small against the insertion pad (leaf_pad, a fixed share of the top cell's size) or the
+// triangles, the candidate pairs multiply; a coarser step then keeps the leaves on the object
+// instead of falling back to the cube rule over the whole cell, whose leaves can be larger than
+// the object (the teapot in a stadium, while the pad was sized from the scene's coordinates:
+// 14,626 triangles in one leaf cell).
 // The ladder is climbed only where the coarse block uses at most 1/64 of the leaf budget over
 // the content (it is much coarser than the content needs): on Conference, taking a ladder step
 // instead of the coarse block in cells whose content fills them made primary rays from outside 23%
@@ -140,13 +141,20 @@ void cell_units_box(GridParams g, vec3 clo, vec3 tlo, vec3 thi, out vec3 ulo, ou
     uhi = clamp(b, vec3(0.0), vec3(1.0));
 }
 
-// The insertion pad of a leaf level in leaf cells: as at the top level, a fixed 1e-4 cells plus the
-// float spacing of the scene's largest coordinate (16 ulp) measured in leaf cells, so it covers the
-// rounding of coordinates at the scene's magnitude however fine the leaves are.
+// The insertion pad of a leaf level in leaf cells: a fixed 1e-4 cells plus 32 ulp of the top
+// cell's size (padded) measured in leaf cells. The leaf walk runs in the top cell's frame (see
+// BlockSpan in the traversal), so its rounding is relative to the cell's size wherever the cell
+// lies and wherever the ray came from; the build's own rounding is relative to a vertex's distance
+// from the cell's corner, which the box range rounds within this pad and the overlap test covers
+// with its margin. A pad sized from the scene's largest coordinate instead spanned several of a
+// small dense object's triangles far from them (the teapot in a stadium: 20 references per leaf
+// cell on the sphere).
 float leaf_pad(GridParams g, uvec3 res) {
     precise vec3 linv = vec3(res) * g.inv_cell.xyz;
     float lmax = max(linv.x, max(linv.y, linv.z));
-    precise float p = 1e-4 + 1.9073486e-6 * g.bmax.w * lmax;
+    float cmax = max(g.cell.x, max(g.cell.y, g.cell.z));
+    precise float m = cmax * (1.0 + 2.0 * g.bmin.w);
+    precise float p = 1e-4 + 3.8146973e-6 * m * lmax;
     return p;
 }
 

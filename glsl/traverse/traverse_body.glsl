@@ -236,48 +236,100 @@ bool test_cell(uvec2 range, vec3 o, vec3 d, RaySetup rs, float lo, float hi, flo
 }
 
 #if TWO_LEVEL
-// A top cell's leaf block as the walks inside it see it: its leaf coordinate range, the cell's
-// corner, leaf cells per unit length and leaf cell size, and the part [ta, tb] of the ray's
-// interval inside the block (widened by the insertion pad: outside it the cell holds nothing).
-struct BlockSpan { ivec3 first; ivec3 last; vec3 clo; vec3 linv; vec3 lsize; float ta; float tb; };
+// A top cell's leaf block as the walks inside it see it. The leaf walk runs in the top cell's own
+// frame: `ol` is the ray's point at `s` (where it enters the block, in the ray's t) relative to the
+// cell's corner, rounded once from exact terms (local_origin), and leaf-walk distances t' count
+// from there (a hit's t is s + t'). So the walk's rounding scales with the top cell's size, not
+// with the scene's coordinates or the distance the ray came, and the leaf level's insertion pad
+// (leaf_pad) is sized from the cell alone: a small dense object in a large scene keeps short
+// lists. Also the block's leaf coordinate range, leaf cells per unit length and leaf cell size,
+// and `tb`, the block's exit in t' (widened by the insertion pad: outside it the cell holds
+// nothing).
+struct BlockSpan { ivec3 first; ivec3 last; vec3 ol; vec3 linv; vec3 lsize; float s; float tb; };
+
+// (o - clo) + s d, rounded to float from double where the device has it (the product of two
+// floats is exact there, and so is the difference unless the two are 2^29 apart in magnitude),
+// otherwise from error-free float transformations. The CPU mirror computes the same double
+// expression. Its error is half an ulp of the result, which lies within the block's box.
+vec3 local_origin(vec3 o, vec3 d, vec3 clo, float s) {
+#if HAS_FP64
+    precise dvec3 m = (dvec3(o) - dvec3(clo)) + double(s) * dvec3(d);
+    return vec3(m);
+#else
+    precise vec3 r;
+    for (int a = 0; a < 3; ++a) {
+        // Knuth's sum u + ue = o[a] - clo[a], Dekker's product p + pe = s d[a], then
+        // q + qe = u + p, each exact; the three small terms are added last.
+        precise float u = o[a] - clo[a];
+        precise float bu = u - o[a];
+        precise float ue = (o[a] - (u - bu)) + (-clo[a] - bu);
+        precise float p = s * d[a];
+        precise float c1 = 4097.0 * s, sh = c1 - (c1 - s), sl = s - sh;
+        precise float c2 = 4097.0 * d[a], dh = c2 - (c2 - d[a]), dl = d[a] - dh;
+        precise float pe = ((sh * dh - p) + sh * dl + sl * dh) + sl * dl;
+        precise float q = u + p;
+        precise float bq = q - u;
+        precise float qe = (u - (q - bq)) + (p - bq);
+        r[a] = q + (qe + (ue + pe));
+    }
+    return r;
+#endif
+}
 
 bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, float t_out, out BlockSpan b) {
     b.first = ivec3(k.lmin);
     b.last = ivec3(k.lmin + k.dims) - 1;
-    b.clo = top_cell_lo(g, c);
+    vec3 clo = top_cell_lo(g, c);
     precise vec3 linv = vec3(k.res) * g.inv_cell.xyz;
     precise vec3 lsize = quot(g.cell.xyz, vec3(k.res));
     b.linv = linv;
     b.lsize = lsize;
+    // The block's box relative to the cell's corner, and in the scene's frame for the ray's t.
     precise vec3 pad = vec3(g.bmin.w) * g.cell.xyz;
-    precise vec3 box_lo = b.clo + vec3(b.first) * lsize - pad;
-    precise vec3 box_hi = b.clo + vec3(b.last + 1) * lsize + pad;
-    b.ta = t_in;
-    b.tb = t_out;
+    precise vec3 rel_lo = vec3(b.first) * lsize - pad;
+    precise vec3 rel_hi = vec3(b.last + 1) * lsize + pad;
+    precise vec3 box_lo = clo + rel_lo;
+    precise vec3 box_hi = clo + rel_hi;
+    float ta = t_in;
+    float tb = t_out;
     for (int a = 0; a < 3; ++a) {
         if (d[a] != 0.0) {
             precise float t0 = (box_lo[a] - o[a]) * inv_d[a];
             precise float t1 = (box_hi[a] - o[a]) * inv_d[a];
-            b.ta = max(b.ta, min(t0, t1));
-            b.tb = min(b.tb, max(t0, t1));
+            ta = max(ta, min(t0, t1));
+            tb = min(tb, max(t0, t1));
         } else if (o[a] < box_lo[a] || o[a] > box_hi[a]) {
             return false;
         }
     }
-    return b.ta <= b.tb;
+    if (!(ta <= tb)) return false;
+    b.s = ta;
+    b.ol = local_origin(o, d, clo, ta);
+    // The block's exit in t', from the local box (the top cell's exit, counted from s, where that
+    // comes first).
+    precise float rest = t_out - ta;
+    b.tb = rest;
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] != 0.0) {
+            precise float t0 = (rel_lo[a] - b.ol[a]) * inv_d[a];
+            precise float t1 = (rel_hi[a] - b.ol[a]) * inv_d[a];
+            b.tb = min(b.tb, max(t0, t1));
+        }
+    }
+    return true;
 }
 
-// The leaf cell holding the ray's point at t, clamped into [lo, hi].
-ivec3 leaf_at(BlockSpan b, vec3 o, vec3 d, float t, ivec3 lo, ivec3 hi) {
-    precise vec3 p = o + t * d;
-    precise vec3 lp = (p - b.clo) * b.linv;
+// The leaf cell holding the ray's point at t' (counted from the block's s), clamped into [lo, hi].
+ivec3 leaf_at(BlockSpan b, vec3 d, float t, ivec3 lo, ivec3 hi) {
+    precise vec3 p = b.ol + t * d;
+    precise vec3 lp = p * b.linv;
     return ivec3(clamp(floor(lp), vec3(lo), vec3(hi)));
 }
 
 // A walk inside one top cell's leaf block, as state that lives from one step to the next (the flat
 // walk interleaves its steps with the top level's, so this is kept small: the block's extent is
 // b.first..b.last, nothing more of the LeafBlock): the block, its first leaf cell, the current
-// leaf cell, its exit planes (leaf grid only) and the steps left of its bound
+// leaf cell, its exit planes in t' (leaf grid only) and the steps left of its bound
 // dims.x + dims.y + dims.z + 2.
 struct LeafWalk { BlockSpan b; uint begin; ivec3 lc; vec3 next_t; uint steps_left; };
 
@@ -293,14 +345,14 @@ bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, iv
                   float t_in, float t_out, out LeafWalk w) {
     if (!enter_block(c, k, o, d, inv_d, t_in, t_out, w.b)) return false;
     w.begin = top_begin[cid];
-    w.lc = leaf_at(w.b, o, d, w.b.ta, w.b.first, w.b.last);
+    w.lc = leaf_at(w.b, d, 0.0, w.b.first, w.b.last);
     w.steps_left = k.dims.x + k.dims.y + k.dims.z + 2u;
 #if IRREGULAR
     w.next_t = vec3(INF); // each step takes its planes from its cell's box
 #else
     ivec3 up = ivec3(greaterThan(step_dir, ivec3(0)));
-    precise vec3 planes = w.b.clo + vec3(w.lc + up) * w.b.lsize;
-    precise vec3 tp = (planes - o) * inv_d;
+    precise vec3 planes = vec3(w.lc + up) * w.b.lsize;
+    precise vec3 tp = (planes - w.b.ol) * inv_d;
     w.next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
 #endif
     return true;
@@ -327,13 +379,15 @@ uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, ou
     ivec3 elo = ivec3(packed & uvec3(0xffffu));
     ivec3 ehi = ivec3(packed >> 16);
     bvec3 up = greaterThan(step_dir, ivec3(0));
-    precise vec3 planes = w.b.clo + vec3(mix(elo, ehi, up)) * w.b.lsize;
-    precise vec3 tp = (planes - o) * inv_d;
+    precise vec3 planes = vec3(mix(elo, ehi, up)) * w.b.lsize;
+    precise vec3 tp = (planes - w.b.ol) * inv_d;
     vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
-    t_exit = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
-    if (t_exit >= w.b.tb) return LEAF_DONE;
+    float te = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
+    precise float t_ray = w.b.s + te;
+    t_exit = t_ray;
+    if (te >= w.b.tb) return LEAF_DONE;
     bvec3 pick = first_plane(next_t);
-    ivec3 nl = leaf_at(w.b, o, d, t_exit, elo, ehi - 1);
+    ivec3 nl = leaf_at(w.b, d, te, elo, ehi - 1);
     nl = mix(nl, max(nl, w.lc), up);
     nl = mix(nl, min(nl, w.lc), lessThan(step_dir, ivec3(0)));
     nl = mix(nl, w.lc, equal(step_dir, ivec3(0)));
@@ -347,13 +401,15 @@ uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, ou
 // into the block): its list in `range`, its exit in `t_exit`, and the walk moved on to the next
 // leaf cell. Returns LEAF_DONE if the block ends with this cell, else LEAF_GO_ON.
 uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
-    t_exit = min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, w.b.tb));
+    float te = min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, w.b.tb));
+    precise float t_ray = w.b.s + te;
+    t_exit = t_ray;
     range = leaf_cells[w.begin + span_local_id(w.b, w.lc)];
     bvec3 pick = first_plane(w.next_t);
     w.lc += ivec3(pick) * step_dir;
-    if (t_exit >= w.b.tb || any(lessThan(w.lc, w.b.first)) || any(greaterThan(w.lc, w.b.last))) return LEAF_DONE;
-    precise vec3 np = w.b.clo + vec3(w.lc + ivec3(greaterThan(step_dir, ivec3(0)))) * w.b.lsize;
-    precise vec3 nt = (np - o) * inv_d;
+    if (te >= w.b.tb || any(lessThan(w.lc, w.b.first)) || any(greaterThan(w.lc, w.b.last))) return LEAF_DONE;
+    precise vec3 np = vec3(w.lc + ivec3(greaterThan(step_dir, ivec3(0)))) * w.b.lsize;
+    precise vec3 nt = (np - w.b.ol) * inv_d;
     w.next_t = mix(w.next_t, nt, pick);
     return --w.steps_left > 0u ? LEAF_GO_ON : LEAF_DONE;
 }

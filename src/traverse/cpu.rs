@@ -308,19 +308,27 @@ pub fn top_skip() -> bool {
     *ON.get_or_init(|| std::env::var("GRIDRAY_TOP_SKIP").map_or(true, |v| v != "0"))
 }
 
-/// A top cell's leaf block as the walks inside it see it (mirror of `BlockSpan`).
+/// A top cell's leaf block as the walks inside it see it (mirror of `BlockSpan`): the leaf walk
+/// runs in the top cell's frame, from `ol` (the ray's point at `s` relative to the cell's corner),
+/// with leaf-walk distances t' counted from there.
 struct BlockSpan {
     first: IVec3,
     last: IVec3,
-    clo: Vec3,
+    ol: Vec3,
     linv: Vec3,
     lsize: Vec3,
-    ta: f32,
+    s: f32,
     tb: f32,
 }
 
+/// Mirror of `local_origin`: (o - clo) + s d rounded once to f32.
+fn local_origin(o: Vec3, d: Vec3, clo: Vec3, s: f32) -> Vec3 {
+    let m = |a: usize| ((o[a] as f64 - clo[a] as f64) + s as f64 * d[a] as f64) as f32;
+    Vec3::new(m(0), m(1), m(2))
+}
+
 /// Mirror of `enter_block`: the part of [t_in, t_out] inside top cell `c`'s block, widened by the
-/// pad (outside it the cell holds nothing).
+/// pad (outside it the cell holds nothing), in the cell's frame.
 fn enter_block(
     g: &GridParams,
     c: IVec3,
@@ -336,8 +344,9 @@ fn enter_block(
     let linv = rf * g.inv_cell_size();
     let lsize = g.cell_size() / rf;
     let pad = Vec3::splat(g.pad()) * g.cell_size();
-    let box_lo = clo + first.as_vec3() * lsize - pad;
-    let box_hi = clo + (last + IVec3::ONE).as_vec3() * lsize + pad;
+    let rel_lo = first.as_vec3() * lsize - pad;
+    let rel_hi = (last + IVec3::ONE).as_vec3() * lsize + pad;
+    let (box_lo, box_hi) = (clo + rel_lo, clo + rel_hi);
     let (mut ta, mut tb) = (t_in, t_out);
     for a in 0..3 {
         if e.d[a] != 0.0 {
@@ -349,22 +358,34 @@ fn enter_block(
             return None;
         }
     }
-    (ta <= tb).then_some(BlockSpan {
+    if !(ta <= tb) {
+        return None;
+    }
+    let ol = local_origin(e.o, e.d, clo, ta);
+    let mut tb_local = t_out - ta;
+    for a in 0..3 {
+        if e.d[a] != 0.0 {
+            let t0 = (rel_lo[a] - ol[a]) * e.inv_d[a];
+            let t1 = (rel_hi[a] - ol[a]) * e.inv_d[a];
+            tb_local = tb_local.min(t0.max(t1));
+        }
+    }
+    Some(BlockSpan {
         first,
         last,
-        clo,
+        ol,
         linv,
         lsize,
-        ta,
-        tb,
+        s: ta,
+        tb: tb_local,
     })
 }
 
 impl BlockSpan {
-    /// Mirror of `leaf_at`: the leaf cell of the ray's point at t, clamped into [lo, hi].
+    /// Mirror of `leaf_at`: the leaf cell of the ray's point at t' (from `s`), clamped into
+    /// [lo, hi].
     fn leaf_at(&self, e: &Entry, t: f32, lo: IVec3, hi: IVec3) -> IVec3 {
-        let p = e.o + t * e.d;
-        ((p - self.clo) * self.linv)
+        ((self.ol + t * e.d) * self.linv)
             .floor()
             .clamp(lo.as_vec3(), hi.as_vec3())
             .as_ivec3()
@@ -409,7 +430,7 @@ fn trace_blocks(
             enter_block(g, c, &k, &e, t_in, t_exit)
         };
         let found = entered.is_some_and(|b| {
-            let lc = b.leaf_at(&e, b.ta, b.first, b.last);
+            let lc = b.leaf_at(&e, 0.0, b.first, b.last);
             let begin = leaf_begin[cid];
             inner(&e, BlockEntry { k, b, begin, lc }, &mut h)
         });
@@ -454,19 +475,19 @@ fn walk_leaves(
         (step.z > 0) as i32,
     );
     let plane_t = |lc: IVec3| {
-        let t = (b.clo + (lc + up).as_vec3() * b.lsize - e.o) * e.inv_d;
+        let t = ((lc + up).as_vec3() * b.lsize - b.ol) * e.inv_d;
         Vec3::select(is_zero(step), Vec3::INFINITY, t)
     };
     let mut next = plane_t(lc);
     for _ in 0..(k.dims.x + k.dims.y + k.dims.z + 2) {
-        let t_exit = next.x.min(next.y).min(next.z.min(b.tb));
+        let te = next.x.min(next.y).min(next.z.min(b.tb));
         let id = begin + k.local_id(lc.as_uvec3());
-        if test_cell(scene, grid.leaf(id as usize), e, q, t_exit, h) {
+        if test_cell(scene, grid.leaf(id as usize), e, q, b.s + te, h) {
             return true;
         }
         let a = first_plane(next);
         lc[a] += step[a];
-        if t_exit >= b.tb || lc[a] < b.first[a] || lc[a] > b.last[a] {
+        if te >= b.tb || lc[a] < b.first[a] || lc[a] > b.last[a] {
             break;
         }
         next[a] = plane_t(lc)[a];
@@ -495,17 +516,17 @@ fn walk_cells(
         let (elo, ehi) = crate::grid::irregular::rules::unpack_box(grid.cells[id].ebox);
         let (elo, ehi) = (elo.as_ivec3(), ehi.as_ivec3());
         let exit_plane = IVec3::select(BVec3::new(step.x > 0, step.y > 0, step.z > 0), ehi, elo);
-        let t = (b.clo + exit_plane.as_vec3() * b.lsize - e.o) * e.inv_d;
+        let t = (exit_plane.as_vec3() * b.lsize - b.ol) * e.inv_d;
         let next = Vec3::select(is_zero(step), Vec3::INFINITY, t);
-        let t_exit = next.x.min(next.y).min(next.z.min(b.tb));
-        if test_cell(scene, grid.cell_refs(id), e, q, t_exit, h) {
+        let te = next.x.min(next.y).min(next.z.min(b.tb));
+        if test_cell(scene, grid.cell_refs(id), e, q, b.s + te, h) {
             return true;
         }
-        if t_exit >= b.tb {
+        if te >= b.tb {
             break;
         }
         let a = first_plane(next);
-        let mut nl = b.leaf_at(e, t_exit, elo, ehi - IVec3::ONE);
+        let mut nl = b.leaf_at(e, te, elo, ehi - IVec3::ONE);
         for i in 0..3 {
             nl[i] = match step[i] {
                 1 => nl[i].max(lc[i]),

@@ -197,12 +197,13 @@ pub fn top_cell_coord(g: &GridParams, id: u32) -> UVec3 {
     )
 }
 
-/// Mirror of `leaf_pad`: the leaf level's insertion pad in leaf cells, 1e-4 plus 16 ulp of the
-/// scene's largest coordinate measured in leaf cells.
+/// Mirror of `leaf_pad`: the leaf level's insertion pad in leaf cells, 1e-4 plus 32 ulp of the
+/// top cell's (padded) size measured in leaf cells.
 pub fn leaf_pad(g: &GridParams, res: UVec3) -> f32 {
     let linv = res.as_vec3() * g.inv_cell_size();
     let lmax = linv.x.max(linv.y.max(linv.z));
-    1e-4 + 1.907_348_6e-6 * g.magnitude() * lmax
+    let m = g.cell_size().max_element() * (1.0 + 2.0 * g.pad());
+    1e-4 + 3.814_697_3e-6 * m * lmax
 }
 
 /// Mirror of `leaf_cell_range`: leaf cells of top cell `c` (leaf level `k`) a triangle with box
