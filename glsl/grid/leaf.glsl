@@ -141,20 +141,38 @@ void cell_units_box(GridParams g, vec3 clo, vec3 tlo, vec3 thi, out vec3 ulo, ou
     uhi = clamp(b, vec3(0.0), vec3(1.0));
 }
 
-// The insertion pad of a leaf level in leaf cells: a fixed 1e-4 cells plus 32 ulp of the top
-// cell's size (padded) measured in leaf cells. The leaf walk runs in the top cell's frame (see
-// BlockSpan in the traversal), so its rounding is relative to the cell's size wherever the cell
-// lies and wherever the ray came from; the build's own rounding is relative to a vertex's distance
-// from the cell's corner, which the box range rounds within this pad and the overlap test covers
-// with its margin. A pad sized from the scene's largest coordinate instead spanned several of a
-// small dense object's triangles far from them (the teapot in a stadium: 20 references per leaf
-// cell on the sphere).
-float leaf_pad(GridParams g, uvec3 res) {
+// The insertion pad of a leaf level in leaf cells. It covers the rounding of the leaf walk, which
+// runs either in the scene's frame, where its rounding is relative to the scene's largest
+// coordinate (g.bmax.w), or in the top cell's frame (see BlockSpan in the traversal), where it is
+// relative to the top cell's size wherever the cell lies and wherever the ray came from. The
+// build's own rounding is relative to a vertex's distance from the cell's corner, which the box
+// range rounds within either pad and the overlap test covers with its margin.
+// - Scene's frame: a fixed 1e-4 cells plus 16 ulp of the scene's largest coordinate in leaf cells.
+// - Cell's frame: 1e-4 cells plus 32 ulp of the top cell's (padded) size in leaf cells.
+// A level walks in its cell's frame where the first pad's coordinate term passes a hundredth of a
+// leaf cell and the second is the smaller: leaves small against the scene's coordinates (the
+// teapot in a stadium, where the first spanned several of the sphere's triangles and put 20
+// references in every leaf cell on it). Elsewhere the scene's frame spares the walk the cell
+// frame's origin (a compensated sum per block entered, 6-12% of primary rays' time on the H100).
+#define PAD_ULPS_SCENE 1.9073486e-6
+#define PAD_ULPS_CELL 3.8146973e-6
+float leaf_lmax(GridParams g, uvec3 res) {
     precise vec3 linv = vec3(res) * g.inv_cell.xyz;
-    float lmax = max(linv.x, max(linv.y, linv.z));
+    return max(linv.x, max(linv.y, linv.z));
+}
+float leaf_cell_magnitude(GridParams g) {
     float cmax = max(g.cell.x, max(g.cell.y, g.cell.z));
     precise float m = cmax * (1.0 + 2.0 * g.bmin.w);
-    precise float p = 1e-4 + 3.8146973e-6 * m * lmax;
+    return m;
+}
+bool leaf_local_frame(GridParams g, uvec3 res) {
+    precise float scene_term = PAD_ULPS_SCENE * g.bmax.w * leaf_lmax(g, res);
+    return scene_term > 0.01 && 2.0 * leaf_cell_magnitude(g) < g.bmax.w;
+}
+float leaf_pad(GridParams g, uvec3 res) {
+    float lmax = leaf_lmax(g, res);
+    precise float p = leaf_local_frame(g, res) ? 1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
+                                               : 1e-4 + PAD_ULPS_SCENE * g.bmax.w * lmax;
     return p;
 }
 

@@ -236,47 +236,60 @@ bool test_cell(uvec2 range, vec3 o, vec3 d, RaySetup rs, float lo, float hi, flo
 }
 
 #if TWO_LEVEL
-// A top cell's leaf block as the walks inside it see it. The leaf walk runs in the top cell's own
-// frame: `ol` is the ray's point at `s` (where it enters the block, in the ray's t) relative to the
-// cell's corner, rounded once from exact terms (local_origin), and leaf-walk distances t' count
-// from there (a hit's t is s + t'). So the walk's rounding scales with the top cell's size, not
-// with the scene's coordinates or the distance the ray came, and the leaf level's insertion pad
-// (leaf_pad) is sized from the cell alone: a small dense object in a large scene keeps short
-// lists. Also the block's leaf coordinate range, leaf cells per unit length and leaf cell size,
-// and `tb`, the block's exit in t' (widened by the insertion pad: outside it the cell holds
-// nothing).
+// A top cell's leaf block as the walks inside it see it. The leaf walk runs from `ol`, the ray's
+// point at `s` (in the ray's t) relative to the top cell's corner, and counts leaf-walk distances
+// t' from there (a hit's t is s + t'). Where the leaves are small against the scene's coordinates
+// (leaf_local_frame), s is where the ray enters the block and ol is rounded once from exact terms
+// (local_origin): the walk's rounding then scales with the top cell's size, not with the scene's
+// coordinates or the distance the ray came, and the level's insertion pad (leaf_pad) with it, so a
+// small dense object in a large scene keeps short lists. Elsewhere s = 0 and ol = o - clo. Also
+// the block's leaf coordinate range, leaf cells per unit length and leaf cell size, and `tb`, the
+// block's exit in t' (widened by the insertion pad: outside it the cell holds nothing).
 struct BlockSpan { ivec3 first; ivec3 last; vec3 ol; vec3 linv; vec3 lsize; float s; float tb; };
 
-// (o - clo) + s d, rounded to float from double where the device has it (the product of two
-// floats is exact there, and so is the difference unless the two are 2^29 apart in magnitude),
-// otherwise from error-free float transformations. The CPU mirror computes the same double
-// expression. Its error is half an ulp of the result, which lies within the block's box.
+// (o - clo) + s d rounded to float: its error is about half an ulp of the result, which lies
+// within the block's box, however far o is from the cell. On GPUs (EXACT_DIV = 0, whose fma() is
+// fused) from error-free float transformations, Knuth's sum u + ue = o - clo and the product
+// p + pe = s d with its error from one fma, added smallest last; doubles there cost registers the
+// walk spills (48 bytes per invocation on the H100). On CPU devices, whose fma() may be split, in
+// double where the device has it (the product of two floats is exact, and so is the difference
+// unless the two are 2^29 apart in magnitude), else with Dekker's product. The CPU mirror rounds
+// the double expression; the float forms agree with it but within a hair of a rounding midpoint.
+float two_sum_err(float a, float b, float s) {
+    precise float bv = s - a;
+    precise float e = (a - (s - bv)) + (b - bv);
+    return e;
+}
 vec3 local_origin(vec3 o, vec3 d, vec3 clo, float s) {
 #if HAS_FP64
-    precise dvec3 m = (dvec3(o) - dvec3(clo)) + double(s) * dvec3(d);
-    return vec3(m);
-#else
+    if (EXACT_DIV != 0u) {
+        precise dvec3 m = (dvec3(o) - dvec3(clo)) + double(s) * dvec3(d);
+        return vec3(m);
+    }
+#endif
     precise vec3 r;
     for (int a = 0; a < 3; ++a) {
-        // Knuth's sum u + ue = o[a] - clo[a], Dekker's product p + pe = s d[a], then
-        // q + qe = u + p, each exact; the three small terms are added last.
         precise float u = o[a] - clo[a];
-        precise float bu = u - o[a];
-        precise float ue = (o[a] - (u - bu)) + (-clo[a] - bu);
+        float ue = two_sum_err(o[a], -clo[a], u);
         precise float p = s * d[a];
-        precise float c1 = 4097.0 * s, sh = c1 - (c1 - s), sl = s - sh;
-        precise float c2 = 4097.0 * d[a], dh = c2 - (c2 - d[a]), dl = d[a] - dh;
-        precise float pe = ((sh * dh - p) + sh * dl + sl * dh) + sl * dl;
+        precise float pe;
+        if (EXACT_DIV == 0u) {
+            pe = fma(s, d[a], -p);
+        } else {
+            precise float c1 = 4097.0 * s, sh = c1 - (c1 - s), sl = s - sh;
+            precise float c2 = 4097.0 * d[a], dh = c2 - (c2 - d[a]), dl = d[a] - dh;
+            pe = ((sh * dh - p) + sh * dl + sl * dh) + sl * dl;
+        }
         precise float q = u + p;
-        precise float bq = q - u;
-        precise float qe = (u - (q - bq)) + (p - bq);
+        float qe = two_sum_err(u, p, q);
         r[a] = q + (qe + (ue + pe));
     }
     return r;
-#endif
 }
 
-bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, float t_out, out BlockSpan b) {
+// Also `t_first`, the ray's entry into the block in t'.
+bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, float t_out, out BlockSpan b,
+                 out float t_first) {
     b.first = ivec3(k.lmin);
     b.last = ivec3(k.lmin + k.dims) - 1;
     vec3 clo = top_cell_lo(g, c);
@@ -284,12 +297,9 @@ bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, f
     precise vec3 lsize = quot(g.cell.xyz, vec3(k.res));
     b.linv = linv;
     b.lsize = lsize;
-    // The block's box relative to the cell's corner, and in the scene's frame for the ray's t.
     precise vec3 pad = vec3(g.bmin.w) * g.cell.xyz;
-    precise vec3 rel_lo = vec3(b.first) * lsize - pad;
-    precise vec3 rel_hi = vec3(b.last + 1) * lsize + pad;
-    precise vec3 box_lo = clo + rel_lo;
-    precise vec3 box_hi = clo + rel_hi;
+    precise vec3 box_lo = clo + vec3(b.first) * lsize - pad;
+    precise vec3 box_hi = clo + vec3(b.last + 1) * lsize + pad;
     float ta = t_in;
     float tb = t_out;
     for (int a = 0; a < 3; ++a) {
@@ -303,19 +313,24 @@ bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, f
         }
     }
     if (!(ta <= tb)) return false;
-    b.s = ta;
-    b.ol = local_origin(o, d, clo, ta);
-    // The block's exit in t', from the local box (the top cell's exit, counted from s, where that
-    // comes first).
-    precise float rest = t_out - ta;
-    b.tb = rest;
-    for (int a = 0; a < 3; ++a) {
-        if (d[a] != 0.0) {
-            precise float t0 = (rel_lo[a] - b.ol[a]) * inv_d[a];
-            precise float t1 = (rel_hi[a] - b.ol[a]) * inv_d[a];
-            b.tb = min(b.tb, max(t0, t1));
-        }
+    if (leaf_local_frame(g, k.res)) {
+        b.s = ta;
+        b.ol = local_origin(o, d, clo, ta);
+    } else {
+        // The scene's frame: t' is the ray's t, and the origin relative to the corner carries
+        // the rounding of the scene's coordinates, which this level's pad covers.
+        b.s = 0.0;
+        precise vec3 rel = o - clo;
+        b.ol = rel;
     }
+    // The exit in t'. Its rounding (relative to the ray's t) can end the walk that much early or
+    // late: early only by a sliver inside the box's pad beyond the leaves (the top level's pad is
+    // at least 16 ulp of the scene's largest coordinate), or at the top cell's face, where the
+    // next cell's block lists the same triangles; late, the walk only tests cells past the end.
+    precise float rest = tb - b.s;
+    b.tb = rest;
+    precise float first = ta - b.s;
+    t_first = first;
     return true;
 }
 
@@ -343,9 +358,10 @@ uint span_local_id(BlockSpan b, ivec3 l) {
 // Starts the walk of top cell `c`'s block over [t_in, t_out]; false if the ray misses the block.
 bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir,
                   float t_in, float t_out, out LeafWalk w) {
-    if (!enter_block(c, k, o, d, inv_d, t_in, t_out, w.b)) return false;
+    float t_first;
+    if (!enter_block(c, k, o, d, inv_d, t_in, t_out, w.b, t_first)) return false;
     w.begin = top_begin[cid];
-    w.lc = leaf_at(w.b, d, 0.0, w.b.first, w.b.last);
+    w.lc = leaf_at(w.b, d, t_first, w.b.first, w.b.last);
     w.steps_left = k.dims.x + k.dims.y + k.dims.z + 2u;
 #if IRREGULAR
     w.next_t = vec3(INF); // each step takes its planes from its cell's box

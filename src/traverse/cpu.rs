@@ -309,8 +309,8 @@ pub fn top_skip() -> bool {
 }
 
 /// A top cell's leaf block as the walks inside it see it (mirror of `BlockSpan`): the leaf walk
-/// runs in the top cell's frame, from `ol` (the ray's point at `s` relative to the cell's corner),
-/// with leaf-walk distances t' counted from there.
+/// runs from `ol` (the ray's point at `s` relative to the cell's corner), with leaf-walk distances
+/// t' counted from there; s = 0 unless the level walks in its cell's frame.
 struct BlockSpan {
     first: IVec3,
     last: IVec3,
@@ -319,6 +319,8 @@ struct BlockSpan {
     lsize: Vec3,
     s: f32,
     tb: f32,
+    /// The ray's entry into the block in t'.
+    t_first: f32,
 }
 
 /// Mirror of `local_origin`: (o - clo) + s d rounded once to f32.
@@ -344,9 +346,8 @@ fn enter_block(
     let linv = rf * g.inv_cell_size();
     let lsize = g.cell_size() / rf;
     let pad = Vec3::splat(g.pad()) * g.cell_size();
-    let rel_lo = first.as_vec3() * lsize - pad;
-    let rel_hi = (last + IVec3::ONE).as_vec3() * lsize + pad;
-    let (box_lo, box_hi) = (clo + rel_lo, clo + rel_hi);
+    let box_lo = clo + first.as_vec3() * lsize - pad;
+    let box_hi = clo + (last + IVec3::ONE).as_vec3() * lsize + pad;
     let (mut ta, mut tb) = (t_in, t_out);
     for a in 0..3 {
         if e.d[a] != 0.0 {
@@ -361,23 +362,20 @@ fn enter_block(
     if !(ta <= tb) {
         return None;
     }
-    let ol = local_origin(e.o, e.d, clo, ta);
-    let mut tb_local = t_out - ta;
-    for a in 0..3 {
-        if e.d[a] != 0.0 {
-            let t0 = (rel_lo[a] - ol[a]) * e.inv_d[a];
-            let t1 = (rel_hi[a] - ol[a]) * e.inv_d[a];
-            tb_local = tb_local.min(t0.max(t1));
-        }
-    }
+    let (s, ol) = if leaf::leaf_local_frame(g, k.res) {
+        (ta, local_origin(e.o, e.d, clo, ta))
+    } else {
+        (0.0, e.o - clo)
+    };
     Some(BlockSpan {
         first,
         last,
         ol,
         linv,
         lsize,
-        s: ta,
-        tb: tb_local,
+        s,
+        tb: tb - s,
+        t_first: ta - s,
     })
 }
 
@@ -430,7 +428,7 @@ fn trace_blocks(
             enter_block(g, c, &k, &e, t_in, t_exit)
         };
         let found = entered.is_some_and(|b| {
-            let lc = b.leaf_at(&e, 0.0, b.first, b.last);
+            let lc = b.leaf_at(&e, b.t_first, b.first, b.last);
             let begin = leaf_begin[cid];
             inner(&e, BlockEntry { k, b, begin, lc }, &mut h)
         });

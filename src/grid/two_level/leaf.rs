@@ -197,13 +197,35 @@ pub fn top_cell_coord(g: &GridParams, id: u32) -> UVec3 {
     )
 }
 
-/// Mirror of `leaf_pad`: the leaf level's insertion pad in leaf cells, 1e-4 plus 32 ulp of the
-/// top cell's (padded) size measured in leaf cells.
-pub fn leaf_pad(g: &GridParams, res: UVec3) -> f32 {
+const PAD_ULPS_SCENE: f32 = 1.907_348_6e-6;
+const PAD_ULPS_CELL: f32 = 3.814_697_3e-6;
+
+fn leaf_lmax(g: &GridParams, res: UVec3) -> f32 {
     let linv = res.as_vec3() * g.inv_cell_size();
-    let lmax = linv.x.max(linv.y.max(linv.z));
-    let m = g.cell_size().max_element() * (1.0 + 2.0 * g.pad());
-    1e-4 + 3.814_697_3e-6 * m * lmax
+    linv.x.max(linv.y.max(linv.z))
+}
+
+fn leaf_cell_magnitude(g: &GridParams) -> f32 {
+    g.cell_size().max_element() * (1.0 + 2.0 * g.pad())
+}
+
+/// Mirror of `leaf_local_frame`: whether a leaf level of resolution `res` is walked in its top
+/// cell's frame (its leaves are small against the scene's coordinates), else in the scene's.
+pub fn leaf_local_frame(g: &GridParams, res: UVec3) -> bool {
+    let scene_term = PAD_ULPS_SCENE * g.magnitude() * leaf_lmax(g, res);
+    scene_term > 0.01 && 2.0 * leaf_cell_magnitude(g) < g.magnitude()
+}
+
+/// Mirror of `leaf_pad`: the leaf level's insertion pad in leaf cells, 1e-4 plus 16 ulp of the
+/// scene's largest coordinate (scene's frame) or 32 ulp of the top cell's padded size (cell's
+/// frame), measured in leaf cells.
+pub fn leaf_pad(g: &GridParams, res: UVec3) -> f32 {
+    let lmax = leaf_lmax(g, res);
+    if leaf_local_frame(g, res) {
+        1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
+    } else {
+        1e-4 + PAD_ULPS_SCENE * g.magnitude() * lmax
+    }
 }
 
 /// Mirror of `leaf_cell_range`: leaf cells of top cell `c` (leaf level `k`) a triangle with box
