@@ -53,6 +53,9 @@ layout(constant_id = 11) const uint TEST_CHUNK = 0;
 // are corrected with fused multiply-adds (div_rn), so that the GPU takes the cells and the
 // triangles at ties its CPU mirror takes. (div_rn needs a fused fma(); llvmpipe may split it.)
 layout(constant_id = 12) const uint EXACT_DIV = 0;
+// Measurement only (GRIDRAY_PROBE=1): every ray stops after its start (validity, box clip, origin
+// move, shear setup) and comes back a miss, so bench times the per-ray cost outside the walk.
+layout(constant_id = 13) const uint PROBE = 0;
 float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
@@ -726,6 +729,8 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     uint st = ray_begin(o_in, d, tmin, tmax, j);
     if (st == WALK_CUT) return CUT;
     if (st == WALK_DONE) return MISS;
+    // The start's results stay live in the miss's unused fields.
+    if (PROBE != 0u) return Hit(INF, 0xffffffffu, j.t_start + j.o.x, j.rs.s.x + j.inv_d.y);
     Hit h = MISS;
     if (!walk(j, h)) return CUT;
     if (h.id != 0xffffffffu) h.t += j.shift;

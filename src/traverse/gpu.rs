@@ -291,7 +291,8 @@ impl Tracer {
                     .spec(10, flat_walk() as u32)
                     .spec(11, test_chunk())
                     // CPU devices divide exactly; GPUs get their quotients corrected.
-                    .spec(12, (ctx.info.kind == crate::vk::DeviceKind::Cpu) as u32);
+                    .spec(12, (ctx.info.kind == crate::vk::DeviceKind::Cpu) as u32)
+                    .spec(13, probe() as u32);
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
@@ -568,6 +569,14 @@ pub fn test_chunk() -> u32 {
             .and_then(|v| v.parse().ok())
             .unwrap_or(0)
     })
+}
+
+/// Measurement only (`GRIDRAY_PROBE=1`): every ray stops after its start (box clip, origin move,
+/// shear setup) and comes back a miss, so `bench` times the per-ray cost outside the walk. The
+/// hits are wrong by design; never set for answers.
+pub fn probe() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| std::env::var("GRIDRAY_PROBE").is_ok_and(|v| v == "1"))
 }
 
 /// Whether the two-level and irregular walks run both levels in one loop (`GRIDRAY_FLAT_WALK=0`
