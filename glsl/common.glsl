@@ -54,7 +54,8 @@ struct Level2 {
     uvec2 leaf_cells; // device address: [start, end) of every leaf cell in the leaf references
     uvec4 totals;     // x, y: leaf cells (low, high word); z, w: leaf references (low, high word)
     vec4 density;     // x: leaf density (target leaf cells per reference of a top cell)
-    uvec4 kept;       // x: leaf references that survive the triangle-box test
+    uvec4 kept;       // x: leaf references that survive the triangle-box test; y: top-level references
+                      // of the cells whose fine block would walk in its cell's frame (leaf.glsl)
     uvec2 blocks;     // device address: each top cell's leaf block (two uvec4, see grid/leaf.glsl)
     uvec2 cells;      // device address: the irregular grid's cells (leaf_cells is then each leaf
                       // cell's cell id); zero in the two-level grid

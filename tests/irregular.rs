@@ -374,6 +374,7 @@ fn small_object_keeps_short_lists_in_a_large_scene() {
     let top = build_cpu(&scene, DEFAULT_TOP_DENSITY, 1 << 24);
     let two = build_two_level_cpu(&scene, &top, DEFAULT_LEAF_DENSITY);
     let irr = build_irregular_cpu(&two, &IrregularOptions::default());
+    assert!(two.cell_frames && irr.cell_frames);
     for (view, cam) in [
         ("inside", cameras::inside(&scene)),
         ("scene camera", scene.camera.unwrap()),

@@ -149,13 +149,18 @@ void cell_units_box(GridParams g, vec3 clo, vec3 tlo, vec3 thi, out vec3 ulo, ou
 // range rounds within either pad and the overlap test covers with its margin.
 // - Scene's frame: a fixed 1e-4 cells plus 16 ulp of the scene's largest coordinate in leaf cells.
 // - Cell's frame: 1e-4 cells plus 32 ulp of the top cell's (padded) size in leaf cells.
-// A level walks in its cell's frame where the first pad's coordinate term passes a hundredth of a
-// leaf cell and the second is the smaller: leaves small against the scene's coordinates (the
-// teapot in a stadium, where the first spanned several of the sphere's triangles and put 20
-// references in every leaf cell on it). Elsewhere the scene's frame spares the walk the cell
-// frame's origin (a compensated sum per block entered, 6-12% of primary rays' time on the H100).
+// A level would walk in its cell's frame where the first pad's coordinate term passes a hundredth
+// of a leaf cell and the second is the smaller (leaf_cell_frame: leaves small against the scene's
+// coordinates, as on the teapot in a stadium, where the first spanned several of the sphere's
+// triangles and put 20 references in every leaf cell on it). A structure uses cell frames only
+// where such levels hold more than a hundredth of its top-level references (cell_frames_on; the
+// leaf-resolution stage sums them from the fine blocks into l2.kept.y): the cell frame's origin
+// costs the walk a compensated sum per block and registers, which on the H100 made primary rays
+// 3-12% slower on scenes that had one or two such levels, so a structure without cell frames is
+// traced by a kernel built without them. `frames` below is that structure-wide switch.
 #define PAD_ULPS_SCENE 1.9073486e-6
 #define PAD_ULPS_CELL 3.8146973e-6
+#define CELL_FRAME_SHARE 0.01
 float leaf_lmax(GridParams g, uvec3 res) {
     precise vec3 linv = vec3(res) * g.inv_cell.xyz;
     return max(linv.x, max(linv.y, linv.z));
@@ -165,14 +170,22 @@ float leaf_cell_magnitude(GridParams g) {
     precise float m = cmax * (1.0 + 2.0 * g.bmin.w);
     return m;
 }
-bool leaf_local_frame(GridParams g, uvec3 res) {
+bool leaf_cell_frame(GridParams g, uvec3 res) {
     precise float scene_term = PAD_ULPS_SCENE * g.bmax.w * leaf_lmax(g, res);
     return scene_term > 0.01 && 2.0 * leaf_cell_magnitude(g) < g.bmax.w;
 }
-float leaf_pad(GridParams g, uvec3 res) {
+bool cell_frames_on(GridParams g, uint frame_refs) {
+    precise float total = float(g.refs.x) + 4294967296.0 * float(g.refs.y);
+    precise float share = CELL_FRAME_SHARE * total;
+    return float(frame_refs) > share;
+}
+bool leaf_local_frame(GridParams g, bool frames, uvec3 res) {
+    return frames && leaf_cell_frame(g, res);
+}
+float leaf_pad(GridParams g, bool frames, uvec3 res) {
     float lmax = leaf_lmax(g, res);
-    precise float p = leaf_local_frame(g, res) ? 1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
-                                               : 1e-4 + PAD_ULPS_SCENE * g.bmax.w * lmax;
+    precise float p = leaf_local_frame(g, frames, res) ? 1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
+                                                       : 1e-4 + PAD_ULPS_SCENE * g.bmax.w * lmax;
     return p;
 }
 
@@ -216,14 +229,14 @@ vec3 cross_exact(vec3 a, vec3 b) {
     precise vec3 c = vec3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
     return c;
 }
-bool triangle_overlaps_leaf(GridParams g, uvec3 r, vec3 q0, vec3 q1, vec3 q2, ivec3 l) {
+bool triangle_overlaps_leaf(GridParams g, bool frames, uvec3 r, vec3 q0, vec3 q1, vec3 q2, ivec3 l) {
     precise vec3 centre = vec3(l) + vec3(0.5);
     precise vec3 v0 = q0 - centre;
     precise vec3 v1 = q1 - centre;
     precise vec3 v2 = q2 - centre;
     vec3 m = max(abs(v0), max(abs(v1), abs(v2)));
     precise float margin = 4e-6 * (max(m.x, max(m.y, m.z)) + 1.0);
-    precise vec3 h = vec3(0.5) + vec3(leaf_pad(g, r)) + vec3(margin);
+    precise vec3 h = vec3(0.5) + vec3(leaf_pad(g, frames, r)) + vec3(margin);
     // The box's own axes: the triangle's box against the widened cell.
     if (any(greaterThan(min(v0, min(v1, v2)), h)) || any(lessThan(max(v0, max(v1, v2)), -h))) return false;
     precise vec3 e0 = v1 - v0;
@@ -244,10 +257,10 @@ bool triangle_overlaps_leaf(GridParams g, uvec3 r, vec3 q0, vec3 q1, vec3 q2, iv
 // Leaf cells of top cell c (leaf level k) that a triangle with box [tlo, thi] is inserted into: as
 // at the top level, the box widened by the leaf level's insertion pad, and clamped to the cell's
 // leaf block.
-void leaf_cell_range(GridParams g, uvec3 c, LeafBlock k, vec3 tlo, vec3 thi, out ivec3 lo, out ivec3 hi) {
+void leaf_cell_range(GridParams g, bool frames, uvec3 c, LeafBlock k, vec3 tlo, vec3 thi, out ivec3 lo, out ivec3 hi) {
     vec3 clo = top_cell_lo(g, c);
     precise vec3 linv = vec3(k.res) * g.inv_cell.xyz;
-    vec3 pad = vec3(leaf_pad(g, k.res));
+    vec3 pad = vec3(leaf_pad(g, frames, k.res));
     precise vec3 lo_f = (tlo - clo) * linv - pad;
     precise vec3 hi_f = (thi - clo) * linv + pad;
     vec3 first = vec3(k.lmin);

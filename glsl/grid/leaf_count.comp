@@ -74,7 +74,7 @@ void probe(uint i) {
         uint m = 0u;
         if (j < steps) {
             ivec3 lo, hi;
-            leaf_cell_range(p, coord, ladder_block(p, k, j, umin, umax), tlo, thi, lo, hi);
+            leaf_cell_range(p, cell_frames_on(p, l2.kept.y), coord, ladder_block(p, k, j, umin, umax), tlo, thi, lo, hi);
             uvec3 span = uvec3(hi - lo + 1);
             m = span.x * span.y * span.z;
         }
@@ -113,7 +113,7 @@ void main() {
         vec3 tlo = min(a, min(b, c)), thi = max(a, max(b, c));
         uvec3 coord = top_cell_coord(p, cell);
         LeafBlock k = load_block(pc.blocks, cell);
-        leaf_cell_range(p, coord, k, tlo, thi, lo, hi);
+        leaf_cell_range(p, cell_frames_on(p, l2.kept.y), coord, k, tlo, thi, lo, hi);
         uvec3 span = uvec3(hi - lo + 1);
         n = span.x * span.y * span.z;
         counts[i] = n;

@@ -59,12 +59,13 @@ bool write_pair(uint i) {
     LeafBlock k = load_block(pc.blocks, cell);
     uvec3 r = k.res;
     ivec3 cmin, cmax;
-    leaf_cell_range(p, top_cell_coord(p, cell), k, min(a, min(b, c)), max(a, max(b, c)), cmin, cmax);
+    bool frames = cell_frames_on(p, l2.kept.y);
+    leaf_cell_range(p, frames, top_cell_coord(p, cell), k, min(a, min(b, c)), max(a, max(b, c)), cmin, cmax);
     uvec3 span = uvec3(cmax - cmin + 1);
     uint rank = i - offsets[j];
     uvec3 l = uvec3(cmin) + uvec3(rank % span.x, (rank / span.x) % span.y, rank / (span.x * span.y));
     vec3 clo = top_cell_lo(p, top_cell_coord(p, cell));
-    bool touches = triangle_overlaps_leaf(p, r, to_leaf_space(p, clo, r, a), to_leaf_space(p, clo, r, b),
+    bool touches = triangle_overlaps_leaf(p, frames, r, to_leaf_space(p, clo, r, a), to_leaf_space(p, clo, r, b),
                                           to_leaf_space(p, clo, r, c), ivec3(l));
     keys[i] = touches ? leaf_begin[cell] + block_local_id(k, l) : l2.totals.x;
     vals[i] = t;

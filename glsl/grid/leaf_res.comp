@@ -26,7 +26,10 @@ void main() {
         if (refs > 0u) {
             load_extent(pc.lo, pc.hi, c, umin, umax);
         }
-        store_block(pc.blocks, c, leaf_block(g, refs, l2.density.x, umin, umax));
+        LeafBlock fine = leaf_block(g, refs, l2.density.x, umin, umax);
+        store_block(pc.blocks, c, fine);
+        // The references of levels that would walk in their cell's frame (see cell_frames_on).
+        if (refs > 0u && leaf_cell_frame(g, fine.res)) atomicAdd(l2.kept.y, refs);
         store_block(pc.alt, c, coarse_block(g, refs, l2.density.x, umin, umax));
     }
 }

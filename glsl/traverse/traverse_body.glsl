@@ -56,6 +56,10 @@ layout(constant_id = 12) const uint EXACT_DIV = 0;
 // Measurement only (GRIDRAY_PROBE=1): every ray stops after its start (validity, box clip, origin
 // move, shear setup) and comes back a miss, so bench times the per-ray cost outside the walk.
 layout(constant_id = 13) const uint PROBE = 0;
+// 1: the structure's leaf levels may walk in their top cell's frame (its cell_frames_on; see
+// BlockSpan); 0: every level walks in the scene's frame, and the kernel is built without the cell
+// frame's state and arithmetic.
+layout(constant_id = 14) const uint CELL_FRAMES = 0;
 float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
@@ -245,7 +249,9 @@ bool test_cell(uvec2 range, vec3 o, vec3 d, RaySetup rs, float lo, float hi, flo
 // (leaf_local_frame), s is where the ray enters the block and ol is rounded once from exact terms
 // (local_origin): the walk's rounding then scales with the top cell's size, not with the scene's
 // coordinates or the distance the ray came, and the level's insertion pad (leaf_pad) with it, so a
-// small dense object in a large scene keeps short lists. Elsewhere s = 0 and ol = o - clo. Also
+// small dense object in a large scene keeps short lists. Elsewhere s = 0 and ol = o - clo. A
+// kernel for a structure without cell frames (CELL_FRAMES = 0) walks every level in the ray's own
+// t from o, and ol holds the cell's corner, as before cell frames existed. Also
 // the block's leaf coordinate range, leaf cells per unit length and leaf cell size, and `tb`, the
 // block's exit in t' (widened by the insertion pad: outside it the cell holds nothing).
 struct BlockSpan { ivec3 first; ivec3 last; vec3 ol; vec3 linv; vec3 lsize; float s; float tb; };
@@ -316,7 +322,15 @@ bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, f
         }
     }
     if (!(ta <= tb)) return false;
-    if (leaf_local_frame(g, k.res)) {
+    if (CELL_FRAMES == 0u) {
+        // The scene's frame, in the ray's t: `ol` holds the cell's corner.
+        b.s = 0.0;
+        b.ol = clo;
+        b.tb = tb;
+        t_first = ta;
+        return true;
+    }
+    if (leaf_local_frame(g, true, k.res)) {
         b.s = ta;
         b.ol = local_origin(o, d, clo, ta);
     } else {
@@ -338,10 +352,37 @@ bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, f
 }
 
 // The leaf cell holding the ray's point at t' (counted from the block's s), clamped into [lo, hi].
-ivec3 leaf_at(BlockSpan b, vec3 d, float t, ivec3 lo, ivec3 hi) {
-    precise vec3 p = b.ol + t * d;
-    precise vec3 lp = p * b.linv;
+ivec3 leaf_at(BlockSpan b, vec3 o, vec3 d, float t, ivec3 lo, ivec3 hi) {
+    precise vec3 lp;
+    if (CELL_FRAMES == 0u) {
+        precise vec3 p = o + t * d;
+        lp = (p - b.ol) * b.linv;
+    } else {
+        precise vec3 p = b.ol + t * d;
+        lp = p * b.linv;
+    }
     return ivec3(clamp(floor(lp), vec3(lo), vec3(hi)));
+}
+
+// Distances (t') to the leaf planes at leaf coordinates `k` of the block (+inf handling is the
+// caller's).
+vec3 leaf_planes_t(BlockSpan b, vec3 o, vec3 inv_d, vec3 k) {
+    precise vec3 t;
+    if (CELL_FRAMES == 0u) {
+        precise vec3 p = b.ol + k * b.lsize;
+        t = (p - o) * inv_d;
+    } else {
+        precise vec3 p = k * b.lsize;
+        t = (p - b.ol) * inv_d;
+    }
+    return t;
+}
+
+// A leaf-walk distance t' as the ray's t.
+float ray_t(BlockSpan b, float te) {
+    if (CELL_FRAMES == 0u) return te;
+    precise float t = b.s + te;
+    return t;
 }
 
 // A walk inside one top cell's leaf block, as state that lives from one step to the next (the flat
@@ -364,14 +405,13 @@ bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, iv
     float t_first;
     if (!enter_block(c, k, o, d, inv_d, t_in, t_out, w.b, t_first)) return false;
     w.begin = top_begin[cid];
-    w.lc = leaf_at(w.b, d, t_first, w.b.first, w.b.last);
+    w.lc = leaf_at(w.b, o, d, t_first, w.b.first, w.b.last);
     w.steps_left = k.dims.x + k.dims.y + k.dims.z + 2u;
 #if IRREGULAR
     w.next_t = vec3(INF); // each step takes its planes from its cell's box
 #else
     ivec3 up = ivec3(greaterThan(step_dir, ivec3(0)));
-    precise vec3 planes = vec3(w.lc + up) * w.b.lsize;
-    precise vec3 tp = (planes - w.b.ol) * inv_d;
+    vec3 tp = leaf_planes_t(w.b, o, inv_d, vec3(w.lc + up));
     w.next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
 #endif
     return true;
@@ -398,15 +438,13 @@ uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, ou
     ivec3 elo = ivec3(packed & uvec3(0xffffu));
     ivec3 ehi = ivec3(packed >> 16);
     bvec3 up = greaterThan(step_dir, ivec3(0));
-    precise vec3 planes = vec3(mix(elo, ehi, up)) * w.b.lsize;
-    precise vec3 tp = (planes - w.b.ol) * inv_d;
+    vec3 tp = leaf_planes_t(w.b, o, inv_d, vec3(mix(elo, ehi, up)));
     vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
     float te = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
-    precise float t_ray = w.b.s + te;
-    t_exit = t_ray;
+    t_exit = ray_t(w.b, te);
     if (te >= w.b.tb) return LEAF_DONE;
     bvec3 pick = first_plane(next_t);
-    ivec3 nl = leaf_at(w.b, d, te, elo, ehi - 1);
+    ivec3 nl = leaf_at(w.b, o, d, te, elo, ehi - 1);
     nl = mix(nl, max(nl, w.lc), up);
     nl = mix(nl, min(nl, w.lc), lessThan(step_dir, ivec3(0)));
     nl = mix(nl, w.lc, equal(step_dir, ivec3(0)));
@@ -421,14 +459,12 @@ uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, ou
 // leaf cell. Returns LEAF_DONE if the block ends with this cell, else LEAF_GO_ON.
 uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
     float te = min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, w.b.tb));
-    precise float t_ray = w.b.s + te;
-    t_exit = t_ray;
+    t_exit = ray_t(w.b, te);
     range = leaf_cells[w.begin + span_local_id(w.b, w.lc)];
     bvec3 pick = first_plane(w.next_t);
     w.lc += ivec3(pick) * step_dir;
     if (te >= w.b.tb || any(lessThan(w.lc, w.b.first)) || any(greaterThan(w.lc, w.b.last))) return LEAF_DONE;
-    precise vec3 np = vec3(w.lc + ivec3(greaterThan(step_dir, ivec3(0)))) * w.b.lsize;
-    precise vec3 nt = (np - w.b.ol) * inv_d;
+    vec3 nt = leaf_planes_t(w.b, o, inv_d, vec3(w.lc + ivec3(greaterThan(step_dir, ivec3(0)))));
     w.next_t = mix(w.next_t, nt, pick);
     return --w.steps_left > 0u ? LEAF_GO_ON : LEAF_DONE;
 }

@@ -321,6 +321,9 @@ struct BlockSpan {
     tb: f32,
     /// The ray's entry into the block in t'.
     t_first: f32,
+    /// The structure's `cell_frames`: without them `ol` holds the cell's corner and the walk runs
+    /// in the ray's t from its origin, as the kernel built without `CELL_FRAMES` does.
+    frames: bool,
 }
 
 /// Mirror of `local_origin`: (o - clo) + s d rounded once to f32.
@@ -333,6 +336,7 @@ fn local_origin(o: Vec3, d: Vec3, clo: Vec3, s: f32) -> Vec3 {
 /// pad (outside it the cell holds nothing), in the cell's frame.
 fn enter_block(
     g: &GridParams,
+    frames: bool,
     c: IVec3,
     k: &LeafBlock,
     e: &Entry,
@@ -362,7 +366,20 @@ fn enter_block(
     if !(ta <= tb) {
         return None;
     }
-    let (s, ol) = if leaf::leaf_local_frame(g, k.res) {
+    if !frames {
+        return Some(BlockSpan {
+            first,
+            last,
+            ol: clo,
+            linv,
+            lsize,
+            s: 0.0,
+            tb,
+            t_first: ta,
+            frames,
+        });
+    }
+    let (s, ol) = if leaf::leaf_local_frame(g, true, k.res) {
         (ta, local_origin(e.o, e.d, clo, ta))
     } else {
         (0.0, e.o - clo)
@@ -376,6 +393,7 @@ fn enter_block(
         s,
         tb: tb - s,
         t_first: ta - s,
+        frames,
     })
 }
 
@@ -383,10 +401,28 @@ impl BlockSpan {
     /// Mirror of `leaf_at`: the leaf cell of the ray's point at t' (from `s`), clamped into
     /// [lo, hi].
     fn leaf_at(&self, e: &Entry, t: f32, lo: IVec3, hi: IVec3) -> IVec3 {
-        ((self.ol + t * e.d) * self.linv)
-            .floor()
-            .clamp(lo.as_vec3(), hi.as_vec3())
-            .as_ivec3()
+        let lp = if self.frames {
+            (self.ol + t * e.d) * self.linv
+        } else {
+            (e.o + t * e.d - self.ol) * self.linv
+        };
+        lp.floor().clamp(lo.as_vec3(), hi.as_vec3()).as_ivec3()
+    }
+    /// Mirror of `leaf_planes_t`: distances (t') to the leaf planes at leaf coordinates `k`.
+    fn planes_t(&self, e: &Entry, k: Vec3) -> Vec3 {
+        if self.frames {
+            (k * self.lsize - self.ol) * e.inv_d
+        } else {
+            (self.ol + k * self.lsize - e.o) * e.inv_d
+        }
+    }
+    /// Mirror of `ray_t`: a leaf-walk distance as the ray's t.
+    fn ray_t(&self, te: f32) -> f32 {
+        if self.frames {
+            self.s + te
+        } else {
+            te
+        }
     }
 }
 
@@ -408,6 +444,7 @@ struct BlockEntry {
 /// final.
 fn trace_blocks(
     g: &GridParams,
+    frames: bool,
     blocks: &[LeafBlock],
     leaf_begin: &[u32],
     r: &Ray,
@@ -425,7 +462,7 @@ fn trace_blocks(
         let entered = if k.is_empty() {
             None
         } else {
-            enter_block(g, c, &k, &e, t_in, t_exit)
+            enter_block(g, frames, c, &k, &e, t_in, t_exit)
         };
         let found = entered.is_some_and(|b| {
             let lc = b.leaf_at(&e, b.t_first, b.first, b.last);
@@ -473,14 +510,14 @@ fn walk_leaves(
         (step.z > 0) as i32,
     );
     let plane_t = |lc: IVec3| {
-        let t = ((lc + up).as_vec3() * b.lsize - b.ol) * e.inv_d;
+        let t = b.planes_t(e, (lc + up).as_vec3());
         Vec3::select(is_zero(step), Vec3::INFINITY, t)
     };
     let mut next = plane_t(lc);
     for _ in 0..(k.dims.x + k.dims.y + k.dims.z + 2) {
         let te = next.x.min(next.y).min(next.z.min(b.tb));
         let id = begin + k.local_id(lc.as_uvec3());
-        if test_cell(scene, grid.leaf(id as usize), e, q, b.s + te, h) {
+        if test_cell(scene, grid.leaf(id as usize), e, q, b.ray_t(te), h) {
             return true;
         }
         let a = first_plane(next);
@@ -514,10 +551,10 @@ fn walk_cells(
         let (elo, ehi) = crate::grid::irregular::rules::unpack_box(grid.cells[id].ebox);
         let (elo, ehi) = (elo.as_ivec3(), ehi.as_ivec3());
         let exit_plane = IVec3::select(BVec3::new(step.x > 0, step.y > 0, step.z > 0), ehi, elo);
-        let t = (exit_plane.as_vec3() * b.lsize - b.ol) * e.inv_d;
+        let t = b.planes_t(e, exit_plane.as_vec3());
         let next = Vec3::select(is_zero(step), Vec3::INFINITY, t);
         let te = next.x.min(next.y).min(next.z.min(b.tb));
-        if test_cell(scene, grid.cell_refs(id), e, q, b.s + te, h) {
+        if test_cell(scene, grid.cell_refs(id), e, q, b.ray_t(te), h) {
             return true;
         }
         if te >= b.tb {
@@ -545,6 +582,7 @@ fn walk_cells(
 pub fn trace_cpu_irregular(scene: &Scene, grid: &IrregularGrid, r: &Ray, q: Query) -> Hit {
     trace_blocks(
         &grid.params,
+        grid.cell_frames,
         &grid.blocks,
         &grid.leaf_begin,
         r,
@@ -557,6 +595,7 @@ pub fn trace_cpu_irregular(scene: &Scene, grid: &IrregularGrid, r: &Ray, q: Quer
 pub fn trace_cpu_two_level(scene: &Scene, grid: &TwoLevelGrid, r: &Ray, q: Query) -> Hit {
     trace_blocks(
         &grid.params,
+        grid.cell_frames,
         &grid.blocks,
         &grid.leaf_begin,
         r,

@@ -119,6 +119,19 @@ impl<'a> Accel<'a> {
     fn gathered(self) -> bool {
         self.refs_and_tris().1.is_some()
     }
+    /// Whether the structure's leaf levels may walk in their top cell's frame (the kernel is then
+    /// built with `CELL_FRAMES`).
+    fn cell_frames(self) -> bool {
+        match self {
+            Accel::Uniform(_) => false,
+            Accel::TwoLevel(g) => g.level2.cell_frames(&g.params),
+            Accel::Irregular(g) => g.level2.cell_frames(&g.params),
+        }
+    }
+    /// What selects the structure's traversal kernel.
+    fn kind(self) -> (Walk, bool, bool) {
+        (self.walk(), self.gathered(), self.cell_frames())
+    }
     fn walk(self) -> Walk {
         match self {
             Accel::Uniform(_) => Walk::Uniform,
@@ -226,7 +239,7 @@ struct Push {
 }
 
 type KernelKey = (
-    (Walk, bool),
+    (Walk, bool, bool),
     u32,
     TraceMode,
     [u32; 2],
@@ -254,12 +267,12 @@ impl Tracer {
     fn kernel(
         &mut self,
         ctx: &Context,
-        (walk, gathered): (Walk, bool),
+        (walk, gathered, frames): (Walk, bool, bool),
         source: u32,
         opts: &TraceOptions,
     ) -> Result<&Kernel> {
         let key = (
-            (walk, gathered),
+            (walk, gathered, frames),
             source,
             opts.mode,
             opts.workgroup,
@@ -292,7 +305,8 @@ impl Tracer {
                     .spec(11, test_chunk())
                     // CPU devices divide exactly; GPUs get their quotients corrected.
                     .spec(12, (ctx.info.kind == crate::vk::DeviceKind::Cpu) as u32)
-                    .spec(13, probe() as u32);
+                    .spec(13, probe() as u32)
+                    .spec(14, frames as u32);
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
@@ -376,7 +390,7 @@ impl Tracer {
         let mut push = base_push(scene, grid);
         push.ray_count = capacity;
         let groups = launch_shape(ctx, opts, 1, capacity.max(1) as u64, &mut push);
-        let kernel = self.kernel(ctx, (grid.walk(), grid.gathered()), QUEUE, opts)?;
+        let kernel = self.kernel(ctx, grid.kind(), QUEUE, opts)?;
         let [b0, b1] = grid.bindings();
         rec.dispatch(
             kernel,
@@ -426,7 +440,7 @@ impl Tracer {
         let work = ctx.buffer("ray counter", 8, MemoryKind::Device)?;
         let readback = ctx.buffer("hits readback", count * 16, MemoryKind::Readback)?;
         let mut timer = ctx.pass_timer(1)?;
-        let kernel = self.kernel(ctx, (grid.walk(), grid.gathered()), source, opts)?;
+        let kernel = self.kernel(ctx, grid.kind(), source, opts)?;
         let [b0, b1] = grid.bindings();
         let mut rec = ctx.recorder()?;
         rec.fill(&work, 0);

@@ -122,6 +122,7 @@ impl GpuIrregular {
             refs,
             leaf_cells: self.leaf_cells,
             leaf_refs: self.leaf_refs,
+            cell_frames: self.level2.cell_frames(&self.params),
         })
     }
 }

@@ -171,5 +171,6 @@ pub fn build_irregular_cpu(two: &TwoLevelGrid, opts: &IrregularOptions) -> Irreg
         refs,
         leaf_cells: two.leaves.len() as u64,
         leaf_refs: two.refs.len() as u64,
+        cell_frames: two.cell_frames,
     }
 }

@@ -95,6 +95,8 @@ pub struct IrregularGrid {
     /// The two-level grid's leaf cells and references it was built from (for statistics).
     pub leaf_cells: u64,
     pub leaf_refs: u64,
+    /// The two-level grid's `cell_frames`: whether leaf levels may walk in their cell's frame.
+    pub cell_frames: bool,
 }
 
 impl IrregularGrid {

@@ -138,6 +138,7 @@ impl GpuTwoLevel {
             leaves: leaves.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
             refs: ctx.read_pod(&self.refs)?,
             top_refs: self.top_refs,
+            cell_frames: self.level2.cell_frames(&self.params),
         };
         g.leaf_begin.truncate(cells);
         g.leaves.truncate(leaf_cells);
@@ -374,6 +375,8 @@ impl BuildKernels {
                 let back = submit_and_read::<Level2>(rec, &params_buf, l2_at, &readback)?;
                 level2.totals = back.totals;
                 level2.max_dims = back.max_dims;
+                // The cell-frame references (kept.y), which the update below must not reset.
+                level2.kept = back.kept;
                 rec = ctx.recorder()?;
                 drop((cell_scan, ref_scan, extents, alt, candidates));
                 let leaf_cells = level2.leaf_cells();

@@ -5,7 +5,8 @@
 //! mirror of the traversal walks.
 
 use super::leaf::{
-    cell_units_box, climbs_ladder, coarse_block, keep_fine, ladder_block, leaf_block,
+    cell_frames_on, cell_units_box, climbs_ladder, coarse_block, keep_fine, ladder_block,
+    leaf_block, leaf_cell_frame,
     leaf_cell_range, to_leaf_space, top_cell_coord, top_cell_lo, triangle_overlaps_leaf, LeafBlock,
     LADDER,
 };
@@ -25,6 +26,9 @@ pub struct TwoLevelGrid {
     pub refs: Vec<u32>,
     /// References of the top level (built and then dropped; kept for statistics).
     pub top_refs: u64,
+    /// Whether the structure's leaf levels may walk in their top cell's frame (`cell_frames_on`):
+    /// those whose `leaf_local_frame` holds do, and have the cell's insertion pad.
+    pub cell_frames: bool,
 }
 
 impl TwoLevelGrid {
@@ -59,8 +63,10 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
             tri[0].max(tri[1].max(tri[2])),
         )
     };
-    // Per top cell: the extent of its content in cell units, then its leaf block.
-    let mut blocks: Vec<LeafBlock> = (0..cells)
+    // Per top cell: the extent of its content in cell units and its fine and coarse blocks (the
+    // leaf-resolution stage), then whether the structure uses cell frames (the references of the
+    // fine blocks that would walk in their cell's frame, summed as that stage does).
+    let extents: Vec<(glam::Vec3, glam::Vec3, LeafBlock, LeafBlock)> = (0..cells)
         .into_par_iter()
         .map(|c| {
             let refs = top.cell(c);
@@ -79,6 +85,21 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
             let n = refs.len() as u32;
             let fine = leaf_block(g, n, leaf_density, umin, umax);
             let coarse = coarse_block(g, n, leaf_density, umin, umax);
+            (umin, umax, fine, coarse)
+        })
+        .collect();
+    let frame_refs: u32 = (0..cells)
+        .filter(|&c| !top.cell(c).is_empty() && leaf_cell_frame(g, extents[c].2.res))
+        .map(|c| top.cell(c).len() as u32)
+        .fold(0u32, u32::wrapping_add);
+    let frames = cell_frames_on(g, frame_refs);
+    let mut blocks: Vec<LeafBlock> = (0..cells)
+        .into_par_iter()
+        .map(|c| {
+            let refs = top.cell(c);
+            let coord = top_cell_coord(g, c as u32);
+            let (umin, umax, fine, coarse) = extents[c];
+            let n = refs.len() as u32;
             if n == 0 {
                 return fine;
             }
@@ -99,7 +120,7 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
                     .iter()
                     .map(|&t| {
                         let (tlo, thi) = tri_box(t);
-                        let (lo, hi) = leaf_cell_range(g, coord, &step, tlo, thi);
+                        let (lo, hi) = leaf_cell_range(g, frames, coord, &step, tlo, thi);
                         let s = (hi - lo + glam::IVec3::ONE).as_uvec3();
                         s.x as u64 * s.y as u64 * s.z as u64
                     })
@@ -130,14 +151,14 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
             for &t in top.cell(c) {
                 let tri = scene.triangle(t as usize);
                 let (tlo, thi) = tri_box(t);
-                let (lo, hi) = leaf_cell_range(g, coord, &k, tlo, thi);
+                let (lo, hi) = leaf_cell_range(g, frames, coord, &k, tlo, thi);
                 let clo = top_cell_lo(g, coord);
                 let q = tri.map(|p| to_leaf_space(g, clo, r, p));
                 for z in lo.z..=hi.z {
                     for y in lo.y..=hi.y {
                         for x in lo.x..=hi.x {
                             // Only the leaf cells the triangle itself touches (as on the GPU).
-                            if triangle_overlaps_leaf(g, r, q, glam::IVec3::new(x, y, z)) {
+                            if triangle_overlaps_leaf(g, frames, r, q, glam::IVec3::new(x, y, z)) {
                                 let l = glam::UVec3::new(x as u32, y as u32, z as u32);
                                 pairs.push((leaf_begin[c] + k.local_id(l), t));
                             }
@@ -169,5 +190,6 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
         leaves,
         refs,
         top_refs: top.refs.len() as u64,
+        cell_frames: frames,
     }
 }

@@ -199,6 +199,9 @@ pub fn top_cell_coord(g: &GridParams, id: u32) -> UVec3 {
 
 const PAD_ULPS_SCENE: f32 = 1.907_348_6e-6;
 const PAD_ULPS_CELL: f32 = 3.814_697_3e-6;
+/// Share of the top-level references that levels which would walk in their cell's frame must pass
+/// for a structure to use cell frames (mirror of `CELL_FRAME_SHARE`).
+const CELL_FRAME_SHARE: f32 = 0.01;
 
 fn leaf_lmax(g: &GridParams, res: UVec3) -> f32 {
     let linv = res.as_vec3() * g.inv_cell_size();
@@ -209,19 +212,32 @@ fn leaf_cell_magnitude(g: &GridParams) -> f32 {
     g.cell_size().max_element() * (1.0 + 2.0 * g.pad())
 }
 
-/// Mirror of `leaf_local_frame`: whether a leaf level of resolution `res` is walked in its top
-/// cell's frame (its leaves are small against the scene's coordinates), else in the scene's.
-pub fn leaf_local_frame(g: &GridParams, res: UVec3) -> bool {
+/// Mirror of `leaf_cell_frame`: whether a leaf level of resolution `res` would walk in its top
+/// cell's frame (its leaves are small against the scene's coordinates).
+pub fn leaf_cell_frame(g: &GridParams, res: UVec3) -> bool {
     let scene_term = PAD_ULPS_SCENE * g.magnitude() * leaf_lmax(g, res);
     scene_term > 0.01 && 2.0 * leaf_cell_magnitude(g) < g.magnitude()
+}
+
+/// Mirror of `cell_frames_on`: whether a structure whose cell-frame levels hold `frame_refs` of
+/// the top level's references uses cell frames.
+pub fn cell_frames_on(g: &GridParams, frame_refs: u32) -> bool {
+    let total = g.refs[0] as f32 + 4_294_967_296.0 * g.refs[1] as f32;
+    frame_refs as f32 > CELL_FRAME_SHARE * total
+}
+
+/// Mirror of `leaf_local_frame`: whether a level walks in its cell's frame in a structure with
+/// cell frames on or off (`frames`).
+pub fn leaf_local_frame(g: &GridParams, frames: bool, res: UVec3) -> bool {
+    frames && leaf_cell_frame(g, res)
 }
 
 /// Mirror of `leaf_pad`: the leaf level's insertion pad in leaf cells, 1e-4 plus 16 ulp of the
 /// scene's largest coordinate (scene's frame) or 32 ulp of the top cell's padded size (cell's
 /// frame), measured in leaf cells.
-pub fn leaf_pad(g: &GridParams, res: UVec3) -> f32 {
+pub fn leaf_pad(g: &GridParams, frames: bool, res: UVec3) -> f32 {
     let lmax = leaf_lmax(g, res);
-    if leaf_local_frame(g, res) {
+    if leaf_local_frame(g, frames, res) {
         1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
     } else {
         1e-4 + PAD_ULPS_SCENE * g.magnitude() * lmax
@@ -233,6 +249,7 @@ pub fn leaf_pad(g: &GridParams, res: UVec3) -> f32 {
 /// the cell's leaf block.
 pub fn leaf_cell_range(
     g: &GridParams,
+    frames: bool,
     c: UVec3,
     k: &LeafBlock,
     tlo: Vec3,
@@ -241,7 +258,7 @@ pub fn leaf_cell_range(
     let clo = top_cell_lo(g, c);
     let rf = k.res.as_vec3();
     let linv = rf * g.inv_cell_size();
-    let pad = Vec3::splat(leaf_pad(g, k.res));
+    let pad = Vec3::splat(leaf_pad(g, frames, k.res));
     let lo_f = (tlo - clo) * linv - pad;
     let hi_f = (thi - clo) * linv + pad;
     let first = k.lmin.as_vec3();
@@ -273,12 +290,12 @@ fn cross_exact(a: Vec3, b: Vec3) -> Vec3 {
 
 /// Mirror of `triangle_overlaps_leaf`: the conservative separating-axis test of a triangle in leaf
 /// space (`q`) against leaf cell `l` widened by the insertion pad and a rounding margin.
-pub fn triangle_overlaps_leaf(g: &GridParams, r: UVec3, q: [Vec3; 3], l: IVec3) -> bool {
+pub fn triangle_overlaps_leaf(g: &GridParams, frames: bool, r: UVec3, q: [Vec3; 3], l: IVec3) -> bool {
     let centre = l.as_vec3() + Vec3::splat(0.5);
     let v = q.map(|x| x - centre);
     let m = v[0].abs().max(v[1].abs().max(v[2].abs()));
     let margin = 4e-6 * (m.x.max(m.y.max(m.z)) + 1.0);
-    let h = Vec3::splat(0.5) + Vec3::splat(leaf_pad(g, r)) + Vec3::splat(margin);
+    let h = Vec3::splat(0.5) + Vec3::splat(leaf_pad(g, frames, r)) + Vec3::splat(margin);
     let lo = v[0].min(v[1].min(v[2]));
     let hi = v[0].max(v[1].max(v[2]));
     if lo.cmpgt(h).any() || hi.cmplt(-h).any() {

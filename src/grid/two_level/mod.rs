@@ -27,7 +27,8 @@ pub struct Level2 {
     pub totals: [u32; 4],
     /// x: leaf density.
     pub density: [f32; 4],
-    /// x: leaf references kept by the triangle-box test.
+    /// x: leaf references kept by the triangle-box test; y: top-level references of the cells
+    /// whose fine leaf block would walk in its cell's frame.
     pub kept: [u32; 4],
     /// Device address of the leaf blocks (8 words per top cell).
     pub blocks: [u32; 2],
@@ -49,6 +50,11 @@ impl Level2 {
     /// Leaf references the structure keeps.
     pub fn leaf_refs(&self) -> u64 {
         self.kept[0] as u64
+    }
+    /// Whether the structure over top level `top` uses cell frames (`leaf::cell_frames_on` over
+    /// the references the leaf-resolution stage summed into `kept[1]`).
+    pub fn cell_frames(&self, top: &crate::grid::GridParams) -> bool {
+        leaf::cell_frames_on(top, self.kept[1])
     }
 }
 
