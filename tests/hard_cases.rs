@@ -451,7 +451,13 @@ fn tiny_dense_mesh_in_huge_box() {
 /// points of the spheres, and from each sphere's centre at its vertices.
 #[test]
 fn small_spheres_seen_from_far_corners() {
-    run(&small_spheres_case());
+    let case = small_spheres_case();
+    // The spheres' cells hold most references: the structure walks them in their cells' frames.
+    let g = gpu();
+    let (_, two) = g.build_two_level(&case.scene);
+    assert!(two.level2.cell_frames(&two.params));
+    drop(g);
+    run(&case);
 }
 
 fn small_spheres_case() -> Case {

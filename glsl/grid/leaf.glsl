@@ -153,14 +153,15 @@ void cell_units_box(GridParams g, vec3 clo, vec3 tlo, vec3 thi, out vec3 ulo, ou
 // of a leaf cell and the second is the smaller (leaf_cell_frame: leaves small against the scene's
 // coordinates, as on the teapot in a stadium, where the first spanned several of the sphere's
 // triangles and put 20 references in every leaf cell on it). A structure uses cell frames only
-// where such levels hold more than a hundredth of its top-level references (cell_frames_on; the
-// leaf-resolution stage sums them from the fine blocks into l2.kept.y): the cell frame's origin
-// costs the walk a compensated sum per block and registers, which on the H100 made primary rays
-// 3-12% slower on scenes that had one or two such levels, so a structure without cell frames is
-// traced by a kernel built without them. `frames` below is that structure-wide switch.
+// where the top cells whose fine blocks would do so hold over half of its top-level references
+// (cell_frames_on; the leaf-resolution stage sums them into l2.kept.y): the cell frame's state and
+// arithmetic cost every ray of the structure (3-12% of primary rays on the H100 and the H200), its
+// gain comes only where those levels are. The stadium's sphere cells hold 84-97% of its
+// references, Conference's finest cells 21%, the other shared scenes none. A structure without
+// cell frames is traced by a kernel built without them. `frames` below is that switch.
 #define PAD_ULPS_SCENE 1.9073486e-6
 #define PAD_ULPS_CELL 3.8146973e-6
-#define CELL_FRAME_SHARE 0.01
+#define CELL_FRAME_SHARE 0.5
 float leaf_lmax(GridParams g, uvec3 res) {
     precise vec3 linv = vec3(res) * g.inv_cell.xyz;
     return max(linv.x, max(linv.y, linv.z));

@@ -301,42 +301,41 @@ bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, f
                  out float t_first) {
     b.first = ivec3(k.lmin);
     b.last = ivec3(k.lmin + k.dims) - 1;
-    vec3 clo = top_cell_lo(g, c);
+    // The scene's frame first (all a kernel without cell frames does): `ol` holds the cell's
+    // corner and the span is in the ray's t. Every field is written before the slab loop, as
+    // the walk's state lives on in registers: a path that left fields unwritten cost the H100's
+    // compiler spills.
+    b.ol = top_cell_lo(g, c);
     precise vec3 linv = vec3(k.res) * g.inv_cell.xyz;
     precise vec3 lsize = quot(g.cell.xyz, vec3(k.res));
     b.linv = linv;
     b.lsize = lsize;
+    b.s = 0.0;
     precise vec3 pad = vec3(g.bmin.w) * g.cell.xyz;
-    precise vec3 box_lo = clo + vec3(b.first) * lsize - pad;
-    precise vec3 box_hi = clo + vec3(b.last + 1) * lsize + pad;
-    float ta = t_in;
-    float tb = t_out;
+    precise vec3 box_lo = b.ol + vec3(b.first) * lsize - pad;
+    precise vec3 box_hi = b.ol + vec3(b.last + 1) * lsize + pad;
+    t_first = t_in;
+    b.tb = t_out;
     for (int a = 0; a < 3; ++a) {
         if (d[a] != 0.0) {
             precise float t0 = (box_lo[a] - o[a]) * inv_d[a];
             precise float t1 = (box_hi[a] - o[a]) * inv_d[a];
-            ta = max(ta, min(t0, t1));
-            tb = min(tb, max(t0, t1));
+            t_first = max(t_first, min(t0, t1));
+            b.tb = min(b.tb, max(t0, t1));
         } else if (o[a] < box_lo[a] || o[a] > box_hi[a]) {
             return false;
         }
     }
-    if (!(ta <= tb)) return false;
-    if (CELL_FRAMES == 0u) {
-        // The scene's frame, in the ray's t: `ol` holds the cell's corner.
-        b.s = 0.0;
-        b.ol = clo;
-        b.tb = tb;
-        t_first = ta;
-        return true;
-    }
+    if (CELL_FRAMES == 0u || !(t_first <= b.tb)) return t_first <= b.tb;
+    float ta = t_first;
+    vec3 clo = b.ol;
     if (leaf_local_frame(g, true, k.res)) {
         b.s = ta;
         b.ol = local_origin(o, d, clo, ta);
     } else {
-        // The scene's frame: t' is the ray's t, and the origin relative to the corner carries
-        // the rounding of the scene's coordinates, which this level's pad covers.
-        b.s = 0.0;
+        // The scene's frame with the cell frame's arithmetic: t' is the ray's t, and the origin
+        // relative to the corner carries the rounding of the scene's coordinates, which this
+        // level's pad covers.
         precise vec3 rel = o - clo;
         b.ol = rel;
     }
@@ -344,7 +343,7 @@ bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, f
     // late: early only by a sliver inside the box's pad beyond the leaves (the top level's pad is
     // at least 16 ulp of the scene's largest coordinate), or at the top cell's face, where the
     // next cell's block lists the same triangles; late, the walk only tests cells past the end.
-    precise float rest = tb - b.s;
+    precise float rest = b.tb - b.s;
     b.tb = rest;
     precise float first = ta - b.s;
     t_first = first;

@@ -201,7 +201,7 @@ const PAD_ULPS_SCENE: f32 = 1.907_348_6e-6;
 const PAD_ULPS_CELL: f32 = 3.814_697_3e-6;
 /// Share of the top-level references that levels which would walk in their cell's frame must pass
 /// for a structure to use cell frames (mirror of `CELL_FRAME_SHARE`).
-const CELL_FRAME_SHARE: f32 = 0.01;
+const CELL_FRAME_SHARE: f32 = 0.5;
 
 fn leaf_lmax(g: &GridParams, res: UVec3) -> f32 {
     let linv = res.as_vec3() * g.inv_cell_size();
