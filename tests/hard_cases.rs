@@ -464,26 +464,8 @@ fn small_spheres_case() -> Case {
     let mut scene = icosphere([0.0, 0.0, 0.0], 0.01, 4);
     let off = icosphere([21.37, -13.61, 7.93], 0.004, 3);
     merge(&mut scene, &off);
-    let e = 100.0f32;
     let mut walls = Scene::default();
-    for z in [-e, e] {
-        for y in [-e, e] {
-            for x in [-e, e] {
-                walls.positions.push([x, y, z]);
-            }
-        }
-    }
-    for f in [
-        [0, 1, 3, 2],
-        [4, 6, 7, 5],
-        [0, 4, 5, 1],
-        [2, 3, 7, 6],
-        [0, 2, 6, 4],
-        [1, 5, 7, 3],
-    ] {
-        walls.indices.push([f[0], f[1], f[2]]);
-        walls.indices.push([f[0], f[2], f[3]]);
-    }
+    gridray::scene::procedural::box_walls(&mut walls, 100.0);
     merge(&mut scene, &walls);
     let mut case = Case::new("small spheres, far corners", scene.clone());
     let mut r = rng(51);
@@ -498,7 +480,10 @@ fn small_spheres_case() -> Case {
             s(n.z) * r.gen_range(80.0..99.0),
         )
     };
-    for (sphere, centre, step) in [(0usize, Vec3::ZERO, 6usize), (1, Vec3::new(21.37, -13.61, 7.93), 3)] {
+    for (sphere, centre, step) in [
+        (0usize, Vec3::ZERO, 6usize),
+        (1, Vec3::new(21.37, -13.61, 7.93), 3),
+    ] {
         let tris: Vec<[u32; 3]> = scene
             .indices
             .iter()
@@ -524,7 +509,11 @@ fn small_spheres_case() -> Case {
             let o = corner(&mut r, mid - centre);
             case.aim(o, mid, Expect::Reference);
             let (a, b) = (r.gen_range(0.0..1.0f32), r.gen_range(0.0..1.0f32));
-            let (a, b) = if a + b > 1.0 { (1.0 - a, 1.0 - b) } else { (a, b) };
+            let (a, b) = if a + b > 1.0 {
+                (1.0 - a, 1.0 - b)
+            } else {
+                (a, b)
+            };
             let q = p(0) + (p(1) - p(0)) * a + (p(2) - p(0)) * b;
             let o = corner(&mut r, q - centre);
             case.aim(o, q, Expect::Reference);

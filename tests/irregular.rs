@@ -393,7 +393,10 @@ fn small_object_keeps_short_lists_in_a_large_scene() {
                 .collect();
             let hits = work.iter().filter(|(h, _)| h.is_hit()).count();
             let tests = work.iter().map(|(_, w)| w.tests as f64).sum::<f64>() / rays.len() as f64;
-            println!("{view} {name}: {tests:.1} tests per ray, {hits} hits of {}", rays.len());
+            println!(
+                "{view} {name}: {tests:.1} tests per ray, {hits} hits of {}",
+                rays.len()
+            );
             assert!(hits > rays.len() / 4, "{view} {name}: {hits} hits");
             assert!(tests <= 40.0, "{view} {name}: {tests:.1} tests per ray");
         }

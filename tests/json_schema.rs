@@ -140,6 +140,8 @@ fn render_and_build() {
     assert!(r["leaf_cells"].as_u64().unwrap() > r["cells"].as_u64().unwrap());
     assert!(r["leaf_references"].as_u64().unwrap() > 0);
     assert!(r["structure_bytes_per_triangle"].as_f64().unwrap() > 0.0);
+    // The built-in room's leaves are large against its coordinates: no cell frames.
+    assert_eq!(r["cell_frames"].as_bool(), Some(false));
     // The irregular grid: the two-level grid's stages and its own, its merged cells.
     let d = doc_from_file(&["build", "--structure", "irregular"]);
     assert_eq!(

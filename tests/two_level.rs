@@ -100,9 +100,15 @@ fn gpu_build_equals_cpu_build() {
     check_build(&soup(3000, 0.05, 7), 0.12, 2.4);
     check_build(&flat(800, 3), 0.12, 2.4);
     check_build(&single(), 0.12, 2.4);
-    assert!(!room.cell_frames, "the room's leaves are large against its coordinates");
+    assert!(
+        !room.cell_frames,
+        "the room's leaves are large against its coordinates"
+    );
     let s = check_build(&stadium(), 0.12, 2.4);
-    assert!(s.cell_frames, "the stadium's sphere walks in its cells' frames");
+    assert!(
+        s.cell_frames,
+        "the stadium's sphere walks in its cells' frames"
+    );
     // The dense sphere (radius 0.01 in a box 200 wide) sits in one top cell, whose leaf block
     // covers the sphere only, at a resolution that gives its ~3000 triangles ~2.4 leaves each:
     // far finer than the cell's own triangle count alone would give; empty space gets none.
@@ -131,7 +137,10 @@ fn ladder_keeps_small_object_leaves() {
     let s = check_build(&scene, 0.12, 2.4);
     let stats = s.stats(scene.triangle_count());
     assert!(stats.max_per_cell < 1000, "{stats:?}");
-    assert!(s.cell_frames, "the sphere's fine leaves are small against the box's coordinates");
+    assert!(
+        s.cell_frames,
+        "the sphere's fine leaves are small against the box's coordinates"
+    );
     // The sphere straddles top cells; their fine steps give it thousands of leaves.
     assert!(s.leaves.len() > 10_000, "{} leaf cells", s.leaves.len());
     // A soup of 20,000 triangles 0.15 wide in the unit box, in the stadium: at the fine leaves

@@ -70,6 +70,9 @@ pub struct FrameReport {
     pub merged_cells: u64,
     pub merged_references: u64,
     pub merge_rounds: u32,
+    /// Whether the two-level or irregular grid's leaf levels may walk in their top cell's frame
+    /// (its share of such levels' references passed one half; false for the uniform grid).
+    pub cell_frames: bool,
     /// Bytes traversal reads.
     pub structure_bytes: u64,
     pub structure_bytes_per_triangle: f64,
@@ -118,6 +121,11 @@ fn report(
         Built::Irregular(g) => (g.cell_count, g.ref_count, g.rounds),
         _ => (0, 0, 0),
     };
+    let cell_frames = match b.built() {
+        Built::Uniform(_) => false,
+        Built::TwoLevel(g) => g.level2.cell_frames(&g.params),
+        Built::Irregular(g) => g.level2.cell_frames(&g.params),
+    };
     let bytes = b.built().memory_bytes();
     FrameReport {
         scene: scene.name.clone(),
@@ -142,6 +150,7 @@ fn report(
         merged_cells,
         merged_references,
         merge_rounds,
+        cell_frames,
         structure_bytes: bytes,
         structure_bytes_per_triangle: bytes as f64 / tris.max(1) as f64,
         build_scratch_bytes: builds.iter().map(|r| r.scratch_bytes).max().unwrap_or(0),
@@ -275,6 +284,7 @@ mod tests {
             leaf_cells: 0,
             leaf_references: 0,
             merged_cells: 0,
+            cell_frames: false,
             merged_references: 0,
             merge_rounds: 0,
             structure_bytes: 1,

@@ -132,10 +132,15 @@ impl FrameReport {
                 format!("references  {refs} ({:.2} per triangle)", per_tri(refs)),
             ];
         }
+        let frames = if self.cell_frames {
+            "; levels with leaves small against the scene's coordinates walk in their top cell's frame"
+        } else {
+            ""
+        };
         let mut lines = vec![
             format!("top level   {top}, {refs} references ({:.2} per triangle)", per_tri(refs)),
             format!(
-                "leaf level  {} cells (density {} per top-cell reference), {} references ({:.2} per triangle)",
+                "leaf level  {} cells (density {} per top-cell reference), {} references ({:.2} per triangle){frames}",
                 self.leaf_cells,
                 self.leaf_density,
                 self.leaf_references,

@@ -59,15 +59,7 @@ pub fn generate(family: Family, n: usize) -> Scene {
         }
         Family::Stadium => {
             sphere(&mut s, Vec3::ZERO, 0.01, n.saturating_sub(12).max(2));
-            let base = s.positions.len() as u32;
-            let e = 100.0f32;
-            for z in [-e, e] {
-                for y in [-e, e] {
-                    for x in [-e, e] {
-                        s.positions.push([x, y, z]);
-                    }
-                }
-            }
+            box_walls(&mut s, 100.0);
             // Look at the small sphere from inside the stadium.
             s.camera = Some(crate::scene::Camera {
                 eye: Vec3::new(0.0, 0.0, 0.05),
@@ -75,21 +67,32 @@ pub fn generate(family: Family, n: usize) -> Scene {
                 up: Vec3::Y,
                 fov_y_deg: 30.0,
             });
-            // The 12 triangles of the stadium's box.
-            for f in [
-                [0, 1, 3, 2],
-                [4, 6, 7, 5],
-                [0, 4, 5, 1],
-                [2, 3, 7, 6],
-                [0, 2, 6, 4],
-                [1, 5, 7, 3],
-            ] {
-                s.indices.push([base + f[0], base + f[1], base + f[2]]);
-                s.indices.push([base + f[0], base + f[2], base + f[3]]);
-            }
         }
     }
     s
+}
+
+/// The 12 triangles of the box [-e, e]^3's faces (the stadium's walls), added to `s`.
+pub fn box_walls(s: &mut Scene, e: f32) {
+    let base = s.positions.len() as u32;
+    for z in [-e, e] {
+        for y in [-e, e] {
+            for x in [-e, e] {
+                s.positions.push([x, y, z]);
+            }
+        }
+    }
+    for f in [
+        [0, 1, 3, 2],
+        [4, 6, 7, 5],
+        [0, 4, 5, 1],
+        [2, 3, 7, 6],
+        [0, 2, 6, 4],
+        [1, 5, 7, 3],
+    ] {
+        s.indices.push([base + f[0], base + f[1], base + f[2]]);
+        s.indices.push([base + f[0], base + f[2], base + f[3]]);
+    }
 }
 
 fn sphere(s: &mut Scene, c: Vec3, r: f32, n: usize) {

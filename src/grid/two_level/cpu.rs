@@ -6,9 +6,8 @@
 
 use super::leaf::{
     cell_frames_on, cell_units_box, climbs_ladder, coarse_block, keep_fine, ladder_block,
-    leaf_block, leaf_cell_frame,
-    leaf_cell_range, to_leaf_space, top_cell_coord, top_cell_lo, triangle_overlaps_leaf, LeafBlock,
-    LADDER,
+    leaf_block, leaf_cell_frame, leaf_cell_range, to_leaf_space, top_cell_coord, top_cell_lo,
+    triangle_overlaps_leaf, LeafBlock, LADDER,
 };
 use crate::grid::{Grid, GridParams};
 use crate::scene::Scene;

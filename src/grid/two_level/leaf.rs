@@ -290,7 +290,13 @@ fn cross_exact(a: Vec3, b: Vec3) -> Vec3 {
 
 /// Mirror of `triangle_overlaps_leaf`: the conservative separating-axis test of a triangle in leaf
 /// space (`q`) against leaf cell `l` widened by the insertion pad and a rounding margin.
-pub fn triangle_overlaps_leaf(g: &GridParams, frames: bool, r: UVec3, q: [Vec3; 3], l: IVec3) -> bool {
+pub fn triangle_overlaps_leaf(
+    g: &GridParams,
+    frames: bool,
+    r: UVec3,
+    q: [Vec3; 3],
+    l: IVec3,
+) -> bool {
     let centre = l.as_vec3() + Vec3::splat(0.5);
     let v = q.map(|x| x - centre);
     let m = v[0].abs().max(v[1].abs().max(v[2].abs()));
