@@ -3,8 +3,7 @@
 # binaries (.dev/tests.txz) with validation off, then bench with .dev/gridray-cur and
 # .dev/gridray-div alternating; OUT is the device call's output folder.
 # the mirror tests, then a bench of the current and the div_rn binaries
-mkdir -p $OUT/tests /tmp/tb; tar xJf .dev/tests.txz -C /tmp/tb
-for t in /tmp/tb/*; do GRIDRAY_VALIDATE=0 timeout 100 $t --test-threads 8 > $OUT/tests/$(basename $t).txt 2>&1; echo "$(basename $t) rc=$? $(grep 'test result' $OUT/tests/$(basename $t).txt) $(grep -h 'rays differ' $OUT/tests/$(basename $t).txt | paste -sd';')"; done
+CUT=100 scripts/gpu-tests.sh
 S=.dev/scenes
 for sc in $S/conference/conference.obj.gz $S/sponza/sponza.obj.gz $S/dragon/dragon.obj.gz $S/teapot/teapot.obj builtin; do
   for st in two-level irregular; do for b in cur div; do

@@ -187,6 +187,20 @@ void test_reference(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, ino
     }
 }
 
+// Error-free float transformations: the rounding error of s = a + b (Knuth's sum) and of
+// p = a * b (Dekker's product, with no fused multiply-add), each exact.
+float two_sum_err(float a, float b, float s) {
+    precise float bv = s - a;
+    precise float e = (a - (s - bv)) + (b - bv);
+    return e;
+}
+float dekker_product_err(float a, float b, float p) {
+    precise float c1 = 4097.0 * a, ah = c1 - (c1 - a), al = a - ah;
+    precise float c2 = 4097.0 * b, bh = c2 - (c2 - b), bl = b - bh;
+    precise float e = ((ah * bh - p) + ah * bl + al * bh) + al * bl;
+    return e;
+}
+
 // o + s d rounded once to float: in double precision where the device has it (the product of two
 // floats is exact there), otherwise from error-free float transformations. The CPU mirror computes
 // the same double expression.
@@ -197,14 +211,11 @@ vec3 moved_origin(vec3 o, vec3 d, float s) {
 #else
     precise vec3 r;
     for (int a = 0; a < 3; ++a) {
-        // Dekker's product and Knuth's sum: p + pe = s d[a], q + qe = o[a] + p, both exact.
+        // p + pe = s d[a], q + qe = o[a] + p, both exact.
         precise float p = s * d[a];
-        precise float c1 = 4097.0 * s, sh = c1 - (c1 - s), sl = s - sh;
-        precise float c2 = 4097.0 * d[a], dh = c2 - (c2 - d[a]), dl = d[a] - dh;
-        precise float pe = ((sh * dh - p) + sh * dl + sl * dh) + sl * dl;
+        float pe = dekker_product_err(s, d[a], p);
         precise float q = o[a] + p;
-        precise float bv = q - o[a];
-        precise float qe = (o[a] - (q - bv)) + (p - bv);
+        float qe = two_sum_err(o[a], p, q);
         r[a] = q + (qe + pe);
     }
     return r;
@@ -264,11 +275,6 @@ struct BlockSpan { ivec3 first; ivec3 last; vec3 ol; vec3 linv; vec3 lsize; floa
 // double where the device has it (the product of two floats is exact, and so is the difference
 // unless the two are 2^29 apart in magnitude), else with Dekker's product. The CPU mirror rounds
 // the double expression; the float forms agree with it but within a hair of a rounding midpoint.
-float two_sum_err(float a, float b, float s) {
-    precise float bv = s - a;
-    precise float e = (a - (s - bv)) + (b - bv);
-    return e;
-}
 vec3 local_origin(vec3 o, vec3 d, vec3 clo, float s) {
 #if HAS_FP64
     if (EXACT_DIV != 0u) {
@@ -281,14 +287,7 @@ vec3 local_origin(vec3 o, vec3 d, vec3 clo, float s) {
         precise float u = o[a] - clo[a];
         float ue = two_sum_err(o[a], -clo[a], u);
         precise float p = s * d[a];
-        precise float pe;
-        if (EXACT_DIV == 0u) {
-            pe = fma(s, d[a], -p);
-        } else {
-            precise float c1 = 4097.0 * s, sh = c1 - (c1 - s), sl = s - sh;
-            precise float c2 = 4097.0 * d[a], dh = c2 - (c2 - d[a]), dl = d[a] - dh;
-            pe = ((sh * dh - p) + sh * dl + sl * dh) + sl * dl;
-        }
+        float pe = EXACT_DIV == 0u ? fma(s, d[a], -p) : dekker_product_err(s, d[a], p);
         precise float q = u + p;
         float qe = two_sum_err(u, p, q);
         r[a] = q + (qe + (ue + pe));

@@ -121,11 +121,6 @@ fn report(
         Built::Irregular(g) => (g.cell_count, g.ref_count, g.rounds),
         _ => (0, 0, 0),
     };
-    let cell_frames = match b.built() {
-        Built::Uniform(_) => false,
-        Built::TwoLevel(g) => g.level2.cell_frames(&g.params),
-        Built::Irregular(g) => g.level2.cell_frames(&g.params),
-    };
     let bytes = b.built().memory_bytes();
     FrameReport {
         scene: scene.name.clone(),
@@ -150,7 +145,7 @@ fn report(
         merged_cells,
         merged_references,
         merge_rounds,
-        cell_frames,
+        cell_frames: b.built().accel().cell_frames(),
         structure_bytes: bytes,
         structure_bytes_per_triangle: bytes as f64 / tris.max(1) as f64,
         build_scratch_bytes: builds.iter().map(|r| r.scratch_bytes).max().unwrap_or(0),

@@ -121,7 +121,7 @@ impl<'a> Accel<'a> {
     }
     /// Whether the structure's leaf levels may walk in their top cell's frame (the kernel is then
     /// built with `CELL_FRAMES`).
-    fn cell_frames(self) -> bool {
+    pub fn cell_frames(self) -> bool {
         match self {
             Accel::Uniform(_) => false,
             Accel::TwoLevel(g) => g.level2.cell_frames(&g.params),
