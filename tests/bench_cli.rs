@@ -361,17 +361,20 @@ fn walk_variants_agree() {
         ] {
             let mut hits = Vec::new();
             // The one loop with whole lists, nested loops, the one loop with lists in chunks of
-            // one and of two tests, the CPU mirror.
-            for (backend, flat, chunk) in [
-                ("gpu", "1", "0"),
-                ("gpu", "0", "0"),
-                ("gpu", "1", "1"),
-                ("gpu", "1", "2"),
-                ("cpu", "1", "0"),
+            // one and of two tests, the CPU mirror, the one loop with tests shared between lanes
+            // wherever they can be and where one list is at least twice the shared rounds.
+            for (backend, flat, chunk, shared) in [
+                ("gpu", "1", "0", "0"),
+                ("gpu", "0", "0", "0"),
+                ("gpu", "1", "1", "0"),
+                ("gpu", "1", "2", "0"),
+                ("cpu", "1", "0", "0"),
+                ("gpu", "1", "0", "1"),
+                ("gpu", "1", "0", "2"),
             ] {
                 let out = dir
                     .path()
-                    .join(format!("{structure}-{backend}-{flat}-{chunk}.bin"));
+                    .join(format!("{structure}-{backend}-{flat}-{chunk}-{shared}.bin"));
                 let mut args = vec![
                     "trace",
                     "builtin",
@@ -390,7 +393,11 @@ fn walk_variants_agree() {
                 ok(&run_gridray_env(
                     &args,
                     backend == "gpu",
-                    &[("GRIDRAY_FLAT_WALK", flat), ("GRIDRAY_TEST_CHUNK", chunk)],
+                    &[
+                        ("GRIDRAY_FLAT_WALK", flat),
+                        ("GRIDRAY_TEST_CHUNK", chunk),
+                        ("GRIDRAY_SHARED_TESTS", shared),
+                    ],
                 ));
                 hits.push(gridray::traverse::io::read_hits(&out).unwrap());
             }
@@ -413,6 +420,12 @@ fn walk_variants_agree() {
                 hits[0] == hits[4],
                 "{structure} {extra:?}: GPU and CPU mirror differ"
             );
+            for (k, shared) in [(5, 1), (6, 2)] {
+                assert!(
+                    hits[0] == hits[k],
+                    "{structure} {extra:?}: own tests and tests shared from {shared}x differ"
+                );
+            }
         }
     }
 }

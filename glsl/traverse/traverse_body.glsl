@@ -20,6 +20,9 @@
 // PERSISTENT = 1: a fixed set of workgroups; each subgroup takes subgroup-size rays at a time with a
 //                 single atomic, so work is balanced between subgroups without a kernel per batch.
 #include "common.glsl"
+// Shared tests fetch a list's ray from its lane (shared_test).
+#extension GL_KHR_shader_subgroup_shuffle : require
+#extension GL_KHR_shader_subgroup_shuffle_relative : require
 layout(local_size_x_id = 0, local_size_y_id = 1) in;
 layout(constant_id = 2) const uint RAY_SOURCE = 0; // 0: pinhole camera, 1: ray buffer
 layout(constant_id = 3) const uint PERSISTENT = 0;
@@ -60,6 +63,12 @@ layout(constant_id = 13) const uint PROBE = 0;
 // BlockSpan); 0: every level walks in the scene's frame, and the kernel is built without the cell
 // frame's state and arithmetic.
 layout(constant_id = 14) const uint CELL_FRAMES = 0;
+// Two-level and irregular grids, one loop with whole lists (TEST_CHUNK = 0): k > 0 lets the lanes
+// of a subgroup share their triangle tests where the longest list is at least k times the rounds
+// of one test per lane that sharing them all takes (see shared_test); 1 shares whenever it can.
+// The same tests and hits as each lane testing its own list.
+layout(constant_id = 15) const uint SHARED_TESTS = 0;
+layout(constant_id = 16) const uint SHARED_ONE_ROUND = 0;
 float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
@@ -165,10 +174,9 @@ bool intersect(vec3 o, vec3 d, RaySetup rs, vec3 v0, vec3 v1, vec3 v2, out float
     return intersect_watertight(o, rs, v0, v1, v2, t, u, v);
 }
 
-// Tests the triangle of sorted reference r and keeps it in h if it is the closest valid hit so far
-// (ties at equal t go to the lower triangle id, so every launch shape gives the same answer). A t
-// that overflowed is no hit: a HITS record is a finite t with its triangle, or a miss.
-void test_reference(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, inout Hit h) {
+// Whether the triangle of sorted reference r has a valid hit in [lo, hi] (as `c`): a t that
+// overflowed is no hit.
+bool reference_hit(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, out Hit c) {
     uint tri;
     vec3 v0, v1, v2;
     if (GATHERED != 0u) {
@@ -182,9 +190,22 @@ void test_reference(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, ino
         load_triangle(tri, v0, v1, v2);
     }
     float t, u, v;
-    if (intersect(o, d, rs, v0, v1, v2, t, u, v) && !isinf(t) && t >= lo && t <= hi && (t < h.t || (t == h.t && tri < h.id))) {
-        h = Hit(t, tri, u, v);
-    }
+    bool hit = intersect(o, d, rs, v0, v1, v2, t, u, v) && !isinf(t) && t >= lo && t <= hi;
+    c = Hit(t, tri, u, v);
+    return hit;
+}
+
+// Whether hit c is closer than h: ties at equal t go to the lower triangle id, so every launch
+// shape and every order of the tests gives the same answer.
+bool closer(Hit c, Hit h) {
+    return c.t < h.t || (c.t == h.t && c.id < h.id);
+}
+
+// Tests the triangle of sorted reference r and keeps it in h if it is the closest valid hit so
+// far.
+void test_reference(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, inout Hit h) {
+    Hit c;
+    if (reference_hit(r, o, d, rs, lo, hi, c) && closer(c, h)) h = c;
 }
 
 // Error-free float transformations: the rounding error of s = a + b (Knuth's sum) and of
@@ -646,6 +667,165 @@ uint flat_step(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps, inout
     }
     return WALK_ON;
 }
+
+// Shared tests (SHARED_TESTS > 0): the one loop in three parts, so that the lanes of a subgroup
+// can split their triangle tests between them. A lane's part before the tests: a top step's entry
+// where the ray is not in a block, then entering the next leaf cell (its list in f.pend).
+uint shared_enter(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps, out bool advance) {
+    advance = false;
+    if (!f.in_block) {
+        if (f.s == max_steps) return WALK_DONE;
+        ++f.s;
+        f.t_exit = top_exit(f.w, j.t_end);
+        f.in_block = enter_top_cell(f.w, f.t_exit, j.o, j.d, j.inv_d, step_dir, f.skip, f.lw);
+        advance = !f.in_block;
+    }
+    if (f.in_block) f.after = leaf_enter(f.lw, j.o, j.d, j.inv_d, step_dir, f.pend, f.cell_exit);
+    return WALK_ON;
+}
+
+// A lane's part after the cell's tests: stop at a final hit, else go on in the block or take the
+// top step, as flat_step does.
+uint shared_finish(inout FlatWalk f, RayJob j, ivec3 step_dir, bool advance, Hit h) {
+    if (f.in_block) {
+        if (hit_final(h, f.cell_exit)) return WALK_DONE;
+        f.in_block = f.after == LEAF_GO_ON;
+        advance = !f.in_block;
+    }
+    if (advance) {
+        bool found = hit_final(h, f.t_exit);
+        if (LOOP_BUDGET != 0u && !spend(1u)) return WALK_CUT;
+        if (!top_advance(f.w, found, f.skip, f.t_exit, j.o, j.d, j.inv_d, step_dir, j.t_end, h)) return WALK_DONE;
+    }
+    return WALK_ON;
+}
+
+// The position of the j-th (from 0) set bit of m, which has more than j.
+uint nth_set_bit(uint m, uint j) {
+    uint pos = 0u;
+    for (uint w = 16u; w > 0u; w >>= 1u) {
+        uint c = bitCount((m >> pos) & ((1u << w) - 1u));
+        if (j >= c) {
+            j -= c;
+            pos += w;
+        }
+    }
+    return pos;
+}
+
+// A hit's t as an unsigned key in the same order (+0 and -0 alike, as the comparison of floats
+// has them).
+uint t_key(float t) {
+    uint b = floatBitsToUint(t);
+    return t == 0.0 ? 0x80000000u : ((b & 0x80000000u) != 0u ? ~b : b | 0x80000000u);
+}
+
+// One round of shared tests: the subgroup's pending tests [base, base + width).
+void shared_round(uint base, uint width, uint total, uint n, uint first, uvec2 range, RayJob j, uint kpack,
+                  inout Hit h) {
+    uint lane = gl_SubgroupInvocationID;
+    // Where this lane's list starts among the round's tests [base, base + width).
+    bool in_round = n > 0u && first < base + width && first + n > base;
+    uint seg = max(first, base) - base;
+    uint starts = subgroupOr(in_round ? 1u << seg : 0u);
+    uint owners = subgroupBallot(in_round).x;
+    uint item = base + lane;
+    bool valid = item < total;
+    // The list this lane tests: the last one starting at or before it (2u << 31 is 0).
+    uint owner = nth_set_bit(owners, bitCount(starts & ((2u << lane) - 1u)) - 1u);
+    // The test's reference: its list's first reference plus its place in the list (mod 2^32).
+    uint r = subgroupShuffle(range.x - first, owner) + item;
+    vec3 o = subgroupShuffle(j.o, owner);
+    float lo = subgroupShuffle(j.lo, owner);
+    float hi = subgroupShuffle(j.hi, owner);
+    vec3 d = vec3(0.0);
+    RaySetup rs;
+    if (INTERSECT == INTERSECT_MT) {
+        d = subgroupShuffle(j.d, owner);
+    } else {
+        uint kp = subgroupShuffle(kpack, owner);
+        rs.k = ivec3(kp & 3u, (kp >> 2) & 3u, kp >> 4);
+        rs.s = subgroupShuffle(j.rs.s, owner);
+    }
+    Hit c;
+    bool hit = valid && reference_hit(r, o, d, rs, lo, hi, c);
+    if (!subgroupAny(hit)) return;
+    uint key = hit ? t_key(c.t) : 0xffffffffu;
+    uint id = hit ? c.id : 0xffffffffu;
+    uint win = lane;
+    uint seg_end = min(subgroupShuffle(first + n, owner) - base, width);
+    for (uint off = 1u; off < width; off <<= 1u) {
+        uint k2 = subgroupShuffleDown(key, off);
+        uint i2 = subgroupShuffleDown(id, off);
+        uint w2 = subgroupShuffleDown(win, off);
+        if (lane + off < seg_end && (k2 < key || (k2 == key && i2 < id))) {
+            key = k2;
+            id = i2;
+            win = w2;
+        }
+    }
+    // Each list's lane reads its round's minimum from the first lane that tested its list.
+    uint src = in_round ? seg : lane;
+    uint best = subgroupShuffle(key, src);
+    uint bw = subgroupShuffle(win, src);
+    Hit b = Hit(subgroupShuffle(c.t, bw), subgroupShuffle(id, src), subgroupShuffle(c.u, bw),
+                subgroupShuffle(c.v, bw));
+    if (in_round && best != 0xffffffffu && closer(b, h)) h = b;
+}
+
+// Tests every lane's list `range` (the subgroup's lanes all run this, those without a list too).
+// Where the longest list is at least SHARED_TESTS times the rounds the lanes would need to share
+// them all, they share them: in each round lane k takes the subgroup's k-th pending test (the lists
+// laid end to end in lane order), runs it on the ray of the list's lane (its origin and shear
+// fetched with shuffles), and each list's lane keeps the closest of its round's hits, a minimum
+// over the lanes that tested its list (their tests are adjacent: a segmented reduction). The
+// closest hit is the minimum under one order (t, then triangle id), so the hits are those of
+// testing each list in order. Otherwise, or where some lanes of the subgroup are not here, each
+// lane tests its own list. False if the loop budget ran out.
+bool shared_test(uvec2 range, RayJob j, inout Hit h) {
+    uint n = range.y - range.x;
+    uint nmax = subgroupMax(n);
+    if (nmax == 0u) return true;
+    uint total = subgroupAdd(n);
+    uint width = gl_SubgroupSize;
+    uint rounds = (total + width - 1u) / width;
+    bool share = width <= 32u && subgroupBallotBitCount(subgroupBallot(true)) == width
+                 && nmax >= SHARED_TESTS * rounds && (SHARED_ONE_ROUND == 0u || rounds == 1u);
+    if (LOOP_BUDGET != 0u && !spend(1u + (share ? rounds : nmax))) return false;
+    if (!share) {
+        for (uint r = range.x; r < range.y; ++r) {
+            test_reference(r, j.o, j.d, j.rs, j.lo, j.hi, h);
+        }
+        return true;
+    }
+    uint first = subgroupExclusiveAdd(n);
+    uint kpack = uint(j.rs.k.x) | (uint(j.rs.k.y) << 2) | (uint(j.rs.k.z) << 4);
+    if (SHARED_ONE_ROUND != 0u) {
+        shared_round(0u, width, total, n, first, range, j, kpack, h);
+        return true;
+    }
+    for (uint base = 0u; base < total; base += width) {
+        shared_round(base, width, total, n, first, range, j, kpack, h);
+    }
+    return true;
+}
+
+// The one loop with shared tests. Every lane of the subgroup runs it until the last walk is over,
+// those whose ray needs no walk (`live` false) or whose walk is over as helpers in the tests.
+uint walk_shared(RayJob j, bool live, inout Hit h) {
+    ivec3 step_dir = step_of(j.d);
+    uint max_steps = top_step_bound();
+    FlatWalk f = flat_begin(j, step_dir);
+    uint st = live ? WALK_ON : WALK_DONE;
+    do {
+        bool advance = false;
+        if (st == WALK_ON) st = shared_enter(f, j, step_dir, max_steps, advance);
+        bool testing = st == WALK_ON && f.in_block;
+        if (!shared_test(testing ? f.pend : uvec2(0u), j, h) && st == WALK_ON) st = WALK_CUT;
+        if (st == WALK_ON) st = shared_finish(f, j, step_dir, advance, h);
+    } while (subgroupAny(st == WALK_ON));
+    return st;
+}
 #endif
 
 // The 3D-DDA over the top-level cells from t_start to t_end (o already moved to the grid). Each
@@ -761,6 +941,17 @@ uint ray_begin(vec3 o_in, vec3 d, float tmin, float tmax, out RayJob j) {
 Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     RayJob j;
     uint st = ray_begin(o_in, d, tmin, tmax, j);
+#if TWO_LEVEL
+    if (SHARED_TESTS != 0u && FLAT_WALK != 0u && TEST_CHUNK == 0u && PROBE == 0u) {
+        // Every lane joins the walk's loop, those whose ray needs no walk as helpers.
+        Hit h = MISS;
+        uint ws = walk_shared(j, st == WALK_ON, h);
+        if (st == WALK_CUT || ws == WALK_CUT) return CUT;
+        if (st == WALK_DONE) return MISS;
+        if (h.id != 0xffffffffu) h.t += j.shift;
+        return h;
+    }
+#endif
     if (st == WALK_CUT) return CUT;
     if (st == WALK_DONE) return MISS;
     // The start's results stay live in the miss's unused fields.

@@ -306,7 +306,12 @@ impl Tracer {
                     // CPU devices divide exactly; GPUs get their quotients corrected.
                     .spec(12, (ctx.info.kind == crate::vk::DeviceKind::Cpu) as u32)
                     .spec(13, probe() as u32)
-                    .spec(14, frames as u32);
+                    .spec(14, frames as u32)
+                    .spec(15, shared_tests())
+                    .spec(
+                        16,
+                        std::env::var("GRIDRAY_SHARED_ONE").is_ok_and(|v| v == "1") as u32,
+                    );
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
@@ -579,6 +584,20 @@ pub fn test_chunk() -> u32 {
     static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
     *N.get_or_init(|| {
         std::env::var("GRIDRAY_TEST_CHUNK")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0)
+    })
+}
+
+/// Whether, and from which imbalance, the lanes of a subgroup share their triangle tests in the
+/// two-level and irregular grids' one loop (`GRIDRAY_SHARED_TESTS=k`: where the longest list is
+/// at least k times the rounds that sharing takes; 1 shares whenever the whole subgroup is in
+/// the loop; 0 never). The same tests and hits either way.
+pub fn shared_tests() -> u32 {
+    static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    *N.get_or_init(|| {
+        std::env::var("GRIDRAY_SHARED_TESTS")
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(0)

@@ -73,7 +73,9 @@ pub(crate) fn describe(
     let need = vk::SubgroupFeatureFlags::BASIC
         | vk::SubgroupFeatureFlags::VOTE
         | vk::SubgroupFeatureFlags::ARITHMETIC
-        | vk::SubgroupFeatureFlags::BALLOT;
+        | vk::SubgroupFeatureFlags::BALLOT
+        | vk::SubgroupFeatureFlags::SHUFFLE
+        | vk::SubgroupFeatureFlags::SHUFFLE_RELATIVE;
     let lim = base.limits;
     let (min_sg, max_sg) = if size_control {
         (psc.min_subgroup_size, psc.max_subgroup_size)
