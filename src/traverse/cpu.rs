@@ -363,7 +363,8 @@ fn enter_block(
             return None;
         }
     }
-    if !(ta <= tb) {
+    // A NaN bound misses too, as the kernel's `!(t_first <= b.tb)` has it.
+    if ta.partial_cmp(&tb).is_none_or(|o| o.is_gt()) {
         return None;
     }
     if !frames {
