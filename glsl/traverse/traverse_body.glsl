@@ -68,7 +68,6 @@ layout(constant_id = 14) const uint CELL_FRAMES = 0;
 // of one test per lane that sharing them all takes (see shared_test); 1 shares whenever it can.
 // The same tests and hits as each lane testing its own list.
 layout(constant_id = 15) const uint SHARED_TESTS = 0;
-layout(constant_id = 16) const uint SHARED_ONE_ROUND = 0;
 float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
@@ -77,14 +76,11 @@ vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #include "addr.glsl"
 #define LEAF_BLOCKS_READABLE
 #include "../grid/leaf.glsl"
-// The structure's parameters as a uniform buffer (std140 lays these structs out as std430 does):
-// the driver can read them from its constant cache in every step rather than hold them in the
-// walk's registers.
-layout(std140, binding = 0) uniform Params { GridParams g; Level2 l2; };
+layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
 // Each top cell's first leaf cell (its leaf block is read through l2.blocks).
 layout(std430, binding = 1) readonly buffer TopCells { uint top_begin[]; };
 #else
-layout(std140, binding = 0) uniform Params { GridParams g; };
+layout(std430, binding = 0) readonly buffer Params { GridParams g; };
 layout(std430, binding = 1) readonly buffer Cells { uvec2 cells[]; };
 #endif
 struct Ray { vec4 o_tmin; vec4 d_tmax; };
@@ -793,7 +789,7 @@ bool shared_test(uvec2 range, RayJob j, inout Hit h) {
     uint width = gl_SubgroupSize;
     uint rounds = (total + width - 1u) / width;
     bool share = width <= 32u && subgroupBallotBitCount(subgroupBallot(true)) == width
-                 && nmax >= SHARED_TESTS * rounds && (SHARED_ONE_ROUND == 0u || rounds == 1u);
+                 && nmax >= SHARED_TESTS * rounds;
     if (LOOP_BUDGET != 0u && !spend(1u + (share ? rounds : nmax))) return false;
     if (!share) {
         for (uint r = range.x; r < range.y; ++r) {
@@ -803,10 +799,6 @@ bool shared_test(uvec2 range, RayJob j, inout Hit h) {
     }
     uint first = subgroupExclusiveAdd(n);
     uint kpack = uint(j.rs.k.x) | (uint(j.rs.k.y) << 2) | (uint(j.rs.k.z) << 4);
-    if (SHARED_ONE_ROUND != 0u) {
-        shared_round(0u, width, total, n, first, range, j, kpack, h);
-        return true;
-    }
     for (uint base = 0u; base < total; base += width) {
         shared_round(base, width, total, n, first, range, j, kpack, h);
     }

@@ -292,7 +292,6 @@ impl Tracer {
             };
             let mut desc =
                 KernelDesc::new("traverse", spirv, 5, std::mem::size_of::<Push>() as u32)
-                    .uniform(0)
                     .local(opts.workgroup[0], opts.workgroup[1])
                     .spec(2, source.min(1))
                     .spec(7, (source == QUEUE) as u32)
@@ -308,11 +307,7 @@ impl Tracer {
                     .spec(12, (ctx.info.kind == crate::vk::DeviceKind::Cpu) as u32)
                     .spec(13, probe() as u32)
                     .spec(14, frames as u32)
-                    .spec(15, shared_tests())
-                    .spec(
-                        16,
-                        std::env::var("GRIDRAY_SHARED_ONE").is_ok_and(|v| v == "1") as u32,
-                    );
+                    .spec(15, shared_tests());
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
