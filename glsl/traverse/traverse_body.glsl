@@ -622,16 +622,32 @@ FlatWalk flat_begin(RayJob j, ivec3 step_dir) {
     return f;
 }
 
+// A top step's first half: the exit of the top cell the walk is at, and the walk of its block if
+// the ray meets one (f.in_block). False once the walk has taken its bound of top steps.
+bool enter_top(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps) {
+    if (f.s == max_steps) return false;
+    ++f.s;
+    f.t_exit = top_exit(f.w, j.t_end);
+    f.in_block = enter_top_cell(f.w, f.t_exit, j.o, j.d, j.inv_d, step_dir, f.skip, f.lw);
+    return true;
+}
+
+// A top step's second half, once the walk is done with the top cell: WALK_DONE at a final hit or
+// where the ray leaves the grid or its interval.
+uint leave_top_cell(inout FlatWalk f, RayJob j, ivec3 step_dir, Hit h) {
+    bool found = hit_final(h, f.t_exit);
+    if (LOOP_BUDGET != 0u && !spend(1u)) return WALK_CUT;
+    if (!top_advance(f.w, found, f.skip, f.t_exit, j.o, j.d, j.inv_d, step_dir, j.t_end, h)) return WALK_DONE;
+    return WALK_ON;
+}
+
 // One iteration of the one loop: a leaf step where the ray is inside a block, and a top step
 // where it is not (or has just left one). WALK_DONE when the walk is over (a final hit, or the
 // ray leaves the grid or its interval), WALK_CUT when the loop budget ran out.
 uint flat_step(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps, inout Hit h) {
     bool advance = false;
     if (!f.in_block) {
-        if (f.s == max_steps) return WALK_DONE;
-        ++f.s;
-        f.t_exit = top_exit(f.w, j.t_end);
-        f.in_block = enter_top_cell(f.w, f.t_exit, j.o, j.d, j.inv_d, step_dir, f.skip, f.lw);
+        if (!enter_top(f, j, step_dir, max_steps)) return WALK_DONE;
         advance = !f.in_block;
     }
     if (f.in_block && TEST_CHUNK == 0u) {
@@ -659,12 +675,7 @@ uint flat_step(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps, inout
             advance = !f.in_block;
         }
     }
-    if (advance) {
-        bool found = hit_final(h, f.t_exit);
-        if (LOOP_BUDGET != 0u && !spend(1u)) return WALK_CUT;
-        if (!top_advance(f.w, found, f.skip, f.t_exit, j.o, j.d, j.inv_d, step_dir, j.t_end, h)) return WALK_DONE;
-    }
-    return WALK_ON;
+    return advance ? leave_top_cell(f, j, step_dir, h) : WALK_ON;
 }
 
 // Shared tests (SHARED_TESTS > 0): the one loop in three parts, so that the lanes of a subgroup
@@ -673,10 +684,7 @@ uint flat_step(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps, inout
 uint shared_enter(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps, out bool advance) {
     advance = false;
     if (!f.in_block) {
-        if (f.s == max_steps) return WALK_DONE;
-        ++f.s;
-        f.t_exit = top_exit(f.w, j.t_end);
-        f.in_block = enter_top_cell(f.w, f.t_exit, j.o, j.d, j.inv_d, step_dir, f.skip, f.lw);
+        if (!enter_top(f, j, step_dir, max_steps)) return WALK_DONE;
         advance = !f.in_block;
     }
     if (f.in_block) f.after = leaf_enter(f.lw, j.o, j.d, j.inv_d, step_dir, f.pend, f.cell_exit);
@@ -691,12 +699,7 @@ uint shared_finish(inout FlatWalk f, RayJob j, ivec3 step_dir, bool advance, Hit
         f.in_block = f.after == LEAF_GO_ON;
         advance = !f.in_block;
     }
-    if (advance) {
-        bool found = hit_final(h, f.t_exit);
-        if (LOOP_BUDGET != 0u && !spend(1u)) return WALK_CUT;
-        if (!top_advance(f.w, found, f.skip, f.t_exit, j.o, j.d, j.inv_d, step_dir, j.t_end, h)) return WALK_DONE;
-    }
-    return WALK_ON;
+    return advance ? leave_top_cell(f, j, step_dir, h) : WALK_ON;
 }
 
 // The position of the j-th (from 0) set bit of m, which has more than j.

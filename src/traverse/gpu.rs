@@ -573,17 +573,20 @@ fn launch_shape(
     }
 }
 
+/// A count from the environment (0 where unset or not a number).
+fn env_u32(name: &str) -> u32 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
+}
+
 /// Triangle tests per loop iteration of the two-level and irregular grids' one loop
 /// (`GRIDRAY_TEST_CHUNK`; 0, the default: a leaf cell's whole list in the iteration that enters
 /// it). The same tests and hits either way.
 pub fn test_chunk() -> u32 {
     static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-    *N.get_or_init(|| {
-        std::env::var("GRIDRAY_TEST_CHUNK")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(0)
-    })
+    *N.get_or_init(|| env_u32("GRIDRAY_TEST_CHUNK"))
 }
 
 /// Whether, and from which imbalance, the lanes of a subgroup share their triangle tests in the
@@ -592,12 +595,7 @@ pub fn test_chunk() -> u32 {
 /// the loop; 0 never). The same tests and hits either way.
 pub fn shared_tests() -> u32 {
     static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-    *N.get_or_init(|| {
-        std::env::var("GRIDRAY_SHARED_TESTS")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(0)
-    })
+    *N.get_or_init(|| env_u32("GRIDRAY_SHARED_TESTS"))
 }
 
 /// Measurement only (`GRIDRAY_PROBE=1`): every ray stops after its start (box clip, origin move,
