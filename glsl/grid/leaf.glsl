@@ -180,13 +180,10 @@ bool cell_frames_on(GridParams g, uint frame_refs) {
     precise float share = CELL_FRAME_SHARE * total;
     return float(frame_refs) > share;
 }
-bool leaf_local_frame(GridParams g, bool frames, uvec3 res) {
-    return frames && leaf_cell_frame(g, res);
-}
 float leaf_pad(GridParams g, bool frames, uvec3 res) {
     float lmax = leaf_lmax(g, res);
-    precise float p = leaf_local_frame(g, frames, res) ? 1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
-                                                       : 1e-4 + PAD_ULPS_SCENE * g.bmax.w * lmax;
+    precise float p = frames && leaf_cell_frame(g, res) ? 1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
+                                                        : 1e-4 + PAD_ULPS_SCENE * g.bmax.w * lmax;
     return p;
 }
 

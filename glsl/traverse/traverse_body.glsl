@@ -277,7 +277,7 @@ bool test_cell(uvec2 range, vec3 o, vec3 d, RaySetup rs, float lo, float hi, flo
 // A top cell's leaf block as the walks inside it see it. The leaf walk runs from `ol`, the ray's
 // point at `s` (in the ray's t) relative to the top cell's corner, and counts leaf-walk distances
 // t' from there (a hit's t is s + t'). Where the leaves are small against the scene's coordinates
-// (leaf_local_frame), s is where the ray enters the block and ol is rounded once from exact terms
+// (leaf_cell_frame), s is where the ray enters the block and ol is rounded once from exact terms
 // (local_origin): the walk's rounding then scales with the top cell's size, not with the scene's
 // coordinates or the distance the ray came, and the level's insertion pad (leaf_pad) with it, so a
 // small dense object in a large scene keeps short lists. Elsewhere s = 0 and ol = o - clo. A
@@ -348,7 +348,7 @@ bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, f
     if (CELL_FRAMES == 0u || !(t_first <= b.tb)) return t_first <= b.tb;
     float ta = t_first;
     vec3 clo = b.ol;
-    if (leaf_local_frame(g, true, k.res)) {
+    if (leaf_cell_frame(g, k.res)) {
         b.s = ta;
         b.ol = local_origin(o, d, clo, ta);
     } else {

@@ -334,6 +334,7 @@ fn local_origin(o: Vec3, d: Vec3, clo: Vec3, s: f32) -> Vec3 {
 
 /// Mirror of `enter_block`: the part of [t_in, t_out] inside top cell `c`'s block, widened by the
 /// pad (outside it the cell holds nothing), in the cell's frame.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(a <= b)` is the test that NaN fails
 fn enter_block(
     g: &GridParams,
     frames: bool,
@@ -363,8 +364,8 @@ fn enter_block(
             return None;
         }
     }
-    // A NaN bound misses too, as the kernel's `!(t_first <= b.tb)` has it.
-    if ta.partial_cmp(&tb).is_none_or(|o| o.is_gt()) {
+    // A NaN bound misses too, as in the kernel's `!(t_first <= b.tb)`.
+    if !(ta <= tb) {
         return None;
     }
     if !frames {
@@ -380,7 +381,7 @@ fn enter_block(
             frames,
         });
     }
-    let (s, ol) = if leaf::leaf_local_frame(g, true, k.res) {
+    let (s, ol) = if leaf::leaf_cell_frame(g, k.res) {
         (ta, local_origin(e.o, e.d, clo, ta))
     } else {
         (0.0, e.o - clo)

@@ -26,7 +26,7 @@ pub struct TwoLevelGrid {
     /// References of the top level (built and then dropped; kept for statistics).
     pub top_refs: u64,
     /// Whether the structure's leaf levels may walk in their top cell's frame (`cell_frames_on`):
-    /// those whose `leaf_local_frame` holds do, and have the cell's insertion pad.
+    /// those whose `leaf_cell_frame` holds do, and have the cell's insertion pad.
     pub cell_frames: bool,
 }
 

@@ -226,18 +226,12 @@ pub fn cell_frames_on(g: &GridParams, frame_refs: u32) -> bool {
     frame_refs as f32 > CELL_FRAME_SHARE * total
 }
 
-/// Mirror of `leaf_local_frame`: whether a level walks in its cell's frame in a structure with
-/// cell frames on or off (`frames`).
-pub fn leaf_local_frame(g: &GridParams, frames: bool, res: UVec3) -> bool {
-    frames && leaf_cell_frame(g, res)
-}
-
 /// Mirror of `leaf_pad`: the leaf level's insertion pad in leaf cells, 1e-4 plus 16 ulp of the
 /// scene's largest coordinate (scene's frame) or 32 ulp of the top cell's padded size (cell's
 /// frame), measured in leaf cells.
 pub fn leaf_pad(g: &GridParams, frames: bool, res: UVec3) -> f32 {
     let lmax = leaf_lmax(g, res);
-    if leaf_local_frame(g, frames, res) {
+    if frames && leaf_cell_frame(g, res) {
         1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
     } else {
         1e-4 + PAD_ULPS_SCENE * g.magnitude() * lmax
