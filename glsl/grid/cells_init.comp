@@ -9,6 +9,7 @@ layout(local_size_x_id = 0) in;
 layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
 layout(push_constant) uniform Push {
     uvec2 cells;  // MCell per leaf cell (written)
+    uvec2 links;  // per leaf cell: its own slot (written)
     uint slots;   // leaf cells
     uint tops;    // top cells
 } pc;
@@ -39,7 +40,8 @@ void main() {
     c.top = lo;
     c.begin = r.x;
     c.count = r.y - r.x;
-    c.link = s;
     c.arena = 0u;
+    c.pad = 0u;
     MCells(pc.cells).v[s] = c;
+    U32s(pc.links).v[s] = s;
 }

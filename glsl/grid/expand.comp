@@ -35,9 +35,11 @@ layout(push_constant) uniform Push {
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (i >= pc.slots) return;
-    U32s(pc.map).v[i] = ids[owner[i]];
+    uint o = owner[i];
+    U32s(pc.map).v[i] = ids[o];
+    // A live cell is its own owner; only live cells are current in the last round's buffer.
+    if (o != i) return;
     MCell c = cur[i];
-    if (c.link != i) return;
     uvec3 elo = box_lo(c), ehi = box_hi(c);
     if (pc.expand != 0u) {
         LeafBlock k = load_block(l2.blocks, c.top);

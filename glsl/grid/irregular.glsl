@@ -5,10 +5,11 @@
 #define COST_TEST 1.0
 
 // A cell while the irregular grid is built, at the slot of its first leaf cell: its box of leaf
-// cells [lo, hi) packed per axis as lo | hi << 16, its top cell, its sorted triangle ids (`count`
-// from `begin`, in REFS0 if arena == 0, else in the current arena), and `link`: its own slot while
-// it lives, else the slot of the cell that absorbed it.
-struct MCell { uint box[3]; uint top; uint begin; uint count; uint link; uint arena; };
+// cells [lo, hi) packed per axis as lo | hi << 16, its top cell, and its sorted triangle ids
+// (`count` from `begin`, in REFS0 if arena == 0, else in the current arena). Whether it lives is
+// kept apart, in the links (glsl/grid/merge.comp). The last word pads the cell to 32 bytes, one
+// memory sector per cell read.
+struct MCell { uint box[3]; uint top; uint begin; uint count; uint arena; uint pad; };
 layout(buffer_reference, std430, buffer_reference_align = 4) buffer MCells { MCell v[]; };
 
 uvec3 box_lo(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) & uvec3(0xffffu); }

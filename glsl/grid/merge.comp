@@ -3,9 +3,16 @@
 // owners (MODE 1). A cell absorbed in a round links to its absorber, and keeps that link: so each
 // leaf cell's owner is the end of its chain of links, at most one link per round.
 // MODE 0: a live cell and its partner of the round (grid/irregular.glsl) both decide, from the
-// same inputs, whether they merge; the lower keeps the union of their triangles (written to the
-// next arena), the upper links to it. A kept cell whose triangles sit in the current arena is
-// copied to the next one; cells in the two-level grid's references stay there.
+// same inputs (the previous round's cells and the links as the round starts), whether they merge;
+// the lower keeps the union of their triangles (written to the next arena) and links the upper to
+// itself. Only live cells are written to the next round's buffer, so a cell absorbed in an
+// earlier round costs its round one read of its link. A kept cell whose triangles sit in the
+// current arena is copied to the next one; cells in the two-level grid's references stay there.
+// The links are one buffer, not two: in a round, the only cell that writes a link is the lower of
+// a merging pair (the upper's), and the only cells that read it are that lower, which reads it
+// before it writes, and the upper itself, which then reads either its own slot (and decides the
+// merge as the lower does) or the lower's (and knows it is absorbed). No other cell can pair with
+// the upper: the one leaf cell below it belongs to its lower.
 // MODE 1: each leaf cell's owner (the end of its chain), and each live cell's flag and reference
 // count, for the scans that number the cells, and their totals.
 #include "common.glsl"
@@ -21,6 +28,7 @@ layout(push_constant) uniform Push {
     uvec2 cur_refs;  // the current arena
     uvec2 next_refs; // the next arena (MODE 1: per slot reference count)
     uvec2 owner;
+    uvec2 links;     // per slot: its own slot while its cell lives, else its absorber's
     uvec2 counter;   // x: next arena's fill; y, z: live cells and their references (MODE 1)
     uint slots;
     uint axis;
@@ -32,6 +40,7 @@ layout(push_constant) uniform Push {
 #define REFSP RoU32s(pc.cur_refs).v
 #include "irregular.glsl"
 #define cur MCells(pc.cur).v
+#define links U32s(pc.links).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
 
 #include "prims/wg_reduce.glsl"
@@ -40,22 +49,22 @@ layout(push_constant) uniform Push {
 // so every invocation runs to the reductions, the slots past the end doing nothing.
 void owners(uint i) {
     bool slot = i < pc.slots;
-    MCell c;
     bool live = false;
+    uint count = 0u;
     if (slot) {
-        c = cur[i];
-        live = c.link == i;
+        uint o = links[i];
+        live = o == i;
+        if (live) count = cur[i].count;
         // Following the chain here, once, rather than moving every owner one link in every
         // round: the rounds then read and write no owners at all.
-        uint o = c.link;
-        for (uint k = 0u; k < pc.rounds && cur[o].link != o; ++k) o = cur[o].link;
+        for (uint k = 0u; k < pc.rounds && links[o] != o; ++k) o = links[o];
         U32s(pc.owner).v[i] = o;
         U32s(pc.next).v[i] = live ? 1u : 0u;
-        U32s(pc.next_refs).v[i] = live ? c.count : 0u;
+        U32s(pc.next_refs).v[i] = count;
     }
     // The references of any set of cells number fewer than 2^32 (their buffer's index).
     uint sum_cells = scope_add(live ? 1u : 0u);
-    uint sum_refs = scope_add(live ? c.count : 0u);
+    uint sum_refs = scope_add(count);
     if (scope_leader()) {
         if (sum_cells > 0u) atomicAdd(U32s(pc.counter).v[1], sum_cells);
         if (sum_refs > 0u) atomicAdd(U32s(pc.counter).v[2], sum_refs);
@@ -72,13 +81,9 @@ void main() {
         owners(i);
         return;
     }
-    if (i >= pc.slots) return;
+    if (i >= pc.slots || links[i] != i) return;
     MCell c = cur[i];
     MCells next = MCells(pc.next);
-    if (c.link != i) {
-        next.v[i] = c;
-        return;
-    }
     uint axis = pc.axis;
     LeafBlock k = load_block(l2.blocks, c.top);
     uvec3 p;
@@ -86,10 +91,12 @@ void main() {
     bool merged = false;
     MCell a, b;
     uint nu = 0u;
+    uint j = 0u;
+    bool absorbed = false;
     if (partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
-        uint j = leaf_begin[c.top] + block_local_id(k, p);
-        MCell o = cur[j];
-        if (o.link == j) {
+        j = leaf_begin[c.top] + block_local_id(k, p);
+        if (links[j] == j) {
+            MCell o = cur[j];
             a = lower ? c : o;
             b = lower ? o : c;
             uvec3 alo = box_lo(a), ahi = box_hi(a), blo = box_lo(b), bhi = box_hi(b);
@@ -103,7 +110,7 @@ void main() {
                 nu = union_of(a, b, false, U32s(pc.next_refs), 0u);
                 vec3 f = area_factors(g, k.res);
                 merged = merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu, pc.merge_cap);
-                if (merged && !lower) c.link = j;
+                absorbed = merged && !lower;
             }
         }
     }
@@ -123,10 +130,13 @@ void main() {
         c.begin = at;
         c.count = nu;
         c.arena = 1u;
+        // After this invocation's read of it above. The upper reads it too, and sees the old
+        // value or this one: either way it is not written to the next round (see the top).
+        links[j] = i;
     } else if (copies) {
         U32s out_refs = U32s(pc.next_refs);
         for (uint r = 0u; r < c.count; ++r) out_refs.v[at + r] = REFSP[c.begin + r];
         c.begin = at;
     }
-    next.v[i] = c;
+    if (!absorbed) next.v[i] = c;
 }

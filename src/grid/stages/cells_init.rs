@@ -14,15 +14,18 @@ pub const MERGE_CELL_BYTES: u64 = 32;
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
     cells: [u32; 2],
+    links: [u32; 2],
     slots: u32,
     tops: u32,
 }
 
 /// What the merge rounds work on: the cells of the previous and of the current round (one per
-/// leaf cell, at the slot of its first leaf cell), two arenas for merged cells' triangles, each
+/// leaf cell, at the slot of its first leaf cell; only live cells are current), each slot's link
+/// (itself while its cell lives, else its absorber), two arenas for merged cells' triangles, each
 /// leaf cell's owner, and the counters (arena fill, live cells, their references).
 pub struct MergeState {
     pub cells: [Buffer; 2],
+    pub links: Buffer,
     pub arenas: [Buffer; 2],
     pub owner: Buffer,
     pub counter: Buffer,
@@ -38,6 +41,7 @@ impl MergeState {
                 ctx.buffer("merge cells", cells, MemoryKind::Device)?,
                 ctx.buffer("merge cells", cells, MemoryKind::Device)?,
             ],
+            links: ctx.buffer("merge links", slots as u64 * 4, MemoryKind::Device)?,
             arenas: [
                 ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
                 ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
@@ -55,6 +59,7 @@ impl MergeState {
             .map(|b| b.size)
             .sum::<u64>()
             + self.owner.size
+            + self.links.size
     }
 }
 
@@ -79,11 +84,12 @@ impl CellsInit {
     ) -> Result<()> {
         let push = Push {
             cells: state.cells[0].shader_address(),
+            links: state.links.shader_address(),
             slots: state.slots,
             tops,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
-        rec.barrier(&[&state.cells[0]]);
+        rec.barrier(&[&state.cells[0], &state.links]);
         Ok(())
     }
 }

@@ -18,6 +18,7 @@ struct Push {
     cur_refs: [u32; 2],
     next_refs: [u32; 2],
     owner: [u32; 2],
+    links: [u32; 2],
     counter: [u32; 2],
     slots: u32,
     axis: u32,
@@ -67,6 +68,7 @@ impl Merge {
                 cur_refs: state.arenas[cur].shader_address(),
                 next_refs: state.arenas[next].shader_address(),
                 owner: state.owner.shader_address(),
+                links: state.links.shader_address(),
                 counter: state.counter.shader_address(),
                 slots: state.slots,
                 axis,
@@ -75,7 +77,12 @@ impl Merge {
                 rounds: 0,
             };
             self.kernel.dispatch(rec, params, &push, state.slots)?;
-            rec.barrier(&[&state.cells[next], &state.arenas[next], &state.counter]);
+            rec.barrier(&[
+                &state.cells[next],
+                &state.links,
+                &state.arenas[next],
+                &state.counter,
+            ]);
             cur = next;
         }
         Ok(cur)
@@ -101,6 +108,7 @@ impl Merge {
             cur_refs: [0, 0],
             next_refs: out.counts.shader_address(),
             owner: state.owner.shader_address(),
+            links: state.links.shader_address(),
             counter: state.counter.shader_address(),
             slots: state.slots,
             axis: 0,
