@@ -189,6 +189,7 @@ fn merge_and_expand_rules() {
     assert_eq!(union(&a, &b), vec![1, 2, 4, 9, 10, 11]);
     assert_eq!(union_len(&a, &b), 6);
     assert!(subset(&[4, 9], &a) && !subset(&[4, 5], &a) && subset(&[], &a));
+    assert!(subset(&a, &a) && !subset(&[1, 2, 3], &[1, 2]));
     let f = [1.0, 1.0, 1.0];
     let one = UVec3::ONE;
     let two = UVec3::new(2, 1, 1);

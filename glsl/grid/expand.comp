@@ -64,8 +64,10 @@ void main() {
                         l[b] = u;
                         l[cc] = v;
                         uint id = owner[first + block_local_id(k, l)];
+                        // The cell is read only when it is not the one last found to fit.
+                        if (id == last_ok) continue;
                         MCell o = cur[id];
-                        if (id == last_ok || o.count == 0u) { last_ok = id; continue; }
+                        if (o.count == 0u) { last_ok = id; continue; }
                         uint cost = o.count + c.count;
                         if (cost > pc.budget - work || !subset_of(o, c)) {
                             work += min(cost, pc.budget - work);

@@ -69,6 +69,8 @@ uint union_of(MCell a, MCell b, bool write, U32s dst, uint at) {
 
 // Whether the sorted ids of `s` are all among those of `big`.
 bool subset_of(MCell s, MCell big) {
+    // Distinct ids: a longer list cannot fit (host mirror: `rules::subset`).
+    if (s.count > big.count) return false;
     uint j = 0u;
     for (uint i = 0u; i < s.count; ++i) {
         uint x = cell_ref(s, i);
