@@ -374,19 +374,9 @@ fn walks_longer_than_the_loop_cap() {
 /// otherwise): the GPU build still equals the CPU build when the leaf level has millions of cells.
 #[test]
 fn gpu_build_equals_cpu_build_on_conference() {
-    if std::env::var("GRIDRAY_BIG_TESTS").as_deref() != Ok("1") {
-        println!("skipped: set GRIDRAY_BIG_TESTS=1 to run (builds Conference at leaf density 24)");
+    let Some(scene) = big_test_scene("conference/conference.obj.gz") else {
         return;
-    }
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/scenes/conference/conference.obj.gz"
-    );
-    if !std::path::Path::new(path).exists() {
-        println!("skipped: {path} is absent");
-        return;
-    }
-    let scene = gridray::scene::load(Some(path)).unwrap();
+    };
     check_build(&scene, 0.5, 24.0);
 }
 

@@ -3,16 +3,13 @@
 // owners (MODE 1). A cell absorbed in a round links to its absorber, and keeps that link: so each
 // leaf cell's owner is the end of its chain of links, at most one link per round.
 // MODE 0: a live cell and its partner of the round (grid/irregular.glsl) both decide, from the
-// same inputs (the previous round's cells and the links as the round starts), whether they merge;
-// the lower keeps the union of their triangles (written to the next arena) and links the upper to
-// itself. Only live cells are written to the next round's buffer, so a cell absorbed in an
-// earlier round costs its round one read of its link. A kept cell whose triangles sit in the
-// current arena is copied to the next one; cells in the two-level grid's references stay there.
-// The links are one buffer, not two: in a round, the only cell that writes a link is the lower of
-// a merging pair (the upper's), and the only cells that read it are that lower, which reads it
-// before it writes, and the upper itself, which then reads either its own slot (and decides the
-// merge as the lower does) or the lower's (and knows it is absorbed). No other cell can pair with
-// the upper: the one leaf cell below it belongs to its lower.
+// same inputs (the previous round's cells and links), whether they merge; the lower keeps the
+// union of their triangles (written to the next arena), the upper links to it. Liveness is kept
+// apart from the cells, in the links: only live cells are written to the next round's cells, so
+// a cell absorbed in an earlier round costs a round a 4-byte read and write of its link (copied,
+// as the next round reads the other buffer) instead of a 32-byte cell. A kept cell whose
+// triangles sit in the current arena is copied to the next one; cells in the two-level grid's
+// references stay there.
 // MODE 1: each leaf cell's owner (the end of its chain), and each live cell's flag and reference
 // count, for the scans that number the cells, and their totals.
 #include "common.glsl"
@@ -28,7 +25,8 @@ layout(push_constant) uniform Push {
     uvec2 cur_refs;  // the current arena
     uvec2 next_refs; // the next arena (MODE 1: per slot reference count)
     uvec2 owner;
-    uvec2 links;     // per slot: its own slot while its cell lives, else its absorber's
+    uvec2 links;     // per slot, the last round's: itself while its cell lives, else its absorber
+    uvec2 next_links; // this round's (MODE 0)
     uvec2 counter;   // x: next arena's fill; y, z: live cells and their references (MODE 1)
     uint slots;
     uint axis;
@@ -40,7 +38,7 @@ layout(push_constant) uniform Push {
 #define REFSP RoU32s(pc.cur_refs).v
 #include "irregular.glsl"
 #define cur MCells(pc.cur).v
-#define links U32s(pc.links).v
+#define links RoU32s(pc.links).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
 
 #include "prims/wg_reduce.glsl"
@@ -81,7 +79,13 @@ void main() {
         owners(i);
         return;
     }
-    if (i >= pc.slots || links[i] != i) return;
+    if (i >= pc.slots) return;
+    uint link = links[i];
+    U32s next_links = U32s(pc.next_links);
+    if (link != i) {
+        next_links.v[i] = link;
+        return;
+    }
     MCell c = cur[i];
     MCells next = MCells(pc.next);
     uint axis = pc.axis;
@@ -130,13 +134,11 @@ void main() {
         c.begin = at;
         c.count = nu;
         c.arena = 1u;
-        // After this invocation's read of it above. The upper reads it too, and sees the old
-        // value or this one: either way it is not written to the next round (see the top).
-        links[j] = i;
     } else if (copies) {
         U32s out_refs = U32s(pc.next_refs);
         for (uint r = 0u; r < c.count; ++r) out_refs.v[at + r] = REFSP[c.begin + r];
         c.begin = at;
     }
+    next_links.v[i] = absorbed ? j : i;
     if (!absorbed) next.v[i] = c;
 }

@@ -119,6 +119,27 @@ pub fn gpu() -> MutexGuard<'static, Gpu> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// A scene of the shared set (`GRIDRAY_SCENES`, else ../shared/scenes beside the checkout), for
+/// the opt-in big tests (GRIDRAY_BIG_TESTS=1); None, with the reason printed, when they are off or
+/// the file is absent.
+#[allow(dead_code)]
+pub fn big_test_scene(rel: &str) -> Option<Scene> {
+    if std::env::var("GRIDRAY_BIG_TESTS").as_deref() != Ok("1") {
+        println!("skipped: set GRIDRAY_BIG_TESTS=1 to run (builds {rel})");
+        return None;
+    }
+    let dir = std::env::var_os("GRIDRAY_SCENES").map_or_else(
+        || std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes"),
+        std::path::PathBuf::from,
+    );
+    let path = dir.join(rel);
+    if !path.exists() {
+        println!("skipped: {} is absent", path.display());
+        return None;
+    }
+    Some(gridray::scene::load_file(&path).unwrap())
+}
+
 pub fn rng(seed: u64) -> SmallRng {
     SmallRng::seed_from_u64(seed)
 }

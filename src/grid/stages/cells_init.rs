@@ -21,11 +21,12 @@ struct Push {
 
 /// What the merge rounds work on: the cells of the previous and of the current round (one per
 /// leaf cell, at the slot of its first leaf cell; only live cells are current), each slot's link
-/// (itself while its cell lives, else its absorber), two arenas for merged cells' triangles, each
+/// in the previous and the current round (itself while its cell lives, else its absorber), two
+/// arenas for merged cells' triangles, each
 /// leaf cell's owner, and the counters (arena fill, live cells, their references).
 pub struct MergeState {
     pub cells: [Buffer; 2],
-    pub links: Buffer,
+    pub links: [Buffer; 2],
     pub arenas: [Buffer; 2],
     pub owner: Buffer,
     pub counter: Buffer,
@@ -41,7 +42,10 @@ impl MergeState {
                 ctx.buffer("merge cells", cells, MemoryKind::Device)?,
                 ctx.buffer("merge cells", cells, MemoryKind::Device)?,
             ],
-            links: ctx.buffer("merge links", slots as u64 * 4, MemoryKind::Device)?,
+            links: [
+                ctx.buffer("merge links", slots as u64 * 4, MemoryKind::Device)?,
+                ctx.buffer("merge links", slots as u64 * 4, MemoryKind::Device)?,
+            ],
             arenas: [
                 ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
                 ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
@@ -56,10 +60,10 @@ impl MergeState {
         self.cells
             .iter()
             .chain(&self.arenas)
+            .chain(&self.links)
             .map(|b| b.size)
             .sum::<u64>()
             + self.owner.size
-            + self.links.size
     }
 }
 
@@ -84,12 +88,12 @@ impl CellsInit {
     ) -> Result<()> {
         let push = Push {
             cells: state.cells[0].shader_address(),
-            links: state.links.shader_address(),
+            links: state.links[0].shader_address(),
             slots: state.slots,
             tops,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
-        rec.barrier(&[&state.cells[0], &state.links]);
+        rec.barrier(&[&state.cells[0], &state.links[0]]);
         Ok(())
     }
 }

@@ -19,6 +19,7 @@ struct Push {
     next_refs: [u32; 2],
     owner: [u32; 2],
     links: [u32; 2],
+    next_links: [u32; 2],
     counter: [u32; 2],
     slots: u32,
     axis: u32,
@@ -68,7 +69,8 @@ impl Merge {
                 cur_refs: state.arenas[cur].shader_address(),
                 next_refs: state.arenas[next].shader_address(),
                 owner: state.owner.shader_address(),
-                links: state.links.shader_address(),
+                links: state.links[cur].shader_address(),
+                next_links: state.links[next].shader_address(),
                 counter: state.counter.shader_address(),
                 slots: state.slots,
                 axis,
@@ -79,7 +81,7 @@ impl Merge {
             self.kernel.dispatch(rec, params, &push, state.slots)?;
             rec.barrier(&[
                 &state.cells[next],
-                &state.links,
+                &state.links[next],
                 &state.arenas[next],
                 &state.counter,
             ]);
@@ -108,7 +110,8 @@ impl Merge {
             cur_refs: [0, 0],
             next_refs: out.counts.shader_address(),
             owner: state.owner.shader_address(),
-            links: state.links.shader_address(),
+            links: state.links[cur].shader_address(),
+            next_links: [0, 0],
             counter: state.counter.shader_address(),
             slots: state.slots,
             axis: 0,
