@@ -35,7 +35,7 @@ layout(push_constant) uniform Push {
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (i >= pc.slots) return;
-    uint o = owner[i];
+    uint o = owner[i] & ~OWNER_EMPTY;
     U32s(pc.map).v[i] = ids[o];
     // A live cell is its own owner; only live cells are current in the last round's buffer.
     if (o != i) return;
@@ -63,11 +63,13 @@ void main() {
                         l[a] = layer;
                         l[b] = u;
                         l[cc] = v;
-                        uint id = owner[first + block_local_id(k, l)];
-                        // The cell is read only when it is not the one last found to fit.
+                        uint ow = owner[first + block_local_id(k, l)];
+                        uint id = ow & ~OWNER_EMPTY;
+                        // The cell is read only when it holds triangles and is not the one last
+                        // found to fit.
                         if (id == last_ok) continue;
+                        if ((ow & OWNER_EMPTY) != 0u) { last_ok = id; continue; }
                         MCell o = cur[id];
-                        if (o.count == 0u) { last_ok = id; continue; }
                         uint cost = o.count + c.count;
                         if (cost > pc.budget - work || !subset_of(o, c)) {
                             work += min(cost, pc.budget - work);

@@ -12,6 +12,11 @@
 struct MCell { uint box[3]; uint top; uint begin; uint count; uint arena; uint pad; };
 layout(buffer_reference, std430, buffer_reference_align = 4) buffer MCells { MCell v[]; };
 
+// A leaf cell's owner as the merge's owners pass writes it: the owning cell's slot, with this bit
+// set when that cell holds no triangles (so the expansion, which meets mostly empty neighbours,
+// reads no cell for them). The irregular build takes fewer than 2^31 leaf cells.
+#define OWNER_EMPTY 0x80000000u
+
 uvec3 box_lo(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) & uvec3(0xffffu); }
 uvec3 box_hi(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) >> 16; }
 

@@ -10,8 +10,8 @@
 // as the next round reads the other buffer) instead of a 32-byte cell. A kept cell whose
 // triangles sit in the current arena is copied to the next one; cells in the two-level grid's
 // references stay there.
-// MODE 1: each leaf cell's owner (the end of its chain), and each live cell's flag and reference
-// count, for the scans that number the cells, and their totals.
+// MODE 1: each leaf cell's owner (the end of its chain, marked if empty), and each live cell's
+// flag and reference count, for the scans that number the cells, and their totals.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
@@ -56,7 +56,8 @@ void owners(uint i) {
         // Following the chain here, once, rather than moving every owner one link in every
         // round: the rounds then read and write no owners at all.
         for (uint k = 0u; k < pc.rounds && links[o] != o; ++k) o = links[o];
-        U32s(pc.owner).v[i] = o;
+        uint owner_count = live ? count : cur[o].count;
+        U32s(pc.owner).v[i] = o | (owner_count == 0u ? OWNER_EMPTY : 0u);
         U32s(pc.next).v[i] = live ? 1u : 0u;
         U32s(pc.next_refs).v[i] = count;
     }

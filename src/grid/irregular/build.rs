@@ -208,7 +208,14 @@ impl BuildKernels {
             top_refs,
             tris: _,
         } = two;
-        // The two-level build refuses more than u32::MAX - 1 leaf cells.
+        // A leaf cell's owner keeps an empty flag in its top bit (OWNER_EMPTY in
+        // glsl/grid/irregular.glsl), so slots number fewer than 2^31.
+        anyhow::ensure!(
+            level2.leaf_cells() < 1 << 31,
+            "irregular grid: {} leaf cells, more than the 2^31 - 1 its merge numbers; \
+             lower --leaf-density or --top-density",
+            level2.leaf_cells()
+        );
         let slots = level2.leaf_cells() as u32;
         let tops = params.cells() as u32;
         let max = UVec3::new(level2.max_dims[0], level2.max_dims[1], level2.max_dims[2]);
