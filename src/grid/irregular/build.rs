@@ -212,8 +212,8 @@ impl BuildKernels {
         // glsl/grid/irregular.glsl), so slots number fewer than 2^31.
         anyhow::ensure!(
             level2.leaf_cells() < 1 << 31,
-            "irregular grid: {} leaf cells, more than the 2^31 - 1 its merge numbers; \
-             lower --leaf-density or --top-density",
+            "irregular grid: {} leaf cells, but its build numbers at most 2^31 - 1 \
+             (lower --leaf-density or --top-density)",
             level2.leaf_cells()
         );
         let slots = level2.leaf_cells() as u32;

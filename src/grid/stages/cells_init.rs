@@ -22,8 +22,8 @@ struct Push {
 /// What the merge rounds work on: the cells of the previous and of the current round (one per
 /// leaf cell, at the slot of its first leaf cell; only live cells are current), each slot's link
 /// in the previous and the current round (itself while its cell lives, else its absorber), two
-/// arenas for merged cells' triangles, each
-/// leaf cell's owner, and the counters (arena fill, live cells, their references).
+/// arenas for merged cells' triangles, each leaf cell's owner, and the counters (arena fill, live
+/// cells, their references).
 pub struct MergeState {
     pub cells: [Buffer; 2],
     pub links: [Buffer; 2],
