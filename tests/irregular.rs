@@ -164,8 +164,8 @@ fn gpu_build_equals_cpu_build() {
 }
 
 /// Conference (opt-in: GRIDRAY_BIG_TESTS=1; skipped with a reason otherwise): on a device that
-/// runs many workgroups at once, the merge rounds' one links buffer (written by a merging pair's
-/// lower while its upper reads it) still gives the CPU build, with 692,000 leaf cells and 22 rounds.
+/// runs many workgroups at once, the merge rounds (live cells only, links swapped with the cells)
+/// still give the CPU build, with 692,000 leaf cells and 22 rounds.
 #[test]
 fn gpu_build_equals_cpu_build_on_conference() {
     let Some(scene) = big_test_scene("conference/conference.obj.gz") else {

@@ -8,7 +8,7 @@ use crate::measure::report::{write_text, Header};
 use crate::measure::runner::Plan;
 use crate::measure::tables::bench_markdown;
 use anyhow::Result;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Shared scenes looked for when none are named, relative to the scene directory.
 const SHARED: [&str; 6] = [
@@ -20,26 +20,6 @@ const SHARED: [&str; 6] = [
     "teapot/teapot.obj",
 ];
 
-/// Where the shared scenes are: `--scene-dir`, `$GRIDRAY_SCENES`, `../shared/scenes` from the
-/// working directory, or beside the checkout the binary was built in.
-fn scene_dir(asked: Option<&Path>) -> Option<PathBuf> {
-    if let Some(d) = asked {
-        return Some(d.to_path_buf());
-    }
-    if let Some(d) = std::env::var_os("GRIDRAY_SCENES") {
-        return Some(d.into());
-    }
-    let from_exe = std::env::current_exe().ok().and_then(|exe| {
-        exe.ancestors()
-            .find(|d| d.join("Cargo.toml").exists())
-            .map(|root| root.join("../shared/scenes"))
-    });
-    [Some(PathBuf::from("../shared/scenes")), from_exe]
-        .into_iter()
-        .flatten()
-        .find(|d| d.is_dir())
-}
-
 /// The scenes to run: those named, else the built-in one and every shared scene found (the
 /// missing ones named once).
 pub fn scene_list(a: &BenchArgs) -> Vec<String> {
@@ -47,7 +27,7 @@ pub fn scene_list(a: &BenchArgs) -> Vec<String> {
         return a.scenes.clone();
     }
     let mut v = vec!["builtin".to_string()];
-    let Some(dir) = scene_dir(a.scene_dir.as_deref()) else {
+    let Some(dir) = crate::scene::shared_scene_dir(a.scene_dir.as_deref()) else {
         eprintln!("gridray: no shared scene directory found (give --scene-dir or set GRIDRAY_SCENES); running the built-in scene only");
         return v;
     };

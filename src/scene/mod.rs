@@ -20,7 +20,7 @@ use obj::{parse_obj, read_text, scene_name};
 
 use anyhow::Result;
 use glam::Vec3;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Indexed triangles, exactly as the GPU receives them, plus the per-triangle shading data the
 /// renderer needs (materials and one material index per triangle, or nothing for uniform grey;
@@ -166,6 +166,26 @@ pub fn load(spec: Option<&str>) -> Result<Scene> {
         }
         Some(s) => load_file(Path::new(s)),
     }
+}
+
+/// Where the shared scenes are: `--scene-dir`, `$GRIDRAY_SCENES`, `../shared/scenes` from the
+/// working directory, or beside the checkout the binary was built in.
+pub fn shared_scene_dir(asked: Option<&Path>) -> Option<PathBuf> {
+    if let Some(d) = asked {
+        return Some(d.to_path_buf());
+    }
+    if let Some(d) = std::env::var_os("GRIDRAY_SCENES") {
+        return Some(d.into());
+    }
+    let from_exe = std::env::current_exe().ok().and_then(|exe| {
+        exe.ancestors()
+            .find(|d| d.join("Cargo.toml").exists())
+            .map(|root| root.join("../shared/scenes"))
+    });
+    [Some(PathBuf::from("../shared/scenes")), from_exe]
+        .into_iter()
+        .flatten()
+        .find(|d| d.is_dir())
 }
 
 /// A scene file: glTF (`.gltf`, `.glb`, or the binary glTF magic), PLY (its `ply` magic, plain or

@@ -119,7 +119,7 @@ pub fn gpu() -> MutexGuard<'static, Gpu> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// A scene of the shared set (`GRIDRAY_SCENES`, else ../shared/scenes beside the checkout), for
+/// A scene of the shared set (where `bench` finds them: `GRIDRAY_SCENES`, else ../shared/scenes), for
 /// the opt-in big tests (GRIDRAY_BIG_TESTS=1); None, with the reason printed, when they are off or
 /// the file is absent.
 #[allow(dead_code)]
@@ -128,10 +128,10 @@ pub fn big_test_scene(rel: &str) -> Option<Scene> {
         println!("skipped: set GRIDRAY_BIG_TESTS=1 to run (builds {rel})");
         return None;
     }
-    let dir = std::env::var_os("GRIDRAY_SCENES").map_or_else(
-        || std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes"),
-        std::path::PathBuf::from,
-    );
+    let Some(dir) = gridray::scene::shared_scene_dir(None) else {
+        println!("skipped: no shared scene directory (set GRIDRAY_SCENES)");
+        return None;
+    };
     let path = dir.join(rel);
     if !path.exists() {
         println!("skipped: {} is absent", path.display());

@@ -123,7 +123,7 @@ pub fn union(a: &[u32], b: &[u32]) -> Vec<u32> {
 
 /// Whether sorted `small` is a subset of sorted `big` (both lists of distinct ids).
 pub fn subset(small: &[u32], big: &[u32]) -> bool {
-    // Distinct ids: a longer list cannot fit (on the Dragon, over half the list entries the
+    // Distinct ids: a longer list cannot fit (on the Dragon, 47% of the list entries the
     // expansion would compare belong to such pairs).
     if small.len() > big.len() {
         return false;
