@@ -41,7 +41,7 @@ void main() {
     c.begin = r.x;
     c.count = r.y - r.x;
     c.arena = 0u;
-    c.pad = 0u;
+    c.memo = 0u;
     MCells(pc.cells).v[s] = c;
     U32s(pc.links).v[s] = s;
 }

@@ -33,6 +33,7 @@ layout(push_constant) uniform Push {
     uint mode;
     uint merge_cap; // IrregularOptions::merge_cap
     uint rounds;    // MODE 1: the merge rounds run, which bound every chain of links
+    uint round;     // MODE 0: this round's index
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
 #define REFSP RoU32s(pc.cur_refs).v
@@ -98,6 +99,8 @@ void main() {
     uint nu = 0u;
     uint j = 0u;
     bool absorbed = false;
+    bool rejected = false;
+    uint stamp = pc.round + 1u;
     if (partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
         j = leaf_begin[c.top] + block_local_id(k, p);
         if (links[j] == j) {
@@ -111,11 +114,16 @@ void main() {
             want_hi[axis] += s;
             // Lists over the cap never merge: decided before the union is counted, so no
             // invocation walks two long lists for nothing.
-            if (all(equal(blo, want_lo)) && all(equal(bhi, want_hi)) && a.count + b.count <= pc.merge_cap) {
+            bool fits = all(equal(blo, want_lo)) && all(equal(bhi, want_hi)) && a.count + b.count <= pc.merge_cap;
+            // A pair that failed the cost test on this axis, both cells unchanged since, fails it
+            // again: its union is not counted. Both cells of the pair see the same stamps.
+            uint failed = memo_failed(c, axis);
+            if (fits && !(failed != 0u && memo_born(o) < failed)) {
                 nu = union_of(a, b, false, U32s(pc.next_refs), 0u);
                 vec3 f = area_factors(g, k.res);
                 merged = merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu, pc.merge_cap);
                 absorbed = merged && !lower;
+                rejected = !merged;
             }
         }
     }
@@ -135,11 +143,13 @@ void main() {
         c.begin = at;
         c.count = nu;
         c.arena = 1u;
+        c.memo = stamp;
     } else if (copies) {
         U32s out_refs = U32s(pc.next_refs);
         for (uint r = 0u; r < c.count; ++r) out_refs.v[at + r] = REFSP[c.begin + r];
         c.begin = at;
     }
+    if (rejected) c.memo = memo_fail(c, axis, stamp);
     next_links.v[i] = absorbed ? j : i;
     if (!absorbed) next.v[i] = c;
 }

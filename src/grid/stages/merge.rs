@@ -27,6 +27,8 @@ struct Push {
     merge_cap: u32,
     /// The owners pass: the rounds run, which bound each chain of links.
     rounds: u32,
+    /// A round: its index, which stamps the cells' memos of their outcomes.
+    round: u32,
 }
 
 /// Per slot after the rounds: 1 for a live cell, and its reference count.
@@ -58,7 +60,9 @@ impl Merge {
         merge_cap: u32,
     ) -> Result<usize> {
         let mut cur = 0usize;
-        for &(axis, _) in rounds {
+        // Every memo stamp (the round's index plus one) fits in 8 bits.
+        anyhow::ensure!(rounds.len() < 255, "{} merge rounds (at most 254)", rounds.len());
+        for (round, &(axis, _)) in rounds.iter().enumerate() {
             let next = 1 - cur;
             rec.fill(&state.counter, 0);
             rec.barrier(&[&state.counter]);
@@ -77,6 +81,7 @@ impl Merge {
                 mode: 0,
                 merge_cap,
                 rounds: 0,
+                round: round as u32,
             };
             self.kernel.dispatch(rec, params, &push, state.slots)?;
             rec.barrier(&[
@@ -118,6 +123,7 @@ impl Merge {
             mode: 1,
             merge_cap: 0,
             rounds,
+            round: 0,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
         rec.barrier(&[&out.live, &out.counts, &state.owner, &state.counter]);
