@@ -27,7 +27,7 @@ layout(push_constant) uniform Push {
     uvec2 owner;
     uvec2 links;     // per slot, the last round's: itself while its cell lives, else its absorber
     uvec2 next_links; // this round's (MODE 0)
-    uvec2 counter;   // x: next arena's fill; y, z: live cells and their references (MODE 1)
+    uvec2 counter;   // words 1, 2: live cells and their references (MODE 1); 4 + round: that round's arena fill
     uint slots;
     uint axis;
     uint mode;
@@ -134,7 +134,7 @@ void main() {
     uint need = writes_union ? nu : (copies ? c.count : 0u);
     uint total = subgroupAdd(need);
     uint base = 0u;
-    if (subgroupElect() && total > 0u) base = atomicAdd(U32s(pc.counter).v[0], total);
+    if (subgroupElect() && total > 0u) base = atomicAdd(U32s(pc.counter).v[4u + pc.round], total);
     uint at = subgroupBroadcastFirst(base) + subgroupExclusiveAdd(need);
     if (writes_union) {
         union_of(a, b, true, U32s(pc.next_refs), at);

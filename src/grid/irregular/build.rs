@@ -222,7 +222,7 @@ impl BuildKernels {
         let plan = if irr.merge { rounds(max) } else { Vec::new() };
         let k = &self.irregular;
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
-        let state = MergeState::new(ctx, slots, level2.leaf_refs())?;
+        let state = MergeState::new(ctx, slots, level2.leaf_refs(), plan.len())?;
         let live = LiveCounts {
             live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,
             counts: ctx.buffer("live cell references", slots as u64 * 4, MemoryKind::Device)?,

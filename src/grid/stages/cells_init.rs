@@ -8,6 +8,8 @@ use bytemuck::{Pod, Zeroable};
 
 /// Bytes of one cell while the irregular grid is built (`MCell` in glsl/grid/irregular.glsl).
 pub const MERGE_CELL_BYTES: u64 = 32;
+/// The merge counters' word of round 0's arena fill (`4 + round` in glsl/grid/merge.comp).
+const ROUND_COUNTERS: u64 = 4;
 
 /// Matches `Push` in glsl/grid/cells_init.comp.
 #[repr(C)]
@@ -22,8 +24,9 @@ struct Push {
 /// What the merge rounds work on: the cells of the previous and of the current round (one per
 /// leaf cell, at the slot of its first leaf cell; only live cells are current), each slot's link
 /// in the previous and the current round (itself while its cell lives, else its absorber), two
-/// arenas for merged cells' triangles, each leaf cell's owner, and the counters (arena fill, live
-/// cells, their references).
+/// arenas for merged cells' triangles, each leaf cell's owner, and the counters: words 1 and 2 the
+/// live cells and their references, then one arena fill per round (so that the counters are
+/// cleared once per build, not before every round).
 pub struct MergeState {
     pub cells: [Buffer; 2],
     pub links: [Buffer; 2],
@@ -34,8 +37,9 @@ pub struct MergeState {
 }
 
 impl MergeState {
-    /// Buffers for `slots` leaf cells holding `refs` references (merged lists never hold more).
-    pub fn new(ctx: &Context, slots: u32, refs: u64) -> Result<Self> {
+    /// Buffers for `slots` leaf cells holding `refs` references (merged lists never hold more),
+    /// merged in `rounds` rounds.
+    pub fn new(ctx: &Context, slots: u32, refs: u64, rounds: usize) -> Result<Self> {
         let cells = slots as u64 * MERGE_CELL_BYTES;
         Ok(MergeState {
             cells: [
@@ -51,7 +55,11 @@ impl MergeState {
                 ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
             ],
             owner: ctx.buffer("leaf cell owners", slots as u64 * 4, MemoryKind::Device)?,
-            counter: ctx.buffer("merge counters", 16, MemoryKind::Device)?,
+            counter: ctx.buffer(
+                "merge counters",
+                4 * (ROUND_COUNTERS + rounds as u64),
+                MemoryKind::Device,
+            )?,
             slots,
         })
     }

@@ -49,7 +49,8 @@ impl Merge {
     }
 
     /// Records one round per `(axis, level)` of `rounds`, over the two-level grid's references
-    /// `refs0`. Returns which of the two cell buffers and arenas hold the result.
+    /// `refs0`, after clearing the counters (the owners pass counts into them too). Returns which
+    /// of the two cell buffers and arenas hold the result.
     pub fn record_rounds(
         &self,
         rec: &mut Recorder,
@@ -62,10 +63,10 @@ impl Merge {
         let mut cur = 0usize;
         // Every memo stamp (the round's index plus one) fits in 8 bits.
         anyhow::ensure!(rounds.len() < 255, "{} merge rounds (at most 254)", rounds.len());
+        rec.fill(&state.counter, 0);
+        rec.barrier(&[&state.counter]);
         for (round, &(axis, _)) in rounds.iter().enumerate() {
             let next = 1 - cur;
-            rec.fill(&state.counter, 0);
-            rec.barrier(&[&state.counter]);
             let push = Push {
                 cur: state.cells[cur].shader_address(),
                 next: state.cells[next].shader_address(),
@@ -96,8 +97,8 @@ impl Merge {
     }
 
     /// Writes every leaf cell's owner (the end of its chain of links over `rounds` rounds) and
-    /// each slot's live flag and reference count; the counter's words 1 and 2 receive the live
-    /// cells and their references.
+    /// each slot's live flag and reference count; the counter's words 1 and 2 (cleared by
+    /// `record_rounds`) receive the live cells and their references.
     pub fn record_owners(
         &self,
         rec: &mut Recorder,
@@ -106,8 +107,6 @@ impl Merge {
         (cur, rounds): (usize, u32),
         out: &LiveCounts,
     ) -> Result<()> {
-        rec.fill(&state.counter, 0);
-        rec.barrier(&[&state.counter]);
         let push = Push {
             cur: state.cells[cur].shader_address(),
             next: out.live.shader_address(),
