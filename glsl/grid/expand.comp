@@ -32,6 +32,44 @@ layout(push_constant) uniform Push {
 #define ids RoU32s(pc.ids).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
 
+// One face of the expansion: layer after layer along axis `a` (downwards, or upwards with `up`)
+// while every leaf cell of the layer fits. Each call passes constants for `a` and `up`, so once
+// inlined the box's components are picked at compile time: indexed by a run-time axis they were
+// kept in local memory.
+void grow_face(uint a, bool up, MCell c, LeafBlock k, uint first, uvec3 end, inout uvec3 elo,
+               inout uvec3 ehi, inout uint work, inout uint last_ok) {
+    uint b = (a + 1u) % 3u, cc = (a + 2u) % 3u;
+    while (true) {
+        if ((up && ehi[a] >= end[a]) || (!up && elo[a] <= k.lmin[a])) return;
+        uint layer = up ? ehi[a] : elo[a] - 1u;
+        for (uint v = elo[cc]; v < ehi[cc]; ++v) {
+            for (uint u = elo[b]; u < ehi[b]; ++u) {
+                work += 1u;
+                if (work > pc.budget) return;
+                uvec3 l;
+                l[a] = layer;
+                l[b] = u;
+                l[cc] = v;
+                uint ow = owner[first + block_local_id(k, l)];
+                uint id = ow & ~OWNER_EMPTY;
+                // The cell is read only when it holds triangles and is not the one last found
+                // to fit.
+                if (id == last_ok) continue;
+                if ((ow & OWNER_EMPTY) != 0u) { last_ok = id; continue; }
+                MCell o = cur[id];
+                uint cost = o.count + c.count;
+                if (cost > pc.budget - work || !subset_of(o, c)) {
+                    work += min(cost, pc.budget - work);
+                    return;
+                }
+                work += cost;
+                last_ok = id;
+            }
+        }
+        if (up) ehi[a] += 1u; else elo[a] -= 1u;
+    }
+}
+
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (i >= pc.slots) return;
@@ -47,43 +85,13 @@ void main() {
         uvec3 end = k.lmin + k.dims;
         uint work = 0u;
         uint last_ok = 0xffffffffu;
-        for (uint face = 0u; face < 6u; ++face) {
-            uint a = face / 2u;
-            bool up = face % 2u == 1u;
-            uint b = (a + 1u) % 3u, cc = (a + 2u) % 3u;
-            bool grow = true;
-            while (grow) {
-                if ((up && ehi[a] >= end[a]) || (!up && elo[a] <= k.lmin[a])) break;
-                uint layer = up ? ehi[a] : elo[a] - 1u;
-                for (uint v = elo[cc]; grow && v < ehi[cc]; ++v) {
-                    for (uint u = elo[b]; u < ehi[b]; ++u) {
-                        work += 1u;
-                        if (work > pc.budget) { grow = false; break; }
-                        uvec3 l;
-                        l[a] = layer;
-                        l[b] = u;
-                        l[cc] = v;
-                        uint ow = owner[first + block_local_id(k, l)];
-                        uint id = ow & ~OWNER_EMPTY;
-                        // The cell is read only when it holds triangles and is not the one last
-                        // found to fit.
-                        if (id == last_ok) continue;
-                        if ((ow & OWNER_EMPTY) != 0u) { last_ok = id; continue; }
-                        MCell o = cur[id];
-                        uint cost = o.count + c.count;
-                        if (cost > pc.budget - work || !subset_of(o, c)) {
-                            work += min(cost, pc.budget - work);
-                            grow = false;
-                            break;
-                        }
-                        work += cost;
-                        last_ok = id;
-                    }
-                }
-                if (!grow) break;
-                if (up) ehi[a] += 1u; else elo[a] -= 1u;
-            }
-        }
+        // Faces -x, +x, -y, +y, -z, +z, as `grid::irregular::rules::expand` takes them.
+        grow_face(0u, false, c, k, first, end, elo, ehi, work, last_ok);
+        grow_face(0u, true, c, k, first, end, elo, ehi, work, last_ok);
+        grow_face(1u, false, c, k, first, end, elo, ehi, work, last_ok);
+        grow_face(1u, true, c, k, first, end, elo, ehi, work, last_ok);
+        grow_face(2u, false, c, k, first, end, elo, ehi, work, last_ok);
+        grow_face(2u, true, c, k, first, end, elo, ehi, work, last_ok);
     }
     // A rebuild's cell buffer has an earlier build's size: a cell past it is not written (the
     // host sees the larger total and builds again).
@@ -93,5 +101,8 @@ void main() {
     uint begin = RoU32s(pc.begins).v[i];
     out_cells.v[at] = begin;
     out_cells.v[at + 1u] = begin + c.count;
-    for (int e = 0; e < 3; ++e) out_cells.v[at + 2u + uint(e)] = elo[e] | (ehi[e] << 16);
+    uvec3 packed = elo | (ehi << 16);
+    out_cells.v[at + 2u] = packed.x;
+    out_cells.v[at + 3u] = packed.y;
+    out_cells.v[at + 4u] = packed.z;
 }
