@@ -76,11 +76,14 @@ vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #include "addr.glsl"
 #define LEAF_BLOCKS_READABLE
 #include "../grid/leaf.glsl"
-layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
+// The structure's parameters as a uniform buffer (std140 lays these structs out as std430 does):
+// the driver can read them from its constant cache in every step rather than hold them in the
+// walk's registers.
+layout(std140, binding = 0) uniform Params { GridParams g; Level2 l2; };
 // Each top cell's first leaf cell (its leaf block is read through l2.blocks).
 layout(std430, binding = 1) readonly buffer TopCells { uint top_begin[]; };
 #else
-layout(std430, binding = 0) readonly buffer Params { GridParams g; };
+layout(std140, binding = 0) uniform Params { GridParams g; };
 layout(std430, binding = 1) readonly buffer Cells { uvec2 cells[]; };
 #endif
 struct Ray { vec4 o_tmin; vec4 d_tmax; };

@@ -292,6 +292,7 @@ impl Tracer {
             };
             let mut desc =
                 KernelDesc::new("traverse", spirv, 5, std::mem::size_of::<Push>() as u32)
+                    .uniform(0)
                     .local(opts.workgroup[0], opts.workgroup[1])
                     .spec(2, source.min(1))
                     .spec(7, (source == QUEUE) as u32)

@@ -18,6 +18,7 @@ pub struct DeviceInfo {
     pub subgroup_size_control: bool,
     pub subgroup_ops_ok: bool,
     pub max_storage_buffer_range: u64,
+    pub max_uniform_buffer_range: u64,
     pub max_workgroup_count: [u32; 3],
     pub max_workgroup_size: [u32; 3],
     pub max_workgroup_invocations: u32,

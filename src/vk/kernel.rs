@@ -22,6 +22,8 @@ pub struct KernelDesc {
     pub full_subgroups: bool,
     /// Which variant of the shader this is, for `--kernel-stats` (empty: the name says it all).
     pub label: String,
+    /// Bindings (bit i: binding i) that are uniform buffers rather than storage buffers.
+    pub uniform: u32,
 }
 
 impl KernelDesc {
@@ -36,7 +38,14 @@ impl KernelDesc {
             subgroup_size: None,
             full_subgroups: false,
             label: String::new(),
+            uniform: 0,
         }
+    }
+    /// Binding `b` is a uniform buffer: small read-only parameters that the driver can keep in
+    /// its constant cache instead of the kernel's registers.
+    pub fn uniform(mut self, b: u32) -> Self {
+        self.uniform |= 1 << b;
+        self
     }
     pub fn label(mut self, label: String) -> Self {
         self.label = label;
@@ -59,9 +68,20 @@ impl KernelDesc {
 pub struct Kernel {
     pub(super) objects: PipelineObjects,
     pub bindings: u32,
+    /// Bindings that are uniform buffers (KernelDesc::uniform).
+    pub uniform: u32,
     pub push_bytes: u32,
     pub local: [u32; 2],
     pub name: &'static str,
+}
+
+/// The descriptor type of binding `b` of a kernel whose uniform-buffer bindings are `uniform`.
+pub(super) fn binding_type(uniform: u32, b: u32) -> vk::DescriptorType {
+    if uniform & (1 << b) != 0 {
+        vk::DescriptorType::UNIFORM_BUFFER
+    } else {
+        vk::DescriptorType::STORAGE_BUFFER
+    }
 }
 
 /// Shader modules that are destroyed when this goes out of scope: a pipeline keeps what it needs.
@@ -232,7 +252,9 @@ impl Context {
         let dev = &self.shared.device;
         let mut modules = Modules::new(dev);
         let module = modules.add(desc.spirv, desc.name)?;
-        let types = vec![vk::DescriptorType::STORAGE_BUFFER; desc.bindings as usize];
+        let types: Vec<_> = (0..desc.bindings)
+            .map(|b| binding_type(desc.uniform, b))
+            .collect();
         let mut objects = push_layouts(
             &self.shared,
             &types,
@@ -307,6 +329,7 @@ impl Context {
         Ok(Kernel {
             objects,
             bindings: desc.bindings,
+            uniform: desc.uniform,
             push_bytes: desc.push_bytes,
             local: desc.local,
             name: desc.name,

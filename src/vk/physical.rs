@@ -108,6 +108,7 @@ pub(crate) fn describe(
             .contains(vk::ShaderStageFlags::COMPUTE)
             && p11.subgroup_supported_operations.contains(need),
         max_storage_buffer_range: lim.max_storage_buffer_range as u64,
+        max_uniform_buffer_range: lim.max_uniform_buffer_range as u64,
         max_workgroup_count: lim.max_compute_work_group_count,
         max_workgroup_size: lim.max_compute_work_group_size,
         max_workgroup_invocations: lim.max_compute_work_group_invocations,

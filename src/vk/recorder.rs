@@ -69,6 +69,7 @@ const SRC_ACCESS: vk::AccessFlags = vk::AccessFlags::from_raw(
 );
 const DST_ACCESS: vk::AccessFlags = vk::AccessFlags::from_raw(
     vk::AccessFlags::SHADER_READ.as_raw()
+        | vk::AccessFlags::UNIFORM_READ.as_raw()
         | vk::AccessFlags::SHADER_WRITE.as_raw()
         | vk::AccessFlags::TRANSFER_READ.as_raw()
         | vk::AccessFlags::TRANSFER_WRITE.as_raw(),
@@ -104,9 +105,13 @@ impl Recorder<'_> {
             );
         }
         let limit = self.ctx.max_binding_bytes();
-        for b in buffers {
+        for (i, b) in buffers.iter().enumerate() {
             if b.size > limit {
                 bail!("{}: buffer '{}' of {} bytes exceeds the device's {limit}-byte storage binding limit", k.name, b.name, b.size);
+            }
+            let ubo = self.ctx.info.max_uniform_buffer_range;
+            if k.uniform & (1 << i) != 0 && b.size > ubo {
+                bail!("{}: buffer '{}' of {} bytes exceeds the device's {ubo}-byte uniform binding limit", k.name, b.name, b.size);
             }
         }
         let max = self.ctx.info.max_workgroup_count;
@@ -136,7 +141,7 @@ impl Recorder<'_> {
             .map(|(i, info)| {
                 vk::WriteDescriptorSet::default()
                     .dst_binding(i as u32)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_type(super::kernel::binding_type(k.uniform, i as u32))
                     .buffer_info(info)
             })
             .collect();
