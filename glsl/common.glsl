@@ -3,6 +3,7 @@
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #extension GL_KHR_shader_subgroup_ballot : require
 #extension GL_KHR_shader_subgroup_vote : require
+#extension GL_EXT_control_flow_attributes : require
 
 // Largest workgroup the shared-memory arrays below are sized for (the Vulkan minimum limit is 128,
 // every device gridray targets allows 1024).

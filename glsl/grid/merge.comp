@@ -75,22 +75,14 @@ void owners(uint i) {
 // copy their lists, and an atomic per cell on one counter would queue), never per workgroup: its
 // invocations walk lists of very different lengths, and a workgroup barrier made every subgroup
 // wait for the longest walk of the workgroup (on the H100 the merge took 12-18% longer).
-void main() {
-    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
-    if (pc.mode == 1u) {
-        owners(i);
-        return;
-    }
-    if (i >= pc.slots) return;
-    uint link = links[i];
+//
+// `axis` is a constant at each call (main picks one of three), so once inlined the boxes'
+// components along it are picked at compile time: indexed by the push constant they were kept in
+// local memory.
+void merge_live(uint axis, uint i) {
     U32s next_links = U32s(pc.next_links);
-    if (link != i) {
-        next_links.v[i] = link;
-        return;
-    }
     MCell c = cur[i];
     MCells next = MCells(pc.next);
-    uint axis = pc.axis;
     LeafBlock k = load_block(l2.blocks, c.top);
     uvec3 p;
     bool lower;
@@ -139,7 +131,10 @@ void main() {
     if (writes_union) {
         union_of(a, b, true, U32s(pc.next_refs), at);
         uvec3 alo = box_lo(a), bhi = box_hi(b);
-        for (int e = 0; e < 3; ++e) c.box[e] = alo[e] | (bhi[e] << 16);
+        uvec3 packed = alo | (bhi << 16);
+        c.box[0] = packed.x;
+        c.box[1] = packed.y;
+        c.box[2] = packed.z;
         c.begin = at;
         c.count = nu;
         c.arena = 1u;
@@ -152,4 +147,21 @@ void main() {
     if (rejected) c.memo = memo_fail(c, axis, stamp);
     next_links.v[i] = absorbed ? j : i;
     if (!absorbed) next.v[i] = c;
+}
+
+void main() {
+    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    if (pc.mode == 1u) {
+        owners(i);
+        return;
+    }
+    if (i >= pc.slots) return;
+    uint link = links[i];
+    if (link != i) {
+        U32s(pc.next_links).v[i] = link;
+        return;
+    }
+    if (pc.axis == 0u) merge_live(0u, i);
+    else if (pc.axis == 1u) merge_live(1u, i);
+    else merge_live(2u, i);
 }

@@ -13,6 +13,8 @@ shared uint s_val[gl_WorkGroupSize.x * ITEMS];
 shared uint runs[RADIX * MAX_NSG];
 
 // This invocation's keys, values, and each key's rank among its subgroup's keys of the same digit.
+// The loops over them are unrolled (ITEMS is fixed once the pipeline is specialized), so that
+// they stay in registers: indexed at run time they were kept in local memory.
 uint tile_key[ITEMS];
 uint tile_val[ITEMS];
 uint tile_place[ITEMS];
@@ -27,7 +29,7 @@ uint rank_tile(uint tile_base, RoU32s keys_in, RoU32s vals_in) {
         runs[e] = 0u;
     }
     barrier();
-    for (uint r = 0u; r < ITEMS; ++r) {
+    [[unroll]] for (uint r = 0u; r < ITEMS; ++r) {
         uint i = rank_key_index(tile_base, r);
         bool valid = i < pc.n;
         tile_key[r] = valid ? keys_in.v[i] : 0u;
@@ -63,7 +65,7 @@ uint rank_tile(uint tile_base, RoU32s keys_in, RoU32s vals_in) {
         prefix += c;
     }
     barrier();
-    for (uint r = 0u; r < ITEMS; ++r) {
+    [[unroll]] for (uint r = 0u; r < ITEMS; ++r) {
         if (rank_key_index(tile_base, r) < pc.n) {
             uint pos = runs[pass_digit(tile_key[r]) * nsg + gl_SubgroupID] + tile_place[r];
             s_key[pos] = tile_key[r];
