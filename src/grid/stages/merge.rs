@@ -62,7 +62,11 @@ impl Merge {
     ) -> Result<usize> {
         let mut cur = 0usize;
         // Every memo stamp (the round's index plus one) fits in 8 bits.
-        anyhow::ensure!(rounds.len() < 255, "{} merge rounds (at most 254)", rounds.len());
+        anyhow::ensure!(
+            rounds.len() < 255,
+            "{} merge rounds (at most 254)",
+            rounds.len()
+        );
         rec.fill(&state.counter, 0);
         rec.barrier(&[&state.counter]);
         for (round, &(axis, _)) in rounds.iter().enumerate() {
