@@ -32,88 +32,42 @@ layout(push_constant) uniform Push {
 #define ids RoU32s(pc.ids).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
 
-// How many owners the expansion loads at once: their latencies overlap instead of adding up.
-#define OWNER_BATCH 4u
-
 // One face of the expansion: layer after layer along axis `a` (downwards, or upwards with `up`)
 // while every leaf cell of the layer fits. Each call passes constants for `a` and `up`, so once
 // inlined the box's components are picked at compile time: indexed by a run-time axis they were
 // kept in local memory.
-//
-// The box's cross-section does not change while it grows along `a`, so the leaf cells the face
-// looks at form a fixed sequence (u fastest, then v, then the layer) until one does not fit or
-// the budget runs out. Their owners are loaded OWNER_BATCH at a time (one look costs a load of
-// its owner, and most looks cost nothing more), then taken one by one exactly as
-// `grid::irregular::rules::expand` takes them, with the same work count.
 void grow_face(uint a, bool up, MCell c, LeafBlock k, uint first, uvec3 end, inout uvec3 elo,
                inout uvec3 ehi, inout uint work, inout uint last_ok) {
     uint b = (a + 1u) % 3u, cc = (a + 2u) % 3u;
-    // A face begun with the budget spent looks at nothing (its first look would end it).
-    if (work >= pc.budget) return;
-    uint layers = up ? end[a] - ehi[a] : elo[a] - k.lmin[a];
-    if (layers == 0u) return;
-    uint wb = ehi[b] - elo[b];
-    uint area = wb * (ehi[cc] - elo[cc]);
-    // Looks that can happen: every layer's, or up to the one that exceeds the budget.
-    uint room = pc.budget - work;
-    uint total = area > room ? room + 1u : min(layers, room / area + 1u) * area;
-    uint from = up ? ehi[a] : elo[a] - 1u; // the first layer
-    uint pu = 0u, pv = 0u, pl = 0u;        // where the loads are in the sequence
-    uint done = 0u;                        // layers that fit
-    uint seen = 0u;                        // looks taken in the current layer
-    for (uint t0 = 0u; t0 < total; t0 += OWNER_BATCH) {
-        uvec4 ow4 = uvec4(0u);
-        [[unroll]] for (uint q = 0u; q < OWNER_BATCH; ++q) {
-            if (t0 + q < total) {
-                uvec3 l;
-                l[a] = up ? from + pl : from - pl;
-                l[b] = elo[b] + pu;
-                l[cc] = elo[cc] + pv;
-                ow4[q] = owner[first + block_local_id(k, l)];
-                if (++pu == wb) {
-                    pu = 0u;
-                    if (++pv == ehi[cc] - elo[cc]) { pv = 0u; ++pl; }
-                }
-            }
-        }
-        // The owners are taken from ow4.x, rotating the vector after each, so that it is never
-        // indexed at run time (this loop holds the subset walk and is not unrolled before the
-        // driver sees it).
-        bool go = true;
-        for (uint q = 0u; q < OWNER_BATCH; ++q) {
-            uint ow = ow4.x;
-            ow4 = ow4.yzwx;
-            if (go && t0 + q < total) {
+    while (true) {
+        if ((up && ehi[a] >= end[a]) || (!up && elo[a] <= k.lmin[a])) return;
+        uint layer = up ? ehi[a] : elo[a] - 1u;
+        for (uint v = elo[cc]; v < ehi[cc]; ++v) {
+            for (uint u = elo[b]; u < ehi[b]; ++u) {
                 work += 1u;
-                go = work <= pc.budget;
+                if (work > pc.budget) return;
+                uvec3 l;
+                l[a] = layer;
+                l[b] = u;
+                l[cc] = v;
+                uint ow = owner[first + block_local_id(k, l)];
                 uint id = ow & ~OWNER_EMPTY;
                 // The cell is read only when it holds triangles and is not the one last found
                 // to fit.
-                if (go && id != last_ok) {
-                    if ((ow & OWNER_EMPTY) != 0u) {
-                        last_ok = id;
-                    } else {
-                        MCell o = cur[id];
-                        uint cost = o.count + c.count;
-                        if (cost > pc.budget - work || !subset_of(o, c)) {
-                            // This layer does not fit: the box keeps the layers before it.
-                            work += min(cost, pc.budget - work);
-                            go = false;
-                        } else {
-                            work += cost;
-                            last_ok = id;
-                        }
-                    }
+                if (id == last_ok) continue;
+                if ((ow & OWNER_EMPTY) != 0u) { last_ok = id; continue; }
+                MCell o = cur[id];
+                uint cost = o.count + c.count;
+                if (cost > pc.budget - work || !subset_of(o, c)) {
+                    work += min(cost, pc.budget - work);
+                    return;
                 }
-                if (go && ++seen == area) {
-                    seen = 0u;
-                    ++done;
-                }
+                work += cost;
+                last_ok = id;
             }
         }
-        if (!go) break;
+        if (up) ehi[a] += 1u; else elo[a] -= 1u;
     }
-    if (up) ehi[a] += done; else elo[a] -= done;
 }
 
 void main() {
