@@ -43,6 +43,7 @@ layout(push_constant) uniform Push {
 #define leaf_begin RoU32s(l2.leaf_begin).v
 
 #include "prims/wg_reduce.glsl"
+layout(constant_id = 21) const uint AXIS_COPIES = 1;
 
 // MODE 1. Its live cells are counted with one atomic per reduction scope (prims/wg_reduce.glsl),
 // so every invocation runs to the reductions, the slots past the end doing nothing.
@@ -76,9 +77,10 @@ void owners(uint i) {
 // invocations walk lists of very different lengths, and a workgroup barrier made every subgroup
 // wait for the longest walk of the workgroup (on the H100 the merge took 12-18% longer).
 //
-// `axis` is a constant at each call (main picks one of three), so once inlined the boxes'
-// components along it are picked at compile time: indexed by the push constant they were kept in
-// local memory.
+// With AXIS_COPIES (GPUs; the host sets it) `axis` is a constant at each call (main picks one of
+// three), so once inlined the boxes' components along it are picked at compile time: indexed by
+// the push constant they were kept in local memory. CPU devices take the one body with the axis
+// from the push constants, which they run faster.
 void merge_live(uint axis, uint i) {
     U32s next_links = U32s(pc.next_links);
     MCell c = cur[i];
@@ -161,7 +163,8 @@ void main() {
         U32s(pc.next_links).v[i] = link;
         return;
     }
-    if (pc.axis == 0u) merge_live(0u, i);
+    if (AXIS_COPIES == 0u) merge_live(pc.axis, i);
+    else if (pc.axis == 0u) merge_live(0u, i);
     else if (pc.axis == 1u) merge_live(1u, i);
     else merge_live(2u, i);
 }

@@ -4,7 +4,7 @@
 use super::cells_init::MergeState;
 use super::ItemKernel;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Recorder};
+use crate::vk::{Buffer, Context, DeviceKind, KernelDesc, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -41,10 +41,29 @@ pub struct Merge {
     kernel: ItemKernel,
 }
 
+/// `AXIS_COPIES` in glsl/grid/merge.comp.
+const AXIS_COPIES_ID: u32 = 21;
+
+/// Whether a round runs one of three copies of its body, each with the axis a constant (1), or
+/// one body reading the axis from the push constants (0). On GPUs the copies keep the boxes out of
+/// local memory (the H100's rounds ran 8-16% faster); on CPU devices, where indexing costs
+/// nothing, the one body is faster (lavapipe's rounds took 70% longer with the copies).
+/// `GRIDRAY_MERGE_AXIS_COPIES=0|1` picks one, for tests and measurements.
+fn axis_copies(ctx: &Context) -> u32 {
+    match std::env::var("GRIDRAY_MERGE_AXIS_COPIES").as_deref() {
+        Ok("0") => 0,
+        Ok("1") => 1,
+        _ => (ctx.info.kind != DeviceKind::Cpu) as u32,
+    }
+}
+
 impl Merge {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        let desc = KernelDesc::new("merge", shaders::MERGE, 1, size_of::<Push>() as u32)
+            .local(workgroup, 1)
+            .spec(AXIS_COPIES_ID, axis_copies(ctx));
         Ok(Merge {
-            kernel: ItemKernel::new::<Push>(ctx, "merge", shaders::MERGE, workgroup)?,
+            kernel: ItemKernel::with(ctx, desc)?,
         })
     }
 
