@@ -105,11 +105,11 @@ impl Recorder<'_> {
             );
         }
         let limit = self.ctx.max_binding_bytes();
+        let ubo = self.ctx.info.max_uniform_buffer_range;
         for (i, b) in buffers.iter().enumerate() {
             if b.size > limit {
                 bail!("{}: buffer '{}' of {} bytes exceeds the device's {limit}-byte storage binding limit", k.name, b.name, b.size);
             }
-            let ubo = self.ctx.info.max_uniform_buffer_range;
             if k.uniform & (1 << i) != 0 && b.size > ubo {
                 bail!("{}: buffer '{}' of {} bytes exceeds the device's {ubo}-byte uniform binding limit", k.name, b.name, b.size);
             }

@@ -4,7 +4,7 @@
 use super::cells_init::MergeState;
 use super::ItemKernel;
 use crate::shaders;
-use crate::vk::{Buffer, Context, DeviceKind, KernelDesc, Recorder};
+use crate::vk::{Buffer, Context, KernelDesc, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -50,11 +50,7 @@ const AXIS_COPIES_ID: u32 = 21;
 /// nothing, the one body is faster (lavapipe's rounds took 70% longer with the copies).
 /// `GRIDRAY_MERGE_AXIS_COPIES=0|1` picks one, for tests and measurements.
 fn axis_copies(ctx: &Context) -> u32 {
-    match std::env::var("GRIDRAY_MERGE_AXIS_COPIES").as_deref() {
-        Ok("0") => 0,
-        Ok("1") => 1,
-        _ => (ctx.info.kind != DeviceKind::Cpu) as u32,
-    }
+    super::gpu_variant(ctx, "GRIDRAY_MERGE_AXIS_COPIES")
 }
 
 impl Merge {

@@ -41,16 +41,22 @@ use crate::vk::{Buffer, Context, DeviceKind, Kernel, KernelDesc, Recorder};
 /// `WG_REDUCE` in glsl/prims/wg_reduce.glsl.
 const REDUCE_SCOPE_ID: u32 = 20;
 
+/// A build variant chosen per device kind: 1 on GPUs, 0 on CPU devices, unless the environment
+/// variable `var` is `0` or `1` (for tests and measurements).
+pub(crate) fn gpu_variant(ctx: &Context, var: &str) -> u32 {
+    match std::env::var(var).as_deref() {
+        Ok("0") => 0,
+        Ok("1") => 1,
+        _ => (ctx.info.kind != DeviceKind::Cpu) as u32,
+    }
+}
+
 /// Where the stages that fold counts into one counter reduce before their atomic: 1, the
 /// workgroup, on GPUs (one atomic per workgroup: atomics on one address queue behind each other),
 /// 0, the subgroup, on CPU devices (whose barriers cost more than the atomics they save).
 /// `GRIDRAY_WG_REDUCE=0|1` picks one, for tests and measurements.
 pub(crate) fn reduce_scope(ctx: &Context) -> u32 {
-    match std::env::var("GRIDRAY_WG_REDUCE").as_deref() {
-        Ok("0") => 0,
-        Ok("1") => 1,
-        _ => (ctx.info.kind != DeviceKind::Cpu) as u32,
-    }
+    gpu_variant(ctx, "GRIDRAY_WG_REDUCE")
 }
 
 /// The shape most stages share: a one-dimensional kernel with one bound buffer and push constants
