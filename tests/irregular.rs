@@ -23,6 +23,7 @@ const ALL: IrregularOptions = IrregularOptions {
     expand: true,
     merge_cap: gridray::grid::irregular::rules::MERGE_LIST_CAP,
     expand_work: gridray::grid::irregular::rules::EXPAND_WORK,
+    arena_slack: None,
 };
 /// Caps small enough to bind on the test scenes.
 const TIGHT: IrregularOptions = IrregularOptions {
@@ -161,6 +162,23 @@ fn gpu_build_equals_cpu_build() {
         volume(&tight) > volume(&unexpanded),
         "the tight budget still expands"
     );
+}
+
+/// The merge arenas' two ways of placing merged lists give the same grid: with no slack the
+/// first arena fills in one round, so every later round compacts into the other arena (and back);
+/// with a little slack the rounds append a while, then compact, then append again.
+#[test]
+fn merge_arena_compaction_equals_cpu_build() {
+    for slack in [0, 40, 400] {
+        let irr = IrregularOptions {
+            arena_slack: Some(slack),
+            ..ALL
+        };
+        check_build(&cornell_room(), 0.12, 2.4, irr);
+        check_build(&soup(3000, 0.05, 7), 0.12, 2.4, irr);
+        check_build(&stadium(), 0.12, 2.4, irr);
+        check_build(&single(), 0.12, 2.4, irr);
+    }
 }
 
 /// Conference (opt-in: GRIDRAY_BIG_TESTS=1; skipped with a reason otherwise): on a device that

@@ -11,21 +11,26 @@ layout(std430, binding = 0) readonly buffer Params { GridParams g; };
 layout(push_constant) uniform Push {
     uvec2 cur;
     uvec2 refs0;
-    uvec2 cur_refs;
+    uvec2 arena0;
+    uvec2 arena1;
     uvec2 begins;
     uvec2 out_refs;
+    uvec2 counter;  // the merge counters; word 2: this build's live references
     uint slots;
     uint total;     // slots of the output (a rebuild's: an earlier build's total)
-    uvec2 counter;  // z: this build's live references
+    uint arena_word; // the counters' word naming the final arena (0: no rounds ran)
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
-#define REFSP RoU32s(pc.cur_refs).v
+// The arena the last round left current (its state word, see glsl/grid/merge.comp).
+uvec2 cur_arena_addr;
+#define REFSP RoU32s(cur_arena_addr).v
 #include "irregular.glsl"
 #define begins RoU32s(pc.begins).v
 
 void main() {
     uint r = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (r >= min(pc.total, RoU32s(pc.counter).v[2])) return;
+    cur_arena_addr = pc.arena_word != 0u && RoU32s(pc.counter).v[pc.arena_word] != 0u ? pc.arena1 : pc.arena0;
     uint lo = 0u, hi = pc.slots - 1u;
     while (lo < hi) {
         uint mid = (lo + hi + 1u) >> 1u;

@@ -13,7 +13,9 @@ layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
 layout(push_constant) uniform Push {
     uvec2 cur;      // MCell per slot, after the last round
     uvec2 refs0;
-    uvec2 cur_refs;
+    uvec2 arena0;
+    uvec2 arena1;
+    uvec2 counter;  // the merge counters
     uvec2 owner;
     uvec2 ids;      // per slot: exclusive scan of the live flags
     uvec2 begins;   // per slot: exclusive scan of the live cells' reference counts
@@ -23,9 +25,12 @@ layout(push_constant) uniform Push {
     uint expand;    // 0: boxes stay as merged
     uint cells_cap; // cells the cell buffer holds
     uint budget;    // IrregularOptions::expand_work
+    uint arena_word; // the merge counters' word naming the final arena (0: no rounds ran)
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
-#define REFSP RoU32s(pc.cur_refs).v
+// The arena the last round left current (its state word, see glsl/grid/merge.comp).
+uvec2 cur_arena_addr;
+#define REFSP RoU32s(cur_arena_addr).v
 #include "irregular.glsl"
 #define cur MCells(pc.cur).v
 #define owner RoU32s(pc.owner).v
@@ -73,6 +78,7 @@ void grow_face(uint a, bool up, MCell c, LeafBlock k, uint first, uvec3 end, ino
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (i >= pc.slots) return;
+    cur_arena_addr = pc.arena_word != 0u && RoU32s(pc.counter).v[pc.arena_word] != 0u ? pc.arena1 : pc.arena0;
     uint o = owner[i] & ~OWNER_EMPTY;
     U32s(pc.map).v[i] = ids[o];
     // A live cell is its own owner; only live cells are current in the last round's buffer.

@@ -7,8 +7,8 @@
 // A cell while the irregular grid is built, at the slot of its first leaf cell: its box of leaf
 // cells [lo, hi) packed per axis as lo | hi << 16, its top cell, and its sorted triangle ids
 // (`count` from `begin`, in REFS0 if arena == 0, else in the current arena). Whether it lives is
-// kept apart, in the links (glsl/grid/merge.comp). `memo` remembers the rounds' outcomes (below);
-// with it a cell is 32 bytes, one memory sector per cell read.
+// kept apart, in the links (glsl/grid/merge.comp). `memo` is the round that made it (below); a
+// cell is 32 bytes, one memory sector per cell read.
 struct MCell { uint box[3]; uint top; uint begin; uint count; uint arena; uint memo; };
 layout(buffer_reference, std430, buffer_reference_align = 4) buffer MCells { MCell v[]; };
 
@@ -17,16 +17,16 @@ layout(buffer_reference, std430, buffer_reference_align = 4) buffer MCells { MCe
 // reads no cell for them). The irregular build takes fewer than 2^31 leaf cells.
 #define OWNER_EMPTY 0x80000000u
 
-// A cell's memo of the merge rounds, each a round's index plus one (0: none): bits 0-7 the round
-// that made the cell (0 for a leaf cell), bits 8-31 per axis the last round in which the cell and
-// its partner failed the cost test. A cell's partner on an axis follows from its box alone, so
-// while neither cell of that pair changes, the test would fail again. At most 48 rounds run
-// (16 levels per axis), so every stamp fits its 8 bits.
-uint memo_born(MCell c) { return c.memo & 0xffu; }
-uint memo_failed(MCell c, uint axis) { return (c.memo >> (8u + 8u * axis)) & 0xffu; }
-uint memo_fail(MCell c, uint axis, uint stamp) {
-    uint at = 8u + 8u * axis;
-    return (c.memo & ~(0xffu << at)) | (stamp << at);
+// The memo of the merge rounds' outcomes, each a round's index plus one (0: none): the cell's
+// `memo`, the round that made it (0 for a leaf cell), and its slot's failure word, per axis in
+// bits 8a..8a+7 the last round in which the cell and its partner failed the cost test. A cell's
+// partner on an axis follows from its box alone, so while neither cell of that pair changes, the
+// test would fail again. At most 254 rounds run, so every stamp fits its 8 bits.
+uint memo_born(MCell c) { return c.memo; }
+uint memo_failed(uint fails, uint axis) { return (fails >> (8u * axis)) & 0xffu; }
+uint memo_fail(uint fails, uint axis, uint stamp) {
+    uint at = 8u * axis;
+    return (fails & ~(0xffu << at)) | (stamp << at);
 }
 
 uvec3 box_lo(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) & uvec3(0xffffu); }

@@ -4,14 +4,26 @@
 // leaf cell's owner is the end of its chain of links, at most one link per round.
 // MODE 0: a live cell and its partner of the round (grid/irregular.glsl) both decide, from the
 // same inputs (the previous round's cells and links), whether they merge; the lower keeps the
-// union of their triangles (written to the next arena), the upper links to it. Liveness is kept
-// apart from the cells, in the links: only live cells are written to the next round's cells, so
-// a cell absorbed in an earlier round costs a round a 4-byte read and write of its link (copied,
-// as the next round reads the other buffer) instead of a 32-byte cell. A kept cell whose
-// triangles sit in the current arena is copied to the next one; cells in the two-level grid's
-// references stay there.
-// MODE 1: each leaf cell's owner (the end of its chain, marked if empty), and each live cell's
-// flag and reference count, for the scans that number the cells, and their totals.
+// union of their triangles (appended to the arena), the upper links to it. A round writes only
+// what changes:
+// - Links are double buffered (each round reads one and writes the other), and a live slot's link
+//   is itself with bit 31 (LOC) saying which of the two cell buffers holds its cell. A cell that
+//   changes is written to the buffer its current version is not in, which no invocation reads in
+//   that round (only the cell and its partner read it, from the current one); a cell that does
+//   not change is not written at all, and its slot copies its link.
+// - The failure stamps (the memo of failed cost tests, irregular.glsl) sit in a word per slot
+//   that only the slot's own invocation reads and writes, so a failed test writes 4 bytes, not a
+//   cell.
+// - Merged lists are appended to the current arena, and kept lists stay where they are, while
+//   the arena can take a whole round's worth more (`bound`: no round's unions hold more entries
+//   than the two-level grid's references, as a union is never longer than its two lists). A
+//   round that could overflow compacts instead: it writes the unions and copies every kept
+//   arena list into the other arena from its start. Which arena is current and how full it is
+//   follow from the previous round's state words and fill (round_state), the same for every
+//   invocation; the round's first invocation stores them for the next.
+// MODE 1: each leaf cell's owner (the end of its chain, marked if empty), each live cell's flag
+// and reference count, for the scans that number the cells, and their totals; live cells held in
+// the second cell buffer are copied to the first, where the later stages read them.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
@@ -19,31 +31,45 @@ layout(local_size_x_id = 0) in;
 #include "leaf.glsl"
 layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
 layout(push_constant) uniform Push {
-    uvec2 cur;       // MCell per slot, the previous round's
-    uvec2 next;      // MCell per slot, this round's (MODE 1: per slot live flag)
+    uvec2 cells0;    // MCell per slot, the two buffers (see LOC)
+    uvec2 cells1;
     uvec2 refs0;     // the two-level grid's references
-    uvec2 cur_refs;  // the current arena
-    uvec2 next_refs; // the next arena (MODE 1: per slot reference count)
-    uvec2 owner;
-    uvec2 links;     // per slot, the last round's: itself while its cell lives, else its absorber
+    uvec2 arena0;    // the two merge arenas (arena_cap words)
+    uvec2 arena1;
+    uvec2 owner;     // MODE 1 (written)
+    uvec2 links;     // per slot, the last round's: itself (| LOC) while its cell lives, else its absorber
     uvec2 next_links; // this round's (MODE 0)
-    uvec2 counter;   // words 1, 2: live cells and their references (MODE 1); 4 + round: that round's arena fill
+    uvec2 counter;   // words 1, 2: live cells and their references (MODE 1); 4 + round: that round's
+                     // arena fill; 4 + rounds + 2 round: its state words (round_state)
+    uvec2 fails;     // per slot: its failure stamps (MODE 0)
+    uvec2 live_out;  // MODE 1: per slot, 1 for a live cell (written)
+    uvec2 counts_out; // MODE 1: per slot, its live cell's reference count (written)
     uint slots;
     uint axis;
     uint mode;
     uint merge_cap; // IrregularOptions::merge_cap
-    uint rounds;    // MODE 1: the merge rounds run, which bound every chain of links
+    uint rounds;    // the merge rounds run (MODE 1: they bound every chain of links)
     uint round;     // MODE 0: this round's index
+    uvec2 arena_cap; // words in arena 0 and arena 1; arena 1's is the bound (see round_state)
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
-#define REFSP RoU32s(pc.cur_refs).v
+// The current arena (round_state sets it; the owners pass reads no lists).
+uvec2 cur_arena_addr;
+#define REFSP RoU32s(cur_arena_addr).v
 #include "irregular.glsl"
-#define cur MCells(pc.cur).v
 #define links RoU32s(pc.links).v
+#define counters U32s(pc.counter).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
+// Bit 31 of a live slot's link: its cell is in the second cell buffer. The build takes fewer than
+// 2^31 leaf cells.
+#define LOC 0x80000000u
 
 #include "prims/wg_reduce.glsl"
 layout(constant_id = 21) const uint AXIS_COPIES = 1;
+
+MCell cell_at(uint loc, uint i) {
+    return MCells(loc == 0u ? pc.cells0 : pc.cells1).v[i];
+}
 
 // MODE 1. Its live cells are counted with one atomic per reduction scope (prims/wg_reduce.glsl),
 // so every invocation runs to the reductions, the slots past the end doing nothing.
@@ -52,24 +78,55 @@ void owners(uint i) {
     bool live = false;
     uint count = 0u;
     if (slot) {
-        uint o = links[i];
-        live = o == i;
-        if (live) count = cur[i].count;
+        uint li = links[i];
+        live = (li & ~LOC) == i;
+        if (live) {
+            MCell c = cell_at(li >> 31, i);
+            count = c.count;
+            // Only this invocation writes slot i of the first buffer, and no one reads it here:
+            // the owner's readers below take a live cell from where its link says it is.
+            if (li >= LOC) MCells(pc.cells0).v[i] = c;
+        }
         // Following the chain here, once, rather than moving every owner one link in every
-        // round: the rounds then read and write no owners at all.
-        for (uint k = 0u; k < pc.rounds && links[o] != o; ++k) o = links[o];
-        uint owner_count = live ? count : cur[o].count;
+        // round: the rounds then read and write no owners at all. An absorbed slot's link has
+        // no LOC bit.
+        uint o = i, lo = li;
+        for (uint k = 0u; k < pc.rounds && (lo & ~LOC) != o; ++k) {
+            o = lo;
+            lo = links[o];
+        }
+        uint owner_count = live ? count : cell_at(lo >> 31, o).count;
         U32s(pc.owner).v[i] = o | (owner_count == 0u ? OWNER_EMPTY : 0u);
-        U32s(pc.next).v[i] = live ? 1u : 0u;
-        U32s(pc.next_refs).v[i] = count;
+        U32s(pc.live_out).v[i] = live ? 1u : 0u;
+        U32s(pc.counts_out).v[i] = count;
     }
     // The references of any set of cells number fewer than 2^32 (their buffer's index).
     uint sum_cells = scope_add(live ? 1u : 0u);
     uint sum_refs = scope_add(count);
     if (scope_leader()) {
-        if (sum_cells > 0u) atomicAdd(U32s(pc.counter).v[1], sum_cells);
-        if (sum_refs > 0u) atomicAdd(U32s(pc.counter).v[2], sum_refs);
+        if (sum_cells > 0u) atomicAdd(counters[1], sum_cells);
+        if (sum_refs > 0u) atomicAdd(counters[2], sum_refs);
     }
+}
+
+// The round's state words: which arena is current after the round, and the fill it continues
+// from (0 after a compaction).
+uint state_word(uint round) { return 4u + pc.rounds + 2u * round; }
+
+// The arenas at the start of this round, the same for every invocation: which is current
+// (`arena`) and how full (`base`), from the previous round's state words and fill (final: that
+// round has ended). Round 0 starts with empty arenas. The round appends where the current arena
+// can take a round's worth more than `base` (the bound: arena 1's size), else compacts.
+bool round_state(out uint arena, out uint base) {
+    arena = 0u;
+    base = 0u;
+    if (pc.round > 0u) {
+        uint w = state_word(pc.round - 1u);
+        arena = counters[w];
+        base = counters[w + 1u] + counters[4u + pc.round - 1u];
+    }
+    uint cap = arena == 0u ? pc.arena_cap.x : pc.arena_cap.y;
+    return base <= cap && cap - base >= pc.arena_cap.y;
 }
 
 // A round (MODE 0) takes arena space with one atomic per subgroup (by the later rounds most cells
@@ -81,10 +138,10 @@ void owners(uint i) {
 // three), so once inlined the boxes' components along it are picked at compile time: indexed by
 // the push constant they were kept in local memory. CPU devices take the one body with the axis
 // from the push constants, which they run faster.
-void merge_live(uint axis, uint i) {
+void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) {
     U32s next_links = U32s(pc.next_links);
-    MCell c = cur[i];
-    MCells next = MCells(pc.next);
+    uint loc = li >> 31;
+    MCell c = cell_at(loc, i);
     LeafBlock k = load_block(l2.blocks, c.top);
     uvec3 p;
     bool lower;
@@ -94,11 +151,13 @@ void merge_live(uint axis, uint i) {
     uint j = 0u;
     bool absorbed = false;
     bool rejected = false;
+    uint fails = 0u;
     uint stamp = pc.round + 1u;
     if (partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
         j = leaf_begin[c.top] + block_local_id(k, p);
-        if (links[j] == j) {
-            MCell o = cur[j];
+        uint lj = links[j];
+        if ((lj & ~LOC) == j) {
+            MCell o = cell_at(lj >> 31, j);
             a = lower ? c : o;
             b = lower ? o : c;
             uvec3 alo = box_lo(a), ahi = box_hi(a), blo = box_lo(b), bhi = box_hi(b);
@@ -109,29 +168,34 @@ void merge_live(uint axis, uint i) {
             // Lists over the cap never merge: decided before the union is counted, so no
             // invocation walks two long lists for nothing.
             bool fits = all(equal(blo, want_lo)) && all(equal(bhi, want_hi)) && a.count + b.count <= pc.merge_cap;
-            // A pair that failed the cost test on this axis, both cells unchanged since, fails it
-            // again: its union is not counted. Both cells of the pair see the same stamps.
-            uint failed = memo_failed(c, axis);
-            if (fits && !(failed != 0u && memo_born(o) < failed)) {
-                nu = union_of(a, b, false, U32s(pc.next_refs), 0u);
-                vec3 f = area_factors(g, k.res);
-                merged = merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu, pc.merge_cap);
-                absorbed = merged && !lower;
-                rejected = !merged;
+            if (fits) {
+                // A pair that failed the cost test on this axis, both cells unchanged since,
+                // fails it again: its union is not counted. Both cells of the pair hold the same
+                // stamp (each in its own word) and see each other's birth.
+                fails = U32s(pc.fails).v[i];
+                uint failed = memo_failed(fails, axis);
+                if (!(failed != 0u && memo_born(o) < failed)) {
+                    nu = union_of(a, b, false, U32s(pc.arena0), 0u);
+                    vec3 f = area_factors(g, k.res);
+                    merged = merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu, pc.merge_cap);
+                    absorbed = merged && !lower;
+                    rejected = !merged;
+                }
             }
         }
     }
-    // Space in the next arena: the lower cell of a merged pair writes the union, a kept cell whose
-    // triangles sit in the current arena copies them.
+    // Space in the arena: the lower cell of a merged pair writes the union; in a compacting
+    // round, a kept cell whose triangles sit in the current arena copies them to the other.
     bool writes_union = merged && lower;
-    bool copies = !merged && c.arena == 1u;
+    bool copies = !append && !merged && c.arena == 1u;
     uint need = writes_union ? nu : (copies ? c.count : 0u);
     uint total = subgroupAdd(need);
-    uint base = 0u;
-    if (subgroupElect() && total > 0u) base = atomicAdd(U32s(pc.counter).v[4u + pc.round], total);
-    uint at = subgroupBroadcastFirst(base) + subgroupExclusiveAdd(need);
+    uint got = 0u;
+    if (subgroupElect() && total > 0u) got = atomicAdd(counters[4u + pc.round], total);
+    uint at = (append ? base : 0u) + subgroupBroadcastFirst(got) + subgroupExclusiveAdd(need);
+    U32s out_refs = U32s((append ? arena : 1u - arena) == 0u ? pc.arena0 : pc.arena1);
     if (writes_union) {
-        union_of(a, b, true, U32s(pc.next_refs), at);
+        union_of(a, b, true, out_refs, at);
         uvec3 alo = box_lo(a), bhi = box_hi(b);
         uvec3 packed = alo | (bhi << 16);
         c.box[0] = packed.x;
@@ -141,14 +205,18 @@ void merge_live(uint axis, uint i) {
         c.count = nu;
         c.arena = 1u;
         c.memo = stamp;
+        U32s(pc.fails).v[i] = 0u;
     } else if (copies) {
-        U32s out_refs = U32s(pc.next_refs);
         for (uint r = 0u; r < c.count; ++r) out_refs.v[at + r] = REFSP[c.begin + r];
         c.begin = at;
     }
-    if (rejected) c.memo = memo_fail(c, axis, stamp);
-    next_links.v[i] = absorbed ? j : i;
-    if (!absorbed) next.v[i] = c;
+    if (rejected) U32s(pc.fails).v[i] = memo_fail(fails, axis, stamp);
+    if (writes_union || copies) {
+        // To the buffer its current version is not in (read by no one this round).
+        loc = 1u - loc;
+        MCells(loc == 0u ? pc.cells0 : pc.cells1).v[i] = c;
+    }
+    next_links.v[i] = absorbed ? j : (i | (loc << 31));
 }
 
 void main() {
@@ -157,14 +225,22 @@ void main() {
         owners(i);
         return;
     }
+    uint arena, base;
+    bool append = round_state(arena, base);
+    cur_arena_addr = arena == 0u ? pc.arena0 : pc.arena1;
+    if (i == 0u) {
+        // Read by the next round only.
+        counters[state_word(pc.round)] = append ? arena : 1u - arena;
+        counters[state_word(pc.round) + 1u] = append ? base : 0u;
+    }
     if (i >= pc.slots) return;
-    uint link = links[i];
-    if (link != i) {
-        U32s(pc.next_links).v[i] = link;
+    uint li = links[i];
+    if ((li & ~LOC) != i) {
+        U32s(pc.next_links).v[i] = li;
         return;
     }
-    if (AXIS_COPIES == 0u) merge_live(pc.axis, i);
-    else if (pc.axis == 0u) merge_live(0u, i);
-    else if (pc.axis == 1u) merge_live(1u, i);
-    else merge_live(2u, i);
+    if (AXIS_COPIES == 0u) merge_live(pc.axis, i, li, arena, base, append);
+    else if (pc.axis == 0u) merge_live(0u, i, li, arena, base, append);
+    else if (pc.axis == 1u) merge_live(1u, i, li, arena, base, append);
+    else merge_live(2u, i, li, arena, base, append);
 }

@@ -117,6 +117,7 @@ impl StructureArgs {
             expand: !self.no_expand,
             merge_cap: self.merge_cap,
             expand_work: self.expand_work,
+            arena_slack: None,
         };
     }
 }

@@ -111,6 +111,7 @@ pub fn combinations(o: &ParamSweep) -> Result<Vec<Combo>> {
                     expand,
                     merge_cap,
                     expand_work,
+                    ..base
                 }));
             }
         }

@@ -222,7 +222,7 @@ impl BuildKernels {
         let plan = if irr.merge { rounds(max) } else { Vec::new() };
         let k = &self.irregular;
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
-        let state = MergeState::new(ctx, slots, level2.leaf_refs(), plan.len())?;
+        let state = MergeState::new(ctx, slots, level2.leaf_refs(), plan.len(), irr.arena_slack)?;
         let live = LiveCounts {
             live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,
             counts: ctx.buffer("live cell references", slots as u64 * 4, MemoryKind::Device)?,
@@ -236,13 +236,12 @@ impl BuildKernels {
         rec.pass(&mut passes, STAGE_NAMES[0], |r| {
             k.init.record(r, &params_buf, &state, tops)
         })?;
-        let cur = rec.pass(&mut passes, STAGE_NAMES[1], |r| {
+        let links = rec.pass(&mut passes, STAGE_NAMES[1], |r| {
             k.merge
                 .record_rounds(r, &params_buf, &state, &refs0, &plan, irr.merge_cap)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[2], |r| {
-            k.merge
-                .record_owners(r, &params_buf, &state, (cur, plan.len() as u32), &live)
+            k.merge.record_owners(r, &params_buf, &state, links, &live)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[3], |r| {
             self.scanner.record(r, &live.live, slots, &id_scan)
@@ -280,7 +279,6 @@ impl BuildKernels {
                 r,
                 &params_buf,
                 &state,
-                cur,
                 &refs0,
                 &numbering,
                 irr.expand.then_some(irr.expand_work),
@@ -293,7 +291,6 @@ impl BuildKernels {
                 r,
                 &params_buf,
                 &state,
-                cur,
                 &refs0,
                 &live.counts,
                 &refs,

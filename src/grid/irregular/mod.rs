@@ -25,6 +25,11 @@ pub struct IrregularOptions {
     pub merge_cap: u32,
     /// Work one cell's expansion may spend (leaf cells looked at plus list entries compared).
     pub expand_work: u32,
+    /// References the merge's first arena holds beyond the two-level grid's (None: as many
+    /// again). Rounds append merged lists while the arena has room for a round's worth, and
+    /// compact otherwise; this changes the build's memory and speed, never its result (tests
+    /// use small values to run the compacting rounds).
+    pub arena_slack: Option<u64>,
 }
 
 impl Default for IrregularOptions {
@@ -34,6 +39,7 @@ impl Default for IrregularOptions {
             expand: true,
             merge_cap: rules::MERGE_LIST_CAP,
             expand_work: rules::EXPAND_WORK,
+            arena_slack: None,
         }
     }
 }

@@ -17,30 +17,50 @@ const ROUND_COUNTERS: u64 = 4;
 struct Push {
     cells: [u32; 2],
     links: [u32; 2],
+    fails: [u32; 2],
     slots: u32,
     tops: u32,
 }
 
-/// What the merge rounds work on: the cells of the previous and of the current round (one per
-/// leaf cell, at the slot of its first leaf cell; only live cells are current), each slot's link
-/// in the previous and the current round (itself while its cell lives, else its absorber), two
-/// arenas for merged cells' triangles, each leaf cell's owner, and the counters: words 1 and 2 the
-/// live cells and their references, then one arena fill per round (so that the counters are
-/// cleared once per build, not before every round).
+/// What the merge rounds work on (glsl/grid/merge.comp): two cell buffers (one cell per leaf cell,
+/// at the slot of its first leaf cell; a live slot's link says which buffer holds its cell), each
+/// slot's link in the previous and the current round (itself while its cell lives, else its
+/// absorber), each slot's failure stamps, two arenas for merged cells' triangles, each leaf cell's
+/// owner, and the counters: words 1 and 2 the live cells and their references, then one arena
+/// fill per round (so that the counters are cleared once per build, not before every round), then
+/// two state words per round (the arena current after it, and the fill it continues from).
 pub struct MergeState {
     pub cells: [Buffer; 2],
     pub links: [Buffer; 2],
+    pub fails: Buffer,
     pub arenas: [Buffer; 2],
     pub owner: Buffer,
     pub counter: Buffer,
     pub slots: u32,
+    pub rounds: u32,
 }
 
 impl MergeState {
-    /// Buffers for `slots` leaf cells holding `refs` references (merged lists never hold more),
-    /// merged in `rounds` rounds.
-    pub fn new(ctx: &Context, slots: u32, refs: u64, rounds: usize) -> Result<Self> {
+    /// Buffers for `slots` leaf cells holding `refs` references, merged in `rounds` rounds. No
+    /// round's unions hold more than `refs` entries (a union is never longer than its two lists,
+    /// and a cell merges once per round), so a round appends while the current arena has `refs`
+    /// words left, and compacts into the other one otherwise. Arena 1 holds `refs`, arena 0
+    /// `refs + slack` (None: `refs` again), so most builds only append.
+    pub fn new(
+        ctx: &Context,
+        slots: u32,
+        refs: u64,
+        rounds: usize,
+        slack: Option<u64>,
+    ) -> Result<Self> {
         let cells = slots as u64 * MERGE_CELL_BYTES;
+        // Every arena position is a u32 (the cells' `begin`), in arenas of up to twice `refs`.
+        anyhow::ensure!(
+            refs < 1 << 31,
+            "irregular grid: {refs} leaf references, but its merge takes at most 2^31 - 1 \
+             (lower --leaf-density or --top-density)"
+        );
+        let first = refs + slack.unwrap_or(refs).min(refs);
         Ok(MergeState {
             cells: [
                 ctx.buffer("merge cells", cells, MemoryKind::Device)?,
@@ -50,18 +70,33 @@ impl MergeState {
                 ctx.buffer("merge links", slots as u64 * 4, MemoryKind::Device)?,
                 ctx.buffer("merge links", slots as u64 * 4, MemoryKind::Device)?,
             ],
+            fails: ctx.buffer("merge failure stamps", slots as u64 * 4, MemoryKind::Device)?,
             arenas: [
-                ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
+                ctx.buffer("merged references", first * 4, MemoryKind::Device)?,
                 ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
             ],
             owner: ctx.buffer("leaf cell owners", slots as u64 * 4, MemoryKind::Device)?,
             counter: ctx.buffer(
                 "merge counters",
-                4 * (ROUND_COUNTERS + rounds as u64),
+                4 * (ROUND_COUNTERS + 3 * rounds as u64),
                 MemoryKind::Device,
             )?,
             slots,
+            rounds: rounds as u32,
         })
+    }
+
+    /// Words in each arena.
+    pub fn arena_words(&self) -> [u32; 2] {
+        self.arenas.each_ref().map(|a| (a.size / 4) as u32)
+    }
+
+    /// The counters' word naming the arena current after the last round (0 where no round runs).
+    pub fn final_arena_word(&self) -> u32 {
+        match self.rounds {
+            0 => 0,
+            r => (ROUND_COUNTERS + r as u64 + 2 * (r as u64 - 1)) as u32,
+        }
     }
 
     pub fn bytes(&self) -> u64 {
@@ -72,6 +107,7 @@ impl MergeState {
             .map(|b| b.size)
             .sum::<u64>()
             + self.owner.size
+            + self.fails.size
     }
 }
 
@@ -86,7 +122,7 @@ impl CellsInit {
         })
     }
 
-    /// Fills `state.cells[0]` from the two-level grid behind `params`.
+    /// Fills `state.cells[0]` (and the links and failure stamps) from the two-level grid behind `params`.
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -97,11 +133,12 @@ impl CellsInit {
         let push = Push {
             cells: state.cells[0].shader_address(),
             links: state.links[0].shader_address(),
+            fails: state.fails.shader_address(),
             slots: state.slots,
             tops,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
-        rec.barrier(&[&state.cells[0], &state.links[0]]);
+        rec.barrier(&[&state.cells[0], &state.links[0], &state.fails]);
         Ok(())
     }
 }

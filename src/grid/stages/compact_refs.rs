@@ -13,12 +13,15 @@ use bytemuck::{Pod, Zeroable};
 struct Push {
     cur: [u32; 2],
     refs0: [u32; 2],
-    cur_refs: [u32; 2],
+    arena0: [u32; 2],
+    arena1: [u32; 2],
     begins: [u32; 2],
     out_refs: [u32; 2],
+    counter: [u32; 2],
     slots: u32,
     total: u32,
-    counter: [u32; 2],
+    arena_word: u32,
+    pad: u32,
 }
 
 pub struct CompactRefs {
@@ -38,21 +41,23 @@ impl CompactRefs {
         rec: &mut Recorder,
         params: &Buffer,
         state: &MergeState,
-        cur: usize,
         refs0: &Buffer,
         begins: &Buffer,
         out: &Buffer,
         total: u32,
     ) -> Result<()> {
         let push = Push {
-            cur: state.cells[cur].shader_address(),
+            cur: state.cells[0].shader_address(),
             refs0: refs0.shader_address(),
-            cur_refs: state.arenas[cur].shader_address(),
+            arena0: state.arenas[0].shader_address(),
+            arena1: state.arenas[1].shader_address(),
             begins: begins.shader_address(),
             out_refs: out.shader_address(),
+            counter: state.counter.shader_address(),
             slots: state.slots,
             total,
-            counter: state.counter.shader_address(),
+            arena_word: state.final_arena_word(),
+            pad: 0,
         };
         self.kernel.dispatch(rec, params, &push, total)?;
         rec.barrier(&[out]);

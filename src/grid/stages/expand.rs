@@ -14,7 +14,9 @@ use bytemuck::{Pod, Zeroable};
 struct Push {
     cur: [u32; 2],
     refs0: [u32; 2],
-    cur_refs: [u32; 2],
+    arena0: [u32; 2],
+    arena1: [u32; 2],
+    counter: [u32; 2],
     owner: [u32; 2],
     ids: [u32; 2],
     begins: [u32; 2],
@@ -24,6 +26,7 @@ struct Push {
     expand: u32,
     cells_cap: u32,
     budget: u32,
+    arena_word: u32,
 }
 
 /// The scanned live flags (each live cell's id) and reference counts (its first reference).
@@ -49,7 +52,6 @@ impl Expand {
         rec: &mut Recorder,
         params: &Buffer,
         state: &MergeState,
-        cur: usize,
         refs0: &Buffer,
         numbering: &Numbering,
         expand: Option<u32>,
@@ -57,9 +59,11 @@ impl Expand {
         cells: &Buffer,
     ) -> Result<()> {
         let push = Push {
-            cur: state.cells[cur].shader_address(),
+            cur: state.cells[0].shader_address(),
             refs0: refs0.shader_address(),
-            cur_refs: state.arenas[cur].shader_address(),
+            arena0: state.arenas[0].shader_address(),
+            arena1: state.arenas[1].shader_address(),
+            counter: state.counter.shader_address(),
             owner: state.owner.shader_address(),
             ids: numbering.ids.shader_address(),
             begins: numbering.begins.shader_address(),
@@ -71,6 +75,7 @@ impl Expand {
             cells_cap: (cells.size / crate::grid::irregular::CELL_BYTES).min(u32::MAX as u64)
                 as u32,
             budget: expand.unwrap_or(0),
+            arena_word: state.final_arena_word(),
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
         rec.barrier(&[map, cells]);

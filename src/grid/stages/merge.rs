@@ -8,27 +8,52 @@ use crate::vk::{Buffer, Context, KernelDesc, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
-/// Matches `Push` in glsl/grid/merge.comp.
+/// Matches `Push` in glsl/grid/merge.comp (128 bytes: every device takes that much).
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
-    cur: [u32; 2],
-    next: [u32; 2],
+    cells0: [u32; 2],
+    cells1: [u32; 2],
     refs0: [u32; 2],
-    cur_refs: [u32; 2],
-    next_refs: [u32; 2],
+    arena0: [u32; 2],
+    arena1: [u32; 2],
     owner: [u32; 2],
     links: [u32; 2],
     next_links: [u32; 2],
     counter: [u32; 2],
+    fails: [u32; 2],
+    live_out: [u32; 2],
+    counts_out: [u32; 2],
     slots: u32,
     axis: u32,
     mode: u32,
     merge_cap: u32,
-    /// The owners pass: the rounds run, which bound each chain of links.
+    /// The rounds run: they place the state words, and bound each chain of links.
     rounds: u32,
-    /// A round: its index, which stamps the cells' memos of their outcomes.
+    /// A round: its index, which stamps the memos of its outcomes.
     round: u32,
+    arena_cap: [u32; 2],
+}
+
+impl Push {
+    fn new(state: &MergeState, links: usize, mode: u32) -> Self {
+        Push {
+            cells0: state.cells[0].shader_address(),
+            cells1: state.cells[1].shader_address(),
+            arena0: state.arenas[0].shader_address(),
+            arena1: state.arenas[1].shader_address(),
+            owner: state.owner.shader_address(),
+            links: state.links[links].shader_address(),
+            next_links: state.links[1 - links].shader_address(),
+            counter: state.counter.shader_address(),
+            fails: state.fails.shader_address(),
+            slots: state.slots,
+            mode,
+            rounds: state.rounds,
+            arena_cap: state.arena_words(),
+            ..Zeroable::zeroed()
+        }
+    }
 }
 
 /// Per slot after the rounds: 1 for a live cell, and its reference count.
@@ -63,9 +88,9 @@ impl Merge {
         })
     }
 
-    /// Records one round per `(axis, level)` of `rounds`, over the two-level grid's references
-    /// `refs0`, after clearing the counters (the owners pass counts into them too). Returns which
-    /// of the two cell buffers and arenas hold the result.
+    /// Records one round per `(axis, level)` of `rounds` (as many as `state` was made for), over
+    /// the two-level grid's references `refs0`, after clearing the counters (the owners pass
+    /// counts into them too). Returns which of the two link buffers holds the last round's links.
     pub fn record_rounds(
         &self,
         rec: &mut Recorder,
@@ -75,76 +100,64 @@ impl Merge {
         rounds: &[(u32, u32)],
         merge_cap: u32,
     ) -> Result<usize> {
-        let mut cur = 0usize;
         // Every memo stamp (the round's index plus one) fits in 8 bits.
         anyhow::ensure!(
-            rounds.len() < 255,
-            "{} merge rounds (at most 254)",
-            rounds.len()
+            rounds.len() < 255 && rounds.len() == state.rounds as usize,
+            "{} merge rounds (at most 254, and {} planned)",
+            rounds.len(),
+            state.rounds
         );
         rec.fill(&state.counter, 0);
         rec.barrier(&[&state.counter]);
+        let mut cur = 0usize;
         for (round, &(axis, _)) in rounds.iter().enumerate() {
-            let next = 1 - cur;
             let push = Push {
-                cur: state.cells[cur].shader_address(),
-                next: state.cells[next].shader_address(),
                 refs0: refs0.shader_address(),
-                cur_refs: state.arenas[cur].shader_address(),
-                next_refs: state.arenas[next].shader_address(),
-                owner: state.owner.shader_address(),
-                links: state.links[cur].shader_address(),
-                next_links: state.links[next].shader_address(),
-                counter: state.counter.shader_address(),
-                slots: state.slots,
                 axis,
-                mode: 0,
                 merge_cap,
-                rounds: 0,
                 round: round as u32,
+                ..Push::new(state, cur, 0)
             };
             self.kernel.dispatch(rec, params, &push, state.slots)?;
             rec.barrier(&[
-                &state.cells[next],
-                &state.links[next],
-                &state.arenas[next],
+                &state.cells[0],
+                &state.cells[1],
+                &state.links[1 - cur],
+                &state.fails,
+                &state.arenas[0],
+                &state.arenas[1],
                 &state.counter,
             ]);
-            cur = next;
+            cur = 1 - cur;
         }
         Ok(cur)
     }
 
-    /// Writes every leaf cell's owner (the end of its chain of links over `rounds` rounds) and
-    /// each slot's live flag and reference count; the counter's words 1 and 2 (cleared by
-    /// `record_rounds`) receive the live cells and their references.
+    /// Writes every leaf cell's owner (the end of its chain of links in `state.links[links]`,
+    /// the last round's) and each slot's live flag and reference count, and gathers every live
+    /// cell into `state.cells[0]`; the counter's words 1 and 2 (cleared by `record_rounds`)
+    /// receive the live cells and their references.
     pub fn record_owners(
         &self,
         rec: &mut Recorder,
         params: &Buffer,
         state: &MergeState,
-        (cur, rounds): (usize, u32),
+        links: usize,
         out: &LiveCounts,
     ) -> Result<()> {
         let push = Push {
-            cur: state.cells[cur].shader_address(),
-            next: out.live.shader_address(),
-            refs0: [0, 0],
-            cur_refs: [0, 0],
-            next_refs: out.counts.shader_address(),
-            owner: state.owner.shader_address(),
-            links: state.links[cur].shader_address(),
-            next_links: [0, 0],
-            counter: state.counter.shader_address(),
-            slots: state.slots,
-            axis: 0,
-            mode: 1,
-            merge_cap: 0,
-            rounds,
-            round: 0,
+            live_out: out.live.shader_address(),
+            counts_out: out.counts.shader_address(),
+            ..Push::new(state, links, 1)
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
-        rec.barrier(&[&out.live, &out.counts, &state.owner, &state.counter]);
+        rec.barrier(&[
+            &out.live,
+            &out.counts,
+            &state.owner,
+            &state.counter,
+            &state.cells[0],
+        ]);
         Ok(())
     }
 }
