@@ -141,7 +141,12 @@ bool round_state(out uint arena, out uint base) {
 void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) {
     U32s next_links = U32s(pc.next_links);
     uint loc = li >> 31;
+    // Both loads depend on the link alone, so they are in flight together: a round is a chain
+    // of dependent loads (link, cell, partner's link and cell, lists), and the failure word
+    // loaded only once the pair is known to fit added a step to it (on the H100 the Dragon's
+    // rounds took 8% longer).
     MCell c = cell_at(loc, i);
+    uint fails = U32s(pc.fails).v[i];
     LeafBlock k = load_block(l2.blocks, c.top);
     uvec3 p;
     bool lower;
@@ -151,7 +156,6 @@ void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
     uint j = 0u;
     bool absorbed = false;
     bool rejected = false;
-    uint fails = 0u;
     uint stamp = pc.round + 1u;
     if (partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
         j = leaf_begin[c.top] + block_local_id(k, p);
@@ -172,7 +176,6 @@ void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
                 // A pair that failed the cost test on this axis, both cells unchanged since,
                 // fails it again: its union is not counted. Both cells of the pair hold the same
                 // stamp (each in its own word) and see each other's birth.
-                fails = U32s(pc.fails).v[i];
                 uint failed = memo_failed(fails, axis);
                 if (!(failed != 0u && memo_born(o) < failed)) {
                     nu = union_of(a, b, false, U32s(pc.arena0), 0u);
@@ -225,22 +228,27 @@ void main() {
         owners(i);
         return;
     }
+    if (i >= pc.slots) return;
+    // The round's state and the slot's link are loaded before anything is stored, so that both
+    // are in flight at once.
     uint arena, base;
     bool append = round_state(arena, base);
+    uint li = links[i];
     cur_arena_addr = arena == 0u ? pc.arena0 : pc.arena1;
+    if ((li & ~LOC) != i) {
+        U32s(pc.next_links).v[i] = li;
+    } else if (AXIS_COPIES == 0u) {
+        merge_live(pc.axis, i, li, arena, base, append);
+    } else if (pc.axis == 0u) {
+        merge_live(0u, i, li, arena, base, append);
+    } else if (pc.axis == 1u) {
+        merge_live(1u, i, li, arena, base, append);
+    } else {
+        merge_live(2u, i, li, arena, base, append);
+    }
     if (i == 0u) {
         // Read by the next round only.
         counters[state_word(pc.round)] = append ? arena : 1u - arena;
         counters[state_word(pc.round) + 1u] = append ? base : 0u;
     }
-    if (i >= pc.slots) return;
-    uint li = links[i];
-    if ((li & ~LOC) != i) {
-        U32s(pc.next_links).v[i] = li;
-        return;
-    }
-    if (AXIS_COPIES == 0u) merge_live(pc.axis, i, li, arena, base, append);
-    else if (pc.axis == 0u) merge_live(0u, i, li, arena, base, append);
-    else if (pc.axis == 1u) merge_live(1u, i, li, arena, base, append);
-    else merge_live(2u, i, li, arena, base, append);
 }
