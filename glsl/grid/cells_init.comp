@@ -1,7 +1,7 @@
 #version 460
 // Irregular stage 1: every leaf cell of the two-level grid becomes a cell of its own (box one leaf
 // cell, its triangles where the two-level grid keeps them), linked to itself in the first cell
-// buffer, with no failed merge tests.
+// buffer and stuck along no axis.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
@@ -11,7 +11,6 @@ layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
 layout(push_constant) uniform Push {
     uvec2 cells;  // MCell per leaf cell (written)
     uvec2 links;  // per leaf cell: its own slot (written)
-    uvec2 fails;  // per leaf cell: its failure stamps, none (written)
     uint slots;   // leaf cells
     uint tops;    // top cells
 } pc;
@@ -43,8 +42,7 @@ void main() {
     c.begin = r.x;
     c.count = r.y - r.x;
     c.arena = 0u;
-    c.memo = 0u;
+    c.pad = 0u;
     MCells(pc.cells).v[s] = c;
     U32s(pc.links).v[s] = s;
-    U32s(pc.fails).v[s] = 0u;
 }

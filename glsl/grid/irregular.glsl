@@ -7,27 +7,15 @@
 // A cell while the irregular grid is built, at the slot of its first leaf cell: its box of leaf
 // cells [lo, hi) packed per axis as lo | hi << 16, its top cell, and its sorted triangle ids
 // (`count` from `begin`, in REFS0 if arena == 0, else in the current arena). Whether it lives is
-// kept apart, in the links (glsl/grid/merge.comp). `memo` is the round that made it (below); a
-// cell is 32 bytes, one memory sector per cell read.
-struct MCell { uint box[3]; uint top; uint begin; uint count; uint arena; uint memo; };
+// kept apart, in the links (glsl/grid/merge.comp). `pad` makes a cell 32 bytes, one memory
+// sector per cell read.
+struct MCell { uint box[3]; uint top; uint begin; uint count; uint arena; uint pad; };
 layout(buffer_reference, std430, buffer_reference_align = 4) buffer MCells { MCell v[]; };
 
 // A leaf cell's owner as the merge's owners pass writes it: the owning cell's slot, with this bit
 // set when that cell holds no triangles (so the expansion, which meets mostly empty neighbours,
 // reads no cell for them). The irregular build takes fewer than 2^31 leaf cells.
 #define OWNER_EMPTY 0x80000000u
-
-// The memo of the merge rounds' outcomes, each a round's index plus one (0: none): the cell's
-// `memo`, the round that made it (0 for a leaf cell), and its slot's failure word, per axis in
-// bits 8a..8a+7 the last round in which the cell and its partner failed the cost test. A cell's
-// partner on an axis follows from its box alone, so while neither cell of that pair changes, the
-// test would fail again. At most 254 rounds run, so every stamp fits its 8 bits.
-uint memo_born(MCell c) { return c.memo; }
-uint memo_failed(uint fails, uint axis) { return (fails >> (8u * axis)) & 0xffu; }
-uint memo_fail(uint fails, uint axis, uint stamp) {
-    uint at = 8u * axis;
-    return (fails & ~(0xffu << at)) | (stamp << at);
-}
 
 uvec3 box_lo(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) & uvec3(0xffffu); }
 uvec3 box_hi(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) >> 16; }

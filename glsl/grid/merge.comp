@@ -7,13 +7,17 @@
 // union of their triangles (appended to the arena), the upper links to it. A round writes only
 // what changes:
 // - Links are double buffered (each round reads one and writes the other), and a live slot's link
-//   is itself with bit 31 (LOC) saying which of the two cell buffers holds its cell. A cell that
+//   is itself with bit 31 (LOC) saying which of the two cell buffers holds its cell, and bits
+//   28-30 (STUCK) the axes along which its cell can never merge again (below). A cell that
 //   changes is written to the buffer its current version is not in, which no invocation reads in
 //   that round (only the cell and its partner read it, from the current one); a cell that does
 //   not change is not written at all, and its slot copies its link.
-// - The failure stamps (the memo of failed cost tests, irregular.glsl) sit in a word per slot
-//   that only the slot's own invocation reads and writes, so a failed test writes 4 bytes, not a
-//   cell.
+// - A cell is stuck along an axis when no partner of its size can ever be there: it has no
+//   partner position, the leaf cell there belongs to a cell that starts elsewhere or reaches
+//   beyond the partner's box, or the two are partners and do not merge (while both are
+//   unchanged they decide the same, and a partner that changes grows beyond the box). Cells only
+//   grow, so this lasts until the cell itself changes. A round along a stuck axis reads nothing
+//   of the cell but its link: by the late rounds that is almost every cell, as almost none merge.
 // - Merged lists are appended to the current arena, and kept lists stay where they are, while
 //   the arena can take a whole round's worth more (`bound`: no round's unions hold more entries
 //   than the two-level grid's references, as a union is never longer than its two lists). A
@@ -41,7 +45,6 @@ layout(push_constant) uniform Push {
     uvec2 next_links; // this round's (MODE 0)
     uvec2 counter;   // words 1, 2: live cells and their references (MODE 1); 4 + round: that round's
                      // arena fill; 4 + rounds + 2 round: its state words (round_state)
-    uvec2 fails;     // per slot: its failure stamps (MODE 0)
     uvec2 live_out;  // MODE 1: per slot, 1 for a live cell (written)
     uvec2 counts_out; // MODE 1: per slot, its live cell's reference count (written)
     uint slots;
@@ -49,7 +52,7 @@ layout(push_constant) uniform Push {
     uint mode;
     uint merge_cap; // IrregularOptions::merge_cap
     uint rounds;    // the merge rounds run (MODE 1: they bound every chain of links)
-    uint round;     // MODE 0: this round's index
+    uint round;     // MODE 0: this round's index (its arena fill and state words)
     uvec2 arena_cap; // words in arena 0 and arena 1; arena 1's is the bound (see round_state)
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
@@ -60,9 +63,13 @@ uvec2 cur_arena_addr;
 #define links RoU32s(pc.links).v
 #define counters U32s(pc.counter).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
-// Bit 31 of a live slot's link: its cell is in the second cell buffer. The build takes fewer than
-// 2^31 leaf cells.
+// A live slot's link: its slot in the low 28 bits (the build takes fewer than 2^28 leaf cells),
+// bit 28 + a set when its cell is stuck along axis a, and bit 31 (LOC) set when the cell is in
+// the second cell buffer. An absorbed slot's link is its absorber's slot alone.
+#define SLOT_MASK 0x0fffffffu
+#define STUCK_ALL 0x70000000u
 #define LOC 0x80000000u
+uint stuck_bit(uint axis) { return 1u << (28u + axis); }
 
 #include "prims/wg_reduce.glsl"
 layout(constant_id = 21) const uint AXIS_COPIES = 1;
@@ -79,7 +86,7 @@ void owners(uint i) {
     uint count = 0u;
     if (slot) {
         uint li = links[i];
-        live = (li & ~LOC) == i;
+        live = (li & SLOT_MASK) == i;
         if (live) {
             MCell c = cell_at(li >> 31, i);
             count = c.count;
@@ -91,7 +98,7 @@ void owners(uint i) {
         // round: the rounds then read and write no owners at all. An absorbed slot's link has
         // no LOC bit.
         uint o = i, lo = li;
-        for (uint k = 0u; k < pc.rounds && (lo & ~LOC) != o; ++k) {
+        for (uint k = 0u; k < pc.rounds && (lo & SLOT_MASK) != o; ++k) {
             o = lo;
             lo = links[o];
         }
@@ -141,12 +148,7 @@ bool round_state(out uint arena, out uint base) {
 void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) {
     U32s next_links = U32s(pc.next_links);
     uint loc = li >> 31;
-    // Both loads depend on the link alone, so they are in flight together: a round is a chain
-    // of dependent loads (link, cell, partner's link and cell, lists), and the failure word
-    // loaded only once the pair is known to fit added a step to it (on the H100 the Dragon's
-    // rounds took 8% longer).
     MCell c = cell_at(loc, i);
-    uint fails = U32s(pc.fails).v[i];
     LeafBlock k = load_block(l2.blocks, c.top);
     uvec3 p;
     bool lower;
@@ -154,39 +156,36 @@ void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
     MCell a, b;
     uint nu = 0u;
     uint j = 0u;
-    bool absorbed = false;
-    bool rejected = false;
-    uint stamp = pc.round + 1u;
+    // Until shown otherwise below: no partner position, or a partner slot absorbed into a cell
+    // that starts elsewhere.
+    bool stuck = true;
     if (partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
         j = leaf_begin[c.top] + block_local_id(k, p);
         uint lj = links[j];
-        if ((lj & ~LOC) == j) {
+        if ((lj & SLOT_MASK) == j) {
             MCell o = cell_at(lj >> 31, j);
+            // The partner's cell starts at p. Within the box of this cell's size there it may
+            // still grow to fill it (not stuck); beyond it, it never fits again.
+            uvec3 reach = box_hi(c);
+            reach[axis] = lower ? reach[axis] + (reach[axis] - box_lo(c)[axis]) : box_lo(c)[axis];
+            bool within = all(lessThanEqual(box_hi(o), reach));
+            bool exact = all(equal(box_hi(o), reach));
             a = lower ? c : o;
             b = lower ? o : c;
             uvec3 alo = box_lo(a), ahi = box_hi(a), blo = box_lo(b), bhi = box_hi(b);
-            uint s = ahi[axis] - alo[axis];
-            uvec3 want_lo = alo, want_hi = ahi;
-            want_lo[axis] = ahi[axis];
-            want_hi[axis] += s;
             // Lists over the cap never merge: decided before the union is counted, so no
             // invocation walks two long lists for nothing.
-            bool fits = all(equal(blo, want_lo)) && all(equal(bhi, want_hi)) && a.count + b.count <= pc.merge_cap;
-            if (fits) {
-                // A pair that failed the cost test on this axis, both cells unchanged since,
-                // fails it again: its union is not counted. Both cells of the pair hold the same
-                // stamp (each in its own word) and see each other's birth.
-                uint failed = memo_failed(fails, axis);
-                if (!(failed != 0u && memo_born(o) < failed)) {
-                    nu = union_of(a, b, false, U32s(pc.arena0), 0u);
-                    vec3 f = area_factors(g, k.res);
-                    merged = merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu, pc.merge_cap);
-                    absorbed = merged && !lower;
-                    rejected = !merged;
-                }
+            if (exact && a.count + b.count <= pc.merge_cap) {
+                nu = union_of(a, b, false, U32s(pc.arena0), 0u);
+                vec3 f = area_factors(g, k.res);
+                merged = merges(f, ahi - alo, bhi - blo, bhi - alo, a.count, b.count, nu, pc.merge_cap);
             }
+            // A pair of partners that does not merge never will while this cell is unchanged:
+            // an unchanged partner decides the same (and is stuck too), a changed one is larger.
+            stuck = !within || (exact && !merged);
         }
     }
+    bool absorbed = merged && !lower;
     // Space in the arena: the lower cell of a merged pair writes the union; in a compacting
     // round, a kept cell whose triangles sit in the current arena copies them to the other.
     bool writes_union = merged && lower;
@@ -207,19 +206,18 @@ void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
         c.begin = at;
         c.count = nu;
         c.arena = 1u;
-        c.memo = stamp;
-        U32s(pc.fails).v[i] = 0u;
     } else if (copies) {
         for (uint r = 0u; r < c.count; ++r) out_refs.v[at + r] = REFSP[c.begin + r];
         c.begin = at;
     }
-    if (rejected) U32s(pc.fails).v[i] = memo_fail(fails, axis, stamp);
     if (writes_union || copies) {
         // To the buffer its current version is not in (read by no one this round).
         loc = 1u - loc;
         MCells(loc == 0u ? pc.cells0 : pc.cells1).v[i] = c;
     }
-    next_links.v[i] = absorbed ? j : (i | (loc << 31));
+    // A union is a new box, stuck nowhere yet; a kept cell adds this axis if it is stuck along it.
+    uint flags = writes_union ? 0u : (li & STUCK_ALL) | (stuck ? stuck_bit(axis) : 0u);
+    next_links.v[i] = absorbed ? j : (i | flags | (loc << 31));
 }
 
 void main() {
@@ -235,7 +233,9 @@ void main() {
     bool append = round_state(arena, base);
     uint li = links[i];
     cur_arena_addr = arena == 0u ? pc.arena0 : pc.arena1;
-    if ((li & ~LOC) != i) {
+    // An absorbed slot keeps its link, and so does a cell stuck along this round's axis unless
+    // the round compacts (its list may have to move).
+    if ((li & SLOT_MASK) != i || (append && (li & stuck_bit(pc.axis)) != 0u)) {
         U32s(pc.next_links).v[i] = li;
     } else if (AXIS_COPIES == 0u) {
         merge_live(pc.axis, i, li, arena, base, append);

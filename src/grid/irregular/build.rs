@@ -209,10 +209,11 @@ impl BuildKernels {
             tris: _,
         } = two;
         // A leaf cell's owner keeps an empty flag in its top bit (OWNER_EMPTY in
-        // glsl/grid/irregular.glsl), so slots number fewer than 2^31.
+        // glsl/grid/irregular.glsl), and a merge link four flags in its top bits
+        // (glsl/grid/merge.comp), so slots number fewer than 2^28.
         anyhow::ensure!(
-            level2.leaf_cells() < 1 << 31,
-            "irregular grid: {} leaf cells, but its build numbers at most 2^31 - 1 \
+            level2.leaf_cells() < 1 << 28,
+            "irregular grid: {} leaf cells, but its build numbers at most 2^28 - 1 \
              (lower --leaf-density or --top-density)",
             level2.leaf_cells()
         );

@@ -17,7 +17,6 @@ const ROUND_COUNTERS: u64 = 4;
 struct Push {
     cells: [u32; 2],
     links: [u32; 2],
-    fails: [u32; 2],
     slots: u32,
     tops: u32,
 }
@@ -25,14 +24,13 @@ struct Push {
 /// What the merge rounds work on (glsl/grid/merge.comp): two cell buffers (one cell per leaf cell,
 /// at the slot of its first leaf cell; a live slot's link says which buffer holds its cell), each
 /// slot's link in the previous and the current round (itself while its cell lives, else its
-/// absorber), each slot's failure stamps, two arenas for merged cells' triangles, each leaf cell's
-/// owner, and the counters: words 1 and 2 the live cells and their references, then one arena
+/// absorber; a live one also says along which axes its cell is stuck), two arenas for merged
+/// cells' triangles, each leaf cell's owner, and the counters: words 1 and 2 the live cells and their references, then one arena
 /// fill per round (so that the counters are cleared once per build, not before every round), then
 /// two state words per round (the arena current after it, and the fill it continues from).
 pub struct MergeState {
     pub cells: [Buffer; 2],
     pub links: [Buffer; 2],
-    pub fails: Buffer,
     pub arenas: [Buffer; 2],
     pub owner: Buffer,
     pub counter: Buffer,
@@ -70,7 +68,6 @@ impl MergeState {
                 ctx.buffer("merge links", slots as u64 * 4, MemoryKind::Device)?,
                 ctx.buffer("merge links", slots as u64 * 4, MemoryKind::Device)?,
             ],
-            fails: ctx.buffer("merge failure stamps", slots as u64 * 4, MemoryKind::Device)?,
             arenas: [
                 ctx.buffer("merged references", first * 4, MemoryKind::Device)?,
                 ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
@@ -107,7 +104,6 @@ impl MergeState {
             .map(|b| b.size)
             .sum::<u64>()
             + self.owner.size
-            + self.fails.size
     }
 }
 
@@ -122,7 +118,7 @@ impl CellsInit {
         })
     }
 
-    /// Fills `state.cells[0]` (and the links and failure stamps) from the two-level grid behind `params`.
+    /// Fills `state.cells[0]` and `state.links[0]` from the two-level grid behind `params`.
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -133,12 +129,11 @@ impl CellsInit {
         let push = Push {
             cells: state.cells[0].shader_address(),
             links: state.links[0].shader_address(),
-            fails: state.fails.shader_address(),
             slots: state.slots,
             tops,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
-        rec.barrier(&[&state.cells[0], &state.links[0], &state.fails]);
+        rec.barrier(&[&state.cells[0], &state.links[0]]);
         Ok(())
     }
 }

@@ -8,7 +8,7 @@ use crate::vk::{Buffer, Context, KernelDesc, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
-/// Matches `Push` in glsl/grid/merge.comp (128 bytes: every device takes that much).
+/// Matches `Push` in glsl/grid/merge.comp (120 bytes: every device takes 128).
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
@@ -21,7 +21,6 @@ struct Push {
     links: [u32; 2],
     next_links: [u32; 2],
     counter: [u32; 2],
-    fails: [u32; 2],
     live_out: [u32; 2],
     counts_out: [u32; 2],
     slots: u32,
@@ -30,7 +29,7 @@ struct Push {
     merge_cap: u32,
     /// The rounds run: they place the state words, and bound each chain of links.
     rounds: u32,
-    /// A round: its index, which stamps the memos of its outcomes.
+    /// A round: its index, which places its arena fill and state words.
     round: u32,
     arena_cap: [u32; 2],
 }
@@ -46,7 +45,6 @@ impl Push {
             links: state.links[links].shader_address(),
             next_links: state.links[1 - links].shader_address(),
             counter: state.counter.shader_address(),
-            fails: state.fails.shader_address(),
             slots: state.slots,
             mode,
             rounds: state.rounds,
@@ -100,10 +98,10 @@ impl Merge {
         rounds: &[(u32, u32)],
         merge_cap: u32,
     ) -> Result<usize> {
-        // Every memo stamp (the round's index plus one) fits in 8 bits.
+        // The counters hold the state words of the rounds `state` was made for.
         anyhow::ensure!(
-            rounds.len() < 255 && rounds.len() == state.rounds as usize,
-            "{} merge rounds (at most 254, and {} planned)",
+            rounds.len() == state.rounds as usize,
+            "{} merge rounds, but {} planned",
             rounds.len(),
             state.rounds
         );
@@ -123,7 +121,6 @@ impl Merge {
                 &state.cells[0],
                 &state.cells[1],
                 &state.links[1 - cur],
-                &state.fails,
                 &state.arenas[0],
                 &state.arenas[1],
                 &state.counter,
