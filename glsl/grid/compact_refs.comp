@@ -30,7 +30,7 @@ uvec2 cur_arena_addr;
 void main() {
     uint r = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (r >= min(pc.total, RoU32s(pc.counter).v[2])) return;
-    cur_arena_addr = pc.arena_word != 0u && RoU32s(pc.counter).v[pc.arena_word] != 0u ? pc.arena1 : pc.arena0;
+    cur_arena_addr = final_arena(pc.counter, pc.arena_word, pc.arena0, pc.arena1);
     uint lo = 0u, hi = pc.slots - 1u;
     while (lo < hi) {
         uint mid = (lo + hi + 1u) >> 1u;

@@ -78,7 +78,7 @@ void grow_face(uint a, bool up, MCell c, LeafBlock k, uint first, uvec3 end, ino
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (i >= pc.slots) return;
-    cur_arena_addr = pc.arena_word != 0u && RoU32s(pc.counter).v[pc.arena_word] != 0u ? pc.arena1 : pc.arena0;
+    cur_arena_addr = final_arena(pc.counter, pc.arena_word, pc.arena0, pc.arena1);
     uint o = owner[i] & ~OWNER_EMPTY;
     U32s(pc.map).v[i] = ids[o];
     // A live cell is its own owner; only live cells are current in the last round's buffer.

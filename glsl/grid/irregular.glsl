@@ -20,6 +20,12 @@ layout(buffer_reference, std430, buffer_reference_align = 4) buffer MCells { MCe
 uvec3 box_lo(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) & uvec3(0xffffu); }
 uvec3 box_hi(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) >> 16; }
 
+// The stages after the merge: the arena the last round left current, named by the merge
+// counters' word `word` (0: no round ran, and no list is in an arena).
+uvec2 final_arena(uvec2 counter, uint word, uvec2 arena0, uvec2 arena1) {
+    return word != 0u && RoU32s(counter).v[word] != 0u ? arena1 : arena0;
+}
+
 uint cell_ref(MCell c, uint i) {
     return c.arena == 0u ? REFS0[c.begin + i] : REFSP[c.begin + i];
 }

@@ -19,8 +19,8 @@
 //   grow, so this lasts until the cell itself changes. A round along a stuck axis reads nothing
 //   of the cell but its link: by the late rounds that is almost every cell, as almost none merge.
 // - Merged lists are appended to the current arena, and kept lists stay where they are, while
-//   the arena can take a whole round's worth more (`bound`: no round's unions hold more entries
-//   than the two-level grid's references, as a union is never longer than its two lists). A
+//   the arena can take a whole round's worth more (no round's unions hold more entries than the
+//   two-level grid's references, as a union is never longer than its two lists). A
 //   round that could overflow compacts instead: it writes the unions and copies every kept
 //   arena list into the other arena from its start. Which arena is current and how full it is
 //   follow from the previous round's state words and fill (round_state), the same for every
@@ -136,10 +136,10 @@ bool round_state(out uint arena, out uint base) {
     return base <= cap && cap - base >= pc.arena_cap.y;
 }
 
-// A round (MODE 0) takes arena space with one atomic per subgroup (by the later rounds most cells
-// copy their lists, and an atomic per cell on one counter would queue), never per workgroup: its
-// invocations walk lists of very different lengths, and a workgroup barrier made every subgroup
-// wait for the longest walk of the workgroup (on the H100 the merge took 12-18% longer).
+// A round (MODE 0) takes arena space with one atomic per subgroup (an atomic per merged or moved
+// list on one counter would queue), never per workgroup: its invocations walk lists of very
+// different lengths, and a workgroup barrier made every subgroup wait for the longest walk of the
+// workgroup (on the H100 the merge took 12-18% longer).
 //
 // With AXIS_COPIES (GPUs; the host sets it) `axis` is a constant at each call (main picks one of
 // three), so once inlined the boxes' components along it are picked at compile time: indexed by

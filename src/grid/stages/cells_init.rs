@@ -25,9 +25,10 @@ struct Push {
 /// at the slot of its first leaf cell; a live slot's link says which buffer holds its cell), each
 /// slot's link in the previous and the current round (itself while its cell lives, else its
 /// absorber; a live one also says along which axes its cell is stuck), two arenas for merged
-/// cells' triangles, each leaf cell's owner, and the counters: words 1 and 2 the live cells and their references, then one arena
-/// fill per round (so that the counters are cleared once per build, not before every round), then
-/// two state words per round (the arena current after it, and the fill it continues from).
+/// cells' triangles, each leaf cell's owner, and the counters: words 1 and 2 the live cells and
+/// their references, then one arena fill per round (so that the counters are cleared once per
+/// build, not before every round), then two state words per round (the arena current after it,
+/// and the fill it continues from).
 pub struct MergeState {
     pub cells: [Buffer; 2],
     pub links: [Buffer; 2],
