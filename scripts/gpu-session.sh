@@ -21,7 +21,7 @@
 #               workgroup of WGS (default 16x16 32x16 32x24 32x32), alternating, the peers beside the
 #               first; --kernel-stats on every run (the driver's registers per invocation), BINS
 #               (default: the current binary) each in turn
-#   envab       bench of STRUCTURE (default irregular; persistent launch) under each environment of
+#   envab       bench of STRUCTURE (default irregular; MODE, default subgroup: the persistent launch) under each environment of
 #               VARIANTS (space-separated; each a comma-separated list of NAME=VALUE, `-` for none),
 #               alternating, the peers beside the first, same binary
 #   compare     bench --peers with the binaries of BINS (default: the current one and the one
@@ -118,7 +118,7 @@ for sc in ${SCENES:-$scenes}; do
       for v in ${VARIANTS:--}; do
         tag=$n-$(echo "$v" | tr ',=' '_-'); peers=; [ $first = 1 ] && peers="--peers --reference-rays 1000"
         env $(echo "$v" | tr ',' ' ' | sed 's/^-$//') timeout 120 .dev/gridray-cur bench "$sc" --size 1024x1024 --runs 5 \
-          $peers --no-cpu --mode subgroup --structure ${STRUCTURE:-irregular} --kernel-stats \
+          $peers --no-cpu --mode ${MODE:-subgroup} --structure ${STRUCTURE:-irregular} --kernel-stats \
           --json "$out/$step/$tag.json" --markdown "$out/$step/$tag.md" > /dev/null 2> "$out/$step/$tag.err"
         echo "$n $v rc=$? $(grep -E '^\| [a-z:0-9-]+ \| (inside|outside|random) ' "$out/$step/$tag.md" | awk -F'|' '{printf "%s %s; ", $3, $5}')" | tee -a "$out/$step/times.txt"
         pack
