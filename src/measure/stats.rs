@@ -111,9 +111,11 @@ pub struct WorkStats {
     pub tests_p99: u32,
     pub tests_max: u32,
     /// Lane use of a subgroup of `width` rays that run together (consecutive sampled rays): the
-    /// mean over batches of the batch's total over `width` times its longest lane, for the walk's
-    /// steps (top and leaf cells) and for its triangle tests. 1.0: every lane busy to the end; a
-    /// batch takes as long as its busiest lane, so 1 / this is the cost of divergence.
+    /// work of all batches over what they cost, a batch costing `width` times its longest lane,
+    /// for the walk's steps (top and leaf cells) and for its triangle tests. 1.0: every lane busy
+    /// to the end; a batch takes as long as its busiest lane, so 1 / this is the cost of
+    /// divergence. Weighted by cost, so that batches with nothing to do (rays that miss the box)
+    /// do not count as well used.
     pub lane_use_steps: f64,
     pub lane_use_tests: f64,
     pub width: u32,
@@ -144,25 +146,27 @@ impl WorkStats {
     }
 }
 
-/// Mean over batches of `width` consecutive rays of sum / (width * max) of `f` (batches where
-/// every lane is idle count as fully used: they cost nothing).
+/// Over batches of `width` consecutive rays: the sum of `f` over the sum of `width` times each
+/// batch's largest `f` (1.0 where no batch has any work). A batch with nothing to do costs
+/// nothing and adds nothing; an earlier mean of each batch's own ratio counted it as fully used,
+/// which made sets of mostly missing rays look well balanced (docs/results.md §24).
 fn lane_use(
     work: &[crate::traverse::Work],
     width: u32,
     f: impl Fn(&crate::traverse::Work) -> u32,
 ) -> f64 {
-    let batches: Vec<f64> = work
+    let (done, cost) = work
         .chunks(width.max(1) as usize)
-        .map(|b| {
-            let max = b.iter().map(&f).max().unwrap_or(0);
-            if max == 0 {
-                1.0
-            } else {
-                b.iter().map(|w| f(w) as f64).sum::<f64>() / (width as f64 * max as f64)
-            }
-        })
-        .collect();
-    batches.iter().sum::<f64>() / batches.len().max(1) as f64
+        .fold((0u64, 0u64), |(done, cost), b| {
+            let max = b.iter().map(&f).max().unwrap_or(0) as u64;
+            let sum: u64 = b.iter().map(|w| f(w) as u64).sum();
+            (done + sum, cost + width as u64 * max)
+        });
+    if cost == 0 {
+        1.0
+    } else {
+        done as f64 / cost as f64
+    }
 }
 
 /// Rays of a set, in runs of `WORK_RUN` consecutive rays spaced evenly through it (all of them
@@ -196,13 +200,18 @@ mod work_tests {
             })
             .collect();
         let s = WorkStats::of(&w, 4);
-        // Batches of 4 rays with 4k+1..4k+4 tests: (16k + 10) / (4 (4k + 4)).
-        let want = (0..25)
-            .map(|k| (16.0 * k as f64 + 10.0) / (16.0 * k as f64 + 16.0))
-            .sum::<f64>()
-            / 25.0;
-        assert!((s.lane_use_tests - want).abs() < 1e-12);
+        // Batches of 4 rays with 4k+1..4k+4 tests: work 16k + 10, cost 4 (4k + 4), k < 25.
+        let (done, cost) = (0..25).fold((0.0, 0.0), |(d, c), k| {
+            (d + 16.0 * k as f64 + 10.0, c + 16.0 * k as f64 + 16.0)
+        });
+        assert!((s.lane_use_tests - done / cost).abs() < 1e-12);
         assert_eq!((s.lane_use_steps, s.width), (1.0, 4));
+        // An idle batch adds nothing: one ray of 4 tests among 8 rays in batches of 4 uses a
+        // quarter of the one batch that works.
+        let mut idle = vec![Work::default(); 8];
+        idle[4].tests = 4;
+        assert_eq!(WorkStats::of(&idle, 4).lane_use_tests, 0.25);
+        assert_eq!(WorkStats::of(&[Work::default(); 8], 4).lane_use_tests, 1.0);
         assert_eq!(
             (s.rays, s.tests_p50, s.tests_p99, s.tests_max),
             (100, 50, 99, 100)
