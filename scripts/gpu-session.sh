@@ -21,8 +21,9 @@
 #               workgroup of WGS (default 16x16 32x16 32x24 32x32), alternating, the peers beside the
 #               first; --kernel-stats on every run (the driver's registers per invocation), BINS
 #               (default: the current binary) each in turn
-#   envab       bench of STRUCTURE (default irregular; MODE, default subgroup: the persistent launch) under each environment of
-#               VARIANTS (space-separated; each a comma-separated list of NAME=VALUE, `-` for none),
+#   envab       bench of STRUCTURE (default irregular) with launch MODE (default subgroup, the
+#               persistent launch; plain: the paper's) under each environment of VARIANTS
+#               (space-separated; each a comma-separated list of NAME=VALUE, `-` for none),
 #               alternating, the peers beside the first, same binary
 #   compare     bench --peers with the binaries of BINS (default: the current one and the one
 #               before the architecture change, c522c1b), alternating, in that order

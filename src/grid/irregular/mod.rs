@@ -25,8 +25,8 @@ pub struct IrregularOptions {
     pub merge_cap: u32,
     /// Work one cell's expansion may spend (leaf cells looked at plus list entries compared).
     pub expand_work: u32,
-    /// References the merge's first arena holds beyond the two-level grid's (None: as many
-    /// again). Rounds append merged lists while the arena has room for a round's worth, and
+    /// References the merge's first arena holds beyond the two-level grid's (None, or more than
+    /// that: as many again). Rounds append merged lists while the arena has room for a round's worth, and
     /// compact otherwise; this changes the build's memory and speed, never its result (tests
     /// use small values to run the compacting rounds).
     pub arena_slack: Option<u64>,
