@@ -61,6 +61,8 @@ struct Level2 {
     uvec2 cells;      // device address: the irregular grid's cells (leaf_cells is then each leaf
                       // cell's cell id); zero in the two-level grid
     uvec4 max_dims;   // xyz: the largest leaf block extent per axis (sets the merge rounds)
+    uvec2 subs;       // device address: the irregular grid's sub-cell ranges ([begin, end) each)
+    uvec2 pad2;
 };
 
 // a / b rounded once to the nearest float, as the CPU mirror's division rounds it. SPIR-V allows a

@@ -24,7 +24,17 @@ const ALL: IrregularOptions = IrregularOptions {
     merge_cap: gridray::grid::irregular::rules::MERGE_LIST_CAP,
     expand_work: gridray::grid::irregular::rules::EXPAND_WORK,
     arena_slack: None,
+    sub_min: gridray::grid::irregular::rules::SUB_MIN,
+    sub_density: gridray::grid::irregular::rules::SUB_DENSITY,
 };
+/// Sub-grids from four references on, up to 8 per axis on the test scenes.
+const SUBS: IrregularOptions = IrregularOptions {
+    sub_min: 4,
+    sub_density: 8.0,
+    ..ALL
+};
+/// No sub-grids.
+const NO_SUBS: IrregularOptions = IrregularOptions { sub_min: 0, ..ALL };
 /// Caps small enough to bind on the test scenes.
 const TIGHT: IrregularOptions = IrregularOptions {
     merge_cap: 6,
@@ -44,7 +54,7 @@ fn check_build(scene: &Scene, top: f32, leaf: f32, irr: IrregularOptions) -> Irr
         ..got.params
     };
     let two = build_two_level_cpu(scene, &build_cpu_with(scene, p), leaf);
-    let want = build_irregular_cpu(&two, &irr);
+    let want = build_irregular_cpu(scene, &two, &irr);
     let what = format!("{} {irr:?}", scene.name);
     assert_eq!(got.blocks, want.blocks, "{what}: leaf blocks");
     assert_eq!(got.cells.len(), want.cells.len(), "{what}: cells");
@@ -85,11 +95,31 @@ fn check_invariants(g: &IrregularGrid, leaf_cells: &usize) {
         }
     }
     assert!(seen.iter().all(|&n| n > 0), "every cell holds a leaf cell");
+    let mut sub_cells = 0;
     for c in &g.cells {
-        let r = &g.refs[c.begin as usize..c.end as usize];
+        let r = match c.sub() {
+            None => &g.refs[c.begin as usize..c.end as usize],
+            Some((first, l)) => {
+                // A sub-grid's cell is one leaf cell, unexpanded; sub-grids follow each other.
+                let (lo, hi) = unpack_box(c.ebox);
+                assert_eq!(hi - lo, UVec3::ONE, "a sub-grid's cell is one leaf cell");
+                assert!((1..=4).contains(&l));
+                assert_eq!(first, sub_cells);
+                sub_cells += 1 << (3 * l);
+                continue;
+            }
+        };
         assert!(
             r.windows(2).all(|w| w[0] < w[1]),
             "a cell's triangles are sorted and distinct"
+        );
+    }
+    assert_eq!(sub_cells as usize, g.sub_ranges.len());
+    for &r in &g.sub_ranges {
+        let list = g.range_refs(r);
+        assert!(
+            list.windows(2).all(|w| w[0] < w[1]),
+            "a sub-cell's triangles are sorted and distinct"
         );
     }
 }
@@ -111,6 +141,8 @@ fn gpu_build_equals_cpu_build() {
             ..ALL
         },
         TIGHT,
+        SUBS,
+        NO_SUBS,
     ] {
         let room = check_build(&cornell_room(), 0.12, 2.4, irr);
         if irr.merge {
@@ -273,17 +305,21 @@ fn hits_equal_brute_force_room() {
         42,
     );
     run_cameras(&cornell_room(), TIGHT, 46);
+    run_cameras(&cornell_room(), SUBS, 47);
 }
 
 #[test]
 fn hits_equal_brute_force_soup_and_flat() {
     run_cameras(&soup(1500, 0.08, 13), ALL, 43);
     run_cameras(&flat(400, 14), ALL, 44);
+    run_cameras(&soup(1500, 0.08, 13), SUBS, 48);
+    run_cameras(&flat(400, 14), SUBS, 49);
 }
 
 #[test]
 fn hits_equal_brute_force_stadium() {
     run_cameras(&stadium(), ALL, 45);
+    run_cameras(&stadium(), SUBS, 50);
 }
 
 #[test]
@@ -314,7 +350,7 @@ fn work_per_ray() {
     let scene = soup(300, 0.08, 21);
     let uniform = build_cpu(&scene, 5.0, 1 << 22);
     let two = build_two_level_cpu(&scene, &build_cpu_with(&scene, uniform.params), 2.4);
-    let irr = build_irregular_cpu(&two, &ALL);
+    let irr = build_irregular_cpu(&scene, &two, &SUBS);
     let (lo, hi) = scene.bounds();
     let rays = gridray::traverse::raygen::random_rays(lo, hi, 2000, 0.2, 5);
     let q = Query::default();
@@ -403,7 +439,7 @@ fn small_object_keeps_short_lists_in_a_large_scene() {
     let scene = generate(Family::Stadium, 100_000);
     let top = build_cpu(&scene, DEFAULT_TOP_DENSITY, 1 << 24);
     let two = build_two_level_cpu(&scene, &top, DEFAULT_LEAF_DENSITY);
-    let irr = build_irregular_cpu(&two, &IrregularOptions::default());
+    let irr = build_irregular_cpu(&scene, &two, &IrregularOptions::default());
     assert!(two.cell_frames && irr.cell_frames);
     for (view, cam) in [
         ("inside", cameras::inside(&scene)),

@@ -258,12 +258,23 @@ fn two_level_rebuild_at_larger_sizes_traces_the_same() {
 #[test]
 fn irregular_rebuild_equals_build() {
     let opts = two_level_opts();
-    let irr = IrregularOptions::default();
     for (k, scene) in scenes().into_iter().enumerate() {
+        // Every other scene with many sub-grids.
+        let irr = if k % 2 == 1 {
+            IrregularOptions {
+                sub_min: 4,
+                sub_density: 8.0,
+                ..Default::default()
+            }
+        } else {
+            IrregularOptions::default()
+        };
         let mut g = gpu();
         let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
         let (first, t) = g.kernels.build_irregular(&g.ctx, &gs, &opts, &irr).unwrap();
-        assert_eq!(submissions(&t), 6, "{}: first build", scene.name);
+        // Sub-grids add two readbacks.
+        let exact = if first.sub_grid_refs > 0 { 8 } else { 6 };
+        assert_eq!(submissions(&t), exact, "{}: first build", scene.name);
         let want = first.download(&g.ctx).unwrap();
         let s = first.sizes();
         let (again, t) = g
@@ -277,6 +288,10 @@ fn irregular_rebuild_equals_build() {
             two: two_level_grow(s.two),
             cells: s.cells + 9,
             refs: s.refs * 2,
+            sub_cells: s.sub_cells + 64,
+            sub_refs: s.sub_refs + 5,
+            sub_pairs: s.sub_pairs * 2 + 3,
+            sub_kept: s.sub_kept * 2 + 3,
         };
         let (big, t) = g
             .kernels
@@ -311,9 +326,9 @@ fn irregular_rebuild_equals_build() {
                 .rebuild_irregular(&g.ctx, &gs, &opts, &irr, small)
                 .unwrap();
             let subs = if small.cells == 0 || small.refs == 0 {
-                6
+                exact
             } else {
-                8
+                exact + 2
             };
             assert_eq!(submissions(&t), subs, "{}: short {small:?}", scene.name);
             assert_eq!(got.download(&g.ctx).unwrap(), want, "{}: short", scene.name);

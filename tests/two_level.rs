@@ -475,8 +475,8 @@ fn top_skip_keeps_every_hit() {
         }
         let irr_opts = IrregularOptions::default();
         let (irr, irr_plain) = (
-            build_irregular_cpu(&two, &irr_opts),
-            build_irregular_cpu(&plain, &irr_opts),
+            build_irregular_cpu(&scene, &two, &irr_opts),
+            build_irregular_cpu(&scene, &plain, &irr_opts),
         );
         let rays = gridray::traverse::raygen::random_rays(lo, hi, 3000, 0.3, 9);
         for (skipping, stepping, what) in [

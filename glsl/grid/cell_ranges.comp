@@ -15,6 +15,9 @@ layout(push_constant) uniform Push {
     uint n;
     uint cells;
     uint copy;
+    uint pad;
+    uvec2 base; // zero, or the address of a word added to every range and copy position (a level
+                // whose references follow others' in one buffer, as many as the device counted)
 } pc;
 #define keys RoU32s(pc.keys).v
 
@@ -23,8 +26,9 @@ void main() {
     if (i >= pc.n) {
         return;
     }
+    uint base = all(equal(pc.base, uvec2(0u))) ? 0u : RoU32s(pc.base).v[0];
     if (i < pc.copy) {
-        U32s(pc.dst).v[i] = RoU32s(pc.vals).v[i];
+        U32s(pc.dst).v[base + i] = RoU32s(pc.vals).v[i];
     }
     uint key = keys[i];
     // Keys at or past the cell count mark dropped pairs (sorted after every real cell).
@@ -32,9 +36,9 @@ void main() {
         return;
     }
     if (i == 0u || keys[i - 1u] != key) {
-        cells[key].x = i;
+        cells[key].x = base + i;
     }
     if (i == pc.n - 1u || keys[i + 1u] != key) {
-        cells[key].y = i + 1u;
+        cells[key].y = base + i + 1u;
     }
 }

@@ -3,7 +3,8 @@
 // cell's expanded box (the rule of `grid::irregular::rules::expand`: face by face, one layer of
 // leaf cells at a time while the layer is in the block and every leaf cell of it belongs to a cell
 // whose triangles are all among this cell's), written with its reference range at its compacted
-// position.
+// position. A cell with a sub-grid keeps its box, which its sub-grid covers, and its words name
+// the sub-grid instead of a range.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
@@ -21,11 +22,14 @@ layout(push_constant) uniform Push {
     uvec2 begins;   // per slot: exclusive scan of the live cells' reference counts
     uvec2 map;      // per leaf cell: its cell's id (written)
     uvec2 cells;    // compacted cells, 5 words each (written)
+    uvec2 sub_bases; // per slot: exclusive scan of its sub-grid's sub-cells
     uint slots;
     uint expand;    // 0: boxes stay as merged
     uint cells_cap; // cells the cell buffer holds
     uint budget;    // IrregularOptions::expand_work
     uint arena_word; // the merge counters' word naming the final arena (0: no rounds ran)
+    uint sub_min;   // IrregularOptions::sub_min
+    float sub_density;
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
 // The arena the last round left current (its state word, see glsl/grid/merge.comp).
@@ -85,7 +89,8 @@ void main() {
     if (o != i) return;
     MCell c = cur[i];
     uvec3 elo = box_lo(c), ehi = box_hi(c);
-    if (pc.expand != 0u) {
+    uint sub = sub_log2(elo, ehi, c.count, pc.sub_min, pc.sub_density);
+    if (pc.expand != 0u && sub == 0u) {
         LeafBlock k = load_block(l2.blocks, c.top);
         uint first = leaf_begin[c.top];
         uvec3 end = k.lmin + k.dims;
@@ -105,8 +110,8 @@ void main() {
     uint at = 5u * ids[i];
     U32s out_cells = U32s(pc.cells);
     uint begin = RoU32s(pc.begins).v[i];
-    out_cells.v[at] = begin;
-    out_cells.v[at + 1u] = begin + c.count;
+    out_cells.v[at] = sub > 0u ? SUB_FLAG | RoU32s(pc.sub_bases).v[i] : begin;
+    out_cells.v[at + 1u] = sub > 0u ? sub : begin + c.count;
     uvec3 packed = elo | (ehi << 16);
     out_cells.v[at + 2u] = packed.x;
     out_cells.v[at + 3u] = packed.y;

@@ -113,3 +113,17 @@ bool partner(LeafBlock k, uvec3 lo, uvec3 hi, uint axis, out uvec3 p, out bool l
     }
     return false;
 }
+
+// Sub-grids (host mirror: `rules::sub_log2` and its constants). A cell of one leaf cell with at
+// least sub_min references gets s x s x s sub-cells over its box, s = 2^l the largest power of two
+// up to 2^SUB_MAX_LOG2 with s^3 at most density times its count; 0: none. Its compacted cell's
+// first word is then SUB_FLAG | its first sub-cell, and its second l.
+#define SUB_MAX_LOG2 4u
+#define SUB_FLAG 0x80000000u
+uint sub_log2(uvec3 lo, uvec3 hi, uint count, uint sub_min, float density) {
+    if (sub_min == 0u || count < sub_min || any(notEqual(hi - lo, uvec3(1u)))) return 0u;
+    precise float x = density * float(count);
+    uint l = 0u;
+    while (l < SUB_MAX_LOG2 && float(1u << (3u * (l + 1u))) <= x) ++l;
+    return l;
+}

@@ -180,11 +180,22 @@ bool cell_frames_on(GridParams g, uint frame_refs) {
     precise float share = CELL_FRAME_SHARE * total;
     return float(frame_refs) > share;
 }
-float leaf_pad(GridParams g, bool frames, uvec3 res) {
-    float lmax = leaf_lmax(g, res);
-    precise float p = frames && leaf_cell_frame(g, res) ? 1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
-                                                        : 1e-4 + PAD_ULPS_SCENE * g.bmax.w * lmax;
+// The pad of a level whose finest cells per unit length are lmax, walked in its cell's frame or
+// the scene's.
+float level_pad(GridParams g, bool cell_frame, float lmax) {
+    precise float p = cell_frame ? 1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
+                                 : 1e-4 + PAD_ULPS_SCENE * g.bmax.w * lmax;
     return p;
+}
+float leaf_pad(GridParams g, bool frames, uvec3 res) {
+    return level_pad(g, frames && leaf_cell_frame(g, res), leaf_lmax(g, res));
+}
+// The insertion pad, in sub-cells, of an irregular cell's sub-grid of 2^l per axis in a leaf cell
+// of resolution res: it walks in its leaf level's frame (decided at res), and its coordinate term
+// grows with s as the sub-cells shrink, the same distance as the leaf level's.
+float sub_pad(GridParams g, bool frames, uvec3 res, uint l) {
+    precise float lmax = leaf_lmax(g, res) * float(1u << l);
+    return level_pad(g, frames && leaf_cell_frame(g, res), lmax);
 }
 
 // Lower corner of top cell c.
@@ -227,14 +238,14 @@ vec3 cross_exact(vec3 a, vec3 b) {
     precise vec3 c = vec3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
     return c;
 }
-bool triangle_overlaps_leaf(GridParams g, bool frames, uvec3 r, vec3 q0, vec3 q1, vec3 q2, ivec3 l) {
+bool triangle_overlaps_cell(vec3 q0, vec3 q1, vec3 q2, ivec3 l, float pad) {
     precise vec3 centre = vec3(l) + vec3(0.5);
     precise vec3 v0 = q0 - centre;
     precise vec3 v1 = q1 - centre;
     precise vec3 v2 = q2 - centre;
     vec3 m = max(abs(v0), max(abs(v1), abs(v2)));
     precise float margin = 4e-6 * (max(m.x, max(m.y, m.z)) + 1.0);
-    precise vec3 h = vec3(0.5) + vec3(leaf_pad(g, frames, r)) + vec3(margin);
+    precise vec3 h = vec3(0.5) + vec3(pad) + vec3(margin);
     // The box's own axes: the triangle's box against the widened cell.
     if (any(greaterThan(min(v0, min(v1, v2)), h)) || any(lessThan(max(v0, max(v1, v2)), -h))) return false;
     precise vec3 e0 = v1 - v0;
@@ -250,6 +261,26 @@ bool triangle_overlaps_leaf(GridParams g, bool frames, uvec3 r, vec3 q0, vec3 q1
         if (sat_separates(cross_exact(u, e2), v0, v1, v2, h)) return false;
     }
     return true;
+}
+
+bool triangle_overlaps_leaf(GridParams g, bool frames, uvec3 r, vec3 q0, vec3 q1, vec3 q2, ivec3 l) {
+    return triangle_overlaps_cell(q0, q1, q2, l, leaf_pad(g, frames, r));
+}
+
+// Sub-cells (leaf coordinates at resolution res << l) of the sub-grid in leaf cell lc of top cell
+// c that a triangle with box [tlo, thi] goes into: the box widened by the sub-grid's pad, clamped
+// to the leaf cell's sub-cells.
+void sub_cell_range(GridParams g, bool frames, uvec3 c, uvec3 res, uint l, uvec3 lc, vec3 tlo, vec3 thi,
+                    out ivec3 lo, out ivec3 hi) {
+    vec3 clo = top_cell_lo(g, c);
+    precise vec3 linv = vec3(res << l) * g.inv_cell.xyz;
+    vec3 pad = vec3(sub_pad(g, frames, res, l));
+    precise vec3 lo_f = (tlo - clo) * linv - pad;
+    precise vec3 hi_f = (thi - clo) * linv + pad;
+    vec3 first = vec3(lc << l);
+    vec3 last = vec3((lc << l) + uvec3((1u << l) - 1u));
+    lo = ivec3(clamp(floor(lo_f), first, last));
+    hi = ivec3(clamp(floor(hi_f), first, last));
 }
 
 // Leaf cells of top cell c (leaf level k) that a triangle with box [tlo, thi] is inserted into: as

@@ -127,6 +127,11 @@ layout(buffer_reference, std430, buffer_reference_align = 16) readonly restrict 
 // The irregular grid: each leaf cell's cell id, and per cell [begin, end) and its expanded box.
 #define cell_map RoU32s(l2.leaf_cells).v
 #define icells RoU32s(l2.cells).v
+// Per sub-cell of the cells' sub-grids, [begin, end) in refs.
+#define sub_ranges RoUVec2s(l2.subs).v
+// A cell whose first word has this bit has a sub-grid (grid/irregular.glsl).
+#define SUB_FLAG 0x80000000u
+#define SUB_NONE 0xffffffffu
 #else
 #define leaf_cells RoUVec2s(l2.leaf_cells).v
 #endif
@@ -372,8 +377,8 @@ bool enter_block(uvec3 c, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, float t_in, f
     return true;
 }
 
-// The leaf cell holding the ray's point at t' (counted from the block's s), clamped into [lo, hi].
-ivec3 leaf_at(BlockSpan b, vec3 o, vec3 d, float t, ivec3 lo, ivec3 hi) {
+// The ray's point at t' (counted from the block's s) in leaf coordinates.
+vec3 leaf_point(BlockSpan b, vec3 o, vec3 d, float t) {
     precise vec3 lp;
     if (CELL_FRAMES == 0u) {
         precise vec3 p = o + t * d;
@@ -382,7 +387,12 @@ ivec3 leaf_at(BlockSpan b, vec3 o, vec3 d, float t, ivec3 lo, ivec3 hi) {
         precise vec3 p = b.ol + t * d;
         lp = p * b.linv;
     }
-    return ivec3(clamp(floor(lp), vec3(lo), vec3(hi)));
+    return lp;
+}
+
+// The leaf cell holding the ray's point at t', clamped into [lo, hi].
+ivec3 leaf_at(BlockSpan b, vec3 o, vec3 d, float t, ivec3 lo, ivec3 hi) {
+    return ivec3(clamp(floor(leaf_point(b, o, d, t)), vec3(lo), vec3(hi)));
 }
 
 // Distances (t') to the leaf planes at leaf coordinates `k` of the block (+inf handling is the
@@ -411,7 +421,15 @@ float ray_t(BlockSpan b, float te) {
 // b.first..b.last, nothing more of the LeafBlock): the block, its first leaf cell, the current
 // leaf cell, its exit planes in t' (leaf grid only) and the steps left of its bound
 // dims.x + dims.y + dims.z + 2.
-struct LeafWalk { BlockSpan b; uint begin; ivec3 lc; vec3 next_t; uint steps_left; };
+// In the irregular grid, also the walk through the sub-grid of the current cell, if it has one
+// (sub_first != SUB_NONE): its first sub-cell, the current sub-cell as local coordinates of 5
+// bits each with log2 of the sub-grid's resolution in bits 15-17, the cell's exit (t'), and in
+// next_t the sub-cell's exit planes; and t_in, where the walk entered the current cell (t').
+struct LeafWalk { BlockSpan b; uint begin; ivec3 lc; vec3 next_t; uint steps_left;
+#if IRREGULAR
+                  uint sub_first; uint sub_pos; float cell_te; float t_in;
+#endif
+};
 
 // The leaf cell's index in its block (block_local_id from the span).
 uint span_local_id(BlockSpan b, ivec3 l) {
@@ -430,6 +448,10 @@ bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, iv
     w.steps_left = k.dims.x + k.dims.y + k.dims.z + 2u;
 #if IRREGULAR
     w.next_t = vec3(INF); // each step takes its planes from its cell's box
+    w.sub_first = SUB_NONE;
+    w.sub_pos = 0u;
+    w.cell_te = 0.0;
+    w.t_in = t_first;
 #else
     ivec3 up = ivec3(greaterThan(step_dir, ivec3(0)));
     vec3 tp = leaf_planes_t(w.b, o, inv_d, vec3(w.lc + up));
@@ -444,26 +466,22 @@ bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, iv
 #define LEAF_DONE 3u
 
 #if IRREGULAR
-// Enters the current leaf cell of the walk through the cells of a block: its list in `range`,
-// the exit of its expanded box in `t_exit`, and the walk moved on to the leaf cell just past that
-// exit (on the exit axis the box's next layer; on the others the exit point's leaf cell, clamped
-// into the box's cross-section and never behind the previous one, so every step moves forward
-// along the exit axis and never back along the others: the walk ends within the block's extent
-// sum). Returns LEAF_DONE if the block ends with this cell, else LEAF_GO_ON. The move does not
-// depend on the cell's tests, which the caller runs (all at once, or in chunks, see TEST_CHUNK).
-uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
-    uint id = cell_map[w.begin + span_local_id(w.b, w.lc)];
-    uint at = 5u * id;
-    range = uvec2(icells[at], icells[at + 1u]);
-    uvec3 packed = uvec3(icells[at + 2u], icells[at + 3u], icells[at + 4u]);
-    ivec3 elo = ivec3(packed & uvec3(0xffffu));
-    ivec3 ehi = ivec3(packed >> 16);
-    bvec3 up = greaterThan(step_dir, ivec3(0));
-    vec3 tp = leaf_planes_t(w.b, o, inv_d, vec3(mix(elo, ehi, up)));
-    vec3 next_t = mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
-    float te = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
-    t_exit = ray_t(w.b, te);
+// The exit planes (t') of a box of leaf cells [elo, ehi) of the block, +inf on axes the ray does
+// not step along.
+vec3 box_exit_planes(BlockSpan b, vec3 o, vec3 inv_d, ivec3 step_dir, ivec3 elo, ivec3 ehi) {
+    vec3 tp = leaf_planes_t(b, o, inv_d, vec3(mix(elo, ehi, greaterThan(step_dir, ivec3(0)))));
+    return mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
+}
+
+// The walk moved on past the current cell, box [elo, ehi) with exit planes next_t and exit te, to
+// the leaf cell just past that exit (on the exit axis the box's next layer; on the others the exit
+// point's leaf cell, clamped into the box's cross-section and never behind the previous one, so
+// every step moves forward along the exit axis and never back along the others: the walk ends
+// within the block's extent sum). Returns LEAF_DONE if the block ends with this cell.
+uint cell_move(inout LeafWalk w, vec3 o, vec3 d, ivec3 step_dir, ivec3 elo, ivec3 ehi, vec3 next_t, float te) {
+    w.t_in = te;
     if (te >= w.b.tb) return LEAF_DONE;
+    bvec3 up = greaterThan(step_dir, ivec3(0));
     bvec3 pick = first_plane(next_t);
     ivec3 nl = leaf_at(w.b, o, d, te, elo, ehi - 1);
     nl = mix(nl, max(nl, w.lc), up);
@@ -472,6 +490,78 @@ uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, ou
     w.lc = mix(nl, mix(elo - 1, ehi, up), pick);
     if (any(lessThan(w.lc, w.b.first)) || any(greaterThan(w.lc, w.b.last))) return LEAF_DONE;
     return --w.steps_left > 0u ? LEAF_GO_ON : LEAF_DONE;
+}
+
+// The exit planes (t') of local sub-cell sc of the sub-grid of 2^l per axis in leaf cell w.lc.
+// Its sub-cells are the leaf cells at 2^l times the block's resolution, whose planes are the leaf
+// planes at coordinates k / 2^l: an exact scaling, so the sub-grid walk rounds as a leaf grid of
+// that resolution would, and the sub-grid's pad (grid/leaf.glsl) covers it.
+vec3 sub_exit_planes(LeafWalk w, vec3 o, vec3 inv_d, ivec3 step_dir, ivec3 sc, uint l) {
+    ivec3 k = (w.lc << l) + sc + ivec3(greaterThan(step_dir, ivec3(0)));
+    vec3 tp = leaf_planes_t(w.b, o, inv_d, ldexp(vec3(k), ivec3(-int(l))));
+    return mix(tp, vec3(INF), equal(step_dir, ivec3(0)));
+}
+
+uint pack_sub(ivec3 sc, uint l) {
+    uvec3 u = uvec3(sc);
+    return u.x | (u.y << 5) | (u.z << 10) | (l << 15);
+}
+
+// One step of the 3D-DDA through the current cell's sub-grid: the current sub-cell's list in
+// `range`, its exit in `t_exit`, and the walk moved on to the next sub-cell, or past the cell
+// where the sub-grid ends (it takes at most 3 * 2^l - 2 steps: each moves forward along one axis,
+// never back). Returns LEAF_GO_ON while the walk goes on in the block.
+uint sub_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
+    uint l = (w.sub_pos >> 15) & 7u;
+    int s = 1 << l;
+    ivec3 sc = ivec3(uvec3(w.sub_pos, w.sub_pos >> 5, w.sub_pos >> 10) & uvec3(31u));
+    float ts = min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, w.cell_te));
+    t_exit = ray_t(w.b, ts);
+    range = sub_ranges[w.sub_first + uint((sc.z * s + sc.y) * s + sc.x)];
+    bvec3 pick = first_plane(w.next_t);
+    sc += ivec3(pick) * step_dir;
+    if (ts < w.cell_te && all(greaterThanEqual(sc, ivec3(0))) && all(lessThan(sc, ivec3(s)))) {
+        w.next_t = mix(w.next_t, sub_exit_planes(w, o, inv_d, step_dir, sc, l), pick);
+        w.sub_pos = pack_sub(sc, l);
+        return LEAF_GO_ON;
+    }
+    // The sub-grid is done: on past its cell (one leaf cell, unexpanded) as past any other.
+    w.sub_first = SUB_NONE;
+    return cell_move(w, o, d, step_dir, w.lc, w.lc + 1,
+                     box_exit_planes(w.b, o, inv_d, step_dir, w.lc, w.lc + 1), w.cell_te);
+}
+
+// Enters the current leaf cell of the walk through the cells of a block: its list in `range`,
+// the exit of its expanded box in `t_exit`, and the walk moved on past it (cell_move). A cell
+// with a sub-grid is walked sub-cell by sub-cell instead, each step entering one sub-cell, from
+// the sub-cell of the ray's point where the walk entered the cell. Returns LEAF_DONE if the block
+// ends with this (sub-)cell, else LEAF_GO_ON. The move does not depend on the cell's tests, which
+// the caller runs (all at once, or in chunks, see TEST_CHUNK).
+uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
+    if (w.sub_first == SUB_NONE) {
+        uint id = cell_map[w.begin + span_local_id(w.b, w.lc)];
+        uint at = 5u * id;
+        uvec2 words = uvec2(icells[at], icells[at + 1u]);
+        uvec3 packed = uvec3(icells[at + 2u], icells[at + 3u], icells[at + 4u]);
+        ivec3 elo = ivec3(packed & uvec3(0xffffu));
+        ivec3 ehi = ivec3(packed >> 16);
+        vec3 next_t = box_exit_planes(w.b, o, inv_d, step_dir, elo, ehi);
+        float te = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
+        if (words.x < SUB_FLAG) {
+            range = words;
+            t_exit = ray_t(w.b, te);
+            return cell_move(w, o, d, step_dir, elo, ehi, next_t, te);
+        }
+        uint l = words.y;
+        ivec3 first = w.lc << l;
+        vec3 sp = floor(ldexp(leaf_point(w.b, o, d, w.t_in), ivec3(int(l))));
+        ivec3 sc = ivec3(clamp(sp, vec3(first), vec3(first + (1 << l) - 1))) - first;
+        w.sub_first = words.x & ~SUB_FLAG;
+        w.cell_te = te;
+        w.sub_pos = pack_sub(sc, l);
+        w.next_t = sub_exit_planes(w, o, inv_d, step_dir, sc, l);
+    }
+    return sub_step(w, o, d, inv_d, step_dir, range, t_exit);
 }
 #else
 // Enters the current leaf cell of the 3D-DDA through a leaf block, the same walk as the top

@@ -96,7 +96,7 @@ impl<'a> CpuGridBackend<'a> {
             }
             Structure::Irregular => {
                 let two = build_two_level_cpu(self.scene, &top, self.leaf_density);
-                CpuBuilt::Irregular(build_irregular_cpu(&two, &self.irregular))
+                CpuBuilt::Irregular(build_irregular_cpu(self.scene, &two, &self.irregular))
             }
         };
         BuildReport::host(t.elapsed().as_secs_f64() * 1e3)

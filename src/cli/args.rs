@@ -96,6 +96,14 @@ pub struct StructureArgs {
     #[arg(long, default_value_t = crate::grid::irregular::rules::EXPAND_WORK,
           value_parser = clap::value_parser!(u32).range(0..=crate::grid::irregular::rules::MAX_CAP as i64))]
     pub expand_work: u32,
+    /// Irregular grid: a cell of one leaf cell with at least this many references gets a
+    /// sub-grid walked inside it (0: none)
+    #[arg(long, default_value_t = crate::grid::irregular::rules::SUB_MIN)]
+    pub sub_min: u32,
+    /// Irregular grid: sub-cells per reference of a cell with a sub-grid (its resolution is the
+    /// largest power of two up to 16 whose cube this allows)
+    #[arg(long, default_value_t = crate::grid::irregular::rules::SUB_DENSITY)]
+    pub sub_density: f32,
 }
 
 impl StructureArgs {
@@ -118,6 +126,8 @@ impl StructureArgs {
             merge_cap: self.merge_cap,
             expand_work: self.expand_work,
             arena_slack: None,
+            sub_min: self.sub_min,
+            sub_density: self.sub_density,
         };
     }
 }

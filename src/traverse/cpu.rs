@@ -403,12 +403,18 @@ impl BlockSpan {
     /// Mirror of `leaf_at`: the leaf cell of the ray's point at t' (from `s`), clamped into
     /// [lo, hi].
     fn leaf_at(&self, e: &Entry, t: f32, lo: IVec3, hi: IVec3) -> IVec3 {
-        let lp = if self.frames {
+        self.leaf_point(e, t)
+            .floor()
+            .clamp(lo.as_vec3(), hi.as_vec3())
+            .as_ivec3()
+    }
+    /// Mirror of `leaf_point`: the ray's point at t' in leaf coordinates.
+    fn leaf_point(&self, e: &Entry, t: f32) -> Vec3 {
+        if self.frames {
             (self.ol + t * e.d) * self.linv
         } else {
             (e.o + t * e.d - self.ol) * self.linv
-        };
-        lp.floor().clamp(lo.as_vec3(), hi.as_vec3()).as_ivec3()
+        }
     }
     /// Mirror of `leaf_planes_t`: distances (t') to the leaf planes at leaf coordinates `k`.
     fn planes_t(&self, e: &Entry, k: Vec3) -> Vec3 {
@@ -548,17 +554,25 @@ fn walk_cells(
         mut lc,
     } = be;
     let step = step_of(e.d);
+    // Where the walk entered the current cell (t').
+    let mut t_in = b.t_first;
     for _ in 0..(k.dims.x + k.dims.y + k.dims.z + 2) {
         let id = grid.map[(begin + k.local_id(lc.as_uvec3())) as usize] as usize;
-        let (elo, ehi) = crate::grid::irregular::rules::unpack_box(grid.cells[id].ebox);
+        let cell = grid.cells[id];
+        let (elo, ehi) = crate::grid::irregular::rules::unpack_box(cell.ebox);
         let (elo, ehi) = (elo.as_ivec3(), ehi.as_ivec3());
         let exit_plane = IVec3::select(BVec3::new(step.x > 0, step.y > 0, step.z > 0), ehi, elo);
         let t = b.planes_t(e, exit_plane.as_vec3());
         let next = Vec3::select(is_zero(step), Vec3::INFINITY, t);
         let te = next.x.min(next.y).min(next.z.min(b.tb));
-        if test_cell(scene, grid.cell_refs(id), e, q, b.ray_t(te), h) {
+        let found = match cell.sub() {
+            Some((first, l)) => walk_sub(scene, grid, e, q, &b, lc, (first, l), t_in, te, h),
+            None => test_cell(scene, grid.cell_refs(id), e, q, b.ray_t(te), h),
+        };
+        if found {
             return true;
         }
+        t_in = te;
         if te >= b.tb {
             break;
         }
@@ -576,6 +590,59 @@ fn walk_cells(
         if lc.cmplt(b.first).any() || lc.cmpgt(b.last).any() {
             break;
         }
+    }
+    false
+}
+
+/// Mirror of `sub_enter` in the shader: the 3D-DDA through the sub-grid of leaf cell `lc`
+/// (first sub-cell and log2 resolution `sub`), from the ray's point where it entered the cell
+/// (`t_in`) to the cell's exit `te`. The sub-cells are the leaf cells at 2^l times the block's
+/// resolution: their planes are the leaf planes at coordinates k / 2^l, exactly.
+#[allow(clippy::too_many_arguments)]
+fn walk_sub(
+    scene: &Scene,
+    grid: &IrregularGrid,
+    e: &Entry,
+    q: Query,
+    b: &BlockSpan,
+    lc: IVec3,
+    (base, l): (u32, u32),
+    t_in: f32,
+    te: f32,
+    h: &mut Hit,
+) -> bool {
+    let s = 1i32 << l;
+    let scale = s as f32;
+    let step = step_of(e.d);
+    let up = IVec3::new(
+        (step.x > 0) as i32,
+        (step.y > 0) as i32,
+        (step.z > 0) as i32,
+    );
+    let first = lc * s;
+    let last = first + IVec3::splat(s - 1);
+    let mut sc = (b.leaf_point(e, t_in) * scale)
+        .floor()
+        .clamp(first.as_vec3(), last.as_vec3())
+        .as_ivec3();
+    let plane_t = |sc: IVec3| {
+        let t = b.planes_t(e, (sc + up).as_vec3() / scale);
+        Vec3::select(is_zero(step), Vec3::INFINITY, t)
+    };
+    let mut next = plane_t(sc);
+    for _ in 0..3 * s {
+        let ts = next.x.min(next.y).min(next.z.min(te));
+        let d = sc - first;
+        let range = grid.sub_ranges[(base as i32 + (d.z * s + d.y) * s + d.x) as usize];
+        if test_cell(scene, grid.range_refs(range), e, q, b.ray_t(ts), h) {
+            return true;
+        }
+        let a = first_plane(next);
+        sc[a] += step[a];
+        if !(ts < te) || sc[a] < first[a] || sc[a] > last[a] {
+            break;
+        }
+        next[a] = plane_t(sc)[a];
     }
     false
 }

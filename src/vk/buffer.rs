@@ -44,7 +44,13 @@ impl Buffer {
     /// The buffer's device address as the shaders' `uvec2` (low word first), for push constants
     /// of shaders that reach it through a buffer reference (glsl/addr.glsl).
     pub fn shader_address(&self) -> [u32; 2] {
-        let a = self.device_address();
+        self.shader_address_at(0)
+    }
+
+    /// The device address of byte `offset` of the buffer, as two words.
+    pub fn shader_address_at(&self, offset: u64) -> [u32; 2] {
+        debug_assert!(offset <= self.size);
+        let a = self.device_address() + offset;
         [a as u32, (a >> 32) as u32]
     }
 

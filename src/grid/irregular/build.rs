@@ -1,38 +1,52 @@
-//! The irregular grid built on the GPU: the two-level grid's seventeen stages, then seven of its
-//! own, each its own pipeline and named timed pass.
+//! The irregular grid built on the GPU: the two-level grid's seventeen stages, then fifteen of its
+//! own, each its own pipeline (or scan, or sort) and named timed pass.
 //!
 //! Submission 1 (after the two-level build): cells init; merge (one dispatch per round, the
 //! rounds set by the largest leaf block, which the two-level build reads back with its totals);
-//! merge owners; the scans that number the live cells and place their references. The host reads
-//! the live cell and reference totals. Submission 2: expand, which writes the leaf-cell map and the
-//! compacted cells with their expanded boxes at exact size, and refs compact.
+//! merge owners; sub choose (which cells get a sub-grid); the scans that number the live cells,
+//! place their references, and number the sub-grids' sub-cells and references. The host reads the
+//! totals. Submission 2: expand, which writes the leaf-cell map and the compacted cells with their
+//! expanded boxes at exact size; sub count and its scan, after which the host reads the candidate
+//! pairs. Submission 3: sub pairs and sub sort; the host reads the kept pairs. Submission 4: refs
+//! compact, and sub ranges, which copies the kept sub-cell references after the cells' into one
+//! buffer of exactly their size. Without sub-grids, submissions 2 to 4 are one.
 //!
 //! A rebuild at an earlier build's sizes (`BuildKernels::rebuild_irregular`) builds the two-level
-//! grid in one submission, then records all seven stages in one more at the earlier cell and
-//! reference counts, and reads the totals at the end.
+//! grid in one submission, then records every stage in one more at the earlier sizes, and reads
+//! the totals at the end.
 
 use super::rules::rounds;
 use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
 use crate::grid::build::{sized_or_exact, submit_and_read, Attempt};
 use crate::grid::stages::{
-    CellsInit, CompactRefs, Expand, LiveCounts, Merge, MergeState, Numbering,
+    CellRanges, CellsInit, CompactRefs, CopyPrefix, Expand, LiveCounts, Merge, MergeState,
+    Numbering, SubChoose, SubCounts, SubInputs, SubPairs, WritePairs,
 };
 use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
 use crate::grid::{BuildKernels, BuildTimings, GpuScene, GridParams};
+use crate::prims::sort_bits;
 use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::Result;
 use glam::UVec3;
 
 /// The irregular build's own stages in order, after the two-level build's.
-pub const STAGE_NAMES: [&str; 7] = [
+pub const STAGE_NAMES: [&str; 15] = [
     "cells init",
     "merge",
     "merge owners",
+    "sub choose",
     "cell number scan",
     "cell refs scan",
+    "sub cell scan",
+    "sub refs scan",
     "expand",
+    "sub count",
+    "sub count scan",
+    "sub pairs",
+    "sub sort",
     "refs compact",
+    "sub ranges",
 ];
 
 /// The irregular build's own pipelines.
@@ -41,6 +55,8 @@ pub struct IrregularKernels {
     merge: Merge,
     expand: Expand,
     compact: CompactRefs,
+    sub_choose: SubChoose,
+    sub_pairs: SubPairs,
 }
 
 impl IrregularKernels {
@@ -50,6 +66,8 @@ impl IrregularKernels {
             merge: Merge::new(ctx, workgroup)?,
             expand: Expand::new(ctx, workgroup)?,
             compact: CompactRefs::new(ctx, workgroup)?,
+            sub_choose: SubChoose::new(ctx, workgroup)?,
+            sub_pairs: SubPairs::new(ctx, workgroup)?,
         })
     }
 }
@@ -67,9 +85,19 @@ pub struct GpuIrregular {
     pub map: Buffer,
     /// Per cell: `[begin, end)` in `refs` and the expanded box (5 words).
     pub cells: Buffer,
+    /// The cells' references, then the sub-cells'.
     pub refs: Buffer,
+    /// Per sub-cell: `[begin, end)` in `refs`.
+    pub sub_ranges: Buffer,
     pub cell_count: u64,
+    /// The cells' references (the first of `refs`).
+    pub cell_ref_count: u64,
+    /// All references: the cells' and the sub-cells'.
     pub ref_count: u64,
+    pub sub_cell_count: u64,
+    /// References of the cells with a sub-grid, and the sub-grids' candidate pairs.
+    pub sub_grid_refs: u64,
+    pub sub_pair_count: u64,
     /// The references' triangles in reference order (see `stages::Gather`), unless left out.
     pub tris: Option<Buffer>,
     /// Merge rounds run.
@@ -86,6 +114,7 @@ impl GpuIrregular {
             self.params.cells(),
             self.leaf_cells,
             self.cell_count,
+            self.sub_cell_count,
             self.ref_count,
         ) + crate::grid::build::tris_bytes(&self.tris)
     }
@@ -101,6 +130,7 @@ impl GpuIrregular {
         let cell_words: Vec<u32> = ctx.read_pod(&self.cells)?;
         let mut refs: Vec<u32> = ctx.read_pod(&self.refs)?;
         refs.truncate(self.ref_count as usize);
+        let sub_words: Vec<u32> = ctx.read_pod(&self.sub_ranges)?;
         Ok(IrregularGrid {
             params: self.params,
             blocks: words
@@ -120,6 +150,11 @@ impl GpuIrregular {
                 })
                 .collect(),
             refs,
+            sub_ranges: sub_words
+                .chunks_exact(2)
+                .take(self.sub_cell_count as usize)
+                .map(|w| [w[0], w[1]])
+                .collect(),
             leaf_cells: self.leaf_cells,
             leaf_refs: self.leaf_refs,
             cell_frames: self.level2.cell_frames(&self.params),
@@ -127,23 +162,33 @@ impl GpuIrregular {
     }
 }
 
-/// The buffer sizes of an irregular grid: its two-level grid's, then its cells and references. A
-/// rebuild given them takes two submissions: the two-level grid in one, then every irregular stage
-/// in one (the merge rounds follow the two-level grid's largest leaf block, read after it).
+/// The buffer sizes of an irregular grid: its two-level grid's, then its cells, their references,
+/// and its sub-grids' sub-cells, references, candidate pairs and kept pairs. A rebuild given them
+/// takes two submissions: the two-level grid in one, then every irregular stage in one (the merge
+/// rounds follow the two-level grid's largest leaf block, read after it).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct IrregularSizes {
     pub two: TwoLevelSizes,
     pub cells: u32,
     pub refs: u32,
+    pub sub_cells: u32,
+    pub sub_refs: u32,
+    pub sub_pairs: u32,
+    pub sub_kept: u32,
 }
 
 impl GpuIrregular {
     /// This grid's exact sizes, for a rebuild of the same scene.
     pub fn sizes(&self) -> IrregularSizes {
+        let c = |n: u64| n.min(u32::MAX as u64) as u32;
         IrregularSizes {
             two: TwoLevelSizes::of(&self.params, &self.level2),
-            cells: self.cell_count.min(u32::MAX as u64) as u32,
-            refs: self.ref_count.min(u32::MAX as u64) as u32,
+            cells: c(self.cell_count),
+            refs: c(self.cell_ref_count),
+            sub_cells: c(self.sub_cell_count),
+            sub_refs: c(self.sub_grid_refs),
+            sub_pairs: c(self.sub_pair_count),
+            sub_kept: c(self.ref_count - self.cell_ref_count),
         }
     }
 }
@@ -221,6 +266,16 @@ impl BuildKernels {
         let tops = params.cells() as u32;
         let max = UVec3::new(level2.max_dims[0], level2.max_dims[1], level2.max_dims[2]);
         let plan = if irr.merge { rounds(max) } else { Vec::new() };
+        // A sub-grid's sub-cells number at most its density times its references (and these, one
+        // leaf cell's, are among the two-level grid's): the counters hold their total.
+        anyhow::ensure!(
+            irr.sub_min == 0
+                || (irr.sub_density as f64) * (level2.leaf_refs() as f64) < 2f64.powi(31),
+            "irregular grid: sub-grids of density {} over {} leaf references could number 2^31 \
+             sub-cells or more (lower --sub-density)",
+            irr.sub_density,
+            level2.leaf_refs()
+        );
         let k = &self.irregular;
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
         let state = MergeState::new(ctx, slots, level2.leaf_refs(), plan.len(), irr.arena_slack)?;
@@ -228,11 +283,15 @@ impl BuildKernels {
             live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,
             counts: ctx.buffer("live cell references", slots as u64 * 4, MemoryKind::Device)?,
         };
+        let subs = SubCounts::new(ctx, slots)?;
+        let sub_totals = SubPairs::totals(ctx)?;
         let id_scan = self.scanner.scratch(ctx, slots)?;
         let begin_scan = self.scanner.scratch(ctx, slots)?;
-        let readback = ctx.buffer("irregular totals readback", 16, MemoryKind::Readback)?;
+        let sub_cell_scan = self.scanner.scratch(ctx, slots)?;
+        let sub_ref_scan = self.scanner.scratch(ctx, slots)?;
+        let readback = ctx.buffer("irregular totals readback", 32, MemoryKind::Readback)?;
 
-        // Submission 1: cells, merge rounds, owners, numbering.
+        // Submission 1: cells, merge rounds, owners, sub-grids, numbering.
         let mut rec = ctx.recorder()?;
         rec.pass(&mut passes, STAGE_NAMES[0], |r| {
             k.init.record(r, &params_buf, &state, tops)
@@ -245,49 +304,137 @@ impl BuildKernels {
             k.merge.record_owners(r, &params_buf, &state, links, &live)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[3], |r| {
-            self.scanner.record(r, &live.live, slots, &id_scan)
+            k.sub_choose
+                .record(r, &params_buf, &state, &live, irr, &subs)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[4], |r| {
+            self.scanner.record(r, &live.live, slots, &id_scan)
+        })?;
+        rec.pass(&mut passes, STAGE_NAMES[5], |r| {
             self.scanner.record(r, &live.counts, slots, &begin_scan)
         })?;
-        // A first build reads the live cell and reference totals (submission 1 ends) and sizes
-        // the output exactly; a rebuild goes on in the same submission at the earlier sizes.
-        let (cell_count, ref_count) = match sizes {
+        rec.pass(&mut passes, STAGE_NAMES[6], |r| {
+            self.scanner.record(r, &subs.cells, slots, &sub_cell_scan)
+        })?;
+        rec.pass(&mut passes, STAGE_NAMES[7], |r| {
+            self.scanner.record(r, &subs.refs, slots, &sub_ref_scan)
+        })?;
+        // A first build reads the totals (submission 1 ends) and sizes the output exactly; a
+        // rebuild goes on in the same submission at the earlier sizes. Counter words: 0, the
+        // sub-grids' references; 1, the live cells; 2, their references; 3, the sub-cells.
+        let (cell_count, cell_refs, sub_cells, sub_refs) = match sizes {
             None => {
                 let totals: [u32; 4] = submit_and_read(rec, &state.counter, 0, &readback)?;
                 rec = ctx.recorder()?;
-                (totals[1] as u64, totals[2] as u64)
+                (totals[1], totals[2], totals[3], totals[0])
             }
-            Some(s) => (s.cells as u64, s.refs as u64),
+            Some(s) => (s.cells, s.refs, s.sub_cells, s.sub_refs),
         };
 
-        // The map, the expanded cells and the references.
+        // The map, the expanded cells, and the sub-grids' candidates.
         let map = ctx.buffer("irregular leaf map", slots as u64 * 4, MemoryKind::Device)?;
         let cells = ctx.buffer(
             "irregular cells",
-            cell_count * CELL_BYTES,
+            cell_count as u64 * CELL_BYTES,
             MemoryKind::Device,
         )?;
-        let refs = ctx.buffer("irregular references", ref_count * 4, MemoryKind::Device)?;
+        let sub_ranges = CellRanges::output(ctx, sub_cells as u64)?;
         level2.leaf_cells = map.shader_address();
         level2.cells = cells.shader_address();
+        level2.subs = sub_ranges.shader_address();
         let numbering = Numbering {
             ids: &live.live,
             begins: &live.counts,
+            sub_bases: &subs.cells,
         };
-        rec.pass(&mut passes, STAGE_NAMES[5], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[8], |r| {
             k.expand.record(
                 r,
                 &params_buf,
                 &state,
                 &refs0,
                 &numbering,
-                irr.expand.then_some(irr.expand_work),
+                irr,
                 &map,
                 &cells,
             )
         })?;
-        rec.pass(&mut passes, STAGE_NAMES[6], |r| {
+        let counts = ctx.buffer(
+            "sub-grid candidates",
+            sub_refs as u64 * 4,
+            MemoryKind::Device,
+        )?;
+        let count_scan = self.scanner.scratch(ctx, sub_refs.max(1))?;
+        let inputs = SubInputs {
+            state: &state,
+            refs0: &refs0,
+            subs: &subs,
+            counts: &counts,
+            totals: &sub_totals,
+        };
+        rec.pass(&mut passes, STAGE_NAMES[9], |r| {
+            if sub_refs == 0 {
+                return Ok(());
+            }
+            k.sub_pairs
+                .record_count(r, scene, &params_buf, &inputs, sub_refs)
+        })?;
+        rec.pass(&mut passes, STAGE_NAMES[10], |r| {
+            if sub_refs == 0 {
+                return Ok(());
+            }
+            self.scanner.record(r, &counts, sub_refs, &count_scan)
+        })?;
+        let sub_pairs = match sizes {
+            Some(s) => s.sub_pairs,
+            None if sub_refs == 0 => 0,
+            None => {
+                let t: [u32; 2] = submit_and_read(rec, &sub_totals, 0, &readback)?;
+                rec = ctx.recorder()?;
+                t[0]
+            }
+        };
+        anyhow::ensure!(
+            (sub_cells as u64) < u32::MAX as u64,
+            "irregular grid: {sub_cells} sub-cells, but their key takes fewer than 2^32 - 1"
+        );
+        let pairs = WritePairs::output(ctx, sub_pairs)?;
+        let sort_scratch = self.sorter.scratch(ctx, &self.scanner, sub_pairs.max(1))?;
+        rec.pass(&mut passes, STAGE_NAMES[11], |r| {
+            if sub_pairs == 0 {
+                return Ok(());
+            }
+            k.sub_pairs
+                .record_pairs(r, scene, &params_buf, &inputs, &pairs, sub_cells)
+        })?;
+        // Dropped pairs have the key `sub_cells`, a rebuild's unused slots ~0: both sort after
+        // every sub-cell.
+        let primary = rec.pass(&mut passes, STAGE_NAMES[12], |r| {
+            if sub_pairs == 0 {
+                return Ok(true);
+            }
+            pairs.record_sort(r, self, &sort_scratch, sort_bits(sub_cells as u64 + 1))
+        })?;
+        let (sorted_keys, sorted_vals) = pairs.sorted(primary);
+        let sub_kept = match sizes {
+            Some(s) => s.sub_kept,
+            None if sub_pairs == 0 => 0,
+            None => {
+                let t: [u32; 2] = submit_and_read(rec, &sub_totals, 0, &readback)?;
+                rec = ctx.recorder()?;
+                t[1]
+            }
+        };
+        let ref_count = cell_refs as u64 + sub_kept as u64;
+        anyhow::ensure!(
+            ref_count < 1 << 31,
+            "irregular grid: {ref_count} references, but a cell's first takes fewer than 2^31 \
+             (lower --leaf-density or --sub-density)"
+        );
+
+        // The references: the cells', then the sub-cells'.
+        let refs = ctx.buffer("irregular references", ref_count * 4, MemoryKind::Device)?;
+        rec.pass(&mut passes, STAGE_NAMES[13], |r| {
             k.compact.record(
                 r,
                 &params_buf,
@@ -295,7 +442,27 @@ impl BuildKernels {
                 &refs0,
                 &live.counts,
                 &refs,
-                ref_count as u32,
+                cell_refs,
+            )
+        })?;
+        rec.pass(&mut passes, STAGE_NAMES[14], |r| {
+            if sub_pairs == 0 {
+                return Ok(());
+            }
+            // After the cells' references, as many as the device counted (counter word 2).
+            let copy = CopyPrefix {
+                vals: sorted_vals,
+                dst: &refs,
+                count: sub_kept,
+                after: Some(state.counter.shader_address_at(8)),
+            };
+            self.ranges.record(
+                r,
+                sorted_keys,
+                sub_pairs,
+                &sub_ranges,
+                sub_cells,
+                Some(copy),
             )
         })?;
         rec.update(
@@ -313,28 +480,43 @@ impl BuildKernels {
             ref_count as u32,
             opts.top.gather,
         )?;
-        let (cell_count, ref_count) = match sizes {
+        let (cell_count, cell_refs, sub_cells, sub_refs, sub_pairs, sub_kept) = match sizes {
             None => {
                 rec.submit_and_wait()?;
-                (cell_count, ref_count)
+                (
+                    cell_count, cell_refs, sub_cells, sub_refs, sub_pairs, sub_kept,
+                )
             }
-            Some(_) => {
-                // A rebuild reads the totals at the end: where they outgrew the earlier build's,
+            Some(s) => {
+                // A rebuild reads the totals at the end: where any outgrew the earlier build's,
                 // the caller builds again at exact sizes.
-                let totals: [u32; 4] = submit_and_read(rec, &state.counter, 0, &readback)?;
-                let (c, r) = (totals[1] as u64, totals[2] as u64);
-                if c > cell_count || r > ref_count {
+                let t = submit_and_read_totals(rec, &state.counter, &sub_totals, &readback)?;
+                let (sr, c, r, sc) = (t[0], t[1], t[2], t[3]);
+                let (sp, sk) = if sr == 0 { (0, 0) } else { (t[4], t[5]) };
+                let grew = c > s.cells
+                    || r > s.refs
+                    || sc > s.sub_cells
+                    || sr > s.sub_refs
+                    || sp > s.sub_pairs
+                    || sk > s.sub_kept;
+                if grew {
                     return Ok(None);
                 }
-                (c, r)
+                (c, r, sc, sr, sp, sk)
             }
         };
+        let ref_count = cell_refs as u64 + sub_kept as u64;
         let mut stages = two_timings.stages;
         stages.extend(passes.times()?);
         let scratch = two_timings.scratch_bytes
             + state.bytes()
             + live.live.size
             + live.counts.size
+            + subs.cells.size
+            + subs.refs.size
+            + counts.size
+            + pairs.bytes()
+            + sort_scratch.bytes()
             + leaves.size
             + refs0.size;
         let grid = GpuIrregular {
@@ -346,8 +528,13 @@ impl BuildKernels {
             map,
             cells,
             refs,
-            cell_count,
+            sub_ranges,
+            cell_count: cell_count as u64,
+            cell_ref_count: cell_refs as u64,
             ref_count,
+            sub_cell_count: sub_cells as u64,
+            sub_grid_refs: sub_refs as u64,
+            sub_pair_count: sub_pairs as u64,
             rounds: plan.len() as u32,
             leaf_cells: slots as u64,
             leaf_refs: level2.leaf_refs(),
@@ -356,4 +543,19 @@ impl BuildKernels {
         };
         Ok(Some((grid, stages, scratch)))
     }
+}
+
+/// Ends `rec` with the merge counters' first four words and the sub-grid totals' first four read
+/// back, submits, waits, and returns them.
+fn submit_and_read_totals(
+    mut rec: crate::vk::Recorder<'_>,
+    counter: &Buffer,
+    sub_totals: &Buffer,
+    readback: &Buffer,
+) -> Result<[u32; 8]> {
+    rec.copy(counter, readback, 0, 0, 16);
+    rec.copy(sub_totals, readback, 0, 16, 16);
+    rec.host_barrier(&[readback]);
+    rec.submit_and_wait()?;
+    Ok(bytemuck::pod_read_unaligned(&readback.mapped()?[..32]))
 }

@@ -4,12 +4,17 @@
 //! build is tested against and the structure the CPU mirror of the traversal walks.
 
 use super::rules::{
-    area_factors, expand, merges, pack_box, partner, rounds, union, union_len, MergeCell,
+    area_factors, expand, merges, pack_box, partner, rounds, sub_log2, union, union_len, MergeCell,
+    SUB_FLAG,
 };
 use super::{IrregularCell, IrregularGrid, IrregularOptions};
-use crate::grid::two_level::leaf::LeafBlock;
+use crate::grid::two_level::leaf::{
+    sub_cell_range, sub_pad, to_leaf_space, top_cell_coord, top_cell_lo, triangle_overlaps_cell,
+    LeafBlock,
+};
 use crate::grid::two_level::TwoLevelGrid;
-use glam::UVec3;
+use crate::scene::Scene;
+use glam::{IVec3, UVec3};
 use rayon::prelude::*;
 
 /// Leaf coordinate of slot `local` of block `k`.
@@ -92,8 +97,47 @@ fn merge_round(
     out.into_iter().unzip()
 }
 
-/// Builds the irregular grid over a finished two-level grid.
-pub fn build_irregular_cpu(two: &TwoLevelGrid, opts: &IrregularOptions) -> IrregularGrid {
+/// The sub-grid of a cell (log2 resolution `l`, its box leaf cell `lc` of top cell `top`): per
+/// sub-cell (x fastest) its triangles in list order, those whose padded box range holds the
+/// sub-cell and which pass the triangle-box test, as the GPU's pairs and stable sort give them.
+fn sub_lists(scene: &Scene, two: &TwoLevelGrid, c: &MergeCell, l: u32) -> Vec<Vec<u32>> {
+    let g = &two.params;
+    let s = 1i32 << l;
+    let k = &two.blocks[c.top as usize];
+    let coord = top_cell_coord(g, c.top);
+    let clo = top_cell_lo(g, coord);
+    let r = k.res << l;
+    let pad = sub_pad(g, two.cell_frames, k.res, l);
+    let first = (c.lo << l).as_ivec3();
+    let mut lists = vec![Vec::new(); (s * s * s) as usize];
+    for &t in &c.refs {
+        let tri = scene.triangle(t as usize);
+        let (tlo, thi) = (
+            tri[0].min(tri[1].min(tri[2])),
+            tri[0].max(tri[1].max(tri[2])),
+        );
+        let (lo, hi) = sub_cell_range(g, two.cell_frames, coord, k.res, l, c.lo, tlo, thi);
+        let q = tri.map(|p| to_leaf_space(g, clo, r, p));
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    if triangle_overlaps_cell(q, IVec3::new(x, y, z), pad) {
+                        let d = IVec3::new(x, y, z) - first;
+                        lists[((d.z * s + d.y) * s + d.x) as usize].push(t);
+                    }
+                }
+            }
+        }
+    }
+    lists
+}
+
+/// Builds the irregular grid over a finished two-level grid of `scene`.
+pub fn build_irregular_cpu(
+    scene: &Scene,
+    two: &TwoLevelGrid,
+    opts: &IrregularOptions,
+) -> IrregularGrid {
     let tops = slot_tops(two);
     let mut cells: Vec<Option<MergeCell>> = (0..two.leaves.len())
         .map(|s| {
@@ -132,12 +176,22 @@ pub fn build_irregular_cpu(two: &TwoLevelGrid, opts: &IrregularOptions) -> Irreg
         .enumerate()
         .filter_map(|(i, c)| c.as_ref().map(|c| (i, c)))
         .collect();
+    // Each live cell's sub-grid resolution (log2; 0 for none).
+    let subs: Vec<u32> = live
+        .iter()
+        .map(|&(_, c)| {
+            let n = c.refs.len() as u32;
+            sub_log2(c.lo, c.hi, n, opts.sub_min, opts.sub_density)
+        })
+        .collect();
     let boxes: Vec<[u32; 3]> = live
         .par_iter()
-        .map(|&(_, c)| {
+        .zip(subs.par_iter())
+        .map(|(&(_, c), &sub)| {
             let k = &two.blocks[c.top as usize];
             let begin = two.leaf_begin[c.top as usize];
-            let (elo, ehi) = if opts.expand {
+            // A cell with a sub-grid keeps its box: the sub-grid covers that box alone.
+            let (elo, ehi) = if opts.expand && sub == 0 {
                 expand(opts.expand_work, k, c.lo, c.hi, &c.refs, |l| {
                     let o = owner[(begin + k.local_id(l)) as usize];
                     (
@@ -153,13 +207,40 @@ pub fn build_irregular_cpu(two: &TwoLevelGrid, opts: &IrregularOptions) -> Irreg
         .collect();
     let mut refs = Vec::new();
     let mut out = Vec::with_capacity(live.len());
-    for (&(_, c), b) in live.iter().zip(boxes) {
+    let mut sub_cells = 0u32;
+    for ((&(_, c), b), &sub) in live.iter().zip(boxes).zip(&subs) {
+        if sub > 0 {
+            out.push(IrregularCell {
+                begin: SUB_FLAG | sub_cells,
+                end: sub,
+                ebox: b,
+            });
+            sub_cells += 1 << (3 * sub);
+            continue;
+        }
         let begin = refs.len() as u32;
         refs.extend_from_slice(&c.refs);
         out.push(IrregularCell {
             begin,
             end: refs.len() as u32,
             ebox: b,
+        });
+    }
+    // The sub-cells' lists follow the cells' references, in sub-cell order.
+    let lists: Vec<Vec<Vec<u32>>> = live
+        .par_iter()
+        .zip(subs.par_iter())
+        .filter(|(_, &sub)| sub > 0)
+        .map(|(&(_, c), &sub)| sub_lists(scene, two, c, sub))
+        .collect();
+    let mut sub_ranges = Vec::with_capacity(sub_cells as usize);
+    for list in lists.iter().flatten() {
+        let begin = refs.len() as u32;
+        refs.extend_from_slice(list);
+        sub_ranges.push(if list.is_empty() {
+            [0, 0]
+        } else {
+            [begin, refs.len() as u32]
         });
     }
     IrregularGrid {
@@ -169,6 +250,7 @@ pub fn build_irregular_cpu(two: &TwoLevelGrid, opts: &IrregularOptions) -> Irreg
         map: owner.iter().map(|&o| ids[o as usize]).collect(),
         cells: out,
         refs,
+        sub_ranges,
         leaf_cells: two.leaves.len() as u64,
         leaf_refs: two.refs.len() as u64,
         cell_frames: two.cell_frames,

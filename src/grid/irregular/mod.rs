@@ -17,7 +17,7 @@ use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::GridParams;
 
 /// What the irregular build may do beyond the two-level grid it starts from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IrregularOptions {
     pub merge: bool,
     pub expand: bool,
@@ -30,6 +30,11 @@ pub struct IrregularOptions {
     /// compact otherwise; this changes the build's memory and speed, never its result (tests
     /// use small values to run the compacting rounds).
     pub arena_slack: Option<u64>,
+    /// Cells of one leaf cell with at least this many references get a sub-grid (0: none; see
+    /// `rules::SUB_MIN`).
+    pub sub_min: u32,
+    /// Sub-cells per reference of a cell with a sub-grid (`rules::SUB_DENSITY`).
+    pub sub_density: f32,
 }
 
 impl Default for IrregularOptions {
@@ -40,6 +45,8 @@ impl Default for IrregularOptions {
             merge_cap: rules::MERGE_LIST_CAP,
             expand_work: rules::EXPAND_WORK,
             arena_slack: None,
+            sub_min: rules::SUB_MIN,
+            sub_density: rules::SUB_DENSITY,
         }
     }
 }
@@ -77,12 +84,20 @@ impl IrregularOptions {
 
 /// A compacted cell (mirror of the five words per cell in glsl/grid/irregular.glsl): its
 /// `[begin, end)` in `refs` and its expanded box in its top cell's leaf space, packed per axis
-/// as `lo | hi << 16`.
+/// as `lo | hi << 16`. A cell with a sub-grid has `rules::SUB_FLAG | first sub-cell` in `begin`
+/// and log2 of its resolution in `end`; its box is one leaf cell, unexpanded.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct IrregularCell {
     pub begin: u32,
     pub end: u32,
     pub ebox: [u32; 3],
+}
+
+impl IrregularCell {
+    /// The sub-grid's first sub-cell and log2 resolution, if the cell has one.
+    pub fn sub(&self) -> Option<(u32, u32)> {
+        (self.begin & rules::SUB_FLAG != 0).then_some((self.begin & !rules::SUB_FLAG, self.end))
+    }
 }
 
 /// Bytes per compacted cell.
@@ -97,7 +112,11 @@ pub struct IrregularGrid {
     pub leaf_begin: Vec<u32>,
     pub map: Vec<u32>,
     pub cells: Vec<IrregularCell>,
+    /// The references: the cells' lists, then the sub-cells'.
     pub refs: Vec<u32>,
+    /// `[begin, end)` in `refs` of every sub-cell of the cells' sub-grids (x fastest, each grid
+    /// from its cell's first sub-cell); `[0, 0)` where empty.
+    pub sub_ranges: Vec<[u32; 2]>,
     /// The two-level grid's leaf cells and references it was built from (for statistics).
     pub leaf_cells: u64,
     pub leaf_refs: u64,
@@ -106,14 +125,26 @@ pub struct IrregularGrid {
 }
 
 impl IrregularGrid {
+    /// The list of a cell without a sub-grid.
     pub fn cell_refs(&self, id: usize) -> &[u32] {
         let c = self.cells[id];
+        debug_assert!(c.sub().is_none());
         &self.refs[c.begin as usize..c.end as usize]
     }
 
-    /// Occupancy of the cells.
+    pub fn range_refs(&self, r: [u32; 2]) -> &[u32] {
+        &self.refs[r[0] as usize..r[1] as usize]
+    }
+
+    /// Occupancy of the lists a walk tests: the cells without a sub-grid and the sub-cells.
     pub fn stats(&self, triangles: usize) -> crate::grid::GridStats {
-        let ranges: Vec<[u32; 2]> = self.cells.iter().map(|c| [c.begin, c.end]).collect();
+        let ranges: Vec<[u32; 2]> = self
+            .cells
+            .iter()
+            .filter(|c| c.sub().is_none())
+            .map(|c| [c.begin, c.end])
+            .chain(self.sub_ranges.iter().copied())
+            .collect();
         crate::grid::GridStats::of(&ranges, self.refs.len(), triangles)
     }
 
@@ -124,15 +155,19 @@ impl IrregularGrid {
             self.blocks.len() as u64,
             self.map.len() as u64,
             self.cells.len() as u64,
+            self.sub_ranges.len() as u64,
             self.refs.len() as u64,
         )
     }
 }
 
-pub fn memory_bytes(top_cells: u64, leaf_cells: u64, cells: u64, refs: u64) -> u64 {
+/// Bytes traversal reads: top cells, the leaf-cell map, the cells, the sub-cells' ranges, the
+/// references and the parameter block.
+pub fn memory_bytes(top_cells: u64, leaf_cells: u64, cells: u64, sub_cells: u64, refs: u64) -> u64 {
     crate::grid::two_level::PARAMS_BYTES
         + top_cells * crate::grid::two_level::TOP_CELL_BYTES
         + leaf_cells * 4
         + cells * CELL_BYTES
+        + sub_cells * 8
         + refs * 4
 }

@@ -239,3 +239,35 @@ pub fn expand<'a>(
     }
     (elo, ehi)
 }
+
+/// A cell whose box is one leaf cell and whose list holds at least this many references gets a
+/// sub-grid (the default of `IrregularOptions::sub_min`; 0 turns sub-grids off): a uniform grid of
+/// s x s x s sub-cells over its box, walked by 3D-DDA inside the cell instead of testing its whole
+/// list. Where triangles crowd into a few leaf cells (Conference's chair bases put up to 2,575
+/// references into one), rays through them otherwise test every one (docs/results.md §24).
+pub const SUB_MIN: u32 = 32;
+/// Sub-cells per reference of the cell (the default of `IrregularOptions::sub_density`): s is the
+/// largest power of two up to `1 << SUB_MAX_LOG2` with s^3 at most this times the cell's count.
+pub const SUB_DENSITY: f32 = 2.0;
+/// Largest log2 of a sub-grid's resolution: at most 16^3 sub-cells per cell, and a walk of at most
+/// 46 sub-cells through one.
+pub const SUB_MAX_LOG2: u32 = 4;
+/// Bit 31 of a compacted cell's first word: the cell has a sub-grid. The word's other bits are
+/// then its first sub-cell's index in the sub-cell ranges and the second word is log2 s.
+pub const SUB_FLAG: u32 = 1 << 31;
+
+/// log2 of the sub-grid resolution of a cell with box `[lo, hi)` and `count` references (0: no
+/// sub-grid; mirror of `sub_log2` in glsl/grid/irregular.glsl). Powers of two keep the sub-grid's
+/// float arithmetic an exact scaling of its leaf cell's, so the sub-cells are exactly the leaf
+/// cells of the top cell at s times its leaf resolution.
+pub fn sub_log2(lo: UVec3, hi: UVec3, count: u32, sub_min: u32, density: f32) -> u32 {
+    if sub_min == 0 || count < sub_min || hi - lo != UVec3::ONE {
+        return 0;
+    }
+    let x = density * count as f32;
+    let mut l = 0;
+    while l < SUB_MAX_LOG2 && ((1u32 << (3 * (l + 1))) as f32) <= x {
+        l += 1;
+    }
+    l
+}

@@ -19,14 +19,19 @@ struct Push {
     /// Sorted values copied into `dst` (0: none).
     copy: u32,
     pad: u32,
+    /// Zero, or the address of the word added to every range and copy position.
+    base: [u32; 2],
 }
 
 /// The sorted prefix of values that `CellRanges::record` copies as it goes: the first `count`
-/// of `vals` into `dst`.
+/// of `vals` into `dst`, from the word whose index the device holds at address `after` where
+/// given (a level whose references follow others' in one buffer, as many as the device counted);
+/// the ranges then count from there too.
 pub struct CopyPrefix<'a> {
     pub vals: &'a Buffer,
     pub dst: &'a Buffer,
     pub count: u32,
+    pub after: Option<[u32; 2]>,
 }
 
 pub struct CellRanges {
@@ -66,6 +71,7 @@ impl CellRanges {
             cells: count,
             copy: copy.as_ref().map_or(0, |c| c.count.min(refs)),
             pad: 0,
+            base: copy.as_ref().and_then(|c| c.after).unwrap_or([0; 2]),
         };
         self.kernel.dispatch(rec, cells, &push, refs)?;
         match &copy {

@@ -22,17 +22,23 @@ struct Push {
     begins: [u32; 2],
     map: [u32; 2],
     cells: [u32; 2],
+    sub_bases: [u32; 2],
     slots: u32,
     expand: u32,
     cells_cap: u32,
     budget: u32,
     arena_word: u32,
+    sub_min: u32,
+    sub_density: f32,
+    pad: u32,
 }
 
-/// The scanned live flags (each live cell's id) and reference counts (its first reference).
+/// The scanned live flags (each live cell's id), reference counts (its first reference) and
+/// sub-cell counts (its sub-grid's first sub-cell).
 pub struct Numbering<'a> {
     pub ids: &'a Buffer,
     pub begins: &'a Buffer,
+    pub sub_bases: &'a Buffer,
 }
 
 pub struct Expand {
@@ -54,10 +60,11 @@ impl Expand {
         state: &MergeState,
         refs0: &Buffer,
         numbering: &Numbering,
-        expand: Option<u32>,
+        irr: &crate::grid::irregular::IrregularOptions,
         map: &Buffer,
         cells: &Buffer,
     ) -> Result<()> {
+        let expand = irr.expand.then_some(irr.expand_work);
         let push = Push {
             cur: state.cells[0].shader_address(),
             refs0: refs0.shader_address(),
@@ -69,6 +76,7 @@ impl Expand {
             begins: numbering.begins.shader_address(),
             map: map.shader_address(),
             cells: cells.shader_address(),
+            sub_bases: numbering.sub_bases.shader_address(),
             slots: state.slots,
             expand: expand.is_some() as u32,
             // A rebuild's cell buffer can hold fewer cells than this build makes.
@@ -76,6 +84,9 @@ impl Expand {
                 as u32,
             budget: expand.unwrap_or(0),
             arena_word: state.final_arena_word(),
+            sub_min: irr.sub_min,
+            sub_density: irr.sub_density,
+            pad: 0,
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
         rec.barrier(&[map, cells]);

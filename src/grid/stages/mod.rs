@@ -17,6 +17,8 @@ mod leaf_count;
 mod leaf_pairs;
 mod leaf_res;
 mod merge;
+mod sub_choose;
+mod sub_pairs;
 mod top_skip;
 mod write_pairs;
 
@@ -33,6 +35,8 @@ pub use leaf_count::{LeafCount, TopRefs};
 pub use leaf_pairs::LeafPairs;
 pub use leaf_res::LeafRes;
 pub use merge::{LiveCounts, Merge};
+pub use sub_choose::{SubChoose, SubCounts};
+pub use sub_pairs::{SubInputs, SubPairs};
 pub use top_skip::TopSkip;
 pub use write_pairs::{Pairs, WritePairs};
 

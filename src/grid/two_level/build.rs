@@ -449,6 +449,7 @@ impl BuildKernels {
                 vals: sorted_vals,
                 dst: &refs,
                 count: kept_slots as u32,
+                after: None,
             };
             self.ranges
                 .record(r, sorted_keys, n, &leaves, leaf_cells, Some(copy))

@@ -230,12 +230,52 @@ pub fn cell_frames_on(g: &GridParams, frame_refs: u32) -> bool {
 /// scene's largest coordinate (scene's frame) or 32 ulp of the top cell's padded size (cell's
 /// frame), measured in leaf cells.
 pub fn leaf_pad(g: &GridParams, frames: bool, res: UVec3) -> f32 {
-    let lmax = leaf_lmax(g, res);
-    if frames && leaf_cell_frame(g, res) {
+    level_pad(g, frames && leaf_cell_frame(g, res), leaf_lmax(g, res))
+}
+
+/// Mirror of `level_pad`: the pad of a level whose finest cells per unit length are `lmax`,
+/// walked in its cell's frame or the scene's.
+fn level_pad(g: &GridParams, cell_frame: bool, lmax: f32) -> f32 {
+    if cell_frame {
         1e-4 + PAD_ULPS_CELL * leaf_cell_magnitude(g) * lmax
     } else {
         1e-4 + PAD_ULPS_SCENE * g.magnitude() * lmax
     }
+}
+
+/// Mirror of `sub_pad`: the insertion pad, in sub-cells, of a sub-grid of 2^`l` per axis in a leaf
+/// cell of resolution `res`. It walks in its leaf level's frame (decided at `res`), and the
+/// coordinate term grows with s as the sub-cells shrink: the same distance as the leaf level's.
+pub fn sub_pad(g: &GridParams, frames: bool, res: UVec3, l: u32) -> f32 {
+    let lmax = leaf_lmax(g, res) * (1u32 << l) as f32;
+    level_pad(g, frames && leaf_cell_frame(g, res), lmax)
+}
+
+/// Mirror of `sub_cell_range`: the sub-cells (at leaf coordinates of resolution `res << l`) of
+/// the sub-grid in leaf cell `lc` of top cell `c` that a triangle with box [`tlo`, `thi`] goes
+/// into: the box widened by the sub-grid's pad and clamped to the leaf cell's sub-cells.
+#[allow(clippy::too_many_arguments)]
+pub fn sub_cell_range(
+    g: &GridParams,
+    frames: bool,
+    c: UVec3,
+    res: UVec3,
+    l: u32,
+    lc: UVec3,
+    tlo: Vec3,
+    thi: Vec3,
+) -> (IVec3, IVec3) {
+    let clo = top_cell_lo(g, c);
+    let linv = (res << l).as_vec3() * g.inv_cell_size();
+    let pad = Vec3::splat(sub_pad(g, frames, res, l));
+    let lo_f = (tlo - clo) * linv - pad;
+    let hi_f = (thi - clo) * linv + pad;
+    let first = (lc << l).as_vec3();
+    let last = ((lc << l) + UVec3::splat((1u32 << l) - 1)).as_vec3();
+    (
+        lo_f.floor().clamp(first, last).as_ivec3(),
+        hi_f.floor().clamp(first, last).as_ivec3(),
+    )
 }
 
 /// Mirror of `leaf_cell_range`: leaf cells of top cell `c` (leaf level `k`) a triangle with box
@@ -291,11 +331,16 @@ pub fn triangle_overlaps_leaf(
     q: [Vec3; 3],
     l: IVec3,
 ) -> bool {
+    triangle_overlaps_cell(q, l, leaf_pad(g, frames, r))
+}
+
+/// Mirror of `triangle_overlaps_cell`: the same test against unit cell `l` widened by `pad`.
+pub fn triangle_overlaps_cell(q: [Vec3; 3], l: IVec3, pad: f32) -> bool {
     let centre = l.as_vec3() + Vec3::splat(0.5);
     let v = q.map(|x| x - centre);
     let m = v[0].abs().max(v[1].abs().max(v[2].abs()));
     let margin = 4e-6 * (m.x.max(m.y.max(m.z)) + 1.0);
-    let h = Vec3::splat(0.5) + Vec3::splat(leaf_pad(g, frames, r)) + Vec3::splat(margin);
+    let h = Vec3::splat(0.5) + Vec3::splat(pad) + Vec3::splat(margin);
     let lo = v[0].min(v[1].min(v[2]));
     let hi = v[0].max(v[1].max(v[2]));
     if lo.cmpgt(h).any() || hi.cmplt(-h).any() {

@@ -37,6 +37,9 @@ pub struct Level2 {
     pub cells: [u32; 2],
     /// xyz: the largest leaf block extent per axis.
     pub max_dims: [u32; 4],
+    /// Device address of the irregular grid's sub-cell ranges; zero in the two-level grid.
+    pub subs: [u32; 2],
+    pub pad: [u32; 2],
 }
 
 impl Level2 {

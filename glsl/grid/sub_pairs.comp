@@ -1,0 +1,133 @@
+#version 460
+// Irregular stages for the sub-grids, one invocation per item, the leaf level's count / pairs
+// pipeline one level down (grid/leaf_count.comp, grid/leaf_pairs.comp):
+// PAIRS 0 (sub count): per reference of a cell with a sub-grid (found by binary search over the
+// scanned per-slot sub-grid references), the sub-cells its triangle's padded box covers.
+// PAIRS 1 (sub pairs): per candidate pair (its reference found by binary search over the scanned
+// counts, its sub-cell by its rank, x fastest), the key of the sub-cell where the triangle-box
+// test keeps it, else the sub-cell total ("no cell"), which sorts after every sub-cell and is
+// dropped. The sub-cells of top cell c's leaf cell lc at log2 resolution l are the leaf cells of c
+// at resolution res << l inside lc: the insertion uses the leaf level's functions there, with
+// the sub-grid's pad.
+#include "common.glsl"
+layout(local_size_x_id = 0) in;
+layout(constant_id = 7) const uint PAIRS = 0;
+#include "addr.glsl"
+#define LEAF_BLOCKS_READABLE
+#include "leaf.glsl"
+layout(std430, binding = 0) readonly buffer Params { GridParams g; Level2 l2; };
+layout(push_constant) uniform Push {
+    uvec2 verts;
+    uvec2 indices;
+    uvec2 cur;       // MCell per slot (the first cell buffer)
+    uvec2 refs0;
+    uvec2 arena0;
+    uvec2 arena1;
+    uvec2 counter;   // merge counters: word 0, this build's sub-grid references; word 3, its sub-cells
+    uvec2 sub_refs;  // per slot: exclusive scan of its sub-grid's references
+    uvec2 sub_bases; // per slot: exclusive scan of its sub-grid's sub-cells
+    uvec2 counts;    // per sub-grid reference: its candidates (PAIRS 0, written), their exclusive scan (1)
+    uvec2 keys;      // PAIRS 1: the pairs (written)
+    uvec2 vals;
+    uvec2 totals;    // word 0 += candidates (PAIRS 0), word 1 += kept pairs (PAIRS 1)
+    uint slots;
+    uint items;      // invocations: the counts' slots (0) or the pairs' (1), a rebuild's earlier sizes
+    uint refs_cap;   // slots of `counts`
+    uint arena_word; // the merge counters' word naming the final arena (0: no rounds ran)
+    uint drop_key;   // the sub-cell total the pairs' buffers were sized for
+    uint pad;
+} pc;
+#include "scene.glsl"
+#define REFS0 RoU32s(pc.refs0).v
+uvec2 cur_arena_addr;
+#define REFSP RoU32s(cur_arena_addr).v
+#include "irregular.glsl"
+#include "prims/wg_reduce.glsl"
+#define counters RoU32s(pc.counter).v
+
+// The last slot whose scanned value at `scan` is at most j (slots of no items start where the
+// next one does).
+uint slot_of(uvec2 scan, uint n, uint j) {
+    RoU32s v = RoU32s(scan);
+    uint lo = 0u, hi = n - 1u;
+    while (lo < hi) {
+        uint mid = (lo + hi + 1u) >> 1u;
+        if (v.v[mid] <= j) lo = mid; else hi = mid - 1u;
+    }
+    return lo;
+}
+
+// Sub-grid reference j: its cell's slot, the cell, log2 of its resolution, its triangle and the
+// triangle's sub-cell range.
+struct SubRef { uint slot; MCell c; uint l; uint t; vec3 a; vec3 b; vec3 v; ivec3 lo; ivec3 hi; };
+
+SubRef sub_ref(uint j) {
+    SubRef r;
+    r.slot = slot_of(pc.sub_refs, pc.slots, j);
+    r.c = MCells(pc.cur).v[r.slot];
+    uint first = RoU32s(pc.sub_bases).v[r.slot];
+    uint end = r.slot + 1u < pc.slots ? RoU32s(pc.sub_bases).v[r.slot + 1u] : counters[3];
+    r.l = uint(findMSB(end - first)) / 3u;
+    r.t = cell_ref(r.c, j - RoU32s(pc.sub_refs).v[r.slot]);
+    load_triangle(r.t, r.a, r.b, r.v);
+    LeafBlock k = load_block(l2.blocks, r.c.top);
+    sub_cell_range(g, cell_frames_on(g, l2.kept.y), top_cell_coord(g, r.c.top), k.res, r.l, box_lo(r.c),
+                   min(r.a, min(r.b, r.v)), max(r.a, max(r.b, r.v)), r.lo, r.hi);
+    return r;
+}
+
+void count_refs(uint j) {
+    uint n = 0u;
+    if (j < pc.items) {
+        if (j < counters[0]) {
+            SubRef r = sub_ref(j);
+            uvec3 span = uvec3(r.hi - r.lo + 1);
+            n = span.x * span.y * span.z;
+        }
+        U32s(pc.counts).v[j] = n;
+    }
+    uint sum = scope_add(n);
+    if (scope_leader() && sum > 0u) atomicAdd(U32s(pc.totals).v[0], sum);
+}
+
+// Writes pair i and says whether it was kept.
+bool write_pair(uint i) {
+    if (i >= pc.items) return false;
+    U32s keys = U32s(pc.keys);
+    U32s vals = U32s(pc.vals);
+    // A rebuild's slots past this build's candidates (the buffers have an earlier build's size)
+    // get the key ~0, which sorts after every sub-cell and after the dropped pairs.
+    if (i >= RoU32s(pc.totals).v[0]) {
+        keys.v[i] = 0xffffffffu;
+        vals.v[i] = 0xffffffffu;
+        return false;
+    }
+    uint j = slot_of(pc.counts, min(pc.refs_cap, counters[0]), i);
+    SubRef r = sub_ref(j);
+    uvec3 span = uvec3(r.hi - r.lo + 1);
+    uint rank = i - RoU32s(pc.counts).v[j];
+    ivec3 sc = r.lo + ivec3(rank % span.x, (rank / span.x) % span.y, rank / (span.x * span.y));
+    LeafBlock k = load_block(l2.blocks, r.c.top);
+    bool frames = cell_frames_on(g, l2.kept.y);
+    uvec3 res = k.res << r.l;
+    vec3 clo = top_cell_lo(g, top_cell_coord(g, r.c.top));
+    bool touches = triangle_overlaps_cell(to_leaf_space(g, clo, res, r.a), to_leaf_space(g, clo, res, r.b),
+                                          to_leaf_space(g, clo, res, r.v), sc, sub_pad(g, frames, k.res, r.l));
+    uint s = 1u << r.l;
+    uvec3 d = uvec3(sc) - (box_lo(r.c) << r.l);
+    uint key = RoU32s(pc.sub_bases).v[r.slot] + (d.z * s + d.y) * s + d.x;
+    keys.v[i] = touches ? key : pc.drop_key;
+    vals.v[i] = r.t;
+    return touches;
+}
+
+void main() {
+    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    cur_arena_addr = final_arena(pc.counter, pc.arena_word, pc.arena0, pc.arena1);
+    if (PAIRS == 0u) {
+        count_refs(i);
+        return;
+    }
+    uint kept = scope_add(write_pair(i) ? 1u : 0u);
+    if (scope_leader() && kept > 0u) atomicAdd(U32s(pc.totals).v[1], kept);
+}

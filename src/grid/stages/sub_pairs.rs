@@ -1,0 +1,137 @@
+//! Irregular stages for the sub-grids (glsl/grid/sub_pairs.comp): "sub count", the candidate
+//! sub-cells of every sub-grid reference, and "sub pairs", the (sub-cell, triangle) pairs kept by
+//! the triangle-box test, for the sort.
+
+use super::cells_init::MergeState;
+use super::sub_choose::SubCounts;
+use super::{ItemKernel, Pairs};
+use crate::grid::GpuScene;
+use crate::shaders;
+use crate::vk::{Buffer, Context, KernelDesc, MemoryKind, Recorder};
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+/// Matches `Push` in glsl/grid/sub_pairs.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Push {
+    verts: [u32; 2],
+    indices: [u32; 2],
+    cur: [u32; 2],
+    refs0: [u32; 2],
+    arena0: [u32; 2],
+    arena1: [u32; 2],
+    counter: [u32; 2],
+    sub_refs: [u32; 2],
+    sub_bases: [u32; 2],
+    counts: [u32; 2],
+    keys: [u32; 2],
+    vals: [u32; 2],
+    totals: [u32; 2],
+    slots: u32,
+    items: u32,
+    refs_cap: u32,
+    arena_word: u32,
+    drop_key: u32,
+    pad: u32,
+}
+
+/// What the two stages share: the merge state, the two-level references, the scanned per-slot
+/// sub-grid counts, the per-reference candidate counts and the totals (candidates, kept).
+pub struct SubInputs<'a> {
+    pub state: &'a MergeState,
+    pub refs0: &'a Buffer,
+    pub subs: &'a SubCounts,
+    pub counts: &'a Buffer,
+    pub totals: &'a Buffer,
+}
+
+pub struct SubPairs {
+    count: ItemKernel,
+    pairs: ItemKernel,
+}
+
+impl SubPairs {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        let desc = |pairs| {
+            KernelDesc::new("sub_pairs", shaders::SUB_PAIRS, 1, size_of::<Push>() as u32)
+                .local(workgroup, 1)
+                .spec(7, pairs)
+        };
+        Ok(SubPairs {
+            count: ItemKernel::with(ctx, desc(0))?,
+            pairs: ItemKernel::with(ctx, desc(1))?,
+        })
+    }
+
+    /// The totals buffer: candidates and kept pairs (cleared by `record_count`).
+    pub fn totals(ctx: &Context) -> Result<Buffer> {
+        ctx.buffer("sub-grid totals", 16, MemoryKind::Device)
+    }
+
+    fn push(
+        scene: &GpuScene,
+        inp: &SubInputs,
+        pairs: Option<&Pairs>,
+        items: u32,
+        drop_key: u32,
+    ) -> Push {
+        let st = inp.state;
+        Push {
+            verts: scene.verts.shader_address(),
+            indices: scene.indices.shader_address(),
+            cur: st.cells[0].shader_address(),
+            refs0: inp.refs0.shader_address(),
+            arena0: st.arenas[0].shader_address(),
+            arena1: st.arenas[1].shader_address(),
+            counter: st.counter.shader_address(),
+            sub_refs: inp.subs.refs.shader_address(),
+            sub_bases: inp.subs.cells.shader_address(),
+            counts: inp.counts.shader_address(),
+            keys: pairs.map_or([0; 2], |p| p.keys.shader_address()),
+            vals: pairs.map_or([0; 2], |p| p.vals.shader_address()),
+            totals: inp.totals.shader_address(),
+            slots: st.slots,
+            items,
+            refs_cap: (inp.counts.size / 4).min(u32::MAX as u64) as u32,
+            arena_word: st.final_arena_word(),
+            drop_key,
+            pad: 0,
+        }
+    }
+
+    /// "sub count": the candidates of `refs` sub-grid references (a rebuild's: an earlier
+    /// build's count) into `inp.counts`, and their total.
+    pub fn record_count(
+        &self,
+        rec: &mut Recorder,
+        scene: &GpuScene,
+        params: &Buffer,
+        inp: &SubInputs,
+        refs: u32,
+    ) -> Result<()> {
+        rec.fill(inp.totals, 0);
+        rec.barrier(&[inp.totals]);
+        let push = Self::push(scene, inp, None, refs, 0);
+        self.count.dispatch(rec, params, &push, refs)?;
+        rec.barrier(&[inp.counts, inp.totals]);
+        Ok(())
+    }
+
+    /// "sub pairs": the pairs from the scanned `inp.counts` into `pairs`, for `sub_cells`
+    /// sub-cells (the key of dropped pairs).
+    pub fn record_pairs(
+        &self,
+        rec: &mut Recorder,
+        scene: &GpuScene,
+        params: &Buffer,
+        inp: &SubInputs,
+        pairs: &Pairs,
+        sub_cells: u32,
+    ) -> Result<()> {
+        let push = Self::push(scene, inp, Some(pairs), pairs.count, sub_cells);
+        self.pairs.dispatch(rec, params, &push, pairs.count)?;
+        rec.barrier(&[&pairs.keys, &pairs.vals, inp.totals]);
+        Ok(())
+    }
+}
