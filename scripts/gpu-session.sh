@@ -25,6 +25,9 @@
 #               persistent launch; plain: the paper's) under each environment of VARIANTS
 #               (space-separated; each a comma-separated list of NAME=VALUE, `-` for none),
 #               alternating, the peers beside the first, same binary
+#   argab       bench of STRUCTURE (default irregular) with launch MODE (default subgroup) under
+#               each argument list of ARGS (separated by `;`, `-` for none), alternating, the
+#               peers beside the first, same binary; then `build --runs 20` under each
 #   compare     bench --peers with the binaries of BINS (default: the current one and the one
 #               before the architecture change, c522c1b), alternating, in that order
 set -u
@@ -124,6 +127,29 @@ for sc in ${SCENES:-$scenes}; do
         echo "$n $v rc=$? $(grep -E '^\| [a-z:0-9-]+ \| (inside|outside|random) ' "$out/$step/$tag.md" | awk -F'|' '{printf "%s %s; ", $3, $5}')" | tee -a "$out/$step/times.txt"
         pack
         first=0
+      done ;;
+    argab)
+      n=$(basename "$sc" | cut -d. -f1 | tr : -)
+      first=1 i=0
+      IFS=';' read -ra lists <<< "${ARGS:--}"
+      for a in "${lists[@]}"; do
+        i=$((i + 1)); tag=$n-$i; peers=; [ $first = 1 ] && peers="--peers --reference-rays 1000"
+        [ "$a" = - ] && a=
+        # shellcheck disable=SC2086
+        timeout 120 .dev/gridray-cur bench "$sc" --size 1024x1024 --runs 5 $peers --no-cpu \
+          --mode ${MODE:-subgroup} --structure ${STRUCTURE:-irregular} --kernel-stats $a \
+          --json "$out/$step/$tag.json" --markdown "$out/$step/$tag.md" > /dev/null 2> "$out/$step/$tag.err"
+        echo "$n [$a] rc=$? $(grep -E '^\| [a-z:0-9-]+ \| (inside|outside|random) ' "$out/$step/$tag.md" | awk -F'|' '{printf "%s %s; ", $3, $5}')" | tee -a "$out/$step/times.txt"
+        pack
+        first=0
+      done
+      i=0
+      for a in "${lists[@]}"; do
+        i=$((i + 1)); [ "$a" = - ] && a=
+        # shellcheck disable=SC2086
+        timeout 60 .dev/gridray-cur build "$sc" --structure ${STRUCTURE:-irregular} --runs 20 $a \
+          --json "$out/$step/$n-build-$i.json" > "$out/$step/$n-build-$i.txt" 2>&1
+        echo "$n build [$a] rc=$? $(grep -E 'build total|first build|memory' "$out/$step/$n-build-$i.txt" | tr -s ' ' | paste -sd'|')" | tee -a "$out/$step/times.txt"
       done ;;
     compare)
       CUT=100 BENCH_ARGS="--peers --reference-rays 1000" \

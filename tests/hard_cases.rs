@@ -4,7 +4,8 @@
 //! windows, a far big triangle seen early with a near small one later, degenerate triangles, rays on
 //! box faces and corners, invalid rays, a single triangle.
 //!
-//! Every case runs over every structure (uniform, two-level and irregular grid), on the GPU (plain and
+//! Every case runs over every structure (uniform, two-level and irregular grid, the last also with
+//! sub-grids nearly everywhere), on the GPU (plain and
 //! subgroup traversal) and on the CPU mirror, with the
 //! watertight test, and checks: no false miss on a ray the reference hits (rays aimed at the open
 //! boundary of a surface are exempt: either answer is right there), no false hit, the triangle among
@@ -170,6 +171,19 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
         Default::default(),
     );
     let cpu_irr = irr.download(&g.ctx).unwrap();
+    // The irregular grid with a sub-grid in nearly every cell that holds two or more triangles,
+    // so the cases' rays walk sub-grids.
+    let (_, subs, _) = g.build_irregular_with(
+        &case.scene,
+        gridray::grid::two_level::DEFAULT_TOP_DENSITY,
+        gridray::grid::two_level::DEFAULT_LEAF_DENSITY,
+        gridray::grid::irregular::IrregularOptions {
+            sub_min: 2,
+            sub_density: 64.0,
+            ..Default::default()
+        },
+    );
+    let cpu_subs = subs.download(&g.ctx).unwrap();
     for intersector in [Intersector::Watertight, Intersector::Mt] {
         let mut results = Vec::new();
         let q = Query {
@@ -193,6 +207,11 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
                 "irregular",
                 Accel::from(&irr),
                 CpuStructure::Irregular(&cpu_irr),
+            ),
+            (
+                "irregular with sub-grids",
+                Accel::from(&subs),
+                CpuStructure::Irregular(&cpu_subs),
             ),
         ] {
             for mode in [TraceMode::Plain, TraceMode::Subgroup] {

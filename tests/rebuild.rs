@@ -292,6 +292,7 @@ fn irregular_rebuild_equals_build() {
             sub_refs: s.sub_refs + 5,
             sub_pairs: s.sub_pairs * 2 + 3,
             sub_kept: s.sub_kept * 2 + 3,
+            ..s
         };
         let (big, t) = g
             .kernels

@@ -29,7 +29,7 @@ layout(push_constant) uniform Push {
     uvec2 counts;    // per sub-grid reference: its candidates (PAIRS 0, written), their exclusive scan (1)
     uvec2 keys;      // PAIRS 1: the pairs (written)
     uvec2 vals;
-    uvec2 totals;    // word 0 += candidates (PAIRS 0), word 1 += kept pairs (PAIRS 1)
+    uvec2 totals;    // words 0, 2 += candidates (PAIRS 0; low, high), word 1 += kept pairs (PAIRS 1)
     uint slots;
     uint items;      // invocations: the counts' slots (0) or the pairs' (1), a rebuild's earlier sizes
     uint refs_cap;   // slots of `counts`
@@ -86,8 +86,13 @@ void count_refs(uint j) {
         }
         U32s(pc.counts).v[j] = n;
     }
+    // The total in 64 bits (word 2 the high word): a scope's sum fits 32 bits (at most 2^12
+    // sub-cells per reference), the whole need not.
     uint sum = scope_add(n);
-    if (scope_leader() && sum > 0u) atomicAdd(U32s(pc.totals).v[0], sum);
+    if (scope_leader() && sum > 0u) {
+        uint old = atomicAdd(U32s(pc.totals).v[0], sum);
+        if (old + sum < old) atomicAdd(U32s(pc.totals).v[2], 1u);
+    }
 }
 
 // Writes pair i and says whether it was kept.

@@ -68,6 +68,9 @@ layout(constant_id = 14) const uint CELL_FRAMES = 0;
 // of one test per lane that sharing them all takes (see shared_test); 1 shares whenever it can.
 // The same tests and hits as each lane testing its own list.
 layout(constant_id = 15) const uint SHARED_TESTS = 0;
+// 1: the irregular grid has sub-grids (a kernel for one without them leaves their walk out, and
+// its state with it).
+layout(constant_id = 16) const uint SUB_GRIDS = 0;
 float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
@@ -421,13 +424,15 @@ float ray_t(BlockSpan b, float te) {
 // b.first..b.last, nothing more of the LeafBlock): the block, its first leaf cell, the current
 // leaf cell, its exit planes in t' (leaf grid only) and the steps left of its bound
 // dims.x + dims.y + dims.z + 2.
-// In the irregular grid, also the walk through the sub-grid of the current cell, if it has one
-// (sub_first != SUB_NONE): its first sub-cell, the current sub-cell as local coordinates of 5
-// bits each with log2 of the sub-grid's resolution in bits 15-17, the cell's exit (t'), and in
-// next_t the sub-cell's exit planes; and t_in, where the walk entered the current cell (t').
+// In the irregular grid (which leaves next_t unused), also the walk through the sub-grid of the
+// current cell, if it has one (sub_first != SUB_NONE): its first sub-cell, and the current
+// sub-cell as local coordinates of 5 bits each with log2 of the sub-grid's resolution in bits
+// 15-17. Two words: the state lives in registers through the whole walk, so each step computes
+// its sub-cell's exit planes again rather than keeping them (on the H100, keeping them took the
+// kernel past 128 registers).
 struct LeafWalk { BlockSpan b; uint begin; ivec3 lc; vec3 next_t; uint steps_left;
 #if IRREGULAR
-                  uint sub_first; uint sub_pos; float cell_te; float t_in;
+                  uint sub_first; uint sub_pos;
 #endif
 };
 
@@ -450,8 +455,6 @@ bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, iv
     w.next_t = vec3(INF); // each step takes its planes from its cell's box
     w.sub_first = SUB_NONE;
     w.sub_pos = 0u;
-    w.cell_te = 0.0;
-    w.t_in = t_first;
 #else
     ivec3 up = ivec3(greaterThan(step_dir, ivec3(0)));
     vec3 tp = leaf_planes_t(w.b, o, inv_d, vec3(w.lc + up));
@@ -479,7 +482,6 @@ vec3 box_exit_planes(BlockSpan b, vec3 o, vec3 inv_d, ivec3 step_dir, ivec3 elo,
 // every step moves forward along the exit axis and never back along the others: the walk ends
 // within the block's extent sum). Returns LEAF_DONE if the block ends with this cell.
 uint cell_move(inout LeafWalk w, vec3 o, vec3 d, ivec3 step_dir, ivec3 elo, ivec3 ehi, vec3 next_t, float te) {
-    w.t_in = te;
     if (te >= w.b.tb) return LEAF_DONE;
     bvec3 up = greaterThan(step_dir, ivec3(0));
     bvec3 pick = first_plane(next_t);
@@ -510,25 +512,28 @@ uint pack_sub(ivec3 sc, uint l) {
 // One step of the 3D-DDA through the current cell's sub-grid: the current sub-cell's list in
 // `range`, its exit in `t_exit`, and the walk moved on to the next sub-cell, or past the cell
 // where the sub-grid ends (it takes at most 3 * 2^l - 2 steps: each moves forward along one axis,
-// never back). Returns LEAF_GO_ON while the walk goes on in the block.
+// never back). A sub-cell's exit plane is never past its cell's on the same axis, and the last
+// layer's is the cell's exactly (the same leaf coordinate), so the walk needs no cell exit of its
+// own: it ends where a step leaves the sub-grid or passes the block's exit. Returns LEAF_GO_ON
+// while the walk goes on in the block.
 uint sub_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
     uint l = (w.sub_pos >> 15) & 7u;
     int s = 1 << l;
     ivec3 sc = ivec3(uvec3(w.sub_pos, w.sub_pos >> 5, w.sub_pos >> 10) & uvec3(31u));
-    float ts = min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, w.cell_te));
+    vec3 next_t = sub_exit_planes(w, o, inv_d, step_dir, sc, l);
+    float ts = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
     t_exit = ray_t(w.b, ts);
     range = sub_ranges[w.sub_first + uint((sc.z * s + sc.y) * s + sc.x)];
-    bvec3 pick = first_plane(w.next_t);
-    sc += ivec3(pick) * step_dir;
-    if (ts < w.cell_te && all(greaterThanEqual(sc, ivec3(0))) && all(lessThan(sc, ivec3(s)))) {
-        w.next_t = mix(w.next_t, sub_exit_planes(w, o, inv_d, step_dir, sc, l), pick);
+    sc += ivec3(first_plane(next_t)) * step_dir;
+    if (ts < w.b.tb && all(greaterThanEqual(sc, ivec3(0))) && all(lessThan(sc, ivec3(s)))) {
         w.sub_pos = pack_sub(sc, l);
         return LEAF_GO_ON;
     }
     // The sub-grid is done: on past its cell (one leaf cell, unexpanded) as past any other.
     w.sub_first = SUB_NONE;
-    return cell_move(w, o, d, step_dir, w.lc, w.lc + 1,
-                     box_exit_planes(w.b, o, inv_d, step_dir, w.lc, w.lc + 1), w.cell_te);
+    next_t = box_exit_planes(w.b, o, inv_d, step_dir, w.lc, w.lc + 1);
+    float te = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
+    return cell_move(w, o, d, step_dir, w.lc, w.lc + 1, next_t, te);
 }
 
 // Enters the current leaf cell of the walk through the cells of a block: its list in `range`,
@@ -538,7 +543,7 @@ uint sub_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out 
 // ends with this (sub-)cell, else LEAF_GO_ON. The move does not depend on the cell's tests, which
 // the caller runs (all at once, or in chunks, see TEST_CHUNK).
 uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
-    if (w.sub_first == SUB_NONE) {
+    if (SUB_GRIDS == 0u || w.sub_first == SUB_NONE) {
         uint id = cell_map[w.begin + span_local_id(w.b, w.lc)];
         uint at = 5u * id;
         uvec2 words = uvec2(icells[at], icells[at + 1u]);
@@ -547,19 +552,23 @@ uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, ou
         ivec3 ehi = ivec3(packed >> 16);
         vec3 next_t = box_exit_planes(w.b, o, inv_d, step_dir, elo, ehi);
         float te = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
-        if (words.x < SUB_FLAG) {
+        if (SUB_GRIDS == 0u || words.x < SUB_FLAG) {
             range = words;
             t_exit = ray_t(w.b, te);
             return cell_move(w, o, d, step_dir, elo, ehi, next_t, te);
         }
+        // The sub-grid walk starts at the sub-cell of the ray's point where its line enters the
+        // cell's box (the last entry plane; before the ray's start if it starts in the cell,
+        // which only adds steps), clamped into the sub-grid.
         uint l = words.y;
+        vec3 tp = leaf_planes_t(w.b, o, inv_d, vec3(mix(w.lc + 1, w.lc, greaterThan(step_dir, ivec3(0)))));
+        vec3 en = mix(tp, vec3(-INF), equal(step_dir, ivec3(0)));
+        float t_in = max(max(en.x, en.y), en.z);
         ivec3 first = w.lc << l;
-        vec3 sp = floor(ldexp(leaf_point(w.b, o, d, w.t_in), ivec3(int(l))));
+        vec3 sp = floor(ldexp(leaf_point(w.b, o, d, t_in), ivec3(int(l))));
         ivec3 sc = ivec3(clamp(sp, vec3(first), vec3(first + (1 << l) - 1))) - first;
         w.sub_first = words.x & ~SUB_FLAG;
-        w.cell_te = te;
         w.sub_pos = pack_sub(sc, l);
-        w.next_t = sub_exit_planes(w, o, inv_d, step_dir, sc, l);
     }
     return sub_step(w, o, d, inv_d, step_dir, range, t_exit);
 }

@@ -70,6 +70,15 @@ pub struct FrameReport {
     pub merged_cells: u64,
     pub merged_references: u64,
     pub merge_rounds: u32,
+    /// The irregular grid's sub-grids: their sub-cells, the references of the cells that have
+    /// them, the candidate pairs of those and the references kept in the sub-cells; and where
+    /// the candidates passed their budget and the grid was built without sub-grids, how many
+    /// they were (all 0 / null for the other structures).
+    pub sub_cells: u64,
+    pub sub_grid_references: u64,
+    pub sub_pairs: u64,
+    pub sub_references: u64,
+    pub sub_pairs_dropped: Option<u64>,
     /// Whether the two-level or irregular grid's leaf levels may walk in their top cell's frame
     /// (its share of such levels' references passed one half; false for the uniform grid).
     pub cell_frames: bool,
@@ -121,6 +130,17 @@ fn report(
         Built::Irregular(g) => (g.cell_count, g.ref_count, g.rounds),
         _ => (0, 0, 0),
     };
+    let (sub_cells, sub_grid_references, sub_pairs, sub_references, sub_pairs_dropped) =
+        match b.built() {
+            Built::Irregular(g) => (
+                g.sub_cell_count,
+                g.sub_grid_refs,
+                g.sub_pair_count,
+                g.ref_count - g.cell_ref_count,
+                g.sub_pairs_dropped,
+            ),
+            _ => (0, 0, 0, 0, None),
+        };
     let bytes = b.built().memory_bytes();
     FrameReport {
         scene: scene.name.clone(),
@@ -145,6 +165,11 @@ fn report(
         merged_cells,
         merged_references,
         merge_rounds,
+        sub_cells,
+        sub_grid_references,
+        sub_pairs,
+        sub_references,
+        sub_pairs_dropped,
         cell_frames: b.built().accel().cell_frames(),
         structure_bytes: bytes,
         structure_bytes_per_triangle: bytes as f64 / tris.max(1) as f64,
@@ -282,6 +307,11 @@ mod tests {
             cell_frames: false,
             merged_references: 0,
             merge_rounds: 0,
+            sub_cells: 0,
+            sub_grid_references: 0,
+            sub_pairs: 0,
+            sub_references: 0,
+            sub_pairs_dropped: None,
             structure_bytes: 1,
             structure_bytes_per_triangle: 1.0,
             build_scratch_bytes: 0,

@@ -153,6 +153,17 @@ impl FrameReport {
                 "cells       {n} after {r} merge rounds, {m} references ({:.2} per triangle)",
                 per_tri(m)
             ));
+            match self.sub_pairs_dropped {
+                Some(p) => lines.push(format!(
+                    "sub-grids   none: their {p} candidate pairs would pass the budget of {} per leaf reference",
+                    crate::grid::irregular::rules::SUB_PAIR_FACTOR
+                )),
+                None if self.sub_cells > 0 => lines.push(format!(
+                    "sub-grids   {} sub-cells over the {} references of crowded cells: {} candidate pairs, {} references kept",
+                    self.sub_cells, self.sub_grid_references, self.sub_pairs, self.sub_references
+                )),
+                None => {}
+            }
         }
         lines
     }

@@ -554,8 +554,6 @@ fn walk_cells(
         mut lc,
     } = be;
     let step = step_of(e.d);
-    // Where the walk entered the current cell (t').
-    let mut t_in = b.t_first;
     for _ in 0..(k.dims.x + k.dims.y + k.dims.z + 2) {
         let id = grid.map[(begin + k.local_id(lc.as_uvec3())) as usize] as usize;
         let cell = grid.cells[id];
@@ -566,13 +564,12 @@ fn walk_cells(
         let next = Vec3::select(is_zero(step), Vec3::INFINITY, t);
         let te = next.x.min(next.y).min(next.z.min(b.tb));
         let found = match cell.sub() {
-            Some((first, l)) => walk_sub(scene, grid, e, q, &b, lc, (first, l), t_in, te, h),
+            Some((first, l)) => walk_sub(scene, grid, e, q, &b, lc, (first, l), h),
             None => test_cell(scene, grid.cell_refs(id), e, q, b.ray_t(te), h),
         };
         if found {
             return true;
         }
-        t_in = te;
         if te >= b.tb {
             break;
         }
@@ -594,10 +591,11 @@ fn walk_cells(
     false
 }
 
-/// Mirror of `sub_enter` in the shader: the 3D-DDA through the sub-grid of leaf cell `lc`
-/// (first sub-cell and log2 resolution `sub`), from the ray's point where it entered the cell
-/// (`t_in`) to the cell's exit `te`. The sub-cells are the leaf cells at 2^l times the block's
-/// resolution: their planes are the leaf planes at coordinates k / 2^l, exactly.
+/// Mirror of `sub_step` in the shader: the 3D-DDA through the sub-grid of leaf cell `lc` (first
+/// sub-cell and log2 resolution `sub`), from the ray's point where its line enters the cell's
+/// box until a step leaves the sub-grid or passes the block's exit. The sub-cells are the leaf
+/// cells at 2^l times the block's resolution: their planes are the leaf planes at coordinates
+/// k / 2^l, exactly.
 #[allow(clippy::too_many_arguments)]
 fn walk_sub(
     scene: &Scene,
@@ -607,8 +605,6 @@ fn walk_sub(
     b: &BlockSpan,
     lc: IVec3,
     (base, l): (u32, u32),
-    t_in: f32,
-    te: f32,
     h: &mut Hit,
 ) -> bool {
     let s = 1i32 << l;
@@ -619,6 +615,9 @@ fn walk_sub(
         (step.y > 0) as i32,
         (step.z > 0) as i32,
     );
+    let entry = b.planes_t(e, (lc + IVec3::ONE - up).as_vec3());
+    let entry = Vec3::select(is_zero(step), Vec3::NEG_INFINITY, entry);
+    let t_in = entry.x.max(entry.y).max(entry.z);
     let first = lc * s;
     let last = first + IVec3::splat(s - 1);
     let mut sc = (b.leaf_point(e, t_in) * scale)
@@ -631,7 +630,7 @@ fn walk_sub(
     };
     let mut next = plane_t(sc);
     for _ in 0..3 * s {
-        let ts = next.x.min(next.y).min(next.z.min(te));
+        let ts = next.x.min(next.y).min(next.z.min(b.tb));
         let d = sc - first;
         let range = grid.sub_ranges[(base as i32 + (d.z * s + d.y) * s + d.x) as usize];
         if test_cell(scene, grid.range_refs(range), e, q, b.ray_t(ts), h) {
@@ -639,7 +638,7 @@ fn walk_sub(
         }
         let a = first_plane(next);
         sc[a] += step[a];
-        if !(ts < te) || sc[a] < first[a] || sc[a] > last[a] {
+        if !(ts < b.tb) || sc[a] < first[a] || sc[a] > last[a] {
             break;
         }
         next[a] = plane_t(sc)[a];

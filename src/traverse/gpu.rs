@@ -128,9 +128,18 @@ impl<'a> Accel<'a> {
             Accel::Irregular(g) => g.level2.cell_frames(&g.params),
         }
     }
+    /// Whether the structure has sub-grids (the kernel is then built with `SUB_GRIDS`).
+    fn sub_grids(self) -> bool {
+        matches!(self, Accel::Irregular(g) if g.sub_cell_count > 0)
+    }
     /// What selects the structure's traversal kernel.
-    fn kind(self) -> (Walk, bool, bool) {
-        (self.walk(), self.gathered(), self.cell_frames())
+    fn kind(self) -> (Walk, bool, bool, bool) {
+        (
+            self.walk(),
+            self.gathered(),
+            self.cell_frames(),
+            self.sub_grids(),
+        )
     }
     fn walk(self) -> Walk {
         match self {
@@ -239,7 +248,7 @@ struct Push {
 }
 
 type KernelKey = (
-    (Walk, bool, bool),
+    (Walk, bool, bool, bool),
     u32,
     TraceMode,
     [u32; 2],
@@ -267,12 +276,12 @@ impl Tracer {
     fn kernel(
         &mut self,
         ctx: &Context,
-        (walk, gathered, frames): (Walk, bool, bool),
+        (walk, gathered, frames, subs): (Walk, bool, bool, bool),
         source: u32,
         opts: &TraceOptions,
     ) -> Result<&Kernel> {
         let key = (
-            (walk, gathered, frames),
+            (walk, gathered, frames, subs),
             source,
             opts.mode,
             opts.workgroup,
@@ -308,7 +317,8 @@ impl Tracer {
                     .spec(12, (ctx.info.kind == crate::vk::DeviceKind::Cpu) as u32)
                     .spec(13, probe() as u32)
                     .spec(14, frames as u32)
-                    .spec(15, shared_tests());
+                    .spec(15, shared_tests())
+                    .spec(16, subs as u32);
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",

@@ -98,6 +98,9 @@ pub struct GpuIrregular {
     /// References of the cells with a sub-grid, and the sub-grids' candidate pairs.
     pub sub_grid_refs: u64,
     pub sub_pair_count: u64,
+    /// Where the sub-grids' candidate pairs passed their budget (`rules::SUB_PAIR_FACTOR`) and
+    /// the grid was built without them: how many they were.
+    pub sub_pairs_dropped: Option<u64>,
     /// The references' triangles in reference order (see `stages::Gather`), unless left out.
     pub tris: Option<Buffer>,
     /// Merge rounds run.
@@ -175,6 +178,8 @@ pub struct IrregularSizes {
     pub sub_refs: u32,
     pub sub_pairs: u32,
     pub sub_kept: u32,
+    /// The earlier build left its sub-grids out (their candidate pairs, past the budget).
+    pub sub_pairs_dropped: Option<u64>,
 }
 
 impl GpuIrregular {
@@ -189,6 +194,7 @@ impl GpuIrregular {
             sub_refs: c(self.sub_grid_refs),
             sub_pairs: c(self.sub_pair_count),
             sub_kept: c(self.ref_count - self.cell_ref_count),
+            sub_pairs_dropped: self.sub_pairs_dropped,
         }
     }
 }
@@ -228,7 +234,24 @@ impl BuildKernels {
         sizes: Option<IrregularSizes>,
     ) -> Result<(GpuIrregular, BuildTimings)> {
         let sizes = sizes.filter(|s| s.cells > 0 && s.refs > 0);
-        sized_or_exact(ctx, sizes, |s| self.try_irregular(ctx, scene, opts, irr, s))
+        // A build whose sub-grids would pass their pair budget is built again without them (a
+        // rebuild of such a grid leaves them out from the start).
+        let mut irr = *irr;
+        let mut dropped = sizes.and_then(|s| s.sub_pairs_dropped);
+        if dropped.is_some() {
+            irr.sub_min = 0;
+        }
+        let (mut grid, timings) = sized_or_exact(ctx, sizes, |s| loop {
+            match self.try_irregular(ctx, scene, opts, &irr, s) {
+                Err(e) if irr.sub_min > 0 && e.downcast_ref::<SubGridsTooLarge>().is_some() => {
+                    dropped = e.downcast_ref::<SubGridsTooLarge>().map(|x| x.0);
+                    irr.sub_min = 0;
+                }
+                r => return r,
+            }
+        })?;
+        grid.sub_pairs_dropped = dropped;
+        Ok((grid, timings))
     }
 
     /// One attempt of the build; None where `sizes` were given and this build needs more.
@@ -389,8 +412,12 @@ impl BuildKernels {
             Some(s) => s.sub_pairs,
             None if sub_refs == 0 => 0,
             None => {
-                let t: [u32; 2] = submit_and_read(rec, &sub_totals, 0, &readback)?;
+                let t: [u32; 4] = submit_and_read(rec, &sub_totals, 0, &readback)?;
                 rec = ctx.recorder()?;
+                let total = t[0] as u64 | (t[2] as u64) << 32;
+                if crate::grid::irregular::rules::sub_pairs_too_many(total, level2.leaf_refs()) {
+                    return Err(SubGridsTooLarge(total).into());
+                }
                 t[0]
             }
         };
@@ -498,7 +525,8 @@ impl BuildKernels {
                     || sc > s.sub_cells
                     || sr > s.sub_refs
                     || sp > s.sub_pairs
-                    || sk > s.sub_kept;
+                    || sk > s.sub_kept
+                    || (sr > 0 && t[6] != 0);
                 if grew {
                     return Ok(None);
                 }
@@ -535,6 +563,7 @@ impl BuildKernels {
             sub_cell_count: sub_cells as u64,
             sub_grid_refs: sub_refs as u64,
             sub_pair_count: sub_pairs as u64,
+            sub_pairs_dropped: None,
             rounds: plan.len() as u32,
             leaf_cells: slots as u64,
             leaf_refs: level2.leaf_refs(),
@@ -559,3 +588,15 @@ fn submit_and_read_totals(
     rec.submit_and_wait()?;
     Ok(bytemuck::pod_read_unaligned(&readback.mapped()?[..32]))
 }
+
+/// A build's sub-grids would pass their pair budget: their candidate pairs.
+#[derive(Debug)]
+struct SubGridsTooLarge(u64);
+
+impl std::fmt::Display for SubGridsTooLarge {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "sub-grids of {} candidate pairs, past their budget", self.0)
+    }
+}
+
+impl std::error::Error for SubGridsTooLarge {}

@@ -5,7 +5,7 @@
 
 use super::rules::{
     area_factors, expand, merges, pack_box, partner, rounds, sub_log2, union, union_len, MergeCell,
-    SUB_FLAG,
+    sub_pairs_too_many, SUB_FLAG,
 };
 use super::{IrregularCell, IrregularGrid, IrregularOptions};
 use crate::grid::two_level::leaf::{
@@ -132,6 +132,23 @@ fn sub_lists(scene: &Scene, two: &TwoLevelGrid, c: &MergeCell, l: u32) -> Vec<Ve
     lists
 }
 
+/// The candidate pairs of a cell's sub-grid: per triangle, the sub-cells of its padded box.
+fn sub_candidates(scene: &Scene, two: &TwoLevelGrid, c: &MergeCell, l: u32) -> u64 {
+    let g = &two.params;
+    let k = &two.blocks[c.top as usize];
+    let coord = top_cell_coord(g, c.top);
+    c.refs
+        .iter()
+        .map(|&t| {
+            let tri = scene.triangle(t as usize);
+            let (tlo, thi) = (tri[0].min(tri[1].min(tri[2])), tri[0].max(tri[1].max(tri[2])));
+            let (lo, hi) = sub_cell_range(g, two.cell_frames, coord, k.res, l, c.lo, tlo, thi);
+            let d = (hi - lo + IVec3::ONE).as_uvec3();
+            d.x as u64 * d.y as u64 * d.z as u64
+        })
+        .sum()
+}
+
 /// Builds the irregular grid over a finished two-level grid of `scene`.
 pub fn build_irregular_cpu(
     scene: &Scene,
@@ -176,14 +193,24 @@ pub fn build_irregular_cpu(
         .enumerate()
         .filter_map(|(i, c)| c.as_ref().map(|c| (i, c)))
         .collect();
-    // Each live cell's sub-grid resolution (log2; 0 for none).
-    let subs: Vec<u32> = live
+    // Each live cell's sub-grid resolution (log2; 0 for none), none at all where their candidate
+    // pairs would pass the budget (as the GPU build decides from its candidate total).
+    let mut subs: Vec<u32> = live
         .iter()
         .map(|&(_, c)| {
             let n = c.refs.len() as u32;
             sub_log2(c.lo, c.hi, n, opts.sub_min, opts.sub_density)
         })
         .collect();
+    let candidates: u64 = live
+        .par_iter()
+        .zip(subs.par_iter())
+        .filter(|(_, &l)| l > 0)
+        .map(|(&(_, c), &l)| sub_candidates(scene, two, c, l))
+        .sum();
+    if sub_pairs_too_many(candidates, two.refs.len() as u64) {
+        subs.fill(0);
+    }
     let boxes: Vec<[u32; 3]> = live
         .par_iter()
         .zip(subs.par_iter())

@@ -244,14 +244,27 @@ pub fn expand<'a>(
 /// sub-grid (the default of `IrregularOptions::sub_min`; 0 turns sub-grids off): a uniform grid of
 /// s x s x s sub-cells over its box, walked by 3D-DDA inside the cell instead of testing its whole
 /// list. Where triangles crowd into a few leaf cells (Conference's chair bases put up to 2,575
-/// references into one), rays through them otherwise test every one (docs/results.md §24).
-pub const SUB_MIN: u32 = 32;
+/// references into one), rays through them otherwise test every one (docs/results.md §24). On
+/// the H100 (§25) 64 kept every scene's rays within 3% of no sub-grids or faster but for the
+/// stadium's random rays (-8%), and took Conference's outside rays from 2,652 to 6,084 Mrays/s;
+/// 32 was faster still there (6,462) but cost the builtin room's outside rays 17% and Sponza's 8%.
+pub const SUB_MIN: u32 = 64;
 /// Sub-cells per reference of the cell (the default of `IrregularOptions::sub_density`): s is the
 /// largest power of two up to `1 << SUB_MAX_LOG2` with s^3 at most this times the cell's count.
 pub const SUB_DENSITY: f32 = 2.0;
 /// Largest log2 of a sub-grid's resolution: at most 16^3 sub-cells per cell, and a walk of at most
 /// 46 sub-cells through one.
 pub const SUB_MAX_LOG2: u32 = 4;
+/// Candidate (sub-cell, triangle) pairs the sub-grids may cost per reference of the two-level
+/// grid. Past this (a crowd of triangles much larger than the sub-cells, each a candidate in
+/// every sub-cell) the grid is built without sub-grids: their pairs would cost memory and build
+/// time for lists that sub-dividing does not shorten.
+pub const SUB_PAIR_FACTOR: u64 = 8;
+/// Whether sub-grids of `pairs` candidate pairs over a two-level grid of `leaf_refs` references
+/// pass their budget (or a 32-bit pair index).
+pub fn sub_pairs_too_many(pairs: u64, leaf_refs: u64) -> bool {
+    pairs > SUB_PAIR_FACTOR * leaf_refs || pairs >= u32::MAX as u64
+}
 /// Bit 31 of a compacted cell's first word: the cell has a sub-grid. The word's other bits are
 /// then its first sub-cell's index in the sub-cell ranges and the second word is log2 s.
 pub const SUB_FLAG: u32 = 1 << 31;
