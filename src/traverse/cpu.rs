@@ -638,7 +638,9 @@ fn walk_sub(
         }
         let a = first_plane(next);
         sc[a] += step[a];
-        if !(ts < b.tb) || sc[a] < first[a] || sc[a] > last[a] {
+        // As the shader's `ts < tb`: a NaN ends the walk too.
+        let before_end = ts.partial_cmp(&b.tb) == Some(std::cmp::Ordering::Less);
+        if !before_end || sc[a] < first[a] || sc[a] > last[a] {
             break;
         }
         next[a] = plane_t(sc)[a];

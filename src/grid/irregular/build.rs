@@ -595,7 +595,11 @@ struct SubGridsTooLarge(u64);
 
 impl std::fmt::Display for SubGridsTooLarge {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "sub-grids of {} candidate pairs, past their budget", self.0)
+        write!(
+            f,
+            "sub-grids of {} candidate pairs, past their budget",
+            self.0
+        )
     }
 }
 

@@ -4,8 +4,8 @@
 //! build is tested against and the structure the CPU mirror of the traversal walks.
 
 use super::rules::{
-    area_factors, expand, merges, pack_box, partner, rounds, sub_log2, union, union_len, MergeCell,
-    sub_pairs_too_many, SUB_FLAG,
+    area_factors, expand, merges, pack_box, partner, rounds, sub_log2, sub_pairs_too_many, union,
+    union_len, MergeCell, SUB_FLAG,
 };
 use super::{IrregularCell, IrregularGrid, IrregularOptions};
 use crate::grid::two_level::leaf::{
@@ -141,7 +141,10 @@ fn sub_candidates(scene: &Scene, two: &TwoLevelGrid, c: &MergeCell, l: u32) -> u
         .iter()
         .map(|&t| {
             let tri = scene.triangle(t as usize);
-            let (tlo, thi) = (tri[0].min(tri[1].min(tri[2])), tri[0].max(tri[1].max(tri[2])));
+            let (tlo, thi) = (
+                tri[0].min(tri[1].min(tri[2])),
+                tri[0].max(tri[1].max(tri[2])),
+            );
             let (lo, hi) = sub_cell_range(g, two.cell_frames, coord, k.res, l, c.lo, tlo, thi);
             let d = (hi - lo + IVec3::ONE).as_uvec3();
             d.x as u64 * d.y as u64 * d.z as u64
