@@ -97,26 +97,51 @@ fn merge_round(
     out.into_iter().unzip()
 }
 
-/// The sub-grid of a cell (log2 resolution `l`, its box leaf cell `lc` of top cell `top`): per
-/// sub-cell (x fastest) its triangles in list order, those whose padded box range holds the
-/// sub-cell and which pass the triangle-box test, as the GPU's pairs and stable sort give them.
-fn sub_lists(scene: &Scene, two: &TwoLevelGrid, c: &MergeCell, l: u32) -> Vec<Vec<u32>> {
+/// The triangles of a cell that gets a sub-grid (log2 resolution `l`, its box leaf cell `c.lo` of
+/// top cell `c.top`), each with the range of sub-cells (leaf coordinates at resolution `res << l`)
+/// its padded box covers: the candidates of the GPU's "sub count".
+fn sub_ranges_of<'a>(
+    scene: &'a Scene,
+    two: &'a TwoLevelGrid,
+    c: &'a MergeCell,
+    l: u32,
+) -> impl Iterator<Item = (u32, [glam::Vec3; 3], IVec3, IVec3)> + 'a {
     let g = &two.params;
-    let s = 1i32 << l;
     let k = &two.blocks[c.top as usize];
     let coord = top_cell_coord(g, c.top);
-    let clo = top_cell_lo(g, coord);
-    let r = k.res << l;
-    let pad = sub_pad(g, two.cell_frames, k.res, l);
-    let first = (c.lo << l).as_ivec3();
-    let mut lists = vec![Vec::new(); (s * s * s) as usize];
-    for &t in &c.refs {
+    c.refs.iter().map(move |&t| {
         let tri = scene.triangle(t as usize);
         let (tlo, thi) = (
             tri[0].min(tri[1].min(tri[2])),
             tri[0].max(tri[1].max(tri[2])),
         );
         let (lo, hi) = sub_cell_range(g, two.cell_frames, coord, k.res, l, c.lo, tlo, thi);
+        (t, tri, lo, hi)
+    })
+}
+
+/// The candidate pairs of a cell's sub-grid.
+fn sub_candidates(scene: &Scene, two: &TwoLevelGrid, c: &MergeCell, l: u32) -> u64 {
+    sub_ranges_of(scene, two, c, l)
+        .map(|(_, _, lo, hi)| {
+            let d = (hi - lo + IVec3::ONE).as_uvec3();
+            d.x as u64 * d.y as u64 * d.z as u64
+        })
+        .sum()
+}
+
+/// The sub-grid of a cell: per sub-cell (x fastest) its triangles in list order, the candidates
+/// that pass the triangle-box test, as the GPU's pairs and stable sort give them.
+fn sub_lists(scene: &Scene, two: &TwoLevelGrid, c: &MergeCell, l: u32) -> Vec<Vec<u32>> {
+    let g = &two.params;
+    let s = 1i32 << l;
+    let k = &two.blocks[c.top as usize];
+    let clo = top_cell_lo(g, top_cell_coord(g, c.top));
+    let r = k.res << l;
+    let pad = sub_pad(g, two.cell_frames, k.res, l);
+    let first = (c.lo << l).as_ivec3();
+    let mut lists = vec![Vec::new(); (s * s * s) as usize];
+    for (t, tri, lo, hi) in sub_ranges_of(scene, two, c, l) {
         let q = tri.map(|p| to_leaf_space(g, clo, r, p));
         for z in lo.z..=hi.z {
             for y in lo.y..=hi.y {
@@ -130,26 +155,6 @@ fn sub_lists(scene: &Scene, two: &TwoLevelGrid, c: &MergeCell, l: u32) -> Vec<Ve
         }
     }
     lists
-}
-
-/// The candidate pairs of a cell's sub-grid: per triangle, the sub-cells of its padded box.
-fn sub_candidates(scene: &Scene, two: &TwoLevelGrid, c: &MergeCell, l: u32) -> u64 {
-    let g = &two.params;
-    let k = &two.blocks[c.top as usize];
-    let coord = top_cell_coord(g, c.top);
-    c.refs
-        .iter()
-        .map(|&t| {
-            let tri = scene.triangle(t as usize);
-            let (tlo, thi) = (
-                tri[0].min(tri[1].min(tri[2])),
-                tri[0].max(tri[1].max(tri[2])),
-            );
-            let (lo, hi) = sub_cell_range(g, two.cell_frames, coord, k.res, l, c.lo, tlo, thi);
-            let d = (hi - lo + IVec3::ONE).as_uvec3();
-            d.x as u64 * d.y as u64 * d.z as u64
-        })
-        .sum()
 }
 
 /// Builds the irregular grid over a finished two-level grid of `scene`.
