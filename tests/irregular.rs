@@ -224,6 +224,49 @@ fn gpu_build_equals_cpu_build_on_conference() {
     check_build(&scene, 0.12, 2.4, ALL);
 }
 
+/// Sub-grids past their pair budget: the build lowers the density (by eighths) until their
+/// candidate pairs fit, on the GPU as on the CPU, and says so; past the last lowering it leaves
+/// them out.
+#[test]
+fn sub_grid_budget_lowers_the_density() {
+    let room = cornell_room();
+    let dense = IrregularOptions {
+        sub_min: 2,
+        sub_density: 4096.0,
+        ..ALL
+    };
+    let got = check_build(&room, 0.12, 2.4, dense);
+    assert!(!got.sub_ranges.is_empty(), "sub-grids at a lower density");
+    let g = gpu();
+    let (_, grid, _) = g.build_irregular_with(&room, 0.12, 2.4, dense);
+    let dropped = grid.sub_pairs_dropped.expect("the budget was passed");
+    assert!(dropped > 8 * grid.leaf_refs, "{dropped} pairs");
+    assert!(grid.sub_options.1 < 4096.0 && grid.sub_options.0 == 2);
+    assert!(grid.sub_pair_count <= 8 * grid.leaf_refs);
+    // A rebuild starts from the options the first build ended with: one attempt.
+    let gs = gridray::grid::GpuScene::upload(&g.ctx, &room).unwrap();
+    let (again, t) = g
+        .kernels
+        .rebuild_irregular(
+            &g.ctx,
+            &gs,
+            &two_level_options(0.12, 2.4),
+            &dense,
+            grid.sizes(),
+        )
+        .unwrap();
+    assert_eq!(
+        again.download(&g.ctx).unwrap(),
+        grid.download(&g.ctx).unwrap()
+    );
+    assert_eq!(again.sub_pairs_dropped, Some(dropped));
+    assert_eq!(
+        t.host.submissions, 2,
+        "a rebuild at the sizes it ended with"
+    );
+    g.assert_clean();
+}
+
 #[test]
 fn boundary_sizes() {
     // Everything in one top cell.

@@ -79,6 +79,9 @@ pub struct FrameReport {
     pub sub_pairs: u64,
     pub sub_references: u64,
     pub sub_pairs_dropped: Option<u64>,
+    /// The sub-grid options the grid was built with: `sub_min` (0: none) and `sub_density`.
+    pub sub_min: u32,
+    pub sub_density: f32,
     /// Whether the two-level or irregular grid's leaf levels may walk in their top cell's frame
     /// (its share of such levels' references passed one half; false for the uniform grid).
     pub cell_frames: bool,
@@ -141,6 +144,10 @@ fn report(
             ),
             _ => (0, 0, 0, 0, None),
         };
+    let (sub_min, sub_density) = match b.built() {
+        Built::Irregular(g) => g.sub_options,
+        _ => (0, 0.0),
+    };
     let bytes = b.built().memory_bytes();
     FrameReport {
         scene: scene.name.clone(),
@@ -170,6 +177,8 @@ fn report(
         sub_pairs,
         sub_references,
         sub_pairs_dropped,
+        sub_min,
+        sub_density,
         cell_frames: b.built().accel().cell_frames(),
         structure_bytes: bytes,
         structure_bytes_per_triangle: bytes as f64 / tris.max(1) as f64,
@@ -312,6 +321,8 @@ mod tests {
             sub_pairs: 0,
             sub_references: 0,
             sub_pairs_dropped: None,
+            sub_min: 0,
+            sub_density: 0.0,
             structure_bytes: 1,
             structure_bytes_per_triangle: 1.0,
             build_scratch_bytes: 0,

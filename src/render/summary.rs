@@ -153,16 +153,20 @@ impl FrameReport {
                 "cells       {n} after {r} merge rounds, {m} references ({:.2} per triangle)",
                 per_tri(m)
             ));
-            match self.sub_pairs_dropped {
-                Some(p) => lines.push(format!(
-                    "sub-grids   none: their {p} candidate pairs would pass the budget of {} per leaf reference",
-                    crate::grid::irregular::rules::SUB_PAIR_FACTOR
-                )),
-                None if self.sub_cells > 0 => lines.push(format!(
-                    "sub-grids   {} sub-cells over the {} references of crowded cells: {} candidate pairs, {} references kept",
-                    self.sub_cells, self.sub_grid_references, self.sub_pairs, self.sub_references
-                )),
-                None => {}
+            let budget = crate::grid::irregular::rules::SUB_PAIR_FACTOR;
+            if let (Some(p), 0) = (self.sub_pairs_dropped, self.sub_min) {
+                lines.push(format!(
+                    "sub-grids   none: their {p} candidate pairs at the density asked for would pass the budget of {budget} per leaf reference, and so did those at lower densities"
+                ));
+            } else if self.sub_cells > 0 {
+                let lowered = match self.sub_pairs_dropped {
+                    Some(p) => format!(", lowered from the density asked for, whose {p} candidate pairs passed the budget of {budget} per leaf reference"),
+                    None => String::new(),
+                };
+                lines.push(format!(
+                    "sub-grids   {} sub-cells over the {} references of crowded cells (density {}{lowered}): {} candidate pairs, {} references kept",
+                    self.sub_cells, self.sub_grid_references, self.sub_density, self.sub_pairs, self.sub_references
+                ));
             }
         }
         lines

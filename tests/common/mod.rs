@@ -24,7 +24,7 @@ pub struct Gpu {
 }
 
 /// Two-level build options at the given densities, the rest default.
-fn two_level_options(top_density: f32, leaf_density: f32) -> TwoLevelOptions {
+pub fn two_level_options(top_density: f32, leaf_density: f32) -> TwoLevelOptions {
     TwoLevelOptions {
         top: BuildOptions {
             density: top_density,

@@ -15,7 +15,7 @@
 //! grid in one submission, then records every stage in one more at the earlier sizes, and reads
 //! the totals at the end.
 
-use super::rules::rounds;
+use super::rules::{self, rounds};
 use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
 use crate::grid::build::{sized_or_exact, submit_and_read, Attempt};
 use crate::grid::stages::{
@@ -98,9 +98,12 @@ pub struct GpuIrregular {
     /// References of the cells with a sub-grid, and the sub-grids' candidate pairs.
     pub sub_grid_refs: u64,
     pub sub_pair_count: u64,
-    /// Where the sub-grids' candidate pairs passed their budget (`rules::SUB_PAIR_FACTOR`) and
-    /// the grid was built without them: how many they were.
+    /// Where the sub-grids' candidate pairs passed their budget (`rules::SUB_PAIR_FACTOR`) at
+    /// the density asked for, and the grid was built at a lower one or without them: how many
+    /// they were.
     pub sub_pairs_dropped: Option<u64>,
+    /// The sub-grid options the grid was built with (`sub_min`, 0 for none; `sub_density`).
+    pub sub_options: (u32, f32),
     /// The references' triangles in reference order (see `stages::Gather`), unless left out.
     pub tris: Option<Buffer>,
     /// Merge rounds run.
@@ -169,7 +172,7 @@ impl GpuIrregular {
 /// and its sub-grids' sub-cells, references, candidate pairs and kept pairs. A rebuild given them
 /// takes two submissions: the two-level grid in one, then every irregular stage in one (the merge
 /// rounds follow the two-level grid's largest leaf block, read after it).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IrregularSizes {
     pub two: TwoLevelSizes,
     pub cells: u32,
@@ -178,8 +181,10 @@ pub struct IrregularSizes {
     pub sub_refs: u32,
     pub sub_pairs: u32,
     pub sub_kept: u32,
-    /// The earlier build left its sub-grids out (their candidate pairs, past the budget).
+    /// The earlier build lowered its sub-grid density or left sub-grids out (the candidate pairs
+    /// of the density asked for, past the budget), and the options it ended with.
     pub sub_pairs_dropped: Option<u64>,
+    pub sub_options: (u32, f32),
 }
 
 impl GpuIrregular {
@@ -195,6 +200,7 @@ impl GpuIrregular {
             sub_pairs: c(self.sub_pair_count),
             sub_kept: c(self.ref_count - self.cell_ref_count),
             sub_pairs_dropped: self.sub_pairs_dropped,
+            sub_options: self.sub_options,
         }
     }
 }
@@ -234,23 +240,30 @@ impl BuildKernels {
         sizes: Option<IrregularSizes>,
     ) -> Result<(GpuIrregular, BuildTimings)> {
         let sizes = sizes.filter(|s| s.cells > 0 && s.refs > 0);
-        // A build whose sub-grids would pass their pair budget is built again without them (a
-        // rebuild of such a grid leaves them out from the start).
+        // A build whose sub-grids would pass their pair budget is built again at a lower
+        // density, or without them (`rules::lower_sub_density`); a rebuild of such a grid starts
+        // from the options it ended with.
         let mut irr = *irr;
         let mut dropped = sizes.and_then(|s| s.sub_pairs_dropped);
-        if dropped.is_some() {
-            irr.sub_min = 0;
+        if let Some(s) = sizes.filter(|s| s.sub_pairs_dropped.is_some()) {
+            (irr.sub_min, irr.sub_density) = s.sub_options;
         }
+        let mut lowering = 0;
         let (mut grid, timings) = sized_or_exact(ctx, sizes, |s| loop {
             match self.try_irregular(ctx, scene, opts, &irr, s) {
                 Err(e) if irr.sub_min > 0 && e.downcast_ref::<SubGridsTooLarge>().is_some() => {
-                    dropped = e.downcast_ref::<SubGridsTooLarge>().map(|x| x.0);
-                    irr.sub_min = 0;
+                    // The pairs of the density asked for.
+                    if dropped.is_none() {
+                        dropped = e.downcast_ref::<SubGridsTooLarge>().map(|x| x.0);
+                    }
+                    lowering += 1;
+                    rules::lower_sub_density(&mut irr, lowering);
                 }
                 r => return r,
             }
         })?;
         grid.sub_pairs_dropped = dropped;
+        grid.sub_options = (irr.sub_min, irr.sub_density);
         Ok((grid, timings))
     }
 
@@ -564,6 +577,7 @@ impl BuildKernels {
             sub_grid_refs: sub_refs as u64,
             sub_pair_count: sub_pairs as u64,
             sub_pairs_dropped: None,
+            sub_options: (irr.sub_min, irr.sub_density),
             rounds: plan.len() as u32,
             leaf_cells: slots as u64,
             leaf_refs: level2.leaf_refs(),

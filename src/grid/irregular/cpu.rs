@@ -4,8 +4,8 @@
 //! build is tested against and the structure the CPU mirror of the traversal walks.
 
 use super::rules::{
-    area_factors, expand, merges, pack_box, partner, rounds, sub_log2, sub_pairs_too_many, union,
-    union_len, MergeCell, SUB_FLAG,
+    area_factors, expand, lower_sub_density, merges, pack_box, partner, rounds, sub_log2,
+    sub_pairs_too_many, union, union_len, MergeCell, SUB_FLAG,
 };
 use super::{IrregularCell, IrregularGrid, IrregularOptions};
 use crate::grid::two_level::leaf::{
@@ -201,24 +201,31 @@ pub fn build_irregular_cpu(
         .enumerate()
         .filter_map(|(i, c)| c.as_ref().map(|c| (i, c)))
         .collect();
-    // Each live cell's sub-grid resolution (log2; 0 for none), none at all where their candidate
-    // pairs would pass the budget (as the GPU build decides from its candidate total).
-    let mut subs: Vec<u32> = live
-        .iter()
-        .map(|&(_, c)| {
-            let n = c.refs.len() as u32;
-            sub_log2(c.lo, c.hi, n, opts.sub_min, opts.sub_density)
-        })
-        .collect();
-    let candidates: u64 = live
-        .par_iter()
-        .zip(subs.par_iter())
-        .filter(|(_, &l)| l > 0)
-        .map(|(&(_, c), &l)| sub_candidates(scene, two, c, l))
-        .sum();
-    if sub_pairs_too_many(candidates, two.refs.len() as u64) {
-        subs.fill(0);
-    }
+    // Each live cell's sub-grid resolution (log2; 0 for none), at a lower density, or none at
+    // all, where their candidate pairs would pass the budget (as the GPU build decides from its
+    // candidate total).
+    let mut o = *opts;
+    let mut lowering = 0;
+    let subs: Vec<u32> = loop {
+        let subs: Vec<u32> = live
+            .iter()
+            .map(|&(_, c)| {
+                let n = c.refs.len() as u32;
+                sub_log2(c.lo, c.hi, n, o.sub_min, o.sub_density)
+            })
+            .collect();
+        let candidates: u64 = live
+            .par_iter()
+            .zip(subs.par_iter())
+            .filter(|(_, &l)| l > 0)
+            .map(|(&(_, c), &l)| sub_candidates(scene, two, c, l))
+            .sum();
+        if !sub_pairs_too_many(candidates, two.refs.len() as u64) {
+            break subs;
+        }
+        lowering += 1;
+        lower_sub_density(&mut o, lowering);
+    };
     let boxes: Vec<[u32; 3]> = live
         .par_iter()
         .zip(subs.par_iter())

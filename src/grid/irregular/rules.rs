@@ -257,9 +257,22 @@ pub const SUB_DENSITY: f32 = 2.0;
 pub const SUB_MAX_LOG2: u32 = 4;
 /// Candidate (sub-cell, triangle) pairs the sub-grids may cost per reference of the two-level
 /// grid. Past this (a crowd of triangles much larger than the sub-cells, each a candidate in
-/// every sub-cell) the grid is built without sub-grids: their pairs would cost memory and build
-/// time for lists that sub-dividing does not shorten.
+/// every sub-cell) the grid is built again with an eighth of the sub-grid density (every sub-grid
+/// one level coarser), up to `SUB_LOWERINGS` times, and then without sub-grids: such pairs cost
+/// memory and build time for lists that sub-dividing does not shorten.
 pub const SUB_PAIR_FACTOR: u64 = 8;
+/// How many times a build lowers the sub-grid density before it leaves sub-grids out.
+pub const SUB_LOWERINGS: u32 = 3;
+
+/// The options of the next attempt after sub-grids passed their budget at `o`'s density (the
+/// `lowering`-th, from 1): an eighth of the density, or no sub-grids past `SUB_LOWERINGS`.
+pub fn lower_sub_density(o: &mut super::IrregularOptions, lowering: u32) {
+    if lowering > SUB_LOWERINGS {
+        o.sub_min = 0;
+    } else {
+        o.sub_density /= 8.0;
+    }
+}
 /// Whether sub-grids of `pairs` candidate pairs over a two-level grid of `leaf_refs` references
 /// pass their budget (or a 32-bit pair index).
 pub fn sub_pairs_too_many(pairs: u64, leaf_refs: u64) -> bool {
