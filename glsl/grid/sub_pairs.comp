@@ -26,13 +26,14 @@ layout(push_constant) uniform Push {
     uvec2 counter;   // merge counters: word 0, this build's sub-grid references; word 3, its sub-cells
     uvec2 sub_refs;  // per slot: exclusive scan of its sub-grid's references
     uvec2 sub_bases; // per slot: exclusive scan of its sub-grid's sub-cells
-    uvec2 counts;    // per sub-grid reference: its candidates (PAIRS 0, written), their exclusive scan (1)
+    uvec2 counts;    // per sub-grid reference: its candidates (PAIRS 0, written), their exclusive scan (1);
+                     // from refs_cap on, per sub-grid reference its cell's slot (PAIRS 0, written)
     uvec2 keys;      // PAIRS 1: the pairs (written)
     uvec2 vals;
     uvec2 totals;    // words 0, 2 += candidates (PAIRS 0; low, high), word 1 += kept pairs (PAIRS 1)
     uint slots;
     uint items;      // invocations: the counts' slots (0) or the pairs' (1), a rebuild's earlier sizes
-    uint refs_cap;   // slots of `counts`
+    uint refs_cap;   // sub-grid references `counts` holds
     uint arena_word; // the merge counters' word naming the final arena (0: no rounds ran)
     uint drop_key;   // the sub-cell total the pairs' buffers were sized for
     uint pad;
@@ -61,9 +62,9 @@ uint slot_of(uvec2 scan, uint n, uint j) {
 // triangle's sub-cell range.
 struct SubRef { uint slot; MCell c; uint l; uint t; vec3 a; vec3 b; vec3 v; ivec3 lo; ivec3 hi; };
 
-SubRef sub_ref(uint j) {
+SubRef sub_ref(uint j, uint slot) {
     SubRef r;
-    r.slot = slot_of(pc.sub_refs, pc.slots, j);
+    r.slot = slot;
     r.c = MCells(pc.cur).v[r.slot];
     uint first = RoU32s(pc.sub_bases).v[r.slot];
     uint end = r.slot + 1u < pc.slots ? RoU32s(pc.sub_bases).v[r.slot + 1u] : counters[3];
@@ -80,9 +81,11 @@ void count_refs(uint j) {
     uint n = 0u;
     if (j < pc.items) {
         if (j < counters[0]) {
-            SubRef r = sub_ref(j);
+            SubRef r = sub_ref(j, slot_of(pc.sub_refs, pc.slots, j));
             uvec3 span = uvec3(r.hi - r.lo + 1);
             n = span.x * span.y * span.z;
+            // The pairs pass finds the reference by one search and reads its slot here.
+            U32s(pc.counts).v[pc.refs_cap + j] = r.slot;
         }
         U32s(pc.counts).v[j] = n;
     }
@@ -108,7 +111,7 @@ bool write_pair(uint i) {
         return false;
     }
     uint j = slot_of(pc.counts, min(pc.refs_cap, counters[0]), i);
-    SubRef r = sub_ref(j);
+    SubRef r = sub_ref(j, RoU32s(pc.counts).v[pc.refs_cap + j]);
     uvec3 span = uvec3(r.hi - r.lo + 1);
     uint rank = i - RoU32s(pc.counts).v[j];
     ivec3 sc = r.lo + ivec3(rank % span.x, (rank / span.x) % span.y, rank / (span.x * span.y));

@@ -395,11 +395,7 @@ impl BuildKernels {
                 &cells,
             )
         })?;
-        let counts = ctx.buffer(
-            "sub-grid candidates",
-            sub_refs as u64 * 4,
-            MemoryKind::Device,
-        )?;
+        let counts = SubPairs::counts(ctx, sub_refs)?;
         let count_scan = self.scanner.scratch(ctx, sub_refs.max(1))?;
         let inputs = SubInputs {
             state: &state,

@@ -37,7 +37,8 @@ struct Push {
 }
 
 /// What the two stages share: the merge state, the two-level references, the scanned per-slot
-/// sub-grid counts, the per-reference candidate counts and the totals (candidates, kept).
+/// sub-grid counts, the per-reference candidate counts followed by each reference's cell slot
+/// (`SubPairs::counts`), and the totals (candidates, kept).
 pub struct SubInputs<'a> {
     pub state: &'a MergeState,
     pub refs0: &'a Buffer,
@@ -62,6 +63,12 @@ impl SubPairs {
             count: ItemKernel::with(ctx, desc(0))?,
             pairs: ItemKernel::with(ctx, desc(1))?,
         })
+    }
+
+    /// The per-reference buffer of `refs` sub-grid references: their candidate counts (scanned in
+    /// place), then their cells' slots.
+    pub fn counts(ctx: &Context, refs: u32) -> Result<Buffer> {
+        ctx.buffer("sub-grid candidates", refs as u64 * 8, MemoryKind::Device)
     }
 
     /// The totals buffer: candidates and kept pairs (cleared by `record_count`).
@@ -93,7 +100,7 @@ impl SubPairs {
             totals: inp.totals.shader_address(),
             slots: st.slots,
             items,
-            refs_cap: (inp.counts.size / 4).min(u32::MAX as u64) as u32,
+            refs_cap: (inp.counts.size / 8).min(u32::MAX as u64) as u32,
             arena_word: st.final_arena_word(),
             drop_key,
             pad: 0,
