@@ -134,7 +134,7 @@ layout(buffer_reference, std430, buffer_reference_align = 16) readonly restrict 
 #define sub_ranges RoUVec2s(l2.subs).v
 // A cell whose first word has this bit has a sub-grid (grid/irregular.glsl).
 #define SUB_FLAG 0x80000000u
-#define SUB_NONE 0xffffffffu
+#define SUB_ACTIVE 0x80000000u
 #else
 #define leaf_cells RoUVec2s(l2.leaf_cells).v
 #endif
@@ -425,14 +425,14 @@ float ray_t(BlockSpan b, float te) {
 // leaf cell, its exit planes in t' (leaf grid only) and the steps left of its bound
 // dims.x + dims.y + dims.z + 2.
 // In the irregular grid (which leaves next_t unused), also the walk through the sub-grid of the
-// current cell, if it has one (sub_first != SUB_NONE): its first sub-cell, and the current
-// sub-cell as local coordinates of 5 bits each with log2 of the sub-grid's resolution in bits
-// 15-17. Two words: the state lives in registers through the whole walk, so each step computes
-// its sub-cell's exit planes again rather than keeping them (on the H100, keeping them took the
-// kernel past 128 registers).
+// current cell, if it has one (bit SUB_ACTIVE of sub_pos): the current sub-cell as local
+// coordinates of 5 bits each with log2 of the sub-grid's resolution in bits 15-17. One word: the
+// state lives in registers through the whole walk, so each step reads the sub-grid's first
+// sub-cell from its cell again and computes its sub-cell's exit planes again rather than keeping
+// them (on the H100, keeping them took the kernel past 128 registers).
 struct LeafWalk { BlockSpan b; uint begin; ivec3 lc; vec3 next_t; uint steps_left;
 #if IRREGULAR
-                  uint sub_first; uint sub_pos;
+                  uint sub_pos;
 #endif
 };
 
@@ -453,7 +453,6 @@ bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, iv
     w.steps_left = k.dims.x + k.dims.y + k.dims.z + 2u;
 #if IRREGULAR
     w.next_t = vec3(INF); // each step takes its planes from its cell's box
-    w.sub_first = SUB_NONE;
     w.sub_pos = 0u;
 #else
     ivec3 up = ivec3(greaterThan(step_dir, ivec3(0)));
@@ -523,14 +522,15 @@ uint sub_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out 
     vec3 next_t = sub_exit_planes(w, o, inv_d, step_dir, sc, l);
     float ts = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
     t_exit = ray_t(w.b, ts);
-    range = sub_ranges[w.sub_first + uint((sc.z * s + sc.y) * s + sc.x)];
+    uint first = icells[5u * cell_map[w.begin + span_local_id(w.b, w.lc)]] & ~SUB_FLAG;
+    range = sub_ranges[first + uint((sc.z * s + sc.y) * s + sc.x)];
     sc += ivec3(first_plane(next_t)) * step_dir;
     if (ts < w.b.tb && all(greaterThanEqual(sc, ivec3(0))) && all(lessThan(sc, ivec3(s)))) {
-        w.sub_pos = pack_sub(sc, l);
+        w.sub_pos = pack_sub(sc, l) | SUB_ACTIVE;
         return LEAF_GO_ON;
     }
     // The sub-grid is done: on past its cell (one leaf cell, unexpanded) as past any other.
-    w.sub_first = SUB_NONE;
+    w.sub_pos = 0u;
     next_t = box_exit_planes(w.b, o, inv_d, step_dir, w.lc, w.lc + 1);
     float te = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
     return cell_move(w, o, d, step_dir, w.lc, w.lc + 1, next_t, te);
@@ -543,7 +543,7 @@ uint sub_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out 
 // ends with this (sub-)cell, else LEAF_GO_ON. The move does not depend on the cell's tests, which
 // the caller runs (all at once, or in chunks, see TEST_CHUNK).
 uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
-    if (SUB_GRIDS == 0u || w.sub_first == SUB_NONE) {
+    if (SUB_GRIDS == 0u || w.sub_pos < SUB_ACTIVE) {
         uint id = cell_map[w.begin + span_local_id(w.b, w.lc)];
         uint at = 5u * id;
         uvec2 words = uvec2(icells[at], icells[at + 1u]);
@@ -567,8 +567,7 @@ uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, ou
         ivec3 first = w.lc << l;
         vec3 sp = floor(ldexp(leaf_point(w.b, o, d, t_in), ivec3(int(l))));
         ivec3 sc = ivec3(clamp(sp, vec3(first), vec3(first + (1 << l) - 1))) - first;
-        w.sub_first = words.x & ~SUB_FLAG;
-        w.sub_pos = pack_sub(sc, l);
+        w.sub_pos = pack_sub(sc, l) | SUB_ACTIVE;
     }
     return sub_step(w, o, d, inv_d, step_dir, range, t_exit);
 }
