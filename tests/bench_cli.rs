@@ -337,6 +337,55 @@ fn sweep_over_irregular_caps() {
     assert!(!o.status.success() && output_text(&o).contains("--structure irregular"));
 }
 
+/// The sub-grid threshold as a sweep axis: each value its row; sub-grids from 4 references on
+/// cost the builtin room memory that none (0) does not, and the threshold is the chart's axis.
+#[test]
+fn sweep_over_sub_grid_thresholds() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, png) = (dir.path().join("s.json"), dir.path().join("s.png"));
+    ok(&gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "irregular",
+        "--sub-mins",
+        "0,4",
+        "--size",
+        "16x16",
+        "--runs",
+        "1",
+        "--json",
+        json.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+    ]));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = v["result"]["rows"].as_array().unwrap();
+    let got: Vec<u64> = rows
+        .iter()
+        .map(|r| r["sub_min"].as_u64().unwrap())
+        .collect();
+    assert_eq!(got, [0, 4]);
+    let mem = |i: usize| rows[i]["memory_bytes"].as_u64().unwrap();
+    assert!(
+        mem(1) > mem(0),
+        "sub-grids take memory: {} {}",
+        mem(0),
+        mem(1)
+    );
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    let o = gridray(&[
+        "sweep",
+        "builtin",
+        "--structure",
+        "two-level",
+        "--sub-mins",
+        "0,4",
+    ]);
+    assert!(!o.status.success() && output_text(&o).contains("--structure irregular"));
+}
+
 /// The two-level and irregular walks run both levels in one loop by default; the nested loops
 /// (`GRIDRAY_FLAT_WALK=0`) must give the same hits bit for bit, in both launches, closest and any
 /// hit, and so must the CPU mirror.

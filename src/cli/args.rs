@@ -431,6 +431,9 @@ pub struct SweepArgs {
     #[arg(long, value_delimiter = ',',
           value_parser = clap::value_parser!(u32).range(0..=crate::grid::irregular::rules::MAX_CAP as i64))]
     pub expand_works: Vec<u32>,
+    /// Sweep the irregular grid's sub-grid threshold (with --structure irregular; 0: none).
+    #[arg(long, value_delimiter = ',')]
+    pub sub_mins: Vec<u32>,
     /// Seed of the random ray set of a density sweep.
     #[arg(long, default_value_t = crate::measure::DEFAULT_SEED)]
     pub seed: u64,

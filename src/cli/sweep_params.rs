@@ -1,5 +1,5 @@
 //! `gridray sweep --densities / --top-densities / --leaf-densities / --passes / --merge-caps /
-//! --expand-works`: the library measures every combination and formats it (measure::params); this
+//! --expand-works / --sub-mins`: the library measures every combination and formats it (measure::params); this
 //! prints the table and plots traversal and build time against the parameter swept.
 
 use super::args::SweepArgs;
@@ -18,7 +18,8 @@ pub fn wanted(a: &SweepArgs) -> bool {
         && a.leaf_densities.is_empty()
         && a.passes.is_empty()
         && a.merge_caps.is_empty()
-        && a.expand_works.is_empty())
+        && a.expand_works.is_empty()
+        && a.sub_mins.is_empty())
 }
 
 pub fn run(a: &SweepArgs) -> Result<()> {
@@ -35,6 +36,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         passes: a.passes.clone(),
         merge_caps: a.merge_caps.clone(),
         expand_works: a.expand_works.clone(),
+        sub_mins: a.sub_mins.clone(),
         size: a.size,
         seed: a.seed,
         backend,

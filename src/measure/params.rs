@@ -1,6 +1,6 @@
 //! The structure-parameter sweep: for every combination of the densities asked for (the uniform
 //! grid's k, or the two-level and irregular grids' top and leaf densities, and the irregular grid's
-//! merge and expansion on or off, merge cap and expansion work), the build (stages, GPU and host
+//! merge and expansion on or off, merge cap, expansion work and sub-grid threshold), the build (stages, GPU and host
 //! time, memory) and the traversal of the bench's inside, outside and random ray sets, so that
 //! traversal and build time can be charted against each parameter.
 
@@ -28,6 +28,8 @@ pub struct ParamSweep {
     /// The irregular grid's merge caps and expansion work per cell.
     pub merge_caps: Vec<u32>,
     pub expand_works: Vec<u32>,
+    /// The irregular grid's sub-grid thresholds (`--sub-min`, 0: none).
+    pub sub_mins: Vec<u32>,
     /// Rays per set (a `w` x `h` image, and as many random rays).
     pub size: [u32; 2],
     pub seed: u64,
@@ -59,6 +61,9 @@ pub struct ParamRow {
     pub merge_cap: Option<u32>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub expand_work: Option<u32>,
+    /// The irregular grid's sub-grid threshold (absent for the other structures).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sub_min: Option<u32>,
     pub build: Stat,
     pub build_host_ms: f64,
     pub stages: Vec<StageStat>,
@@ -89,10 +94,12 @@ pub struct Combo {
 /// The combinations the sweep runs.
 pub fn combinations(o: &ParamSweep) -> Result<Vec<Combo>> {
     let irregular = o.structure == Structure::Irregular;
-    let irregular_axes =
-        !(o.passes.is_empty() && o.merge_caps.is_empty() && o.expand_works.is_empty());
+    let irregular_axes = !(o.passes.is_empty()
+        && o.merge_caps.is_empty()
+        && o.expand_works.is_empty()
+        && o.sub_mins.is_empty());
     if irregular_axes && !irregular {
-        bail!("--passes, --merge-caps and --expand-works are the irregular grid's: add --structure irregular");
+        bail!("--passes, --merge-caps, --expand-works and --sub-mins are the irregular grid's: add --structure irregular");
     }
     // Each list swept, or the one value the backend options hold (--merge-cap, ...).
     let or_one = |v: &[u32], one: u32| if v.is_empty() { vec![one] } else { v.to_vec() };
@@ -106,13 +113,16 @@ pub fn combinations(o: &ParamSweep) -> Result<Vec<Combo>> {
     for &(merge, expand) in &switches {
         for merge_cap in or_one(&o.merge_caps, base.merge_cap) {
             for expand_work in or_one(&o.expand_works, base.expand_work) {
-                passes.push(Some(IrregularOptions {
-                    merge,
-                    expand,
-                    merge_cap,
-                    expand_work,
-                    ..base
-                }));
+                for sub_min in or_one(&o.sub_mins, base.sub_min) {
+                    passes.push(Some(IrregularOptions {
+                        merge,
+                        expand,
+                        merge_cap,
+                        expand_work,
+                        sub_min,
+                        ..base
+                    }));
+                }
             }
         }
     }
@@ -188,10 +198,11 @@ pub fn run(
         let tag = passes
             .map(|p| {
                 format!(
-                    ", {}, merge cap {}, expand work {}",
+                    ", {}, merge cap {}, expand work {}, sub-min {}",
                     p.name(),
                     p.merge_cap,
-                    p.expand_work
+                    p.expand_work,
+                    p.sub_min
                 )
             })
             .unwrap_or_default();
@@ -220,6 +231,7 @@ pub fn run(
             passes: passes.map(|p| p.name()),
             merge_cap: passes.map(|p| p.merge_cap),
             expand_work: passes.map(|p| p.expand_work),
+            sub_min: passes.map(|p| p.sub_min),
             build: m.build.unwrap_or_default(),
             build_host_ms: m.build_host_ms.unwrap_or(0.0),
             stages: m.stages,
@@ -261,7 +273,7 @@ pub fn markdown(r: &ParamSweepResult, device: &str) -> String {
         .unwrap_or_default();
     let mut md = format!(
         "{} ({} triangles), {} grid, on {device}: {}x{} rays per set, medians of {} runs after a warm-up\n\n\
-         | density | leaf density | passes | merge cap | expand work | memory MiB | bytes/triangle | build ms | host ms | {} | {} |\n|---|---|---|---|---|---|---|---|---|{}{}\n",
+         | density | leaf density | passes | merge cap | expand work | sub-min | memory MiB | bytes/triangle | build ms | host ms | {} | {} |\n|---|---|---|---|---|---|---|---|---|---|{}{}\n",
         r.scene,
         r.triangles,
         r.structure.name(),
@@ -276,12 +288,13 @@ pub fn markdown(r: &ParamSweepResult, device: &str) -> String {
     for row in &r.rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {:.2} | {:.1} | {:.4} | {:.2} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.1} | {:.4} | {:.2} | {} | {} |",
             row.density,
             or_dash(row.leaf_density),
             row.passes.unwrap_or("-"),
             or_dash(row.merge_cap),
             or_dash(row.expand_work),
+            or_dash(row.sub_min),
             row.memory_bytes as f64 / 1048576.0,
             row.bytes_per_triangle,
             row.build.median_ms,
@@ -301,14 +314,15 @@ fn or_dash<T: ToString>(v: Option<T>) -> String {
     v.map(|v| v.to_string()).unwrap_or_else(|| "-".into())
 }
 
-/// The parameter a sweep's chart runs along: the first of leaf density, merge cap and expansion
-/// work that takes more than one value, else the (top) density.
+/// The parameter a sweep's chart runs along: the first of leaf density, merge cap, expansion work
+/// and sub-grid threshold that takes more than one value, else the (top) density.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Axis {
     Density,
     LeafDensity,
     MergeCap,
     ExpandWork,
+    SubMin,
 }
 
 impl Axis {
@@ -318,6 +332,7 @@ impl Axis {
             Axis::LeafDensity => "leaf density",
             Axis::MergeCap => "merge cap",
             Axis::ExpandWork => "expand work",
+            Axis::SubMin => "sub-min",
         }
     }
 
@@ -327,6 +342,7 @@ impl Axis {
             Axis::LeafDensity => row.leaf_density.unwrap_or(row.density) as f64,
             Axis::MergeCap => row.merge_cap.unwrap_or(0) as f64,
             Axis::ExpandWork => row.expand_work.unwrap_or(0) as f64,
+            Axis::SubMin => row.sub_min.unwrap_or(0) as f64,
         }
     }
 }
@@ -338,14 +354,19 @@ pub fn x_axis(r: &ParamSweepResult) -> Axis {
             .any(|row| a.of(row) != r.rows.first().map_or(0.0, |f| a.of(f)))
     };
     let two_level = r.rows.iter().any(|row| row.leaf_density.is_some());
-    [Axis::LeafDensity, Axis::MergeCap, Axis::ExpandWork]
-        .into_iter()
-        .find(|&a| two_level && varies(a))
-        .unwrap_or(if two_level {
-            Axis::LeafDensity
-        } else {
-            Axis::Density
-        })
+    [
+        Axis::LeafDensity,
+        Axis::MergeCap,
+        Axis::ExpandWork,
+        Axis::SubMin,
+    ]
+    .into_iter()
+    .find(|&a| two_level && varies(a))
+    .unwrap_or(if two_level {
+        Axis::LeafDensity
+    } else {
+        Axis::Density
+    })
 }
 
 /// Per ray set and for the build, one line over the chart's axis (`x_axis`), one line per value
@@ -369,6 +390,9 @@ pub fn series(r: &ParamSweepResult) -> Vec<Series> {
         }
         if let (Some(w), true) = (row.expand_work, x != Axis::ExpandWork) {
             parts.push(format!("work {w}"));
+        }
+        if let (Some(m), true) = (row.sub_min, x != Axis::SubMin) {
+            parts.push(format!("sub-min {m}"));
         }
         parts
     };
