@@ -58,22 +58,25 @@ uint slot_of(uvec2 scan, uint n, uint j) {
     return lo;
 }
 
-// Sub-grid reference j: its cell's slot, the cell, log2 of its resolution, its triangle and the
-// triangle's sub-cell range.
-struct SubRef { uint slot; MCell c; uint l; uint t; vec3 a; vec3 b; vec3 v; ivec3 lo; ivec3 hi; };
+// Sub-grid reference j: its cell (at `slot`), the sub-grid's first sub-cell and log2 resolution,
+// the top cell's leaf resolution and coordinate, whether the structure uses cell frames, the
+// triangle and its sub-cell range.
+struct SubRef { MCell c; uint first; uint l; uvec3 res; uvec3 coord; bool frames; uint t; vec3 a; vec3 b;
+                vec3 v; ivec3 lo; ivec3 hi; };
 
 SubRef sub_ref(uint j, uint slot) {
     SubRef r;
-    r.slot = slot;
-    r.c = MCells(pc.cur).v[r.slot];
-    uint first = RoU32s(pc.sub_bases).v[r.slot];
-    uint end = r.slot + 1u < pc.slots ? RoU32s(pc.sub_bases).v[r.slot + 1u] : counters[3];
-    r.l = uint(findMSB(end - first)) / 3u;
-    r.t = cell_ref(r.c, j - RoU32s(pc.sub_refs).v[r.slot]);
+    r.c = MCells(pc.cur).v[slot];
+    r.first = RoU32s(pc.sub_bases).v[slot];
+    uint end = slot + 1u < pc.slots ? RoU32s(pc.sub_bases).v[slot + 1u] : counters[3];
+    r.l = uint(findMSB(end - r.first)) / 3u;
+    r.res = load_block(l2.blocks, r.c.top).res;
+    r.coord = top_cell_coord(g, r.c.top);
+    r.frames = cell_frames_on(g, l2.kept.y);
+    r.t = cell_ref(r.c, j - RoU32s(pc.sub_refs).v[slot]);
     load_triangle(r.t, r.a, r.b, r.v);
-    LeafBlock k = load_block(l2.blocks, r.c.top);
-    sub_cell_range(g, cell_frames_on(g, l2.kept.y), top_cell_coord(g, r.c.top), k.res, r.l, box_lo(r.c),
-                   min(r.a, min(r.b, r.v)), max(r.a, max(r.b, r.v)), r.lo, r.hi);
+    sub_cell_range(g, r.frames, r.coord, r.res, r.l, box_lo(r.c), min(r.a, min(r.b, r.v)),
+                   max(r.a, max(r.b, r.v)), r.lo, r.hi);
     return r;
 }
 
@@ -81,11 +84,12 @@ void count_refs(uint j) {
     uint n = 0u;
     if (j < pc.items) {
         if (j < counters[0]) {
-            SubRef r = sub_ref(j, slot_of(pc.sub_refs, pc.slots, j));
+            uint slot = slot_of(pc.sub_refs, pc.slots, j);
+            SubRef r = sub_ref(j, slot);
             uvec3 span = uvec3(r.hi - r.lo + 1);
             n = span.x * span.y * span.z;
             // The pairs pass finds the reference by one search and reads its slot here.
-            U32s(pc.counts).v[pc.refs_cap + j] = r.slot;
+            U32s(pc.counts).v[pc.refs_cap + j] = slot;
         }
         U32s(pc.counts).v[j] = n;
     }
@@ -115,15 +119,13 @@ bool write_pair(uint i) {
     uvec3 span = uvec3(r.hi - r.lo + 1);
     uint rank = i - RoU32s(pc.counts).v[j];
     ivec3 sc = r.lo + ivec3(rank % span.x, (rank / span.x) % span.y, rank / (span.x * span.y));
-    LeafBlock k = load_block(l2.blocks, r.c.top);
-    bool frames = cell_frames_on(g, l2.kept.y);
-    uvec3 res = k.res << r.l;
-    vec3 clo = top_cell_lo(g, top_cell_coord(g, r.c.top));
+    uvec3 res = r.res << r.l;
+    vec3 clo = top_cell_lo(g, r.coord);
     bool touches = triangle_overlaps_cell(to_leaf_space(g, clo, res, r.a), to_leaf_space(g, clo, res, r.b),
-                                          to_leaf_space(g, clo, res, r.v), sc, sub_pad(g, frames, k.res, r.l));
+                                          to_leaf_space(g, clo, res, r.v), sc, sub_pad(g, r.frames, r.res, r.l));
     uint s = 1u << r.l;
     uvec3 d = uvec3(sc) - (box_lo(r.c) << r.l);
-    uint key = RoU32s(pc.sub_bases).v[r.slot] + (d.z * s + d.y) * s + d.x;
+    uint key = r.first + (d.z * s + d.y) * s + d.x;
     keys.v[i] = touches ? key : pc.drop_key;
     vals.v[i] = r.t;
     return touches;

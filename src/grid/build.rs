@@ -187,12 +187,27 @@ pub(crate) fn sized_or_exact<T, S>(
 /// Ends `rec` with a copy of the `T` at byte `at` of `src` into `readback`, submits, waits, and
 /// returns it.
 pub(crate) fn submit_and_read<T: bytemuck::Pod>(
-    mut rec: Recorder<'_>,
+    rec: Recorder<'_>,
     src: &Buffer,
     at: u64,
     readback: &Buffer,
 ) -> Result<T> {
-    rec.copy(src, readback, at, 0, size_of::<T>() as u64);
+    submit_and_read_parts(rec, &[(src, at, size_of::<T>() as u64)], readback)
+}
+
+/// Ends `rec` with copies of the parts `(src, at, bytes)` laid end to end into `readback`,
+/// submits, waits, and returns them as one `T` of their total size.
+pub(crate) fn submit_and_read_parts<T: bytemuck::Pod>(
+    mut rec: Recorder<'_>,
+    parts: &[(&Buffer, u64, u64)],
+    readback: &Buffer,
+) -> Result<T> {
+    let mut to = 0;
+    for &(src, at, bytes) in parts {
+        rec.copy(src, readback, at, to, bytes);
+        to += bytes;
+    }
+    debug_assert_eq!(to, size_of::<T>() as u64);
     rec.host_barrier(&[readback]);
     rec.submit_and_wait()?;
     Ok(bytemuck::pod_read_unaligned(

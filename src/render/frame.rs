@@ -72,8 +72,9 @@ pub struct FrameReport {
     pub merge_rounds: u32,
     /// The irregular grid's sub-grids: their sub-cells, the references of the cells that have
     /// them, the candidate pairs of those and the references kept in the sub-cells; and where
-    /// the candidates passed their budget and the grid was built without sub-grids, how many
-    /// they were (all 0 / null for the other structures).
+    /// the candidates at the density asked for passed their budget and the grid was built at a
+    /// lower density or without sub-grids, how many they were (all 0 / null for the other
+    /// structures).
     pub sub_cells: u64,
     pub sub_grid_references: u64,
     pub sub_pairs: u64,
@@ -133,7 +134,7 @@ fn report(
         Built::Irregular(g) => (g.cell_count, g.ref_count, g.rounds),
         _ => (0, 0, 0),
     };
-    let (sub_cells, sub_grid_references, sub_pairs, sub_references, sub_pairs_dropped) =
+    let (sub_cells, sub_grid_references, sub_pairs, sub_references, sub_pairs_dropped, subs) =
         match b.built() {
             Built::Irregular(g) => (
                 g.sub_cell_count,
@@ -141,13 +142,11 @@ fn report(
                 g.sub_pair_count,
                 g.ref_count - g.cell_ref_count,
                 g.sub_pairs_dropped,
+                g.sub_options,
             ),
-            _ => (0, 0, 0, 0, None),
+            _ => (0, 0, 0, 0, None, (0, 0.0)),
         };
-    let (sub_min, sub_density) = match b.built() {
-        Built::Irregular(g) => g.sub_options,
-        _ => (0, 0.0),
-    };
+    let (sub_min, sub_density) = subs;
     let bytes = b.built().memory_bytes();
     FrameReport {
         scene: scene.name.clone(),

@@ -22,11 +22,7 @@ pub struct Query {
 }
 
 fn exit_planes(g: &GridParams, o: Vec3, inv_d: Vec3, c: IVec3, step: IVec3) -> Vec3 {
-    let up = IVec3::new(
-        (step.x > 0) as i32,
-        (step.y > 0) as i32,
-        (step.z > 0) as i32,
-    );
+    let up = up_of(step);
     let planes = g.lo() + (c + up).as_vec3() * g.cell_size();
     let t = (planes - o) * inv_d;
     Vec3::select(
@@ -124,6 +120,15 @@ fn enter(g: &GridParams, r: &Ray) -> Option<Entry> {
         t_end,
         shift,
     })
+}
+
+/// 1 on the axes the ray steps up along, else 0 (a cell's exit plane is at its coordinate plus this).
+fn up_of(step: IVec3) -> IVec3 {
+    IVec3::new(
+        (step.x > 0) as i32,
+        (step.y > 0) as i32,
+        (step.z > 0) as i32,
+    )
 }
 
 fn step_of(d: Vec3) -> IVec3 {
@@ -512,11 +517,7 @@ fn walk_leaves(
         mut lc,
     } = be;
     let step = step_of(e.d);
-    let up = IVec3::new(
-        (step.x > 0) as i32,
-        (step.y > 0) as i32,
-        (step.z > 0) as i32,
-    );
+    let up = up_of(step);
     let plane_t = |lc: IVec3| {
         let t = b.planes_t(e, (lc + up).as_vec3());
         Vec3::select(is_zero(step), Vec3::INFINITY, t)
@@ -610,11 +611,7 @@ fn walk_sub(
     let s = 1i32 << l;
     let scale = s as f32;
     let step = step_of(e.d);
-    let up = IVec3::new(
-        (step.x > 0) as i32,
-        (step.y > 0) as i32,
-        (step.z > 0) as i32,
-    );
+    let up = up_of(step);
     let entry = b.planes_t(e, (lc + IVec3::ONE - up).as_vec3());
     let entry = Vec3::select(is_zero(step), Vec3::NEG_INFINITY, entry);
     let t_in = entry.x.max(entry.y).max(entry.z);

@@ -17,7 +17,7 @@
 
 use super::rules::{self, rounds};
 use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
-use crate::grid::build::{sized_or_exact, submit_and_read, Attempt};
+use crate::grid::build::{sized_or_exact, submit_and_read, submit_and_read_parts, Attempt};
 use crate::grid::stages::{
     CellRanges, CellsInit, CompactRefs, CopyPrefix, Expand, LiveCounts, Merge, MergeState,
     Numbering, SubChoose, SubCounts, SubInputs, SubPairs, WritePairs,
@@ -366,6 +366,11 @@ impl BuildKernels {
             }
             Some(s) => (s.cells, s.refs, s.sub_cells, s.sub_refs),
         };
+        // The sub-cell total itself is the key of dropped pairs.
+        anyhow::ensure!(
+            sub_cells < u32::MAX,
+            "irregular grid: {sub_cells} sub-cells, but their key takes fewer than 2^32 - 1"
+        );
 
         // The map, the expanded cells, and the sub-grids' candidates.
         let map = ctx.buffer("irregular leaf map", slots as u64 * 4, MemoryKind::Device)?;
@@ -424,16 +429,12 @@ impl BuildKernels {
                 let t: [u32; 4] = submit_and_read(rec, &sub_totals, 0, &readback)?;
                 rec = ctx.recorder()?;
                 let total = t[0] as u64 | (t[2] as u64) << 32;
-                if crate::grid::irregular::rules::sub_pairs_too_many(total, level2.leaf_refs()) {
+                if rules::sub_pairs_too_many(total, level2.leaf_refs()) {
                     return Err(SubGridsTooLarge(total).into());
                 }
                 t[0]
             }
         };
-        anyhow::ensure!(
-            (sub_cells as u64) < u32::MAX as u64,
-            "irregular grid: {sub_cells} sub-cells, but their key takes fewer than 2^32 - 1"
-        );
         let pairs = WritePairs::output(ctx, sub_pairs)?;
         let sort_scratch = self.sorter.scratch(ctx, &self.scanner, sub_pairs.max(1))?;
         rec.pass(&mut passes, STAGE_NAMES[11], |r| {
@@ -526,7 +527,12 @@ impl BuildKernels {
             Some(s) => {
                 // A rebuild reads the totals at the end: where any outgrew the earlier build's,
                 // the caller builds again at exact sizes.
-                let t = submit_and_read_totals(rec, &state.counter, &sub_totals, &readback)?;
+                // The merge counters' first four words, then the sub-grid totals'.
+                let t: [u32; 8] = submit_and_read_parts(
+                    rec,
+                    &[(&state.counter, 0, 16), (&sub_totals, 0, 16)],
+                    &readback,
+                )?;
                 let (sr, c, r, sc) = (t[0], t[1], t[2], t[3]);
                 let (sp, sk) = if sr == 0 { (0, 0) } else { (t[4], t[5]) };
                 let grew = c > s.cells
@@ -582,21 +588,6 @@ impl BuildKernels {
         };
         Ok(Some((grid, stages, scratch)))
     }
-}
-
-/// Ends `rec` with the merge counters' first four words and the sub-grid totals' first four read
-/// back, submits, waits, and returns them.
-fn submit_and_read_totals(
-    mut rec: crate::vk::Recorder<'_>,
-    counter: &Buffer,
-    sub_totals: &Buffer,
-    readback: &Buffer,
-) -> Result<[u32; 8]> {
-    rec.copy(counter, readback, 0, 0, 16);
-    rec.copy(sub_totals, readback, 0, 16, 16);
-    rec.host_barrier(&[readback]);
-    rec.submit_and_wait()?;
-    Ok(bytemuck::pod_read_unaligned(&readback.mapped()?[..32]))
 }
 
 /// A build's sub-grids would pass their pair budget: their candidate pairs.
