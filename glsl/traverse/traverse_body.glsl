@@ -541,18 +541,20 @@ uint sub_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out 
 // with a sub-grid is walked sub-cell by sub-cell instead, each step entering one sub-cell, from
 // the sub-cell of the point where the ray's line enters the cell's box. Returns LEAF_DONE if the
 // block ends with this (sub-)cell, else LEAF_GO_ON. The move does not depend on the cell's tests,
-// which the caller runs (all at once, or in chunks, see TEST_CHUNK).
+// which the caller runs (all at once, or in chunks, see TEST_CHUNK). The box is read and its exit
+// computed before the sub-grid flag is tested: reading them only for cells without a sub-grid
+// made every set on the H100 up to 2% slower (docs/results.md §25).
 uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
     if (SUB_GRIDS == 0u || w.sub_pos < SUB_ACTIVE) {
         uint id = cell_map[w.begin + span_local_id(w.b, w.lc)];
         uint at = 5u * id;
         uvec2 words = uvec2(icells[at], icells[at + 1u]);
+        uvec3 packed = uvec3(icells[at + 2u], icells[at + 3u], icells[at + 4u]);
+        ivec3 elo = ivec3(packed & uvec3(0xffffu));
+        ivec3 ehi = ivec3(packed >> 16);
+        vec3 next_t = box_exit_planes(w.b, o, inv_d, step_dir, elo, ehi);
+        float te = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
         if (SUB_GRIDS == 0u || words.x < SUB_FLAG) {
-            uvec3 packed = uvec3(icells[at + 2u], icells[at + 3u], icells[at + 4u]);
-            ivec3 elo = ivec3(packed & uvec3(0xffffu));
-            ivec3 ehi = ivec3(packed >> 16);
-            vec3 next_t = box_exit_planes(w.b, o, inv_d, step_dir, elo, ehi);
-            float te = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
             range = words;
             t_exit = ray_t(w.b, te);
             return cell_move(w, o, d, step_dir, elo, ehi, next_t, te);
