@@ -16,7 +16,9 @@ use gridray::grid::two_level::{build_two_level_cpu, leaf::LeafBlock};
 use gridray::grid::{build_cpu_with, GridParams};
 use gridray::scene::procedural::{generate, Family};
 use gridray::scene::{cornell_room, Scene};
-use gridray::traverse::{trace_cpu_irregular, Accel, Query, Ray};
+use gridray::traverse::{
+    brute_force_f64, trace_cpu_irregular, Accel, Hit, Query, Ray, TraceMode, TraceOptions,
+};
 
 const ALL: IrregularOptions = IrregularOptions {
     merge: true,
@@ -510,4 +512,115 @@ fn small_object_keeps_short_lists_in_a_large_scene() {
             assert!(tests <= 40.0, "{view} {name}: {tests:.1} tests per ray");
         }
     }
+}
+
+/// Rays that start on surfaces, as a path tracer's bounces do: from the hit points of a camera's
+/// rays, in random directions, with tmin 0 and a small tmin, over sub-grids in nearly every
+/// crowded cell. Such a ray starts inside its cell, where the sub-grid walk starts at the ray's own
+/// start rather than where its line enters the cell: the GPU (both launches) equals the CPU mirror
+/// and the float64 brute force.
+#[test]
+fn rays_starting_on_surfaces_in_sub_grids() {
+    use rand::Rng;
+    let mut g = gpu();
+    // Layers: a soup squashed into a slab 0.1 thick, so that a ray that goes on through one
+    // triangle meets the next close by, in the same crowded cell.
+    let mut layers = soup(2000, 0.06, 15);
+    for p in &mut layers.positions {
+        p[2] = 0.5 + (p[2] - 0.5) * 0.1;
+    }
+    layers.name = "layers".into();
+    for (scene, seed) in [
+        (layers, 63u64),
+        (soup(1500, 0.08, 13), 61),
+        (cornell_room(), 62),
+    ] {
+        let (gs, grid, _) = g.build_irregular_with(&scene, 0.12, 2.4, SUBS);
+        let cpu = grid.download(&g.ctx).unwrap();
+        assert!(
+            cpu.sub_ranges.len() > 100,
+            "{}: too few sub-cells",
+            scene.name
+        );
+        let q = Query::default();
+        let mut r = rng(seed);
+        let mut rays = Vec::new();
+        for cam in random_cameras(&scene, 6, seed) {
+            let b = cam.basis(48, 32);
+            for y in 0..32 {
+                for x in 0..48 {
+                    let p = b.ray(x, y);
+                    let h = trace_cpu_irregular(&scene, &cpu, &p, q);
+                    if !h.is_hit() {
+                        continue;
+                    }
+                    let at = glam::Vec3::from(p.origin) + h.t * glam::Vec3::from(p.dir);
+                    // Half go on through the surface (the next hit is often in the same
+                    // crowded cell), half in a random direction.
+                    let dir = if rays.len() % 4 < 2 {
+                        glam::Vec3::from(p.dir).normalize()
+                    } else {
+                        loop {
+                            let v = glam::Vec3::new(r.gen(), r.gen(), r.gen()) * 2.0 - 1.0;
+                            if v.length() > 0.1 && v.length() <= 1.0 {
+                                break v.normalize();
+                            }
+                        }
+                    };
+                    let tmin = if rays.len() % 2 == 0 { 0.0 } else { 1e-4 };
+                    let ray = Ray {
+                        origin: at.into(),
+                        tmin,
+                        dir: dir.into(),
+                        tmax: f32::INFINITY,
+                    };
+                    // A hit within 1e-3 of the start (a neighbouring wall met at a grazing
+                    // angle) has a t whose rounding passes the check's tolerance, in any
+                    // structure; those rays do not test the walk.
+                    if brute_force_f64(&scene, &ray).is_none_or(|w| w.t > 1e-3) {
+                        rays.push(ray);
+                    }
+                }
+            }
+        }
+        assert!(rays.len() > 400, "{}: {} bounces", scene.name, rays.len());
+        let closest: Vec<Hit> = rays
+            .iter()
+            .map(|r| trace_cpu_irregular(&scene, &cpu, r, q))
+            .collect();
+        let anyq = Query { any_hit: true, ..q };
+        let any: Vec<Hit> = rays
+            .iter()
+            .map(|r| trace_cpu_irregular(&scene, &cpu, r, anyq))
+            .collect();
+        let what = format!("{} bounces", scene.name);
+        check_hits(&scene, &rays, &closest, &any, &format!("{what} cpu"));
+        for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+            let opts = |any_hit| TraceOptions {
+                mode,
+                any_hit,
+                persistent_groups: 8,
+                ..Default::default()
+            };
+            let Gpu { ctx, tracer, .. } = &mut *g;
+            let accel = Accel::from(&grid);
+            let gc = tracer
+                .trace_rays(ctx, &gs, accel, &rays, &opts(false))
+                .unwrap()
+                .hits;
+            let ga = tracer
+                .trace_rays(ctx, &gs, accel, &rays, &opts(true))
+                .unwrap()
+                .hits;
+            let differ = (0..rays.len())
+                .filter(|&k| gc[k].id != closest[k].id || ga[k].is_hit() != any[k].is_hit())
+                .count();
+            assert!(
+                differ <= rays.len() / 2000,
+                "{what} {mode:?}: {differ} differ from the mirror"
+            );
+            check_hits(&scene, &rays, &gc, &ga, &format!("{what} gpu {mode:?}"));
+        }
+    }
+    g.assert_clean();
 }
