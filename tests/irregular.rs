@@ -516,9 +516,9 @@ fn small_object_keeps_short_lists_in_a_large_scene() {
 
 /// Rays that start on surfaces, as a path tracer's bounces do: from the hit points of a camera's
 /// rays, in random directions, with tmin 0 and a small tmin, over sub-grids in nearly every
-/// crowded cell. Such a ray starts inside its cell, where the sub-grid walk starts at the ray's own
-/// start rather than where its line enters the cell: the GPU (both launches) equals the CPU mirror
-/// and the float64 brute force.
+/// crowded cell. Such a ray starts inside its cell, whose sub-grid walk starts where the ray's line
+/// enters the cell, before the ray's start: the GPU (both launches) equals the CPU mirror and the
+/// float64 brute force.
 #[test]
 fn rays_starting_on_surfaces_in_sub_grids() {
     use rand::Rng;

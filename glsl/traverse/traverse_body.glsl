@@ -493,10 +493,6 @@ uint cell_move(inout LeafWalk w, vec3 o, vec3 d, ivec3 step_dir, ivec3 elo, ivec
     return --w.steps_left > 0u ? LEAF_GO_ON : LEAF_DONE;
 }
 
-// How far back a sub-grid walk's start at the ray's own start is moved, relative to the terms of its
-// rounded t' (2^-20: a few ulps are 2^-22).
-const float START_BACK = 9.5367431640625e-7;
-
 // The exit planes (t') of local sub-cell sc of the sub-grid of 2^l per axis in leaf cell w.lc.
 // Its sub-cells are the leaf cells at 2^l times the block's resolution, whose planes are the leaf
 // planes at coordinates k / 2^l: an exact scaling, so the sub-grid walk rounds as a leaf grid of
@@ -548,8 +544,7 @@ uint sub_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out 
 // which the caller runs (all at once, or in chunks, see TEST_CHUNK). The box is read and its exit
 // computed before the sub-grid flag is tested: reading them only for cells without a sub-grid
 // made every set on the H100 up to 2% slower (docs/results.md §25).
-uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, float lo, out uvec2 range,
-                out float t_exit) {
+uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
     if (SUB_GRIDS == 0u || w.sub_pos < SUB_ACTIVE) {
         uint id = cell_map[w.begin + span_local_id(w.b, w.lc)];
         uint at = 5u * id;
@@ -565,16 +560,13 @@ uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, fl
             return cell_move(w, o, d, step_dir, elo, ehi, next_t, te);
         }
         // The sub-grid walk starts at the sub-cell of the ray's point where its line enters the
-        // cell's box (the last entry plane), or where the ray starts if that is later (a bounce
-        // off a surface in a crowded cell would otherwise walk the sub-cells behind it), clamped
-        // into the sub-grid. The start in t' is rounded, so it is moved back by far more than its
-        // rounding error: a start before the true one only adds steps.
+        // cell's box (the last entry plane; before the ray's start if it starts in the cell,
+        // which only adds steps), clamped into the sub-grid. Starting at the ray's own start
+        // where that is later made the H100's path tracer 2% slower (docs/results.md §26).
         uint l = words.y;
         vec3 tp = leaf_planes_t(w.b, o, inv_d, vec3(mix(w.lc + 1, w.lc, greaterThan(step_dir, ivec3(0)))));
         vec3 en = mix(tp, vec3(-INF), equal(step_dir, ivec3(0)));
-        precise float t_lo = lo - w.b.s;
-        precise float t_lo_back = t_lo - (abs(lo) + abs(w.b.s)) * START_BACK;
-        float t_in = max(max(max(en.x, en.y), en.z), t_lo_back);
+        float t_in = max(max(en.x, en.y), en.z);
         ivec3 first = w.lc << l;
         vec3 sp = floor(ldexp(leaf_point(w.b, o, d, t_in), ivec3(int(l))));
         ivec3 sc = ivec3(clamp(sp, vec3(first), vec3(first + (1 << l) - 1))) - first;
@@ -587,8 +579,7 @@ uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, fl
 // level's (leaf planes recomputed from integer leaf coordinates, the entry point's leaf clamped
 // into the block): its list in `range`, its exit in `t_exit`, and the walk moved on to the next
 // leaf cell. Returns LEAF_DONE if the block ends with this cell, else LEAF_GO_ON.
-uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, float lo, out uvec2 range,
-                out float t_exit) {
+uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
     float te = min(min(w.next_t.x, w.next_t.y), min(w.next_t.z, w.b.tb));
     t_exit = ray_t(w.b, te);
     range = leaf_cells[w.begin + span_local_id(w.b, w.lc)];
@@ -608,7 +599,7 @@ uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, Ray
                float lo, float hi, inout Hit h) {
     uvec2 range;
     float t_exit;
-    uint next = leaf_enter(w, o, d, inv_d, step_dir, lo, range, t_exit);
+    uint next = leaf_enter(w, o, d, inv_d, step_dir, range, t_exit);
     bool ok;
     bool found = test_cell(range, o, d, rs, lo, hi, t_exit, h, ok);
     if (!ok) return LEAF_CUT;
@@ -774,7 +765,7 @@ uint flat_step(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps, inout
         // (`pend` is empty between cells), test up to TEST_CHUNK of its triangles, and decide
         // once the list is done, as leaf_step does.
         if (f.pend.x == f.pend.y) {
-            f.after = leaf_enter(f.lw, j.o, j.d, j.inv_d, step_dir, j.lo, f.pend, f.cell_exit);
+            f.after = leaf_enter(f.lw, j.o, j.d, j.inv_d, step_dir, f.pend, f.cell_exit);
         }
         uint e = f.pend.x + min(f.pend.y - f.pend.x, TEST_CHUNK);
         if (LOOP_BUDGET != 0u && !spend(1u + subgroupMax(e - f.pend.x))) return WALK_CUT;
@@ -800,7 +791,7 @@ uint shared_enter(inout FlatWalk f, RayJob j, ivec3 step_dir, uint max_steps, ou
         if (!enter_top(f, j, step_dir, max_steps)) return WALK_DONE;
         advance = !f.in_block;
     }
-    if (f.in_block) f.after = leaf_enter(f.lw, j.o, j.d, j.inv_d, step_dir, j.lo, f.pend, f.cell_exit);
+    if (f.in_block) f.after = leaf_enter(f.lw, j.o, j.d, j.inv_d, step_dir, f.pend, f.cell_exit);
     return WALK_ON;
 }
 

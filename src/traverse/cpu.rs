@@ -594,13 +594,9 @@ fn walk_cells(
 
 /// Mirror of `sub_step` in the shader: the 3D-DDA through the sub-grid of leaf cell `lc` (first
 /// sub-cell and log2 resolution `sub`), from the ray's point where its line enters the cell's
-/// box, or where the ray starts if that is later, until a step leaves the sub-grid or passes the block's exit. The sub-cells are the leaf
+/// box until a step leaves the sub-grid or passes the block's exit. The sub-cells are the leaf
 /// cells at 2^l times the block's resolution: their planes are the leaf planes at coordinates
 /// k / 2^l, exactly.
-/// How far back a sub-grid walk's start at the ray's own start moves, relative to the terms of its
-/// rounded t' (the shader's `START_BACK`, 2^-20).
-const START_BACK: f32 = 1.0 / (1u32 << 20) as f32;
-
 #[allow(clippy::too_many_arguments)]
 fn walk_sub(
     scene: &Scene,
@@ -618,12 +614,7 @@ fn walk_sub(
     let up = up_of(step);
     let entry = b.planes_t(e, (lc + IVec3::ONE - up).as_vec3());
     let entry = Vec3::select(is_zero(step), Vec3::NEG_INFINITY, entry);
-    // Or from the ray's own start if that is later, moved back as the shader does (its t' is
-    // rounded; a start before the true one only adds steps).
-    let s_shift = if b.frames { b.s } else { 0.0 };
-    let t_lo = e.lo - s_shift;
-    let t_lo_back = t_lo - (e.lo.abs() + s_shift.abs()) * START_BACK;
-    let t_in = entry.x.max(entry.y).max(entry.z).max(t_lo_back);
+    let t_in = entry.x.max(entry.y).max(entry.z);
     let first = lc * s;
     let last = first + IVec3::splat(s - 1);
     let mut sc = (b.leaf_point(e, t_in) * scale)
