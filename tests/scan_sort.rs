@@ -44,6 +44,30 @@ fn scan_matches_cpu() {
     g.assert_clean();
 }
 
+/// Several scans of one length recorded together (each level's dispatches of all of them between
+/// the same barriers, as the irregular build's cell scans) equal their CPU scans, at the scan's
+/// boundary sizes and past the direct block sums (1,048,577: a level of its own).
+#[test]
+fn scans_recorded_together_match_cpu() {
+    let g = gpu();
+    let mut r = rng(11);
+    for &n in &[1usize, 257, 1025, 65537, 1_048_577] {
+        let a: Vec<u32> = (0..n).map(|_| r.gen_range(0..1000)).collect();
+        let b = vec![1u32; n];
+        let c: Vec<u32> = (0..n).map(|i| (i % 3 == 0) as u32 * 7).collect();
+        let got = g.kernels.scanner.scan_many(&g.ctx, &[&a, &b, &c]).unwrap();
+        for (k, v) in [&a, &b, &c].iter().enumerate() {
+            assert_eq!(got[k], cpu_scan(v), "scan {k} of {n} elements");
+        }
+    }
+    assert!(g
+        .kernels
+        .scanner
+        .scan_many(&g.ctx, &[&[1, 2], &[3]])
+        .is_err());
+    g.assert_clean();
+}
+
 fn check_sort(g: &Gpu, keys: &[u32], bits: u32, what: &str) {
     check_sort_with(g, &g.kernels.sorter, keys, bits, what);
 }

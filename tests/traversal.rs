@@ -360,7 +360,8 @@ fn axis_parallel_and_signed_zero() {
 }
 
 /// Both variants give identical hits on a full-size image, including the persistent launch with
-/// a single workgroup (every ray taken through the subgroup work counter).
+/// a single workgroup (every ray taken through the subgroup work counter) and with the default
+/// count (0: sized in subgroups) at three workgroup shapes.
 #[test]
 fn variants_agree_on_a_full_image() {
     let scene = cornell_room();
@@ -376,10 +377,18 @@ fn variants_agree_on_a_full_image() {
         .trace_camera(ctx, &gs, &grid, &cam, 512, 512, &plain)
         .unwrap()
         .hits;
-    for groups in [1, 7, 1024] {
+    for (groups, workgroup) in [
+        (1, [8, 8]),
+        (7, [8, 8]),
+        (1024, [8, 8]),
+        (0, [8, 8]),
+        (0, [8, 4]),
+        (0, [16, 16]),
+    ] {
         let opts = TraceOptions {
             mode: TraceMode::Subgroup,
             persistent_groups: groups,
+            workgroup,
             ..Default::default()
         };
         let hits = tracer
@@ -389,7 +398,7 @@ fn variants_agree_on_a_full_image() {
         let differ = hits.iter().zip(&reference).filter(|(a, b)| a != b).count();
         assert_eq!(
             differ, 0,
-            "subgroup variant with {groups} groups differs on {differ} rays"
+            "subgroup variant with {groups} groups of {workgroup:?} differs on {differ} rays"
         );
     }
     assert!(reference.iter().filter(|h| h.is_hit()).count() > 200_000);

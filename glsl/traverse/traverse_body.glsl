@@ -1065,7 +1065,9 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
 }
 
 // Pixel of a linear ray slot in the persistent launch: slots run through 8x8 tiles in row order of
-// tiles, so the rays a subgroup takes together are neighbours. Returns false outside the image.
+// tiles, so the rays a subgroup takes together are neighbours (other tile shapes, 16x16, 32x8 and
+// 4x8, traced every set of the H100 within 2%, docs/results.md §26). Returns false outside the
+// image.
 bool slot_pixel(uint slot, out uvec2 px) {
     uint tiles_x = (pc.width + 7u) / 8u;
     uint tile = slot / 64u;

@@ -160,8 +160,9 @@ pub struct TraversalArgs {
     /// Ray-triangle test.
     #[arg(long, value_enum, default_value_t = Intersector::Watertight)]
     pub intersect: Intersector,
-    /// Workgroups launched by the subgroup (persistent) variant.
-    #[arg(long, default_value_t = 1024)]
+    /// Workgroups launched by the subgroup (persistent) variant (0: enough for 4,096 subgroups,
+    /// whatever the workgroup shape).
+    #[arg(long, default_value_t = 0)]
     pub persistent_groups: u32,
     /// Require this subgroup size for traversal (devices with subgroup size control).
     #[arg(long)]

@@ -86,49 +86,104 @@ impl Scanner {
         n: u32,
         scratch: &ScanScratch,
     ) -> Result<()> {
-        if n == 0 {
+        self.record_many(rec, &[(data, scratch)], n)
+    }
+
+    /// Records in-place exclusive scans of the first `n` elements of several buffers, each with
+    /// its scratch from `scratch(n)`: every level's dispatches of all of them run between the same
+    /// two barriers, so that independent scans of one length wait on the barriers of one (a
+    /// barrier drains the device, which for short scans costs more than their work).
+    pub fn record_many(
+        &self,
+        rec: &mut Recorder,
+        scans: &[(&Buffer, &ScanScratch)],
+        n: u32,
+    ) -> Result<()> {
+        if n == 0 || scans.is_empty() {
             return Ok(());
         }
-        self.record_level(rec, data, n, &scratch.levels)
+        let level: Vec<(&Buffer, &[(Buffer, u32)])> = scans
+            .iter()
+            .map(|(data, scratch)| (*data, &scratch.levels[..]))
+            .collect();
+        self.record_level(rec, &level, n)
     }
 
     fn record_level(
         &self,
         rec: &mut Recorder,
-        data: &Buffer,
+        scans: &[(&Buffer, &[(Buffer, u32)])],
         n: u32,
-        levels: &[(Buffer, u32)],
     ) -> Result<()> {
-        let (sums, len) = &levels[0];
-        debug_assert_eq!(*len, n);
         let blocks = n.div_ceil(self.block);
-        let push = Push {
+        let push = |data: &Buffer| Push {
             data: data.shader_address(),
             n,
             _pad: 0,
         };
-        let push = bytemuck::bytes_of(&push);
-        rec.dispatch_linear(&self.local, &[sums], push, blocks)?;
-        rec.barrier(&[data, sums]);
-        if blocks > 1 && blocks <= DIRECT_SUM_BLOCKS {
-            rec.dispatch_linear(&self.add_sums, &[sums], push, blocks)?;
-            rec.barrier(&[data]);
-        } else if blocks > 1 {
-            self.record_level(rec, sums, blocks, &levels[1..])?;
-            rec.dispatch_linear(&self.add, &[sums], push, blocks)?;
-            rec.barrier(&[data]);
+        let mut touched: Vec<&Buffer> = Vec::with_capacity(2 * scans.len());
+        for (data, levels) in scans {
+            let (sums, len) = &levels[0];
+            debug_assert_eq!(*len, n);
+            rec.dispatch_linear(
+                &self.local,
+                &[sums],
+                bytemuck::bytes_of(&push(data)),
+                blocks,
+            )?;
+            touched.extend([*data, sums]);
         }
+        rec.barrier(&touched);
+        if blocks == 1 {
+            return Ok(());
+        }
+        let direct = blocks <= DIRECT_SUM_BLOCKS;
+        if !direct {
+            let sums: Vec<(&Buffer, &[(Buffer, u32)])> = scans
+                .iter()
+                .map(|(_, levels)| (&levels[0].0, &levels[1..]))
+                .collect();
+            self.record_level(rec, &sums, blocks)?;
+        }
+        for (data, levels) in scans {
+            let kernel = if direct { &self.add_sums } else { &self.add };
+            rec.dispatch_linear(
+                kernel,
+                &[&levels[0].0],
+                bytemuck::bytes_of(&push(data)),
+                blocks,
+            )?;
+        }
+        let data: Vec<&Buffer> = scans.iter().map(|(data, _)| *data).collect();
+        rec.barrier(&data);
         Ok(())
     }
 
     /// Scans `values` on the GPU and returns the exclusive prefix sums (for tests and tools).
     pub fn scan(&self, ctx: &Context, values: &[u32]) -> Result<Vec<u32>> {
-        let n = values.len() as u32;
-        let data = ctx.upload("scan input", bytemuck::cast_slice(values))?;
-        let scratch = self.scratch(ctx, n)?;
+        Ok(self.scan_many(ctx, &[values])?.remove(0))
+    }
+
+    /// Scans several inputs of one length together (`record_many`) and returns their exclusive
+    /// prefix sums (for tests and tools).
+    pub fn scan_many(&self, ctx: &Context, inputs: &[&[u32]]) -> Result<Vec<Vec<u32>>> {
+        let n = inputs.first().map_or(0, |v| v.len());
+        anyhow::ensure!(
+            inputs.iter().all(|v| v.len() == n),
+            "scans recorded together need inputs of one length"
+        );
+        let data = inputs
+            .iter()
+            .map(|v| ctx.upload("scan input", bytemuck::cast_slice(v)))
+            .collect::<Result<Vec<_>>>()?;
+        let scratch = data
+            .iter()
+            .map(|_| self.scratch(ctx, n as u32))
+            .collect::<Result<Vec<_>>>()?;
+        let scans: Vec<(&Buffer, &ScanScratch)> = data.iter().zip(&scratch).collect();
         let mut rec = ctx.recorder()?;
-        self.record(&mut rec, &data, n, &scratch)?;
+        self.record_many(&mut rec, &scans, n as u32)?;
         rec.submit_and_wait()?;
-        ctx.read_pod(&data)
+        data.iter().map(|d| ctx.read_pod(d)).collect()
     }
 }

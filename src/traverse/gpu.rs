@@ -27,7 +27,7 @@ pub enum TraceMode {
 pub struct TraceOptions {
     pub workgroup: [u32; 2],
     pub mode: TraceMode,
-    /// Workgroups launched in subgroup mode.
+    /// Workgroups launched in subgroup mode; 0: enough for `PERSISTENT_SUBGROUPS` subgroups.
     pub persistent_groups: u32,
     /// Require this subgroup size (needs subgroup size control).
     pub subgroup_size: Option<u32>,
@@ -41,7 +41,7 @@ impl Default for TraceOptions {
         TraceOptions {
             workgroup: [8, 8],
             mode: TraceMode::Subgroup,
-            persistent_groups: 1024,
+            persistent_groups: 0,
             subgroup_size: None,
             intersector: Intersector::Watertight,
             any_hit: false,
@@ -537,6 +537,12 @@ fn job_push(
     })
 }
 
+/// Subgroups the persistent launch starts by default, whatever its workgroup shape: about twice
+/// what an H100 holds at once at the traversal kernels' 128 registers (132 SMs x 16), so that no SM
+/// runs short while the last rays are taken. (A fixed count of workgroups gave an 8x4 workgroup a
+/// quarter of a 16x16 one's subgroups, docs/results.md §26.)
+pub const PERSISTENT_SUBGROUPS: u64 = 4096;
+
 /// Workgroups to launch for `count` rays, setting the row pitch (plain launch over a ray buffer)
 /// or the rounds per subgroup (persistent launch) in `push`.
 fn launch_shape(
@@ -566,9 +572,12 @@ fn launch_shape(
             };
             let wg = (wx * wy) as u64;
             let needed = slots.div_ceil(wg * rounds);
-            let groups = (opts.persistent_groups as u64)
-                .max(needed)
-                .clamp(1, max[0] as u64);
+            let width = opts.subgroup_size.unwrap_or(ctx.info.subgroup_size).max(1) as u64;
+            let wanted = match opts.persistent_groups {
+                0 => (PERSISTENT_SUBGROUPS * width).div_ceil(wg),
+                n => n as u64,
+            };
+            let groups = wanted.max(needed).clamp(1, max[0] as u64);
             // Every slot must be taken: raise the rounds if the group count hit the limit.
             push.rounds = rounds.max(slots.div_ceil(groups * wg)).min(u32::MAX as u64) as u32;
             [groups as u32, 1, 1]

@@ -1,11 +1,11 @@
-//! The irregular grid built on the GPU: the two-level grid's seventeen stages, then fifteen of its
+//! The irregular grid built on the GPU: the two-level grid's seventeen stages, then twelve of its
 //! own, each its own pipeline (or scan, or sort) and named timed pass.
 //!
 //! Submission 1 (after the two-level build): cells init; merge (one dispatch per round, the
 //! rounds set by the largest leaf block, which the two-level build reads back with its totals);
-//! merge owners; sub choose (which cells get a sub-grid); the scans that number the live cells,
-//! place their references, and number the sub-grids' sub-cells and references. The host reads the
-//! totals. Submission 2: expand, which writes the leaf-cell map and the compacted cells with their
+//! merge owners; sub choose (which cells get a sub-grid); cell scans, four scans recorded together
+//! that number the live cells, place their references, and number the sub-grids' sub-cells and
+//! references. The host reads the totals. Submission 2: expand, which writes the leaf-cell map and the compacted cells with their
 //! expanded boxes at exact size; sub count and its scan, after which the host reads the candidate
 //! pairs. Submission 3: sub pairs and sub sort; the host reads the kept pairs. Submission 4: refs
 //! compact, and sub ranges, which copies the kept sub-cell references after the cells' into one
@@ -31,15 +31,12 @@ use anyhow::Result;
 use glam::UVec3;
 
 /// The irregular build's own stages in order, after the two-level build's.
-pub const STAGE_NAMES: [&str; 15] = [
+pub const STAGE_NAMES: [&str; 12] = [
     "cells init",
     "merge",
     "merge owners",
     "sub choose",
-    "cell number scan",
-    "cell refs scan",
-    "sub cell scan",
-    "sub refs scan",
+    "cell scans",
     "expand",
     "sub count",
     "sub count scan",
@@ -343,17 +340,20 @@ impl BuildKernels {
             k.sub_choose
                 .record(r, &params_buf, &state, &live, irr, &subs)
         })?;
+        // Four scans over the leaf cells at once: live flags into cell ids, reference counts into
+        // first references, sub-cell counts into each sub-grid's first sub-cell, and the
+        // sub-grids' reference counts (which number the next passes' work).
         rec.pass(&mut passes, STAGE_NAMES[4], |r| {
-            self.scanner.record(r, &live.live, slots, &id_scan)
-        })?;
-        rec.pass(&mut passes, STAGE_NAMES[5], |r| {
-            self.scanner.record(r, &live.counts, slots, &begin_scan)
-        })?;
-        rec.pass(&mut passes, STAGE_NAMES[6], |r| {
-            self.scanner.record(r, &subs.cells, slots, &sub_cell_scan)
-        })?;
-        rec.pass(&mut passes, STAGE_NAMES[7], |r| {
-            self.scanner.record(r, &subs.refs, slots, &sub_ref_scan)
+            self.scanner.record_many(
+                r,
+                &[
+                    (&live.live, &id_scan),
+                    (&live.counts, &begin_scan),
+                    (&subs.cells, &sub_cell_scan),
+                    (&subs.refs, &sub_ref_scan),
+                ],
+                slots,
+            )
         })?;
         // A first build reads the totals (submission 1 ends) and sizes the output exactly; a
         // rebuild goes on in the same submission at the earlier sizes. Counter words: 0, the
@@ -388,7 +388,7 @@ impl BuildKernels {
             begins: &live.counts,
             sub_bases: &subs.cells,
         };
-        rec.pass(&mut passes, STAGE_NAMES[8], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[5], |r| {
             k.expand.record(
                 r,
                 &params_buf,
@@ -409,14 +409,14 @@ impl BuildKernels {
             counts: &counts,
             totals: &sub_totals,
         };
-        rec.pass(&mut passes, STAGE_NAMES[9], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[6], |r| {
             if sub_refs == 0 {
                 return Ok(());
             }
             k.sub_pairs
                 .record_count(r, scene, &params_buf, &inputs, sub_refs)
         })?;
-        rec.pass(&mut passes, STAGE_NAMES[10], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[7], |r| {
             if sub_refs == 0 {
                 return Ok(());
             }
@@ -437,7 +437,7 @@ impl BuildKernels {
         };
         let pairs = WritePairs::output(ctx, sub_pairs)?;
         let sort_scratch = self.sorter.scratch(ctx, &self.scanner, sub_pairs.max(1))?;
-        rec.pass(&mut passes, STAGE_NAMES[11], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[8], |r| {
             if sub_pairs == 0 {
                 return Ok(());
             }
@@ -446,7 +446,7 @@ impl BuildKernels {
         })?;
         // Dropped pairs have the key `sub_cells`, a rebuild's unused slots ~0: both sort after
         // every sub-cell.
-        let primary = rec.pass(&mut passes, STAGE_NAMES[12], |r| {
+        let primary = rec.pass(&mut passes, STAGE_NAMES[9], |r| {
             if sub_pairs == 0 {
                 return Ok(true);
             }
@@ -471,7 +471,7 @@ impl BuildKernels {
 
         // The references: the cells', then the sub-cells'.
         let refs = ctx.buffer("irregular references", ref_count * 4, MemoryKind::Device)?;
-        rec.pass(&mut passes, STAGE_NAMES[13], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[10], |r| {
             k.compact.record(
                 r,
                 &params_buf,
@@ -482,7 +482,7 @@ impl BuildKernels {
                 cell_refs,
             )
         })?;
-        rec.pass(&mut passes, STAGE_NAMES[14], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[11], |r| {
             if sub_pairs == 0 {
                 return Ok(());
             }
