@@ -16,9 +16,7 @@ use gridray::grid::two_level::{build_two_level_cpu, leaf::LeafBlock};
 use gridray::grid::{build_cpu_with, GridParams};
 use gridray::scene::procedural::{generate, Family};
 use gridray::scene::{cornell_room, Scene};
-use gridray::traverse::{
-    brute_force_f64, trace_cpu_irregular, Accel, Hit, Query, Ray, TraceMode, TraceOptions,
-};
+use gridray::traverse::{brute_force_f64, trace_cpu_irregular, Accel, Query, Ray};
 
 const ALL: IrregularOptions = IrregularOptions {
     merge: true,
@@ -584,43 +582,18 @@ fn rays_starting_on_surfaces_in_sub_grids() {
             }
         }
         assert!(rays.len() > 400, "{}: {} bounces", scene.name, rays.len());
-        let closest: Vec<Hit> = rays
-            .iter()
-            .map(|r| trace_cpu_irregular(&scene, &cpu, r, q))
-            .collect();
-        let anyq = Query { any_hit: true, ..q };
-        let any: Vec<Hit> = rays
-            .iter()
-            .map(|r| trace_cpu_irregular(&scene, &cpu, r, anyq))
-            .collect();
+        let mirror = |r: &Ray, q: Query| trace_cpu_irregular(&scene, &cpu, r, q);
         let what = format!("{} bounces", scene.name);
-        check_hits(&scene, &rays, &closest, &any, &format!("{what} cpu"));
-        for mode in [TraceMode::Plain, TraceMode::Subgroup] {
-            let opts = |any_hit| TraceOptions {
-                mode,
-                any_hit,
-                persistent_groups: 8,
-                ..Default::default()
-            };
-            let Gpu { ctx, tracer, .. } = &mut *g;
-            let accel = Accel::from(&grid);
-            let gc = tracer
-                .trace_rays(ctx, &gs, accel, &rays, &opts(false))
-                .unwrap()
-                .hits;
-            let ga = tracer
-                .trace_rays(ctx, &gs, accel, &rays, &opts(true))
-                .unwrap()
-                .hits;
-            let differ = (0..rays.len())
-                .filter(|&k| gc[k].id != closest[k].id || ga[k].is_hit() != any[k].is_hit())
-                .count();
-            assert!(
-                differ <= rays.len() / 2000,
-                "{what} {mode:?}: {differ} differ from the mirror"
-            );
-            check_hits(&scene, &rays, &gc, &ga, &format!("{what} gpu {mode:?}"));
-        }
+        compare_rays(
+            &mut g,
+            &scene,
+            &gs,
+            Accel::from(&grid),
+            &rays,
+            &mirror,
+            gridray::traverse::Intersector::Watertight,
+            &what,
+        );
     }
     g.assert_clean();
 }

@@ -399,57 +399,63 @@ pub fn compare_cameras(
             .flat_map(|y| (0..w).map(move |x| b.ray(x, y)))
             .collect();
         for intersector in [Intersector::Watertight, Intersector::Mt] {
-            let q = |any_hit| Query {
-                intersector,
-                any_hit,
-            };
-            let closest: Vec<Hit> = rays.iter().map(|r| mirror(r, q(false))).collect();
-            let any: Vec<Hit> = rays.iter().map(|r| mirror(r, q(true))).collect();
-            if intersector == Intersector::Watertight {
-                check_hits(
-                    scene,
-                    &rays,
-                    &closest,
-                    &any,
-                    &format!("{} camera {i} cpu", scene.name),
-                );
-            }
-            for mode in [TraceMode::Plain, TraceMode::Subgroup] {
-                let opts = |any_hit| TraceOptions {
-                    mode,
-                    intersector,
-                    any_hit,
-                    persistent_groups: 8,
-                    ..Default::default()
-                };
-                let Gpu { ctx, tracer, .. } = &mut *g;
-                let gc = tracer
-                    .trace_rays(ctx, gs, accel, &rays, &opts(false))
-                    .unwrap()
-                    .hits;
-                let ga = tracer
-                    .trace_rays(ctx, gs, accel, &rays, &opts(true))
-                    .unwrap()
-                    .hits;
-                // The GPU walks exactly as its CPU mirror: the same hits and the same answers.
-                let differ = (0..rays.len())
-                    .filter(|&k| gc[k].id != closest[k].id || ga[k].is_hit() != any[k].is_hit())
-                    .count();
-                assert!(
-                    differ <= rays.len() / 2000,
-                    "{} camera {i} {mode:?} {intersector:?}: {differ} rays differ from the mirror",
-                    scene.name
-                );
-                if intersector == Intersector::Watertight {
-                    check_hits(
-                        scene,
-                        &rays,
-                        &gc,
-                        &ga,
-                        &format!("{} camera {i} gpu {mode:?}", scene.name),
-                    );
-                }
-            }
+            let what = format!("{} camera {i}", scene.name);
+            compare_rays(g, scene, gs, accel, &rays, mirror, intersector, &what);
+        }
+    }
+}
+
+/// `rays` with one intersector, closest and any hit: the CPU mirror against the float64 brute
+/// force (watertight test), and the GPU walk of `accel` (plain and subgroup launches) against the
+/// mirror and (watertight test) the brute force.
+#[allow(clippy::too_many_arguments)]
+pub fn compare_rays(
+    g: &mut Gpu,
+    scene: &Scene,
+    gs: &gridray::grid::GpuScene,
+    accel: Accel<'_>,
+    rays: &[Ray],
+    mirror: &dyn Fn(&Ray, Query) -> Hit,
+    intersector: Intersector,
+    what: &str,
+) {
+    let q = |any_hit| Query {
+        intersector,
+        any_hit,
+    };
+    let closest: Vec<Hit> = rays.iter().map(|r| mirror(r, q(false))).collect();
+    let any: Vec<Hit> = rays.iter().map(|r| mirror(r, q(true))).collect();
+    let watertight = intersector == Intersector::Watertight;
+    if watertight {
+        check_hits(scene, rays, &closest, &any, &format!("{what} cpu"));
+    }
+    for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+        let opts = |any_hit| TraceOptions {
+            mode,
+            intersector,
+            any_hit,
+            persistent_groups: 8,
+            ..Default::default()
+        };
+        let Gpu { ctx, tracer, .. } = &mut *g;
+        let gc = tracer
+            .trace_rays(ctx, gs, accel, rays, &opts(false))
+            .unwrap()
+            .hits;
+        let ga = tracer
+            .trace_rays(ctx, gs, accel, rays, &opts(true))
+            .unwrap()
+            .hits;
+        // The GPU walks exactly as its CPU mirror: the same hits and the same answers.
+        let differ = (0..rays.len())
+            .filter(|&k| gc[k].id != closest[k].id || ga[k].is_hit() != any[k].is_hit())
+            .count();
+        assert!(
+            differ <= rays.len() / 2000,
+            "{what} {mode:?} {intersector:?}: {differ} rays differ from the mirror"
+        );
+        if watertight {
+            check_hits(scene, rays, &gc, &ga, &format!("{what} gpu {mode:?}"));
         }
     }
 }
