@@ -92,9 +92,13 @@ fn render_json_has_the_numbers() {
     let v = &doc["result"];
     assert_eq!(v["triangles"], 2244);
     assert_eq!(v["runs"], 2);
+    // render's default structure: the irregular grid, the two-level grid's stages and its own.
+    assert_eq!(v["structure"], "irregular");
     assert_eq!(
         v["build_stages"].as_array().unwrap().len(),
-        gridray::grid::two_level::STAGE_NAMES.len() + gather_stages()
+        gridray::grid::two_level::STAGE_NAMES.len()
+            + gridray::grid::irregular::STAGE_NAMES.len()
+            + gather_stages()
     );
     assert!(v["references"].as_u64().unwrap() >= 2244);
     assert_eq!(v["trace"]["rays"], 1024);

@@ -101,20 +101,30 @@ fn stage_shapes(v: &Value) -> usize {
 fn render_and_build() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("r.png");
-    let d = doc_from_stdout(&[
-        "render",
-        "-o",
-        png.to_str().unwrap(),
-        "--size",
-        "16x16",
-        "--json",
-    ]);
+    let render = |more: &[&str]| {
+        let mut args = vec![
+            "render",
+            "-o",
+            png.to_str().unwrap(),
+            "--size",
+            "16x16",
+            "--json",
+        ];
+        args.extend(more);
+        doc_from_stdout(&args)
+    };
+    let d = render(&[]);
     check_header(&d, "render", true, &["builtin"]);
     assert_eq!(d["result"]["trace"]["mode"], "subgroup");
+    // render's default structure is the irregular grid, every other command's the two-level grid.
     let two = gridray::grid::two_level::STAGE_NAMES.len() + gather_stages();
+    let irregular = two + gridray::grid::irregular::STAGE_NAMES.len();
+    assert_eq!(d["result"]["structure"], "irregular");
+    assert_eq!(stage_shapes(&d["result"]["build_stages"]), irregular);
+    let d = render(&["--structure", "two-level"]);
+    assert_eq!(d["result"]["structure"], "two-level");
     assert_eq!(stage_shapes(&d["result"]["build_stages"]), two);
-    // The default structure is the two-level grid; the uniform grid reports the paper's six (and
-    // the gather pass where it is on).
+    // The uniform grid reports the paper's six stages (and the gather pass where it is on).
     let d = doc_from_file(&["build", "--runs", "2"]);
     check_header(&d, "build", true, &["builtin"]);
     assert_eq!(stage_shapes(&d), two);

@@ -51,8 +51,8 @@ pub enum Structure {
     /// One uniform grid (the paper's structure).
     Uniform,
     /// A coarse uniform grid with a uniform leaf grid per cell, sized by the cell's triangles (the
-    /// default: on the H100 it traces every ray set of every bench scene faster than the uniform
-    /// grid, see docs/structures.md).
+    /// default but for `render`, which takes the irregular grid: on the H100 it traces every ray
+    /// set of every bench scene faster than the uniform grid, see docs/structures.md).
     #[default]
     TwoLevel,
     /// The two-level grid's leaf cells merged where the cost model says so, and expanded over

@@ -71,8 +71,10 @@ pub struct GpuArgs {
 #[derive(Args, Debug, Clone)]
 pub struct StructureArgs {
     /// Acceleration structure of gridray's backends (bench: a comma-separated list, each
-    /// measured; the first is the one the tables detail).
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Structure::TwoLevel])]
+    /// measured; the first is the one the tables detail). Default: irregular for render, whose
+    /// frames it traces 1.09-1.73x faster for a build of a few milliseconds more; two-level
+    /// elsewhere, which builds 2-3x faster.
+    #[arg(long, value_enum, value_delimiter = ',')]
     pub structure: Vec<Structure>,
     /// Two-level grid: top-level cells per triangle.
     #[arg(long, default_value_t = crate::grid::two_level::DEFAULT_TOP_DENSITY)]
@@ -107,17 +109,26 @@ pub struct StructureArgs {
 }
 
 impl StructureArgs {
-    /// The one structure a command other than bench builds.
-    pub fn single(&self) -> Result<Structure> {
-        match self.structure.as_slice() {
+    /// The structures asked for, or the command's `default` where none was.
+    pub fn list(&self, default: Structure) -> Vec<Structure> {
+        if self.structure.is_empty() {
+            vec![default]
+        } else {
+            self.structure.clone()
+        }
+    }
+
+    /// The one structure a command other than bench builds (`default` where none was asked for).
+    pub fn single(&self, default: Structure) -> Result<Structure> {
+        match self.list(default).as_slice() {
             [s] => Ok(*s),
             _ => bail!("--structure takes one structure here (bench takes a list)"),
         }
     }
 
-    /// These choices written into backend options (the first structure).
-    pub fn apply(&self, o: &mut crate::backend::BackendOptions) {
-        o.structure = self.structure.first().copied().unwrap_or_default();
+    /// These choices written into backend options (the first structure, or `default`).
+    pub fn apply(&self, o: &mut crate::backend::BackendOptions, default: Structure) {
+        o.structure = self.list(default)[0];
         o.top_density = self.top_density;
         o.leaf_density = self.leaf_density;
         o.irregular = crate::grid::irregular::IrregularOptions {

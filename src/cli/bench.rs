@@ -46,7 +46,7 @@ pub fn scene_list(a: &BenchArgs) -> Vec<String> {
 
 /// The structures to measure: one, or with --peers several (each a row of the peers table).
 fn structures(a: &BenchArgs) -> Result<Vec<crate::backend::Structure>> {
-    let s = a.structure.structure.clone();
+    let s = a.structure.list(crate::backend::Structure::TwoLevel);
     if s.len() > 1 && !a.peers {
         anyhow::bail!("several structures are compared in the peers table: add --peers");
     }
@@ -68,7 +68,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         structures: structures(a)?,
         structure_options: {
             let mut s = crate::backend::BackendOptions::default();
-            a.structure.apply(&mut s);
+            a.structure
+                .apply(&mut s, crate::backend::Structure::TwoLevel);
             s
         },
     };

@@ -2,7 +2,7 @@
 //! options from the arguments, the clock-settling plan and the JSON report.
 
 use super::args::{GpuArgs, GridArgs, JsonArg, StructureArgs, TraversalArgs};
-use crate::backend::{BackendOptions, Gpu};
+use crate::backend::{BackendOptions, Gpu, Structure};
 use crate::measure::clock::ClockSettler;
 use crate::measure::report::{write_json, Header};
 use crate::scene::Scene;
@@ -38,8 +38,14 @@ pub fn open_gpu(gpu: &GpuArgs, build_workgroup: u32, ray_tracing: bool) -> Resul
     )
 }
 
-pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> Result<BackendOptions> {
-    g.structure.single()?;
+/// Backend options of the grid and traversal arguments; `default` is the command's structure
+/// where `--structure` is not given.
+pub fn backend_options(
+    g: &GridArgs,
+    t: &TraversalArgs,
+    default: Structure,
+) -> Result<BackendOptions> {
+    g.structure.single(default)?;
     let mut o = BackendOptions {
         intersector: t.intersect,
         density: g.density,
@@ -55,7 +61,7 @@ pub fn backend_options(g: &GridArgs, t: &TraversalArgs) -> Result<BackendOptions
         grid_params: None,
         ..Default::default()
     };
-    g.structure.apply(&mut o);
+    g.structure.apply(&mut o, default);
     Ok(o)
 }
 
@@ -66,11 +72,12 @@ pub fn grid_options(g: &GridArgs) -> Result<BackendOptions> {
     Ok(o)
 }
 
-/// Backend options with the one structure (and its parameters) `s` names, everything else default.
+/// Backend options with the one structure (and its parameters) `s` names, everything else default
+/// (the two-level grid where none is given).
 pub fn structure_options(s: &StructureArgs) -> Result<BackendOptions> {
-    s.single()?;
+    s.single(Structure::TwoLevel)?;
     let mut o = BackendOptions::default();
-    s.apply(&mut o);
+    s.apply(&mut o, Structure::TwoLevel);
     Ok(o)
 }
 

@@ -3,6 +3,7 @@
 
 use super::args::{positive_runs, BuildArgs, RenderArgs, TraversalArgs};
 use super::output::{backend_options, grid_options, json, load_scene, open_gpu};
+use crate::backend::Structure;
 use crate::measure::report::Header;
 use crate::render::{self, write_image, FrameOptions, FrameReport};
 use crate::scene::Camera;
@@ -25,7 +26,7 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         size: a.size,
         runs: a.runs,
         camera,
-        backend: backend_options(&a.grid, &a.traversal)?,
+        backend: backend_options(&a.grid, &a.traversal, Structure::Irregular)?,
         check_rays: a.check_rays,
         path: a.path.options(a.size, a.spp),
     };

@@ -88,7 +88,7 @@ pub fn run(a: &TraceArgs) -> Result<()> {
         a.backend,
         &scene,
         gpu.as_ref(),
-        &backend_options(&a.grid, &a.traversal)?,
+        &backend_options(&a.grid, &a.traversal, crate::backend::Structure::TwoLevel)?,
     )?;
     let mut writer = OutputFile::create(&a.hits)?;
     let (hits, batches, trace_ms, finished_on_cpu) =

@@ -25,6 +25,7 @@ impl FrameReport {
             "scene       {}: {} triangles, {} vertices (loaded in {:.1} ms)",
             self.scene, self.triangles, self.vertices, self.load_ms
         );
+        let _ = writeln!(o, "structure   {} (--structure)", self.structure.name());
         for line in self.structure_lines() {
             let _ = writeln!(o, "{line}");
         }
