@@ -538,9 +538,9 @@ fn job_push(
 }
 
 /// Subgroups the persistent launch starts by default, whatever its workgroup shape: about twice
-/// what an H100 holds at once at the traversal kernels' 128 registers (132 SMs x 16), so that no SM
-/// runs short while the last rays are taken. (A fixed count of workgroups gave an 8x4 workgroup a
-/// quarter of a 16x16 one's subgroups, docs/results.md §26.)
+/// what an H100 holds at once at the traversal kernels' 128 registers (132 SMs x 16). A fixed
+/// count of 1,024 workgroups gave 8x4 workgroups an eighth of 16x16 ones' subgroups: 1,024 traced
+/// 30-45% slower than 4,096 on the H100, 2,048 (the default 8x8) 1-3% (docs/results.md §26).
 pub const PERSISTENT_SUBGROUPS: u64 = 4096;
 
 /// Workgroups to launch for `count` rays, setting the row pitch (plain launch over a ray buffer)
