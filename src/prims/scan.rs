@@ -145,8 +145,8 @@ impl Scanner {
                 .collect();
             self.record_level(rec, &sums, blocks)?;
         }
+        let kernel = if direct { &self.add_sums } else { &self.add };
         for (data, levels) in scans {
-            let kernel = if direct { &self.add_sums } else { &self.add };
             rec.dispatch_linear(
                 kernel,
                 &[&levels[0].0],

@@ -5,11 +5,12 @@
 //! rounds set by the largest leaf block, which the two-level build reads back with its totals);
 //! merge owners; sub choose (which cells get a sub-grid); cell scans, four scans recorded together
 //! that number the live cells, place their references, and number the sub-grids' sub-cells and
-//! references. The host reads the totals. Submission 2: expand, which writes the leaf-cell map and the compacted cells with their
-//! expanded boxes at exact size; sub count and its scan, after which the host reads the candidate
-//! pairs. Submission 3: sub pairs and sub sort; the host reads the kept pairs. Submission 4: refs
-//! compact, and sub ranges, which copies the kept sub-cell references after the cells' into one
-//! buffer of exactly their size. Without sub-grids, submissions 2 to 4 are one.
+//! references. The host reads the totals. Submission 2: expand, which writes the leaf-cell map
+//! and the compacted cells with their expanded boxes at exact size; sub count and its scan, after
+//! which the host reads the candidate pairs. Submission 3: sub pairs and sub sort; the host reads
+//! the kept pairs. Submission 4: refs compact, and sub ranges, which copies the kept sub-cell
+//! references after the cells' into one buffer of exactly their size. Without sub-grids,
+//! submissions 2 to 4 are one.
 //!
 //! A rebuild at an earlier build's sizes (`BuildKernels::rebuild_irregular`) builds the two-level
 //! grid in one submission, then records every stage in one more at the earlier sizes, and reads
@@ -247,16 +248,16 @@ impl BuildKernels {
         }
         let mut lowering = 0;
         let (mut grid, timings) = sized_or_exact(ctx, sizes, |s| loop {
-            match self.try_irregular(ctx, scene, opts, &irr, s) {
-                Err(e) if irr.sub_min > 0 && e.downcast_ref::<SubGridsTooLarge>().is_some() => {
+            let r = self.try_irregular(ctx, scene, opts, &irr, s);
+            let too_large = r.as_ref().err().and_then(|e| e.downcast_ref());
+            match too_large {
+                Some(&SubGridsTooLarge(pairs)) if irr.sub_min > 0 => {
                     // The pairs of the density asked for.
-                    if dropped.is_none() {
-                        dropped = e.downcast_ref::<SubGridsTooLarge>().map(|x| x.0);
-                    }
+                    dropped.get_or_insert(pairs);
                     lowering += 1;
                     rules::lower_sub_density(&mut irr, lowering);
                 }
-                r => return r,
+                _ => return r,
             }
         })?;
         grid.sub_pairs_dropped = dropped;
