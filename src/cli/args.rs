@@ -73,7 +73,7 @@ pub struct StructureArgs {
     /// Acceleration structure of gridray's backends (bench: a comma-separated list, each
     /// measured; the first is the one the tables detail). Default: irregular for render, whose
     /// frames it traces 1.09-1.73x faster for a build of a few milliseconds more; two-level
-    /// elsewhere, which builds 2-3x faster.
+    /// elsewhere, which builds 2.0-3.3x faster.
     #[arg(long, value_enum, value_delimiter = ',')]
     pub structure: Vec<Structure>,
     /// Two-level grid: top-level cells per triangle.
