@@ -214,11 +214,17 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
                 CpuStructure::Irregular(&cpu_subs),
             ),
         ] {
-            for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+            // The persistent launch in batches, and with refills in one workgroup.
+            for (mode, groups, refill) in [
+                (TraceMode::Plain, 4, 0),
+                (TraceMode::Subgroup, 4, 0),
+                (TraceMode::Subgroup, 1, 2),
+            ] {
                 let opts = TraceOptions {
                     mode,
                     intersector,
-                    persistent_groups: 4,
+                    persistent_groups: groups,
+                    refill,
                     ..Default::default()
                 };
                 let Gpu { ctx, tracer, .. } = &mut *g;
@@ -226,7 +232,10 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
                     .trace_rays(ctx, &gs, accel, &case.rays, &opts)
                     .unwrap()
                     .hits;
-                results.push((format!("{structure} gpu {mode:?} {intersector:?}"), hits));
+                results.push((
+                    format!("{structure} gpu {mode:?} refill {refill} {intersector:?}"),
+                    hits,
+                ));
             }
             let hits = trace_cpu_structure_all(&case.scene, cpu, &case.rays, q);
             results.push((format!("{structure} cpu {intersector:?}"), hits));

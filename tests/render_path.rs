@@ -73,13 +73,22 @@ fn mean(v: impl Iterator<Item = f32>) -> (f64, f64, usize) {
 /// convex object sends every scattered ray straight to the sky, so there is no Monte Carlo error).
 /// With a second closed object beside it, light bounces between them and Russian roulette adds
 /// variance: the mean over the image is 1 within 4 standard errors.
+/// Image sizes that are not whole 8x4 blocks check that the camera pass queues every pixel once.
 #[test]
 fn white_furnace_object_is_invisible() {
     let s = with_albedo(icosphere([0.0, 0.0, 0.0], 1.0, 3), 1.0);
-    let img = render(&s, &camera([0.0, 0.3, 4.0], [0.0; 3]), &furnace(4, 8));
-    for (i, p) in img.rgb.iter().enumerate() {
-        for c in p {
-            assert!((c - 1.0).abs() < 1e-3, "pixel {i}: {p:?}");
+    for (w, h, spp) in [(32, 32, 4), (13, 7, 1), (5, 37, 1)] {
+        let opts = PathOptions {
+            width: w,
+            height: h,
+            ..furnace(spp, 8)
+        };
+        let img = render(&s, &camera([0.0, 0.3, 4.0], [0.0; 3]), &opts);
+        assert_eq!(img.rgb.len(), (w * h) as usize);
+        for (i, p) in img.rgb.iter().enumerate() {
+            for c in p {
+                assert!((c - 1.0).abs() < 1e-3, "{w}x{h} pixel {i}: {p:?}");
+            }
         }
     }
     let mut two = icosphere([-1.1, 0.0, 0.0], 1.0, 3);

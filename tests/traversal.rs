@@ -395,13 +395,95 @@ fn variants_agree_on_a_full_image() {
             .trace_camera(ctx, &gs, &grid, &cam, 512, 512, &opts)
             .unwrap()
             .hits;
-        let differ = hits.iter().zip(&reference).filter(|(a, b)| a != b).count();
-        assert_eq!(
-            differ, 0,
-            "subgroup variant with {groups} groups of {workgroup:?} differs on {differ} rays"
+        let bad: Vec<_> = (0..hits.len())
+            .filter(|&k| hits[k] != reference[k])
+            .collect();
+        assert!(
+            bad.is_empty(),
+            "subgroup variant with {groups} groups of {workgroup:?} differs on {} rays, first {:?}",
+            bad.len(),
+            bad.iter()
+                .take(3)
+                .map(|&k| (k, hits[k], reference[k]))
+                .collect::<Vec<_>>()
         );
     }
     assert!(reference.iter().filter(|h| h.is_hit()).count() > 200_000);
+    g.assert_clean();
+}
+
+/// The persistent launch takes its rays in tile order over an image (a camera's, or the
+/// near-square one laid over a ray list): at sizes that are not whole 8x4 blocks, and counts that
+/// fill no square, every ray is traced once and lands in its own slot, as the plain launch and
+/// the CPU mirror answer it.
+#[test]
+fn persistent_launch_takes_every_ray_of_odd_sizes() {
+    let scene = cornell_room();
+    let mut g = gpu();
+    let (gs, grid) = g.build(&scene);
+    let cpu_grid = grid.download(&g.ctx).unwrap();
+    let cam = scene.camera.unwrap();
+    let Gpu { ctx, tracer, .. } = &mut *g;
+    let persistent = |workgroup, groups| TraceOptions {
+        mode: TraceMode::Subgroup,
+        persistent_groups: groups,
+        workgroup,
+        ..Default::default()
+    };
+    let plain = TraceOptions {
+        mode: TraceMode::Plain,
+        ..Default::default()
+    };
+    let launches = [([8, 8], 0), ([32, 1], 3), ([16, 16], 1)];
+    for (w, h) in [(1, 1), (7, 3), (13, 9), (33, 5), (9, 37)] {
+        let rays = camera_rays(&cam, w, h);
+        for (wg, groups) in launches {
+            let r = tracer
+                .trace_camera(ctx, &gs, &grid, &cam, w, h, &persistent(wg, groups))
+                .unwrap();
+            assert_eq!(r.hits.len(), rays.len());
+            compare(
+                &scene,
+                &r.hits,
+                &rays,
+                &cpu_grid,
+                &format!("camera {w}x{h} {wg:?}"),
+            );
+        }
+    }
+    // Distinct rays (a 61 x 67 camera's, in a shuffled order) so a ray answered in another's slot
+    // shows.
+    let mut all = camera_rays(&cam, 61, 67);
+    let mut m = rng(77);
+    for i in (1..all.len()).rev() {
+        all.swap(i, m.gen_range(0..=i));
+    }
+    for n in [1, 2, 31, 33, 97, 1000, 1025, 4087] {
+        let rays = &all[..n];
+        let reference = tracer
+            .trace_rays(ctx, &gs, &grid, rays, &plain)
+            .unwrap()
+            .hits;
+        compare(
+            &scene,
+            &reference,
+            rays,
+            &cpu_grid,
+            &format!("{n} rays plain"),
+        );
+        for (wg, groups) in launches {
+            let hits = tracer
+                .trace_rays(ctx, &gs, &grid, rays, &persistent(wg, groups))
+                .unwrap()
+                .hits;
+            assert_eq!(hits.len(), n);
+            let differ = hits.iter().zip(&reference).filter(|(a, b)| a != b).count();
+            assert_eq!(
+                differ, 0,
+                "{n} rays, {wg:?} x {groups}: {differ} differ from the plain launch"
+            );
+        }
+    }
     g.assert_clean();
 }
 

@@ -619,12 +619,14 @@ impl Context {
                 rays.size
             );
         }
-        // One launch index per ray, in ray order; a second dimension only beyond the width limit.
+        // One launch index per ray over the near-square image gridray's own launches lay over a
+        // ray list (ray::list_image), so the driver may group neighbouring rays of a
+        // list of camera rays as gridray's launches do.
         let max_w = (self.info.max_workgroup_count[0] as u64
             * self.info.max_workgroup_size[0] as u64)
             .min(rt.max_dispatch as u64)
             .max(1) as u32;
-        let width = count.min(max_w);
+        let width = crate::ray::list_image(count as u64).0.min(max_w);
         let height = count.div_ceil(width);
         if width as u64 * height as u64 > rt.max_dispatch as u64 {
             bail!(

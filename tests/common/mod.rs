@@ -429,33 +429,51 @@ pub fn compare_rays(
     if watertight {
         check_hits(scene, rays, &closest, &any, &format!("{what} cpu"));
     }
-    for mode in [TraceMode::Plain, TraceMode::Subgroup] {
+    // The plain launch; the persistent one in batches; and with refills in one workgroup, whose
+    // subgroups take many rays each (two- and irregular grids; the uniform grid takes batches).
+    for (mode, groups, refill) in [
+        (TraceMode::Plain, 8, 0),
+        (TraceMode::Subgroup, 8, 0),
+        (TraceMode::Subgroup, 1, 3),
+    ] {
         let opts = |any_hit| TraceOptions {
             mode,
             intersector,
             any_hit,
-            persistent_groups: 8,
+            persistent_groups: groups,
+            refill,
             ..Default::default()
         };
         let Gpu { ctx, tracer, .. } = &mut *g;
-        let gc = tracer
+        let rc = tracer
             .trace_rays(ctx, gs, accel, rays, &opts(false))
-            .unwrap()
-            .hits;
-        let ga = tracer
+            .unwrap();
+        let ra = tracer
             .trace_rays(ctx, gs, accel, rays, &opts(true))
-            .unwrap()
-            .hits;
+            .unwrap();
+        // No walk here is long enough for the loop budget: every answer is the device's own.
+        assert_eq!(
+            (rc.cut_rays, ra.cut_rays),
+            (0, 0),
+            "{what} {mode:?} refill {refill}: rays came back cut"
+        );
+        let (gc, ga) = (rc.hits, ra.hits);
         // The GPU walks exactly as its CPU mirror: the same hits and the same answers.
         let differ = (0..rays.len())
             .filter(|&k| gc[k].id != closest[k].id || ga[k].is_hit() != any[k].is_hit())
             .count();
         assert!(
             differ <= rays.len() / 2000,
-            "{what} {mode:?} {intersector:?}: {differ} rays differ from the mirror"
+            "{what} {mode:?} refill {refill} {intersector:?}: {differ} rays differ from the mirror"
         );
         if watertight {
-            check_hits(scene, rays, &gc, &ga, &format!("{what} gpu {mode:?}"));
+            check_hits(
+                scene,
+                rays,
+                &gc,
+                &ga,
+                &format!("{what} gpu {mode:?} refill {refill}"),
+            );
         }
     }
 }
