@@ -38,22 +38,6 @@ uint lane_rank() {
     return gl_SubgroupID * gl_SubgroupSize + gl_SubgroupInvocationID;
 }
 
-// The k-th pixel of a w x h image in tile order, k in [0, w h): bands of 4 rows, and in each band
-// blocks of 8 columns (narrower at the right edge, the last band shorter), so 32 consecutive k of
-// a whole block are an 8x4 block of pixels. A bijection onto the image, so a launch or a queue in
-// this order needs no slot outside it. The traversal's persistent launch takes its rays in this
-// order, and the path tracer queues its camera rays in it, so the rays a subgroup traces together
-// are neighbours, as in the plain launch's 8x4 workgroups.
-uvec2 tile_order(uint k, uint w, uint h) {
-    uint band = k / (w * 4u);
-    uint rows = min(4u, h - band * 4u);
-    uint r = k - band * w * 4u;
-    uint block = r / (8u * rows);
-    uint cols = min(8u, w - block * 8u);
-    uint q = r - block * 8u * rows;
-    return uvec2(block * 8u + q % cols, band * 4u + q / cols);
-}
-
 // Monotone map from float to uint so that atomicMin/atomicMax on uints order floats.
 uint float_to_ordered(float f) {
     uint u = floatBitsToUint(f);

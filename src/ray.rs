@@ -56,9 +56,9 @@ impl Hit {
     }
 }
 
-/// The near-square image (width, rows) that the traversal's launches, and the driver peer's, lay
-/// over a list of `count` rays: a list of camera rays in rows of about that width (bench's sets
-/// are) then gives each subgroup neighbouring rays.
+/// The near-square image (width, rows) that the traversal's plain launch, and the driver peer's
+/// launch, lay over a list of `count` rays: a list of camera rays in rows of about that width
+/// (bench's sets are) then gives each workgroup neighbouring rays.
 pub fn list_image(count: u64) -> (u32, u32) {
     let side = ((count as f64).sqrt().ceil() as u64).max(1);
     (side as u32, count.div_ceil(side) as u32)

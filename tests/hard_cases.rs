@@ -214,17 +214,11 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
                 CpuStructure::Irregular(&cpu_subs),
             ),
         ] {
-            // The persistent launch in batches, and with refills in one workgroup.
-            for (mode, groups, refill) in [
-                (TraceMode::Plain, 4, 0),
-                (TraceMode::Subgroup, 4, 0),
-                (TraceMode::Subgroup, 1, 2),
-            ] {
+            for mode in [TraceMode::Plain, TraceMode::Subgroup] {
                 let opts = TraceOptions {
                     mode,
                     intersector,
-                    persistent_groups: groups,
-                    refill,
+                    persistent_groups: 4,
                     ..Default::default()
                 };
                 let Gpu { ctx, tracer, .. } = &mut *g;
@@ -232,10 +226,7 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
                     .trace_rays(ctx, &gs, accel, &case.rays, &opts)
                     .unwrap()
                     .hits;
-                results.push((
-                    format!("{structure} gpu {mode:?} refill {refill} {intersector:?}"),
-                    hits,
-                ));
+                results.push((format!("{structure} gpu {mode:?} {intersector:?}"), hits));
             }
             let hits = trace_cpu_structure_all(&case.scene, cpu, &case.rays, q);
             results.push((format!("{structure} cpu {intersector:?}"), hits));

@@ -73,7 +73,7 @@ fn mean(v: impl Iterator<Item = f32>) -> (f64, f64, usize) {
 /// convex object sends every scattered ray straight to the sky, so there is no Monte Carlo error).
 /// With a second closed object beside it, light bounces between them and Russian roulette adds
 /// variance: the mean over the image is 1 within 4 standard errors.
-/// Image sizes that are not whole 8x4 blocks check that the camera pass queues every pixel once.
+/// Image sizes that are not whole workgroups check that the camera pass queues every pixel once.
 #[test]
 fn white_furnace_object_is_invisible() {
     let s = with_albedo(icosphere([0.0, 0.0, 0.0], 1.0, 3), 1.0);

@@ -412,10 +412,10 @@ fn variants_agree_on_a_full_image() {
     g.assert_clean();
 }
 
-/// The persistent launch takes its rays in tile order over an image (a camera's, or the
-/// near-square one laid over a ray list): at sizes that are not whole 8x4 blocks, and counts that
-/// fill no square, every ray is traced once and lands in its own slot, as the plain launch and
-/// the CPU mirror answer it.
+/// The persistent launch hands out camera rays in whole 8x8 tiles and a list's rays in batches of
+/// a subgroup: at image sizes that are not whole tiles, and ray counts that fill neither a batch
+/// nor the plain launch's near-square image, every ray is traced once and lands in its own slot,
+/// as the plain launch and the CPU mirror answer it.
 #[test]
 fn persistent_launch_takes_every_ray_of_odd_sizes() {
     let scene = cornell_room();

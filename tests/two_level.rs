@@ -350,26 +350,20 @@ fn walks_longer_than_the_loop_cap() {
         want.iter().all(|h| h.is_hit() && h.id == 70_000),
         "{want:?}"
     );
-    for (mode, groups, refill) in [
-        (TraceMode::Plain, 0, 0),
-        (TraceMode::Subgroup, 0, 0),
-        (TraceMode::Subgroup, 1, 2),
-    ] {
+    for mode in [TraceMode::Plain, TraceMode::Subgroup] {
         let opts = TraceOptions {
             mode,
-            persistent_groups: groups,
-            refill,
             ..Default::default()
         };
         let Gpu { ctx, tracer, .. } = &mut *g;
         let r = tracer
             .trace_rays(ctx, &gs, Accel::from(&two), &rays, &opts)
             .unwrap();
-        assert_eq!(r.hits, want, "{mode:?} refill {refill}");
+        assert_eq!(r.hits, want, "{mode:?}");
         if ctx.info.kind == gridray::vk::DeviceKind::Cpu {
             assert!(
                 r.cut_rays > 0,
-                "{mode:?} refill {refill}: the budget should have cut these walks"
+                "{mode:?}: the budget should have cut these walks"
             );
         }
     }

@@ -71,11 +71,6 @@ layout(constant_id = 15) const uint SHARED_TESTS = 0;
 // 1: the irregular grid has sub-grids (a kernel for one without them leaves their walk out, and
 // its state with it).
 layout(constant_id = 16) const uint SUB_GRIDS = 0;
-// Two-level and irregular grids, persistent launch with the one loop (and neither TEST_CHUNK nor
-// SHARED_TESTS): k > 0 gives a subgroup's idle lanes new rays, in one fetch, as soon as at least
-// k of its lanes are idle, so the lanes whose rays ended early walk new ones beside the long rays
-// (see persistent_refill); 0 takes a whole subgroup's rays at a time, once all of them are done.
-layout(constant_id = 17) const uint REFILL = 0;
 float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
@@ -1069,118 +1064,36 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     return h;
 }
 
+// Pixel of a linear ray slot in the persistent launch: slots run through 8x8 tiles in row order of
+// tiles, so the rays a subgroup takes together are neighbours (other tile shapes, 16x16, 32x8 and
+// 4x8, traced every set of the H100 within 2%, docs/results.md §26). Returns false outside the
+// image.
+bool slot_pixel(uint slot, out uvec2 px) {
+    uint tiles_x = (pc.width + 7u) / 8u;
+    uint tile = slot / 64u;
+    uint in_tile = slot % 64u;
+    px = uvec2((tile % tiles_x) * 8u + in_tile % 8u, (tile / tiles_x) * 8u + in_tile / 8u);
+    return px.x < pc.width && px.y < pc.height;
+}
+
 void camera_ray(uvec2 px, out vec3 o, out vec3 d) {
     o = pc.eye.xyz;
     precise vec3 dir = pc.corner.xyz + (float(px.x) + 0.5) * pc.du.xyz + (float(px.y) + 0.5) * pc.dv.xyz;
     d = dir;
 }
 
-// The ray of a slot: the camera's through pixel px (its hit at slot px.y * width + px.x), or the
-// ray buffer's at `slot`. False where the slot holds no ray.
-bool slot_ray(uint slot, bool is_pixel_slot, uvec2 px, out vec3 o, out vec3 d, out float tmin,
-              out float tmax) {
-    if (RAY_SOURCE == 0u) {
-        camera_ray(px, o, d);
-        tmin = pc.cam_tmin;
-        tmax = pc.cam_tmax;
-        return is_pixel_slot;
-    }
-    if (slot >= buffer_ray_count()) return false;
-    Ray r = rays[slot];
-    o = r.o_tmin.xyz;
-    d = r.d_tmax.xyz;
-    tmin = r.o_tmin.w;
-    tmax = r.d_tmax.w;
-    return true;
-}
-
 void trace_slot(uint slot, bool is_pixel_slot, uvec2 px) {
-    vec3 o, d;
-    float tmin, tmax;
-    if (slot_ray(slot, is_pixel_slot, px, o, d, tmin, tmax)) hits[slot] = trace(o, d, tmin, tmax);
-}
-
-// The persistent launch's slot `slot` as a hit index, and its pixel (see main).
-uint slot_index(uint slot, bool tiled, out uvec2 px) {
-    px = uvec2(0u);
-    if (!tiled) return slot;
-    px = tile_order(slot, pc.width, pc.height);
-    return px.y * pc.width + px.x;
-}
-
-#if TWO_LEVEL
-// The persistent launch with refills (REFILL > 0, the one loop): each lane walks its own ray one
-// step per iteration, and once at least REFILL lanes of the subgroup are idle (or all are), one
-// atomic gives them the next slots, so a subgroup does not wait for its longest ray before its
-// other lanes take more. `quota`: slots the subgroup may still take, pc.rounds whole subgroups'
-// worth (unbounded on GPUs; on CPU devices its share of the slots).
-// Bounded: an iteration either steps a busy lane (each walk is bounded, see walk) or, with every
-// lane idle, takes at least one of the finitely many slots or ends the loop.
-void persistent_refill(bool tiled, uint total) {
-    uint width = gl_SubgroupSize;
-    uint quota = pc.rounds >= 0xffffffffu / width ? 0xffffffffu : pc.rounds * width;
-    uint max_steps = top_step_bound();
-    bool more = true; // the subgroup may take more slots (uniform)
-    bool busy = false;
-    uint slot = 0u;
-    RayJob j;
-    FlatWalk f;
-    Hit h = MISS;
-    ivec3 step_dir = ivec3(0);
-    while (true) {
-        if (!spend(1u)) {
-            // The loop budget is spent (CPU devices): this lane's ray comes back cut, and so do
-            // the slots no lane took, which keep the CUT_ID the host filled the hits with.
-            if (busy) hits[slot] = CUT;
-            return;
-        }
-        uvec4 idle_lanes = subgroupBallot(!busy);
-        uint idle = subgroupBallotBitCount(idle_lanes);
-        if (more && (idle >= REFILL || idle == width)) {
-            uint n = min(idle, quota);
-            uint base = 0u;
-            if (subgroupElect()) base = atomicAdd(next_ray, n);
-            base = subgroupBroadcastFirst(base);
-            quota -= n;
-            more = quota != 0u && base + n < total;
-            uint rank = subgroupBallotExclusiveBitCount(idle_lanes);
-            vec3 o, d;
-            float tmin, tmax;
-            uvec2 px;
-            if (!busy && rank < n && base + rank < total) {
-                slot = slot_index(base + rank, tiled, px);
-                if (slot_ray(slot, true, px, o, d, tmin, tmax)) {
-                    uint st = ray_begin(o, d, tmin, tmax, j);
-                    busy = st == WALK_ON;
-                    if (busy) {
-                        step_dir = step_of(j.d);
-                        f = flat_begin(j, step_dir);
-                        h = MISS;
-                    } else {
-                        hits[slot] = st == WALK_CUT ? CUT : MISS;
-                    }
-                }
-            }
-        }
-        if (!subgroupAny(busy)) {
-            if (!more) return;
-            continue;
-        }
-        if (busy) {
-            uint st = flat_step(f, j, step_dir, max_steps, h);
-            if (st != WALK_ON) {
-                if (st == WALK_CUT) {
-                    h = CUT;
-                } else if (h.id != 0xffffffffu) {
-                    h.t += j.shift;
-                }
-                hits[slot] = h;
-                busy = false;
-            }
-        }
+    if (RAY_SOURCE == 0u) {
+        if (!is_pixel_slot) return;
+        vec3 o, d;
+        camera_ray(px, o, d);
+        hits[px.y * pc.width + px.x] = trace(o, d, pc.cam_tmin, pc.cam_tmax);
+    } else {
+        if (slot >= buffer_ray_count()) return;
+        Ray r = rays[slot];
+        hits[slot] = trace(r.o_tmin.xyz, r.d_tmax.xyz, r.o_tmin.w, r.d_tmax.w);
     }
 }
-#endif
 
 void main() {
     if (PERSISTENT == 0u) {
@@ -1189,26 +1102,12 @@ void main() {
         trace_slot(slot, px.x < pc.width && px.y < pc.height, px);
         return;
     }
-    // Camera rays, and the rays of a list the host sent (pc.width x pc.height, the near-square
-    // image the plain launch also lays over it), go in tile order (tile_order), so a subgroup's
-    // rays are an 8x4 block of neighbours, as in the plain launch's 8x4 workgroups; in a row of
-    // 32 they traced primary rays 11-16% slower on the H100 (docs/results.md §27). A queue the
-    // device counted (pc.width 0) goes in its own order.
-    bool tiled = RAY_SOURCE == 0u || pc.width != 0u;
-    uint total = tiled ? pc.width * pc.height : buffer_ray_count();
-#if TWO_LEVEL
-    if (REFILL != 0u && FLAT_WALK != 0u && TEST_CHUNK == 0u && SHARED_TESTS == 0u && PROBE == 0u) {
-        persistent_refill(tiled, total);
-        return;
-    }
-#endif
+    uint total = RAY_SOURCE == 0u ? ((pc.width + 7u) / 8u) * ((pc.height + 7u) / 8u) * 64u : buffer_ray_count();
     // At most pc.rounds fetches per subgroup; the host launches enough workgroups that all slots are
     // taken. The bound keeps llvmpipe, which cuts any loop after 65535 iterations per invocation
     // and runs workgroups one after another, from handing all rays to the first workgroup.
-    // Once the loop budget is spent (CPU devices), the slots left keep the CUT_ID the host filled
-    // the hits with.
     for (uint round = 0u; round < pc.rounds; ++round) {
-        if (!spend(1u)) break;
+        spend(1u);
         uint base = 0u;
         if (subgroupElect()) {
             base = atomicAdd(next_ray, gl_SubgroupSize);
@@ -1216,7 +1115,8 @@ void main() {
         base = subgroupBroadcastFirst(base);
         if (base >= total) break;
         uint slot = base + gl_SubgroupInvocationID;
-        uvec2 px;
-        if (slot < total) trace_slot(slot_index(slot, tiled, px), true, px);
+        uvec2 px = uvec2(0u);
+        bool ok = slot < total && (RAY_SOURCE != 0u || slot_pixel(slot, px));
+        if (ok) trace_slot(slot, true, px);
     }
 }

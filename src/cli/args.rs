@@ -175,10 +175,6 @@ pub struct TraversalArgs {
     /// whatever the workgroup shape).
     #[arg(long, default_value_t = 0)]
     pub persistent_groups: u32,
-    /// Subgroup variant over the two-level and irregular grids: a subgroup's idle lanes take new
-    /// rays once at least this many are idle (0: a whole subgroup's rays at a time).
-    #[arg(long, default_value_t = 0)]
-    pub refill: u32,
     /// Require this subgroup size for traversal (devices with subgroup size control).
     #[arg(long)]
     pub subgroup_size: Option<u32>,
@@ -378,10 +374,6 @@ pub struct BenchArgs {
     pub workgroup: [u32; 2],
     #[arg(long, value_enum, default_value_t = TraceMode::Plain)]
     pub mode: TraceMode,
-    /// Subgroup mode over the two-level and irregular grids: a subgroup's idle lanes take new
-    /// rays once at least this many are idle (0: a whole subgroup's rays at a time).
-    #[arg(long, default_value_t = 0)]
-    pub refill: u32,
     /// Seed of the random ray set.
     #[arg(long, default_value_t = crate::measure::DEFAULT_SEED)]
     pub seed: u64,

@@ -61,7 +61,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         runs: a.runs,
         mode: a.mode,
         workgroup: a.workgroup,
-        refill: a.refill,
         cpu: !a.no_cpu,
         peers: a.peers,
         reference_rays: a.reference_rays,

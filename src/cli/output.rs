@@ -54,7 +54,6 @@ pub fn backend_options(
             workgroup: t.workgroup,
             mode: t.mode,
             persistent_groups: t.persistent_groups,
-            refill: t.refill,
             subgroup_size: t.subgroup_size,
             intersector: t.intersect,
             any_hit: false,

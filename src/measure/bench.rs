@@ -21,8 +21,6 @@ pub struct BenchOptions {
     pub runs: u32,
     pub mode: TraceMode,
     pub workgroup: [u32; 2],
-    /// Refill threshold of the subgroup mode (`TraceOptions::refill`).
-    pub refill: u32,
     /// Also run the CPU mirror.
     pub cpu: bool,
     /// Also run Embree and the driver's pipeline, and judge every backend.
@@ -129,10 +127,7 @@ pub fn run_scene(
     let sets = bench_sets(scene, o.size[0], o.size[1], o.seed);
     let ours_opts = |structure| BackendOptions {
         structure,
-        trace: crate::traverse::TraceOptions {
-            refill: o.refill,
-            ..BackendOptions::launch(o.mode, o.workgroup).trace
-        },
+        trace: BackendOptions::launch(o.mode, o.workgroup).trace,
         ..o.structure_options.clone()
     };
     let first = o.structures.first().copied().unwrap_or_default();

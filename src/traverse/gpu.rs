@@ -27,13 +27,8 @@ pub enum TraceMode {
 pub struct TraceOptions {
     pub workgroup: [u32; 2],
     pub mode: TraceMode,
-    /// Workgroups launched in subgroup mode; 0: enough for `PERSISTENT_SUBGROUPS` subgroups (a CPU
-    /// device launches at least as many as its few rays per subgroup need).
+    /// Workgroups launched in subgroup mode; 0: enough for `PERSISTENT_SUBGROUPS` subgroups.
     pub persistent_groups: u32,
-    /// Subgroup mode over the two-level and irregular grids: a subgroup's idle lanes take new
-    /// rays as soon as at least this many of its lanes are idle (0: a whole subgroup's rays at a
-    /// time, once all of them are done). The same hits either way.
-    pub refill: u32,
     /// Require this subgroup size (needs subgroup size control).
     pub subgroup_size: Option<u32>,
     pub intersector: Intersector,
@@ -47,7 +42,6 @@ impl Default for TraceOptions {
             workgroup: [8, 8],
             mode: TraceMode::Subgroup,
             persistent_groups: 0,
-            refill: 0,
             subgroup_size: None,
             intersector: Intersector::Watertight,
             any_hit: false,
@@ -181,15 +175,6 @@ fn loop_budget(ctx: &Context) -> u32 {
     }
 }
 
-/// On a device with a loop budget, fills `hits` with `CUT` (every word; only the id is read), so
-/// that a slot no invocation answered before the budget ran out comes back cut, for the host to
-/// finish, and never holds what the buffer held before. The caller orders it.
-fn prefill_cut(ctx: &Context, rec: &mut crate::vk::Recorder<'_>, hits: &Buffer) {
-    if loop_budget(ctx) != 0 {
-        rec.fill(hits, CUT);
-    }
-}
-
 /// The rays of a job, as the kernel makes them (camera rays) or as given.
 fn job_rays(job: &TraceJob<'_>) -> Vec<Ray> {
     match job {
@@ -270,7 +255,6 @@ type KernelKey = (
     Option<u32>,
     Intersector,
     bool,
-    u32,
 );
 
 /// Traversal kernels, created on first use per variant and kept.
@@ -304,7 +288,6 @@ impl Tracer {
             opts.subgroup_size,
             opts.intersector,
             opts.any_hit,
-            opts.refill,
         );
         if let std::collections::hash_map::Entry::Vacant(slot) = self.kernels.entry(key) {
             // The double-precision fallback of the watertight test where the device has it.
@@ -335,8 +318,7 @@ impl Tracer {
                     .spec(13, probe() as u32)
                     .spec(14, frames as u32)
                     .spec(15, shared_tests())
-                    .spec(16, subs as u32)
-                    .spec(17, opts.refill);
+                    .spec(16, subs as u32);
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}",
@@ -422,11 +404,6 @@ impl Tracer {
         let groups = launch_shape(ctx, opts, 1, capacity.max(1) as u64, &mut push);
         let kernel = self.kernel(ctx, grid.kind(), QUEUE, opts)?;
         let [b0, b1] = grid.bindings();
-        if loop_budget(ctx) != 0 {
-            rec.barrier(&[hits]);
-            prefill_cut(ctx, rec, hits);
-            rec.barrier(&[hits]);
-        }
         rec.dispatch(
             kernel,
             &[b0, b1, rays, hits, work],
@@ -479,8 +456,7 @@ impl Tracer {
         let [b0, b1] = grid.bindings();
         let mut rec = ctx.recorder()?;
         rec.fill(&work, 0);
-        prefill_cut(ctx, &mut rec, &hits_buf);
-        rec.barrier(&[&work, &hits_buf]);
+        rec.barrier(&[&work]);
         rec.pass(&mut timer, "traverse", |r| {
             r.dispatch(
                 kernel,
@@ -555,24 +531,11 @@ fn job_push(
         }
         TraceJob::Rays(rays) => {
             push.ray_count = rays.len() as u32;
-            // The near-square image the plain launch lays over the list (launch_shape), which
-            // the persistent launch walks in tile order: a list of camera rays in rows of about
-            // that width (bench's sets are) gives each subgroup neighbouring rays.
-            let (w, h) = crate::ray::list_image(rays.len() as u64);
-            (push.width, push.height) = (w, h);
             let buf = ctx.upload("rays", bytemuck::cast_slice(rays))?;
             (1, rays.len() as u64, push, buf)
         }
     })
 }
-
-/// Rays per subgroup, in whole subgroups, that a CPU device's persistent launch with refills
-/// hands out: enough that lanes take new rays while others still walk, few enough that one
-/// invocation's loops stay far from llvmpipe's limit. (The loop budget counts a subgroup's
-/// iterations as the largest count among its active lanes; where lanes run different loops one
-/// after the other, llvmpipe counts both, so an invocation that traces thousands of rays can pass
-/// the limit the budget thinks it is under.)
-const CPU_REFILL_ROUNDS: u64 = 4;
 
 /// Subgroups the persistent launch starts by default, whatever its workgroup shape: about twice
 /// what an H100 holds at once at the traversal kernels' 128 registers (132 SMs x 16). A fixed
@@ -593,21 +556,19 @@ fn launch_shape(
     let max = ctx.info.max_workgroup_count;
     match (opts.mode, source) {
         (TraceMode::Subgroup, _) => {
-            // Slots the kernel hands out: the image's pixels in tile order (a camera, or a list
-            // with its image set in job_push), else the queue's rays.
-            let slots = if push.width != 0 {
-                push.width as u64 * push.height as u64
+            // Slots the kernel hands out (camera rays go in whole 8x8 tiles).
+            let slots = if source == 0 {
+                (push.width.div_ceil(8) * push.height.div_ceil(8)) as u64 * 64
             } else {
                 count
             };
             // llvmpipe (a CPU device) runs workgroups one after another and ends a shader
             // invocation's loops after 65535 iterations in total, so there each subgroup takes
-            // few rays (one batch, or with refills CPU_REFILL_ROUNDS batches' worth) and as many
-            // groups run as the rays need.
-            let rounds: u64 = match (ctx.info.kind == crate::vk::DeviceKind::Cpu, opts.refill) {
-                (true, 0) => 1,
-                (true, _) => CPU_REFILL_ROUNDS,
-                (false, _) => u32::MAX as u64,
+            // one batch only and as many groups run as the rays need.
+            let rounds: u64 = if ctx.info.kind == crate::vk::DeviceKind::Cpu {
+                1
+            } else {
+                u32::MAX as u64
             };
             let wg = (wx * wy) as u64;
             let needed = slots.div_ceil(wg * rounds);
@@ -623,7 +584,8 @@ fn launch_shape(
         }
         (TraceMode::Plain, 0) => [push.width.div_ceil(wx), push.height.div_ceil(wy), 1],
         (TraceMode::Plain, _) => {
-            // A near-square virtual image over the ray list.
+            // A near-square virtual image over the ray list (the driver peer's launch lays the
+            // same image over it).
             let (side, _) = crate::ray::list_image(count);
             let gx = side.div_ceil(wx).clamp(1, max[0]);
             push.row_pitch = gx * wx;

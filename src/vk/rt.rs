@@ -619,9 +619,10 @@ impl Context {
                 rays.size
             );
         }
-        // One launch index per ray over the near-square image gridray's own launches lay over a
-        // ray list (ray::list_image), so the driver may group neighbouring rays of a
-        // list of camera rays as gridray's launches do.
+        // One launch index per ray over the near-square image gridray's plain launch lays over a
+        // ray list (ray::list_image), so the driver may group neighbouring rays of a list of
+        // camera rays as that launch does: on an H200 the driver traced bench's primary rays
+        // 4-19% faster so than in one row (docs/results.md §27).
         let max_w = (self.info.max_workgroup_count[0] as u64
             * self.info.max_workgroup_size[0] as u64)
             .min(rt.max_dispatch as u64)

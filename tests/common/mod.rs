@@ -429,19 +429,12 @@ pub fn compare_rays(
     if watertight {
         check_hits(scene, rays, &closest, &any, &format!("{what} cpu"));
     }
-    // The plain launch; the persistent one in batches; and with refills in one workgroup, whose
-    // subgroups take many rays each (two- and irregular grids; the uniform grid takes batches).
-    for (mode, groups, refill) in [
-        (TraceMode::Plain, 8, 0),
-        (TraceMode::Subgroup, 8, 0),
-        (TraceMode::Subgroup, 1, 3),
-    ] {
+    for mode in [TraceMode::Plain, TraceMode::Subgroup] {
         let opts = |any_hit| TraceOptions {
             mode,
             intersector,
             any_hit,
-            persistent_groups: groups,
-            refill,
+            persistent_groups: 8,
             ..Default::default()
         };
         let Gpu { ctx, tracer, .. } = &mut *g;
@@ -455,7 +448,7 @@ pub fn compare_rays(
         assert_eq!(
             (rc.cut_rays, ra.cut_rays),
             (0, 0),
-            "{what} {mode:?} refill {refill}: rays came back cut"
+            "{what} {mode:?}: rays came back cut"
         );
         let (gc, ga) = (rc.hits, ra.hits);
         // The GPU walks exactly as its CPU mirror: the same hits and the same answers.
@@ -464,16 +457,10 @@ pub fn compare_rays(
             .count();
         assert!(
             differ <= rays.len() / 2000,
-            "{what} {mode:?} refill {refill} {intersector:?}: {differ} rays differ from the mirror"
+            "{what} {mode:?} {intersector:?}: {differ} rays differ from the mirror"
         );
         if watertight {
-            check_hits(
-                scene,
-                rays,
-                &gc,
-                &ga,
-                &format!("{what} gpu {mode:?} refill {refill}"),
-            );
+            check_hits(scene, rays, &gc, &ga, &format!("{what} gpu {mode:?}"));
         }
     }
 }
