@@ -565,10 +565,10 @@ fn launch_shape(
             // llvmpipe (a CPU device) runs workgroups one after another and ends a shader
             // invocation's loops after 65535 iterations in total, so there each subgroup takes
             // one batch only and as many groups run as the rays need. (One workgroup whose
-            // subgroups took 4,096 batches each came back with some rays wrongly missed, not cut:
-            // the loop budget counts a subgroup's iterations as the most any of its active lanes
-            // ran, and where lanes run different loops one after the other llvmpipe counts both,
-            // so over thousands of rays the budget fell behind llvmpipe's own count.)
+            // subgroups took 4,096 batches each came back with 40 of 262,144 rays wrongly missed,
+            // not cut. Plausibly the loop budget fell behind llvmpipe's own count: it counts a
+            // subgroup's iterations as the most any of its active lanes ran, where llvmpipe counts
+            // both of two loops that different lanes run one after the other.)
             let rounds: u64 = if ctx.info.kind == crate::vk::DeviceKind::Cpu {
                 1
             } else {
