@@ -566,9 +566,10 @@ fn launch_shape(
             // invocation's loops after 65535 iterations in total, so there each subgroup takes
             // one batch only and as many groups run as the rays need. (One workgroup whose
             // subgroups took 4,096 batches each came back with 40 of 262,144 rays wrongly missed,
-            // not cut. Plausibly the loop budget fell behind llvmpipe's own count: it counts a
-            // subgroup's iterations as the most any of its active lanes ran, where llvmpipe counts
-            // both of two loops that different lanes run one after the other.)
+            // not cut: llvmpipe's one count of loop iterations per invocation passed its limit
+            // before the loop budget did. The budget's count of a subgroup's iterations is exact
+            // for one walk but not for every loop; plausibly its shortfall, a fraction of an
+            // iteration per ray, added up over thousands of rays.)
             let rounds: u64 = if ctx.info.kind == crate::vk::DeviceKind::Cpu {
                 1
             } else {
