@@ -63,3 +63,21 @@ pub fn list_image(count: u64) -> (u32, u32) {
     let side = ((count as f64).sqrt().ceil() as u64).max(1);
     (side as u32, count.div_ceil(side) as u32)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::list_image;
+
+    /// The image holds every ray, leaves no row empty, and is about square.
+    #[test]
+    fn list_image_holds_every_ray() {
+        let counts = (1..=5000u64).chain([1 << 20, (1 << 20) + 1, 3_000_017, 1 << 27]);
+        for n in counts {
+            let (w, h) = list_image(n);
+            let (w, h) = (w as u64, h as u64);
+            assert!(w * h >= n && w * (h - 1) < n, "{n}: {w}x{h}");
+            assert!(w >= h && w - h <= 1, "{n}: {w}x{h} is not near-square");
+        }
+        assert_eq!(list_image(1 << 20), (1024, 1024));
+    }
+}
