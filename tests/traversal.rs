@@ -9,6 +9,7 @@ use gridray::grid::{GpuGrid, GpuScene};
 use gridray::scene::Camera;
 use gridray::scene::{cornell_room, Scene};
 use gridray::traverse::{brute_force_f64, trace_cpu, Hit, Query, Ray, TraceMode, TraceOptions};
+use rand::seq::SliceRandom;
 use rand::Rng;
 
 const T_REL: f32 = 1e-5;
@@ -359,6 +360,22 @@ fn axis_parallel_and_signed_zero() {
     g.assert_clean();
 }
 
+/// `got` equals `want` bit for bit, ray for ray (the same length too); the message names the first
+/// rays that differ.
+fn assert_same_hits(got: &[Hit], want: &[Hit], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: hit count");
+    let bad: Vec<usize> = (0..want.len()).filter(|&k| got[k] != want[k]).collect();
+    assert!(
+        bad.is_empty(),
+        "{what}: {} rays differ, first {:?}",
+        bad.len(),
+        bad.iter()
+            .take(3)
+            .map(|&k| (k, got[k], want[k]))
+            .collect::<Vec<_>>()
+    );
+}
+
 /// Both variants give identical hits on a full-size image, including the persistent launch with
 /// a single workgroup (every ray taken through the subgroup work counter) and with the default
 /// count (0: sized in subgroups) at three workgroup shapes.
@@ -395,17 +412,10 @@ fn variants_agree_on_a_full_image() {
             .trace_camera(ctx, &gs, &grid, &cam, 512, 512, &opts)
             .unwrap()
             .hits;
-        let bad: Vec<_> = (0..hits.len())
-            .filter(|&k| hits[k] != reference[k])
-            .collect();
-        assert!(
-            bad.is_empty(),
-            "subgroup variant with {groups} groups of {workgroup:?} differs on {} rays, first {:?}",
-            bad.len(),
-            bad.iter()
-                .take(3)
-                .map(|&k| (k, hits[k], reference[k]))
-                .collect::<Vec<_>>()
+        assert_same_hits(
+            &hits,
+            &reference,
+            &format!("subgroup variant with {groups} groups of {workgroup:?}"),
         );
     }
     assert!(reference.iter().filter(|h| h.is_hit()).count() > 200_000);
@@ -454,10 +464,7 @@ fn persistent_launch_takes_every_ray_of_odd_sizes() {
     // Distinct rays (a 61 x 67 camera's, in a shuffled order) so a ray answered in another's slot
     // shows.
     let mut all = camera_rays(&cam, 61, 67);
-    let mut m = rng(77);
-    for i in (1..all.len()).rev() {
-        all.swap(i, m.gen_range(0..=i));
-    }
+    all.shuffle(&mut rng(77));
     for n in [1, 2, 31, 33, 97, 1000, 1025, 4087] {
         let rays = &all[..n];
         let reference = tracer
@@ -476,12 +483,7 @@ fn persistent_launch_takes_every_ray_of_odd_sizes() {
                 .trace_rays(ctx, &gs, &grid, rays, &persistent(wg, groups))
                 .unwrap()
                 .hits;
-            assert_eq!(hits.len(), n);
-            let differ = hits.iter().zip(&reference).filter(|(a, b)| a != b).count();
-            assert_eq!(
-                differ, 0,
-                "{n} rays, {wg:?} x {groups}: {differ} differ from the plain launch"
-            );
+            assert_same_hits(&hits, &reference, &format!("{n} rays, {wg:?} x {groups}"));
         }
     }
     g.assert_clean();
