@@ -92,8 +92,13 @@ fn render_json_has_the_numbers() {
     let v = &doc["result"];
     assert_eq!(v["triangles"], 2244);
     assert_eq!(v["runs"], 2);
-    // render's default structure: the irregular grid, the two-level grid's stages and its own.
+    // render's default structure: the irregular grid, the two-level grid's stages and its own;
+    // its leaves at the fast-trace preset's density.
     assert_eq!(v["structure"], "irregular");
+    assert_eq!(
+        v["leaf_density"].as_f64().unwrap() as f32,
+        gridray::grid::two_level::TRACE_LEAF_DENSITY
+    );
     assert_eq!(
         v["build_stages"].as_array().unwrap().len(),
         gridray::grid::two_level::STAGE_NAMES.len()
@@ -105,6 +110,32 @@ fn render_json_has_the_numbers() {
     assert_eq!(v["trace"]["workgroup"], serde_json::json!([16, 4]));
     assert!(v["trace"]["gpu_ms"].as_f64().unwrap() > 0.0);
     assert!(v["structure_bytes"].as_u64().unwrap() > 0);
+}
+
+/// The leaf density build uses: its default preset (fast-build), the fast-trace preset, and a
+/// density given, which wins over a preset.
+#[test]
+fn prefer_picks_the_leaf_density_and_leaf_density_wins() {
+    use gridray::grid::two_level::{DEFAULT_LEAF_DENSITY, TRACE_LEAF_DENSITY};
+    let leaf_density = |extra: &[&str]| {
+        let mut args = vec!["build", "--json"];
+        args.extend_from_slice(extra);
+        let o = gridray(&args);
+        assert!(o.status.success(), "{}", text(&o));
+        let doc: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
+        (
+            doc["result"]["leaf_density"].as_f64().unwrap(),
+            doc["result"]["leaf_cells"].as_u64().unwrap(),
+        )
+    };
+    let (fast_build, build_cells) = leaf_density(&[]);
+    let (fast_trace, trace_cells) = leaf_density(&["--prefer", "fast-trace"]);
+    let (given, _) = leaf_density(&["--prefer", "fast-trace", "--leaf-density", "3"]);
+    // The report's f32 comes back through JSON's shortest decimal form.
+    assert_eq!(fast_build as f32, DEFAULT_LEAF_DENSITY);
+    assert_eq!(fast_trace as f32, TRACE_LEAF_DENSITY);
+    assert_eq!(given, 3.0);
+    assert!(trace_cells > build_cells, "{trace_cells} <= {build_cells}");
 }
 
 #[test]

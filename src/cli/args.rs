@@ -79,9 +79,16 @@ pub struct StructureArgs {
     /// Two-level grid: top-level cells per triangle.
     #[arg(long, default_value_t = crate::grid::two_level::DEFAULT_TOP_DENSITY)]
     pub top_density: f32,
-    /// Two-level grid: leaf cells per reference of a top cell.
-    #[arg(long, default_value_t = crate::grid::two_level::DEFAULT_LEAF_DENSITY)]
-    pub leaf_density: f32,
+    /// Two-level and irregular grids: leaf cells per reference of a top cell (default: the
+    /// --prefer preset's, 6 for fast-trace and 2.4 for fast-build).
+    #[arg(long)]
+    pub leaf_density: Option<f32>,
+    /// What the leaf density is chosen for where --leaf-density is not given: fast-trace (denser
+    /// leaves, builds 1.1-2.2x as long, traces a path tracer's frame 10-17% faster on the H100)
+    /// or fast-build. Default: fast-trace for render, which traces its structure for every
+    /// sample and bounce; fast-build elsewhere.
+    #[arg(long, value_enum)]
+    pub prefer: Option<crate::grid::two_level::Prefer>,
     /// Irregular grid: keep the two-level grid's leaf cells unmerged.
     #[arg(long)]
     pub no_merge: bool,
@@ -126,11 +133,27 @@ impl StructureArgs {
         }
     }
 
-    /// These choices written into backend options (the first structure, or `default`).
-    pub fn apply(&self, o: &mut crate::backend::BackendOptions, default: Structure) {
+    /// The preset the leaf density follows (`default`: the command's).
+    pub fn prefer(
+        &self,
+        default: crate::grid::two_level::Prefer,
+    ) -> crate::grid::two_level::Prefer {
+        self.prefer.unwrap_or(default)
+    }
+
+    /// These choices written into backend options (the first structure, or `default`; the leaf
+    /// density given, or that of the preset, `prefer` where none was asked for).
+    pub fn apply(
+        &self,
+        o: &mut crate::backend::BackendOptions,
+        default: Structure,
+        prefer: crate::grid::two_level::Prefer,
+    ) {
         o.structure = self.list(default)[0];
         o.top_density = self.top_density;
-        o.leaf_density = self.leaf_density;
+        o.leaf_density = self
+            .leaf_density
+            .unwrap_or_else(|| self.prefer(prefer).leaf_density());
         o.irregular = crate::grid::irregular::IrregularOptions {
             merge: !self.no_merge,
             expand: !self.no_expand,

@@ -68,8 +68,11 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         structures: structures(a)?,
         structure_options: {
             let mut s = crate::backend::BackendOptions::default();
-            a.structure
-                .apply(&mut s, crate::backend::Structure::TwoLevel);
+            a.structure.apply(
+                &mut s,
+                crate::backend::Structure::TwoLevel,
+                crate::grid::two_level::Prefer::FastBuild,
+            );
             s
         },
     };

@@ -3,6 +3,7 @@
 
 use super::args::{GpuArgs, GridArgs, JsonArg, StructureArgs, TraversalArgs};
 use crate::backend::{BackendOptions, Gpu, Structure};
+use crate::grid::two_level::Prefer;
 use crate::measure::clock::ClockSettler;
 use crate::measure::report::{write_json, Header};
 use crate::scene::Scene;
@@ -39,11 +40,13 @@ pub fn open_gpu(gpu: &GpuArgs, build_workgroup: u32, ray_tracing: bool) -> Resul
 }
 
 /// Backend options of the grid and traversal arguments; `default` is the command's structure
-/// where `--structure` is not given.
+/// where `--structure` is not given, `prefer` its leaf-density preset where neither
+/// `--leaf-density` nor `--prefer` is.
 pub fn backend_options(
     g: &GridArgs,
     t: &TraversalArgs,
     default: Structure,
+    prefer: Prefer,
 ) -> Result<BackendOptions> {
     g.structure.single(default)?;
     let mut o = BackendOptions {
@@ -61,7 +64,7 @@ pub fn backend_options(
         grid_params: None,
         ..Default::default()
     };
-    g.structure.apply(&mut o, default);
+    g.structure.apply(&mut o, default, prefer);
     Ok(o)
 }
 
@@ -73,11 +76,12 @@ pub fn grid_options(g: &GridArgs) -> Result<BackendOptions> {
 }
 
 /// Backend options with the one structure (and its parameters) `s` names, everything else default
-/// (the two-level grid where none is given).
+/// (the two-level grid where none is given, built for a fast build unless `--prefer` says
+/// otherwise).
 pub fn structure_options(s: &StructureArgs) -> Result<BackendOptions> {
     s.single(Structure::TwoLevel)?;
     let mut o = BackendOptions::default();
-    s.apply(&mut o, Structure::TwoLevel);
+    s.apply(&mut o, Structure::TwoLevel, Prefer::FastBuild);
     Ok(o)
 }
 

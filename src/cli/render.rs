@@ -4,6 +4,7 @@
 use super::args::{positive_runs, BuildArgs, RenderArgs, TraversalArgs};
 use super::output::{backend_options, grid_options, json, load_scene, open_gpu};
 use crate::backend::Structure;
+use crate::grid::two_level::Prefer;
 use crate::measure::report::Header;
 use crate::render::{self, write_image, FrameOptions, FrameReport};
 use crate::scene::Camera;
@@ -26,7 +27,12 @@ pub fn render(a: &RenderArgs) -> Result<()> {
         size: a.size,
         runs: a.runs,
         camera,
-        backend: backend_options(&a.grid, &a.traversal, Structure::Irregular)?,
+        backend: backend_options(
+            &a.grid,
+            &a.traversal,
+            Structure::Irregular,
+            Prefer::FastTrace,
+        )?,
         check_rays: a.check_rays,
         path: a.path.options(a.size, a.spp),
     };

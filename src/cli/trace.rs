@@ -88,7 +88,12 @@ pub fn run(a: &TraceArgs) -> Result<()> {
         a.backend,
         &scene,
         gpu.as_ref(),
-        &backend_options(&a.grid, &a.traversal, crate::backend::Structure::TwoLevel)?,
+        &backend_options(
+            &a.grid,
+            &a.traversal,
+            crate::backend::Structure::TwoLevel,
+            crate::grid::two_level::Prefer::FastBuild,
+        )?,
     )?;
     let mut writer = OutputFile::create(&a.hits)?;
     let (hits, batches, trace_ms, finished_on_cpu) =

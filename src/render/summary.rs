@@ -141,7 +141,7 @@ impl FrameReport {
         let mut lines = vec![
             format!("top level   {top}, {refs} references ({:.2} per triangle)", per_tri(refs)),
             format!(
-                "leaf level  {} cells (density {} per top-cell reference), {} references ({:.2} per triangle){frames}",
+                "leaf level  {} cells (density {} per top-cell reference: --leaf-density, --prefer), {} references ({:.2} per triangle){frames}",
                 self.leaf_cells,
                 self.leaf_density,
                 self.leaf_references,
