@@ -28,6 +28,11 @@ const GROUPS: u32 = 4096;
 /// Busy kernels of about this long, back to back, for at least `MIN_WALL_MS`.
 const TARGET_MS: f64 = 2.0;
 const MIN_WALL_MS: f64 = 150.0;
+/// At least this long after the GPU may have idled for seconds (`settle_after_idle`): under load an
+/// idle H100's SM clock stayed at 345 MHz for up to 0.3 s, or went to 615 MHz and held there about
+/// 0.4 s, before it went to 1980 MHz, and three runs within 1% on such a step looked settled
+/// (docs/results.md §28).
+const MIN_WALL_IDLE_MS: f64 = 800.0;
 const MAX_WALL_MS: f64 = 3000.0;
 
 impl ClockSettler {
@@ -65,6 +70,16 @@ impl ClockSettler {
     /// Keeps the GPU busy until the busy kernel's duration is stable (three in a row within 1%)
     /// and at least `MIN_WALL_MS` have passed.
     pub fn settle(&mut self, ctx: &Context) -> Result<Settled> {
+        self.settle_for(ctx, MIN_WALL_MS)
+    }
+
+    /// `settle` for at least `MIN_WALL_IDLE_MS`, for GPU work that follows seconds of host work
+    /// (kernels compiled, a scene loaded), in which the GPU may have lowered its clocks to idle.
+    pub fn settle_after_idle(&mut self, ctx: &Context) -> Result<Settled> {
+        self.settle_for(ctx, MIN_WALL_IDLE_MS)
+    }
+
+    fn settle_for(&mut self, ctx: &Context, min_wall_ms: f64) -> Result<Settled> {
         if self.kernel.is_none() {
             return Ok(Settled::default());
         }
@@ -85,7 +100,7 @@ impl ClockSettler {
                 (lo.min(x), hi.max(x))
             });
             let stable = last3.len() == 3 && hi <= lo * 1.01;
-            if (stable && wall >= MIN_WALL_MS) || wall >= MAX_WALL_MS {
+            if (stable && wall >= min_wall_ms) || wall >= MAX_WALL_MS {
                 return Ok(Settled {
                     first_ms: first,
                     last_ms: t,

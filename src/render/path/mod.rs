@@ -146,6 +146,7 @@ pub struct RenderReport {
     pub passes: Vec<PassTotal>,
     /// GPU ms of the whole frame (every pass of every sample).
     pub frame_ms: f64,
+    /// Host wall time of the frame, less the clock settling before its first sample.
     pub host_ms: f64,
     pub camera_rays: u64,
     pub extension_rays: u64,
@@ -281,6 +282,7 @@ pub fn render_path(
         .step_by(capacity as usize)
         .map(|o| (o as u32, (pixels - o).min(capacity as u64) as u32))
         .collect();
+    let mut settle_ms = 0.0;
     for s in 0..opts.spp {
         let mut timer = ctx.pass_timer(tiles.len() as u32 * (1 + 4 * (bounces + 1)) + 1)?;
         let mut rec = ctx.recorder()?;
@@ -315,6 +317,16 @@ pub fn render_path(
         })?;
         rec.copy(&q.stats, &stats_back, 0, 0, q.stats.size);
         rec.host_barrier(&[&stats_back]);
+        if s == 0 {
+            // The GPU idled while the host created the kernels (recording the first sample made
+            // the traversal kernels, which a driver compiles where its cache lacks them) and may
+            // have lowered its clocks: on the H100 seconds of such host work took the SM clock
+            // to 345 MHz and the frame was timed up to 4x slow (docs/results.md §28). The clocks
+            // are brought up before the first timed sample (nothing on CPU devices).
+            settle_ms = crate::measure::clock::ClockSettler::new(ctx)?
+                .settle_after_idle(ctx)?
+                .wall_ms;
+        }
         rec.submit_and_wait()?;
         let stats: Vec<u32> = bytemuck::pod_collect_to_vec(stats_back.mapped()?);
         cut_rays += stats[0] as u64;
@@ -367,7 +379,7 @@ pub fn render_path(
             "compact",
             "accumulate",
         ]),
-        host_ms: start.elapsed().as_secs_f64() * 1e3,
+        host_ms: start.elapsed().as_secs_f64() * 1e3 - settle_ms,
         camera_mrays_per_s: per_kind(camera_rays, &["extend"], &|b| b == Some(0)),
         extension_mrays_per_s: per_kind(extension, &["extend"], &|b| b.is_some_and(|b| b > 0)),
         shadow_mrays_per_s: per_kind(shadow_rays, &["shadow"], &|_| true),
