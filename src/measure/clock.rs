@@ -90,23 +90,98 @@ impl ClockSettler {
             self.iters *= 2;
             first = self.run(ctx, self.iters)?;
         }
-        let mut recent = vec![first];
-        loop {
-            let t = self.run(ctx, self.iters)?;
-            recent.push(t);
-            let wall = start.elapsed().as_secs_f64() * 1e3;
-            let last3 = &recent[recent.len().saturating_sub(3)..];
-            let (lo, hi) = last3.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
-                (lo.min(x), hi.max(x))
-            });
-            let stable = last3.len() == 3 && hi <= lo * 1.01;
-            if (stable && wall >= min_wall_ms) || wall >= MAX_WALL_MS {
-                return Ok(Settled {
-                    first_ms: first,
-                    last_ms: t,
-                    wall_ms: wall,
-                });
-            }
+        let iters = self.iters;
+        let (last, wall) = busy_until_settled(
+            first,
+            || self.run(ctx, iters),
+            || start.elapsed().as_secs_f64() * 1e3,
+            min_wall_ms,
+        )?;
+        Ok(Settled {
+            first_ms: first,
+            last_ms: last,
+            wall_ms: wall,
+        })
+    }
+}
+
+/// Runs the busy kernel (`run`, its GPU ms) until three runs in a row lie within 1% of each other
+/// and `min_wall_ms` have passed by `wall` (or `MAX_WALL_MS` have); returns the last run's time and
+/// the wall time.
+fn busy_until_settled(
+    first: f64,
+    mut run: impl FnMut() -> Result<f64>,
+    mut wall: impl FnMut() -> f64,
+    min_wall_ms: f64,
+) -> Result<(f64, f64)> {
+    let mut recent = vec![first];
+    loop {
+        let t = run()?;
+        recent.push(t);
+        let w = wall();
+        let last3 = &recent[recent.len().saturating_sub(3)..];
+        let (lo, hi) = last3.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        });
+        let stable = last3.len() == 3 && hi <= lo * 1.01;
+        if (stable && w >= min_wall_ms) || w >= MAX_WALL_MS {
+            return Ok((t, w));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The busy kernel on a GPU whose clock, from idle, stays at its lowest step for 0.3 s and
+    /// at a middle step for 0.4 s before its full clock (as the H100's did, docs/results.md §28):
+    /// a 150 ms settle stops on the lowest step, the settle after idle at full clock.
+    #[test]
+    fn settle_after_idle_waits_past_the_clock_steps() {
+        let clock_ms = |wall: f64| match wall {
+            w if w < 300.0 => 5.7,
+            w if w < 700.0 => 3.2,
+            _ => 1.0,
+        };
+        let settle = |min_wall: f64| {
+            let wall = std::cell::Cell::new(0.0f64);
+            busy_until_settled(
+                clock_ms(0.0),
+                || {
+                    let t = clock_ms(wall.get());
+                    wall.set(wall.get() + t);
+                    Ok(t)
+                },
+                || wall.get(),
+                min_wall,
+            )
+            .unwrap()
+        };
+        let (short_last, short_wall) = settle(MIN_WALL_MS);
+        assert_eq!(short_last, 5.7);
+        assert!(short_wall < 300.0);
+        let (idle_last, idle_wall) = settle(MIN_WALL_IDLE_MS);
+        assert_eq!(idle_last, 1.0);
+        assert!((MIN_WALL_IDLE_MS..MAX_WALL_MS).contains(&idle_wall));
+    }
+
+    /// A clock that never settles ends at the cap.
+    #[test]
+    fn settle_ends_at_the_cap() {
+        let wall = std::cell::Cell::new(0.0f64);
+        let n = std::cell::Cell::new(0u32);
+        let (_, w) = busy_until_settled(
+            1.0,
+            || {
+                n.set(n.get() + 1);
+                wall.set(wall.get() + 2.0);
+                Ok(if n.get() % 2 == 0 { 1.0 } else { 1.5 })
+            },
+            || wall.get(),
+            MIN_WALL_MS,
+        )
+        .unwrap();
+        assert!(w >= MAX_WALL_MS && w < MAX_WALL_MS + 3.0);
     }
 }
