@@ -176,12 +176,12 @@ mod tests {
             || {
                 n.set(n.get() + 1);
                 wall.set(wall.get() + 2.0);
-                Ok(if n.get() % 2 == 0 { 1.0 } else { 1.5 })
+                Ok(if n.get().is_multiple_of(2) { 1.0 } else { 1.5 })
             },
             || wall.get(),
             MIN_WALL_MS,
         )
         .unwrap();
-        assert!(w >= MAX_WALL_MS && w < MAX_WALL_MS + 3.0);
+        assert!((MAX_WALL_MS..MAX_WALL_MS + 3.0).contains(&w));
     }
 }
