@@ -99,7 +99,9 @@ fn sweep_writes_rows_csv_and_plot() {
     assert_eq!(rows.len(), 4);
     assert!(rows.iter().all(|r| r.split(',').count() == 8));
     let img = image::open(&png).expect("a PNG plot");
-    assert_eq!((img.width(), img.height()), (1000, 640));
+    // A 1000x640 chart with its legend beside it, on the right.
+    assert_eq!(img.height(), 640);
+    assert!(img.width() > 1000, "{} pixels wide", img.width());
     assert!(out.contains("Build stages per workgroup size"));
 }
 

@@ -105,18 +105,29 @@ pub fn line_plot(
 ) -> Result<()> {
     register_font()?;
     let [x0, x1, y0, y1] = ranges(series, log_x, log_y)?;
-    let (w, h) = (1000u32, 640u32);
+    // The legend goes to the right of the chart, where it covers no line: as wide as its longest
+    // name, the image as tall as the legend needs.
+    let longest = series
+        .iter()
+        .map(|s| s.name.chars().count())
+        .max()
+        .unwrap_or(0) as u32;
+    let legend_w = 70 + 9 * longest;
+    let (chart_w, h) = (1000u32, 640u32.max(60 + LEGEND_ROW * series.len() as u32));
+    let w = chart_w + legend_w;
     let mut pixels = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("plot: {e}"))?;
+        let (chart, legend) = root.split_horizontally(chart_w);
         draw(
-            &root,
+            &chart,
             (title, x_label, y_label),
             series,
             [x0, x1, y0, y1],
             (log_x, log_y),
         )?;
+        draw_legend(&legend, series)?;
         root.present().map_err(|e| anyhow!("plot: {e}"))?;
     }
     let img = image::RgbImage::from_raw(w, h, pixels).ok_or_else(|| anyhow!("plot: bad buffer"))?;
@@ -125,7 +136,29 @@ pub fn line_plot(
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
-/// Draws the chart: mesh with tick labels, one line with points per series, the legend.
+/// Pixels per legend row.
+const LEGEND_ROW: u32 = 24;
+
+/// One row per series, in the series' colour, top to bottom in their order.
+fn draw_legend(area: &Area<'_>, series: &[Series]) -> Result<()> {
+    for (i, s) in series.iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        let y = 60 + (LEGEND_ROW * i as u32) as i32;
+        area.draw(&PathElement::new(
+            vec![(10, y), (40, y)],
+            colour.stroke_width(2),
+        ))
+        .map_err(|e| anyhow!("plot: {e}"))?;
+        area.draw(&Circle::new((25, y), 3, colour.filled()))
+            .map_err(|e| anyhow!("plot: {e}"))?;
+        area.draw(&Text::new(s.name.clone(), (50, y - 9), ("sans-serif", 16)))
+            .map_err(|e| anyhow!("plot: {e}"))?;
+    }
+    Ok(())
+}
+
+/// Draws the chart: mesh with tick labels, one line with points per series (the legend is drawn
+/// beside it).
 fn draw(
     root: &Area<'_>,
     (title, x_label, y_label): (&str, &str, &str),
@@ -159,22 +192,11 @@ fn draw(
                         s.points.iter().copied(),
                         colour.stroke_width(2),
                     ))
-                    .map_err(|e| anyhow!("plot: {e}"))?
-                    .label(s.name.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-                    });
+                    .map_err(|e| anyhow!("plot: {e}"))?;
                 chart
                     .draw_series(s.points.iter().map(|p| Circle::new(*p, 3, colour.filled())))
                     .map_err(|e| anyhow!("plot: {e}"))?;
             }
-            chart
-                .configure_series_labels()
-                .label_font(("sans-serif", 16))
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| anyhow!("plot: {e}"))?;
         }};
     }
     match (log_x, log_y) {
