@@ -84,7 +84,7 @@ pub struct StructureArgs {
     #[arg(long)]
     pub leaf_density: Option<f32>,
     /// What the leaf density is chosen for where --leaf-density is not given: fast-trace (denser
-    /// leaves, builds 1.1-2.2x as long, traces a path tracer's frame 10-17% faster on the H100)
+    /// leaves, builds 1.1-2.2x as long, renders a path tracer's frame up to 1.21x as fast on the H100)
     /// or fast-build. Default: fast-trace for render, which traces its structure for every
     /// sample and bounce; fast-build elsewhere.
     #[arg(long, value_enum)]

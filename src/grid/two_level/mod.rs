@@ -73,21 +73,22 @@ pub const DEFAULT_TOP_DENSITY: f32 = 0.12;
 /// Default leaf density (leaf cells per reference of a top cell): `Prefer::FastBuild`'s.
 pub const DEFAULT_LEAF_DENSITY: f32 = 2.4;
 /// `Prefer::FastTrace`'s leaf density. On the H100 (docs/results.md §28) the irregular grid at 6
-/// against 2.4 traced the path tracer's 16-sample frames 10-17% faster (Conference 217.7 -> 192.9
-/// ms, Sponza 226.0 -> 186.8, the Dragon 101.8 -> 91.9) and every scene's random rays 1-16%
-/// faster, for builds 1.1-2.2x as long (the Dragon 3.0 -> 6.5 ms) and 1.6-1.8x the memory. At 8
-/// Conference and Sponza gained 4-5% more and the Dragon lost 0.4%, for another 30% of build.
+/// against 2.4 rendered the path tracer's 16-sample frames 1.00-1.21x as fast on all eight scenes
+/// (Conference 218.1 -> 193.2 ms, Sponza 226.2 -> 186.9, the Dragon 102.2 -> 91.8) and traced
+/// every scene's random rays 1-25% faster, for builds 1.1-2.2x as long (the Dragon 3.0 -> 6.5
+/// ms) and 1.6-1.8x the memory. At 8 Conference and Sponza gained 4-5% more and the Dragon
+/// nothing, for another 30% of build.
 pub const TRACE_LEAF_DENSITY: f32 = 6.0;
 
 /// What the two-level and irregular grids' leaf density is chosen for where none is given, as
 /// the driver's acceleration structures are built for fast tracing or for a fast build.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Prefer {
-    /// Denser leaves (`TRACE_LEAF_DENSITY`): for a structure traced many times per build, as a
-    /// path tracer's frame is.
+    /// Denser leaves, 6 cells per reference (TRACE_LEAF_DENSITY): for a structure traced many
+    /// times per build, as a path tracer's frame is.
     FastTrace,
-    /// `DEFAULT_LEAF_DENSITY`: for a build traced once or a few times.
+    /// 2.4 leaf cells per reference (DEFAULT_LEAF_DENSITY): for a build traced once or a few
+    /// times.
     FastBuild,
 }
 
@@ -96,13 +97,6 @@ impl Prefer {
         match self {
             Prefer::FastTrace => TRACE_LEAF_DENSITY,
             Prefer::FastBuild => DEFAULT_LEAF_DENSITY,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Prefer::FastTrace => "fast-trace",
-            Prefer::FastBuild => "fast-build",
         }
     }
 }
