@@ -309,7 +309,7 @@ fn merge_and_expand_rules() {
         res: UVec3::new(4, 1, 1),
         lmin: UVec3::ZERO,
         dims: UVec3::new(4, 1, 1),
-        skip: 0,
+        reach: [0; 3],
     };
     let lists: [&[u32]; 4] = [&[], &[7], &[7], &[7, 8]];
     let owner = |l: UVec3| (l.x, lists[l.x as usize]);

@@ -120,6 +120,19 @@ fn gpu_build_equals_cpu_build() {
     );
     let empty = s.blocks.iter().filter(|k| k.is_empty()).count();
     assert!(empty > 0, "empty {empty} of {}", s.blocks.len());
+    // The blocks compared above include the empty cells' boxes (stage "top skip"): in the
+    // stadium's hollow some span two cells or more on every axis and three or more on one.
+    let width = |k: &gridray::grid::two_level::leaf::LeafBlock| {
+        k.reach.map(|w| (w & 0xffff) + (w >> 16) + 1)
+    };
+    let wide = s
+        .blocks
+        .iter()
+        .filter(|k| k.is_empty())
+        .map(width)
+        .filter(|w| w.iter().all(|&x| x >= 2) && w.iter().any(|&x| x >= 3))
+        .count();
+    assert!(wide > 0, "no empty box wider than a cell on every axis");
     // Other densities, coarse and fine.
     check_build(&soup(2000, 0.1, 9), 0.5, 1.0);
     check_build(&soup(2000, 0.1, 9), 0.05, 8.0);
@@ -444,7 +457,7 @@ fn triangle_box_test_is_conservative() {
     );
 }
 
-/// The top skip changes the path, not the answer: with every block's distance zeroed the walk
+/// The top skip changes the path, not the answer: with every empty block's box zeroed the walk
 /// takes one top cell at a time (the walk before the skip), and on scenes with large empty regions
 /// (a teapot in a stadium, two far clusters, the room) both walks give the same closest and any
 /// hits for random rays from inside and outside the box, on the two-level and the irregular grid,
@@ -465,13 +478,13 @@ fn top_skip_keeps_every_hit() {
         let top = gridray::grid::build_cpu(&scene, density, 1 << 22);
         let two = build_two_level_cpu(&scene, &top, 2.4);
         assert!(
-            two.blocks.iter().any(|k| k.skip >= 2),
+            two.blocks.iter().any(|k| k.reach != [0; 3]),
             "{}: no empty box to skip",
             scene.name
         );
         let mut plain = two.clone();
         for k in &mut plain.blocks {
-            k.skip = 0;
+            k.reach = [0; 3];
         }
         let irr_opts = IrregularOptions::default();
         let (irr, irr_plain) = (

@@ -1,23 +1,83 @@
 #version 460
-// Two-level stage "top skip": every top cell's L-infinity distance, in top cells, to the nearest
-// top cell with content (0 for such a cell itself), into word 3 of its leaf block. Three
-// separable passes: along x from the occupancy, then along y and along z, each the minimum over
-// its axis of max(the previous pass's distance, the offset). A walk in an empty top cell at
-// distance d leaves the box of cells within d - 1 of it in one step: they are all empty. Host
-// mirror: `grid::two_level::skip`.
+// Two-level stage "top skip": for every empty top cell, a box of empty top cells around it, into
+// words 1 to 3 of its leaf block (per axis: cells reached below | cells reached above << 16). A
+// walk in an empty cell leaves that box in one step. Passes 0 to 2 build a summed-volume table of
+// the cells with content (inclusive prefix sums along x from the occupancy, then along y and z),
+// so that whether a slab of cells is empty is eight reads; pass 3 grows each empty cell's box
+// from the cell, face by face in turn, each face's step doubling after a success and halving
+// after a failure until a one-cell step fails, the grid ends or GROW_ROUNDS pass. Integer
+// arithmetic only. Host mirror: `grid::two_level::skip` (the same rounds in the same order).
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
 layout(std430, binding = 0) readonly buffer Params { GridParams g; };
 layout(push_constant) uniform Push {
-    uvec2 blocks; // 8 words per top cell; pass 0 reads word 0 (the resolution, 0 when empty), pass 2 writes word 3
-    uvec2 src;    // the previous pass's distances (passes 1 and 2)
-    uvec2 dst;    // this pass's distances (passes 0 and 1)
-    uint axis;
+    uvec2 blocks; // 8 words per top cell; pass 0 reads word 0 (the resolution, 0 when empty), pass 3 writes words 1-3 of empty cells
+    uvec2 src;    // the previous pass's sums (passes 1 to 3)
+    uvec2 dst;    // this pass's sums (passes 0 to 2)
+    uint axis;    // 0, 1, 2: the prefix pass along that axis; 3: the boxes
     uint cells;   // top cells the buffers hold (a rebuild's may be more than the grid has)
 } pc;
-// The distance of a grid without content, and the most any distance is.
-const uint SKIP_CAP = 65535u;
+const uint GROW_ROUNDS = 64u;
+const int REACH_CAP = 65535;
+
+// The table's entry at p (0 where a coordinate is below the grid).
+uint table_at(ivec3 p) {
+    if (any(lessThan(p, ivec3(0)))) return 0u;
+    uvec3 u = uvec3(p);
+    return RoU32s(pc.src).v[(u.z * g.res.y + u.y) * g.res.x + u.x];
+}
+
+// Cells with content in the box [lo, hi] (inclusive, inside the grid); sums wrap mod 2^32 and
+// the result is exact.
+uint content_in(ivec3 lo, ivec3 hi) {
+    ivec3 a = lo - 1, b = hi;
+    return table_at(b) - table_at(ivec3(a.x, b.y, b.z)) - table_at(ivec3(b.x, a.y, b.z))
+           - table_at(ivec3(b.x, b.y, a.z)) + table_at(ivec3(a.x, a.y, b.z))
+           + table_at(ivec3(a.x, b.y, a.z)) + table_at(ivec3(b.x, a.y, a.z)) - table_at(a);
+}
+
+void grow(uint i, uvec3 cu) {
+    ivec3 r = ivec3(g.res.xyz);
+    ivec3 c = ivec3(cu);
+    ivec3 lo = c, hi = c;
+    int step[6] = int[6](1, 1, 1, 1, 1, 1);
+    uint done = 0u;
+    for (uint round = 0u; round < GROW_ROUNDS && done != 0x3fu; ++round) {
+        for (int f = 0; f < 6; ++f) {
+            if ((done & (1u << f)) != 0u) continue;
+            int a = f >> 1;
+            bool above = (f & 1) != 0;
+            int reach = above ? hi[a] - c[a] : c[a] - lo[a];
+            int room = min(above ? r[a] - 1 - hi[a] : lo[a], REACH_CAP - reach);
+            int k = min(step[f], room);
+            if (k == 0) {
+                done |= 1u << f;
+                continue;
+            }
+            ivec3 slo = lo, shi = hi;
+            if (above) {
+                slo[a] = hi[a] + 1;
+                shi[a] = hi[a] + k;
+            } else {
+                slo[a] = lo[a] - k;
+                shi[a] = lo[a] - 1;
+            }
+            if (content_in(slo, shi) == 0u) {
+                if (above) hi[a] += k; else lo[a] -= k;
+                step[f] = k * 2;
+            } else if (k > 1) {
+                step[f] = k / 2;
+            } else {
+                done |= 1u << f;
+            }
+        }
+    }
+    uvec3 below = uvec3(c - lo), ahead = uvec3(hi - c);
+    for (int a = 0; a < 3; ++a) {
+        U32s(pc.blocks).v[8u * i + 1u + uint(a)] = below[a] | (ahead[a] << 16);
+    }
+}
 
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
@@ -27,18 +87,17 @@ void main() {
     }
     uvec3 c = uvec3(i % res.x, (i / res.x) % res.y, i / (res.x * res.y));
     uint a = pc.axis;
+    if (a == 3u) {
+        // Read through the writable reference: this pass writes the same buffer.
+        if (U32s(pc.blocks).v[8u * i] == 0u) grow(i, c);
+        return;
+    }
     uint stride = a == 0u ? 1u : (a == 1u ? res.x : res.x * res.y);
     uint first = i - c[a] * stride;
-    uint best = SKIP_CAP;
-    for (uint j = 0u; j < res[a]; ++j) {
+    uint sum = 0u;
+    for (uint j = 0u; j <= c[a]; ++j) {
         uint at = first + j * stride;
-        uint v = a == 0u ? (RoU32s(pc.blocks).v[8u * at] != 0u ? 0u : SKIP_CAP) : RoU32s(pc.src).v[at];
-        uint off = j > c[a] ? j - c[a] : c[a] - j;
-        best = min(best, max(v, off));
+        sum += a == 0u ? uint(RoU32s(pc.blocks).v[8u * at] != 0u) : RoU32s(pc.src).v[at];
     }
-    if (a == 2u) {
-        U32s(pc.blocks).v[8u * i + 3u] = best;
-    } else {
-        U32s(pc.dst).v[i] = best;
-    }
+    U32s(pc.dst).v[i] = sum;
 }

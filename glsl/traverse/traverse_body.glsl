@@ -124,7 +124,7 @@ GatheredTri gathered_at(uint r) { return RoGathered(pc.refs).v[r]; }
 #if TWO_LEVEL
 layout(buffer_reference, std430, buffer_reference_align = 8) readonly restrict buffer RoUVec2s { uvec2 v[]; };
 // The leaf blocks as two uvec4 per top cell (32-byte records): the first holds the resolution
-// (0: empty) and the top skip, so an empty cell costs one 16-byte load.
+// (0: empty) or an empty cell's box of empty cells, so an empty cell costs one 16-byte load.
 layout(buffer_reference, std430, buffer_reference_align = 16) readonly restrict buffer RoUVec4s { uvec4 v[]; };
 #if IRREGULAR
 // The irregular grid: each leaf cell's cell id, and per cell [begin, end) and its expanded box.
@@ -611,20 +611,33 @@ uint leaf_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, Ray
 // The top level's walk position: the current cell, its exit planes and the t it was entered at.
 struct TopWalk { ivec3 c; vec3 next_t; float t_in; };
 
-// Moves the top-level walk past cell w.c, which the ray leaves at t_exit. `skip` >= 2 (an empty
-// cell's distance to content) leaves the box of cells within skip - 1 of it, all empty, in one
-// step: to the cell just past its exit face on the exit axis, and on the others the exit point's
-// cell, clamped into the box and the grid and never behind c (every step moves at least two cells
-// forward on one axis and never back, so the top level's step bound holds). False when the walk is
-// over: a final hit (`found`, or one before the box's exit), or the ray leaves [.., t_end] or the grid.
-bool top_advance(inout TopWalk w, bool found, uint skip, float t_exit, vec3 o, vec3 d, vec3 inv_d,
+// The most top cells an empty box's step reaches past its cell on one axis: the three the ray
+// needs are packed into one word, 10 bits each (host mirror: STEP_REACH_CAP).
+const uint STEP_REACH_CAP = 1023u;
+
+// An empty cell's box (words 1-3 of its block: cells reached below | above << 16 per axis) as
+// far as it reaches ahead of the cell in the ray's direction, packed 10 bits per axis (0 on axes
+// the ray does not move along).
+uint reach_ahead(uvec3 reach, ivec3 step_dir) {
+    uvec3 r = min(mix(reach & 0xffffu, reach >> 16, greaterThan(step_dir, ivec3(0))), uvec3(STEP_REACH_CAP));
+    r = mix(r, uvec3(0u), equal(step_dir, ivec3(0)));
+    return r.x | (r.y << 10) | (r.z << 20);
+}
+
+// Moves the top-level walk past cell w.c, which the ray leaves at t_exit. An empty cell's box
+// (`ahead` != 0, see reach_ahead), all empty, is left in one step: to the cell just past its exit
+// face on the exit axis, and on the others the exit point's cell, clamped into the box and the
+// grid and never behind c (every step moves at least one cell forward on one axis and never back,
+// so the top level's step bound holds). False when the walk is over: a final hit (`found`, or one
+// before the box's exit), or the ray leaves [.., t_end] or the grid.
+bool top_advance(inout TopWalk w, bool found, uint ahead, float t_exit, vec3 o, vec3 d, vec3 inv_d,
                  ivec3 step_dir, float t_end, Hit h) {
     ivec3 res = ivec3(g.res.xyz);
-    if (!found && skip >= 2u) {
-        ivec3 r = ivec3(int(skip) - 1);
-        ivec3 blo = w.c - r;
-        ivec3 bhi = w.c + r;
+    if (!found && ahead != 0u) {
+        ivec3 r = ivec3(uvec3(ahead, ahead >> 10, ahead >> 20) & uvec3(STEP_REACH_CAP));
         bvec3 up = greaterThan(step_dir, ivec3(0));
+        ivec3 blo = mix(w.c, w.c - r, lessThan(step_dir, ivec3(0)));
+        ivec3 bhi = mix(w.c, w.c + r, up);
         ivec3 far = mix(blo, bhi + 1, up);
         precise vec3 planes = g.bmin.xyz + vec3(far) * g.cell.xyz;
         precise vec3 tp = (planes - o) * inv_d;
@@ -666,13 +679,13 @@ uint top_cell_id(ivec3 c) {
 #if TWO_LEVEL
 // Reads top cell w.c (one 16-byte load when it is empty) and starts the walk of its leaf block
 // over [w.t_in, t_exit]; false when the cell is empty or the ray misses its block. `skip` is the
-// empty cell's distance to content (0 for a cell with content, or with the skip off).
+// empty cell's box ahead of it (reach_ahead; 0 for a cell with content, or with the skip off).
 bool enter_top_cell(TopWalk w, float t_exit, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uint skip,
                     out LeafWalk lw) {
     uint cid = top_cell_id(w.c);
     uvec4 w0 = RoUVec4s(l2.blocks).v[2u * cid];
     bool empty = w0.x == 0u;
-    skip = TOP_SKIP != 0u && empty ? w0.w : 0u;
+    skip = TOP_SKIP != 0u && empty ? reach_ahead(w0.yzw, step_dir) : 0u;
     return !empty && start_leaves(uvec3(w.c), cid, unpack_block(w0, RoUVec4s(l2.blocks).v[2u * cid + 1u]),
                                   o, d, inv_d, step_dir, w.t_in, t_exit, lw);
 }

@@ -201,11 +201,11 @@ fn test_cell(scene: &Scene, tris: &[u32], e: &Entry, q: Query, t_exit: f32, h: &
 }
 
 /// What the walk learns from a top-level cell: whether the hit is final; for an empty cell of a
-/// two-level grid, its distance to the nearest cell with content (`LeafBlock::skip`, 0 for none)
-/// and the t by which the hit so far is final (-inf for an occlusion query that has one).
+/// two-level grid, its box of empty cells (`LeafBlock::reach`, 0 for none) and the t by which
+/// the hit so far is final (-inf for an occlusion query that has one).
 struct Visit {
     found: bool,
-    skip: u32,
+    reach: [u32; 3],
     final_by: f32,
 }
 
@@ -213,15 +213,33 @@ impl Visit {
     fn plain(found: bool) -> Visit {
         Visit {
             found,
-            skip: 0,
+            reach: [0; 3],
             final_by: f32::INFINITY,
         }
     }
 }
 
+/// The most top cells an empty box's step reaches past its cell on one axis (the walk packs the
+/// three it needs into one 30-bit word, as the shader does).
+pub const STEP_REACH_CAP: u32 = 1023;
+
+/// How far the empty box `reach` extends from its cell in the ray's direction on each axis
+/// (0 on axes the ray does not move along).
+fn reach_ahead(reach: [u32; 3], step: IVec3) -> IVec3 {
+    IVec3::from_array([0, 1, 2].map(|a| {
+        let w = reach[a];
+        let r = match step[a].signum() {
+            1 => w >> 16,
+            -1 => w & 0xffff,
+            _ => 0,
+        };
+        r.min(STEP_REACH_CAP) as i32
+    }))
+}
+
 /// The top-level 3D-DDA; `cell` handles one cell over [t_in, t_exit] (mirror of `walk` in the
-/// shader, with its empty-box step: from an empty cell at distance d from any content, the walk
-/// leaves the box of cells within d - 1 in one step).
+/// shader, with its empty-box step: from an empty cell, the walk leaves the cell's box of empty
+/// cells in one step).
 fn walk(g: &GridParams, e: &Entry, mut cell: impl FnMut(IVec3, f32, f32) -> Visit) {
     let res = g.res().as_ivec3();
     let p = e.o + e.t_start * e.d;
@@ -237,10 +255,13 @@ fn walk(g: &GridParams, e: &Entry, mut cell: impl FnMut(IVec3, f32, f32) -> Visi
     for _ in 0..max_steps {
         let t_exit = next.x.min(next.y).min(next.z.min(e.t_end));
         let v = cell(c, t_in, t_exit);
-        if !v.found && v.skip >= 2 {
-            let r = IVec3::splat(v.skip as i32 - 1);
-            let (blo, bhi) = (c - r, c + r);
+        let ahead = reach_ahead(v.reach, step);
+        if !v.found && ahead != IVec3::ZERO {
+            // The box as far as the ray can see it: ahead of the cell on each axis it moves along.
             let up = step.cmpgt(IVec3::ZERO);
+            let down = step.cmplt(IVec3::ZERO);
+            let blo = IVec3::select(down, c - ahead, c);
+            let bhi = IVec3::select(up, c + ahead, c);
             let far = IVec3::select(up, bhi + IVec3::ONE, blo);
             let planes = g.lo() + far.as_vec3() * g.cell_size();
             let box_t = Vec3::select(is_zero(step), Vec3::INFINITY, (planes - e.o) * e.inv_d);
@@ -490,10 +511,10 @@ fn trace_blocks(
         let done = if q.any_hit { h.is_hit() } else { h.t <= t_exit };
         Visit {
             found: found || done,
-            skip: if k.is_empty() && top_skip() {
-                k.skip
+            reach: if k.is_empty() && top_skip() {
+                k.reach
             } else {
-                0
+                [0; 3]
             },
             final_by,
         }

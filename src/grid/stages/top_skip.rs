@@ -1,6 +1,5 @@
-//! Two-level stage "top skip": each top cell's distance to the nearest top cell with content,
-//! for the walk to leave empty regions in one step (glsl/grid/top_skip.comp; host mirror
-//! `grid::two_level::skip`).
+//! Two-level stage "top skip": each empty top cell's box of empty top cells, for the walk to
+//! leave empty regions in one step (glsl/grid/top_skip.comp; host mirror `grid::two_level::skip`).
 
 use super::ItemKernel;
 use crate::shaders;
@@ -30,8 +29,9 @@ impl TopSkip {
         })
     }
 
-    /// Writes word 3 of each of the `cells` top cells' `blocks` (their resolutions written
-    /// before): three passes, one per axis, through two scratch buffers kept by the recorder.
+    /// Writes words 1 to 3 of each empty one of the `cells` top cells' `blocks` (their
+    /// resolutions written before): three prefix passes, one per axis, through two scratch
+    /// buffers kept by the recorder, then the boxes.
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -41,12 +41,13 @@ impl TopSkip {
         cells: u32,
     ) -> Result<()> {
         let scratch = |name| ctx.buffer(name, cells.max(1) as u64 * 4, MemoryKind::Device);
-        let (a, b) = (scratch("top skip (x)")?, scratch("top skip (xy)")?);
+        let (a, b) = (scratch("top skip (table)")?, scratch("top skip (xy)")?);
         let none = [0u32; 2];
         for (axis, src, dst) in [
             (0, none, a.shader_address()),
             (1, a.shader_address(), b.shader_address()),
-            (2, b.shader_address(), none),
+            (2, b.shader_address(), a.shader_address()),
+            (3, a.shader_address(), none),
         ] {
             let push = Push {
                 blocks: blocks.shader_address(),

@@ -16,10 +16,11 @@ pub struct LeafBlock {
     pub res: UVec3,
     pub lmin: UVec3,
     pub dims: UVec3,
-    /// The top cell's L-infinity distance, in top cells, to the nearest top cell with content
-    /// (0 for a cell with content; `skip::SKIP_CAP` in a grid without any): the cells within
-    /// `skip - 1` of it are empty (stage "top skip").
-    pub skip: u32,
+    /// An empty cell's box of empty top cells (stage "top skip"): per axis, how many top cells it
+    /// reaches below the cell (low 16 bits) and above it (high 16 bits); 0 for a cell with
+    /// content. It takes an empty block's words 1 to 3, where a block with content has its
+    /// resolution.
+    pub reach: [u32; 3],
 }
 
 impl LeafBlock {
@@ -32,23 +33,24 @@ impl LeafBlock {
     /// The two uvec4 the GPU stores.
     pub fn words(&self) -> [u32; 8] {
         let w = |a: usize| self.lmin[a] | (self.dims[a] << 16);
-        [
-            self.res.x,
-            self.res.y,
-            self.res.z,
-            self.skip,
-            w(0),
-            w(1),
-            w(2),
-            0,
-        ]
+        let [a, b, c] = if self.is_empty() {
+            self.reach
+        } else {
+            [self.res.y, self.res.z, 0]
+        };
+        [self.res.x, a, b, c, w(0), w(1), w(2), 0]
     }
     pub fn from_words(w: &[u32]) -> Self {
+        let empty = w[0] == 0;
         LeafBlock {
-            res: UVec3::new(w[0], w[1], w[2]),
+            res: if empty {
+                UVec3::ZERO
+            } else {
+                UVec3::new(w[0], w[1], w[2])
+            },
             lmin: UVec3::new(w[4] & 0xffff, w[5] & 0xffff, w[6] & 0xffff),
             dims: UVec3::new(w[4] >> 16, w[5] >> 16, w[6] >> 16),
-            skip: w[3],
+            reach: if empty { [w[1], w[2], w[3]] } else { [0; 3] },
         }
     }
     /// Id of leaf `l` within the block.
@@ -118,7 +120,7 @@ pub fn leaf_block(g: &GridParams, n: u32, density: f32, umin: Vec3, umax: Vec3) 
         res,
         lmin,
         dims,
-        skip: 0,
+        reach: [0; 3],
     }
 }
 
@@ -156,7 +158,7 @@ pub fn ladder_block(g: &GridParams, fine: &LeafBlock, j: u32, umin: Vec3, umax: 
         res,
         lmin,
         dims,
-        skip: 0,
+        reach: [0; 3],
     }
 }
 

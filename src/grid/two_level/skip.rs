@@ -1,15 +1,24 @@
-//! Mirror of the "top skip" stage (glsl/grid/top_skip.comp): each top cell's L-infinity
-//! distance, in top cells, to the nearest top cell with content, by the same three separable
-//! passes (x from the occupancy, then y, then z) and the same cap.
+//! Mirror of the "top skip" stage (glsl/grid/top_skip.comp): for each empty top cell, a box of
+//! empty top cells around it, which a walk in that cell leaves in one step.
+//!
+//! The box is grown from the cell itself, face by face, over a summed-volume table of the top
+//! cells with content (three separable prefix passes, x then y then z), so that whether a slab of
+//! cells is empty is eight reads. Each of the six faces grows in turn by a step that doubles after
+//! every success and halves after a failure, until a one-cell step fails, the grid ends or the
+//! round bound is reached: a box that stops early is still empty, only smaller. Integer arithmetic
+//! throughout, so the GPU's boxes equal these exactly.
 
 use super::leaf::LeafBlock;
-use glam::UVec3;
+use glam::{IVec3, UVec3};
 
-/// The distance of a grid without content, and the most any distance is.
-pub const SKIP_CAP: u32 = 65535;
+/// Rounds of face growth at most (every face either grows, halves its step or stops per round).
+pub const GROW_ROUNDS: u32 = 64;
 
-/// One pass along `axis`: per cell the minimum over the axis of max(value, offset).
-fn pass(res: UVec3, axis: usize, value: impl Fn(usize) -> u32) -> Vec<u32> {
+/// The most cells a box reaches past its cell on one side (its 16-bit field).
+pub const REACH_CAP: u32 = 65535;
+
+/// Inclusive prefix sums of `value` along `axis` of a grid of `res` cells.
+fn prefix(res: UVec3, axis: usize, value: impl Fn(usize) -> u32) -> Vec<u32> {
     let n = (res.x * res.y * res.z) as usize;
     let stride = match axis {
         0 => 1,
@@ -24,20 +33,98 @@ fn pass(res: UVec3, axis: usize, value: impl Fn(usize) -> u32) -> Vec<u32> {
                 i / (res.x * res.y) as usize,
             ];
             let first = i - c[axis] * stride;
-            (0..res[axis] as usize)
-                .map(|j| value(first + j * stride).max(j.abs_diff(c[axis]) as u32))
-                .fold(SKIP_CAP, u32::min)
+            (0..=c[axis]).fold(0u32, |s, j| s.wrapping_add(value(first + j * stride)))
         })
         .collect()
 }
 
-/// Sets every block's `skip` for a top grid of `res` cells.
+/// The summed-volume table of the top cells with content: entry (x, y, z) counts those in
+/// [0, x] x [0, y] x [0, z].
+fn content_table(blocks: &[LeafBlock], res: UVec3) -> Vec<u32> {
+    let x = prefix(res, 0, |i| (!blocks[i].is_empty()) as u32);
+    let xy = prefix(res, 1, |i| x[i]);
+    prefix(res, 2, |i| xy[i])
+}
+
+/// Cells with content in the box [lo, hi] (inclusive, inside the grid) from the table `t`.
+fn content_in(t: &[u32], res: UVec3, lo: IVec3, hi: IVec3) -> u32 {
+    let at = |x: i32, y: i32, z: i32| {
+        if x < 0 || y < 0 || z < 0 {
+            0
+        } else {
+            t[((z as u32 * res.y + y as u32) * res.x + x as u32) as usize]
+        }
+    };
+    let (a, b) = (lo - IVec3::ONE, hi);
+    at(b.x, b.y, b.z)
+        .wrapping_sub(at(a.x, b.y, b.z))
+        .wrapping_sub(at(b.x, a.y, b.z))
+        .wrapping_sub(at(b.x, b.y, a.z))
+        .wrapping_add(at(a.x, a.y, b.z))
+        .wrapping_add(at(a.x, b.y, a.z))
+        .wrapping_add(at(b.x, a.y, a.z))
+        .wrapping_sub(at(a.x, a.y, a.z))
+}
+
+/// The empty box grown around empty cell `c` (see the module's comment), as (lo, hi).
+pub fn grow_box(t: &[u32], res: UVec3, c: IVec3) -> (IVec3, IVec3) {
+    let r = res.as_ivec3();
+    let (mut lo, mut hi) = (c, c);
+    let mut step = [1i32; 6];
+    let mut done = 0u32;
+    for _ in 0..GROW_ROUNDS {
+        if done == 0x3f {
+            break;
+        }
+        for (f, s) in step.iter_mut().enumerate() {
+            if done & (1 << f) != 0 {
+                continue;
+            }
+            let (a, above) = (f / 2, f % 2 == 1);
+            let reach = if above { hi[a] - c[a] } else { c[a] - lo[a] };
+            let room = if above { r[a] - 1 - hi[a] } else { lo[a] }.min(REACH_CAP as i32 - reach);
+            let k = (*s).min(room);
+            if k == 0 {
+                done |= 1 << f;
+                continue;
+            }
+            let (mut slo, mut shi) = (lo, hi);
+            if above {
+                slo[a] = hi[a] + 1;
+                shi[a] = hi[a] + k;
+            } else {
+                slo[a] = lo[a] - k;
+                shi[a] = lo[a] - 1;
+            }
+            if content_in(t, res, slo, shi) == 0 {
+                if above {
+                    hi[a] += k;
+                } else {
+                    lo[a] -= k;
+                }
+                *s = k * 2;
+            } else if k > 1 {
+                *s = k / 2;
+            } else {
+                done |= 1 << f;
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// Sets every empty block's `reach` for a top grid of `res` cells (content cells keep 0).
 pub fn set_skips(blocks: &mut [LeafBlock], res: UVec3) {
-    let x = pass(res, 0, |i| if blocks[i].is_empty() { SKIP_CAP } else { 0 });
-    let xy = pass(res, 1, |i| x[i]);
-    let xyz = pass(res, 2, |i| xy[i]);
-    for (k, d) in blocks.iter_mut().zip(xyz) {
-        k.skip = d;
+    let t = content_table(blocks, res);
+    for (i, k) in blocks.iter_mut().enumerate() {
+        if !k.is_empty() {
+            continue;
+        }
+        let i = i as u32;
+        let c = UVec3::new(i % res.x, (i / res.x) % res.y, i / (res.x * res.y)).as_ivec3();
+        let (lo, hi) = grow_box(&t, res, c);
+        let (below, above) = ((c - lo).as_uvec3(), (hi - c).as_uvec3());
+        k.reach = [0, 1, 2].map(|a| below[a] | (above[a] << 16));
     }
 }
 
@@ -45,12 +132,22 @@ pub fn set_skips(blocks: &mut [LeafBlock], res: UVec3) {
 mod tests {
     use super::*;
 
-    /// Against the definition: the smallest L-infinity distance to a cell with content.
+    fn coord(res: UVec3, i: usize) -> IVec3 {
+        let r = res.as_ivec3();
+        IVec3::new(
+            i as i32 % r.x,
+            (i as i32 / r.x) % r.y,
+            i as i32 / (r.x * r.y),
+        )
+    }
+
+    /// Every box is empty, holds its cell, lies in the grid, and no face could grow by one more
+    /// layer where the rounds did not run out; a grid without content gives the whole grid.
     #[test]
-    fn skips_are_chebyshev_distances() {
-        let res = UVec3::new(7, 5, 4);
+    fn boxes_are_empty_and_maximal_per_face() {
+        let res = UVec3::new(9, 6, 5);
         let n = (res.x * res.y * res.z) as usize;
-        let full = |i: usize| i % 11 == 3 || i == 17;
+        let full = |i: usize| i % 23 == 3 || i == 17 || i == 200;
         let mut blocks: Vec<LeafBlock> = (0..n)
             .map(|i| LeafBlock {
                 res: UVec3::splat(full(i) as u32),
@@ -58,24 +155,50 @@ mod tests {
             })
             .collect();
         set_skips(&mut blocks, res);
-        let coord = |i: usize| {
-            let r = res.as_ivec3();
-            glam::IVec3::new(
-                i as i32 % r.x,
-                (i as i32 / r.x) % r.y,
-                i as i32 / (r.x * r.y),
-            )
+        let empty_box = |lo: IVec3, hi: IVec3| {
+            (0..n).all(|j| {
+                let p = coord(res, j);
+                !full(j) || p.cmplt(lo).any() || p.cmpgt(hi).any()
+            })
         };
+        let mut grown = 0;
         for (i, k) in blocks.iter().enumerate() {
-            let want = (0..n)
-                .filter(|&j| full(j))
-                .map(|j| (coord(i) - coord(j)).abs().max_element() as u32)
-                .min()
-                .unwrap();
-            assert_eq!(k.skip, want, "cell {i}");
+            let c = coord(res, i);
+            if full(i) {
+                assert_eq!(k.reach, [0; 3], "cell {i}");
+                continue;
+            }
+            let below = IVec3::from_array(k.reach.map(|w| (w & 0xffff) as i32));
+            let above = IVec3::from_array(k.reach.map(|w| (w >> 16) as i32));
+            let (lo, hi) = (c - below, c + above);
+            assert!(
+                lo.cmpge(IVec3::ZERO).all() && hi.cmplt(res.as_ivec3()).all(),
+                "cell {i}"
+            );
+            assert!(empty_box(lo, hi), "cell {i}: box {lo} - {hi} holds content");
+            for a in 0..3 {
+                let (mut l2, mut h2) = (lo, hi);
+                l2[a] -= 1;
+                h2[a] += 1;
+                assert!(
+                    lo[a] == 0 || !empty_box(l2, hi),
+                    "cell {i} could grow below on {a}"
+                );
+                assert!(
+                    hi[a] == res[a] as i32 - 1 || !empty_box(lo, h2),
+                    "cell {i} above on {a}"
+                );
+            }
+            grown += (below + above).element_sum();
         }
-        let mut none = vec![LeafBlock::default(); 8];
-        set_skips(&mut none, UVec3::splat(2));
-        assert!(none.iter().all(|k| k.skip == SKIP_CAP));
+        assert!(grown > 0);
+        let mut none = vec![LeafBlock::default(); 24];
+        set_skips(&mut none, UVec3::new(2, 3, 4));
+        for (i, k) in none.iter().enumerate() {
+            let c = coord(UVec3::new(2, 3, 4), i);
+            let hi = IVec3::new(1, 2, 3) - c;
+            let want = [0, 1, 2].map(|a| c[a] as u32 | ((hi[a] as u32) << 16));
+            assert_eq!(k.reach, want, "cell {i}");
+        }
     }
 }
