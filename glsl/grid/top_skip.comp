@@ -4,7 +4,7 @@
 // walk in an empty cell leaves that box in one step. Passes 0 to 2 build a summed-volume table of
 // the cells with content (inclusive prefix sums along x from the occupancy, then along y and z),
 // so that whether a slab of cells is empty is eight reads; pass 3 grows each empty cell's box
-// from the cell, face by face in turn, each face's step doubling after a success and halving
+// from the largest empty cube centred on it (found by bisection), face by face in turn, each face's step doubling after a success and halving
 // after a failure until a one-cell step fails, the grid ends or GROW_ROUNDS pass. Integer
 // arithmetic only. Host mirror: `grid::two_level::skip` (the same rounds in the same order).
 #include "common.glsl"
@@ -37,10 +37,25 @@ uint content_in(ivec3 lo, ivec3 hi) {
            + table_at(ivec3(a.x, b.y, a.z)) + table_at(ivec3(b.x, a.y, a.z)) - table_at(a);
 }
 
+// The largest empty cube of cells within m of empty cell c (clipped to the grid), by bisection
+// over m (an empty cube's smaller cubes are empty).
+int empty_cube(ivec3 c, ivec3 r) {
+    uint lo = 0u, hi = uint(max(r.x, max(r.y, r.z)));
+    while (lo < hi) {
+        uint mid = (lo + hi + 1u) >> 1u;
+        ivec3 m = ivec3(int(mid));
+        if (content_in(max(c - m, ivec3(0)), min(c + m, r - 1)) == 0u) lo = mid; else hi = mid - 1u;
+    }
+    return int(lo);
+}
+
 void grow(uint i, uvec3 cu) {
     ivec3 r = ivec3(g.res.xyz);
     ivec3 c = ivec3(cu);
-    ivec3 lo = c, hi = c;
+    // From the largest empty cube around the cell, so that the box holds it: growing from the
+    // cell alone, a face whose doubled step fails may find its slab taken by the others' growth.
+    ivec3 m = ivec3(min(empty_cube(c, r), REACH_CAP));
+    ivec3 lo = max(c - m, ivec3(0)), hi = min(c + m, r - 1);
     int step[6] = int[6](1, 1, 1, 1, 1, 1);
     uint done = 0u;
     for (uint round = 0u; round < GROW_ROUNDS && done != 0x3fu; ++round) {

@@ -1,12 +1,14 @@
 //! Mirror of the "top skip" stage (glsl/grid/top_skip.comp): for each empty top cell, a box of
 //! empty top cells around it, which a walk in that cell leaves in one step.
 //!
-//! The box is grown from the cell itself, face by face, over a summed-volume table of the top
-//! cells with content (three separable prefix passes, x then y then z), so that whether a slab of
-//! cells is empty is eight reads. Each of the six faces grows in turn by a step that doubles after
-//! every success and halves after a failure, until a one-cell step fails, the grid ends or the
-//! round bound is reached: a box that stops early is still empty, only smaller. Integer arithmetic
-//! throughout, so the GPU's boxes equal these exactly.
+//! Whether a box of cells is empty is eight reads of a summed-volume table of the top cells with
+//! content (three separable prefix passes, x then y then z). The box starts as the largest empty
+//! cube centred on the cell (clipped to the grid; found by bisection), so it holds every cell the
+//! walk skipped before boxes (the cube of cells within the L-infinity distance to content minus
+//! one). Then each of the six faces grows in turn by a step that doubles after every success and
+//! halves after a failure, until a one-cell step fails, the grid ends or the round bound is
+//! reached: a box that stops early is still empty, only smaller. Integer arithmetic throughout,
+//! so the GPU's boxes equal these exactly.
 
 use super::leaf::LeafBlock;
 use glam::{IVec3, UVec3};
@@ -66,10 +68,30 @@ fn content_in(t: &[u32], res: UVec3, lo: IVec3, hi: IVec3) -> u32 {
         .wrapping_sub(at(a.x, a.y, a.z))
 }
 
+/// The largest empty cube of cells within `r` of empty cell `c` (clipped to the grid), by
+/// bisection over r (an empty cube's smaller cubes are empty).
+fn empty_cube(t: &[u32], res: UVec3, c: IVec3) -> u32 {
+    let last = res.as_ivec3() - IVec3::ONE;
+    let (mut lo, mut hi) = (0u32, res.max_element());
+    while lo < hi {
+        let mid = (lo + hi).div_ceil(2);
+        let m = IVec3::splat(mid as i32);
+        if content_in(t, res, (c - m).max(IVec3::ZERO), (c + m).min(last)) == 0 {
+            lo = mid;
+        } else {
+            hi = mid - 1;
+        }
+    }
+    lo
+}
+
 /// The empty box grown around empty cell `c` (see the module's comment), as (lo, hi).
 pub fn grow_box(t: &[u32], res: UVec3, c: IVec3) -> (IVec3, IVec3) {
     let r = res.as_ivec3();
-    let (mut lo, mut hi) = (c, c);
+    // From the largest empty cube around the cell, so that the box holds it: growing from the
+    // cell alone, a face whose doubled step fails may find its slab taken by the others' growth.
+    let m = IVec3::splat(empty_cube(t, res, c).min(REACH_CAP) as i32);
+    let (mut lo, mut hi) = ((c - m).max(IVec3::ZERO), (c + m).min(r - IVec3::ONE));
     let mut step = [1i32; 6];
     let mut done = 0u32;
     for _ in 0..GROW_ROUNDS {
@@ -141,8 +163,9 @@ mod tests {
         )
     }
 
-    /// Every box is empty, holds its cell, lies in the grid, and no face could grow by one more
-    /// layer where the rounds did not run out; a grid without content gives the whole grid.
+    /// Every box is empty, holds its cell and the cube of cells nearer than any content, lies in
+    /// the grid, and no face could grow by one more layer where the rounds did not run out; a grid
+    /// without content gives the whole grid.
     #[test]
     fn boxes_are_empty_and_maximal_per_face() {
         let res = UVec3::new(9, 6, 5);
@@ -176,6 +199,19 @@ mod tests {
                 "cell {i}"
             );
             assert!(empty_box(lo, hi), "cell {i}: box {lo} - {hi} holds content");
+            // It holds the cube of cells nearer than the nearest content (the skip before boxes).
+            let d = (0..n)
+                .filter(|&j| full(j))
+                .map(|j| (coord(res, j) - c).abs().max_element())
+                .min()
+                .unwrap();
+            let cube = IVec3::splat(d - 1);
+            let last = res.as_ivec3() - IVec3::ONE;
+            assert!(
+                lo.cmple((c - cube).max(IVec3::ZERO)).all() && hi.cmpge((c + cube).min(last)).all(),
+                "cell {i}: box {lo} - {hi} misses the cube of radius {}",
+                d - 1
+            );
             for a in 0..3 {
                 let (mut l2, mut h2) = (lo, hi);
                 l2[a] -= 1;
