@@ -3,7 +3,8 @@
 //! submission, may not raise them again: on the H100, bench --peers (whose CPU peers and float64
 //! reference leave the GPU idle for seconds) saw the SM clock fall from 1980 to 345 MHz and every
 //! later GPU figure 3-6x slower. So every timed GPU block is preceded by `settle`: a busy kernel
-//! submitted back to back until its own duration stops changing.
+//! submitted back to back until its own duration stops changing, for longer where the GPU may
+//! have idled before it.
 
 use crate::vk::{Context, Kernel, KernelDesc, MemoryKind, PassTimer};
 use anyhow::Result;
@@ -13,6 +14,8 @@ pub struct ClockSettler {
     kernel: Option<Kernel>,
     sink: Option<crate::vk::Buffer>,
     iters: u32,
+    /// When the last settle ended (none yet: the GPU may have idled since the device opened).
+    last_end: Option<Instant>,
 }
 
 /// What one `settle` saw: the busy kernel's first and last duration (their ratio is how far the
@@ -33,6 +36,10 @@ const MIN_WALL_MS: f64 = 150.0;
 /// 0.4 s, before it went to 1980 MHz, and three runs within 1% on such a step looked settled
 /// (docs/results.md §28).
 const MIN_WALL_IDLE_MS: f64 = 800.0;
+/// A settle that follows this long without one (or is the first) may follow an idle GPU, and
+/// takes `MIN_WALL_IDLE_MS`: drivers lower the clocks after a second or two of idleness, and a
+/// timed block is milliseconds, so a longer gap is host work (a scene loaded, a CPU peer run).
+const IDLE_GAP_MS: f64 = 1000.0;
 const MAX_WALL_MS: f64 = 3000.0;
 
 impl ClockSettler {
@@ -43,6 +50,7 @@ impl ClockSettler {
                 kernel: None,
                 sink: None,
                 iters: 0,
+                last_end: None,
             });
         }
         let kernel = ctx.kernel(&KernelDesc::new("spin", crate::shaders::SPIN, 1, 4))?;
@@ -51,6 +59,7 @@ impl ClockSettler {
             kernel: Some(kernel),
             sink: Some(sink),
             iters: 1 << 12,
+            last_end: None,
         })
     }
 
@@ -68,9 +77,11 @@ impl ClockSettler {
     }
 
     /// Keeps the GPU busy until the busy kernel's duration is stable (three in a row within 1%)
-    /// and at least `MIN_WALL_MS` have passed.
+    /// and at least `MIN_WALL_MS` have passed, or `MIN_WALL_IDLE_MS` where this is the first
+    /// settle or the last one ended over `IDLE_GAP_MS` ago (the GPU may have idled since).
     pub fn settle(&mut self, ctx: &Context) -> Result<Settled> {
-        self.settle_for(ctx, MIN_WALL_MS)
+        let gap = self.last_end.map(|t| t.elapsed().as_secs_f64() * 1e3);
+        self.settle_for(ctx, min_wall_after(gap))
     }
 
     /// `settle` for at least `MIN_WALL_IDLE_MS`, for GPU work that follows seconds of host work
@@ -97,11 +108,20 @@ impl ClockSettler {
             || start.elapsed().as_secs_f64() * 1e3,
             min_wall_ms,
         )?;
+        self.last_end = Some(Instant::now());
         Ok(Settled {
             first_ms: first,
             last_ms: last,
             wall_ms: wall,
         })
+    }
+}
+
+/// The least time a settle takes after `gap` ms without one (none: the first settle).
+fn min_wall_after(gap: Option<f64>) -> f64 {
+    match gap {
+        Some(g) if g <= IDLE_GAP_MS => MIN_WALL_MS,
+        _ => MIN_WALL_IDLE_MS,
     }
 }
 
@@ -164,6 +184,17 @@ mod tests {
         let (idle_last, idle_wall) = settle(MIN_WALL_IDLE_MS);
         assert_eq!(idle_last, 1.0);
         assert!((MIN_WALL_IDLE_MS..MAX_WALL_MS).contains(&idle_wall));
+    }
+
+    /// The first settle, and one after more than a second without any, waits out an idle clock;
+    /// settles between back-to-back timed blocks stay short.
+    #[test]
+    fn long_gaps_get_the_idle_settle() {
+        assert_eq!(min_wall_after(None), MIN_WALL_IDLE_MS);
+        assert_eq!(min_wall_after(Some(5.0)), MIN_WALL_MS);
+        assert_eq!(min_wall_after(Some(IDLE_GAP_MS)), MIN_WALL_MS);
+        assert_eq!(min_wall_after(Some(IDLE_GAP_MS + 1.0)), MIN_WALL_IDLE_MS);
+        assert_eq!(min_wall_after(Some(4000.0)), MIN_WALL_IDLE_MS);
     }
 
     /// A clock that never settles ends at the cap.
