@@ -133,14 +133,6 @@ impl StructureArgs {
         }
     }
 
-    /// The preset the leaf density follows (`default`: the command's).
-    pub fn prefer(
-        &self,
-        default: crate::grid::two_level::Prefer,
-    ) -> crate::grid::two_level::Prefer {
-        self.prefer.unwrap_or(default)
-    }
-
     /// These choices written into backend options (the first structure, or `default`; the leaf
     /// density given, or that of the preset, `prefer` where none was asked for).
     pub fn apply(
@@ -153,7 +145,7 @@ impl StructureArgs {
         o.top_density = self.top_density;
         o.leaf_density = self
             .leaf_density
-            .unwrap_or_else(|| self.prefer(prefer).leaf_density());
+            .unwrap_or_else(|| self.prefer.unwrap_or(prefer).leaf_density());
         o.irregular = crate::grid::irregular::IrregularOptions {
             merge: !self.no_merge,
             expand: !self.no_expand,

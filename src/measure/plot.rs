@@ -113,7 +113,10 @@ pub fn line_plot(
         .max()
         .unwrap_or(0) as u32;
     let legend_w = 70 + 9 * longest;
-    let (chart_w, h) = (1000u32, 640u32.max(60 + LEGEND_ROW * series.len() as u32));
+    let (chart_w, h) = (
+        1000u32,
+        640u32.max(LEGEND_TOP + LEGEND_ROW * series.len() as u32),
+    );
     let w = chart_w + legend_w;
     let mut pixels = vec![0u8; (w * h * 3) as usize];
     {
@@ -136,14 +139,15 @@ pub fn line_plot(
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
-/// Pixels per legend row.
+/// Pixels per legend row, and above the first.
 const LEGEND_ROW: u32 = 24;
+const LEGEND_TOP: u32 = 60;
 
 /// One row per series, in the series' colour, top to bottom in their order.
 fn draw_legend(area: &Area<'_>, series: &[Series]) -> Result<()> {
     for (i, s) in series.iter().enumerate() {
         let colour = Palette99::pick(i).to_rgba();
-        let y = 60 + (LEGEND_ROW * i as u32) as i32;
+        let y = (LEGEND_TOP + LEGEND_ROW * i as u32) as i32;
         area.draw(&PathElement::new(
             vec![(10, y), (40, y)],
             colour.stroke_width(2),

@@ -221,7 +221,7 @@ impl Visit {
 
 /// The most top cells an empty box's step reaches past its cell on one axis (the walk packs the
 /// three it needs into one 30-bit word, as the shader does).
-pub const STEP_REACH_CAP: u32 = 1023;
+const STEP_REACH_CAP: u32 = 1023;
 
 /// How far the empty box `reach` extends from its cell in the ray's direction on each axis
 /// (0 on axes the ray does not move along).

@@ -192,11 +192,12 @@ pub fn top_cell_lo(g: &GridParams, c: UVec3) -> Vec3 {
 }
 
 pub fn top_cell_coord(g: &GridParams, id: u32) -> UVec3 {
-    UVec3::new(
-        id % g.res[0],
-        (id / g.res[0]) % g.res[1],
-        id / (g.res[0] * g.res[1]),
-    )
+    grid_coord(g.res(), id)
+}
+
+/// Coordinates of cell `id` of a grid of `res` cells (x fastest, then y, then z).
+pub fn grid_coord(res: UVec3, id: u32) -> UVec3 {
+    UVec3::new(id % res.x, (id / res.x) % res.y, id / (res.x * res.y))
 }
 
 const PAD_ULPS_SCENE: f32 = 1.907_348_6e-6;

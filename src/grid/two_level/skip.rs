@@ -10,14 +10,14 @@
 //! reached: a box that stops early is still empty, only smaller. Integer arithmetic throughout,
 //! so the GPU's boxes equal these exactly.
 
-use super::leaf::LeafBlock;
+use super::leaf::{grid_coord, LeafBlock};
 use glam::{IVec3, UVec3};
 
 /// Rounds of face growth at most (every face either grows, halves its step or stops per round).
-pub const GROW_ROUNDS: u32 = 64;
+const GROW_ROUNDS: u32 = 64;
 
 /// The most cells a box reaches past its cell on one side (its 16-bit field).
-pub const REACH_CAP: u32 = 65535;
+const REACH_CAP: u32 = 65535;
 
 /// Inclusive prefix sums of `value` along `axis` of a grid of `res` cells.
 fn prefix(res: UVec3, axis: usize, value: impl Fn(usize) -> u32) -> Vec<u32> {
@@ -29,13 +29,9 @@ fn prefix(res: UVec3, axis: usize, value: impl Fn(usize) -> u32) -> Vec<u32> {
     };
     (0..n)
         .map(|i| {
-            let c = [
-                i % res.x as usize,
-                (i / res.x as usize) % res.y as usize,
-                i / (res.x * res.y) as usize,
-            ];
-            let first = i - c[axis] * stride;
-            (0..=c[axis]).fold(0u32, |s, j| s.wrapping_add(value(first + j * stride)))
+            let c = grid_coord(res, i as u32)[axis] as usize;
+            let first = i - c * stride;
+            (0..=c).fold(0u32, |s, j| s.wrapping_add(value(first + j * stride)))
         })
         .collect()
 }
@@ -86,7 +82,7 @@ fn empty_cube(t: &[u32], res: UVec3, c: IVec3) -> u32 {
 }
 
 /// The empty box grown around empty cell `c` (see the module's comment), as (lo, hi).
-pub fn grow_box(t: &[u32], res: UVec3, c: IVec3) -> (IVec3, IVec3) {
+fn grow_box(t: &[u32], res: UVec3, c: IVec3) -> (IVec3, IVec3) {
     let r = res.as_ivec3();
     // From the largest empty cube around the cell, so that the box holds it: growing from the
     // cell alone, a face whose doubled step fails may find its slab taken by the others' growth.
@@ -142,8 +138,7 @@ pub fn set_skips(blocks: &mut [LeafBlock], res: UVec3) {
         if !k.is_empty() {
             continue;
         }
-        let i = i as u32;
-        let c = UVec3::new(i % res.x, (i / res.x) % res.y, i / (res.x * res.y)).as_ivec3();
+        let c = grid_coord(res, i as u32).as_ivec3();
         let (lo, hi) = grow_box(&t, res, c);
         let (below, above) = ((c - lo).as_uvec3(), (hi - c).as_uvec3());
         k.reach = [0, 1, 2].map(|a| below[a] | (above[a] << 16));
@@ -155,12 +150,7 @@ mod tests {
     use super::*;
 
     fn coord(res: UVec3, i: usize) -> IVec3 {
-        let r = res.as_ivec3();
-        IVec3::new(
-            i as i32 % r.x,
-            (i as i32 / r.x) % r.y,
-            i as i32 / (r.x * r.y),
-        )
+        grid_coord(res, i as u32).as_ivec3()
     }
 
     /// Every box is empty, holds its cell and the cube of cells nearer than any content, lies in
