@@ -4,7 +4,7 @@ use std::path::Path;
 use std::process::Output;
 
 mod common;
-use common::{gather_stages, output_text, run_gridray};
+use common::{output_text, run_gridray, trace_gather_stages};
 
 fn gridray(args: &[&str]) -> Output {
     run_gridray(
@@ -103,7 +103,7 @@ fn render_json_has_the_numbers() {
         v["build_stages"].as_array().unwrap().len(),
         gridray::grid::two_level::STAGE_NAMES.len()
             + gridray::grid::irregular::STAGE_NAMES.len()
-            + gather_stages()
+            + trace_gather_stages()
     );
     assert!(v["references"].as_u64().unwrap() >= 2244);
     assert_eq!(v["trace"]["rays"], 1024);

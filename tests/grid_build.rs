@@ -2,7 +2,7 @@
 
 mod common;
 use common::*;
-use gridray::grid::{build_cpu, build_cpu_with, params_for_bounds, DEFAULT_MAX_CELLS};
+use gridray::grid::{build_cpu, build_cpu_with, params_for_bounds, TriLayout, DEFAULT_MAX_CELLS};
 use gridray::scene::{cornell_room, Scene};
 
 fn check(scene: &Scene) {
@@ -10,7 +10,7 @@ fn check(scene: &Scene) {
     // With the gather pass (off by default), so that its output is checked too.
     let gs = gridray::grid::GpuScene::upload(&g.ctx, scene).unwrap();
     let opts = gridray::grid::BuildOptions {
-        gather: true,
+        triangles: TriLayout::ByReference,
         ..Default::default()
     };
     let (grid, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
@@ -82,23 +82,44 @@ fn check(scene: &Scene) {
             + cpu.refs.len() as u64 * gridray::grid::GATHERED_BYTES
     );
     // The gathered triangles are each reference's triangle, bit for bit, in reference order.
-    let tris: Vec<u32> = g
-        .ctx
-        .read_pod(grid.tris.as_ref().expect("gathered"))
-        .unwrap();
-    assert_eq!(tris.len(), gpu_grid.refs.len() * 12, "{}", scene.name);
-    for (r, &t) in gpu_grid.refs.iter().enumerate() {
+    let record = |tris: &[u32], r: usize, t: u32, what: &str| {
         let w = &tris[12 * r..12 * r + 12];
-        assert_eq!(w[3], t, "{}: reference {r}'s triangle id", scene.name);
+        assert_eq!(w[3], t, "{}: {what} {r}'s triangle id", scene.name);
         for (k, &vi) in scene.indices[t as usize].iter().enumerate() {
             let want = scene.positions[vi as usize].map(f32::to_bits);
             assert_eq!(
                 w[4 * k..4 * k + 3],
                 want,
-                "{}: reference {r}, vertex {k}",
+                "{}: {what} {r}, vertex {k}",
                 scene.name
             );
         }
+    };
+    let gathered = grid.tris.as_ref().expect("gathered");
+    assert_eq!(gathered.layout, TriLayout::ByReference);
+    let tris: Vec<u32> = g.ctx.read_pod(&gathered.buf).unwrap();
+    assert_eq!(tris.len(), gpu_grid.refs.len() * 12, "{}", scene.name);
+    for (r, &t) in gpu_grid.refs.iter().enumerate() {
+        record(&tris, r, t, "reference");
+    }
+    // Copied per triangle: every triangle once, in triangle order, and 48 bytes per triangle in
+    // the structure's size instead of per reference.
+    let opts = gridray::grid::BuildOptions {
+        triangles: TriLayout::ByTriangle,
+        ..Default::default()
+    };
+    let (by_tri, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
+    let gathered = by_tri.tris.as_ref().expect("gathered");
+    assert_eq!(gathered.layout, TriLayout::ByTriangle);
+    assert_eq!(
+        by_tri.memory_bytes(),
+        (cpu.cells.len() * 8 + cpu.refs.len() * 4 + 144) as u64
+            + scene.triangle_count() as u64 * gridray::grid::GATHERED_BYTES
+    );
+    let tris: Vec<u32> = g.ctx.read_pod(&gathered.buf).unwrap();
+    assert_eq!(tris.len(), scene.triangle_count() * 12, "{}", scene.name);
+    for t in 0..scene.triangle_count() {
+        record(&tris, t, t as u32, "triangle");
     }
     g.assert_clean();
 }
@@ -141,7 +162,7 @@ fn cell_cap_limits_resolution() {
         density: 5.0,
         max_cells: 1000,
         workgroup: 256,
-        gather: false,
+        triangles: TriLayout::Indexed,
     };
     let (grid, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
     assert!(grid.params.cells() <= 1000);

@@ -6,7 +6,7 @@
 use serde_json::Value;
 
 mod common;
-use common::{gather_stages, output_text, run_gridray};
+use common::{gather_stages, output_text, run_gridray, trace_gather_stages};
 
 fn doc_from_stdout(args: &[&str]) -> Value {
     let o = run_gridray(args, args[0] != "devices");
@@ -117,13 +117,21 @@ fn render_and_build() {
     check_header(&d, "render", true, &["builtin"]);
     assert_eq!(d["result"]["trace"]["mode"], "subgroup");
     // render's default structure is the irregular grid, every other command's the two-level grid.
+    // render's preset copies the triangles (the gather pass), as --triangles can ask elsewhere.
     let two = gridray::grid::two_level::STAGE_NAMES.len() + gather_stages();
-    let irregular = two + gridray::grid::irregular::STAGE_NAMES.len();
+    let render_two = gridray::grid::two_level::STAGE_NAMES.len() + trace_gather_stages();
+    let irregular = render_two + gridray::grid::irregular::STAGE_NAMES.len();
     assert_eq!(d["result"]["structure"], "irregular");
     assert_eq!(stage_shapes(&d["result"]["build_stages"]), irregular);
     let d = render(&["--structure", "two-level"]);
     assert_eq!(d["result"]["structure"], "two-level");
-    assert_eq!(stage_shapes(&d["result"]["build_stages"]), two);
+    assert_eq!(stage_shapes(&d["result"]["build_stages"]), render_two);
+    let d = render(&["--structure", "two-level", "--triangles", "indexed"]);
+    assert_eq!(d["result"]["triangle_layout"], "indexed");
+    assert_eq!(
+        stage_shapes(&d["result"]["build_stages"]),
+        gridray::grid::two_level::STAGE_NAMES.len()
+    );
     // The uniform grid reports the paper's six stages (and the gather pass where it is on).
     let d = doc_from_file(&["build", "--runs", "2"]);
     check_header(&d, "build", true, &["builtin"]);

@@ -130,9 +130,14 @@ fn uniform_rebuild_at_larger_sizes_traces_the_same() {
     let scene = soup(1500, 0.08, 43);
     let mut g = gpu();
     let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
-    for gather in [false, true] {
+    use gridray::grid::TriLayout;
+    for triangles in [
+        TriLayout::Indexed,
+        TriLayout::ByReference,
+        TriLayout::ByTriangle,
+    ] {
         let opts = BuildOptions {
-            gather,
+            triangles,
             ..Default::default()
         };
         let (first, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();

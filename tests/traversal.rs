@@ -5,7 +5,7 @@
 mod common;
 use common::*;
 use glam::Vec3;
-use gridray::grid::{GpuGrid, GpuScene};
+use gridray::grid::{GpuGrid, GpuScene, TriLayout};
 use gridray::scene::Camera;
 use gridray::scene::{cornell_room, Scene};
 use gridray::traverse::{brute_force_f64, trace_cpu, Hit, Query, Ray, TraceMode, TraceOptions};
@@ -584,9 +584,9 @@ fn walks_longer_than_the_loop_cap() {
     g.assert_clean();
 }
 
-/// Traversal over the gathered triangles (`BuildOptions::gather`) answers exactly as over the
-/// indices, bit for bit, for all three structures, closest and any hit, on random rays through the
-/// room and a random soup.
+/// Traversal over the triangles copied per reference and per triangle (`BuildOptions::triangles`)
+/// answers exactly as over the indices, bit for bit, for all three structures, closest and any
+/// hit, on random rays through the room and a random soup.
 #[test]
 fn gathered_triangles_give_the_same_hits() {
     use gridray::grid::irregular::IrregularOptions;
@@ -613,10 +613,10 @@ fn gathered_triangles_give_the_same_hits() {
             })
             .collect();
         let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
-        let opts = |gather| TwoLevelOptions {
+        let opts = |triangles| TwoLevelOptions {
             top: BuildOptions {
                 density: 0.12,
-                gather,
+                triangles,
                 ..Default::default()
             },
             leaf_density: 2.4,
@@ -633,32 +633,41 @@ fn gathered_triangles_give_the_same_hits() {
                 ..Default::default()
             };
             let mut answers = Vec::new();
-            for gather in [false, true] {
+            for triangles in [
+                TriLayout::Indexed,
+                TriLayout::ByReference,
+                TriLayout::ByTriangle,
+            ] {
                 let uniform = BuildOptions {
-                    gather,
+                    triangles,
                     ..Default::default()
                 };
                 let (u, _) = kernels.build(ctx, &gs, &uniform).unwrap();
-                let (two, _) = kernels.build_two_level(ctx, &gs, &opts(gather)).unwrap();
+                let (two, _) = kernels.build_two_level(ctx, &gs, &opts(triangles)).unwrap();
                 let (irr, _) = kernels
-                    .build_irregular(ctx, &gs, &opts(gather), &IrregularOptions::default())
+                    .build_irregular(ctx, &gs, &opts(triangles), &IrregularOptions::default())
                     .unwrap();
-                assert_eq!(u.tris.is_some(), gather);
-                assert_eq!(two.tris.is_some(), gather);
-                assert_eq!(irr.tris.is_some(), gather);
+                let layout = |t: &Option<gridray::grid::GatheredTris>| {
+                    t.as_ref().map_or(TriLayout::Indexed, |t| t.layout)
+                };
+                assert_eq!(layout(&u.tris), triangles);
+                assert_eq!(layout(&two.tris), triangles);
+                assert_eq!(layout(&irr.tris), triangles);
                 answers.push([
                     tracer.trace_rays(ctx, &gs, &u, &rays, &t).unwrap().hits,
                     tracer.trace_rays(ctx, &gs, &two, &rays, &t).unwrap().hits,
                     tracer.trace_rays(ctx, &gs, &irr, &rays, &t).unwrap().hits,
                 ]);
             }
-            for (k, (plain, gathered)) in answers[0].iter().zip(&answers[1]).enumerate() {
-                assert_eq!(
-                    plain, gathered,
-                    "{}: structure {k}, any hit {any_hit}",
-                    scene.name
-                );
-                assert!(plain.iter().filter(|h| h.is_hit()).count() > 200);
+            for copied in &answers[1..] {
+                for (k, (plain, gathered)) in answers[0].iter().zip(copied).enumerate() {
+                    assert_eq!(
+                        plain, gathered,
+                        "{}: structure {k}, any hit {any_hit}",
+                        scene.name
+                    );
+                    assert!(plain.iter().filter(|h| h.is_hit()).count() > 200);
+                }
             }
         }
     }

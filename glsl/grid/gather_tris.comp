@@ -21,7 +21,8 @@ layout(buffer_reference, std430, buffer_reference_align = 16) writeonly restrict
 void main() {
     uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (i >= pc.n) return;
-    uint tri = RoU32s(pc.refs).v[i];
+    // Without references (a zero address) the copy is per triangle, in triangle order.
+    uint tri = pc.refs == uvec2(0u) ? i : RoU32s(pc.refs).v[i];
     // Slots past a rebuild's reference total (its buffers have an earlier build's size) hold ~0.
     if (tri >= pc.triangles) {
         Gathered(pc.tris).v[i] = GatheredTri(vec3(0.0), tri, vec3(0.0), 0u, vec3(0.0), 0u);

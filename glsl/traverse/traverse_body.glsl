@@ -37,7 +37,8 @@ layout(constant_id = 6) const uint LOOP_BUDGET = 0;
 // compaction), not the push constant.
 layout(constant_id = 7) const uint COUNT_FROM_WORK = 0;
 // 1: pc.refs is the structure's triangles in reference order (grid/gather_tris.comp), read instead
-// of the reference, its indices and its vertices.
+// of the reference, its indices and its vertices. 2: pc.verts is the triangles in triangle order,
+// read at the reference's triangle instead of its indices and its vertices.
 layout(constant_id = 8) const uint GATHERED = 0;
 // 1: the top-level walk of the two-level and irregular grids leaves the box of empty top cells
 // around an empty cell in one step (its distance to content, word 3 of its leaf block).
@@ -189,7 +190,13 @@ bool intersect(vec3 o, vec3 d, RaySetup rs, vec3 v0, vec3 v1, vec3 v2, out float
 bool reference_hit(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, out Hit c) {
     uint tri;
     vec3 v0, v1, v2;
-    if (GATHERED != 0u) {
+    if (GATHERED == 2u) {
+        tri = refs[r];
+        GatheredTri g3 = RoGathered(pc.verts).v[tri];
+        v0 = g3.v0;
+        v1 = g3.v1;
+        v2 = g3.v2;
+    } else if (GATHERED != 0u) {
         GatheredTri g3 = gathered_at(r);
         tri = g3.id;
         v0 = g3.v0;
@@ -444,11 +451,11 @@ uint span_local_id(BlockSpan b, ivec3 l) {
 }
 
 // Starts the walk of top cell `c`'s block over [t_in, t_out]; false if the ray misses the block.
-bool start_leaves(uvec3 c, uint cid, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir,
+bool start_leaves(uvec3 c, uint begin, LeafBlock k, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir,
                   float t_in, float t_out, out LeafWalk w) {
     float t_first;
     if (!enter_block(c, k, o, d, inv_d, t_in, t_out, w.b, t_first)) return false;
-    w.begin = top_begin[cid];
+    w.begin = begin;
     w.lc = leaf_at(w.b, o, d, t_first, w.b.first, w.b.last);
     w.steps_left = k.dims.x + k.dims.y + k.dims.z + 2u;
 #if IRREGULAR
@@ -677,17 +684,23 @@ uint top_cell_id(ivec3 c) {
 }
 
 #if TWO_LEVEL
-// Reads top cell w.c (one 16-byte load when it is empty) and starts the walk of its leaf block
-// over [w.t_in, t_exit]; false when the cell is empty or the ray misses its block. `skip` is the
-// empty cell's box ahead of it (reach_ahead; 0 for a cell with content, or with the skip off).
+// Reads top cell w.c and starts the walk of its leaf block over [w.t_in, t_exit]; false when the
+// cell is empty or the ray misses its block. `skip` is the empty cell's box ahead of it
+// (reach_ahead; 0 for a cell with content, or with the skip off). The block's two words and the
+// cell's first leaf cell are loaded together, before the cell is known to have content: one round
+// of loads (the second word shares the first's 32-byte sector), where loading them once the first
+// word showed content took three for a cell with content. On the H100 that traced every bench set
+// 0-1.3% faster (docs/results.md §30).
 bool enter_top_cell(TopWalk w, float t_exit, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uint skip,
                     out LeafWalk lw) {
     uint cid = top_cell_id(w.c);
     uvec4 w0 = RoUVec4s(l2.blocks).v[2u * cid];
+    uvec4 w1 = RoUVec4s(l2.blocks).v[2u * cid + 1u];
+    uint begin = top_begin[cid];
     bool empty = w0.x == 0u;
     skip = TOP_SKIP != 0u && empty ? reach_ahead(w0.yzw, step_dir) : 0u;
-    return !empty && start_leaves(uvec3(w.c), cid, unpack_block(w0, RoUVec4s(l2.blocks).v[2u * cid + 1u]),
-                                  o, d, inv_d, step_dir, w.t_in, t_exit, lw);
+    if (empty) return false;
+    return start_leaves(uvec3(w.c), begin, unpack_block(w0, w1), o, d, inv_d, step_dir, w.t_in, t_exit, lw);
 }
 #endif
 

@@ -62,7 +62,7 @@ impl<'a> GpuGridBackend<'a> {
             density: opts.structure.grid_density(opts),
             max_cells: opts.max_cells,
             workgroup: gpu.kernels.workgroup,
-            ..Default::default()
+            triangles: opts.triangles,
         };
         let trace = TraceOptions {
             intersector: opts.intersector,

@@ -119,6 +119,8 @@ pub struct BackendOptions {
     pub leaf_density: f32,
     /// Merge and expansion of the irregular grid.
     pub irregular: crate::grid::irregular::IrregularOptions,
+    /// Where the GPU grid's traversal reads the triangles.
+    pub triangles: crate::grid::TriLayout,
     /// Grid cell cap (gridray's backends; the device's binding limit lowers it further).
     pub max_cells: u32,
     /// Traversal launch of the GPU grid (its intersector and any-hit fields are overridden).
@@ -137,6 +139,7 @@ impl Default for BackendOptions {
             top_density: crate::grid::two_level::DEFAULT_TOP_DENSITY,
             leaf_density: crate::grid::two_level::DEFAULT_LEAF_DENSITY,
             irregular: Default::default(),
+            triangles: crate::grid::TriLayout::or_env(crate::grid::TriLayout::Indexed),
             max_cells: DEFAULT_MAX_CELLS,
             trace: TraceOptions::default(),
             grid_params: None,

@@ -83,12 +83,19 @@ pub struct StructureArgs {
     /// --prefer preset's, 6 for fast-trace and 2.4 for fast-build).
     #[arg(long)]
     pub leaf_density: Option<f32>,
-    /// What the leaf density is chosen for where --leaf-density is not given: fast-trace (denser
-    /// leaves, builds 1.1-2.2x as long, renders a path tracer's frame up to 1.21x as fast on the H100)
+    /// What the leaf density and the triangles' layout are chosen for where --leaf-density and
+    /// --triangles are not given: fast-trace (denser leaves, builds 1.1-2.2x as long, renders a
+    /// path tracer's frame up to 1.21x as fast on the H100; and a copy of the triangles, 1-3% more)
     /// or fast-build. Default: fast-trace for render, which traces its structure for every
     /// sample and bounce; fast-build elsewhere.
     #[arg(long, value_enum)]
     pub prefer: Option<crate::grid::two_level::Prefer>,
+    /// Where traversal reads the triangles: indexed (the scene's indices and vertices), by-triangle
+    /// (a 48-byte copy of each triangle, read at its reference) or by-reference (a 48-byte copy per
+    /// reference, read instead of it). Default: the --prefer preset's, by-triangle for fast-trace
+    /// and indexed for fast-build.
+    #[arg(long, value_enum)]
+    pub triangles: Option<crate::grid::TriLayout>,
     /// Irregular grid: keep the two-level grid's leaf cells unmerged.
     #[arg(long)]
     pub no_merge: bool,
@@ -143,9 +150,11 @@ impl StructureArgs {
     ) {
         o.structure = self.list(default)[0];
         o.top_density = self.top_density;
-        o.leaf_density = self
-            .leaf_density
-            .unwrap_or_else(|| self.prefer.unwrap_or(prefer).leaf_density());
+        let preset = self.prefer.unwrap_or(prefer);
+        o.leaf_density = self.leaf_density.unwrap_or_else(|| preset.leaf_density());
+        o.triangles = self
+            .triangles
+            .unwrap_or_else(|| crate::grid::TriLayout::or_env(preset.triangles()));
         o.irregular = crate::grid::irregular::IrregularOptions {
             merge: !self.no_merge,
             expand: !self.no_expand,

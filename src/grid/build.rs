@@ -13,7 +13,7 @@
 use super::cpu::Grid;
 use super::params::{initial_params, GridParams};
 use super::stages::{
-    gather_enabled, Bounds, CellRanges, Count, Gather, Pairs, WritePairs, GATHER_STAGE,
+    Bounds, CellRanges, Count, Gather, GatheredTris, Pairs, TriLayout, WritePairs, GATHER_STAGE,
 };
 use crate::error::Error;
 use crate::prims::{sort_bits, Scanner, Sorter};
@@ -41,10 +41,9 @@ pub struct BuildOptions {
     pub max_cells: u32,
     /// Workgroup size of every build stage.
     pub workgroup: u32,
-    /// End the build with the gather pass (the triangles in reference order, read by traversal
-    /// instead of the indices): `GRIDRAY_GATHER=1` by default, off otherwise (on the H100 it made
-    /// outside rays up to 21% slower; docs/results.md §13).
-    pub gather: bool,
+    /// Where traversal reads the triangles; other than `Indexed`, the build ends with the gather
+    /// pass that copies them (`stages::Gather`). Default: `GRIDRAY_GATHER`'s, else indexed.
+    pub triangles: TriLayout,
 }
 
 impl Default for BuildOptions {
@@ -53,7 +52,7 @@ impl Default for BuildOptions {
             density: 5.0,
             max_cells: super::DEFAULT_MAX_CELLS,
             workgroup: 256,
-            gather: gather_enabled(),
+            triangles: TriLayout::or_env(TriLayout::Indexed),
         }
     }
 }
@@ -85,8 +84,9 @@ pub struct GpuGrid {
     pub params_buf: Buffer,
     pub cells: Buffer,
     pub refs: Buffer,
-    /// The references' triangles in reference order (see `stages::Gather`), unless left out.
-    pub tris: Option<Buffer>,
+    /// The copies of the triangles traversal reads (see `stages::Gather`), unless it reads the
+    /// scene's indices and vertices.
+    pub tris: Option<GatheredTris>,
 }
 
 impl GpuGrid {
@@ -216,8 +216,8 @@ pub(crate) fn submit_and_read_parts<T: bytemuck::Pod>(
 }
 
 /// Bytes of a structure's gathered triangles, if it has them.
-pub(crate) fn tris_bytes(tris: &Option<Buffer>) -> u64 {
-    tris.as_ref().map_or(0, |b| b.size)
+pub(crate) fn tris_bytes(tris: &Option<GatheredTris>) -> u64 {
+    tris.as_ref().map_or(0, |t| t.buf.size)
 }
 
 /// A uniform grid recorded by `record_uniform`: its parameters, its cell ranges and sorted pairs,
@@ -380,7 +380,7 @@ impl BuildKernels {
             scene,
             &refs,
             pairs.count,
-            opts.gather,
+            opts.triangles,
         )?;
         let params = match params {
             Some(p) => {
@@ -408,8 +408,8 @@ impl BuildKernels {
         Ok(Some((grid, stages, scratch_bytes)))
     }
 
-    /// Appends the gather pass over `n` references to `rec` where `gather` asks for it, and
-    /// returns its output.
+    /// Appends the gather pass for `layout` to `rec` (over the `n` references in `refs`, or over
+    /// the scene's triangles), and returns its output; nothing for `Indexed`.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn record_gather(
         &self,
@@ -419,16 +419,18 @@ impl BuildKernels {
         scene: &GpuScene,
         refs: &Buffer,
         n: u32,
-        gather: bool,
-    ) -> Result<Option<Buffer>> {
-        if !gather {
-            return Ok(None);
-        }
-        let tris = Gather::output(ctx, n as u64)?;
+        layout: TriLayout,
+    ) -> Result<Option<GatheredTris>> {
+        let (refs, n) = match layout {
+            TriLayout::Indexed => return Ok(None),
+            TriLayout::ByTriangle => (None, scene.triangles),
+            TriLayout::ByReference => (Some(refs), n),
+        };
+        let buf = Gather::output(ctx, n as u64)?;
         rec.pass(passes, GATHER_STAGE, |r| {
-            self.gather.record(r, scene, refs, n, &tris)
+            self.gather.record(r, scene, refs, n, &buf)
         })?;
-        Ok(Some(tris))
+        Ok(Some(GatheredTris { buf, layout }))
     }
 
     /// Records the six stages of a uniform grid under the pass names `names`, with `extra_params`

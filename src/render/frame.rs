@@ -55,6 +55,8 @@ pub struct FrameReport {
     pub density: f32,
     /// The two-level grid's leaf density (0 for the uniform grid).
     pub leaf_density: f32,
+    /// Where traversal read the triangles (--triangles).
+    pub triangle_layout: crate::grid::TriLayout,
     /// Resolution of the grid (of the top level of the two-level grid).
     pub grid_resolution: [u32; 3],
     pub cells: u64,
@@ -161,6 +163,7 @@ fn report(
         } else {
             0.0
         },
+        triangle_layout: o.backend.triangles,
         grid_resolution: [p.res[0], p.res[1], p.res[2]],
         cells: p.cells(),
         cells_capped: p.clamped(),
@@ -304,6 +307,7 @@ mod tests {
             structure: Structure::Uniform,
             density: 5.0,
             leaf_density: 0.0,
+            triangle_layout: crate::grid::TriLayout::Indexed,
             grid_resolution: [1, 1, 1],
             cells: 1,
             cells_capped: false,

@@ -5,7 +5,7 @@
 use super::{Hit, Intersector, Ray};
 use crate::grid::irregular::GpuIrregular;
 use crate::grid::two_level::GpuTwoLevel;
-use crate::grid::{GpuGrid, GpuScene, GridParams};
+use crate::grid::{GatheredTris, GpuGrid, GpuScene, GridParams, TriLayout};
 use crate::scene::Camera;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind};
@@ -102,22 +102,35 @@ impl<'a> Accel<'a> {
             Accel::Irregular(g) => [&g.params_buf, &g.leaf_begin],
         }
     }
-    /// The references and, where the build gathered them, the triangles in reference order.
-    fn refs_and_tris(self) -> (&'a Buffer, &'a Option<Buffer>) {
+    /// The references and, where the build copied them, the triangles traversal reads.
+    fn refs_and_tris(self) -> (&'a Buffer, Option<&'a GatheredTris>) {
         match self {
-            Accel::Uniform(g) => (&g.refs, &g.tris),
-            Accel::TwoLevel(g) => (&g.refs, &g.tris),
-            Accel::Irregular(g) => (&g.refs, &g.tris),
+            Accel::Uniform(g) => (&g.refs, g.tris.as_ref()),
+            Accel::TwoLevel(g) => (&g.refs, g.tris.as_ref()),
+            Accel::Irregular(g) => (&g.refs, g.tris.as_ref()),
         }
     }
-    /// What the kernel's `refs` address points at: the gathered triangles where the structure has
-    /// them (`gathered()`), else the references.
-    fn refs(self) -> &'a Buffer {
-        let (refs, tris) = self.refs_and_tris();
-        tris.as_ref().unwrap_or(refs)
+    /// Where the structure's triangles are read.
+    fn triangles(self) -> TriLayout {
+        self.refs_and_tris()
+            .1
+            .map_or(TriLayout::Indexed, |t| t.layout)
     }
-    fn gathered(self) -> bool {
-        self.refs_and_tris().1.is_some()
+    /// What the kernel's `refs` address points at: the triangles copied in reference order where
+    /// the structure has them, else the references.
+    fn refs(self) -> &'a Buffer {
+        match self.refs_and_tris() {
+            (_, Some(t)) if t.layout == TriLayout::ByReference => &t.buf,
+            (refs, _) => refs,
+        }
+    }
+    /// What the kernel's `verts` address points at: the triangles copied in triangle order where
+    /// the structure has them, else the scene's vertices.
+    fn verts(self, scene: &GpuScene) -> [u32; 2] {
+        match self.refs_and_tris().1 {
+            Some(t) if t.layout == TriLayout::ByTriangle => t.buf.shader_address(),
+            _ => scene.verts.shader_address(),
+        }
     }
     /// Whether the structure's leaf levels may walk in their top cell's frame (the kernel is then
     /// built with `CELL_FRAMES`).
@@ -133,10 +146,10 @@ impl<'a> Accel<'a> {
         matches!(self, Accel::Irregular(g) if g.sub_cell_count > 0)
     }
     /// What selects the structure's traversal kernel.
-    fn kind(self) -> (Walk, bool, bool, bool) {
+    fn kind(self) -> (Walk, TriLayout, bool, bool) {
         (
             self.walk(),
-            self.gathered(),
+            self.triangles(),
             self.cell_frames(),
             self.sub_grids(),
         )
@@ -241,14 +254,15 @@ struct Push {
     cam_tmin: f32,
     cam_tmax: f32,
     _pad: u32,
-    /// Device addresses of the vertices, indices and sorted references.
+    /// Device addresses of the vertices (or the triangles in triangle order), indices and sorted
+    /// references (or the triangles in reference order).
     verts: [u32; 2],
     indices: [u32; 2],
     refs: [u32; 2],
 }
 
 type KernelKey = (
-    (Walk, bool, bool, bool),
+    (Walk, TriLayout, bool, bool),
     u32,
     TraceMode,
     [u32; 2],
@@ -276,12 +290,12 @@ impl Tracer {
     fn kernel(
         &mut self,
         ctx: &Context,
-        (walk, gathered, frames, subs): (Walk, bool, bool, bool),
+        (walk, triangles, frames, subs): (Walk, TriLayout, bool, bool),
         source: u32,
         opts: &TraceOptions,
     ) -> Result<&Kernel> {
         let key = (
-            (walk, gathered, frames, subs),
+            (walk, triangles, frames, subs),
             source,
             opts.mode,
             opts.workgroup,
@@ -309,7 +323,7 @@ impl Tracer {
                     .spec(4, opts.intersector.spec_value())
                     .spec(5, opts.any_hit as u32)
                     .spec(6, loop_budget(ctx))
-                    .spec(8, gathered as u32)
+                    .spec(8, triangles.kernel_value())
                     .spec(9, super::cpu::top_skip() as u32)
                     .spec(10, flat_walk() as u32)
                     .spec(11, test_chunk())
@@ -329,7 +343,11 @@ impl Tracer {
                 } else {
                     "closest hit"
                 },
-                if gathered { ", gathered" } else { "" }
+                match triangles {
+                    TriLayout::Indexed => "",
+                    TriLayout::ByTriangle => ", triangles copied per triangle",
+                    TriLayout::ByReference => ", triangles copied per reference",
+                }
             ));
             slot.insert(ctx.kernel(&desc)?);
         }
@@ -497,7 +515,7 @@ fn base_push(scene: &GpuScene, grid: Accel<'_>) -> Push {
         cam_tmin: 0.0,
         cam_tmax: f32::INFINITY,
         _pad: 0,
-        verts: scene.verts.shader_address(),
+        verts: grid.verts(scene),
         indices: scene.indices.shader_address(),
         refs: grid.refs().shader_address(),
     }

@@ -465,8 +465,16 @@ pub fn compare_rays(
     }
 }
 
-/// Stages the gather pass adds to a build report where it is on (`GRIDRAY_GATHER=1`; off by
-/// default).
+/// Stages the gather pass adds to a build report at the fast-build preset, every command's but
+/// render's: one where `GRIDRAY_GATHER` asks for a copy of the triangles, else none.
 pub fn gather_stages() -> usize {
-    gridray::grid::gather_enabled() as usize
+    use gridray::grid::TriLayout;
+    (TriLayout::or_env(TriLayout::Indexed) != TriLayout::Indexed) as usize
+}
+
+/// Stages the gather pass adds at the fast-trace preset, render's, which copies the triangles
+/// unless `GRIDRAY_GATHER=0`.
+pub fn trace_gather_stages() -> usize {
+    use gridray::grid::TriLayout;
+    (TriLayout::or_env(TriLayout::ByTriangle) != TriLayout::Indexed) as usize
 }

@@ -25,7 +25,7 @@ use crate::grid::stages::{
 };
 use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
-use crate::grid::{BuildKernels, BuildTimings, GpuScene, GridParams};
+use crate::grid::{BuildKernels, BuildTimings, GpuScene, GridParams, TriLayout};
 use crate::prims::sort_bits;
 use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::Result;
@@ -102,8 +102,9 @@ pub struct GpuIrregular {
     pub sub_pairs_dropped: Option<u64>,
     /// The sub-grid options the grid was built with (`sub_min`, 0 for none; `sub_density`).
     pub sub_options: (u32, f32),
-    /// The references' triangles in reference order (see `stages::Gather`), unless left out.
-    pub tris: Option<Buffer>,
+    /// The copies of the triangles traversal reads (see `stages::Gather`), unless it reads the
+    /// scene's indices and vertices.
+    pub tris: Option<crate::grid::GatheredTris>,
     /// Merge rounds run.
     pub rounds: u32,
     /// The two-level grid it was built from: leaf cells, references, top-level references.
@@ -275,7 +276,7 @@ impl BuildKernels {
         sizes: Option<IrregularSizes>,
     ) -> Result<Attempt<GpuIrregular>> {
         let (two, two_timings) =
-            self.build_two_level_with(ctx, scene, opts, false, sizes.map(|s| s.two))?;
+            self.build_two_level_with(ctx, scene, opts, TriLayout::Indexed, sizes.map(|s| s.two))?;
         let GpuTwoLevel {
             params,
             mut level2,
@@ -516,7 +517,7 @@ impl BuildKernels {
             scene,
             &refs,
             ref_count as u32,
-            opts.top.gather,
+            opts.top.triangles,
         )?;
         let (cell_count, cell_refs, sub_cells, sub_refs, sub_pairs, sub_kept) = match sizes {
             None => {

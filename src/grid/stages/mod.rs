@@ -28,7 +28,7 @@ pub use cells_init::{CellsInit, MergeState, MERGE_CELL_BYTES};
 pub use compact_refs::CompactRefs;
 pub use count::Count;
 pub use expand::{Expand, Numbering};
-pub use gather::{gather_enabled, Gather, GATHERED_BYTES, GATHER_STAGE};
+pub use gather::{Gather, GatheredTris, TriLayout, GATHERED_BYTES, GATHER_STAGE};
 pub use leaf_bounds::{Extents, LeafBounds};
 pub use leaf_choose::{Choice, LeafChoose};
 pub use leaf_count::{LeafCount, TopRefs};

@@ -16,7 +16,7 @@ use crate::grid::stages::{
     CellRanges, Choice, CopyPrefix, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs,
     TopSkip, WritePairs,
 };
-use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams};
+use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams, TriLayout};
 use crate::prims::sort_bits;
 use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::{bail, Result};
@@ -105,8 +105,9 @@ pub struct GpuTwoLevel {
     pub leaves: Buffer,
     pub refs: Buffer,
     pub top_refs: u64,
-    /// The references' triangles in reference order (see `stages::Gather`), unless left out.
-    pub tris: Option<Buffer>,
+    /// The copies of the triangles traversal reads (see `stages::Gather`), unless it reads the
+    /// scene's indices and vertices.
+    pub tris: Option<crate::grid::GatheredTris>,
 }
 
 impl GpuTwoLevel {
@@ -211,7 +212,7 @@ impl BuildKernels {
         scene: &GpuScene,
         opts: &TwoLevelOptions,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
-        self.build_two_level_with(ctx, scene, opts, opts.top.gather, None)
+        self.build_two_level_with(ctx, scene, opts, opts.top.triangles, None)
     }
 
     /// Builds again at the sizes of an earlier build of the same scene and options
@@ -224,17 +225,17 @@ impl BuildKernels {
         opts: &TwoLevelOptions,
         sizes: TwoLevelSizes,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
-        self.build_two_level_with(ctx, scene, opts, opts.top.gather, Some(sizes))
+        self.build_two_level_with(ctx, scene, opts, opts.top.triangles, Some(sizes))
     }
 
-    /// The two-level build, with the gather pass where `gather` asks for it (the irregular grid,
-    /// which gathers its own references, asks for none), at `sizes` where given.
+    /// The two-level build, with the gather pass for `triangles` (the irregular grid, which
+    /// gathers its own references, asks for none), at `sizes` where given.
     pub(crate) fn build_two_level_with(
         &self,
         ctx: &Context,
         scene: &GpuScene,
         opts: &TwoLevelOptions,
-        gather: bool,
+        triangles: TriLayout,
         sizes: Option<TwoLevelSizes>,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
         if !(opts.leaf_density.is_finite() && opts.leaf_density > 0.0) {
@@ -244,7 +245,7 @@ impl BuildKernels {
             );
         }
         sized_or_exact(ctx, sizes.filter(TwoLevelSizes::usable), |s| {
-            self.try_two_level(ctx, scene, opts, gather, s)
+            self.try_two_level(ctx, scene, opts, triangles, s)
         })
     }
 
@@ -254,7 +255,7 @@ impl BuildKernels {
         ctx: &Context,
         scene: &GpuScene,
         opts: &TwoLevelOptions,
-        gather: bool,
+        triangles: TriLayout,
         sizes: Option<TwoLevelSizes>,
     ) -> Result<Attempt<GpuTwoLevel>> {
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
@@ -464,7 +465,7 @@ impl BuildKernels {
             scene,
             &refs,
             kept_slots as u32,
-            gather,
+            triangles,
         )?;
         let params = match (params, cap) {
             (Some(p), _) => {
