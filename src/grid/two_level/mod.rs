@@ -84,11 +84,11 @@ pub const TRACE_LEAF_DENSITY: f32 = 6.0;
 /// the driver's acceleration structures are built for fast tracing or for a fast build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Prefer {
-    /// Denser leaves, 6 cells per reference (TRACE_LEAF_DENSITY): for a structure traced many
-    /// times per build, as a path tracer's frame is.
+    /// Denser leaves, 6 cells per reference (TRACE_LEAF_DENSITY), and a copy of each triangle
+    /// (by-triangle): for a structure traced many times per build, as a path tracer's frame is.
     FastTrace,
-    /// 2.4 leaf cells per reference (DEFAULT_LEAF_DENSITY): for a build traced once or a few
-    /// times.
+    /// 2.4 leaf cells per reference (DEFAULT_LEAF_DENSITY), the scene's indices (indexed): for a
+    /// build traced once or a few times.
     FastBuild,
 }
 
