@@ -372,9 +372,7 @@ fn build_report_names_every_stage() {
     let names: Vec<&str> = t.stages.iter().map(|s| s.name).collect();
     let mut want: Vec<&str> = gridray::grid::two_level::STAGE_NAMES.to_vec();
     want.extend(STAGE_NAMES);
-    if gridray::grid::TriLayout::or_env(gridray::grid::TriLayout::Indexed)
-        != gridray::grid::TriLayout::Indexed
-    {
+    if gather_stages() > 0 {
         want.push(gridray::grid::GATHER_STAGE);
     }
     assert_eq!(names, want);

@@ -305,9 +305,7 @@ fn build_report_names_every_stage() {
     let (_, t) = g.kernels.build_two_level(&g.ctx, &gs, &opts).unwrap();
     let names: Vec<&str> = t.stages.iter().map(|s| s.name).collect();
     let mut want = STAGE_NAMES.to_vec();
-    if gridray::grid::TriLayout::or_env(gridray::grid::TriLayout::Indexed)
-        != gridray::grid::TriLayout::Indexed
-    {
+    if gather_stages() > 0 {
         want.push(gridray::grid::GATHER_STAGE);
     }
     assert_eq!(names, want);

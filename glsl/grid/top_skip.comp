@@ -6,7 +6,8 @@
 // so that whether a slab of cells is empty is eight reads; pass 3 grows each empty cell's box
 // from the largest empty cube centred on it (found by bisection), face by face in turn, each
 // face's step doubling after a success and halving after a failure until a one-cell step fails,
-// the grid ends or GROW_ROUNDS pass. Integer arithmetic only. Host mirror: `grid::two_level::skip` (the same rounds in the same order).
+// the grid ends or GROW_ROUNDS pass. Integer arithmetic only. Host mirror:
+// `grid::two_level::skip` (the same rounds in the same order).
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"

@@ -689,8 +689,8 @@ uint top_cell_id(ivec3 c) {
 // (reach_ahead; 0 for a cell with content, or with the skip off). The block's two words and the
 // cell's first leaf cell are loaded together, before the cell is known to have content: one round
 // of loads (the second word shares the first's 32-byte sector), where loading them once the first
-// word showed content took three for a cell with content. On the H100 that traced every bench set
-// 0-1.3% faster (docs/results.md §30).
+// word showed content took three for a cell with content. On the H100 every bench set moved by
+// -0.4% to +1.8%, 22 of 24 faster (docs/results.md §30).
 bool enter_top_cell(TopWalk w, float t_exit, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uint skip,
                     out LeafWalk lw) {
     uint cid = top_cell_id(w.c);

@@ -85,7 +85,7 @@ pub struct StructureArgs {
     pub leaf_density: Option<f32>,
     /// What the leaf density and the triangles' layout are chosen for where --leaf-density and
     /// --triangles are not given: fast-trace (denser leaves, builds 1.1-2.2x as long, renders a
-    /// path tracer's frame up to 1.21x as fast on the H100; and a copy of the triangles, 1-3% more)
+    /// path tracer's frame up to 1.21x as fast on the H100; and a copy of the triangles, 1-2% more)
     /// or fast-build. Default: fast-trace for render, which traces its structure for every
     /// sample and bounce; fast-build elsewhere.
     #[arg(long, value_enum)]

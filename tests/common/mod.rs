@@ -465,16 +465,21 @@ pub fn compare_rays(
     }
 }
 
-/// Stages the gather pass adds to a build report at the fast-build preset, every command's but
-/// render's: one where `GRIDRAY_GATHER` asks for a copy of the triangles, else none.
-pub fn gather_stages() -> usize {
+/// Stages the gather pass adds to a build report where the triangle layout is `preset`'s (as
+/// `GRIDRAY_GATHER` may override it): one for a copy of the triangles, none for the indices.
+fn gather_stages_at(preset: gridray::grid::TriLayout) -> usize {
     use gridray::grid::TriLayout;
-    (TriLayout::or_env(TriLayout::Indexed) != TriLayout::Indexed) as usize
+    (TriLayout::or_env(preset) != TriLayout::Indexed) as usize
 }
 
-/// Stages the gather pass adds at the fast-trace preset, render's, which copies the triangles
-/// unless `GRIDRAY_GATHER=0`.
+/// Gather stages at the fast-build preset, every command's but render's (none unless
+/// `GRIDRAY_GATHER` asks for a copy).
+pub fn gather_stages() -> usize {
+    gather_stages_at(gridray::grid::TriLayout::Indexed)
+}
+
+/// Gather stages at the fast-trace preset, render's, which copies the triangles unless
+/// `GRIDRAY_GATHER=0`.
 pub fn trace_gather_stages() -> usize {
-    use gridray::grid::TriLayout;
-    (TriLayout::or_env(TriLayout::ByTriangle) != TriLayout::Indexed) as usize
+    gather_stages_at(gridray::grid::TriLayout::ByTriangle)
 }

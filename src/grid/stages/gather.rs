@@ -2,7 +2,8 @@
 //! (glsl/grid/gather_tris.comp), 48 bytes per record (the three vertices, the triangle id beside
 //! the first): per triangle in triangle order (`TriLayout::ByTriangle`, the fast-trace preset's),
 //! or per reference in reference order (`TriLayout::ByReference`). On the H100 the copy per
-//! triangle traced the bench's rays 0-9% faster at the fast-trace preset (docs/results.md §30);
+//! triangle traced 23 of 24 bench sets 0.2-8.6% faster at the fast-trace preset, Sponza's outside
+//! rays 3.8% slower (docs/results.md §30);
 //! the copy per reference was 1-12% faster on some sets and up to 21% slower from outside, for
 //! 6x the structure's memory (§13, §28).
 

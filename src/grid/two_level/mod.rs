@@ -101,9 +101,9 @@ impl Prefer {
     }
 
     /// Where traversal reads the triangles: a copy per triangle for fast tracing (on the H100 it
-    /// traced the bench's rays 0-9% faster at this preset and rendered 1-3% faster, for 48 bytes
-    /// per triangle and a pass that made the build 0.3-2% longer: docs/results.md §30), the
-    /// scene's indices for a fast build.
+    /// traced 23 of 24 bench sets 0.2-8.6% faster at this preset, Sponza's outside rays 3.8%
+    /// slower, and rendered 1-2% faster, for 48 bytes per triangle and a pass that made the build
+    /// 0.3-2% longer: docs/results.md §30), the scene's indices for a fast build.
     pub fn triangles(self) -> crate::grid::TriLayout {
         match self {
             Prefer::FastTrace => crate::grid::TriLayout::ByTriangle,
