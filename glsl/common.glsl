@@ -62,7 +62,8 @@ struct Level2 {
                       // cell's cell id); zero in the two-level grid
     uvec4 max_dims;   // xyz: the largest leaf block extent per axis (sets the merge rounds)
     uvec2 subs;       // device address: the irregular grid's sub-cell ranges ([begin, end) each)
-    uvec2 pad2;
+    uvec2 slot_cells; // device address: the irregular grid's copy of each leaf cell's cell (five
+                      // words per leaf cell; zero where traversal reads the cells through the map)
 };
 
 // a / b rounded once to the nearest float, as the CPU mirror's division rounds it. SPIR-V allows a

@@ -3,7 +3,7 @@
 use std::process::Output;
 
 mod common;
-use common::{gather_stages, output_text, run_gridray, run_gridray_env};
+use common::{copy_stages, gather_stages, output_text, run_gridray, run_gridray_env};
 
 fn gridray(args: &[&str]) -> Output {
     run_gridray(args, true)
@@ -250,6 +250,7 @@ fn sweep_over_irregular_passes() {
     );
     let stages = gridray::grid::two_level::STAGE_NAMES.len()
         + gridray::grid::irregular::STAGE_NAMES.len()
+        + copy_stages()
         + gather_stages();
     for r in rows {
         assert_eq!(r["stages"].as_array().unwrap().len(), stages);

@@ -4,7 +4,7 @@ use std::path::Path;
 use std::process::Output;
 
 mod common;
-use common::{output_text, run_gridray, trace_gather_stages};
+use common::{output_text, run_gridray, trace_copy_stages, trace_gather_stages};
 
 fn gridray(args: &[&str]) -> Output {
     run_gridray(
@@ -99,10 +99,13 @@ fn render_json_has_the_numbers() {
         v["leaf_density"].as_f64().unwrap() as f32,
         gridray::grid::two_level::TRACE_LEAF_DENSITY
     );
+    // and, at that preset, a copy of each leaf cell's cell.
+    assert_eq!(v["cell_copies"].as_bool(), Some(trace_copy_stages() == 1));
     assert_eq!(
         v["build_stages"].as_array().unwrap().len(),
         gridray::grid::two_level::STAGE_NAMES.len()
             + gridray::grid::irregular::STAGE_NAMES.len()
+            + trace_copy_stages()
             + trace_gather_stages()
     );
     assert!(v["references"].as_u64().unwrap() >= 2244);

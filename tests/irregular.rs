@@ -26,6 +26,7 @@ const ALL: IrregularOptions = IrregularOptions {
     arena_slack: None,
     sub_min: gridray::grid::irregular::rules::SUB_MIN,
     sub_density: gridray::grid::irregular::rules::SUB_DENSITY,
+    cell_copies: false,
 };
 /// Sub-grids from four references on, up to 8 per axis on the test scenes.
 const SUBS: IrregularOptions = IrregularOptions {
@@ -365,6 +366,49 @@ fn hits_equal_brute_force_stadium() {
     run_cameras(&stadium(), SUBS, 50);
 }
 
+/// The copy of each leaf cell's cell (`IrregularOptions::cell_copies`): slot for slot the five
+/// words of the cell the map names, and hits equal to the CPU mirror's and the brute force's.
+#[test]
+fn cell_copies_equal_their_cells() {
+    for (scene, irr) in [
+        (cornell_room(), ALL),
+        (stadium(), SUBS),
+        (soup(1500, 0.08, 13), TIGHT),
+    ] {
+        let irr = IrregularOptions {
+            cell_copies: true,
+            ..irr
+        };
+        let mut g = gpu();
+        let (gs, grid, t) = g.build_irregular_with(&scene, 0.12, 2.4, irr);
+        let cpu = grid.download(&g.ctx).unwrap();
+        let copy = grid.slot_cells.as_ref().expect("a copy per leaf cell");
+        let words: Vec<u32> = g.ctx.read_pod(copy).unwrap();
+        assert_eq!(words.len(), cpu.map.len() * 5, "{}: copy size", scene.name);
+        for (slot, &id) in cpu.map.iter().enumerate() {
+            let c = cpu.cells[id as usize];
+            let want = [c.begin, c.end, c.ebox[0], c.ebox[1], c.ebox[2]];
+            assert_eq!(
+                words[5 * slot..5 * slot + 5],
+                want,
+                "{}: slot {slot}",
+                scene.name
+            );
+        }
+        assert!(t
+            .stages
+            .iter()
+            .any(|s| s.name == gridray::grid::COPY_CELLS_STAGE));
+        assert_eq!(
+            grid.memory_bytes(),
+            cpu.memory_bytes() + copy.size + grid.tris.as_ref().map_or(0, |t| t.buf.size)
+        );
+        let mirror = |r: &Ray, q: Query| trace_cpu_irregular(&scene, &cpu, r, q);
+        compare_cameras(&mut g, &scene, &gs, Accel::from(&grid), &mirror, 51);
+        g.assert_clean();
+    }
+}
+
 #[test]
 fn build_report_names_every_stage() {
     let g = gpu();
@@ -372,6 +416,9 @@ fn build_report_names_every_stage() {
     let names: Vec<&str> = t.stages.iter().map(|s| s.name).collect();
     let mut want: Vec<&str> = gridray::grid::two_level::STAGE_NAMES.to_vec();
     want.extend(STAGE_NAMES);
+    if copy_stages() > 0 {
+        want.push(gridray::grid::COPY_CELLS_STAGE);
+    }
     if gather_stages() > 0 {
         want.push(gridray::grid::GATHER_STAGE);
     }

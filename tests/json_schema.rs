@@ -6,7 +6,9 @@
 use serde_json::Value;
 
 mod common;
-use common::{gather_stages, output_text, run_gridray, trace_gather_stages};
+use common::{
+    copy_stages, gather_stages, output_text, run_gridray, trace_copy_stages, trace_gather_stages,
+};
 
 fn doc_from_stdout(args: &[&str]) -> Value {
     let o = run_gridray(args, args[0] != "devices");
@@ -120,7 +122,7 @@ fn render_and_build() {
     // render's preset copies the triangles (the gather pass), as --triangles can ask elsewhere.
     let two = gridray::grid::two_level::STAGE_NAMES.len() + gather_stages();
     let render_two = gridray::grid::two_level::STAGE_NAMES.len() + trace_gather_stages();
-    let irregular = render_two + gridray::grid::irregular::STAGE_NAMES.len();
+    let irregular = render_two + gridray::grid::irregular::STAGE_NAMES.len() + trace_copy_stages();
     assert_eq!(d["result"]["structure"], "irregular");
     assert_eq!(stage_shapes(&d["result"]["build_stages"]), irregular);
     let d = render(&["--structure", "two-level"]);
@@ -166,6 +168,7 @@ fn render_and_build() {
         stage_shapes(&d),
         gridray::grid::two_level::STAGE_NAMES.len()
             + gridray::grid::irregular::STAGE_NAMES.len()
+            + copy_stages()
             + gather_stages()
     );
     let r = &d["result"];

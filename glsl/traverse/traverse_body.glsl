@@ -72,6 +72,12 @@ layout(constant_id = 15) const uint SHARED_TESTS = 0;
 // 1: the irregular grid has sub-grids (a kernel for one without them leaves their walk out, and
 // its state with it).
 layout(constant_id = 16) const uint SUB_GRIDS = 0;
+// 1: the irregular grid has a copy of each leaf cell's cell at the leaf cell's slot
+// (l2.slot_cells): a step reads it in one round of loads, not the map and then the cell.
+layout(constant_id = 17) const uint SLOT_CELLS = 0;
+// 1: a list's tests load the next reference while the current one is tested (layouts that read
+// the reference, GATHERED 0 and 2), so that a list costs one round of loads per test, not two.
+layout(constant_id = 18) const uint PREFETCH_REFS = 0;
 float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
@@ -133,6 +139,9 @@ layout(buffer_reference, std430, buffer_reference_align = 16) readonly restrict 
 #define icells RoU32s(l2.cells).v
 // Per sub-cell of the cells' sub-grids, [begin, end) in refs.
 #define sub_ranges RoUVec2s(l2.subs).v
+// The first of the five words of the cell holding leaf cell `slot`, and where they are read.
+uint cell_words_at(uint slot) { return 5u * (SLOT_CELLS != 0u ? slot : cell_map[slot]); }
+#define cell_word(i) (SLOT_CELLS != 0u ? RoU32s(l2.slot_cells).v[i] : icells[i])
 // A cell whose first word has this bit has a sub-grid (grid/irregular.glsl).
 #define SUB_FLAG 0x80000000u
 #define SUB_ACTIVE 0x80000000u
@@ -185,30 +194,31 @@ bool intersect(vec3 o, vec3 d, RaySetup rs, vec3 v0, vec3 v1, vec3 v2, out float
     return intersect_watertight(o, rs, v0, v1, v2, t, u, v);
 }
 
-// Whether the triangle of sorted reference r has a valid hit in [lo, hi] (as `c`): a t that
-// overflowed is no hit.
-bool reference_hit(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, out Hit c) {
-    uint tri;
+// Whether triangle `tri` has a valid hit in [lo, hi] (as `c`), its vertices read where the
+// layout keeps them for a reference (GATHERED 0 or 2): a t that overflowed is no hit.
+bool triangle_hit(uint tri, vec3 o, vec3 d, RaySetup rs, float lo, float hi, out Hit c) {
     vec3 v0, v1, v2;
     if (GATHERED == 2u) {
-        tri = refs[r];
         GatheredTri g3 = RoGathered(pc.verts).v[tri];
         v0 = g3.v0;
         v1 = g3.v1;
         v2 = g3.v2;
-    } else if (GATHERED != 0u) {
-        GatheredTri g3 = gathered_at(r);
-        tri = g3.id;
-        v0 = g3.v0;
-        v1 = g3.v1;
-        v2 = g3.v2;
     } else {
-        tri = refs[r];
         load_triangle(tri, v0, v1, v2);
     }
     float t, u, v;
     bool hit = intersect(o, d, rs, v0, v1, v2, t, u, v) && !isinf(t) && t >= lo && t <= hi;
     c = Hit(t, tri, u, v);
+    return hit;
+}
+
+// Whether the triangle of sorted reference r has a valid hit in [lo, hi] (as `c`).
+bool reference_hit(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, out Hit c) {
+    if (GATHERED != 1u) return triangle_hit(refs[r], o, d, rs, lo, hi, c);
+    GatheredTri g3 = gathered_at(r);
+    float t, u, v;
+    bool hit = intersect(o, d, rs, g3.v0, g3.v1, g3.v2, t, u, v) && !isinf(t) && t >= lo && t <= hi;
+    c = Hit(t, g3.id, u, v);
     return hit;
 }
 
@@ -285,6 +295,18 @@ bool hit_final(Hit h, float t) {
 bool test_cell(uvec2 range, vec3 o, vec3 d, RaySetup rs, float lo, float hi, float t_exit, inout Hit h, out bool ok) {
     ok = LOOP_BUDGET == 0u || spend(1u + subgroupMax(range.y - range.x));
     if (!ok) return true;
+    if (PREFETCH_REFS != 0u && GATHERED != 1u) {
+        // The next reference's load is issued before this triangle's test, so that its latency
+        // overlaps the test instead of following it.
+        uint next = range.x < range.y ? refs[range.x] : 0u;
+        for (uint r = range.x; r < range.y; ++r) {
+            uint tri = next;
+            if (r + 1u < range.y) next = refs[r + 1u];
+            Hit c;
+            if (triangle_hit(tri, o, d, rs, lo, hi, c) && closer(c, h)) h = c;
+        }
+        return hit_final(h, t_exit);
+    }
     for (uint r = range.x; r < range.y; ++r) {
         test_reference(r, o, d, rs, lo, hi, h);
     }
@@ -529,7 +551,7 @@ uint sub_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out 
     vec3 next_t = sub_exit_planes(w, o, inv_d, step_dir, sc, l);
     float ts = min(min(next_t.x, next_t.y), min(next_t.z, w.b.tb));
     t_exit = ray_t(w.b, ts);
-    uint first = icells[5u * cell_map[w.begin + span_local_id(w.b, w.lc)]] & ~SUB_FLAG;
+    uint first = cell_word(cell_words_at(w.begin + span_local_id(w.b, w.lc))) & ~SUB_FLAG;
     range = sub_ranges[first + uint((sc.z * s + sc.y) * s + sc.x)];
     sc += ivec3(first_plane(next_t)) * step_dir;
     if (ts < w.b.tb && all(greaterThanEqual(sc, ivec3(0))) && all(lessThan(sc, ivec3(s)))) {
@@ -553,10 +575,9 @@ uint sub_step(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out 
 // made every set on the H100 up to 2% slower (docs/results.md §25).
 uint leaf_enter(inout LeafWalk w, vec3 o, vec3 d, vec3 inv_d, ivec3 step_dir, out uvec2 range, out float t_exit) {
     if (SUB_GRIDS == 0u || w.sub_pos < SUB_ACTIVE) {
-        uint id = cell_map[w.begin + span_local_id(w.b, w.lc)];
-        uint at = 5u * id;
-        uvec2 words = uvec2(icells[at], icells[at + 1u]);
-        uvec3 packed = uvec3(icells[at + 2u], icells[at + 3u], icells[at + 4u]);
+        uint at = cell_words_at(w.begin + span_local_id(w.b, w.lc));
+        uvec2 words = uvec2(cell_word(at), cell_word(at + 1u));
+        uvec3 packed = uvec3(cell_word(at + 2u), cell_word(at + 3u), cell_word(at + 4u));
         ivec3 elo = ivec3(packed & uvec3(0xffffu));
         ivec3 ehi = ivec3(packed >> 16);
         vec3 next_t = box_exit_planes(w.b, o, inv_d, step_dir, elo, ehi);

@@ -120,6 +120,11 @@ pub struct StructureArgs {
     /// largest power of two up to 16 whose cube this allows)
     #[arg(long, default_value_t = crate::grid::irregular::rules::SUB_DENSITY)]
     pub sub_density: f32,
+    /// Irregular grid: keep a copy of each leaf cell's cell (20 bytes per leaf cell), so that a
+    /// walk's step reads it in one load instead of the cell's id, then the cell (true or false;
+    /// default: the --prefer preset's, true for fast-trace)
+    #[arg(long, value_name = "BOOL")]
+    pub cell_copies: Option<bool>,
 }
 
 impl StructureArgs {
@@ -163,6 +168,7 @@ impl StructureArgs {
             arena_slack: None,
             sub_min: self.sub_min,
             sub_density: self.sub_density,
+            cell_copies: self.cell_copies.unwrap_or_else(|| preset.cell_copies()),
         };
     }
 }

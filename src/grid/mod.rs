@@ -18,7 +18,7 @@ pub use build::{
 };
 pub use cpu::{build_cpu, build_cpu_with, degenerate, Grid, GridStats};
 pub use params::{initial_params, params_for_bounds, resolution, GridParams};
-pub use stages::{GatheredTris, TriLayout, GATHERED_BYTES, GATHER_STAGE};
+pub use stages::{GatheredTris, TriLayout, COPY_CELLS_STAGE, GATHERED_BYTES, GATHER_STAGE};
 
 /// Default cap on the total cell count (before the device's binding limit is applied).
 pub const DEFAULT_MAX_CELLS: u32 = 1 << 26;

@@ -57,6 +57,8 @@ pub struct FrameReport {
     pub leaf_density: f32,
     /// Where traversal read the triangles (--triangles).
     pub triangle_layout: crate::grid::TriLayout,
+    /// Whether the irregular grid kept a copy of each leaf cell's cell (--cell-copies).
+    pub cell_copies: bool,
     /// Resolution of the grid (of the top level of the two-level grid).
     pub grid_resolution: [u32; 3],
     pub cells: u64,
@@ -164,6 +166,7 @@ fn report(
             0.0
         },
         triangle_layout: o.backend.triangles,
+        cell_copies: matches!(b.built(), Built::Irregular(g) if g.slot_cells.is_some()),
         grid_resolution: [p.res[0], p.res[1], p.res[2]],
         cells: p.cells(),
         cells_capped: p.clamped(),
@@ -308,6 +311,7 @@ mod tests {
             density: 5.0,
             leaf_density: 0.0,
             triangle_layout: crate::grid::TriLayout::Indexed,
+            cell_copies: false,
             grid_resolution: [1, 1, 1],
             cells: 1,
             cells_capped: false,

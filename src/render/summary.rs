@@ -31,11 +31,16 @@ impl FrameReport {
         }
         let _ = writeln!(
             o,
-            "memory      {:.3} MiB structure ({} bytes, {:.1} per triangle; triangles read {}: --triangles), {:.3} MiB peak build scratch",
+            "memory      {:.3} MiB structure ({} bytes, {:.1} per triangle; triangles read {}: --triangles{}), {:.3} MiB peak build scratch",
             self.structure_bytes as f64 / 1048576.0,
             self.structure_bytes,
             self.structure_bytes_per_triangle,
             self.triangle_layout.name(),
+            if self.cell_copies {
+                "; cells copied per leaf cell: --cell-copies"
+            } else {
+                ""
+            },
             self.build_scratch_bytes as f64 / 1048576.0
         );
         if let Some(s) = &self.stats {

@@ -145,13 +145,19 @@ impl<'a> Accel<'a> {
     fn sub_grids(self) -> bool {
         matches!(self, Accel::Irregular(g) if g.sub_cell_count > 0)
     }
+    /// Whether the structure has a copy of each leaf cell's cell (the kernel is then built with
+    /// `SLOT_CELLS`).
+    fn slot_cells(self) -> bool {
+        matches!(self, Accel::Irregular(g) if g.slot_cells.is_some())
+    }
     /// What selects the structure's traversal kernel.
-    fn kind(self) -> (Walk, TriLayout, bool, bool) {
+    fn kind(self) -> KernelKind {
         (
             self.walk(),
             self.triangles(),
             self.cell_frames(),
             self.sub_grids(),
+            self.slot_cells(),
         )
     }
     fn walk(self) -> Walk {
@@ -261,8 +267,11 @@ struct Push {
     refs: [u32; 2],
 }
 
+/// A structure's kernel: its walk, triangle layout, cell frames, sub-grids and cell copies.
+type KernelKind = (Walk, TriLayout, bool, bool, bool);
+
 type KernelKey = (
-    (Walk, TriLayout, bool, bool),
+    KernelKind,
     u32,
     TraceMode,
     [u32; 2],
@@ -290,12 +299,12 @@ impl Tracer {
     fn kernel(
         &mut self,
         ctx: &Context,
-        (walk, triangles, frames, subs): (Walk, TriLayout, bool, bool),
+        (walk, triangles, frames, subs, slot_cells): KernelKind,
         source: u32,
         opts: &TraceOptions,
     ) -> Result<&Kernel> {
         let key = (
-            (walk, triangles, frames, subs),
+            (walk, triangles, frames, subs, slot_cells),
             source,
             opts.mode,
             opts.workgroup,
@@ -332,10 +341,12 @@ impl Tracer {
                     .spec(13, probe() as u32)
                     .spec(14, frames as u32)
                     .spec(15, shared_tests())
-                    .spec(16, subs as u32);
+                    .spec(16, subs as u32)
+                    .spec(17, slot_cells as u32)
+                    .spec(18, prefetch_refs(triangles) as u32);
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
-                "{walk:?}, {:?} launch, {:?}, {}{}",
+                "{walk:?}, {:?} launch, {:?}, {}{}{}",
                 opts.mode,
                 opts.intersector,
                 if opts.any_hit {
@@ -347,6 +358,11 @@ impl Tracer {
                     TriLayout::Indexed => "",
                     TriLayout::ByTriangle => ", triangles copied per triangle",
                     TriLayout::ByReference => ", triangles copied per reference",
+                },
+                if slot_cells {
+                    ", cells copied per leaf cell"
+                } else {
+                    ""
                 }
             ));
             slot.insert(ctx.kernel(&desc)?);
@@ -640,6 +656,18 @@ pub fn test_chunk() -> u32 {
 pub fn shared_tests() -> u32 {
     static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
     *N.get_or_init(|| env_u32("GRIDRAY_SHARED_TESTS"))
+}
+
+/// Whether a list's tests load the next reference while testing the current one: with the
+/// triangles copied per triangle, where it was measured (on the H200, beside the cell copies, bench
+/// sets -0.6% to +3.1%, 22 of 24 faster; docs/results.md §31), unless
+/// `GRIDRAY_PREFETCH_REFS=0|1` says otherwise. The same tests and hits either way.
+pub fn prefetch_refs(triangles: TriLayout) -> bool {
+    match std::env::var("GRIDRAY_PREFETCH_REFS").as_deref() {
+        Ok("0") => false,
+        Ok("1") => triangles != TriLayout::ByReference,
+        _ => triangles == TriLayout::ByTriangle,
+    }
 }
 
 /// Measurement only (`GRIDRAY_PROBE=1`): every ray stops after its start (box clip, origin move,

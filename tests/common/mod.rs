@@ -483,3 +483,25 @@ pub fn gather_stages() -> usize {
 pub fn trace_gather_stages() -> usize {
     gather_stages_at(gridray::grid::TriLayout::ByTriangle)
 }
+
+/// Stages the copy of the cells per leaf cell adds to an irregular build report where the preset
+/// asks for it or not (as `GRIDRAY_CELL_COPIES` may override it).
+fn copy_stages_at(preset: bool) -> usize {
+    let o = gridray::grid::irregular::IrregularOptions {
+        cell_copies: preset,
+        ..Default::default()
+    };
+    o.cells_per_leaf() as usize
+}
+
+/// Copy stages of an irregular build at the fast-build preset (none unless `GRIDRAY_CELL_COPIES`
+/// asks for the copy).
+pub fn copy_stages() -> usize {
+    copy_stages_at(false)
+}
+
+/// Copy stages of an irregular build at the fast-trace preset, render's (one unless
+/// `GRIDRAY_CELL_COPIES=0`).
+pub fn trace_copy_stages() -> usize {
+    copy_stages_at(true)
+}

@@ -9,8 +9,9 @@
 //! and the compacted cells with their expanded boxes at exact size; sub count and its scan, after
 //! which the host reads the candidate pairs. Submission 3: sub pairs and sub sort; the host reads
 //! the kept pairs. Submission 4: refs compact, and sub ranges, which copies the kept sub-cell
-//! references after the cells' into one buffer of exactly their size. Without sub-grids,
-//! submissions 2 to 4 are one.
+//! references after the cells' into one buffer of exactly their size; then, where asked for, copy
+//! cells (each leaf cell's cell at its slot) and gather triangles. Without sub-grids, submissions
+//! 2 to 4 are one.
 //!
 //! A rebuild at an earlier build's sizes (`BuildKernels::rebuild_irregular`) builds the two-level
 //! grid in one submission, then records every stage in one more at the earlier sizes, and reads
@@ -20,8 +21,8 @@ use super::rules::{self, rounds};
 use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
 use crate::grid::build::{sized_or_exact, submit_and_read, submit_and_read_parts, Attempt};
 use crate::grid::stages::{
-    CellRanges, CellsInit, CompactRefs, CopyPrefix, Expand, LiveCounts, Merge, MergeState,
-    Numbering, SubChoose, SubCounts, SubInputs, SubPairs, WritePairs,
+    CellRanges, CellsInit, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts, Merge,
+    MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs, WritePairs, COPY_CELLS_STAGE,
 };
 use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
@@ -53,6 +54,7 @@ pub struct IrregularKernels {
     merge: Merge,
     expand: Expand,
     compact: CompactRefs,
+    copy_cells: CopyCells,
     sub_choose: SubChoose,
     sub_pairs: SubPairs,
 }
@@ -64,6 +66,7 @@ impl IrregularKernels {
             merge: Merge::new(ctx, workgroup)?,
             expand: Expand::new(ctx, workgroup)?,
             compact: CompactRefs::new(ctx, workgroup)?,
+            copy_cells: CopyCells::new(ctx, workgroup)?,
             sub_choose: SubChoose::new(ctx, workgroup)?,
             sub_pairs: SubPairs::new(ctx, workgroup)?,
         })
@@ -105,6 +108,9 @@ pub struct GpuIrregular {
     /// The copies of the triangles traversal reads (see `stages::Gather`), unless it reads the
     /// scene's indices and vertices.
     pub tris: Option<crate::grid::GatheredTris>,
+    /// Per leaf cell, a copy of its cell's five words, where traversal reads them there
+    /// (`IrregularOptions::cell_copies`) instead of through `map` and `cells`.
+    pub slot_cells: Option<Buffer>,
     /// Merge rounds run.
     pub rounds: u32,
     /// The two-level grid it was built from: leaf cells, references, top-level references.
@@ -122,6 +128,7 @@ impl GpuIrregular {
             self.sub_cell_count,
             self.ref_count,
         ) + crate::grid::build::tris_bytes(&self.tris)
+            + self.slot_cells.as_ref().map_or(0, |b| b.size)
     }
 
     /// Copies the structure back (for tests and for finishing cut rays on the CPU mirror).
@@ -312,7 +319,8 @@ impl BuildKernels {
             level2.leaf_refs()
         );
         let k = &self.irregular;
-        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
+        // Room for the two optional stages: the cells' copy per leaf cell and the triangles'.
+        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 2)?;
         let state = MergeState::new(ctx, slots, level2.leaf_refs(), plan.len(), irr.arena_slack)?;
         let live = LiveCounts {
             live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,
@@ -504,6 +512,17 @@ impl BuildKernels {
                 Some(copy),
             )
         })?;
+        let slot_cells = if irr.cells_per_leaf() {
+            let buf = CopyCells::output(ctx, slots as u64)?;
+            rec.pass(&mut passes, COPY_CELLS_STAGE, |r| {
+                k.copy_cells
+                    .record(r, &map, &cells, cell_count, slots, &buf)
+            })?;
+            level2.slot_cells = buf.shader_address();
+            Some(buf)
+        } else {
+            None
+        };
         rec.update(
             &params_buf,
             size_of::<GridParams>() as u64,
@@ -582,6 +601,7 @@ impl BuildKernels {
             sub_pair_count: sub_pairs as u64,
             sub_pairs_dropped: None,
             sub_options: (irr.sub_min, irr.sub_density),
+            slot_cells,
             rounds: plan.len() as u32,
             leaf_cells: slots as u64,
             leaf_refs: level2.leaf_refs(),

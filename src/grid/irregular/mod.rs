@@ -35,6 +35,10 @@ pub struct IrregularOptions {
     pub sub_min: u32,
     /// Sub-cells per reference of a cell with a sub-grid (`rules::SUB_DENSITY`).
     pub sub_density: f32,
+    /// Traversal reads each leaf cell's cell from a copy per leaf cell (20 bytes each, beside the
+    /// map's 4) instead of through the map and the cells: one round of loads per step instead of
+    /// two (`stages::CopyCells`).
+    pub cell_copies: bool,
 }
 
 impl Default for IrregularOptions {
@@ -47,6 +51,7 @@ impl Default for IrregularOptions {
             arena_slack: None,
             sub_min: rules::SUB_MIN,
             sub_density: rules::SUB_DENSITY,
+            cell_copies: false,
         }
     }
 }
@@ -70,6 +75,16 @@ impl IrregularOptions {
             expand,
             ..Default::default()
         })
+    }
+
+    /// Whether the build makes the copy per leaf cell: `cell_copies`, unless
+    /// `GRIDRAY_CELL_COPIES` is `0` or `1` (for tests and measurements).
+    pub fn cells_per_leaf(&self) -> bool {
+        match std::env::var("GRIDRAY_CELL_COPIES").as_deref() {
+            Ok("0") => false,
+            Ok("1") => true,
+            _ => self.cell_copies,
+        }
     }
 
     pub fn name(&self) -> &'static str {

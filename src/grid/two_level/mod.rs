@@ -39,7 +39,9 @@ pub struct Level2 {
     pub max_dims: [u32; 4],
     /// Device address of the irregular grid's sub-cell ranges; zero in the two-level grid.
     pub subs: [u32; 2],
-    pub pad: [u32; 2],
+    /// Device address of the irregular grid's copy of each leaf cell's cell (five words per leaf
+    /// cell); zero where traversal reads the cells through `leaf_cells`.
+    pub slot_cells: [u32; 2],
 }
 
 impl Level2 {
@@ -84,8 +86,9 @@ pub const TRACE_LEAF_DENSITY: f32 = 6.0;
 /// the driver's acceleration structures are built for fast tracing or for a fast build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Prefer {
-    /// Denser leaves, 6 cells per reference (TRACE_LEAF_DENSITY), and a copy of each triangle
-    /// (by-triangle): for a structure traced many times per build, as a path tracer's frame is.
+    /// Denser leaves, 6 cells per reference (TRACE_LEAF_DENSITY), a copy of each triangle
+    /// (by-triangle) and, in the irregular grid, of each leaf cell's cell: for a structure traced
+    /// many times per build, as a path tracer's frame is.
     FastTrace,
     /// 2.4 leaf cells per reference (DEFAULT_LEAF_DENSITY), the scene's indices (indexed): for a
     /// build traced once or a few times.
@@ -109,5 +112,13 @@ impl Prefer {
             Prefer::FastTrace => crate::grid::TriLayout::ByTriangle,
             Prefer::FastBuild => crate::grid::TriLayout::Indexed,
         }
+    }
+
+    /// Whether the irregular grid keeps a copy of each leaf cell's cell: for fast tracing (on the
+    /// H200, with the next reference loaded during each test, every bench set 1.2-7.5% faster at
+    /// this preset and render 3-5%, for 1.95-2.32x the structure's memory and a build 0.8-1.3%
+    /// longer: docs/results.md §31), not for a fast build.
+    pub fn cell_copies(self) -> bool {
+        self == Prefer::FastTrace
     }
 }
