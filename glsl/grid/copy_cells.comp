@@ -1,5 +1,5 @@
 #version 460
-// Last irregular stage where traversal reads a copy of each leaf cell's cell (--cells per-leaf):
+// Last irregular stage where traversal reads a copy of each leaf cell's cell (--cell-copies):
 // slot i gets the five words of cell map[i] (its range, or its sub-grid, and its expanded box), so
 // that a walk's step reads them in one round of loads, where through the map it takes two
 // dependent rounds (the cell id, then the cell).

@@ -194,8 +194,18 @@ bool intersect(vec3 o, vec3 d, RaySetup rs, vec3 v0, vec3 v1, vec3 v2, out float
     return intersect_watertight(o, rs, v0, v1, v2, t, u, v);
 }
 
+// Whether triangle `tri` with vertices v0, v1, v2 has a valid hit in [lo, hi] (as `c`): a t that
+// overflowed is no hit.
+bool vertices_hit(uint tri, vec3 v0, vec3 v1, vec3 v2, vec3 o, vec3 d, RaySetup rs, float lo, float hi,
+                  out Hit c) {
+    float t, u, v;
+    bool hit = intersect(o, d, rs, v0, v1, v2, t, u, v) && !isinf(t) && t >= lo && t <= hi;
+    c = Hit(t, tri, u, v);
+    return hit;
+}
+
 // Whether triangle `tri` has a valid hit in [lo, hi] (as `c`), its vertices read where the
-// layout keeps them for a reference (GATHERED 0 or 2): a t that overflowed is no hit.
+// layout keeps them for a reference (GATHERED 0 or 2).
 bool triangle_hit(uint tri, vec3 o, vec3 d, RaySetup rs, float lo, float hi, out Hit c) {
     vec3 v0, v1, v2;
     if (GATHERED == 2u) {
@@ -206,20 +216,14 @@ bool triangle_hit(uint tri, vec3 o, vec3 d, RaySetup rs, float lo, float hi, out
     } else {
         load_triangle(tri, v0, v1, v2);
     }
-    float t, u, v;
-    bool hit = intersect(o, d, rs, v0, v1, v2, t, u, v) && !isinf(t) && t >= lo && t <= hi;
-    c = Hit(t, tri, u, v);
-    return hit;
+    return vertices_hit(tri, v0, v1, v2, o, d, rs, lo, hi, c);
 }
 
 // Whether the triangle of sorted reference r has a valid hit in [lo, hi] (as `c`).
 bool reference_hit(uint r, vec3 o, vec3 d, RaySetup rs, float lo, float hi, out Hit c) {
     if (GATHERED != 1u) return triangle_hit(refs[r], o, d, rs, lo, hi, c);
     GatheredTri g3 = gathered_at(r);
-    float t, u, v;
-    bool hit = intersect(o, d, rs, g3.v0, g3.v1, g3.v2, t, u, v) && !isinf(t) && t >= lo && t <= hi;
-    c = Hit(t, g3.id, u, v);
-    return hit;
+    return vertices_hit(g3.id, g3.v0, g3.v1, g3.v2, o, d, rs, lo, hi, c);
 }
 
 // Whether hit c is closer than h: ties at equal t go to the lower triangle id, so every launch

@@ -5,8 +5,9 @@
 //! every bench set 1.2-7.5% faster at the fast-trace preset, for 1.95-2.32x the structure's memory
 //! (docs/results.md §31).
 
+use super::ItemKernel;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -25,20 +26,13 @@ struct Push {
 }
 
 pub struct CopyCells {
-    kernel: Kernel,
+    kernel: ItemKernel,
 }
 
 impl CopyCells {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new(
-            "copy_cells",
-            shaders::COPY_CELLS,
-            0,
-            size_of::<Push>() as u32,
-        )
-        .local(workgroup, 1);
         Ok(CopyCells {
-            kernel: ctx.kernel(&desc)?,
+            kernel: ItemKernel::unbound::<Push>(ctx, "copy_cells", shaders::COPY_CELLS, workgroup)?,
         })
     }
 
@@ -71,8 +65,7 @@ impl CopyCells {
             slots,
             cell_count,
         };
-        let groups = slots.div_ceil(self.kernel.local[0]);
-        rec.dispatch_linear(&self.kernel, &[], bytemuck::bytes_of(&push), groups)?;
+        self.kernel.dispatch_unbound(rec, &push, slots)?;
         rec.barrier(&[out]);
         Ok(())
     }

@@ -7,9 +7,10 @@
 //! the copy per reference was 1-12% faster on some sets and up to 21% slower from outside, for
 //! 6x the structure's memory (§13, §28).
 
+use super::ItemKernel;
 use crate::grid::GpuScene;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -89,20 +90,18 @@ struct Push {
 }
 
 pub struct Gather {
-    kernel: Kernel,
+    kernel: ItemKernel,
 }
 
 impl Gather {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new(
-            "gather_tris",
-            shaders::GATHER_TRIS,
-            0,
-            size_of::<Push>() as u32,
-        )
-        .local(workgroup, 1);
         Ok(Gather {
-            kernel: ctx.kernel(&desc)?,
+            kernel: ItemKernel::unbound::<Push>(
+                ctx,
+                "gather_tris",
+                shaders::GATHER_TRIS,
+                workgroup,
+            )?,
         })
     }
 
@@ -132,8 +131,7 @@ impl Gather {
             n,
             triangles: scene.triangles,
         };
-        let groups = n.div_ceil(self.kernel.local[0]);
-        rec.dispatch_linear(&self.kernel, &[], bytemuck::bytes_of(&push), groups)?;
+        self.kernel.dispatch_unbound(rec, &push, n)?;
         rec.barrier(&[out]);
         Ok(())
     }

@@ -65,8 +65,9 @@ pub(crate) fn reduce_scope(ctx: &Context) -> u32 {
     gpu_variant(ctx, "GRIDRAY_WG_REDUCE")
 }
 
-/// The shape most stages share: a one-dimensional kernel with one bound buffer and push constants
-/// of type `P`, launched with one invocation per item (a triangle, a reference, a pair, a cell).
+/// The shape most stages share: a one-dimensional kernel with one bound buffer (or none, where
+/// the push constants hold every address) and push constants of type `P`, launched with one
+/// invocation per item (a triangle, a reference, a pair, a cell).
 pub(crate) struct ItemKernel {
     kernel: Kernel,
 }
@@ -78,9 +79,30 @@ impl ItemKernel {
         spirv: &'static [u8],
         workgroup: u32,
     ) -> anyhow::Result<Self> {
+        Self::with_bindings::<P>(ctx, name, spirv, 1, workgroup)
+    }
+
+    /// A kernel without bound buffers (see `dispatch_unbound`).
+    pub fn unbound<P>(
+        ctx: &Context,
+        name: &'static str,
+        spirv: &'static [u8],
+        workgroup: u32,
+    ) -> anyhow::Result<Self> {
+        Self::with_bindings::<P>(ctx, name, spirv, 0, workgroup)
+    }
+
+    fn with_bindings<P>(
+        ctx: &Context,
+        name: &'static str,
+        spirv: &'static [u8],
+        bindings: u32,
+        workgroup: u32,
+    ) -> anyhow::Result<Self> {
+        let push = size_of::<P>() as u32;
         Self::with(
             ctx,
-            KernelDesc::new(name, spirv, 1, size_of::<P>() as u32).local(workgroup, 1),
+            KernelDesc::new(name, spirv, bindings, push).local(workgroup, 1),
         )
     }
 
@@ -98,9 +120,29 @@ impl ItemKernel {
         push: &P,
         items: u32,
     ) -> anyhow::Result<()> {
+        self.launch(rec, &[bound], push, items)
+    }
+
+    /// Records `items` invocations of a kernel made by `unbound`.
+    pub fn dispatch_unbound<P: bytemuck::Pod>(
+        &self,
+        rec: &mut Recorder,
+        push: &P,
+        items: u32,
+    ) -> anyhow::Result<()> {
+        self.launch(rec, &[], push, items)
+    }
+
+    fn launch<P: bytemuck::Pod>(
+        &self,
+        rec: &mut Recorder,
+        bound: &[&Buffer],
+        push: &P,
+        items: u32,
+    ) -> anyhow::Result<()> {
         rec.dispatch_linear(
             &self.kernel,
-            &[bound],
+            bound,
             bytemuck::bytes_of(push),
             items.div_ceil(self.kernel.local[0]),
         )
