@@ -663,10 +663,10 @@ pub fn shared_tests() -> u32 {
 /// sets -0.6% to +3.1%, 22 of 24 faster; docs/results.md §31), unless
 /// `GRIDRAY_PREFETCH_REFS=0|1` says otherwise. The same tests and hits either way.
 pub fn prefetch_refs(triangles: TriLayout) -> bool {
-    match std::env::var("GRIDRAY_PREFETCH_REFS").as_deref() {
-        Ok("0") => false,
-        Ok("1") => triangles != TriLayout::ByReference,
-        _ => triangles == TriLayout::ByTriangle,
+    match crate::grid::stages::env_switch("GRIDRAY_PREFETCH_REFS") {
+        Some(false) => false,
+        Some(true) => triangles != TriLayout::ByReference,
+        None => triangles == TriLayout::ByTriangle,
     }
 }
 

@@ -80,11 +80,7 @@ impl IrregularOptions {
     /// Whether the build makes the copy per leaf cell: `cell_copies`, unless
     /// `GRIDRAY_CELL_COPIES` is `0` or `1` (for tests and measurements).
     pub fn cells_per_leaf(&self) -> bool {
-        match std::env::var("GRIDRAY_CELL_COPIES").as_deref() {
-            Ok("0") => false,
-            Ok("1") => true,
-            _ => self.cell_copies,
-        }
+        crate::grid::stages::env_switch("GRIDRAY_CELL_COPIES").unwrap_or(self.cell_copies)
     }
 
     pub fn name(&self) -> &'static str {

@@ -47,14 +47,20 @@ use crate::vk::{Buffer, Context, DeviceKind, Kernel, KernelDesc, Recorder};
 /// `WG_REDUCE` in glsl/prims/wg_reduce.glsl.
 const REDUCE_SCOPE_ID: u32 = 20;
 
-/// A build variant chosen per device kind: 1 on GPUs, 0 on CPU devices, unless the environment
-/// variable `var` is `0` or `1` (for tests and measurements).
-pub(crate) fn gpu_variant(ctx: &Context, var: &str) -> u32 {
+/// An on/off override from the environment variable `var` (`0` or `1`, for tests and
+/// measurements); None where it is unset or holds anything else.
+pub(crate) fn env_switch(var: &str) -> Option<bool> {
     match std::env::var(var).as_deref() {
-        Ok("0") => 0,
-        Ok("1") => 1,
-        _ => (ctx.info.kind != DeviceKind::Cpu) as u32,
+        Ok("0") => Some(false),
+        Ok("1") => Some(true),
+        _ => None,
     }
+}
+
+/// A build variant chosen per device kind: 1 on GPUs, 0 on CPU devices, unless the environment
+/// variable `var` is `0` or `1` (see `env_switch`).
+pub(crate) fn gpu_variant(ctx: &Context, var: &str) -> u32 {
+    env_switch(var).unwrap_or(ctx.info.kind != DeviceKind::Cpu) as u32
 }
 
 /// Where the stages that fold counts into one counter reduce before their atomic: 1, the
