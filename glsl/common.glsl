@@ -23,6 +23,8 @@ struct GridParams {
     uvec4 bmin_bits; // order-preserving uint encoding of the box minimum, reduced with atomics
     uvec4 bmax_bits;
     uvec4 refs;     // x, y: total references (low, high word); z: largest per-triangle count
+    uvec4 span;     // spanning triangles (grid/spanning.glsl): x: the list's capacity (0: none);
+                    // y: triangles counted as spanning; z: triangles the list holds
 };
 
 // The linear id of a workgroup in a 2D dispatch: 1D kernels spread their groups over x and y
@@ -64,6 +66,8 @@ struct Level2 {
     uvec2 subs;       // device address: the irregular grid's sub-cell ranges ([begin, end) each)
     uvec2 slot_cells; // device address: the irregular grid's copy of each leaf cell's cell (five
                       // words per leaf cell; zero where traversal reads the cells through the map)
+    uvec2 spanning;   // device address: the spanning triangles (g.span.z of them, in index order)
+    uvec2 pad;
 };
 
 // a / b rounded once to the nearest float, as the CPU mirror's division rounds it. SPIR-V allows a

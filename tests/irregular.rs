@@ -57,6 +57,11 @@ fn check_build(scene: &Scene, top: f32, leaf: f32, irr: IrregularOptions) -> Irr
     let two = build_two_level_cpu(scene, &build_cpu_with(scene, p), leaf);
     let want = build_irregular_cpu(scene, &two, &irr);
     let what = format!("{} {irr:?}", scene.name);
+    assert_eq!(
+        (got.params.span, &got.spanning),
+        (want.params.span, &want.spanning),
+        "{what}: spanning triangles"
+    );
     assert_eq!(got.blocks, want.blocks, "{what}: leaf blocks");
     assert_eq!(got.cells.len(), want.cells.len(), "{what}: cells");
     if let Some(i) = (0..got.cells.len()).find(|&i| got.cells[i] != want.cells[i]) {

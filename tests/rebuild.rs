@@ -34,6 +34,7 @@ fn two_level_opts() -> TwoLevelOptions {
             ..Default::default()
         },
         leaf_density: DEFAULT_LEAF_DENSITY,
+        spanning: gridray::grid::two_level::DEFAULT_SPANNING,
     }
 }
 

@@ -620,6 +620,7 @@ fn gathered_triangles_give_the_same_hits() {
                 ..Default::default()
             },
             leaf_density: 2.4,
+            spanning: gridray::grid::two_level::DEFAULT_SPANNING,
         };
         let Gpu {
             ctx,

@@ -37,6 +37,12 @@ fn check_build(scene: &Scene, top_density: f32, leaf_density: f32) -> TwoLevelGr
         "{}: top references",
         scene.name
     );
+    assert_eq!(
+        (got.params.span, &got.spanning),
+        (want.params.span, &want.spanning),
+        "{}: spanning triangles",
+        scene.name
+    );
     assert_eq!(got.blocks, want.blocks, "{}: leaf blocks", scene.name);
     assert_eq!(
         got.cell_frames, want.cell_frames,
@@ -104,7 +110,18 @@ fn gpu_build_equals_cpu_build() {
         !room.cell_frames,
         "the room's leaves are large against its coordinates"
     );
+    // The room's walls, floor and ceiling span more triangles than the list holds: none is kept.
+    let cap = gridray::grid::two_level::DEFAULT_SPANNING;
+    assert!(
+        room.params.span[1] > cap && room.spanning.is_empty(),
+        "{:?}",
+        room.params.span
+    );
     let s = check_build(&stadium(), 0.12, 2.4);
+    // The stadium's 12 wall triangles are kept, in index order, and listed in no leaf cell.
+    assert_eq!(s.params.span, [cap, 12, 12, 0]);
+    assert!(s.spanning.windows(2).all(|w| w[0] < w[1]));
+    assert!(s.refs.iter().all(|t| !s.spanning.contains(t)));
     assert!(
         s.cell_frames,
         "the stadium's sphere walks in its cells' frames"
@@ -301,6 +318,7 @@ fn build_report_names_every_stage() {
     let opts = gridray::grid::two_level::TwoLevelOptions {
         top: Default::default(),
         leaf_density: 2.4,
+        spanning: gridray::grid::two_level::DEFAULT_SPANNING,
     };
     let (_, t) = g.kernels.build_two_level(&g.ctx, &gs, &opts).unwrap();
     let names: Vec<&str> = t.stages.iter().map(|s| s.name).collect();
@@ -462,6 +480,85 @@ fn triangle_box_test_is_conservative() {
 /// (a teapot in a stadium, two far clusters, the room) both walks give the same closest and any
 /// hits for random rays from inside and outside the box, on the two-level and the irregular grid,
 /// while the skipping walk visits fewer top cells.
+/// The spanning list changes the walk, not the hits: the stadium (12 walls) and the room (29
+/// spanning triangles, all kept at a capacity of 32) trace random rays to the same closest hits
+/// with and without it on the CPU mirror of both structures, and the stadium's walls no longer
+/// fill the top cells its random rays cross.
+#[test]
+fn spanning_keeps_every_hit() {
+    use gridray::grid::irregular::{build_irregular_cpu, IrregularOptions};
+    use gridray::traverse::{trace_cpu_structure_work, CpuStructure};
+    for (scene, kept) in [(stadium(), 12), (cornell_room(), 29)] {
+        let (lo, hi) = scene.bounds();
+        let build = |cap: u32| {
+            let mut p = gridray::grid::params_for_bounds(
+                lo,
+                hi,
+                scene.triangle_count() as u32,
+                0.12,
+                1 << 22,
+            );
+            p.span[0] = cap;
+            let two = build_two_level_cpu(&scene, &build_cpu_with(&scene, p), 2.4);
+            let irr = build_irregular_cpu(&scene, &two, &IrregularOptions::default());
+            (two, irr)
+        };
+        let (two_s, irr_s) = build(32);
+        let (two, irr) = build(0);
+        assert_eq!(two_s.spanning.len(), kept, "{}", scene.name);
+        assert_eq!(irr_s.spanning, two_s.spanning);
+        assert!(two.spanning.is_empty() && two.params.span == [0; 4]);
+        let rays = gridray::traverse::raygen::random_rays(lo, hi, 3000, 0.3, 21);
+        for (with, without, what) in [
+            (
+                CpuStructure::TwoLevel(&two_s),
+                CpuStructure::TwoLevel(&two),
+                "two-level",
+            ),
+            (
+                CpuStructure::Irregular(&irr_s),
+                CpuStructure::Irregular(&irr),
+                "irregular",
+            ),
+        ] {
+            let mut tops = [0u64; 2];
+            for any_hit in [false, true] {
+                let q = Query {
+                    any_hit,
+                    ..Default::default()
+                };
+                for r in &rays {
+                    let (a, wa) = trace_cpu_structure_work(&scene, with, r, q);
+                    let (b, wb) = trace_cpu_structure_work(&scene, without, r, q);
+                    // An occlusion query may report another of the triangles it meets.
+                    let key = |h: gridray::traverse::Hit| match any_hit {
+                        false => (h.id, h.t.to_bits(), h.is_hit()),
+                        true => (0, 0, h.is_hit()),
+                    };
+                    assert_eq!(
+                        key(a),
+                        key(b),
+                        "{} {what}: ray {r:?}, any hit {any_hit}",
+                        scene.name
+                    );
+                    tops[0] += wa.top_cells as u64;
+                    tops[1] += wb.top_cells as u64;
+                }
+            }
+            eprintln!(
+                "{} {what}: top cells {} -> {}",
+                scene.name, tops[1], tops[0]
+            );
+            if kept == 12 {
+                assert!(
+                    2 * tops[0] < tops[1],
+                    "{what}: the walls still fill the walk's top cells"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn top_skip_keeps_every_hit() {
     use gridray::grid::irregular::{build_irregular_cpu, IrregularOptions};

@@ -12,6 +12,16 @@ void triangle_cell_range(GridParams g, vec3 a, vec3 b, vec3 c, out ivec3 lo, out
     hi = ivec3(clamp(floor(hi_f), vec3(0.0), top));
 }
 
+// A triangle is spanning where its padded box covers at least a quarter of the grid's largest
+// cross-section (and two cells): a wall or a floor of the scene's size. Such a triangle is listed in
+// so many cells that every ray crossing them tests it, often more than once, and the cells it
+// fills cannot be skipped as empty; the structure instead keeps it in a short list that every ray
+// tests once before its walk (grid/spanning.comp). Host mirror: `grid::params::spanning_cut`.
+uint spanning_cut(uvec3 r) {
+    uint face = max(r.x * r.y, max(r.y * r.z, r.x * r.z));
+    return max(face / 4u, 2u);
+}
+
 // A triangle whose edge vectors have an exactly zero cross product in float (repeated vertices,
 // exactly collinear vertices, a point) is never inserted, so it can never be hit: after the
 // watertight test's shear its rounded 2D image need not be degenerate any more.

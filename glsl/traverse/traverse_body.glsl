@@ -1089,6 +1089,24 @@ uint ray_begin(vec3 o_in, vec3 d, float tmin, float tmax, out RayJob j) {
     return WALK_ON;
 }
 
+#if TWO_LEVEL
+// The structure's spanning triangles (grid/spanning.comp), which no cell lists: every ray that
+// enters the grid tests them before its walk, in the same order in every lane, so a subgroup's
+// lanes read the same triangle together. Their closest hit bounds the walk as a hit in a cell
+// does: the walk ends at the first cell that lies past it. Returns false where the loop budget
+// ran out.
+bool test_spanning(RayJob j, inout Hit h) {
+    uint n = g.span.z;
+    if (n == 0u) return true;
+    if (!spend(n)) return false;
+    for (uint i = 0u; i < n; ++i) {
+        Hit c;
+        if (triangle_hit(RoU32s(l2.spanning).v[i], j.o, j.d, j.rs, j.lo, j.hi, c) && closer(c, h)) h = c;
+    }
+    return true;
+}
+#endif
+
 // Closest hit (or, with ANY_HIT, any hit) with t in [tmin, tmax] (see ray_begin), its t back in
 // the caller's ray parameter.
 Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
@@ -1098,7 +1116,9 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     if (SHARED_TESTS != 0u && FLAT_WALK != 0u && TEST_CHUNK == 0u && PROBE == 0u) {
         // Every lane joins the walk's loop, those whose ray needs no walk as helpers.
         Hit h = MISS;
-        uint ws = walk_shared(j, st == WALK_ON, h);
+        if (st == WALK_ON && !test_spanning(j, h)) st = WALK_CUT;
+        bool live = st == WALK_ON && !(ANY_HIT != 0u && h.id != 0xffffffffu);
+        uint ws = walk_shared(j, live, h);
         if (st == WALK_CUT || ws == WALK_CUT) return CUT;
         if (st == WALK_DONE) return MISS;
         if (h.id != 0xffffffffu) h.t += j.shift;
@@ -1110,6 +1130,13 @@ Hit trace(vec3 o_in, vec3 d, float tmin, float tmax) {
     // The start's results stay live in the miss's unused fields.
     if (PROBE != 0u) return Hit(INF, 0xffffffffu, j.t_start + j.o.x, j.rs.s.x + j.inv_d.y);
     Hit h = MISS;
+#if TWO_LEVEL
+    if (!test_spanning(j, h)) return CUT;
+    if (ANY_HIT != 0u && h.id != 0xffffffffu) {
+        h.t += j.shift;
+        return h;
+    }
+#endif
     if (!walk(j, h)) return CUT;
     if (h.id != 0xffffffffu) h.t += j.shift;
     return h;

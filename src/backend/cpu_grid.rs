@@ -4,7 +4,7 @@
 use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Repeats, Structure, Traced};
 use crate::grid::irregular::{build_irregular_cpu, IrregularGrid, IrregularOptions};
 use crate::grid::two_level::{build_two_level_cpu, TwoLevelGrid};
-use crate::grid::{build_cpu, build_cpu_with, Grid, GridParams};
+use crate::grid::{build_cpu_with, Grid, GridParams};
 use crate::ray::{Hit, Ray};
 use crate::scene::Scene;
 use crate::traverse::{
@@ -52,6 +52,7 @@ pub struct CpuGridBackend<'a> {
     params: Option<GridParams>,
     density: f32,
     leaf_density: f32,
+    spanning: u32,
     irregular: IrregularOptions,
     max_cells: u32,
     intersector: Intersector,
@@ -74,6 +75,7 @@ impl<'a> CpuGridBackend<'a> {
             params: opts.grid_params,
             density: opts.structure.grid_density(opts),
             leaf_density: opts.leaf_density,
+            spanning: opts.spanning,
             irregular: opts.irregular,
             max_cells,
             intersector: opts.intersector,
@@ -87,7 +89,20 @@ impl<'a> CpuGridBackend<'a> {
         let t = Instant::now();
         let top = match self.params {
             Some(p) => build_cpu_with(self.scene, p),
-            None => build_cpu(self.scene, self.density, self.max_cells),
+            None => {
+                let (lo, hi) = self.scene.bounds();
+                let mut p = crate::grid::params_for_bounds(
+                    lo,
+                    hi,
+                    self.scene.triangle_count() as u32,
+                    self.density,
+                    self.max_cells,
+                );
+                if self.structure != Structure::Uniform {
+                    p.span[0] = self.spanning;
+                }
+                build_cpu_with(self.scene, p)
+            }
         };
         self.built = match self.structure {
             Structure::Uniform => CpuBuilt::Uniform(top),

@@ -53,6 +53,7 @@ pub struct GpuGridBackend<'a> {
 struct LeafOptions {
     density: f32,
     irregular: IrregularOptions,
+    spanning: u32,
 }
 
 impl<'a> GpuGridBackend<'a> {
@@ -71,6 +72,7 @@ impl<'a> GpuGridBackend<'a> {
         let leaf = LeafOptions {
             density: opts.leaf_density,
             irregular: opts.irregular,
+            spanning: opts.spanning,
         };
         let (built, report) = build_on(
             &gpu.ctx,
@@ -210,6 +212,7 @@ fn build_on(
     let two_level = TwoLevelOptions {
         top: build.clone(),
         leaf_density: leaf.density,
+        spanning: leaf.spanning,
     };
     Ok(match (structure, prev) {
         (Structure::Uniform, Some(Built::Uniform(p))) => {

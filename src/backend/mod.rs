@@ -117,6 +117,9 @@ pub struct BackendOptions {
     pub top_density: f32,
     /// Leaf density of the two-level grid (and of the irregular grid's start).
     pub leaf_density: f32,
+    /// The most spanning triangles the two-level and irregular grids keep out of their cells
+    /// (`TwoLevelOptions::spanning`).
+    pub spanning: u32,
     /// Merge and expansion of the irregular grid.
     pub irregular: crate::grid::irregular::IrregularOptions,
     /// Where the GPU grid's traversal reads the triangles.
@@ -138,6 +141,7 @@ impl Default for BackendOptions {
             density: 5.0,
             top_density: crate::grid::two_level::DEFAULT_TOP_DENSITY,
             leaf_density: crate::grid::two_level::DEFAULT_LEAF_DENSITY,
+            spanning: crate::grid::two_level::Prefer::FastBuild.spanning(),
             irregular: Default::default(),
             triangles: crate::grid::TriLayout::or_env(crate::grid::TriLayout::Indexed),
             max_cells: DEFAULT_MAX_CELLS,

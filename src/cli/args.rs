@@ -96,6 +96,12 @@ pub struct StructureArgs {
     /// and indexed for fast-build.
     #[arg(long, value_enum)]
     pub triangles: Option<crate::grid::TriLayout>,
+    /// Two-level and irregular grids: the most spanning triangles (walls and floors whose box
+    /// covers a quarter of the top grid's largest cross-section) kept out of the cells in a list
+    /// that every ray tests before its walk; where more span, none is (0: none; default: the
+    /// --prefer preset's, 16 for fast-trace and 0 for fast-build)
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=crate::grid::two_level::MAX_SPANNING as i64))]
+    pub spanning: Option<u32>,
     /// Irregular grid: keep the two-level grid's leaf cells unmerged.
     #[arg(long)]
     pub no_merge: bool,
@@ -156,6 +162,7 @@ impl StructureArgs {
         o.structure = self.list(default)[0];
         o.top_density = self.top_density;
         let preset = self.prefer.unwrap_or(prefer);
+        o.spanning = self.spanning.unwrap_or_else(|| preset.spanning());
         o.leaf_density = self.leaf_density.unwrap_or_else(|| preset.leaf_density());
         o.triangles = self
             .triangles

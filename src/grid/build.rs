@@ -13,7 +13,8 @@
 use super::cpu::Grid;
 use super::params::{initial_params, GridParams};
 use super::stages::{
-    Bounds, CellRanges, Count, Gather, GatheredTris, Pairs, TriLayout, WritePairs, GATHER_STAGE,
+    Bounds, CellRanges, Count, Gather, GatheredTris, Pairs, Spanning, TriLayout, WritePairs,
+    GATHER_STAGE,
 };
 use crate::error::Error;
 use crate::prims::{sort_bits, Scanner, Sorter};
@@ -113,6 +114,7 @@ impl GpuGrid {
                 .map(|c| [c[0], c[1]])
                 .collect(),
             refs,
+            spanning: Vec::new(),
         })
     }
 }
@@ -235,6 +237,8 @@ pub(crate) struct TopLevel<'c> {
     pub primary: bool,
     pub recorder: Recorder<'c>,
     pub scratch_bytes: u64,
+    /// The spanning triangles' list (its length in `GridParams::span`), where asked for.
+    pub spanning: Option<Buffer>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -287,6 +291,7 @@ impl BuildTimings {
 pub struct BuildKernels {
     bounds: Bounds,
     count: Count,
+    spanning: Spanning,
     write: WritePairs,
     pub(crate) gather: Gather,
     pub(crate) ranges: CellRanges,
@@ -303,6 +308,7 @@ impl BuildKernels {
         Ok(BuildKernels {
             bounds: Bounds::new(ctx, wg)?,
             count: Count::new(ctx, wg)?,
+            spanning: Spanning::new(ctx)?,
             write: WritePairs::new(ctx, wg)?,
             gather: Gather::new(ctx, wg)?,
             ranges: CellRanges::new(ctx, wg)?,
@@ -360,7 +366,8 @@ impl BuildKernels {
         sizes: Option<UniformSizes>,
     ) -> Result<Attempt<GpuGrid>> {
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
-        let top = self.record_uniform(ctx, scene, opts, &mut passes, &STAGE_NAMES, 0, sizes)?;
+        let top =
+            self.record_uniform(ctx, scene, opts, &mut passes, &STAGE_NAMES, 0, sizes, None)?;
         let TopLevel {
             params,
             cap,
@@ -370,6 +377,7 @@ impl BuildKernels {
             primary,
             mut recorder,
             scratch_bytes,
+            spanning: _,
         } = top;
         // Keep the sorted triangle ids; everything else of the build is released here.
         let refs = if primary { pairs.vals } else { pairs.alt_vals };
@@ -437,7 +445,8 @@ impl BuildKernels {
     /// bytes after the parameter block (for a level built on top of it). Without `sizes` the first
     /// submission runs here and the host reads the exact sizes; with `sizes` (a rebuild) every
     /// stage goes into one recorder at those sizes. The recorder is returned unsubmitted so that a
-    /// caller can append to it.
+    /// caller can append to it. With `spanning` (a pass name and the list's capacity, which may be
+    /// 0) the spanning pass runs between the count and the scan, under that name.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn record_uniform<'c>(
         &self,
@@ -448,6 +457,7 @@ impl BuildKernels {
         names: &[&'static str; 6],
         extra_params: u64,
         sizes: Option<UniformSizes>,
+        spanning: Option<(&'static str, u32)>,
     ) -> Result<TopLevel<'c>> {
         let [bounds, count, scan, write_pairs, sort, cell_ranges] = *names;
         let limit = ctx.max_binding_bytes();
@@ -466,20 +476,32 @@ impl BuildKernels {
         let counts = Count::output(ctx, scene)?;
         let scan_scratch = self.scanner.scratch(ctx, scene.triangles)?;
         let partials = self.bounds.partials(ctx, scene)?;
+        let list = match spanning {
+            Some((_, capacity)) => Some(Spanning::output(ctx, capacity)?),
+            None => None,
+        };
+        let mut initial = initial_params();
+        initial.span[0] = spanning.map_or(0, |(_, capacity)| capacity);
 
-        // Bounds and resolution, count, prefix sum.
+        // Bounds and resolution, count, (the spanning pass,) prefix sum.
         let mut rec = ctx.recorder()?;
         rec.fill(&params_buf, 0);
         rec.barrier(&[&params_buf]);
-        rec.update(&params_buf, 0, bytemuck::bytes_of(&initial_params()));
+        rec.update(&params_buf, 0, bytemuck::bytes_of(&initial));
         rec.barrier(&[&params_buf]);
         rec.pass(passes, bounds, |r| {
             self.bounds
                 .record(r, scene, &params_buf, &partials, opts.density, max_cells)
         })?;
         rec.pass(passes, count, |r| {
-            self.count.record(r, scene, &params_buf, &counts)
+            self.count
+                .record(r, scene, &params_buf, &counts, list.as_ref())
         })?;
+        if let (Some((name, _)), Some(list)) = (spanning, &list) {
+            rec.pass(passes, name, |r| {
+                self.spanning.record(r, &params_buf, &counts, list)
+            })?;
+        }
         rec.pass(passes, scan, |r| {
             self.scanner
                 .record(r, &counts, scene.triangles, &scan_scratch)
@@ -533,6 +555,7 @@ impl BuildKernels {
             primary,
             recorder: rec,
             scratch_bytes,
+            spanning: list,
         })
     }
 }

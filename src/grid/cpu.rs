@@ -3,7 +3,7 @@
 //! It is the reference the GPU grid is tested against, cell by cell, and the "CPU version" the
 //! bench compares with.
 
-use super::params::{params_for_bounds, GridParams};
+use super::params::{params_for_bounds, spanning_cut, GridParams};
 use crate::scene::Scene;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -14,6 +14,9 @@ pub struct Grid {
     pub params: GridParams,
     pub cells: Vec<[u32; 2]>,
     pub refs: Vec<u32>,
+    /// The spanning triangles (`spanning_cut`) in index order: tested by every ray before its
+    /// walk and listed in no cell. Empty unless the build keeps them (`params.span[0]`).
+    pub spanning: Vec<u32>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -69,7 +72,9 @@ impl Grid {
 
     /// Bytes of the structure traversal reads: cell ranges, sorted references, parameters.
     pub fn memory_bytes(&self) -> u64 {
-        (self.cells.len() * 8 + self.refs.len() * 4 + std::mem::size_of::<GridParams>()) as u64
+        (self.cells.len() * 8
+            + (self.refs.len() + self.spanning.len()) * 4
+            + std::mem::size_of::<GridParams>()) as u64
     }
 }
 
@@ -96,7 +101,7 @@ pub fn build_cpu(scene: &Scene, density: f32, max_cells: u32) -> Grid {
 pub fn build_cpu_with(scene: &Scene, mut params: GridParams) -> Grid {
     let n = scene.triangle_count();
     // Degenerate triangles get an empty range (lo > hi), exactly as the count stage gives them 0.
-    let ranges: Vec<_> = (0..n)
+    let mut ranges: Vec<_> = (0..n)
         .into_par_iter()
         .map(|t| {
             let tri = scene.triangle(t);
@@ -107,13 +112,15 @@ pub fn build_cpu_with(scene: &Scene, mut params: GridParams) -> Grid {
             }
         })
         .collect();
-    let counts: Vec<u64> = ranges
+    let mut counts: Vec<u64> = ranges
         .par_iter()
         .map(|(lo, hi)| {
             let s = (*hi - *lo + 1).max(glam::IVec3::ZERO).as_uvec3();
             s.x as u64 * s.y as u64 * s.z as u64
         })
         .collect();
+    let largest = counts.iter().copied().max().unwrap_or(0) as u32;
+    let spanning = take_spanning(&mut params, &mut ranges, &mut counts);
     let total: u64 = counts.iter().sum();
     // Pairs in triangle order, each triangle's cells x fastest, then y, then z (as on the GPU).
     let mut pairs: Vec<(u32, u32)> = ranges
@@ -139,15 +146,42 @@ pub fn build_cpu_with(scene: &Scene, mut params: GridParams) -> Grid {
             cells[c as usize][1] = i as u32 + 1;
         }
     }
-    params.refs = [
-        total as u32,
-        (total >> 32) as u32,
-        counts.iter().copied().max().unwrap_or(0) as u32,
-        0,
-    ];
+    params.refs = [total as u32, (total >> 32) as u32, largest, 0];
     Grid {
         params,
         cells,
         refs: pairs.into_iter().map(|p| p.1).collect(),
+        spanning,
     }
+}
+
+/// Mirror of the count stage's spanning list and of glsl/grid/spanning.comp: where the build keeps
+/// up to `params.span[0]` spanning triangles and no more span, they leave their cells (an empty
+/// range, a count of 0) and are returned in index order; where more span, none is kept. Sets
+/// `params.span` as the GPU leaves it.
+fn take_spanning(
+    params: &mut GridParams,
+    ranges: &mut [(glam::IVec3, glam::IVec3)],
+    counts: &mut [u64],
+) -> Vec<u32> {
+    let cap = params.span[0];
+    if cap == 0 {
+        params.span = [0; 4];
+        return Vec::new();
+    }
+    let cut = spanning_cut(params.res()) as u64;
+    let found: Vec<u32> = (0..counts.len() as u32)
+        .filter(|&t| counts[t as usize] >= cut)
+        .collect();
+    let kept = if found.len() <= cap as usize {
+        found.clone()
+    } else {
+        Vec::new()
+    };
+    for &t in &kept {
+        ranges[t as usize] = (glam::IVec3::ONE, glam::IVec3::ZERO);
+        counts[t as usize] = 0;
+    }
+    params.span = [cap, found.len() as u32, kept.len() as u32, 0];
+    kept
 }

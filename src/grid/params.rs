@@ -16,6 +16,18 @@ pub struct GridParams {
     pub bmin_bits: [u32; 4],
     pub bmax_bits: [u32; 4],
     pub refs: [u32; 4],
+    /// Spanning triangles (`spanning_cut`): x: the list's capacity (0: the build keeps none);
+    /// y: triangles counted as spanning; z: triangles the list holds.
+    pub span: [u32; 4],
+}
+
+/// Mirror of `spanning_cut` in glsl/grid/cells.glsl: a triangle whose padded box covers at least
+/// this many cells of a grid of resolution `r` (a quarter of its largest cross-section, and two
+/// cells) is a wall or a floor of the scene's size. Where the build keeps spanning triangles,
+/// every ray tests them once before its walk instead of in every cell they fill.
+pub fn spanning_cut(r: UVec3) -> u32 {
+    let face = (r.x * r.y).max(r.y * r.z).max(r.x * r.z);
+    (face / 4).max(2)
 }
 
 /// What the host sets before the bounds stage runs: empty box encodings and zeroed counters.
@@ -30,6 +42,10 @@ pub fn initial_params() -> GridParams {
 impl GridParams {
     pub fn res(&self) -> UVec3 {
         UVec3::new(self.res[0], self.res[1], self.res[2])
+    }
+    /// Spanning triangles the structure keeps in its list (tested by every ray before its walk).
+    pub fn spanning(&self) -> u32 {
+        self.span[2]
     }
     pub fn cells(&self) -> u64 {
         self.res[0] as u64 * self.res[1] as u64 * self.res[2] as u64

@@ -59,6 +59,8 @@ pub struct SceneResult {
     /// Resolution of the grid (of the two-level grid's top level).
     pub grid: [u32; 3],
     pub references: u64,
+    /// Spanning triangles the structure tests for every ray instead of listing them in cells.
+    pub spanning: u32,
     pub structure_bytes: u64,
     pub stages: Vec<StageStat>,
     pub build: Stat,
@@ -226,6 +228,7 @@ pub fn run_scene(
         structure: first,
         grid: [params.res[0], params.res[1], params.res[2]],
         references: params.total_refs(),
+        spanning: params.spanning(),
         structure_bytes: g.result.memory_bytes.unwrap_or(0),
         stages: g.result.stages.clone(),
         build: g.result.build.unwrap_or_default(),

@@ -85,7 +85,7 @@ const QUOTED: [Quoted; 3] = [
 const BUILD_TARGETS: [(&str, f64); 2] = [("conference", 0.3), ("dragon", 0.8)];
 
 fn stages_table(results: &[SceneResult]) -> String {
-    let mut s = String::from("| scene | triangles | grid | references | memory MiB | ");
+    let mut s = String::from("| scene | triangles | grid | references | spanning | memory MiB | ");
     if let Some(r) = results.first() {
         for st in &r.stages {
             let _ = write!(s, "{} ms | ", st.name);
@@ -93,7 +93,7 @@ fn stages_table(results: &[SceneResult]) -> String {
     }
     let n = results.first().map(|r| r.stages.len()).unwrap_or(0);
     s.push_str(
-        "build ms (min-max) | host ms | CPU build ms | GPU/CPU build |\n|---|---|---|---|---|",
+        "build ms (min-max) | host ms | CPU build ms | GPU/CPU build |\n|---|---|---|---|---|---|",
     );
     s.push_str(&"---|".repeat(n));
     s.push_str("---|---|---|---|\n");
@@ -102,13 +102,14 @@ fn stages_table(results: &[SceneResult]) -> String {
         let ratio_s = r.cpu_build.map(|c| ratio(c.median_ms / r.build.median_ms));
         let _ = writeln!(
             s,
-            "| {} | {} | {}x{}x{} | {} | {:.2} | {} | {:.4} ({:.4}-{:.4}) | {:.2} | {} | {} |",
+            "| {} | {} | {}x{}x{} | {} | {} | {:.2} | {} | {:.4} ({:.4}-{:.4}) | {:.2} | {} | {} |",
             r.scene,
             r.triangles,
             r.grid[0],
             r.grid[1],
             r.grid[2],
             r.references,
+            r.spanning,
             r.structure_bytes as f64 / 1048576.0,
             stage_cells(&r.stages),
             r.build.median_ms,
@@ -439,6 +440,7 @@ mod tests {
             structure: crate::backend::Structure::Uniform,
             grid: [1, 1, 1],
             references: 1,
+            spanning: 0,
             structure_bytes: 1,
             stages: crate::grid::STAGE_NAMES
                 .iter()

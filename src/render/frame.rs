@@ -61,6 +61,11 @@ pub struct FrameReport {
     pub cell_copies: bool,
     /// Resolution of the grid (of the top level of the two-level grid).
     pub grid_resolution: [u32; 3],
+    /// Spanning triangles (walls and floors) every ray tests before its walk, and how many spanned
+    /// (more than the list holds: none kept).
+    pub spanning: u32,
+    pub spanning_found: u32,
+    pub spanning_capacity: u32,
     pub cells: u64,
     pub cells_capped: bool,
     /// Cell/triangle references of the grid (of its top level).
@@ -168,6 +173,9 @@ fn report(
         triangle_layout: o.backend.triangles,
         cell_copies: matches!(b.built(), Built::Irregular(g) if g.slot_cells.is_some()),
         grid_resolution: [p.res[0], p.res[1], p.res[2]],
+        spanning: p.spanning(),
+        spanning_found: p.span[1],
+        spanning_capacity: p.span[0],
         cells: p.cells(),
         cells_capped: p.clamped(),
         references: p.total_refs(),
@@ -313,6 +321,9 @@ mod tests {
             triangle_layout: crate::grid::TriLayout::Indexed,
             cell_copies: false,
             grid_resolution: [1, 1, 1],
+            spanning: 0,
+            spanning_found: 0,
+            spanning_capacity: 0,
             cells: 1,
             cells_capped: false,
             references: 1,

@@ -154,6 +154,14 @@ impl FrameReport {
                 per_tri(self.leaf_references)
             ),
         ];
+        let (kept, found, cap) = (self.spanning, self.spanning_found, self.spanning_capacity);
+        if cap == 0 {
+            lines.push("spanning    none kept (--spanning 0)".into());
+        } else if found > cap {
+            lines.push(format!("spanning    none kept: {found} triangles span a quarter of the top grid's largest cross-section, more than --spanning {cap}"));
+        } else {
+            lines.push(format!("spanning    {kept} triangles (spanning a quarter of the top grid's largest cross-section) tested by every ray before its walk instead of in their cells (--spanning {cap})"));
+        }
         if self.structure == Structure::Irregular {
             let (n, r, m) = (self.merged_cells, self.merge_rounds, self.merged_references);
             lines.push(format!(

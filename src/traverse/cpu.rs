@@ -179,6 +179,17 @@ fn count_work(add: impl FnOnce(&mut Work)) {
     });
 }
 
+/// Tests triangle `tri`, keeping it in `h` if it is the closest valid hit so far (ties at equal t
+/// to the lower id, as the shader's `closer`).
+fn test_triangle(scene: &Scene, tri: u32, e: &Entry, q: Query, h: &mut Hit) {
+    let [v0, v1, v2] = scene.triangle(tri as usize);
+    if let Some((t, u, v)) = intersect(q.intersector, e.o, e.d, &e.setup, v0, v1, v2) {
+        if t.is_finite() && t >= e.lo && t <= e.hi && (t < h.t || (t == h.t && tri < h.id)) {
+            *h = Hit { t, id: tri, u, v };
+        }
+    }
+}
+
 /// Tests a cell's triangles; whether the walk may stop (any hit, or a hit by `t_exit`).
 fn test_cell(scene: &Scene, tris: &[u32], e: &Entry, q: Query, t_exit: f32, h: &mut Hit) -> bool {
     count_work(|w| {
@@ -186,12 +197,7 @@ fn test_cell(scene: &Scene, tris: &[u32], e: &Entry, q: Query, t_exit: f32, h: &
         w.tests += tris.len() as u32;
     });
     for &tri in tris {
-        let [v0, v1, v2] = scene.triangle(tri as usize);
-        if let Some((t, u, v)) = intersect(q.intersector, e.o, e.d, &e.setup, v0, v1, v2) {
-            if t.is_finite() && t >= e.lo && t <= e.hi && (t < h.t || (t == h.t && tri < h.id)) {
-                *h = Hit { t, id: tri, u, v };
-            }
-        }
+        test_triangle(scene, tri, e, q, h);
     }
     if q.any_hit {
         h.is_hit()
@@ -476,11 +482,14 @@ struct BlockEntry {
 /// The top-level walk of a structure with leaf blocks (two-level and irregular), with `inner`
 /// walking the block of every non-empty top cell the ray visits; `inner` says whether the hit is
 /// final.
+#[allow(clippy::too_many_arguments)]
 fn trace_blocks(
+    scene: &Scene,
     g: &GridParams,
     frames: bool,
     blocks: &[LeafBlock],
     leaf_begin: &[u32],
+    spanning: &[u32],
     r: &Ray,
     q: Query,
     mut inner: impl FnMut(&Entry, BlockEntry, &mut Hit) -> bool,
@@ -489,6 +498,14 @@ fn trace_blocks(
         return Hit::NONE;
     };
     let mut h = Hit::NONE;
+    // The spanning triangles first (`test_spanning` in the shader), counted as tests only.
+    count_work(|w| w.tests += spanning.len() as u32);
+    for &tri in spanning {
+        test_triangle(scene, tri, &e, q, &mut h);
+    }
+    if q.any_hit && h.is_hit() {
+        return finish(h, &e);
+    }
     walk(g, &e, |c, t_in, t_exit| {
         count_work(|w| w.top_cells += 1);
         let cid = g.cell_id(c) as usize;
@@ -669,10 +686,12 @@ fn walk_sub(
 /// The irregular traversal: the top-level walk with a cell-to-cell walk in every non-empty cell.
 pub fn trace_cpu_irregular(scene: &Scene, grid: &IrregularGrid, r: &Ray, q: Query) -> Hit {
     trace_blocks(
+        scene,
         &grid.params,
         grid.cell_frames,
         &grid.blocks,
         &grid.leaf_begin,
+        &grid.spanning,
         r,
         q,
         |e, be, h| walk_cells(scene, grid, e, q, be, h),
@@ -682,10 +701,12 @@ pub fn trace_cpu_irregular(scene: &Scene, grid: &IrregularGrid, r: &Ray, q: Quer
 /// The two-level traversal: the top-level walk with a leaf-level walk in every non-empty cell.
 pub fn trace_cpu_two_level(scene: &Scene, grid: &TwoLevelGrid, r: &Ray, q: Query) -> Hit {
     trace_blocks(
+        scene,
         &grid.params,
         grid.cell_frames,
         &grid.blocks,
         &grid.leaf_begin,
+        &grid.spanning,
         r,
         q,
         |e, be, h| walk_leaves(scene, grid, e, q, be, h),

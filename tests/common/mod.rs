@@ -31,6 +31,7 @@ pub fn two_level_options(top_density: f32, leaf_density: f32) -> TwoLevelOptions
             ..Default::default()
         },
         leaf_density,
+        spanning: gridray::grid::two_level::DEFAULT_SPANNING,
     }
 }
 

@@ -117,6 +117,8 @@ pub struct GpuIrregular {
     pub leaf_cells: u64,
     pub leaf_refs: u64,
     pub top_refs: u64,
+    /// The two-level grid's spanning triangles (`params.spanning()` of them).
+    pub spanning: Option<Buffer>,
 }
 
 impl GpuIrregular {
@@ -129,6 +131,7 @@ impl GpuIrregular {
             self.ref_count,
         ) + crate::grid::build::tris_bytes(&self.tris)
             + self.slot_cells.as_ref().map_or(0, |b| b.size)
+            + self.params.spanning() as u64 * 4
     }
 
     /// Copies the structure back (for tests and for finishing cut rays on the CPU mirror).
@@ -170,6 +173,14 @@ impl GpuIrregular {
             leaf_cells: self.leaf_cells,
             leaf_refs: self.leaf_refs,
             cell_frames: self.level2.cell_frames(&self.params),
+            spanning: {
+                let mut list: Vec<u32> = match &self.spanning {
+                    Some(b) => ctx.read_pod(b)?,
+                    None => Vec::new(),
+                };
+                list.truncate(self.params.spanning() as usize);
+                list
+            },
         })
     }
 }
@@ -293,6 +304,7 @@ impl BuildKernels {
             leaves,
             refs: refs0,
             top_refs,
+            spanning,
             tris: _,
         } = two;
         // A leaf cell's owner keeps an empty flag in its top bit (OWNER_EMPTY in
@@ -606,6 +618,7 @@ impl BuildKernels {
             leaf_cells: slots as u64,
             leaf_refs: level2.leaf_refs(),
             top_refs,
+            spanning,
             tris,
         };
         Ok(Some((grid, stages, scratch)))

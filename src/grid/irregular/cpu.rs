@@ -296,5 +296,6 @@ pub fn build_irregular_cpu(
         leaf_cells: two.leaves.len() as u64,
         leaf_refs: two.refs.len() as u64,
         cell_frames: two.cell_frames,
+        spanning: two.spanning.clone(),
     }
 }

@@ -133,6 +133,8 @@ pub struct IrregularGrid {
     pub leaf_refs: u64,
     /// The two-level grid's `cell_frames`: whether leaf levels may walk in their cell's frame.
     pub cell_frames: bool,
+    /// The two-level grid's spanning triangles: tested by every ray before its walk.
+    pub spanning: Vec<u32>,
 }
 
 impl IrregularGrid {
@@ -168,7 +170,7 @@ impl IrregularGrid {
             self.cells.len() as u64,
             self.sub_ranges.len() as u64,
             self.refs.len() as u64,
-        )
+        ) + self.spanning.len() as u64 * 4
     }
 }
 

@@ -1,5 +1,5 @@
 //! Stage 2: the number of cells each triangle overlaps, and their exact 64-bit total in the
-//! parameter block.
+//! parameter block; where the build keeps spanning triangles, their list.
 
 use super::ItemKernel;
 use crate::grid::GpuScene;
@@ -15,6 +15,7 @@ struct Push {
     verts: [u32; 2],
     indices: [u32; 2],
     counts: [u32; 2],
+    spanning: [u32; 2],
     triangles: u32,
     _pad: u32,
 }
@@ -45,16 +46,21 @@ impl Count {
         scene: &GpuScene,
         params: &Buffer,
         counts: &Buffer,
+        spanning: Option<&Buffer>,
     ) -> Result<()> {
         let push = Push {
             verts: scene.verts.shader_address(),
             indices: scene.indices.shader_address(),
             counts: counts.shader_address(),
+            spanning: spanning.map_or([0; 2], Buffer::shader_address),
             triangles: scene.triangles,
             _pad: 0,
         };
         self.kernel.dispatch(rec, params, &push, scene.triangles)?;
-        rec.barrier(&[params, counts]);
+        match spanning {
+            Some(list) => rec.barrier(&[params, counts, list]),
+            None => rec.barrier(&[params, counts]),
+        }
         Ok(())
     }
 }

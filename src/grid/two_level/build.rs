@@ -22,9 +22,10 @@ use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::{bail, Result};
 
 /// The two-level build's stages in order, defined once.
-pub const STAGE_NAMES: [&str; 17] = [
+pub const STAGE_NAMES: [&str; 18] = [
     "top bounds",
     "top count",
+    "top spanning",
     "top scan",
     "top write pairs",
     "top sort",
@@ -44,22 +45,23 @@ pub const STAGE_NAMES: [&str; 17] = [
 const TOP: [&str; 6] = [
     STAGE_NAMES[0],
     STAGE_NAMES[1],
-    STAGE_NAMES[2],
     STAGE_NAMES[3],
     STAGE_NAMES[4],
     STAGE_NAMES[5],
+    STAGE_NAMES[6],
 ];
-const LEAF_BOUNDS: &str = STAGE_NAMES[6];
-const LEAF_RES: &str = STAGE_NAMES[7];
-const LEAF_PROBE: &str = STAGE_NAMES[8];
-const LEAF_CHOICE: &str = STAGE_NAMES[9];
-const LEAF_CELL_SCAN: &str = STAGE_NAMES[10];
-const LEAF_COUNT: &str = STAGE_NAMES[11];
-const LEAF_SCAN: &str = STAGE_NAMES[12];
-const LEAF_PAIRS: &str = STAGE_NAMES[13];
-const LEAF_SORT: &str = STAGE_NAMES[14];
-const LEAF_RANGES: &str = STAGE_NAMES[15];
-const TOP_SKIP: &str = STAGE_NAMES[16];
+const TOP_SPANNING: &str = STAGE_NAMES[2];
+const LEAF_BOUNDS: &str = STAGE_NAMES[7];
+const LEAF_RES: &str = STAGE_NAMES[8];
+const LEAF_PROBE: &str = STAGE_NAMES[9];
+const LEAF_CHOICE: &str = STAGE_NAMES[10];
+const LEAF_CELL_SCAN: &str = STAGE_NAMES[11];
+const LEAF_COUNT: &str = STAGE_NAMES[12];
+const LEAF_SCAN: &str = STAGE_NAMES[13];
+const LEAF_PAIRS: &str = STAGE_NAMES[14];
+const LEAF_SORT: &str = STAGE_NAMES[15];
+const LEAF_RANGES: &str = STAGE_NAMES[16];
+const TOP_SKIP: &str = STAGE_NAMES[17];
 
 #[derive(Clone, Debug)]
 pub struct TwoLevelOptions {
@@ -67,6 +69,10 @@ pub struct TwoLevelOptions {
     pub top: BuildOptions,
     /// Leaf cells per reference of a top cell.
     pub leaf_density: f32,
+    /// The most spanning triangles (walls and floors of the scene's size, `spanning_cut`) the
+    /// structure takes out of its cells into a list every ray tests before its walk; where more
+    /// span, it keeps none. 0: none.
+    pub spanning: u32,
 }
 
 /// The leaf level's own pipelines.
@@ -105,6 +111,8 @@ pub struct GpuTwoLevel {
     pub leaves: Buffer,
     pub refs: Buffer,
     pub top_refs: u64,
+    /// The spanning triangles (`params.spanning()` of them), in index order.
+    pub spanning: Option<Buffer>,
     /// The copies of the triangles traversal reads (see `stages::Gather`), unless it reads the
     /// scene's indices and vertices.
     pub tris: Option<crate::grid::GatheredTris>,
@@ -115,7 +123,7 @@ impl GpuTwoLevel {
         PARAMS_BYTES
             + self.params.cells() * super::TOP_CELL_BYTES
             + self.level2.leaf_cells() * 8
-            + self.level2.leaf_refs() * 4
+            + (self.level2.leaf_refs() + self.params.spanning() as u64) * 4
             + crate::grid::build::tris_bytes(&self.tris)
     }
 
@@ -140,11 +148,24 @@ impl GpuTwoLevel {
             refs: ctx.read_pod(&self.refs)?,
             top_refs: self.top_refs,
             cell_frames: self.level2.cell_frames(&self.params),
+            spanning: self.spanning_list(ctx)?,
         };
         g.leaf_begin.truncate(cells);
         g.leaves.truncate(leaf_cells);
         g.refs.truncate(leaf_refs);
         Ok(g)
+    }
+}
+
+impl GpuTwoLevel {
+    /// The spanning triangles' list, as long as the structure keeps it.
+    pub fn spanning_list(&self, ctx: &Context) -> Result<Vec<u32>> {
+        let mut list: Vec<u32> = match &self.spanning {
+            Some(b) => ctx.read_pod(b)?,
+            None => Vec::new(),
+        };
+        list.truncate(self.params.spanning() as usize);
+        Ok(list)
     }
 }
 
@@ -270,6 +291,7 @@ impl BuildKernels {
             &TOP,
             l2_bytes,
             top_sizes,
+            Some((TOP_SPANNING, opts.spanning)),
         )?;
         let crate::grid::build::TopLevel {
             params,
@@ -280,6 +302,7 @@ impl BuildKernels {
             primary: top_primary,
             recorder: mut rec,
             scratch_bytes: top_scratch,
+            spanning,
         } = top;
         let cells = match params {
             Some(p) => u32::try_from(p.cells()).map_err(|_| over_limit("top cells", p.cells()))?,
@@ -320,6 +343,7 @@ impl BuildKernels {
             leaf_cells: leaf_level
                 .as_ref()
                 .map_or([0; 2], |l| l.leaves.shader_address()),
+            spanning: spanning.as_ref().map_or([0; 2], Buffer::shader_address),
             ..Default::default()
         };
 
@@ -491,6 +515,7 @@ impl BuildKernels {
             leaves,
             refs,
             top_refs: params.total_refs(),
+            spanning,
             tris,
         };
         Ok(Some((grid, stages, scratch_bytes)))

@@ -28,6 +28,8 @@ pub struct TwoLevelGrid {
     /// Whether the structure's leaf levels may walk in their top cell's frame (`cell_frames_on`):
     /// those whose `leaf_cell_frame` holds do, and have the cell's insertion pad.
     pub cell_frames: bool,
+    /// The top level's spanning triangles (`Grid::spanning`): tested by every ray before its walk.
+    pub spanning: Vec<u32>,
 }
 
 impl TwoLevelGrid {
@@ -46,7 +48,7 @@ impl TwoLevelGrid {
     pub fn memory_bytes(&self) -> u64 {
         (self.blocks.len() * super::TOP_CELL_BYTES as usize
             + self.leaves.len() * 8
-            + self.refs.len() * 4) as u64
+            + (self.refs.len() + self.spanning.len()) * 4) as u64
             + super::PARAMS_BYTES
     }
 }
@@ -190,5 +192,6 @@ pub fn build_two_level_cpu(scene: &Scene, top: &Grid, leaf_density: f32) -> TwoL
         refs,
         top_refs: top.refs.len() as u64,
         cell_frames: frames,
+        spanning: top.spanning.clone(),
     }
 }

@@ -42,6 +42,9 @@ pub struct Level2 {
     /// Device address of the irregular grid's copy of each leaf cell's cell (five words per leaf
     /// cell); zero where traversal reads the cells through `leaf_cells`.
     pub slot_cells: [u32; 2],
+    /// Device address of the spanning triangles (`GridParams::spanning` of them).
+    pub spanning: [u32; 2],
+    pub pad: [u32; 2],
 }
 
 impl Level2 {
@@ -72,6 +75,16 @@ pub const PARAMS_BYTES: u64 = (size_of::<GridParams>() + size_of::<Level2>()) as
 /// Default top-level density (cells per triangle): coarse, so that each top cell holds enough
 /// triangles for its own leaf resolution to matter.
 pub const DEFAULT_TOP_DENSITY: f32 = 0.12;
+/// The most spanning triangles (`grid::params::spanning_cut`) the two-level and irregular grids
+/// take out of their cells at `Prefer::FastTrace`: every ray tests them once before its walk, so
+/// the list stays short; where more span, the structure keeps none. On the H200 (docs/results.md
+/// §33) the teapot in a stadium (its 12 walls) traced random rays 3.3x as fast and Conference (4)
+/// 11%, for inside and outside rays 14% and 19% slower on the stadium, 7% faster and 4% slower on
+/// Conference; the builtin room (29 spanning) and Sponza (24) kept none at 16 and were 1-37%
+/// slower at 32 with theirs.
+pub const DEFAULT_SPANNING: u32 = 16;
+/// The longest list `--spanning` allows (the spanning pass sorts it in one invocation).
+pub const MAX_SPANNING: u32 = 256;
 /// Default leaf density (leaf cells per reference of a top cell): `Prefer::FastBuild`'s.
 pub const DEFAULT_LEAF_DENSITY: f32 = 2.4;
 /// `Prefer::FastTrace`'s leaf density. On the H100 (docs/results.md §28) the irregular grid at 6
@@ -120,5 +133,16 @@ impl Prefer {
     /// longer: docs/results.md §31), not for a fast build.
     pub fn cell_copies(self) -> bool {
         self == Prefer::FastTrace
+    }
+
+    /// The most spanning triangles kept out of the cells (`TwoLevelOptions::spanning`):
+    /// DEFAULT_SPANNING for fast tracing; none for a fast build, whose leaf levels, no longer
+    /// stretched over a floor, took Conference's build 25% longer on the H200 (docs/results.md
+    /// §33).
+    pub fn spanning(self) -> u32 {
+        match self {
+            Prefer::FastTrace => DEFAULT_SPANNING,
+            Prefer::FastBuild => 0,
+        }
     }
 }
