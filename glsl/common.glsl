@@ -23,7 +23,7 @@ struct GridParams {
     uvec4 bmin_bits; // order-preserving uint encoding of the box minimum, reduced with atomics
     uvec4 bmax_bits;
     uvec4 refs;     // x, y: total references (low, high word); z: largest per-triangle count
-    uvec4 span;     // spanning triangles (grid/spanning.glsl): x: the list's capacity (0: none);
+    uvec4 span;     // spanning triangles (grid/spanning.comp): x: the list's capacity (0: none);
                     // y: triangles counted as spanning; z: triangles the list holds
 };
 

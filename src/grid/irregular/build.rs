@@ -1,4 +1,4 @@
-//! The irregular grid built on the GPU: the two-level grid's seventeen stages, then twelve of its
+//! The irregular grid built on the GPU: the two-level grid's eighteen stages, then twelve of its
 //! own, each its own pipeline (or scan, or sort) and named timed pass.
 //!
 //! Submission 1 (after the two-level build): cells init; merge (one dispatch per round, the

@@ -1,8 +1,8 @@
-//! The two-level grid built on the GPU: the top level's six stages, then the leaf level's eleven,
-//! each its own pipeline and named timed pass.
+//! The two-level grid built on the GPU: the top level's six stages and its spanning pass, then the
+//! leaf level's eleven, each its own pipeline and named timed pass.
 //!
-//! Submission 1 (in the top level's build): bounds, count, scan; the host reads the top level's
-//! reference total. Submission 2: the top level's write pairs, sort and cell ranges, then leaf
+//! Submission 1 (in the top level's build): bounds, count, spanning, scan; the host reads the top
+//! level's reference total. Submission 2: the top level's write pairs, sort and cell ranges, then leaf
 //! bounds, leaf resolution, leaf probe, leaf choice, leaf cell scan, leaf count and leaf scan; the
 //! host reads the exact leaf cell and candidate pair totals. Submission 3: leaf write pairs (which
 //! drops, by a conservative triangle-box test, the pairs whose triangle misses its leaf cell) and
