@@ -15,6 +15,7 @@
 mod common;
 use common::*;
 use glam::Vec3;
+use gridray::grid::two_level::TwoLevelOptions;
 use gridray::scene::Scene;
 use gridray::traverse::{
     all_hits_f64, plane_crossing_f64, trace_cpu_structure_all, Accel, CpuStructure, Hit,
@@ -164,6 +165,25 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
     let cpu_grid = grid.download(&g.ctx).unwrap();
     let (_, two) = g.build_two_level(&case.scene);
     let cpu_two = two.download(&g.ctx).unwrap();
+    // The two-level grid keeping every spanning triangle it may (up to the largest list), so that
+    // the cases' walls, planes and huge triangles are tested from the list before the walk.
+    let (_, span) = g.build_two_level_opts(
+        &case.scene,
+        &TwoLevelOptions {
+            spanning: gridray::grid::two_level::MAX_SPANNING,
+            ..two_level_options(
+                gridray::grid::two_level::DEFAULT_TOP_DENSITY,
+                gridray::grid::two_level::DEFAULT_LEAF_DENSITY,
+            )
+        },
+    );
+    let cpu_span = span.download(&g.ctx).unwrap();
+    eprintln!(
+        "{}: {} spanning triangles kept ({} spanned)",
+        case.name,
+        cpu_span.spanning.len(),
+        cpu_span.params.span[1]
+    );
     let (_, irr, _) = g.build_irregular_with(
         &case.scene,
         gridray::grid::two_level::DEFAULT_TOP_DENSITY,
@@ -202,6 +222,11 @@ fn run_expecting_mt_escapes(case: &Case, mt_escapes: bool) {
                 "two-level",
                 Accel::from(&two),
                 CpuStructure::TwoLevel(&cpu_two),
+            ),
+            (
+                "two-level, every spanning triangle",
+                Accel::from(&span),
+                CpuStructure::TwoLevel(&cpu_span),
             ),
             (
                 "irregular",

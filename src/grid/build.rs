@@ -217,6 +217,17 @@ pub(crate) fn submit_and_read_parts<T: bytemuck::Pod>(
     ))
 }
 
+/// The first `n` triangle ids of a structure's spanning list (`GridParams::spanning`), if it has
+/// one.
+pub(crate) fn read_spanning(ctx: &Context, list: &Option<Buffer>, n: u32) -> Result<Vec<u32>> {
+    let mut ids: Vec<u32> = match list {
+        Some(b) => ctx.read_pod(b)?,
+        None => Vec::new(),
+    };
+    ids.truncate(n as usize);
+    Ok(ids)
+}
+
 /// Bytes of a structure's gathered triangles, if it has them.
 pub(crate) fn tris_bytes(tris: &Option<GatheredTris>) -> u64 {
     tris.as_ref().map_or(0, |t| t.buf.size)

@@ -56,11 +56,18 @@ impl Gpu {
         top_density: f32,
         leaf_density: f32,
     ) -> (GpuScene, GpuTwoLevel) {
+        self.build_two_level_opts(scene, &two_level_options(top_density, leaf_density))
+    }
+
+    pub fn build_two_level_opts(
+        &self,
+        scene: &Scene,
+        opts: &TwoLevelOptions,
+    ) -> (GpuScene, GpuTwoLevel) {
         let gs = GpuScene::upload(&self.ctx, scene).expect("upload");
-        let opts = two_level_options(top_density, leaf_density);
         let (g, _) = self
             .kernels
-            .build_two_level(&self.ctx, &gs, &opts)
+            .build_two_level(&self.ctx, &gs, opts)
             .expect("two-level build");
         (gs, g)
     }

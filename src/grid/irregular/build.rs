@@ -173,14 +173,11 @@ impl GpuIrregular {
             leaf_cells: self.leaf_cells,
             leaf_refs: self.leaf_refs,
             cell_frames: self.level2.cell_frames(&self.params),
-            spanning: {
-                let mut list: Vec<u32> = match &self.spanning {
-                    Some(b) => ctx.read_pod(b)?,
-                    None => Vec::new(),
-                };
-                list.truncate(self.params.spanning() as usize);
-                list
-            },
+            spanning: crate::grid::build::read_spanning(
+                ctx,
+                &self.spanning,
+                self.params.spanning(),
+            )?,
         })
     }
 }

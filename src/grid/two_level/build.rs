@@ -11,7 +11,7 @@
 
 use super::{Level2, PARAMS_BYTES};
 use crate::error::Error;
-use crate::grid::build::{sized_or_exact, submit_and_read, Attempt, UniformSizes};
+use crate::grid::build::{read_spanning, sized_or_exact, submit_and_read, Attempt, UniformSizes};
 use crate::grid::stages::{
     CellRanges, Choice, CopyPrefix, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs,
     TopSkip, WritePairs,
@@ -148,24 +148,12 @@ impl GpuTwoLevel {
             refs: ctx.read_pod(&self.refs)?,
             top_refs: self.top_refs,
             cell_frames: self.level2.cell_frames(&self.params),
-            spanning: self.spanning_list(ctx)?,
+            spanning: read_spanning(ctx, &self.spanning, self.params.spanning())?,
         };
         g.leaf_begin.truncate(cells);
         g.leaves.truncate(leaf_cells);
         g.refs.truncate(leaf_refs);
         Ok(g)
-    }
-}
-
-impl GpuTwoLevel {
-    /// The spanning triangles' list, as long as the structure keeps it.
-    pub fn spanning_list(&self, ctx: &Context) -> Result<Vec<u32>> {
-        let mut list: Vec<u32> = match &self.spanning {
-            Some(b) => ctx.read_pod(b)?,
-            None => Vec::new(),
-        };
-        list.truncate(self.params.spanning() as usize);
-        Ok(list)
     }
 }
 
