@@ -5,7 +5,7 @@
 use super::judge::{Accuracy, Reference};
 use super::raysets::RaySet;
 use super::stats::{
-    after_warmup, host_stats, median, mrays_per_s, stage_stats, total_stat, StageStat, Stat,
+    after_warmup_settled, host_stats, median, mrays_per_s, stage_stats, total_stat, StageStat, Stat,
 };
 use crate::backend::{Backend, Clock, Repeats};
 use crate::ray::Hit;
@@ -102,21 +102,24 @@ pub struct Plan<'s> {
 }
 
 impl Plan<'_> {
-    /// `f` repeated as `kind` asks: a warm-up and `runs` (after settling the GPU when `clock` is
-    /// the GPU's), or at most `few` without a warm-up.
+    /// `f` repeated as `kind` asks: a warm-up and `runs` (`after_warmup_settled`), or at most
+    /// `few` without a warm-up, the GPU settled before the timed runs when `clock` is the GPU's.
     fn repeat<T>(
         &mut self,
         kind: (Clock, Repeats),
         few: u32,
-        f: impl FnMut() -> Result<T>,
+        mut f: impl FnMut() -> Result<T>,
     ) -> Result<Vec<T>> {
-        if kind.0 == Clock::GpuTimestamps {
-            (self.settle)()?;
-        }
+        let gpu = kind.0 == Clock::GpuTimestamps;
         match kind.1 {
-            Repeats::Full => after_warmup(self.runs, f),
+            Repeats::Full => {
+                let settle = &mut self.settle;
+                after_warmup_settled(self.runs, || if gpu { settle() } else { Ok(()) }, f)
+            }
             Repeats::Few => {
-                let mut f = f;
+                if gpu {
+                    (self.settle)()?;
+                }
                 (0..self.runs.min(few).max(1)).map(|_| f()).collect()
             }
         }

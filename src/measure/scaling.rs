@@ -2,7 +2,7 @@
 //! families, each size checked against the device's memory before it is generated.
 
 use super::clock::ClockSettler;
-use super::stats::{after_warmup, mrays_per_s, stage_stats, total_stat, StageStat, Stat};
+use super::stats::{after_warmup_settled, mrays_per_s, stage_stats, total_stat, StageStat, Stat};
 use crate::backend::gpu_grid::GpuGridBackend;
 use crate::backend::{Backend, BackendOptions, Gpu};
 use crate::scene::cameras;
@@ -82,7 +82,6 @@ fn point(
     let ctx = &gpu.ctx;
     let scene = generate(family, n);
     let tris = scene.triangle_count();
-    clock.settle(ctx)?;
     let opts = BackendOptions {
         trace: TraceOptions {
             workgroup: LAUNCH.0,
@@ -96,14 +95,18 @@ fn point(
         Ok(b) => b,
         Err(e) => return Ok(Point::refused(family, tris, format!("{e:#}"))),
     };
-    let builds = match after_warmup(o.runs, || b.rebuild()) {
-        Ok(v) => v,
-        Err(e) => return Ok(Point::refused(family, tris, format!("{e:#}"))),
-    };
+    let builds =
+        match after_warmup_settled(o.runs, || clock.settle(ctx).map(|_| ()), || b.rebuild()) {
+            Ok(v) => v,
+            Err(e) => return Ok(Point::refused(family, tris, format!("{e:#}"))),
+        };
     let cam = cameras::default_view(&scene);
     let [w, h] = o.size;
-    clock.settle(ctx)?;
-    let times = after_warmup(o.runs, || Ok(b.trace_camera(&cam, w, h)?.gpu_ms))?;
+    let times = after_warmup_settled(
+        o.runs,
+        || clock.settle(ctx).map(|_| ()),
+        || Ok(b.trace_camera(&cam, w, h)?.gpu_ms),
+    )?;
     b.finish()?;
     let trace = Stat::of(&times);
     let p = b.built().accel().params();

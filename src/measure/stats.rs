@@ -4,11 +4,22 @@ use crate::backend::BuildReport;
 use serde::Serialize;
 
 /// Runs `f` once as a warm-up, then `runs` more times, and returns the timed runs' results.
-pub fn after_warmup<T>(
+pub fn after_warmup<T>(runs: u32, f: impl FnMut() -> anyhow::Result<T>) -> anyhow::Result<Vec<T>> {
+    after_warmup_settled(runs, || Ok(()), f)
+}
+
+/// Runs `f` once as a warm-up, then `settle`, then `runs` more times, and returns the timed runs'
+/// results. The settle (the GPU brought to its working clocks, `clock::ClockSettler`) follows the
+/// warm-up because a warm-up that creates pipelines can spend seconds compiling them on the host,
+/// in which the GPU drops to idle clocks: settled before it, the first bench of a fresh machine
+/// timed its first ray set at about a quarter of its speed (docs/results.md §33).
+pub fn after_warmup_settled<T>(
     runs: u32,
+    mut settle: impl FnMut() -> anyhow::Result<()>,
     mut f: impl FnMut() -> anyhow::Result<T>,
 ) -> anyhow::Result<Vec<T>> {
     f()?;
+    settle()?;
     (0..runs).map(|_| f()).collect()
 }
 
@@ -226,5 +237,37 @@ mod work_tests {
         let s = work_sample(&many);
         assert!(s.len() <= WORK_SAMPLE && s.len() > WORK_SAMPLE / 2);
         assert_eq!((s[63], s[64], s[65]), (63, 256, 257));
+    }
+}
+
+#[cfg(test)]
+mod repeat_tests {
+    use super::*;
+    use std::cell::RefCell;
+
+    /// The settle comes after the warm-up (which may compile pipelines for seconds) and before
+    /// every timed run, and only the timed runs are returned.
+    #[test]
+    fn settle_follows_the_warmup() {
+        let log = RefCell::new(Vec::new());
+        let mut n = 0;
+        let runs = after_warmup_settled(
+            3,
+            || {
+                log.borrow_mut().push("settle".to_string());
+                Ok(())
+            },
+            || {
+                n += 1;
+                log.borrow_mut().push(format!("run {n}"));
+                Ok(n)
+            },
+        )
+        .unwrap();
+        assert_eq!(runs, vec![2, 3, 4]);
+        assert_eq!(
+            *log.borrow(),
+            ["run 1", "settle", "run 2", "run 3", "run 4"]
+        );
     }
 }
