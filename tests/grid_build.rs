@@ -78,7 +78,7 @@ fn check(scene: &Scene) {
     assert!(cpu.refs.len() >= scene.triangle_count());
     assert_eq!(
         grid.memory_bytes(),
-        (cpu.cells.len() * 8 + cpu.refs.len() * 4 + 144) as u64
+        (cpu.cells.len() * 8 + cpu.refs.len() * 4 + size_of::<gridray::grid::GridParams>()) as u64
             + cpu.refs.len() as u64 * gridray::grid::GATHERED_BYTES
     );
     // The gathered triangles are each reference's triangle, bit for bit, in reference order.
@@ -113,7 +113,7 @@ fn check(scene: &Scene) {
     assert_eq!(gathered.layout, TriLayout::ByTriangle);
     assert_eq!(
         by_tri.memory_bytes(),
-        (cpu.cells.len() * 8 + cpu.refs.len() * 4 + 144) as u64
+        (cpu.cells.len() * 8 + cpu.refs.len() * 4 + size_of::<gridray::grid::GridParams>()) as u64
             + scene.triangle_count() as u64 * gridray::grid::GATHERED_BYTES
     );
     let tris: Vec<u32> = g.ctx.read_pod(&gathered.buf).unwrap();
