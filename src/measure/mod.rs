@@ -19,4 +19,4 @@ pub mod tables;
 
 pub use judge::{sample_accuracy, spread_sample, Accuracy, Reference};
 pub use raysets::{bench_sets, generate_rays, RaySet, DEFAULT_SEED};
-pub use stats::{after_warmup, after_warmup_settled, median, StageStat, Stat};
+pub use stats::{after_warmup_settled, median, StageStat, Stat};

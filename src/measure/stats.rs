@@ -1,12 +1,8 @@
-//! Repetition and summary statistics: a warm-up run then the timed runs, and median / min / max.
+//! Repetition and summary statistics: a warm-up run, a settle, then the timed runs, and median /
+//! min / max.
 
 use crate::backend::BuildReport;
 use serde::Serialize;
-
-/// Runs `f` once as a warm-up, then `runs` more times, and returns the timed runs' results.
-pub fn after_warmup<T>(runs: u32, f: impl FnMut() -> anyhow::Result<T>) -> anyhow::Result<Vec<T>> {
-    after_warmup_settled(runs, || Ok(()), f)
-}
 
 /// Runs `f` once as a warm-up, then `settle`, then `runs` more times, and returns the timed runs'
 /// results. The settle (the GPU brought to its working clocks, `clock::ClockSettler`) follows the

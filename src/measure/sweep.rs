@@ -1,7 +1,8 @@
 //! The sweep experiment (the paper's Table 3 and beyond): traversal time per workgroup shape and
 //! per subgroup size where the device lets one be chosen, and the build stages per workgroup size.
 
-use super::stats::{after_warmup, mrays_per_s, stage_stats, total_stat, StageStat, Stat};
+use super::clock::ClockSettler;
+use super::stats::{after_warmup_settled, mrays_per_s, stage_stats, total_stat, StageStat, Stat};
 use crate::backend::gpu_grid::GpuGridBackend;
 use crate::backend::{BackendOptions, BuildReport, Gpu};
 use crate::grid::BuildKernels;
@@ -76,6 +77,9 @@ pub fn run(
     let ctx = &gpu.ctx;
     let info = ctx.info.clone();
     let mut b = GpuGridBackend::new(gpu, scene, &o.backend)?;
+    // Every row creates its own pipeline in its warm-up (seconds of host work where the driver's
+    // cache lacks it), so each row's timed runs follow a settle.
+    let mut clock = ClockSettler::new(ctx)?;
     let camera = cameras::default_view(scene);
     let [w, h] = o.size;
     let mut rows = Vec::new();
@@ -93,9 +97,11 @@ pub fn run(
                 subgroup_size: *sg,
                 ..Default::default()
             };
-            let times = after_warmup(o.runs, || {
-                Ok(b.trace_camera_with(&camera, o.size, &opts)?.gpu_ms)
-            })?;
+            let times = after_warmup_settled(
+                o.runs,
+                || clock.settle(ctx).map(|_| ()),
+                || Ok(b.trace_camera_with(&camera, o.size, &opts)?.gpu_ms),
+            )?;
             let ms = Stat::of(&times);
             rows.push(Row {
                 workgroup: wg,
@@ -110,7 +116,7 @@ pub fn run(
     if rows.is_empty() {
         bail!("no workgroup shape fits this device");
     }
-    let build = build_rows(gpu, &b, o.runs)?;
+    let build = build_rows(gpu, &b, o.runs, &mut clock)?;
     ctx.check_validation()?;
     Ok(SweepResult {
         scene: scene.name.clone(),
@@ -125,7 +131,12 @@ pub fn run(
 }
 
 /// Build stages per workgroup size (a multiple of the largest subgroup size, for the scans).
-fn build_rows(gpu: &Gpu, b: &GpuGridBackend<'_>, runs: u32) -> Result<Vec<BuildRow>> {
+fn build_rows(
+    gpu: &Gpu,
+    b: &GpuGridBackend<'_>,
+    runs: u32,
+    clock: &mut ClockSettler,
+) -> Result<Vec<BuildRow>> {
     let (ctx, info) = (&gpu.ctx, &gpu.ctx.info);
     let mut out = Vec::new();
     for wg in [64u32, 128, 256, 512, 1024] {
@@ -133,7 +144,8 @@ fn build_rows(gpu: &Gpu, b: &GpuGridBackend<'_>, runs: u32) -> Result<Vec<BuildR
             continue;
         }
         let k = BuildKernels::new(ctx, wg)?;
-        let builds: Vec<BuildReport> = after_warmup(runs, || b.build_with(&k))?;
+        let builds: Vec<BuildReport> =
+            after_warmup_settled(runs, || clock.settle(ctx).map(|_| ()), || b.build_with(&k))?;
         out.push(BuildRow {
             workgroup: wg,
             stages: stage_stats(&builds),
