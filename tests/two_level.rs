@@ -491,13 +491,7 @@ fn spanning_keeps_every_hit() {
     for (scene, kept) in [(stadium(), 12), (cornell_room(), 29)] {
         let (lo, hi) = scene.bounds();
         let build = |cap: u32| {
-            let mut p = gridray::grid::params_for_bounds(
-                lo,
-                hi,
-                scene.triangle_count() as u32,
-                0.12,
-                1 << 22,
-            );
+            let mut p = gridray::grid::params_for_scene(&scene, 0.12, 1 << 22);
             p.span[0] = cap;
             let two = build_two_level_cpu(&scene, &build_cpu_with(&scene, p), 2.4);
             let irr = build_irregular_cpu(&scene, &two, &IrregularOptions::default());

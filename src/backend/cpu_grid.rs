@@ -4,7 +4,7 @@
 use super::{Backend, BackendOptions, BuildReport, Clock, Gpu, Repeats, Structure, Traced};
 use crate::grid::irregular::{build_irregular_cpu, IrregularGrid, IrregularOptions};
 use crate::grid::two_level::{build_two_level_cpu, TwoLevelGrid};
-use crate::grid::{build_cpu_with, Grid, GridParams};
+use crate::grid::{build_cpu_with, params_for_scene, Grid, GridParams};
 use crate::ray::{Hit, Ray};
 use crate::scene::Scene;
 use crate::traverse::{
@@ -90,14 +90,7 @@ impl<'a> CpuGridBackend<'a> {
         let top = match self.params {
             Some(p) => build_cpu_with(self.scene, p),
             None => {
-                let (lo, hi) = self.scene.bounds();
-                let mut p = crate::grid::params_for_bounds(
-                    lo,
-                    hi,
-                    self.scene.triangle_count() as u32,
-                    self.density,
-                    self.max_cells,
-                );
+                let mut p = params_for_scene(self.scene, self.density, self.max_cells);
                 if self.structure != Structure::Uniform {
                     p.span[0] = self.spanning;
                 }

@@ -91,9 +91,13 @@ pub fn degenerate(tri: &[glam::Vec3; 3]) -> bool {
 }
 
 pub fn build_cpu(scene: &Scene, density: f32, max_cells: u32) -> Grid {
+    build_cpu_with(scene, params_for_scene(scene, density, max_cells))
+}
+
+/// The parameter block the bounds stage would write for `scene` (its box, its triangle count).
+pub fn params_for_scene(scene: &Scene, density: f32, max_cells: u32) -> GridParams {
     let (lo, hi) = scene.bounds();
-    let params = params_for_bounds(lo, hi, scene.triangle_count() as u32, density, max_cells);
-    build_cpu_with(scene, params)
+    params_for_bounds(lo, hi, scene.triangle_count() as u32, density, max_cells)
 }
 
 /// Builds with given parameters (for example those the GPU derived, so that a comparison of cell
@@ -173,15 +177,12 @@ fn take_spanning(
     let found: Vec<u32> = (0..counts.len() as u32)
         .filter(|&t| counts[t as usize] >= cut)
         .collect();
-    let kept = if found.len() <= cap as usize {
-        found.clone()
-    } else {
-        Vec::new()
-    };
+    let spanned = found.len() as u32;
+    let kept = if spanned <= cap { found } else { Vec::new() };
     for &t in &kept {
         ranges[t as usize] = (glam::IVec3::ONE, glam::IVec3::ZERO);
         counts[t as usize] = 0;
     }
-    params.span = [cap, found.len() as u32, kept.len() as u32, 0];
+    params.span = [cap, spanned, kept.len() as u32, 0];
     kept
 }

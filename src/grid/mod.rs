@@ -16,7 +16,7 @@ pub use crate::prims::{sort_bits, Scanner, SortMethod, Sorter};
 pub use build::{
     BuildKernels, BuildOptions, BuildTimings, GpuGrid, GpuScene, UniformSizes, STAGE_NAMES,
 };
-pub use cpu::{build_cpu, build_cpu_with, degenerate, Grid, GridStats};
+pub use cpu::{build_cpu, build_cpu_with, degenerate, params_for_scene, Grid, GridStats};
 pub use params::{initial_params, params_for_bounds, resolution, GridParams};
 pub use stages::{GatheredTris, TriLayout, COPY_CELLS_STAGE, GATHERED_BYTES, GATHER_STAGE};
 

@@ -38,7 +38,7 @@ pub use leaf_count::{LeafCount, TopRefs};
 pub use leaf_pairs::LeafPairs;
 pub use leaf_res::LeafRes;
 pub use merge::{LiveCounts, Merge};
-pub use spanning::{Spanning, SPANNING_STAGE};
+pub use spanning::Spanning;
 pub use sub_choose::{SubChoose, SubCounts};
 pub use sub_pairs::{SubInputs, SubPairs};
 pub use top_skip::TopSkip;

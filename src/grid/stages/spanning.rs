@@ -8,9 +8,6 @@ use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
-/// The pass's name among a build's timed passes.
-pub const SPANNING_STAGE: &str = "spanning";
-
 /// Matches `Push` in glsl/grid/spanning.comp.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
