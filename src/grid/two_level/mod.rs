@@ -80,8 +80,8 @@ pub const DEFAULT_TOP_DENSITY: f32 = 0.12;
 /// the list stays short; where more span, the structure keeps none. On the H200 (docs/results.md
 /// §33) the teapot in a stadium (its 12 walls) traced random rays 3.3x as fast and Conference (4)
 /// 11%, for inside and outside rays 14% and 19% slower on the stadium, 7% faster and 4% slower on
-/// Conference; the builtin room (29 spanning) and Sponza (24) kept none at 16 and were 1-37%
-/// slower at 32 with theirs.
+/// Conference; the builtin room (29 spanning) and Sponza (24) kept none at 16, and at 32 with
+/// theirs traced five of their six bench sets 10-37% slower.
 pub const DEFAULT_SPANNING: u32 = 16;
 /// The longest list `--spanning` allows (the spanning pass sorts it in one invocation).
 pub const MAX_SPANNING: u32 = 256;
