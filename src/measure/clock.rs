@@ -84,6 +84,11 @@ impl ClockSettler {
         self.settle_for(ctx, min_wall_after(gap))
     }
 
+    /// `settle` as the settle step of `after_warmup_settled`.
+    pub fn settler<'a>(&'a mut self, ctx: &'a Context) -> impl FnMut() -> Result<()> + 'a {
+        move || self.settle(ctx).map(|_| ())
+    }
+
     /// `settle` for at least `MIN_WALL_IDLE_MS`, for GPU work that follows seconds of host work
     /// (kernels compiled, a scene loaded), in which the GPU may have lowered its clocks to idle.
     pub fn settle_after_idle(&mut self, ctx: &Context) -> Result<Settled> {

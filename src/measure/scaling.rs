@@ -95,18 +95,15 @@ fn point(
         Ok(b) => b,
         Err(e) => return Ok(Point::refused(family, tris, format!("{e:#}"))),
     };
-    let builds =
-        match after_warmup_settled(o.runs, || clock.settle(ctx).map(|_| ()), || b.rebuild()) {
-            Ok(v) => v,
-            Err(e) => return Ok(Point::refused(family, tris, format!("{e:#}"))),
-        };
+    let builds = match after_warmup_settled(o.runs, clock.settler(ctx), || b.rebuild()) {
+        Ok(v) => v,
+        Err(e) => return Ok(Point::refused(family, tris, format!("{e:#}"))),
+    };
     let cam = cameras::default_view(&scene);
     let [w, h] = o.size;
-    let times = after_warmup_settled(
-        o.runs,
-        || clock.settle(ctx).map(|_| ()),
-        || Ok(b.trace_camera(&cam, w, h)?.gpu_ms),
-    )?;
+    let times = after_warmup_settled(o.runs, clock.settler(ctx), || {
+        Ok(b.trace_camera(&cam, w, h)?.gpu_ms)
+    })?;
     b.finish()?;
     let trace = Stat::of(&times);
     let p = b.built().accel().params();

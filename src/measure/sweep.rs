@@ -97,11 +97,9 @@ pub fn run(
                 subgroup_size: *sg,
                 ..Default::default()
             };
-            let times = after_warmup_settled(
-                o.runs,
-                || clock.settle(ctx).map(|_| ()),
-                || Ok(b.trace_camera_with(&camera, o.size, &opts)?.gpu_ms),
-            )?;
+            let times = after_warmup_settled(o.runs, clock.settler(ctx), || {
+                Ok(b.trace_camera_with(&camera, o.size, &opts)?.gpu_ms)
+            })?;
             let ms = Stat::of(&times);
             rows.push(Row {
                 workgroup: wg,
@@ -145,7 +143,7 @@ fn build_rows(
         }
         let k = BuildKernels::new(ctx, wg)?;
         let builds: Vec<BuildReport> =
-            after_warmup_settled(runs, || clock.settle(ctx).map(|_| ()), || b.build_with(&k))?;
+            after_warmup_settled(runs, clock.settler(ctx), || b.build_with(&k))?;
         out.push(BuildRow {
             workgroup: wg,
             stages: stage_stats(&builds),
