@@ -1196,9 +1196,10 @@ void main() {
         base = subgroupBroadcastFirst(base);
         if (base >= total) break;
         for (uint b = 0u; b < batches; ++b) {
-            uint slot = base + b * gl_SubgroupSize + gl_SubgroupInvocationID;
-            if (base + b * gl_SubgroupSize >= total) break;
+            uint first = base + b * gl_SubgroupSize;
+            if (first >= total) break;
             spend(1u);
+            uint slot = first + gl_SubgroupInvocationID;
             uvec2 px = uvec2(0u);
             bool ok = slot < total && (RAY_SOURCE != 0u || slot_pixel(slot, px));
             if (ok) trace_slot(slot, true, px);
