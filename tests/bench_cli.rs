@@ -414,21 +414,19 @@ fn walk_variants_agree() {
             let mut hits = Vec::new();
             // The one loop with whole lists, nested loops, the one loop with lists in chunks of
             // one and of two tests, the CPU mirror, the one loop with tests shared between lanes
-            // wherever they can be and where one list is at least twice the shared rounds, and
-            // the persistent launch taking three batches per fetch.
-            for (backend, flat, chunk, shared, batches) in [
-                ("gpu", "1", "0", "0", "1"),
-                ("gpu", "0", "0", "0", "1"),
-                ("gpu", "1", "1", "0", "1"),
-                ("gpu", "1", "2", "0", "1"),
-                ("cpu", "1", "0", "0", "1"),
-                ("gpu", "1", "0", "1", "1"),
-                ("gpu", "1", "0", "2", "1"),
-                ("gpu", "1", "0", "0", "3"),
+            // wherever they can be and where one list is at least twice the shared rounds.
+            for (backend, flat, chunk, shared) in [
+                ("gpu", "1", "0", "0"),
+                ("gpu", "0", "0", "0"),
+                ("gpu", "1", "1", "0"),
+                ("gpu", "1", "2", "0"),
+                ("cpu", "1", "0", "0"),
+                ("gpu", "1", "0", "1"),
+                ("gpu", "1", "0", "2"),
             ] {
-                let out = dir.path().join(format!(
-                    "{structure}-{backend}-{flat}-{chunk}-{shared}-{batches}.bin"
-                ));
+                let out = dir
+                    .path()
+                    .join(format!("{structure}-{backend}-{flat}-{chunk}-{shared}.bin"));
                 let mut args = vec![
                     "trace",
                     "builtin",
@@ -451,7 +449,6 @@ fn walk_variants_agree() {
                         ("GRIDRAY_FLAT_WALK", flat),
                         ("GRIDRAY_TEST_CHUNK", chunk),
                         ("GRIDRAY_SHARED_TESTS", shared),
-                        ("GRIDRAY_FETCH_BATCHES", batches),
                     ],
                 ));
                 hits.push(gridray::traverse::io::read_hits(&out).unwrap());
@@ -481,10 +478,6 @@ fn walk_variants_agree() {
                     "{structure} {extra:?}: own tests and tests shared from {shared}x differ"
                 );
             }
-            assert!(
-                hits[0] == hits[7],
-                "{structure} {extra:?}: one batch and three batches per fetch differ"
-            );
         }
     }
 }

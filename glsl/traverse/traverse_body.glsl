@@ -78,9 +78,6 @@ layout(constant_id = 17) const uint SLOT_CELLS = 0;
 // 1: a list's tests load the next reference while the current one is tested (layouts that read
 // the reference, GATHERED 0 and 2), so that a list costs one round of loads per test, not two.
 layout(constant_id = 18) const uint PREFETCH_REFS = 0;
-// Persistent launch: batches of subgroup-size rays a subgroup takes with one atomic (0 and 1:
-// one), traced one after another. Fewer fetches, each further from the next.
-layout(constant_id = 19) const uint FETCH_BATCHES = 1;
 float quot(float a, float b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 vec3 quot(vec3 a, vec3 b) { return EXACT_DIV != 0u ? a / b : div_rn(a, b); }
 #define CUT_ID 0xfffffffdu
@@ -1186,23 +1183,17 @@ void main() {
     // At most pc.rounds fetches per subgroup; the host launches enough workgroups that all slots are
     // taken. The bound keeps llvmpipe, which cuts any loop after 65535 iterations per invocation
     // and runs workgroups one after another, from handing all rays to the first workgroup.
-    uint batches = max(FETCH_BATCHES, 1u);
     for (uint round = 0u; round < pc.rounds; ++round) {
         spend(1u);
         uint base = 0u;
         if (subgroupElect()) {
-            base = atomicAdd(next_ray, gl_SubgroupSize * batches);
+            base = atomicAdd(next_ray, gl_SubgroupSize);
         }
         base = subgroupBroadcastFirst(base);
         if (base >= total) break;
-        for (uint b = 0u; b < batches; ++b) {
-            uint first = base + b * gl_SubgroupSize;
-            if (first >= total) break;
-            spend(1u);
-            uint slot = first + gl_SubgroupInvocationID;
-            uvec2 px = uvec2(0u);
-            bool ok = slot < total && (RAY_SOURCE != 0u || slot_pixel(slot, px));
-            if (ok) trace_slot(slot, true, px);
-        }
+        uint slot = base + gl_SubgroupInvocationID;
+        uvec2 px = uvec2(0u);
+        bool ok = slot < total && (RAY_SOURCE != 0u || slot_pixel(slot, px));
+        if (ok) trace_slot(slot, true, px);
     }
 }

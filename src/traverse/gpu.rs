@@ -343,8 +343,7 @@ impl Tracer {
                     .spec(15, shared_tests())
                     .spec(16, subs as u32)
                     .spec(17, slot_cells as u32)
-                    .spec(18, prefetch_refs(triangles) as u32)
-                    .spec(19, fetch_batches());
+                    .spec(18, prefetch_refs(triangles) as u32);
             desc.subgroup_size = opts.subgroup_size;
             let desc = desc.label(format!(
                 "{walk:?}, {:?} launch, {:?}, {}{}{}",
@@ -611,9 +610,7 @@ fn launch_shape(
                 u32::MAX as u64
             };
             let wg = (wx * wy) as u64;
-            // Slots a workgroup takes per round: each fetch takes fetch_batches() batches.
-            let per_round = wg * fetch_batches() as u64;
-            let needed = slots.div_ceil(per_round * rounds);
+            let needed = slots.div_ceil(wg * rounds);
             let width = opts.subgroup_size.unwrap_or(ctx.info.subgroup_size).max(1) as u64;
             let wanted = match opts.persistent_groups {
                 0 => (PERSISTENT_SUBGROUPS * width).div_ceil(wg),
@@ -621,9 +618,7 @@ fn launch_shape(
             };
             let groups = wanted.max(needed).clamp(1, max[0] as u64);
             // Every slot must be taken: raise the rounds if the group count hit the limit.
-            push.rounds = rounds
-                .max(slots.div_ceil(groups * per_round))
-                .min(u32::MAX as u64) as u32;
+            push.rounds = rounds.max(slots.div_ceil(groups * wg)).min(u32::MAX as u64) as u32;
             [groups as u32, 1, 1]
         }
         (TraceMode::Plain, 0) => [push.width.div_ceil(wx), push.height.div_ceil(wy), 1],
@@ -673,13 +668,6 @@ pub fn prefetch_refs(triangles: TriLayout) -> bool {
         Some(true) => triangles != TriLayout::ByReference,
         None => triangles == TriLayout::ByTriangle,
     }
-}
-
-/// Batches of subgroup-size rays the persistent launch's subgroups take with one atomic
-/// (`GRIDRAY_FETCH_BATCHES=k`, 1 to 16; 1 where unset). The same rays and hits either way.
-pub fn fetch_batches() -> u32 {
-    static N: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-    *N.get_or_init(|| env_u32("GRIDRAY_FETCH_BATCHES").clamp(1, 16))
 }
 
 /// Measurement only (`GRIDRAY_PROBE=1`): every ray stops after its start (box clip, origin move,
