@@ -649,3 +649,43 @@ fn rays_starting_on_surfaces_in_sub_grids() {
     }
     g.assert_clean();
 }
+
+/// The memory the structure reports is the bytes its buffers hold: every buffer traversal reads
+/// is sized to its content, the spanning list at its capacity.
+#[test]
+fn memory_report_is_its_buffers() {
+    for scene in [cornell_room(), stadium(), single()] {
+        for cell_copies in [false, true] {
+            let irr = IrregularOptions {
+                cell_copies,
+                ..SUBS
+            };
+            let g = gpu();
+            let (_, grid, _) = g.build_irregular_with(&scene, 0.12, 2.4, irr);
+            let held: u64 = [
+                Some(&grid.params_buf),
+                Some(&grid.blocks),
+                Some(&grid.leaf_begin),
+                Some(&grid.map),
+                Some(&grid.cells),
+                Some(&grid.refs),
+                Some(&grid.sub_ranges),
+                grid.slot_cells.as_ref(),
+                grid.spanning.as_ref(),
+                grid.tris.as_ref().map(|t| &t.buf),
+            ]
+            .into_iter()
+            .flatten()
+            .map(|b| b.size)
+            .sum();
+            assert_eq!(
+                grid.memory_bytes(),
+                held,
+                "{} (cell copies {cell_copies}): spanning {:?}",
+                scene.name,
+                grid.params.span
+            );
+            g.assert_clean();
+        }
+    }
+}

@@ -628,3 +628,34 @@ fn top_skip_keeps_every_hit() {
         }
     }
 }
+
+/// The memory the structure reports is the bytes its buffers hold (the spanning list at its
+/// capacity).
+#[test]
+fn memory_report_is_its_buffers() {
+    for scene in [cornell_room(), generate(Family::Stadium, 2000), single()] {
+        let g = gpu();
+        let (_, two) = g.build_two_level_with(&scene, 0.12, 2.4);
+        let held: u64 = [
+            Some(&two.params_buf),
+            Some(&two.blocks),
+            Some(&two.leaf_begin),
+            Some(&two.leaves),
+            Some(&two.refs),
+            two.spanning.as_ref(),
+            two.tris.as_ref().map(|t| &t.buf),
+        ]
+        .into_iter()
+        .flatten()
+        .map(|b| b.size)
+        .sum();
+        assert_eq!(
+            two.memory_bytes(),
+            held,
+            "{}: spanning {:?}",
+            scene.name,
+            two.params.span
+        );
+        g.assert_clean();
+    }
+}

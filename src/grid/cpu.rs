@@ -72,9 +72,8 @@ impl Grid {
 
     /// Bytes of the structure traversal reads: cell ranges, sorted references, parameters.
     pub fn memory_bytes(&self) -> u64 {
-        (self.cells.len() * 8
-            + (self.refs.len() + self.spanning.len()) * 4
-            + std::mem::size_of::<GridParams>()) as u64
+        (self.cells.len() * 8 + self.refs.len() * 4 + std::mem::size_of::<GridParams>()) as u64
+            + self.params.spanning_bytes()
     }
 }
 

@@ -47,6 +47,13 @@ impl GridParams {
     pub fn spanning(&self) -> u32 {
         self.span[2]
     }
+    /// Bytes of the spanning list: it holds `--spanning` entries (`span[0]`), the most the count
+    /// stage may keep. That capacity is also the count stage's limit, above which it keeps none,
+    /// and a one-submission rebuild learns the count kept only at its end, so the list is not
+    /// cut to the count kept.
+    pub fn spanning_bytes(&self) -> u64 {
+        self.span[0] as u64 * 4
+    }
     pub fn cells(&self) -> u64 {
         self.res[0] as u64 * self.res[1] as u64 * self.res[2] as u64
     }

@@ -131,7 +131,7 @@ impl GpuIrregular {
             self.ref_count,
         ) + crate::grid::build::tris_bytes(&self.tris)
             + self.slot_cells.as_ref().map_or(0, |b| b.size)
-            + self.params.spanning() as u64 * 4
+            + self.params.spanning_bytes()
     }
 
     /// Copies the structure back (for tests and for finishing cut rays on the CPU mirror).

@@ -170,7 +170,7 @@ impl IrregularGrid {
             self.cells.len() as u64,
             self.sub_ranges.len() as u64,
             self.refs.len() as u64,
-        ) + self.spanning.len() as u64 * 4
+        ) + self.params.spanning_bytes()
     }
 }
 

@@ -123,7 +123,8 @@ impl GpuTwoLevel {
         PARAMS_BYTES
             + self.params.cells() * super::TOP_CELL_BYTES
             + self.level2.leaf_cells() * 8
-            + (self.level2.leaf_refs() + self.params.spanning() as u64) * 4
+            + self.level2.leaf_refs() * 4
+            + self.params.spanning_bytes()
             + crate::grid::build::tris_bytes(&self.tris)
     }
 

@@ -48,7 +48,8 @@ impl TwoLevelGrid {
     pub fn memory_bytes(&self) -> u64 {
         (self.blocks.len() * super::TOP_CELL_BYTES as usize
             + self.leaves.len() * 8
-            + (self.refs.len() + self.spanning.len()) * 4) as u64
+            + self.refs.len() * 4) as u64
+            + self.params.spanning_bytes()
             + super::PARAMS_BYTES
     }
 }
