@@ -662,7 +662,7 @@ fn memory_report_is_its_buffers() {
             };
             let g = gpu();
             let (_, grid, _) = g.build_irregular_with(&scene, 0.12, 2.4, irr);
-            let held: u64 = [
+            let held = bytes_held(&[
                 Some(&grid.params_buf),
                 Some(&grid.blocks),
                 Some(&grid.leaf_begin),
@@ -673,11 +673,7 @@ fn memory_report_is_its_buffers() {
                 grid.slot_cells.as_ref(),
                 grid.spanning.as_ref(),
                 grid.tris.as_ref().map(|t| &t.buf),
-            ]
-            .into_iter()
-            .flatten()
-            .map(|b| b.size)
-            .sum();
+            ]);
             assert_eq!(
                 grid.memory_bytes(),
                 held,

@@ -636,7 +636,7 @@ fn memory_report_is_its_buffers() {
     for scene in [cornell_room(), generate(Family::Stadium, 2000), single()] {
         let g = gpu();
         let (_, two) = g.build_two_level_with(&scene, 0.12, 2.4);
-        let held: u64 = [
+        let held = bytes_held(&[
             Some(&two.params_buf),
             Some(&two.blocks),
             Some(&two.leaf_begin),
@@ -644,11 +644,7 @@ fn memory_report_is_its_buffers() {
             Some(&two.refs),
             two.spanning.as_ref(),
             two.tris.as_ref().map(|t| &t.buf),
-        ]
-        .into_iter()
-        .flatten()
-        .map(|b| b.size)
-        .sum();
+        ]);
         assert_eq!(
             two.memory_bytes(),
             held,

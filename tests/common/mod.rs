@@ -513,3 +513,8 @@ pub fn copy_stages() -> usize {
 pub fn trace_copy_stages() -> usize {
     copy_stages_at(true)
 }
+
+/// Bytes the given buffers hold (a structure's, for its memory report).
+pub fn bytes_held(buffers: &[Option<&gridray::vk::Buffer>]) -> u64 {
+    buffers.iter().flatten().map(|b| b.size).sum()
+}
