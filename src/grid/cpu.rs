@@ -70,7 +70,8 @@ impl Grid {
         GridStats::of(&self.cells, self.refs.len(), triangles)
     }
 
-    /// Bytes of the structure traversal reads: cell ranges, sorted references, parameters.
+    /// Bytes of the structure traversal reads: cell ranges, sorted references, parameters, and
+    /// the spanning list at its capacity.
     pub fn memory_bytes(&self) -> u64 {
         (self.cells.len() * 8 + self.refs.len() * 4 + std::mem::size_of::<GridParams>()) as u64
             + self.params.spanning_bytes()

@@ -161,8 +161,8 @@ impl IrregularGrid {
         crate::grid::GridStats::of(&ranges, self.refs.len(), triangles)
     }
 
-    /// Bytes traversal reads: top cells, the leaf-cell map, the cells, the references and the
-    /// parameter block.
+    /// Bytes traversal reads: top cells, the leaf-cell map, the cells, the references, the
+    /// parameter block and the spanning list at its capacity.
     pub fn memory_bytes(&self) -> u64 {
         memory_bytes(
             self.blocks.len() as u64,

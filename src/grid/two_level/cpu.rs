@@ -43,8 +43,8 @@ impl TwoLevelGrid {
         crate::grid::GridStats::of(&self.leaves, self.refs.len(), triangles)
     }
 
-    /// Bytes traversal reads: top cells (resolution and first leaf), leaf ranges, references and
-    /// the parameter block.
+    /// Bytes traversal reads: top cells (resolution and first leaf), leaf ranges, references, the
+    /// parameter block and the spanning list at its capacity.
     pub fn memory_bytes(&self) -> u64 {
         (self.blocks.len() * super::TOP_CELL_BYTES as usize
             + self.leaves.len() * 8
