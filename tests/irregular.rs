@@ -27,6 +27,8 @@ const ALL: IrregularOptions = IrregularOptions {
     sub_min: gridray::grid::irregular::rules::SUB_MIN,
     sub_density: gridray::grid::irregular::rules::SUB_DENSITY,
     cell_copies: false,
+    // Work lists on every scene, small as they are (the default takes them from 2^18 leaf cells).
+    merge_lists_from: 0,
 };
 /// Sub-grids from four references on, up to 8 per axis on the test scenes.
 const SUBS: IrregularOptions = IrregularOptions {
@@ -216,6 +218,45 @@ fn merge_arena_compaction_equals_cpu_build() {
         check_build(&soup(3000, 0.05, 7), 0.12, 2.4, irr);
         check_build(&stadium(), 0.12, 2.4, irr);
         check_build(&single(), 0.12, 2.4, irr);
+    }
+}
+
+/// The merge's work lists change which slots the rounds run, never the grid: without them every
+/// round runs every leaf cell's slot; with them the rounds after the first level run only the
+/// slots that can still change, fewer than half as many; both builds equal the CPU build.
+#[test]
+fn merge_work_lists_run_fewer_slots_for_the_same_grid() {
+    for scene in [cornell_room(), stadium(), soup(3000, 0.05, 7)] {
+        let runs = |merge_lists_from| {
+            let g = gpu();
+            let irr = IrregularOptions {
+                merge_lists_from,
+                ..ALL
+            };
+            let (_, grid, _) = g.build_irregular_with(&scene, 0.12, 2.4, irr);
+            g.assert_clean();
+            assert!(grid.rounds > 3, "{}: {} rounds", scene.name, grid.rounds);
+            (grid.merge_runs, grid.rounds as u64, grid.leaf_cells)
+        };
+        let (listed, rounds, slots) = runs(0);
+        let every = rounds * slots;
+        assert_eq!(
+            runs(u32::MAX),
+            (every, rounds, slots),
+            "{}: without lists",
+            scene.name
+        );
+        // The first level's three rounds run every slot; the lists save more than as many again.
+        assert!(
+            listed < 3 * slots + (every - 3 * slots) / 2,
+            "{}: {listed} slots run with work lists, of {every} ({rounds} rounds)",
+            scene.name
+        );
+        let irr = IrregularOptions {
+            merge_lists_from: u32::MAX,
+            ..ALL
+        };
+        check_build(&scene, 0.12, 2.4, irr);
     }
 }
 

@@ -265,11 +265,13 @@ fn two_level_rebuild_at_larger_sizes_traces_the_same() {
 fn irregular_rebuild_equals_build() {
     let opts = two_level_opts();
     for (k, scene) in scenes().into_iter().enumerate() {
-        // Every other scene with many sub-grids.
+        // Every other scene with many sub-grids, and the merge's work lists (which these small
+        // scenes leave out by default).
         let irr = if k % 2 == 1 {
             IrregularOptions {
                 sub_min: 4,
                 sub_density: 8.0,
+                merge_lists_from: 0,
                 ..Default::default()
             }
         } else {

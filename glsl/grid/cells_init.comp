@@ -1,7 +1,7 @@
 #version 460
 // Irregular stage 1: every leaf cell of the two-level grid becomes a cell of its own (box one leaf
 // cell, its triangles where the two-level grid keeps them), linked to itself in the first cell
-// buffer and stuck along no axis.
+// buffer and stuck along the axes where its block is one leaf cell across.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
@@ -44,5 +44,5 @@ void main() {
     c.arena = 0u;
     c.pad = 0u;
     MCells(pc.cells).v[s] = c;
-    U32s(pc.links).v[s] = s;
+    U32s(pc.links).v[s] = s | flat_axes(d);
 }

@@ -17,6 +17,22 @@ layout(buffer_reference, std430, buffer_reference_align = 4) buffer MCells { MCe
 // reads no cell for them). The irregular build takes fewer than 2^31 leaf cells.
 #define OWNER_EMPTY 0x80000000u
 
+// A merge link (glsl/grid/merge.comp): a live slot's is its slot in the low 28 bits (the build
+// takes fewer than 2^28 leaf cells), bit 28 + a set when its cell is stuck along axis a, and bit
+// 31 (LOC) set when the cell is in the second cell buffer. An absorbed slot's link is its
+// absorber's slot alone.
+#define SLOT_MASK 0x0fffffffu
+#define STUCK_ALL 0x70000000u
+#define LOC 0x80000000u
+uint stuck_bit(uint axis) { return 1u << (28u + axis); }
+
+// The axes along which a cell of block `k` is stuck from the start: those where the block is one
+// leaf cell across (no partner position there, ever).
+uint flat_axes(uvec3 dims) {
+    return (dims.x == 1u ? stuck_bit(0u) : 0u) | (dims.y == 1u ? stuck_bit(1u) : 0u)
+        | (dims.z == 1u ? stuck_bit(2u) : 0u);
+}
+
 uvec3 box_lo(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) & uvec3(0xffffu); }
 uvec3 box_hi(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) >> 16; }
 

@@ -14,9 +14,10 @@
 //   not change is not written at all, and its slot copies its link.
 // - A cell is stuck along an axis when no partner of its size can ever be there: it has no
 //   partner position, the leaf cell there belongs to a cell that starts elsewhere or reaches
-//   beyond the partner's box, or the two are partners and do not merge (while both are
-//   unchanged they decide the same, and a partner that changes grows beyond the box). Cells only
-//   grow, so this lasts until the cell itself changes. A round along a stuck axis reads nothing
+//   beyond the partner's box, the two are partners and do not merge (while both are unchanged
+//   they decide the same, and a partner that changes grows beyond the box), or the cell there is
+//   smaller and stuck along every axis on which it is (it never fills the box). Cells only grow,
+//   so this lasts until the cell itself changes. A round along a stuck axis reads nothing
 //   of the cell but its link: by the late rounds that is almost every cell, as almost none merge.
 // - Merged lists are appended to the current arena, and kept lists stay where they are, while
 //   the arena can take a whole round's worth more (no round's unions hold more entries than the
@@ -25,6 +26,15 @@
 //   arena list into the other arena from its start. Which arena is current and how full it is
 //   follow from the previous round's state words and fill (round_state), the same for every
 //   invocation; the round's first invocation stores them for the next.
+// - Work lists (MODE 2): once every axis has had a round, a round lists for the next one the
+//   slots whose cell is live and not stuck along every axis, and those whose link changed in it
+//   (an absorbed slot, a cell that just became stuck along its last axis), and the next round
+//   runs over that list alone, through an indirect dispatch the listing round sizes. Every other
+//   slot's link is the same in both link buffers, as the round that last ran it copied it
+//   unchanged; so a round that does not run a slot still reads its link right in either buffer,
+//   and a slot drops from the lists one round after its link last changed. A round that compacts
+//   runs over every slot instead (its kept lists move): the listing round sizes its dispatch for
+//   that when its arena fill crosses the point where the next round cannot append.
 // MODE 1: each leaf cell's owner (the end of its chain, marked if empty), each live cell's flag
 // and reference count, for the scans that number the cells, and their totals; live cells held in
 // the second cell buffer are copied to the first, where the later stages read them.
@@ -44,12 +54,14 @@ layout(push_constant) uniform Push {
     uvec2 links;     // per slot, the last round's: itself (| LOC) while its cell lives, else its absorber
     uvec2 next_links; // this round's (MODE 0)
     uvec2 counter;   // words 1, 2: live cells and their references (MODE 1); 4 + round: that round's
-                     // arena fill; 4 + rounds + 2 round: its state words (round_state)
+                     // arena fill; 4 + rounds + 2 round: its state words (round_state); then
+                     // the work lists' dispatches (dispatch_word) and the slots run (runs_word)
     uvec2 live_out;  // MODE 1: per slot, 1 for a live cell (written)
     uvec2 counts_out; // MODE 1: per slot, its live cell's reference count (written)
+    uvec2 lists;     // MODE 2: two lists of slots (`slots` words each)
     uint slots;
     uint axis;
-    uint mode;
+    uint mode;      // 0: a round; 1: the owners; 2: a round that lists the next round's slots
     uint merge_cap; // IrregularOptions::merge_cap
     uint rounds;    // the merge rounds run (MODE 1: they bound every chain of links)
     uint round;     // MODE 0: this round's index (its arena fill and state words)
@@ -63,16 +75,12 @@ uvec2 cur_arena_addr;
 #define links RoU32s(pc.links).v
 #define counters U32s(pc.counter).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
-// A live slot's link: its slot in the low 28 bits (the build takes fewer than 2^28 leaf cells),
-// bit 28 + a set when its cell is stuck along axis a, and bit 31 (LOC) set when the cell is in
-// the second cell buffer. An absorbed slot's link is its absorber's slot alone.
-#define SLOT_MASK 0x0fffffffu
-#define STUCK_ALL 0x70000000u
-#define LOC 0x80000000u
-uint stuck_bit(uint axis) { return 1u << (28u + axis); }
 
 #include "prims/wg_reduce.glsl"
 layout(constant_id = 21) const uint AXIS_COPIES = 1;
+// The device's most workgroups along x: a work list's dispatch spreads over y beyond it, as the
+// host's linear grid does.
+layout(constant_id = 22) const uint MAX_GROUPS_X = 65535;
 
 MCell cell_at(uint loc, uint i) {
     return MCells(loc == 0u ? pc.cells0 : pc.cells1).v[i];
@@ -120,10 +128,16 @@ void owners(uint i) {
 // from (0 after a compaction).
 uint state_word(uint round) { return 4u + pc.rounds + 2u * round; }
 
+// Whether a round that starts with arena `arena` current and `base` words of it used appends:
+// where the arena can take a round's worth more (the bound: arena 1's size); else it compacts.
+bool appends_at(uint arena, uint base) {
+    uint cap = arena == 0u ? pc.arena_cap.x : pc.arena_cap.y;
+    return base <= cap && cap - base >= pc.arena_cap.y;
+}
+
 // The arenas at the start of this round, the same for every invocation: which is current
 // (`arena`) and how full (`base`), from the previous round's state words and fill (final: that
-// round has ended). Round 0 starts with empty arenas. The round appends where the current arena
-// can take a round's worth more than `base` (the bound: arena 1's size), else compacts.
+// round has ended). Round 0 starts with empty arenas. Returns whether the round appends.
 bool round_state(out uint arena, out uint base) {
     arena = 0u;
     base = 0u;
@@ -132,8 +146,23 @@ bool round_state(out uint arena, out uint base) {
         arena = counters[w];
         base = counters[w + 1u] + counters[4u + pc.round - 1u];
     }
-    uint cap = arena == 0u ? pc.arena_cap.x : pc.arena_cap.y;
-    return base <= cap && cap - base >= pc.arena_cap.y;
+    return appends_at(arena, base);
+}
+
+// Work lists: round r's dispatch (x, y, z) and length in the counters after the state words,
+// its list in half r % 2 of `lists`.
+uint dispatch_word(uint round) { return 4u + 3u * pc.rounds + 4u * round; }
+uint list_word(uint round) { return (round & 1u) * pc.slots; }
+// The slots round r ran (reported with the build).
+uint runs_word(uint round) { return 4u + 7u * pc.rounds + round; }
+#define lists U32s(pc.lists).v
+
+// Raises round `round`'s dispatch to cover `items` invocations (atomics: every grower only
+// raises it, so the last one leaves the largest).
+void cover(uint round, uint items) {
+    uint groups = (items + gl_WorkGroupSize.x - 1u) / gl_WorkGroupSize.x;
+    atomicMax(counters[dispatch_word(round)], min(groups, MAX_GROUPS_X));
+    atomicMax(counters[dispatch_word(round) + 1u], (groups + MAX_GROUPS_X - 1u) / MAX_GROUPS_X);
 }
 
 // A round (MODE 0) takes arena space with one atomic per subgroup (an atomic per merged or moved
@@ -144,9 +173,8 @@ bool round_state(out uint arena, out uint base) {
 // With AXIS_COPIES (GPUs; the host sets it) `axis` is a constant at each call (main picks one of
 // three), so once inlined the boxes' components along it are picked at compile time: indexed by
 // the push constant they were kept in local memory. CPU devices take the one body with the axis
-// from the push constants, which they run faster.
-void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) {
-    U32s next_links = U32s(pc.next_links);
+// from the push constants, which they run faster. Returns the slot's next link.
+uint merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) {
     uint loc = li >> 31;
     MCell c = cell_at(loc, i);
     LeafBlock k = load_block(l2.blocks, c.top);
@@ -182,7 +210,14 @@ void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
             }
             // A pair of partners that does not merge never will while this cell is unchanged:
             // an unchanged partner decides the same (and is stuck too), a changed one is larger.
-            stuck = !within || (exact && !merged);
+            // A smaller partner cell that is stuck along every axis on which it falls short of
+            // this cell's size never fills it: it can grow only where it reaches already, past
+            // the box, or be absorbed into a cell that starts elsewhere.
+            bvec3 short_of = lessThan(box_hi(o), reach);
+            bool grows = (short_of.x && (lj & stuck_bit(0u)) == 0u)
+                || (short_of.y && (lj & stuck_bit(1u)) == 0u)
+                || (short_of.z && (lj & stuck_bit(2u)) == 0u);
+            stuck = !within || (exact && !merged) || (!exact && !grows);
         }
     }
     bool absorbed = merged && !lower;
@@ -193,7 +228,15 @@ void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
     uint need = writes_union ? nu : (copies ? c.count : 0u);
     uint total = subgroupAdd(need);
     uint got = 0u;
-    if (subgroupElect() && total > 0u) got = atomicAdd(counters[4u + pc.round], total);
+    if (subgroupElect() && total > 0u) {
+        got = atomicAdd(counters[4u + pc.round], total);
+        // Once the fill so far means the next round compacts, it runs over every slot. The fill
+        // only grows, so the round's last fill decides the same (round_state, next round).
+        uint next_base = (append ? base : 0u) + got + total;
+        if (pc.mode == 2u && !appends_at(append ? arena : 1u - arena, next_base)) {
+            cover(pc.round + 1u, pc.slots);
+        }
+    }
     uint at = (append ? base : 0u) + subgroupBroadcastFirst(got) + subgroupExclusiveAdd(need);
     U32s out_refs = U32s((append ? arena : 1u - arena) == 0u ? pc.arena0 : pc.arena1);
     if (writes_union) {
@@ -215,38 +258,73 @@ void merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
         loc = 1u - loc;
         MCells(loc == 0u ? pc.cells0 : pc.cells1).v[i] = c;
     }
-    // A union is a new box, stuck nowhere yet; a kept cell adds this axis if it is stuck along it.
-    uint flags = writes_union ? 0u : (li & STUCK_ALL) | (stuck ? stuck_bit(axis) : 0u);
-    next_links.v[i] = absorbed ? j : (i | flags | (loc << 31));
+    // A union is a new box, stuck only where its block is flat; a kept cell adds this axis if it
+    // is stuck along it.
+    uint flags = writes_union ? flat_axes(k.dims) : (li & STUCK_ALL) | (stuck ? stuck_bit(axis) : 0u);
+    return absorbed ? j : (i | flags | (loc << 31));
 }
 
 void main() {
-    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    uint at = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
     if (pc.mode == 1u) {
-        owners(i);
+        owners(at);
         return;
     }
-    if (i >= pc.slots) return;
+    bool lists_next = pc.mode == 2u;
     // The round's state and the slot's link are loaded before anything is stored, so that both
     // are in flight at once.
     uint arena, base;
     bool append = round_state(arena, base);
-    uint li = links[i];
-    cur_arena_addr = arena == 0u ? pc.arena0 : pc.arena1;
-    // An absorbed slot keeps its link, and so does a cell stuck along this round's axis unless
-    // the round compacts (its list may have to move).
-    if ((li & SLOT_MASK) != i || (append && (li & stuck_bit(pc.axis)) != 0u)) {
-        U32s(pc.next_links).v[i] = li;
-    } else if (AXIS_COPIES == 0u) {
-        merge_live(pc.axis, i, li, arena, base, append);
-    } else if (pc.axis == 0u) {
-        merge_live(0u, i, li, arena, base, append);
-    } else if (pc.axis == 1u) {
-        merge_live(1u, i, li, arena, base, append);
-    } else {
-        merge_live(2u, i, li, arena, base, append);
+    // A round the round before listed runs over that list, unless it compacts (every slot).
+    bool listed = pc.round > 0u && append && counters[dispatch_word(pc.round) + 2u] != 0u;
+    bool runs = at < (listed ? counters[dispatch_word(pc.round) + 3u] : pc.slots);
+    uint i = runs && listed ? lists[list_word(pc.round) + at] : at;
+    uint li = runs ? links[i] : 0u;
+    bool listed_next = false;
+    if (runs) {
+        cur_arena_addr = arena == 0u ? pc.arena0 : pc.arena1;
+        uint next;
+        // An absorbed slot keeps its link, and so does a cell stuck along this round's axis
+        // unless the round compacts (its list may have to move).
+        if ((li & SLOT_MASK) != i || (append && (li & stuck_bit(pc.axis)) != 0u)) {
+            next = li;
+        } else if (AXIS_COPIES == 0u) {
+            next = merge_live(pc.axis, i, li, arena, base, append);
+        } else if (pc.axis == 0u) {
+            next = merge_live(0u, i, li, arena, base, append);
+        } else if (pc.axis == 1u) {
+            next = merge_live(1u, i, li, arena, base, append);
+        } else {
+            next = merge_live(2u, i, li, arena, base, append);
+        }
+        U32s(pc.next_links).v[i] = next;
+        bool live = (next & SLOT_MASK) == i;
+        listed_next = next != li || (live && (next & STUCK_ALL) != STUCK_ALL);
     }
-    if (i == 0u) {
+    if (lists_next) {
+        // The next round's list: one atomic per subgroup, over the lanes running here. Atomics on
+        // one word queue (on the H200, three per subgroup over every slot took the Dragon's merge
+        // from 1.7 to 3.0 ms), so only a subgroup whose entries reach into a new workgroup's
+        // range raises the dispatch.
+        uint n = subgroupAdd(listed_next ? 1u : 0u);
+        uint rank = subgroupExclusiveAdd(listed_next ? 1u : 0u);
+        uint first = 0u;
+        if (subgroupElect() && n > 0u) {
+            first = atomicAdd(counters[dispatch_word(pc.round + 1u) + 3u], n);
+            uint wg = gl_WorkGroupSize.x;
+            if ((first + n + wg - 1u) / wg > (first + wg - 1u) / wg) cover(pc.round + 1u, first + n);
+        }
+        first = subgroupBroadcastFirst(first);
+        if (listed_next) lists[list_word(pc.round + 1u) + first + rank] = i;
+        if (at == 0u) {
+            // At least one workgroup, whose first invocation stores the next round's state.
+            atomicMax(counters[dispatch_word(pc.round + 1u)], 1u);
+            atomicMax(counters[dispatch_word(pc.round + 1u) + 1u], 1u);
+            counters[dispatch_word(pc.round + 1u) + 2u] = 1u;
+        }
+    }
+    if (at == 0u) {
+        counters[runs_word(pc.round)] = listed ? counters[dispatch_word(pc.round) + 3u] : pc.slots;
         // Read by the next round only.
         counters[state_word(pc.round)] = append ? arena : 1u - arena;
         counters[state_word(pc.round) + 1u] = append ? base : 0u;

@@ -200,20 +200,39 @@ pub(crate) fn submit_and_read<T: bytemuck::Pod>(
 /// Ends `rec` with copies of the parts `(src, at, bytes)` laid end to end into `readback`,
 /// submits, waits, and returns them as one `T` of their total size.
 pub(crate) fn submit_and_read_parts<T: bytemuck::Pod>(
-    mut rec: Recorder<'_>,
+    rec: Recorder<'_>,
     parts: &[(&Buffer, u64, u64)],
     readback: &Buffer,
 ) -> Result<T> {
+    debug_assert_eq!(
+        parts.iter().map(|p| p.2).sum::<u64>(),
+        size_of::<T>() as u64
+    );
+    let words = submit_and_read_words(rec, parts, readback)?;
+    Ok(bytemuck::pod_read_unaligned(bytemuck::cast_slice(&words)))
+}
+
+/// As `submit_and_read_parts`, for parts of any total size (whole words): their words in order.
+pub(crate) fn submit_and_read_words(
+    mut rec: Recorder<'_>,
+    parts: &[(&Buffer, u64, u64)],
+    readback: &Buffer,
+) -> Result<Vec<u32>> {
     let mut to = 0;
     for &(src, at, bytes) in parts {
         rec.copy(src, readback, at, to, bytes);
         to += bytes;
     }
-    debug_assert_eq!(to, size_of::<T>() as u64);
+    anyhow::ensure!(
+        to <= readback.size && to % 4 == 0,
+        "{to} bytes read back into '{}' of {}",
+        readback.name,
+        readback.size
+    );
     rec.host_barrier(&[readback]);
     rec.submit_and_wait()?;
-    Ok(bytemuck::pod_read_unaligned(
-        &readback.mapped()?[..size_of::<T>()],
+    Ok(bytemuck::pod_collect_to_vec(
+        &readback.mapped()?[..to as usize],
     ))
 }
 

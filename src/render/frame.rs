@@ -79,6 +79,9 @@ pub struct FrameReport {
     pub merged_cells: u64,
     pub merged_references: u64,
     pub merge_rounds: u32,
+    /// The slots the merge rounds ran, over all rounds: at most the rounds times the leaf cells,
+    /// fewer where the rounds after the first run over work lists (glsl/grid/merge.comp).
+    pub merge_runs: u64,
     /// The irregular grid's sub-grids: their sub-cells, the references of the cells that have
     /// them, the candidate pairs of those and the references kept in the sub-cells; and where
     /// the candidates at the density asked for passed their budget and the grid was built at a
@@ -139,9 +142,9 @@ fn report(
         Built::TwoLevel(g) => (g.level2.leaf_cells(), g.level2.leaf_refs()),
         Built::Irregular(g) => (g.leaf_cells, g.leaf_refs),
     };
-    let (merged_cells, merged_references, merge_rounds) = match b.built() {
-        Built::Irregular(g) => (g.cell_count, g.ref_count, g.rounds),
-        _ => (0, 0, 0),
+    let (merged_cells, merged_references, merge_rounds, merge_runs) = match b.built() {
+        Built::Irregular(g) => (g.cell_count, g.ref_count, g.rounds, g.merge_runs),
+        _ => (0, 0, 0, 0),
     };
     let (sub_cells, sub_grid_references, sub_pairs, sub_references, sub_pairs_dropped, subs) =
         match b.built() {
@@ -185,6 +188,7 @@ fn report(
         merged_cells,
         merged_references,
         merge_rounds,
+        merge_runs,
         sub_cells,
         sub_grid_references,
         sub_pairs,
@@ -334,6 +338,7 @@ mod tests {
             cell_frames: false,
             merged_references: 0,
             merge_rounds: 0,
+            merge_runs: 0,
             sub_cells: 0,
             sub_grid_references: 0,
             sub_pairs: 0,

@@ -168,6 +168,14 @@ impl FrameReport {
                 "cells       {n} after {r} merge rounds, {m} references ({:.2} per triangle)",
                 per_tri(m)
             ));
+            if r > 0 {
+                let every = r as u64 * self.leaf_cells;
+                lines.push(format!(
+                    "merge       {} slot runs over the {r} rounds ({:.1}% of running every leaf cell in every round)",
+                    self.merge_runs,
+                    100.0 * self.merge_runs as f64 / every.max(1) as f64
+                ));
+            }
             let budget = crate::grid::irregular::rules::SUB_PAIR_FACTOR;
             if let (Some(p), 0) = (self.sub_pairs_dropped, self.sub_min) {
                 lines.push(format!(

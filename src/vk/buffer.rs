@@ -115,6 +115,8 @@ impl Context {
             | vk::BufferUsageFlags::TRANSFER_SRC
             | vk::BufferUsageFlags::TRANSFER_DST
             | vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS
+            // Any buffer may hold the arguments of an indirect dispatch that a kernel writes.
+            | vk::BufferUsageFlags::INDIRECT_BUFFER
             | extra;
         if self.shared.rt.is_some() {
             usage |= vk::BufferUsageFlags::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR;

@@ -60,9 +60,14 @@ impl Context {
     }
 }
 
-/// Everything a compute or transfer command of gridray can do to a buffer.
+/// Every stage in which a compute or transfer command of gridray writes a buffer.
 const SRC_STAGES: vk::PipelineStageFlags = vk::PipelineStageFlags::from_raw(
     vk::PipelineStageFlags::COMPUTE_SHADER.as_raw() | vk::PipelineStageFlags::TRANSFER.as_raw(),
+);
+/// Every stage in which one reads or writes a buffer: those, and the read of an indirect
+/// dispatch's arguments.
+const DST_STAGES: vk::PipelineStageFlags = vk::PipelineStageFlags::from_raw(
+    SRC_STAGES.as_raw() | vk::PipelineStageFlags::DRAW_INDIRECT.as_raw(),
 );
 const SRC_ACCESS: vk::AccessFlags = vk::AccessFlags::from_raw(
     vk::AccessFlags::SHADER_WRITE.as_raw() | vk::AccessFlags::TRANSFER_WRITE.as_raw(),
@@ -72,7 +77,8 @@ const DST_ACCESS: vk::AccessFlags = vk::AccessFlags::from_raw(
         | vk::AccessFlags::UNIFORM_READ.as_raw()
         | vk::AccessFlags::SHADER_WRITE.as_raw()
         | vk::AccessFlags::TRANSFER_READ.as_raw()
-        | vk::AccessFlags::TRANSFER_WRITE.as_raw(),
+        | vk::AccessFlags::TRANSFER_WRITE.as_raw()
+        | vk::AccessFlags::INDIRECT_COMMAND_READ.as_raw(),
 );
 
 impl Recorder<'_> {
@@ -88,6 +94,57 @@ impl Recorder<'_> {
         push: &[u8],
         groups: [u32; 3],
     ) -> Result<()> {
+        let max = self.ctx.info.max_workgroup_count;
+        if groups.iter().zip(max.iter()).any(|(g, m)| g > m) {
+            bail!(
+                "{}: {:?} workgroups exceed the device's {:?}",
+                k.name,
+                groups,
+                max
+            );
+        }
+        if groups.contains(&0) {
+            return Ok(());
+        }
+        self.bind(k, buffers, push)?;
+        // SAFETY: the kernel is bound with its bindings and push constants (bind above).
+        unsafe {
+            self.dev()
+                .cmd_dispatch(self.cb, groups[0], groups[1], groups[2])
+        };
+        Ok(())
+    }
+
+    /// Dispatches the workgroups named by the `VkDispatchIndirectCommand` (three u32: x, y, z) at
+    /// byte `offset` of `args`, which earlier device work writes. The writer keeps each count
+    /// within the device's limits (`max_workgroup_count`); a barrier between the write and this
+    /// dispatch makes it visible to the indirect read (every `barrier` does).
+    pub fn dispatch_indirect(
+        &mut self,
+        k: &Kernel,
+        buffers: &[&Buffer],
+        push: &[u8],
+        args: &Buffer,
+        offset: u64,
+    ) -> Result<()> {
+        if offset % 4 != 0 || offset + 12 > args.size {
+            bail!(
+                "{}: indirect arguments at byte {offset} of '{}' ({} bytes)",
+                k.name,
+                args.name,
+                args.size
+            );
+        }
+        self.bind(k, buffers, push)?;
+        // SAFETY: the kernel is bound (above); `args` was created with indirect usage (every
+        // buffer is) and holds the 12 bytes at the 4-aligned `offset` (checked above).
+        unsafe { self.dev().cmd_dispatch_indirect(self.cb, args.raw, offset) };
+        Ok(())
+    }
+
+    /// Binds `k` with `buffers` in order and `push` as push constants, after checking both
+    /// against its layout and the device's binding limits.
+    fn bind(&mut self, k: &Kernel, buffers: &[&Buffer], push: &[u8]) -> Result<()> {
         if buffers.len() != k.bindings as usize {
             bail!(
                 "{}: {} buffers given for {} bindings",
@@ -113,18 +170,6 @@ impl Recorder<'_> {
             if k.uniform & (1 << i) != 0 && b.size > ubo {
                 bail!("{}: buffer '{}' of {} bytes exceeds the device's {ubo}-byte uniform binding limit", k.name, b.name, b.size);
             }
-        }
-        let max = self.ctx.info.max_workgroup_count;
-        if groups.iter().zip(max.iter()).any(|(g, m)| g > m) {
-            bail!(
-                "{}: {:?} workgroups exceed the device's {:?}",
-                k.name,
-                groups,
-                max
-            );
-        }
-        if groups.contains(&0) {
-            return Ok(());
         }
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
             .iter()
@@ -168,7 +213,6 @@ impl Recorder<'_> {
                     push,
                 );
             }
-            dev.cmd_dispatch(self.cb, groups[0], groups[1], groups[2]);
         }
         Ok(())
     }
@@ -197,16 +241,17 @@ impl Recorder<'_> {
     }
 
     /// Makes earlier compute and transfer writes to `buffers` visible to later compute and transfer
-    /// commands, and orders all earlier commands before all later ones.
+    /// commands and to later indirect dispatches' reads of their arguments, and orders all earlier
+    /// commands before all later ones.
     pub fn barrier(&mut self, buffers: &[&Buffer]) {
-        self.buffer_barrier(buffers, SRC_STAGES, DST_ACCESS);
+        self.buffer_barrier(buffers, DST_STAGES, DST_ACCESS);
     }
 
     /// Makes every earlier compute and transfer write visible to later compute and transfer
     /// commands, whichever buffers they went to (kernels that reach their buffers through device
     /// addresses name none).
     pub fn global_barrier(&mut self) {
-        self.memory_barrier((SRC_STAGES, SRC_ACCESS), (SRC_STAGES, DST_ACCESS));
+        self.memory_barrier((SRC_STAGES, SRC_ACCESS), (DST_STAGES, DST_ACCESS));
     }
 
     /// Makes device writes to `buffers` visible to the host after the submission's fence.
@@ -242,11 +287,7 @@ impl Recorder<'_> {
             self.dev().cmd_pipeline_barrier(
                 self.cb,
                 SRC_STAGES,
-                if dst_stage == vk::PipelineStageFlags::HOST {
-                    dst_stage
-                } else {
-                    SRC_STAGES
-                },
+                dst_stage,
                 vk::DependencyFlags::empty(),
                 &[],
                 &barriers,

@@ -19,7 +19,9 @@
 
 use super::rules::{self, rounds};
 use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
-use crate::grid::build::{sized_or_exact, submit_and_read, submit_and_read_parts, Attempt};
+use crate::grid::build::{
+    sized_or_exact, submit_and_read, submit_and_read_parts, submit_and_read_words, Attempt,
+};
 use crate::grid::stages::{
     CellRanges, CellsInit, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts, Merge,
     MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs, WritePairs, COPY_CELLS_STAGE,
@@ -113,6 +115,9 @@ pub struct GpuIrregular {
     pub slot_cells: Option<Buffer>,
     /// Merge rounds run.
     pub rounds: u32,
+    /// The slots the merge rounds ran, over all rounds (`rounds` times the leaf cells without
+    /// work lists: glsl/grid/merge.comp).
+    pub merge_runs: u64,
     /// The two-level grid it was built from: leaf cells, references, top-level references.
     pub leaf_cells: u64,
     pub leaf_refs: u64,
@@ -199,6 +204,8 @@ pub struct IrregularSizes {
     /// of the density asked for, past the budget), and the options it ended with.
     pub sub_pairs_dropped: Option<u64>,
     pub sub_options: (u32, f32),
+    /// The slots its merge rounds ran (`GpuIrregular::merge_runs`).
+    pub merge_runs: u64,
 }
 
 impl GpuIrregular {
@@ -215,6 +222,7 @@ impl GpuIrregular {
             sub_kept: c(self.ref_count - self.cell_ref_count),
             sub_pairs_dropped: self.sub_pairs_dropped,
             sub_options: self.sub_options,
+            merge_runs: self.merge_runs,
         }
     }
 }
@@ -330,7 +338,14 @@ impl BuildKernels {
         let k = &self.irregular;
         // Room for the two optional stages: the cells' copy per leaf cell and the triangles'.
         let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 2)?;
-        let state = MergeState::new(ctx, slots, level2.leaf_refs(), plan.len(), irr.arena_slack)?;
+        let state = MergeState::new(
+            ctx,
+            slots,
+            level2.leaf_refs(),
+            plan.len(),
+            irr.arena_slack,
+            Merge::work_lists(&plan, slots, irr.merge_lists_from),
+        )?;
         let live = LiveCounts {
             live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,
             counts: ctx.buffer("live cell references", slots as u64 * 4, MemoryKind::Device)?,
@@ -341,7 +356,11 @@ impl BuildKernels {
         let begin_scan = self.scanner.scratch(ctx, slots)?;
         let sub_cell_scan = self.scanner.scratch(ctx, slots)?;
         let sub_ref_scan = self.scanner.scratch(ctx, slots)?;
-        let readback = ctx.buffer("irregular totals readback", 32, MemoryKind::Readback)?;
+        let readback = ctx.buffer(
+            "irregular totals readback",
+            32.max(16 + state.rounds as u64 * 4),
+            MemoryKind::Readback,
+        )?;
 
         // Submission 1: cells, merge rounds, owners, sub-grids, numbering.
         let mut rec = ctx.recorder()?;
@@ -376,14 +395,18 @@ impl BuildKernels {
         })?;
         // A first build reads the totals (submission 1 ends) and sizes the output exactly; a
         // rebuild goes on in the same submission at the earlier sizes. Counter words: 0, the
-        // sub-grids' references; 1, the live cells; 2, their references; 3, the sub-cells.
-        let (cell_count, cell_refs, sub_cells, sub_refs) = match sizes {
+        // sub-grids' references; 1, the live cells; 2, their references; 3, the sub-cells. With
+        // them, the slots each merge round ran (the same in a rebuild, as the rounds are).
+        let (cell_count, cell_refs, sub_cells, sub_refs, merge_runs) = match sizes {
             None => {
-                let totals: [u32; 4] = submit_and_read(rec, &state.counter, 0, &readback)?;
+                let runs = (&state.counter, state.runs_offset(), state.rounds as u64 * 4);
+                let words =
+                    submit_and_read_words(rec, &[(&state.counter, 0, 16), runs], &readback)?;
                 rec = ctx.recorder()?;
-                (totals[1], totals[2], totals[3], totals[0])
+                let merge_runs = words[4..].iter().map(|&w| w as u64).sum();
+                (words[1], words[2], words[3], words[0], merge_runs)
             }
-            Some(s) => (s.cells, s.refs, s.sub_cells, s.sub_refs),
+            Some(s) => (s.cells, s.refs, s.sub_cells, s.sub_refs, s.merge_runs),
         };
         // The sub-cell total itself is the key of dropped pairs.
         anyhow::ensure!(
@@ -612,6 +635,7 @@ impl BuildKernels {
             sub_options: (irr.sub_min, irr.sub_density),
             slot_cells,
             rounds: plan.len() as u32,
+            merge_runs,
             leaf_cells: slots as u64,
             leaf_refs: level2.leaf_refs(),
             top_refs,

@@ -23,6 +23,13 @@ pub const MERGE_LIST_CAP: u32 = 64;
 /// the pass's time: Conference's took 2.52 ms at 4096 and 0.33 ms at 256 on the H100, with the
 /// same rays per second.
 pub const EXPAND_WORK: u32 = 256;
+/// Leaf cells from which the merge rounds after the first level run over work lists (the default
+/// of `IrregularOptions::merge_lists_from`; glsl/grid/merge.comp). On the H200 (docs/results.md
+/// §36) the lists took the merge from 2.33 to 1.42 ms on the Dragon (6.2M leaf cells), 0.83 to
+/// 0.64 on Conference (1.8M) and 0.35 to 0.32 on Sponza (636k), and cost the scenes of up to 254k
+/// leaf cells 1-11% (about 10 us: their rounds are short, and an indirect dispatch and the
+/// lists' atomics cost more than the slots they skip).
+pub const MERGE_LISTS_FROM: u32 = 1 << 18;
 /// Largest merge cap and expansion budget accepted: every loop of the two kernels stays far below
 /// llvmpipe's 65,535 iterations.
 pub const MAX_CAP: u32 = 16384;

@@ -28,13 +28,17 @@ struct Push {
 /// cells' triangles, each leaf cell's owner, and the counters: words 1 and 2 the live cells and
 /// their references, then one arena fill per round (so that the counters are cleared once per
 /// build, not before every round), then two state words per round (the arena current after it,
-/// and the fill it continues from).
+/// and the fill it continues from), then per round its work list's dispatch (x, y, z) and length,
+/// then per round the slots it ran.
+/// With work lists, `lists` holds two of them, a slot each at most: each round after the first
+/// runs over the slots the round before listed (those that can still change, or changed).
 pub struct MergeState {
     pub cells: [Buffer; 2],
     pub links: [Buffer; 2],
     pub arenas: [Buffer; 2],
     pub owner: Buffer,
     pub counter: Buffer,
+    pub lists: Option<Buffer>,
     pub slots: u32,
     pub rounds: u32,
 }
@@ -51,6 +55,7 @@ impl MergeState {
         refs: u64,
         rounds: usize,
         slack: Option<u64>,
+        lists: bool,
     ) -> Result<Self> {
         let cells = slots as u64 * MERGE_CELL_BYTES;
         // Every arena position is a u32 (the cells' `begin`), in arenas of up to twice `refs`.
@@ -76,9 +81,17 @@ impl MergeState {
             owner: ctx.buffer("leaf cell owners", slots as u64 * 4, MemoryKind::Device)?,
             counter: ctx.buffer(
                 "merge counters",
-                4 * (ROUND_COUNTERS + 3 * rounds as u64),
+                4 * (ROUND_COUNTERS + 8 * rounds as u64),
                 MemoryKind::Device,
             )?,
+            lists: match lists {
+                true => Some(ctx.buffer(
+                    "merge work lists",
+                    2 * slots as u64 * 4,
+                    MemoryKind::Device,
+                )?),
+                false => None,
+            },
             slots,
             rounds: rounds as u32,
         })
@@ -97,14 +110,26 @@ impl MergeState {
         }
     }
 
+    /// The byte of the counters where round `round`'s work-list dispatch (x, y, z) starts.
+    pub fn dispatch_offset(&self, round: usize) -> u64 {
+        4 * (ROUND_COUNTERS + 3 * self.rounds as u64 + 4 * round as u64)
+    }
+
+    /// The byte of the counters where the rounds' counts of slots run start (one word each).
+    pub fn runs_offset(&self) -> u64 {
+        4 * (ROUND_COUNTERS + 7 * self.rounds as u64)
+    }
+
     pub fn bytes(&self) -> u64 {
         self.cells
             .iter()
             .chain(&self.arenas)
             .chain(&self.links)
+            .chain(&self.lists)
             .map(|b| b.size)
             .sum::<u64>()
             + self.owner.size
+            + self.counter.size
     }
 }
 

@@ -8,7 +8,7 @@ use crate::vk::{Buffer, Context, KernelDesc, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
-/// Matches `Push` in glsl/grid/merge.comp (120 bytes: every device takes 128).
+/// Matches `Push` in glsl/grid/merge.comp (128 bytes: every device takes that many).
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
@@ -23,6 +23,7 @@ struct Push {
     counter: [u32; 2],
     live_out: [u32; 2],
     counts_out: [u32; 2],
+    lists: [u32; 2],
     slots: u32,
     axis: u32,
     mode: u32,
@@ -45,6 +46,7 @@ impl Push {
             links: state.links[links].shader_address(),
             next_links: state.links[1 - links].shader_address(),
             counter: state.counter.shader_address(),
+            lists: state.lists.as_ref().map_or([0, 0], |b| b.shader_address()),
             slots: state.slots,
             mode,
             rounds: state.rounds,
@@ -64,8 +66,31 @@ pub struct Merge {
     kernel: ItemKernel,
 }
 
-/// `AXIS_COPIES` in glsl/grid/merge.comp.
+/// `AXIS_COPIES` and `MAX_GROUPS_X` in glsl/grid/merge.comp.
 const AXIS_COPIES_ID: u32 = 21;
+const MAX_GROUPS_X_ID: u32 = 22;
+
+/// `mode` in glsl/grid/merge.comp: a round, the owners pass, a round that lists the next one's
+/// slots.
+const MODE_ROUND: u32 = 0;
+const MODE_OWNERS: u32 = 1;
+const MODE_LISTING_ROUND: u32 = 2;
+
+/// Whether the rounds after the first level run over work lists (the slots whose cells can still
+/// change, or whose links changed in the round before) rather than over every slot: by the late
+/// rounds almost every cell is stuck along every axis, and a round over every slot spends its time
+/// copying their links. `IrregularOptions::merge_lists_from` decides by the leaf cells, unless
+/// `GRIDRAY_MERGE_WORK_LISTS=0|1` picks, for measurements. The structure is the same either way.
+fn work_lists(slots: u32, from: u32) -> bool {
+    super::env_switch("GRIDRAY_MERGE_WORK_LISTS").unwrap_or(slots >= from)
+}
+
+/// The first round that runs over a work list, of `rounds` (each `(axis, level)`): the first one
+/// after every axis has had a round, so that a cell stuck along every axis drops out. Earlier
+/// rounds would list almost every slot, for nothing but the list's atomics.
+pub fn first_listed_round(rounds: &[(u32, u32)]) -> usize {
+    rounds.iter().take_while(|r| r.1 == 0).count().max(1)
+}
 
 /// Whether a round runs one of three copies of its body, each with the axis a constant (1), or
 /// one body reading the axis from the push constants (0). On GPUs the copies keep the boxes out of
@@ -80,10 +105,18 @@ impl Merge {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
         let desc = KernelDesc::new("merge", shaders::MERGE, 1, size_of::<Push>() as u32)
             .local(workgroup, 1)
-            .spec(AXIS_COPIES_ID, axis_copies(ctx));
+            .spec(AXIS_COPIES_ID, axis_copies(ctx))
+            .spec(MAX_GROUPS_X_ID, ctx.info.max_workgroup_count[0].max(1));
         Ok(Merge {
             kernel: ItemKernel::with(ctx, desc)?,
         })
+    }
+
+    /// Whether rounds of `rounds` over `slots` leaf cells run over work lists (`MergeState::new`
+    /// then makes room for them): where `work_lists` says so and some round comes after the first
+    /// listed one.
+    pub fn work_lists(rounds: &[(u32, u32)], slots: u32, from: u32) -> bool {
+        work_lists(slots, from) && rounds.len() > first_listed_round(rounds)
     }
 
     /// Records one round per `(axis, level)` of `rounds` (as many as `state` was made for), over
@@ -108,23 +141,44 @@ impl Merge {
         rec.fill(&state.counter, 0);
         rec.barrier(&[&state.counter]);
         let mut cur = 0usize;
+        // Rounds from `listed` on run over the list the round before wrote, or over every slot
+        // where they compact (the listing round sized their dispatch for either).
+        let listed = match state.lists {
+            Some(_) => first_listed_round(rounds),
+            None => rounds.len(),
+        };
         for (round, &(axis, _)) in rounds.iter().enumerate() {
+            let mode = match round + 1 >= listed && round + 1 < rounds.len() {
+                true => MODE_LISTING_ROUND,
+                false => MODE_ROUND,
+            };
             let push = Push {
                 refs0: refs0.shader_address(),
                 axis,
                 merge_cap,
                 round: round as u32,
-                ..Push::new(state, cur, 0)
+                ..Push::new(state, cur, mode)
             };
-            self.kernel.dispatch(rec, params, &push, state.slots)?;
-            rec.barrier(&[
+            match round >= listed {
+                true => self.kernel.dispatch_indirect(
+                    rec,
+                    params,
+                    &push,
+                    &state.counter,
+                    state.dispatch_offset(round),
+                )?,
+                false => self.kernel.dispatch(rec, params, &push, state.slots)?,
+            }
+            let mut written = vec![
                 &state.cells[0],
                 &state.cells[1],
                 &state.links[1 - cur],
                 &state.arenas[0],
                 &state.arenas[1],
                 &state.counter,
-            ]);
+            ];
+            written.extend(&state.lists);
+            rec.barrier(&written);
             cur = 1 - cur;
         }
         Ok(cur)
@@ -145,7 +199,7 @@ impl Merge {
         let push = Push {
             live_out: out.live.shader_address(),
             counts_out: out.counts.shader_address(),
-            ..Push::new(state, links, 1)
+            ..Push::new(state, links, MODE_OWNERS)
         };
         self.kernel.dispatch(rec, params, &push, state.slots)?;
         rec.barrier(&[

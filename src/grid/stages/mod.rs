@@ -141,6 +141,26 @@ impl ItemKernel {
         self.launch(rec, &[], push, items)
     }
 
+    /// Records invocations of the kernel in as many workgroups as the `VkDispatchIndirectCommand`
+    /// at byte `offset` of `args` names (written by earlier device work), with `bound` at
+    /// binding 0.
+    pub fn dispatch_indirect<P: bytemuck::Pod>(
+        &self,
+        rec: &mut Recorder,
+        bound: &Buffer,
+        push: &P,
+        args: &Buffer,
+        offset: u64,
+    ) -> anyhow::Result<()> {
+        rec.dispatch_indirect(
+            &self.kernel,
+            &[bound],
+            bytemuck::bytes_of(push),
+            args,
+            offset,
+        )
+    }
+
     fn launch<P: bytemuck::Pod>(
         &self,
         rec: &mut Recorder,
