@@ -178,7 +178,11 @@ impl Merge {
                 &state.counter,
             ];
             written.extend(&state.lists);
-            rec.barrier(&written);
+            // The next round's dispatch reads the counters written here.
+            match (listed..rounds.len()).contains(&(round + 1)) {
+                true => rec.barrier_indirect(&written),
+                false => rec.barrier(&written),
+            }
             cur = 1 - cur;
         }
         Ok(cur)
