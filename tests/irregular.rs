@@ -27,7 +27,7 @@ const ALL: IrregularOptions = IrregularOptions {
     sub_min: gridray::grid::irregular::rules::SUB_MIN,
     sub_density: gridray::grid::irregular::rules::SUB_DENSITY,
     cell_copies: false,
-    // Work lists on every scene, small as they are (the default takes them from 2^18 leaf cells).
+    // Work lists on every scene, small as they are (the default takes them from 2^20 leaf cells).
     merge_lists_from: 0,
 };
 /// Sub-grids from four references on, up to 8 per axis on the test scenes.

@@ -175,8 +175,13 @@ fn render_and_build() {
     assert_eq!(r["structure"], "irregular");
     let merged = r["merged_cells"].as_u64().unwrap();
     assert!(merged > 0 && merged < r["leaf_cells"].as_u64().unwrap());
-    assert!(r["merge_rounds"].as_u64().unwrap() > 0);
+    let rounds = r["merge_rounds"].as_u64().unwrap();
+    assert!(rounds > 0);
     assert!(r["merged_references"].as_u64().unwrap() > 0);
+    // The room's 7,051 leaf cells are too few for the merge's work lists: every round runs every
+    // slot.
+    let leaf_cells = r["leaf_cells"].as_u64().unwrap();
+    assert_eq!(r["merge_runs"].as_u64(), Some(rounds * leaf_cells));
 }
 
 #[test]

@@ -61,7 +61,7 @@ layout(push_constant) uniform Push {
     uvec2 lists;     // MODE 2: two lists of slots (`slots` words each)
     uint slots;
     uint axis;
-    uint mode;      // 0: a round; 1: the owners; 2: a round that lists the next round's slots
+    uint mode;      // 1: the owners; else a round, with LISTS_NEXT and ON_LIST as flags
     uint merge_cap; // IrregularOptions::merge_cap
     uint rounds;    // the merge rounds run (MODE 1: they bound every chain of links)
     uint round;     // MODE 0: this round's index (its arena fill and state words)
@@ -81,6 +81,9 @@ layout(constant_id = 21) const uint AXIS_COPIES = 1;
 // The device's most workgroups along x: a work list's dispatch spreads over y beyond it, as the
 // host's linear grid does.
 layout(constant_id = 22) const uint MAX_GROUPS_X = 65535;
+// 0 for the rounds that neither list nor run on a list, so that their pipeline holds none of the
+// lists' code (with it, every round over every slot ran 3-15% slower on the H200).
+layout(constant_id = 23) const uint WORK_LISTS = 1;
 
 MCell cell_at(uint loc, uint i) {
     return MCells(loc == 0u ? pc.cells0 : pc.cells1).v[i];
@@ -156,6 +159,9 @@ uint list_word(uint round) { return (round & 1u) * pc.slots; }
 // The slots round r ran (reported with the build).
 uint runs_word(uint round) { return 4u + 7u * pc.rounds + round; }
 #define lists U32s(pc.lists).v
+// A round's flags: it lists the next round's slots; it runs over the list of the round before.
+#define LISTS_NEXT 2u
+#define ON_LIST 4u
 
 // Raises round `round`'s dispatch to cover `items` invocations (atomics: every grower only
 // raises it, so the last one leaves the largest).
@@ -233,7 +239,8 @@ uint merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
         // Once the fill so far means the next round compacts, it runs over every slot. The fill
         // only grows, so the round's last fill decides the same (round_state, next round).
         uint next_base = (append ? base : 0u) + got + total;
-        if (pc.mode == 2u && !appends_at(append ? arena : 1u - arena, next_base)) {
+        if (WORK_LISTS != 0u && (pc.mode & LISTS_NEXT) != 0u
+                && !appends_at(append ? arena : 1u - arena, next_base)) {
             cover(pc.round + 1u, pc.slots);
         }
     }
@@ -270,15 +277,20 @@ void main() {
         owners(at);
         return;
     }
-    bool lists_next = pc.mode == 2u;
+    bool lists_next = WORK_LISTS != 0u && (pc.mode & LISTS_NEXT) != 0u;
+    bool on_list = WORK_LISTS != 0u && (pc.mode & ON_LIST) != 0u;
     // The round's state and the slot's link are loaded before anything is stored, so that both
-    // are in flight at once.
+    // are in flight at once. A round over every slot loads its link at once; a round on a list
+    // loads the list's length and entry with the state (the list holds `slots` words), and runs
+    // over the list unless it compacts. Loading the link only after the state (a chain of two
+    // more loads) made every round 5-18% slower on the H200.
+    uint n = on_list ? counters[dispatch_word(pc.round) + 3u] : 0u;
+    uint entry = on_list && at < pc.slots ? lists[list_word(pc.round) + at] : at;
     uint arena, base;
     bool append = round_state(arena, base);
-    // A round the round before listed runs over that list, unless it compacts (every slot).
-    bool listed = pc.round > 0u && append && counters[dispatch_word(pc.round) + 2u] != 0u;
-    bool runs = at < (listed ? counters[dispatch_word(pc.round) + 3u] : pc.slots);
-    uint i = runs && listed ? lists[list_word(pc.round) + at] : at;
+    bool listed = on_list && append;
+    bool runs = at < (listed ? n : pc.slots);
+    uint i = listed ? entry : at;
     uint li = runs ? links[i] : 0u;
     bool listed_next = false;
     if (runs) {

@@ -224,7 +224,7 @@ pub(crate) fn submit_and_read_words(
         to += bytes;
     }
     anyhow::ensure!(
-        to <= readback.size && to % 4 == 0,
+        to <= readback.size && to.is_multiple_of(4),
         "{to} bytes read back into '{}' of {}",
         readback.name,
         readback.size

@@ -129,7 +129,7 @@ impl Recorder<'_> {
         args: &Buffer,
         offset: u64,
     ) -> Result<()> {
-        if offset % 4 != 0 || offset + 12 > args.size {
+        if !offset.is_multiple_of(4) || offset + 12 > args.size {
             bail!(
                 "{}: indirect arguments at byte {offset} of '{}' ({} bytes)",
                 k.name,

@@ -25,11 +25,12 @@ pub const MERGE_LIST_CAP: u32 = 64;
 pub const EXPAND_WORK: u32 = 256;
 /// Leaf cells from which the merge rounds after the first level run over work lists (the default
 /// of `IrregularOptions::merge_lists_from`; glsl/grid/merge.comp). On the H200 (docs/results.md
-/// §36) the lists took the merge from 2.33 to 1.42 ms on the Dragon (6.2M leaf cells), 0.83 to
-/// 0.64 on Conference (1.8M) and 0.35 to 0.32 on Sponza (636k), and cost the scenes of up to 254k
-/// leaf cells 1-11% (about 10 us: their rounds are short, and an indirect dispatch and the
-/// lists' atomics cost more than the slots they skip).
-pub const MERGE_LISTS_FROM: u32 = 1 << 18;
+/// §36, against the same build over every slot) the lists took the merge from 2.16 to 1.35 ms on
+/// the Dragon at the fast-trace preset (6.2M leaf cells), from 0.79 to 0.64 ms at fast-build (2.3M)
+/// and from 0.71 to 0.61 ms on Conference at fast-trace (1.8M). Between 0.5M and 1M leaf cells they
+/// were within 3% either way, and 6% slower on Conference at fast-build (692k): there an indirect
+/// dispatch's barrier and the lists' atomics cost about what the skipped slots save.
+pub const MERGE_LISTS_FROM: u32 = 1 << 20;
 /// Largest merge cap and expansion budget accepted: every loop of the two kernels stays far below
 /// llvmpipe's 65,535 iterations.
 pub const MAX_CAP: u32 = 16384;

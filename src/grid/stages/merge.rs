@@ -64,17 +64,21 @@ pub struct LiveCounts {
 
 pub struct Merge {
     kernel: ItemKernel,
+    /// The same kernel with the work lists' code (`WORK_LISTS`), for the rounds that list or
+    /// run on a list.
+    listing: ItemKernel,
 }
 
-/// `AXIS_COPIES` and `MAX_GROUPS_X` in glsl/grid/merge.comp.
+/// `AXIS_COPIES`, `MAX_GROUPS_X` and `WORK_LISTS` in glsl/grid/merge.comp.
 const AXIS_COPIES_ID: u32 = 21;
 const MAX_GROUPS_X_ID: u32 = 22;
+const WORK_LISTS_ID: u32 = 23;
 
-/// `mode` in glsl/grid/merge.comp: a round, the owners pass, a round that lists the next one's
-/// slots.
-const MODE_ROUND: u32 = 0;
+/// `mode` in glsl/grid/merge.comp: the owners pass, or a round with flags: it lists the next
+/// round's slots (`LISTS_NEXT`), it runs over the list of the round before (`ON_LIST`).
 const MODE_OWNERS: u32 = 1;
-const MODE_LISTING_ROUND: u32 = 2;
+const LISTS_NEXT: u32 = 2;
+const ON_LIST: u32 = 4;
 
 /// Whether the rounds after the first level run over work lists (the slots whose cells can still
 /// change, or whose links changed in the round before) rather than over every slot: by the late
@@ -103,12 +107,17 @@ fn axis_copies(ctx: &Context) -> u32 {
 
 impl Merge {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let desc = KernelDesc::new("merge", shaders::MERGE, 1, size_of::<Push>() as u32)
-            .local(workgroup, 1)
-            .spec(AXIS_COPIES_ID, axis_copies(ctx))
-            .spec(MAX_GROUPS_X_ID, ctx.info.max_workgroup_count[0].max(1));
+        let kernel = |lists: u32| {
+            let desc = KernelDesc::new("merge", shaders::MERGE, 1, size_of::<Push>() as u32)
+                .local(workgroup, 1)
+                .spec(AXIS_COPIES_ID, axis_copies(ctx))
+                .spec(MAX_GROUPS_X_ID, ctx.info.max_workgroup_count[0].max(1))
+                .spec(WORK_LISTS_ID, lists);
+            ItemKernel::with(ctx, desc)
+        };
         Ok(Merge {
-            kernel: ItemKernel::with(ctx, desc)?,
+            kernel: kernel(0)?,
+            listing: kernel(1)?,
         })
     }
 
@@ -148,10 +157,9 @@ impl Merge {
             None => rounds.len(),
         };
         for (round, &(axis, _)) in rounds.iter().enumerate() {
-            let mode = match round + 1 >= listed && round + 1 < rounds.len() {
-                true => MODE_LISTING_ROUND,
-                false => MODE_ROUND,
-            };
+            let next_on_list = (listed..rounds.len()).contains(&(round + 1));
+            let on_list = round >= listed;
+            let mode = (next_on_list as u32 * LISTS_NEXT) | (on_list as u32 * ON_LIST);
             let push = Push {
                 refs0: refs0.shader_address(),
                 axis,
@@ -159,15 +167,19 @@ impl Merge {
                 round: round as u32,
                 ..Push::new(state, cur, mode)
             };
-            match round >= listed {
-                true => self.kernel.dispatch_indirect(
+            let kernel = match next_on_list || on_list {
+                true => &self.listing,
+                false => &self.kernel,
+            };
+            match on_list {
+                true => kernel.dispatch_indirect(
                     rec,
                     params,
                     &push,
                     &state.counter,
                     state.dispatch_offset(round),
                 )?,
-                false => self.kernel.dispatch(rec, params, &push, state.slots)?,
+                false => kernel.dispatch(rec, params, &push, state.slots)?,
             }
             let mut written = vec![
                 &state.cells[0],
@@ -179,7 +191,7 @@ impl Merge {
             ];
             written.extend(&state.lists);
             // The next round's dispatch reads the counters written here.
-            match (listed..rounds.len()).contains(&(round + 1)) {
+            match next_on_list {
                 true => rec.barrier_indirect(&written),
                 false => rec.barrier(&written),
             }
