@@ -1,6 +1,6 @@
 #version 460
-// Irregular stage 2, one dispatch per merge round along `axis` (MODE 0), then once to find the
-// owners (MODE 1). A cell absorbed in a round links to its absorber, and keeps that link: so each
+// Irregular stage 2, one dispatch per merge round along `axis` (MODE 0, or with the flags
+// LISTS_NEXT and ON_LIST), then once to find the owners (MODE 1). A cell absorbed in a round links to its absorber, and keeps that link: so each
 // leaf cell's owner is the end of its chain of links, at most one link per round.
 // MODE 0: a live cell and its partner of the round (grid/irregular.glsl) both decide, from the
 // same inputs (the previous round's cells and links), whether they merge; the lower keeps the
@@ -26,10 +26,11 @@
 //   arena list into the other arena from its start. Which arena is current and how full it is
 //   follow from the previous round's state words and fill (round_state), the same for every
 //   invocation; the round's first invocation stores them for the next.
-// - Work lists (MODE 2): once every axis has had a round, a round lists for the next one the
-//   slots whose cell is live and not stuck along every axis, and those whose link changed in it
-//   (an absorbed slot, a cell that just became stuck along its last axis), and the next round
-//   runs over that list alone, through an indirect dispatch the listing round sizes. Every other
+// - Work lists (flags LISTS_NEXT, ON_LIST): once every axis has had a round, a round lists for
+//   the next one the slots whose cell is live and not stuck along every axis, and those whose
+//   link changed in it (an absorbed slot, a cell that just became stuck along its last axis), and
+//   the next round runs over that list alone, through an indirect dispatch the listing round
+//   sizes. Every other
 //   slot's link is the same in both link buffers, as the round that last ran it copied it
 //   unchanged; so a round that does not run a slot still reads its link right in either buffer,
 //   and a slot drops from the lists one round after its link last changed. A round that compacts
@@ -58,7 +59,7 @@ layout(push_constant) uniform Push {
                      // the work lists' dispatches (dispatch_word) and the slots run (runs_word)
     uvec2 live_out;  // MODE 1: per slot, 1 for a live cell (written)
     uvec2 counts_out; // MODE 1: per slot, its live cell's reference count (written)
-    uvec2 lists;     // MODE 2: two lists of slots (`slots` words each)
+    uvec2 lists;     // with WORK_LISTS: two lists of slots (`slots` words each)
     uint slots;
     uint axis;
     uint mode;      // 1: the owners; else a round, with LISTS_NEXT and ON_LIST as flags
