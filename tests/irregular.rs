@@ -27,8 +27,9 @@ const ALL: IrregularOptions = IrregularOptions {
     sub_min: gridray::grid::irregular::rules::SUB_MIN,
     sub_density: gridray::grid::irregular::rules::SUB_DENSITY,
     cell_copies: false,
-    // Work lists on every scene, small as they are (the default takes them from 2^20 leaf cells).
-    merge_lists_from: 0,
+    // Work lists on every scene, small as they are (on GPUs the default takes them from 2^20 leaf
+    // cells).
+    merge_lists_from: Some(0),
 };
 /// Sub-grids from four references on, up to 8 per axis on the test scenes.
 const SUBS: IrregularOptions = IrregularOptions {
@@ -230,7 +231,7 @@ fn merge_work_lists_run_fewer_slots_for_the_same_grid() {
         let runs = |merge_lists_from| {
             let g = gpu();
             let irr = IrregularOptions {
-                merge_lists_from,
+                merge_lists_from: Some(merge_lists_from),
                 ..ALL
             };
             let (_, grid, _) = g.build_irregular_with(&scene, 0.12, 2.4, irr);
@@ -253,7 +254,7 @@ fn merge_work_lists_run_fewer_slots_for_the_same_grid() {
             scene.name
         );
         let irr = IrregularOptions {
-            merge_lists_from: u32::MAX,
+            merge_lists_from: Some(u32::MAX),
             ..ALL
         };
         check_build(&scene, 0.12, 2.4, irr);

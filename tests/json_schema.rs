@@ -178,10 +178,14 @@ fn render_and_build() {
     let rounds = r["merge_rounds"].as_u64().unwrap();
     assert!(rounds > 0);
     assert!(r["merged_references"].as_u64().unwrap() > 0);
-    // The room's 7,051 leaf cells are too few for the merge's work lists: every round runs every
-    // slot.
+    // The first level's three rounds run every slot; the later ones every slot, or (with the
+    // merge's work lists: on CPU devices always) fewer.
     let leaf_cells = r["leaf_cells"].as_u64().unwrap();
-    assert_eq!(r["merge_runs"].as_u64(), Some(rounds * leaf_cells));
+    let runs = r["merge_runs"].as_u64().unwrap();
+    assert!(
+        runs >= rounds.min(3) * leaf_cells && runs <= rounds * leaf_cells,
+        "{runs} slot runs over {rounds} rounds of {leaf_cells} leaf cells"
+    );
 }
 
 #[test]

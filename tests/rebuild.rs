@@ -266,12 +266,12 @@ fn irregular_rebuild_equals_build() {
     let opts = two_level_opts();
     for (k, scene) in scenes().into_iter().enumerate() {
         // Every other scene with many sub-grids, and the merge's work lists (which these small
-        // scenes leave out by default).
+        // scenes leave out by default on GPUs).
         let irr = if k % 2 == 1 {
             IrregularOptions {
                 sub_min: 4,
                 sub_density: 8.0,
-                merge_lists_from: 0,
+                merge_lists_from: Some(0),
                 ..Default::default()
             }
         } else {

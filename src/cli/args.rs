@@ -176,7 +176,7 @@ impl StructureArgs {
             sub_min: self.sub_min,
             sub_density: self.sub_density,
             cell_copies: self.cell_copies.unwrap_or_else(|| preset.cell_copies()),
-            merge_lists_from: crate::grid::irregular::rules::MERGE_LISTS_FROM,
+            merge_lists_from: None,
         };
     }
 }

@@ -344,7 +344,7 @@ impl BuildKernels {
             level2.leaf_refs(),
             plan.len(),
             irr.arena_slack,
-            Merge::work_lists(&plan, slots, irr.merge_lists_from),
+            Merge::work_lists(ctx, &plan, slots, irr.merge_lists_from),
         )?;
         let live = LiveCounts {
             live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,

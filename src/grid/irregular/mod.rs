@@ -40,9 +40,10 @@ pub struct IrregularOptions {
     /// two (`stages::CopyCells`).
     pub cell_copies: bool,
     /// The merge rounds after the first level run over work lists where the two-level grid has at
-    /// least this many leaf cells (`rules::MERGE_LISTS_FROM`; 0: always, `u32::MAX`: never).
-    /// This changes the build's speed, never its result (tests use both ends).
-    pub merge_lists_from: u32,
+    /// least this many leaf cells (0: always, `u32::MAX`: never; None: the device's default,
+    /// `rules::MERGE_LISTS_FROM` on GPUs and always on CPU devices). This changes the build's
+    /// speed, never its result (tests use both ends).
+    pub merge_lists_from: Option<u32>,
 }
 
 impl Default for IrregularOptions {
@@ -56,7 +57,7 @@ impl Default for IrregularOptions {
             sub_min: rules::SUB_MIN,
             sub_density: rules::SUB_DENSITY,
             cell_copies: false,
-            merge_lists_from: rules::MERGE_LISTS_FROM,
+            merge_lists_from: None,
         }
     }
 }
