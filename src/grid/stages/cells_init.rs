@@ -31,7 +31,7 @@ struct Push {
 /// and the fill it continues from), then per round its work list's dispatch (x, y, z) and length,
 /// then per round the slots it ran.
 /// With work lists, `lists` holds two of them, a slot each at most: each round after the first
-/// runs over the slots the round before listed (those that can still change, or changed).
+/// level runs over the slots the round before listed (those that can still change, or changed).
 pub struct MergeState {
     pub cells: [Buffer; 2],
     pub links: [Buffer; 2],
