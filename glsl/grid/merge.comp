@@ -1,7 +1,8 @@
 #version 460
 // Irregular stage 2, one dispatch per merge round along `axis` (MODE 0, or with the flags
-// LISTS_NEXT and ON_LIST), then once to find the owners (MODE 1). A cell absorbed in a round links to its absorber, and keeps that link: so each
-// leaf cell's owner is the end of its chain of links, at most one link per round.
+// LISTS_NEXT and ON_LIST), then once to find the owners (MODE 1). A cell absorbed in a round
+// links to its absorber, and keeps that link: so each leaf cell's owner is the end of its chain
+// of links, at most one link per round.
 // MODE 0: a live cell and its partner of the round (grid/irregular.glsl) both decide, from the
 // same inputs (the previous round's cells and links), whether they merge; the lower keeps the
 // union of their triangles (appended to the arena), the upper links to it. A round writes only
@@ -30,10 +31,9 @@
 //   the next one the slots whose cell is live and not stuck along every axis, and those whose
 //   link changed in it (an absorbed slot, a cell that just became stuck along its last axis), and
 //   the next round runs over that list alone, through an indirect dispatch the listing round
-//   sizes. Every other
-//   slot's link is the same in both link buffers, as the round that last ran it copied it
-//   unchanged; so a round that does not run a slot still reads its link right in either buffer,
-//   and a slot drops from the lists one round after its link last changed. A round that compacts
+//   sizes. Every other slot's link is the same in both link buffers, as the round that last ran
+//   it copied it unchanged; so a round that does not run a slot still reads its link right in
+//   either buffer, and a slot drops from the lists one round after its link last changed. A round that compacts
 //   runs over every slot instead (its kept lists move): the listing round sizes its dispatch for
 //   that when its arena fill crosses the point where the next round cannot append.
 // MODE 1: each leaf cell's owner (the end of its chain, marked if empty), each live cell's flag
@@ -285,12 +285,12 @@ void main() {
     // loads the list's length and entry with the state (the list holds `slots` words), and runs
     // over the list unless it compacts. Loading the link only after the state (a chain of two
     // more loads) made every round 5-18% slower on the H200.
-    uint n = on_list ? counters[dispatch_word(pc.round) + 3u] : 0u;
+    uint list_len = on_list ? counters[dispatch_word(pc.round) + 3u] : 0u;
     uint entry = on_list && at < pc.slots ? lists[list_word(pc.round) + at] : at;
     uint arena, base;
     bool append = round_state(arena, base);
     bool listed = on_list && append;
-    bool runs = at < (listed ? n : pc.slots);
+    bool runs = at < (listed ? list_len : pc.slots);
     uint i = listed ? entry : at;
     uint li = runs ? links[i] : 0u;
     bool listed_next = false;
@@ -331,13 +331,12 @@ void main() {
         if (listed_next) lists[list_word(pc.round + 1u) + first + rank] = i;
         if (at == 0u) {
             // At least one workgroup, whose first invocation stores the next round's state.
-            atomicMax(counters[dispatch_word(pc.round + 1u)], 1u);
-            atomicMax(counters[dispatch_word(pc.round + 1u) + 1u], 1u);
+            cover(pc.round + 1u, 1u);
             counters[dispatch_word(pc.round + 1u) + 2u] = 1u;
         }
     }
     if (at == 0u) {
-        counters[runs_word(pc.round)] = listed ? counters[dispatch_word(pc.round) + 3u] : pc.slots;
+        counters[runs_word(pc.round)] = listed ? list_len : pc.slots;
         // Read by the next round only.
         counters[state_word(pc.round)] = append ? arena : 1u - arena;
         counters[state_word(pc.round) + 1u] = append ? base : 0u;

@@ -24,14 +24,15 @@ pub const MERGE_LIST_CAP: u32 = 64;
 /// same rays per second.
 pub const EXPAND_WORK: u32 = 256;
 /// Leaf cells from which the merge rounds after the first level run over work lists on GPUs (the
-/// default of `IrregularOptions::merge_lists_from` there; glsl/grid/merge.comp). CPU devices run
-/// every invocation, so skipping slots pays at any size: lavapipe's merge took 33% less time on
-/// the builtin room and the teapot with the lists, and 65% less on Conference (§36). On the H200 (docs/results.md
-/// §36, against the same build over every slot) the lists took the merge from 2.16 to 1.35 ms on
-/// the Dragon at the fast-trace preset (6.2M leaf cells), from 0.79 to 0.64 ms at fast-build (2.3M)
-/// and from 0.71 to 0.61 ms on Conference at fast-trace (1.8M). Between 0.5M and 1M leaf cells they
-/// were within 3% either way, and 6% slower on Conference at fast-build (692k): there an indirect
-/// dispatch's barrier and the lists' atomics cost about what the skipped slots save.
+/// default of `IrregularOptions::merge_lists_from` there; glsl/grid/merge.comp). On the H200
+/// (docs/results.md §36, against the same build over every slot) the lists took the merge from
+/// 2.16 to 1.35 ms on the Dragon at the fast-trace preset (6.2M leaf cells), from 0.79 to 0.64 ms
+/// at fast-build (2.3M) and from 0.71 to 0.61 ms on Conference at fast-trace (1.8M). Between 0.5M
+/// and 1M leaf cells they were within 3% either way, and 6% slower on Conference at fast-build
+/// (692k): there an indirect dispatch's barrier and the lists' atomics cost about what the
+/// skipped slots save. CPU devices run every invocation, so there skipping slots pays at any
+/// size: lavapipe's merge took a third less time on the builtin room and the teapot with the
+/// lists, and 65% less on Conference (§36).
 pub const MERGE_LISTS_FROM: u32 = 1 << 20;
 /// Largest merge cap and expansion budget accepted: every loop of the two kernels stays far below
 /// llvmpipe's 65,535 iterations.

@@ -80,20 +80,6 @@ const MODE_OWNERS: u32 = 1;
 const LISTS_NEXT: u32 = 2;
 const ON_LIST: u32 = 4;
 
-/// Whether the rounds after the first level run over work lists (the slots whose cells can still
-/// change, or whose links changed in the round before) rather than over every slot: by the late
-/// rounds almost every cell is stuck along every axis, and a round over every slot spends its time
-/// copying their links. `IrregularOptions::merge_lists_from` decides by the leaf cells (by default
-/// `rules::MERGE_LISTS_FROM` on GPUs, always on CPU devices), unless `GRIDRAY_MERGE_WORK_LISTS=0|1`
-/// picks, for measurements. The structure is the same either way.
-fn work_lists(ctx: &Context, slots: u32, from: Option<u32>) -> bool {
-    let from = from.unwrap_or(match ctx.info.kind {
-        DeviceKind::Cpu => 0,
-        _ => crate::grid::irregular::rules::MERGE_LISTS_FROM,
-    });
-    super::env_switch("GRIDRAY_MERGE_WORK_LISTS").unwrap_or(slots >= from)
-}
-
 /// The first round that runs over a work list, of `rounds` (each `(axis, level)`): the first one
 /// after every axis has had a round, so that a cell stuck along every axis drops out. Earlier
 /// rounds would list almost every slot, for nothing but the list's atomics.
@@ -127,10 +113,20 @@ impl Merge {
     }
 
     /// Whether rounds of `rounds` over `slots` leaf cells run over work lists (`MergeState::new`
-    /// then makes room for them): where `work_lists` says so and some round comes after the first
-    /// listed one.
+    /// then makes room for them) rather than over every slot: by the late rounds almost every
+    /// cell is stuck along every axis, and a round over every slot spends its time copying their
+    /// links. Only where some round comes after the first listed one, and then as
+    /// `IrregularOptions::merge_lists_from` says by the leaf cells (by default
+    /// `rules::MERGE_LISTS_FROM` on GPUs, always on CPU devices), unless
+    /// `GRIDRAY_MERGE_WORK_LISTS=0|1` picks, for measurements. The structure is the same either
+    /// way.
     pub fn work_lists(ctx: &Context, rounds: &[(u32, u32)], slots: u32, from: Option<u32>) -> bool {
-        work_lists(ctx, slots, from) && rounds.len() > first_listed_round(rounds)
+        let from = from.unwrap_or(match ctx.info.kind {
+            DeviceKind::Cpu => 0,
+            _ => crate::grid::irregular::rules::MERGE_LISTS_FROM,
+        });
+        rounds.len() > first_listed_round(rounds)
+            && super::env_switch("GRIDRAY_MERGE_WORK_LISTS").unwrap_or(slots >= from)
     }
 
     /// Records one round per `(axis, level)` of `rounds` (as many as `state` was made for), over
