@@ -37,6 +37,12 @@ pub struct ScanScratch {
     levels: Vec<(Buffer, u32)>,
 }
 
+impl ScanScratch {
+    pub fn bytes(&self) -> u64 {
+        self.levels.iter().map(|(b, _)| b.size).sum()
+    }
+}
+
 impl Scanner {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Scanner> {
         let desc = |name, spirv| {

@@ -1,9 +1,10 @@
-//! Two-level stage 4: the (leaf cell, triangle) pairs, one invocation per pair
-//! (glsl/grid/leaf_pairs.comp), into `Pairs` sized exactly to the leaf reference total.
+//! Two-level stage 4: the (leaf cell, triangle) pairs (glsl/grid/leaf_pairs.comp), one
+//! invocation per top-level reference whose subgroup spreads its references' pairs over its lanes,
+//! into `Pairs` sized exactly to the leaf reference total.
 
 use super::leaf_count::TopRefs;
 use super::ItemKernel;
-use super::Pairs;
+use super::{Pairs, Tiles};
 use crate::grid::GpuScene;
 use crate::shaders;
 use crate::vk::{Buffer, Context, Recorder};
@@ -22,8 +23,11 @@ struct Push {
     offsets: [u32; 2],
     keys: [u32; 2],
     vals: [u32; 2],
+    tiles: [u32; 2],
     top_refs: u32,
     refs: u32,
+    tile: u32,
+    _pad: u32,
 }
 
 pub struct LeafPairs {
@@ -38,7 +42,7 @@ impl LeafPairs {
     }
 
     /// `offsets`: the scanned leaf counts per top-level reference; the parameter block must hold
-    /// the first leaf cell of every top cell's address.
+    /// the first leaf cell of every top cell's address. `tiles` must be zeroed (`CompactPairs::clear`).
     #[allow(clippy::too_many_arguments)]
     pub fn record(
         &self,
@@ -49,6 +53,7 @@ impl LeafPairs {
         blocks: &Buffer,
         offsets: &Buffer,
         pairs: &Pairs,
+        tiles: &Tiles,
     ) -> Result<()> {
         let push = Push {
             verts: scene.verts.shader_address(),
@@ -59,11 +64,15 @@ impl LeafPairs {
             offsets: offsets.shader_address(),
             keys: pairs.keys.shader_address(),
             vals: pairs.vals.shader_address(),
+            tiles: tiles.counts.shader_address(),
             top_refs: top.count,
             refs: pairs.count,
+            tile: tiles.size,
+            _pad: 0,
         };
-        self.kernel.dispatch(rec, params, &push, pairs.count)?;
-        rec.barrier(&[&pairs.keys, &pairs.vals]);
+        // One invocation at least: a rebuild's invocations also mark the slots past its pairs.
+        self.kernel.dispatch(rec, params, &push, top.count.max(1))?;
+        rec.barrier(&[&pairs.keys, &pairs.vals, &tiles.counts]);
         Ok(())
     }
 }

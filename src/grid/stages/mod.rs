@@ -7,6 +7,7 @@
 mod bounds;
 mod cell_ranges;
 mod cells_init;
+mod compact_pairs;
 mod compact_refs;
 mod copy_cells;
 mod count;
@@ -27,6 +28,7 @@ mod write_pairs;
 pub use bounds::Bounds;
 pub use cell_ranges::{CellRanges, CopyPrefix};
 pub use cells_init::{CellsInit, MergeState, MERGE_CELL_BYTES};
+pub use compact_pairs::{CompactPairs, Tiles};
 pub use compact_refs::CompactRefs;
 pub use copy_cells::{CopyCells, COPY_CELLS_STAGE};
 pub use count::Count;

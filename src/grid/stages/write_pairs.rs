@@ -44,6 +44,30 @@ impl Pairs {
         }
     }
 
+    /// Records the radix sort of the first `n` pairs of the second buffers (where `CompactPairs`
+    /// puts the kept pairs) by their low `bits` key bits; returns the buffers holding the result.
+    pub fn record_sort_kept(
+        &self,
+        rec: &mut Recorder,
+        kernels: &crate::grid::BuildKernels,
+        scratch: &crate::prims::SortScratch,
+        n: u32,
+        bits: u32,
+    ) -> Result<(&Buffer, &Buffer)> {
+        let first = kernels.sorter.record(
+            rec,
+            &kernels.scanner,
+            scratch,
+            &self.alt_keys,
+            &self.alt_vals,
+            &self.keys,
+            &self.vals,
+            n,
+            bits,
+        )?;
+        Ok(self.sorted(!first))
+    }
+
     /// Records the radix sort of the pairs by their low `bits` key bits; returns whether the
     /// result is in the first pair of buffers (see `sorted`).
     pub fn record_sort(

@@ -1,20 +1,21 @@
 //! The two-level grid built on the GPU: the top level's six stages and its spanning pass, then the
-//! leaf level's eleven, each its own pipeline and named timed pass.
+//! leaf level's twelve, each its own pipeline and named timed pass.
 //!
 //! Submission 1 (in the top level's build): bounds, count, spanning, scan; the host reads the top
 //! level's reference total. Submission 2: the top level's write pairs, sort and cell ranges, then leaf
 //! bounds, leaf resolution, leaf probe, leaf choice, leaf cell scan, leaf count and leaf scan; the
 //! host reads the exact leaf cell and candidate pair totals. Submission 3: leaf write pairs (which
-//! drops, by a conservative triangle-box test, the pairs whose triangle misses its leaf cell) and
-//! leaf sort; the host reads how many pairs were kept. Submission 4: leaf cell ranges, which also
-//! copy the kept references into a buffer of exactly their size, and the top skip.
+//! drops, by a conservative triangle-box test, the pairs whose triangle misses its leaf cell); the
+//! host reads how many pairs were kept. Submission 4: leaf compact (the kept pairs moved ahead),
+//! leaf sort (of the kept pairs alone), leaf cell ranges, which also copy the kept references into
+//! a buffer of exactly their size, and the top skip.
 
 use super::{Level2, PARAMS_BYTES};
 use crate::error::Error;
 use crate::grid::build::{read_spanning, sized_or_exact, submit_and_read, Attempt, UniformSizes};
 use crate::grid::stages::{
-    CellRanges, Choice, CopyPrefix, LeafBounds, LeafChoose, LeafCount, LeafPairs, LeafRes, TopRefs,
-    TopSkip, WritePairs,
+    CellRanges, Choice, CompactPairs, CopyPrefix, LeafBounds, LeafChoose, LeafCount, LeafPairs,
+    LeafRes, Tiles, TopRefs, TopSkip, WritePairs,
 };
 use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams, TriLayout};
 use crate::prims::sort_bits;
@@ -22,7 +23,7 @@ use crate::vk::{Buffer, Context, MemoryKind};
 use anyhow::{bail, Result};
 
 /// The two-level build's stages in order, defined once.
-pub const STAGE_NAMES: [&str; 18] = [
+pub const STAGE_NAMES: [&str; 19] = [
     "top bounds",
     "top count",
     "top spanning",
@@ -38,6 +39,7 @@ pub const STAGE_NAMES: [&str; 18] = [
     "leaf count",
     "leaf scan",
     "leaf write pairs",
+    "leaf compact",
     "leaf sort",
     "leaf cell ranges",
     "top skip",
@@ -59,9 +61,10 @@ const LEAF_CELL_SCAN: &str = STAGE_NAMES[11];
 const LEAF_COUNT: &str = STAGE_NAMES[12];
 const LEAF_SCAN: &str = STAGE_NAMES[13];
 const LEAF_PAIRS: &str = STAGE_NAMES[14];
-const LEAF_SORT: &str = STAGE_NAMES[15];
-const LEAF_RANGES: &str = STAGE_NAMES[16];
-const TOP_SKIP: &str = STAGE_NAMES[17];
+const LEAF_COMPACT: &str = STAGE_NAMES[15];
+const LEAF_SORT: &str = STAGE_NAMES[16];
+const LEAF_RANGES: &str = STAGE_NAMES[17];
+const TOP_SKIP: &str = STAGE_NAMES[18];
 
 #[derive(Clone, Debug)]
 pub struct TwoLevelOptions {
@@ -419,14 +422,12 @@ impl BuildKernels {
         let LeafLevel {
             pairs,
             leaves,
-            sort_scratch,
-            refs,
+            tiles,
+            kept,
         } = leaf;
-        let n = pairs.count;
-        let scratch_bytes =
-            top_scratch + leaf_counts.size + pairs.bytes() + sort_scratch.bytes() + top_cells.size;
 
-        // Leaf pairs, sorted, and the leaf cells' ranges.
+        // Leaf pairs, the kept ones moved ahead and sorted, and the leaf cells' ranges.
+        CompactPairs::clear(&mut rec, &tiles);
         rec.pass(&mut passes, LEAF_PAIRS, |r| {
             self.leaf.pairs.record(
                 r,
@@ -436,37 +437,56 @@ impl BuildKernels {
                 &blocks,
                 &leaf_counts,
                 &pairs,
+                &tiles,
             )
         })?;
-        // Dropped pairs have the key `leaf_cells` and a rebuild's unused slots ~0: both sort
-        // after every leaf cell.
-        let primary = rec.pass(&mut passes, LEAF_SORT, |r| {
-            pairs.record_sort(r, self, &sort_scratch, sort_bits(leaf_cells as u64 + 1))
-        })?;
-        let (sorted_keys, sorted_vals) = pairs.sorted(primary);
-        let refs = match refs {
-            Some(refs) => refs,
+        let KeptLevel { sort_scratch, refs } = match kept {
+            Some(kept) => kept,
             None => {
                 // A first build: the host reads how many pairs were kept (submission 3 ends) and
-                // keeps exactly them.
+                // sorts and keeps exactly them.
                 level2.kept = submit_and_read::<Level2>(rec, &params_buf, l2_at, &readback)?.kept;
                 rec = ctx.recorder()?;
-                let kept = level2.leaf_refs();
-                ctx.buffer("leaf references", kept * 4, MemoryKind::Device)?
+                self.kept_level(ctx, level2.leaf_refs() as u32)?
             }
         };
-        // The kept references are the sorted prefix, copied as the ranges are found: a rebuild
-        // copies its earlier count.
-        let kept_slots = (refs.size / 4).min(n as u64);
+        // A rebuild sorts and keeps its earlier count: the slots past this build's kept pairs
+        // get the key ~0, which sorts after every leaf cell.
+        let kept_slots = (refs.size / 4).min(pairs.count as u64) as u32;
+        let kept_word =
+            params_buf.shader_address_at(l2_at + std::mem::offset_of!(Level2, kept) as u64);
+        rec.pass(&mut passes, LEAF_COMPACT, |r| {
+            self.compact
+                .record(r, &self.scanner, &tiles, &pairs, kept_word, kept_slots)
+        })?;
+        let mut sorted = None;
+        rec.pass(&mut passes, LEAF_SORT, |r| {
+            sorted = Some(pairs.record_sort_kept(
+                r,
+                self,
+                &sort_scratch,
+                kept_slots,
+                sort_bits(leaf_cells as u64 + 1),
+            )?);
+            Ok(())
+        })?;
+        let (sorted_keys, sorted_vals) = sorted.expect("the sort was recorded");
+        let scratch_bytes = top_scratch
+            + leaf_counts.size
+            + pairs.bytes()
+            + tiles.bytes()
+            + sort_scratch.bytes()
+            + top_cells.size;
+        // The kept references are the sorted pairs' values, copied as the ranges are found.
         rec.pass(&mut passes, LEAF_RANGES, |r| {
             let copy = CopyPrefix {
                 vals: sorted_vals,
                 dst: &refs,
-                count: kept_slots as u32,
+                count: kept_slots,
                 after: None,
             };
             self.ranges
-                .record(r, sorted_keys, n, &leaves, leaf_cells, Some(copy))
+                .record(r, sorted_keys, kept_slots, &leaves, leaf_cells, Some(copy))
         })?;
         rec.pass(&mut passes, TOP_SKIP, |r| {
             self.leaf.skip.record(r, ctx, &params_buf, &blocks, cells)
@@ -477,7 +497,7 @@ impl BuildKernels {
             &mut passes,
             scene,
             &refs,
-            kept_slots as u32,
+            kept_slots,
             triangles,
         )?;
         let params = match (params, cap) {
@@ -510,8 +530,8 @@ impl BuildKernels {
         Ok(Some((grid, stages, scratch_bytes)))
     }
 
-    /// The leaf level's buffers for `leaf_cells` cells and `pairs` candidate pairs, and the kept
-    /// references' buffer where `kept` is known (a rebuild).
+    /// The leaf level's buffers for `leaf_cells` cells and `pairs` candidate pairs, and those
+    /// sized by the kept pairs where `kept` is known (a rebuild).
     fn leaf_level(
         &self,
         ctx: &Context,
@@ -522,11 +542,19 @@ impl BuildKernels {
         Ok(LeafLevel {
             pairs: WritePairs::output(ctx, pairs)?,
             leaves: CellRanges::output(ctx, leaf_cells as u64)?,
-            sort_scratch: self.sorter.scratch(ctx, &self.scanner, pairs)?,
-            refs: match kept {
+            tiles: self.compact.tiles(ctx, &self.scanner, pairs)?,
+            kept: match kept {
                 0 => None,
-                k => Some(ctx.buffer("leaf references", k as u64 * 4, MemoryKind::Device)?),
+                k => Some(self.kept_level(ctx, k)?),
             },
+        })
+    }
+
+    /// The sort's scratch and the references' buffer for `kept` kept pairs.
+    fn kept_level(&self, ctx: &Context, kept: u32) -> Result<KeptLevel> {
+        Ok(KeptLevel {
+            sort_scratch: self.sorter.scratch(ctx, &self.scanner, kept)?,
+            refs: ctx.buffer("leaf references", kept as u64 * 4, MemoryKind::Device)?,
         })
     }
 }
@@ -539,10 +567,16 @@ struct ParamsBlock {
     level2: Level2,
 }
 
-/// The leaf level's pair, cell and sort buffers.
+/// The leaf level's pair and cell buffers, and the pairs' tile counts.
 struct LeafLevel {
     pairs: crate::grid::stages::Pairs,
     leaves: Buffer,
+    tiles: Tiles,
+    kept: Option<KeptLevel>,
+}
+
+/// What is sized by the kept leaf pairs: the sort's scratch and the references.
+struct KeptLevel {
     sort_scratch: crate::prims::SortScratch,
-    refs: Option<Buffer>,
+    refs: Buffer,
 }

@@ -1,0 +1,51 @@
+#version 460
+// The kept pairs moved ahead of the sort: a pairs pass keeps a pair by giving it a real key and
+// drops it with the key ~0, and counts its kept pairs per tile of TILE slots (`tiles`, scanned
+// before this pass into each tile's first output slot). One workgroup per tile copies the tile's
+// kept pairs, in their order, to the output from that slot: the sort then moves only kept pairs
+// (a third to two thirds of the candidates on the shared scenes), and its result is still the
+// stable sort of all of them. The output's slots past the kept total (a rebuild's buffers have an
+// earlier build's size) get the key ~0, which sorts after every real key.
+#include "common.glsl"
+layout(local_size_x_id = 0) in;
+#include "addr.glsl"
+// Rounds of one workgroup's size per tile (the host's `TILE_ROUNDS`).
+#define TILE_ROUNDS 8u
+layout(push_constant) uniform Push {
+    uvec2 keys;
+    uvec2 vals;
+    uvec2 out_keys;
+    uvec2 out_vals;
+    uvec2 tiles;     // per tile: its first output slot
+    uvec2 kept;      // the word holding the kept total
+    uint n;          // input slots
+    uint cap;        // output slots
+} pc;
+#include "prims/wg_scan.glsl"
+
+void main() {
+    uint wg = gl_WorkGroupSize.x;
+    uint tile = linear_group_id();
+    uint out_at = RoU32s(pc.tiles).v[tile];
+    RoU32s keys = RoU32s(pc.keys);
+    RoU32s vals = RoU32s(pc.vals);
+    U32s out_keys = U32s(pc.out_keys);
+    U32s out_vals = U32s(pc.out_vals);
+    for (uint round = 0u; round < TILE_ROUNDS; ++round) {
+        uint i = (tile * TILE_ROUNDS + round) * wg + lane_rank();
+        uint k = i < pc.n ? keys.v[i] : 0xffffffffu;
+        bool keep = k != 0xffffffffu;
+        uint total;
+        uint o = out_at + wg_exclusive_add(keep ? 1u : 0u, total);
+        if (keep && o < pc.cap) {
+            out_keys.v[o] = k;
+            out_vals.v[o] = vals.v[i];
+        }
+        out_at += total;
+    }
+    uint stride = gl_NumWorkGroups.x * gl_NumWorkGroups.y * wg;
+    for (uint o = RoU32s(pc.kept).v[0] + tile * wg + gl_LocalInvocationIndex; o < pc.cap; o += stride) {
+        out_keys.v[o] = 0xffffffffu;
+        out_vals.v[o] = 0xffffffffu;
+    }
+}

@@ -1,0 +1,113 @@
+//! The kept pairs moved ahead of their sort (glsl/grid/compact_pairs.comp). A pairs pass that
+//! drops pairs by the triangle-box test (leaf pairs, sub pairs) gives a dropped pair the key ~0
+//! and adds its kept pairs to per-tile counts; this stage scans the counts and copies each tile's
+//! kept pairs, in order, into the pairs' second buffers. The sort then moves the kept pairs
+//! alone (31-67% of the candidates on the shared scenes) and its result equals the stable sort of
+//! all of them with the dropped ones cut off.
+
+use super::ItemKernel;
+use super::Pairs;
+use crate::prims::{ScanScratch, Scanner};
+use crate::shaders;
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+/// Workgroup-sized rounds per tile: `TILE_ROUNDS` in glsl/grid/compact_pairs.comp.
+const TILE_ROUNDS: u32 = 8;
+
+/// Matches `Push` in glsl/grid/compact_pairs.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Push {
+    keys: [u32; 2],
+    vals: [u32; 2],
+    out_keys: [u32; 2],
+    out_vals: [u32; 2],
+    tiles: [u32; 2],
+    kept: [u32; 2],
+    n: u32,
+    cap: u32,
+}
+
+/// Per tile of a pair buffer: the kept pairs its pairs pass counted, scanned here into the
+/// tile's first output slot.
+pub struct Tiles {
+    pub counts: Buffer,
+    scan: ScanScratch,
+    count: u32,
+    /// Slots per tile.
+    pub size: u32,
+}
+
+impl Tiles {
+    pub fn bytes(&self) -> u64 {
+        self.counts.size + self.scan.bytes()
+    }
+}
+
+pub struct CompactPairs {
+    kernel: ItemKernel,
+    workgroup: u32,
+}
+
+impl CompactPairs {
+    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        Ok(CompactPairs {
+            kernel: ItemKernel::unbound::<Push>(
+                ctx,
+                "compact_pairs",
+                shaders::COMPACT_PAIRS,
+                workgroup,
+            )?,
+            workgroup,
+        })
+    }
+
+    /// The tile counts of a pair buffer of `slots` slots (zeroed by `clear` before its pass).
+    pub fn tiles(&self, ctx: &Context, scanner: &Scanner, slots: u32) -> Result<Tiles> {
+        let size = self.workgroup * TILE_ROUNDS;
+        let count = slots.div_ceil(size).max(1);
+        Ok(Tiles {
+            counts: ctx.buffer("pair tile counts", count as u64 * 4, MemoryKind::Device)?,
+            scan: scanner.scratch(ctx, count)?,
+            count,
+            size,
+        })
+    }
+
+    /// Zeroes the tile counts before the pairs pass adds to them.
+    pub fn clear(rec: &mut Recorder, tiles: &Tiles) {
+        rec.fill(&tiles.counts, 0);
+        rec.barrier(&[&tiles.counts]);
+    }
+
+    /// Records the copy of the kept pairs of `pairs.keys`/`vals` into the first `cap` slots of
+    /// `pairs.alt_keys`/`alt_vals`; `kept` is the device word holding their number (slots from
+    /// it to `cap` get the key ~0).
+    pub fn record(
+        &self,
+        rec: &mut Recorder,
+        scanner: &Scanner,
+        tiles: &Tiles,
+        pairs: &Pairs,
+        kept: [u32; 2],
+        cap: u32,
+    ) -> Result<()> {
+        scanner.record(rec, &tiles.counts, tiles.count, &tiles.scan)?;
+        let push = Push {
+            keys: pairs.keys.shader_address(),
+            vals: pairs.vals.shader_address(),
+            out_keys: pairs.alt_keys.shader_address(),
+            out_vals: pairs.alt_vals.shader_address(),
+            tiles: tiles.counts.shader_address(),
+            kept,
+            n: pairs.count,
+            cap,
+        };
+        self.kernel
+            .dispatch_unbound(rec, &push, tiles.count * self.workgroup)?;
+        rec.barrier(&[&pairs.alt_keys, &pairs.alt_vals]);
+        Ok(())
+    }
+}
