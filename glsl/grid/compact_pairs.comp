@@ -1,7 +1,7 @@
 #version 460
 // The kept pairs moved ahead of the sort: a pairs pass keeps a pair by giving it a real key and
 // drops it with the key ~0, and counts its kept pairs per tile of TILE slots (`tiles`, scanned
-// before this pass into each tile's first output slot). One workgroup per tile copies the tile's
+// before this pass into each tile's first output slot: grid/pair_tiles.glsl). One workgroup per tile copies the tile's
 // kept pairs, in their order, to the output from that slot: the sort then moves only kept pairs
 // (a third to two thirds of the candidates on the shared scenes), and its result is still the
 // stable sort of all of them. The output's slots past the kept total (a rebuild's buffers have an
@@ -9,8 +9,7 @@
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
-// Rounds of one workgroup's size per tile (the host's `TILE_ROUNDS`).
-#define TILE_ROUNDS 8u
+#include "pair_tiles.glsl"
 layout(push_constant) uniform Push {
     uvec2 keys;
     uvec2 vals;
@@ -31,8 +30,8 @@ void main() {
     RoU32s vals = RoU32s(pc.vals);
     U32s out_keys = U32s(pc.out_keys);
     U32s out_vals = U32s(pc.out_vals);
-    for (uint round = 0u; round < TILE_ROUNDS; ++round) {
-        uint i = (tile * TILE_ROUNDS + round) * wg + lane_rank();
+    for (uint round = 0u; round < PAIR_TILE_ROUNDS; ++round) {
+        uint i = (tile * PAIR_TILE_ROUNDS + round) * wg + lane_rank();
         uint k = i < pc.n ? keys.v[i] : 0xffffffffu;
         bool keep = k != 0xffffffffu;
         uint total;

@@ -3,13 +3,15 @@
 // pipeline one level down (grid/leaf_count.comp, grid/leaf_pairs.comp):
 // PAIRS 0 (sub count): per reference of a cell with a sub-grid (found by binary search over the
 // scanned per-slot sub-grid references), the sub-cells its triangle's padded box covers.
-// PAIRS 1 (sub pairs): per candidate pair (its reference found by binary search over the scanned
-// counts, its sub-cell by its rank, x fastest), the key of the sub-cell where the triangle-box
-// test keeps it, else the sub-cell total ("no cell"), which sorts after every sub-cell and is
-// dropped. The sub-cells of top cell c's leaf cell lc at log2 resolution l are the leaf cells of c
-// at resolution res << l inside lc: the insertion uses the leaf level's functions there, with
-// the sub-grid's pad.
+// PAIRS 1 (sub pairs): per candidate pair (the pairs of a reference from its scanned count on, its
+// sub-cell by its rank, x fastest), the key of the sub-cell where the triangle-box test keeps it,
+// else ~0 (dropped); the kept pairs are counted in all and per tile for grid/compact_pairs.comp.
+// One invocation per reference, whose subgroup spreads its references' pairs over its lanes
+// (grid/pairs_spread.glsl). The sub-cells of top cell c's leaf cell lc at log2 resolution l are
+// the leaf cells of c at resolution res << l inside lc: the insertion uses the leaf level's
+// functions there, with the sub-grid's pad.
 #include "common.glsl"
+#extension GL_KHR_shader_subgroup_shuffle : require
 layout(local_size_x_id = 0) in;
 layout(constant_id = 7) const uint PAIRS = 0;
 #include "addr.glsl"
@@ -31,12 +33,11 @@ layout(push_constant) uniform Push {
     uvec2 keys;      // PAIRS 1: the pairs (written)
     uvec2 vals;
     uvec2 totals;    // words 0, 2 += candidates (PAIRS 0; low, high), word 1 += kept pairs (PAIRS 1)
+    uvec2 tiles;     // PAIRS 1: kept pairs per tile (zeroed before the pass)
     uint slots;
-    uint items;      // invocations: the counts' slots (0) or the pairs' (1), a rebuild's earlier sizes
+    uint items;      // the counts' slots (0) or the pairs' (1), a rebuild's earlier sizes
     uint refs_cap;   // sub-grid references `counts` holds
     uint arena_word; // the merge counters' word naming the final arena (0: no rounds ran)
-    uint drop_key;   // the sub-cell total the pairs' buffers were sized for
-    uint pad;
 } pc;
 #include "scene.glsl"
 #define REFS0 RoU32s(pc.refs0).v
@@ -44,6 +45,7 @@ uvec2 cur_arena_addr;
 #define REFSP RoU32s(cur_arena_addr).v
 #include "irregular.glsl"
 #include "prims/wg_reduce.glsl"
+#include "pairs_spread.glsl"
 #define counters RoU32s(pc.counter).v
 
 // The last slot whose scanned value at `scan` is at most j (slots of no items start where the
@@ -102,33 +104,29 @@ void count_refs(uint j) {
     }
 }
 
-// Writes pair i and says whether it was kept.
-bool write_pair(uint i) {
-    if (i >= pc.items) return false;
-    U32s keys = U32s(pc.keys);
-    U32s vals = U32s(pc.vals);
-    // A rebuild's slots past this build's candidates (the buffers have an earlier build's size)
-    // get the key ~0, which sorts after every sub-cell and after the dropped pairs.
-    if (i >= RoU32s(pc.totals).v[0]) {
-        keys.v[i] = 0xffffffffu;
-        vals.v[i] = 0xffffffffu;
-        return false;
-    }
-    uint j = slot_of(pc.counts, min(pc.refs_cap, counters[0]), i);
+// Sub-grid reference j's pair set-up and its pair count (0 for the slots past this build's
+// sub-grid references).
+uint setup_pairs(uint j, out RefSetup p) {
+    p = no_ref();
+    if (j >= min(pc.refs_cap, counters[0])) return 0u;
     SubRef r = sub_ref(j, RoU32s(pc.counts).v[pc.refs_cap + j]);
     uvec3 span = uvec3(r.hi - r.lo + 1);
-    uint rank = i - RoU32s(pc.counts).v[j];
-    ivec3 sc = r.lo + ivec3(rank % span.x, (rank / span.x) % span.y, rank / (span.x * span.y));
     uvec3 res = r.res << r.l;
     vec3 clo = top_cell_lo(g, r.coord);
-    bool touches = triangle_overlaps_cell(to_leaf_space(g, clo, res, r.a), to_leaf_space(g, clo, res, r.b),
-                                          to_leaf_space(g, clo, res, r.v), sc, sub_pad(g, r.frames, r.res, r.l));
+    p.q0 = to_leaf_space(g, clo, res, r.a);
+    p.q1 = to_leaf_space(g, clo, res, r.b);
+    p.q2 = to_leaf_space(g, clo, res, r.v);
+    p.pad = sub_pad(g, r.frames, r.res, r.l);
+    p.lo = r.lo;
+    p.span = span.xy;
+    // The sub-grid's sub-cells from r.first, s per axis from the cell's corner, x fastest.
     uint s = 1u << r.l;
-    uvec3 d = uvec3(sc) - (box_lo(r.c) << r.l);
-    uint key = r.first + (d.z * s + d.y) * s + d.x;
-    keys.v[i] = touches ? key : pc.drop_key;
-    vals.v[i] = r.t;
-    return touches;
+    p.dims = uvec2(s, s * s);
+    uvec3 corner = box_lo(r.c) << r.l;
+    p.key_base = r.first - (corner.z * p.dims.y + corner.y * s + corner.x);
+    p.t = r.t;
+    p.first = RoU32s(pc.counts).v[j];
+    return span.x * span.y * span.z;
 }
 
 void main() {
@@ -138,6 +136,13 @@ void main() {
         count_refs(i);
         return;
     }
-    uint kept = scope_add(write_pair(i) ? 1u : 0u);
+    // i is the sub-grid reference here, in lane order.
+    i = linear_group_id() * gl_WorkGroupSize.x + lane_rank();
+    uint total = RoU32s(pc.totals).v[0];
+    RefSetup r;
+    uint n = setup_pairs(i, r);
+    uint kept = spread_pairs(r, n, pc.keys, pc.vals, pc.items, pc.tiles);
+    mark_unused(pc.keys, pc.vals, total, pc.items, i);
+    kept = scope_add(kept);
     if (scope_leader() && kept > 0u) atomicAdd(U32s(pc.totals).v[1], kept);
 }

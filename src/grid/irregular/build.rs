@@ -1,5 +1,5 @@
-//! The irregular grid built on the GPU: the two-level grid's eighteen stages, then twelve of its
-//! own, each its own pipeline (or scan, or sort) and named timed pass.
+//! The irregular grid built on the GPU: the two-level grid's nineteen stages, then thirteen of
+//! its own, each its own pipeline (or scan, or sort) and named timed pass.
 //!
 //! Submission 1 (after the two-level build): cells init; merge (one dispatch per round, the
 //! rounds set by the largest leaf block, which the two-level build reads back with its totals);
@@ -7,8 +7,9 @@
 //! that number the live cells, place their references, and number the sub-grids' sub-cells and
 //! references. The host reads the totals. Submission 2: expand, which writes the leaf-cell map
 //! and the compacted cells with their expanded boxes at exact size; sub count and its scan, after
-//! which the host reads the candidate pairs. Submission 3: sub pairs and sub sort; the host reads
-//! the kept pairs. Submission 4: refs compact, and sub ranges, which copies the kept sub-cell
+//! which the host reads the candidate pairs. Submission 3: sub pairs; the host reads the kept
+//! pairs. Submission 4: sub compact (the kept pairs moved ahead), sub sort (of the kept pairs
+//! alone), refs compact, and sub ranges, which copies the kept sub-cell
 //! references after the cells' into one buffer of exactly their size; then, where asked for, copy
 //! cells (each leaf cell's cell at its slot) and gather triangles. Without sub-grids, submissions
 //! 2 to 4 are one.
@@ -23,8 +24,9 @@ use crate::grid::build::{
     sized_or_exact, submit_and_read, submit_and_read_parts, submit_and_read_words, Attempt,
 };
 use crate::grid::stages::{
-    CellRanges, CellsInit, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts, Merge,
-    MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs, WritePairs, COPY_CELLS_STAGE,
+    CellRanges, CellsInit, CompactPairs, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts,
+    Merge, MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs, WritePairs,
+    COPY_CELLS_STAGE,
 };
 use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
@@ -35,7 +37,7 @@ use anyhow::Result;
 use glam::UVec3;
 
 /// The irregular build's own stages in order, after the two-level build's.
-pub const STAGE_NAMES: [&str; 12] = [
+pub const STAGE_NAMES: [&str; 13] = [
     "cells init",
     "merge",
     "merge owners",
@@ -45,6 +47,7 @@ pub const STAGE_NAMES: [&str; 12] = [
     "sub count",
     "sub count scan",
     "sub pairs",
+    "sub compact",
     "sub sort",
     "refs compact",
     "sub ranges",
@@ -478,23 +481,17 @@ impl BuildKernels {
             }
         };
         let pairs = WritePairs::output(ctx, sub_pairs)?;
-        let sort_scratch = self.sorter.scratch(ctx, &self.scanner, sub_pairs.max(1))?;
+        let tiles = self.compact_pairs.tiles(ctx, &self.scanner, sub_pairs)?;
+        if sub_pairs > 0 {
+            CompactPairs::clear(&mut rec, &tiles);
+        }
         rec.pass(&mut passes, STAGE_NAMES[8], |r| {
             if sub_pairs == 0 {
                 return Ok(());
             }
             k.sub_pairs
-                .record_pairs(r, scene, &params_buf, &inputs, &pairs, sub_cells)
+                .record_pairs(r, scene, &params_buf, &inputs, &pairs, &tiles)
         })?;
-        // Dropped pairs have the key `sub_cells`, a rebuild's unused slots ~0: both sort after
-        // every sub-cell.
-        let primary = rec.pass(&mut passes, STAGE_NAMES[9], |r| {
-            if sub_pairs == 0 {
-                return Ok(true);
-            }
-            pairs.record_sort(r, self, &sort_scratch, sort_bits(sub_cells as u64 + 1))
-        })?;
-        let (sorted_keys, sorted_vals) = pairs.sorted(primary);
         let sub_kept = match sizes {
             Some(s) => s.sub_kept,
             None if sub_pairs == 0 => 0,
@@ -504,6 +501,31 @@ impl BuildKernels {
                 t[1]
             }
         };
+        // The kept pairs moved ahead and sorted alone; a rebuild's slots past this build's kept
+        // pairs get the key ~0, which sorts after every sub-cell.
+        rec.pass(&mut passes, STAGE_NAMES[9], |r| {
+            if sub_pairs == 0 {
+                return Ok(());
+            }
+            let kept_word = sub_totals.shader_address_at(4);
+            self.compact_pairs
+                .record(r, &self.scanner, &tiles, &pairs, kept_word, sub_kept)
+        })?;
+        let sort_scratch = self.sorter.scratch(ctx, &self.scanner, sub_kept.max(1))?;
+        let mut sorted = (&pairs.keys, &pairs.vals);
+        rec.pass(&mut passes, STAGE_NAMES[10], |r| {
+            if sub_pairs > 0 {
+                sorted = pairs.record_sort_kept(
+                    r,
+                    self,
+                    &sort_scratch,
+                    sub_kept,
+                    sort_bits(sub_cells as u64 + 1),
+                )?;
+            }
+            Ok(())
+        })?;
+        let (sorted_keys, sorted_vals) = sorted;
         let ref_count = cell_refs as u64 + sub_kept as u64;
         anyhow::ensure!(
             ref_count < 1 << 31,
@@ -513,7 +535,7 @@ impl BuildKernels {
 
         // The references: the cells', then the sub-cells'.
         let refs = ctx.buffer("irregular references", ref_count * 4, MemoryKind::Device)?;
-        rec.pass(&mut passes, STAGE_NAMES[10], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[11], |r| {
             k.compact.record(
                 r,
                 &params_buf,
@@ -524,7 +546,7 @@ impl BuildKernels {
                 cell_refs,
             )
         })?;
-        rec.pass(&mut passes, STAGE_NAMES[11], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[12], |r| {
             if sub_pairs == 0 {
                 return Ok(());
             }
@@ -535,14 +557,8 @@ impl BuildKernels {
                 count: sub_kept,
                 after: Some(state.counter.shader_address_at(8)),
             };
-            self.ranges.record(
-                r,
-                sorted_keys,
-                sub_pairs,
-                &sub_ranges,
-                sub_cells,
-                Some(copy),
-            )
+            self.ranges
+                .record(r, sorted_keys, sub_kept, &sub_ranges, sub_cells, Some(copy))
         })?;
         let slot_cells = if irr.cells_per_leaf() {
             let buf = CopyCells::output(ctx, slots as u64)?;
@@ -612,6 +628,7 @@ impl BuildKernels {
             + subs.refs.size
             + counts.size
             + pairs.bytes()
+            + tiles.bytes()
             + sort_scratch.bytes()
             + leaves.size
             + refs0.size;

@@ -13,7 +13,8 @@ use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
-/// Workgroup-sized rounds per tile: `TILE_ROUNDS` in glsl/grid/compact_pairs.comp.
+/// Workgroup-sized rounds per tile: `PAIR_TILE_ROUNDS` in glsl/grid/pair_tiles.glsl. The pairs
+/// passes that count into the tiles are built with the same workgroup size as this stage.
 const TILE_ROUNDS: u32 = 8;
 
 /// Matches `Push` in glsl/grid/compact_pairs.comp.
@@ -36,8 +37,6 @@ pub struct Tiles {
     pub counts: Buffer,
     scan: ScanScratch,
     count: u32,
-    /// Slots per tile.
-    pub size: u32,
 }
 
 impl Tiles {
@@ -72,7 +71,6 @@ impl CompactPairs {
             counts: ctx.buffer("pair tile counts", count as u64 * 4, MemoryKind::Device)?,
             scan: scanner.scratch(ctx, count)?,
             count,
-            size,
         })
     }
 

@@ -26,8 +26,6 @@ struct Push {
     tiles: [u32; 2],
     top_refs: u32,
     refs: u32,
-    tile: u32,
-    _pad: u32,
 }
 
 pub struct LeafPairs {
@@ -67,8 +65,6 @@ impl LeafPairs {
             tiles: tiles.counts.shader_address(),
             top_refs: top.count,
             refs: pairs.count,
-            tile: tiles.size,
-            _pad: 0,
         };
         // One invocation at least: a rebuild's invocations also mark the slots past its pairs.
         self.kernel.dispatch(rec, params, &push, top.count.max(1))?;

@@ -1,10 +1,11 @@
 //! Irregular stages for the sub-grids (glsl/grid/sub_pairs.comp): "sub count", the candidate
-//! sub-cells of every sub-grid reference, and "sub pairs", the (sub-cell, triangle) pairs kept by
-//! the triangle-box test, for the sort.
+//! sub-cells of every sub-grid reference, and "sub pairs", the (sub-cell, triangle) pairs with the
+//! ones the triangle-box test drops marked and the kept ones counted per tile, for the
+//! compaction (`CompactPairs`) and the sort.
 
 use super::cells_init::MergeState;
 use super::sub_choose::SubCounts;
-use super::{ItemKernel, Pairs};
+use super::{ItemKernel, Pairs, Tiles};
 use crate::grid::GpuScene;
 use crate::shaders;
 use crate::vk::{Buffer, Context, KernelDesc, MemoryKind, Recorder};
@@ -28,12 +29,11 @@ struct Push {
     keys: [u32; 2],
     vals: [u32; 2],
     totals: [u32; 2],
+    tiles: [u32; 2],
     slots: u32,
     items: u32,
     refs_cap: u32,
     arena_word: u32,
-    drop_key: u32,
-    pad: u32,
 }
 
 /// What the two stages share: the merge state, the two-level references, the scanned per-slot
@@ -79,9 +79,8 @@ impl SubPairs {
     fn push(
         scene: &GpuScene,
         inp: &SubInputs,
-        pairs: Option<&Pairs>,
+        pairs: Option<(&Pairs, &Tiles)>,
         items: u32,
-        drop_key: u32,
     ) -> Push {
         let st = inp.state;
         Push {
@@ -95,15 +94,14 @@ impl SubPairs {
             sub_refs: inp.subs.refs.shader_address(),
             sub_bases: inp.subs.cells.shader_address(),
             counts: inp.counts.shader_address(),
-            keys: pairs.map_or([0; 2], |p| p.keys.shader_address()),
-            vals: pairs.map_or([0; 2], |p| p.vals.shader_address()),
+            keys: pairs.map_or([0; 2], |(p, _)| p.keys.shader_address()),
+            vals: pairs.map_or([0; 2], |(p, _)| p.vals.shader_address()),
             totals: inp.totals.shader_address(),
+            tiles: pairs.map_or([0; 2], |(_, t)| t.counts.shader_address()),
             slots: st.slots,
             items,
             refs_cap: (inp.counts.size / 8).min(u32::MAX as u64) as u32,
             arena_word: st.final_arena_word(),
-            drop_key,
-            pad: 0,
         }
     }
 
@@ -119,14 +117,14 @@ impl SubPairs {
     ) -> Result<()> {
         rec.fill(inp.totals, 0);
         rec.barrier(&[inp.totals]);
-        let push = Self::push(scene, inp, None, refs, 0);
+        let push = Self::push(scene, inp, None, refs);
         self.count.dispatch(rec, params, &push, refs)?;
         rec.barrier(&[inp.counts, inp.totals]);
         Ok(())
     }
 
-    /// "sub pairs": the pairs from the scanned `inp.counts` into `pairs`, for `sub_cells`
-    /// sub-cells (the key of dropped pairs).
+    /// "sub pairs": the pairs from the scanned `inp.counts` into `pairs`, their kept ones
+    /// counted into `tiles` (zeroed: `CompactPairs::clear`).
     pub fn record_pairs(
         &self,
         rec: &mut Recorder,
@@ -134,11 +132,14 @@ impl SubPairs {
         params: &Buffer,
         inp: &SubInputs,
         pairs: &Pairs,
-        sub_cells: u32,
+        tiles: &Tiles,
     ) -> Result<()> {
-        let push = Self::push(scene, inp, Some(pairs), pairs.count, sub_cells);
-        self.pairs.dispatch(rec, params, &push, pairs.count)?;
-        rec.barrier(&[&pairs.keys, &pairs.vals, inp.totals]);
+        let push = Self::push(scene, inp, Some((pairs, tiles)), pairs.count);
+        // One invocation per sub-grid reference slot (one at least: they also mark the unused
+        // pair slots of a rebuild).
+        self.pairs
+            .dispatch(rec, params, &push, push.refs_cap.max(1))?;
+        rec.barrier(&[&pairs.keys, &pairs.vals, inp.totals, &tiles.counts]);
         Ok(())
     }
 }

@@ -456,7 +456,7 @@ impl BuildKernels {
         let kept_word =
             params_buf.shader_address_at(l2_at + std::mem::offset_of!(Level2, kept) as u64);
         rec.pass(&mut passes, LEAF_COMPACT, |r| {
-            self.compact
+            self.compact_pairs
                 .record(r, &self.scanner, &tiles, &pairs, kept_word, kept_slots)
         })?;
         let mut sorted = None;
@@ -542,7 +542,7 @@ impl BuildKernels {
         Ok(LeafLevel {
             pairs: WritePairs::output(ctx, pairs)?,
             leaves: CellRanges::output(ctx, leaf_cells as u64)?,
-            tiles: self.compact.tiles(ctx, &self.scanner, pairs)?,
+            tiles: self.compact_pairs.tiles(ctx, &self.scanner, pairs)?,
             kept: match kept {
                 0 => None,
                 k => Some(self.kept_level(ctx, k)?),
