@@ -310,3 +310,67 @@ fn onesweep_sort() {
     check_sort_with(&g, &waiting, &keys, 22, "waiting: 500,000 keys");
     g.assert_clean();
 }
+
+/// The kept pairs moved ahead of the sort (the leaf and sub-grid levels' compaction) equal the CPU's
+/// filter, in order, at sizes around its tiles (eight workgroups: 2,048 slots at 256 invocations)
+/// and the scan's blocks, with none, all, every other and random pairs dropped; output slots past
+/// the kept pairs (a rebuild's earlier, larger count) get the key and value ~0.
+#[test]
+fn pair_compaction_matches_cpu() {
+    let g = gpu();
+    let mut r = rng(12);
+    let tile = g.kernels.workgroup as usize * 8;
+    for &n in &[
+        0usize,
+        1,
+        2,
+        255,
+        257,
+        tile - 1,
+        tile,
+        tile + 1,
+        3 * tile + 5,
+        100_003,
+    ] {
+        for pattern in 0..4 {
+            let keys: Vec<u32> = (0..n)
+                .map(|i| {
+                    let drop = match pattern {
+                        0 => false,
+                        1 => true,
+                        2 => i % 2 == 1,
+                        _ => r.gen_bool(0.6),
+                    };
+                    if drop {
+                        u32::MAX
+                    } else {
+                        r.gen_range(0..1_000_000)
+                    }
+                })
+                .collect();
+            let vals: Vec<u32> = (0..n as u32).collect();
+            let want: Vec<(u32, u32)> = keys
+                .iter()
+                .zip(&vals)
+                .filter(|(k, _)| **k != u32::MAX)
+                .map(|(k, v)| (*k, *v))
+                .collect();
+            for extra in [0u32, 3] {
+                let cap = want.len() as u32 + extra;
+                let (k, v) = g
+                    .kernels
+                    .compact_pairs
+                    .compact(&g.ctx, &g.kernels.scanner, &keys, &vals, cap)
+                    .unwrap();
+                let mut expect = want.clone();
+                expect.extend((0..extra).map(|_| (u32::MAX, u32::MAX)));
+                let got: Vec<(u32, u32)> = k.into_iter().zip(v).collect();
+                assert_eq!(
+                    got, expect,
+                    "{n} pairs, pattern {pattern}, {extra} spare slots"
+                );
+            }
+        }
+    }
+    g.assert_clean();
+}

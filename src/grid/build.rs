@@ -325,7 +325,7 @@ pub struct BuildKernels {
     write: WritePairs,
     pub(crate) gather: Gather,
     pub(crate) ranges: CellRanges,
-    pub(crate) compact_pairs: super::stages::CompactPairs,
+    pub compact_pairs: super::stages::CompactPairs,
     pub(crate) leaf: super::two_level::LeafKernels,
     pub(crate) irregular: super::irregular::IrregularKernels,
     pub scanner: Scanner,

@@ -108,4 +108,58 @@ impl CompactPairs {
         rec.barrier(&[&pairs.alt_keys, &pairs.alt_vals]);
         Ok(())
     }
+
+    /// Compacts `keys` and `vals` (dropped pairs: the key ~0) on the GPU into `cap` slots, the
+    /// tile counts counted here as a pairs pass counts them; for tests and tools.
+    pub fn compact(
+        &self,
+        ctx: &Context,
+        scanner: &Scanner,
+        keys: &[u32],
+        vals: &[u32],
+        cap: u32,
+    ) -> Result<(Vec<u32>, Vec<u32>)> {
+        anyhow::ensure!(keys.len() == vals.len(), "one value per key");
+        let n = keys.len() as u32;
+        let tiles = self.tiles(ctx, scanner, n)?;
+        let size = (self.workgroup * TILE_ROUNDS) as usize;
+        let mut counts = vec![0u32; tiles.count as usize];
+        for (i, &k) in keys.iter().enumerate() {
+            counts[i / size] += (k != u32::MAX) as u32;
+        }
+        let kept: u32 = counts.iter().sum();
+        let words = |name, v: &[u32]| match v.is_empty() {
+            true => ctx.upload(name, bytemuck::cast_slice(&[u32::MAX])),
+            false => ctx.upload(name, bytemuck::cast_slice(v)),
+        };
+        let out = |name| ctx.buffer(name, cap.max(1) as u64 * 4, MemoryKind::Device);
+        let pairs = Pairs {
+            keys: words("compact keys", keys)?,
+            vals: words("compact values", vals)?,
+            alt_keys: out("compacted keys")?,
+            alt_vals: out("compacted values")?,
+            count: n,
+        };
+        let tiles = Tiles {
+            counts: ctx.upload("pair tile counts", bytemuck::cast_slice(&counts))?,
+            ..tiles
+        };
+        let kept_word = ctx.upload("kept pairs", bytemuck::bytes_of(&kept))?;
+        let mut rec = ctx.recorder()?;
+        self.record(
+            &mut rec,
+            scanner,
+            &tiles,
+            &pairs,
+            kept_word.shader_address(),
+            cap,
+        )?;
+        rec.submit_and_wait()?;
+        let read = |b: &Buffer| -> Result<Vec<u32>> {
+            let mut v: Vec<u32> = ctx.read_pod(b)?;
+            v.truncate(cap as usize);
+            Ok(v)
+        };
+        Ok((read(&pairs.alt_keys)?, read(&pairs.alt_vals)?))
+    }
 }
