@@ -727,3 +727,36 @@ fn memory_report_is_its_buffers() {
         }
     }
 }
+
+/// The pairs passes' two layouts (each subgroup a run of pair slots, the GPUs' default, or its
+/// width of references, the CPU devices') build the same grid, equal to the CPU build, with and
+/// without sub-grids: on the room, the stadium, and a dense soup under a sheet of two triangles
+/// whose references each cover many runs of slots.
+#[test]
+fn pair_layouts_build_the_same_grid() {
+    let mut sheet = soup(3000, 0.05, 7);
+    sheet.name = "soup under a sheet".into();
+    let corners = [
+        [0.0, 0.5, 0.0],
+        [1.0, 0.5, 0.0],
+        [1.0, 0.5, 1.0],
+        [0.0, 0.5, 1.0],
+    ];
+    let base = sheet.positions.len() as u32;
+    sheet.positions.extend_from_slice(&corners);
+    sheet.indices.push([base, base + 1, base + 2]);
+    sheet.indices.push([base, base + 2, base + 3]);
+    for runs in [false, true] {
+        let mut g = gpu();
+        let alt = gridray::grid::BuildKernels::with_pair_runs(&g.ctx, 256, runs).unwrap();
+        let default = std::mem::replace(&mut g.kernels, alt);
+        drop(g);
+        for irr in [SUBS, NO_SUBS] {
+            check_build(&cornell_room(), 0.12, 2.4, irr);
+            check_build(&stadium(), 0.12, 2.4, irr);
+            check_build(&sheet, 0.12, 6.0, irr);
+            check_build(&sheet, 0.02, 8.0, irr);
+        }
+        gpu().kernels = default;
+    }
+}

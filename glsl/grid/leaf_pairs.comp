@@ -6,7 +6,7 @@
 // counted in all (the host keeps exactly them) and per tile, for the compaction
 // that moves them ahead of the sort (grid/compact_pairs.comp).
 //
-// One invocation per reference, whose subgroup spreads its references' pairs over its lanes
+// Each subgroup writes a fixed run of slots, setting up each reference there once
 // (grid/pairs_spread.glsl).
 #include "common.glsl"
 #extension GL_KHR_shader_subgroup_shuffle : require
@@ -37,6 +37,9 @@ layout(push_constant) uniform Push {
 #include "prims/wg_reduce.glsl"
 #include "pairs_spread.glsl"
 
+uint pair_refs() { return pc.top_refs; }
+uint pair_offset(uint j) { return offsets[j]; }
+
 // Reference j's set-up and its pair count (0 for the slots past this build's references).
 uint setup_ref(uint j, out RefSetup r) {
     r = no_ref();
@@ -66,16 +69,11 @@ uint setup_ref(uint j, out RefSetup r) {
 }
 
 void main() {
-    uint j = linear_group_id() * gl_WorkGroupSize.x + lane_rank();
     uint kept = 0u;
     // A candidate total past 32 bits cannot fit any capacity: the host sees it and builds again.
     uint total = l2.totals.w != 0u ? 0u : l2.totals.z;
-    if (total > 0u) {
-        RefSetup r;
-        uint n = setup_ref(j, r);
-        kept = spread_pairs(r, n, pc.keys, pc.vals, pc.refs, pc.tiles);
-    }
-    mark_unused(pc.keys, pc.vals, total, pc.refs, j);
+    kept = spread_pairs(total, pc.keys, pc.vals, pc.refs, pc.tiles);
+    mark_unused(pc.keys, pc.vals, total, pc.refs, linear_group_id() * gl_WorkGroupSize.x + lane_rank());
     // The kept pairs are counted with one atomic per reduction scope (a workgroup holds far
     // fewer than 2^32 pairs).
     kept = scope_add(kept);

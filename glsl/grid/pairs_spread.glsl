@@ -1,18 +1,21 @@
 // The pairs passes that drop pairs by the triangle-box test (grid/leaf_pairs.comp,
-// grid/sub_pairs.comp): one invocation per reference, whose subgroup spreads its references' pairs
-// over its lanes. Each lane sets up its reference once (the triangle in the level's cell space,
-// its cell range, its key base), and the subgroup then walks its references' pairs a subgroup's
-// width at a time, each lane finding the reference of its pair among the lanes (a search over the
-// lanes' first pairs) and reading what it needs from that lane. A reference's pairs are spread
-// over lanes however many there are, as when each pair had an invocation of its own, but without
-// that invocation's search over every reference's scanned counts (tens of dependent loads on large
-// scenes) and without repeating the reference's loads and set-up for every one of its pairs.
+// grid/sub_pairs.comp). Each subgroup writes a fixed run of PAIR_SPREAD_ROUNDS x its width
+// consecutive pair slots: one search over the references' scanned counts finds the reference
+// holding the run's first slot, then the subgroup takes the references from there a window of
+// its width at a time, each lane setting up one (the triangle in the level's cell space, its cell
+// range, its key base), and walks the run's slots in the window, each lane finding the reference of
+// its slot among the lanes (a search over the lanes' first slots) and reading what it needs from
+// that lane. Every subgroup has the same work however the pairs fall to references (a floor
+// triangle over thousands of leaf cells is spread over many subgroups), without one search per
+// pair (tens of dependent loads on large scenes) and without repeating a reference's loads and
+// set-up for each of its pairs.
 //
 // Pair k of a reference whose range starts at cell `lo` with `span` cells along x and y is cell
 // lo + (k % span.x, k / span.x % span.y, k / (span.x * span.y)), and goes to slot `first` + k. A
 // kept pair's key is key_base + z * dims.y + y * dims.x + x (modulo 2^32), a dropped pair's ~0;
 // the kept pairs are counted per tile (grid/pair_tiles.glsl) for grid/compact_pairs.comp.
 // Needs GL_KHR_shader_subgroup_shuffle, full subgroups, and invocations in lane_rank() order.
+// The including shader defines the three functions declared below.
 
 #include "pair_tiles.glsl"
 
@@ -26,6 +29,16 @@ struct RefSetup {
     uint t;
     uint first;
 };
+
+// Subgroup widths of slots per run, and whether subgroups take runs of slots (1) or of references.
+#define PAIR_SPREAD_ROUNDS 8u
+layout(constant_id = 8) const uint PAIR_RUNS = 1;
+
+// The references' count, reference j's first slot (its scanned count), and reference j's set-up
+// with its pair count (0 for j past the references), with r.first its first slot.
+uint pair_refs();
+uint pair_offset(uint j);
+uint setup_ref(uint j, out RefSetup r);
 
 RefSetup no_ref() {
     RefSetup r;
@@ -65,17 +78,21 @@ void count_tiles(uvec2 tiles, bool kept, uint i) {
     }
 }
 
-// Writes the pairs of the subgroup's references (this lane's: `n` of them, set up in `r`) to the
-// first `cap` slots of `keys` and `vals`; returns how many of this lane's writes were kept. Call
-// in subgroup-uniform control flow.
-uint spread_pairs(RefSetup r, uint n, uvec2 keys, uvec2 vals, uint cap, uvec2 tiles) {
-    uint kept = 0u;
-    uint starts = subgroupExclusiveAdd(n);
-    uint pairs = subgroupAdd(n);
-    for (uint base = 0u; base < pairs; base += gl_SubgroupSize) {
-        uint item = base + gl_SubgroupInvocationID;
-        uint o = owner_lane(starts, item);
-        uint rank = item - subgroupShuffle(starts, o);
+// The window of references j to j + the subgroup's width - 1 (each lane setting up one): writes
+// their slots from `slot` to `end`, adds this lane's kept writes to `kept`, and returns the slot
+// after the window's last (at most `end`; at most `slot` where the window holds no reference).
+uint spread_window(uint j, uint slot, uint end, uvec2 keys, uvec2 vals, uvec2 tiles, inout uint kept) {
+    uint lane = gl_SubgroupInvocationID;
+    uint width = gl_SubgroupSize;
+    RefSetup r;
+    uint n = setup_ref(j + lane, r);
+    // Lanes past the references start after every slot, so no slot finds them.
+    uint first = n > 0u ? r.first : 0xffffffffu;
+    uint stop = min(subgroupMax(n > 0u ? r.first + n : 0u), end);
+    for (uint base = slot; base < stop; base += width) {
+        uint i = base + lane;
+        uint o = owner_lane(first, i);
+        uint rank = i - subgroupShuffle(first, o);
         vec3 q0 = subgroupShuffle(r.q0, o);
         vec3 q1 = subgroupShuffle(r.q1, o);
         vec3 q2 = subgroupShuffle(r.q2, o);
@@ -85,9 +102,8 @@ uint spread_pairs(RefSetup r, uint n, uvec2 keys, uvec2 vals, uint cap, uvec2 ti
         uint key_base = subgroupShuffle(r.key_base, o);
         uvec2 dims = subgroupShuffle(r.dims, o);
         uint t = subgroupShuffle(r.t, o);
-        uint i = subgroupShuffle(r.first, o) + rank;
         bool touches = false;
-        if (item < pairs && i < cap) {
+        if (i < stop) {
             ivec3 l = lo + ivec3(rank % span.x, (rank / span.x) % span.y, rank / (span.x * span.y));
             touches = triangle_overlaps_cell(q0, q1, q2, l, pad);
             uvec3 u = uvec3(l);
@@ -96,6 +112,41 @@ uint spread_pairs(RefSetup r, uint n, uvec2 keys, uvec2 vals, uint cap, uvec2 ti
             kept += touches ? 1u : 0u;
         }
         count_tiles(tiles, touches, i);
+    }
+    return stop;
+}
+
+// Writes this subgroup's pair slots, those before `total` (the candidates) and `cap` (the
+// buffers' slots), to `keys` and `vals`; returns how many of this lane's writes were kept. Call in
+// subgroup-uniform control flow. PAIR_RUNS 1: a run of PAIR_SPREAD_ROUNDS x the width slots; 0:
+// the slots of the subgroup's width of references (one window; the run's search and the windows'
+// repeated set-ups cost more than the balance gains on CPU devices).
+uint spread_pairs(uint total, uvec2 keys, uvec2 vals, uint cap, uvec2 tiles) {
+    uint width = gl_SubgroupSize;
+    uint group = linear_group_id() * gl_NumSubgroups + gl_SubgroupID;
+    uint end = min(total, cap);
+    uint kept = 0u;
+    if (PAIR_RUNS == 0u) {
+        uint j = group * width;
+        if (j < pair_refs()) spread_window(j, pair_offset(j), end, keys, vals, tiles, kept);
+        return kept;
+    }
+    uint begin = group * width * PAIR_SPREAD_ROUNDS;
+    end = min(begin + width * PAIR_SPREAD_ROUNDS, end);
+    if (begin >= end) return 0u;
+    // The last reference whose first slot is at most `begin`.
+    uint at = 0u, past = pair_refs();
+    while (past - at > 1u) {
+        uint mid = (at + past) >> 1u;
+        if (pair_offset(mid) <= begin) at = mid; else past = mid;
+    }
+    // Each window ends at least one reference further (each has a slot or more), and a run has at
+    // most its width x PAIR_SPREAD_ROUNDS slots: the loop is bounded by that.
+    uint slot = begin;
+    for (uint j = at; slot < end; j += width) {
+        uint stop = spread_window(j, slot, end, keys, vals, tiles, kept);
+        if (stop <= slot) break;
+        slot = stop;
     }
     return kept;
 }

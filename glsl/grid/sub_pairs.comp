@@ -6,7 +6,7 @@
 // PAIRS 1 (sub pairs): per candidate pair (the pairs of a reference from its scanned count on, its
 // sub-cell by its rank, x fastest), the key of the sub-cell where the triangle-box test keeps it,
 // else ~0 (dropped); the kept pairs are counted in all and per tile for grid/compact_pairs.comp.
-// One invocation per reference, whose subgroup spreads its references' pairs over its lanes
+// Each subgroup writes a fixed run of slots, setting up each reference there once
 // (grid/pairs_spread.glsl). The sub-cells of top cell c's leaf cell lc at log2 resolution l are
 // the leaf cells of c at resolution res << l inside lc: the insertion uses the leaf level's
 // functions there, with the sub-grid's pad.
@@ -104,9 +104,12 @@ void count_refs(uint j) {
     }
 }
 
+uint pair_refs() { return min(pc.refs_cap, counters[0]); }
+uint pair_offset(uint j) { return RoU32s(pc.counts).v[j]; }
+
 // Sub-grid reference j's pair set-up and its pair count (0 for the slots past this build's
 // sub-grid references).
-uint setup_pairs(uint j, out RefSetup p) {
+uint setup_ref(uint j, out RefSetup p) {
     p = no_ref();
     if (j >= min(pc.refs_cap, counters[0])) return 0u;
     SubRef r = sub_ref(j, RoU32s(pc.counts).v[pc.refs_cap + j]);
@@ -136,13 +139,9 @@ void main() {
         count_refs(i);
         return;
     }
-    // i is the sub-grid reference here, in lane order.
-    i = linear_group_id() * gl_WorkGroupSize.x + lane_rank();
     uint total = RoU32s(pc.totals).v[0];
-    RefSetup r;
-    uint n = setup_pairs(i, r);
-    uint kept = spread_pairs(r, n, pc.keys, pc.vals, pc.items, pc.tiles);
-    mark_unused(pc.keys, pc.vals, total, pc.items, i);
+    uint kept = spread_pairs(total, pc.keys, pc.vals, pc.items, pc.tiles);
+    mark_unused(pc.keys, pc.vals, total, pc.items, linear_group_id() * gl_WorkGroupSize.x + lane_rank());
     kept = scope_add(kept);
     if (scope_leader() && kept > 0u) atomicAdd(U32s(pc.totals).v[1], kept);
 }

@@ -335,6 +335,12 @@ pub struct BuildKernels {
 
 impl BuildKernels {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<BuildKernels> {
+        Self::with_pair_runs(ctx, workgroup, super::stages::pair_runs(ctx))
+    }
+
+    /// `new` with the pairs passes' layout given: whether their subgroups take runs of pair slots
+    /// (the GPUs' default) or their width of references (CPU devices'); for tests of both.
+    pub fn with_pair_runs(ctx: &Context, workgroup: u32, pair_runs: bool) -> Result<BuildKernels> {
         let wg = workgroup;
         Ok(BuildKernels {
             bounds: Bounds::new(ctx, wg)?,
@@ -344,8 +350,8 @@ impl BuildKernels {
             gather: Gather::new(ctx, wg)?,
             ranges: CellRanges::new(ctx, wg)?,
             compact_pairs: super::stages::CompactPairs::new(ctx, wg)?,
-            leaf: super::two_level::LeafKernels::new(ctx, wg)?,
-            irregular: super::irregular::IrregularKernels::new(ctx, wg)?,
+            leaf: super::two_level::LeafKernels::new(ctx, wg, pair_runs)?,
+            irregular: super::irregular::IrregularKernels::new(ctx, wg, pair_runs)?,
             scanner: Scanner::new(ctx, wg)?,
             sorter: Sorter::new(ctx, wg)?,
             workgroup: wg,

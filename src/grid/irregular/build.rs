@@ -65,7 +65,8 @@ pub struct IrregularKernels {
 }
 
 impl IrregularKernels {
-    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+    /// `pair_runs`: see `stages::pair_runs`.
+    pub fn new(ctx: &Context, workgroup: u32, pair_runs: bool) -> Result<Self> {
         Ok(IrregularKernels {
             init: CellsInit::new(ctx, workgroup)?,
             merge: Merge::new(ctx, workgroup)?,
@@ -73,7 +74,7 @@ impl IrregularKernels {
             compact: CompactRefs::new(ctx, workgroup)?,
             copy_cells: CopyCells::new(ctx, workgroup)?,
             sub_choose: SubChoose::new(ctx, workgroup)?,
-            sub_pairs: SubPairs::new(ctx, workgroup)?,
+            sub_pairs: SubPairs::new(ctx, workgroup, pair_runs)?,
         })
     }
 }

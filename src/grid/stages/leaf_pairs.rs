@@ -1,13 +1,13 @@
-//! Two-level stage 4: the (leaf cell, triangle) pairs (glsl/grid/leaf_pairs.comp), one
-//! invocation per top-level reference whose subgroup spreads its references' pairs over its lanes,
-//! into `Pairs` sized exactly to the leaf reference total.
+//! Two-level stage 4: the (leaf cell, triangle) pairs (glsl/grid/leaf_pairs.comp), each subgroup
+//! a fixed run of pair slots (glsl/grid/pairs_spread.glsl), into `Pairs` sized exactly to the leaf
+//! reference total.
 
 use super::leaf_count::TopRefs;
 use super::ItemKernel;
 use super::{Pairs, Tiles};
 use crate::grid::GpuScene;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Recorder};
+use crate::vk::{Buffer, Context, KernelDesc, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -30,12 +30,23 @@ struct Push {
 
 pub struct LeafPairs {
     kernel: ItemKernel,
+    runs: bool,
 }
 
 impl LeafPairs {
-    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+    /// `runs`: whether subgroups take runs of pair slots (see `stages::pair_runs`).
+    pub fn new(ctx: &Context, workgroup: u32, runs: bool) -> Result<Self> {
+        let desc = KernelDesc::new(
+            "leaf_pairs",
+            shaders::LEAF_PAIRS,
+            1,
+            size_of::<Push>() as u32,
+        )
+        .local(workgroup, 1)
+        .spec(super::PAIR_RUNS_ID, runs as u32);
         Ok(LeafPairs {
-            kernel: ItemKernel::new::<Push>(ctx, "leaf_pairs", shaders::LEAF_PAIRS, workgroup)?,
+            kernel: ItemKernel::with(ctx, desc)?,
+            runs,
         })
     }
 
@@ -67,7 +78,8 @@ impl LeafPairs {
             refs: pairs.count,
         };
         // One invocation at least: a rebuild's invocations also mark the slots past its pairs.
-        self.kernel.dispatch(rec, params, &push, top.count.max(1))?;
+        let invocations = super::pair_invocations(self.runs, pairs.count, top.count).max(1);
+        self.kernel.dispatch(rec, params, &push, invocations)?;
         rec.barrier(&[&pairs.keys, &pairs.vals, &tiles.counts]);
         Ok(())
     }

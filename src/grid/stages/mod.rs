@@ -48,6 +48,28 @@ pub use write_pairs::{Pairs, WritePairs};
 
 use crate::vk::{Buffer, Context, DeviceKind, Kernel, KernelDesc, Recorder};
 
+/// Pair slots per invocation of the pairs passes that drop pairs, where their subgroups take runs
+/// of slots: `PAIR_SPREAD_ROUNDS` in glsl/grid/pairs_spread.glsl.
+const PAIR_SPREAD_ROUNDS: u32 = 8;
+/// `PAIR_RUNS` in glsl/grid/pairs_spread.glsl.
+const PAIR_RUNS_ID: u32 = 8;
+
+/// Whether the pairs passes that drop pairs give each subgroup a run of pair slots (GPUs: every
+/// subgroup has the same work however the pairs fall to references) or its width of references
+/// (CPU devices, which run every invocation in turn: there the runs' searches and repeated
+/// set-ups cost more than the balance gains). `GRIDRAY_PAIR_RUNS=0|1` picks one.
+pub(crate) fn pair_runs(ctx: &Context) -> bool {
+    gpu_variant(ctx, "GRIDRAY_PAIR_RUNS") != 0
+}
+
+/// The invocations of such a pass over `slots` pair slots of `refs` references.
+fn pair_invocations(runs: bool, slots: u32, refs: u32) -> u32 {
+    match runs {
+        true => slots.div_ceil(PAIR_SPREAD_ROUNDS),
+        false => refs,
+    }
+}
+
 /// `WG_REDUCE` in glsl/prims/wg_reduce.glsl.
 const REDUCE_SCOPE_ID: u32 = 20;
 

@@ -50,18 +50,22 @@ pub struct SubInputs<'a> {
 pub struct SubPairs {
     count: ItemKernel,
     pairs: ItemKernel,
+    runs: bool,
 }
 
 impl SubPairs {
-    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+    /// `runs`: whether subgroups take runs of pair slots (see `stages::pair_runs`).
+    pub fn new(ctx: &Context, workgroup: u32, runs: bool) -> Result<Self> {
         let desc = |pairs| {
             KernelDesc::new("sub_pairs", shaders::SUB_PAIRS, 1, size_of::<Push>() as u32)
                 .local(workgroup, 1)
                 .spec(7, pairs)
+                .spec(super::PAIR_RUNS_ID, runs as u32)
         };
         Ok(SubPairs {
             count: ItemKernel::with(ctx, desc(0))?,
             pairs: ItemKernel::with(ctx, desc(1))?,
+            runs,
         })
     }
 
@@ -135,10 +139,9 @@ impl SubPairs {
         tiles: &Tiles,
     ) -> Result<()> {
         let push = Self::push(scene, inp, Some((pairs, tiles)), pairs.count);
-        // One invocation per sub-grid reference slot (one at least: they also mark the unused
-        // pair slots of a rebuild).
-        self.pairs
-            .dispatch(rec, params, &push, push.refs_cap.max(1))?;
+        // One invocation at least: they also mark the unused pair slots of a rebuild.
+        let invocations = super::pair_invocations(self.runs, pairs.count, push.refs_cap).max(1);
+        self.pairs.dispatch(rec, params, &push, invocations)?;
         rec.barrier(&[&pairs.keys, &pairs.vals, inp.totals, &tiles.counts]);
         Ok(())
     }

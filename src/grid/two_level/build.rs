@@ -89,13 +89,14 @@ pub struct LeafKernels {
 }
 
 impl LeafKernels {
-    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+    /// `pair_runs`: see `stages::pair_runs`.
+    pub fn new(ctx: &Context, workgroup: u32, pair_runs: bool) -> Result<Self> {
         Ok(LeafKernels {
             bounds: LeafBounds::new(ctx, workgroup)?,
             res: LeafRes::new(ctx, workgroup)?,
             choose: LeafChoose::new(ctx, workgroup)?,
             count: LeafCount::new(ctx, workgroup)?,
-            pairs: LeafPairs::new(ctx, workgroup)?,
+            pairs: LeafPairs::new(ctx, workgroup, pair_runs)?,
             skip: TopSkip::new(ctx, workgroup)?,
         })
     }
