@@ -728,10 +728,11 @@ fn memory_report_is_its_buffers() {
     }
 }
 
-/// The pairs passes' two layouts (each subgroup a run of pair slots, the GPUs' default, or its
-/// width of references, the CPU devices') build the same grid, equal to the CPU build, with and
-/// without sub-grids: on the room, the stadium, and a dense soup under a sheet of two triangles
-/// whose references each cover many runs of slots.
+/// The pairs passes' layouts (each subgroup a run of pair slots, the GPUs' default, or its width of
+/// references, the CPU devices'; the kept pairs compacted before the sort, as from 2^18 slots, or
+/// every slot sorted) build the same grid, equal to the CPU build, with and without sub-grids: on
+/// the room, the stadium, and a dense soup under a sheet of two triangles whose references each
+/// cover many runs of slots.
 #[test]
 fn pair_layouts_build_the_same_grid() {
     let mut sheet = soup(3000, 0.05, 7);
@@ -746,9 +747,10 @@ fn pair_layouts_build_the_same_grid() {
     sheet.positions.extend_from_slice(&corners);
     sheet.indices.push([base, base + 1, base + 2]);
     sheet.indices.push([base, base + 2, base + 3]);
-    for runs in [false, true] {
+    for (runs, compact_from) in [(false, 0), (true, 0), (true, u32::MAX)] {
         let mut g = gpu();
-        let alt = gridray::grid::BuildKernels::with_pair_runs(&g.ctx, 256, runs).unwrap();
+        let alt =
+            gridray::grid::BuildKernels::with_pair_layout(&g.ctx, 256, runs, compact_from).unwrap();
         let default = std::mem::replace(&mut g.kernels, alt);
         drop(g);
         for irr in [SUBS, NO_SUBS] {

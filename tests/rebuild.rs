@@ -163,9 +163,27 @@ fn two_level_grow(s: TwoLevelSizes) -> TwoLevelSizes {
     }
 }
 
-/// Two-level grid: the same three cases, plus smaller sizes at each of its levels.
+/// Two-level grid: the same three cases, plus smaller sizes at each of its levels; with the
+/// device's pair layout (on lavapipe these scenes' pairs are sorted without their compaction) and
+/// with the kept pairs compacted before the sort, as on GPUs (the compaction's output then has
+/// spare slots at the larger sizes).
 #[test]
 fn two_level_rebuild_equals_build() {
+    for compact in [false, true] {
+        let alt = compact.then(|| {
+            let g = gpu();
+            let runs = gridray::grid::stages::pair_runs(&g.ctx);
+            gridray::grid::BuildKernels::with_pair_layout(&g.ctx, 256, runs, 0).unwrap()
+        });
+        let default = alt.map(|k| std::mem::replace(&mut gpu().kernels, k));
+        two_level_rebuilds();
+        if let Some(k) = default {
+            gpu().kernels = k;
+        }
+    }
+}
+
+fn two_level_rebuilds() {
     let opts = two_level_opts();
     for scene in scenes() {
         let g = gpu();

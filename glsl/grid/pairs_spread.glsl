@@ -1,6 +1,6 @@
 // The pairs passes that drop pairs by the triangle-box test (grid/leaf_pairs.comp,
-// grid/sub_pairs.comp). Each subgroup writes a fixed run of PAIR_SPREAD_ROUNDS x its width
-// consecutive pair slots: one search over the references' scanned counts finds the reference
+// grid/sub_pairs.comp). Each subgroup writes a fixed run of consecutive pair slots (its width,
+// or PAIR_SPREAD_ROUNDS times that from PAIR_LONG_RUNS_FROM slots): one search over the references' scanned counts finds the reference
 // holding the run's first slot, then the subgroup takes the references from there a window of
 // its width at a time, each lane setting up one (the triangle in the level's cell space, its cell
 // range, its key base), and walks the run's slots in the window, each lane finding the reference of
@@ -30,9 +30,13 @@ struct RefSetup {
     uint first;
 };
 
-// Subgroup widths of slots per run, and whether subgroups take runs of slots (1) or of references.
-#define PAIR_SPREAD_ROUNDS 8u
+// Whether subgroups take runs of slots (1) or of references; subgroup widths of slots per run from
+// PAIR_LONG_RUNS_FROM slots (the host's `pair_rounds`). Below, runs of one width: on small
+// inputs longer runs leave too few subgroups to hide their chains of loads (the room's leaf pairs
+// took 2.7x as long as one invocation per pair did, on the H100).
 layout(constant_id = 8) const uint PAIR_RUNS = 1;
+layout(constant_id = 9) const uint PAIR_LONG_RUNS_FROM = 1048576;
+#define PAIR_SPREAD_ROUNDS 8u
 
 // The references' count, reference j's first slot (its scanned count), and reference j's set-up
 // with its pair count (0 for j past the references), with r.first its first slot.
@@ -84,8 +88,9 @@ void count_tiles(uvec2 tiles, bool kept, uint i) {
 uint spread_window(uint j, uint slot, uint end, uvec2 keys, uvec2 vals, uvec2 tiles, inout uint kept) {
     uint lane = gl_SubgroupInvocationID;
     uint width = gl_SubgroupSize;
-    RefSetup r;
-    uint n = setup_ref(j + lane, r);
+    RefSetup r = no_ref();
+    // Only the references that start before `end` are set up (a window can reach far past it).
+    uint n = j + lane < pair_refs() && pair_offset(j + lane) < end ? setup_ref(j + lane, r) : 0u;
     // Lanes past the references start after every slot, so no slot finds them.
     uint first = n > 0u ? r.first : 0xffffffffu;
     uint stop = min(subgroupMax(n > 0u ? r.first + n : 0u), end);
@@ -131,8 +136,9 @@ uint spread_pairs(uint total, uvec2 keys, uvec2 vals, uint cap, uvec2 tiles) {
         if (j < pair_refs()) spread_window(j, pair_offset(j), end, keys, vals, tiles, kept);
         return kept;
     }
-    uint begin = group * width * PAIR_SPREAD_ROUNDS;
-    end = min(begin + width * PAIR_SPREAD_ROUNDS, end);
+    uint rounds = cap >= PAIR_LONG_RUNS_FROM ? PAIR_SPREAD_ROUNDS : 1u;
+    uint begin = group * width * rounds;
+    end = min(begin + width * rounds, end);
     if (begin >= end) return 0u;
     // The last reference whose first slot is at most `begin`.
     uint at = 0u, past = pair_refs();
@@ -141,7 +147,7 @@ uint spread_pairs(uint total, uvec2 keys, uvec2 vals, uint cap, uvec2 tiles) {
         if (pair_offset(mid) <= begin) at = mid; else past = mid;
     }
     // Each window ends at least one reference further (each has a slot or more), and a run has at
-    // most its width x PAIR_SPREAD_ROUNDS slots: the loop is bounded by that.
+    // most its width x `rounds` slots: the loop is bounded by that.
     uint slot = begin;
     for (uint j = at; slot < end; j += width) {
         uint stop = spread_window(j, slot, end, keys, vals, tiles, kept);

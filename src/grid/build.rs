@@ -335,12 +335,19 @@ pub struct BuildKernels {
 
 impl BuildKernels {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<BuildKernels> {
-        Self::with_pair_runs(ctx, workgroup, super::stages::pair_runs(ctx))
+        let (runs, compact) = (super::stages::pair_runs(ctx), super::stages::compact_from());
+        Self::with_pair_layout(ctx, workgroup, runs, compact)
     }
 
-    /// `new` with the pairs passes' layout given: whether their subgroups take runs of pair slots
-    /// (the GPUs' default) or their width of references (CPU devices'); for tests of both.
-    pub fn with_pair_runs(ctx: &Context, workgroup: u32, pair_runs: bool) -> Result<BuildKernels> {
+    /// `new` with the pairs passes' layout given, for tests of each: whether their subgroups take
+    /// runs of pair slots (the GPUs' default) or their width of references (CPU devices'), and
+    /// from how many slots their kept pairs are compacted before the sort.
+    pub fn with_pair_layout(
+        ctx: &Context,
+        workgroup: u32,
+        pair_runs: bool,
+        compact_from: u32,
+    ) -> Result<BuildKernels> {
         let wg = workgroup;
         Ok(BuildKernels {
             bounds: Bounds::new(ctx, wg)?,
@@ -349,7 +356,7 @@ impl BuildKernels {
             write: WritePairs::new(ctx, wg)?,
             gather: Gather::new(ctx, wg)?,
             ranges: CellRanges::new(ctx, wg)?,
-            compact_pairs: super::stages::CompactPairs::new(ctx, wg)?,
+            compact_pairs: super::stages::CompactPairs::new(ctx, wg, compact_from)?,
             leaf: super::two_level::LeafKernels::new(ctx, wg, pair_runs)?,
             irregular: super::irregular::IrregularKernels::new(ctx, wg, pair_runs)?,
             scanner: Scanner::new(ctx, wg)?,

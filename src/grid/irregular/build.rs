@@ -502,25 +502,31 @@ impl BuildKernels {
                 t[1]
             }
         };
-        // The kept pairs moved ahead and sorted alone; a rebuild's slots past this build's kept
-        // pairs get the key ~0, which sorts after every sub-cell.
+        // The kept pairs moved ahead and sorted alone (or, below the compaction's threshold, every
+        // slot sorted); a rebuild's slots past this build's kept pairs get the key ~0, which
+        // sorts after every sub-cell, as the dropped pairs do.
+        let compacted = self.compact_pairs.compacts(sub_pairs);
+        let sorted_slots = if compacted { sub_kept } else { sub_pairs };
         rec.pass(&mut passes, STAGE_NAMES[9], |r| {
-            if sub_pairs == 0 {
+            if sub_pairs == 0 || !compacted {
                 return Ok(());
             }
             let kept_word = sub_totals.shader_address_at(4);
             self.compact_pairs
                 .record(r, &self.scanner, &tiles, &pairs, kept_word, sub_kept)
         })?;
-        let sort_scratch = self.sorter.scratch(ctx, &self.scanner, sub_kept.max(1))?;
+        let sort_scratch = self
+            .sorter
+            .scratch(ctx, &self.scanner, sorted_slots.max(1))?;
         let mut sorted = (&pairs.keys, &pairs.vals);
         rec.pass(&mut passes, STAGE_NAMES[10], |r| {
             if sub_pairs > 0 {
-                sorted = pairs.record_sort_kept(
+                sorted = pairs.record_sort_n(
                     r,
                     self,
                     &sort_scratch,
-                    sub_kept,
+                    compacted,
+                    sorted_slots,
                     sort_bits(sub_cells as u64 + 1),
                 )?;
             }
@@ -558,8 +564,14 @@ impl BuildKernels {
                 count: sub_kept,
                 after: Some(state.counter.shader_address_at(8)),
             };
-            self.ranges
-                .record(r, sorted_keys, sub_kept, &sub_ranges, sub_cells, Some(copy))
+            self.ranges.record(
+                r,
+                sorted_keys,
+                sorted_slots,
+                &sub_ranges,
+                sub_cells,
+                Some(copy),
+            )
         })?;
         let slot_cells = if irr.cells_per_leaf() {
             let buf = CopyCells::output(ctx, slots as u64)?;

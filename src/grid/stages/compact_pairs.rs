@@ -17,6 +17,20 @@ use bytemuck::{Pod, Zeroable};
 /// passes that count into the tiles are built with the same workgroup size as this stage.
 const TILE_ROUNDS: u32 = 8;
 
+/// From this many pair slots the kept pairs are compacted before their sort. Below, the
+/// compaction's scan and copy cost more than the sort saves: on the H100 the room's and the
+/// teapot's builds (17k-57k candidate leaf pairs) took 10 us longer for it.
+const COMPACT_FROM: u32 = 1 << 18;
+
+/// The pair slots from which this process compacts: `GRIDRAY_PAIR_COMPACT_FROM` for experiments,
+/// else `COMPACT_FROM`.
+pub fn compact_from() -> u32 {
+    std::env::var("GRIDRAY_PAIR_COMPACT_FROM")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(COMPACT_FROM)
+}
+
 /// Matches `Push` in glsl/grid/compact_pairs.comp.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -48,10 +62,12 @@ impl Tiles {
 pub struct CompactPairs {
     kernel: ItemKernel,
     workgroup: u32,
+    from: u32,
 }
 
 impl CompactPairs {
-    pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+    /// Compacting pair buffers from `from` slots.
+    pub fn new(ctx: &Context, workgroup: u32, from: u32) -> Result<Self> {
         Ok(CompactPairs {
             kernel: ItemKernel::unbound::<Push>(
                 ctx,
@@ -60,7 +76,14 @@ impl CompactPairs {
                 workgroup,
             )?,
             workgroup,
+            from,
         })
+    }
+
+    /// Whether a pair buffer of `slots` slots is compacted before its sort. Where it is not, the
+    /// sort takes every slot, the dropped pairs' key ~0 sorting after every real key.
+    pub fn compacts(&self, slots: u32) -> bool {
+        slots >= self.from
     }
 
     /// The tile counts of a pair buffer of `slots` slots (zeroed by `clear` before its pass).

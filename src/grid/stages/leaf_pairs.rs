@@ -42,10 +42,9 @@ impl LeafPairs {
             1,
             size_of::<Push>() as u32,
         )
-        .local(workgroup, 1)
-        .spec(super::PAIR_RUNS_ID, runs as u32);
+        .local(workgroup, 1);
         Ok(LeafPairs {
-            kernel: ItemKernel::with(ctx, desc)?,
+            kernel: ItemKernel::with(ctx, super::pairs_desc(desc, runs))?,
             runs,
         })
     }

@@ -28,7 +28,7 @@ mod write_pairs;
 pub use bounds::Bounds;
 pub use cell_ranges::{CellRanges, CopyPrefix};
 pub use cells_init::{CellsInit, MergeState, MERGE_CELL_BYTES};
-pub use compact_pairs::{CompactPairs, Tiles};
+pub use compact_pairs::{compact_from, CompactPairs, Tiles};
 pub use compact_refs::CompactRefs;
 pub use copy_cells::{CopyCells, COPY_CELLS_STAGE};
 pub use count::Count;
@@ -49,23 +49,42 @@ pub use write_pairs::{Pairs, WritePairs};
 use crate::vk::{Buffer, Context, DeviceKind, Kernel, KernelDesc, Recorder};
 
 /// Pair slots per invocation of the pairs passes that drop pairs, where their subgroups take runs
-/// of slots: `PAIR_SPREAD_ROUNDS` in glsl/grid/pairs_spread.glsl.
+/// of slots, from `PAIR_LONG_RUNS_FROM` slots (one below): `PAIR_SPREAD_ROUNDS` and
+/// `PAIR_LONG_RUNS_FROM` in glsl/grid/pairs_spread.glsl.
 const PAIR_SPREAD_ROUNDS: u32 = 8;
-/// `PAIR_RUNS` in glsl/grid/pairs_spread.glsl.
+const PAIR_LONG_RUNS_FROM: u32 = 1 << 20;
+/// `PAIR_RUNS` and `PAIR_LONG_RUNS_FROM` in glsl/grid/pairs_spread.glsl.
 const PAIR_RUNS_ID: u32 = 8;
+const PAIR_LONG_RUNS_ID: u32 = 9;
+
+/// Where runs of slots take `PAIR_SPREAD_ROUNDS` subgroup widths: `GRIDRAY_PAIR_LONG_RUNS_FROM`
+/// (slots) for experiments, else `PAIR_LONG_RUNS_FROM`.
+fn pair_long_runs_from() -> u32 {
+    std::env::var("GRIDRAY_PAIR_LONG_RUNS_FROM")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(PAIR_LONG_RUNS_FROM)
+}
+
+/// The pairs pass's kernel description with its layout's constants.
+fn pairs_desc(desc: KernelDesc, runs: bool) -> KernelDesc {
+    desc.spec(PAIR_RUNS_ID, runs as u32)
+        .spec(PAIR_LONG_RUNS_ID, pair_long_runs_from())
+}
 
 /// Whether the pairs passes that drop pairs give each subgroup a run of pair slots (GPUs: every
 /// subgroup has the same work however the pairs fall to references) or its width of references
 /// (CPU devices, which run every invocation in turn: there the runs' searches and repeated
 /// set-ups cost more than the balance gains). `GRIDRAY_PAIR_RUNS=0|1` picks one.
-pub(crate) fn pair_runs(ctx: &Context) -> bool {
+pub fn pair_runs(ctx: &Context) -> bool {
     gpu_variant(ctx, "GRIDRAY_PAIR_RUNS") != 0
 }
 
 /// The invocations of such a pass over `slots` pair slots of `refs` references.
 fn pair_invocations(runs: bool, slots: u32, refs: u32) -> u32 {
     match runs {
-        true => slots.div_ceil(PAIR_SPREAD_ROUNDS),
+        true if slots >= pair_long_runs_from() => slots.div_ceil(PAIR_SPREAD_ROUNDS),
+        true => slots,
         false => refs,
     }
 }

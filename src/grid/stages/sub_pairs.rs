@@ -57,10 +57,11 @@ impl SubPairs {
     /// `runs`: whether subgroups take runs of pair slots (see `stages::pair_runs`).
     pub fn new(ctx: &Context, workgroup: u32, runs: bool) -> Result<Self> {
         let desc = |pairs| {
-            KernelDesc::new("sub_pairs", shaders::SUB_PAIRS, 1, size_of::<Push>() as u32)
-                .local(workgroup, 1)
-                .spec(7, pairs)
-                .spec(super::PAIR_RUNS_ID, runs as u32)
+            let desc =
+                KernelDesc::new("sub_pairs", shaders::SUB_PAIRS, 1, size_of::<Push>() as u32)
+                    .local(workgroup, 1)
+                    .spec(7, pairs);
+            super::pairs_desc(desc, runs)
         };
         Ok(SubPairs {
             count: ItemKernel::with(ctx, desc(0))?,

@@ -44,16 +44,32 @@ impl Pairs {
         }
     }
 
-    /// Records the radix sort of the first `n` pairs of the second buffers (where `CompactPairs`
-    /// puts the kept pairs) by their low `bits` key bits; returns the buffers holding the result.
-    pub fn record_sort_kept(
+    /// Records the radix sort of the first `n` pairs by their low `bits` key bits: of the second
+    /// buffers where `compacted` (where `CompactPairs` puts the kept pairs), else of the first.
+    /// Returns the buffers holding the result.
+    pub fn record_sort_n(
         &self,
         rec: &mut Recorder,
         kernels: &crate::grid::BuildKernels,
         scratch: &crate::prims::SortScratch,
+        compacted: bool,
         n: u32,
         bits: u32,
     ) -> Result<(&Buffer, &Buffer)> {
+        if !compacted {
+            let first = kernels.sorter.record(
+                rec,
+                &kernels.scanner,
+                scratch,
+                &self.keys,
+                &self.vals,
+                &self.alt_keys,
+                &self.alt_vals,
+                n,
+                bits,
+            )?;
+            return Ok(self.sorted(first));
+        }
         let first = kernels.sorter.record(
             rec,
             &kernels.scanner,

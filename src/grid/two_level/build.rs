@@ -448,25 +448,32 @@ impl BuildKernels {
                 // sorts and keeps exactly them.
                 level2.kept = submit_and_read::<Level2>(rec, &params_buf, l2_at, &readback)?.kept;
                 rec = ctx.recorder()?;
-                self.kept_level(ctx, level2.leaf_refs() as u32)?
+                self.kept_level(ctx, level2.leaf_refs() as u32, pairs.count)?
             }
         };
         // A rebuild sorts and keeps its earlier count: the slots past this build's kept pairs
-        // get the key ~0, which sorts after every leaf cell.
+        // get the key ~0, which sorts after every leaf cell (as the dropped pairs do where the
+        // pairs are sorted without their compaction).
         let kept_slots = (refs.size / 4).min(pairs.count as u64) as u32;
+        let compacted = self.compact_pairs.compacts(pairs.count);
+        let sorted_slots = if compacted { kept_slots } else { pairs.count };
         let kept_word =
             params_buf.shader_address_at(l2_at + std::mem::offset_of!(Level2, kept) as u64);
-        rec.pass(&mut passes, LEAF_COMPACT, |r| {
-            self.compact_pairs
-                .record(r, &self.scanner, &tiles, &pairs, kept_word, kept_slots)
+        rec.pass(&mut passes, LEAF_COMPACT, |r| match compacted {
+            true => {
+                self.compact_pairs
+                    .record(r, &self.scanner, &tiles, &pairs, kept_word, kept_slots)
+            }
+            false => Ok(()),
         })?;
         let mut sorted = None;
         rec.pass(&mut passes, LEAF_SORT, |r| {
-            sorted = Some(pairs.record_sort_kept(
+            sorted = Some(pairs.record_sort_n(
                 r,
                 self,
                 &sort_scratch,
-                kept_slots,
+                compacted,
+                sorted_slots,
                 sort_bits(leaf_cells as u64 + 1),
             )?);
             Ok(())
@@ -486,8 +493,14 @@ impl BuildKernels {
                 count: kept_slots,
                 after: None,
             };
-            self.ranges
-                .record(r, sorted_keys, kept_slots, &leaves, leaf_cells, Some(copy))
+            self.ranges.record(
+                r,
+                sorted_keys,
+                sorted_slots,
+                &leaves,
+                leaf_cells,
+                Some(copy),
+            )
         })?;
         rec.pass(&mut passes, TOP_SKIP, |r| {
             self.leaf.skip.record(r, ctx, &params_buf, &blocks, cells)
@@ -546,15 +559,20 @@ impl BuildKernels {
             tiles: self.compact_pairs.tiles(ctx, &self.scanner, pairs)?,
             kept: match kept {
                 0 => None,
-                k => Some(self.kept_level(ctx, k)?),
+                k => Some(self.kept_level(ctx, k, pairs)?),
             },
         })
     }
 
-    /// The sort's scratch and the references' buffer for `kept` kept pairs.
-    fn kept_level(&self, ctx: &Context, kept: u32) -> Result<KeptLevel> {
+    /// The sort's scratch and the references' buffer for `kept` kept pairs of `pairs` candidates.
+    fn kept_level(&self, ctx: &Context, kept: u32, pairs: u32) -> Result<KeptLevel> {
+        let sorted = if self.compact_pairs.compacts(pairs) {
+            kept
+        } else {
+            pairs
+        };
         Ok(KeptLevel {
-            sort_scratch: self.sorter.scratch(ctx, &self.scanner, kept)?,
+            sort_scratch: self.sorter.scratch(ctx, &self.scanner, sorted)?,
             refs: ctx.buffer("leaf references", kept as u64 * 4, MemoryKind::Device)?,
         })
     }
