@@ -12,6 +12,7 @@ use gridray::grid::irregular::rules::{
     expand, merges, subset, union, union_len, unpack_box, EXPAND_WORK, MERGE_LIST_CAP,
 };
 use gridray::grid::irregular::{build_irregular_cpu, IrregularGrid, IrregularOptions, STAGE_NAMES};
+use gridray::grid::stages::PairLayout;
 use gridray::grid::two_level::{build_two_level_cpu, leaf::LeafBlock};
 use gridray::grid::{build_cpu_with, GridParams};
 use gridray::scene::procedural::{generate, Family};
@@ -747,10 +748,20 @@ fn pair_layouts_build_the_same_grid() {
     sheet.positions.extend_from_slice(&corners);
     sheet.indices.push([base, base + 1, base + 2]);
     sheet.indices.push([base, base + 2, base + 3]);
-    for (runs, compact_from) in [(false, 0), (true, 0), (true, u32::MAX)] {
+    // Runs of one subgroup width and of eight (as from 2^20 slots), references; compacted or not.
+    for (runs, long_runs_from, compact_from) in [
+        (false, 0, 0),
+        (true, u32::MAX, 0),
+        (true, 0, 0),
+        (true, 0, u32::MAX),
+    ] {
         let mut g = gpu();
-        let alt =
-            gridray::grid::BuildKernels::with_pair_layout(&g.ctx, 256, runs, compact_from).unwrap();
+        let layout = PairLayout {
+            runs,
+            long_runs_from,
+            compact_from,
+        };
+        let alt = gridray::grid::BuildKernels::with_pair_layout(&g.ctx, 256, layout).unwrap();
         let default = std::mem::replace(&mut g.kernels, alt);
         drop(g);
         for irr in [SUBS, NO_SUBS] {

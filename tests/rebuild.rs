@@ -172,8 +172,11 @@ fn two_level_rebuild_equals_build() {
     for compact in [false, true] {
         let alt = compact.then(|| {
             let g = gpu();
-            let runs = gridray::grid::stages::pair_runs(&g.ctx);
-            gridray::grid::BuildKernels::with_pair_layout(&g.ctx, 256, runs, 0).unwrap()
+            let layout = gridray::grid::stages::PairLayout {
+                compact_from: 0,
+                ..gridray::grid::stages::PairLayout::for_device(&g.ctx)
+            };
+            gridray::grid::BuildKernels::with_pair_layout(&g.ctx, 256, layout).unwrap()
         });
         let default = alt.map(|k| std::mem::replace(&mut gpu().kernels, k));
         two_level_rebuilds();

@@ -335,18 +335,15 @@ pub struct BuildKernels {
 
 impl BuildKernels {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<BuildKernels> {
-        let (runs, compact) = (super::stages::pair_runs(ctx), super::stages::compact_from());
-        Self::with_pair_layout(ctx, workgroup, runs, compact)
+        Self::with_pair_layout(ctx, workgroup, super::stages::PairLayout::for_device(ctx))
     }
 
-    /// `new` with the pairs passes' layout given, for tests of each: whether their subgroups take
-    /// runs of pair slots (the GPUs' default) or their width of references (CPU devices'), and
-    /// from how many slots their kept pairs are compacted before the sort.
+    /// `new` with the pairs passes' layout given, for tests of each (the device's default:
+    /// `PairLayout::for_device`).
     pub fn with_pair_layout(
         ctx: &Context,
         workgroup: u32,
-        pair_runs: bool,
-        compact_from: u32,
+        pairs: super::stages::PairLayout,
     ) -> Result<BuildKernels> {
         let wg = workgroup;
         Ok(BuildKernels {
@@ -356,9 +353,9 @@ impl BuildKernels {
             write: WritePairs::new(ctx, wg)?,
             gather: Gather::new(ctx, wg)?,
             ranges: CellRanges::new(ctx, wg)?,
-            compact_pairs: super::stages::CompactPairs::new(ctx, wg, compact_from)?,
-            leaf: super::two_level::LeafKernels::new(ctx, wg, pair_runs)?,
-            irregular: super::irregular::IrregularKernels::new(ctx, wg, pair_runs)?,
+            compact_pairs: super::stages::CompactPairs::new(ctx, wg, pairs.compact_from)?,
+            leaf: super::two_level::LeafKernels::new(ctx, wg, pairs)?,
+            irregular: super::irregular::IrregularKernels::new(ctx, wg, pairs)?,
             scanner: Scanner::new(ctx, wg)?,
             sorter: Sorter::new(ctx, wg)?,
             workgroup: wg,

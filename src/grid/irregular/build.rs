@@ -65,8 +65,11 @@ pub struct IrregularKernels {
 }
 
 impl IrregularKernels {
-    /// `pair_runs`: see `stages::pair_runs`.
-    pub fn new(ctx: &Context, workgroup: u32, pair_runs: bool) -> Result<Self> {
+    pub fn new(
+        ctx: &Context,
+        workgroup: u32,
+        pairs: crate::grid::stages::PairLayout,
+    ) -> Result<Self> {
         Ok(IrregularKernels {
             init: CellsInit::new(ctx, workgroup)?,
             merge: Merge::new(ctx, workgroup)?,
@@ -74,7 +77,7 @@ impl IrregularKernels {
             compact: CompactRefs::new(ctx, workgroup)?,
             copy_cells: CopyCells::new(ctx, workgroup)?,
             sub_choose: SubChoose::new(ctx, workgroup)?,
-            sub_pairs: SubPairs::new(ctx, workgroup, pair_runs)?,
+            sub_pairs: SubPairs::new(ctx, workgroup, pairs)?,
         })
     }
 }

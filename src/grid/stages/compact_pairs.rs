@@ -24,7 +24,7 @@ const COMPACT_FROM: u32 = 1 << 18;
 
 /// The pair slots from which this process compacts: `GRIDRAY_PAIR_COMPACT_FROM` for experiments,
 /// else `COMPACT_FROM`.
-pub fn compact_from() -> u32 {
+pub(super) fn compact_from() -> u32 {
     std::env::var("GRIDRAY_PAIR_COMPACT_FROM")
         .ok()
         .and_then(|v| v.parse().ok())

@@ -4,7 +4,7 @@
 
 use super::leaf_count::TopRefs;
 use super::ItemKernel;
-use super::{Pairs, Tiles};
+use super::{PairLayout, Pairs, Tiles};
 use crate::grid::GpuScene;
 use crate::shaders;
 use crate::vk::{Buffer, Context, KernelDesc, Recorder};
@@ -30,12 +30,11 @@ struct Push {
 
 pub struct LeafPairs {
     kernel: ItemKernel,
-    runs: bool,
+    layout: PairLayout,
 }
 
 impl LeafPairs {
-    /// `runs`: whether subgroups take runs of pair slots (see `stages::pair_runs`).
-    pub fn new(ctx: &Context, workgroup: u32, runs: bool) -> Result<Self> {
+    pub fn new(ctx: &Context, workgroup: u32, layout: PairLayout) -> Result<Self> {
         let desc = KernelDesc::new(
             "leaf_pairs",
             shaders::LEAF_PAIRS,
@@ -44,8 +43,8 @@ impl LeafPairs {
         )
         .local(workgroup, 1);
         Ok(LeafPairs {
-            kernel: ItemKernel::with(ctx, super::pairs_desc(desc, runs))?,
-            runs,
+            kernel: ItemKernel::with(ctx, layout.desc(desc))?,
+            layout,
         })
     }
 
@@ -77,7 +76,7 @@ impl LeafPairs {
             refs: pairs.count,
         };
         // One invocation at least: a rebuild's invocations also mark the slots past its pairs.
-        let invocations = super::pair_invocations(self.runs, pairs.count, top.count).max(1);
+        let invocations = self.layout.invocations(pairs.count, top.count).max(1);
         self.kernel.dispatch(rec, params, &push, invocations)?;
         rec.barrier(&[&pairs.keys, &pairs.vals, &tiles.counts]);
         Ok(())

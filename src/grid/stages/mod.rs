@@ -28,7 +28,7 @@ mod write_pairs;
 pub use bounds::Bounds;
 pub use cell_ranges::{CellRanges, CopyPrefix};
 pub use cells_init::{CellsInit, MergeState, MERGE_CELL_BYTES};
-pub use compact_pairs::{compact_from, CompactPairs, Tiles};
+pub use compact_pairs::{CompactPairs, Tiles};
 pub use compact_refs::CompactRefs;
 pub use copy_cells::{CopyCells, COPY_CELLS_STAGE};
 pub use count::Count;
@@ -57,36 +57,54 @@ const PAIR_LONG_RUNS_FROM: u32 = 1 << 20;
 const PAIR_RUNS_ID: u32 = 8;
 const PAIR_LONG_RUNS_ID: u32 = 9;
 
-/// Where runs of slots take `PAIR_SPREAD_ROUNDS` subgroup widths: `GRIDRAY_PAIR_LONG_RUNS_FROM`
-/// (slots) for experiments, else `PAIR_LONG_RUNS_FROM`.
-fn pair_long_runs_from() -> u32 {
-    std::env::var("GRIDRAY_PAIR_LONG_RUNS_FROM")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(PAIR_LONG_RUNS_FROM)
+/// How the pairs passes that drop pairs (leaf and sub-grid pairs) lay out their work, and from
+/// how many slots their kept pairs are compacted before the sort.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PairLayout {
+    /// Each subgroup a run of pair slots (GPUs), else its width of references (`pair_runs`).
+    pub runs: bool,
+    /// Slots from which the runs are `PAIR_SPREAD_ROUNDS` subgroup widths long instead of one.
+    pub long_runs_from: u32,
+    /// Slots from which the kept pairs are compacted (`CompactPairs`).
+    pub compact_from: u32,
 }
 
-/// The pairs pass's kernel description with its layout's constants.
-fn pairs_desc(desc: KernelDesc, runs: bool) -> KernelDesc {
-    desc.spec(PAIR_RUNS_ID, runs as u32)
-        .spec(PAIR_LONG_RUNS_ID, pair_long_runs_from())
+impl PairLayout {
+    /// The device's defaults, with this process's overrides (`GRIDRAY_PAIR_RUNS`,
+    /// `GRIDRAY_PAIR_LONG_RUNS_FROM`, `GRIDRAY_PAIR_COMPACT_FROM`).
+    pub fn for_device(ctx: &Context) -> PairLayout {
+        PairLayout {
+            runs: pair_runs(ctx),
+            long_runs_from: std::env::var("GRIDRAY_PAIR_LONG_RUNS_FROM")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(PAIR_LONG_RUNS_FROM),
+            compact_from: compact_pairs::compact_from(),
+        }
+    }
+
+    /// A pairs pass's kernel description with this layout's constants.
+    fn desc(self, desc: KernelDesc) -> KernelDesc {
+        desc.spec(PAIR_RUNS_ID, self.runs as u32)
+            .spec(PAIR_LONG_RUNS_ID, self.long_runs_from)
+    }
+
+    /// The invocations of such a pass over `slots` pair slots of `refs` references.
+    fn invocations(self, slots: u32, refs: u32) -> u32 {
+        match self.runs {
+            true if slots >= self.long_runs_from => slots.div_ceil(PAIR_SPREAD_ROUNDS),
+            true => slots,
+            false => refs,
+        }
+    }
 }
 
 /// Whether the pairs passes that drop pairs give each subgroup a run of pair slots (GPUs: every
 /// subgroup has the same work however the pairs fall to references) or its width of references
 /// (CPU devices, which run every invocation in turn: there the runs' searches and repeated
 /// set-ups cost more than the balance gains). `GRIDRAY_PAIR_RUNS=0|1` picks one.
-pub fn pair_runs(ctx: &Context) -> bool {
+fn pair_runs(ctx: &Context) -> bool {
     gpu_variant(ctx, "GRIDRAY_PAIR_RUNS") != 0
-}
-
-/// The invocations of such a pass over `slots` pair slots of `refs` references.
-fn pair_invocations(runs: bool, slots: u32, refs: u32) -> u32 {
-    match runs {
-        true if slots >= pair_long_runs_from() => slots.div_ceil(PAIR_SPREAD_ROUNDS),
-        true => slots,
-        false => refs,
-    }
 }
 
 /// `WG_REDUCE` in glsl/prims/wg_reduce.glsl.

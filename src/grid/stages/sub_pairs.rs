@@ -5,7 +5,7 @@
 
 use super::cells_init::MergeState;
 use super::sub_choose::SubCounts;
-use super::{ItemKernel, Pairs, Tiles};
+use super::{ItemKernel, PairLayout, Pairs, Tiles};
 use crate::grid::GpuScene;
 use crate::shaders;
 use crate::vk::{Buffer, Context, KernelDesc, MemoryKind, Recorder};
@@ -50,23 +50,22 @@ pub struct SubInputs<'a> {
 pub struct SubPairs {
     count: ItemKernel,
     pairs: ItemKernel,
-    runs: bool,
+    layout: PairLayout,
 }
 
 impl SubPairs {
-    /// `runs`: whether subgroups take runs of pair slots (see `stages::pair_runs`).
-    pub fn new(ctx: &Context, workgroup: u32, runs: bool) -> Result<Self> {
+    pub fn new(ctx: &Context, workgroup: u32, layout: PairLayout) -> Result<Self> {
         let desc = |pairs| {
             let desc =
                 KernelDesc::new("sub_pairs", shaders::SUB_PAIRS, 1, size_of::<Push>() as u32)
                     .local(workgroup, 1)
                     .spec(7, pairs);
-            super::pairs_desc(desc, runs)
+            layout.desc(desc)
         };
         Ok(SubPairs {
             count: ItemKernel::with(ctx, desc(0))?,
             pairs: ItemKernel::with(ctx, desc(1))?,
-            runs,
+            layout,
         })
     }
 
@@ -141,7 +140,7 @@ impl SubPairs {
     ) -> Result<()> {
         let push = Self::push(scene, inp, Some((pairs, tiles)), pairs.count);
         // One invocation at least: they also mark the unused pair slots of a rebuild.
-        let invocations = super::pair_invocations(self.runs, pairs.count, push.refs_cap).max(1);
+        let invocations = self.layout.invocations(pairs.count, push.refs_cap).max(1);
         self.pairs.dispatch(rec, params, &push, invocations)?;
         rec.barrier(&[&pairs.keys, &pairs.vals, inp.totals, &tiles.counts]);
         Ok(())

@@ -89,14 +89,17 @@ pub struct LeafKernels {
 }
 
 impl LeafKernels {
-    /// `pair_runs`: see `stages::pair_runs`.
-    pub fn new(ctx: &Context, workgroup: u32, pair_runs: bool) -> Result<Self> {
+    pub fn new(
+        ctx: &Context,
+        workgroup: u32,
+        pairs: crate::grid::stages::PairLayout,
+    ) -> Result<Self> {
         Ok(LeafKernels {
             bounds: LeafBounds::new(ctx, workgroup)?,
             res: LeafRes::new(ctx, workgroup)?,
             choose: LeafChoose::new(ctx, workgroup)?,
             count: LeafCount::new(ctx, workgroup)?,
-            pairs: LeafPairs::new(ctx, workgroup, pair_runs)?,
+            pairs: LeafPairs::new(ctx, workgroup, pairs)?,
             skip: TopSkip::new(ctx, workgroup)?,
         })
     }
