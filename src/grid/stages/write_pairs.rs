@@ -56,32 +56,24 @@ impl Pairs {
         n: u32,
         bits: u32,
     ) -> Result<(&Buffer, &Buffer)> {
-        if !compacted {
-            let first = kernels.sorter.record(
-                rec,
-                &kernels.scanner,
-                scratch,
-                &self.keys,
-                &self.vals,
-                &self.alt_keys,
-                &self.alt_vals,
-                n,
-                bits,
-            )?;
-            return Ok(self.sorted(first));
-        }
-        let first = kernels.sorter.record(
+        let (first, second) = (self.sorted(true), self.sorted(false));
+        let (from, to) = if compacted {
+            (second, first)
+        } else {
+            (first, second)
+        };
+        let ended_in_from = kernels.sorter.record(
             rec,
             &kernels.scanner,
             scratch,
-            &self.alt_keys,
-            &self.alt_vals,
-            &self.keys,
-            &self.vals,
+            from.0,
+            from.1,
+            to.0,
+            to.1,
             n,
             bits,
         )?;
-        Ok(self.sorted(!first))
+        Ok(if ended_in_from { from } else { to })
     }
 
     /// Records the radix sort of the pairs by their low `bits` key bits; returns whether the
@@ -93,17 +85,8 @@ impl Pairs {
         scratch: &crate::prims::SortScratch,
         bits: u32,
     ) -> Result<bool> {
-        kernels.sorter.record(
-            rec,
-            &kernels.scanner,
-            scratch,
-            &self.keys,
-            &self.vals,
-            &self.alt_keys,
-            &self.alt_vals,
-            self.count,
-            bits,
-        )
+        let (keys, _) = self.record_sort_n(rec, kernels, scratch, false, self.count, bits)?;
+        Ok(std::ptr::eq(keys, &self.keys))
     }
 
     pub fn bytes(&self) -> u64 {
