@@ -1,9 +1,10 @@
 // The pairs passes that drop pairs by the triangle-box test (grid/leaf_pairs.comp,
-// grid/sub_pairs.comp). Each subgroup writes a fixed run of consecutive pair slots (its width,
-// or PAIR_SPREAD_ROUNDS times that from PAIR_LONG_RUNS_FROM slots): one search over the references' scanned counts finds the reference
-// holding the run's first slot, then the subgroup takes the references from there a window of
-// its width at a time, each lane setting up one (the triangle in the level's cell space, its cell
-// range, its key base), and walks the run's slots in the window, each lane finding the reference of
+// grid/sub_pairs.comp). Each subgroup writes a fixed run of consecutive pair slots (its width, or
+// PAIR_SPREAD_ROUNDS times that from PAIR_LONG_RUNS_FROM slots): one search over the references'
+// scanned counts finds the reference holding the run's first slot, then the subgroup takes the
+// references from there a window of its width at a time, each lane setting up one that starts in
+// the run (the triangle in the level's cell space, its cell range, its key base), and walks the
+// run's slots in the window, each lane finding the reference of
 // its slot among the lanes (a search over the lanes' first slots) and reading what it needs from
 // that lane. Every subgroup has the same work however the pairs fall to references (a floor
 // triangle over thousands of leaf cells is spread over many subgroups), without one search per
@@ -30,10 +31,11 @@ struct RefSetup {
     uint first;
 };
 
-// Whether subgroups take runs of slots (1) or of references; subgroup widths of slots per run from
-// PAIR_LONG_RUNS_FROM slots (the host's `pair_rounds`). Below, runs of one width: on small
-// inputs longer runs leave too few subgroups to hide their chains of loads (the room's leaf pairs
-// took 2.7x as long as one invocation per pair did, on the H100).
+// Whether subgroups take runs of slots (1) or their width of references (0), and from how many
+// slots a run is PAIR_SPREAD_ROUNDS subgroup widths long (the host's `PairLayout`). Below, runs of
+// one width: on small inputs longer runs leave too few subgroups to hide their chains of loads
+// (with runs of eight widths the room's leaf pairs took 2.7x as long as one invocation per pair
+// had, on the H100).
 layout(constant_id = 8) const uint PAIR_RUNS = 1;
 layout(constant_id = 9) const uint PAIR_LONG_RUNS_FROM = 1048576;
 #define PAIR_SPREAD_ROUNDS 8u
@@ -123,9 +125,9 @@ uint spread_window(uint j, uint slot, uint end, uvec2 keys, uvec2 vals, uvec2 ti
 
 // Writes this subgroup's pair slots, those before `total` (the candidates) and `cap` (the
 // buffers' slots), to `keys` and `vals`; returns how many of this lane's writes were kept. Call in
-// subgroup-uniform control flow. PAIR_RUNS 1: a run of PAIR_SPREAD_ROUNDS x the width slots; 0:
-// the slots of the subgroup's width of references (one window; the run's search and the windows'
-// repeated set-ups cost more than the balance gains on CPU devices).
+// subgroup-uniform control flow. PAIR_RUNS 1: a run of one or PAIR_SPREAD_ROUNDS widths of slots;
+// 0: the slots of the subgroup's width of references (one window; on CPU devices the run's search
+// and the windows' repeated set-ups cost more than the balance gains).
 uint spread_pairs(uint total, uvec2 keys, uvec2 vals, uint cap, uvec2 tiles) {
     uint width = gl_SubgroupSize;
     uint group = linear_group_id() * gl_NumSubgroups + gl_SubgroupID;
