@@ -14,7 +14,8 @@
 // Pair k of a reference whose range starts at cell `lo` with `span` cells along x and y is cell
 // lo + (k % span.x, k / span.x % span.y, k / (span.x * span.y)), and goes to slot `first` + k. A
 // kept pair's key is key_base + z * dims.y + y * dims.x + x (modulo 2^32), a dropped pair's ~0;
-// the kept pairs are counted per tile (grid/pair_tiles.glsl) for grid/compact_pairs.comp.
+// where the pass is given tiles (its pairs are compacted: address nonzero), the kept pairs are
+// counted per tile (grid/pair_tiles.glsl) for grid/compact_pairs.comp.
 // Needs GL_KHR_shader_subgroup_shuffle, full subgroups, and invocations in lane_rank() order.
 // The including shader defines the three functions declared below.
 
@@ -118,7 +119,7 @@ uint spread_window(uint j, uint slot, uint end, uvec2 keys, uvec2 vals, uvec2 ti
             U32s(vals).v[i] = t;
             kept += touches ? 1u : 0u;
         }
-        count_tiles(tiles, touches, i);
+        if (tiles != uvec2(0u)) count_tiles(tiles, touches, i);
     }
     return stop;
 }

@@ -25,7 +25,7 @@ use crate::grid::build::{
 };
 use crate::grid::stages::{
     CellRanges, CellsInit, CompactPairs, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts,
-    Merge, MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs, WritePairs,
+    Merge, MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs, Tiles, WritePairs,
     COPY_CELLS_STAGE,
 };
 use crate::grid::two_level::leaf::LeafBlock;
@@ -486,15 +486,15 @@ impl BuildKernels {
         };
         let pairs = WritePairs::output(ctx, sub_pairs)?;
         let tiles = self.compact_pairs.tiles(ctx, &self.scanner, sub_pairs)?;
-        if sub_pairs > 0 {
-            CompactPairs::clear(&mut rec, &tiles);
+        if let Some(t) = tiles.as_ref().filter(|_| sub_pairs > 0) {
+            CompactPairs::clear(&mut rec, t);
         }
         rec.pass(&mut passes, STAGE_NAMES[8], |r| {
             if sub_pairs == 0 {
                 return Ok(());
             }
             k.sub_pairs
-                .record_pairs(r, scene, &params_buf, &inputs, &pairs, &tiles)
+                .record_pairs(r, scene, &params_buf, &inputs, &pairs, tiles.as_ref())
         })?;
         let sub_kept = match sizes {
             Some(s) => s.sub_kept,
@@ -508,15 +508,15 @@ impl BuildKernels {
         // The kept pairs moved ahead and sorted alone (or, below the compaction's threshold, every
         // slot sorted); a rebuild's slots past this build's kept pairs get the key ~0, which
         // sorts after every sub-cell, as the dropped pairs do.
-        let compacted = self.compact_pairs.compacts(sub_pairs);
+        let compacted = tiles.is_some();
         let sorted_slots = if compacted { sub_kept } else { sub_pairs };
-        rec.pass(&mut passes, STAGE_NAMES[9], |r| {
-            if sub_pairs == 0 || !compacted {
-                return Ok(());
+        rec.pass(&mut passes, STAGE_NAMES[9], |r| match &tiles {
+            Some(t) if sub_pairs > 0 => {
+                let kept_word = sub_totals.shader_address_at(4);
+                self.compact_pairs
+                    .record(r, &self.scanner, t, &pairs, kept_word, sub_kept)
             }
-            let kept_word = sub_totals.shader_address_at(4);
-            self.compact_pairs
-                .record(r, &self.scanner, &tiles, &pairs, kept_word, sub_kept)
+            _ => Ok(()),
         })?;
         let sort_scratch = self
             .sorter
@@ -644,7 +644,7 @@ impl BuildKernels {
             + subs.refs.size
             + counts.size
             + pairs.bytes()
-            + tiles.bytes()
+            + tiles.as_ref().map_or(0, Tiles::bytes)
             + sort_scratch.bytes()
             + leaves.size
             + refs0.size;

@@ -17,19 +17,11 @@ use bytemuck::{Pod, Zeroable};
 /// passes that count into the tiles are built with the same workgroup size as this stage.
 const TILE_ROUNDS: u32 = 8;
 
-/// From this many pair slots the kept pairs are compacted before their sort. Below, the
-/// compaction's scan and copy cost more than the sort saves: on the H100 the room's and the
-/// teapot's builds (17k-57k candidate leaf pairs) took 10 us longer for it.
-const COMPACT_FROM: u32 = 1 << 18;
-
-/// The pair slots from which this process compacts: `GRIDRAY_PAIR_COMPACT_FROM` for experiments,
-/// else `COMPACT_FROM`.
-pub(super) fn compact_from() -> u32 {
-    std::env::var("GRIDRAY_PAIR_COMPACT_FROM")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(COMPACT_FROM)
-}
+/// From this many pair slots the kept pairs are compacted before their sort (the default of
+/// `PairLayout::compact_from`). Below, the compaction's scan and copy cost more than the sort
+/// saves: on the H100 the room's and the teapot's builds (17k-57k candidate leaf pairs) took 10 us
+/// longer for it.
+pub(super) const COMPACT_FROM: u32 = 1 << 18;
 
 /// Matches `Push` in glsl/grid/compact_pairs.comp.
 #[repr(C)]
@@ -86,10 +78,21 @@ impl CompactPairs {
         slots >= self.from
     }
 
-    /// The tile counts of a pair buffer of `slots` slots (zeroed by `clear` before its pass).
-    pub fn tiles(&self, ctx: &Context, scanner: &Scanner, slots: u32) -> Result<Tiles> {
-        let size = self.workgroup * TILE_ROUNDS;
-        let count = slots.div_ceil(size).max(1);
+    fn tile_slots(&self) -> u32 {
+        self.workgroup * TILE_ROUNDS
+    }
+
+    /// The tile counts of a pair buffer of `slots` slots (zeroed by `clear` before its pass),
+    /// where it is compacted; None where it is not (its pairs pass then counts no tiles).
+    pub fn tiles(&self, ctx: &Context, scanner: &Scanner, slots: u32) -> Result<Option<Tiles>> {
+        match self.compacts(slots) {
+            true => self.tiles_of(ctx, scanner, slots).map(Some),
+            false => Ok(None),
+        }
+    }
+
+    fn tiles_of(&self, ctx: &Context, scanner: &Scanner, slots: u32) -> Result<Tiles> {
+        let count = slots.div_ceil(self.tile_slots()).max(1);
         Ok(Tiles {
             counts: ctx.buffer("pair tile counts", count as u64 * 4, MemoryKind::Device)?,
             scan: scanner.scratch(ctx, count)?,
@@ -144,8 +147,8 @@ impl CompactPairs {
     ) -> Result<(Vec<u32>, Vec<u32>)> {
         anyhow::ensure!(keys.len() == vals.len(), "one value per key");
         let n = keys.len() as u32;
-        let tiles = self.tiles(ctx, scanner, n)?;
-        let size = (self.workgroup * TILE_ROUNDS) as usize;
+        let tiles = self.tiles_of(ctx, scanner, n)?;
+        let size = self.tile_slots() as usize;
         let mut counts = vec![0u32; tiles.count as usize];
         for (i, &k) in keys.iter().enumerate() {
             counts[i / size] += (k != u32::MAX) as u32;

@@ -49,7 +49,8 @@ impl LeafPairs {
     }
 
     /// `offsets`: the scanned leaf counts per top-level reference; the parameter block must hold
-    /// the first leaf cell of every top cell's address. `tiles` must be zeroed (`CompactPairs::clear`).
+    /// the first leaf cell of every top cell's address. `tiles`, where the pairs are compacted,
+    /// must be zeroed (`CompactPairs::clear`).
     #[allow(clippy::too_many_arguments)]
     pub fn record(
         &self,
@@ -60,7 +61,7 @@ impl LeafPairs {
         blocks: &Buffer,
         offsets: &Buffer,
         pairs: &Pairs,
-        tiles: &Tiles,
+        tiles: Option<&Tiles>,
     ) -> Result<()> {
         let push = Push {
             verts: scene.verts.shader_address(),
@@ -71,14 +72,16 @@ impl LeafPairs {
             offsets: offsets.shader_address(),
             keys: pairs.keys.shader_address(),
             vals: pairs.vals.shader_address(),
-            tiles: tiles.counts.shader_address(),
+            tiles: tiles.map_or([0; 2], |t| t.counts.shader_address()),
             top_refs: top.count,
             refs: pairs.count,
         };
         // One invocation at least: a rebuild's invocations also mark the slots past its pairs.
         let invocations = self.layout.invocations(pairs.count, top.count).max(1);
         self.kernel.dispatch(rec, params, &push, invocations)?;
-        rec.barrier(&[&pairs.keys, &pairs.vals, &tiles.counts]);
+        let mut written = vec![&pairs.keys, &pairs.vals];
+        written.extend(tiles.map(|t| &t.counts));
+        rec.barrier(&written);
         Ok(())
     }
 }

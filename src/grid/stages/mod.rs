@@ -75,11 +75,9 @@ impl PairLayout {
     pub fn for_device(ctx: &Context) -> PairLayout {
         PairLayout {
             runs: pair_runs(ctx),
-            long_runs_from: std::env::var("GRIDRAY_PAIR_LONG_RUNS_FROM")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(PAIR_LONG_RUNS_FROM),
-            compact_from: compact_pairs::compact_from(),
+            long_runs_from: env_count("GRIDRAY_PAIR_LONG_RUNS_FROM").unwrap_or(PAIR_LONG_RUNS_FROM),
+            compact_from: env_count("GRIDRAY_PAIR_COMPACT_FROM")
+                .unwrap_or(compact_pairs::COMPACT_FROM),
         }
     }
 
@@ -118,6 +116,12 @@ pub(crate) fn env_switch(var: &str) -> Option<bool> {
         Ok("1") => Some(true),
         _ => None,
     }
+}
+
+/// A count from the environment variable `var` (for measurements); None where it is unset or not
+/// a number.
+fn env_count(var: &str) -> Option<u32> {
+    std::env::var(var).ok().and_then(|v| v.parse().ok())
 }
 
 /// A build variant chosen per device kind: 1 on GPUs, 0 on CPU devices, unless the environment

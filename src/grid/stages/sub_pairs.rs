@@ -83,7 +83,8 @@ impl SubPairs {
     fn push(
         scene: &GpuScene,
         inp: &SubInputs,
-        pairs: Option<(&Pairs, &Tiles)>,
+        pairs: Option<&Pairs>,
+        tiles: Option<&Tiles>,
         items: u32,
     ) -> Push {
         let st = inp.state;
@@ -98,10 +99,10 @@ impl SubPairs {
             sub_refs: inp.subs.refs.shader_address(),
             sub_bases: inp.subs.cells.shader_address(),
             counts: inp.counts.shader_address(),
-            keys: pairs.map_or([0; 2], |(p, _)| p.keys.shader_address()),
-            vals: pairs.map_or([0; 2], |(p, _)| p.vals.shader_address()),
+            keys: pairs.map_or([0; 2], |p| p.keys.shader_address()),
+            vals: pairs.map_or([0; 2], |p| p.vals.shader_address()),
             totals: inp.totals.shader_address(),
-            tiles: pairs.map_or([0; 2], |(_, t)| t.counts.shader_address()),
+            tiles: tiles.map_or([0; 2], |t| t.counts.shader_address()),
             slots: st.slots,
             items,
             refs_cap: (inp.counts.size / 8).min(u32::MAX as u64) as u32,
@@ -121,14 +122,14 @@ impl SubPairs {
     ) -> Result<()> {
         rec.fill(inp.totals, 0);
         rec.barrier(&[inp.totals]);
-        let push = Self::push(scene, inp, None, refs);
+        let push = Self::push(scene, inp, None, None, refs);
         self.count.dispatch(rec, params, &push, refs)?;
         rec.barrier(&[inp.counts, inp.totals]);
         Ok(())
     }
 
     /// "sub pairs": the pairs from the scanned `inp.counts` into `pairs`, their kept ones
-    /// counted into `tiles` (zeroed: `CompactPairs::clear`).
+    /// counted into `tiles` where they are compacted (zeroed: `CompactPairs::clear`).
     pub fn record_pairs(
         &self,
         rec: &mut Recorder,
@@ -136,13 +137,15 @@ impl SubPairs {
         params: &Buffer,
         inp: &SubInputs,
         pairs: &Pairs,
-        tiles: &Tiles,
+        tiles: Option<&Tiles>,
     ) -> Result<()> {
-        let push = Self::push(scene, inp, Some((pairs, tiles)), pairs.count);
+        let push = Self::push(scene, inp, Some(pairs), tiles, pairs.count);
         // One invocation at least: they also mark the unused pair slots of a rebuild.
         let invocations = self.layout.invocations(pairs.count, push.refs_cap).max(1);
         self.pairs.dispatch(rec, params, &push, invocations)?;
-        rec.barrier(&[&pairs.keys, &pairs.vals, inp.totals, &tiles.counts]);
+        let mut written = vec![&pairs.keys, &pairs.vals, inp.totals];
+        written.extend(tiles.map(|t| &t.counts));
+        rec.barrier(&written);
         Ok(())
     }
 }

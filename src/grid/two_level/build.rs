@@ -431,7 +431,9 @@ impl BuildKernels {
         } = leaf;
 
         // Leaf pairs, the kept ones moved ahead and sorted, and the leaf cells' ranges.
-        CompactPairs::clear(&mut rec, &tiles);
+        if let Some(t) = &tiles {
+            CompactPairs::clear(&mut rec, t);
+        }
         rec.pass(&mut passes, LEAF_PAIRS, |r| {
             self.leaf.pairs.record(
                 r,
@@ -441,7 +443,7 @@ impl BuildKernels {
                 &blocks,
                 &leaf_counts,
                 &pairs,
-                &tiles,
+                tiles.as_ref(),
             )
         })?;
         let KeptLevel { sort_scratch, refs } = match kept {
@@ -458,16 +460,16 @@ impl BuildKernels {
         // get the key ~0, which sorts after every leaf cell (as the dropped pairs do where the
         // pairs are sorted without their compaction).
         let kept_slots = (refs.size / 4).min(pairs.count as u64) as u32;
-        let compacted = self.compact_pairs.compacts(pairs.count);
+        let compacted = tiles.is_some();
         let sorted_slots = if compacted { kept_slots } else { pairs.count };
         let kept_word =
             params_buf.shader_address_at(l2_at + std::mem::offset_of!(Level2, kept) as u64);
-        rec.pass(&mut passes, LEAF_COMPACT, |r| match compacted {
-            true => {
+        rec.pass(&mut passes, LEAF_COMPACT, |r| match &tiles {
+            Some(t) => {
                 self.compact_pairs
-                    .record(r, &self.scanner, &tiles, &pairs, kept_word, kept_slots)
+                    .record(r, &self.scanner, t, &pairs, kept_word, kept_slots)
             }
-            false => Ok(()),
+            None => Ok(()),
         })?;
         let mut sorted = None;
         rec.pass(&mut passes, LEAF_SORT, |r| {
@@ -485,7 +487,7 @@ impl BuildKernels {
         let scratch_bytes = top_scratch
             + leaf_counts.size
             + pairs.bytes()
-            + tiles.bytes()
+            + tiles.as_ref().map_or(0, Tiles::bytes)
             + sort_scratch.bytes()
             + top_cells.size;
         // The kept references are the sorted pairs' values, copied as the ranges are found.
@@ -593,7 +595,8 @@ struct ParamsBlock {
 struct LeafLevel {
     pairs: crate::grid::stages::Pairs,
     leaves: Buffer,
-    tiles: Tiles,
+    /// Where the pairs are compacted.
+    tiles: Option<Tiles>,
     kept: Option<KeptLevel>,
 }
 
