@@ -332,6 +332,31 @@ fn boundary_sizes() {
         p[2] += 20.0;
     }
     check_build(&corners, 0.5, 2.4, ALL);
+    // Thousands of empty top cells between them: the workgroup whose leaf cells reach across the
+    // gap spans more top cells than the cells init's window (a workgroup's worth) holds, and its
+    // slots past the window search the rest.
+    let wide = check_build(&corners, 40.0, 2.4, ALL);
+    assert!(
+        spans_past_window(&wide.blocks, 256),
+        "no workgroup of leaf cells spans more top cells than its window"
+    );
+}
+
+/// Whether some workgroup of `wg` consecutive leaf cells has a slot in a top cell `wg` or more top
+/// cells after its first slot's (glsl/grid/cells_init.comp searches past its window there).
+fn spans_past_window(blocks: &[LeafBlock], wg: u64) -> bool {
+    let mut starts = Vec::with_capacity(blocks.len());
+    let mut total = 0u64;
+    for b in blocks {
+        starts.push(total);
+        total += b.cells();
+    }
+    (0..total.div_ceil(wg)).any(|w| {
+        let (s0, s1) = (w * wg, ((w + 1) * wg).min(total) - 1);
+        let t0 = starts.partition_point(|&x| x <= s0) - 1;
+        let t = t0 + wg as usize - 1;
+        t < starts.len() && starts[t] <= s1
+    })
 }
 
 /// The rules against their definitions.
