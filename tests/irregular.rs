@@ -31,6 +31,9 @@ const ALL: IrregularOptions = IrregularOptions {
     // Work lists on every scene, small as they are (on GPUs the default takes them from 2^20 leaf
     // cells).
     merge_lists_from: Some(0),
+    // The device's default (lavapipe: by cell); `expansion_by_slot_or_cell_builds_the_same_grid`
+    // runs both.
+    expand_by_cell_from: None,
 };
 /// Sub-grids from four references on, up to 8 per axis on the test scenes.
 const SUBS: IrregularOptions = IrregularOptions {
@@ -796,5 +799,23 @@ fn pair_layouts_build_the_same_grid() {
             check_build(&sheet, 0.02, 8.0, irr);
         }
         gpu().kernels = default;
+    }
+}
+
+/// The expansion by leaf cell (one invocation per slot, the live ones expanding) and by live cell
+/// (a pass listing the live cells, then one invocation each) give the same grid, with the default
+/// work and a tight one, with sub-grids and without.
+#[test]
+fn expansion_by_slot_or_cell_builds_the_same_grid() {
+    for scene in [cornell_room(), stadium(), soup(3000, 0.05, 7)] {
+        for base in [NO_SUBS, TIGHT, SUBS] {
+            for from in [0, u32::MAX] {
+                let irr = IrregularOptions {
+                    expand_by_cell_from: Some(from),
+                    ..base
+                };
+                check_build(&scene, 0.12, 2.4, irr);
+            }
+        }
     }
 }

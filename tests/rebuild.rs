@@ -286,13 +286,15 @@ fn two_level_rebuild_at_larger_sizes_traces_the_same() {
 fn irregular_rebuild_equals_build() {
     let opts = two_level_opts();
     for (k, scene) in scenes().into_iter().enumerate() {
-        // Every other scene with many sub-grids, and the merge's work lists (which these small
-        // scenes leave out by default on GPUs).
+        // Every other scene with many sub-grids, the merge's work lists (which these small
+        // scenes leave out by default on GPUs) and the expansion by leaf cell (which CPU devices
+        // leave out by default).
         let irr = if k % 2 == 1 {
             IrregularOptions {
                 sub_min: 4,
                 sub_density: 8.0,
                 merge_lists_from: Some(0),
+                expand_by_cell_from: Some(u32::MAX),
                 ..Default::default()
             }
         } else {

@@ -23,6 +23,7 @@ layout(push_constant) uniform Push {
     uvec2 map;      // per leaf cell: its cell's id (written)
     uvec2 cells;    // compacted cells, 5 words each (written)
     uvec2 sub_bases; // per slot: exclusive scan of its sub-grid's sub-cells
+    uvec2 live_slots; // per cell id: its slot (MODE_LIST writes, MODE_CELLS reads)
     uint slots;
     uint expand;    // 0: boxes stay as merged
     uint cells_cap; // cells the cell buffer holds
@@ -30,7 +31,16 @@ layout(push_constant) uniform Push {
     uint arena_word; // the merge counters' word naming the final arena (0: no rounds ran)
     uint sub_min;   // IrregularOptions::sub_min
     float sub_density;
+    uint mode;      // MODE_SLOTS, MODE_LIST or MODE_CELLS (below)
 } pc;
+// MODE_SLOTS: one invocation per slot writes the slot's map entry and, for a live cell, expands
+// it (a live cell's slot is 29% of the Dragon's at fast-trace, 15-40% elsewhere: most lanes wait).
+// From `rules::EXPAND_BY_CELL_FROM` leaf cells, two dispatches instead: MODE_LIST per slot writes
+// the map and each live cell's slot by its id, and MODE_CELLS per live cell expands it, every
+// lane at work.
+#define MODE_SLOTS 0u
+#define MODE_LIST 1u
+#define MODE_CELLS 2u
 #define REFS0 RoU32s(pc.refs0).v
 // The arena the last round left current (its state word, see glsl/grid/merge.comp).
 uvec2 cur_arena_addr;
@@ -80,13 +90,25 @@ void grow_face(uint a, bool up, MCell c, LeafBlock k, uint first, uvec3 end, ino
 }
 
 void main() {
-    uint i = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
-    if (i >= pc.slots) return;
+    uint item = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
+    uint i = item;
+    if (pc.mode == MODE_CELLS) {
+        // The live cells this build made (counted by the merge's owners pass), at most the cell
+        // buffer's.
+        if (item >= min(RoU32s(pc.counter).v[1], pc.cells_cap)) return;
+        i = RoU32s(pc.live_slots).v[item];
+    } else {
+        if (i >= pc.slots) return;
+        uint o = owner[i] & ~OWNER_EMPTY;
+        U32s(pc.map).v[i] = ids[o];
+        // A live cell is its own owner; only live cells are current in the last round's buffer.
+        if (o != i) return;
+        if (pc.mode == MODE_LIST) {
+            if (ids[i] < pc.cells_cap) U32s(pc.live_slots).v[ids[i]] = i;
+            return;
+        }
+    }
     cur_arena_addr = final_arena(pc.counter, pc.arena_word, pc.arena0, pc.arena1);
-    uint o = owner[i] & ~OWNER_EMPTY;
-    U32s(pc.map).v[i] = ids[o];
-    // A live cell is its own owner; only live cells are current in the last round's buffer.
-    if (o != i) return;
     MCell c = cur[i];
     uvec3 elo = box_lo(c), ehi = box_hi(c);
     uint sub = sub_log2(elo, ehi, c.count, pc.sub_min, pc.sub_density);

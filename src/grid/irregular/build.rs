@@ -437,6 +437,15 @@ impl BuildKernels {
             begins: &live.counts,
             sub_bases: &subs.cells,
         };
+        // Sized exactly, as the cells are.
+        let live_slots = match Expand::by_cell(ctx, slots, irr.expand_by_cell_from) {
+            true => Some(ctx.buffer(
+                "irregular live slots",
+                cell_count.max(1) as u64 * 4,
+                MemoryKind::Device,
+            )?),
+            false => None,
+        };
         rec.pass(&mut passes, STAGE_NAMES[5], |r| {
             k.expand.record(
                 r,
@@ -447,6 +456,7 @@ impl BuildKernels {
                 irr,
                 &map,
                 &cells,
+                live_slots.as_ref(),
             )
         })?;
         let counts = SubPairs::counts(ctx, sub_refs)?;

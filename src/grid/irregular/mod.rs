@@ -44,6 +44,12 @@ pub struct IrregularOptions {
     /// `rules::MERGE_LISTS_FROM` on GPUs and always on CPU devices). This changes the build's
     /// speed, never its result (tests use both ends).
     pub merge_lists_from: Option<u32>,
+    /// The expansion runs one invocation per live cell (after a pass per leaf cell that lists
+    /// them) where the two-level grid has at least this many leaf cells, else one per leaf cell
+    /// (0: always, `u32::MAX`: never; None: the device's default, `rules::EXPAND_BY_CELL_FROM` on
+    /// GPUs, `rules::EXPAND_BY_CELL_FROM_CPU` on CPU devices; `GRIDRAY_EXPAND_BY_CELL=0|1` sets
+    /// it). This changes the build's speed, never its result (tests use both ends).
+    pub expand_by_cell_from: Option<u32>,
 }
 
 impl Default for IrregularOptions {
@@ -58,6 +64,7 @@ impl Default for IrregularOptions {
             sub_density: rules::SUB_DENSITY,
             cell_copies: false,
             merge_lists_from: None,
+            expand_by_cell_from: None,
         }
     }
 }

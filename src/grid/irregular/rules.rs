@@ -34,6 +34,11 @@ pub const EXPAND_WORK: u32 = 256;
 /// size: lavapipe's merge took a third less time on the builtin room and the teapot with the
 /// lists, and 65% less on Conference (§36).
 pub const MERGE_LISTS_FROM: u32 = 1 << 20;
+/// Leaf cells from which the expansion runs one invocation per live cell on GPUs (the default of
+/// `IrregularOptions::expand_by_cell_from` there; glsl/grid/expand.comp).
+pub const EXPAND_BY_CELL_FROM: u32 = 1 << 21;
+/// The same on CPU devices.
+pub const EXPAND_BY_CELL_FROM_CPU: u32 = 0;
 /// Largest merge cap and expansion budget accepted: every loop of the two kernels stays far below
 /// llvmpipe's 65,535 iterations.
 pub const MAX_CAP: u32 = 16384;

@@ -4,7 +4,7 @@
 use super::cells_init::MergeState;
 use super::ItemKernel;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Recorder};
+use crate::vk::{Buffer, Context, DeviceKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -23,6 +23,7 @@ struct Push {
     map: [u32; 2],
     cells: [u32; 2],
     sub_bases: [u32; 2],
+    live_slots: [u32; 2],
     slots: u32,
     expand: u32,
     cells_cap: u32,
@@ -30,8 +31,13 @@ struct Push {
     arena_word: u32,
     sub_min: u32,
     sub_density: f32,
-    pad: u32,
+    mode: u32,
 }
+
+/// `MODE_SLOTS`, `MODE_LIST` and `MODE_CELLS` in glsl/grid/expand.comp.
+const MODE_SLOTS: u32 = 0;
+const MODE_LIST: u32 = 1;
+const MODE_CELLS: u32 = 2;
 
 /// The scanned live flags (each live cell's id), reference counts (its first reference) and
 /// sub-cell counts (its sub-grid's first sub-cell).
@@ -52,6 +58,19 @@ impl Expand {
         })
     }
 
+    /// Whether a build over `slots` leaf cells expands one invocation per live cell
+    /// (`IrregularOptions::expand_by_cell_from`) and so needs `record`'s `live_slots`.
+    pub fn by_cell(ctx: &Context, slots: u32, from: Option<u32>) -> bool {
+        let from = from.unwrap_or(match ctx.info.kind {
+            DeviceKind::Cpu => crate::grid::irregular::rules::EXPAND_BY_CELL_FROM_CPU,
+            _ => crate::grid::irregular::rules::EXPAND_BY_CELL_FROM,
+        });
+        super::env_switch("GRIDRAY_EXPAND_BY_CELL").unwrap_or(slots >= from)
+    }
+
+    /// `live_slots` (a word per cell of `cells`): where the expansion runs one invocation per live
+    /// cell (`by_cell`), first the map and each live cell's slot, then the cells; None: one
+    /// invocation per slot does both.
     #[allow(clippy::too_many_arguments)]
     pub fn record(
         &self,
@@ -63,9 +82,13 @@ impl Expand {
         irr: &crate::grid::irregular::IrregularOptions,
         map: &Buffer,
         cells: &Buffer,
+        live_slots: Option<&Buffer>,
     ) -> Result<()> {
         let expand = irr.expand.then_some(irr.expand_work);
-        let push = Push {
+        // A rebuild's cell buffer can hold fewer cells than this build makes.
+        let cells_cap =
+            (cells.size / crate::grid::irregular::CELL_BYTES).min(u32::MAX as u64) as u32;
+        let mut push = Push {
             cur: state.cells[0].shader_address(),
             refs0: refs0.shader_address(),
             arena0: state.arenas[0].shader_address(),
@@ -77,18 +100,25 @@ impl Expand {
             map: map.shader_address(),
             cells: cells.shader_address(),
             sub_bases: numbering.sub_bases.shader_address(),
+            live_slots: live_slots.map_or([0; 2], |b| b.shader_address()),
             slots: state.slots,
             expand: expand.is_some() as u32,
-            // A rebuild's cell buffer can hold fewer cells than this build makes.
-            cells_cap: (cells.size / crate::grid::irregular::CELL_BYTES).min(u32::MAX as u64)
-                as u32,
+            cells_cap,
             budget: expand.unwrap_or(0),
             arena_word: state.final_arena_word(),
             sub_min: irr.sub_min,
             sub_density: irr.sub_density,
-            pad: 0,
+            mode: MODE_SLOTS,
         };
-        self.kernel.dispatch(rec, params, &push, state.slots)?;
+        if let Some(list) = live_slots {
+            push.mode = MODE_LIST;
+            self.kernel.dispatch(rec, params, &push, state.slots)?;
+            rec.barrier(&[list]);
+            push.mode = MODE_CELLS;
+            self.kernel.dispatch(rec, params, &push, cells_cap)?;
+        } else {
+            self.kernel.dispatch(rec, params, &push, state.slots)?;
+        }
         rec.barrier(&[map, cells]);
         Ok(())
     }
