@@ -656,6 +656,7 @@ impl BuildKernels {
             + pairs.bytes()
             + tiles.as_ref().map_or(0, Tiles::bytes)
             + sort_scratch.bytes()
+            + live_slots.as_ref().map_or(0, |b| b.size)
             + leaves.size
             + refs0.size;
         let grid = GpuIrregular {

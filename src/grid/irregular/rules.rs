@@ -39,8 +39,9 @@ pub const MERGE_LISTS_FROM: u32 = 1 << 20;
 /// (docs/results.md §38) that took the Dragon's expansion from 1.90 to 1.22 ms at fast-trace
 /// (6.2M leaf cells) and from 0.55 to 0.45 ms at fast-build (2.3M), but Conference's from 0.47 to
 /// 0.63 ms at fast-trace (1.8M) and from 0.21 to 0.53 at fast-build; the bunny and the stadium at
-/// fast-trace (0.5M, 1.0M) gained 14-16%, and every smaller set lost 12-60%. Past one leaf cell
-/// per slot of the list, a lane no longer shares the owners its workgroup's slots just read.
+/// fast-trace (0.5M, 1.0M) gained 14-16%, and every smaller set lost 12-60%. Where it loses, the
+/// likely cause is that the expanding lanes are then fewer subgroups, too few to hide their loads;
+/// not measured.
 pub const EXPAND_BY_CELL_FROM: u32 = 1 << 21;
 /// The same on CPU devices, which run every invocation: there the cells' list pays at any size
 /// (lavapipe: Conference's expansion at fast-trace 906-914 -> 598-702 ms, Sponza's at fast-build
