@@ -519,7 +519,7 @@ impl BuildKernels {
         // slot sorted); a rebuild's slots past this build's kept pairs get the key ~0, which
         // sorts after every sub-cell, as the dropped pairs do.
         let compacted = tiles.is_some();
-        let sorted_slots = if compacted { sub_kept } else { sub_pairs };
+        let sorted_slots = self.compact_pairs.sorted_slots(sub_pairs, sub_kept);
         rec.pass(&mut passes, STAGE_NAMES[9], |r| match &tiles {
             Some(t) if sub_pairs > 0 => {
                 let kept_word = sub_totals.shader_address_at(4);

@@ -78,6 +78,15 @@ impl CompactPairs {
         slots >= self.from
     }
 
+    /// The slots the sort of a pair buffer of `slots` slots with `kept` kept pairs takes: the kept
+    /// pairs where they are compacted, else every slot.
+    pub fn sorted_slots(&self, slots: u32, kept: u32) -> u32 {
+        match self.compacts(slots) {
+            true => kept,
+            false => slots,
+        }
+    }
+
     fn tile_slots(&self) -> u32 {
         self.workgroup * TILE_ROUNDS
     }

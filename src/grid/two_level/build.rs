@@ -461,7 +461,7 @@ impl BuildKernels {
         // pairs are sorted without their compaction).
         let kept_slots = (refs.size / 4).min(pairs.count as u64) as u32;
         let compacted = tiles.is_some();
-        let sorted_slots = if compacted { kept_slots } else { pairs.count };
+        let sorted_slots = self.compact_pairs.sorted_slots(pairs.count, kept_slots);
         let kept_word =
             params_buf.shader_address_at(l2_at + std::mem::offset_of!(Level2, kept) as u64);
         rec.pass(&mut passes, LEAF_COMPACT, |r| match &tiles {
@@ -571,11 +571,7 @@ impl BuildKernels {
 
     /// The sort's scratch and the references' buffer for `kept` kept pairs of `pairs` candidates.
     fn kept_level(&self, ctx: &Context, kept: u32, pairs: u32) -> Result<KeptLevel> {
-        let sorted = if self.compact_pairs.compacts(pairs) {
-            kept
-        } else {
-            pairs
-        };
+        let sorted = self.compact_pairs.sorted_slots(pairs, kept);
         Ok(KeptLevel {
             sort_scratch: self.sorter.scratch(ctx, &self.scanner, sorted)?,
             refs: ctx.buffer("leaf references", kept as u64 * 4, MemoryKind::Device)?,
