@@ -11,7 +11,9 @@ use glam::UVec3;
 use gridray::grid::irregular::rules::{
     expand, merges, subset, union, union_len, unpack_box, EXPAND_WORK, MERGE_LIST_CAP,
 };
-use gridray::grid::irregular::{build_irregular_cpu, IrregularGrid, IrregularOptions, STAGE_NAMES};
+use gridray::grid::irregular::{
+    build_irregular_cpu, ExpandLayout, IrregularGrid, IrregularOptions, STAGE_NAMES,
+};
 use gridray::grid::stages::PairLayout;
 use gridray::grid::two_level::{build_two_level_cpu, leaf::LeafBlock};
 use gridray::grid::{build_cpu_with, GridParams};
@@ -31,9 +33,9 @@ const ALL: IrregularOptions = IrregularOptions {
     // Work lists on every scene, small as they are (on GPUs the default takes them from 2^20 leaf
     // cells).
     merge_lists_from: Some(0),
-    // The device's default (lavapipe: by cell); `expansion_by_slot_or_cell_builds_the_same_grid`
-    // runs both.
-    expand_by_cell_from: None,
+    // The device's default (lavapipe: by cell); `every_expansion_layout_builds_the_same_grid` runs
+    // each.
+    expand_layout: None,
 };
 /// Sub-grids from four references on, up to 8 per axis on the test scenes.
 const SUBS: IrregularOptions = IrregularOptions {
@@ -802,16 +804,22 @@ fn pair_layouts_build_the_same_grid() {
     }
 }
 
-/// The expansion by leaf cell (one invocation per slot, the live ones expanding) and by live cell
-/// (a pass listing the live cells, then one invocation each) give the same grid, with the default
-/// work and a tight one, with sub-grids and without.
+/// The expansion by leaf cell (one invocation per slot, the live ones expanding), by live cell (a
+/// pass listing the live cells, then one invocation each) and by subgroup (the same list, then a
+/// subgroup per cell) give the same grid, with the default work and a tight one, with sub-grids
+/// and without. lavapipe's subgroups are 8 lanes wide, so the room's and the stadium's larger
+/// faces take several rounds of lanes.
 #[test]
-fn expansion_by_slot_or_cell_builds_the_same_grid() {
+fn every_expansion_layout_builds_the_same_grid() {
     for scene in [cornell_room(), stadium(), soup(3000, 0.05, 7)] {
         for base in [NO_SUBS, TIGHT, SUBS] {
-            for from in [0, u32::MAX] {
+            for layout in [
+                ExpandLayout::Slots,
+                ExpandLayout::Cells,
+                ExpandLayout::Groups,
+            ] {
                 let irr = IrregularOptions {
-                    expand_by_cell_from: Some(from),
+                    expand_layout: Some(layout),
                     ..base
                 };
                 check_build(&scene, 0.12, 2.4, irr);

@@ -8,7 +8,7 @@
 
 mod common;
 use common::*;
-use gridray::grid::irregular::{IrregularOptions, IrregularSizes};
+use gridray::grid::irregular::{ExpandLayout, IrregularOptions, IrregularSizes};
 use gridray::grid::two_level::{
     TwoLevelOptions, TwoLevelSizes, DEFAULT_LEAF_DENSITY, DEFAULT_TOP_DENSITY,
 };
@@ -294,7 +294,7 @@ fn irregular_rebuild_equals_build() {
                 sub_min: 4,
                 sub_density: 8.0,
                 merge_lists_from: Some(0),
-                expand_by_cell_from: Some(u32::MAX),
+                expand_layout: Some(ExpandLayout::Slots),
                 ..Default::default()
             }
         } else {

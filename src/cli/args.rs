@@ -177,7 +177,7 @@ impl StructureArgs {
             sub_density: self.sub_density,
             cell_copies: self.cell_copies.unwrap_or_else(|| preset.cell_copies()),
             merge_lists_from: None,
-            expand_by_cell_from: None,
+            expand_layout: None,
         };
     }
 }

@@ -19,7 +19,7 @@
 //! the totals at the end.
 
 use super::rules::{self, rounds};
-use super::{IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
+use super::{ExpandLayout, IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
 use crate::grid::build::{
     sized_or_exact, submit_and_read, submit_and_read_parts, submit_and_read_words, Attempt,
 };
@@ -438,13 +438,14 @@ impl BuildKernels {
             sub_bases: &subs.cells,
         };
         // Sized exactly, as the cells are.
-        let live_slots = match Expand::by_cell(ctx, slots, irr.expand_by_cell_from) {
-            true => Some(ctx.buffer(
+        let layout = Expand::layout(ctx, slots, cell_count, irr);
+        let live_slots = match layout {
+            ExpandLayout::Slots => None,
+            _ => Some(ctx.buffer(
                 "irregular live slots",
                 cell_count.max(1) as u64 * 4,
                 MemoryKind::Device,
             )?),
-            false => None,
         };
         rec.pass(&mut passes, STAGE_NAMES[5], |r| {
             k.expand.record(
@@ -456,6 +457,7 @@ impl BuildKernels {
                 irr,
                 &map,
                 &cells,
+                layout,
                 live_slots.as_ref(),
             )
         })?;

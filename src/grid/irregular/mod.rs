@@ -16,6 +16,45 @@ pub use cpu::{build_irregular_cpu, max_dims};
 use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::GridParams;
 
+/// How the expansion pass runs (glsl/grid/expand.comp).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExpandLayout {
+    /// One invocation per leaf cell writes its map entry, and the live cells' expand.
+    Slots,
+    /// A pass per leaf cell writes the map and lists the live cells, then one invocation per
+    /// live cell expands it.
+    Cells,
+    /// The same list, then a subgroup per live cell, its lanes taking a layer's leaf cells side by
+    /// side.
+    Groups,
+}
+
+impl ExpandLayout {
+    /// The layout of a build over `slots` leaf cells that makes `cells` cells, on a CPU device
+    /// or not: on GPUs by live cell from `rules::EXPAND_BY_CELL_FROM` leaf cells, else by
+    /// subgroup below `rules::EXPAND_BY_GROUP_BELOW` cells, else by leaf cell; on CPU devices by
+    /// live cell.
+    pub fn for_build(cpu_device: bool, slots: u32, cells: u32) -> Self {
+        if cpu_device || slots >= rules::EXPAND_BY_CELL_FROM {
+            ExpandLayout::Cells
+        } else if cells < rules::EXPAND_BY_GROUP_BELOW {
+            ExpandLayout::Groups
+        } else {
+            ExpandLayout::Slots
+        }
+    }
+
+    /// `GRIDRAY_EXPAND`'s layout (for measurements), None where it is unset or unknown.
+    pub fn from_env() -> Option<Self> {
+        match std::env::var("GRIDRAY_EXPAND").as_deref() {
+            Ok("slots") => Some(ExpandLayout::Slots),
+            Ok("cells") => Some(ExpandLayout::Cells),
+            Ok("groups") => Some(ExpandLayout::Groups),
+            _ => None,
+        }
+    }
+}
+
 /// What the irregular build may do beyond the two-level grid it starts from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IrregularOptions {
@@ -44,12 +83,10 @@ pub struct IrregularOptions {
     /// `rules::MERGE_LISTS_FROM` on GPUs and always on CPU devices). This changes the build's
     /// speed, never its result (tests use both ends).
     pub merge_lists_from: Option<u32>,
-    /// The expansion runs one invocation per live cell (after a pass per leaf cell that lists
-    /// them) where the two-level grid has at least this many leaf cells, else one per leaf cell
-    /// (0: always, `u32::MAX`: never; None: the device's default, `rules::EXPAND_BY_CELL_FROM` on
-    /// GPUs, `rules::EXPAND_BY_CELL_FROM_CPU` on CPU devices; `GRIDRAY_EXPAND_BY_CELL=0|1` sets
-    /// it). This changes the build's speed, never its result (tests use both ends).
-    pub expand_by_cell_from: Option<u32>,
+    /// How the expansion lays out its invocations (None: by the leaf cells, as
+    /// `ExpandLayout::for_build` says; `GRIDRAY_EXPAND=slots|cells|groups` sets it). This changes
+    /// the build's speed, never its result (tests use every layout).
+    pub expand_layout: Option<ExpandLayout>,
 }
 
 impl Default for IrregularOptions {
@@ -64,7 +101,7 @@ impl Default for IrregularOptions {
             sub_density: rules::SUB_DENSITY,
             cell_copies: false,
             merge_lists_from: None,
-            expand_by_cell_from: None,
+            expand_layout: None,
         }
     }
 }

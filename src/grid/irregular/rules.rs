@@ -34,19 +34,27 @@ pub const EXPAND_WORK: u32 = 256;
 /// size: lavapipe's merge took a third less time on the builtin room and the teapot with the
 /// lists, and 65% less on Conference (§36).
 pub const MERGE_LISTS_FROM: u32 = 1 << 20;
-/// Leaf cells from which the expansion runs one invocation per live cell on GPUs (the default of
-/// `IrregularOptions::expand_by_cell_from` there; glsl/grid/expand.comp). On the H100
-/// (docs/results.md §38) that took the Dragon's expansion from 1.90 to 1.22 ms at fast-trace
+/// Leaf cells from which the expansion runs one invocation per live cell on GPUs
+/// (`super::ExpandLayout::for_build`; glsl/grid/expand.comp). On the H100 (docs/results.md §38) that took the Dragon's expansion from 1.90 to 1.22 ms at fast-trace
 /// (6.2M leaf cells) and from 0.55 to 0.45 ms at fast-build (2.3M), but Conference's from 0.47 to
 /// 0.63 ms at fast-trace (1.8M) and from 0.21 to 0.53 at fast-build; the bunny and the stadium at
 /// fast-trace (0.5M, 1.0M) gained 14-16%, and every smaller set lost 12-60%. Where it loses, the
 /// likely cause is that the expanding lanes are then fewer subgroups, too few to hide their loads;
-/// not measured.
+/// not measured. CPU devices, which run every invocation, always take the cells' list: on
+/// lavapipe Conference's expansion at fast-trace took 906-914 -> 598-702 ms, Sponza's at
+/// fast-build 131-135 -> 103-112 ms.
 pub const EXPAND_BY_CELL_FROM: u32 = 1 << 21;
-/// The same on CPU devices, which run every invocation: there the cells' list pays at any size
-/// (lavapipe: Conference's expansion at fast-trace 906-914 -> 598-702 ms, Sponza's at fast-build
-/// 131-135 -> 103-112 ms).
-pub const EXPAND_BY_CELL_FROM_CPU: u32 = 0;
+/// Cells below which the expansion runs a subgroup per live cell on GPUs, below
+/// `EXPAND_BY_CELL_FROM` leaf cells (`super::ExpandLayout::for_build`; glsl/grid/expand.comp).
+/// A small build's pass is as long as its longest walk, up to `EXPAND_WORK` steps in one lane;
+/// with a subgroup per cell, its lanes take the walk's leaf cells side by side. On the H100
+/// (docs/results.md §39) the expansion took 0.077 -> 0.026 ms on the room (2,508 cells), 0.061 ->
+/// 0.042 on the teapot (10,704) and 0.302 -> 0.151 on the stadium (38,262) at fast-build, and
+/// 0.465 -> 0.269 on the stadium at fast-trace (65,543); Sponza (80,940) went from 0.140 to
+/// 0.212, the bunny (96,830) from 0.060 to 0.240 and Conference (99,454) from 0.210 to 0.256.
+/// The bound lies between the largest set measured to gain and the smallest to lose; what decides
+/// it beside the count (how long the cells' walks are) was not measured.
+pub const EXPAND_BY_GROUP_BELOW: u32 = 70_000;
 /// Largest merge cap and expansion budget accepted: every loop of the two kernels stays far below
 /// llvmpipe's 65,535 iterations.
 pub const MAX_CAP: u32 = 16384;

@@ -3,8 +3,9 @@
 
 use super::cells_init::MergeState;
 use super::ItemKernel;
+use crate::grid::irregular::{ExpandLayout, IrregularOptions};
 use crate::shaders;
-use crate::vk::{Buffer, Context, DeviceKind, Recorder};
+use crate::vk::{Buffer, Context, DeviceKind, KernelDesc, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -34,10 +35,13 @@ struct Push {
     mode: u32,
 }
 
-/// `MODE_SLOTS`, `MODE_LIST` and `MODE_CELLS` in glsl/grid/expand.comp.
+/// `MODE_SLOTS`, `MODE_LIST`, `MODE_CELLS` and `MODE_GROUPS` in glsl/grid/expand.comp.
 const MODE_SLOTS: u32 = 0;
 const MODE_LIST: u32 = 1;
 const MODE_CELLS: u32 = 2;
+const MODE_GROUPS: u32 = 3;
+/// `GROUPS` in glsl/grid/expand.comp.
+const GROUPS_ID: u32 = 24;
 
 /// The scanned live flags (each live cell's id), reference counts (its first reference) and
 /// sub-cell counts (its sub-grid's first sub-cell).
@@ -49,28 +53,40 @@ pub struct Numbering<'a> {
 
 pub struct Expand {
     kernel: ItemKernel,
+    /// The same shader for `ExpandLayout::Groups` alone (`GROUPS` set).
+    groups: ItemKernel,
+    /// The device's subgroup size: `ExpandLayout::Groups` launches as many invocations per cell.
+    subgroup: u32,
 }
 
 impl Expand {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
         Ok(Expand {
             kernel: ItemKernel::new::<Push>(ctx, "expand", shaders::EXPAND, workgroup)?,
+            groups: ItemKernel::with(
+                ctx,
+                KernelDesc::new("expand", shaders::EXPAND, 1, size_of::<Push>() as u32)
+                    .local(workgroup, 1)
+                    .spec(GROUPS_ID, 1)
+                    .label("by subgroup".into()),
+            )?,
+            subgroup: ctx.info.subgroup_size.max(1),
         })
     }
 
-    /// Whether a build over `slots` leaf cells expands one invocation per live cell
-    /// (`IrregularOptions::expand_by_cell_from`) and so needs `record`'s `live_slots`.
-    pub fn by_cell(ctx: &Context, slots: u32, from: Option<u32>) -> bool {
-        let from = from.unwrap_or(match ctx.info.kind {
-            DeviceKind::Cpu => crate::grid::irregular::rules::EXPAND_BY_CELL_FROM_CPU,
-            _ => crate::grid::irregular::rules::EXPAND_BY_CELL_FROM,
-        });
-        super::env_switch("GRIDRAY_EXPAND_BY_CELL").unwrap_or(slots >= from)
+    /// The layout of a build over `slots` leaf cells that makes `cells` cells: `irr`'s, else the
+    /// environment's, else the device's default (`ExpandLayout::for_build`). All but `Slots`
+    /// need `record`'s `live_slots`.
+    pub fn layout(ctx: &Context, slots: u32, cells: u32, irr: &IrregularOptions) -> ExpandLayout {
+        irr.expand_layout
+            .or_else(ExpandLayout::from_env)
+            .unwrap_or_else(|| {
+                ExpandLayout::for_build(ctx.info.kind == DeviceKind::Cpu, slots, cells)
+            })
     }
 
-    /// `live_slots` (a word per cell of `cells`): where the expansion runs one invocation per live
-    /// cell (`by_cell`), first the map and each live cell's slot, then the cells; None: one
-    /// invocation per slot does both.
+    /// In `layout` (`Expand::layout`), with `live_slots` (a word per cell of `cells`) where that
+    /// is by live cell or by subgroup: first the map and each live cell's slot, then the cells.
     #[allow(clippy::too_many_arguments)]
     pub fn record(
         &self,
@@ -79,9 +95,10 @@ impl Expand {
         state: &MergeState,
         refs0: &Buffer,
         numbering: &Numbering,
-        irr: &crate::grid::irregular::IrregularOptions,
+        irr: &IrregularOptions,
         map: &Buffer,
         cells: &Buffer,
+        layout: ExpandLayout,
         live_slots: Option<&Buffer>,
     ) -> Result<()> {
         let expand = irr.expand.then_some(irr.expand_work);
@@ -110,14 +127,22 @@ impl Expand {
             sub_density: irr.sub_density,
             mode: MODE_SLOTS,
         };
-        if let Some(list) = live_slots {
-            push.mode = MODE_LIST;
-            self.kernel.dispatch(rec, params, &push, state.slots)?;
-            rec.barrier(&[list]);
-            push.mode = MODE_CELLS;
-            self.kernel.dispatch(rec, params, &push, cells_cap)?;
-        } else {
-            self.kernel.dispatch(rec, params, &push, state.slots)?;
+        match (layout, live_slots) {
+            (ExpandLayout::Slots, _) => self.kernel.dispatch(rec, params, &push, state.slots)?,
+            (_, None) => anyhow::bail!("the expansion by {layout:?} needs its list of live cells"),
+            (_, Some(list)) => {
+                push.mode = MODE_LIST;
+                self.kernel.dispatch(rec, params, &push, state.slots)?;
+                rec.barrier(&[list]);
+                // A subgroup per cell takes a subgroup's width of invocations each (the shader
+                // takes any launch size: each subgroup strides over the cells).
+                let (kernel, mode, width) = match layout {
+                    ExpandLayout::Groups => (&self.groups, MODE_GROUPS, self.subgroup),
+                    _ => (&self.kernel, MODE_CELLS, 1),
+                };
+                push.mode = mode;
+                kernel.dispatch(rec, params, &push, cells_cap.saturating_mul(width))?;
+            }
         }
         rec.barrier(&[map, cells]);
         Ok(())
