@@ -53,9 +53,14 @@ void block_of(uvec3 res, vec3 umin, vec3 umax, out uvec3 lmin, out uvec3 dims) {
     dims = max(hi, lo) - lo + 1u;
 }
 
-// dims.x * dims.y * dims.z <= t, in exact integer arithmetic.
+// dims.x * dims.y * dims.z <= t, in exact integer arithmetic: the product of two dims (each at
+// most MAX_LEAF_RES) fits 32 bits, and its 64-bit product with the third is compared whole: the
+// same answer as the host mirror's two divisions, without the GPU's long integer divisions in
+// every step of the bisections.
 bool block_fits(uvec3 dims, uint t) {
-    return dims.x <= (t / dims.z) / dims.y;
+    uint hi, lo;
+    umulExtended(dims.x * dims.y, dims.z, hi, lo);
+    return hi == 0u && lo <= t;
 }
 
 // The leaf level of a top cell with `n` references whose padded boxes span [umin, umax] in cell
