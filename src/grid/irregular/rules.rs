@@ -35,7 +35,8 @@ pub const EXPAND_WORK: u32 = 256;
 /// lists, and 65% less on Conference (§36).
 pub const MERGE_LISTS_FROM: u32 = 1 << 20;
 /// Leaf cells from which the expansion runs one invocation per live cell on GPUs
-/// (`super::ExpandLayout::for_build`; glsl/grid/expand.comp). On the H100 (docs/results.md §38) that took the Dragon's expansion from 1.90 to 1.22 ms at fast-trace
+/// (`super::ExpandLayout::for_build`; glsl/grid/expand.comp). On the H100 (docs/results.md
+/// §38) that took the Dragon's expansion from 1.90 to 1.22 ms at fast-trace
 /// (6.2M leaf cells) and from 0.55 to 0.45 ms at fast-build (2.3M), but Conference's from 0.47 to
 /// 0.63 ms at fast-trace (1.8M) and from 0.21 to 0.53 at fast-build; the bunny and the stadium at
 /// fast-trace (0.5M, 1.0M) gained 14-16%, and every smaller set lost 12-60%. Where it loses, the
