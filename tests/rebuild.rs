@@ -368,3 +368,88 @@ fn irregular_rebuild_equals_build() {
         g.assert_clean();
     }
 }
+
+/// Builds timed whole (`BuildTiming::Whole`): each submission of a first build and of a rebuild is
+/// one span, none between its stages, each within the host's wait for the GPU; and the structure
+/// is the one the build timed per stage gives.
+#[test]
+fn whole_submission_timing_times_each_submission_and_builds_the_same() {
+    use gridray::grid::BuildTiming;
+    use gridray::vk::WHOLE_SUBMISSION;
+    fn check(t: &BuildTimings, whole: bool, what: &str) {
+        let spans = t
+            .stages
+            .iter()
+            .filter(|s| s.name == WHOLE_SUBMISSION)
+            .count();
+        if whole {
+            assert_eq!(spans, t.stages.len(), "{what}: {:?}", t.stages);
+            assert_eq!(
+                spans as u64,
+                submissions(t),
+                "{what}: one span per submission"
+            );
+        } else {
+            assert_eq!(spans, 0, "{what}");
+            assert!(t.stages.len() as u64 > submissions(t), "{what}");
+        }
+        assert!(
+            t.stages.iter().all(|s| s.ms > 0.0),
+            "{what}: {:?}",
+            t.stages
+        );
+        // A submission's GPU time lies within the host's wait for its fence.
+        assert!(
+            t.gpu_total_ms <= t.host.wait_ms + 0.05,
+            "{what}: GPU {} ms, host waited {} ms",
+            t.gpu_total_ms,
+            t.host.wait_ms
+        );
+    }
+    let g = gpu();
+    for scene in [cornell_room(), generate(Family::Stadium, 3000)] {
+        let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
+        let mut want = None;
+        for timing in [BuildTiming::Stages, BuildTiming::Whole] {
+            let whole = timing == BuildTiming::Whole;
+            let name = |what: &str| format!("{} {what} {timing:?}", scene.name);
+            let uopts = BuildOptions {
+                timing,
+                ..Default::default()
+            };
+            let mut opts = two_level_opts();
+            opts.top.timing = timing;
+            let irr = IrregularOptions::default();
+
+            let (u, t) = g.kernels.build(&g.ctx, &gs, &uopts).unwrap();
+            check(&t, whole, &name("uniform"));
+            let (u2, t) = g.kernels.rebuild(&g.ctx, &gs, &uopts, u.sizes()).unwrap();
+            check(&t, whole, &name("uniform rebuild"));
+            let (l, t) = g.kernels.build_two_level(&g.ctx, &gs, &opts).unwrap();
+            check(&t, whole, &name("two-level"));
+            let (l2, t) = g
+                .kernels
+                .rebuild_two_level(&g.ctx, &gs, &opts, l.sizes())
+                .unwrap();
+            check(&t, whole, &name("two-level rebuild"));
+            let (i, t) = g.kernels.build_irregular(&g.ctx, &gs, &opts, &irr).unwrap();
+            check(&t, whole, &name("irregular"));
+            let (i2, t) = g
+                .kernels
+                .rebuild_irregular(&g.ctx, &gs, &opts, &irr, i.sizes())
+                .unwrap();
+            check(&t, whole, &name("irregular rebuild"));
+            let got = (
+                u2.download(&g.ctx).unwrap(),
+                l2.download(&g.ctx).unwrap(),
+                i2.download(&g.ctx).unwrap(),
+            );
+            assert_eq!(got.0, u.download(&g.ctx).unwrap(), "{}", name("uniform"));
+            match &want {
+                None => want = Some(got),
+                Some(w) => assert!(w == &got, "{}: another structure", name("builds")),
+            }
+        }
+    }
+    g.assert_clean();
+}

@@ -64,6 +64,7 @@ impl<'a> GpuGridBackend<'a> {
             max_cells: opts.max_cells,
             workgroup: gpu.kernels.workgroup,
             triangles: opts.triangles,
+            timing: opts.build_timing,
         };
         let trace = TraceOptions {
             intersector: opts.intersector,

@@ -126,6 +126,8 @@ pub struct BackendOptions {
     pub triangles: crate::grid::TriLayout,
     /// Grid cell cap (gridray's backends; the device's binding limit lowers it further).
     pub max_cells: u32,
+    /// How the GPU grid's builds are timed.
+    pub build_timing: crate::grid::BuildTiming,
     /// Traversal launch of the GPU grid (its intersector and any-hit fields are overridden).
     pub trace: TraceOptions,
     /// The CPU mirror builds over these parameters instead of its own, so that it walks exactly
@@ -145,6 +147,7 @@ impl Default for BackendOptions {
             irregular: Default::default(),
             triangles: crate::grid::TriLayout::or_env(crate::grid::TriLayout::Indexed),
             max_cells: DEFAULT_MAX_CELLS,
+            build_timing: Default::default(),
             trace: TraceOptions::default(),
             grid_params: None,
         }

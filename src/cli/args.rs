@@ -196,6 +196,10 @@ pub struct GridArgs {
     /// Workgroup size of the build stages.
     #[arg(long, default_value_t = 256)]
     pub build_workgroup: u32,
+    /// How builds are timed: a timestamp pair per stage (their sum is the build), or one per
+    /// whole submission with none between the stages, as the driver's build is timed.
+    #[arg(long, value_enum, default_value_t = crate::grid::BuildTiming::Stages)]
+    pub build_timing: crate::grid::BuildTiming,
 }
 
 /// How rays are traversed (render and trace; default: the subgroup variant, 8x8).

@@ -53,6 +53,7 @@ pub fn backend_options(
         intersector: t.intersect,
         density: g.density,
         max_cells: g.max_cells,
+        build_timing: g.build_timing,
         trace: TraceOptions {
             workgroup: t.workgroup,
             mode: t.mode,
@@ -72,6 +73,7 @@ pub fn backend_options(
 pub fn grid_options(g: &GridArgs) -> Result<BackendOptions> {
     let mut o = structure_options(&g.structure)?;
     (o.density, o.max_cells) = (g.density, g.max_cells);
+    o.build_timing = g.build_timing;
     Ok(o)
 }
 

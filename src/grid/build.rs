@@ -45,6 +45,31 @@ pub struct BuildOptions {
     /// Where traversal reads the triangles; other than `Indexed`, the build ends with the gather
     /// pass that copies them (`stages::Gather`). Default: `GRIDRAY_GATHER`'s, else indexed.
     pub triangles: TriLayout,
+    /// How the build's GPU time is taken: per stage, or per whole submission.
+    pub timing: BuildTiming,
+}
+
+/// How a build's GPU time is taken.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum BuildTiming {
+    /// A timestamp pair around every stage; the build's time is their sum.
+    #[default]
+    Stages,
+    /// A timestamp pair around each whole submission and none between its stages, as a driver's
+    /// build of one command is timed: the build's time is the submissions' sum, with no stage
+    /// figures.
+    Whole,
+}
+
+impl BuildTiming {
+    /// The timer of a build of at most `passes` passes.
+    pub(crate) fn timer(self, ctx: &Context, passes: u32) -> Result<PassTimer> {
+        match self {
+            BuildTiming::Stages => ctx.pass_timer(passes),
+            BuildTiming::Whole => ctx.submission_timer(passes),
+        }
+    }
 }
 
 impl Default for BuildOptions {
@@ -54,6 +79,7 @@ impl Default for BuildOptions {
             max_cells: super::DEFAULT_MAX_CELLS,
             workgroup: 256,
             triangles: TriLayout::or_env(TriLayout::Indexed),
+            timing: BuildTiming::Stages,
         }
     }
 }
@@ -407,7 +433,7 @@ impl BuildKernels {
         opts: &BuildOptions,
         sizes: Option<UniformSizes>,
     ) -> Result<Attempt<GpuGrid>> {
-        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
+        let mut passes = opts.timing.timer(ctx, STAGE_NAMES.len() as u32 + 1)?;
         let top =
             self.record_uniform(ctx, scene, opts, &mut passes, &STAGE_NAMES, 0, sizes, None)?;
         let TopLevel {

@@ -27,4 +27,4 @@ pub use kernel::{Kernel, KernelDesc};
 pub use physical::list_devices;
 pub use recorder::Recorder;
 pub use rt::{RtPipeline, RtScene, RtShaders};
-pub use timer::{PassTime, PassTimer, Timer};
+pub use timer::{PassTime, PassTimer, Timer, WHOLE_SUBMISSION};

@@ -12,6 +12,8 @@ pub struct Recorder<'a> {
     /// Resources the recorded commands use, released once the submission has completed (or the
     /// recording is dropped unsubmitted).
     kept: Vec<Box<dyn std::any::Any>>,
+    /// With a timer that times whole submissions: the query the submission's end writes.
+    span_end: Option<(vk::QueryPool, u32)>,
 }
 
 impl Drop for Recorder<'_> {
@@ -46,6 +48,7 @@ impl Context {
             cb,
             submitted: false,
             kept: Vec::new(),
+            span_end: None,
         };
         // SAFETY: `cb` was just allocated and is in the initial state.
         unsafe {
@@ -391,9 +394,25 @@ impl Recorder<'_> {
         name: &'static str,
         body: impl FnOnce(&mut Self) -> Result<R>,
     ) -> Result<R> {
-        let (begin, end, first) = timer.claim(name)?;
-        if first {
-            self.reset_timer(timer.timer());
+        // A timer of whole submissions opens one span at the submission's first pass, which
+        // `submit_and_wait` closes; its passes write no timestamps of their own.
+        let whole = timer.whole_submissions();
+        let span = match (whole, self.span_end) {
+            (false, _) => Some(timer.claim(name)?),
+            (true, None) => Some(timer.claim(super::WHOLE_SUBMISSION)?),
+            (true, Some(_)) => None,
+        };
+        if whole {
+            timer.note(name);
+        }
+        if let Some((begin, end, first)) = span {
+            if first {
+                self.reset_timer(timer.timer());
+            }
+            self.timestamp(timer.timer(), begin);
+            if whole {
+                self.span_end = Some((timer.timer().pool, end));
+            }
         }
         let label = std::ffi::CString::new(name).unwrap_or_default();
         if let Some(l) = &self.ctx.shared.labels {
@@ -405,9 +424,10 @@ impl Recorder<'_> {
                 )
             };
         }
-        self.timestamp(timer.timer(), begin);
         let out = body(self)?;
-        self.timestamp(timer.timer(), end);
+        if let (Some((_, end, _)), false) = (span, whole) {
+            self.timestamp(timer.timer(), end);
+        }
         if let Some(l) = &self.ctx.shared.labels {
             // SAFETY: closes the label begun above in this command buffer.
             unsafe { l.cmd_end_debug_utils_label(self.cb) };
@@ -424,6 +444,13 @@ impl Recorder<'_> {
     pub fn submit_and_wait(mut self) -> Result<()> {
         let dev = self.dev().clone();
         let shared = &self.ctx.shared;
+        if let Some((pool, end)) = self.span_end.take() {
+            // SAFETY: the query was claimed from this pool for this span and reset before its
+            // begin was written, in this command buffer.
+            unsafe {
+                dev.cmd_write_timestamp(self.cb, vk::PipelineStageFlags::BOTTOM_OF_PIPE, pool, end)
+            };
+        }
         // SAFETY: recording state; ends it once.
         unsafe { dev.end_command_buffer(self.cb) }.context("vkEndCommandBuffer")?;
         let mut slot = shared

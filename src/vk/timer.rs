@@ -57,22 +57,33 @@ impl Context {
 }
 
 impl Timer {
-    /// Raw tick values of the first `n` queries (waits for all of them; queries past them need
-    /// not have been written).
+    /// Raw tick values of the first `n` queries. They are read once the submissions that wrote
+    /// them have completed (every caller reads after `submit_and_wait`), so each is available;
+    /// one that is not was never written, an error rather than a wait that would never end.
     fn ticks(&self, n: u32) -> Result<Vec<u64>> {
-        let mut out = vec![0u64; n.min(self.count) as usize];
-        // SAFETY: `out` holds exactly `n` 64-bit results from query 0, the size the flags ask for;
-        // WAIT makes the call block until every one of them is available.
-        unsafe {
+        let n = n.min(self.count);
+        // Each query's value, then its availability word.
+        let mut out = vec![[0u64; 2]; n as usize];
+        // SAFETY: `out` holds exactly `n` pairs of 64-bit words from query 0, the layout the
+        // flags ask for (a value and its availability per query).
+        let read = unsafe {
             self.shared.device.get_query_pool_results(
                 self.pool,
                 0,
                 &mut out,
-                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WITH_AVAILABILITY,
             )
+        };
+        match read {
+            Ok(()) | Err(vk::Result::NOT_READY) => {}
+            Err(e) => return Err(e).context("reading timestamp queries"),
         }
-        .context("reading timestamp queries")?;
-        Ok(out.into_iter().map(|t| t & self.mask).collect())
+        if let Some(q) = out.iter().position(|v| v[1] == 0) {
+            anyhow::bail!(
+                "timestamp query {q} of {n} was never written (its submission did not run)"
+            );
+        }
+        Ok(out.into_iter().map(|v| v[0] & self.mask).collect())
     }
 
     /// Milliseconds between query `a` and query `b` for each pair; wraps of a narrow counter are
@@ -101,8 +112,17 @@ impl Timer {
 /// command buffers, then read every pass's time by name. No caller numbers a query.
 pub struct PassTimer {
     timer: Timer,
+    /// The timed passes' names, in recording order.
     names: Vec<&'static str>,
+    /// Whether each submission is timed whole (from its first pass to its end), its passes
+    /// without timestamps of their own (`Context::submission_timer`).
+    whole: bool,
+    /// With `whole`: every pass recorded inside the spans.
+    untimed: Vec<&'static str>,
 }
+
+/// The name of a span that times a whole submission.
+pub const WHOLE_SUBMISSION: &str = "whole submission";
 
 /// One timed pass.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -117,6 +137,18 @@ impl Context {
         Ok(PassTimer {
             timer: self.timer(2 * capacity)?,
             names: Vec::new(),
+            whole: false,
+            untimed: Vec::new(),
+        })
+    }
+
+    /// A timer of up to `capacity` submissions, each timed whole from its first pass to its end.
+    /// The passes write no timestamps between them, as a driver's one-command build has none: a
+    /// timestamp costs a little, and a pass timer writes two per pass.
+    pub fn submission_timer(&self, capacity: u32) -> Result<PassTimer> {
+        Ok(PassTimer {
+            whole: true,
+            ..self.pass_timer(capacity)?
         })
     }
 }
@@ -134,6 +166,20 @@ impl PassTimer {
         }
         self.names.push(name);
         Ok((2 * k, 2 * k + 1, k == 0))
+    }
+
+    /// Notes a pass recorded inside a submission timed whole.
+    pub(super) fn note(&mut self, name: &'static str) {
+        self.untimed.push(name);
+    }
+
+    pub(super) fn whole_submissions(&self) -> bool {
+        self.whole
+    }
+
+    /// Passes recorded inside the submissions timed whole (none for a timer of passes).
+    pub fn untimed_passes(&self) -> usize {
+        self.untimed.len()
     }
 
     pub(super) fn timer(&self) -> &Timer {

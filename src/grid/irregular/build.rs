@@ -344,7 +344,7 @@ impl BuildKernels {
         );
         let k = &self.irregular;
         // Room for the two optional stages: the cells' copy per leaf cell and the triangles'.
-        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 2)?;
+        let mut passes = opts.top.timing.timer(ctx, STAGE_NAMES.len() as u32 + 2)?;
         let state = MergeState::new(
             ctx,
             slots,

@@ -275,7 +275,7 @@ impl BuildKernels {
         triangles: TriLayout,
         sizes: Option<TwoLevelSizes>,
     ) -> Result<Attempt<GpuTwoLevel>> {
-        let mut passes = ctx.pass_timer(STAGE_NAMES.len() as u32 + 1)?;
+        let mut passes = opts.top.timing.timer(ctx, STAGE_NAMES.len() as u32 + 1)?;
         let l2_bytes = size_of::<Level2>() as u64;
         let l2_at = size_of::<GridParams>() as u64;
         let top_sizes = sizes.map(|s| s.top);
