@@ -432,6 +432,10 @@ pub struct BenchArgs {
     pub reference_rays: usize,
     #[arg(long)]
     pub markdown: Option<PathBuf>,
+    /// How gridray's builds are timed: a timestamp pair per stage, or one per whole submission
+    /// with none between the stages, as the driver's build is timed.
+    #[arg(long, value_enum, default_value_t = crate::grid::BuildTiming::Stages)]
+    pub build_timing: crate::grid::BuildTiming,
     #[command(flatten)]
     pub structure: StructureArgs,
     #[command(flatten)]

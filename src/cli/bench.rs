@@ -73,6 +73,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 crate::backend::Structure::TwoLevel,
                 crate::grid::two_level::Prefer::FastBuild,
             );
+            s.build_timing = a.build_timing;
             s
         },
     };
