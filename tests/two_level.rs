@@ -655,3 +655,52 @@ fn memory_report_is_its_buffers() {
         g.assert_clean();
     }
 }
+
+/// The top skip in one dispatch (each workgroup's table in shared memory) gives the boxes of the
+/// four-dispatch top skip and of the CPU mirror, on top grids from one cell to past the fused
+/// pass's bound (where the build takes the four dispatches).
+#[test]
+fn fused_top_skip_gives_the_cpu_boxes() {
+    use gridray::grid::stages::TOP_SKIP_FUSED_CELLS;
+    let mut clusters = soup(400, 0.02, 31);
+    let mut far = soup(400, 0.02, 32);
+    for p in &mut far.positions {
+        *p = [p[0] + 40.0, p[1] - 25.0, p[2] + 60.0];
+    }
+    merge(&mut clusters, &far);
+    let (mut small, mut large) = (0, 0);
+    let g = gpu();
+    for (scene, density) in [
+        (cornell_room(), 2.0),
+        (stadium(), 1.0),
+        (clusters.clone(), 0.12),
+        (clusters, 8.0),
+        (flat(600, 42), 2.0),
+        (single(), 1.0),
+    ] {
+        let gs = gridray::grid::GpuScene::upload(&g.ctx, &scene).unwrap();
+        let mut got = Vec::new();
+        for up_to in [Some(0), Some(u32::MAX)] {
+            let mut opts = two_level_options(density, 2.4);
+            opts.top.top_skip_fused_up_to = up_to;
+            let (two, _) = g.kernels.build_two_level(&g.ctx, &gs, &opts).unwrap();
+            got.push(two.download(&g.ctx).unwrap());
+        }
+        let top = build_cpu_with(&scene, top_params(&got[1].params));
+        let want = build_two_level_cpu(&scene, &top, 2.4);
+        let what = format!("{} at top density {density}", scene.name);
+        assert_eq!(got[0].blocks, want.blocks, "{what}: four dispatches");
+        assert_eq!(got[1].blocks, want.blocks, "{what}: fused");
+        let cells = want.blocks.len() as u32;
+        if cells > TOP_SKIP_FUSED_CELLS {
+            large += 1;
+        } else if want.blocks.iter().any(|k| k.reach != [0; 3]) {
+            small += 1;
+        }
+    }
+    g.assert_clean();
+    assert!(
+        small >= 3 && large >= 1,
+        "{small} fused grids with boxes, {large} past the bound"
+    );
+}

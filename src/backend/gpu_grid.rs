@@ -65,6 +65,7 @@ impl<'a> GpuGridBackend<'a> {
             workgroup: gpu.kernels.workgroup,
             triangles: opts.triangles,
             timing: opts.build_timing,
+            top_skip_fused_up_to: None,
         };
         let trace = TraceOptions {
             intersector: opts.intersector,

@@ -47,6 +47,10 @@ pub struct BuildOptions {
     pub triangles: TriLayout,
     /// How the build's GPU time is taken: per stage, or per whole submission.
     pub timing: BuildTiming,
+    /// Two-level and irregular grids: the top skip runs in one dispatch for top grids of up to
+    /// this many cells (None: the device's default, `stages::TopSkip::fused`). This changes the
+    /// build's speed, never its result (tests use both).
+    pub top_skip_fused_up_to: Option<u32>,
 }
 
 /// How a build's GPU time is taken.
@@ -80,6 +84,7 @@ impl Default for BuildOptions {
             workgroup: 256,
             triangles: TriLayout::or_env(TriLayout::Indexed),
             timing: BuildTiming::Stages,
+            top_skip_fused_up_to: None,
         }
     }
 }

@@ -1,5 +1,5 @@
 //! Two-level stage "top skip": each empty top cell's box of empty top cells, for the walk to
-//! leave empty regions in one step (glsl/grid/top_skip.comp; host mirror `grid::two_level::skip`).
+//! leave empty regions in one step (glsl/grid/top_skip.glsl; host mirror `grid::two_level::skip`).
 
 use super::ItemKernel;
 use crate::shaders;
@@ -20,18 +20,42 @@ struct Push {
 
 pub struct TopSkip {
     kernel: ItemKernel,
+    /// Every pass in one dispatch, for grids of at most `FUSED_CELLS` top cells.
+    fused: ItemKernel,
 }
+
+/// The most top cells the fused pass takes: its table (a word per top cell) is in shared memory
+/// (`FUSED_CELLS` in glsl/grid/top_skip.glsl), 16 KiB.
+pub const FUSED_CELLS: u32 = 4096;
 
 impl TopSkip {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
         Ok(TopSkip {
             kernel: ItemKernel::new::<Push>(ctx, "top_skip", shaders::TOP_SKIP, workgroup)?,
+            fused: ItemKernel::new::<Push>(
+                ctx,
+                "top_skip fused",
+                shaders::TOP_SKIP_FUSED,
+                workgroup,
+            )?,
         })
+    }
+
+    /// Whether a top grid whose buffers hold `cells` top cells takes the fused pass: up to
+    /// `fused_up_to` of them (None: up to `FUSED_CELLS`, unless `GRIDRAY_TOP_SKIP_FUSED=0` says
+    /// none, for measurements), never beyond `FUSED_CELLS`. lavapipe's fused pass is faster too
+    /// (the builtin room's 0.52 -> 0.28 ms, the teapot's 1.0 -> 0.6).
+    pub fn fused(cells: u32, fused_up_to: Option<u32>) -> bool {
+        let up_to = fused_up_to.unwrap_or(match super::env_switch("GRIDRAY_TOP_SKIP_FUSED") {
+            Some(false) => 0,
+            _ => FUSED_CELLS,
+        });
+        cells <= up_to.min(FUSED_CELLS)
     }
 
     /// Writes words 1 to 3 of each empty one of the `cells` top cells' `blocks` (their
     /// resolutions written before): three prefix passes, one per axis, through two scratch
-    /// buffers kept by the recorder, then the boxes.
+    /// buffers kept by the recorder, then the boxes; or, with `fused`, one dispatch.
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -39,7 +63,18 @@ impl TopSkip {
         params: &Buffer,
         blocks: &Buffer,
         cells: u32,
+        fused: bool,
     ) -> Result<()> {
+        if fused {
+            let push = Push {
+                blocks: blocks.shader_address(),
+                cells,
+                ..Zeroable::zeroed()
+            };
+            self.fused.dispatch(rec, params, &push, cells)?;
+            rec.barrier(&[blocks]);
+            return Ok(());
+        }
         let scratch = |name| ctx.buffer(name, cells.max(1) as u64 * 4, MemoryKind::Device);
         let (a, b) = (scratch("top skip (table)")?, scratch("top skip (xy)")?);
         let none = [0u32; 2];

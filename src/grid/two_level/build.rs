@@ -508,7 +508,10 @@ impl BuildKernels {
             )
         })?;
         rec.pass(&mut passes, TOP_SKIP, |r| {
-            self.leaf.skip.record(r, ctx, &params_buf, &blocks, cells)
+            let fused = TopSkip::fused(cells, opts.top.top_skip_fused_up_to);
+            self.leaf
+                .skip
+                .record(r, ctx, &params_buf, &blocks, cells, fused)
         })?;
         let tris = self.record_gather(
             ctx,
