@@ -33,9 +33,6 @@ const ALL: IrregularOptions = IrregularOptions {
     // Work lists on every scene, small as they are (on GPUs the default takes them from 2^20 leaf
     // cells).
     merge_lists_from: Some(0),
-    // A dispatch per round (lavapipe's default); `fused_merge_rounds_build_the_same_grid` runs
-    // the fused rounds.
-    merge_fused_below: Some(0),
     // The device's default (lavapipe: by cell); `every_expansion_layout_builds_the_same_grid` runs
     // each.
     expand_layout: None,
@@ -267,68 +264,6 @@ fn merge_work_lists_run_fewer_slots_for_the_same_grid() {
             ..ALL
         };
         check_build(&scene, 0.12, 2.4, irr);
-    }
-}
-
-/// Fused merge rounds (every round in one dispatch, a workgroup per top cell, a barrier between
-/// rounds, one arena) give the grid a dispatch per round gives, the CPU build, on every test
-/// scene, with and without sub-grids and with caps tight enough to bind. With workgroups of 32,
-/// the larger top cells' leaf cells take several passes of the workgroup per round.
-#[test]
-fn fused_merge_rounds_build_the_same_grid() {
-    use gridray::grid::stages::MergeLayout;
-    let fused = |irr: IrregularOptions| IrregularOptions {
-        merge_fused_below: Some(u32::MAX),
-        ..irr
-    };
-    for scene in [
-        cornell_room(),
-        stadium(),
-        soup(3000, 0.05, 7),
-        flat(600, 42),
-        single(),
-    ] {
-        for irr in [ALL, TIGHT, SUBS] {
-            check_build(&scene, 0.12, 2.4, fused(irr));
-        }
-        let g = gpu();
-        let (_, grid, _) = g.build_irregular_with(&scene, 0.12, 2.4, fused(ALL));
-        // A scene whose leaf blocks are one leaf cell across has no rounds to run.
-        let want = match grid.rounds {
-            0 => MergeLayout::EverySlot,
-            _ => MergeLayout::Fused,
-        };
-        assert_eq!(grid.merge_layout, want, "{}", scene.name);
-        assert_eq!(grid.merge_runs, grid.rounds as u64 * grid.leaf_cells);
-        // Small workgroups: the same grid as the CPU build, several passes per top cell.
-        let narrow = gridray::grid::BuildKernels::new(&g.ctx, 32).unwrap();
-        let gs = gridray::grid::GpuScene::upload(&g.ctx, &scene).unwrap();
-        let opts = two_level_options(0.12, 2.4);
-        let build =
-            |irr: IrregularOptions| narrow.build_irregular(&g.ctx, &gs, &opts, &irr).unwrap().0;
-        let (small, per_round) = (build(fused(TIGHT)), build(TIGHT));
-        assert_eq!(small.merge_layout, want);
-        assert_ne!(per_round.merge_layout, MergeLayout::Fused);
-        assert!(
-            small.download(&g.ctx).unwrap() == per_round.download(&g.ctx).unwrap(),
-            "{}: fused rounds in workgroups of 32",
-            scene.name
-        );
-        if scene.name == "stadium-3000" || scene.name == "builtin" {
-            let begin: Vec<u32> = g.ctx.read_pod(&small.leaf_begin).unwrap();
-            let ends = begin
-                .iter()
-                .skip(1)
-                .copied()
-                .chain([small.leaf_cells as u32]);
-            let most = begin.iter().zip(ends).map(|(a, b)| b - a).max().unwrap();
-            assert!(
-                most > 64,
-                "{}: at most {most} leaf cells per top cell",
-                scene.name
-            );
-        }
-        g.assert_clean();
     }
 }
 

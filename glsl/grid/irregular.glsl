@@ -69,15 +69,9 @@ bool merges(vec3 f, uvec3 a, uvec3 b, uvec3 u, uint na, uint nb, uint nu, uint c
     return cell_cost(f, u, nu) <= split;
 }
 
-// The buffer type unions are written through (a shader that reads them back within the dispatch
-// defines a coherent one).
-#ifndef UNION_OUT
-#define UNION_OUT U32s
-#endif
-
 // Distinct ids in two sorted lists (at most the merge cap's iterations); with `write`, the sorted
 // union is also stored from `dst.v[at]`.
-uint union_of(MCell a, MCell b, bool write, UNION_OUT dst, uint at) {
+uint union_of(MCell a, MCell b, bool write, U32s dst, uint at) {
     uint i = 0u, j = 0u, n = 0u;
     while (i < a.count || j < b.count) {
         uint x = i < a.count ? cell_ref(a, i) : 0xffffffffu;

@@ -82,8 +82,6 @@ pub struct FrameReport {
     /// The slots the merge rounds ran, over all rounds: at most the rounds times the leaf cells,
     /// fewer where the rounds after the first run over work lists (glsl/grid/merge.comp).
     pub merge_runs: u64,
-    /// Whether the merge rounds ran in one dispatch (a workgroup per top cell).
-    pub merge_fused: bool,
     /// The irregular grid's sub-grids: their sub-cells, the references of the cells that have
     /// them, the candidate pairs of those and the references kept in the sub-cells; and where
     /// the candidates at the density asked for passed their budget and the grid was built at a
@@ -148,8 +146,6 @@ fn report(
         Built::Irregular(g) => (g.cell_count, g.ref_count, g.rounds, g.merge_runs),
         _ => (0, 0, 0, 0),
     };
-    let merge_fused = matches!(b.built(), Built::Irregular(g)
-        if g.merge_layout == crate::grid::stages::MergeLayout::Fused);
     let (sub_cells, sub_grid_references, sub_pairs, sub_references, sub_pairs_dropped, subs) =
         match b.built() {
             Built::Irregular(g) => (
@@ -193,7 +189,6 @@ fn report(
         merged_references,
         merge_rounds,
         merge_runs,
-        merge_fused,
         sub_cells,
         sub_grid_references,
         sub_pairs,
@@ -344,7 +339,6 @@ mod tests {
             merged_references: 0,
             merge_rounds: 0,
             merge_runs: 0,
-            merge_fused: false,
             sub_cells: 0,
             sub_grid_references: 0,
             sub_pairs: 0,

@@ -170,12 +170,8 @@ impl FrameReport {
             ));
             if r > 0 {
                 let every = r as u64 * self.leaf_cells;
-                let how = match self.merge_fused {
-                    true => "; every round in one dispatch, a workgroup per top cell",
-                    false => "",
-                };
                 lines.push(format!(
-                    "merge       {} slot runs over the {r} rounds ({:.1}% of running every leaf cell in every round{how})",
+                    "merge       {} slot runs over the {r} rounds ({:.1}% of running every leaf cell in every round)",
                     self.merge_runs,
                     100.0 * self.merge_runs as f64 / every.max(1) as f64
                 ));

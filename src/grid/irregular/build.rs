@@ -125,8 +125,6 @@ pub struct GpuIrregular {
     /// The slots the merge rounds ran, over all rounds (`rounds` times the leaf cells without
     /// work lists: glsl/grid/merge.comp).
     pub merge_runs: u64,
-    /// How the merge rounds were dispatched.
-    pub merge_layout: crate::grid::stages::MergeLayout,
     /// The two-level grid it was built from: leaf cells, references, top-level references.
     pub leaf_cells: u64,
     pub leaf_refs: u64,
@@ -353,15 +351,7 @@ impl BuildKernels {
             level2.leaf_refs(),
             plan.len(),
             irr.arena_slack,
-            Merge::layout(
-                ctx,
-                &plan,
-                slots,
-                level2.leaf_refs(),
-                tops,
-                irr.merge_fused_below,
-                irr.merge_lists_from,
-            ),
+            Merge::work_lists(ctx, &plan, slots, irr.merge_lists_from),
         )?;
         let live = LiveCounts {
             live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,
@@ -386,7 +376,7 @@ impl BuildKernels {
         })?;
         let links = rec.pass(&mut passes, STAGE_NAMES[1], |r| {
             k.merge
-                .record_rounds(r, &params_buf, &state, &refs0, &plan, irr.merge_cap, tops)
+                .record_rounds(r, &params_buf, &state, &refs0, &plan, irr.merge_cap)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[2], |r| {
             k.merge.record_owners(r, &params_buf, &state, links, &live)
@@ -692,7 +682,6 @@ impl BuildKernels {
             slot_cells,
             rounds: plan.len() as u32,
             merge_runs,
-            merge_layout: state.layout,
             leaf_cells: slots as u64,
             leaf_refs: level2.leaf_refs(),
             top_refs,

@@ -83,12 +83,6 @@ pub struct IrregularOptions {
     /// `rules::MERGE_LISTS_FROM` on GPUs and always on CPU devices). This changes the build's
     /// speed, never its result (tests use both ends).
     pub merge_lists_from: Option<u32>,
-    /// Every merge round runs in one dispatch, a workgroup per top cell, where the two-level grid
-    /// has fewer than this many leaf cells (0: never; None: the device's default,
-    /// `rules::MERGE_FUSED_BELOW` on GPUs and never on CPU devices; `GRIDRAY_MERGE_FUSED=0|1`
-    /// overrides it). This changes the build's speed and memory (an arena of every round's
-    /// worth), never its result (tests use both).
-    pub merge_fused_below: Option<u32>,
     /// How the expansion lays out its invocations (None: by the leaf cells, as
     /// `ExpandLayout::for_build` says; `GRIDRAY_EXPAND=slots|cells|groups` sets it). This changes
     /// the build's speed, never its result (tests use every layout).
@@ -107,7 +101,6 @@ impl Default for IrregularOptions {
             sub_density: rules::SUB_DENSITY,
             cell_copies: false,
             merge_lists_from: None,
-            merge_fused_below: None,
             expand_layout: None,
         }
     }

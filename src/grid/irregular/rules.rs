@@ -34,11 +34,6 @@ pub const EXPAND_WORK: u32 = 256;
 /// size: lavapipe's merge took a third less time on the builtin room and the teapot with the
 /// lists, and 65% less on Conference (§36).
 pub const MERGE_LISTS_FROM: u32 = 1 << 20;
-
-/// On GPUs the merge rounds of a build over fewer leaf cells than this run in one dispatch, a
-/// workgroup per top cell with a barrier between rounds (`stages::MergeLayout::Fused`): a small
-/// build's rounds each cost about a dispatch's floor (5 us on the H100) more than their work.
-pub const MERGE_FUSED_BELOW: u32 = 1 << 16;
 /// Leaf cells from which the expansion runs one invocation per live cell on GPUs
 /// (`super::ExpandLayout::for_build`; glsl/grid/expand.comp). On the H100 (docs/results.md
 /// §38) that took the Dragon's expansion from 1.90 to 1.22 ms at fast-trace

@@ -32,7 +32,6 @@ struct Push {
 /// then per round the slots it ran.
 /// With work lists, `lists` holds two of them, a slot each at most: each round after the first
 /// level runs over the slots the round before listed (those that can still change, or changed).
-/// Fused rounds (one dispatch for all) append to arena 0 alone, sized for every round.
 pub struct MergeState {
     pub cells: [Buffer; 2],
     pub links: [Buffer; 2],
@@ -42,18 +41,6 @@ pub struct MergeState {
     pub lists: Option<Buffer>,
     pub slots: u32,
     pub rounds: u32,
-    pub layout: MergeLayout,
-}
-
-/// How the merge rounds are dispatched (`Merge::layout`); the grid is the same in each.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum MergeLayout {
-    /// A dispatch per round over every slot.
-    EverySlot,
-    /// A dispatch per round, the rounds after the first level over work lists.
-    WorkLists,
-    /// Every round in one dispatch, a workgroup per top cell, appending to one arena.
-    Fused,
 }
 
 impl MergeState {
@@ -61,15 +48,14 @@ impl MergeState {
     /// round's unions hold more than `refs` entries (a union is never longer than its two lists,
     /// and a cell merges once per round), so a round appends while the current arena has `refs`
     /// words left, and compacts into the other one otherwise. Arena 1 holds `refs`, arena 0
-    /// `refs + slack` (None: `refs` again), so most builds only append. Fused rounds never
-    /// compact: arena 0 holds `refs` per round, arena 1 nothing.
+    /// `refs + slack` (None: `refs` again), so most builds only append.
     pub fn new(
         ctx: &Context,
         slots: u32,
         refs: u64,
         rounds: usize,
         slack: Option<u64>,
-        layout: MergeLayout,
+        lists: bool,
     ) -> Result<Self> {
         let cells = slots as u64 * MERGE_CELL_BYTES;
         // Every arena position is a u32 (the cells' `begin`), in arenas of up to twice `refs`.
@@ -78,17 +64,7 @@ impl MergeState {
             "irregular grid: {refs} leaf references, but its merge takes at most 2^31 - 1 \
              (lower --leaf-density or --top-density)"
         );
-        let (first, second) = match layout {
-            MergeLayout::Fused => {
-                let first = refs * rounds as u64;
-                anyhow::ensure!(
-                    first < 1 << 31,
-                    "irregular grid: fused merge rounds need {first} arena positions (2^31 at most)"
-                );
-                (first, 1)
-            }
-            _ => (refs + slack.unwrap_or(refs).min(refs), refs),
-        };
+        let first = refs + slack.unwrap_or(refs).min(refs);
         Ok(MergeState {
             cells: [
                 ctx.buffer("merge cells", cells, MemoryKind::Device)?,
@@ -100,7 +76,7 @@ impl MergeState {
             ],
             arenas: [
                 ctx.buffer("merged references", first * 4, MemoryKind::Device)?,
-                ctx.buffer("merged references", second * 4, MemoryKind::Device)?,
+                ctx.buffer("merged references", refs * 4, MemoryKind::Device)?,
             ],
             owner: ctx.buffer("leaf cell owners", slots as u64 * 4, MemoryKind::Device)?,
             counter: ctx.buffer(
@@ -108,7 +84,7 @@ impl MergeState {
                 4 * (ROUND_COUNTERS + 8 * rounds as u64),
                 MemoryKind::Device,
             )?,
-            lists: match layout == MergeLayout::WorkLists {
+            lists: match lists {
                 true => Some(ctx.buffer(
                     "merge work lists",
                     2 * slots as u64 * 4,
@@ -118,7 +94,6 @@ impl MergeState {
             },
             slots,
             rounds: rounds as u32,
-            layout,
         })
     }
 

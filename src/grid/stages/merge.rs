@@ -1,7 +1,7 @@
 //! Irregular stage 2: the merge rounds, then the owners finished and the live cells counted
-//! (glsl/grid/merge.glsl: merge.comp a dispatch per round, merge_fused.comp every round in one).
+//! (glsl/grid/merge.comp).
 
-use super::cells_init::{MergeLayout, MergeState};
+use super::cells_init::MergeState;
 use super::ItemKernel;
 use crate::shaders;
 use crate::vk::{Buffer, Context, DeviceKind, KernelDesc, Recorder};
@@ -67,12 +67,7 @@ pub struct Merge {
     /// The same kernel with the work lists' code (`WORK_LISTS`), for the rounds that list or
     /// run on a list.
     listing: ItemKernel,
-    /// Every round in one dispatch, a workgroup per top cell (`MergeLayout::Fused`).
-    fused: ItemKernel,
 }
-
-/// The most rounds fused rounds run: two bits of the push constants' `axis` name each one's axis.
-const FUSED_MAX_ROUNDS: usize = 16;
 
 /// `AXIS_COPIES`, `MAX_GROUPS_X` and `WORK_LISTS` in glsl/grid/merge.comp.
 const AXIS_COPIES_ID: u32 = 21;
@@ -103,8 +98,8 @@ fn axis_copies(ctx: &Context) -> u32 {
 
 impl Merge {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let kernel = |name, spirv, lists: u32| {
-            let desc = KernelDesc::new(name, spirv, 1, size_of::<Push>() as u32)
+        let kernel = |lists: u32| {
+            let desc = KernelDesc::new("merge", shaders::MERGE, 1, size_of::<Push>() as u32)
                 .local(workgroup, 1)
                 .spec(AXIS_COPIES_ID, axis_copies(ctx))
                 .spec(MAX_GROUPS_X_ID, ctx.info.max_workgroup_count[0].max(1))
@@ -112,42 +107,9 @@ impl Merge {
             ItemKernel::with(ctx, desc)
         };
         Ok(Merge {
-            kernel: kernel("merge", shaders::MERGE, 0)?,
-            listing: kernel("merge", shaders::MERGE, 1)?,
-            fused: kernel("merge fused", shaders::MERGE_FUSED, 0)?,
+            kernel: kernel(0)?,
+            listing: kernel(1)?,
         })
-    }
-
-    /// How rounds of `rounds` over `slots` leaf cells holding `refs` references in `tops` top
-    /// cells run: fused where the two-level grid has fewer than `fused_below` leaf cells (None:
-    /// `rules::MERGE_FUSED_BELOW` on GPUs, never on CPU devices) and the fused rounds can take
-    /// them (at most `FUSED_MAX_ROUNDS` rounds, an arena of every round's worth under 2^31
-    /// positions); else over work lists as `work_lists` says; else over every slot.
-    /// `GRIDRAY_MERGE_FUSED=0|1` overrides the bound, for measurements. The structure is the
-    /// same in every layout.
-    pub fn layout(
-        ctx: &Context,
-        rounds: &[(u32, u32)],
-        slots: u32,
-        refs: u64,
-        tops: u32,
-        fused_below: Option<u32>,
-        lists_from: Option<u32>,
-    ) -> MergeLayout {
-        let below = fused_below.unwrap_or(match ctx.info.kind {
-            DeviceKind::Cpu => 0,
-            _ => crate::grid::irregular::rules::MERGE_FUSED_BELOW,
-        });
-        let fits = (1..=FUSED_MAX_ROUNDS).contains(&rounds.len())
-            && refs * (rounds.len() as u64) < 1 << 31
-            && tops < 1 << 22;
-        if fits && super::env_switch("GRIDRAY_MERGE_FUSED").unwrap_or(slots < below) {
-            MergeLayout::Fused
-        } else if Self::work_lists(ctx, rounds, slots, lists_from) {
-            MergeLayout::WorkLists
-        } else {
-            MergeLayout::EverySlot
-        }
     }
 
     /// Whether rounds of `rounds` over `slots` leaf cells run over work lists (`MergeState::new`
@@ -168,10 +130,8 @@ impl Merge {
     }
 
     /// Records one round per `(axis, level)` of `rounds` (as many as `state` was made for), over
-    /// the two-level grid's references `refs0` in `tops` top cells, after clearing the counters
-    /// (the owners pass counts into them too). Returns which of the two link buffers holds the
-    /// last round's links.
-    #[allow(clippy::too_many_arguments)]
+    /// the two-level grid's references `refs0`, after clearing the counters (the owners pass
+    /// counts into them too). Returns which of the two link buffers holds the last round's links.
     pub fn record_rounds(
         &self,
         rec: &mut Recorder,
@@ -180,7 +140,6 @@ impl Merge {
         refs0: &Buffer,
         rounds: &[(u32, u32)],
         merge_cap: u32,
-        tops: u32,
     ) -> Result<usize> {
         // The counters hold the state words of the rounds `state` was made for.
         anyhow::ensure!(
@@ -191,37 +150,6 @@ impl Merge {
         );
         rec.fill(&state.counter, 0);
         rec.barrier(&[&state.counter]);
-        if state.layout == MergeLayout::Fused && !rounds.is_empty() {
-            anyhow::ensure!(
-                rounds.len() <= FUSED_MAX_ROUNDS,
-                "{} fused merge rounds",
-                rounds.len()
-            );
-            let push = Push {
-                refs0: refs0.shader_address(),
-                axis: rounds
-                    .iter()
-                    .enumerate()
-                    .map(|(r, &(axis, _))| axis << (2 * r))
-                    .sum(),
-                merge_cap,
-                round: tops,
-                ..Push::new(state, 0, 0)
-            };
-            let items = tops
-                .checked_mul(self.fused.local())
-                .ok_or_else(|| anyhow::anyhow!("{tops} top cells for fused merge rounds"))?;
-            self.fused.dispatch(rec, params, &push, items)?;
-            rec.barrier(&[
-                &state.cells[0],
-                &state.cells[1],
-                &state.links[0],
-                &state.links[1],
-                &state.arenas[0],
-                &state.counter,
-            ]);
-            return Ok(rounds.len() % 2);
-        }
         let mut cur = 0usize;
         // Rounds from `listed` on run over the list the round before wrote, or over every slot
         // where they compact (the listing round sized their dispatch for either).

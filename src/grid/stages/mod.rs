@@ -27,7 +27,7 @@ mod write_pairs;
 
 pub use bounds::Bounds;
 pub use cell_ranges::{CellRanges, CopyPrefix};
-pub use cells_init::{CellsInit, MergeLayout, MergeState, MERGE_CELL_BYTES};
+pub use cells_init::{CellsInit, MergeState, MERGE_CELL_BYTES};
 pub use compact_pairs::{CompactPairs, Tiles};
 pub use compact_refs::CompactRefs;
 pub use copy_cells::{CopyCells, COPY_CELLS_STAGE};
@@ -183,11 +183,6 @@ impl ItemKernel {
         Ok(ItemKernel {
             kernel: ctx.kernel(&desc.spec(REDUCE_SCOPE_ID, reduce_scope(ctx)))?,
         })
-    }
-
-    /// Invocations per workgroup.
-    pub fn local(&self) -> u32 {
-        self.kernel.local[0]
     }
 
     /// Records `items` invocations with `bound` at binding 0.
