@@ -1,7 +1,8 @@
 //! GPU exclusive prefix sum over u32 (stage 3, and the histogram scan inside the radix sort):
 //! reduce-then-scan over as many levels as the input needs, so any length works and no workgroup
 //! waits for another. Up to 1,024 blocks (about a million elements) the block sums are not scanned
-//! by a dispatch of their own: each workgroup of the last pass adds up those before it.
+//! by a dispatch of their own: each workgroup of the last pass adds up those before it. Inputs of
+//! a few blocks (up to `ONE_GROUP_ITEMS` per invocation) take one workgroup and one dispatch.
 
 use crate::shaders;
 use crate::vk::{Buffer, Context, Kernel, KernelDesc, MemoryKind, Recorder};
@@ -12,6 +13,11 @@ const ITEMS: u32 = 4;
 /// Up to this many blocks, each workgroup of the last pass adds up the block sums before its own
 /// instead of a dispatch scanning them (at most 1,024 reads per workgroup).
 const DIRECT_SUM_BLOCKS: u32 = 1024;
+
+/// Elements per invocation of the one-workgroup scan (`ITEMS` in glsl/prims/scan_one_group.comp):
+/// inputs of up to this many per invocation of a workgroup (8,192 at 256) take its one dispatch
+/// instead of two with a barrier between them.
+const ONE_GROUP_ITEMS: u32 = 32;
 
 /// Both kernels' push constants (`Push` in glsl/prims/scan_local.comp and add_offsets.comp): the
 /// data's device address and its length.
@@ -28,6 +34,10 @@ pub struct Scanner {
     add: Kernel,
     /// `add` summing the unscanned block sums itself (inputs of at most DIRECT_SUM_BLOCKS blocks).
     add_sums: Kernel,
+    /// The whole scan in one workgroup (inputs of at most `one_group` elements).
+    one: Kernel,
+    /// Elements the one-workgroup scan takes.
+    pub one_group: u32,
     /// Elements one workgroup scans.
     pub block: u32,
 }
@@ -57,10 +67,23 @@ impl Scanner {
                 .spec(3, 1)
                 .full_subgroups(),
         )?;
+        let one = ctx.kernel(
+            &KernelDesc::new(
+                "scan_one_group",
+                shaders::SCAN_ONE_GROUP,
+                0,
+                size_of::<Push>() as u32,
+            )
+            .local(workgroup, 1)
+            .spec(2, ONE_GROUP_ITEMS)
+            .full_subgroups(),
+        )?;
         Ok(Scanner {
             local,
             add,
             add_sums,
+            one,
+            one_group: workgroup * ONE_GROUP_ITEMS,
             block: workgroup * ITEMS,
         })
     }
@@ -127,6 +150,14 @@ impl Scanner {
             n,
             _pad: 0,
         };
+        if blocks > 1 && n <= self.one_group {
+            for (data, _) in scans {
+                rec.dispatch_linear(&self.one, &[], bytemuck::bytes_of(&push(data)), 1)?;
+            }
+            let data: Vec<&Buffer> = scans.iter().map(|(data, _)| *data).collect();
+            rec.barrier(&data);
+            return Ok(());
+        }
         let mut touched: Vec<&Buffer> = Vec::with_capacity(2 * scans.len());
         for (data, levels) in scans {
             let (sums, len) = &levels[0];
