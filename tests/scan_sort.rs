@@ -10,10 +10,10 @@ use rand::Rng;
 // lavapipe and NVIDIA; 1,024 for ranked sorts from 2^20 keys), and the scan's blocks.
 // 1,048,576 is the most elements (1,024 blocks of 1,024) whose block sums the last pass adds up
 // itself; one more takes the scan of the block sums.
-// 1,025 to 8,192: the one-workgroup scan (at the test workgroup of 256); from 8,193, two
+// 1,025 to 4,096: the one-workgroup scan (at the test workgroup of 256); from 4,097, two
 // dispatches.
 const SIZES: [usize; 22] = [
-    0, 1, 2, 255, 256, 257, 1023, 1024, 1025, 2047, 2048, 2049, 4097, 6143, 8191, 8192, 8193,
+    0, 1, 2, 255, 256, 257, 1023, 1024, 1025, 2047, 2048, 2049, 4095, 4096, 4097, 6143, 8193,
     65535, 65537, 100_003, 1_048_576, 1_048_577,
 ];
 
@@ -32,7 +32,7 @@ fn cpu_scan(v: &[u32]) -> Vec<u32> {
 fn scan_matches_cpu() {
     let g = gpu();
     // SIZES reach both sides of the one-workgroup scan's bound.
-    assert_eq!(g.kernels.scanner.one_group, 8192);
+    assert_eq!(g.kernels.scanner.one_group, 4096);
     let mut r = rng(10);
     for &n in &SIZES {
         for pattern in 0..3 {
@@ -55,7 +55,7 @@ fn scan_matches_cpu() {
 fn scans_recorded_together_match_cpu() {
     let g = gpu();
     let mut r = rng(11);
-    for &n in &[1usize, 257, 1025, 3001, 8192, 8193, 65537, 1_048_577] {
+    for &n in &[1usize, 257, 1025, 3001, 4096, 4097, 65537, 1_048_577] {
         let a: Vec<u32> = (0..n).map(|_| r.gen_range(0..1000)).collect();
         let b = vec![1u32; n];
         let c: Vec<u32> = (0..n).map(|i| (i % 3 == 0) as u32 * 7).collect();

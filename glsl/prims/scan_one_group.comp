@@ -5,7 +5,7 @@
 // after a barrier), which for such inputs costs more than the sums.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
-layout(constant_id = 2) const uint ITEMS = 32;
+layout(constant_id = 2) const uint ITEMS = 16;
 #include "wg_scan.glsl"
 #include "addr.glsl"
 layout(push_constant) uniform Push { uvec2 data; uint n; } pc;

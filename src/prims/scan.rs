@@ -15,9 +15,11 @@ const ITEMS: u32 = 4;
 const DIRECT_SUM_BLOCKS: u32 = 1024;
 
 /// Elements per invocation of the one-workgroup scan (`ITEMS` in glsl/prims/scan_one_group.comp):
-/// inputs of up to this many per invocation of a workgroup (8,192 at 256) take its one dispatch
-/// instead of two with a barrier between them.
-const ONE_GROUP_ITEMS: u32 = 32;
+/// inputs of up to this many per invocation of a workgroup (4,096 at 256) take its one dispatch
+/// instead of two with a barrier between them. On the H200 the one workgroup scanned 2,244 and
+/// 3,579 elements in 5.8 and 7.1 us against 8.3 and 8.5 in two dispatches, but 6,320 in 10.3
+/// against 8.4 (at 32 per invocation).
+const ONE_GROUP_ITEMS: u32 = 16;
 
 /// Both kernels' push constants (`Push` in glsl/prims/scan_local.comp and add_offsets.comp): the
 /// data's device address and its length.
