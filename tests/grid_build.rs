@@ -163,6 +163,7 @@ fn cell_cap_limits_resolution() {
         max_cells: 1000,
         workgroup: 256,
         triangles: TriLayout::Indexed,
+        ..Default::default()
     };
     let (grid, _) = g.kernels.build(&g.ctx, &gs, &opts).unwrap();
     assert!(grid.params.cells() <= 1000);
