@@ -658,10 +658,10 @@ fn memory_report_is_its_buffers() {
 
 /// The top skip in one dispatch (each workgroup's table in shared memory) gives the boxes of the
 /// four-dispatch top skip and of the CPU mirror, on top grids from one cell to past the fused
-/// pass's bound (where the build takes the four dispatches).
+/// pass's bound, a word of the device's shared memory per cell (where the build takes the four
+/// dispatches).
 #[test]
 fn fused_top_skip_gives_the_cpu_boxes() {
-    use gridray::grid::stages::TOP_SKIP_FUSED_CELLS;
     let mut clusters = soup(400, 0.02, 31);
     let mut far = soup(400, 0.02, 32);
     for p in &mut far.positions {
@@ -670,11 +670,14 @@ fn fused_top_skip_gives_the_cpu_boxes() {
     merge(&mut clusters, &far);
     let (mut small, mut large) = (0, 0);
     let g = gpu();
+    let bound = g.kernels.top_skip_fused_cells();
     for (scene, density) in [
         (cornell_room(), 2.0),
         (stadium(), 1.0),
         (clusters.clone(), 0.12),
-        (clusters, 8.0),
+        (clusters.clone(), 8.0),
+        // 800 triangles at 30 top cells each: past a 48 KiB table.
+        (clusters, 30.0),
         (flat(600, 42), 2.0),
         (single(), 1.0),
     ] {
@@ -692,7 +695,7 @@ fn fused_top_skip_gives_the_cpu_boxes() {
         assert_eq!(got[0].blocks, want.blocks, "{what}: four dispatches");
         assert_eq!(got[1].blocks, want.blocks, "{what}: fused");
         let cells = want.blocks.len() as u32;
-        if cells > TOP_SKIP_FUSED_CELLS {
+        if cells > bound {
             large += 1;
         } else if want.blocks.iter().any(|k| k.reach != [0; 3]) {
             small += 1;

@@ -8,7 +8,8 @@
 // the grid ends or GROW_ROUNDS pass. Integer arithmetic only. Host mirror:
 // `grid::two_level::skip` (the same rounds in the same order).
 // This is the body of top_skip.comp (a dispatch per pass) and top_skip_fused.comp (FUSED: one
-// dispatch for a grid of at most FUSED_CELLS top cells, each workgroup first building the whole
+// dispatch for a grid of at most FUSED_CELLS top cells, as many as the device's shared memory
+// holds words, each workgroup first building the whole
 // table in shared memory, the same sums in the same layout, then growing its own cells' boxes:
 // a small grid's three prefix passes cost a dispatch each, far more than their sums).
 #include "common.glsl"
@@ -25,8 +26,9 @@ layout(push_constant) uniform Push {
 const uint GROW_ROUNDS = 64u;
 const int REACH_CAP = 65535;
 #ifdef FUSED
-// The host's bound for the fused pass (`stages::top_skip::FUSED_CELLS`): 16 KiB of table.
-const uint FUSED_CELLS = 4096u;
+// The table's cells: the host sets the words the device's shared memory holds
+// (`stages::TopSkip::fused_cells`).
+layout(constant_id = 2) const uint FUSED_CELLS = 4096u;
 shared uint table[FUSED_CELLS];
 #endif
 

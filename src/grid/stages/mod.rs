@@ -43,7 +43,7 @@ pub use merge::{LiveCounts, Merge};
 pub use spanning::Spanning;
 pub use sub_choose::{SubChoose, SubCounts};
 pub use sub_pairs::{SubInputs, SubPairs};
-pub use top_skip::{TopSkip, FUSED_CELLS as TOP_SKIP_FUSED_CELLS};
+pub use top_skip::TopSkip;
 pub use write_pairs::{Pairs, WritePairs};
 
 use crate::vk::{Buffer, Context, DeviceKind, Kernel, KernelDesc, Recorder};

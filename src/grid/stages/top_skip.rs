@@ -3,7 +3,7 @@
 
 use super::ItemKernel;
 use crate::shaders;
-use crate::vk::{Buffer, Context, MemoryKind, Recorder};
+use crate::vk::{Buffer, Context, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -20,37 +20,53 @@ struct Push {
 
 pub struct TopSkip {
     kernel: ItemKernel,
-    /// Every pass in one dispatch, for grids of at most `FUSED_CELLS` top cells.
+    /// Every pass in one dispatch, for grids of at most `fused_cells` top cells.
     fused: ItemKernel,
+    /// The most top cells the fused pass takes: its table, a word per top cell, is in shared
+    /// memory, as many words as the device's holds (`FUSED_CELLS` in glsl/grid/top_skip.glsl;
+    /// 12,288 on the H100, 4,096 at Vulkan's least), and on CPU devices at most 4,096.
+    pub fused_cells: u32,
 }
 
-/// The most top cells the fused pass takes: its table (a word per top cell) is in shared memory
-/// (`FUSED_CELLS` in glsl/grid/top_skip.glsl), 16 KiB.
-pub const FUSED_CELLS: u32 = 4096;
+/// `FUSED_CELLS` in glsl/grid/top_skip.glsl.
+const FUSED_CELLS_ID: u32 = 2;
+/// The most top cells the fused pass takes on CPU devices.
+const CPU_FUSED_CELLS: u32 = 4096;
 
 impl TopSkip {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        // CPU devices take up to 4,096: each workgroup builds the whole table, and lavapipe's
+        // fused pass over the bunny's 7,854 top cells took 10.6 ms against 9.9 in four.
+        let words = (ctx.info.max_shared_memory / 4).max(1);
+        let fused_cells = match ctx.info.kind {
+            crate::vk::DeviceKind::Cpu => words.min(CPU_FUSED_CELLS),
+            _ => words,
+        };
+        let desc = KernelDesc::new(
+            "top_skip fused",
+            shaders::TOP_SKIP_FUSED,
+            1,
+            size_of::<Push>() as u32,
+        )
+        .local(workgroup, 1)
+        .spec(FUSED_CELLS_ID, fused_cells);
         Ok(TopSkip {
             kernel: ItemKernel::new::<Push>(ctx, "top_skip", shaders::TOP_SKIP, workgroup)?,
-            fused: ItemKernel::new::<Push>(
-                ctx,
-                "top_skip fused",
-                shaders::TOP_SKIP_FUSED,
-                workgroup,
-            )?,
+            fused: ItemKernel::with(ctx, desc)?,
+            fused_cells,
         })
     }
 
     /// Whether a top grid whose buffers hold `cells` top cells takes the fused pass: up to
-    /// `fused_up_to` of them (None: up to `FUSED_CELLS`, unless `GRIDRAY_TOP_SKIP_FUSED=0` says
-    /// none, for measurements), never beyond `FUSED_CELLS`. lavapipe's fused pass is faster too
+    /// `fused_up_to` of them (None: up to `fused_cells`, unless `GRIDRAY_TOP_SKIP_FUSED=0` says
+    /// none, for measurements), never beyond `fused_cells`. lavapipe's fused pass is faster too
     /// (the builtin room's 0.52 -> 0.28 ms, the teapot's 1.0 -> 0.6).
-    pub fn fused(cells: u32, fused_up_to: Option<u32>) -> bool {
+    pub fn fused(&self, cells: u32, fused_up_to: Option<u32>) -> bool {
         let up_to = fused_up_to.unwrap_or(match super::env_switch("GRIDRAY_TOP_SKIP_FUSED") {
             Some(false) => 0,
-            _ => FUSED_CELLS,
+            _ => self.fused_cells,
         });
-        cells <= up_to.min(FUSED_CELLS)
+        cells <= up_to.min(self.fused_cells)
     }
 
     /// Writes words 1 to 3 of each empty one of the `cells` top cells' `blocks` (their

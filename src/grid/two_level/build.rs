@@ -222,6 +222,11 @@ impl GpuTwoLevel {
 }
 
 impl BuildKernels {
+    /// The most top cells whose top skip runs in one dispatch (`stages::TopSkip::fused_cells`).
+    pub fn top_skip_fused_cells(&self) -> u32 {
+        self.leaf.skip.fused_cells
+    }
+
     /// Builds the two-level grid at exact sizes (four submissions, three host readbacks).
     pub fn build_two_level(
         &self,
@@ -508,7 +513,7 @@ impl BuildKernels {
             )
         })?;
         rec.pass(&mut passes, TOP_SKIP, |r| {
-            let fused = TopSkip::fused(cells, opts.top.top_skip_fused_up_to);
+            let fused = self.leaf.skip.fused(cells, opts.top.top_skip_fused_up_to);
             self.leaf
                 .skip
                 .record(r, ctx, &params_buf, &blocks, cells, fused)
