@@ -553,16 +553,22 @@ fn spanning_keeps_every_hit() {
     }
 }
 
-#[test]
-fn top_skip_keeps_every_hit() {
-    use gridray::grid::irregular::{build_irregular_cpu, IrregularOptions};
-    use gridray::traverse::{trace_cpu_structure_work, CpuStructure};
+/// Two soups of 400 triangles far apart: a top grid with wide empty space between them.
+fn two_clusters() -> Scene {
     let mut clusters = soup(400, 0.02, 31);
     let mut far = soup(400, 0.02, 32);
     for p in &mut far.positions {
         *p = [p[0] + 40.0, p[1] - 25.0, p[2] + 60.0];
     }
     merge(&mut clusters, &far);
+    clusters
+}
+
+#[test]
+fn top_skip_keeps_every_hit() {
+    use gridray::grid::irregular::{build_irregular_cpu, IrregularOptions};
+    use gridray::traverse::{trace_cpu_structure_work, CpuStructure};
+    let clusters = two_clusters();
     // Top densities fine enough that each scene has top cells two or more from any content.
     for (scene, density) in [(stadium(), 1.0), (clusters, 0.12), (cornell_room(), 2.0)] {
         let (lo, hi) = scene.bounds();
@@ -662,12 +668,7 @@ fn memory_report_is_its_buffers() {
 /// dispatches).
 #[test]
 fn fused_top_skip_gives_the_cpu_boxes() {
-    let mut clusters = soup(400, 0.02, 31);
-    let mut far = soup(400, 0.02, 32);
-    for p in &mut far.positions {
-        *p = [p[0] + 40.0, p[1] - 25.0, p[2] + 60.0];
-    }
-    merge(&mut clusters, &far);
+    let clusters = two_clusters();
     let (mut small, mut large) = (0, 0);
     let g = gpu();
     let bound = g.kernels.top_skip_fused_cells();
