@@ -402,9 +402,6 @@ impl Recorder<'_> {
             (true, None) => Some(timer.claim(super::WHOLE_SUBMISSION)?),
             (true, Some(_)) => None,
         };
-        if whole {
-            timer.note(name);
-        }
         if let Some((begin, end, first)) = span {
             if first {
                 self.reset_timer(timer.timer());

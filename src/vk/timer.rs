@@ -117,8 +117,6 @@ pub struct PassTimer {
     /// Whether each submission is timed whole (from its first pass to its end), its passes
     /// without timestamps of their own (`Context::submission_timer`).
     whole: bool,
-    /// With `whole`: every pass recorded inside the spans.
-    untimed: Vec<&'static str>,
 }
 
 /// The name of a span that times a whole submission.
@@ -138,7 +136,6 @@ impl Context {
             timer: self.timer(2 * capacity)?,
             names: Vec::new(),
             whole: false,
-            untimed: Vec::new(),
         })
     }
 
@@ -168,18 +165,8 @@ impl PassTimer {
         Ok((2 * k, 2 * k + 1, k == 0))
     }
 
-    /// Notes a pass recorded inside a submission timed whole.
-    pub(super) fn note(&mut self, name: &'static str) {
-        self.untimed.push(name);
-    }
-
     pub(super) fn whole_submissions(&self) -> bool {
         self.whole
-    }
-
-    /// Passes recorded inside the submissions timed whole (none for a timer of passes).
-    pub fn untimed_passes(&self) -> usize {
-        self.untimed.len()
     }
 
     pub(super) fn timer(&self) -> &Timer {
