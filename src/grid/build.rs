@@ -48,7 +48,7 @@ pub struct BuildOptions {
     /// How the build's GPU time is taken: per stage, or per whole submission.
     pub timing: BuildTiming,
     /// Two-level and irregular grids: the top skip runs in one dispatch for top grids of up to
-    /// this many cells (None: the device's default, `stages::TopSkip::fused`). This changes the
+    /// this many cells (None: the device's default, `stages::TopSkip::record`). This changes the
     /// build's speed, never its result (tests use both).
     pub top_skip_fused_up_to: Option<u32>,
 }

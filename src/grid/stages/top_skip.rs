@@ -61,17 +61,19 @@ impl TopSkip {
     /// `fused_up_to` of them (None: up to `fused_cells`, unless `GRIDRAY_TOP_SKIP_FUSED=0` says
     /// none, for measurements), never beyond `fused_cells`. lavapipe's fused pass is faster too
     /// (the builtin room's 0.52 -> 0.28 ms, the teapot's 1.0 -> 0.6).
-    pub fn fused(&self, cells: u32, fused_up_to: Option<u32>) -> bool {
-        let up_to = fused_up_to.unwrap_or(match super::env_switch("GRIDRAY_TOP_SKIP_FUSED") {
-            Some(false) => 0,
-            _ => self.fused_cells,
-        });
+    fn fused(&self, cells: u32, fused_up_to: Option<u32>) -> bool {
+        let up_to =
+            fused_up_to.unwrap_or_else(|| match super::env_switch("GRIDRAY_TOP_SKIP_FUSED") {
+                Some(false) => 0,
+                _ => self.fused_cells,
+            });
         cells <= up_to.min(self.fused_cells)
     }
 
     /// Writes words 1 to 3 of each empty one of the `cells` top cells' `blocks` (their
     /// resolutions written before): three prefix passes, one per axis, through two scratch
-    /// buffers kept by the recorder, then the boxes; or, with `fused`, one dispatch.
+    /// buffers kept by the recorder, then the boxes; or one dispatch where the grid takes the
+    /// fused pass (`fused`, with `fused_up_to`).
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -79,9 +81,9 @@ impl TopSkip {
         params: &Buffer,
         blocks: &Buffer,
         cells: u32,
-        fused: bool,
+        fused_up_to: Option<u32>,
     ) -> Result<()> {
-        if fused {
+        if self.fused(cells, fused_up_to) {
             let push = Push {
                 blocks: blocks.shader_address(),
                 cells,

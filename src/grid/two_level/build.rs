@@ -513,10 +513,10 @@ impl BuildKernels {
             )
         })?;
         rec.pass(&mut passes, TOP_SKIP, |r| {
-            let fused = self.leaf.skip.fused(cells, opts.top.top_skip_fused_up_to);
+            let up_to = opts.top.top_skip_fused_up_to;
             self.leaf
                 .skip
-                .record(r, ctx, &params_buf, &blocks, cells, fused)
+                .record(r, ctx, &params_buf, &blocks, cells, up_to)
         })?;
         let tris = self.record_gather(
             ctx,
