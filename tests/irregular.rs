@@ -12,7 +12,7 @@ use gridray::grid::irregular::rules::{
     expand, merges, subset, union, union_len, unpack_box, EXPAND_WORK, MERGE_LIST_CAP,
 };
 use gridray::grid::irregular::{
-    build_irregular_cpu, ExpandLayout, IrregularGrid, IrregularOptions, STAGE_NAMES,
+    build_irregular_cpu, ExpandLayout, IrregularGrid, IrregularOptions, MergeBlocks, STAGE_NAMES,
 };
 use gridray::grid::stages::PairLayout;
 use gridray::grid::two_level::{build_two_level_cpu, leaf::LeafBlock};
@@ -33,6 +33,10 @@ const ALL: IrregularOptions = IrregularOptions {
     // Work lists on every scene, small as they are (on GPUs the default takes them from 2^20 leaf
     // cells).
     merge_lists_from: Some(0),
+    // Blocks merged in shared memory where they fit, in all the room the kernel has (the
+    // default on GPUs; CPU devices default to none); `block_merge_and_grid_rounds_build_the_same_grid`
+    // runs the other budgets.
+    merge_block_words: Some(u32::MAX),
     // The device's default (lavapipe: by cell); `every_expansion_layout_builds_the_same_grid` runs
     // each.
     expand_layout: None,
@@ -41,6 +45,12 @@ const ALL: IrregularOptions = IrregularOptions {
 const SUBS: IrregularOptions = IrregularOptions {
     sub_min: 4,
     sub_density: 8.0,
+    ..ALL
+};
+/// Every block merged by the rounds over the grid (none in shared memory), for the tests of
+/// those rounds' arenas and work lists.
+const GRID_ROUNDS: IrregularOptions = IrregularOptions {
+    merge_block_words: Some(0),
     ..ALL
 };
 /// No sub-grids.
@@ -54,8 +64,19 @@ const TIGHT: IrregularOptions = IrregularOptions {
 
 /// GPU build against the CPU build over the GPU's own top-level parameters.
 fn check_build(scene: &Scene, top: f32, leaf: f32, irr: IrregularOptions) -> IrregularGrid {
+    check_build_blocks(scene, top, leaf, irr).0
+}
+
+/// `check_build`, with how the GPU build merged its blocks.
+fn check_build_blocks(
+    scene: &Scene,
+    top: f32,
+    leaf: f32,
+    irr: IrregularOptions,
+) -> (IrregularGrid, MergeBlocks) {
     let g = gpu();
     let (_, grid, _) = g.build_irregular_with(scene, top, leaf, irr);
+    let blocks = grid.merge_blocks;
     let got = grid.download(&g.ctx).unwrap();
     g.assert_clean();
     drop(g);
@@ -83,7 +104,7 @@ fn check_build(scene: &Scene, top: f32, leaf: f32, irr: IrregularOptions) -> Irr
     assert_eq!(got.refs, want.refs, "{what}: references");
     assert_eq!(got.memory_bytes(), want.memory_bytes());
     check_invariants(&got, &two.leaves.len());
-    got
+    (got, blocks)
 }
 
 /// Every leaf cell maps to a cell whose expanded box holds it; the merged cells partition each
@@ -211,6 +232,57 @@ fn gpu_build_equals_cpu_build() {
     );
 }
 
+/// Blocks merged in shared memory (glsl/grid/merge_blocks.comp) give the grid the rounds over
+/// the grid give, and so does a build that merges some blocks one way and the rest the other:
+/// budgets of none, a few hundred words (the room's and the soup's larger blocks then go to the
+/// rounds over the grid) and all the kernel has, with the merge cap binding or not.
+#[test]
+fn block_merge_and_grid_rounds_build_the_same_grid() {
+    let scenes = [
+        cornell_room(),
+        soup(3000, 0.05, 7),
+        flat(800, 3),
+        single(),
+        stadium(),
+    ];
+    for (k, scene) in scenes.iter().enumerate() {
+        for base in [ALL, TIGHT] {
+            let mut counts = Vec::new();
+            for words in [0, 300, u32::MAX] {
+                let irr = IrregularOptions {
+                    merge_block_words: Some(words),
+                    ..base
+                };
+                let (_, b) = check_build_blocks(scene, 0.12, 2.4, irr);
+                counts.push(b);
+            }
+            let what = &scene.name;
+            // No budget: the block pass does not run.
+            assert_eq!(counts[0], MergeBlocks::default(), "{what}");
+            // The room, the soup and the flat scene have blocks that fit (the small stadium's
+            // one block of many leaf cells does not).
+            if k < 3 {
+                assert!(counts[2].merged > 0, "{what}: {:?}", counts[2]);
+            }
+            // The same blocks of more than one leaf cell, however they are merged.
+            assert_eq!(
+                counts[1].merged + counts[1].left,
+                counts[2].merged + counts[2].left,
+                "{what}"
+            );
+        }
+    }
+    // The small budget splits the room's and the soup's blocks between the two ways.
+    for scene in &scenes[..2] {
+        let irr = IrregularOptions {
+            merge_block_words: Some(300),
+            ..ALL
+        };
+        let (_, b) = check_build_blocks(scene, 0.12, 2.4, irr);
+        assert!(b.merged > 0 && b.left > 0, "{}: {b:?}", scene.name);
+    }
+}
+
 /// The merge arenas' two ways of placing merged lists give the same grid: with no slack the
 /// first arena fills in one round, so every later round compacts into the other arena (and back);
 /// with a little slack the rounds append a while, then compact, then append again.
@@ -219,7 +291,7 @@ fn merge_arena_compaction_equals_cpu_build() {
     for slack in [0, 40, 400] {
         let irr = IrregularOptions {
             arena_slack: Some(slack),
-            ..ALL
+            ..GRID_ROUNDS
         };
         check_build(&cornell_room(), 0.12, 2.4, irr);
         check_build(&soup(3000, 0.05, 7), 0.12, 2.4, irr);
@@ -238,7 +310,7 @@ fn merge_work_lists_run_fewer_slots_for_the_same_grid() {
             let g = gpu();
             let irr = IrregularOptions {
                 merge_lists_from: Some(merge_lists_from),
-                ..ALL
+                ..GRID_ROUNDS
             };
             let (_, grid, _) = g.build_irregular_with(&scene, 0.12, 2.4, irr);
             g.assert_clean();
@@ -261,7 +333,7 @@ fn merge_work_lists_run_fewer_slots_for_the_same_grid() {
         );
         let irr = IrregularOptions {
             merge_lists_from: Some(u32::MAX),
-            ..ALL
+            ..GRID_ROUNDS
         };
         check_build(&scene, 0.12, 2.4, irr);
     }

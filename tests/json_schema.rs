@@ -179,13 +179,23 @@ fn render_and_build() {
     assert!(rounds > 0);
     assert!(r["merged_references"].as_u64().unwrap() > 0);
     // The first level's three rounds run every slot; the later ones every slot, or (with the
-    // merge's work lists: on CPU devices always) fewer.
+    // merge's work lists: on CPU devices always) fewer. A rebuild whose first build merged every
+    // block in shared memory runs no rounds over the grid (GPUs; CPU devices run no block pass).
     let leaf_cells = r["leaf_cells"].as_u64().unwrap();
     let runs = r["merge_runs"].as_u64().unwrap();
-    assert!(
-        runs >= rounds.min(3) * leaf_cells && runs <= rounds * leaf_cells,
-        "{runs} slot runs over {rounds} rounds of {leaf_cells} leaf cells"
-    );
+    let grid_rounds = r["merge_grid_rounds"].as_bool().unwrap();
+    assert!(r["merge_block_pass"].is_boolean());
+    let shared = r["merge_blocks_shared"].as_u64().unwrap();
+    let left = r["merge_blocks_left"].as_u64().unwrap();
+    if grid_rounds {
+        assert!(
+            runs >= rounds.min(3) * leaf_cells && runs <= rounds * leaf_cells,
+            "{runs} slot runs over {rounds} rounds of {leaf_cells} leaf cells"
+        );
+    } else {
+        assert_eq!((runs, left), (0, 0));
+        assert!(shared > 0);
+    }
 }
 
 #[test]

@@ -8,7 +8,7 @@
 
 mod common;
 use common::*;
-use gridray::grid::irregular::{ExpandLayout, IrregularOptions, IrregularSizes};
+use gridray::grid::irregular::{ExpandLayout, IrregularOptions, IrregularSizes, MergePass};
 use gridray::grid::two_level::{
     TwoLevelOptions, TwoLevelSizes, DEFAULT_LEAF_DENSITY, DEFAULT_TOP_DENSITY,
 };
@@ -336,7 +336,15 @@ fn irregular_rebuild_equals_build() {
             "{}: larger",
             scene.name
         );
-        assert_eq!(big.sizes(), s);
+        // The same sizes; the slots run differ where every block merged in shared memory (the
+        // rebuild then runs no rounds over the grid).
+        assert_eq!(
+            IrregularSizes {
+                merge_runs: s.merge_runs,
+                ..big.sizes()
+            },
+            s
+        );
         // The soup and the stadium: the walk over the rebuilt grid.
         if k == 1 || k == 4 {
             let cpu = big.download(&g.ctx).unwrap();
@@ -367,6 +375,100 @@ fn irregular_rebuild_equals_build() {
         }
         g.assert_clean();
     }
+}
+
+/// Irregular grid with its blocks merged in shared memory: where the first build left no block to
+/// the rounds over the grid, a rebuild runs none of them (no slot runs) in two submissions and
+/// gives the same structure; where it left some, a rebuild runs the rounds alone, with the same
+/// structure; told wrongly that none were left (sizes from a smaller budget that left blocks, marked
+/// as leaving none), the rebuild finds the blocks it left and builds again at exact sizes, with
+/// the grid the first build gave.
+#[test]
+fn irregular_rebuild_skips_the_grid_rounds_only_where_no_block_was_left() {
+    let opts = two_level_opts();
+    let (mut skipped, mut left) = (0, 0);
+    for scene in scenes() {
+        let g = gpu();
+        let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
+        for words in [u32::MAX, 300] {
+            let irr = IrregularOptions {
+                merge_block_words: Some(words),
+                ..Default::default()
+            };
+            let (first, t) = g.kernels.build_irregular(&g.ctx, &gs, &opts, &irr).unwrap();
+            let exact = submissions(&t);
+            let want = first.download(&g.ctx).unwrap();
+            let s = first.sizes();
+            let b = s.merge_blocks;
+            let what = format!("{} at {words} words: {b:?}", scene.name);
+            if b.merged == 0 {
+                continue;
+            }
+            assert!(
+                first.merge_runs > 0,
+                "{what}: a first build runs the grid rounds"
+            );
+            assert_eq!(
+                first.merge_pass,
+                MergePass {
+                    blocks: true,
+                    grid: true
+                },
+                "{what}"
+            );
+            if b.left == 0 {
+                let (again, t) = g
+                    .kernels
+                    .rebuild_irregular(&g.ctx, &gs, &opts, &irr, s)
+                    .unwrap();
+                assert_eq!(submissions(&t), 2, "{what}");
+                assert_eq!(again.merge_runs, 0, "{what}: no rounds over the grid");
+                assert_eq!(
+                    again.merge_pass,
+                    MergePass {
+                        blocks: true,
+                        grid: false
+                    },
+                    "{what}"
+                );
+                assert_eq!(again.merge_blocks, b, "{what}");
+                assert_eq!(again.download(&g.ctx).unwrap(), want, "{what}");
+                skipped += 1;
+            } else {
+                // Blocks were left: the rebuild runs the rounds over the grid alone.
+                let (again, t) = g
+                    .kernels
+                    .rebuild_irregular(&g.ctx, &gs, &opts, &irr, s)
+                    .unwrap();
+                assert_eq!(submissions(&t), 2, "{what}");
+                assert_eq!(
+                    again.merge_pass,
+                    MergePass {
+                        blocks: false,
+                        grid: true
+                    },
+                    "{what}"
+                );
+                assert_eq!(again.merge_blocks, b, "{what}");
+                assert_eq!(again.download(&g.ctx).unwrap(), want, "{what}");
+                left += 1;
+                let told = IrregularSizes {
+                    merge_blocks: gridray::grid::irregular::MergeBlocks { left: 0, ..b },
+                    ..s
+                };
+                let (again, t) = g
+                    .kernels
+                    .rebuild_irregular(&g.ctx, &gs, &opts, &irr, told)
+                    .unwrap();
+                assert_eq!(submissions(&t), exact + 2, "{what}: built again");
+                assert_eq!(again.merge_blocks, b, "{what}");
+                assert_eq!(again.download(&g.ctx).unwrap(), want, "{what}");
+            }
+        }
+        g.assert_clean();
+    }
+    assert!(skipped > 0, "some scene leaves no block to the grid rounds");
+    assert!(left > 0, "some scene leaves blocks to the grid rounds");
 }
 
 /// Builds timed whole (`BuildTiming::Whole`): each submission of a first build and of a rebuild is

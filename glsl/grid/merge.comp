@@ -194,7 +194,12 @@ uint merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
     // Until shown otherwise below: no partner position, or a partner slot absorbed into a cell
     // that starts elsewhere.
     bool stuck = true;
-    if (partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
+    // A cell stuck along this axis comes here only in a round that compacts, to move its list:
+    // it cannot merge (that is what stuck means), and a block merged in shared memory
+    // (glsl/grid/merge_blocks.comp) leaves its cells stuck along every axis, at their final
+    // state, which this round's rule must not see.
+    bool was_stuck = (li & stuck_bit(axis)) != 0u;
+    if (!was_stuck && partner(k, box_lo(c), box_hi(c), axis, p, lower)) {
         j = leaf_begin[c.top] + block_local_id(k, p);
         uint lj = links[j];
         if ((lj & SLOT_MASK) == j) {

@@ -177,6 +177,7 @@ impl StructureArgs {
             sub_density: self.sub_density,
             cell_copies: self.cell_copies.unwrap_or_else(|| preset.cell_copies()),
             merge_lists_from: None,
+            merge_block_words: None,
             expand_layout: None,
         };
     }

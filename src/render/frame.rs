@@ -82,6 +82,14 @@ pub struct FrameReport {
     /// The slots the merge rounds ran, over all rounds: at most the rounds times the leaf cells,
     /// fewer where the rounds after the first run over work lists (glsl/grid/merge.comp).
     pub merge_runs: u64,
+    /// Top cells' blocks merged in shared memory (glsl/grid/merge_blocks.comp), and those of more
+    /// than one leaf cell left to the rounds over the grid (0 for the other structures).
+    pub merge_blocks_shared: u32,
+    pub merge_blocks_left: u32,
+    /// Whether this build ran the block pass and the rounds over the grid (a rebuild runs one
+    /// of them, as the first build's blocks say).
+    pub merge_block_pass: bool,
+    pub merge_grid_rounds: bool,
     /// The irregular grid's sub-grids: their sub-cells, the references of the cells that have
     /// them, the candidate pairs of those and the references kept in the sub-cells; and where
     /// the candidates at the density asked for passed their budget and the grid was built at a
@@ -146,6 +154,10 @@ fn report(
         Built::Irregular(g) => (g.cell_count, g.ref_count, g.rounds, g.merge_runs),
         _ => (0, 0, 0, 0),
     };
+    let (merge_blocks_shared, merge_blocks_left, pass) = match b.built() {
+        Built::Irregular(g) => (g.merge_blocks.merged, g.merge_blocks.left, g.merge_pass),
+        _ => (0, 0, Default::default()),
+    };
     let (sub_cells, sub_grid_references, sub_pairs, sub_references, sub_pairs_dropped, subs) =
         match b.built() {
             Built::Irregular(g) => (
@@ -189,6 +201,10 @@ fn report(
         merged_references,
         merge_rounds,
         merge_runs,
+        merge_blocks_shared,
+        merge_blocks_left,
+        merge_block_pass: pass.blocks,
+        merge_grid_rounds: pass.grid,
         sub_cells,
         sub_grid_references,
         sub_pairs,
@@ -339,6 +355,10 @@ mod tests {
             merged_references: 0,
             merge_rounds: 0,
             merge_runs: 0,
+            merge_blocks_shared: 0,
+            merge_blocks_left: 0,
+            merge_block_pass: false,
+            merge_grid_rounds: false,
             sub_cells: 0,
             sub_grid_references: 0,
             sub_pairs: 0,

@@ -169,12 +169,30 @@ impl FrameReport {
                 per_tri(m)
             ));
             if r > 0 {
+                let (shared, left) = (self.merge_blocks_shared, self.merge_blocks_left);
+                if self.merge_block_pass {
+                    lines.push(format!(
+                        "merge       {shared} top cells' blocks merged in shared memory, {left} left to the rounds over the grid"
+                    ));
+                } else if shared > 0 {
+                    lines.push(format!(
+                        "merge       no block pass: the first build left {left} of {} blocks to the rounds over the grid, which take every block",
+                        shared + left
+                    ));
+                }
                 let every = r as u64 * self.leaf_cells;
-                lines.push(format!(
-                    "merge       {} slot runs over the {r} rounds ({:.1}% of running every leaf cell in every round)",
-                    self.merge_runs,
-                    100.0 * self.merge_runs as f64 / every.max(1) as f64
-                ));
+                if self.merge_grid_rounds {
+                    lines.push(format!(
+                        "merge       {} slot runs over the {r} rounds over the grid ({:.1}% of running every leaf cell in every round)",
+                        self.merge_runs,
+                        100.0 * self.merge_runs as f64 / every.max(1) as f64
+                    ));
+                } else {
+                    lines.push(
+                        "merge       no rounds over the grid: the first build left them no block"
+                            .to_string(),
+                    );
+                }
             }
             let budget = crate::grid::irregular::rules::SUB_PAIR_FACTOR;
             if let (Some(p), 0) = (self.sub_pairs_dropped, self.sub_min) {

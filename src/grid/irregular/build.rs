@@ -1,8 +1,10 @@
 //! The irregular grid built on the GPU: the two-level grid's nineteen stages, then thirteen of
 //! its own, each its own pipeline (or scan, or sort) and named timed pass.
 //!
-//! Submission 1 (after the two-level build): cells init; merge (one dispatch per round, the
-//! rounds set by the largest leaf block, which the two-level build reads back with its totals);
+//! Submission 1 (after the two-level build): cells init; merge (each top cell's leaf block that
+//! fits in shared memory merged by one workgroup, glsl/grid/merge_blocks.comp; then one dispatch
+//! per round over the grid for the others, the rounds set by the largest leaf block, which the
+//! two-level build reads back with its totals; a rebuild runs one of the two, see `MergePass`);
 //! merge owners; sub choose (which cells get a sub-grid); cell scans, four scans recorded together
 //! that number the live cells, place their references, and number the sub-grids' sub-cells and
 //! references. The host reads the totals. Submission 2: expand, which writes the leaf-cell map
@@ -20,13 +22,11 @@
 
 use super::rules::{self, rounds};
 use super::{ExpandLayout, IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
-use crate::grid::build::{
-    sized_or_exact, submit_and_read, submit_and_read_parts, submit_and_read_words, Attempt,
-};
+use crate::grid::build::{sized_or_exact, submit_and_read, submit_and_read_words, Attempt};
 use crate::grid::stages::{
     CellRanges, CellsInit, CompactPairs, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts,
-    Merge, MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs, Tiles, WritePairs,
-    COPY_CELLS_STAGE,
+    Merge, MergePlan, MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs, Tiles,
+    WritePairs, COPY_CELLS_STAGE,
 };
 use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
@@ -122,9 +122,14 @@ pub struct GpuIrregular {
     pub slot_cells: Option<Buffer>,
     /// Merge rounds run.
     pub rounds: u32,
-    /// The slots the merge rounds ran, over all rounds (`rounds` times the leaf cells without
-    /// work lists: glsl/grid/merge.comp).
+    /// The slots the merge rounds over the grid ran, over all rounds (`rounds` times the leaf
+    /// cells without work lists: glsl/grid/merge.comp; 0 where they did not run).
     pub merge_runs: u64,
+    /// The top cells' blocks merged in shared memory and those left to the rounds over the grid,
+    /// as the block pass found them (in this build, or in the earlier one a rebuild follows).
+    pub merge_blocks: MergeBlocks,
+    /// Which merge passes this build ran.
+    pub merge_pass: MergePass,
     /// The two-level grid it was built from: leaf cells, references, top-level references.
     pub leaf_cells: u64,
     pub leaf_refs: u64,
@@ -194,6 +199,24 @@ impl GpuIrregular {
     }
 }
 
+/// How a build's merge ran its blocks (glsl/grid/merge_blocks.comp): the shared words each block
+/// could take (0: none merged there), the blocks merged in shared memory, and those of more than
+/// one leaf cell left to the rounds over the grid.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MergeBlocks {
+    pub budget: u32,
+    pub merged: u32,
+    pub left: u32,
+}
+
+/// Which merge passes a build ran: the blocks in shared memory, the rounds over the grid (a
+/// first build runs both; a rebuild one of them, as the first build's `MergeBlocks` say).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MergePass {
+    pub blocks: bool,
+    pub grid: bool,
+}
+
 /// The buffer sizes of an irregular grid: its two-level grid's, then its cells, their references,
 /// and its sub-grids' sub-cells, references, candidate pairs and kept pairs. A rebuild given them
 /// takes two submissions: the two-level grid in one, then every irregular stage in one (the merge
@@ -213,6 +236,9 @@ pub struct IrregularSizes {
     pub sub_options: (u32, f32),
     /// The slots its merge rounds ran (`GpuIrregular::merge_runs`).
     pub merge_runs: u64,
+    /// Its blocks' merge: where it left no block to the rounds over the grid, a rebuild at the
+    /// same budget runs none of those rounds (and builds again at exact sizes if it finds one).
+    pub merge_blocks: MergeBlocks,
 }
 
 impl GpuIrregular {
@@ -230,6 +256,7 @@ impl GpuIrregular {
             sub_pairs_dropped: self.sub_pairs_dropped,
             sub_options: self.sub_options,
             merge_runs: self.merge_runs,
+            merge_blocks: self.merge_blocks,
         }
     }
 }
@@ -363,11 +390,42 @@ impl BuildKernels {
         let begin_scan = self.scanner.scratch(ctx, slots)?;
         let sub_cell_scan = self.scanner.scratch(ctx, slots)?;
         let sub_ref_scan = self.scanner.scratch(ctx, slots)?;
+        let budget = k.merge.block_budget(ctx, irr.merge_block_words);
+        // What an earlier build of the same scene found at this budget: where it left no block
+        // to the rounds over the grid, this one runs none of them; where it left some, the rounds
+        // run over every block anyway, and this one leaves the block pass out (on the larger
+        // scenes its blocks cost more than the rounds save, docs/results.md §41).
+        let found = sizes
+            .map(|s| s.merge_blocks)
+            .filter(|b| budget > 0 && b.budget == budget);
+        let merge_plan = MergePlan {
+            budget: match found {
+                Some(b) if b.left > 0 => 0,
+                _ => budget,
+            },
+            tops,
+            grid_rounds: !found.is_some_and(|b| b.left == 0),
+        };
+        let merge_pass = MergePass {
+            blocks: merge_plan.budget > 0 && !plan.is_empty(),
+            grid: merge_plan.grid_rounds && !plan.is_empty(),
+        };
+        // The merge counters whole (one copy: totals, rounds' runs, block counts), then the
+        // sub-grid totals.
         let readback = ctx.buffer(
             "irregular totals readback",
-            32.max(16 + state.rounds as u64 * 4),
+            state.counter.size + 16,
             MemoryKind::Readback,
         )?;
+        let merge_counts = |words: &[u32]| {
+            let runs = state.runs_offset() as usize / 4;
+            let runs: u64 = words[runs..runs + state.rounds as usize]
+                .iter()
+                .map(|&w| w as u64)
+                .sum();
+            let b = state.blocks_word() as usize;
+            (runs, words[b], words[b + 1])
+        };
 
         // Submission 1: cells, merge rounds, owners, sub-grids, numbering.
         let mut rec = ctx.recorder()?;
@@ -375,8 +433,15 @@ impl BuildKernels {
             k.init.record(r, &params_buf, &state, tops)
         })?;
         let links = rec.pass(&mut passes, STAGE_NAMES[1], |r| {
-            k.merge
-                .record_rounds(r, &params_buf, &state, &refs0, &plan, irr.merge_cap)
+            k.merge.record_rounds(
+                r,
+                &params_buf,
+                &state,
+                &refs0,
+                &plan,
+                irr.merge_cap,
+                merge_plan,
+            )
         })?;
         rec.pass(&mut passes, STAGE_NAMES[2], |r| {
             k.merge.record_owners(r, &params_buf, &state, links, &live)
@@ -404,17 +469,29 @@ impl BuildKernels {
         // rebuild goes on in the same submission at the earlier sizes. Counter words: 0, the
         // sub-grids' references; 1, the live cells; 2, their references; 3, the sub-cells. With
         // them, the slots each merge round ran (the same in a rebuild, as the rounds are).
-        let (cell_count, cell_refs, sub_cells, sub_refs, merge_runs) = match sizes {
-            None => {
-                let runs = (&state.counter, state.runs_offset(), state.rounds as u64 * 4);
-                let words =
-                    submit_and_read_words(rec, &[(&state.counter, 0, 16), runs], &readback)?;
-                rec = ctx.recorder()?;
-                let merge_runs = words[4..].iter().map(|&w| w as u64).sum();
-                (words[1], words[2], words[3], words[0], merge_runs)
-            }
-            Some(s) => (s.cells, s.refs, s.sub_cells, s.sub_refs, s.merge_runs),
-        };
+        // With the runs, the two block counts (a rebuild reads them all at its end).
+        let (cell_count, cell_refs, sub_cells, sub_refs, mut merge_runs, mut merge_blocks) =
+            match sizes {
+                None => {
+                    let all = (&state.counter, 0, state.counter.size);
+                    let words = submit_and_read_words(rec, &[all], &readback)?;
+                    rec = ctx.recorder()?;
+                    let (runs, merged, left) = merge_counts(&words);
+                    let blocks = MergeBlocks {
+                        budget,
+                        merged,
+                        left,
+                    };
+                    (words[1], words[2], words[3], words[0], runs, blocks)
+                }
+                Some(s) => {
+                    let blocks = MergeBlocks {
+                        budget,
+                        ..s.merge_blocks
+                    };
+                    (s.cells, s.refs, s.sub_cells, s.sub_refs, 0, blocks)
+                }
+            };
         // The sub-cell total itself is the key of dropped pairs.
         anyhow::ensure!(
             sub_cells < u32::MAX,
@@ -624,21 +701,32 @@ impl BuildKernels {
             Some(s) => {
                 // A rebuild reads the totals at the end: where any outgrew the earlier build's,
                 // the caller builds again at exact sizes.
-                // The merge counters' first four words, then the sub-grid totals'.
-                let t: [u32; 8] = submit_and_read_parts(
+                // The merge counters, then the sub-grid totals'.
+                let words = submit_and_read_words(
                     rec,
-                    &[(&state.counter, 0, 16), (&sub_totals, 0, 16)],
+                    &[
+                        (&state.counter, 0, state.counter.size),
+                        (&sub_totals, 0, 16),
+                    ],
                     &readback,
                 )?;
-                let (sr, c, r, sc) = (t[0], t[1], t[2], t[3]);
-                let (sp, sk) = if sr == 0 { (0, 0) } else { (t[4], t[5]) };
+                let (runs, merged, left) = merge_counts(&words);
+                merge_runs = runs;
+                if merge_pass.blocks {
+                    (merge_blocks.merged, merge_blocks.left) = (merged, left);
+                }
+                let sub = &words[words.len() - 4..];
+                let (sr, c, r, sc) = (words[0], words[1], words[2], words[3]);
+                let (sp, sk) = if sr == 0 { (0, 0) } else { (sub[0], sub[1]) };
                 let grew = c > s.cells
                     || r > s.refs
                     || sc > s.sub_cells
                     || sr > s.sub_refs
                     || sp > s.sub_pairs
                     || sk > s.sub_kept
-                    || (sr > 0 && t[6] != 0);
+                    || (sr > 0 && sub[2] != 0)
+                    // Blocks left to rounds over the grid that this build did not run.
+                    || (!merge_plan.grid_rounds && left > 0);
                 if grew {
                     return Ok(None);
                 }
@@ -682,6 +770,8 @@ impl BuildKernels {
             slot_cells,
             rounds: plan.len() as u32,
             merge_runs,
+            merge_blocks,
+            merge_pass,
             leaf_cells: slots as u64,
             leaf_refs: level2.leaf_refs(),
             top_refs,

@@ -10,7 +10,9 @@ mod build;
 mod cpu;
 pub mod rules;
 
-pub use build::{GpuIrregular, IrregularKernels, IrregularSizes, STAGE_NAMES};
+pub use build::{
+    GpuIrregular, IrregularKernels, IrregularSizes, MergeBlocks, MergePass, STAGE_NAMES,
+};
 pub use cpu::{build_irregular_cpu, max_dims};
 
 use crate::grid::two_level::leaf::LeafBlock;
@@ -83,6 +85,12 @@ pub struct IrregularOptions {
     /// `rules::MERGE_LISTS_FROM` on GPUs and always on CPU devices). This changes the build's
     /// speed, never its result (tests use both ends).
     pub merge_lists_from: Option<u32>,
+    /// Shared words a top cell's block may take to be merged in shared memory, a workgroup per
+    /// block (glsl/grid/merge_blocks.comp); blocks that do not fit, and every block at 0, go to
+    /// the rounds over the grid. None: as many as the kernel has (`stages::Merge::block_budget`).
+    /// This changes the build's speed, never its result (tests use 0, small budgets and the
+    /// default).
+    pub merge_block_words: Option<u32>,
     /// How the expansion lays out its invocations (None: by the leaf cells, as
     /// `ExpandLayout::for_build` says; `GRIDRAY_EXPAND=slots|cells|groups` sets it). This changes
     /// the build's speed, never its result (tests use every layout).
@@ -101,6 +109,7 @@ impl Default for IrregularOptions {
             sub_density: rules::SUB_DENSITY,
             cell_copies: false,
             merge_lists_from: None,
+            merge_block_words: None,
             expand_layout: None,
         }
     }

@@ -11,6 +11,10 @@ pub const MERGE_CELL_BYTES: u64 = 32;
 /// The merge counters' word of round 0's arena fill (`4 + round` in glsl/grid/merge.comp).
 const ROUND_COUNTERS: u64 = 4;
 
+/// After the rounds' words: the blocks merged in shared memory and those left to the rounds over
+/// the grid (glsl/grid/merge_blocks.comp).
+const BLOCK_COUNTERS: u64 = 2;
+
 /// Matches `Push` in glsl/grid/cells_init.comp.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
@@ -29,7 +33,7 @@ struct Push {
 /// their references, then one arena fill per round (so that the counters are cleared once per
 /// build, not before every round), then two state words per round (the arena current after it,
 /// and the fill it continues from), then per round its work list's dispatch (x, y, z) and length,
-/// then per round the slots it ran.
+/// then per round the slots it ran, then the two block counts (`blocks_word`).
 /// With work lists, `lists` holds two of them, a slot each at most: each round after the first
 /// level runs over the slots the round before listed (those that can still change, or changed).
 pub struct MergeState {
@@ -81,7 +85,7 @@ impl MergeState {
             owner: ctx.buffer("leaf cell owners", slots as u64 * 4, MemoryKind::Device)?,
             counter: ctx.buffer(
                 "merge counters",
-                4 * (ROUND_COUNTERS + 8 * rounds as u64),
+                4 * (ROUND_COUNTERS + 8 * rounds as u64 + BLOCK_COUNTERS),
                 MemoryKind::Device,
             )?,
             lists: match lists {
@@ -118,6 +122,13 @@ impl MergeState {
     /// The byte of the counters where the rounds' counts of slots run start (one word each).
     pub fn runs_offset(&self) -> u64 {
         4 * (ROUND_COUNTERS + 7 * self.rounds as u64)
+    }
+
+    /// The counters' word of the blocks merged in shared memory; the next one holds the blocks
+    /// left to the rounds over the grid (glsl/grid/merge_blocks.comp). It follows the runs'
+    /// words, so that one read takes both.
+    pub fn blocks_word(&self) -> u32 {
+        (ROUND_COUNTERS + 8 * self.rounds as u64) as u32
     }
 
     pub fn bytes(&self) -> u64 {

@@ -56,6 +56,36 @@ impl Push {
     }
 }
 
+/// Matches `Push` in glsl/grid/merge_blocks.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct BlockPush {
+    axes: [u32; 4],
+    cells0: [u32; 2],
+    links0: [u32; 2],
+    links1: [u32; 2],
+    refs0: [u32; 2],
+    counter: [u32; 2],
+    rounds: u32,
+    tops: u32,
+    merge_cap: u32,
+    blocks_word: u32,
+    budget: u32,
+    lower: u32,
+    counts_left: u32,
+}
+
+/// How a build's merge runs: the blocks that fit `budget` shared words (0: none) merged in
+/// shared memory first, one workgroup per top cell (of `tops`), then the rounds over the grid
+/// for the others, unless `grid_rounds` is false (an earlier build of the same scene left them
+/// no block; the build then checks that this one did not either: `MergeState::blocks_word`).
+#[derive(Clone, Copy, Debug)]
+pub struct MergePlan {
+    pub budget: u32,
+    pub tops: u32,
+    pub grid_rounds: bool,
+}
+
 /// Per slot after the rounds: 1 for a live cell, and its reference count.
 pub struct LiveCounts {
     pub live: Buffer,
@@ -64,6 +94,11 @@ pub struct LiveCounts {
 
 pub struct Merge {
     kernel: ItemKernel,
+    /// A top cell's block per workgroup (glsl/grid/merge_blocks.comp), one kernel per size class
+    /// (ascending), each taking the blocks larger than the class before it.
+    blocks: Vec<BlockClass>,
+    /// The largest class's shared words.
+    pub block_words: u32,
     /// The same kernel with the work lists' code (`WORK_LISTS`), for the rounds that list or
     /// run on a list.
     listing: ItemKernel,
@@ -96,8 +131,75 @@ fn axis_copies(ctx: &Context) -> u32 {
     super::gpu_variant(ctx, "GRIDRAY_MERGE_AXIS_COPIES")
 }
 
+/// One size class of the block merge: its kernel, the shared words it holds for a block, and its
+/// invocations per block.
+struct BlockClass {
+    kernel: ItemKernel,
+    words: u32,
+    workgroup: u32,
+}
+
+/// `BLOCK_WORDS` in glsl/grid/merge_blocks.comp.
+const BLOCK_WORDS_ID: u32 = 2;
+/// The block merge's size classes, (shared words, invocations): a block of n leaf cells and r
+/// references takes 7 n + 2 r words, and goes to the smallest class that holds it. A kernel's
+/// shared memory is fixed at its size, and its resident workgroups per multiprocessor follow
+/// from it, so small blocks (most of them) get a small class; the largest blocks, whose rounds
+/// are each block's longest, get the most invocations. The last class takes all the device's
+/// shared memory (`u32::MAX`). `GRIDRAY_MERGE_BLOCK_CLASSES=words:invocations,...` sets them, for
+/// measurements.
+const BLOCK_CLASSES: [(u32, u32); 3] = [(1024, 32), (4096, 128), (u32::MAX, 1024)];
+
+/// The size classes from `GRIDRAY_MERGE_BLOCK_CLASSES`, else `BLOCK_CLASSES`: ascending, each
+/// within the device's `room` words and `invocations`, the last one's words cut to `room`.
+fn block_classes(room: u32, invocations: u32) -> Vec<(u32, u32)> {
+    let parsed: Option<Vec<(u32, u32)>> = std::env::var("GRIDRAY_MERGE_BLOCK_CLASSES")
+        .ok()
+        .and_then(|v| {
+            v.split(',')
+                .map(|c| {
+                    let (w, g) = c.split_once(':')?;
+                    Some((w.trim().parse().ok()?, g.trim().parse().ok()?))
+                })
+                .collect()
+        });
+    let mut out: Vec<(u32, u32)> = Vec::new();
+    for (w, g) in parsed.unwrap_or_else(|| BLOCK_CLASSES.to_vec()) {
+        let (w, g) = (w.min(room), g.clamp(1, invocations.max(1)));
+        if w >= 16 && out.last().is_none_or(|l| w > l.0) {
+            out.push((w, g));
+        }
+    }
+    out
+}
+
 impl Merge {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        // Shared memory beside the kernel's own words.
+        let room = (ctx.info.max_shared_memory / 4).saturating_sub(16);
+        let invocations = ctx
+            .info
+            .max_workgroup_invocations
+            .min(ctx.info.max_workgroup_size[0]);
+        let blocks = block_classes(room, invocations)
+            .into_iter()
+            .map(|(words, workgroup)| {
+                let desc = KernelDesc::new(
+                    "merge blocks",
+                    shaders::MERGE_BLOCKS,
+                    1,
+                    size_of::<BlockPush>() as u32,
+                )
+                .local(workgroup, 1)
+                .spec(BLOCK_WORDS_ID, words);
+                Ok(BlockClass {
+                    kernel: ItemKernel::with(ctx, desc)?,
+                    words,
+                    workgroup,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let block_words = blocks.last().map_or(0, |c| c.words);
         let kernel = |lists: u32| {
             let desc = KernelDesc::new("merge", shaders::MERGE, 1, size_of::<Push>() as u32)
                 .local(workgroup, 1)
@@ -109,7 +211,20 @@ impl Merge {
         Ok(Merge {
             kernel: kernel(0)?,
             listing: kernel(1)?,
+            blocks,
+            block_words,
         })
+    }
+
+    /// The shared words a build's block merge takes: `asked`, never more than this kernel has.
+    /// None: the device's default, all it has on GPUs and none on CPU devices, where each block's
+    /// barriers cost more than the rounds over the grid (lavapipe: the bunny's merge 108 -> 228
+    /// ms); `GRIDRAY_MERGE_BLOCKS=0|1` picks, for measurements.
+    pub fn block_budget(&self, ctx: &Context, asked: Option<u32>) -> u32 {
+        let on = super::gpu_variant(ctx, "GRIDRAY_MERGE_BLOCKS") != 0;
+        asked
+            .unwrap_or(if on { self.block_words } else { 0 })
+            .min(self.block_words)
     }
 
     /// Whether rounds of `rounds` over `slots` leaf cells run over work lists (`MergeState::new`
@@ -140,6 +255,7 @@ impl Merge {
         refs0: &Buffer,
         rounds: &[(u32, u32)],
         merge_cap: u32,
+        plan: MergePlan,
     ) -> Result<usize> {
         // The counters hold the state words of the rounds `state` was made for.
         anyhow::ensure!(
@@ -150,6 +266,13 @@ impl Merge {
         );
         rec.fill(&state.counter, 0);
         rec.barrier(&[&state.counter]);
+        if plan.budget > 0 && !rounds.is_empty() {
+            self.record_blocks(rec, params, state, refs0, rounds, merge_cap, plan)?;
+        }
+        if !plan.grid_rounds {
+            // Every block merged above, and both link buffers hold its links.
+            return Ok(0);
+        }
         let mut cur = 0usize;
         // Rounds from `listed` on run over the list the round before wrote, or over every slot
         // where they compact (the listing round sized their dispatch for either).
@@ -199,6 +322,76 @@ impl Merge {
             cur = 1 - cur;
         }
         Ok(cur)
+    }
+
+    /// Merges every block that fits `plan.budget` shared words, a workgroup per top cell, and
+    /// counts the others (glsl/grid/merge_blocks.comp).
+    #[allow(clippy::too_many_arguments)]
+    fn record_blocks(
+        &self,
+        rec: &mut Recorder,
+        params: &Buffer,
+        state: &MergeState,
+        refs0: &Buffer,
+        rounds: &[(u32, u32)],
+        merge_cap: u32,
+        plan: MergePlan,
+    ) -> Result<()> {
+        // Two bits per round's axis.
+        anyhow::ensure!(
+            rounds.len() <= 64,
+            "{} merge rounds, but a block's merge takes at most 64",
+            rounds.len()
+        );
+        let mut axes = [0u32; 4];
+        for (r, &(axis, _)) in rounds.iter().enumerate() {
+            axes[r / 16] |= axis << (2 * (r % 16));
+        }
+        let base = BlockPush {
+            axes,
+            cells0: state.cells[0].shader_address(),
+            links0: state.links[0].shader_address(),
+            links1: state.links[1].shader_address(),
+            refs0: refs0.shader_address(),
+            counter: state.counter.shader_address(),
+            rounds: rounds.len() as u32,
+            tops: plan.tops,
+            merge_cap,
+            blocks_word: state.blocks_word(),
+            ..Zeroable::zeroed()
+        };
+        // The classes up to the budget, each over every top cell (one workgroup each), taking
+        // the blocks larger than the class before; the last one counts those it cannot hold.
+        // The classes write disjoint blocks, so one barrier follows them all.
+        let mut classes = Vec::new();
+        let mut lower = 0;
+        for c in &self.blocks {
+            if lower >= plan.budget {
+                break;
+            }
+            classes.push((c, lower));
+            lower = c.words;
+        }
+        for (i, &(c, lower)) in classes.iter().enumerate() {
+            let push = BlockPush {
+                budget: plan.budget.min(c.words),
+                lower,
+                counts_left: (i + 1 == classes.len()) as u32,
+                ..base
+            };
+            let items = plan.tops.checked_mul(c.workgroup).ok_or_else(|| {
+                anyhow::anyhow!("{} top cells: too many for one dispatch", plan.tops)
+            })?;
+            c.kernel.dispatch(rec, params, &push, items)?;
+        }
+        rec.barrier(&[
+            &state.cells[0],
+            &state.links[0],
+            &state.links[1],
+            refs0,
+            &state.counter,
+        ]);
+        Ok(())
     }
 
     /// Writes every leaf cell's owner (the end of its chain of links in `state.links[links]`,
