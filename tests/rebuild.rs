@@ -416,41 +416,30 @@ fn irregular_rebuild_skips_the_grid_rounds_only_where_no_block_was_left() {
                 },
                 "{what}"
             );
-            if b.left == 0 {
+            // A rebuild at the first build's sizes: two submissions, the one pass `blocks` names
+            // (the block pass, or the rounds over the grid), the same grid.
+            let rebuild_one_pass = |blocks: bool| {
                 let (again, t) = g
                     .kernels
                     .rebuild_irregular(&g.ctx, &gs, &opts, &irr, s)
                     .unwrap();
                 assert_eq!(submissions(&t), 2, "{what}");
-                assert_eq!(again.merge_runs, 0, "{what}: no rounds over the grid");
-                assert_eq!(
-                    again.merge_pass,
-                    MergePass {
-                        blocks: true,
-                        grid: false
-                    },
-                    "{what}"
-                );
+                let pass = MergePass {
+                    blocks,
+                    grid: !blocks,
+                };
+                assert_eq!(again.merge_pass, pass, "{what}");
                 assert_eq!(again.merge_blocks, b, "{what}");
                 assert_eq!(again.download(&g.ctx).unwrap(), want, "{what}");
+                again
+            };
+            if b.left == 0 {
+                let again = rebuild_one_pass(true);
+                assert_eq!(again.merge_runs, 0, "{what}: no rounds over the grid");
                 skipped += 1;
             } else {
                 // Blocks were left: the rebuild runs the rounds over the grid alone.
-                let (again, t) = g
-                    .kernels
-                    .rebuild_irregular(&g.ctx, &gs, &opts, &irr, s)
-                    .unwrap();
-                assert_eq!(submissions(&t), 2, "{what}");
-                assert_eq!(
-                    again.merge_pass,
-                    MergePass {
-                        blocks: false,
-                        grid: true
-                    },
-                    "{what}"
-                );
-                assert_eq!(again.merge_blocks, b, "{what}");
-                assert_eq!(again.download(&g.ctx).unwrap(), want, "{what}");
+                rebuild_one_pass(false);
                 left += 1;
                 let told = IrregularSizes {
                     merge_blocks: gridray::grid::irregular::MergeBlocks { left: 0, ..b },

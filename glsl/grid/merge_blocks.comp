@@ -8,8 +8,10 @@
 // memory, and the result is stored once.
 //
 // A block takes this path when its state fits the workgroup's shared memory (BLOCK_WORDS words:
-// 7 per leaf cell and twice its references); the others are counted and left as the cells pass
-// made them, for the rounds over the grid. A block merged here leaves its cells as those rounds
+// 7 per leaf cell and twice its references). The host runs one kernel per size class (BLOCK_WORDS
+// and the workgroup set per class), each taking the blocks larger than the class below (`lower`);
+// the largest counts the blocks that fit none, which are left as the cells pass made them, for
+// the rounds over the grid. A block merged here leaves its cells as those rounds
 // would have: each live cell at its slot of the first cell buffer with its sorted list, its link
 // itself and stuck along every axis (so the grid's rounds pass over it), an absorbed slot linked
 // straight to its owner, in both link buffers. Its lists are stored over its own range of the
@@ -19,11 +21,14 @@
 //
 // Each round has two phases, between workgroup barriers. Decide: the lower cell of each pair
 // decides for both (the same inputs and rule as the rounds over the grid, so the same outcome),
-// writing its decision and its partner's. Apply: the lower cell of a merged pair writes the union
-// into the other list buffer and takes the union's box; the upper links to it; every other live
-// cell copies its list there. A round along an axis on which the block is one leaf cell across
-// changes nothing and is skipped, and once a round along each of the block's other axes has
-// passed with no change, every later round would decide as those did: the block stops.
+// writing its decision and its partner's; a cell whose pair does not merge, or that has no
+// partner, is stuck along the axis until it changes, and walks no lists in later rounds along it.
+// Apply: the lower cell of a merged pair appends the union after the lists in use and takes the
+// union's box; the upper links to it. Only where a round's unions would not fit the half of the
+// list buffer in use does every live list move to the other half, the unions with them. A round
+// along an axis on which the block is one leaf cell across changes nothing and is skipped, and
+// once a round along each of the block's other axes has passed with no change, every later round
+// would decide as those did: the block stops.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"

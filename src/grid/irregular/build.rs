@@ -1,4 +1,4 @@
-//! The irregular grid built on the GPU: the two-level grid's nineteen stages, then thirteen of
+//! The irregular grid built on the GPU: the two-level grid's nineteen stages, then fourteen of
 //! its own, each its own pipeline (or scan, or sort) and named timed pass.
 //!
 //! Submission 1 (after the two-level build): cells init; merge (each top cell's leaf block that
@@ -25,8 +25,8 @@ use super::{ExpandLayout, IrregularCell, IrregularGrid, IrregularOptions, CELL_B
 use crate::grid::build::{sized_or_exact, submit_and_read, submit_and_read_words, Attempt};
 use crate::grid::stages::{
     CellRanges, CellsInit, CompactPairs, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts,
-    Merge, MergePlan, MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs, Tiles,
-    WritePairs, COPY_CELLS_STAGE,
+    Merge, MergeInputs, MergePlan, MergeState, Numbering, SubChoose, SubCounts, SubInputs,
+    SubPairs, Tiles, WritePairs, COPY_CELLS_STAGE,
 };
 use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
@@ -37,8 +37,9 @@ use anyhow::Result;
 use glam::UVec3;
 
 /// The irregular build's own stages in order, after the two-level build's.
-pub const STAGE_NAMES: [&str; 13] = [
+pub const STAGE_NAMES: [&str; 14] = [
     "cells init",
+    "merge blocks",
     "merge",
     "merge owners",
     "sub choose",
@@ -404,7 +405,8 @@ impl BuildKernels {
                 _ => budget,
             },
             tops,
-            grid_rounds: !found.is_some_and(|b| b.left == 0),
+            grid_rounds: found.is_none_or(|b| b.left != 0),
+            merge_cap: irr.merge_cap,
         };
         let merge_pass = MergePass {
             blocks: merge_plan.budget > 0 && !plan.is_empty(),
@@ -432,28 +434,30 @@ impl BuildKernels {
         rec.pass(&mut passes, STAGE_NAMES[0], |r| {
             k.init.record(r, &params_buf, &state, tops)
         })?;
-        let links = rec.pass(&mut passes, STAGE_NAMES[1], |r| {
-            k.merge.record_rounds(
-                r,
-                &params_buf,
-                &state,
-                &refs0,
-                &plan,
-                irr.merge_cap,
-                merge_plan,
-            )
+        let merge_inputs = MergeInputs {
+            params: &params_buf,
+            state: &state,
+            refs0: &refs0,
+            rounds: &plan,
+            plan: merge_plan,
+        };
+        rec.pass(&mut passes, STAGE_NAMES[1], |r| {
+            k.merge.record_blocks(r, &merge_inputs)
         })?;
-        rec.pass(&mut passes, STAGE_NAMES[2], |r| {
-            k.merge.record_owners(r, &params_buf, &state, links, &live)
+        let links = rec.pass(&mut passes, STAGE_NAMES[2], |r| {
+            k.merge.record_rounds(r, &merge_inputs)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[3], |r| {
+            k.merge.record_owners(r, &params_buf, &state, links, &live)
+        })?;
+        rec.pass(&mut passes, STAGE_NAMES[4], |r| {
             k.sub_choose
                 .record(r, &params_buf, &state, &live, irr, &subs)
         })?;
         // Four scans over the leaf cells at once: live flags into cell ids, reference counts into
         // first references, sub-cell counts into each sub-grid's first sub-cell, and the
         // sub-grids' reference counts (which number the next passes' work).
-        rec.pass(&mut passes, STAGE_NAMES[4], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[5], |r| {
             self.scanner.record_many(
                 r,
                 &[
@@ -524,7 +528,7 @@ impl BuildKernels {
                 MemoryKind::Device,
             )?),
         };
-        rec.pass(&mut passes, STAGE_NAMES[5], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[6], |r| {
             k.expand.record(
                 r,
                 &params_buf,
@@ -547,14 +551,14 @@ impl BuildKernels {
             counts: &counts,
             totals: &sub_totals,
         };
-        rec.pass(&mut passes, STAGE_NAMES[6], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[7], |r| {
             if sub_refs == 0 {
                 return Ok(());
             }
             k.sub_pairs
                 .record_count(r, scene, &params_buf, &inputs, sub_refs)
         })?;
-        rec.pass(&mut passes, STAGE_NAMES[7], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[8], |r| {
             if sub_refs == 0 {
                 return Ok(());
             }
@@ -578,7 +582,7 @@ impl BuildKernels {
         if let Some(t) = tiles.as_ref().filter(|_| sub_pairs > 0) {
             CompactPairs::clear(&mut rec, t);
         }
-        rec.pass(&mut passes, STAGE_NAMES[8], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[9], |r| {
             if sub_pairs == 0 {
                 return Ok(());
             }
@@ -599,7 +603,7 @@ impl BuildKernels {
         // sorts after every sub-cell, as the dropped pairs do.
         let compacted = tiles.is_some();
         let sorted_slots = self.compact_pairs.sorted_slots(sub_pairs, sub_kept);
-        rec.pass(&mut passes, STAGE_NAMES[9], |r| match &tiles {
+        rec.pass(&mut passes, STAGE_NAMES[10], |r| match &tiles {
             Some(t) if sub_pairs > 0 => {
                 let kept_word = sub_totals.shader_address_at(4);
                 self.compact_pairs
@@ -611,7 +615,7 @@ impl BuildKernels {
             .sorter
             .scratch(ctx, &self.scanner, sorted_slots.max(1))?;
         let mut sorted = (&pairs.keys, &pairs.vals);
-        rec.pass(&mut passes, STAGE_NAMES[10], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[11], |r| {
             if sub_pairs > 0 {
                 sorted = pairs.record_sort_n(
                     r,
@@ -634,7 +638,7 @@ impl BuildKernels {
 
         // The references: the cells', then the sub-cells'.
         let refs = ctx.buffer("irregular references", ref_count * 4, MemoryKind::Device)?;
-        rec.pass(&mut passes, STAGE_NAMES[11], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[12], |r| {
             k.compact.record(
                 r,
                 &params_buf,
@@ -645,7 +649,7 @@ impl BuildKernels {
                 cell_refs,
             )
         })?;
-        rec.pass(&mut passes, STAGE_NAMES[12], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[13], |r| {
             if sub_pairs == 0 {
                 return Ok(());
             }

@@ -84,6 +84,19 @@ pub struct MergePlan {
     pub budget: u32,
     pub tops: u32,
     pub grid_rounds: bool,
+    /// `IrregularOptions::merge_cap`.
+    pub merge_cap: u32,
+}
+
+/// What the block pass and the rounds over the grid work on: the grid's parameters, the merge
+/// state, the two-level grid's references, the rounds `(axis, level)` and the plan.
+#[derive(Clone, Copy)]
+pub struct MergeInputs<'a> {
+    pub params: &'a Buffer,
+    pub state: &'a MergeState,
+    pub refs0: &'a Buffer,
+    pub rounds: &'a [(u32, u32)],
+    pub plan: MergePlan,
 }
 
 /// Per slot after the rounds: 1 for a live cell, and its reference count.
@@ -245,18 +258,17 @@ impl Merge {
     }
 
     /// Records one round per `(axis, level)` of `rounds` (as many as `state` was made for), over
-    /// the two-level grid's references `refs0`, after clearing the counters (the owners pass
-    /// counts into them too). Returns which of the two link buffers holds the last round's links.
-    pub fn record_rounds(
-        &self,
-        rec: &mut Recorder,
-        params: &Buffer,
-        state: &MergeState,
-        refs0: &Buffer,
-        rounds: &[(u32, u32)],
-        merge_cap: u32,
-        plan: MergePlan,
-    ) -> Result<usize> {
+    /// the two-level grid's references `refs0`, after `record_blocks` (which clears the counters)
+    /// and unless `plan` says the blocks took every cell. Returns which of the two link buffers
+    /// holds the last round's links.
+    pub fn record_rounds(&self, rec: &mut Recorder, m: &MergeInputs) -> Result<usize> {
+        let MergeInputs {
+            params,
+            state,
+            refs0,
+            rounds,
+            plan,
+        } = *m;
         // The counters hold the state words of the rounds `state` was made for.
         anyhow::ensure!(
             rounds.len() == state.rounds as usize,
@@ -264,11 +276,6 @@ impl Merge {
             rounds.len(),
             state.rounds
         );
-        rec.fill(&state.counter, 0);
-        rec.barrier(&[&state.counter]);
-        if plan.budget > 0 && !rounds.is_empty() {
-            self.record_blocks(rec, params, state, refs0, rounds, merge_cap, plan)?;
-        }
         if !plan.grid_rounds {
             // Every block merged above, and both link buffers hold its links.
             return Ok(0);
@@ -287,7 +294,7 @@ impl Merge {
             let push = Push {
                 refs0: refs0.shader_address(),
                 axis,
-                merge_cap,
+                merge_cap: plan.merge_cap,
                 round: round as u32,
                 ..Push::new(state, cur, mode)
             };
@@ -324,19 +331,16 @@ impl Merge {
         Ok(cur)
     }
 
-    /// Merges every block that fits `plan.budget` shared words, a workgroup per top cell, and
-    /// counts the others (glsl/grid/merge_blocks.comp).
-    #[allow(clippy::too_many_arguments)]
-    fn record_blocks(
-        &self,
-        rec: &mut Recorder,
-        params: &Buffer,
-        state: &MergeState,
-        refs0: &Buffer,
-        rounds: &[(u32, u32)],
-        merge_cap: u32,
-        plan: MergePlan,
-    ) -> Result<()> {
+    /// Clears the counters (the rounds and the owners pass count into them too), then merges
+    /// every block that fits `plan.budget` shared words, a workgroup per top cell, and counts the
+    /// others (glsl/grid/merge_blocks.comp). Recorded before `record_rounds`.
+    pub fn record_blocks(&self, rec: &mut Recorder, m: &MergeInputs) -> Result<()> {
+        let (state, rounds, plan) = (m.state, m.rounds, m.plan);
+        rec.fill(&state.counter, 0);
+        rec.barrier(&[&state.counter]);
+        if plan.budget == 0 || rounds.is_empty() {
+            return Ok(());
+        }
         // Two bits per round's axis.
         anyhow::ensure!(
             rounds.len() <= 64,
@@ -352,11 +356,11 @@ impl Merge {
             cells0: state.cells[0].shader_address(),
             links0: state.links[0].shader_address(),
             links1: state.links[1].shader_address(),
-            refs0: refs0.shader_address(),
+            refs0: m.refs0.shader_address(),
             counter: state.counter.shader_address(),
             rounds: rounds.len() as u32,
             tops: plan.tops,
-            merge_cap,
+            merge_cap: plan.merge_cap,
             blocks_word: state.blocks_word(),
             ..Zeroable::zeroed()
         };
@@ -382,13 +386,13 @@ impl Merge {
             let items = plan.tops.checked_mul(c.workgroup).ok_or_else(|| {
                 anyhow::anyhow!("{} top cells: too many for one dispatch", plan.tops)
             })?;
-            c.kernel.dispatch(rec, params, &push, items)?;
+            c.kernel.dispatch(rec, m.params, &push, items)?;
         }
         rec.barrier(&[
             &state.cells[0],
             &state.links[0],
             &state.links[1],
-            refs0,
+            m.refs0,
             &state.counter,
         ]);
         Ok(())

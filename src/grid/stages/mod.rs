@@ -39,7 +39,7 @@ pub use leaf_choose::{Choice, LeafChoose};
 pub use leaf_count::{LeafCount, TopRefs};
 pub use leaf_pairs::LeafPairs;
 pub use leaf_res::LeafRes;
-pub use merge::{LiveCounts, Merge, MergePlan};
+pub use merge::{LiveCounts, Merge, MergeInputs, MergePlan};
 pub use spanning::Spanning;
 pub use sub_choose::{SubChoose, SubCounts};
 pub use sub_pairs::{SubInputs, SubPairs};
