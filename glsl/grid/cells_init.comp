@@ -65,8 +65,7 @@ void main() {
     }
     LeafBlock k = load_block(l2.blocks, top);
     uint local = s - first;
-    uvec3 d = k.dims;
-    uvec3 l = k.lmin + uvec3(local % d.x, (local / d.x) % d.y, local / (d.x * d.y));
+    uvec3 l = block_leaf(k, local);
     uvec2 r = RoUVec2s(l2.leaf_cells).v[s];
     MCell c;
     for (int a = 0; a < 3; ++a) c.box[a] = l[a] | ((l[a] + 1u) << 16);
@@ -76,5 +75,5 @@ void main() {
     c.arena = 0u;
     c.pad = 0u;
     MCells(pc.cells).v[s] = c;
-    U32s(pc.links).v[s] = s | flat_axes(d);
+    U32s(pc.links).v[s] = s | flat_axes(k.dims);
 }

@@ -309,6 +309,12 @@ uint block_local_id(LeafBlock k, uvec3 l) {
     return (d.z * k.dims.y + d.y) * k.dims.x + d.x;
 }
 
+// The leaf cell of block `k` at slot `local` (the inverse of block_local_id).
+uvec3 block_leaf(LeafBlock k, uint local) {
+    uvec3 d = k.dims;
+    return k.lmin + uvec3(local % d.x, (local / d.x) % d.y, local / (d.x * d.y));
+}
+
 // A top cell's leaf block from the blocks array (8 uints per top cell) at device address `addr`.
 #ifdef LEAF_BLOCKS_READABLE
 LeafBlock load_block(uvec2 addr, uint cell) {

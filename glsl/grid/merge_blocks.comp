@@ -116,6 +116,11 @@ uint shared_union(uint a, uint na, uint b, uint nb, bool write, uint dst) {
     return n;
 }
 
+// A block this class cannot hold: the largest class counts it, for the rounds over the grid.
+void leave_to_grid_rounds(uint lid) {
+    if (pc.counts_left != 0u && lid == 0u) atomicAdd(U32s(pc.counter).v[pc.blocks_word + 1u], 1u);
+}
+
 void main() {
     uint t = linear_group_id();
     uint lid = gl_LocalInvocationIndex;
@@ -129,7 +134,7 @@ void main() {
     uint room = min(pc.budget, BLOCK_WORDS);
     // Too many leaf cells for this class whatever its references.
     if (n > room / 7u) {
-        if (pc.counts_left != 0u && lid == 0u) atomicAdd(U32s(pc.counter).v[pc.blocks_word + 1u], 1u);
+        leave_to_grid_rounds(lid);
         return;
     }
     uint first = leaf_begin[t];
@@ -154,7 +159,7 @@ void main() {
     bool smaller = n <= pc.lower / 7u && r <= (pc.lower - 7u * n) / 2u;
     if (smaller) return;
     if (r > (room - 7u * n) / 2u) {
-        if (pc.counts_left != 0u && lid == 0u) atomicAdd(U32s(pc.counter).v[pc.blocks_word + 1u], 1u);
+        leave_to_grid_rounds(lid);
         return;
     }
     o_box = n;
@@ -166,7 +171,7 @@ void main() {
     uvec3 d = k.dims;
     for (uint s = lid; s < n; s += wg) {
         uvec2 range = RoUVec2s(l2.leaf_cells).v[first + s];
-        uvec3 l = k.lmin + uvec3(s % d.x, (s / d.x) % d.y, s / (d.x * d.y));
+        uvec3 l = block_leaf(k, s);
         sh[s] = s;
         for (uint a = 0u; a < 3u; ++a) sh[o_box + 3u * s + a] = l[a] | ((l[a] + 1u) << 16);
         sh[o_count + s] = range.y - range.x;
