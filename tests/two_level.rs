@@ -708,3 +708,159 @@ fn fused_top_skip_gives_the_cpu_boxes() {
         "{small} fused grids with boxes, {large} past the bound"
     );
 }
+
+/// The float order as unsigned integers (`float_to_ordered` in glsl/common.glsl), the form of the
+/// content extents.
+fn float_to_ordered(f: f32) -> u32 {
+    let u = f.to_bits();
+    if u & 0x8000_0000 != 0 {
+        !u
+    } else {
+        u | 0x8000_0000
+    }
+}
+
+/// The leaf-resolution stage alone, its fine and coarse blocks against the host mirror's, with
+/// every lane group the device takes (one lane per top cell, the two searches side by side, and
+/// groups that test several bisection steps at once): 300 top cells of three top grids (one of
+/// them flat along an axis), with empty cells, one reference, a few, many and more than the leaf
+/// budget's float holds exactly, and contents from a point to the whole cell.
+#[test]
+fn leaf_resolution_in_lane_groups_gives_the_cpu_blocks() {
+    use gridray::grid::stages::{Extents, LeafRes};
+    use gridray::grid::two_level::leaf::{coarse_block, leaf_cell_frame};
+    use gridray::grid::two_level::Level2;
+    use gridray::vk::MemoryKind;
+    let g = gpu();
+    let ctx = &g.ctx;
+    let stage = LeafRes::new(ctx, 256).unwrap();
+    let lanes: Vec<u32> = [1, 2, 4, 8, 16, 32]
+        .into_iter()
+        .filter(|&l| stage.lanes(300, Some(l)).is_ok())
+        .collect();
+    if lanes.len() < 2 {
+        println!(
+            "only one lane per top cell on this device (no full subgroups): lane groups untested"
+        );
+    }
+    assert!(stage.lanes(300, Some(3)).is_err() && stage.lanes(300, Some(0)).is_err());
+    let mut r = rng(61);
+    let counts = [0u32, 1, 2, 3, 7, 40, 999, 70_000, 3_000_000, 2_000_000_000];
+    let cells = 300u32;
+    let mut ranges = Vec::new();
+    let mut boxes = Vec::new();
+    for c in 0..cells {
+        ranges.extend([0, counts[c as usize % counts.len()]]);
+        let (lo, hi) = match c % 5 {
+            0 => (Vec3::ZERO, Vec3::ONE),
+            1 => {
+                let p = Vec3::new(r.gen(), r.gen(), r.gen());
+                (p, p)
+            }
+            _ => {
+                let a = Vec3::new(r.gen(), r.gen(), r.gen());
+                let b = Vec3::new(r.gen(), r.gen(), r.gen());
+                (a.min(b), a.max(b))
+            }
+        };
+        boxes.push((lo, hi));
+    }
+    let flat = gridray::grid::params_for_scene(&flat(600, 42), 0.5, 1 << 20);
+    for (what, params) in [
+        (
+            "room",
+            gridray::grid::params_for_scene(&cornell_room(), 0.12, 1 << 20),
+        ),
+        (
+            "stadium",
+            gridray::grid::params_for_scene(&stadium(), 1.0, 1 << 20),
+        ),
+        ("flat", flat),
+    ] {
+        let density = 2.4f32;
+        let l2 = Level2 {
+            density: [density, 0.0, 0.0, 0.0],
+            ..Default::default()
+        };
+        let mut want_blocks = Vec::new();
+        let mut want_alt = Vec::new();
+        let mut want_frames = 0u32;
+        for c in 0..cells as usize {
+            let n = ranges[2 * c + 1] - ranges[2 * c];
+            let (lo, hi) = if n > 0 {
+                boxes[c]
+            } else {
+                (Vec3::ZERO, Vec3::ZERO)
+            };
+            let fine = leaf_block(&params, n, density, lo, hi);
+            if n > 0 && leaf_cell_frame(&params, fine.res) {
+                want_frames = want_frames.wrapping_add(n);
+            }
+            want_blocks.extend(fine.words());
+            want_alt.extend(coarse_block(&params, n, density, lo, hi).words());
+        }
+        for &l in &lanes {
+            let mut bytes = bytemuck::bytes_of(&params).to_vec();
+            bytes.extend(bytemuck::bytes_of(&l2));
+            let params_buf = ctx.upload("leaf res params", &bytes).unwrap();
+            let top = ctx
+                .upload("leaf res ranges", bytemuck::cast_slice(&ranges))
+                .unwrap();
+            let ordered = |f: &dyn Fn(&(Vec3, Vec3)) -> Vec3| -> Vec<u32> {
+                boxes
+                    .iter()
+                    .flat_map(|b| f(b).to_array().map(float_to_ordered))
+                    .collect()
+            };
+            let extents = Extents {
+                lo: ctx
+                    .upload("leaf res lo", bytemuck::cast_slice(&ordered(&|b| b.0)))
+                    .unwrap(),
+                hi: ctx
+                    .upload("leaf res hi", bytemuck::cast_slice(&ordered(&|b| b.1)))
+                    .unwrap(),
+            };
+            let size = cells as u64 * 32;
+            let blocks = ctx.buffer("fine", size, MemoryKind::Device).unwrap();
+            let alt = ctx.buffer("coarse", size, MemoryKind::Device).unwrap();
+            let mut rec = ctx.recorder().unwrap();
+            stage
+                .record(
+                    &mut rec,
+                    &params_buf,
+                    &top,
+                    &extents,
+                    cells,
+                    l,
+                    &blocks,
+                    &alt,
+                )
+                .unwrap();
+            rec.submit_and_wait().unwrap();
+            let got_blocks: Vec<u32> = ctx.read_pod(&blocks).unwrap();
+            let got_alt: Vec<u32> = ctx.read_pod(&alt).unwrap();
+            let back: Vec<u32> = ctx.read_pod(&params_buf).unwrap();
+            let kept_at = (size_of::<GridParams>() + std::mem::offset_of!(Level2, kept)) / 4;
+            for c in 0..cells as usize {
+                let w = 8 * c..8 * c + 8;
+                let n = ranges[2 * c + 1] - ranges[2 * c];
+                assert_eq!(
+                    got_blocks[w.clone()],
+                    want_blocks[w.clone()],
+                    "{what}, {l} lanes: top cell {c}'s fine block ({n} references)"
+                );
+                assert_eq!(
+                    got_alt[w.clone()],
+                    want_alt[w],
+                    "{what}, {l} lanes: top cell {c}'s coarse block ({n} references)"
+                );
+            }
+            assert_eq!(
+                back[kept_at + 1],
+                want_frames,
+                "{what}, {l} lanes: cell-frame references"
+            );
+        }
+    }
+    g.assert_clean();
+}

@@ -69,25 +69,51 @@ bool block_fits(uvec3 dims, uint t) {
 // take the same steps. A cell whose triangles fill it gets about density * n leaves over all of it,
 // as Kalojanov et al.'s rule gives; a small dense object in a large cell gets its leaves where the
 // object is (the teapot in a stadium).
-LeafBlock leaf_block(GridParams g, uint n, float density, vec3 umin, vec3 umax) {
+#define LEAF_STEPS 16u
+
+// The leaf budget of a top cell with `n` references: at most density * n leaf cells, at least one.
+uint leaf_target(uint n, float density) {
+    precise float x = density * float(n);
+    return uint(clamp(floor(x), 1.0, 4294967040.0));
+}
+
+// One step's test: whether R leaf cells along the longest side keep the block over the content
+// within `t` cells.
+bool res_fits(GridParams g, uint R, vec3 umin, vec3 umax, uint t) {
+    uvec3 lmin, dims;
+    block_of(axis_resolution(g.cell.xyz, R), umin, umax, lmin, dims);
+    return block_fits(dims, t);
+}
+
+// One bisection step over [lo, hi] (the test is not monotone in R, so the steps themselves define
+// the result: every search of it takes exactly these).
+uint bisect_mid(uint lo, uint hi) { return (lo + hi + 1u) >> 1u; }
+void bisect_step(bool fits, inout uint lo, inout uint hi) {
+    uint mid = bisect_mid(lo, hi);
+    if (fits) lo = mid; else hi = mid - 1u;
+}
+
+// The block at R leaf cells along the longest side; R == 0: the empty cell's (all zeros).
+LeafBlock block_at(GridParams g, uint R, vec3 umin, vec3 umax) {
     LeafBlock k;
     k.res = uvec3(0u);
     k.lmin = uvec3(0u);
     k.dims = uvec3(0u);
-    if (n == 0u) return k;
-    precise float x = density * float(n);
-    uint t = uint(clamp(floor(x), 1.0, 4294967040.0));
-    uint lo = 1u;
-    uint hi = MAX_LEAF_RES;
-    for (int i = 0; i < 16; ++i) {
-        uint mid = (lo + hi + 1u) >> 1u;
-        uvec3 lmin, dims;
-        block_of(axis_resolution(g.cell.xyz, mid), umin, umax, lmin, dims);
-        if (block_fits(dims, t)) lo = mid; else hi = mid - 1u;
-    }
-    k.res = axis_resolution(g.cell.xyz, lo);
+    if (R == 0u) return k;
+    k.res = axis_resolution(g.cell.xyz, R);
     block_of(k.res, umin, umax, k.lmin, k.dims);
     return k;
+}
+
+LeafBlock leaf_block(GridParams g, uint n, float density, vec3 umin, vec3 umax) {
+    if (n == 0u) return block_at(g, 0u, umin, umax);
+    uint t = leaf_target(n, density);
+    uint lo = 1u;
+    uint hi = MAX_LEAF_RES;
+    for (uint i = 0u; i < LEAF_STEPS; ++i) {
+        bisect_step(res_fits(g, bisect_mid(lo, hi), umin, umax, t), lo, hi);
+    }
+    return block_at(g, lo, umin, umax);
 }
 
 // The coarse alternative: the resolution the cube rule gives the whole cell (about density * n
@@ -113,9 +139,7 @@ LeafBlock coarse_block(GridParams g, uint n, float density, vec3 umin, vec3 umax
 #define LADDER 4u
 uint longest(uvec3 r) { return max(r.x, max(r.y, r.z)); }
 bool climbs_ladder(uint n, float density, LeafBlock coarse) {
-    precise float x = density * float(n);
-    uint t = uint(clamp(floor(x), 1.0, 4294967040.0));
-    return block_fits(coarse.dims, t / 64u);
+    return block_fits(coarse.dims, leaf_target(n, density) / 64u);
 }
 LeafBlock ladder_block(GridParams g, LeafBlock fine, uint j, vec3 umin, vec3 umax) {
     if (j == 0u || fine.res.x == 0u) return fine;
@@ -131,9 +155,7 @@ LeafBlock ladder_block(GridParams g, LeafBlock fine, uint j, vec3 umin, vec3 uma
 // is used. Integer arithmetic on the exact 64-bit candidate count, so host and device agree.
 #define CANDIDATE_FACTOR 4u
 bool keep_fine(uint n, float density, uvec2 candidates) {
-    precise float x = density * float(n);
-    uint t = uint(clamp(floor(x), 1.0, 4294967040.0));
-    uint limit = max(t, n);
+    uint limit = max(leaf_target(n, density), n);
     if (candidates.y != 0u) return false;
     return limit > 0xffffffffu / CANDIDATE_FACTOR || candidates.x <= limit * CANDIDATE_FACTOR;
 }

@@ -66,6 +66,7 @@ impl<'a> GpuGridBackend<'a> {
             triangles: opts.triangles,
             timing: opts.build_timing,
             top_skip_fused_up_to: None,
+            leaf_res_lanes: None,
         };
         let trace = TraceOptions {
             intersector: opts.intersector,

@@ -51,6 +51,10 @@ pub struct BuildOptions {
     /// this many cells (None: the device's default, `stages::TopSkip::record`). This changes the
     /// build's speed, never its result (tests use both).
     pub top_skip_fused_up_to: Option<u32>,
+    /// Two-level and irregular grids: lanes per top cell in the leaf resolution (a power of two up
+    /// to the subgroup size; None: the device's default, `stages::LeafRes::lanes`). This changes
+    /// the build's speed, never its result (tests use several).
+    pub leaf_res_lanes: Option<u32>,
 }
 
 /// How a build's GPU time is taken.
@@ -85,6 +89,7 @@ impl Default for BuildOptions {
             triangles: TriLayout::or_env(TriLayout::Indexed),
             timing: BuildTiming::Stages,
             top_skip_fused_up_to: None,
+            leaf_res_lanes: None,
         }
     }
 }
@@ -558,9 +563,10 @@ impl BuildKernels {
 
         // Bounds and resolution, count, (the spanning pass,) prefix sum.
         let mut rec = ctx.recorder()?;
-        rec.fill(&params_buf, 0);
-        rec.barrier(&[&params_buf]);
-        rec.update(&params_buf, 0, bytemuck::bytes_of(&initial));
+        // The initial parameters and zeros past them, in one update.
+        let mut words = bytemuck::bytes_of(&initial).to_vec();
+        words.resize(params_buf.size as usize, 0);
+        rec.update(&params_buf, 0, &words);
         rec.barrier(&[&params_buf]);
         rec.pass(passes, bounds, |r| {
             self.bounds
@@ -604,8 +610,11 @@ impl BuildKernels {
         let sort_scratch = self.sorter.scratch(ctx, &self.scanner, n)?;
         let scratch_bytes = counts.size + pairs.bytes() + sort_scratch.bytes();
 
-        // Write pairs, sort, cell ranges.
+        // Write pairs, sort, cell ranges. The sort's state and the cell ranges are filled beside
+        // the write pairs pass, which uses neither.
         rec.pass(passes, write_pairs, |r| {
+            self.sorter.clear_early(r, &sort_scratch);
+            r.fill_early(&cells, 0);
             self.write
                 .record(r, scene, &params_buf, &counts, &pairs, cap.cells)
         })?;

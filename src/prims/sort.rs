@@ -546,8 +546,7 @@ impl Sorter {
         if bits > 32 {
             bail!("one-sweep radix sort of {bits}-bit keys: at most 32");
         }
-        rec.fill(&scratch.hist, 0);
-        rec.barrier(&[&scratch.hist]);
+        rec.fill_ready(&scratch.hist, 0);
         // The histogram reads the input keys only; its `pass_bits` is the key's width.
         let all = self.push(scratch, pairs, n, 0, bits, false);
         let sweep = self.sweep.as_ref().expect("a one-sweep sorter");
@@ -565,6 +564,14 @@ impl Sorter {
             rec.barrier(&[io[2], io[3], &scratch.hist]);
         }
         Ok(())
+    }
+
+    /// Clears what `record` would clear first in `scratch` (the one-sweep sort's state) ahead of
+    /// it, with no barrier of its own (`Recorder::fill_early`): `record` then only waits for it.
+    pub fn clear_early(&self, rec: &mut Recorder, scratch: &SortScratch) {
+        if scratch.sweep {
+            rec.fill_early(&scratch.hist, 0);
+        }
     }
 
     /// Sorts pairs on the GPU (for tests and tools).

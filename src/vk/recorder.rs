@@ -14,6 +14,16 @@ pub struct Recorder<'a> {
     kept: Vec<Box<dyn std::any::Any>>,
     /// With a timer that times whole submissions: the query the submission's end writes.
     span_end: Option<(vk::QueryPool, u32)>,
+    /// Buffers filled by `fill_early` and not yet waited for by `fill_ready`: each with its value
+    /// and whether a barrier has made the fill visible since.
+    early: Vec<EarlyFill>,
+}
+
+/// A fill recorded ahead of its use (`Recorder::fill_early`).
+struct EarlyFill {
+    buffer: vk::Buffer,
+    value: u32,
+    visible: bool,
 }
 
 impl Drop for Recorder<'_> {
@@ -49,6 +59,7 @@ impl Context {
             submitted: false,
             kept: Vec::new(),
             span_end: None,
+            early: Vec::new(),
         };
         // SAFETY: `cb` was just allocated and is in the initial state.
         unsafe {
@@ -279,15 +290,27 @@ impl Recorder<'_> {
         dst_stage: vk::PipelineStageFlags,
         dst_access: vk::AccessFlags,
     ) {
+        // The early fills not yet made visible ride on this barrier (see `fill_early`).
+        let pending: Vec<vk::Buffer> = self
+            .early
+            .iter_mut()
+            .filter(|f| !f.visible)
+            .map(|f| {
+                f.visible = true;
+                f.buffer
+            })
+            .collect();
         let barriers: Vec<_> = buffers
             .iter()
-            .map(|b| {
+            .map(|b| b.raw)
+            .chain(pending)
+            .map(|raw| {
                 vk::BufferMemoryBarrier::default()
                     .src_access_mask(SRC_ACCESS)
                     .dst_access_mask(dst_access)
                     .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
                     .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                    .buffer(b.raw)
+                    .buffer(raw)
                     .offset(0)
                     .size(vk::WHOLE_SIZE)
             })
@@ -337,6 +360,39 @@ impl Recorder<'_> {
             self.dev()
                 .cmd_fill_buffer(self.cb, b.raw, 0, vk::WHOLE_SIZE, value)
         };
+    }
+
+    /// Fills the whole buffer with `value` ahead of its use, with no barrier of its own: the next
+    /// barrier recorded makes it visible, so the fill runs beside the commands recorded between
+    /// (on the H100 a fill with a barrier of its own is another wait in the build's chain). Those
+    /// commands must not touch `b`: fill early only a buffer this recording has not used yet. Its
+    /// user calls `fill_ready` first.
+    pub fn fill_early(&mut self, b: &Buffer, value: u32) {
+        self.fill(b, value);
+        self.early.retain(|f| f.buffer != b.raw);
+        self.early.push(EarlyFill {
+            buffer: b.raw,
+            value,
+            visible: false,
+        });
+    }
+
+    /// Makes `b` hold `value` in every word for the commands recorded next: where `fill_early`
+    /// filled it with that value, waits for the fill only if no barrier has since; else fills it
+    /// now, with a barrier. The early fill is used up (a second use fills again).
+    pub fn fill_ready(&mut self, b: &Buffer, value: u32) {
+        let early = self.early.iter().position(|f| f.buffer == b.raw);
+        match early.map(|i| self.early.remove(i)) {
+            Some(f) if f.value == value => {
+                if !f.visible {
+                    self.barrier(&[b]);
+                }
+            }
+            _ => {
+                self.fill(b, value);
+                self.barrier(&[b]);
+            }
+        }
     }
 
     /// Writes a small amount of data (at most 64 KiB) inline.

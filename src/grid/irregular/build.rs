@@ -432,6 +432,10 @@ impl BuildKernels {
         // Submission 1: cells, merge rounds, owners, sub-grids, numbering.
         let mut rec = ctx.recorder()?;
         rec.pass(&mut passes, STAGE_NAMES[0], |r| {
+            // The counters the merge clears first and the sub-grid totals, filled beside cells
+            // init (which uses neither) rather than each with a barrier of its own.
+            r.fill_early(&state.counter, 0);
+            r.fill_early(&sub_totals, 0);
             k.init.record(r, &params_buf, &state, tops)
         })?;
         let merge_inputs = MergeInputs {
@@ -580,7 +584,7 @@ impl BuildKernels {
         let pairs = WritePairs::output(ctx, sub_pairs)?;
         let tiles = self.compact_pairs.tiles(ctx, &self.scanner, sub_pairs)?;
         if let Some(t) = tiles.as_ref().filter(|_| sub_pairs > 0) {
-            CompactPairs::clear(&mut rec, t);
+            CompactPairs::clear_early(&mut rec, t);
         }
         rec.pass(&mut passes, STAGE_NAMES[9], |r| {
             if sub_pairs == 0 {

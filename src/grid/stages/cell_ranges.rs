@@ -50,7 +50,8 @@ impl CellRanges {
         ctx.buffer("cell ranges", cells * 8, MemoryKind::Device)
     }
 
-    /// Clears `cells` (`count` ranges) and writes the runs of the `refs` sorted keys; keys of
+    /// Clears `cells` (`count` ranges; the build may have filled it early, `Recorder::fill_early`)
+    /// and writes the runs of the `refs` sorted keys; keys of
     /// `count` or more (dropped pairs) are skipped. Copies `copy`'s prefix on the way, where given.
     pub fn record(
         &self,
@@ -61,8 +62,7 @@ impl CellRanges {
         count: u32,
         copy: Option<CopyPrefix>,
     ) -> Result<()> {
-        rec.fill(cells, 0);
-        rec.barrier(&[cells]);
+        rec.fill_ready(cells, 0);
         let push = Push {
             keys: sorted_keys.shader_address(),
             vals: copy.as_ref().map_or([0; 2], |c| c.vals.shader_address()),

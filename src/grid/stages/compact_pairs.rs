@@ -109,10 +109,10 @@ impl CompactPairs {
         })
     }
 
-    /// Zeroes the tile counts before the pairs pass adds to them.
-    pub fn clear(rec: &mut Recorder, tiles: &Tiles) {
-        rec.fill(&tiles.counts, 0);
-        rec.barrier(&[&tiles.counts]);
+    /// Zeroes the tile counts ahead of the pairs pass, which adds to them (and waits for the fill,
+    /// `Recorder::fill_early`).
+    pub fn clear_early(rec: &mut Recorder, tiles: &Tiles) {
+        rec.fill_early(&tiles.counts, 0);
     }
 
     /// Records the copy of the kept pairs of `pairs.keys`/`vals` into the first `cap` slots of

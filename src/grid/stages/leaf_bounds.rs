@@ -47,7 +47,13 @@ impl LeafBounds {
         })
     }
 
-    /// Clears `out` and folds every top-level reference's padded box into its cell's extent.
+    /// Clears `out` (unless `clear_early` did) and folds every top-level reference's padded box into its cell's extent.
+    /// Fills the extents ahead of `record`, with no barrier of their own (`Recorder::fill_early`).
+    pub fn clear_early(rec: &mut Recorder, out: &Extents) {
+        rec.fill_early(&out.lo, u32::MAX);
+        rec.fill_early(&out.hi, 0);
+    }
+
     pub fn record(
         &self,
         rec: &mut Recorder,
@@ -56,9 +62,8 @@ impl LeafBounds {
         top: &TopRefs,
         out: &Extents,
     ) -> Result<()> {
-        rec.fill(&out.lo, u32::MAX);
-        rec.fill(&out.hi, 0);
-        rec.barrier(&[&out.lo, &out.hi]);
+        rec.fill_ready(&out.lo, u32::MAX);
+        rec.fill_ready(&out.hi, 0);
         let push = Push {
             verts: scene.verts.shader_address(),
             indices: scene.indices.shader_address(),

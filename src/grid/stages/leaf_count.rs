@@ -86,7 +86,8 @@ impl LeafCount {
     /// The probe: every reference's leaf cells in each step of its top cell's ladder (the fine
     /// blocks and coarser ones over the content extents, where the coarse blocks and the cells'
     /// reference ranges say the choice may climb it) added to the cell's 64-bit totals in
-    /// `candidates` (cleared here; 2 words per top cell and step, `candidate_bytes`).
+    /// `candidates` (cleared here unless the build filled it early; 2 words per top cell and step,
+    /// `candidate_bytes`).
     #[allow(clippy::too_many_arguments)]
     pub fn record_probe(
         &self,
@@ -98,8 +99,7 @@ impl LeafCount {
         ladder: Ladder,
         candidates: &Buffer,
     ) -> Result<()> {
-        rec.fill(candidates, 0);
-        rec.barrier(&[candidates]);
+        rec.fill_ready(candidates, 0);
         self.dispatch(
             rec,
             &self.probe,

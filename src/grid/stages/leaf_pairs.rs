@@ -50,7 +50,7 @@ impl LeafPairs {
 
     /// `offsets`: the scanned leaf counts per top-level reference; the parameter block must hold
     /// the first leaf cell of every top cell's address. `tiles`, where the pairs are compacted,
-    /// must be zeroed (`CompactPairs::clear`).
+    /// are zeroed first (`CompactPairs::clear_early` fills them ahead).
     #[allow(clippy::too_many_arguments)]
     pub fn record(
         &self,
@@ -76,6 +76,9 @@ impl LeafPairs {
             top_refs: top.count,
             refs: pairs.count,
         };
+        if let Some(t) = tiles {
+            rec.fill_ready(&t.counts, 0);
+        }
         // One invocation at least: a rebuild's invocations also mark the slots past its pairs.
         let invocations = self.layout.invocations(pairs.count, top.count).max(1);
         self.kernel.dispatch(rec, params, &push, invocations)?;

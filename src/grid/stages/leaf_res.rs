@@ -2,8 +2,8 @@
 
 use super::ItemKernel;
 use crate::shaders;
-use crate::vk::{Buffer, Context, Recorder};
-use anyhow::Result;
+use crate::vk::{Buffer, Context, DeviceKind, KernelDesc, Recorder};
+use anyhow::{bail, Result};
 use bytemuck::{Pod, Zeroable};
 
 /// Matches `Push` in glsl/grid/leaf_res.comp.
@@ -16,18 +16,66 @@ struct Push {
     blocks: [u32; 2],
     alt: [u32; 2],
     cells: u32,
-    _pad: u32,
+    lanes: u32,
 }
+
+/// The most invocations the stage takes on GPUs when it gives a top cell several lanes: about a
+/// full H100's worth resident at once (132 multiprocessors of 2,048), past which more lanes per
+/// cell only add tests.
+const LANE_BUDGET: u64 = 1 << 18;
 
 pub struct LeafRes {
     kernel: ItemKernel,
+    /// The largest lane group per top cell the kernel can take: the subgroup size where full
+    /// subgroups are guaranteed, else 1.
+    max_lanes: u32,
+    /// Lanes per top cell on GPUs (CPU devices take 1: their lanes run in turn, so only the
+    /// extra tests would show), unless a build asks for others.
+    gpu: bool,
 }
 
 impl LeafRes {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
+        let info = &ctx.info;
+        let sub = info.subgroup_size;
+        let full = info.subgroup_size_control && workgroup % info.max_subgroup_size == 0;
+        let max_lanes = if full && sub.is_power_of_two() {
+            sub
+        } else {
+            1
+        };
+        let desc = KernelDesc::new("leaf_res", shaders::LEAF_RES, 1, size_of::<Push>() as u32)
+            .local(workgroup, 1)
+            .full_subgroups();
         Ok(LeafRes {
-            kernel: ItemKernel::new::<Push>(ctx, "leaf_res", shaders::LEAF_RES, workgroup)?,
+            kernel: ItemKernel::with(ctx, desc)?,
+            max_lanes,
+            gpu: info.kind != DeviceKind::Cpu,
         })
+    }
+
+    /// Lanes per top cell for a build of `cells` top cells: `asked` (a power of two up to
+    /// `max_lanes`) where given, else `GRIDRAY_LEAF_RES_LANES` where set (for measurements), else
+    /// on GPUs the most lanes, at least 2 per search, that keep the stage within `LANE_BUDGET`
+    /// invocations.
+    pub fn lanes(&self, cells: u32, asked: Option<u32>) -> Result<u32> {
+        let asked = asked.or_else(|| super::env_count("GRIDRAY_LEAF_RES_LANES"));
+        if let Some(l) = asked {
+            if l == 0 || !l.is_power_of_two() || l > self.max_lanes {
+                bail!(
+                    "leaf resolution lanes {l}: a power of two up to {} on this device",
+                    self.max_lanes
+                );
+            }
+            return Ok(l);
+        }
+        if !self.gpu {
+            return Ok(1);
+        }
+        // Two lanes run the two searches side by side; four add nothing (one test per round
+        // each); from eight each search tests 2^depth - 1 mids per round.
+        let fits = |l: u32| l <= self.max_lanes && cells as u64 * l as u64 <= LANE_BUDGET;
+        Ok([32, 16, 8, 2].into_iter().find(|&l| fits(l)).unwrap_or(1))
     }
 
     /// From the top level's cell ranges and the content extents, writes the fine `blocks` and the
@@ -40,6 +88,7 @@ impl LeafRes {
         top_ranges: &Buffer,
         extents: &super::leaf_bounds::Extents,
         cells: u32,
+        lanes: u32,
         blocks: &Buffer,
         alt: &Buffer,
     ) -> Result<()> {
@@ -50,9 +99,12 @@ impl LeafRes {
             blocks: blocks.shader_address(),
             alt: alt.shader_address(),
             cells,
-            _pad: 0,
+            lanes,
         };
-        self.kernel.dispatch(rec, params, &push, cells)?;
+        let Some(items) = cells.checked_mul(lanes) else {
+            bail!("leaf resolution: {cells} top cells at {lanes} lanes each pass 2^32 invocations");
+        };
+        self.kernel.dispatch(rec, params, &push, items)?;
         rec.barrier(&[params, blocks, alt]);
         Ok(())
     }

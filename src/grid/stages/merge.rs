@@ -336,8 +336,7 @@ impl Merge {
     /// others (glsl/grid/merge_blocks.comp). Recorded before `record_rounds`.
     pub fn record_blocks(&self, rec: &mut Recorder, m: &MergeInputs) -> Result<()> {
         let (state, rounds, plan) = (m.state, m.rounds, m.plan);
-        rec.fill(&state.counter, 0);
-        rec.barrier(&[&state.counter]);
+        rec.fill_ready(&state.counter, 0);
         if plan.budget == 0 || rounds.is_empty() {
             return Ok(());
         }

@@ -120,8 +120,7 @@ impl SubPairs {
         inp: &SubInputs,
         refs: u32,
     ) -> Result<()> {
-        rec.fill(inp.totals, 0);
-        rec.barrier(&[inp.totals]);
+        rec.fill_ready(inp.totals, 0);
         let push = Self::push(scene, inp, None, None, refs);
         self.count.dispatch(rec, params, &push, refs)?;
         rec.barrier(&[inp.counts, inp.totals]);
@@ -129,7 +128,8 @@ impl SubPairs {
     }
 
     /// "sub pairs": the pairs from the scanned `inp.counts` into `pairs`, their kept ones
-    /// counted into `tiles` where they are compacted (zeroed: `CompactPairs::clear`).
+    /// counted into `tiles` where they are compacted (zeroed first; `CompactPairs::clear_early`
+    /// fills them ahead).
     pub fn record_pairs(
         &self,
         rec: &mut Recorder,
@@ -139,6 +139,9 @@ impl SubPairs {
         pairs: &Pairs,
         tiles: Option<&Tiles>,
     ) -> Result<()> {
+        if let Some(t) = tiles {
+            rec.fill_ready(&t.counts, 0);
+        }
         let push = Self::push(scene, inp, Some(pairs), tiles, pairs.count);
         // One invocation at least: they also mark the unused pair slots of a rebuild.
         let invocations = self.layout.invocations(pairs.count, push.refs_cap).max(1);

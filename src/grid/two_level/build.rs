@@ -348,18 +348,36 @@ impl BuildKernels {
             ..Default::default()
         };
 
-        // After the top level's stages: leaf resolutions and counts, scanned.
-        rec.update(&params_buf, l2_at, bytemuck::bytes_of(&level2));
-        rec.barrier(&[&params_buf]);
+        // After the top level's stages: leaf resolutions and counts, scanned. The buffers the leaf
+        // stages clear first are filled beside the parameters' update, under its barrier
+        // (`Recorder::fill_early`), rather than each behind a barrier of its own; a rebuild's
+        // pair tile counts too (a first build allocates them later).
+        let update = level2;
         rec.pass(&mut passes, LEAF_BOUNDS, |r| {
+            r.update(&params_buf, l2_at, bytemuck::bytes_of(&update));
+            LeafBounds::clear_early(r, &extents);
+            r.fill_early(&candidates, 0);
+            if let Some(t) = leaf_level.as_ref().and_then(|l| l.tiles.as_ref()) {
+                CompactPairs::clear_early(r, t);
+            }
+            r.barrier(&[&params_buf]);
             self.leaf
                 .bounds
                 .record(r, scene, &params_buf, &top_refs, &extents)
         })?;
+        let tiles_cleared = leaf_level.is_some();
+        let lanes = self.leaf.res.lanes(cells, opts.top.leaf_res_lanes)?;
         rec.pass(&mut passes, LEAF_RES, |r| {
-            self.leaf
-                .res
-                .record(r, &params_buf, &top_cells, &extents, cells, &blocks, &alt)
+            self.leaf.res.record(
+                r,
+                &params_buf,
+                &top_cells,
+                &extents,
+                cells,
+                lanes,
+                &blocks,
+                &alt,
+            )
         })?;
         rec.pass(&mut passes, LEAF_PROBE, |r| {
             self.leaf.count.record_probe(
@@ -435,11 +453,17 @@ impl BuildKernels {
             kept,
         } = leaf;
 
-        // Leaf pairs, the kept ones moved ahead and sorted, and the leaf cells' ranges.
-        if let Some(t) = &tiles {
-            CompactPairs::clear(&mut rec, t);
-        }
+        // Leaf pairs, the kept ones moved ahead and sorted, and the leaf cells' ranges. The
+        // ranges and (where sized already) the sort's state are filled beside the pairs pass.
+        let sort_cleared = kept.is_some();
         rec.pass(&mut passes, LEAF_PAIRS, |r| {
+            if let Some(t) = tiles.as_ref().filter(|_| !tiles_cleared) {
+                CompactPairs::clear_early(r, t);
+            }
+            r.fill_early(&leaves, 0);
+            if let Some(k) = &kept {
+                self.sorter.clear_early(r, &k.sort_scratch);
+            }
             self.leaf.pairs.record(
                 r,
                 scene,
@@ -469,12 +493,17 @@ impl BuildKernels {
         let sorted_slots = self.compact_pairs.sorted_slots(pairs.count, kept_slots);
         let kept_word =
             params_buf.shader_address_at(l2_at + std::mem::offset_of!(Level2, kept) as u64);
-        rec.pass(&mut passes, LEAF_COMPACT, |r| match &tiles {
-            Some(t) => {
-                self.compact_pairs
-                    .record(r, &self.scanner, t, &pairs, kept_word, kept_slots)
+        rec.pass(&mut passes, LEAF_COMPACT, |r| {
+            if !sort_cleared {
+                self.sorter.clear_early(r, &sort_scratch);
             }
-            None => Ok(()),
+            match &tiles {
+                Some(t) => {
+                    self.compact_pairs
+                        .record(r, &self.scanner, t, &pairs, kept_word, kept_slots)
+                }
+                None => Ok(()),
+            }
         })?;
         let mut sorted = None;
         rec.pass(&mut passes, LEAF_SORT, |r| {
