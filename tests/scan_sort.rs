@@ -260,6 +260,28 @@ fn every_sort_method() {
             );
         }
     }
+    // The small one-sweep tiles (512 keys; GPUs take them up to 128 of them, CPU devices
+    // never), here up to 10,000 keys: across their tile boundaries, at the bound and past it
+    // (the normal tiles again), on keys sharing a digit and at the widths of one to three passes.
+    for method in [SortMethod::Onesweep, SortMethod::Hybrid] {
+        let small =
+            gridray::grid::Sorter::with_small_tiles_upto(&g.ctx, 256, method, 10_000).unwrap();
+        let t = small.small_tile().expect("a small tile") as usize;
+        assert!(
+            t < small.tile() as usize,
+            "{method:?}: small tiles are smaller"
+        );
+        for n in [2, t - 1, t, t + 1, 3 * t + 5, 9_999, 10_000, 10_001, 20_000] {
+            for bits in [5, 13, 21] {
+                let keys: Vec<u32> = (0..n).map(|_| r.gen_range(0..1u32 << bits)).collect();
+                let what = format!("{method:?}, small tiles: {n} {bits}-bit keys");
+                check_sort_with(&g, &small, &keys, bits, &what);
+            }
+            let same = vec![77u32; n];
+            let what = format!("{method:?}, small tiles: {n} equal keys");
+            check_sort_with(&g, &small, &same, 21, &what);
+        }
+    }
     assert!(gridray::grid::Sorter::with_digit_bits(&g.ctx, 256, 5).is_err());
     g.assert_clean();
 }

@@ -28,6 +28,8 @@ layout(push_constant) uniform Push {
     uint lanes;  // 1, or a power of two up to the subgroup size (the kernel needs full subgroups)
 } pc;
 #define top_ranges RoU32s(pc.top_ranges).v
+// 0: the pipeline for one lane per top cell, built without the lane-group path.
+layout(constant_id = 2) const uint GROUPS = 1;
 
 // The bisection of leaf_block by the `width` lanes of a subgroup from lane `first`, this one being
 // `j` of them: lane j tests node j + 1 of the tree in heap order (node k's children are 2k, where
@@ -63,7 +65,7 @@ void store_blocks(uint c, uint refs, LeafBlock fine, LeafBlock coarse) {
 }
 
 void main() {
-    if (pc.lanes <= 1u) {
+    if (GROUPS == 0u || pc.lanes <= 1u) {
         uint c = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
         if (c >= pc.cells) return;
         uint refs = top_ranges[2u * c + 1u] - top_ranges[2u * c];

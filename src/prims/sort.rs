@@ -73,6 +73,14 @@ const RANKED_TILE: u32 = 2048;
 const LARGE_KEYS: u32 = 1 << 20;
 const RANKED_TILE_LARGE: u32 = 1024;
 
+/// One-sweep sorts that fit `SWEEP_MAX_TILES` tiles of `RANKED_TILE_SMALL` keys take those tiles
+/// on GPUs. On the H100 (docs/results.md §42) the room's top and leaf sorts (3,579 and 10,530
+/// keys) took 0.018 -> 0.012 and 0.030 -> 0.023 ms with tiles of 512 keys instead of 2,048, the
+/// teapot's 0.029 -> 0.022 and 0.034 -> 0.029: a small sort's few tiles are each a long chain of
+/// rounds, and more, shorter tiles run side by side. CPU devices, which run tiles in turn, keep
+/// one size.
+const RANKED_TILE_SMALL: u32 = 512;
+
 /// The ranked tile of this process at every size: `GRIDRAY_SORT_TILE` (a power of two from 256
 /// to 8192) for experiments, else None (`RANKED_TILE`, and `RANKED_TILE_LARGE` from `LARGE_KEYS`).
 fn ranked_tile() -> Option<u32> {
@@ -126,6 +134,8 @@ pub struct Sorter {
     large_from: u32,
     /// The one-sweep kernels, for sorts of at most `max_blocks` tiles.
     sweep: Option<Sweep>,
+    /// The one-sweep kernels of small tiles, for sorts of at most `small_upto` keys.
+    small: Option<SmallSweep>,
     pub method: SortMethod,
     /// Key bits per pass.
     pub digit_bits: u32,
@@ -142,6 +152,13 @@ struct ColumnScan {
     kernel: Kernel,
     digits_per_group: u32,
     max_blocks: u32,
+}
+
+/// One-sweep kernels of a smaller tile.
+struct SmallSweep {
+    kernels: Sweep,
+    tile: u32,
+    upto: u32,
 }
 
 /// The one-sweep sort's kernels: the histogram of every pass, the look-back scatter.
@@ -166,6 +183,8 @@ pub struct SortScratch {
     blocks: u32,
     /// Whether this size takes the one-sweep kernels (`blocks` are then their tiles).
     sweep: bool,
+    /// Whether it takes the small tiles' one-sweep kernels.
+    small: bool,
     /// Whether it takes the large-sort tiles.
     large: bool,
 }
@@ -216,7 +235,10 @@ impl Sorter {
         match method {
             SortMethod::Ranked | SortMethod::Onesweep | SortMethod::Hybrid => {
                 match ranked_shapes(ctx) {
-                    Some(shapes) => Self::ranked(ctx, shapes, method, default_large_from(ctx)),
+                    Some(shapes) => {
+                        let small = default_small_upto(ctx, &shapes);
+                        Self::ranked(ctx, shapes, method, default_large_from(ctx), small)
+                    }
                     None => Self::split(ctx, workgroup, 4),
                 }
             }
@@ -234,10 +256,32 @@ impl Sorter {
     ) -> Result<Sorter> {
         match (method, ranked_shapes(ctx)) {
             (SortMethod::Ranked | SortMethod::Hybrid, Some(shapes)) => {
-                Self::ranked(ctx, shapes, method, keys)
+                Self::ranked(ctx, shapes, method, keys, 0)
             }
             _ => Self::with_method(ctx, workgroup, method),
         }
+    }
+
+    /// A sorter of `method` (one-sweep or hybrid) whose one-sweep sorts of at most `keys` keys
+    /// take the small tiles, on any device (for tests of those tiles on CPU devices, which
+    /// otherwise never take them).
+    pub fn with_small_tiles_upto(
+        ctx: &Context,
+        workgroup: u32,
+        method: SortMethod,
+        keys: u32,
+    ) -> Result<Sorter> {
+        match (method, ranked_shapes(ctx)) {
+            (SortMethod::Onesweep | SortMethod::Hybrid, Some(shapes)) => {
+                Self::ranked(ctx, shapes, method, default_large_from(ctx), keys)
+            }
+            _ => Self::with_method(ctx, workgroup, method),
+        }
+    }
+
+    /// Keys per tile of the small one-sweep sorts, where this sorter has them.
+    pub fn small_tile(&self) -> Option<u32> {
+        self.small.as_ref().map(|s| s.tile)
     }
 
     /// Keys per tile (one workgroup's) of sorts below the large sorts' sizes.
@@ -256,7 +300,7 @@ impl Sorter {
         let Some(shapes) = ranked_shapes(ctx) else {
             bail!("the one-sweep sort's tile does not fit this device");
         };
-        Self::ranked_with(ctx, shapes, SortMethod::Onesweep, spin_limit, u32::MAX)
+        Self::ranked_with(ctx, shapes, SortMethod::Onesweep, spin_limit, u32::MAX, 0)
     }
 
     fn split(ctx: &Context, workgroup: u32, digit_bits: u32) -> Result<Sorter> {
@@ -279,25 +323,28 @@ impl Sorter {
             large: None,
             large_from: u32::MAX,
             sweep: None,
+            small: None,
             method: SortMethod::Split { digit_bits },
             digit_bits,
         })
     }
 
     /// The ranked sorter, with the large sorts' tiles from `large_from` keys (`u32::MAX`: none,
-    /// and their kernels are not made).
+    /// and their kernels are not made) and the small one-sweep tiles up to `small_upto` keys (0:
+    /// none).
     fn ranked(
         ctx: &Context,
         shapes: RankedShapes,
         method: SortMethod,
         large_from: u32,
+        small_upto: u32,
     ) -> Result<Sorter> {
         let spin = if ctx.info.kind == DeviceKind::Cpu {
             SPIN_LIMIT_CPU
         } else {
             SPIN_LIMIT_GPU
         };
-        Self::ranked_with(ctx, shapes, method, spin, large_from)
+        Self::ranked_with(ctx, shapes, method, spin, large_from, small_upto)
     }
 
     fn ranked_with(
@@ -306,6 +353,7 @@ impl Sorter {
         method: SortMethod,
         spin: u32,
         large_from: u32,
+        small_upto: u32,
     ) -> Result<Sorter> {
         let desc_of = |shape: RankedShape, name, spirv| {
             KernelDesc::new(name, spirv, 0, size_of::<Push>() as u32)
@@ -316,7 +364,6 @@ impl Sorter {
                 .full_subgroups()
         };
         let shape = shapes.normal;
-        let desc = |name, spirv| desc_of(shape, name, spirv);
         let tiles_of = |shape: RankedShape| -> Result<Tiles> {
             let desc = |name, spirv| desc_of(shape, name, spirv);
             Ok(Tiles {
@@ -330,8 +377,9 @@ impl Sorter {
                 tile: shape.tile(),
             })
         };
-        let sweep = match method {
-            SortMethod::Onesweep | SortMethod::Hybrid => Some(Sweep {
+        let sweep_of = |shape: RankedShape| -> Result<Sweep> {
+            let desc = |name, spirv| desc_of(shape, name, spirv);
+            Ok(Sweep {
                 hist: ctx.kernel(&desc("radix_sweep_hist", shaders::RADIX_SWEEP_HIST))?,
                 scatter: ctx.kernel(
                     &desc("radix_sweep_scatter", shaders::RADIX_SWEEP_SCATTER)
@@ -343,6 +391,18 @@ impl Sorter {
                 } else {
                     SWEEP_MAX_TILES
                 },
+            })
+        };
+        let one_sweep = matches!(method, SortMethod::Onesweep | SortMethod::Hybrid);
+        let sweep = match one_sweep {
+            true => Some(sweep_of(shape)?),
+            false => None,
+        };
+        let small = match shapes.small {
+            Some(s) if one_sweep && small_upto > 0 => Some(SmallSweep {
+                kernels: sweep_of(s)?,
+                tile: s.tile(),
+                upto: small_upto,
             }),
             _ => None,
         };
@@ -357,6 +417,7 @@ impl Sorter {
             large,
             large_from,
             sweep,
+            small,
             method,
             digit_bits: 8,
         })
@@ -371,17 +432,21 @@ impl Sorter {
         }
     }
 
-    /// The one-sweep tiles of a sort of `n` keys, where it takes the one-sweep kernels.
-    fn sweep_blocks(&self, n: u32) -> Option<u32> {
+    /// The one-sweep tiles of a sort of `n` keys, where it takes the one-sweep kernels, and
+    /// whether they are the small ones.
+    fn sweep_blocks(&self, n: u32) -> Option<(u32, bool)> {
+        if let Some(s) = self.small.as_ref().filter(|s| n <= s.upto) {
+            return Some((n.div_ceil(s.tile).max(1), true));
+        }
         let s = self.sweep.as_ref()?;
         // The one-sweep kernels share the ranked tiles of sorts below the large sorts' sizes.
         let blocks = n.div_ceil(self.tiles.tile).max(1);
-        (blocks <= s.max_blocks).then_some(blocks)
+        (blocks <= s.max_blocks).then_some((blocks, false))
     }
 
     pub fn scratch(&self, ctx: &Context, scanner: &Scanner, n: u32) -> Result<SortScratch> {
         let radix = 1u64 << self.digit_bits;
-        if let Some(blocks) = self.sweep_blocks(n) {
+        if let Some((blocks, small)) = self.sweep_blocks(n) {
             // Two parities of tile status (a pass reads one and clears the other for the next);
             // counts share a word with a two-bit flag.
             if n >= 1 << 30 {
@@ -393,6 +458,7 @@ impl Sorter {
                 scan: None,
                 blocks,
                 sweep: true,
+                small,
                 large: false,
             });
         }
@@ -414,6 +480,7 @@ impl Sorter {
             scan: Some(scanner.scratch(ctx, entries as u32)?),
             blocks,
             sweep: false,
+            small: false,
             large,
         })
     }
@@ -549,7 +616,10 @@ impl Sorter {
         rec.fill_ready(&scratch.hist, 0);
         // The histogram reads the input keys only; its `pass_bits` is the key's width.
         let all = self.push(scratch, pairs, n, 0, bits, false);
-        let sweep = self.sweep.as_ref().expect("a one-sweep sorter");
+        let sweep = match (scratch.small, &self.small) {
+            (true, Some(s)) => &s.kernels,
+            _ => self.sweep.as_ref().expect("a one-sweep sorter"),
+        };
         rec.dispatch_linear(&sweep.hist, &[], bytemuck::bytes_of(&all), scratch.blocks)?;
         rec.barrier(&[&scratch.hist]);
         for p in 0..bits.div_ceil(self.digit_bits) {
@@ -622,23 +692,40 @@ fn default_large_from(ctx: &Context) -> u32 {
     }
 }
 
-/// The ranked and one-sweep tiles' shape, and the ranked tiles' of large sorts where it differs.
+/// Keys up to which this device's one-sweep sorts take the small tiles: as many as
+/// `SWEEP_MAX_TILES` of them hold on GPUs, none (0) on CPU devices or where the shapes have no
+/// small tile.
+fn default_small_upto(ctx: &Context, shapes: &RankedShapes) -> u32 {
+    match (ctx.info.kind, shapes.small) {
+        (DeviceKind::Cpu, _) | (_, None) => 0,
+        (_, Some(s)) => s.tile() * SWEEP_MAX_TILES,
+    }
+}
+
+/// The ranked and one-sweep tiles' shape, the ranked tiles' of large sorts and the one-sweep
+/// tiles' of small sorts where they differ.
 #[derive(Clone, Copy, Debug)]
 struct RankedShapes {
     normal: RankedShape,
     large: Option<RankedShape>,
+    small: Option<RankedShape>,
 }
 
 /// The shapes on this device (`GRIDRAY_SORT_TILE` sets one tile for every size), or None where
 /// the ranked tile does not fit.
 fn ranked_shapes(ctx: &Context) -> Option<RankedShapes> {
-    let (normal, large) = match ranked_tile() {
-        Some(t) => (t, t),
-        None => (RANKED_TILE, RANKED_TILE_LARGE),
+    let (normal, large, small) = match ranked_tile() {
+        Some(t) => (t, t, t),
+        None => (RANKED_TILE, RANKED_TILE_LARGE, RANKED_TILE_SMALL),
     };
     let normal = ranked_shape(ctx, normal)?;
     let large = ranked_shape(ctx, large).filter(|l| l.tile() != normal.tile());
-    Some(RankedShapes { normal, large })
+    let small = ranked_shape(ctx, small).filter(|s| s.tile() < normal.tile());
+    Some(RankedShapes {
+        normal,
+        large,
+        small,
+    })
 }
 
 /// The ranked tile's shape for tiles of about `tile` keys on this device, or None where it does

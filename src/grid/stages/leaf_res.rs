@@ -19,12 +19,20 @@ struct Push {
     lanes: u32,
 }
 
-/// The most invocations the stage takes on GPUs when it gives a top cell several lanes: about a
-/// full H100's worth resident at once (132 multiprocessors of 2,048), past which more lanes per
-/// cell only add tests.
-const LANE_BUDGET: u64 = 1 << 18;
+/// The most invocations the stage takes on GPUs when it gives a top cell several lanes. On the
+/// H100 (docs/results.md §42, the stage per lane count) 32 lanes were fastest on the room and the
+/// teapot (a few hundred top cells), 8 on the bunny and the stadium (7,854 and 10,648), 2 on
+/// Conference (37,800) and 1 on the Dragon (99,360): past about 2^17 invocations the extra tests
+/// cost more than the shorter chain saves.
+const LANE_BUDGET: u64 = 1 << 17;
+/// `GROUPS` in glsl/grid/leaf_res.comp: the pipeline with the lane-group path.
+const GROUPS_ID: u32 = 2;
 
 pub struct LeafRes {
+    /// One invocation per top cell, built without the lane-group path (its registers made the
+    /// one-lane search 7% slower on the Dragon).
+    plain: ItemKernel,
+    /// Lane groups.
     kernel: ItemKernel,
     /// The largest lane group per top cell the kernel can take: the subgroup size where full
     /// subgroups are guaranteed, else 1.
@@ -38,17 +46,17 @@ impl LeafRes {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
         let info = &ctx.info;
         let sub = info.subgroup_size;
-        let full = info.subgroup_size_control && workgroup % info.max_subgroup_size == 0;
+        let full = info.subgroup_size_control && workgroup.is_multiple_of(info.max_subgroup_size);
         let max_lanes = if full && sub.is_power_of_two() {
             sub
         } else {
             1
         };
         let desc = KernelDesc::new("leaf_res", shaders::LEAF_RES, 1, size_of::<Push>() as u32)
-            .local(workgroup, 1)
-            .full_subgroups();
+            .local(workgroup, 1);
         Ok(LeafRes {
-            kernel: ItemKernel::with(ctx, desc)?,
+            plain: ItemKernel::with(ctx, desc.clone().spec(GROUPS_ID, 0))?,
+            kernel: ItemKernel::with(ctx, desc.spec(GROUPS_ID, 1).full_subgroups())?,
             max_lanes,
             gpu: info.kind != DeviceKind::Cpu,
         })
@@ -56,8 +64,8 @@ impl LeafRes {
 
     /// Lanes per top cell for a build of `cells` top cells: `asked` (a power of two up to
     /// `max_lanes`) where given, else `GRIDRAY_LEAF_RES_LANES` where set (for measurements), else
-    /// on GPUs the most lanes, at least 2 per search, that keep the stage within `LANE_BUDGET`
-    /// invocations.
+    /// on GPUs the most of 32, 8 and 2 lanes that keep the stage within `LANE_BUDGET`
+    /// invocations, else 1.
     pub fn lanes(&self, cells: u32, asked: Option<u32>) -> Result<u32> {
         let asked = asked.or_else(|| super::env_count("GRIDRAY_LEAF_RES_LANES"));
         if let Some(l) = asked {
@@ -73,9 +81,10 @@ impl LeafRes {
             return Ok(1);
         }
         // Two lanes run the two searches side by side; four add nothing (one test per round
-        // each); from eight each search tests 2^depth - 1 mids per round.
+        // each); from eight each search tests 2^depth - 1 mids per round (16 was not faster
+        // than 8 or 32 where measured).
         let fits = |l: u32| l <= self.max_lanes && cells as u64 * l as u64 <= LANE_BUDGET;
-        Ok([32, 16, 8, 2].into_iter().find(|&l| fits(l)).unwrap_or(1))
+        Ok([32, 8, 2].into_iter().find(|&l| fits(l)).unwrap_or(1))
     }
 
     /// From the top level's cell ranges and the content extents, writes the fine `blocks` and the
@@ -104,7 +113,8 @@ impl LeafRes {
         let Some(items) = cells.checked_mul(lanes) else {
             bail!("leaf resolution: {cells} top cells at {lanes} lanes each pass 2^32 invocations");
         };
-        self.kernel.dispatch(rec, params, &push, items)?;
+        let kernel = if lanes > 1 { &self.kernel } else { &self.plain };
+        kernel.dispatch(rec, params, &push, items)?;
         rec.barrier(&[params, blocks, alt]);
         Ok(())
     }
