@@ -12,7 +12,8 @@
 //!   too long counts its predecessor's digit itself, so no device needs forward progress between
 //!   workgroups.
 //! - **hybrid** (the default): one-sweep up to `SWEEP_MAX_TILES` one-sweep tiles (262,144 keys),
-//!   ranked past that.
+//!   ranked past that. On GPUs a one-sweep sort that fits `SWEEP_MAX_TILES` tiles of
+//!   `RANKED_TILE_SMALL` keys takes those smaller tiles, with kernels of their own.
 //! - **split**: 4- or 8-bit digits over tiles of one key per invocation, ordered by one-bit splits
 //!   (a workgroup scan per bit): the earlier sort, kept to compare against and for devices whose
 //!   shared memory cannot hold a ranked tile.
