@@ -290,11 +290,13 @@ impl Recorder<'_> {
         dst_stage: vk::PipelineStageFlags,
         dst_access: vk::AccessFlags,
     ) {
-        // The early fills not yet made visible ride on this barrier (see `fill_early`).
+        // The early fills not yet made visible ride on a barrier towards later compute and
+        // transfer commands (see `fill_early`); one towards the host leaves them pending.
+        let to_device = dst_stage.contains(SRC_STAGES);
         let pending: Vec<vk::Buffer> = self
             .early
             .iter_mut()
-            .filter(|f| !f.visible)
+            .filter(|f| to_device && !f.visible)
             .map(|f| {
                 f.visible = true;
                 f.buffer
@@ -368,8 +370,11 @@ impl Recorder<'_> {
     /// commands must not touch `b`: fill early only a buffer this recording has not used yet. Its
     /// user calls `fill_ready` first.
     pub fn fill_early(&mut self, b: &Buffer, value: u32) {
+        // A fill of `b` still pending would race this one.
+        if self.take_early(b).is_some_and(|f| !f.visible) {
+            self.barrier(&[b]);
+        }
         self.fill(b, value);
-        self.early.retain(|f| f.buffer != b.raw);
         self.early.push(EarlyFill {
             buffer: b.raw,
             value,
@@ -381,18 +386,27 @@ impl Recorder<'_> {
     /// filled it with that value, waits for the fill only if no barrier has since; else fills it
     /// now, with a barrier. The early fill is used up (a second use fills again).
     pub fn fill_ready(&mut self, b: &Buffer, value: u32) {
-        let early = self.early.iter().position(|f| f.buffer == b.raw);
-        match early.map(|i| self.early.remove(i)) {
+        match self.take_early(b) {
             Some(f) if f.value == value => {
                 if !f.visible {
                     self.barrier(&[b]);
                 }
             }
-            _ => {
+            other => {
+                // An early fill of another value still pending would race this one.
+                if other.is_some_and(|f| !f.visible) {
+                    self.barrier(&[b]);
+                }
                 self.fill(b, value);
                 self.barrier(&[b]);
             }
         }
+    }
+
+    /// Removes and returns `b`'s early fill, if any.
+    fn take_early(&mut self, b: &Buffer) -> Option<EarlyFill> {
+        let i = self.early.iter().position(|f| f.buffer == b.raw)?;
+        Some(self.early.remove(i))
     }
 
     /// Writes a small amount of data (at most 64 KiB) inline.
