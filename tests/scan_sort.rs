@@ -243,7 +243,7 @@ fn every_sort_method() {
     // from 100,000 keys: across their boundaries and past the column scan's limit.
     for method in [SortMethod::Ranked, SortMethod::Hybrid] {
         let large =
-            gridray::grid::Sorter::with_large_tiles_from(&g.ctx, 256, method, 100_000).unwrap();
+            gridray::grid::Sorter::with_tile_bounds(&g.ctx, 256, method, 100_000, 0).unwrap();
         let t = large.ranked_tile_of(100_000) as usize;
         assert!(
             t < large.tile() as usize,
@@ -265,7 +265,7 @@ fn every_sort_method() {
     // (the normal tiles again), on keys sharing a digit and at the widths of one to three passes.
     for method in [SortMethod::Onesweep, SortMethod::Hybrid] {
         let small =
-            gridray::grid::Sorter::with_small_tiles_upto(&g.ctx, 256, method, 10_000).unwrap();
+            gridray::grid::Sorter::with_tile_bounds(&g.ctx, 256, method, u32::MAX, 10_000).unwrap();
         let t = small.small_tile().expect("a small tile") as usize;
         assert!(
             t < small.tile() as usize,

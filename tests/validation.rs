@@ -2,14 +2,15 @@
 
 use gridray::vk::{Context, ContextOptions, MemoryKind};
 
-#[test]
-fn validation_messages_are_counted() {
+/// A context with the validation layer, or None (with the reason printed) where
+/// `GRIDRAY_VALIDATE=0` turns it off.
+fn validating_context() -> Option<Context> {
     if std::env::var("GRIDRAY_VALIDATE")
         .map(|v| v == "0")
         .unwrap_or(false)
     {
         println!("skipped: GRIDRAY_VALIDATE=0 disables validation");
-        return;
+        return None;
     }
     let ctx = Context::new(&ContextOptions {
         validate: true,
@@ -18,6 +19,14 @@ fn validation_messages_are_counted() {
         kernel_stats: false,
     })
     .expect("context with validation");
+    Some(ctx)
+}
+
+#[test]
+fn validation_messages_are_counted() {
+    let Some(ctx) = validating_context() else {
+        return;
+    };
     assert!(ctx.validation);
     assert!(ctx.validation_messages().is_empty());
     let buf = ctx.buffer("target", 64, MemoryKind::Device).unwrap();
@@ -40,20 +49,9 @@ fn validation_messages_are_counted() {
 /// is a reported hazard; the copies must also hold the right values.
 #[test]
 fn early_fills_are_waited_for() {
-    if std::env::var("GRIDRAY_VALIDATE")
-        .map(|v| v == "0")
-        .unwrap_or(false)
-    {
-        println!("skipped: GRIDRAY_VALIDATE=0 disables validation");
+    let Some(ctx) = validating_context() else {
         return;
-    }
-    let ctx = Context::new(&ContextOptions {
-        validate: true,
-        device: None,
-        ray_tracing: false,
-        kernel_stats: false,
-    })
-    .expect("context with validation");
+    };
     let size = 256u64;
     let make = |name| ctx.buffer(name, size, MemoryKind::Device).unwrap();
     let (a, b, c, d, host) = (make("a"), make("b"), make("c"), make("d"), make("host"));

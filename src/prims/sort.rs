@@ -247,36 +247,20 @@ impl Sorter {
         }
     }
 
-    /// A sorter of `method` that takes the large sorts' tiles from `keys` keys, on any device
-    /// (for tests of those tiles on CPU devices, which otherwise never take them).
-    pub fn with_large_tiles_from(
+    /// A sorter of `method` whose ranked sorts take the large sorts' tiles from `large_from` keys
+    /// (`u32::MAX`: never) and whose one-sweep sorts take the small tiles up to `small_upto` keys
+    /// (0: never), on any device (for tests of those tiles on CPU devices, which otherwise never
+    /// take them). A split sort has neither.
+    pub fn with_tile_bounds(
         ctx: &Context,
         workgroup: u32,
         method: SortMethod,
-        keys: u32,
+        large_from: u32,
+        small_upto: u32,
     ) -> Result<Sorter> {
         match (method, ranked_shapes(ctx)) {
-            (SortMethod::Ranked | SortMethod::Hybrid, Some(shapes)) => {
-                Self::ranked(ctx, shapes, method, keys, 0)
-            }
-            _ => Self::with_method(ctx, workgroup, method),
-        }
-    }
-
-    /// A sorter of `method` (one-sweep or hybrid) whose one-sweep sorts of at most `keys` keys
-    /// take the small tiles, on any device (for tests of those tiles on CPU devices, which
-    /// otherwise never take them).
-    pub fn with_small_tiles_upto(
-        ctx: &Context,
-        workgroup: u32,
-        method: SortMethod,
-        keys: u32,
-    ) -> Result<Sorter> {
-        match (method, ranked_shapes(ctx)) {
-            (SortMethod::Onesweep | SortMethod::Hybrid, Some(shapes)) => {
-                Self::ranked(ctx, shapes, method, default_large_from(ctx), keys)
-            }
-            _ => Self::with_method(ctx, workgroup, method),
+            (SortMethod::Split { .. }, _) | (_, None) => Self::with_method(ctx, workgroup, method),
+            (_, Some(shapes)) => Self::ranked(ctx, shapes, method, large_from, small_upto),
         }
     }
 
