@@ -73,6 +73,9 @@ pub struct Kernel {
     pub push_bytes: u32,
     pub local: [u32; 2],
     pub name: &'static str,
+    /// Whether the pipeline requires full subgroups (asked for, and the device can guarantee it
+    /// for this workgroup).
+    pub full_subgroups: bool,
 }
 
 /// The descriptor type of binding `b` of a kernel whose uniform-buffer bindings are `uniform`.
@@ -333,6 +336,7 @@ impl Context {
             push_bytes: desc.push_bytes,
             local: desc.local,
             name: desc.name,
+            full_subgroups: full_ok,
         })
     }
 }

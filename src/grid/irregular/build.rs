@@ -24,9 +24,9 @@ use super::rules::{self, rounds};
 use super::{ExpandLayout, IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
 use crate::grid::build::{sized_or_exact, submit_and_read, submit_and_read_words, Attempt};
 use crate::grid::stages::{
-    CellRanges, CellsInit, CompactPairs, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts,
-    Merge, MergeInputs, MergePlan, MergeState, Numbering, SubChoose, SubCounts, SubInputs,
-    SubPairs, Tiles, WritePairs, COPY_CELLS_STAGE,
+    CellRanges, CellsInit, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts, Merge,
+    MergeInputs, MergePlan, MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs,
+    Tiles, WritePairs, COPY_CELLS_STAGE,
 };
 use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
@@ -583,9 +583,6 @@ impl BuildKernels {
         };
         let pairs = WritePairs::output(ctx, sub_pairs)?;
         let tiles = self.compact_pairs.tiles(ctx, &self.scanner, sub_pairs)?;
-        if let Some(t) = tiles.as_ref().filter(|_| sub_pairs > 0) {
-            CompactPairs::clear_early(&mut rec, t);
-        }
         rec.pass(&mut passes, STAGE_NAMES[9], |r| {
             if sub_pairs == 0 {
                 return Ok(());

@@ -44,21 +44,21 @@ pub struct LeafRes {
 
 impl LeafRes {
     pub fn new(ctx: &Context, workgroup: u32) -> Result<Self> {
-        let info = &ctx.info;
-        let sub = info.subgroup_size;
-        let full = info.subgroup_size_control && workgroup.is_multiple_of(info.max_subgroup_size);
-        let max_lanes = if full && sub.is_power_of_two() {
+        let desc = KernelDesc::new("leaf_res", shaders::LEAF_RES, 1, size_of::<Push>() as u32)
+            .local(workgroup, 1);
+        let kernel = ItemKernel::with(ctx, desc.clone().spec(GROUPS_ID, 1).full_subgroups())?;
+        // Lane groups only where the pipeline could require full subgroups.
+        let sub = ctx.info.subgroup_size;
+        let max_lanes = if kernel.full_subgroups() && sub.is_power_of_two() {
             sub
         } else {
             1
         };
-        let desc = KernelDesc::new("leaf_res", shaders::LEAF_RES, 1, size_of::<Push>() as u32)
-            .local(workgroup, 1);
         Ok(LeafRes {
-            plain: ItemKernel::with(ctx, desc.clone().spec(GROUPS_ID, 0))?,
-            kernel: ItemKernel::with(ctx, desc.spec(GROUPS_ID, 1).full_subgroups())?,
+            plain: ItemKernel::with(ctx, desc.spec(GROUPS_ID, 0))?,
+            kernel,
             max_lanes,
-            gpu: info.kind != DeviceKind::Cpu,
+            gpu: ctx.info.kind != DeviceKind::Cpu,
         })
     }
 

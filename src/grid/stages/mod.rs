@@ -185,6 +185,11 @@ impl ItemKernel {
         })
     }
 
+    /// Whether the pipeline requires full subgroups (`Kernel::full_subgroups`).
+    pub fn full_subgroups(&self) -> bool {
+        self.kernel.full_subgroups
+    }
+
     /// Records `items` invocations with `bound` at binding 0.
     pub fn dispatch<P: bytemuck::Pod>(
         &self,

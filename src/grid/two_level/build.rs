@@ -365,7 +365,6 @@ impl BuildKernels {
                 .bounds
                 .record(r, scene, &params_buf, &top_refs, &extents)
         })?;
-        let tiles_cleared = leaf_level.is_some();
         let lanes = self.leaf.res.lanes(cells, opts.top.leaf_res_lanes)?;
         rec.pass(&mut passes, LEAF_RES, |r| {
             self.leaf.res.record(
@@ -454,12 +453,11 @@ impl BuildKernels {
         } = leaf;
 
         // Leaf pairs, the kept ones moved ahead and sorted, and the leaf cells' ranges. The
-        // ranges and (where sized already) the sort's state are filled beside the pairs pass.
+        // ranges and (where sized already) the sort's state are filled beside the pairs pass; a
+        // first build's pair tile counts, allocated after leaf bounds, are filled by the pairs
+        // pass itself (`fill_ready`).
         let sort_cleared = kept.is_some();
         rec.pass(&mut passes, LEAF_PAIRS, |r| {
-            if let Some(t) = tiles.as_ref().filter(|_| !tiles_cleared) {
-                CompactPairs::clear_early(r, t);
-            }
             r.fill_early(&leaves, 0);
             if let Some(k) = &kept {
                 self.sorter.clear_early(r, &k.sort_scratch);
