@@ -462,7 +462,9 @@ fn irregular_rebuild_skips_the_grid_rounds_only_where_no_block_was_left() {
 
 /// Builds timed whole (`BuildTiming::Whole`): each submission of a first build and of a rebuild is
 /// one span, none between its stages, each within the host's wait for the GPU; and the structure
-/// is the one the build timed per stage gives.
+/// is the one the build timed per stage gives. Timed whole, the irregular build's top skip runs
+/// beside its expansion (`Recorder::beside`), in one dispatch or, with the fused pass turned off,
+/// in four.
 #[test]
 fn whole_submission_timing_times_each_submission_and_builds_the_same() {
     use gridray::grid::BuildTiming;
@@ -501,15 +503,22 @@ fn whole_submission_timing_times_each_submission_and_builds_the_same() {
     for scene in [cornell_room(), generate(Family::Stadium, 3000)] {
         let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
         let mut want = None;
-        for timing in [BuildTiming::Stages, BuildTiming::Whole] {
+        let runs = [
+            (BuildTiming::Stages, None),
+            (BuildTiming::Whole, None),
+            (BuildTiming::Whole, Some(0)),
+        ];
+        for (timing, fused_up_to) in runs {
             let whole = timing == BuildTiming::Whole;
-            let name = |what: &str| format!("{} {what} {timing:?}", scene.name);
+            let name = |what: &str| format!("{} {what} {timing:?} {fused_up_to:?}", scene.name);
             let uopts = BuildOptions {
                 timing,
+                top_skip_fused_up_to: fused_up_to,
                 ..Default::default()
             };
             let mut opts = two_level_opts();
             opts.top.timing = timing;
+            opts.top.top_skip_fused_up_to = fused_up_to;
             let irr = IrregularOptions::default();
 
             let (u, t) = g.kernels.build(&g.ctx, &gs, &uopts).unwrap();

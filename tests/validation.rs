@@ -82,3 +82,65 @@ fn early_fills_are_waited_for() {
     let msgs = ctx.validation_messages();
     assert!(msgs.is_empty(), "{msgs:?}");
 }
+
+/// Commands recorded beside the next ones (`Recorder::beside`): the body's own barriers are
+/// recorded between its commands, its trailing barrier joins the next barrier towards device
+/// commands (past one towards the host), and the submission's end records one still held. Every
+/// buffer is read by a copy the synchronisation validation follows, so a barrier lost on the
+/// way is a reported hazard; the copies must also hold the right values. (A held barrier that
+/// joined the barrier towards the host would still be ordered by the next one, which names
+/// other buffers: the validation does not report that missing visibility.)
+#[test]
+fn barriers_held_beside_are_waited_for() {
+    let Some(ctx) = validating_context() else {
+        return;
+    };
+    let size = 256u64;
+    let make = |name| ctx.buffer(name, size, MemoryKind::Device).unwrap();
+    let [a, b, c, d, e, f, g, h, k, l, host] =
+        ["a", "b", "c", "d", "e", "f", "g", "h", "k", "l", "host"].map(make);
+    let mut rec = ctx.recorder().unwrap();
+    rec.fill(&a, 1);
+    rec.barrier(&[&a]);
+    // A chain within the body (b is read right after its write), its end held.
+    rec.beside(|r| {
+        r.copy(&a, &b, 0, 0, size);
+        r.barrier(&[&b]);
+        r.copy(&b, &c, 0, 0, size);
+        r.barrier(&[&c]);
+        Ok(())
+    })
+    .unwrap();
+    // Beside the body: touches none of its buffers; its barrier carries the held one.
+    rec.fill(&d, 2);
+    rec.barrier(&[&d]);
+    rec.copy(&c, &e, 0, 0, size);
+    rec.copy(&d, &f, 0, 0, size);
+    // A barrier towards the host does not carry it; the next one towards the device does.
+    rec.beside(|r| {
+        r.fill(&g, 3);
+        r.barrier(&[&g]);
+        Ok(())
+    })
+    .unwrap();
+    rec.host_barrier(&[&host]);
+    rec.barrier(&[&f]);
+    rec.copy(&g, &h, 0, 0, size);
+    // Held at the submission's end: read by the next submission.
+    rec.beside(|r| {
+        r.fill(&k, 4);
+        r.barrier(&[&k]);
+        Ok(())
+    })
+    .unwrap();
+    rec.submit_and_wait().unwrap();
+    let mut rec = ctx.recorder().unwrap();
+    rec.copy(&k, &l, 0, 0, size);
+    rec.submit_and_wait().unwrap();
+    for (dst, want) in [(&e, 1u32), (&f, 2), (&h, 3), (&l, 4)] {
+        let got: Vec<u32> = ctx.read_pod(dst).unwrap();
+        assert!(got.iter().all(|&w| w == want), "{got:?} instead of {want}");
+    }
+    let msgs = ctx.validation_messages();
+    assert!(msgs.is_empty(), "{msgs:?}");
+}

@@ -17,6 +17,29 @@ pub struct Recorder<'a> {
     /// Buffers filled by `fill_early` and not yet waited for by `fill_ready`: each with its value
     /// and whether a barrier has made the fill visible since.
     early: Vec<EarlyFill>,
+    /// Inside `beside`: the barriers recorded since its last command, not yet recorded (recorded
+    /// before the next command, or held where the body ends).
+    deferred: Option<PendingBarrier>,
+    deferring: bool,
+    /// The trailing barrier of a `beside` body: it joins the next barrier towards device commands
+    /// (or the submission's end).
+    held: Option<PendingBarrier>,
+}
+
+/// A buffer barrier not recorded yet: its buffers and destination stages and accesses (the
+/// source is always `SRC_STAGES` and `SRC_ACCESS`).
+struct PendingBarrier {
+    buffers: Vec<vk::Buffer>,
+    stage: vk::PipelineStageFlags,
+    access: vk::AccessFlags,
+}
+
+impl PendingBarrier {
+    fn join(&mut self, other: PendingBarrier) {
+        self.buffers.extend(other.buffers);
+        self.stage |= other.stage;
+        self.access |= other.access;
+    }
 }
 
 /// A fill recorded ahead of its use (`Recorder::fill_early`).
@@ -60,6 +83,9 @@ impl Context {
             kept: Vec::new(),
             span_end: None,
             early: Vec::new(),
+            deferred: None,
+            deferring: false,
+            held: None,
         };
         // SAFETY: `cb` was just allocated and is in the initial state.
         unsafe {
@@ -161,6 +187,7 @@ impl Recorder<'_> {
     /// Binds `k` with `buffers` in order and `push` as push constants, after checking both
     /// against its layout and the device's binding limits.
     fn bind(&mut self, k: &Kernel, buffers: &[&Buffer], push: &[u8]) -> Result<()> {
+        self.flush_deferred();
         if buffers.len() != k.bindings as usize {
             bail!(
                 "{}: {} buffers given for {} bindings",
@@ -290,26 +317,41 @@ impl Recorder<'_> {
         dst_stage: vk::PipelineStageFlags,
         dst_access: vk::AccessFlags,
     ) {
-        // The early fills not yet made visible ride on a barrier towards later compute and
-        // transfer commands (see `fill_early`); one towards the host leaves them pending.
-        let to_device = dst_stage.contains(SRC_STAGES);
-        let pending: Vec<vk::Buffer> = self
-            .early
-            .iter_mut()
-            .filter(|f| to_device && !f.visible)
-            .map(|f| {
+        let b = PendingBarrier {
+            buffers: buffers.iter().map(|b| b.raw).collect(),
+            stage: dst_stage,
+            access: dst_access,
+        };
+        if self.deferring {
+            match &mut self.deferred {
+                Some(d) => d.join(b),
+                None => self.deferred = Some(b),
+            }
+            return;
+        }
+        self.record_barrier(b);
+    }
+
+    /// Records `b`, with what waits for the next barrier towards device commands: a `beside`
+    /// body's held barrier and the early fills not yet made visible (see `fill_early`). A barrier
+    /// towards the host leaves both pending.
+    fn record_barrier(&mut self, mut b: PendingBarrier) {
+        if b.stage.contains(SRC_STAGES) {
+            if let Some(h) = self.held.take() {
+                b.join(h);
+            }
+            for f in self.early.iter_mut().filter(|f| !f.visible) {
                 f.visible = true;
-                f.buffer
-            })
-            .collect();
-        let barriers: Vec<_> = buffers
+                b.buffers.push(f.buffer);
+            }
+        }
+        let barriers: Vec<_> = b
+            .buffers
             .iter()
-            .map(|b| b.raw)
-            .chain(pending)
-            .map(|raw| {
+            .map(|&raw| {
                 vk::BufferMemoryBarrier::default()
                     .src_access_mask(SRC_ACCESS)
-                    .dst_access_mask(dst_access)
+                    .dst_access_mask(b.access)
                     .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
                     .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
                     .buffer(raw)
@@ -322,13 +364,41 @@ impl Recorder<'_> {
             self.dev().cmd_pipeline_barrier(
                 self.cb,
                 SRC_STAGES,
-                dst_stage,
+                b.stage,
                 vk::DependencyFlags::empty(),
                 &[],
                 &barriers,
                 &[],
             )
         };
+    }
+
+    /// Records the barriers a `beside` body left deferred, before a command of its own.
+    fn flush_deferred(&mut self) {
+        if let Some(d) = self.deferred.take() {
+            self.record_barrier(d);
+        }
+    }
+
+    /// Records `body` to run beside the commands recorded after it: the barriers that end it
+    /// (those after its last command) are not recorded there but join the next barrier towards
+    /// device commands, so the commands between run while it does. Those commands must neither
+    /// touch what `body` writes nor write what it reads (a build's chain waits at every barrier
+    /// for all earlier work; a short stage beside a long one costs no wait of its own). Barriers
+    /// within `body` are recorded as usual. The submission's end records a barrier still held.
+    pub fn beside<R>(&mut self, body: impl FnOnce(&mut Self) -> Result<R>) -> Result<R> {
+        let outer = std::mem::replace(&mut self.deferring, true);
+        let out = body(self);
+        self.deferring = outer;
+        if !outer {
+            if let Some(d) = self.deferred.take() {
+                match &mut self.held {
+                    Some(h) => h.join(d),
+                    None => self.held = Some(d),
+                }
+            }
+        }
+        out
     }
 
     /// A global memory barrier between the given stages and accesses (the acceleration-structure
@@ -338,6 +408,10 @@ impl Recorder<'_> {
         src: (vk::PipelineStageFlags, vk::AccessFlags),
         dst: (vk::PipelineStageFlags, vk::AccessFlags),
     ) {
+        self.flush_deferred();
+        if let Some(h) = self.held.take() {
+            self.record_barrier(h);
+        }
         let b = [vk::MemoryBarrier::default()
             .src_access_mask(src.1)
             .dst_access_mask(dst.1)];
@@ -357,6 +431,7 @@ impl Recorder<'_> {
 
     /// Fills the whole buffer with a repeated 32-bit value.
     pub fn fill(&mut self, b: &Buffer, value: u32) {
+        self.flush_deferred();
         // SAFETY: the buffer is live and was created with TRANSFER_DST usage (every buffer is).
         unsafe {
             self.dev()
@@ -411,6 +486,7 @@ impl Recorder<'_> {
 
     /// Writes a small amount of data (at most 64 KiB) inline.
     pub fn update(&mut self, b: &Buffer, offset: u64, data: &[u8]) {
+        self.flush_deferred();
         // SAFETY: at most 64 KiB, 4-byte aligned, within the buffer: the callers write small parameter blocks.
         unsafe { self.dev().cmd_update_buffer(self.cb, b.raw, offset, data) };
     }
@@ -426,6 +502,7 @@ impl Recorder<'_> {
         if size == 0 {
             return;
         }
+        self.flush_deferred();
         let region = vk::BufferCopy {
             src_offset,
             dst_offset,
@@ -509,6 +586,9 @@ impl Recorder<'_> {
     }
 
     pub fn submit_and_wait(mut self) -> Result<()> {
+        if let Some(h) = self.held.take() {
+            self.record_barrier(h);
+        }
         let dev = self.dev().clone();
         let shared = &self.ctx.shared;
         if let Some((pool, end)) = self.span_end.take() {

@@ -24,15 +24,15 @@ use super::rules::{self, rounds};
 use super::{ExpandLayout, IrregularCell, IrregularGrid, IrregularOptions, CELL_BYTES};
 use crate::grid::build::{sized_or_exact, submit_and_read, submit_and_read_words, Attempt};
 use crate::grid::stages::{
-    CellRanges, CellsInit, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts, Merge,
+    Beside, CellRanges, CellsInit, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts, Merge,
     MergeInputs, MergePlan, MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs,
     Tiles, WritePairs, COPY_CELLS_STAGE,
 };
 use crate::grid::two_level::leaf::LeafBlock;
-use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes};
+use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes, TOP_SKIP};
 use crate::grid::{BuildKernels, BuildTimings, GpuScene, GridParams, TriLayout};
 use crate::prims::sort_bits;
-use crate::vk::{Buffer, Context, MemoryKind};
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::Result;
 use glam::UVec3;
 
@@ -333,8 +333,14 @@ impl BuildKernels {
         irr: &IrregularOptions,
         sizes: Option<IrregularSizes>,
     ) -> Result<Attempt<GpuIrregular>> {
-        let (two, two_timings) =
-            self.build_two_level_with(ctx, scene, opts, TriLayout::Indexed, sizes.map(|s| s.two))?;
+        let (two, two_timings) = self.build_two_level_with(
+            ctx,
+            scene,
+            opts,
+            TriLayout::Indexed,
+            false,
+            sizes.map(|s| s.two),
+        )?;
         let GpuTwoLevel {
             params,
             mut level2,
@@ -371,8 +377,9 @@ impl BuildKernels {
             level2.leaf_refs()
         );
         let k = &self.irregular;
-        // Room for the two optional stages: the cells' copy per leaf cell and the triangles'.
-        let mut passes = opts.top.timing.timer(ctx, STAGE_NAMES.len() as u32 + 2)?;
+        // Room for the top skip and the two optional stages: the cells' copy per leaf cell and the
+        // triangles'.
+        let mut passes = opts.top.timing.timer(ctx, STAGE_NAMES.len() as u32 + 3)?;
         let state = MergeState::new(
             ctx,
             slots,
@@ -532,6 +539,46 @@ impl BuildKernels {
                 MemoryKind::Device,
             )?),
         };
+        // The references' count where it is known before the expansion: a rebuild's, or where
+        // no sub-grid adds references.
+        let known_refs = match sizes {
+            Some(s) => Some(cell_refs as u64 + s.sub_kept as u64),
+            None if sub_refs == 0 => Some(cell_refs as u64),
+            None => None,
+        };
+        // Timed by stage, every stage runs alone so that its figure is its own. Else two stages
+        // run beside the expansion's dispatch, whose barrier they join (`Recorder::beside`): the
+        // two-level grid's top skip (its last stage there), and the references' compaction where
+        // their count is known. The expansion reads neither's output (only blocks with content,
+        // whose words the top skip leaves alone) and writes nothing they read.
+        let alone = opts.top.timing.stages_alone();
+        let early_refs = match known_refs.filter(|_| !alone) {
+            Some(n) => Some(references(ctx, n)?),
+            None => None,
+        };
+        let top_skip =
+            |r: &mut Recorder| self.record_top_skip(r, ctx, opts, &params_buf, &blocks, tops);
+        let compact = |r: &mut Recorder, refs: &Buffer| {
+            k.compact.record(
+                r,
+                &params_buf,
+                &state,
+                &refs0,
+                &live.counts,
+                refs,
+                cell_refs,
+            )
+        };
+        let mut beside = |r: &mut Recorder| {
+            top_skip(r)?;
+            match &early_refs {
+                Some(refs) => compact(r, refs),
+                None => Ok(()),
+            }
+        };
+        if alone {
+            rec.pass(&mut passes, TOP_SKIP, top_skip)?;
+        }
         rec.pass(&mut passes, STAGE_NAMES[6], |r| {
             k.expand.record(
                 r,
@@ -544,6 +591,7 @@ impl BuildKernels {
                 &cells,
                 layout,
                 live_slots.as_ref(),
+                (!alone).then_some(&mut beside as &mut Beside),
             )
         })?;
         let counts = SubPairs::counts(ctx, sub_refs)?;
@@ -631,24 +679,18 @@ impl BuildKernels {
         })?;
         let (sorted_keys, sorted_vals) = sorted;
         let ref_count = cell_refs as u64 + sub_kept as u64;
-        anyhow::ensure!(
-            ref_count < 1 << 31,
-            "irregular grid: {ref_count} references, but a cell's first takes fewer than 2^31 \
-             (lower --leaf-density or --sub-density)"
-        );
-
-        // The references: the cells', then the sub-cells'.
-        let refs = ctx.buffer("irregular references", ref_count * 4, MemoryKind::Device)?;
+        // The references: the cells' (compacted beside the expansion where it has them), then
+        // the sub-cells'.
+        let compacted_refs = early_refs.is_some();
+        let refs = match early_refs {
+            Some(refs) => refs,
+            None => references(ctx, ref_count)?,
+        };
         rec.pass(&mut passes, STAGE_NAMES[12], |r| {
-            k.compact.record(
-                r,
-                &params_buf,
-                &state,
-                &refs0,
-                &live.counts,
-                &refs,
-                cell_refs,
-            )
+            if compacted_refs {
+                return Ok(());
+            }
+            compact(r, &refs)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[13], |r| {
             if sub_pairs == 0 {
@@ -802,3 +844,14 @@ impl std::fmt::Display for SubGridsTooLarge {
 }
 
 impl std::error::Error for SubGridsTooLarge {}
+
+/// The irregular grid's references buffer for `count` references (the cells', then the
+/// sub-cells').
+fn references(ctx: &Context, count: u64) -> Result<Buffer> {
+    anyhow::ensure!(
+        count < 1 << 31,
+        "irregular grid: {count} references, but a cell's first takes fewer than 2^31 \
+         (lower --leaf-density or --sub-density)"
+    );
+    ctx.buffer("irregular references", count * 4, MemoryKind::Device)
+}

@@ -51,6 +51,9 @@ pub struct Numbering<'a> {
     pub sub_bases: &'a Buffer,
 }
 
+/// Commands recorded to run beside the expanding dispatch (`Recorder::beside`).
+pub type Beside<'f> = dyn FnMut(&mut Recorder<'_>) -> Result<()> + 'f;
+
 pub struct Expand {
     kernel: ItemKernel,
     /// The same shader for `ExpandLayout::Groups` alone (`GROUPS` set).
@@ -100,6 +103,7 @@ impl Expand {
         cells: &Buffer,
         layout: ExpandLayout,
         live_slots: Option<&Buffer>,
+        beside: Option<&mut Beside>,
     ) -> Result<()> {
         let expand = irr.expand.then_some(irr.expand_work);
         // A rebuild's cell buffer can hold fewer cells than this build makes.
@@ -127,8 +131,16 @@ impl Expand {
             sub_density: irr.sub_density,
             mode: MODE_SLOTS,
         };
+        // Recorded right before the expanding dispatch, to run beside it.
+        let beside = |rec: &mut Recorder| match beside {
+            Some(f) => rec.beside(f),
+            None => Ok(()),
+        };
         match (layout, live_slots) {
-            (ExpandLayout::Slots, _) => self.kernel.dispatch(rec, params, &push, state.slots)?,
+            (ExpandLayout::Slots, _) => {
+                beside(rec)?;
+                self.kernel.dispatch(rec, params, &push, state.slots)?
+            }
             (_, None) => anyhow::bail!("the expansion by {layout:?} needs its list of live cells"),
             (_, Some(list)) => {
                 push.mode = MODE_LIST;
@@ -141,6 +153,7 @@ impl Expand {
                     _ => (&self.kernel, MODE_CELLS, 1),
                 };
                 push.mode = mode;
+                beside(rec)?;
                 kernel.dispatch(rec, params, &push, cells_cap.saturating_mul(width))?;
             }
         }

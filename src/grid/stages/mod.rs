@@ -32,7 +32,7 @@ pub use compact_pairs::{CompactPairs, Tiles};
 pub use compact_refs::CompactRefs;
 pub use copy_cells::{CopyCells, COPY_CELLS_STAGE};
 pub use count::Count;
-pub use expand::{Expand, Numbering};
+pub use expand::{Beside, Expand, Numbering};
 pub use gather::{Gather, GatheredTris, TriLayout, GATHERED_BYTES, GATHER_STAGE};
 pub use leaf_bounds::{Extents, LeafBounds};
 pub use leaf_choose::{Choice, LeafChoose};

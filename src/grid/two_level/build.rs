@@ -19,7 +19,7 @@ use crate::grid::stages::{
 };
 use crate::grid::{BuildKernels, BuildOptions, BuildTimings, GpuScene, GridParams, TriLayout};
 use crate::prims::sort_bits;
-use crate::vk::{Buffer, Context, MemoryKind};
+use crate::vk::{Buffer, Context, MemoryKind, Recorder};
 use anyhow::{bail, Result};
 
 /// The two-level build's stages in order, defined once.
@@ -64,7 +64,7 @@ const LEAF_PAIRS: &str = STAGE_NAMES[14];
 const LEAF_COMPACT: &str = STAGE_NAMES[15];
 const LEAF_SORT: &str = STAGE_NAMES[16];
 const LEAF_RANGES: &str = STAGE_NAMES[17];
-const TOP_SKIP: &str = STAGE_NAMES[18];
+pub(crate) const TOP_SKIP: &str = STAGE_NAMES[18];
 
 #[derive(Clone, Debug)]
 pub struct TwoLevelOptions {
@@ -222,6 +222,23 @@ impl GpuTwoLevel {
 }
 
 impl BuildKernels {
+    /// The top skip of a grid whose `blocks` hold `cells` top cells (their words 0 written), with
+    /// its barrier.
+    pub(crate) fn record_top_skip(
+        &self,
+        rec: &mut Recorder,
+        ctx: &Context,
+        opts: &TwoLevelOptions,
+        params: &Buffer,
+        blocks: &Buffer,
+        cells: u32,
+    ) -> Result<()> {
+        let up_to = opts.top.top_skip_fused_up_to;
+        self.leaf
+            .skip
+            .record(rec, ctx, params, blocks, cells, up_to)
+    }
+
     /// The most top cells whose top skip runs in one dispatch (`stages::TopSkip::fused_cells`).
     pub fn top_skip_fused_cells(&self) -> u32 {
         self.leaf.skip.fused_cells
@@ -234,7 +251,7 @@ impl BuildKernels {
         scene: &GpuScene,
         opts: &TwoLevelOptions,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
-        self.build_two_level_with(ctx, scene, opts, opts.top.triangles, None)
+        self.build_two_level_with(ctx, scene, opts, opts.top.triangles, true, None)
     }
 
     /// Builds again at the sizes of an earlier build of the same scene and options
@@ -247,17 +264,20 @@ impl BuildKernels {
         opts: &TwoLevelOptions,
         sizes: TwoLevelSizes,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
-        self.build_two_level_with(ctx, scene, opts, opts.top.triangles, Some(sizes))
+        self.build_two_level_with(ctx, scene, opts, opts.top.triangles, true, Some(sizes))
     }
 
     /// The two-level build, with the gather pass for `triangles` (the irregular grid, which
-    /// gathers its own references, asks for none), at `sizes` where given.
+    /// gathers its own references, asks for none), at `sizes` where given; without the top skip
+    /// unless `top_skip` (the irregular build records it beside its expansion,
+    /// `record_top_skip`).
     pub(crate) fn build_two_level_with(
         &self,
         ctx: &Context,
         scene: &GpuScene,
         opts: &TwoLevelOptions,
         triangles: TriLayout,
+        top_skip: bool,
         sizes: Option<TwoLevelSizes>,
     ) -> Result<(GpuTwoLevel, BuildTimings)> {
         if !(opts.leaf_density.is_finite() && opts.leaf_density > 0.0) {
@@ -267,7 +287,7 @@ impl BuildKernels {
             );
         }
         sized_or_exact(ctx, sizes.filter(TwoLevelSizes::usable), |s| {
-            self.try_two_level(ctx, scene, opts, triangles, s)
+            self.try_two_level(ctx, scene, opts, triangles, top_skip, s)
         })
     }
 
@@ -278,6 +298,7 @@ impl BuildKernels {
         scene: &GpuScene,
         opts: &TwoLevelOptions,
         triangles: TriLayout,
+        top_skip: bool,
         sizes: Option<TwoLevelSizes>,
     ) -> Result<Attempt<GpuTwoLevel>> {
         let mut passes = opts.top.timing.timer(ctx, STAGE_NAMES.len() as u32 + 1)?;
@@ -400,8 +421,16 @@ impl BuildKernels {
                 .choose
                 .record(r, &params_buf, &choice, cells, &blocks, &leaf_begin)
         })?;
+        // The first leaf cells' scan, which the leaf count does not read: timed by stage it runs
+        // alone, so that its figure is its own; else beside the count (`Recorder::beside`).
+        let beside = !opts.top.timing.stages_alone();
         rec.pass(&mut passes, LEAF_CELL_SCAN, |r| {
-            self.scanner.record(r, &leaf_begin, cells, &cell_scan)
+            let scan = |r: &mut Recorder| self.scanner.record(r, &leaf_begin, cells, &cell_scan);
+            if beside {
+                r.beside(scan)
+            } else {
+                scan(r)
+            }
         })?;
         rec.pass(&mut passes, LEAF_COUNT, |r| {
             self.leaf
@@ -539,12 +568,11 @@ impl BuildKernels {
                 Some(copy),
             )
         })?;
-        rec.pass(&mut passes, TOP_SKIP, |r| {
-            let up_to = opts.top.top_skip_fused_up_to;
-            self.leaf
-                .skip
-                .record(r, ctx, &params_buf, &blocks, cells, up_to)
-        })?;
+        if top_skip {
+            rec.pass(&mut passes, TOP_SKIP, |r| {
+                self.record_top_skip(r, ctx, opts, &params_buf, &blocks, cells)
+            })?;
+        }
         let tris = self.record_gather(
             ctx,
             &mut rec,

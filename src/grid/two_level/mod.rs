@@ -9,6 +9,7 @@ mod cpu;
 pub mod leaf;
 pub mod skip;
 
+pub(crate) use build::TOP_SKIP;
 pub use build::{GpuTwoLevel, LeafKernels, TwoLevelOptions, TwoLevelSizes, STAGE_NAMES};
 pub use cpu::{build_two_level_cpu, TwoLevelGrid};
 pub use leaf::LADDER;
