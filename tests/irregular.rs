@@ -564,8 +564,17 @@ fn build_report_names_every_stage() {
     let g = gpu();
     let (_, grid, t) = g.build_irregular_with(&cornell_room(), 0.12, 2.4, ALL);
     let names: Vec<&str> = t.stages.iter().map(|s| s.name).collect();
-    let mut want: Vec<&str> = gridray::grid::two_level::STAGE_NAMES.to_vec();
-    want.extend(STAGE_NAMES);
+    // The two-level grid's stages but its last, the top skip, which the irregular build runs
+    // before its expansion (timed whole, beside it).
+    let two = gridray::grid::two_level::STAGE_NAMES;
+    let (top_skip, two) = two.split_last().unwrap();
+    let mut want: Vec<&str> = two.to_vec();
+    for name in STAGE_NAMES {
+        if name == "expand" {
+            want.push(top_skip);
+        }
+        want.push(name);
+    }
     if copy_stages() > 0 {
         want.push(gridray::grid::COPY_CELLS_STAGE);
     }
