@@ -1,9 +1,9 @@
 #version 460
-// Irregular stage 2, one dispatch per merge round along `axis` (MODE 0, or with the flags
-// LISTS_NEXT and ON_LIST), then once to find the owners (MODE 1). A cell absorbed in a round
-// links to its absorber, and keeps that link: so each leaf cell's owner is the end of its chain
-// of links, at most one link per round.
-// MODE 0: a live cell and its partner of the round (grid/irregular.glsl) both decide, from the
+// Irregular stage 2, one dispatch per merge round along `axis` (with the flags LISTS_NEXT and
+// ON_LIST). A cell absorbed in a round links to its absorber, and keeps that link: so each leaf
+// cell's owner is the end of its chain of links, at most one link per round, which the owners
+// pass finds (glsl/grid/merge_owners.comp).
+// A round: a live cell and its partner of the round (grid/irregular.glsl) both decide, from the
 // same inputs (the previous round's cells and links), whether they merge; the lower keeps the
 // union of their triangles (appended to the arena), the upper links to it. A round writes only
 // what changes:
@@ -36,9 +36,6 @@
 //   either buffer, and a slot drops from the lists one round after its link last changed. A round that compacts
 //   runs over every slot instead (its kept lists move): the listing round sizes its dispatch for
 //   that when its arena fill crosses the point where the next round cannot append.
-// MODE 1: each leaf cell's owner (the end of its chain, marked if empty), each live cell's flag
-// and reference count, for the scans that number the cells, and their totals; live cells held in
-// the second cell buffer are copied to the first, where the later stages read them.
 #include "common.glsl"
 layout(local_size_x_id = 0) in;
 #include "addr.glsl"
@@ -51,21 +48,19 @@ layout(push_constant) uniform Push {
     uvec2 refs0;     // the two-level grid's references
     uvec2 arena0;    // the two merge arenas (arena_cap words)
     uvec2 arena1;
-    uvec2 owner;     // MODE 1 (written)
     uvec2 links;     // per slot, the last round's: itself (| LOC) while its cell lives, else its absorber
-    uvec2 next_links; // this round's (MODE 0)
-    uvec2 counter;   // words 1, 2: live cells and their references (MODE 1); 4 + round: that round's
-                     // arena fill; 4 + rounds + 2 round: its state words (round_state); then
-                     // the work lists' dispatches (dispatch_word) and the slots run (runs_word)
-    uvec2 live_out;  // MODE 1: per slot, 1 for a live cell (written)
-    uvec2 counts_out; // MODE 1: per slot, its live cell's reference count (written)
+    uvec2 next_links; // this round's
+    uvec2 counter;   // words 1, 2: live cells and their references (the owners pass); 4 + round:
+                     // that round's arena fill; 4 + rounds + 2 round: its state words
+                     // (round_state); then the work lists' dispatches (dispatch_word) and the
+                     // slots run (runs_word)
     uvec2 lists;     // with WORK_LISTS: two lists of slots (`slots` words each)
     uint slots;
     uint axis;
-    uint mode;      // 1: the owners; else a round, with LISTS_NEXT and ON_LIST as flags
+    uint mode;      // the flags LISTS_NEXT and ON_LIST
     uint merge_cap; // IrregularOptions::merge_cap
-    uint rounds;    // the merge rounds run (MODE 1: they bound every chain of links)
-    uint round;     // MODE 0: this round's index (its arena fill and state words)
+    uint rounds;    // the merge rounds run
+    uint round;     // this round's index (its arena fill and state words)
     uvec2 arena_cap; // words in arena 0 and arena 1; arena 1's is the bound (see round_state)
 } pc;
 #define REFS0 RoU32s(pc.refs0).v
@@ -77,7 +72,6 @@ uvec2 cur_arena_addr;
 #define counters U32s(pc.counter).v
 #define leaf_begin RoU32s(l2.leaf_begin).v
 
-#include "prims/wg_reduce.glsl"
 layout(constant_id = 21) const uint AXIS_COPIES = 1;
 // The device's most workgroups along x: a work list's dispatch spreads over y beyond it, as the
 // host's linear grid does.
@@ -88,44 +82,6 @@ layout(constant_id = 23) const uint WORK_LISTS = 1;
 
 MCell cell_at(uint loc, uint i) {
     return MCells(loc == 0u ? pc.cells0 : pc.cells1).v[i];
-}
-
-// MODE 1. Its live cells are counted with one atomic per reduction scope (prims/wg_reduce.glsl),
-// so every invocation runs to the reductions, the slots past the end doing nothing.
-void owners(uint i) {
-    bool slot = i < pc.slots;
-    bool live = false;
-    uint count = 0u;
-    if (slot) {
-        uint li = links[i];
-        live = (li & SLOT_MASK) == i;
-        if (live) {
-            MCell c = cell_at(li >> 31, i);
-            count = c.count;
-            // Only this invocation writes slot i of the first buffer, and no one reads it here:
-            // the owner's readers below take a live cell from where its link says it is.
-            if (li >= LOC) MCells(pc.cells0).v[i] = c;
-        }
-        // Following the chain here, once, rather than moving every owner one link in every
-        // round: the rounds then read and write no owners at all. An absorbed slot's link has
-        // no LOC bit.
-        uint o = i, lo = li;
-        for (uint k = 0u; k < pc.rounds && (lo & SLOT_MASK) != o; ++k) {
-            o = lo;
-            lo = links[o];
-        }
-        uint owner_count = live ? count : cell_at(lo >> 31, o).count;
-        U32s(pc.owner).v[i] = o | (owner_count == 0u ? OWNER_EMPTY : 0u);
-        U32s(pc.live_out).v[i] = live ? 1u : 0u;
-        U32s(pc.counts_out).v[i] = count;
-    }
-    // The references of any set of cells number fewer than 2^32 (their buffer's index).
-    uint sum_cells = scope_add(live ? 1u : 0u);
-    uint sum_refs = scope_add(count);
-    if (scope_leader()) {
-        if (sum_cells > 0u) atomicAdd(counters[1], sum_cells);
-        if (sum_refs > 0u) atomicAdd(counters[2], sum_refs);
-    }
 }
 
 // The round's state words: which arena is current after the round, and the fill it continues
@@ -172,7 +128,7 @@ void cover(uint round, uint items) {
     atomicMax(counters[dispatch_word(round) + 1u], (groups + MAX_GROUPS_X - 1u) / MAX_GROUPS_X);
 }
 
-// A round (MODE 0) takes arena space with one atomic per subgroup (an atomic per merged or moved
+// A round takes arena space with one atomic per subgroup (an atomic per merged or moved
 // list on one counter would queue), never per workgroup: its invocations walk lists of very
 // different lengths, and a workgroup barrier made every subgroup wait for the longest walk of the
 // workgroup (on the H100 the merge took 12-18% longer).
@@ -279,10 +235,6 @@ uint merge_live(uint axis, uint i, uint li, uint arena, uint base, bool append) 
 
 void main() {
     uint at = linear_group_id() * gl_WorkGroupSize.x + gl_LocalInvocationIndex;
-    if (pc.mode == 1u) {
-        owners(at);
-        return;
-    }
     bool lists_next = WORK_LISTS != 0u && (pc.mode & LISTS_NEXT) != 0u;
     bool on_list = WORK_LISTS != 0u && (pc.mode & ON_LIST) != 0u;
     // The round's state and the slot's link are loaded before anything is stored, so that both

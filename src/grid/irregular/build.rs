@@ -1,20 +1,21 @@
-//! The irregular grid built on the GPU: the two-level grid's nineteen stages, then fourteen of
+//! The irregular grid built on the GPU: the two-level grid's nineteen stages, then thirteen of
 //! its own, each its own pipeline (or scan, or sort) and named timed pass.
 //!
-//! Submission 1 (after the two-level build): cells init; merge (each top cell's leaf block that
-//! fits in shared memory merged by one workgroup, glsl/grid/merge_blocks.comp; then one dispatch
-//! per round over the grid for the others, the rounds set by the largest leaf block, which the
-//! two-level build reads back with its totals; a rebuild runs one of the two, see `MergePass`);
-//! merge owners; sub choose (which cells get a sub-grid); cell scans, four scans recorded together
-//! that number the live cells, place their references, and number the sub-grids' sub-cells and
-//! references. The host reads the totals. Submission 2: expand, which writes the leaf-cell map
-//! and the compacted cells with their expanded boxes at exact size; sub count and its scan, after
-//! which the host reads the candidate pairs. Submission 3: sub pairs; the host reads the kept
-//! pairs. Submission 4: sub compact (the kept pairs moved ahead), sub sort (of the kept pairs
-//! alone), refs compact, and sub ranges, which copies the kept sub-cell
-//! references after the cells' into one buffer of exactly their size; then, where asked for, copy
-//! cells (each leaf cell's cell at its slot) and gather triangles. Without sub-grids, submissions
-//! 2 to 4 are one.
+//! Submission 1 (after the two-level build, which leaves its last stage, the top skip, to this
+//! one): cells init; merge (each top cell's leaf block that fits in shared memory merged by one
+//! workgroup, glsl/grid/merge_blocks.comp; then one dispatch per round over the grid for the
+//! others, the rounds set by the largest leaf block, which the two-level build reads back with its
+//! totals; a rebuild runs one of the two, see `MergePass`); merge owners, which also chooses the
+//! cells that get a sub-grid; cell scans, four scans recorded together that number the live
+//! cells, place their references, and number the sub-grids' sub-cells and references. The host
+//! reads the totals. Submission 2: the top skip, then expand, which writes the leaf-cell map and
+//! the compacted cells with their expanded boxes at exact size (timed whole, the top skip and,
+//! where the references' count is known, refs compact run beside it); sub count and its scan,
+//! after which the host reads the candidate pairs. Submission 3: sub pairs; the host reads the
+//! kept pairs. Submission 4: sub compact (the kept pairs moved ahead), sub sort (of the kept
+//! pairs alone), refs compact, and sub ranges, which copies the kept sub-cell references after
+//! the cells' into one buffer of exactly their size; then, where asked for, copy cells (each leaf
+//! cell's cell at its slot) and gather triangles. Without sub-grids, submissions 2 to 4 are one.
 //!
 //! A rebuild at an earlier build's sizes (`BuildKernels::rebuild_irregular`) builds the two-level
 //! grid in one submission, then records every stage in one more at the earlier sizes, and reads
@@ -25,8 +26,8 @@ use super::{ExpandLayout, IrregularCell, IrregularGrid, IrregularOptions, CELL_B
 use crate::grid::build::{sized_or_exact, submit_and_read, submit_and_read_words, Attempt};
 use crate::grid::stages::{
     Beside, CellRanges, CellsInit, CompactRefs, CopyCells, CopyPrefix, Expand, LiveCounts, Merge,
-    MergeInputs, MergePlan, MergeState, Numbering, SubChoose, SubCounts, SubInputs, SubPairs,
-    Tiles, WritePairs, COPY_CELLS_STAGE,
+    MergeInputs, MergePlan, MergeState, Numbering, SubCounts, SubInputs, SubPairs, Tiles,
+    WritePairs, COPY_CELLS_STAGE,
 };
 use crate::grid::two_level::leaf::LeafBlock;
 use crate::grid::two_level::{GpuTwoLevel, Level2, TwoLevelOptions, TwoLevelSizes, TOP_SKIP};
@@ -37,12 +38,11 @@ use anyhow::Result;
 use glam::UVec3;
 
 /// The irregular build's own stages in order, after the two-level build's.
-pub const STAGE_NAMES: [&str; 14] = [
+pub const STAGE_NAMES: [&str; 13] = [
     "cells init",
     "merge blocks",
     "merge",
     "merge owners",
-    "sub choose",
     "cell scans",
     "expand",
     "sub count",
@@ -61,7 +61,6 @@ pub struct IrregularKernels {
     expand: Expand,
     compact: CompactRefs,
     copy_cells: CopyCells,
-    sub_choose: SubChoose,
     sub_pairs: SubPairs,
 }
 
@@ -77,7 +76,6 @@ impl IrregularKernels {
             expand: Expand::new(ctx, workgroup)?,
             compact: CompactRefs::new(ctx, workgroup)?,
             copy_cells: CopyCells::new(ctx, workgroup)?,
-            sub_choose: SubChoose::new(ctx, workgroup)?,
             sub_pairs: SubPairs::new(ctx, workgroup, pairs)?,
         })
     }
@@ -459,16 +457,13 @@ impl BuildKernels {
             k.merge.record_rounds(r, &merge_inputs)
         })?;
         rec.pass(&mut passes, STAGE_NAMES[3], |r| {
-            k.merge.record_owners(r, &params_buf, &state, links, &live)
-        })?;
-        rec.pass(&mut passes, STAGE_NAMES[4], |r| {
-            k.sub_choose
-                .record(r, &params_buf, &state, &live, irr, &subs)
+            k.merge
+                .record_owners(r, &params_buf, &state, links, irr, &live, &subs)
         })?;
         // Four scans over the leaf cells at once: live flags into cell ids, reference counts into
         // first references, sub-cell counts into each sub-grid's first sub-cell, and the
         // sub-grids' reference counts (which number the next passes' work).
-        rec.pass(&mut passes, STAGE_NAMES[5], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[4], |r| {
             self.scanner.record_many(
                 r,
                 &[
@@ -579,7 +574,7 @@ impl BuildKernels {
         if alone {
             rec.pass(&mut passes, TOP_SKIP, top_skip)?;
         }
-        rec.pass(&mut passes, STAGE_NAMES[6], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[5], |r| {
             k.expand.record(
                 r,
                 &params_buf,
@@ -603,14 +598,14 @@ impl BuildKernels {
             counts: &counts,
             totals: &sub_totals,
         };
-        rec.pass(&mut passes, STAGE_NAMES[7], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[6], |r| {
             if sub_refs == 0 {
                 return Ok(());
             }
             k.sub_pairs
                 .record_count(r, scene, &params_buf, &inputs, sub_refs)
         })?;
-        rec.pass(&mut passes, STAGE_NAMES[8], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[7], |r| {
             if sub_refs == 0 {
                 return Ok(());
             }
@@ -631,7 +626,7 @@ impl BuildKernels {
         };
         let pairs = WritePairs::output(ctx, sub_pairs)?;
         let tiles = self.compact_pairs.tiles(ctx, &self.scanner, sub_pairs)?;
-        rec.pass(&mut passes, STAGE_NAMES[9], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[8], |r| {
             if sub_pairs == 0 {
                 return Ok(());
             }
@@ -652,7 +647,7 @@ impl BuildKernels {
         // sorts after every sub-cell, as the dropped pairs do.
         let compacted = tiles.is_some();
         let sorted_slots = self.compact_pairs.sorted_slots(sub_pairs, sub_kept);
-        rec.pass(&mut passes, STAGE_NAMES[10], |r| match &tiles {
+        rec.pass(&mut passes, STAGE_NAMES[9], |r| match &tiles {
             Some(t) if sub_pairs > 0 => {
                 let kept_word = sub_totals.shader_address_at(4);
                 self.compact_pairs
@@ -664,7 +659,7 @@ impl BuildKernels {
             .sorter
             .scratch(ctx, &self.scanner, sorted_slots.max(1))?;
         let mut sorted = (&pairs.keys, &pairs.vals);
-        rec.pass(&mut passes, STAGE_NAMES[11], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[10], |r| {
             if sub_pairs > 0 {
                 sorted = pairs.record_sort_n(
                     r,
@@ -686,13 +681,13 @@ impl BuildKernels {
             Some(refs) => refs,
             None => references(ctx, ref_count)?,
         };
-        rec.pass(&mut passes, STAGE_NAMES[12], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[11], |r| {
             if compacted_refs {
                 return Ok(());
             }
             compact(r, &refs)
         })?;
-        rec.pass(&mut passes, STAGE_NAMES[13], |r| {
+        rec.pass(&mut passes, STAGE_NAMES[12], |r| {
             if sub_pairs == 0 {
                 return Ok(());
             }

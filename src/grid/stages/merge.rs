@@ -1,10 +1,12 @@
-//! Irregular stage 2: the merge rounds, then the owners finished and the live cells counted
-//! (glsl/grid/merge.comp).
+//! Irregular stage 2: the merge rounds (glsl/grid/merge.comp, glsl/grid/merge_blocks.comp),
+//! then the owners finished, the live cells counted and their sub-grids chosen
+//! (glsl/grid/merge_owners.comp).
 
 use super::cells_init::MergeState;
 use super::ItemKernel;
+use crate::grid::irregular::IrregularOptions;
 use crate::shaders;
-use crate::vk::{Buffer, Context, DeviceKind, KernelDesc, Recorder};
+use crate::vk::{Buffer, Context, DeviceKind, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -17,12 +19,9 @@ struct Push {
     refs0: [u32; 2],
     arena0: [u32; 2],
     arena1: [u32; 2],
-    owner: [u32; 2],
     links: [u32; 2],
     next_links: [u32; 2],
     counter: [u32; 2],
-    live_out: [u32; 2],
-    counts_out: [u32; 2],
     lists: [u32; 2],
     slots: u32,
     axis: u32,
@@ -42,7 +41,6 @@ impl Push {
             cells1: state.cells[1].shader_address(),
             arena0: state.arenas[0].shader_address(),
             arena1: state.arenas[1].shader_address(),
-            owner: state.owner.shader_address(),
             links: state.links[links].shader_address(),
             next_links: state.links[1 - links].shader_address(),
             counter: state.counter.shader_address(),
@@ -99,10 +97,46 @@ pub struct MergeInputs<'a> {
     pub plan: MergePlan,
 }
 
-/// Per slot after the rounds: 1 for a live cell, and its reference count.
+/// Per slot after the rounds: 1 for a live cell, and its listed reference count (0 for a cell
+/// with a sub-grid).
 pub struct LiveCounts {
     pub live: Buffer,
     pub counts: Buffer,
+}
+
+/// Per slot: the sub-cells of its cell's sub-grid and that cell's references (0 without one);
+/// scanned in place, each sub-grid's first sub-cell and first reference among all sub-grids'.
+pub struct SubCounts {
+    pub cells: Buffer,
+    pub refs: Buffer,
+}
+
+impl SubCounts {
+    pub fn new(ctx: &Context, slots: u32) -> Result<Self> {
+        Ok(SubCounts {
+            cells: ctx.buffer("sub-grid cells", slots as u64 * 4, MemoryKind::Device)?,
+            refs: ctx.buffer("sub-grid references", slots as u64 * 4, MemoryKind::Device)?,
+        })
+    }
+}
+
+/// Matches `Push` in glsl/grid/merge_owners.comp.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct OwnersPush {
+    cells0: [u32; 2],
+    cells1: [u32; 2],
+    links: [u32; 2],
+    owner: [u32; 2],
+    counter: [u32; 2],
+    live: [u32; 2],
+    counts: [u32; 2],
+    sub_cells: [u32; 2],
+    sub_refs: [u32; 2],
+    slots: u32,
+    rounds: u32,
+    sub_min: u32,
+    sub_density: f32,
 }
 
 pub struct Merge {
@@ -115,6 +149,7 @@ pub struct Merge {
     /// The same kernel with the work lists' code (`WORK_LISTS`), for the rounds that list or
     /// run on a list.
     listing: ItemKernel,
+    owners: ItemKernel,
 }
 
 /// `AXIS_COPIES`, `MAX_GROUPS_X` and `WORK_LISTS` in glsl/grid/merge.comp.
@@ -122,9 +157,8 @@ const AXIS_COPIES_ID: u32 = 21;
 const MAX_GROUPS_X_ID: u32 = 22;
 const WORK_LISTS_ID: u32 = 23;
 
-/// `mode` in glsl/grid/merge.comp: the owners pass, or a round with flags: it lists the next
-/// round's slots (`LISTS_NEXT`), it runs over the list of the round before (`ON_LIST`).
-const MODE_OWNERS: u32 = 1;
+/// `mode` in glsl/grid/merge.comp, a round's flags: it lists the next round's slots
+/// (`LISTS_NEXT`), it runs over the list of the round before (`ON_LIST`).
 const LISTS_NEXT: u32 = 2;
 const ON_LIST: u32 = 4;
 
@@ -224,6 +258,12 @@ impl Merge {
         Ok(Merge {
             kernel: kernel(0)?,
             listing: kernel(1)?,
+            owners: ItemKernel::new::<OwnersPush>(
+                ctx,
+                "merge_owners",
+                shaders::MERGE_OWNERS,
+                workgroup,
+            )?,
             blocks,
             block_words,
         })
@@ -398,26 +438,43 @@ impl Merge {
     }
 
     /// Writes every leaf cell's owner (the end of its chain of links in `state.links[links]`,
-    /// the last round's) and each slot's live flag and reference count, and gathers every live
-    /// cell into `state.cells[0]`; the counter's words 1 and 2 (cleared by `record_rounds`)
-    /// receive the live cells and their references.
+    /// the last round's), each slot's live flag and listed reference count, and which live cells
+    /// get a sub-grid (`IrregularOptions::sub_min`, `sub_density`) with their sub-cells and
+    /// references in `subs`; gathers every live cell into `state.cells[0]`. The counter's words
+    /// 0 to 3 (cleared by `record_rounds`) receive the sub-grids' references, the live cells,
+    /// their listed references and the sub-cells.
+    #[allow(clippy::too_many_arguments)]
     pub fn record_owners(
         &self,
         rec: &mut Recorder,
         params: &Buffer,
         state: &MergeState,
         links: usize,
+        irr: &IrregularOptions,
         out: &LiveCounts,
+        subs: &SubCounts,
     ) -> Result<()> {
-        let push = Push {
-            live_out: out.live.shader_address(),
-            counts_out: out.counts.shader_address(),
-            ..Push::new(state, links, MODE_OWNERS)
+        let push = OwnersPush {
+            cells0: state.cells[0].shader_address(),
+            cells1: state.cells[1].shader_address(),
+            links: state.links[links].shader_address(),
+            owner: state.owner.shader_address(),
+            counter: state.counter.shader_address(),
+            live: out.live.shader_address(),
+            counts: out.counts.shader_address(),
+            sub_cells: subs.cells.shader_address(),
+            sub_refs: subs.refs.shader_address(),
+            slots: state.slots,
+            rounds: state.rounds,
+            sub_min: irr.sub_min,
+            sub_density: irr.sub_density,
         };
-        self.kernel.dispatch(rec, params, &push, state.slots)?;
+        self.owners.dispatch(rec, params, &push, state.slots)?;
         rec.barrier(&[
             &out.live,
             &out.counts,
+            &subs.cells,
+            &subs.refs,
             &state.owner,
             &state.counter,
             &state.cells[0],

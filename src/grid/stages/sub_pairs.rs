@@ -4,7 +4,7 @@
 //! compaction (`CompactPairs`) and the sort.
 
 use super::cells_init::MergeState;
-use super::sub_choose::SubCounts;
+use super::merge::SubCounts;
 use super::{ItemKernel, PairLayout, Pairs, Tiles};
 use crate::grid::GpuScene;
 use crate::shaders;
