@@ -1,6 +1,6 @@
 //! The validation messenger really reports: an invalid command is caught and counted.
 
-use gridray::vk::{Context, ContextOptions, MemoryKind};
+use gridray::vk::{Buffer, Context, ContextOptions, MemoryKind, Recorder};
 
 /// A context with the validation layer, or None (with the reason printed) where
 /// `GRIDRAY_VALIDATE=0` turns it off.
@@ -99,6 +99,15 @@ fn barriers_held_beside_are_waited_for() {
     let make = |name| ctx.buffer(name, size, MemoryKind::Device).unwrap();
     let [a, b, c, d, e, f, g, h, k, l, host] =
         ["a", "b", "c", "d", "e", "f", "g", "h", "k", "l", "host"].map(make);
+    // A fill with its barrier, beside what comes next.
+    let fill_beside = |rec: &mut Recorder, b: &Buffer, value| {
+        rec.beside(|r| {
+            r.fill(b, value);
+            r.barrier(&[b]);
+            Ok(())
+        })
+        .unwrap()
+    };
     let mut rec = ctx.recorder().unwrap();
     rec.fill(&a, 1);
     rec.barrier(&[&a]);
@@ -117,22 +126,12 @@ fn barriers_held_beside_are_waited_for() {
     rec.copy(&c, &e, 0, 0, size);
     rec.copy(&d, &f, 0, 0, size);
     // A barrier towards the host does not carry it; the next one towards the device does.
-    rec.beside(|r| {
-        r.fill(&g, 3);
-        r.barrier(&[&g]);
-        Ok(())
-    })
-    .unwrap();
+    fill_beside(&mut rec, &g, 3);
     rec.host_barrier(&[&host]);
     rec.barrier(&[&f]);
     rec.copy(&g, &h, 0, 0, size);
     // Held at the submission's end: read by the next submission.
-    rec.beside(|r| {
-        r.fill(&k, 4);
-        r.barrier(&[&k]);
-        Ok(())
-    })
-    .unwrap();
+    fill_beside(&mut rec, &k, 4);
     rec.submit_and_wait().unwrap();
     let mut rec = ctx.recorder().unwrap();
     rec.copy(&k, &l, 0, 0, size);

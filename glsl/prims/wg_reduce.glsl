@@ -23,28 +23,29 @@ uint scope_add(uint v) {
     return total;
 }
 
-// scope_add of four values at once (one pair of barriers for the four).
-uvec4 scope_add4(uvec4 v) {
-    uvec4 s = uvec4(subgroupAdd(v.x), subgroupAdd(v.y), subgroupAdd(v.z), subgroupAdd(v.w));
+// The scope's fold of every subgroup's `s` (its subgroup sums, or with `maximum` its maxima).
+uvec4 scope_fold4(uvec4 s, bool maximum) {
     if (WG_REDUCE == 0u) return s;
     if (subgroupElect()) wg_reduce_slots[gl_SubgroupID] = s;
     barrier();
-    uvec4 total = uvec4(0u);
-    for (uint k = 0u; k < gl_NumSubgroups; ++k) total += wg_reduce_slots[k];
+    uvec4 r = uvec4(0u);
+    for (uint k = 0u; k < gl_NumSubgroups; ++k) {
+        r = maximum ? max(r, wg_reduce_slots[k]) : r + wg_reduce_slots[k];
+    }
     barrier();
-    return total;
+    return r;
+}
+
+// scope_add of four values at once (one pair of barriers for the four).
+uvec4 scope_add4(uvec4 v) {
+    return scope_fold4(uvec4(subgroupAdd(v.x), subgroupAdd(v.y), subgroupAdd(v.z), subgroupAdd(v.w)),
+                       false);
 }
 
 // The component-wise maximum over the scope, in every invocation.
 uvec4 scope_max(uvec4 v) {
-    uvec4 m = uvec4(subgroupMax(v.x), subgroupMax(v.y), subgroupMax(v.z), subgroupMax(v.w));
-    if (WG_REDUCE == 0u) return m;
-    if (subgroupElect()) wg_reduce_slots[gl_SubgroupID] = m;
-    barrier();
-    uvec4 r = uvec4(0u);
-    for (uint k = 0u; k < gl_NumSubgroups; ++k) r = max(r, wg_reduce_slots[k]);
-    barrier();
-    return r;
+    return scope_fold4(uvec4(subgroupMax(v.x), subgroupMax(v.y), subgroupMax(v.z), subgroupMax(v.w)),
+                       true);
 }
 
 // The one invocation of the scope that makes its atomic.
