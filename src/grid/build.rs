@@ -73,9 +73,11 @@ pub enum BuildTiming {
 impl BuildTiming {
     /// Whether every stage runs alone, so that its timestamps time it and nothing else. Timed
     /// whole, a short stage whose output the next does not need runs beside it instead
-    /// (`Recorder::beside`), as it would untimed.
+    /// (`Recorder::beside`), as it would untimed, unless `GRIDRAY_BESIDE=0` says every stage runs
+    /// alone then too (for measurements).
     pub fn stages_alone(self) -> bool {
         self == BuildTiming::Stages
+            || crate::grid::stages::env_switch("GRIDRAY_BESIDE") == Some(false)
     }
 
     /// The timer of a build of at most `passes` passes.
