@@ -22,6 +22,14 @@ fn validating_context() -> Option<Context> {
     Some(ctx)
 }
 
+/// The bytes of each buffer the recorder tests make.
+const SIZE: u64 = 256;
+
+/// Device buffers of `SIZE` bytes, one per name.
+fn buffers<const N: usize>(ctx: &Context, names: [&str; N]) -> [Buffer; N] {
+    names.map(|name| ctx.buffer(name, SIZE, MemoryKind::Device).unwrap())
+}
+
 #[test]
 fn validation_messages_are_counted() {
     let Some(ctx) = validating_context() else {
@@ -52,15 +60,9 @@ fn early_fills_are_waited_for() {
     let Some(ctx) = validating_context() else {
         return;
     };
-    let size = 256u64;
-    let make = |name| ctx.buffer(name, size, MemoryKind::Device).unwrap();
-    let (a, b, c, d, host) = (make("a"), make("b"), make("c"), make("d"), make("host"));
-    let copies = [
-        make("a copy"),
-        make("b copy"),
-        make("c copy"),
-        make("d copy"),
-    ];
+    let size = SIZE;
+    let [a, b, c, d, host] = buffers(&ctx, ["a", "b", "c", "d", "host"]);
+    let copies = buffers(&ctx, ["a copy", "b copy", "c copy", "d copy"]);
     let mut rec = ctx.recorder().unwrap();
     rec.fill_early(&a, 7);
     rec.barrier(&[]);
@@ -95,10 +97,11 @@ fn barriers_held_beside_are_waited_for() {
     let Some(ctx) = validating_context() else {
         return;
     };
-    let size = 256u64;
-    let make = |name| ctx.buffer(name, size, MemoryKind::Device).unwrap();
-    let [a, b, c, d, e, f, g, h, k, l, host] =
-        ["a", "b", "c", "d", "e", "f", "g", "h", "k", "l", "host"].map(make);
+    let size = SIZE;
+    let [a, b, c, d, e, f, g, h, k, l, host] = buffers(
+        &ctx,
+        ["a", "b", "c", "d", "e", "f", "g", "h", "k", "l", "host"],
+    );
     // A fill with its barrier, beside what comes next.
     let fill_beside = |rec: &mut Recorder, b: &Buffer, value| {
         rec.beside(|r| {
