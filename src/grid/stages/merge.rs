@@ -10,7 +10,7 @@ use crate::vk::{Buffer, Context, DeviceKind, KernelDesc, MemoryKind, Recorder};
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
-/// Matches `Push` in glsl/grid/merge.comp (128 bytes: every device takes that many).
+/// Matches `Push` in glsl/grid/merge.comp (104 bytes, within the 128 every device takes).
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct Push {
