@@ -244,6 +244,9 @@ fn block_merge_and_grid_rounds_build_the_same_grid() {
         flat(800, 3),
         single(),
         stadium(),
+        // Leaf blocks of one leaf cell beside blocks that merge: the block pass starts those
+        // cells itself where it replaces the cells pass.
+        specks(),
     ];
     for (k, scene) in scenes.iter().enumerate() {
         for base in [ALL, TIGHT] {
@@ -253,8 +256,16 @@ fn block_merge_and_grid_rounds_build_the_same_grid() {
                     merge_block_words: Some(words),
                     ..base
                 };
-                let (_, b) = check_build_blocks(scene, 0.12, 2.4, irr);
+                let (grid, b) = check_build_blocks(scene, 0.12, 2.4, irr);
                 counts.push(b);
+                if scene.name == "specks" {
+                    let ones = grid
+                        .blocks
+                        .iter()
+                        .filter(|k| k.res.x > 0 && k.dims == UVec3::ONE)
+                        .count();
+                    assert!(ones > 0, "specks: no leaf block of one leaf cell");
+                }
             }
             let what = &scene.name;
             // No budget: the block pass does not run.

@@ -10,8 +10,9 @@
 // A block takes this path when its state fits the workgroup's shared memory (BLOCK_WORDS words:
 // 7 per leaf cell and twice its references). The host runs one kernel per size class (BLOCK_WORDS
 // and the workgroup set per class), each taking the blocks larger than the class below (`lower`);
-// the largest counts the blocks that fit none, which are left as the cells pass made them, for
-// the rounds over the grid. A block merged here leaves its cells as those rounds
+// the largest counts the blocks that fit none and starts their cells for the rounds over the grid,
+// as glsl/grid/cells_init.comp would (this pass replaces it where it runs: the smallest class
+// starts the blocks of one leaf cell too). A block merged here leaves its cells as those rounds
 // would have: each live cell at its slot of the first cell buffer with its sorted list, its link
 // itself and stuck along every axis (so the grid's rounds pass over it), an absorbed slot linked
 // straight to its owner, in both link buffers. Its lists are stored over its own range of the
@@ -116,9 +117,35 @@ uint shared_union(uint a, uint na, uint b, uint nb, bool write, uint dst) {
     return n;
 }
 
-// A block this class cannot hold: the largest class counts it, for the rounds over the grid.
-void leave_to_grid_rounds(uint lid) {
-    if (pc.counts_left != 0u && lid == 0u) atomicAdd(U32s(pc.counter).v[pc.blocks_word + 1u], 1u);
+// Slots [from, n) of block t (first slot `first`) in steps of `step` as the rounds over the grid
+// start from them (what glsl/grid/cells_init.comp writes for every slot, which this pass replaces
+// where it runs): each leaf cell a cell of its own at its slot of the first cell buffer, its
+// triangles where the two-level grid keeps them, linked to itself (in both link buffers) and
+// stuck along the axes where its block is one leaf cell across.
+void init_cells(LeafBlock k, uint t, uint first, uint n, uint from, uint step) {
+    for (uint s = from; s < n; s += step) {
+        uvec2 range = RoUVec2s(l2.leaf_cells).v[first + s];
+        uvec3 l = block_leaf(k, s);
+        MCell c;
+        for (uint a = 0u; a < 3u; ++a) c.box[a] = l[a] | ((l[a] + 1u) << 16);
+        c.top = t;
+        c.begin = range.x;
+        c.count = range.y - range.x;
+        c.arena = 0u;
+        c.pad = 0u;
+        MCells(pc.cells0).v[first + s] = c;
+        uint link = (first + s) | flat_axes(k.dims);
+        U32s(pc.links0).v[first + s] = link;
+        U32s(pc.links1).v[first + s] = link;
+    }
+}
+
+// A block this class cannot hold: the largest class counts it and starts its cells, for the
+// rounds over the grid.
+void leave_to_grid_rounds(LeafBlock k, uint t, uint first, uint n, uint lid) {
+    if (pc.counts_left == 0u) return;
+    if (lid == 0u) atomicAdd(U32s(pc.counter).v[pc.blocks_word + 1u], 1u);
+    init_cells(k, t, first, n, lid, gl_WorkGroupSize.x);
 }
 
 void main() {
@@ -129,15 +156,19 @@ void main() {
     if (t >= pc.tops) return;
     LeafBlock k = load_block(l2.blocks, t);
     uint n = k.res.x == 0u ? 0u : k.dims.x * k.dims.y * k.dims.z;
-    // One leaf cell or none: nothing can merge (the cells pass left such a cell stuck).
-    if (n <= 1u) return;
+    uint first = n == 0u ? 0u : leaf_begin[t];
+    // One leaf cell or none: nothing can merge. The smallest class starts a single cell, stuck
+    // along every axis.
+    if (n <= 1u) {
+        if (n == 1u && pc.lower == 0u && lid == 0u) init_cells(k, t, first, 1u, 0u, 1u);
+        return;
+    }
     uint room = min(pc.budget, BLOCK_WORDS);
     // Too many leaf cells for this class whatever its references.
     if (n > room / 7u) {
-        leave_to_grid_rounds(lid);
+        leave_to_grid_rounds(k, t, first, n, lid);
         return;
     }
-    uint first = leaf_begin[t];
     // The block's references: its leaf cells' lists lie end to end (sorted by slot), but an empty
     // leaf cell's range is [0, 0), so the range is found over the cells that hold some.
     if (lid == 0u) {
@@ -159,7 +190,7 @@ void main() {
     bool smaller = n <= pc.lower / 7u && r <= (pc.lower - 7u * n) / 2u;
     if (smaller) return;
     if (r > (room - 7u * n) / 2u) {
-        leave_to_grid_rounds(lid);
+        leave_to_grid_rounds(k, t, first, n, lid);
         return;
     }
     o_box = n;

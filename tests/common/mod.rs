@@ -184,6 +184,23 @@ pub fn flat(n: usize, seed: u64) -> Scene {
     s
 }
 
+/// A soup of 400 triangles in the unit cube beside 30 specks (triangles 0.002 across) scattered
+/// over three times its extent, most alone in their top cell: leaf blocks of one leaf cell.
+pub fn specks() -> Scene {
+    let mut s = soup(400, 0.05, 11);
+    let mut r = rng(12);
+    for _ in 0..30 {
+        let c = [3.0 * r.gen::<f32>(), 3.0 * r.gen::<f32>(), 3.0 * r.gen::<f32>()];
+        let t = s.positions.len() as u32;
+        s.positions.push(c);
+        s.positions.push([c[0] + 0.002, c[1], c[2] + 0.001]);
+        s.positions.push([c[0], c[1] + 0.002, c[2]]);
+        s.indices.push([t, t + 1, t + 2]);
+    }
+    s.name = "specks".into();
+    s
+}
+
 pub fn single() -> Scene {
     Scene {
         name: "single".into(),

@@ -378,14 +378,6 @@ impl BuildKernels {
         // Room for the top skip and the two optional stages: the cells' copy per leaf cell and the
         // triangles'.
         let mut passes = opts.top.timing.timer(ctx, STAGE_NAMES.len() as u32 + 3)?;
-        let state = MergeState::new(
-            ctx,
-            slots,
-            level2.leaf_refs(),
-            plan.len(),
-            irr.arena_slack,
-            Merge::work_lists(ctx, &plan, slots, irr.merge_lists_from),
-        )?;
         let live = LiveCounts {
             live: ctx.buffer("live cells", slots as u64 * 4, MemoryKind::Device)?,
             counts: ctx.buffer("live cell references", slots as u64 * 4, MemoryKind::Device)?,
@@ -400,13 +392,25 @@ impl BuildKernels {
         // What an earlier build of the same scene found at this budget: where it left no block
         // to the rounds over the grid, this one runs none of them; where it left some, the rounds
         // run over every block anyway, and this one leaves the block pass out (on the larger
-        // scenes its blocks cost more than the rounds save, docs/results.md §41).
+        // scenes its blocks cost more than the rounds save, docs/results.md §41), unless
+        // `GRIDRAY_MERGE_BOTH=1` keeps it (then the rounds run over work lists, which after the
+        // block pass hold only the blocks left), for measurements.
         let found = sizes
             .map(|s| s.merge_blocks)
             .filter(|b| budget > 0 && b.budget == budget);
+        let both = crate::grid::stages::env_switch("GRIDRAY_MERGE_BOTH") == Some(true)
+            && found.is_some_and(|b| b.left > 0);
+        let state = MergeState::new(
+            ctx,
+            slots,
+            level2.leaf_refs(),
+            plan.len(),
+            irr.arena_slack,
+            both || Merge::work_lists(ctx, &plan, slots, irr.merge_lists_from),
+        )?;
         let merge_plan = MergePlan {
             budget: match found {
-                Some(b) if b.left > 0 => 0,
+                Some(b) if b.left > 0 && !both => 0,
                 _ => budget,
             },
             tops,
@@ -441,7 +445,11 @@ impl BuildKernels {
             // init (which uses neither) rather than each with a barrier of its own.
             r.fill_early(&state.counter, 0);
             r.fill_early(&sub_totals, 0);
-            k.init.record(r, &params_buf, &state, tops)
+            // The block pass starts every cell it does not merge itself (glsl/grid/merge_blocks.comp).
+            match merge_pass.blocks {
+                true => Ok(()),
+                false => k.init.record(r, &params_buf, &state, tops),
+            }
         })?;
         let merge_inputs = MergeInputs {
             params: &params_buf,
