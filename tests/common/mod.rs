@@ -190,7 +190,11 @@ pub fn specks() -> Scene {
     let mut s = soup(400, 0.05, 11);
     let mut r = rng(12);
     for _ in 0..30 {
-        let c = [3.0 * r.gen::<f32>(), 3.0 * r.gen::<f32>(), 3.0 * r.gen::<f32>()];
+        let c = [
+            3.0 * r.gen::<f32>(),
+            3.0 * r.gen::<f32>(),
+            3.0 * r.gen::<f32>(),
+        ];
         let t = s.positions.len() as u32;
         s.positions.push(c);
         s.positions.push([c[0] + 0.002, c[1], c[2] + 0.001]);
