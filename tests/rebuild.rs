@@ -464,10 +464,11 @@ fn irregular_rebuild_skips_the_grid_rounds_only_where_no_block_was_left() {
 /// one span, none between its stages, each within the host's wait for the GPU; and the structure
 /// is the one the build timed per stage gives. Timed whole, the irregular build's top skip runs
 /// beside its expansion (`Recorder::beside`), in one dispatch or, with the fused pass turned off,
-/// in four.
+/// in four; and each of the stages that can run beside the next runs there with the others alone
+/// (`BuildOptions::beside`), and none of them.
 #[test]
 fn whole_submission_timing_times_each_submission_and_builds_the_same() {
-    use gridray::grid::BuildTiming;
+    use gridray::grid::{BesideStages, BuildTiming};
     use gridray::vk::WHOLE_SUBMISSION;
     fn check(t: &BuildTimings, whole: bool, what: &str) {
         let spans = t
@@ -503,22 +504,39 @@ fn whole_submission_timing_times_each_submission_and_builds_the_same() {
     for scene in [cornell_room(), generate(Family::Stadium, 3000)] {
         let gs = GpuScene::upload(&g.ctx, &scene).unwrap();
         let mut want = None;
+        // Each stage that can run beside the next one alone beside it, the others alone.
+        let only = |s: &str| BesideStages {
+            leaf_cell_scan: s == "scan",
+            top_skip: s == "skip",
+            refs_compact: s == "compact",
+        };
         let runs = [
-            (BuildTiming::Stages, None),
-            (BuildTiming::Whole, None),
-            (BuildTiming::Whole, Some(0)),
+            (BuildTiming::Stages, None, None),
+            (BuildTiming::Whole, None, Some(BesideStages::ALL)),
+            (BuildTiming::Whole, Some(0), Some(BesideStages::ALL)),
+            (BuildTiming::Whole, None, Some(BesideStages::NONE)),
+            (BuildTiming::Whole, None, Some(only("scan"))),
+            (BuildTiming::Whole, None, Some(only("skip"))),
+            (BuildTiming::Whole, None, Some(only("compact"))),
         ];
-        for (timing, fused_up_to) in runs {
+        for (timing, fused_up_to, beside) in runs {
             let whole = timing == BuildTiming::Whole;
-            let name = |what: &str| format!("{} {what} {timing:?} {fused_up_to:?}", scene.name);
+            let name = |what: &str| {
+                format!(
+                    "{} {what} {timing:?} {fused_up_to:?} {beside:?}",
+                    scene.name
+                )
+            };
             let uopts = BuildOptions {
                 timing,
                 top_skip_fused_up_to: fused_up_to,
+                beside,
                 ..Default::default()
             };
             let mut opts = two_level_opts();
             opts.top.timing = timing;
             opts.top.top_skip_fused_up_to = fused_up_to;
+            opts.top.beside = beside;
             let irr = IrregularOptions::default();
 
             let (u, t) = g.kernels.build(&g.ctx, &gs, &uopts).unwrap();

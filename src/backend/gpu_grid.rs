@@ -67,6 +67,7 @@ impl<'a> GpuGridBackend<'a> {
             timing: opts.build_timing,
             top_skip_fused_up_to: None,
             leaf_res_lanes: None,
+            beside: None,
         };
         let trace = TraceOptions {
             intersector: opts.intersector,

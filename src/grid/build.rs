@@ -55,6 +55,10 @@ pub struct BuildOptions {
     /// to the subgroup size; None: the device's default, `stages::LeafRes::lanes`). This changes
     /// the build's speed, never its result (tests use several).
     pub leaf_res_lanes: Option<u32>,
+    /// Timed whole: which short stages run beside the next one (None: `GRIDRAY_BESIDE`'s, else
+    /// all of them). Timed per stage every stage runs alone whatever this says. This changes the
+    /// build's speed, never its result (tests use each).
+    pub beside: Option<BesideStages>,
 }
 
 /// How a build's GPU time is taken.
@@ -70,16 +74,62 @@ pub enum BuildTiming {
     Whole,
 }
 
-impl BuildTiming {
-    /// Whether every stage runs alone, so that its timestamps time it and nothing else. Timed
-    /// whole, a short stage whose output the next does not need runs beside it instead
-    /// (`Recorder::beside`), as it would untimed, unless `GRIDRAY_BESIDE=0` says every stage runs
-    /// alone then too (for measurements).
-    pub fn stages_alone(self) -> bool {
-        self == BuildTiming::Stages
-            || crate::grid::stages::env_switch("GRIDRAY_BESIDE") == Some(false)
-    }
+/// The short stages whose output the next stage does not need, which a build timed whole runs
+/// beside that stage (`Recorder::beside`), as it would untimed: each saves its barrier's wait,
+/// but takes multiprocessors the next stage could use (docs/results.md §43-44).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BesideStages {
+    /// The two-level grid's scan of each top cell's first leaf cell, beside the leaf count.
+    pub leaf_cell_scan: bool,
+    /// The two-level grid's top skip, beside the irregular grid's expansion.
+    pub top_skip: bool,
+    /// The irregular grid's compaction of the references, beside its expansion, where their count
+    /// is known before it (a rebuild, or a build without sub-grids).
+    pub refs_compact: bool,
+}
 
+impl BesideStages {
+    pub const ALL: BesideStages = BesideStages {
+        leaf_cell_scan: true,
+        top_skip: true,
+        refs_compact: true,
+    };
+    pub const NONE: BesideStages = BesideStages {
+        leaf_cell_scan: false,
+        top_skip: false,
+        refs_compact: false,
+    };
+
+    /// `GRIDRAY_BESIDE`, for measurements: `0` none, `1` or unset all, else a comma list of
+    /// `scan`, `skip` and `compact`, those alone (other words are ignored).
+    pub fn from_env() -> BesideStages {
+        match std::env::var("GRIDRAY_BESIDE").as_deref() {
+            Err(_) | Ok("1") => BesideStages::ALL,
+            Ok("0") => BesideStages::NONE,
+            Ok(list) => {
+                let has = |name: &str| list.split(',').any(|w| w.trim() == name);
+                BesideStages {
+                    leaf_cell_scan: has("scan"),
+                    top_skip: has("skip"),
+                    refs_compact: has("compact"),
+                }
+            }
+        }
+    }
+}
+
+impl BuildOptions {
+    /// The stages that run beside the next one: none timed per stage, so that each stage's
+    /// timestamps time it and nothing else; timed whole, `beside`'s.
+    pub fn beside_stages(&self) -> BesideStages {
+        match self.timing {
+            BuildTiming::Stages => BesideStages::NONE,
+            BuildTiming::Whole => self.beside.unwrap_or_else(BesideStages::from_env),
+        }
+    }
+}
+
+impl BuildTiming {
     /// The timer of a build of at most `passes` passes.
     pub(crate) fn timer(self, ctx: &Context, passes: u32) -> Result<PassTimer> {
         match self {
@@ -99,6 +149,7 @@ impl Default for BuildOptions {
             timing: BuildTiming::Stages,
             top_skip_fused_up_to: None,
             leaf_res_lanes: None,
+            beside: None,
         }
     }
 }

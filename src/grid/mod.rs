@@ -14,8 +14,8 @@ pub mod two_level;
 /// The generic primitives the build uses, re-exported where the build's users look for them.
 pub use crate::prims::{sort_bits, Scanner, SortMethod, Sorter};
 pub use build::{
-    BuildKernels, BuildOptions, BuildTiming, BuildTimings, GpuGrid, GpuScene, UniformSizes,
-    STAGE_NAMES,
+    BesideStages, BuildKernels, BuildOptions, BuildTiming, BuildTimings, GpuGrid, GpuScene,
+    UniformSizes, STAGE_NAMES,
 };
 pub use cpu::{build_cpu, build_cpu_with, degenerate, params_for_scene, Grid, GridStats};
 pub use params::{initial_params, params_for_bounds, resolution, GridParams};

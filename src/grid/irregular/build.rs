@@ -552,10 +552,12 @@ impl BuildKernels {
         // Timed by stage, every stage runs alone so that its figure is its own. Else two stages
         // run beside the expansion's dispatch, whose barrier they join (`Recorder::beside`): the
         // two-level grid's top skip (its last stage there), and the references' compaction where
-        // their count is known. The expansion reads neither's output (only blocks with content,
-        // whose words the top skip leaves alone) and writes nothing they read.
-        let alone = opts.top.timing.stages_alone();
-        let early_refs = match known_refs.filter(|_| !alone) {
+        // their count is known; `BuildOptions::beside` can leave either alone. The expansion
+        // reads neither's output (only blocks with content, whose words the top skip leaves
+        // alone) and writes nothing they read.
+        let beside_stages = opts.top.beside_stages();
+        let skip_beside = beside_stages.top_skip;
+        let early_refs = match known_refs.filter(|_| beside_stages.refs_compact) {
             Some(n) => Some(references(ctx, n)?),
             None => None,
         };
@@ -572,14 +574,17 @@ impl BuildKernels {
                 cell_refs,
             )
         };
+        let any_beside = skip_beside || early_refs.is_some();
         let mut beside = |r: &mut Recorder| {
-            top_skip(r)?;
+            if skip_beside {
+                top_skip(r)?;
+            }
             match &early_refs {
                 Some(refs) => compact(r, refs),
                 None => Ok(()),
             }
         };
-        if alone {
+        if !skip_beside {
             rec.pass(&mut passes, TOP_SKIP, top_skip)?;
         }
         rec.pass(&mut passes, STAGE_NAMES[5], |r| {
@@ -594,7 +599,7 @@ impl BuildKernels {
                 &cells,
                 layout,
                 live_slots.as_ref(),
-                (!alone).then_some(&mut beside as &mut Beside),
+                any_beside.then_some(&mut beside as &mut Beside),
             )
         })?;
         let counts = SubPairs::counts(ctx, sub_refs)?;

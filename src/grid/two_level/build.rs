@@ -422,8 +422,9 @@ impl BuildKernels {
                 .record(r, &params_buf, &choice, cells, &blocks, &leaf_begin)
         })?;
         // The first leaf cells' scan, which the leaf count does not read: timed by stage it runs
-        // alone, so that its figure is its own; else beside the count (`Recorder::beside`).
-        let beside = !opts.top.timing.stages_alone();
+        // alone, so that its figure is its own; else beside the count (`Recorder::beside`),
+        // unless `BuildOptions::beside` leaves it alone.
+        let beside = opts.top.beside_stages().leaf_cell_scan;
         rec.pass(&mut passes, LEAF_CELL_SCAN, |r| {
             let scan = |r: &mut Recorder| self.scanner.record(r, &leaf_begin, cells, &cell_scan);
             if beside {
