@@ -66,14 +66,6 @@ void main() {
     LeafBlock k = load_block(l2.blocks, top);
     uint local = s - first;
     uvec3 l = block_leaf(k, local);
-    uvec2 r = RoUVec2s(l2.leaf_cells).v[s];
-    MCell c;
-    for (int a = 0; a < 3; ++a) c.box[a] = l[a] | ((l[a] + 1u) << 16);
-    c.top = top;
-    c.begin = r.x;
-    c.count = r.y - r.x;
-    c.arena = 0u;
-    c.pad = 0u;
-    MCells(pc.cells).v[s] = c;
+    MCells(pc.cells).v[s] = leaf_as_cell(l, top, RoUVec2s(l2.leaf_cells).v[s]);
     U32s(pc.links).v[s] = s | flat_axes(k.dims);
 }

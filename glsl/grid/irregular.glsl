@@ -33,6 +33,20 @@ uint flat_axes(uvec3 dims) {
         | (dims.z == 1u ? stuck_bit(2u) : 0u);
 }
 
+// Leaf cell `l` of top cell `top` as the merge starts from it: a cell of its own box, with the
+// triangles `range` of the two-level grid's references (glsl/grid/cells_init.comp writes one per
+// leaf cell; glsl/grid/merge_blocks.comp, where it replaces that pass, those it does not merge).
+MCell leaf_as_cell(uvec3 l, uint top, uvec2 range) {
+    MCell c;
+    for (uint a = 0u; a < 3u; ++a) c.box[a] = l[a] | ((l[a] + 1u) << 16);
+    c.top = top;
+    c.begin = range.x;
+    c.count = range.y - range.x;
+    c.arena = 0u;
+    c.pad = 0u;
+    return c;
+}
+
 uvec3 box_lo(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) & uvec3(0xffffu); }
 uvec3 box_hi(MCell c) { return uvec3(c.box[0], c.box[1], c.box[2]) >> 16; }
 

@@ -124,16 +124,8 @@ uint shared_union(uint a, uint na, uint b, uint nb, bool write, uint dst) {
 // stuck along the axes where its block is one leaf cell across.
 void init_cells(LeafBlock k, uint t, uint first, uint n, uint from, uint step) {
     for (uint s = from; s < n; s += step) {
-        uvec2 range = RoUVec2s(l2.leaf_cells).v[first + s];
-        uvec3 l = block_leaf(k, s);
-        MCell c;
-        for (uint a = 0u; a < 3u; ++a) c.box[a] = l[a] | ((l[a] + 1u) << 16);
-        c.top = t;
-        c.begin = range.x;
-        c.count = range.y - range.x;
-        c.arena = 0u;
-        c.pad = 0u;
-        MCells(pc.cells0).v[first + s] = c;
+        MCells(pc.cells0).v[first + s] =
+            leaf_as_cell(block_leaf(k, s), t, RoUVec2s(l2.leaf_cells).v[first + s]);
         uint link = (first + s) | flat_axes(k.dims);
         U32s(pc.links0).v[first + s] = link;
         U32s(pc.links1).v[first + s] = link;
